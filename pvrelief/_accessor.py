@@ -1,0 +1,23 @@
+"""The ``relief`` dataset accessor: ``dataset.relief.analyze(...)`` and friends.
+
+Thin by design: each method calls the public function of the same name with
+the dataset as first argument, so the two spellings can never drift apart.
+"""
+
+from __future__ import annotations
+
+import pyvista as pv
+
+
+@pv.register_dataset_accessor("relief", pv.DataSet)
+class ReliefAccessor:
+    """Relief analysis and shading on any PyVista dataset, as ``dataset.relief``."""
+
+    def __init__(self, dataset: pv.DataSet):
+        self._dataset = dataset
+
+    def analyze(self, **kwargs):
+        """Fit the multi-direction, multi-scale cubics; see :func:`pvrelief.analyze`."""
+        from pvrelief.analysis import analyze
+
+        return analyze(self._dataset, **kwargs)

@@ -1,0 +1,76 @@
+"""Argument checks shared by every public entry point.
+
+Each check raises ``TypeError`` for the wrong kind of value and ``ValueError``
+for a value out of range, naming the argument and what was expected.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable
+
+import numpy as np
+
+BACKENDS = ("auto", "opencl", "numpy")
+
+
+def check_scales(scales) -> tuple[int, ...]:
+    """Return ``scales`` as a sorted tuple of odd sample counts >= 5."""
+    if isinstance(scales, numbers.Integral):
+        scales = (scales,)
+    if not isinstance(scales, Iterable) or isinstance(scales, (str, bytes)):
+        raise TypeError(f"scales must be a sequence of odd integers >= 5, got {scales!r}")
+    values = list(scales)
+    if not values:
+        raise ValueError("scales must contain at least one sample count")
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise TypeError(f"scales must contain integers, got {value!r}")
+        if value < 5 or value % 2 == 0:
+            raise ValueError(f"scales must be odd integers >= 5 (sample counts), got {value}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"scales must not repeat a value, got {values}")
+    return tuple(sorted(int(v) for v in values))
+
+
+def check_positive_int(value, name: str, minimum: int = 1) -> int:
+    """Return ``value`` as an ``int`` >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_positive_float(value, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite ``float`` > 0 (or >= 0 with ``allow_zero``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be a finite number {bound}, got {value}")
+    return value
+
+
+def check_choice(value, name: str, choices) -> str:
+    """Return ``value`` if it is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
+def check_point_array(array, name: str, n_points: int, components: int = 1) -> np.ndarray:
+    """Return a finite float64 copy of a point array of the expected shape."""
+    values = np.asarray(array)
+    if not np.issubdtype(values.dtype, np.number):
+        raise TypeError(f"point array {name!r} must be numeric, got dtype {values.dtype}")
+    expected = (n_points,) if components == 1 else (n_points, components)
+    if components == 1 and values.ndim == 2 and values.shape[1] == 1:
+        values = values[:, 0]
+    if values.shape != expected:
+        raise ValueError(f"point array {name!r} must have shape {expected}, got {values.shape}")
+    values = values.astype(np.float64)
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"point array {name!r} contains NaN or infinite values")
+    return values
