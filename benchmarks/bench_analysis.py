@@ -1,0 +1,105 @@
+"""Time the relief analysis on a mesh and on a height field given by path.
+
+Usage::
+
+    python benchmarks/bench_analysis.py --mesh igea.ply --grid TM1_564_146.npy [--numpy-size 20000]
+
+Prints, for 8 directions and scales {35}, {75} and {35, 55, 75}: the analysis time
+(best of ``--repeat`` runs, after one warm-up that also builds the kernels), vertices
+per second and samples per second (walks x samples per walk), then the NumPy
+reference on a subset of the input for the OpenCL/NumPy ratio.
+A mesh without ``relief_height`` is decomposed first when ``pvrelief.decompose`` is
+available, else analysed with zero height (the walks cost the same).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pyvista as pv
+
+import pvrelief
+
+SCALE_SETS = [(35,), (75,), (35, 55, 75)]
+
+
+def load_mesh(path):
+    mesh = pv.read(path).triangulate().clean()
+    if "relief_height" not in mesh.point_data:
+        if hasattr(pvrelief, "decompose"):
+            mesh = pvrelief.decompose(mesh)
+        else:
+            mesh.point_data["relief_height"] = np.zeros(mesh.n_points)
+    return mesh
+
+
+def load_grid(path):
+    values = np.load(path)
+    if isinstance(values, np.lib.npyio.NpzFile):
+        values = values[values.files[0]]
+    return pvrelief.height_field(np.asarray(values, dtype=np.float64), spacing=1.0)
+
+
+def best_time(function, repeat):
+    function()  # warm-up: kernel build, caches
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def report(name, dataset, repeat, numpy_points):
+    n = dataset.n_points
+    print(f"\n{name}: {n} points")
+    timings = {}
+    for scales in SCALE_SETS:
+        seconds = best_time(lambda: pvrelief.analyze(dataset, scales=scales, directions=8, backend="opencl"), repeat)
+        samples = n * 8 * max(scales)
+        timings[scales] = seconds
+        print(f"  opencl scales={scales!s:14} {seconds:7.3f} s  {n / seconds / 1e3:8.1f} k points/s  "
+              f"{samples / seconds / 1e6:8.1f} M samples/s")
+    ratio = timings[(35, 55, 75)] / timings[(75,)]
+    print(f"  cost of {{35, 55, 75}} / cost of {{75}}: {ratio:.2f}")
+    subset = subset_of(dataset, numpy_points)
+    scales = (35, 55, 75)
+    t_np = best_time(lambda: pvrelief.analyze(subset, scales=scales, directions=8, backend="numpy"), 1)
+    t_cl = best_time(lambda: pvrelief.analyze(subset, scales=scales, directions=8, backend="opencl"), repeat)
+    print(f"  subset of {subset.n_points} points, scales={scales}: numpy {t_np:.2f} s, opencl {t_cl:.3f} s, "
+          f"ratio {t_np / t_cl:.0f}x")
+
+
+def subset_of(dataset, n_points):
+    if isinstance(dataset, pv.ImageData):
+        nx, ny, _ = dataset.dimensions
+        side = int(np.sqrt(n_points))
+        z = dataset.point_data["relief_height"].reshape(ny, nx)[:side, :side]
+        return pvrelief.height_field(z, spacing=dataset.spacing[:2])
+    centre = dataset.points[0]
+    order = np.argsort(np.linalg.norm(dataset.points - centre, axis=1))
+    keep = np.zeros(dataset.n_points, dtype=bool)
+    keep[order[:n_points]] = True
+    patch = dataset.extract_points(keep, adjacent_cells=False).extract_surface(algorithm="dataset_surface")
+    return patch
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--mesh", help="a triangle mesh (e.g. igea.ply)")
+    parser.add_argument("--grid", help="a height field as .npy/.npz (e.g. TM1_564_146.npy)")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--numpy-points", type=int, default=20000, help="size of the subset for the NumPy ratio")
+    args = parser.parse_args()
+    if not (args.mesh or args.grid):
+        parser.error("give --mesh and/or --grid")
+    if args.mesh:
+        report(args.mesh, load_mesh(args.mesh), args.repeat, args.numpy_points)
+    if args.grid:
+        report(args.grid, load_grid(args.grid), args.repeat, args.numpy_points)
+
+
+if __name__ == "__main__":
+    main()

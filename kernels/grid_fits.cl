@@ -1,0 +1,161 @@
+/* Multi-direction, multi-scale cubic fits on a regular grid (relief-math.md sections 2-3).
+ *
+ * Every pixel of one direction shares the same sample offsets and bilinear weights,
+ * so the fits are linear filters of the heights. The grids are padded (zero height,
+ * invalid) by the largest tap offset, so no load needs a bounds check. Each work
+ * item fits all directions of its pixels, so it writes their fits in one piece.
+ *
+ * grid_fast:    pixels whose slices lie wholly on valid data. The taps of each ring
+ *               of samples (between two half-supports) are merged per offset into the
+ *               weights (sum w, sum w k, sum w k^2, sum w k^3); a work item runs the
+ *               same tap loop for eight neighbouring pixels of a row with vector loads,
+ *               and closes a scale at the end of its ring with the pre-inverted normal
+ *               equations of a complete slice.
+ * grid_general: the other pixels (near the edge or near nodata): per sample, missing
+ *               taps drop the sample, moments are accumulated and the normal equations
+ *               solved per fit.
+ *
+ * Build options: NDIR, NSCALES, SCALE_K (half-supports K_j, increasing), KMAX.
+ */
+#include "relief_fit.h"
+
+__constant int scale_k[NSCALES] = {SCALE_K};
+
+#define NSAMPLES (2 * KMAX + 1)
+
+__kernel void grid_fast(__global const float *height,   /* padded relative heights */
+                        __global const float *absnq,    /* NDIR padded grids of |n . q_i| */
+                        const int grid_size,            /* cells of one padded grid */
+                        __global const int *tap_offset, /* linear offsets, all directions */
+                        __global const float4 *tap_weight,
+                        __global const int *ring_end,   /* NDIR x NSCALES ends in the tap table */
+                        __global const float *gain,     /* NSCALES x 8: g00 g02 g20 g22 g11 g13 g31 g33 */
+                        const int pitch,                /* row length of a padded grid */
+                        const int pad_x, const int pad_y,
+                        const int nx,
+                        const int col0, const int col1, /* interior columns [col0, col1) */
+                        const int row0,                 /* first row of this launch */
+                        const float height_offset,
+                        __global float *fits)           /* (ny * nx, NDIR, NSCALES, 5) */
+{
+    int col = col0 + 8 * get_global_id(0);
+    int row = row0 + get_global_id(1);
+    int base = (row + pad_y) * pitch + col + pad_x;
+    float8 h0 = vload8(0, height + base);
+    int t = 0;
+    for (int dir = 0; dir < NDIR; ++dir) {
+        __global const float *a = absnq + (size_t)dir * grid_size;
+        float8 r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, e = 0.0f;
+        for (int j = 0; j < NSCALES; ++j) {
+            int end = ring_end[dir * NSCALES + j];
+            for (; t < end; ++t) {
+                const int off = base + tap_offset[t];
+                const float4 w = tap_weight[t];
+                float8 hv = vload8(0, height + off) - h0;
+                r0 = fma((float8)w.x, hv, r0);
+                r1 = fma((float8)w.y, hv, r1);
+                r2 = fma((float8)w.z, hv, r2);
+                r3 = fma((float8)w.w, hv, r3);
+                e = fma((float8)w.x, vload8(0, a + off), e);
+            }
+            __global const float *g = gain + 8 * j;
+            float u[5][8];
+            vstore8(g[0] * r0 + g[1] * r2 + h0 + height_offset, 0, u[0]);
+            vstore8(g[4] * r1 + g[5] * r3, 0, u[1]);
+            vstore8(g[2] * r0 + g[3] * r2, 0, u[2]);
+            vstore8(g[6] * r1 + g[7] * r3, 0, u[3]);
+            vstore8(e * (1.0f / (float)(2 * scale_k[j] + 1)), 0, u[4]);
+            for (int lane = 0; lane < 8 && col + lane < col1; ++lane) {
+                __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
+                for (int p = 0; p < 5; ++p)
+                    out[p] = u[p][lane];
+            }
+        }
+    }
+}
+
+__kernel void grid_general(__global const float *height,   /* padded relative heights */
+                           __global const float *absnq,    /* NDIR padded grids */
+                           __global const float *valid,    /* padded, 1 valid, 0 missing or outside */
+                           const int grid_size,
+                           __global const int4 *sample_offset,   /* NDIR x NSAMPLES: 4 linear tap offsets */
+                           __global const float4 *sample_weight, /* NDIR x NSAMPLES: 4 weights, 0 = unused */
+                           __global const int *blocks,     /* blocks of 8 pixels, as row * ceil(nx / 8) + col / 8 */
+                           const int n_blocks,
+                           const int pitch, const int pad_x, const int pad_y,
+                           const int nx,
+                           const float dt,
+                           const float height_offset,
+                           __global float *fits)
+{
+    int item = get_global_id(0);
+    if (item >= n_blocks)
+        return;
+    int per_row = (nx + 7) / 8;
+    int row = blocks[item] / per_row, col = 8 * (blocks[item] % per_row);
+    int base = (row + pad_y) * pitch + col + pad_x;
+    float8 h0 = vload8(0, height + base);
+    float centre_valid[8], centre_h[8];
+    vstore8(vload8(0, valid + base), 0, centre_valid);
+    vstore8(h0, 0, centre_h);
+    for (int dir = 0; dir < NDIR; ++dir) {
+        __global const float *a = absnq + (size_t)dir * grid_size + base;
+        __global const float *hb = height + base, *vb = valid + base;
+        float8 m0 = 0.0f, m1 = 0.0f, m2 = 0.0f, m3 = 0.0f, m4 = 0.0f, m5 = 0.0f, m6 = 0.0f;
+        float8 r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, e = 0.0f, far_pos = 0.0f, far_neg = 0.0f;
+        int j = 0;
+        for (int step = 0; step <= KMAX; ++step) {
+            for (int pass = 0; pass < (step ? 2 : 1); ++pass) {
+                int k = pass ? -step : step;
+                int s = dir * NSAMPLES + k + KMAX;
+                int4 o = sample_offset[s];
+                float4 w = sample_weight[s];
+                int off[4] = {o.x, o.y, o.z, o.w};
+                float wt[4] = {w.x, w.y, w.z, w.w};
+                /* a sample is present when all its taps of non-zero weight are valid */
+                float8 present = 1.0f, hk = 0.0f, ak = 0.0f;
+                for (int tap = 0; tap < 4; ++tap) {
+                    if (wt[tap] == 0.0f)
+                        continue;
+                    present *= vload8(0, vb + off[tap]);
+                    hk = fma((float8)wt[tap], vload8(0, hb + off[tap]), hk);
+                    ak = fma((float8)wt[tap], vload8(0, a + off[tap]), ak);
+                }
+                float k1 = (float)k, k2 = k1 * k1, k3 = k2 * k1;
+                hk = (hk - h0) * present;
+                m0 += present;
+                m1 = fma(present, k1, m1);
+                m2 = fma(present, k2, m2);
+                m3 = fma(present, k3, m3);
+                m4 = fma(present, k2 * k2, m4);
+                m5 = fma(present, k3 * k2, m5);
+                m6 = fma(present, k3 * k3, m6);
+                r0 += hk;
+                r1 = fma(hk, k1, r1);
+                r2 = fma(hk, k2, r2);
+                r3 = fma(hk, k3, r3);
+                e = fma(ak, present, e);
+                far_pos = fmax(far_pos, present * k1);
+                far_neg = fmax(far_neg, present * -k1);
+            }
+            if (step == scale_k[j]) {
+                float mm[7][8], rr[4][8], ee[8], fp[8], fn[8];
+                vstore8(m0, 0, mm[0]); vstore8(m1, 0, mm[1]); vstore8(m2, 0, mm[2]); vstore8(m3, 0, mm[3]);
+                vstore8(m4, 0, mm[4]); vstore8(m5, 0, mm[5]); vstore8(m6, 0, mm[6]);
+                vstore8(r0, 0, rr[0]); vstore8(r1, 0, rr[1]); vstore8(r2, 0, rr[2]); vstore8(r3, 0, rr[3]);
+                vstore8(e, 0, ee); vstore8(far_pos, 0, fp); vstore8(far_neg, 0, fn);
+                for (int lane = 0; lane < 8 && col + lane < nx; ++lane) {
+                    __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
+                    float ml[7] = {mm[0][lane], mm[1][lane], mm[2][lane], mm[3][lane], mm[4][lane], mm[5][lane], mm[6][lane]};
+                    float rl[4] = {rr[0][lane], rr[1][lane], rr[2][lane], rr[3][lane]};
+                    if (centre_valid[lane] != 0.0f)
+                        write_fit(ml, rl, ee[lane], (int)fn[lane], (int)fp[lane], centre_h[lane] + height_offset, dt, out);
+                    else
+                        for (int p = 0; p < 5; ++p)
+                            out[p] = NAN;
+                }
+                ++j;
+            }
+        }
+    }
+}

@@ -1,0 +1,100 @@
+/* Least-squares cubic fit of one slice from its moments (relief-math.md section 3).
+ *
+ * Samples sit at t_k = k * dt with integer k; missing samples are allowed. The
+ * moments are accumulated in units of k and solved in the normalised variable
+ * x = k / kn, kn the furthest sample present (the half-support when the slice is
+ * complete), so the 4x4 normal equations stay well conditioned in float32.
+ */
+#ifndef RELIEF_FIT_H
+#define RELIEF_FIT_H
+
+/* Power sums S_p(n) = sum_{k=1..n} k^p for p = 0..6 (Faulhaber). */
+inline void power_sums(float n, float s[7])
+{
+    float n1 = n + 1.0f, n2 = 2.0f * n + 1.0f, nn = n * n1;
+    s[0] = n;
+    s[1] = 0.5f * nn;
+    s[2] = nn * n2 / 6.0f;
+    s[3] = s[1] * s[1];
+    s[4] = nn * n2 * (3.0f * nn - 1.0f) / 30.0f;
+    s[5] = nn * nn * (2.0f * nn - 1.0f) / 12.0f;
+    s[6] = nn * n2 * (3.0f * nn * nn - 3.0f * nn + 1.0f) / 42.0f;
+}
+
+/* Moments sum_k k^p over the contiguous samples k = -a..b (k = 0 included). */
+inline void contiguous_moments(int a, int b, float m[7])
+{
+    float sa[7], sb[7];
+    power_sums((float)a, sa);
+    power_sums((float)b, sb);
+    for (int p = 0; p < 7; ++p)
+        m[p] = sb[p] + ((p & 1) ? -sa[p] : sa[p]);
+    m[0] += 1.0f;
+}
+
+/* Solve A c = r, A[i][j] = m[i + j], by Cholesky; returns 0 when (nearly) singular. */
+inline int solve_normal4(const float m[7], const float r[4], float c[4])
+{
+    float L[4][4];
+    for (int i = 0; i < 4; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            float s = m[i + j];
+            for (int k = 0; k < j; ++k)
+                s -= L[i][k] * L[j][k];
+            if (i == j) {
+                if (!(s > 1e-6f * m[2 * i]))
+                    return 0;
+                L[i][i] = sqrt(s);
+            } else {
+                L[i][j] = s / L[j][j];
+            }
+        }
+    }
+    float y[4];
+    for (int i = 0; i < 4; ++i) {
+        float s = r[i];
+        for (int k = 0; k < i; ++k)
+            s -= L[i][k] * y[k];
+        y[i] = s / L[i][i];
+    }
+    for (int i = 3; i >= 0; --i) {
+        float s = y[i];
+        for (int k = i + 1; k < 4; ++k)
+            s -= L[k][i] * c[k];
+        c[i] = s / L[i][i];
+    }
+    return 1;
+}
+
+/* Fit from k-unit moments m[7], r[4] (heights relative to h0), eta sum and the
+ * furthest samples a (t < 0 side) and b (t > 0 side); writes u0..u3, eta.
+ * Invalid fits (fewer than 4 samples, one side empty, singular) are five NaN. */
+inline void write_fit(const float mk[7], const float rk[4], float eta_sum, int a, int b,
+                      float h0, float dt, __global float *out)
+{
+    int n = (int)(mk[0] + 0.5f);
+    float c[4];
+    if (a >= 1 && b >= 1 && n >= 4) {
+        float kn = (float)max(a, b), inv = 1.0f / kn;
+        float m[7], r[4], scale = 1.0f;
+        for (int p = 0; p < 7; ++p) {
+            m[p] = mk[p] * scale;
+            if (p < 4)
+                r[p] = rk[p] * scale;
+            scale *= inv;
+        }
+        if (solve_normal4(m, r, c)) {
+            float len = 1.0f / (kn * dt), f = 1.0f;
+            for (int p = 0; p < 4; ++p) {
+                out[p] = c[p] * f + (p == 0 ? h0 : 0.0f);
+                f *= len;
+            }
+            out[4] = eta_sum / mk[0];
+            return;
+        }
+    }
+    for (int p = 0; p < 5; ++p)
+        out[p] = NAN;
+}
+
+#endif

@@ -1,0 +1,175 @@
+"""Turn a user's dataset into the arrays the analysis needs, checking the input contract.
+
+Two kinds of relief dataset are accepted (see the README): a triangle mesh
+(``pv.PolyData``, the base surface) carrying ``relief_height``, and a flat
+height field (``pv.ImageData`` of dimensions ``(nx, ny, 1)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyvista as pv
+
+from pvrelief._validate import check_point_array
+
+
+@dataclass
+class ReliefMesh:
+    """A triangulated base surface with per-vertex relief (float64 arrays)."""
+
+    surface: pv.PolyData  # triangulated copy of the input, consistently oriented
+    points: np.ndarray  # (n, 3) base positions b
+    triangles: np.ndarray  # (m, 3) int vertex indices, consistently oriented
+    height: np.ndarray  # (n,)
+    base_normal: np.ndarray  # (n, 3) unit
+    detail_normal: np.ndarray  # (n, 3) unit
+    valid: np.ndarray  # (n,) bool
+
+    @property
+    def mean_edge_length(self) -> float:
+        t = self.triangles
+        p = self.points
+        lengths = [np.linalg.norm(p[t[:, a]] - p[t[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))]
+        return float(np.mean(lengths))
+
+
+@dataclass
+class ReliefGrid:
+    """A height field on a regular grid; arrays are (ny, nx), row 0 at the smallest y."""
+
+    height: np.ndarray  # (ny, nx)
+    valid: np.ndarray  # (ny, nx) bool
+    dx: float
+    dy: float
+
+    @property
+    def shape(self):
+        return self.height.shape
+
+
+def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals of a consistently oriented triangle mesh."""
+    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
+    face = np.cross(p1 - p0, p2 - p0)  # length = 2 * area: area weighting for free
+    normals = np.zeros_like(points)
+    for k in range(3):
+        np.add.at(normals, triangles[:, k], face)
+    return _normalize_or(normals, fallback=np.array([0.0, 0.0, 1.0]))
+
+
+def _normalize_or(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
+    ok = norms[:, 0] > 1e-300
+    out = np.empty_like(vectors)
+    out[ok] = vectors[ok] / norms[ok]
+    out[~ok] = fallback
+    return out
+
+
+def tangent_frame(normals: np.ndarray) -> np.ndarray:
+    """Unit tangents ``e1`` orthogonal to ``normals``: the world axis least aligned with n, projected."""
+    axis = np.argmin(np.abs(normals), axis=1)
+    a = np.zeros_like(normals)
+    a[np.arange(len(normals)), axis] = 1.0
+    e1 = a - np.sum(a * normals, axis=1, keepdims=True) * normals
+    return e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+
+
+def _oriented_triangles(surface: pv.PolyData) -> np.ndarray:
+    """Triangles reordered so that neighbouring faces agree, normals pointing outward when closed."""
+    oriented = surface.compute_normals(
+        cell_normals=False,
+        point_normals=True,
+        split_vertices=False,
+        consistent_normals=True,
+        auto_orient_normals=True,
+        progress_bar=False,
+    )
+    return oriented.regular_faces.astype(np.int64)
+
+
+def _get_valid(dataset, n_points: int) -> np.ndarray:
+    if "relief_valid" not in dataset.point_data:
+        return np.ones(n_points, dtype=bool)
+    return check_point_array(dataset.point_data["relief_valid"], "relief_valid", n_points) != 0
+
+
+def prepare(dataset) -> ReliefMesh | ReliefGrid:
+    """Check ``dataset`` against the input contract and extract its relief."""
+    if isinstance(dataset, pv.ImageData):
+        return _prepare_grid(dataset)
+    if isinstance(dataset, pv.PolyData):
+        return _prepare_mesh(dataset)
+    if isinstance(dataset, pv.DataSet):
+        raise TypeError(
+            f"dataset must be a pyvista.PolyData surface or a 2D pyvista.ImageData height field, "
+            f"got {type(dataset).__name__} (use dataset.extract_surface() for a volume's boundary)"
+        )
+    raise TypeError(f"dataset must be a pyvista.PolyData or pyvista.ImageData, got {type(dataset).__name__}")
+
+
+def _require_height(dataset, n_points: int) -> np.ndarray:
+    if "relief_height" not in dataset.point_data:
+        raise ValueError(
+            "dataset has no point array 'relief_height'; build one with pvrelief.height_field() "
+            "or pvrelief.decompose()"
+        )
+    return check_point_array(dataset.point_data["relief_height"], "relief_height", n_points)
+
+
+def _prepare_grid(grid: pv.ImageData) -> ReliefGrid:
+    nx, ny, nz = grid.dimensions
+    if nz != 1 or nx < 2 or ny < 2:
+        raise ValueError(f"dataset: an ImageData height field must have dimensions (nx, ny, 1), got {grid.dimensions}")
+    height = _require_height(grid, grid.n_points).reshape(ny, nx)
+    valid = _get_valid(grid, grid.n_points).reshape(ny, nx)
+    dx, dy, _ = grid.spacing
+    if dx <= 0 or dy <= 0:
+        raise ValueError(f"dataset: grid spacing must be positive, got {grid.spacing}")
+    return ReliefGrid(height=height, valid=valid, dx=float(dx), dy=float(dy))
+
+
+def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
+    if mesh.n_points == 0 or mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips() == 0:
+        raise ValueError("dataset must be a surface with polygonal faces; it has none (points or lines only?)")
+    height = _require_height(mesh, mesh.n_points)
+    points = np.asarray(mesh.points, dtype=np.float64)
+    if not np.all(np.isfinite(points)):
+        raise ValueError("dataset points contain NaN or infinite coordinates")
+    surface = mesh.copy(deep=True)  # never touch the caller's mesh
+    surface.clear_data()
+    if surface.n_lines or surface.n_verts or not surface.is_all_triangles:
+        triangulated = surface.triangulate()
+        surface = pv.PolyData(triangulated.points, faces=triangulated.faces)  # drop lines and vertices
+    triangles = _oriented_triangles(surface)
+    if "relief_base_normal" in mesh.point_data:
+        base_normal = check_point_array(mesh.point_data["relief_base_normal"], "relief_base_normal", mesh.n_points, 3)
+        base_normal = _unit(base_normal, "relief_base_normal")
+    else:
+        base_normal = vertex_normals(points, triangles)
+    if "relief_detail_normal" in mesh.point_data:
+        detail = check_point_array(mesh.point_data["relief_detail_normal"], "relief_detail_normal", mesh.n_points, 3)
+        detail_normal = _unit(detail, "relief_detail_normal")
+    else:
+        detail_normal = vertex_normals(points + height[:, None] * base_normal, triangles)
+        # keep the detailed normals on the side of the base normals
+        if np.sum(np.einsum("ij,ij->i", detail_normal, base_normal)) < 0:
+            detail_normal = -detail_normal
+    return ReliefMesh(
+        surface=surface,
+        points=points,
+        triangles=triangles,
+        height=height,
+        base_normal=base_normal,
+        detail_normal=detail_normal,
+        valid=_get_valid(mesh, mesh.n_points),
+    )
+
+
+def _unit(vectors: np.ndarray, name: str) -> np.ndarray:
+    norms = np.linalg.norm(vectors, axis=1)
+    if np.any(norms < 1e-12):
+        raise ValueError(f"point array {name!r} contains zero-length vectors")
+    return vectors / norms[:, None]
