@@ -28,7 +28,7 @@ SCALE_SETS = [(35,), (75,), (35, 55, 75)]
 def load_mesh(path):
     mesh = pv.read(path).triangulate().clean()
     if "relief_height" not in mesh.point_data:
-        if hasattr(pvrelief, "decompose"):
+        if callable(getattr(pvrelief, "decompose", None)):
             mesh = pvrelief.decompose(mesh)
         else:
             mesh.point_data["relief_height"] = np.zeros(mesh.n_points)

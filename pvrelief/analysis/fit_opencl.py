@@ -12,6 +12,9 @@ from pvrelief.analysis.topology import build_topology
 # Work items per launch: small enough for the progress bar to move and Ctrl-C to land
 # within a fraction of a second, large enough to keep both cores busy.
 _CHUNK_ITEMS = 1 << 17
+# Small work-groups for the divergent walks: PoCL's work-group vectoriser gains nothing on
+# them, and eight walks of one vertex side by side share the triangles they load.
+_MESH_LOCAL_SIZE = 8
 
 
 def max_walk_steps(kmax: int) -> int:
@@ -48,7 +51,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
         ocl.to_device(pad_int4(topo.triangles)),
         ocl.to_device(pad_int4(topo.neighbours)),
         ocl.to_device(topo.ring_start),
-        ocl.to_device(topo.ring_triangles if len(topo.ring_triangles) else np.zeros(1, np.int32)),
+        ocl.to_device(topo.ring_triangles),
     ]
     n_fit = n * directions * len(scales) * 5
     out = ocl.empty_device(4 * n_fit)
@@ -60,6 +63,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
             n * directions,
             lambda start, count: (*buffers, np.int32(start // directions), np.int32(n), np.float32(dt), out),
             chunk=vertices_per_chunk * directions,
+            local_size=_MESH_LOCAL_SIZE,
             progress=_ScaledProgress(bar, 1 / directions),
         )
     fits = np.empty(n_fit, dtype=np.float32)

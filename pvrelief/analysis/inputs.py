@@ -29,10 +29,11 @@ class ReliefMesh:
 
     @property
     def mean_edge_length(self) -> float:
-        t = self.triangles
-        p = self.points
-        lengths = [np.linalg.norm(p[t[:, a]] - p[t[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))]
-        return float(np.mean(lengths))
+        """Mean length of the edges of non-zero length (0 when there are none)."""
+        t, p = self.triangles, self.points
+        lengths = np.concatenate([np.linalg.norm(p[t[:, a]] - p[t[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))])
+        lengths = lengths[lengths > 0]
+        return float(lengths.mean()) if len(lengths) else 0.0
 
 
 @dataclass
@@ -78,16 +79,32 @@ def tangent_frame(normals: np.ndarray) -> np.ndarray:
 
 
 def _oriented_triangles(surface: pv.PolyData) -> np.ndarray:
-    """Triangles reordered so that neighbouring faces agree, normals pointing outward when closed."""
+    """Triangles reordered so that neighbouring faces agree.
+
+    A closed surface is oriented outward; an open one keeps the orientation most of
+    its faces had (VTK's automatic orientation is only defined for closed surfaces).
+    """
+    closed = surface.n_open_edges == 0
     oriented = surface.compute_normals(
         cell_normals=False,
         point_normals=True,
         split_vertices=False,
         consistent_normals=True,
-        auto_orient_normals=True,
+        auto_orient_normals=closed,
         progress_bar=False,
     )
-    return oriented.regular_faces.astype(np.int64)
+    triangles = oriented.regular_faces.astype(np.int64)
+    if not closed:
+        before = _face_normals(np.asarray(surface.points), surface.regular_faces)
+        after = _face_normals(np.asarray(oriented.points), triangles)
+        if np.sum(before * after) < 0:
+            triangles = triangles[:, ::-1].copy()
+    return triangles
+
+
+def _face_normals(points, triangles):
+    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
+    return np.cross(p1 - p0, p2 - p0)
 
 
 def _get_valid(dataset, n_points: int) -> np.ndarray:

@@ -89,8 +89,11 @@ def build_program(filename: str, options: tuple[str, ...] = ()):
 def to_device(array: np.ndarray, *, writable: bool = False):
     """Copy a contiguous array to a new device buffer."""
     context = _context_and_queue()[0]
+    array = np.ascontiguousarray(array)
+    if array.nbytes == 0:  # OpenCL has no empty buffers; kernels never read this one
+        return empty_device(4)
     flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
-    return cl.Buffer(context, flags, hostbuf=np.ascontiguousarray(array))
+    return cl.Buffer(context, flags, hostbuf=array)
 
 
 def empty_device(nbytes: int):
@@ -99,7 +102,7 @@ def empty_device(nbytes: int):
     return cl.Buffer(context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 4))
 
 
-def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, progress=None):
+def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, local_size=None, progress=None):
     """Run ``kernel`` over ``n_items`` work items in chunks of ``chunk``.
 
     ``args_for_chunk(start, count)`` returns the kernel arguments of one chunk.
@@ -107,9 +110,12 @@ def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, progress
     land between chunks instead of after the whole job.
     """
     queue = get_queue()
+    if local_size:
+        chunk = max(local_size, chunk // local_size * local_size)
     for start in range(0, n_items, chunk):
         count = min(chunk, n_items - start)
-        event = kernel(queue, (count,), None, *args_for_chunk(start, count))
+        global_size = -(-count // local_size) * local_size if local_size else count
+        event = kernel(queue, (global_size,), (local_size,) if local_size else None, *args_for_chunk(start, count))
         event.wait()
         if progress is not None:
             progress.update(count)

@@ -158,6 +158,8 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     acc[:, :, 4] = np.abs(nq0)[:, None]
     reach = np.zeros((n_walks, 2), dtype=np.int64)
     tri_v = topo.triangles.astype(np.int64)
+    if not len(tri_v):  # every triangle degenerate: no walk can start
+        tri_v = np.zeros((1, 3), dtype=np.int64)
     with progress(progress_bar, 2 * max_walk_steps(kmax), "relief analysis (NumPy)") as bar:
         for side, sign in ((0, 1.0), (1, -1.0)):
             R = np.zeros((n_walks, 5))
