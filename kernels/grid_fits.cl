@@ -41,7 +41,7 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
     int col = col0 + 8 * get_global_id(0);
     int row = row0 + get_global_id(1);
     int base = (row + pad_y) * pitch + col + pad_x;
-    float8 h0 = vload8(0, height + base);
+    float8 h0 = LOAD8(height + base);
     int t = 0;
     for (int dir = 0; dir < NDIR; ++dir) {
         __global const float *a = absnq + (size_t)dir * grid_size;
@@ -51,24 +51,24 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
             for (; t < end; ++t) {
                 const int off = base + tap_offset[t];
                 const float4 w = tap_weight[t];
-                float8 hv = vload8(0, height + off) - h0;
-                r0 = fma((float8)w.x, hv, r0);
-                r1 = fma((float8)w.y, hv, r1);
-                r2 = fma((float8)w.z, hv, r2);
-                r3 = fma((float8)w.w, hv, r3);
-                e = fma((float8)w.x, vload8(0, a + off), e);
+                float8 hv = LOAD8(height + off) - h0;
+                r0 += w.x * hv;
+                r1 += w.y * hv;
+                r2 += w.z * hv;
+                r3 += w.w * hv;
+                e += w.x * LOAD8(a + off);
             }
             __global const float *g = gain + 8 * j;
-            float u[5][8];
-            vstore8(g[0] * r0 + g[1] * r2 + h0 + height_offset, 0, u[0]);
-            vstore8(g[4] * r1 + g[5] * r3, 0, u[1]);
-            vstore8(g[2] * r0 + g[3] * r2, 0, u[2]);
-            vstore8(g[6] * r1 + g[7] * r3, 0, u[3]);
-            vstore8(e * (1.0f / (float)(2 * scale_k[j] + 1)), 0, u[4]);
+            lanes8 u[5];
+            u[0].v = g[0] * r0 + g[1] * r2 + h0 + height_offset;
+            u[1].v = g[4] * r1 + g[5] * r3;
+            u[2].v = g[2] * r0 + g[3] * r2;
+            u[3].v = g[6] * r1 + g[7] * r3;
+            u[4].v = e * (1.0f / (float)(2 * scale_k[j] + 1));
             for (int lane = 0; lane < 8 && col + lane < col1; ++lane) {
                 __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
                 for (int p = 0; p < 5; ++p)
-                    out[p] = u[p][lane];
+                    out[p] = u[p].s[lane];
             }
         }
     }
@@ -94,10 +94,10 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
     int per_row = (nx + 7) / 8;
     int row = blocks[item] / per_row, col = 8 * (blocks[item] % per_row);
     int base = (row + pad_y) * pitch + col + pad_x;
-    float8 h0 = vload8(0, height + base);
-    float centre_valid[8], centre_h[8];
-    vstore8(vload8(0, valid + base), 0, centre_valid);
-    vstore8(h0, 0, centre_h);
+    lanes8 centre_h, centre_valid;
+    float8 h0 = LOAD8(height + base);
+    centre_h.v = h0;
+    centre_valid.v = LOAD8(valid + base);
     for (int dir = 0; dir < NDIR; ++dir) {
         __global const float *a = absnq + (size_t)dir * grid_size + base;
         __global const float *hb = height + base, *vb = valid + base;
@@ -117,39 +117,44 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                 for (int tap = 0; tap < 4; ++tap) {
                     if (wt[tap] == 0.0f)
                         continue;
-                    present *= vload8(0, vb + off[tap]);
-                    hk = fma((float8)wt[tap], vload8(0, hb + off[tap]), hk);
-                    ak = fma((float8)wt[tap], vload8(0, a + off[tap]), ak);
+                    present *= LOAD8(vb + off[tap]);
+                    hk += wt[tap] * LOAD8(hb + off[tap]);
+                    ak += wt[tap] * LOAD8(a + off[tap]);
                 }
                 float k1 = (float)k, k2 = k1 * k1, k3 = k2 * k1;
                 hk = (hk - h0) * present;
                 m0 += present;
-                m1 = fma(present, k1, m1);
-                m2 = fma(present, k2, m2);
-                m3 = fma(present, k3, m3);
-                m4 = fma(present, k2 * k2, m4);
-                m5 = fma(present, k3 * k2, m5);
-                m6 = fma(present, k3 * k3, m6);
+                m1 += present * k1;
+                m2 += present * k2;
+                m3 += present * k3;
+                m4 += present * (k2 * k2);
+                m5 += present * (k3 * k2);
+                m6 += present * (k3 * k3);
                 r0 += hk;
-                r1 = fma(hk, k1, r1);
-                r2 = fma(hk, k2, r2);
-                r3 = fma(hk, k3, r3);
-                e = fma(ak, present, e);
-                far_pos = fmax(far_pos, present * k1);
-                far_neg = fmax(far_neg, present * -k1);
+                r1 += hk * k1;
+                r2 += hk * k2;
+                r3 += hk * k3;
+                e += ak * present;
+                /* present is 0 or 1, and |k| grows: the last present sample is the furthest */
+                if (k > 0)
+                    far_pos = present * k1 + (1.0f - present) * far_pos;
+                else if (k < 0)
+                    far_neg = present * -k1 + (1.0f - present) * far_neg;
             }
             if (step == scale_k[j]) {
-                float mm[7][8], rr[4][8], ee[8], fp[8], fn[8];
-                vstore8(m0, 0, mm[0]); vstore8(m1, 0, mm[1]); vstore8(m2, 0, mm[2]); vstore8(m3, 0, mm[3]);
-                vstore8(m4, 0, mm[4]); vstore8(m5, 0, mm[5]); vstore8(m6, 0, mm[6]);
-                vstore8(r0, 0, rr[0]); vstore8(r1, 0, rr[1]); vstore8(r2, 0, rr[2]); vstore8(r3, 0, rr[3]);
-                vstore8(e, 0, ee); vstore8(far_pos, 0, fp); vstore8(far_neg, 0, fn);
+                lanes8 mm[7], rr[4], ee, fp, fn;
+                mm[0].v = m0; mm[1].v = m1; mm[2].v = m2; mm[3].v = m3; mm[4].v = m4; mm[5].v = m5; mm[6].v = m6;
+                rr[0].v = r0; rr[1].v = r1; rr[2].v = r2; rr[3].v = r3;
+                ee.v = e; fp.v = far_pos; fn.v = far_neg;
                 for (int lane = 0; lane < 8 && col + lane < nx; ++lane) {
                     __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
-                    float ml[7] = {mm[0][lane], mm[1][lane], mm[2][lane], mm[3][lane], mm[4][lane], mm[5][lane], mm[6][lane]};
-                    float rl[4] = {rr[0][lane], rr[1][lane], rr[2][lane], rr[3][lane]};
-                    if (centre_valid[lane] != 0.0f)
-                        write_fit(ml, rl, ee[lane], (int)fn[lane], (int)fp[lane], centre_h[lane] + height_offset, dt, out);
+                    float ml[7], rl[4];
+                    for (int i = 0; i < 7; ++i)
+                        ml[i] = mm[i].s[lane];
+                    for (int i = 0; i < 4; ++i)
+                        rl[i] = rr[i].s[lane];
+                    if (centre_valid.s[lane] != 0.0f)
+                        write_fit(ml, rl, ee.s[lane], (int)fn.s[lane], (int)fp.s[lane], centre_h.s[lane] + height_offset, dt, out);
                     else
                         for (int p = 0; p < 5; ++p)
                             out[p] = NAN;

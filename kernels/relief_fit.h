@@ -8,8 +8,10 @@
 #ifndef RELIEF_FIT_H
 #define RELIEF_FIT_H
 
+#include "relief_math.h"
+
 /* Power sums S_p(n) = sum_{k=1..n} k^p for p = 0..6 (Faulhaber). */
-inline void power_sums(float n, float s[7])
+INLINE void power_sums(float n, float s[7])
 {
     float n1 = n + 1.0f, n2 = 2.0f * n + 1.0f, nn = n * n1;
     s[0] = n;
@@ -22,7 +24,7 @@ inline void power_sums(float n, float s[7])
 }
 
 /* Moments sum_k k^p over the contiguous samples k = -a..b (k = 0 included). */
-inline void contiguous_moments(int a, int b, float m[7])
+INLINE void contiguous_moments(int a, int b, float m[7])
 {
     float sa[7], sb[7];
     power_sums((float)a, sa);
@@ -33,7 +35,7 @@ inline void contiguous_moments(int a, int b, float m[7])
 }
 
 /* Solve A c = r, A[i][j] = m[i + j], by Cholesky; returns 0 when (nearly) singular. */
-inline int solve_normal4(const float m[7], const float r[4], float c[4])
+INLINE int solve_normal4(const float m[7], const float r[4], float c[4])
 {
     float L[4][4];
     for (int i = 0; i < 4; ++i) {
@@ -44,7 +46,7 @@ inline int solve_normal4(const float m[7], const float r[4], float c[4])
             if (i == j) {
                 if (!(s > 1e-6f * m[2 * i]))
                     return 0;
-                L[i][i] = sqrt(s);
+                L[i][i] = sqrt1(s);
             } else {
                 L[i][j] = s / L[j][j];
             }
@@ -69,13 +71,13 @@ inline int solve_normal4(const float m[7], const float r[4], float c[4])
 /* Fit from k-unit moments m[7], r[4] (heights relative to h0), eta sum and the
  * furthest samples a (t < 0 side) and b (t > 0 side); writes u0..u3, eta.
  * Invalid fits (fewer than 4 samples, one side empty, singular) are five NaN. */
-inline void write_fit(const float mk[7], const float rk[4], float eta_sum, int a, int b,
+INLINE void write_fit(const float mk[7], const float rk[4], float eta_sum, int a, int b,
                       float h0, float dt, __global float *out)
 {
     int n = (int)(mk[0] + 0.5f);
     float c[4];
     if (a >= 1 && b >= 1 && n >= 4) {
-        float kn = (float)max(a, b), inv = 1.0f / kn;
+        float kn = (float)max1(a, b), inv = 1.0f / kn;
         float m[7], r[4], scale = 1.0f;
         for (int p = 0; p < 7; ++p) {
             m[p] = mk[p] * scale;

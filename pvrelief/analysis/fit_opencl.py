@@ -48,8 +48,8 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
         ocl.to_device(vdata),
         ocl.to_device(pad4(mesh.base_normal)),
         ocl.to_device(pad4(frame)),
-        ocl.to_device(pad_int4(topo.triangles)),
-        ocl.to_device(pad_int4(topo.neighbours)),
+        ocl.to_device(pad_int4(topo.triangles).ravel()),
+        ocl.to_device(pad_int4(topo.neighbours).ravel()),
         ocl.to_device(topo.ring_start),
         ocl.to_device(topo.ring_triangles),
     ]
