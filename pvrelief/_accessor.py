@@ -21,3 +21,9 @@ class ReliefAccessor:
         from pvrelief.analysis import analyze
 
         return analyze(self._dataset, **kwargs)
+
+    def combine(self, **kwargs):
+        """Combine the fits into features, curvatures, visibility and normals; see :func:`pvrelief.combine`."""
+        from pvrelief.combine import combine
+
+        return combine(self._dataset, **kwargs)
