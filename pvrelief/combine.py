@@ -265,6 +265,11 @@ class _NumpyPrepared:
 # --------------------------------------------------------------------------- OpenCL
 
 
+def _padded(n, multiple=64):
+    # a global size with many divisors lets the runtime pick a good work-group size
+    return -(-n // multiple) * multiple
+
+
 class _OpenCLPrepared:
     """The prepared slots resident on the device, and a reusable output buffer."""
 
@@ -288,7 +293,8 @@ class _OpenCLPrepared:
         frame = opencl.to_device(np.ascontiguousarray(data.frame, dtype=np.float32))
         base = opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
         half = opencl.to_device(data.half_support.astype(np.float32))
-        self.program.relief_prepare(self.queue, (n,), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
+        prepare = cl.Kernel(self.program, "relief_prepare")
+        prepare(self.queue, (_padded(n),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
@@ -305,7 +311,7 @@ class _OpenCLPrepared:
             self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
                                   np.float32(params.beta), np.float32(low), np.float32(high),
                                   np.int32(params.feature_filter is not None))
-            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (n,), None)
+            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(n),), None)
             cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
         sections = np.split(host, np.cumsum([3 * n, 3 * n] + [n] * 7))
         shapes = [(n, 3), (n, 3)] + [(n,)] * 7 + [(n, S)]
