@@ -84,6 +84,8 @@ def _point_array(dataset, name, components):
 def _read_analysis(analysis) -> _Analysis:
     if not isinstance(analysis, pv.DataSet):
         raise TypeError(f"analysis must be a pyvista.DataSet returned by pvrelief.analyze(), got {type(analysis)}")
+    if "relief_fits" not in analysis.point_data:
+        raise ValueError("analysis has no point array 'relief_fits': pass the result of pvrelief.analyze()")
     scales = _field_value(analysis, "relief_scales")
     directions = _field_value(analysis, "relief_directions")
     spacing = _field_value(analysis, "relief_spacing")
