@@ -39,7 +39,7 @@ OUTPUT_ARRAYS = (
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
-_CACHE_SIZE = 4
+_CACHE_SIZE = 3  # analyses kept prepared (each holds its arrays and device buffers)
 _CHUNK = 8192  # points per NumPy preparation chunk (bounds its temporaries)
 
 

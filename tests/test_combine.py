@@ -246,6 +246,44 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     assert np.all(magnitude[0] > 0) and np.all(magnitude[1] < magnitude[0]) and np.all(magnitude[2] < magnitude[1])
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_combination_follows_eqs_5_to_7(backend, random_analysis):
+    """Each quantity averaged over directions and scales with its own weight (section 5)."""
+    alpha = np.array([1.0, 0.5, 2.0])
+    gamma = 1.5
+    result = pvrelief.combine(random_analysis, scale_weights=alpha, gamma=gamma, backend=backend)
+    n = random_analysis.n_points
+    fits = np.asarray(random_analysis["relief_fits"], np.float64).reshape(n, 8, 3, 5)
+    f = F.cubic_features(fits, np.array([4, 6, 8]) * 0.05)
+
+    def eq6(values, weight, fallback):
+        weight = weight * alpha
+        total = weight.sum((1, 2))
+        if values.ndim == 4:
+            combined = (weight[..., None] * values).sum((1, 2)) / np.where(total > 0, total, 1)[:, None]
+            return np.where((total > 0)[:, None], combined, fallback)
+        return np.where(total > 0, (weight * values).sum((1, 2)) / np.where(total > 0, total, 1), fallback)
+
+    any_fit = f.w_free.sum((1, 2)) > 0
+    alpha_bar = np.where(any_fit, alpha.mean(), 0.0)
+    expected = {
+        "relief_membership": eq6(f.membership, f.w_membership, [0.0, 1.0, 0.0]),
+        "relief_mean_curvature": eq6(f.kappa0, f.w_free, 0.0),
+        "relief_feature_curvature": eq6(f.kappa_feature, f.w_feature, 0.0),
+        "relief_curvature": alpha_bar * eq6(f.radiance_curvature(gamma), f.w_feature, 0.0),
+        "relief_height_fit": eq6(np.nan_to_num(fits[..., 0]), f.w_free, 0.0),
+        "relief_inflection_distance": eq6(1 - f.d_inflection, f.w_inflection, 0.0),
+        "relief_visibility": np.clip(1 + alpha_bar * (eq6(f.visibility, f.w_free, 1.0) - 1), 0, 1),
+        "relief_alpha": alpha_bar,
+    }
+    for name, values in expected.items():
+        scale = max(1.0, float(np.abs(values).max()))
+        np.testing.assert_allclose(result[name] / scale, values / scale, atol=2e-5, err_msg=name)
+    share = alpha * (f.w_membership).sum(1)
+    total = share.sum(1, keepdims=True)
+    np.testing.assert_allclose(result["relief_scale_weight"], share / np.where(total > 0, total, 1), atol=2e-5)
+
+
 def test_scale_weights_scale_alpha_and_exaggerate_shading(random_analysis):
     one = pvrelief.combine(random_analysis, backend="numpy")
     two = pvrelief.combine(random_analysis, scale_weights=(2, 2, 2), backend="numpy")
