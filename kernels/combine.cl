@@ -7,9 +7,10 @@
  *                    the radiance-scaling exponent gamma and the normal slerp with beta.
  * Build options: -DRELIEF_D=<directions> -DRELIEF_S=<scales>.
  *
- * The prepared buffer holds one record of N_SLOTS floats per point (point-major: PoCL runs
- * work items one after the other, so each reads one contiguous record). Per scale j, from
- * j * PER_SCALE:
+ * The prepared buffer is blocked: points are grouped by RELIEF_LANES, and a block holds its
+ * N_SLOTS slots one after the other, each as RELIEF_LANES consecutive floats (one per point),
+ * so relief_combine reads a block contiguously, one float8 per slot. Slots, per scale j,
+ * from j * PER_SCALE:
  *   0 W_free   1 W_membership   2 W_feature   3 W_inflection   (sums over i of the weights)
  *   4-6 sum w_membership * (m_cvx, m_inf, m_ccv)
  *   7 sum w_free kappa(0)   8 sum w_feature kappa(t_o)   9 sum w_free h(0)
@@ -26,7 +27,9 @@
 #define BASE_NORMAL (PER_SCALE * RELIEF_S)
 #define N_SLOTS (BASE_NORMAL + 3)
 
-#define SLOT(k) prep[(size_t)p * N_SLOTS + (k)]
+/* slot k of point p (prepare), and of the block b of RELIEF_LANES points (combine) */
+#define SLOT(k) prep[((size_t)(p / RELIEF_LANES) * N_SLOTS + (k)) * RELIEF_LANES + p % RELIEF_LANES]
+#define VSLOT(k) (*(__global const relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
 
 __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) */
                              __global const float *frame,       /* (n, 3) e1 */
@@ -35,8 +38,12 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
                              __global float *prep, const int n)
 {
     const int p = get_global_id(0);
-    if (p >= n)
+    if (p >= n) { /* the padding lanes of the last block: weights 0, finite */
+        if (p < (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES)
+            for (int k = 0; k < N_SLOTS; ++k)
+                SLOT(k) = k == BASE_NORMAL + 2 ? 1.0f : 0.0f;
         return;
+    }
     const float3 nb = normalize(vload3(p, base_normal));
     const float3 e1 = vload3(p, frame);
     const float3 e2 = cross(nb, e1);
@@ -106,105 +113,128 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
 }
 
 /* Cubic smoothstep psi between low and high (a step at high when low == high). */
-static inline float relief_smoothstep(float low, float high, float x)
+static inline relief_vec relief_smoothstep(float low, float high, relief_vec x)
 {
     if (high <= low)
-        return x >= high ? 1.0f : 0.0f;
-    const float s = relief_clamp01((x - low) / (high - low));
+        return x >= high ? (relief_vec)(1.0f) : (relief_vec)(0.0f);
+    const relief_vec s = relief_clamp01((x - low) / (high - low));
     return s * s * (3.0f - 2.0f * s);
 }
 
-/* Output layout (floats): membership (n, 3), normal (n, 3), then (n,) each of
- * curvature C_alpha, mean curvature, feature curvature, visibility V_alpha,
- * height fit, inflection distance, alpha_bar, then scale weights (n, S).
- * Only plain arithmetic here (see relief_features.h), so that PoCL vectorises it. */
+/* Write the lanes of v that are points (p < n) to out[p * stride + offset]. */
+static inline void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride, int offset)
+{
+    __attribute__((aligned(32))) float lanes[RELIEF_LANES];
+    *(relief_vec *)lanes = v;
+    for (int l = 0; l < RELIEF_LANES; ++l)
+        if (first + l < n)
+            out[(size_t)(first + l) * stride + offset] = lanes[l];
+}
+
+/* One work item combines a block of RELIEF_LANES points.
+ * Output layout (floats), with n_pad = n rounded up to RELIEF_LANES: (n_pad,) each of
+ * curvature C_alpha, mean curvature, feature curvature, visibility V_alpha, height fit,
+ * inflection distance, alpha_bar; then membership (n, 3), normal (n, 3), scale weights (n, S). */
 __kernel void relief_combine(__global const float *prep, __global float *out, const int n,
                              __constant float *scale_weights, /* (S,) the user's alpha_j */
                              const float gamma, const float beta, const float low, const float high,
                              const int use_filter)
 {
-    const int p = get_global_id(0);
-    if (p >= n)
+    const int b = get_global_id(0);
+    const int n_pad = (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES;
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
         return;
-    float alpha[RELIEF_S];
-    float w_free = 0.0f, w_membership = 0.0f, w_feature = 0.0f, w_inflection = 0.0f, alpha_sum = 0.0f;
-    float m_cvx = 0.0f, m_inf = 0.0f, m_ccv = 0.0f, kappa0 = 0.0f, kappa_o = 0.0f, height = 0.0f;
-    float inflection = 0.0f, visibility = 0.0f, radiance = 0.0f;
-    float nx = 0.0f, ny = 0.0f, nz = 0.0f;
+    const relief_vec zero = 0.0f;
+    relief_vec alpha[RELIEF_S];
+    relief_vec w_free = zero, w_membership = zero, w_feature = zero, w_inflection = zero, alpha_sum = zero;
+    relief_vec m_cvx = zero, m_inf = zero, m_ccv = zero, kappa0 = zero, kappa_o = zero, height = zero;
+    relief_vec inflection = zero, visibility = zero, radiance = zero, nx = zero, ny = zero, nz = zero;
     for (int j = 0; j < RELIEF_S; ++j) {
         const int s = j * PER_SCALE;
-        float a = scale_weights[j];
+        relief_vec a = scale_weights[j];
         if (use_filter)
-            a *= relief_smoothstep(low, high, SLOT(s + 15));
+            a *= relief_smoothstep(low, high, VSLOT(s + 15));
         alpha[j] = a;
         alpha_sum += a;
-        w_free += a * SLOT(s);
-        w_membership += a * SLOT(s + 1);
-        w_feature += a * SLOT(s + 2);
-        w_inflection += a * SLOT(s + 3);
-        m_cvx += a * SLOT(s + 4);
-        m_inf += a * SLOT(s + 5);
-        m_ccv += a * SLOT(s + 6);
-        kappa0 += a * SLOT(s + 7);
-        kappa_o += a * SLOT(s + 8);
-        height += a * SLOT(s + 9);
-        inflection += a * SLOT(s + 10);
-        visibility += a * SLOT(s + 11);
-        nx += a * SLOT(s + 12);
-        ny += a * SLOT(s + 13);
-        nz += a * SLOT(s + 14);
-        float c = 0.0f;
+        w_free += a * VSLOT(s);
+        w_membership += a * VSLOT(s + 1);
+        w_feature += a * VSLOT(s + 2);
+        w_inflection += a * VSLOT(s + 3);
+        m_cvx += a * VSLOT(s + 4);
+        m_inf += a * VSLOT(s + 5);
+        m_ccv += a * VSLOT(s + 6);
+        kappa0 += a * VSLOT(s + 7);
+        kappa_o += a * VSLOT(s + 8);
+        height += a * VSLOT(s + 9);
+        inflection += a * VSLOT(s + 10);
+        visibility += a * VSLOT(s + 11);
+        nx += a * VSLOT(s + 12);
+        ny += a * VSLOT(s + 13);
+        nz += a * VSLOT(s + 14);
+        relief_vec c = zero;
         for (int i = 0; i < RELIEF_D; ++i) {
-            const int r = j * PER_SCALE + RADIANCE + 2 * i;
-            c += SLOT(r) * relief_exp2_neg(gamma * SLOT(r + 1));
+            const int r = s + RADIANCE + 2 * i;
+            c += VSLOT(r) * relief_exp2_neg(gamma * VSLOT(r + 1));
         }
         radiance += a * c;
     }
-    const float3 nb = (float3)(SLOT(BASE_NORMAL), SLOT(BASE_NORMAL + 1), SLOT(BASE_NORMAL + 2));
-    const int any = w_free > 0.0f;
-    const float alpha_bar = any ? alpha_sum / (float)RELIEF_S : 0.0f;
+    const relief_vec bx = VSLOT(BASE_NORMAL), by = VSLOT(BASE_NORMAL + 1), bz = VSLOT(BASE_NORMAL + 2);
+    const relief_ivec any = w_free > 0.0f;
+    const relief_vec alpha_bar = any ? alpha_sum * (1.0f / RELIEF_S) : zero;
 
     /* eq. 6 with the fall-backs F_B where every weight is 0 */
-    const int any_membership = w_membership > 0.0f;
-    const float membership_norm = any_membership ? 1.0f / w_membership : 0.0f;
-    const float feature_norm = w_feature > 0.0f ? 1.0f / w_feature : 0.0f;
-    const float free_norm = any ? 1.0f / w_free : 0.0f;
-    const float v = any ? visibility * free_norm : 1.0f;
-    const float visibility_alpha = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
+    const relief_ivec any_membership = w_membership > 0.0f;
+    const relief_vec membership_norm = any_membership ? 1.0f / w_membership : zero;
+    const relief_vec feature_norm = w_feature > 0.0f ? 1.0f / w_feature : zero;
+    const relief_vec free_norm = any ? 1.0f / w_free : zero;
+    const relief_vec v = any ? visibility * free_norm : (relief_vec)(1.0f);
 
     /* N_alpha = slerp(n_B, N, beta alpha_bar): n_B turned towards N by beta alpha_bar times
      * their angle, at most a quarter turn (never past the base's tangent plane). Every local
      * normal leans to the n_B side, so dot(n_B, N) > 0. */
-    float3 fitted = (float3)(nx, ny, nz);
-    const float fitted_length = relief_sqrt(relief_dot(fitted, fitted));
-    fitted = any && fitted_length > 0.0f ? fitted * (1.0f / fitted_length) : nb;
-    const float cos_angle = relief_max(relief_dot(nb, fitted), 0.0f);
-    const float3 perp = fitted - cos_angle * nb;
-    const float sin_angle = relief_sqrt(relief_dot(perp, perp));
-    const float angle = relief_min(relief_atan2_pos(sin_angle, cos_angle) * beta * alpha_bar, M_PI_2_F);
-    const float2 sc = relief_sincos_quarter(angle);
-    float3 shading = sin_angle > 0.0f ? sc.y * nb + (sc.x / sin_angle) * perp : nb;
-    shading *= 1.0f / relief_sqrt(relief_dot(shading, shading));
+    const relief_vec length = sqrt(nx * nx + ny * ny + nz * nz);
+    const relief_ivec fitted_ok = any & (length > 0.0f);
+    const relief_vec inv_length = fitted_ok ? 1.0f / length : zero;
+    const relief_vec fx = fitted_ok ? nx * inv_length : bx;
+    const relief_vec fy = fitted_ok ? ny * inv_length : by;
+    const relief_vec fz = fitted_ok ? nz * inv_length : bz;
+    const relief_vec cos_angle = relief_vmax(bx * fx + by * fy + bz * fz, zero);
+    const relief_vec px = fx - cos_angle * bx, py = fy - cos_angle * by, pz = fz - cos_angle * bz;
+    const relief_vec sin_angle = sqrt(px * px + py * py + pz * pz);
+    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_bar), (relief_vec)(M_PI_2_F));
+    relief_vec sine, cosine;
+    relief_sincos_quarter(angle, &sine, &cosine);
+    const relief_ivec turned = sin_angle > 0.0f;
+    const relief_vec along = turned ? sine / sin_angle : zero;
+    relief_vec sx = turned ? cosine * bx + along * px : bx;
+    relief_vec sy = turned ? cosine * by + along * py : by;
+    relief_vec sz = turned ? cosine * bz + along * pz : bz;
+    const relief_vec inv = 1.0f / sqrt(sx * sx + sy * sy + sz * sz);
+    sx *= inv;
+    sy *= inv;
+    sz *= inv;
 
-    __global float *o = out + (size_t)3 * p;
-    o[0] = any_membership ? m_cvx * membership_norm : 0.0f;
-    o[1] = any_membership ? m_inf * membership_norm : 1.0f;
-    o[2] = any_membership ? m_ccv * membership_norm : 0.0f;
-    o = out + (size_t)3 * n + (size_t)3 * p;
-    o[0] = shading.x;
-    o[1] = shading.y;
-    o[2] = shading.z;
-    __global float *scalars = out + (size_t)6 * n + p;
+    __global relief_vec *scalars = (__global relief_vec *)(out + first);
+    const int section = n_pad / RELIEF_LANES; /* in vectors */
     scalars[0] = alpha_bar * radiance * feature_norm;
-    scalars[n] = kappa0 * free_norm;
-    scalars[(size_t)2 * n] = kappa_o * feature_norm;
-    scalars[(size_t)3 * n] = visibility_alpha;
-    scalars[(size_t)4 * n] = height * free_norm;
-    scalars[(size_t)5 * n] = w_inflection > 0.0f ? inflection / w_inflection : 0.0f;
-    scalars[(size_t)6 * n] = alpha_bar;
-    __global float *weights = out + (size_t)13 * n + (size_t)p * RELIEF_S;
+    scalars[section] = kappa0 * free_norm;
+    scalars[2 * section] = kappa_o * feature_norm;
+    scalars[3 * section] = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
+    scalars[4 * section] = height * free_norm;
+    scalars[5 * section] = w_inflection > 0.0f ? inflection / w_inflection : zero;
+    scalars[6 * section] = alpha_bar;
+    __global float *membership = out + (size_t)7 * n_pad;
+    relief_store_lanes(membership, any_membership ? m_cvx * membership_norm : zero, first, n, 3, 0);
+    relief_store_lanes(membership, any_membership ? m_inf * membership_norm : (relief_vec)(1.0f), first, n, 3, 1);
+    relief_store_lanes(membership, any_membership ? m_ccv * membership_norm : zero, first, n, 3, 2);
+    __global float *normal = membership + (size_t)3 * n;
+    relief_store_lanes(normal, sx, first, n, 3, 0);
+    relief_store_lanes(normal, sy, first, n, 3, 1);
+    relief_store_lanes(normal, sz, first, n, 3, 2);
+    __global float *weights = normal + (size_t)3 * n;
     for (int j = 0; j < RELIEF_S; ++j)
-        weights[j] = alpha[j] * SLOT(j * PER_SCALE + 1) * membership_norm;
+        relief_store_lanes(weights, alpha[j] * VSLOT(j * PER_SCALE + 1) * membership_norm, first, n, RELIEF_S, j);
 }
 
 /* Per-cubic features for tests (header against pvrelief.features): 16 floats per cubic. */

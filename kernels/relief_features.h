@@ -134,42 +134,50 @@ static inline float relief_log_attenuation(float spread)
     return q > 0.0f ? log2(q) : -FLT_MAX;
 }
 
-/* Fast, vectorisable helpers for the per-call kernel. PoCL's CPU builtins (even fmax, sqrt,
- * dot, vstore3) are out-of-line library calls, which stop the vectoriser and cost 3-10x the
- * plain arithmetic below; that kernel runs on every slider move. Accuracy is stated per
+/* Fast helpers for the per-call kernel, on RELIEF_LANES points at a time (explicit SIMD:
+ * PoCL's CPU compiler does not vectorise that kernel across work items by itself, and its
+ * scalar builtins exp2/atan2/sin/cos are out-of-line library calls, 10x slower than the
+ * polynomials below). That kernel runs on every slider move. Accuracy is stated per
  * function (float32 round-off aside). */
+#define RELIEF_LANES 8
+typedef float8 relief_vec;
+typedef int8 relief_ivec;
 #if defined(__clang__)
-#define relief_sqrt(x) __builtin_sqrtf(x) /* an instruction, correctly rounded */
+#define relief_to_int(x) __builtin_convertvector((x), relief_ivec) /* truncates, as a C cast */
 #else
-#define relief_sqrt(x) sqrt(x)
+#define relief_to_int(x) convert_int8_rtz(x)
 #endif
-static inline float relief_min(float a, float b) { return a < b ? a : b; }
-static inline float relief_max(float a, float b) { return a > b ? a : b; }
-static inline float relief_clamp01(float x) { return x < 0.0f ? 0.0f : (x > 1.0f ? 1.0f : x); }
-static inline float relief_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+static inline relief_vec relief_vmin(relief_vec a, relief_vec b) { return a < b ? a : b; }
+static inline relief_vec relief_vmax(relief_vec a, relief_vec b) { return a > b ? a : b; }
+static inline relief_vec relief_clamp01(relief_vec x)
+{
+    return x < 0.0f ? (relief_vec)(0.0f) : (x > 1.0f ? (relief_vec)(1.0f) : x);
+}
 
 /* 2^x for x <= 0 (0 below -126), relative error 8e-8: 2^k times a polynomial on (-1, 0]. */
-static inline float relief_exp2_neg(float x)
+static inline relief_vec relief_exp2_neg(relief_vec x)
 {
-    const float xc = x > -126.0f ? x : -126.0f;
-    const int k = (int)xc; /* rounds toward zero, so f = xc - k lies in (-1, 0] */
-    const float f = xc - (float)k;
-    float q = 9.3811715e-4f;
+    const relief_vec xc = x > -126.0f ? x : (relief_vec)(-126.0f);
+    const relief_ivec k = relief_to_int(xc); /* toward zero, so f = xc - k lies in (-1, 0] */
+    const relief_vec f = xc - convert_float8(k);
+    relief_vec q = 9.3811715e-4f;
     q = q * f + 9.1868825e-3f;
     q = q * f + 5.5278152e-2f;
     q = q * f + 2.4017160e-1f;
     q = q * f + 6.9314218e-1f;
     q = q * f + 9.9999994e-1f;
-    return x > -126.0f ? q * as_float((k + 127) << 23) : 0.0f;
+    return x > -126.0f ? q * as_float8((k + 127) << 23) : (relief_vec)(0.0f);
 }
 
-/* atan(y / x) for y >= 0, x > 0, absolute error 1.4e-8: x p(x^2) on [0, 1], reflected above 1. */
-static inline float relief_atan2_pos(float y, float x)
+/* atan(y / x) for y >= 0, x >= 0 (not both 0), absolute error 1.4e-8: r p(r^2) on [0, 1]
+ * with r = min(y, x) / max(y, x), reflected about pi/4. */
+static inline relief_vec relief_atan2_pos(relief_vec y, relief_vec x)
 {
-    const int swap = y > x;
-    const float r = swap ? x / y : y / x;
-    const float r2 = r * r;
-    float q = 2.93265e-3f;
+    const relief_ivec swap = y > x;
+    const relief_vec r = swap ? x / y : y / x;
+    const relief_vec r2 = r * r;
+    relief_vec q = 2.93265e-3f;
     q = q * r2 - 1.641277e-2f;
     q = q * r2 + 4.327764e-2f;
     q = q * r2 - 7.556856e-2f;
@@ -178,22 +186,22 @@ static inline float relief_atan2_pos(float y, float x)
     q = q * r2 + 1.9993694e-1f;
     q = q * r2 - 3.3333138e-1f;
     q = q * r2 + 1.0f;
-    const float a = r * q;
+    const relief_vec a = r * q;
     return swap ? M_PI_2_F - a : a;
 }
 
 /* sin and cos of a in [0, pi/2], Taylor series to a^13 and a^14 (error below 1e-9). */
-static inline float2 relief_sincos_quarter(float a)
+static inline void relief_sincos_quarter(relief_vec a, relief_vec *sine, relief_vec *cosine)
 {
-    const float a2 = a * a;
-    float s = 1.0f / 6227020800.0f;
+    const relief_vec a2 = a * a;
+    relief_vec s = 1.0f / 6227020800.0f;
     s = s * a2 - 1.0f / 39916800.0f;
     s = s * a2 + 1.0f / 362880.0f;
     s = s * a2 - 1.0f / 5040.0f;
     s = s * a2 + 1.0f / 120.0f;
     s = s * a2 - 1.0f / 6.0f;
     s = s * a2 + 1.0f;
-    float c = -1.0f / 87178291200.0f;
+    relief_vec c = -1.0f / 87178291200.0f;
     c = c * a2 + 1.0f / 479001600.0f;
     c = c * a2 - 1.0f / 3628800.0f;
     c = c * a2 + 1.0f / 40320.0f;
@@ -201,7 +209,8 @@ static inline float2 relief_sincos_quarter(float a)
     c = c * a2 + 1.0f / 24.0f;
     c = c * a2 - 0.5f;
     c = c * a2 + 1.0f;
-    return (float2)(a * s, c);
+    *sine = a * s;
+    *cosine = c;
 }
 
 #endif

@@ -23,7 +23,7 @@ import pyvista as pv
 from pvrelief import _validate
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
 
-#: Point arrays that :func:`combine` adds, in the order of the kernel's output buffer.
+#: Point arrays that :func:`combine` adds.
 OUTPUT_ARRAYS = (
     "relief_membership",
     "relief_normal",
@@ -275,6 +275,8 @@ def _padded(n, multiple=64):
 class _OpenCLPrepared:
     """The prepared slots resident on the device, and a reusable output buffer."""
 
+    LANES = 8  # points per work item of relief_combine (RELIEF_LANES in the kernels)
+
     def __init__(self, data: _Analysis):
         import pyopencl as cl
 
@@ -283,20 +285,19 @@ class _OpenCLPrepared:
         self.n = n = data.fits.shape[0]
         self.S = S = len(data.scales)
         D = data.n_directions
+        self.n_pad = _padded(n, self.LANES)
         options = (f"-DRELIEF_D={D}", f"-DRELIEF_S={S}")
         self.program = opencl.build_program("combine.cl", options)
         self.queue = opencl.get_queue()
         n_slots = S * (16 + 2 * D) + 3
-        self.prep = opencl.empty_device(4 * n_slots * n)
-        self.out = opencl.empty_device(4 * (13 + S) * n)
-        if n == 0:
-            return
+        self.prep = opencl.empty_device(4 * n_slots * self.n_pad)
+        self.out = opencl.empty_device(4 * (7 * self.n_pad + (6 + S) * n))
         fits = opencl.to_device(np.ascontiguousarray(data.fits, dtype=np.float32))
         frame = opencl.to_device(np.ascontiguousarray(data.frame, dtype=np.float32))
         base = opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
         half = opencl.to_device(data.half_support.astype(np.float32))
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(n),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
+        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
@@ -304,20 +305,23 @@ class _OpenCLPrepared:
     def combine(self, params: _Parameters) -> dict:
         import pyopencl as cl
 
-        n, S = self.n, self.S
-        host = np.empty((13 + S) * n, dtype=np.float32)
-        if n:
-            weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                                hostbuf=params.scale_weights.astype(np.float32))
-            low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
-            self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
-                                  np.float32(params.beta), np.float32(low), np.float32(high),
-                                  np.int32(params.feature_filter is not None))
-            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(n),), None)
-            cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
-        sections = np.split(host, np.cumsum([3 * n, 3 * n] + [n] * 7))
-        shapes = [(n, 3), (n, 3)] + [(n,)] * 7 + [(n, S)]
-        return {name: part.reshape(shape) for name, part, shape in zip(OUTPUT_ARRAYS, sections, shapes)}
+        n, S, n_pad = self.n, self.S, self.n_pad
+        host = np.empty(7 * n_pad + (6 + S) * n, dtype=np.float32)
+        weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                            hostbuf=params.scale_weights.astype(np.float32))
+        low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
+        self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
+                              np.float32(params.beta), np.float32(low), np.float32(high),
+                              np.int32(params.feature_filter is not None))
+        cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(n_pad // self.LANES, 16),), None)
+        cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        scalars = host[: 7 * n_pad].reshape(7, n_pad)[:, :n]
+        rest = np.split(host[7 * n_pad :], [3 * n, 6 * n])
+        outputs = dict(zip(OUTPUT_ARRAYS[2:9], scalars))
+        outputs["relief_membership"] = rest[0].reshape(n, 3)
+        outputs["relief_normal"] = rest[1].reshape(n, 3)
+        outputs["relief_scale_weight"] = rest[2].reshape(n, S)
+        return {name: outputs[name] for name in OUTPUT_ARRAYS}
 
 
 _cache: OrderedDict = OrderedDict()
