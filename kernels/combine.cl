@@ -1,0 +1,268 @@
+/* Multi-scale combination and filtering of the relief fits (relief-math.md section 5).
+ *
+ * Two kernels, so that a re-run with new user parameters is cheap:
+ *   relief_prepare   once per analysis: the features of every cubic, summed over the
+ *                    directions of each scale (the parameter-independent part of eq. 5);
+ *   relief_combine   per call: the feature filter (eq. 8), the sum over scales (eqs. 6-7),
+ *                    the radiance-scaling exponent gamma and the normal slerp with beta.
+ * Build options: -DRELIEF_D=<directions> -DRELIEF_S=<scales>.
+ *
+ * The prepared buffer is blocked: points are grouped by RELIEF_LANES, and a block holds its
+ * N_SLOTS slots one after the other, each as RELIEF_LANES consecutive floats (one per point),
+ * so relief_combine reads a block contiguously, one float8 per slot. Slots, per scale j,
+ * from j * PER_SCALE:
+ *   0 W_free   1 W_membership   2 W_feature   3 W_inflection   (sums over i of the weights)
+ *   4-6 sum w_membership * (m_cvx, m_inf, m_ccv)
+ *   7 sum w_free kappa(0)   8 sum w_feature kappa(t_o)   9 sum w_free h(0)
+ *   10 sum w_inflection (1 - d_inf)   11 sum w_free v   12-14 sum w_free n (world)
+ *   15 filter measure std_i(eta) |sum w_feature kappa(t_o) / W_feature|
+ *   16 + 2 i, 17 + 2 i: w_feature kappa(0) and log2(1 - spread^2) of direction i
+ *   ((1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)): the log is taken once per analysis);
+ * then the unit base normal (3 slots) at BASE_NORMAL.
+ */
+#include "relief_features.h"
+
+#define RADIANCE 16
+#define PER_SCALE (RADIANCE + 2 * RELIEF_D)
+#define BASE_NORMAL (PER_SCALE * RELIEF_S)
+#define N_SLOTS (BASE_NORMAL + 3)
+
+/* slot k of point p (prepare), and of the block b of RELIEF_LANES points (combine) */
+#define SLOT(k) prep[((size_t)(p / RELIEF_LANES) * N_SLOTS + (k)) * RELIEF_LANES + p % RELIEF_LANES]
+#define VSLOT(k) (*(__global const relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
+
+__kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) */
+                             __global const float *frame,       /* (n, 3) e1 */
+                             __global const float *base_normal, /* (n, 3) */
+                             __constant float *half_support,    /* (S,) */
+                             __global float *prep, const int n)
+{
+    const int p = get_global_id(0);
+    if (p >= n) { /* the padding lanes of the last block: weights 0, finite */
+        if (p < (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES)
+            for (int k = 0; k < N_SLOTS; ++k)
+                SLOT(k) = k == BASE_NORMAL + 2 ? 1.0f : 0.0f;
+        return;
+    }
+    const float3 nb = normalize(vload3(p, base_normal));
+    const float3 e1 = vload3(p, frame);
+    const float3 e2 = cross(nb, e1);
+
+    float acc[RELIEF_S][15];
+    float etas[RELIEF_S][RELIEF_D];
+    for (int j = 0; j < RELIEF_S; ++j)
+        for (int k = 0; k < 15; ++k)
+            acc[j][k] = 0.0f;
+
+    for (int i = 0; i < RELIEF_D; ++i) {
+        const float theta = (float)i * M_PI_F / (float)RELIEF_D;
+        const float3 t_dir = cos(theta) * e1 + sin(theta) * e2;
+        for (int j = 0; j < RELIEF_S; ++j) {
+            __global const float *fit = fits + ((size_t)p * RELIEF_D * RELIEF_S + i * RELIEF_S + j) * 5;
+            const float4 u = (float4)(fit[0], fit[1], fit[2], fit[3]);
+            const relief_cubic f = relief_cubic_features(u, fit[4], half_support[j]);
+            const int valid = f.kind != RELIEF_INVALID;
+            const float3 normal = valid ? relief_local_normal(u.s1, t_dir, nb) : nb;
+            float *a = acc[j];
+            a[0] += f.w_free;
+            a[1] += f.w_membership;
+            a[2] += f.w_feature;
+            a[3] += f.w_inflection;
+            a[4] += f.w_membership * f.m_convex;
+            a[5] += f.w_membership * f.m_inflection;
+            a[6] += f.w_membership * f.m_concave;
+            a[7] += f.w_free * f.kappa0;
+            a[8] += f.w_feature * f.kappa_feature;
+            a[9] += valid ? f.w_free * u.s0 : 0.0f;
+            a[10] += f.w_inflection * (1.0f - f.d_inflection);
+            a[11] += f.w_free * f.visibility;
+            a[12] += f.w_free * normal.x;
+            a[13] += f.w_free * normal.y;
+            a[14] += f.w_free * normal.z;
+            etas[j][i] = valid ? clamp(fit[4], 0.0f, 1.0f) : NAN;
+            const int r = j * PER_SCALE + RADIANCE + 2 * i;
+            SLOT(r) = f.w_feature * f.kappa0;
+            SLOT(r + 1) = relief_log_attenuation(f.spread);
+        }
+    }
+
+    for (int j = 0; j < RELIEF_S; ++j) {
+        for (int k = 0; k < 15; ++k)
+            SLOT(j * PER_SCALE + k) = acc[j][k];
+        /* eq. 8: spread of eta over the valid directions times the scale's feature curvature */
+        float mean = 0.0f, count = 0.0f;
+        for (int i = 0; i < RELIEF_D; ++i)
+            if (!isnan(etas[j][i])) {
+                mean += etas[j][i];
+                count += 1.0f;
+            }
+        float var = 0.0f;
+        if (count > 0.0f) {
+            mean /= count;
+            for (int i = 0; i < RELIEF_D; ++i)
+                if (!isnan(etas[j][i]))
+                    var += (etas[j][i] - mean) * (etas[j][i] - mean);
+            var /= count;
+        }
+        const float feature = acc[j][2] > 0.0f ? acc[j][8] / acc[j][2] : 0.0f;
+        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature);
+    }
+    SLOT(BASE_NORMAL) = nb.x;
+    SLOT(BASE_NORMAL + 1) = nb.y;
+    SLOT(BASE_NORMAL + 2) = nb.z;
+}
+
+/* Cubic smoothstep psi between low and high (a step at high when low == high). */
+static inline relief_vec relief_smoothstep(float low, float high, relief_vec x)
+{
+    if (high <= low)
+        return x >= high ? (relief_vec)(1.0f) : (relief_vec)(0.0f);
+    const relief_vec s = relief_clamp01((x - low) / (high - low));
+    return s * s * (3.0f - 2.0f * s);
+}
+
+/* Write the lanes of v that are points (p < n) to out[p * stride + offset]. */
+static inline void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride, int offset)
+{
+    __attribute__((aligned(32))) float lanes[RELIEF_LANES];
+    *(relief_vec *)lanes = v;
+    for (int l = 0; l < RELIEF_LANES; ++l)
+        if (first + l < n)
+            out[(size_t)(first + l) * stride + offset] = lanes[l];
+}
+
+/* One work item combines a block of RELIEF_LANES points.
+ * Output layout (floats), with n_pad = n rounded up to RELIEF_LANES: (n_pad,) each of
+ * curvature C_alpha, mean curvature, feature curvature, visibility V_alpha, height fit,
+ * inflection distance, alpha_bar; then membership (n, 3), normal (n, 3), scale weights (n, S). */
+__kernel void relief_combine(__global const float *prep, __global float *out, const int n,
+                             __constant float *scale_weights, /* (S,) the user's alpha_j */
+                             const float gamma, const float beta, const float low, const float high,
+                             const int use_filter)
+{
+    const int b = get_global_id(0);
+    const int n_pad = (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES;
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
+        return;
+    const relief_vec zero = 0.0f;
+    relief_vec alpha[RELIEF_S];
+    relief_vec w_free = zero, w_membership = zero, w_feature = zero, w_inflection = zero, alpha_sum = zero;
+    relief_vec m_cvx = zero, m_inf = zero, m_ccv = zero, kappa0 = zero, kappa_o = zero, height = zero;
+    relief_vec inflection = zero, visibility = zero, radiance = zero, nx = zero, ny = zero, nz = zero;
+    for (int j = 0; j < RELIEF_S; ++j) {
+        const int s = j * PER_SCALE;
+        relief_vec a = scale_weights[j];
+        if (use_filter)
+            a *= relief_smoothstep(low, high, VSLOT(s + 15));
+        alpha[j] = a;
+        alpha_sum += a;
+        w_free += a * VSLOT(s);
+        w_membership += a * VSLOT(s + 1);
+        w_feature += a * VSLOT(s + 2);
+        w_inflection += a * VSLOT(s + 3);
+        m_cvx += a * VSLOT(s + 4);
+        m_inf += a * VSLOT(s + 5);
+        m_ccv += a * VSLOT(s + 6);
+        kappa0 += a * VSLOT(s + 7);
+        kappa_o += a * VSLOT(s + 8);
+        height += a * VSLOT(s + 9);
+        inflection += a * VSLOT(s + 10);
+        visibility += a * VSLOT(s + 11);
+        nx += a * VSLOT(s + 12);
+        ny += a * VSLOT(s + 13);
+        nz += a * VSLOT(s + 14);
+        relief_vec c = zero;
+        for (int i = 0; i < RELIEF_D; ++i) {
+            const int r = s + RADIANCE + 2 * i;
+            c += VSLOT(r) * relief_exp2_neg(gamma * VSLOT(r + 1));
+        }
+        radiance += a * c;
+    }
+    const relief_vec bx = VSLOT(BASE_NORMAL), by = VSLOT(BASE_NORMAL + 1), bz = VSLOT(BASE_NORMAL + 2);
+    const relief_ivec any = w_free > 0.0f;
+    const relief_vec alpha_bar = any ? alpha_sum * (1.0f / RELIEF_S) : zero;
+
+    /* eq. 6 with the fall-backs F_B where every weight is 0 */
+    const relief_ivec any_membership = w_membership > 0.0f;
+    const relief_vec membership_norm = any_membership ? 1.0f / w_membership : zero;
+    const relief_vec feature_norm = w_feature > 0.0f ? 1.0f / w_feature : zero;
+    const relief_vec free_norm = any ? 1.0f / w_free : zero;
+    const relief_vec v = any ? visibility * free_norm : (relief_vec)(1.0f);
+
+    /* N_alpha = slerp(n_B, N, beta alpha_bar): n_B turned towards N by beta alpha_bar times
+     * their angle, at most a quarter turn (never past the base's tangent plane). Every local
+     * normal leans to the n_B side, so dot(n_B, N) > 0. */
+    const relief_vec length = sqrt(nx * nx + ny * ny + nz * nz);
+    const relief_ivec fitted_ok = any & (length > 0.0f);
+    const relief_vec inv_length = fitted_ok ? 1.0f / length : zero;
+    const relief_vec fx = fitted_ok ? nx * inv_length : bx;
+    const relief_vec fy = fitted_ok ? ny * inv_length : by;
+    const relief_vec fz = fitted_ok ? nz * inv_length : bz;
+    const relief_vec cos_angle = relief_vmax(bx * fx + by * fy + bz * fz, zero);
+    const relief_vec px = fx - cos_angle * bx, py = fy - cos_angle * by, pz = fz - cos_angle * bz;
+    const relief_vec sin_angle = sqrt(px * px + py * py + pz * pz);
+    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_bar), (relief_vec)(M_PI_2_F));
+    relief_vec sine, cosine;
+    relief_sincos_quarter(angle, &sine, &cosine);
+    const relief_ivec turned = sin_angle > 0.0f;
+    const relief_vec along = turned ? sine / sin_angle : zero;
+    relief_vec sx = turned ? cosine * bx + along * px : bx;
+    relief_vec sy = turned ? cosine * by + along * py : by;
+    relief_vec sz = turned ? cosine * bz + along * pz : bz;
+    const relief_vec inv = 1.0f / sqrt(sx * sx + sy * sy + sz * sz);
+    sx *= inv;
+    sy *= inv;
+    sz *= inv;
+
+    __global relief_vec *scalars = (__global relief_vec *)(out + first);
+    const int section = n_pad / RELIEF_LANES; /* in vectors */
+    scalars[0] = alpha_bar * radiance * feature_norm;
+    scalars[section] = kappa0 * free_norm;
+    scalars[2 * section] = kappa_o * feature_norm;
+    scalars[3 * section] = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
+    scalars[4 * section] = height * free_norm;
+    scalars[5 * section] = w_inflection > 0.0f ? inflection / w_inflection : zero;
+    scalars[6 * section] = alpha_bar;
+    __global float *membership = out + (size_t)7 * n_pad;
+    relief_store_lanes(membership, any_membership ? m_cvx * membership_norm : zero, first, n, 3, 0);
+    relief_store_lanes(membership, any_membership ? m_inf * membership_norm : (relief_vec)(1.0f), first, n, 3, 1);
+    relief_store_lanes(membership, any_membership ? m_ccv * membership_norm : zero, first, n, 3, 2);
+    __global float *normal = membership + (size_t)3 * n;
+    relief_store_lanes(normal, sx, first, n, 3, 0);
+    relief_store_lanes(normal, sy, first, n, 3, 1);
+    relief_store_lanes(normal, sz, first, n, 3, 2);
+    __global float *weights = normal + (size_t)3 * n;
+    for (int j = 0; j < RELIEF_S; ++j)
+        relief_store_lanes(weights, alpha[j] * VSLOT(j * PER_SCALE + 1) * membership_norm, first, n, RELIEF_S, j);
+}
+
+/* Per-cubic features for tests (header against pvrelief.features): 16 floats per cubic. */
+__kernel void relief_cubic_features_kernel(__global const float *fits, /* (m, 5) */
+                                           __global const float *half_support, /* (m,) */
+                                           __global float *out, const int m)
+{
+    const int k = get_global_id(0);
+    if (k >= m)
+        return;
+    __global const float *fit = fits + (size_t)k * 5;
+    const relief_cubic f =
+        relief_cubic_features((float4)(fit[0], fit[1], fit[2], fit[3]), fit[4], half_support[k]);
+    __global float *o = out + (size_t)k * 16;
+    o[0] = (float)f.kind;
+    o[1] = f.d_convex;
+    o[2] = f.d_concave;
+    o[3] = f.d_inflection;
+    o[4] = f.d_feature;
+    o[5] = f.m_convex;
+    o[6] = f.m_inflection;
+    o[7] = f.m_concave;
+    o[8] = f.spread;
+    o[9] = f.kappa0;
+    o[10] = f.kappa_feature;
+    o[11] = f.visibility;
+    o[12] = f.w_free;
+    o[13] = f.w_membership;
+    o[14] = f.w_feature;
+    o[15] = f.w_inflection;
+}
