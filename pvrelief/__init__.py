@@ -5,9 +5,10 @@ is registered on import and through the ``pyvista.accessors`` entry point.
 """
 
 from pvrelief.analysis import analyze
-from pvrelief.decompose import height_field
+from pvrelief.decompose import decompose, height_field
+from pvrelief.io import read
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 
-__all__ = ["analyze", "height_field"]
+__all__ = ["analyze", "decompose", "height_field", "read"]
 __version__ = "0.1.0"

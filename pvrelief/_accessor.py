@@ -21,3 +21,9 @@ class ReliefAccessor:
         from pvrelief.analysis import analyze
 
         return analyze(self._dataset, **kwargs)
+
+    def decompose(self, **kwargs):
+        """Split a detailed mesh into a smooth base and relief heights; see :func:`pvrelief.decompose`."""
+        from pvrelief.decompose import decompose
+
+        return decompose(self._dataset, **kwargs)

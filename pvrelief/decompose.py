@@ -1,11 +1,349 @@
-"""Build relief datasets: height fields from arrays (and, later, base/relief decomposition)."""
+"""Build relief datasets: a smooth base surface plus signed heights.
+
+:func:`decompose` splits a detailed triangle mesh (a raw scan) into a smooth
+base surface and the height of the scan above it; :func:`height_field` turns
+a 2D array of elevations into a height-field grid, optionally over a
+Gaussian-smoothed base.
+"""
 
 from __future__ import annotations
 
 import numbers
+import warnings
 
 import numpy as np
 import pyvista as pv
+import scipy.ndimage as ndi
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from pvrelief._progress import progress
+from pvrelief._validate import check_choice, check_positive_float
+
+#: Default ``scale`` of :func:`decompose`, as a fraction of the bounding-box diagonal.
+DEFAULT_SCALE_FRACTION = 0.01
+
+METHODS = ("bilaplacian",)
+
+# Cotangent weights are clamped so that sliver triangles cannot dominate the operator.
+_MAX_COT = 100.0
+# Relative residual at which the iterative solve stops (about 1e-3 relative error on the heights).
+_TOLERANCE = 1e-4
+_MAX_ITERATIONS = 5000
+
+
+# --------------------------------------------------------------------------- meshes
+
+
+def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> pv.PolyData:
+    """Split a detailed triangle mesh into a smooth base surface and relief heights.
+
+    The base ``b`` is a low-pass filtered copy of the vertex positions ``x`` on
+    the same triangles; the relief height of a vertex is its signed offset from
+    the base along the base normal, ``h = (x - b) . n_B``, so that
+    ``b + h n_B`` reproduces the scan (exactly along the normal; the small
+    tangential drift of the smoothing is not kept).
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        A surface with polygons (triangulated here); it is not modified.
+        Points used by no polygon keep their position and get a height of 0.
+    scale : float, optional
+        How large a feature may be and still count as relief, as a length in
+        the mesh's units. It acts like the sigma of a Gaussian: a sinusoidal
+        bump pattern of wavelength ``2 pi scale`` goes half into the base and
+        half into the relief; at half that wavelength (features about
+        ``1.6 scale`` wide) 94% goes into the relief, at twice that wavelength
+        94% stays in the base. Default: ``DEFAULT_SCALE_FRACTION`` (1%) of the
+        bounding-box diagonal, which separates the hair locks of a marble head
+        or the ornaments of a crown from the shape they sit on.
+    method : str, default: "bilaplacian"
+        The smoothing. ``"bilaplacian"``: the base solves the screened
+        bi-Laplacian problem ``(M + scale^4 L M^-1 L) b = M x``, with ``L`` the
+        cotangent Laplacian and ``M`` the lumped (barycentric) mass matrix,
+        i.e. ``b = (I + scale^4 Delta^2)^-1 x``, the filter
+        ``1 / (1 + (scale k)^4)`` on a wave of wavenumber ``k``. It keeps
+        planes exactly, does not shrink curved shapes much larger than
+        ``scale`` (a sphere of radius ``R`` shrinks by the factor
+        ``1 / (1 + 4 (scale / R)^4)``: 0.04% in radius for ``R = 10 scale``),
+        and it is independent of the tessellation. It is solved as the complex
+        shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
+        bi-Laplacian solution) by preconditioned conjugate-orthogonal
+        conjugate gradients: memory ``O(n)``, cost about
+        ``sqrt(scale / mean edge)`` times a few sparse products with ``L``
+        (about 1.5 s for 134k vertices at the default scale).
+    progress_bar : bool, default: False
+        Show a progress bar.
+
+    Returns
+    -------
+    pyvista.PolyData
+        The base surface: the same points count and triangles (wound
+        consistently) as the input, with the input's point arrays (except
+        ``Normals``) and the point arrays
+
+        - ``relief_height`` (float32): the signed height, positive outward;
+        - ``relief_base_normal`` (float32, ``(n, 3)``): unit normal of the base;
+        - ``relief_detail_normal`` (float32, ``(n, 3)``): unit normal of the
+          input mesh, with the same orientation as the base normals.
+
+        Closed components get outward normals; open components (scans) keep
+        one consistent orientation, that of the majority of their input
+        triangles.
+
+    Raises
+    ------
+    TypeError
+        If ``mesh`` is not a PolyData or ``scale`` not a number.
+    ValueError
+        If ``mesh`` has no polygons or non-finite points, if ``scale`` is not
+        positive, or ``method`` unknown.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pyvista as pv
+    >>> import pvrelief
+    >>> sphere = pv.Sphere(radius=1.0, theta_resolution=60, phi_resolution=60)
+    >>> bumps = 0.02 * np.sin(12 * sphere.points[:, 0])
+    >>> scan = sphere.copy()
+    >>> scan.points = sphere.points * (1 + bumps)[:, None]
+    >>> relief = pvrelief.decompose(scan, scale=0.1)
+    >>> sorted(a for a in relief.point_data.keys() if a.startswith("relief_"))
+    ['relief_base_normal', 'relief_detail_normal', 'relief_height']
+    >>> bool(np.corrcoef(relief["relief_height"], bumps)[0, 1] > 0.95)
+    True
+    """
+    points, faces = _check_mesh(mesh)
+    check_choice(method, "method", METHODS)
+    if not isinstance(progress_bar, bool):
+        raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
+    used = np.zeros(len(points), dtype=bool)
+    used[faces] = True
+    if scale is None:
+        lo, hi = points[used].min(axis=0), points[used].max(axis=0)
+        scale = DEFAULT_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
+        if scale <= 0:
+            raise ValueError("mesh has zero extent: all its polygon points coincide")
+    else:
+        scale = check_positive_float(scale, "scale")
+
+    with progress(progress_bar, 4, "decompose") as bar:
+        bar.set_description("orient")
+        faces = _orient(points, faces)
+        bar.update()
+        bar.set_description("operator")
+        stiffness, mass = _cotangent_operator(points, faces)
+        bar.update()
+        bar.set_description("solve")
+        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale)
+        bar.update()
+        bar.set_description("normals")
+        base = points + displacement
+        base_normal = _vertex_normals(base, faces)
+        detail_normal = _vertex_normals(points, faces)
+        height = -np.einsum("ij,ij->i", displacement, base_normal)
+        bar.update()
+
+    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=_cell_array(faces))
+    for name in mesh.point_data.keys():
+        if name != "Normals" and not name.startswith("relief_"):
+            out.point_data[name] = np.array(mesh.point_data[name], copy=True)
+    out.point_data["relief_height"] = height.astype(np.float32)
+    out.point_data["relief_base_normal"] = base_normal.astype(np.float32)
+    out.point_data["relief_detail_normal"] = detail_normal.astype(np.float32)
+    return out
+
+
+def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Return float64 points and an (m, 3) int64 triangle array of a PolyData's polygons."""
+    if not isinstance(mesh, pv.PolyData):
+        raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}")
+    if mesh.n_points == 0:
+        raise ValueError("mesh has no points")
+    points = np.asarray(mesh.points, dtype=np.float64)
+    if not np.all(np.isfinite(points)):
+        raise ValueError("mesh has NaN or infinite point coordinates")
+    if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
+        raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
+    surface = pv.PolyData(mesh.points.copy())
+    surface.faces = mesh.faces.copy()
+    if mesh.GetNumberOfStrips():
+        surface.strips = mesh.strips.copy()
+    tri = surface.triangulate()
+    faces = np.asarray(tri.regular_faces, dtype=np.int64).reshape(-1, 3)
+    if tri.n_points != mesh.n_points:
+        raise ValueError("mesh could not be triangulated without changing its points")
+    # Drop degenerate triangles that repeat a vertex: they carry no area and no orientation.
+    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+    faces = faces[keep]
+    if len(faces) == 0:
+        raise ValueError("mesh has no non-degenerate triangle")
+    return points, faces
+
+
+def _cell_array(faces: np.ndarray) -> np.ndarray:
+    return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
+
+
+def _face_cross(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    return np.cross(b - a, c - a)
+
+
+def _orient(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Wind the triangles consistently; closed components outward, open ones by majority."""
+    from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
+
+    poly = pv.PolyData(points, faces=_cell_array(faces))
+    normals = vtkPolyDataNormals()
+    normals.SetInputData(poly)
+    normals.SplittingOff()
+    normals.ConsistencyOn()
+    normals.AutoOrientNormalsOff()
+    normals.NonManifoldTraversalOn()
+    normals.ComputeCellNormalsOff()
+    normals.Update()
+    out = pv.wrap(normals.GetOutput())
+    oriented = np.asarray(out.regular_faces, dtype=np.int64).reshape(-1, 3)
+    if oriented.shape != faces.shape or out.n_points != len(points):
+        oriented = faces.copy()  # VTK gave up (should not happen); keep the input winding
+
+    # Does each triangle keep its input winding? (oriented row is a rotation of the input row)
+    position = np.argmax(faces == oriented[:, :1], axis=1)
+    kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
+
+    n = len(points)
+    edges = np.sort(np.concatenate([oriented[:, [0, 1]], oriented[:, [1, 2]], oriented[:, [2, 0]]]), axis=1)
+    _, inverse, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_inverse=True, return_counts=True)
+    open_face = np.zeros(len(faces), dtype=bool)
+    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), counts[inverse] == 1)
+
+    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    component = labels[oriented[:, 0]]
+    n_comp = labels.max() + 1
+    is_open = np.bincount(component, open_face, minlength=n_comp) > 0
+    centred = points - points.mean(axis=0)
+    cross = _face_cross(centred, oriented)
+    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], cross), minlength=n_comp)
+    area = np.linalg.norm(cross, axis=1)
+    kept_area = np.bincount(component, area * kept, minlength=n_comp)
+    total_area = np.bincount(component, area, minlength=n_comp)
+    flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
+    oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
+    return oriented
+
+
+def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
+    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
+    n = len(points)
+    corners = [points[faces[:, k]] for k in range(3)]
+    cross = _face_cross(points, faces)
+    double_area = np.linalg.norm(cross, axis=1)
+    rows, cols, weights = [], [], []
+    for k in range(3):
+        # The angle at corner k is opposite the edge (k+1, k+2).
+        u = corners[(k + 1) % 3] - corners[k]
+        v = corners[(k + 2) % 3] - corners[k]
+        cot = np.einsum("ij,ij->i", u, v) / np.maximum(double_area, 1e-300)
+        rows.append(faces[:, (k + 1) % 3])
+        cols.append(faces[:, (k + 2) % 3])
+        weights.append(0.5 * np.clip(cot, -_MAX_COT, _MAX_COT))
+    rows, cols, weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+    off = sp.coo_matrix((weights, (rows, cols)), shape=(n, n)).tocsr()
+    off = off + off.T
+    stiffness = (sp.diags(np.asarray(off.sum(axis=1)).ravel()) - off).tocsr()
+    mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
+    return stiffness, mass
+
+
+def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarray:
+    """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve.
+
+    With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``; solving for the
+    displacement keeps the right-hand side ``-i s L x`` free of the absolute
+    position, so translating the mesh changes nothing.
+    """
+    s = scale * scale
+    mass = np.where(used, mass, 1.0)  # unused points: identity rows, zero right-hand side
+    system = (sp.diags(mass) + 1j * s * stiffness).tocsr()
+    # L x as sum_j L_ij (x_j - x_i) (rows of L sum to zero): exact under translation.
+    coo = stiffness.tocoo()
+    off = coo.row != coo.col
+    row, col, weight = coo.row[off], coo.col[off], coo.data[off]
+    lap = np.stack(
+        [np.bincount(row, weight * (points[col, a] - points[row, a]), minlength=len(points)) for a in range(3)],
+        axis=1,
+    )
+    rhs = -1j * s * lap
+    dinv = 1.0 / (mass + 1j * s * stiffness.diagonal())
+    solution = _cocg(system, rhs, dinv)
+    return solution.real
+
+
+def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
+    """Jacobi-preconditioned COCG for a complex symmetric system, one column at a time.
+
+    Contiguous 1D columns are several times faster than the ``(n, 3)`` block.
+    The products use ``einsum`` (the unconjugated bilinear form that COCG
+    needs) rather than BLAS, whose threads slow down badly on a busy machine.
+    """
+    solution = np.zeros_like(rhs)
+    for column in range(rhs.shape[1]):
+        b = np.ascontiguousarray(rhs[:, column])
+        norm = _norm(b)
+        if norm == 0:
+            continue  # e.g. a coordinate that is constant over a plane: nothing to smooth
+        x = np.zeros_like(b)
+        r = b.copy()
+        z = r * dinv
+        p = z.copy()
+        rz = np.einsum("i,i", r, z)
+        for _ in range(_MAX_ITERATIONS):
+            q = system @ p
+            alpha = rz / np.einsum("i,i", p, q)
+            x += alpha * p
+            r -= alpha * q
+            if _norm(r) < _TOLERANCE * norm:
+                break
+            np.multiply(r, dinv, out=z)
+            rz_new = np.einsum("i,i", r, z)
+            p *= rz_new / rz
+            p += z
+            rz = rz_new
+        else:
+            warnings.warn(
+                f"decompose: the smoothing solve did not converge in {_MAX_ITERATIONS} iterations; "
+                "the base may be under-smoothed (is the mesh badly shaped?)",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+        solution[:, column] = x
+    return solution
+
+
+def _norm(v: np.ndarray) -> float:
+    return float(np.sqrt(np.einsum("i,i", v.real, v.real) + np.einsum("i,i", v.imag, v.imag)))
+
+
+def _vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals; (0, 0, 1) where undefined."""
+    cross = _face_cross(points, faces)
+    normals = np.zeros_like(points)
+    for k in range(3):
+        for axis in range(3):
+            normals[:, axis] += np.bincount(faces[:, k], cross[:, axis], minlength=len(points))
+    length = np.linalg.norm(normals, axis=1)
+    bad = length <= 0
+    normals[bad] = (0.0, 0.0, 1.0)
+    length[bad] = 1.0
+    return normals / length[:, None]
+
+
+# --------------------------------------------------------------------------- height fields
 
 
 def _check_spacing_pair(spacing) -> tuple[float, float]:
@@ -23,23 +361,61 @@ def _check_spacing_pair(spacing) -> tuple[float, float]:
     return pair
 
 
-def height_field(elevation, *, spacing=1.0) -> pv.ImageData:
+
+
+def height_field(
+    elevation, *, spacing=1.0, base_scale=None, vertical_exaggeration=1.0, nodata=None
+) -> pv.ImageData:
     """Build a height-field relief dataset from a 2D array of elevations.
 
     Parameters
     ----------
     elevation : array_like
-        2D array ``(rows, cols)`` of finite heights. ``elevation[row, col]`` is the
+        2D array ``(rows, cols)`` of heights. ``elevation[row, col]`` is the
         height at ``x = col * dx``, ``y = row * dy``: row 0 lies at the smallest
-        ``y``. Flip a north-up raster with ``elevation[::-1]``.
+        ``y``. Flip a north-up raster with ``elevation[::-1]``. Must be finite
+        unless ``nodata`` is given.
     spacing : float or tuple of float, default: 1.0
         The cell size, or ``(dx, dy)``, in the unit of the heights.
+    base_scale : float, optional
+        Separate the relief from a smooth base: the base is the elevation
+        smoothed by a Gaussian of standard deviation ``base_scale`` (a length
+        in the unit of ``spacing``, converted to cells per axis), computed as a
+        normalised convolution so that missing cells and the grid's border do
+        not pull it down. Terrain features narrower than about ``base_scale``
+        go into the relief, broader ones into the base. Default: no base (the
+        plane of the grid).
+    vertical_exaggeration : float, default: 1.0
+        Factor (> 0) applied to every height (relief and base).
+    nodata : float, optional
+        The value marking missing cells (NaN allowed). When given, cells equal
+        to it and non-finite cells are missing: ``relief_valid`` is 0 there and
+        their heights are filled with finite values (see Returns), so nothing
+        downstream ever sees a NaN.
 
     Returns
     -------
     pyvista.ImageData
-        A flat grid of dimensions ``(cols, rows, 1)`` with the point array
-        ``relief_height`` (float64).
+        A flat grid (``z = 0``) of dimensions ``(cols, rows, 1)`` with the point
+        arrays (float64 heights)
+
+        - ``relief_height``: without ``base_scale``, the elevation times
+          ``vertical_exaggeration``; with it, the elevation minus the base,
+          times ``vertical_exaggeration``. Missing cells get the elevation of
+          the nearest valid cell (without a base) or 0, i.e. lie on the base
+          (with one).
+        - ``relief_base_height`` (only with ``base_scale``): the base elevation
+          times ``vertical_exaggeration``; the detailed surface is
+          ``z = relief_base_height + relief_height``.
+        - ``relief_valid`` (uint8, only with ``nodata``): 0 marks a missing cell.
+
+    Raises
+    ------
+    TypeError
+        If ``elevation`` is not real-valued or an option has the wrong type.
+    ValueError
+        If ``elevation`` is not 2D, smaller than 2 x 2, not finite (without
+        ``nodata``) or entirely missing, or an option is out of range.
 
     Examples
     --------
@@ -49,19 +425,67 @@ def height_field(elevation, *, spacing=1.0) -> pv.ImageData:
     >>> grid = pvrelief.height_field(z, spacing=0.5)
     >>> grid.dimensions
     (60, 40, 1)
+
+    A DEM with a hole, split into a base and a relief:
+
+    >>> z[10:14, 20:25] = -9999.0
+    >>> grid = pvrelief.height_field(z, spacing=0.5, base_scale=3.0, nodata=-9999.0)
+    >>> int(grid["relief_valid"].sum()), bool(np.isfinite(grid["relief_height"]).all())
+    (2380, True)
     """
     values = np.asarray(elevation)
     if values.ndim != 2:
         raise ValueError(f"elevation must be a 2D array, got shape {values.shape}")
-    if not np.issubdtype(values.dtype, np.number):
-        raise TypeError(f"elevation must be numeric, got dtype {values.dtype}")
+    if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
+        raise TypeError(f"elevation must be real numbers, got dtype {values.dtype}")
     if min(values.shape) < 2:
         raise ValueError(f"elevation must have at least 2 rows and 2 columns, got shape {values.shape}")
-    values = values.astype(np.float64)
-    if not np.all(np.isfinite(values)):
-        raise ValueError("elevation contains NaN or infinite values")
+    values = values.astype(np.float64)  # always a copy: the caller's array is never touched
     dx, dy = _check_spacing_pair(spacing)
-    rows, cols = values.shape
-    grid = pv.ImageData(dimensions=(cols, rows, 1), spacing=(dx, dy, 1.0))
-    grid.point_data["relief_height"] = values.ravel()
+    exaggeration = check_positive_float(vertical_exaggeration, "vertical_exaggeration")
+
+    missing = None
+    if nodata is None:
+        if not np.all(np.isfinite(values)):
+            raise ValueError("elevation contains NaN or infinite values (pass nodata= to mark missing cells)")
+    else:
+        if isinstance(nodata, bool) or not isinstance(nodata, numbers.Real):
+            raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
+        missing = ~np.isfinite(values) | (values == float(nodata))
+        if missing.all():
+            raise ValueError(f"elevation has no valid cell: every value is nodata ({nodata}) or not finite")
+        values = _fill_nearest(values, missing)
+
+    grid = pv.ImageData(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))
+    if base_scale is None:
+        grid.point_data["relief_height"] = (values * exaggeration).ravel()
+    else:
+        sigma = check_positive_float(base_scale, "base_scale")
+        base = _gaussian_base(values, missing, (sigma / dy, sigma / dx))
+        height = values - base
+        if missing is not None:
+            height[missing] = 0.0
+        grid.point_data["relief_height"] = (height * exaggeration).ravel()
+        grid.point_data["relief_base_height"] = (base * exaggeration).ravel()
+    if missing is not None:
+        grid.point_data["relief_valid"] = (~missing).astype(np.uint8).ravel()
     return grid
+
+
+def _fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    """Replace missing cells by the value of the nearest valid cell."""
+    if not missing.any():
+        return values
+    index = ndi.distance_transform_edt(missing, return_distances=False, return_indices=True)
+    return values[tuple(index)]
+
+
+def _gaussian_base(values: np.ndarray, missing, sigma_cells) -> np.ndarray:
+    """Gaussian smoothing as a normalised convolution over the valid cells."""
+    weight = np.ones_like(values) if missing is None else (~missing).astype(np.float64)
+    numerator = ndi.gaussian_filter(values * weight, sigma_cells, mode="constant")
+    denominator = ndi.gaussian_filter(weight, sigma_cells, mode="constant")
+    reached = denominator > 1e-8
+    base = np.where(reached, numerator / np.where(reached, denominator, 1.0), 0.0)
+    # Cells beyond the kernel's reach of any valid cell (huge holes) take the nearest base value.
+    return _fill_nearest(base, ~reached)

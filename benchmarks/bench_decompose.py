@@ -1,0 +1,74 @@
+"""Time pvrelief.decompose on meshes given as paths; optionally render the relief it finds.
+
+Usage::
+
+    python benchmarks/bench_decompose.py MESH [MESH ...] [--scale S] [--render DIR]
+
+Prints, per mesh, the vertex count, the default (or given) scale, the time of
+``decompose`` (best of ``--repeat`` runs) and the spread of the heights. With
+``--render DIR``, writes ``DIR/<name>_relief.png``: the detailed (input) mesh
+coloured by ``relief_height`` (blue below the base, red above), offscreen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import pvrelief
+from pvrelief.decompose import DEFAULT_SCALE_FRACTION
+
+
+def render(mesh, relief, out: Path) -> None:
+    import pyvista as pv
+
+    shown = mesh.copy()
+    shown.point_data["relief_height"] = relief["relief_height"]
+    limit = float(np.percentile(np.abs(relief["relief_height"]), 98))
+    plotter = pv.Plotter(off_screen=True, window_size=(900, 1100))
+    plotter.add_mesh(shown, scalars="relief_height", cmap="coolwarm", clim=(-limit, limit), smooth_shading=True)
+    plotter.view_vector(_front(mesh))
+    plotter.screenshot(str(out))
+    plotter.close()
+
+
+def _front(mesh) -> tuple[float, float, float]:
+    # Look along the shortest bounding-box axis (the face of a bust or a head).
+    size = np.ptp(np.asarray(mesh.points), axis=0)
+    axis = int(np.argmin(size))
+    view = [0.0, 0.0, 0.0]
+    view[axis] = 1.0
+    return tuple(view)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("paths", nargs="+", type=Path)
+    parser.add_argument("--scale", type=float, default=None, help="scale in mesh units (default: the mesh's)")
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--render", type=Path, default=None, metavar="DIR")
+    args = parser.parse_args()
+    print(f"{'mesh':<24} {'vertices':>9} {'scale':>10} {'seconds':>8} {'h p2':>10} {'h p98':>10}")
+    for path in args.paths:
+        mesh = pvrelief.read(path)
+        if args.scale is None:
+            scale = DEFAULT_SCALE_FRACTION * float(np.linalg.norm(np.ptp(np.asarray(mesh.points), axis=0)))
+        else:
+            scale = args.scale
+        best = np.inf
+        for _ in range(max(1, args.repeat)):
+            start = time.perf_counter()
+            relief = pvrelief.decompose(mesh, scale=args.scale)
+            best = min(best, time.perf_counter() - start)
+        p2, p98 = np.percentile(relief["relief_height"], [2, 98])
+        print(f"{path.name:<24} {mesh.n_points:>9} {scale:>10.4g} {best:>8.2f} {p2:>10.3g} {p98:>10.3g}")
+        if args.render is not None:
+            args.render.mkdir(parents=True, exist_ok=True)
+            render(mesh, relief, args.render / f"{path.stem}_relief.png")
+
+
+if __name__ == "__main__":
+    main()

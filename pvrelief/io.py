@@ -1,0 +1,178 @@
+"""Read the files people have: scanned meshes and elevation rasters.
+
+``read`` returns a ``pyvista.PolyData`` for a mesh (to pass to
+:func:`pvrelief.decompose`) and a height-field ``pyvista.ImageData`` (built by
+:func:`pvrelief.height_field`) for a raster.
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+from pvrelief.decompose import height_field
+
+RASTER_SUFFIXES = (".npy", ".npz", ".tif", ".tiff", ".png")
+
+_PIXEL_SCALE_TAG = 33550  # GeoTIFF ModelPixelScaleTag: (sx, sy, sz)
+_NODATA_TAG = 42113  # GDAL_NODATA: the nodata value as ASCII text
+
+
+def read(path) -> pv.PolyData | pv.ImageData:
+    """Read a mesh or an elevation raster.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file. The format follows its suffix (case-insensitive):
+
+        - rasters: ``.npy``; ``.npz`` (the array named ``elevation`` if present,
+          else the first); ``.tif`` / ``.tiff`` (first page, through tifffile;
+          GeoTIFF cell size from ``ModelPixelScaleTag`` and missing value from
+          ``GDAL_NODATA`` when present); ``.png`` (8- or 16-bit grey, through
+          scikit-image);
+        - meshes: every other format :func:`pyvista.read` knows, for instance
+          ``.ply``, ``.obj``, ``.stl``, ``.vtp``, ``.vtk``. A ``.vti`` holding a
+          2D grid (a saved height field) is returned as it is.
+
+    Returns
+    -------
+    pyvista.PolyData or pyvista.ImageData
+        A mesh as ``PolyData`` (a volume or multi-block file gives its
+        boundary surface), or for a raster the height field of
+        :func:`pvrelief.height_field`. Rasters are taken as images, north up:
+        their rows are flipped so that row 0 of the file (the top) lies at the
+        largest ``y``. The spacing is the GeoTIFF cell size, else 1. Cells
+        equal to the GeoTIFF nodata value, and non-finite cells, are missing
+        (``relief_valid`` is 0 there).
+
+    Raises
+    ------
+    TypeError
+        If ``path`` is not a path.
+    ValueError
+        Naming the path, if the file is missing, empty, corrupt, of an unknown
+        format, or holds no surface or no 2D raster.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> path = os.path.join(tempfile.mkdtemp(), "dem.npy")
+    >>> np.save(path, np.arange(12.0).reshape(3, 4))
+    >>> grid = pvrelief.read(path)
+    >>> grid.dimensions, float(grid["relief_height"][0])
+    ((4, 3, 1), 8.0)
+    """
+    try:
+        path = Path(os.fspath(path))
+    except TypeError:
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}") from None
+    if not path.exists():
+        raise ValueError(f"path {str(path)!r}: no such file")
+    if not path.is_file():
+        raise ValueError(f"path {str(path)!r} is not a file")
+    if path.stat().st_size == 0:
+        raise ValueError(f"path {str(path)!r} is an empty file")
+    suffix = path.suffix.lower()
+    if suffix in RASTER_SUFFIXES:
+        return _read_raster(path, suffix)
+    return _read_mesh(path, suffix)
+
+
+def _read_raster(path: Path, suffix: str) -> pv.ImageData:
+    spacing, nodata = 1.0, None
+    try:
+        if suffix == ".npy":
+            elevation = np.load(path, allow_pickle=False)
+        elif suffix == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                if not archive.files:
+                    raise ValueError("the archive holds no array")
+                name = "elevation" if "elevation" in archive.files else archive.files[0]
+                elevation = archive[name]
+        elif suffix in (".tif", ".tiff"):
+            elevation, spacing, nodata = _read_tiff(path)
+        else:
+            elevation = _read_png(path)
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile, KeyError, RuntimeError) as exc:
+        raise ValueError(f"could not read raster {str(path)!r}: {exc}") from exc
+
+    elevation = np.asarray(elevation)
+    if elevation.ndim > 2:
+        elevation = elevation.squeeze()
+    if elevation.ndim != 2 or min(elevation.shape) < 2:
+        raise ValueError(f"raster {str(path)!r} must hold a 2D array of at least 2 x 2, got shape {elevation.shape}")
+    if not np.issubdtype(elevation.dtype, np.number) or np.issubdtype(elevation.dtype, np.complexfloating):
+        raise ValueError(f"raster {str(path)!r} must hold real numbers, got dtype {elevation.dtype}")
+    if nodata is None and not np.all(np.isfinite(elevation)):
+        nodata = float("nan")  # NaN cells of a float raster are its holes
+    try:
+        return height_field(elevation[::-1], spacing=spacing, nodata=nodata)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"raster {str(path)!r}: {exc}") from exc
+
+
+def _read_tiff(path: Path):
+    import tifffile
+
+    with tifffile.TiffFile(path) as tif:
+        if not tif.pages:
+            raise ValueError("the TIFF has no image")
+        page = tif.pages[0]
+        elevation = page.asarray()
+        spacing, nodata = 1.0, None
+        scale_tag = page.tags.get(_PIXEL_SCALE_TAG)
+        if scale_tag is not None:
+            sx, sy = (abs(float(v)) for v in scale_tag.value[:2])
+            if sx > 0 and sy > 0:
+                spacing = (sx, sy)
+        nodata_tag = page.tags.get(_NODATA_TAG)
+        if nodata_tag is not None:
+            text = str(nodata_tag.value).strip().strip("\x00")
+            nodata = float(text) if text else None
+    return elevation, spacing, nodata
+
+
+def _read_png(path: Path) -> np.ndarray:
+    import skimage.io
+
+    image = skimage.io.imread(path)
+    if image.ndim == 3:
+        # Grey stored as RGB(A): equal colour channels carry one height.
+        colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1]
+        if not np.all(colour == colour[..., :1]):
+            raise ValueError("it is a colour image, not a grey heightmap")
+        image = colour[..., 0]
+    return image
+
+
+def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
+    from pyvista.core.utilities.reader import CLASS_READERS
+
+    if suffix not in CLASS_READERS and not path.name.lower().endswith(".nii.gz"):
+        raster = ", ".join(RASTER_SUFFIXES)
+        raise ValueError(
+            f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}) "
+            "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
+        )
+    try:
+        data = pv.read(path)
+    except Exception as exc:  # VTK and meshio readers raise many kinds of error
+        raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
+    if isinstance(data, pv.MultiBlock):
+        data = data.combine()
+    if isinstance(data, pv.ImageData) and data.dimensions[2] == 1 and data.n_points > 0:
+        return data
+    if data is None or data.n_points == 0:
+        raise ValueError(f"mesh {str(path)!r} holds no points (empty or corrupt file)")
+    if not isinstance(data, pv.PolyData):
+        data = data.extract_surface()
+    if data.n_cells == 0:
+        raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file)")
+    return data
