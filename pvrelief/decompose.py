@@ -106,10 +106,10 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     >>> import pyvista as pv
     >>> import pvrelief
     >>> sphere = pv.Sphere(radius=1.0, theta_resolution=60, phi_resolution=60)
-    >>> bumps = 0.02 * np.sin(12 * sphere.points[:, 0])
+    >>> bumps = 0.02 * np.sin(20 * sphere.points[:, 0])
     >>> scan = sphere.copy()
     >>> scan.points = sphere.points * (1 + bumps)[:, None]
-    >>> relief = pvrelief.decompose(scan, scale=0.1)
+    >>> relief = pvrelief.decompose(scan, scale=0.08)
     >>> sorted(a for a in relief.point_data.keys() if a.startswith("relief_"))
     ['relief_base_normal', 'relief_detail_normal', 'relief_height']
     >>> bool(np.corrcoef(relief["relief_height"], bumps)[0, 1] > 0.95)

@@ -1,0 +1,352 @@
+"""decompose() and height_field(): analytic bases and reliefs, invariances, missing data, errors."""
+
+import sys
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+import pvrelief
+
+dec = sys.modules["pvrelief.decompose"]  # the module (pvrelief.decompose is the function)
+
+
+def _sphere(nsub=5):
+    sphere = pv.Icosphere(radius=1.0, nsub=nsub)
+    return pv.PolyData(np.asarray(sphere.points, dtype=np.float64), faces=sphere.faces)
+
+
+def _grooved_sphere(depth=0.02, width=0.02):
+    """Unit sphere engraved with three latitude grooves of Gaussian profile; returns mesh and true heights.
+
+    A UV sphere fine along the meridians (edge 0.01) so that grooves 0.02 wide are resolved.
+    """
+    sphere = pv.Sphere(radius=1.0, theta_resolution=48, phi_resolution=300)
+    sphere = pv.PolyData(np.asarray(sphere.points, dtype=np.float64), faces=sphere.faces)
+    z = sphere.points[:, 2]
+    h = np.zeros(sphere.n_points)
+    for z0 in (-0.5, 0.0, 0.5):
+        h -= depth * np.exp(-(((z - z0) / width) ** 2))
+    scan = sphere.copy()
+    scan.points = sphere.points * (1.0 + h)[:, None]
+    return scan, h, sphere
+
+
+def _bumpy_plane(n=60, amplitude=0.02, wavelength=0.25):
+    """Open square scan [0, 1]^2 with z = relief; returns mesh and true heights."""
+    plane = pv.Plane(center=(0.5, 0.5, 0), direction=(0, 0, 1), i_size=1, j_size=1, i_resolution=n, j_resolution=n)
+    plane = plane.triangulate()
+    x, y = plane.points[:, 0], plane.points[:, 1]
+    h = amplitude * np.sin(2 * np.pi * x / wavelength) * np.sin(2 * np.pi * y / wavelength)
+    scan = pv.PolyData(np.column_stack([x, y, h]).astype(np.float64), faces=plane.faces)
+    return scan, h
+
+
+def _volume(points, faces):
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+# --------------------------------------------------------------------------- meshes
+
+
+def test_grooved_sphere_recovers_depths_and_keeps_volume():
+    scan, h_true, sphere = _grooved_sphere()
+    relief = pvrelief.decompose(scan, scale=0.12)
+    h = relief["relief_height"].astype(np.float64)
+    assert np.corrcoef(h, h_true)[0, 1] > 0.95
+    # The grooves' depth itself, not just their pattern: slope of the fit of recovered on true heights
+    # (below 1 because the base follows the grooves' local mean a little).
+    slope = np.polyfit(h_true, h, 1)[0]
+    assert 0.8 < slope < 1.05
+    faces = relief.regular_faces
+    base_volume = _volume(relief.points.astype(np.float64), faces)
+    assert abs(base_volume - _volume(scan.points, faces)) / abs(base_volume) < 0.01
+    sphere_volume = _volume(sphere.points, faces)
+    assert abs(base_volume - sphere_volume) / sphere_volume < 0.01
+
+
+def test_sphere_shrinks_by_the_documented_filter():
+    # b = (I + scale^4 Delta^2)^-1 x; the coordinates are eigenfunctions of Delta with eigenvalue 2 / R^2.
+    sphere = _sphere(nsub=4)
+    scale = 0.4
+    relief = pvrelief.decompose(sphere, scale=scale)
+    radius = np.linalg.norm(relief.points, axis=1).mean()
+    expected = 1.0 / (1.0 + 4.0 * scale**4)
+    assert radius == pytest.approx(expected, rel=5e-3)
+    assert radius < 0.99  # the shrink is really there at this large scale
+    np.testing.assert_allclose(relief["relief_height"], 1.0 - np.linalg.norm(relief.points, axis=1), atol=1e-3)
+
+
+@pytest.mark.parametrize("wavelength", [0.15, 0.25, 0.4])
+def test_plane_wave_splits_by_the_documented_transfer(wavelength):
+    # Relief fraction 1 - 1 / (1 + (scale k)^4) of a sinusoid of wavenumber k; away from the border.
+    scan, h_true = _bumpy_plane(n=80, wavelength=wavelength)
+    scale = 0.04
+    relief = pvrelief.decompose(scan, scale=scale)
+    k = 2 * np.pi / wavelength
+    base_fraction = 1.0 / (1.0 + (scale * k * np.sqrt(2)) ** 4)  # the product of two sines has |k| = k sqrt(2)
+    inner = np.all((scan.points[:, :2] > 0.2) & (scan.points[:, :2] < 0.8), axis=1)
+    ratio = np.polyfit(h_true[inner], relief["relief_height"][inner], 1)[0]
+    assert ratio == pytest.approx(1.0 - base_fraction, abs=0.05)
+
+
+def test_open_scan_has_one_orientation_even_when_input_winding_is_mixed():
+    scan, h_true = _bumpy_plane()
+    faces = scan.regular_faces.copy()
+    rng = np.random.default_rng(1)
+    flipped = rng.random(len(faces)) < 0.3  # a minority of triangles wound the wrong way
+    faces[flipped] = faces[flipped][:, ::-1]
+    mixed = pv.PolyData(scan.points.copy(), faces=np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
+    relief = pvrelief.decompose(mixed, scale=0.03)
+    base_normal = relief["relief_base_normal"]
+    assert np.all(base_normal[:, 2] > 0.9)  # the majority (+z) orientation, everywhere
+    detail = relief["relief_detail_normal"]
+    assert np.all(np.einsum("ij,ij->i", detail, base_normal) > 0)
+    assert np.corrcoef(relief["relief_height"], h_true)[0, 1] > 0.95
+    # Every output triangle has positive orientation about +z.
+    a, b, c = (relief.points[relief.regular_faces[:, k]] for k in range(3))
+    assert np.all(np.cross(b - a, c - a)[:, 2] > 0)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_closed_mesh_gets_outward_normals_whatever_the_winding(flip):
+    scan, _, _ = _grooved_sphere()
+    if flip:
+        faces = scan.regular_faces[:, ::-1]
+        scan = pv.PolyData(scan.points.copy(), faces=np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
+    relief = pvrelief.decompose(scan, scale=0.12)
+    radial = relief.points / np.linalg.norm(relief.points, axis=1)[:, None]
+    assert np.all(np.einsum("ij,ij->i", relief["relief_base_normal"], radial) > 0.99)
+    assert np.all(np.einsum("ij,ij->i", relief["relief_detail_normal"], radial) > 0.5)
+    np.testing.assert_allclose(np.linalg.norm(relief["relief_base_normal"], axis=1), 1.0, atol=1e-5)
+    # Engraved grooves are below the base: negative heights at the groove centres.
+    on_groove = np.abs(scan.points[:, 2] / np.linalg.norm(scan.points, axis=1)) < 0.005
+    assert np.all(relief["relief_height"][on_groove] < 0)
+
+
+def test_two_spheres_each_outward():
+    a, _, _ = _grooved_sphere()
+    b = a.copy()
+    b.points = b.points + np.array([5.0, 0.0, 0.0])
+    faces_b = b.regular_faces[:, ::-1]  # the second one wound inward
+    b = pv.PolyData(b.points.copy(), faces=np.hstack([np.full((len(faces_b), 1), 3), faces_b]).ravel())
+    both = a.merge(b, merge_points=False)
+    relief = pvrelief.decompose(both, scale=0.05)
+    centre = np.where(relief.points[:, 0:1] > 2.5, np.array([5.0, 0, 0]), np.zeros(3))
+    radial = relief.points - centre
+    assert np.all(np.einsum("ij,ij->i", relief["relief_base_normal"], radial) > 0)
+
+
+def test_translation_invariance():
+    scan, _, _ = _grooved_sphere()
+    shift = np.array([1.0e3, -2.5e3, 7.0e2])
+    moved = scan.copy()
+    moved.points = scan.points + shift
+    for scale in (0.05, None):
+        ref = pvrelief.decompose(scan, scale=scale)
+        out = pvrelief.decompose(moved, scale=scale)
+        np.testing.assert_allclose(out["relief_height"], ref["relief_height"], atol=1e-6)
+        np.testing.assert_allclose(out.points - shift, ref.points, atol=1e-6)
+        np.testing.assert_allclose(out["relief_base_normal"], ref["relief_base_normal"], atol=1e-5)
+
+
+@pytest.mark.parametrize("factor", [1e-3, 40.0])
+def test_heights_scale_with_the_mesh(factor):
+    scan, _, _ = _grooved_sphere()
+    scaled = scan.copy()
+    scaled.points = scan.points * factor
+    ref = pvrelief.decompose(scan, scale=0.05)
+    out = pvrelief.decompose(scaled, scale=0.05 * factor)
+    default_ref = pvrelief.decompose(scan)
+    default_out = pvrelief.decompose(scaled)
+    peak = np.abs(ref["relief_height"]).max()
+    np.testing.assert_allclose(out["relief_height"] / factor, ref["relief_height"], atol=1e-4 * peak)
+    np.testing.assert_allclose(default_out["relief_height"] / factor, default_ref["relief_height"], atol=1e-4 * peak)
+    np.testing.assert_allclose(out["relief_base_normal"], ref["relief_base_normal"], atol=1e-4)
+
+
+def test_detailed_surface_is_reproduced_along_the_normal():
+    scan, _, _ = _grooved_sphere()
+    relief = pvrelief.decompose(scan, scale=0.05)
+    rebuilt = relief.points + relief["relief_height"][:, None] * relief["relief_base_normal"]
+    error = np.linalg.norm(rebuilt - scan.points, axis=1)
+    # Only the smoothing's small tangential drift is left (largest on the groove walls).
+    assert np.median(error) < 0.01 * 0.02 and error.max() < 0.25 * 0.02
+    along = np.einsum("ij,ij->i", scan.points - rebuilt, relief["relief_base_normal"])
+    assert np.abs(along).max() < 1e-6
+
+
+def test_default_scale_is_a_fraction_of_the_diagonal():
+    scan, _, _ = _grooved_sphere()
+    diagonal = np.linalg.norm(np.ptp(scan.points, axis=0))
+    default = pvrelief.decompose(scan)
+    explicit = pvrelief.decompose(scan, scale=dec.DEFAULT_SCALE_FRACTION * diagonal)
+    np.testing.assert_allclose(default["relief_height"], explicit["relief_height"], atol=1e-9)
+    different = pvrelief.decompose(scan, scale=3 * dec.DEFAULT_SCALE_FRACTION * diagonal)
+    assert np.abs(different["relief_height"] - default["relief_height"]).max() > 1e-4
+
+
+def test_input_untouched_same_points_triangulated_and_arrays_carried():
+    plane = pv.Plane(i_resolution=20, j_resolution=20)  # quads
+    plane.points[:, 2] = 0.01 * np.sin(20 * plane.points[:, 0])
+    plane.point_data["colour"] = np.arange(plane.n_points, dtype=np.int32)
+    before_points = plane.points.copy()
+    before_faces = plane.faces.copy()
+    before_arrays = set(plane.point_data.keys())
+    relief = plane.relief.decompose(scale=0.05)
+    np.testing.assert_array_equal(plane.points, before_points)
+    np.testing.assert_array_equal(plane.faces, before_faces)
+    assert set(plane.point_data.keys()) == before_arrays
+    assert relief is not plane
+    assert relief.n_points == plane.n_points
+    assert relief.is_all_triangles and relief.n_cells == 2 * plane.n_cells
+    np.testing.assert_array_equal(relief["colour"], plane["colour"])
+    assert "Normals" not in relief.point_data
+    for name in ("relief_height", "relief_base_normal", "relief_detail_normal"):
+        assert relief[name].dtype == np.float32
+        assert np.all(np.isfinite(relief[name]))
+    # The accessor and the function agree.
+    np.testing.assert_array_equal(relief["relief_height"], pvrelief.decompose(plane, scale=0.05)["relief_height"])
+
+
+def test_unused_point_and_progress_bar():
+    scan, _ = _bumpy_plane(n=20)
+    points = np.vstack([scan.points, [[5.0, 5.0, 5.0]]])
+    mesh = pv.PolyData(points, faces=scan.faces)
+    relief = pvrelief.decompose(mesh, scale=0.05, progress_bar=True)
+    assert relief.n_points == mesh.n_points
+    assert relief["relief_height"][-1] == 0.0
+    np.testing.assert_allclose(relief.points[-1], [5.0, 5.0, 5.0])
+    for name in ("relief_height", "relief_base_normal", "relief_detail_normal"):
+        assert np.all(np.isfinite(relief[name]))
+    quiet = pvrelief.decompose(mesh, scale=0.05)
+    np.testing.assert_array_equal(quiet["relief_height"], relief["relief_height"])
+
+
+def test_flat_plane_has_zero_relief():
+    plane = pv.Plane(i_resolution=10, j_resolution=10).triangulate()
+    relief = pvrelief.decompose(plane, scale=0.2)
+    np.testing.assert_allclose(relief["relief_height"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(relief["relief_base_normal"][:, 2], 1.0)
+
+
+@pytest.mark.parametrize(
+    ("mesh", "kwargs", "error", "match"),
+    [
+        (pv.ImageData(dimensions=(3, 3, 1)), {}, TypeError, "mesh"),
+        (np.zeros((4, 3)), {}, TypeError, "mesh"),
+        (pv.PolyData(np.random.default_rng(0).random((10, 3))), {}, ValueError, "polygons"),
+        (pv.Line(), {}, ValueError, "polygons"),
+        (pv.PolyData(), {}, ValueError, "no points"),
+        (pv.Sphere(), {"scale": 0.0}, ValueError, "scale"),
+        (pv.Sphere(), {"scale": -1.0}, ValueError, "scale"),
+        (pv.Sphere(), {"scale": float("nan")}, ValueError, "scale"),
+        (pv.Sphere(), {"scale": "big"}, TypeError, "scale"),
+        (pv.Sphere(), {"method": "gaussian"}, ValueError, "method"),
+        (pv.Sphere(), {"progress_bar": 1}, TypeError, "progress_bar"),
+    ],
+)
+def test_bad_input_raises(mesh, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        pvrelief.decompose(mesh, **kwargs)
+
+
+def test_nan_points_raise():
+    sphere = pv.Sphere()
+    sphere.points[3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        pvrelief.decompose(sphere)
+
+
+# --------------------------------------------------------------------------- height fields
+
+
+def test_height_field_plain_and_exaggerated():
+    z = np.random.default_rng(0).normal(size=(30, 40))
+    grid = pvrelief.height_field(z, spacing=(0.5, 2.0))
+    assert grid.dimensions == (40, 30, 1) and grid.spacing == (0.5, 2.0, 1.0)
+    np.testing.assert_array_equal(grid["relief_height"], z.ravel())
+    assert "relief_valid" not in grid.point_data and "relief_base_height" not in grid.point_data
+    tall = pvrelief.height_field(z, spacing=(0.5, 2.0), vertical_exaggeration=3.0)
+    np.testing.assert_allclose(tall["relief_height"], 3.0 * z.ravel())
+
+
+def test_height_field_base_separates_a_bump_from_a_slope():
+    rows, cols = 160, 200
+    y, x = np.mgrid[0:rows, 0:cols] * 0.5  # spacing 0.5
+    bump = 2.0 * np.exp(-((x - 50.0) ** 2 + (y - 40.0) ** 2) / (2 * 1.0**2))
+    z = 100.0 + 0.3 * x - 0.1 * y + bump
+    grid = pvrelief.height_field(z, spacing=0.5, base_scale=6.0, vertical_exaggeration=2.0)
+    height = grid["relief_height"].reshape(rows, cols)
+    base = grid["relief_base_height"].reshape(rows, cols)
+    np.testing.assert_allclose(height + base, 2.0 * z)  # the detailed surface is base + relief
+    peak = height[80, 100]  # x = 50, y = 40
+    assert peak == pytest.approx(2.0 * 2.0, rel=0.1)
+    # Away from the bump and more than 3 sigma from the border.
+    far = (np.hypot(x - 50.0, y - 40.0) > 15.0) & (x > 20) & (x < 80) & (y > 20) & (y < 60)
+    assert np.abs(height[far]).max() < 0.05 * peak  # a linear slope is base, not relief
+
+
+def test_height_field_base_scale_is_in_world_units():
+    z = np.random.default_rng(2).normal(size=(40, 50))
+    a = pvrelief.height_field(z, spacing=(1.0, 2.0), base_scale=4.0)
+    b = pvrelief.height_field(z, spacing=(0.5, 1.0), base_scale=2.0)  # the same sigma in cells
+    np.testing.assert_allclose(a["relief_height"], b["relief_height"])
+    c = pvrelief.height_field(z, spacing=(1.0, 1.0), base_scale=4.0)
+    assert np.abs(c["relief_height"] - a["relief_height"]).max() > 1e-3
+
+
+def test_nodata_does_not_bleed_and_never_gives_nan():
+    z = np.full((50, 60), 250.0)
+    z[10:20, 10:30] = -9999.0
+    z[40, 5] = np.nan
+    z[0, :] = -9999.0  # a missing border row
+    original = z.copy()
+    grid = pvrelief.height_field(z, spacing=1.0, base_scale=5.0, nodata=-9999.0)
+    np.testing.assert_array_equal(z, original)  # the caller's array is untouched
+    valid = grid["relief_valid"].reshape(z.shape)
+    assert grid["relief_valid"].dtype == np.uint8
+    np.testing.assert_array_equal(valid == 0, (original == -9999.0) | np.isnan(original))
+    for name in ("relief_height", "relief_base_height"):
+        assert np.all(np.isfinite(grid[name]))
+    # A constant field over holes: a plain convolution would drag the base towards -9999.
+    np.testing.assert_allclose(grid["relief_base_height"], 250.0)
+    np.testing.assert_allclose(grid["relief_height"], 0.0, atol=1e-9)
+
+
+def test_nodata_without_base_fills_the_nearest_valid_value():
+    z = np.array([[1.0, 2.0, 3.0, 4.0], [5.0, -1.0, 7.0, np.nan], [9.0, 10.0, 11.0, 12.0]])
+    grid = pvrelief.height_field(z, nodata=-1.0)
+    height = grid["relief_height"].reshape(z.shape)
+    assert np.all(np.isfinite(height))
+    assert height[1, 1] in (2.0, 5.0, 7.0, 10.0)  # one of its four nearest neighbours
+    assert height[1, 3] in (4.0, 7.0, 12.0)
+    np.testing.assert_array_equal(grid["relief_valid"].reshape(z.shape), np.isfinite(z) & (z != -1.0))
+
+
+def test_nan_nodata_marks_nan_cells():
+    z = np.arange(20.0).reshape(4, 5)
+    z[2, 2] = np.nan
+    grid = pvrelief.height_field(z, nodata=float("nan"), base_scale=1.0)
+    assert grid["relief_valid"].reshape(4, 5)[2, 2] == 0 and grid["relief_valid"].sum() == 19
+    assert np.all(np.isfinite(grid["relief_height"]))
+
+
+@pytest.mark.parametrize(
+    ("elevation", "kwargs", "error", "match"),
+    [
+        (np.full((4, 4), -9999.0), {"nodata": -9999.0}, ValueError, "no valid cell"),
+        (np.array([[1.0, np.nan], [1.0, 2.0]]), {}, ValueError, "nodata"),
+        (np.ones((4, 4)), {"base_scale": 0.0}, ValueError, "base_scale"),
+        (np.ones((4, 4)), {"base_scale": "wide"}, TypeError, "base_scale"),
+        (np.ones((4, 4)), {"vertical_exaggeration": -2.0}, ValueError, "vertical_exaggeration"),
+        (np.ones((4, 4)), {"nodata": "none"}, TypeError, "nodata"),
+        (np.ones((4, 4, 2)), {}, ValueError, "2D"),
+        (np.ones((4, 4), dtype=complex), {}, TypeError, "elevation"),
+        (np.ones((4, 4)), {"spacing": -1.0}, ValueError, "spacing"),
+    ],
+)
+def test_height_field_bad_input(elevation, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        pvrelief.height_field(elevation, **kwargs)
