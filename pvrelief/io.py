@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -142,6 +143,9 @@ def _read_tiff(path: Path):
 def _read_png(path: Path) -> np.ndarray:
     import skimage.io
 
+    with open(path, "rb") as stream:
+        if stream.read(8) != b"\x89PNG\r\n\x1a\n":
+            raise ValueError("not a PNG file (bad signature)")
     image = skimage.io.imread(path)
     if image.ndim == 3:
         # Grey stored as RGB(A): equal colour channels carry one height.
@@ -161,18 +165,25 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
             f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
-    try:
-        data = pv.read(path)
-    except Exception as exc:  # VTK and meshio readers raise many kinds of error
-        raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
+    # VTK readers report a corrupt file as a warning and return an empty dataset:
+    # hold the warnings back, to put them in the error or let them out on success.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            data = pv.read(path)
+        except Exception as exc:  # VTK and meshio readers raise many kinds of error
+            raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
+    complaint = f": {str(caught[0].message).splitlines()[0]}" if caught else ""
     if isinstance(data, pv.MultiBlock):
         data = data.combine()
-    if isinstance(data, pv.ImageData) and data.dimensions[2] == 1 and data.n_points > 0:
-        return data
     if data is None or data.n_points == 0:
-        raise ValueError(f"mesh {str(path)!r} holds no points (empty or corrupt file)")
+        raise ValueError(f"mesh {str(path)!r} holds no points (empty or corrupt file){complaint}")
+    if isinstance(data, pv.ImageData) and data.dimensions[2] == 1:
+        return data
     if not isinstance(data, pv.PolyData):
         data = data.extract_surface()
     if data.n_cells == 0:
-        raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file)")
+        raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
+    for warning in caught:
+        warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     return data

@@ -1,0 +1,193 @@
+"""read(): meshes and rasters round-trip through files; bad files give clear errors naming the path."""
+
+import warnings
+
+import numpy as np
+import pytest
+import pyvista as pv
+import skimage.io
+import tifffile
+
+import pvrelief
+
+
+def _mesh():
+    sphere = pv.Sphere(radius=2.0, theta_resolution=12, phi_resolution=10)
+    sphere.points[:, 0] += 1.5
+    return sphere
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".obj", ".stl", ".vtp", ".vtk"])
+def test_mesh_round_trip(tmp_path, suffix):
+    mesh = _mesh()
+    path = tmp_path / f"scan{suffix}"
+    mesh.save(path)
+    back = pvrelief.read(path)
+    assert isinstance(back, pv.PolyData)
+    assert back.n_cells == mesh.n_cells
+    np.testing.assert_allclose(back.bounds, mesh.bounds, atol=1e-5)
+    assert back.volume == pytest.approx(mesh.volume, rel=1e-5)
+    # And it goes straight into decompose.
+    assert pvrelief.decompose(back)["relief_height"].shape == (back.n_points,)
+
+
+def test_str_path_and_upper_case_suffix(tmp_path):
+    _mesh().save(tmp_path / "x.ply")
+    path = tmp_path / "SCAN.PLY"
+    (tmp_path / "x.ply").rename(path)
+    assert pvrelief.read(str(path)).n_cells == _mesh().n_cells
+
+
+def test_volume_file_gives_its_surface(tmp_path):
+    grid = pv.ImageData(dimensions=(4, 5, 6)).cast_to_unstructured_grid()
+    path = tmp_path / "block.vtu"
+    grid.save(path)
+    surface = pvrelief.read(path)
+    assert isinstance(surface, pv.PolyData)
+    np.testing.assert_allclose(surface.bounds, grid.bounds)
+    assert surface.n_cells == 2 * (3 * 4 + 3 * 5 + 4 * 5)
+
+
+def _raster():
+    return np.arange(30, dtype=np.float32).reshape(5, 6) * 1.5 + 200.0
+
+
+def _check_flipped(grid, elevation, spacing=(1.0, 1.0)):
+    assert isinstance(grid, pv.ImageData)
+    assert grid.dimensions == (elevation.shape[1], elevation.shape[0], 1)
+    np.testing.assert_allclose(grid.spacing[:2], spacing)
+    np.testing.assert_allclose(grid["relief_height"], elevation[::-1].ravel())
+    # Row 0 of the file (north, the top) lies at the largest y.
+    top_left = np.argmin(np.hypot(grid.points[:, 0], grid.points[:, 1] - grid.bounds[3]))
+    assert grid["relief_height"][top_left] == elevation[0, 0]
+
+
+def test_npy_round_trip(tmp_path):
+    path = tmp_path / "dem.npy"
+    np.save(path, _raster())
+    _check_flipped(pvrelief.read(path), _raster())
+
+
+def test_npz_prefers_elevation_else_first(tmp_path):
+    other = np.zeros((3, 3))
+    path = tmp_path / "dem.npz"
+    np.savez(path, other=other, elevation=_raster())
+    _check_flipped(pvrelief.read(path), _raster())
+    path = tmp_path / "first.npz"
+    np.savez(path, _raster(), other)
+    _check_flipped(pvrelief.read(path), _raster())
+
+
+def test_npy_nan_cells_are_missing(tmp_path):
+    data = _raster()
+    data[1, 2] = np.nan
+    path = tmp_path / "holes.npy"
+    np.save(path, data)
+    grid = pvrelief.read(path)
+    valid = grid["relief_valid"].reshape(data.shape)[::-1]
+    np.testing.assert_array_equal(valid == 0, np.isnan(data))
+    assert np.all(np.isfinite(grid["relief_height"]))
+
+
+def test_geotiff_spacing_and_nodata(tmp_path):
+    data = _raster()
+    data[2, 3] = -9999.0
+    path = tmp_path / "dem.tif"
+    tifffile.imwrite(
+        path,
+        data,
+        extratags=[(33550, "d", 3, (2.0, 3.0, 0.0), False), (42113, "s", 0, "-9999", False)],
+    )
+    grid = pvrelief.read(path)
+    assert grid.spacing[:2] == (2.0, 3.0)
+    valid = grid["relief_valid"].reshape(data.shape)[::-1]
+    np.testing.assert_array_equal(valid == 0, data == -9999.0)
+    height = grid["relief_height"].reshape(data.shape)[::-1]
+    np.testing.assert_allclose(height[valid == 1], data[data != -9999.0])
+    assert np.all(height > 0)  # the hole is filled, never -9999
+
+
+def test_plain_tiff_lzw(tmp_path):
+    path = tmp_path / "plain.tiff"
+    tifffile.imwrite(path, _raster(), compression="lzw")
+    _check_flipped(pvrelief.read(path), _raster())
+
+
+def test_png_16_bit(tmp_path):
+    data = (np.arange(48, dtype=np.uint16).reshape(6, 8) * 1000 + 17).astype(np.uint16)
+    path = tmp_path / "height.png"
+    skimage.io.imsave(path, data, check_contrast=False)
+    grid = pvrelief.read(path)
+    _check_flipped(grid, data.astype(np.float64))
+    assert grid["relief_height"].max() == 47 * 1000 + 17  # 16 bits kept, not squeezed to 8
+
+
+def test_png_grey_as_rgb_and_colour_rejected(tmp_path):
+    grey = np.arange(20, dtype=np.uint8).reshape(4, 5)
+    path = tmp_path / "grey.png"
+    skimage.io.imsave(path, np.dstack([grey] * 3), check_contrast=False)
+    _check_flipped(pvrelief.read(path), grey.astype(np.float64))
+    colour = np.dstack([grey, grey[::-1], grey])
+    path = tmp_path / "colour.png"
+    skimage.io.imsave(path, colour, check_contrast=False)
+    with pytest.raises(ValueError, match="colour.png"):
+        pvrelief.read(path)
+
+
+def test_saved_height_field_round_trip(tmp_path):
+    grid = pvrelief.height_field(_raster(), spacing=0.5, base_scale=1.0)
+    path = tmp_path / "grid.vti"
+    grid.save(path)
+    back = pvrelief.read(path)
+    assert isinstance(back, pv.ImageData)
+    np.testing.assert_allclose(back["relief_height"], grid["relief_height"])
+    np.testing.assert_allclose(back["relief_base_height"], grid["relief_base_height"])
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".obj", ".stl", ".vtp", ".npy", ".npz", ".tif", ".png"])
+def test_empty_file(tmp_path, suffix):
+    path = tmp_path / f"empty{suffix}"
+    path.write_bytes(b"")
+    with pytest.raises(ValueError, match="empty"):
+        pvrelief.read(path)
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".stl", ".vtp", ".vtk", ".npy", ".npz", ".tif", ".png"])
+def test_corrupt_file(tmp_path, suffix):
+    path = tmp_path / f"corrupt{suffix}"
+    path.write_bytes(np.random.default_rng(0).integers(0, 256, 300, dtype=np.uint8).tobytes())
+    with pytest.raises(ValueError, match=f"corrupt{suffix}"), warnings.catch_warnings():
+        warnings.simplefilter("error")  # the reader's own complaints go into the error, not out as warnings
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        pvrelief.read(path)
+
+
+def test_text_obj_without_faces(tmp_path):
+    path = tmp_path / "junk.obj"
+    path.write_text("this is not a mesh\n")
+    with pytest.raises(ValueError, match="junk.obj"):
+        pvrelief.read(path)
+
+
+def test_raster_of_wrong_shape(tmp_path):
+    path = tmp_path / "cube.npy"
+    np.save(path, np.zeros((3, 4, 5)))
+    with pytest.raises(ValueError, match="2D"):
+        pvrelief.read(path)
+    path = tmp_path / "strings.npy"
+    np.save(path, np.array([["a", "b"], ["c", "d"]]))
+    with pytest.raises(ValueError, match="real numbers"):
+        pvrelief.read(path)
+
+
+def test_missing_unknown_and_not_a_path(tmp_path):
+    with pytest.raises(ValueError, match="nowhere.ply.*no such file"):
+        pvrelief.read(tmp_path / "nowhere.ply")
+    path = tmp_path / "points.xyz"
+    path.write_text("1 2 3\n")
+    with pytest.raises(ValueError, match="unknown format"):
+        pvrelief.read(path)
+    with pytest.raises(ValueError, match="not a file"):
+        pvrelief.read(tmp_path)
+    with pytest.raises(TypeError, match="path"):
+        pvrelief.read(42)
