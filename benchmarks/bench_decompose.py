@@ -7,7 +7,7 @@ Usage::
 Prints, per mesh, the vertex count, the default (or given) scale, the time of
 ``decompose`` (best of ``--repeat`` runs) and the spread of the heights. With
 ``--render DIR``, writes ``DIR/<name>_relief.png``: the detailed (input) mesh
-coloured by ``relief_height`` (blue below the base, red above), offscreen.
+coloured by ``relief_height`` (blue below the base, red above) seen along +x, -y and +z, offscreen.
 """
 
 from __future__ import annotations
@@ -28,20 +28,22 @@ def render(mesh, relief, out: Path) -> None:
     shown = mesh.copy()
     shown.point_data["relief_height"] = relief["relief_height"]
     limit = float(np.percentile(np.abs(relief["relief_height"]), 98))
-    plotter = pv.Plotter(off_screen=True, window_size=(900, 1100))
-    plotter.add_mesh(shown, scalars="relief_height", cmap="coolwarm", clim=(-limit, limit), smooth_shading=True)
-    plotter.view_vector(_front(mesh))
+    plotter = pv.Plotter(off_screen=True, shape=(1, 3), window_size=(1500, 600))
+    for column, view in enumerate([(1, 0, 0), (0, -1, 0), (0, 0, 1)]):
+        plotter.subplot(0, column)
+        plotter.add_mesh(
+            shown.copy(),
+            scalars="relief_height",
+            cmap="coolwarm",
+            clim=(-limit, limit),
+            smooth_shading=True,
+            show_scalar_bar=column == 2,
+        )
+        plotter.add_text(f"view {view}", font_size=8)
+        plotter.view_vector(view)
+        plotter.camera.zoom(1.3)
     plotter.screenshot(str(out))
     plotter.close()
-
-
-def _front(mesh) -> tuple[float, float, float]:
-    # Look along the shortest bounding-box axis (the face of a bust or a head).
-    size = np.ptp(np.asarray(mesh.points), axis=0)
-    axis = int(np.argmin(size))
-    view = [0.0, 0.0, 0.0]
-    view[axis] = 1.0
-    return tuple(view)
 
 
 def main() -> None:

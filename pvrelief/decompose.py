@@ -70,9 +70,10 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         and it is independent of the tessellation. It is solved as the complex
         shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
         bi-Laplacian solution) by preconditioned conjugate-orthogonal
-        conjugate gradients: memory ``O(n)``, cost about
-        ``sqrt(scale / mean edge)`` times a few sparse products with ``L``
-        (about 1.5 s for 134k vertices at the default scale).
+        conjugate gradients: memory ``O(n)``, about ``27 scale / mean edge``
+        iterations of one sparse product each per coordinate (2.5 s in all
+        for a 134k-vertex head at the default scale, 3.3 mean edges, on two
+        shared cores).
     progress_bar : bool, default: False
         Show a progress bar.
 
@@ -268,7 +269,8 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarra
     position, so translating the mesh changes nothing.
     """
     s = scale * scale
-    mass = np.where(used, mass, 1.0)  # unused points: identity rows, zero right-hand side
+    # Unused points: identity rows with a zero right-hand side; a floor keeps zero-area fans solvable.
+    mass = np.where(used, np.maximum(mass, 1e-12 * mass[used].mean()), 1.0)
     system = (sp.diags(mass) + 1j * s * stiffness).tocsr()
     # L x as sum_j L_ij (x_j - x_i) (rows of L sum to zero): exact under translation.
     coo = stiffness.tocoo()

@@ -181,7 +181,12 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if isinstance(data, pv.ImageData) and data.dimensions[2] == 1:
         return data
     if not isinstance(data, pv.PolyData):
-        data = data.extract_surface()
+        from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
+
+        surface = vtkDataSetSurfaceFilter()
+        surface.SetInputData(data)
+        surface.Update()
+        data = pv.wrap(surface.GetOutput())
     if data.n_cells == 0:
         raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
     for warning in caught:
