@@ -41,8 +41,11 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     The base ``b`` is a low-pass filtered copy of the vertex positions ``x`` on
     the same triangles; the relief height of a vertex is its signed offset from
     the base along the base normal, ``h = (x - b) . n_B``, so that
-    ``b + h n_B`` reproduces the scan (exactly along the normal; the small
-    tangential drift of the smoothing is not kept).
+    ``b + h n_B`` reproduces the scan exactly along the normal. What is left
+    is the smoothing's tangential drift, largest on steep relief walls (99% of
+    the vertices of a marble head scan are within 0.3 mean edge lengths). The
+    base is kept rather than moved to the foot points ``x - h n_B``, which
+    would fold triangles under overhangs.
 
     Parameters
     ----------
