@@ -27,3 +27,9 @@ class ReliefAccessor:
         from pvrelief.combine import combine
 
         return combine(self._dataset, **kwargs)
+
+    def decompose(self, **kwargs):
+        """Split a detailed mesh into a smooth base and relief heights; see :func:`pvrelief.decompose`."""
+        from pvrelief.decompose import decompose
+
+        return decompose(self._dataset, **kwargs)
