@@ -6,8 +6,9 @@ is registered on import and through the ``pyvista.accessors`` entry point.
 
 from pvrelief.analysis import analyze
 from pvrelief.decompose import height_field
+from pvrelief.shading import add_relief, screenshot, set_relief_params
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 
-__all__ = ["analyze", "height_field"]
+__all__ = ["add_relief", "analyze", "height_field", "screenshot", "set_relief_params"]
 __version__ = "0.1.0"

@@ -21,3 +21,9 @@ class ReliefAccessor:
         from pvrelief.analysis import analyze
 
         return analyze(self._dataset, **kwargs)
+
+    def plot(self, *, style="features", **kwargs):
+        """Show the dataset with illustrative relief shading; see :func:`pvrelief.add_relief`."""
+        from pvrelief.shading.api import plot
+
+        return plot(self._dataset, style=style, **kwargs)

@@ -1,0 +1,202 @@
+"""The relief actor: a VTK actor whose shader reads the relief arrays.
+
+One shader serves every style. A style only sets uniforms (which effects are
+on); parameters are uniforms or lit-sphere textures. So changing a style or a
+parameter re-renders with the same compiled program: nothing in the mapper,
+the property or the shader property that VTK watches for a rebuild changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
+from vtkmodules.vtkRenderingCore import vtkTexture
+from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
+
+from pvrelief._validate import check_choice, check_positive_float
+from pvrelief.shading import _glsl
+from pvrelief.shading._surface import relief_surface
+from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
+
+# style -> (reflectance, accessibility on, radiance scaling on, shading normals)
+STYLES = {
+    "plain": ("lambert", False, False, "detail"),
+    "features": ("litsphere", False, False, "detail"),
+    "accessibility": ("lambert", True, False, "detail"),
+    "radiance_scaling": ("lambert", False, True, "detail"),
+    "enhanced_normals": ("lambert", False, False, "enhanced"),
+    "combined": ("litsphere", True, True, "detail"),
+}
+
+DEFAULT_PARAMS = {
+    "lambda_": 1.0,
+    "enhancement": 1.0,
+    "base_color": (0.86, 0.86, 0.84),
+    "reflectance": None,  # None: the style's choice
+    "normals": None,  # None: the style's choice
+}
+
+# relief array -> vertex attribute of glsl/relief_vs_dec.glsl
+VERTEX_ATTRIBUTES = {
+    "relief_membership": "reliefMembership",
+    "relief_alpha": "reliefAlpha",
+    "relief_visibility": "reliefVisibility",
+    "relief_curvature": "reliefCurvature",
+    "relief_normal": "reliefNormal",
+}
+
+# lit-sphere key -> sampler of glsl/features.glsl
+TEXTURE_NAMES = {
+    "convex": "reliefLitConvex",
+    "inflection": "reliefLitInflection",
+    "concave": "reliefLitConcave",
+    "base": "reliefLitBase",
+}
+
+
+class ReliefActor(pv.Actor):
+    """A ``pyvista.Actor`` drawing a relief dataset with illustrative shading.
+
+    Made by :func:`pvrelief.add_relief`. Change its style or parameters with
+    :meth:`set_relief_params`; read them from :attr:`relief_params`.
+    """
+
+    def __init__(self, dataset, *, style="features", **params):
+        mapper = vtkOpenGLPolyDataMapper()
+        super().__init__(mapper=mapper)
+        self._surface = relief_surface(dataset)
+        mapper.SetInputData(self._surface)
+        mapper.ScalarVisibilityOff()
+        for array, attribute in VERTEX_ATTRIBUTES.items():
+            mapper.MapDataArrayToVertexAttribute(
+                attribute, array, vtkDataObject.FIELD_ASSOCIATION_POINTS, -1
+            )
+        self.prop.interpolation = "phong"
+        self._replacement_count = _glsl.inject(self.GetShaderProperty())
+
+        self._textures = {}
+        for key, name in TEXTURE_NAMES.items():
+            texture = vtkTexture()
+            texture.InterpolateOn()
+            texture.EdgeClampOn()
+            texture.RepeatOff()
+            texture.MipmapOff()
+            self._textures[key] = texture
+            self.GetProperty().SetTexture(name, texture)
+
+        self._params = {"style": "features", **DEFAULT_PARAMS}
+        self._litspheres = {}
+        # Every uniform and texture must exist before the first render: set them all now.
+        litspheres = default_litspheres()
+        litspheres.update(params.pop("litspheres", None) or {})
+        self.set_relief_params(style=style, litspheres=litspheres, **params)
+
+    @property
+    def relief_params(self) -> dict:
+        """The current style and parameters (a copy; lit-spheres as arrays)."""
+        return {**self._params, "litspheres": {k: v.copy() for k, v in self._litspheres.items()}}
+
+    @property
+    def relief_surface(self) -> pv.PolyData:
+        """The drawn surface with the float32 relief arrays (do not resize it)."""
+        return self._surface
+
+    @property
+    def shader_replacement_count(self) -> int:
+        """How many shader replacements the relief shading added."""
+        return self._replacement_count
+
+    def set_relief_params(self, **params) -> None:
+        """Change the style or parameters; the next render uses them, without a shader rebuild.
+
+        Parameters
+        ----------
+        **params
+            Any of ``style``, ``litspheres``, ``lambda_``, ``enhancement``,
+            ``base_color``, ``reflectance``, ``normals``
+            (see :func:`pvrelief.add_relief`). Lit-sphere keys not given keep
+            their current picture.
+        """
+        unknown = set(params) - {"style", "litspheres", *DEFAULT_PARAMS}
+        if unknown:
+            raise TypeError(f"unknown relief parameter(s): {', '.join(sorted(unknown))}")
+        new = dict(self._params)
+        if "style" in params:
+            new["style"] = check_choice(params["style"], "style", tuple(STYLES))
+        if "lambda_" in params:
+            new["lambda_"] = check_positive_float(params["lambda_"], "lambda_", allow_zero=True)
+        if "enhancement" in params:
+            new["enhancement"] = check_positive_float(params["enhancement"], "enhancement", allow_zero=True)
+        if "base_color" in params:
+            new["base_color"] = _check_color(params["base_color"])
+        if "reflectance" in params:
+            if params["reflectance"] is not None:
+                check_choice(params["reflectance"], "reflectance", ("lambert", "litsphere"))
+            new["reflectance"] = params["reflectance"]
+        if "normals" in params:
+            if params["normals"] is not None:
+                check_choice(params["normals"], "normals", ("detail", "enhanced"))
+            new["normals"] = params["normals"]
+        pictures = _check_litspheres(params.get("litspheres"))  # validate all before changing anything
+
+        self._params = new
+        for key, picture in pictures.items():
+            self._litspheres[key] = picture
+            self._textures[key].SetInputData(_texture_image(picture))
+        self._update_uniforms()
+
+    def _update_uniforms(self) -> None:
+        p = self._params
+        reflectance, accessibility, radiance, normals = STYLES[p["style"]]
+        reflectance = p["reflectance"] or reflectance
+        normals = p["normals"] or normals
+        shader = self.GetShaderProperty()
+        vertex = shader.GetVertexCustomUniforms()
+        vertex.SetUniformf("reliefEnhancedNormals", 1.0 if normals == "enhanced" else 0.0)
+        fragment = shader.GetFragmentCustomUniforms()
+        fragment.SetUniformf("reliefLitSphereWeight", 1.0 if reflectance == "litsphere" else 0.0)
+        fragment.SetUniformf("reliefLambda", p["lambda_"] if accessibility else 0.0)
+        fragment.SetUniformf("reliefEnhancement", p["enhancement"] if radiance else 0.0)
+        length = float(self._surface.field_data["relief_support_length"][0])
+        fragment.SetUniformf("reliefSupportLength", length)
+        fragment.SetUniform3f("reliefBaseColor", p["base_color"])
+
+
+def _check_color(color):
+    try:
+        return tuple(float(c) for c in pv.Color(color).float_rgb)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"base_color must be a colour (name, hex or RGB), got {color!r}: {error}") from None
+
+
+def _check_litspheres(litspheres) -> dict:
+    if litspheres is None:
+        return {}
+    if not isinstance(litspheres, dict):
+        raise TypeError(f"litspheres must be a dict keyed by {', '.join(LITSPHERE_KEYS)}, got {type(litspheres).__name__}")
+    unknown = set(litspheres) - set(LITSPHERE_KEYS)
+    if unknown:
+        raise ValueError(f"litspheres keys must be among {', '.join(LITSPHERE_KEYS)}, got {', '.join(map(repr, sorted(unknown)))}")
+    defaults = None
+    pictures = {}
+    for key, source in litspheres.items():
+        if source is None:
+            defaults = defaults or default_litspheres()
+            pictures[key] = defaults[key]
+        else:
+            pictures[key] = load_litsphere(source, f"litspheres[{key!r}]")
+    return pictures
+
+
+def _texture_image(picture: np.ndarray) -> vtkImageData:
+    """An RGB ``vtkImageData`` of a picture (row 0 at the top, as VTK's row 0 is the bottom)."""
+    height, width, _ = picture.shape
+    rgb = np.ascontiguousarray((np.clip(picture[::-1], 0, 1) * 255.0 + 0.5).astype(np.uint8).reshape(-1, 3))
+    image = vtkImageData()
+    image.SetDimensions(width, height, 1)
+    scalars = numpy_to_vtk(rgb, deep=True)
+    scalars.SetName("litsphere")
+    image.GetPointData().SetScalars(scalars)
+    return image

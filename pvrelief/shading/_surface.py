@@ -1,0 +1,156 @@
+"""The surface that shading draws: the detailed surface with the relief arrays as float32.
+
+A mesh is drawn as its detailed surface ``b + h n_B``, a height field as the
+grid warped by its heights (plus ``relief_base_height`` when present). The
+caller's dataset is never modified: a new ``PolyData`` holds what the GPU needs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+
+from pvrelief._validate import check_point_array
+
+# The arrays that ``pvrelief.combine`` adds and the shader reads, with their component counts.
+COMBINED_ARRAYS = {
+    "relief_membership": 3,
+    "relief_alpha": 1,
+    "relief_visibility": 1,
+    "relief_curvature": 1,
+    "relief_normal": 3,
+}
+
+
+def is_height_field(dataset) -> bool:
+    """Whether ``dataset`` is a 2D ``ImageData`` of dimensions ``(nx, ny, 1)``."""
+    return isinstance(dataset, pv.ImageData) and dataset.dimensions[2] == 1
+
+
+def check_dataset(dataset) -> None:
+    """Raise unless ``dataset`` is a triangle-able ``PolyData`` or a 2D height field."""
+    if is_height_field(dataset):
+        nx, ny, _ = dataset.dimensions
+        if nx < 2 or ny < 2:
+            raise ValueError(f"dataset: a height field needs at least 2 x 2 points, got dimensions {dataset.dimensions}")
+        return
+    if isinstance(dataset, pv.ImageData):
+        raise ValueError(f"dataset: an ImageData must be a height field of dimensions (nx, ny, 1), got {dataset.dimensions}")
+    if not isinstance(dataset, pv.PolyData):
+        raise TypeError(f"dataset must be a pyvista.PolyData or a 2D pyvista.ImageData, got {type(dataset).__name__}")
+    if dataset.GetNumberOfPolys() + dataset.GetNumberOfStrips() == 0:
+        raise ValueError("dataset has no faces: a surface (polygons or strips) is needed for shading")
+
+
+def missing_combined(dataset) -> list[str]:
+    """Names of the combined arrays that ``dataset`` lacks."""
+    return [name for name in COMBINED_ARRAYS if name not in dataset.point_data]
+
+
+def ensure_combined(dataset):
+    """Return ``dataset`` with the combined arrays, analysing and combining with defaults if needed."""
+    missing = missing_combined(dataset)
+    if not missing:
+        return dataset
+    import pvrelief
+
+    combine = getattr(pvrelief, "combine", None)
+    if combine is None:  # pragma: no cover - only before combine is installed
+        raise ValueError(f"dataset lacks {', '.join(missing)}; run pvrelief.combine first")
+    analysis = dataset if "relief_fits" in dataset.point_data else pvrelief.analyze(dataset)
+    return combine(analysis)
+
+
+def support_length(dataset, surface_length: float) -> float:
+    """Mean support ``mean((N_j - 1) dt)``, or a twentieth of the size when the analysis is absent."""
+    field = dataset.field_data
+    if "relief_scales" in field and "relief_spacing" in field:
+        scales = np.asarray(field["relief_scales"], dtype=np.float64).ravel()
+        spacing = float(np.asarray(field["relief_spacing"], dtype=np.float64).ravel()[0])
+        length = float(np.mean((scales - 1.0) * spacing))
+        if np.isfinite(length) and length > 0:
+            return length
+    return max(surface_length, 1e-12) / 20.0
+
+
+def relief_surface(dataset) -> pv.PolyData:
+    """Build the triangles to draw, with normals and every relief array the shader reads.
+
+    Arrays the dataset lacks take the fall-back values of the combination
+    (memberships ``(0, 1, 0)``, alpha 0, visibility 1, curvature 0, the
+    enhanced normal equal to the detailed one): they shade as the base.
+    The field array ``relief_support_length`` holds the length of radiance scaling.
+    """
+    check_dataset(dataset)
+    n = dataset.n_points
+    data = dataset.point_data
+    height = _optional(data, "relief_height", n, 1, 0.0)
+    if is_height_field(dataset):
+        points, faces = _grid_geometry(dataset)
+        points[:, 2] += height + _optional(data, "relief_base_height", n, 1, 0.0)
+        detail = _optional(data, "relief_detail_normal", n, 3, None)
+        if detail is None:
+            detail = _grid_normals(points[:, 2], dataset)
+    else:
+        triangles = dataset.triangulate()
+        faces = triangles.faces
+        base_points = np.asarray(dataset.points, dtype=np.float64)
+        base_normal = _optional(data, "relief_base_normal", n, 3, None)
+        if base_normal is None:
+            base_normal = pv.PolyData(base_points, faces=faces).point_normals
+        points = base_points + height[:, None] * base_normal
+        detail = _optional(data, "relief_detail_normal", n, 3, None)
+        if detail is None:
+            detail = pv.PolyData(points, faces=faces).point_normals
+    detail = _unit(detail)
+
+    surface = pv.PolyData(points, faces=faces)
+    surface.point_data["Normals"] = detail.astype(np.float32)
+    surface.point_data.active_normals_name = "Normals"
+    fallback = {
+        "relief_membership": np.array([0.0, 1.0, 0.0]),
+        "relief_alpha": 0.0,
+        "relief_visibility": 1.0,
+        "relief_curvature": 0.0,
+        "relief_normal": None,
+    }
+    for name, components in COMBINED_ARRAYS.items():
+        values = _optional(data, name, n, components, fallback[name])
+        if name == "relief_normal":
+            values = detail if values is None else _unit(values)
+        surface.point_data[name] = np.ascontiguousarray(values, dtype=np.float32)
+    surface.field_data["relief_support_length"] = np.array([support_length(dataset, surface.length)])
+    return surface
+
+
+def _optional(data, name, n, components, default):
+    if name in data:
+        return check_point_array(data[name], name, n, components)
+    if default is None:
+        return None
+    shape = (n,) if components == 1 else (n, components)
+    return np.broadcast_to(np.asarray(default, dtype=np.float64), shape).copy()
+
+
+def _unit(vectors):
+    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.where(norm > 0, vectors / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
+
+
+def _grid_geometry(grid):
+    nx, ny, _ = grid.dimensions
+    points = np.array(grid.points, dtype=np.float64)
+    index = np.arange(nx * ny).reshape(ny, nx)
+    a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
+    c, d = index[1:, 1:].ravel(), index[1:, :-1].ravel()
+    tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])  # counter-clockwise from +z
+    faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
+    return points, faces
+
+
+def _grid_normals(z, grid):
+    nx, ny, _ = grid.dimensions
+    dx, dy, _ = grid.spacing
+    dzdy, dzdx = np.gradient(z.reshape(ny, nx), dy, dx)
+    normals = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1).reshape(-1, 3)
+    return _unit(normals)

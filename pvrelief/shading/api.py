@@ -1,0 +1,181 @@
+"""Public entry points of illustrative relief shading: add_relief, set_relief_params, screenshot, plot."""
+
+from __future__ import annotations
+
+import pyvista as pv
+
+from pvrelief._validate import check_choice
+from pvrelief.shading._actor import STYLES, ReliefActor
+from pvrelief.shading._surface import ensure_combined
+
+
+def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=None, **params) -> ReliefActor:
+    """Add a relief dataset to a plotter, drawn with illustrative shading.
+
+    A mesh is drawn as its detailed surface ``b + relief_height * relief_base_normal``,
+    a height field as the grid warped by ``relief_height`` (plus
+    ``relief_base_height`` when present), shaded with ``relief_detail_normal``.
+    A dataset that lacks the combined arrays (``relief_membership``,
+    ``relief_alpha``, ``relief_visibility``, ``relief_curvature``,
+    ``relief_normal``) is analysed and combined with default parameters first,
+    except for ``style="plain"``. The dataset itself is never modified.
+
+    Parameters
+    ----------
+    plotter : pyvista.Plotter
+        The plotter; its lights and camera are used.
+    dataset : pyvista.PolyData or pyvista.ImageData
+        A relief mesh or a height field (see the README's input contract).
+    style : str, default: "features"
+        ``"features"``: lit-spheres blended by the memberships, faded to the base
+        lit-sphere where ``relief_alpha`` is 0 (paper 5.3);
+        ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
+        ``"radiance_scaling"``: Lambertian shading warped by ``relief_curvature`` (5.4);
+        ``"enhanced_normals"``: Lambertian shading with ``relief_normal`` (5.1);
+        ``"combined"``: features, accessibility and radiance scaling together;
+        ``"plain"``: Lambertian shading with the detailed normals, for comparison.
+    name : str, optional
+        The actor's name in the plotter.
+    reset_camera : bool, optional
+        Reset the camera after adding the actor (PyVista's default when ``None``).
+    **params
+        litspheres : dict, optional
+            Pictures keyed by ``"convex"``, ``"inflection"``, ``"concave"``, ``"base"``:
+            an image path or an ``(h, w, 3)`` array each; missing keys take the
+            package's defaults (:func:`pvrelief.shading.default_litspheres`).
+        lambda_ : float, default: 1.0
+            Exponent of the visibility (accessibility and combined styles).
+        enhancement : float, default: 1.0
+            Strength of radiance scaling, ``sigma = tanh(enhancement * C * L)``
+            with ``L`` the mean support of the analysis (radiance_scaling, combined).
+        base_color : color, default: (0.86, 0.86, 0.84)
+            Colour of Lambertian shading.
+        reflectance : {"lambert", "litsphere"}, optional
+            Override the style's base reflectance, e.g. radiance scaling over lit-spheres.
+        normals : {"detail", "enhanced"}, optional
+            Override the style's shading normals.
+
+    Returns
+    -------
+    ReliefActor
+        The actor (a ``pyvista.Actor``). ``actor.set_relief_params(**params)``
+        or :func:`pvrelief.set_relief_params` changes the style and parameters
+        without rebuilding the shader or re-running the analysis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pyvista as pv
+    >>> import pvrelief
+    >>> x, y = np.meshgrid(np.linspace(0, 4, 64), np.linspace(0, 4, 64))
+    >>> grid = pvrelief.height_field(0.1 * np.sin(2 * np.pi * x), spacing=4 / 63)
+    >>> plotter = pv.Plotter(off_screen=True, window_size=(200, 200))
+    >>> actor = pvrelief.add_relief(plotter, grid, style="plain")
+    >>> actor.set_relief_params(base_color="tan")
+    >>> image = plotter.screenshot(return_img=True)
+    """
+    if not isinstance(plotter, pv.BasePlotter):
+        raise TypeError(f"plotter must be a pyvista.Plotter, got {type(plotter).__name__}")
+    check_choice(style, "style", tuple(STYLES))
+    if style != "plain":
+        dataset = ensure_combined(dataset)
+    actor = ReliefActor(dataset, style=style, **params)
+    plotter.add_actor(actor, name=name, reset_camera=bool(reset_camera) if reset_camera is not None else False)
+    if reset_camera is None and not plotter.camera_set:
+        plotter.reset_camera(render=False)
+    return actor
+
+
+def set_relief_params(actor, **params) -> None:
+    """Change the style or parameters of an actor made by :func:`add_relief`.
+
+    The next render uses them with the same compiled shader: parameters are
+    uniforms and lit-sphere textures.
+
+    Parameters
+    ----------
+    actor : ReliefActor
+        The actor returned by :func:`add_relief`.
+    **params
+        ``style``, ``litspheres`` (only the given keys change), ``lambda_``,
+        ``enhancement``, ``base_color``, ``reflectance``, ``normals``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pyvista as pv
+    >>> import pvrelief
+    >>> grid = pvrelief.height_field(np.zeros((8, 8)))
+    >>> plotter = pv.Plotter(off_screen=True)
+    >>> actor = pvrelief.add_relief(plotter, grid, style="plain")
+    >>> pvrelief.set_relief_params(actor, base_color="white")
+    """
+    if not isinstance(actor, ReliefActor):
+        raise TypeError(f"actor must be an actor made by pvrelief.add_relief, got {type(actor).__name__}")
+    actor.set_relief_params(**params)
+
+
+def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), camera=None, background="white", **params):
+    """Render a relief dataset offscreen and save the picture.
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData or pyvista.ImageData
+        A relief mesh or height field (see :func:`add_relief`).
+    path : str or os.PathLike, optional
+        Where to write the picture (PNG, JPEG, ...). ``None``: only return it.
+    style : str, default: "features"
+        The style (see :func:`add_relief`).
+    window_size : tuple of int, default: (800, 600)
+        Width and height in pixels.
+    camera : str, list or pyvista.Camera, optional
+        Anything that ``Plotter.camera_position`` accepts (``"xy"``, ``"iso"``,
+        ``[position, focal_point, view_up]``), or a ``pyvista.Camera``.
+        ``None``: PyVista's default view of the whole surface.
+    background : color, default: "white"
+        Background colour.
+    **params
+        Shading parameters (see :func:`add_relief`).
+
+    Returns
+    -------
+    numpy.ndarray
+        The picture, ``(height, width, 3)`` uint8.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> grid = pvrelief.height_field(np.zeros((16, 16)))
+    >>> image = pvrelief.screenshot(grid, style="plain", window_size=(64, 48), camera="xy")
+    >>> image.shape
+    (48, 64, 3)
+    """
+    plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+    try:
+        plotter.background_color = background
+        add_relief(plotter, dataset, style=style, **params)
+        if isinstance(camera, pv.Camera):
+            plotter.camera = camera
+        elif camera is not None:
+            plotter.camera_position = camera
+        return plotter.screenshot(path, return_img=True)
+    finally:
+        plotter.close()
+
+
+def plot(dataset, *, style="features", window_size=None, off_screen=None, screenshot=None, cpos=None, **params):
+    """Show a relief dataset in a new plotter window; see :func:`add_relief` for ``style`` and ``params``.
+
+    Returns what ``pyvista.Plotter.show`` returns.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> grid = pvrelief.height_field(np.zeros((16, 16)))
+    >>> _ = grid.relief.plot(style="plain", off_screen=True)
+    """
+    plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
+    add_relief(plotter, dataset, style=style, **params)
+    return plotter.show(cpos=cpos, screenshot=screenshot)

@@ -1,0 +1,479 @@
+"""Illustrative shading: pixels rendered offscreen, shader rebuilds counted.
+
+The relief arrays are synthesised from closed forms (a sine relief, a Gaussian
+pit) so that each test knows where convexities, concavities and dark pits are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pyvista as pv
+import vtk
+
+import pvrelief
+from pvrelief.shading import ReliefActor, add_relief, default_litspheres, litsphere, load_litsphere
+
+SIZE = (200, 200)
+WAVELENGTH = 1.0
+AMPLITUDE = 0.04
+K = 2 * np.pi / WAVELENGTH
+
+
+def sine_relief(n=81, extent=2.0, alpha=1.0):
+    """Height field z = A sin(k x) with the arrays that combine would give it."""
+    x = np.linspace(0.0, extent, n)
+    xx, _ = np.meshgrid(x, x)
+    grid = pvrelief.height_field(AMPLITUDE * np.sin(K * xx), spacing=extent / (n - 1))
+    s = np.sin(K * xx).ravel()
+    grid.point_data["relief_membership"] = np.stack([np.clip(s, 0, 1), 1 - np.abs(s), np.clip(-s, 0, 1)], 1)
+    grid.point_data["relief_alpha"] = np.full(n * n, alpha)
+    grid.point_data["relief_visibility"] = np.ones(n * n)
+    grid.point_data["relief_curvature"] = -AMPLITUDE * K**2 * s  # h'' < 0 on crests
+    slope = AMPLITUDE * K * np.cos(K * xx).ravel()
+    normal = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], 1)
+    grid.point_data["relief_normal"] = normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    grid.point_data["relief_detail_normal"] = grid.point_data["relief_normal"]
+    grid.field_data["relief_scales"] = np.array([11], np.int32)
+    grid.field_data["relief_spacing"] = np.array([extent / (n - 1)])
+    return grid
+
+
+def pit_relief(n=81, extent=2.0, depth=0.15, width=0.25, floor_visibility=0.3):
+    """A Gaussian pit in flat ground; visibility falls from 1 to ``floor_visibility`` inside."""
+    x = np.linspace(-extent / 2, extent / 2, n)
+    xx, yy = np.meshgrid(x, x)
+    bump = np.exp(-(xx**2 + yy**2) / width**2)
+    grid = pvrelief.height_field(-depth * bump, spacing=extent / (n - 1))
+    grid.origin = (-extent / 2, -extent / 2, 0.0)
+    grid.point_data["relief_membership"] = np.tile([0.0, 1.0, 0.0], (n * n, 1))
+    grid.point_data["relief_alpha"] = bump.ravel()
+    grid.point_data["relief_visibility"] = 1.0 - (1.0 - floor_visibility) * bump.ravel()
+    grid.point_data["relief_curvature"] = np.zeros(n * n)
+    grid.point_data["relief_normal"] = np.tile([0.0, 0.0, 1.0], (n * n, 1))
+    return grid
+
+
+def solid(color):
+    return np.broadcast_to(np.asarray(color, np.float32), (16, 16, 3)).copy()
+
+
+def render(dataset, *, style, lights=None, plotter=None, **params):
+    """Render from above (+z, x to the right); return the image, the plotter and the actor."""
+    plotter = plotter or pv.Plotter(off_screen=True, window_size=SIZE, lighting="light kit" if lights is None else "none")
+    for light in lights or ():
+        plotter.add_light(light)
+    actor = add_relief(plotter, dataset, style=style, **params)
+    plotter.camera_position = "xy"
+    plotter.camera.parallel_projection = True
+    plotter.render()
+    return plotter.screenshot(return_img=True).astype(float), plotter, actor
+
+
+def pixel(plotter, point):
+    """Image (row, column) of a world point."""
+    renderer = plotter.renderer
+    renderer.SetWorldPoint(*point, 1.0)
+    renderer.WorldToDisplay()
+    x, y, _ = renderer.GetDisplayPoint()
+    return int(round(SIZE[1] - 1 - y)), int(round(x))
+
+
+def side_light():
+    # A directional light from the upper +x side, so the two flanks of a ridge differ.
+    return [pv.Light(position=(1.0, 0.0, 0.6), focal_point=(0, 0, 0), light_type="scene light")]
+
+
+class ProgramWatch:
+    """Record the shader program each render uses (a new handle means a new compile)."""
+
+    def __init__(self, actor):
+        self.handles = []
+        self.actor = actor
+
+        @vtk.calldata_type(vtk.VTK_OBJECT)
+        def record(caller, event, program):
+            self.handles.append(program.GetHandle())
+
+        actor.GetMapper().AddObserver(vtk.vtkCommand.UpdateShaderEvent, record)
+
+    def rebuild_times(self):
+        # VTK rebuilds the shader source when one of these is newer than the last build.
+        actor = self.actor
+        return (actor.GetMapper().GetMTime(), actor.GetProperty().GetMTime(), actor.GetShaderProperty().GetShaderMTime())
+
+
+# ------------------------------------------------------------------ features
+
+
+def test_features_show_convex_litsphere_on_crests_and_concave_in_troughs():
+    red, green, blue, grey = (1, 0, 0), (0, 1, 0), (0, 0, 1), (0.5, 0.5, 0.5)
+    grid = sine_relief()
+    litspheres = {"convex": solid(red), "inflection": solid(green), "concave": solid(blue), "base": solid(grey)}
+    image, plotter, _ = render(grid, style="features", litspheres=litspheres)
+    for crest in (0.25, 1.25):  # sin = 1
+        r, c = pixel(plotter, (crest, 1.0, AMPLITUDE))
+        assert image[r, c, 0] > 230 and image[r, c, 1:].max() < 25, image[r, c]
+    for trough in (0.75, 1.75):  # sin = -1
+        r, c = pixel(plotter, (trough, 1.0, -AMPLITUDE))
+        assert image[r, c, 2] > 230 and image[r, c, :2].max() < 25, image[r, c]
+    r, c = pixel(plotter, (1.0, 1.0, 0.0))  # zero crossing: inflection
+    assert image[r, c, 1] > 230 and image[r, c, [0, 2]].max() < 25, image[r, c]
+    plotter.close()
+
+
+def test_features_fall_back_to_base_litsphere_where_alpha_is_zero():
+    grid = sine_relief(alpha=0.0)
+    litspheres = {"convex": solid((1, 0, 0)), "concave": solid((0, 0, 1)), "base": solid((0.2, 0.8, 0.8))}
+    image, plotter, _ = render(grid, style="features", litspheres=litspheres)
+    r, c = pixel(plotter, (0.25, 1.0, AMPLITUDE))
+    np.testing.assert_allclose(image[r, c], [51, 204, 204], atol=3)
+    plotter.close()
+
+
+def test_litsphere_lookup_follows_the_view_space_normal():
+    # Quadrants of the picture (row 0 = top): red top-left, green top-right,
+    # blue bottom-left, yellow bottom-right; a sphere seen from +z must show them in place.
+    picture = np.zeros((64, 64, 3), np.float32)
+    picture[:32, :32] = (1, 0, 0)
+    picture[:32, 32:] = (0, 1, 0)
+    picture[32:, :32] = (0, 0, 1)
+    picture[32:, 32:] = (1, 1, 0)
+    sphere = pv.Sphere(radius=1.0, theta_resolution=60, phi_resolution=60)
+    n = sphere.n_points
+    sphere.point_data["relief_membership"] = np.tile([1.0, 0.0, 0.0], (n, 1))
+    sphere.point_data["relief_alpha"] = np.ones(n)
+    sphere.point_data["relief_visibility"] = np.ones(n)
+    sphere.point_data["relief_curvature"] = np.zeros(n)
+    sphere.point_data["relief_normal"] = sphere.point_normals
+    image, plotter, _ = render(sphere, style="features", litspheres={"convex": picture})
+    expected = {(-0.5, 0.5): (255, 0, 0), (0.5, 0.5): (0, 255, 0), (-0.5, -0.5): (0, 0, 255), (0.5, -0.5): (255, 255, 0)}
+    for (x, y), color in expected.items():
+        r, c = pixel(plotter, (x, y, 0.7))
+        np.testing.assert_allclose(image[r, c], color, atol=20)
+    plotter.close()
+
+
+# ------------------------------------------------------------------ accessibility
+
+
+def test_accessibility_darkens_a_pit_and_leaves_flat_ground_unchanged():
+    grid = pit_relief()
+    plain, plotter, _ = render(grid, style="plain")
+    r0, c0 = pixel(plotter, (0.0, 0.0, -0.15))
+    corner = pixel(plotter, (-0.85, -0.85, 0.0))
+    plotter.close()
+    for lambda_ in (1.0, 2.0):
+        shaded, plotter, _ = render(grid, style="accessibility", lambda_=lambda_)
+        plotter.close()
+        # flat ground: visibility 1, the very pixels of plain shading
+        assert np.abs(shaded[corner] - plain[corner]).max() <= 1
+        # pit floor: darkened by visibility ** lambda (0.3 ** lambda)
+        ratio = shaded[r0, c0].mean() / plain[r0, c0].mean()
+        assert ratio == pytest.approx(0.3**lambda_, abs=0.03)
+
+
+# ------------------------------------------------------------------ radiance scaling
+
+
+def _crest_contrast(image, plotter, crest=1.25):
+    # Brightness difference between the lit (+x) and the unlit flank, inside the convexity.
+    lit = image[pixel(plotter, (crest + 0.12, 1.0, 0.0))].mean()
+    unlit = image[pixel(plotter, (crest - 0.12, 1.0, 0.0))].mean()
+    return lit - unlit
+
+
+def test_radiance_scaling_with_zero_enhancement_equals_plain_shading():
+    grid = sine_relief()
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
+    plotter.close()
+    zero, plotter, _ = render(grid, style="radiance_scaling", enhancement=0.0, lights=side_light())
+    plotter.close()
+    assert np.array_equal(zero, plain)
+    # the scale factor is continuous at 0: a tiny enhancement changes almost nothing
+    tiny, plotter, _ = render(grid, style="radiance_scaling", enhancement=1e-3, lights=side_light())
+    plotter.close()
+    assert np.abs(tiny - plain).max() <= 2
+
+
+def test_radiance_scaling_raises_the_contrast_across_a_ridge():
+    grid = sine_relief()
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
+    base = _crest_contrast(plain, plotter)
+    plotter.close()
+    assert base > 10  # the side light does tell the flanks apart
+    contrasts = []
+    for enhancement in (0.5, 2.0):
+        image, plotter, _ = render(grid, style="radiance_scaling", enhancement=enhancement, lights=side_light())
+        contrasts.append(_crest_contrast(image, plotter))
+        plotter.close()
+    assert base < contrasts[0] < contrasts[1]
+
+
+# ------------------------------------------------------------------ enhanced normals
+
+
+def test_enhanced_normals_with_fitted_normals_match_detailed_shading():
+    grid = sine_relief()  # relief_normal == relief_detail_normal, as beta = 1 on an exact fit
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
+    plotter.close()
+    enhanced, plotter, _ = render(grid, style="enhanced_normals", lights=side_light())
+    plotter.close()
+    assert np.abs(enhanced - plain).max() <= 1
+    # and the normals are really read: flat normals (beta = 0 over a plane) look different
+    grid.point_data["relief_normal"] = np.tile([0.0, 0.0, 1.0], (grid.n_points, 1))
+    flat, plotter, _ = render(grid, style="enhanced_normals", lights=side_light())
+    (r0, c0), (r1, c1) = pixel(plotter, (0.2, 1.8, 0.0)), pixel(plotter, (1.8, 0.2, 0.0))
+    plotter.close()
+    assert np.abs(flat - plain).max() > 20
+    assert flat[r0:r1, c0:c1].std() < 2  # one normal everywhere: one colour
+
+
+def test_plain_style_gives_the_pixels_of_vtk_own_shading():
+    grid = sine_relief()
+    mine, plotter, actor = render(grid, style="plain", base_color=(0.7, 0.6, 0.5))
+    surface = actor.relief_surface
+    plotter.close()
+    plotter = pv.Plotter(off_screen=True, window_size=SIZE)
+    mapper = vtk.vtkOpenGLPolyDataMapper()
+    mapper.SetInputData(surface)
+    mapper.ScalarVisibilityOff()
+    vanilla = pv.Actor(mapper=mapper)
+    vanilla.prop.interpolation = "phong"
+    vanilla.prop.color = (0.7, 0.6, 0.5)
+    plotter.add_actor(vanilla)
+    plotter.camera_position = "xy"
+    plotter.camera.parallel_projection = True
+    plotter.render()
+    reference = plotter.screenshot(return_img=True).astype(float)
+    plotter.close()
+    assert np.array_equal(mine, reference)
+
+
+# ------------------------------------------------------------------ parameters are uniforms
+
+
+def test_parameter_changes_change_pixels_without_a_shader_rebuild():
+    grid = sine_relief()
+    grid.point_data["relief_visibility"] = 0.5 + 0.5 * grid.point_data["relief_membership"][:, 0]
+    grid.point_data["relief_normal"] = np.tile([0.0, 0.0, 1.0], (grid.n_points, 1))
+    image, plotter, actor = render(grid, style="combined", lights=side_light())
+    watch = ProgramWatch(actor)
+    times = watch.rebuild_times()
+    plotter.render()
+    changes = [
+        {"lambda_": 3.0},
+        {"enhancement": 3.0},
+        {"litspheres": {"convex": solid((0, 1, 1))}},
+        {"style": "accessibility"},
+        {"base_color": "tan"},
+        {"style": "enhanced_normals", "normals": "detail"},
+        {"normals": "enhanced"},
+        {"reflectance": "litsphere"},
+    ]
+    for params in changes:
+        pvrelief.set_relief_params(actor, **params)
+        plotter.render()
+        new = plotter.screenshot(return_img=True).astype(float)
+        assert np.abs(new - image).max() > 10, f"{params} did not change the picture"
+        image = new
+    assert watch.rebuild_times() == times  # nothing VTK watches for a source rebuild changed
+    plotter.close()
+    assert len(watch.handles) == len(changes) + 1
+    assert len(set(watch.handles)) == 1  # one program, never recompiled
+
+
+def test_a_real_rebuild_is_detected():
+    # The watch above can fail: a new replacement makes VTK compile a new program.
+    image, plotter, actor = render(sine_relief(), style="features")
+    watch = ProgramWatch(actor)
+    plotter.render()
+    times = watch.rebuild_times()
+    actor.GetShaderProperty().AddFragmentShaderReplacement("//VTK::Light::Impl", False, "//VTK::Light::Impl\n", False)
+    plotter.render()
+    assert watch.rebuild_times() != times
+    plotter.render()
+    plotter.close()
+    assert len(watch.handles) == 3 and len(set(watch.handles)) == 2
+
+
+def test_shader_replacements_are_in_the_program():
+    image, plotter, actor = render(sine_relief(), style="features")
+    watch = ProgramWatch(actor)
+    programs = []
+    actor.GetMapper().AddObserver(
+        vtk.vtkCommand.UpdateShaderEvent,
+        vtk.calldata_type(vtk.VTK_OBJECT)(lambda caller, event, program: programs.append(program)),
+    )
+    plotter.render()
+    plotter.close()
+    fragment = programs[-1].GetFragmentShader().GetSource()
+    vertex = programs[-1].GetVertexShader().GetSource()
+    assert actor.shader_replacement_count == 6
+    assert "vec3 reliefShade(" in fragment and "uniform sampler2D reliefLitConvex;" in fragment
+    assert "in vec3 reliefMembership;" in vertex
+    assert "//VTK::Light::Impl" in fragment  # the tag kept for VTK and later passes
+    assert watch.handles
+
+
+# ------------------------------------------------------------------ geometry and inputs
+
+
+def test_mesh_is_drawn_as_its_detailed_surface_with_or_without_tcoords():
+    plane = pv.Plane(i_resolution=40, j_resolution=40)  # has texture coordinates
+    assert plane.active_texture_coordinates is not None
+    plane.point_data["relief_height"] = 0.05 * np.sin(K * plane.points[:, 0])
+    plane.point_data["relief_base_normal"] = np.tile([0.0, 0.0, 1.0], (plane.n_points, 1))
+    with_tcoords, plotter, actor = render(plane, style="plain")
+    plotter.close()
+    expected = plane.points + plane.point_data["relief_height"][:, None] * [0, 0, 1]
+    np.testing.assert_allclose(actor.relief_surface.points, expected, atol=1e-6)
+    bare = plane.copy()
+    bare.point_data.active_texture_coordinates_name = None
+    for name in list(bare.point_data):
+        if name not in ("relief_height", "relief_base_normal"):
+            del bare.point_data[name]
+    without, plotter, _ = render(bare, style="plain")
+    plotter.close()
+    assert np.array_equal(with_tcoords, without)
+    assert with_tcoords[50:150, 50:150].std() > 5  # the relief is visible
+
+
+def test_height_field_adds_base_height_and_heights():
+    grid = pvrelief.height_field(np.full((5, 6), 0.5), spacing=0.1)
+    grid.point_data["relief_base_height"] = np.full(grid.n_points, 2.0)
+    plotter = pv.Plotter(off_screen=True)
+    actor = add_relief(plotter, grid, style="plain")
+    plotter.close()
+    np.testing.assert_allclose(actor.relief_surface.points[:, 2], 2.5)
+    assert actor.relief_surface.n_cells == 2 * 4 * 5
+
+
+def test_missing_combined_arrays_are_computed(monkeypatch):
+    calls = []
+
+    def fake_analyze(dataset):
+        calls.append("analyze")
+        out = dataset.copy()
+        out.point_data["relief_fits"] = np.zeros((dataset.n_points, 5))
+        return out
+
+    def fake_combine(analysis):
+        calls.append("combine")
+        assert "relief_fits" in analysis.point_data
+        return sine_relief(n=analysis.dimensions[0])
+
+    monkeypatch.setattr(pvrelief, "analyze", fake_analyze)
+    monkeypatch.setattr(pvrelief, "combine", fake_combine, raising=False)
+    bare = pvrelief.height_field(np.zeros((9, 9)))
+    plotter = pv.Plotter(off_screen=True)
+    add_relief(plotter, bare, style="features")
+    assert calls == ["analyze", "combine"]
+    assert "relief_membership" not in bare.point_data  # the caller's dataset is untouched
+    fitted = fake_analyze(bare)
+    calls.clear()
+    add_relief(plotter, fitted, style="combined")
+    assert calls == ["analyze", "combine"][1:]
+    calls.clear()
+    add_relief(plotter, sine_relief(n=9), style="combined")
+    add_relief(plotter, bare, style="plain")
+    assert calls == []
+    plotter.close()
+
+
+def test_bad_arguments_raise_clear_errors():
+    grid = sine_relief(n=9)
+    plotter = pv.Plotter(off_screen=True)
+    with pytest.raises(ValueError, match="style"):
+        add_relief(plotter, grid, style="cartoon")
+    with pytest.raises(TypeError, match="unknown relief parameter"):
+        add_relief(plotter, grid, gamma=2)
+    with pytest.raises(ValueError, match="litspheres keys"):
+        add_relief(plotter, grid, litspheres={"ridge": solid((1, 0, 0))})
+    with pytest.raises(ValueError, match=r"litspheres\['convex'\]"):
+        add_relief(plotter, grid, litspheres={"convex": np.zeros((4, 4))})
+    with pytest.raises(ValueError, match="lambda_"):
+        add_relief(plotter, grid, lambda_=-1)
+    with pytest.raises(ValueError, match="base_color"):
+        add_relief(plotter, grid, base_color="not-a-colour")
+    with pytest.raises(TypeError, match="plotter"):
+        add_relief(grid, grid)
+    with pytest.raises(TypeError, match="PolyData"):
+        add_relief(plotter, pv.UnstructuredGrid(), style="plain")
+    with pytest.raises(ValueError, match="height field"):
+        add_relief(plotter, pv.ImageData(dimensions=(4, 4, 4)), style="plain")
+    bad = grid.copy()
+    bad.point_data["relief_membership"] = np.zeros((grid.n_points, 2))
+    with pytest.raises(ValueError, match="relief_membership"):
+        add_relief(plotter, bad)
+    with pytest.raises(TypeError, match="add_relief"):
+        pvrelief.set_relief_params(pv.Actor(), lambda_=1)
+    actor = add_relief(plotter, grid, lambda_=2.0)
+    with pytest.raises(ValueError, match="enhancement"):
+        actor.set_relief_params(enhancement=float("nan"), lambda_=5.0)
+    assert actor.relief_params["lambda_"] == 2.0  # a rejected update changes nothing
+    plotter.close()
+
+
+# ------------------------------------------------------------------ lit-spheres, files
+
+
+def test_default_litspheres_read_as_warm_convex_and_dark_cool_concave():
+    spheres = default_litspheres()
+    assert set(spheres) == {"convex", "inflection", "concave", "base"}
+    for image in spheres.values():
+        assert image.shape == (256, 256, 3) and image.dtype == np.float32
+        assert 0.0 <= image.min() and image.max() <= 1.0
+    convex, concave, inflection = (spheres[k].mean(axis=(0, 1)) for k in ("convex", "concave", "inflection"))
+    assert convex[0] > convex[2] and concave[2] > concave[0]  # warm vs cool
+    assert np.ptp(inflection) < 0.03  # neutral
+    luminance = {k: spheres[k][128, 128] @ [0.2126, 0.7152, 0.0722] for k in spheres}  # facing the viewer
+    assert luminance["convex"] > luminance["inflection"] > luminance["concave"] + 0.2  # bright to dark
+    spheres["convex"][:] = 0  # a copy: the defaults stay intact
+    assert default_litspheres()["convex"].max() > 0.5
+
+
+def test_litsphere_is_lit_from_the_light_direction():
+    image = litsphere((1, 1, 1), (0, 0, 0), light_direction=(-1, 1, 1), size=64)
+    top_left, bottom_right = image[16, 16].mean(), image[48, 48].mean()
+    assert top_left > bottom_right + 0.3
+    with pytest.raises(ValueError, match="light"):
+        litsphere((2, 0, 0), (0, 0, 0))
+
+
+def test_litsphere_files_load_in_picture_order(tmp_path):
+    picture = np.zeros((8, 10, 3), np.uint8)
+    picture[:4] = (255, 0, 0)  # top half red
+    path = tmp_path / "sphere.png"
+    image = pv.ImageData(dimensions=(10, 8, 1))
+    image.point_data["rgb"] = picture[::-1].reshape(-1, 3)  # VTK rows go up
+    image.point_data.active_scalars_name = "rgb"
+    writer = vtk.vtkPNGWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(image)
+    writer.Write()
+    loaded = load_litsphere(path)
+    np.testing.assert_allclose(loaded, picture / 255.0)
+    with pytest.raises(ValueError, match="no such image"):
+        load_litsphere(tmp_path / "missing.png")
+
+
+def test_screenshot_and_accessor_write_pictures(tmp_path):
+    grid = sine_relief(n=21)
+    path = tmp_path / "relief.png"
+    image = pvrelief.screenshot(grid, path, style="combined", window_size=(120, 90), camera="xy")
+    assert image.shape == (90, 120, 3) and path.is_file()
+    shown = tmp_path / "shown.png"
+    grid.relief.plot(style="features", off_screen=True, window_size=(80, 60), screenshot=str(shown))
+    assert shown.is_file()
+
+
+def test_actor_is_a_pyvista_actor_usable_in_any_plotter():
+    plotter = pv.Plotter(off_screen=True, window_size=SIZE)
+    plotter.add_mesh(pv.Sphere(center=(3, 0, 0), radius=0.3))
+    actor = add_relief(plotter, sine_relief(n=21), style="combined", name="relief")
+    assert isinstance(actor, ReliefActor) and isinstance(actor, pv.Actor)
+    assert plotter.actors["relief"] is actor
+    plotter.render()
+    assert plotter.screenshot(return_img=True).std() > 5
+    plotter.close()
