@@ -1,3 +1,3 @@
-// pvrelief: the relief arrays, interpolated over each triangle.
-in vec3 reliefMembershipVSOutput;
-in vec3 reliefScalarsVSOutput;  // alpha, visibility, curvature
+// pvrelief: the per-vertex relief terms, interpolated over each triangle.
+in vec3 reliefWeightsVSOutput;   // lit-sphere weights: convex, inflection, concave
+in vec2 reliefFactorsVSOutput;   // accessibility factor, e^-sigma

@@ -152,17 +152,18 @@ class ReliefActor(pv.Actor):
         reflectance, accessibility, radiance, normals = STYLES[p["style"]]
         reflectance = p["reflectance"] or reflectance
         normals = p["normals"] or normals
+        length = float(self._surface.field_data["relief_support_length"][0])
         shader = self.GetShaderProperty()
         vertex = shader.GetVertexCustomUniforms()
         vertex.SetUniformf("reliefEnhancedNormals", 1.0 if normals == "enhanced" else 0.0)
+        vertex.SetUniformf("reliefLambda", p["lambda_"] if accessibility else 0.0)
+        vertex.SetUniformf("reliefEnhancement", p["enhancement"] if radiance else 0.0)
+        vertex.SetUniformf("reliefSupportLength", length)
         fragment = shader.GetFragmentCustomUniforms()
         fragment.SetUniformf("reliefLitSphereWeight", 1.0 if reflectance == "litsphere" else 0.0)
-        fragment.SetUniformf("reliefLambda", p["lambda_"] if accessibility else 0.0)
-        fragment.SetUniformf("reliefEnhancement", p["enhancement"] if radiance else 0.0)
-        length = float(self._surface.field_data["relief_support_length"][0])
-        fragment.SetUniformf("reliefSupportLength", length)
+        fragment.SetUniformf("reliefAccessibilityOn", 1.0 if accessibility and p["lambda_"] else 0.0)
+        fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if radiance and p["enhancement"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
-
 
 def _check_color(color):
     try:

@@ -15,7 +15,7 @@ _STAGES = {"vertex": vtkShader.Vertex, "fragment": vtkShader.Fragment}
 
 # (stage, VTK tag, files before the tag, files after the tag). ``None`` blanks the tag.
 RELIEF_REPLACEMENTS = (
-    ("vertex", "//VTK::Normal::Dec", (), ("relief_vs_dec.glsl",)),
+    ("vertex", "//VTK::Normal::Dec", (), ("relief_vs_dec.glsl", "accessibility.glsl", "radiance_sigma.glsl")),
     ("vertex", "//VTK::Normal::Impl", (), ("relief_vs_impl.glsl",)),
     ("fragment", "//VTK::Normal::Dec", (), ("relief_fs_dec.glsl",)),
     # After VTK's sampler declarations (TMap::Dec), which our functions use.
@@ -23,7 +23,7 @@ RELIEF_REPLACEMENTS = (
         "fragment",
         "//VTK::TMap::Dec",
         (),
-        ("litsphere.glsl", "features.glsl", "accessibility.glsl", "radiance_scaling.glsl", "relief_shade.glsl"),
+        ("litsphere.glsl", "features.glsl", "radiance_scaling.glsl", "relief_shade.glsl"),
     ),
     ("fragment", "//VTK::Light::Impl", ("relief_fs_base_color.glsl",), ("relief_fs_impl.glsl",)),
     # Named textures are lit-spheres, not colour maps over texture coordinates.
