@@ -6,6 +6,8 @@ is registered on import and through the ``pyvista.accessors`` entry point.
 
 from pvrelief.analysis import analyze
 from pvrelief.decompose import height_field
+from pvrelief import datasets
+from pvrelief.pipeline import ReliefFilter
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 

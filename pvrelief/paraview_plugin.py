@@ -1,0 +1,104 @@
+"""ParaView plugin: the pvrelief filter in ParaView's Filters menu.
+
+This file is meant to be loaded by ParaView, not imported by Python programs
+(outside ParaView it raises ``ImportError``). ParaView's Python must be able to
+import ``pvrelief`` and its dependencies: install pvrelief into the Python that
+ParaView uses (or put it on ``PYTHONPATH``), then either
+
+- in the GUI: *Tools > Manage Plugins > Load New...*, choose this file (its
+  path is printed by ``python -c "import pvrelief.pipeline as p; print(p.__file__.replace('pipeline', 'paraview_plugin'))"``),
+  and tick *Auto Load* to keep it; the filter appears as
+  *Filters > pvrelief > Relief Analysis*;
+- in ``pvpython``: ``LoadPlugin("/path/to/paraview_plugin.py", ns=globals())``,
+  then ``relief = ReliefAnalysis(Input=source, Scales=[35, 55, 75])``.
+
+The proxy's properties map one to one onto :class:`pvrelief.pipeline.ReliefFilter`:
+``HeightArray``, ``ReliefScale`` (0: automatic), ``Scales`` (three sample
+counts), ``Directions``, ``SampleSpacing`` (0: automatic), ``Backend``,
+``ScaleWeights`` (one per scale), ``UseFeatureFilter`` with
+``FeatureThresholds`` (low, high), ``Gamma`` and ``Beta``. As in the filter,
+changing a combine parameter re-runs only the combination.
+"""
+
+try:
+    from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
+except ImportError as error:  # plain Python: say what this file is for
+    raise ImportError(
+        "pvrelief.paraview_plugin is a ParaView plugin: load it in ParaView "
+        "(Tools > Manage Plugins > Load New) or with paraview.simple.LoadPlugin; "
+        "in plain VTK pipelines use pvrelief.pipeline.ReliefFilter"
+    ) from error
+
+from pvrelief.pipeline import ReliefFilter
+
+_BACKENDS = '<StringListDomain name="list"><String value="auto"/><String value="opencl"/><String value="numpy"/></StringListDomain>'
+
+
+@smproxy.filter(name="pvreliefReliefAnalysis", label="Relief Analysis")
+@smhint.xml('<ShowInMenu category="pvrelief" />')
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkPolyData", "vtkImageData"], composite_data_supported=False)
+class ReliefAnalysis(ReliefFilter):
+    """Surface relief analysis (Ammann et al. 2012): multi-scale cubic fits of the relief,
+    combined into memberships, curvatures, visibility and enhanced normals (relief_* arrays)."""
+
+    def __init__(self):
+        super().__init__()
+        self._use_feature_filter = False
+        self._feature_thresholds = (0.0, 1.0)
+
+    # Properties are listed bottom-up in ParaView's panel: the last one here comes first.
+    @smproperty.doublevector(name="Beta", default_values=1.0)
+    @smdomain.doublerange(min=0.0, max=4.0)
+    def SetBeta(self, beta):
+        super().SetBeta(beta)
+
+    @smproperty.doublevector(name="Gamma", default_values=1.0)
+    @smdomain.doublerange(min=0.0, max=4.0)
+    def SetGamma(self, gamma):
+        super().SetGamma(gamma)
+
+    @smproperty.doublevector(name="FeatureThresholds", default_values=[0.0, 1.0])
+    def SetFeatureThresholds(self, low, high):
+        self._feature_thresholds = (low, high)
+        self._apply_feature_filter()
+
+    @smproperty.intvector(name="UseFeatureFilter", default_values=0)
+    @smdomain.xml('<BooleanDomain name="bool"/>')
+    def SetUseFeatureFilter(self, enabled):
+        self._use_feature_filter = bool(enabled)
+        self._apply_feature_filter()
+
+    def _apply_feature_filter(self):
+        super().SetFeatureFilter(self._feature_thresholds if self._use_feature_filter else None)
+
+    @smproperty.doublevector(name="ScaleWeights", default_values=[1.0, 1.0, 1.0])
+    @smdomain.doublerange(min=0.0, max=1.0)
+    def SetScaleWeights(self, *weights):
+        super().SetScaleWeights(*weights)
+
+    @smproperty.stringvector(name="Backend", default_values="auto")
+    @smdomain.xml(_BACKENDS)
+    def SetBackend(self, backend):
+        super().SetBackend(backend)
+
+    @smproperty.doublevector(name="SampleSpacing", default_values=0.0)
+    def SetSampleSpacing(self, spacing):
+        super().SetSampleSpacing(spacing)
+
+    @smproperty.intvector(name="Directions", default_values=8)
+    @smdomain.intrange(min=1, max=32)
+    def SetDirections(self, directions):
+        super().SetDirections(directions)
+
+    @smproperty.intvector(name="Scales", default_values=[35, 55, 75])
+    def SetScales(self, *scales):
+        super().SetScales(*scales)
+
+    @smproperty.doublevector(name="ReliefScale", default_values=0.0)
+    def SetReliefScale(self, scale):
+        super().SetReliefScale(scale)
+
+    @smproperty.stringvector(name="HeightArray", default_values="")
+    def SetHeightArray(self, name):
+        super().SetHeightArray(name)

@@ -1,0 +1,337 @@
+"""``ReliefFilter``: decompose, analyze and combine as one VTK pipeline algorithm.
+
+The filter takes a ``vtkPolyData`` or a ``vtkImageData`` and produces a dataset
+of the same type carrying the analysis arrays (``relief_fits`` ...) and the
+combined arrays (``relief_membership``, ``relief_curvature`` ...). It calls the
+public functions :func:`pvrelief.decompose` (only when the input has no heights),
+:func:`pvrelief.analyze` and :func:`pvrelief.combine`, so its results are those of
+the Python API.
+
+The analysis is the expensive step. It is cached: changing only a combine
+parameter (scale weights, feature filter, gamma, beta) re-runs ``combine`` on the
+stored fits; changing the input or an analysis parameter re-runs everything.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
+from vtkmodules.vtkCommonCore import vtkOutputWindow
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
+from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
+
+from pvrelief import _validate
+
+
+def _optional_positive(value, name):
+    # ``None`` (and 0, the "automatic" value of a GUI field) mean: let pvrelief choose.
+    if value is None or (isinstance(value, numbers.Real) and not isinstance(value, bool) and value == 0):
+        return None
+    return _validate.check_positive_float(value, name)
+
+
+class ReliefFilter(VTKPythonAlgorithmBase):
+    """Relief analysis and combination as a VTK algorithm (one input, one output).
+
+    The input is a relief dataset as the README's input contract describes: a
+    ``vtkPolyData`` base surface or a 2D ``vtkImageData`` height field with the
+    point array ``relief_height``. A ``vtkPolyData`` without it is taken as a
+    detailed surface and decomposed first (:func:`pvrelief.decompose` with
+    ``scale=ReliefScale``). ``SetHeightArray(name)`` takes the heights from
+    another point array instead (a DEM reader's elevation, for instance).
+
+    Parameters are set with VTK-style setters, or the snake-case properties and
+    constructor keywords of the same names (``ReliefFilter(gamma=0.5)``,
+    ``relief.scale_weights = (1, 0, 1)``), which validate their argument (raising
+    ``TypeError``/``ValueError`` at once) and call ``Modified()`` when the value
+    changes:
+
+    ============================  ===============================  =========================
+    setter                        pvrelief argument                stage re-run
+    ============================  ===============================  =========================
+    ``SetHeightArray(name)``      heights taken from ``name``      decompose, analyze, combine
+    ``SetReliefScale(L)``         ``decompose(scale=L)``           decompose, analyze, combine
+    ``SetScales(*n)``             ``analyze(scales=n)``            analyze, combine
+    ``SetDirections(d)``          ``analyze(directions=d)``        analyze, combine
+    ``SetSampleSpacing(dt)``      ``analyze(spacing=dt)``          analyze, combine
+    ``SetBackend(name)``          ``backend`` of both              analyze, combine
+    ``SetScaleWeights(*w)``       ``combine(scale_weights=w)``     combine
+    ``SetFeatureFilter(lo, hi)``  ``combine(feature_filter=...)``  combine
+    ``SetGamma(g)``               ``combine(gamma=g)``             combine
+    ``SetBeta(b)``                ``combine(beta=b)``              combine
+    ============================  ===============================  =========================
+
+    ``None`` (or ``0`` for ``ReliefScale`` and ``SampleSpacing``) selects
+    pvrelief's default; ``SetScaleWeights()`` and ``SetFeatureFilter(None)``
+    clear the option. Bad input found while executing (no heights, a dataset
+    that ``analyze`` rejects) makes ``Update()`` return ``False``, with a one-line
+    message on VTK's error output and in ``GetLastError()``.
+
+    Examples
+    --------
+    A height field from a VTK source, analysed in a VTK pipeline:
+
+    >>> from vtkmodules.vtkImagingCore import vtkRTAnalyticSource
+    >>> from pvrelief.pipeline import ReliefFilter
+    >>> source = vtkRTAnalyticSource()
+    >>> source.SetWholeExtent(-40, 40, -40, 40, 0, 0)
+    >>> relief = ReliefFilter(height_array="RTData", scales=(9, 15))
+    >>> relief.SetInputConnection(source.GetOutputPort())
+    >>> relief.SetGamma(0.5)
+    >>> relief.Update()  # doctest: +SKIP
+    True
+    >>> relief.GetOutput().GetPointData().HasArray("relief_membership")  # doctest: +SKIP
+    1
+    """
+
+    def __init__(self, **parameters):
+        # outputType vtkDataSet: RequestDataObject makes the output of the input's type.
+        super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1, outputType="vtkDataSet")
+        self._height_array = ""
+        self._relief_scale = None
+        self._scales = (35, 55, 75)
+        self._directions = 8
+        self._sample_spacing = None
+        self._backend = "auto"
+        self._scale_weights = None
+        self._feature_filter = None
+        self._gamma = 1.0
+        self._beta = 1.0
+        # (key, dataset) of the last analysis and the last combination.
+        self._analysis = None
+        self._combined = None
+        self._last_error = ""
+        for name, value in parameters.items():
+            if not hasattr(type(self), name):
+                raise TypeError(f"ReliefFilter() got an unexpected keyword argument {name!r}")
+            setattr(self, name, value)
+
+    # -- parameters -----------------------------------------------------------------
+    def _set(self, attribute, value):
+        if getattr(self, attribute) != value:
+            setattr(self, attribute, value)
+            self.Modified()
+
+    def SetHeightArray(self, name):
+        """Take the heights from the point array ``name`` ("" or None: ``relief_height``)."""
+        name = "" if name is None else name
+        if not isinstance(name, str):
+            raise TypeError(f"height_array must be a str (a point-array name), got {name!r}")
+        self._set("_height_array", name)
+
+    def GetHeightArray(self):
+        return self._height_array
+
+    def SetReliefScale(self, scale):
+        """Feature size of the decomposition, in the input's units (None or 0: automatic)."""
+        self._set("_relief_scale", _optional_positive(scale, "relief_scale"))
+
+    def GetReliefScale(self):
+        return self._relief_scale
+
+    def SetScales(self, *scales):
+        """Scales as sample counts: odd integers >= 5, e.g. ``SetScales(35, 55, 75)``."""
+        if len(scales) == 1 and not isinstance(scales[0], numbers.Integral):
+            scales = tuple(scales[0])  # also accept one sequence
+        self._set("_scales", _validate.check_scales(scales))
+
+    def GetScales(self):
+        return self._scales
+
+    def SetDirections(self, directions):
+        """Number of slicing directions ``D`` (>= 1)."""
+        self._set("_directions", _validate.check_positive_int(directions, "directions"))
+
+    def GetDirections(self):
+        return self._directions
+
+    def SetSampleSpacing(self, spacing):
+        """Distance ``dt`` between samples along a slice (None or 0: half the mean edge)."""
+        self._set("_sample_spacing", _optional_positive(spacing, "spacing"))
+
+    def GetSampleSpacing(self):
+        return self._sample_spacing
+
+    def SetBackend(self, backend):
+        """``"auto"``, ``"opencl"`` or ``"numpy"``, for both analyze and combine."""
+        self._set("_backend", _validate.check_choice(backend, "backend", _validate.BACKENDS))
+
+    def GetBackend(self):
+        return self._backend
+
+    def SetScaleWeights(self, *weights):
+        """The user's per-scale weights ``alpha_j``, one per scale; no argument or None: all 1."""
+        if len(weights) == 1 and (weights[0] is None or not isinstance(weights[0], numbers.Real)):
+            weights = () if weights[0] is None else tuple(weights[0])
+        values = tuple(_validate.check_positive_float(w, "scale_weights", allow_zero=True) for w in weights)
+        self._set("_scale_weights", values or None)
+
+    def GetScaleWeights(self):
+        return self._scale_weights
+
+    def SetFeatureFilter(self, *thresholds):
+        """Turn on the feature filter (eq. 8) between ``low`` and ``high``; None turns it off."""
+        if len(thresholds) == 1 and not isinstance(thresholds[0], numbers.Real):
+            thresholds = () if thresholds[0] is None else tuple(thresholds[0])
+        if not thresholds:
+            self._set("_feature_filter", None)
+            return
+        if len(thresholds) != 2:
+            raise ValueError(f"feature_filter must be None or a pair (low, high), got {thresholds!r}")
+        low, high = (_validate.check_positive_float(t, "feature_filter", allow_zero=True) for t in thresholds)
+        if low > high:
+            raise ValueError(f"feature_filter must have low <= high, got ({low}, {high})")
+        self._set("_feature_filter", (low, high))
+
+    def GetFeatureFilter(self):
+        return self._feature_filter
+
+    def SetGamma(self, gamma):
+        """Exponent ``gamma`` of the radiance-scaling curvature (eq. 12), >= 0."""
+        self._set("_gamma", _validate.check_positive_float(gamma, "gamma", allow_zero=True))
+
+    def GetGamma(self):
+        return self._gamma
+
+    def SetBeta(self, beta):
+        """Normal enhancement ``beta`` (> 1 exaggerates, < 1 attenuates), >= 0."""
+        self._set("_beta", _validate.check_positive_float(beta, "beta", allow_zero=True))
+
+    def GetBeta(self):
+        return self._beta
+
+    # Pythonic spellings of the same parameters: ``relief.gamma = 0.5``.
+    height_array = property(GetHeightArray, SetHeightArray)
+    relief_scale = property(GetReliefScale, SetReliefScale)
+    scales = property(GetScales, SetScales)
+    directions = property(GetDirections, SetDirections)
+    sample_spacing = property(GetSampleSpacing, SetSampleSpacing)
+    backend = property(GetBackend, SetBackend)
+    scale_weights = property(GetScaleWeights, SetScaleWeights)
+    feature_filter = property(GetFeatureFilter, SetFeatureFilter)
+    gamma = property(GetGamma, SetGamma)
+    beta = property(GetBeta, SetBeta)
+
+    def SetInputData(self, dataset):
+        """Analyse ``dataset`` (a ``vtkPolyData``/``vtkImageData`` or PyVista dataset) directly."""
+        self.SetInputDataObject(0, dataset)
+
+    def GetOutput(self):
+        """The output dataset (``vtkPolyData`` or ``vtkImageData``, as the input)."""
+        return self.GetOutputDataObject(0)
+
+    # -- pipeline passes ------------------------------------------------------------
+    def FillInputPortInformation(self, port, info):
+        info.Set(vtkAlgorithm.INPUT_REQUIRED_DATA_TYPE(), "vtkPolyData")
+        info.Append(vtkAlgorithm.INPUT_REQUIRED_DATA_TYPE(), "vtkImageData")
+        return 1
+
+    def RequestDataObject(self, request, inInfo, outInfo):
+        # The output is of the input's type: PolyData in, PolyData out; ImageData likewise.
+        source = vtkDataObject.GetData(inInfo[0], 0)
+        if source is None:
+            return 0
+        output = vtkDataObject.GetData(outInfo, 0)
+        if output is None or output.GetClassName() != source.GetClassName():
+            output = source.NewInstance()
+            outInfo.GetInformationObject(0).Set(vtkDataObject.DATA_OBJECT(), output)
+        return 1
+
+    def RequestUpdateExtent(self, request, inInfo, outInfo):
+        # Slices reach across the whole surface: always ask for all of a grid.
+        info = inInfo[0].GetInformationObject(0)
+        whole = vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT()
+        if info.Has(whole):
+            info.Set(vtkStreamingDemandDrivenPipeline.UPDATE_EXTENT(), info.Get(whole), 6)
+        return 1
+
+    def RequestData(self, request, inInfo, outInfo):
+        # Bad input is reported in one line (VTK's error output, ParaView's Output
+        # Messages, GetLastError()); anything else is a bug and keeps its traceback.
+        self._last_error = ""
+        try:
+            return self._execute(inInfo, outInfo)
+        except (ValueError, TypeError) as error:
+            self._last_error = f"{type(error).__name__}: {error}"
+            vtkOutputWindow.GetInstance().DisplayErrorText(f"ReliefFilter: {self._last_error}\n")
+            return 0
+
+    def GetLastError(self):
+        """The message of the last failed execution ("" after a success)."""
+        return self._last_error
+
+    def _execute(self, inInfo, outInfo):
+        import pyvista as pv
+
+        import pvrelief
+
+        source = vtkDataObject.GetData(inInfo[0], 0)
+        output = vtkDataObject.GetData(outInfo, 0)
+        analysis_key = (
+            # The C++ object and its modification time (Python wrappers come and go).
+            source.GetAddressAsString("vtkObject"),
+            source.GetMTime(),
+            self._height_array,
+            self._relief_scale,
+            self._scales,
+            self._directions,
+            self._sample_spacing,
+            self._backend,
+        )
+        combine_key = (analysis_key, self._scale_weights, self._feature_filter, self._gamma, self._beta)
+
+        if self._combined is None or self._combined[0] != combine_key:
+            if self._analysis is None or self._analysis[0] != analysis_key:
+                self._analysis = None  # free the old fits before computing new ones
+                self._combined = None
+                self.UpdateProgress(0.0)
+                relief = self._relief_dataset(pv.wrap(source), pvrelief)
+                self.UpdateProgress(0.2)
+                analysis = pvrelief.analyze(
+                    relief,
+                    scales=self._scales,
+                    directions=self._directions,
+                    spacing=self._sample_spacing,
+                    backend=self._backend,
+                )
+                self._analysis = (analysis_key, analysis)
+            self.UpdateProgress(0.9)
+            combined = pvrelief.combine(
+                self._analysis[1],
+                scale_weights=self._scale_weights,
+                feature_filter=self._feature_filter,
+                gamma=self._gamma,
+                beta=self._beta,
+                backend=self._backend,
+            )
+            self._combined = (combine_key, combined)
+        result = self._combined[1]
+        if result.GetClassName() != output.GetClassName():
+            raise TypeError(f"combine returned a {result.GetClassName()} for a {output.GetClassName()} input")
+        output.ShallowCopy(result)
+        self.UpdateProgress(1.0)
+        return 1
+
+    def _relief_dataset(self, data, pvrelief):
+        """The input as a relief dataset: heights renamed, or found by decomposition."""
+        name = self._height_array
+        if name and name != "relief_height":
+            if name not in data.point_data:
+                raise ValueError(
+                    f"height_array {name!r} is not a point array of the input "
+                    f"(it has {', '.join(map(repr, data.point_data.keys())) or 'none'})"
+                )
+            heights = np.asarray(data.point_data[name])
+            data = data.copy(deep=False)  # never touch the upstream dataset's arrays
+            data.point_data["relief_height"] = heights
+            return data
+        if "relief_height" in data.point_data:
+            return data
+        if isinstance(data, vtkImageData):
+            raise ValueError(
+                "an ImageData input needs the point array 'relief_height' "
+                "or SetHeightArray(name) naming its heights"
+            )
+        return pvrelief.decompose(data, scale=self._relief_scale)
