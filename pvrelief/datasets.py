@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-from scipy import ndimage
 
 from pvrelief.decompose import height_field
 
@@ -62,11 +61,13 @@ def _glyph_polygons(text: str):
 
     # The file bundled with matplotlib: the same glyphs on every machine.
     font = FontProperties(fname=Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSerif-Bold.ttf")
-    lines = [line for line in text.split("\n")]
-    paths = [TextPath((0, 0), line, size=1.0, prop=font) for line in lines]
+    lines = text.split("\n")
+    if not text.strip():
+        raise ValueError(f"text must contain at least one visible character, got {text!r}")
+    paths = [TextPath((0, 0), line, size=1.0, prop=font) if line.strip() else None for line in lines]
     cap = 0.73  # cap height of the font at size 1
     leading = 1.6 * cap
-    widths = [p.get_extents().width if len(p.vertices) else 0.0 for p in paths]
+    widths = [p.get_extents().width if p is not None else 0.0 for p in paths]
     block_w = max(widths)
     block_h = cap + leading * (len(lines) - 1)
     if block_w <= 0:
@@ -75,7 +76,7 @@ def _glyph_polygons(text: str):
     scale = min(0.78 * TABLET_WIDTH / block_w, 0.62 * TABLET_HEIGHT / block_h)
     polygons = []
     for k, (path, width) in enumerate(zip(paths, widths)):
-        if not len(path.vertices):
+        if path is None:
             continue
         x0 = path.get_extents().x0
         baseline = block_h / 2 - cap - k * leading
@@ -108,6 +109,8 @@ def _value_noise(rng, u, v, wavelength, *, angle=0.0, stretch=1.0) -> np.ndarray
     interpolated: the same stone at every mesh resolution. ``stretch`` elongates
     the features along the direction ``angle`` (tool marks).
     """
+    from scipy import ndimage
+
     c, s = np.cos(angle), np.sin(angle)
     p = (c * u + s * v) / stretch
     q = -s * u + c * v
@@ -128,6 +131,8 @@ def _smoothstep(x):
 
 def _tablet_relief(u, v, text, seed, spacing):
     """Relief height (cm) and glyph mask on the (fine) grid of tablet coordinates."""
+    from scipy import ndimage
+
     rng = np.random.default_rng(seed)
     half_w, half_h = TABLET_WIDTH / 2, TABLET_HEIGHT / 2
 
@@ -213,6 +218,8 @@ def load_tablet(*, resolution=(256, 128), detailed=False, text=DEFAULT_TEXT, see
     >>> bool(tablet["relief_height"][tablet["inscription"] == 1].mean() < -0.3)
     True
     """
+    from scipy import ndimage  # imported here: `import pvrelief` stays light
+
     nx, ny = _check_resolution(resolution)
     if not isinstance(text, str):
         raise TypeError(f"text must be a str, got {type(text).__name__}")
