@@ -47,7 +47,8 @@ class ReliefAnalysis(ReliefFilter):
         self._use_feature_filter = False
         self._feature_thresholds = (0.0, 1.0)
 
-    # Properties are listed bottom-up in ParaView's panel: the last one here comes first.
+    # ParaView calls each setter with the property's elements as arguments; the
+    # number of elements is the number of parameters after ``self``.
     @smproperty.doublevector(name="Beta", default_values=1.0)
     @smdomain.doublerange(min=0.0, max=4.0)
     def SetBeta(self, beta):
@@ -74,8 +75,8 @@ class ReliefAnalysis(ReliefFilter):
 
     @smproperty.doublevector(name="ScaleWeights", default_values=[1.0, 1.0, 1.0])
     @smdomain.doublerange(min=0.0, max=1.0)
-    def SetScaleWeights(self, *weights):
-        super().SetScaleWeights(*weights)
+    def SetScaleWeights(self, small, medium, large):
+        super().SetScaleWeights(small, medium, large)
 
     @smproperty.stringvector(name="Backend", default_values="auto")
     @smdomain.xml(_BACKENDS)
@@ -92,8 +93,8 @@ class ReliefAnalysis(ReliefFilter):
         super().SetDirections(directions)
 
     @smproperty.intvector(name="Scales", default_values=[35, 55, 75])
-    def SetScales(self, *scales):
-        super().SetScales(*scales)
+    def SetScales(self, small, medium, large):
+        super().SetScales(small, medium, large)
 
     @smproperty.doublevector(name="ReliefScale", default_values=0.0)
     def SetReliefScale(self, scale):

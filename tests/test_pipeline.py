@@ -330,7 +330,14 @@ def test_plugin_structure():
             for deco in node.decorator_list:
                 if isinstance(deco, ast.Call) and ast.unparse(deco.func).startswith("smproperty."):
                     kwargs = {k.arg: ast.literal_eval(k.value) for k in deco.keywords}
-                    properties[kwargs["name"]] = (node.name, kwargs.get("default_values"))
+                    default = kwargs.get("default_values")
+                    properties[kwargs["name"]] = (node.name, default)
+                    # ParaView asserts that the element count (given, or the number of
+                    # parameters after self) matches the defaults, and calls the setter
+                    # with that many arguments.
+                    assert node.args.vararg is None or "number_of_elements" in kwargs, node.name
+                    count = kwargs.get("number_of_elements", len(node.args.args) - 1)
+                    assert count == (len(default) if isinstance(default, list) else 1), node.name
     # Every property is set through a method of the same name ...
     assert all(method == "Set" + name for name, (method, _) in properties.items())
     # ... that is a ReliefFilter setter, except the feature filter, split in two for the GUI.
