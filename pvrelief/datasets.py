@@ -19,12 +19,13 @@ from pvrelief.decompose import height_field
 TABLET_WIDTH = 60.0
 TABLET_HEIGHT = 30.0
 TABLET_RADIUS = 150.0
-DEFAULT_TEXT = "VENI VIDI\nVICI"
+# Few, large letters: they span enough vertices to read at all three default scales.
+DEFAULT_TEXT = "SPQR"
 
 # Groove walls rise 0.8 cm per cm from the stroke's centre line (a V cut),
 # capped so that broad strokes keep a plausible depth.
 GROOVE_SLOPE = 0.8
-GROOVE_MAX_DEPTH = 0.7
+GROOVE_MAX_DEPTH = 1.0
 # The cut runs this far outside the font's outline: chiselled strokes are
 # broader than the font's, and a groove must span several vertices.
 GROOVE_WIDENING = 0.2
@@ -150,7 +151,7 @@ def _tablet_relief(u, v, text, seed, spacing):
     to_rim = np.minimum(half_w - np.abs(u), half_h - np.abs(v))
     height -= 0.3 * _smoothstep((to_rim - 2.5) / 0.6)
     # Worn arris: the face rolls off within 1.2 cm of the edge.
-    height -= 0.8 * (1.0 - _smoothstep(to_rim / 1.2)) ** 2
+    height -= 0.4 * (1.0 - _smoothstep(to_rim / 1.2)) ** 2
 
     # Tooling: two passes of a drove chisel, streaks 0.9 cm wide, blended by region.
     pass_a = _value_noise(rng, u, v, 0.9, angle=np.radians(35), stretch=6.0)
@@ -194,8 +195,9 @@ def load_tablet(*, resolution=(256, 128), detailed=False, text=DEFAULT_TEXT, see
         Return the detailed surface itself (points displaced by the relief, no
         ``relief_*`` arrays), as a scanner would deliver it, instead of the base
         surface with its heights.
-    text : str, default: "VENI VIDI\\nVICI"
-        The inscription; ``"\\n"`` separates lines. It is scaled to fill the panel.
+    text : str, default: "SPQR"
+        The inscription in capitals; ``"\\n"`` separates lines. It is scaled
+        to fill the panel, so longer texts give smaller letters.
     seed : int, default: 2012
         Seed of the tooling and weathering noise.
 

@@ -66,7 +66,12 @@ def test_the_inscription_is_cut_into_the_stone(tablet):
     ring = ndimage.binary_dilation(cut, iterations=3) & ~cut
     contrast = heights[ring].mean() - heights[cut].mean()
     assert 0.15 < contrast < datasets.GROOVE_MAX_DEPTH
-    # The letters are where the text says: two lines, the second one shorter.
+
+
+def test_the_inscription_follows_the_text():
+    # Two lines, the second one shorter, both inside the face.
+    two_lines = datasets.load_tablet(resolution=(NX, NY), text="VENI VIDI\nVICI")
+    cut = grid(two_lines, "inscription").astype(bool)
     rows = np.flatnonzero(cut.any(axis=1))
     top, bottom = cut[NY // 2 :], cut[: NY // 2]  # row 0 is the smallest y
     width = lambda part: np.ptp(np.flatnonzero(part.any(axis=0)))  # noqa: E731
