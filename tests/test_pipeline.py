@@ -29,6 +29,12 @@ needs_core = pytest.mark.skipif(
     reason="needs pvrelief.analyze and pvrelief.combine (issues 2 and 3)",
 )
 
+# TODO(lead): remove this mark once decompose is on main.
+needs_decompose = pytest.mark.skipif(
+    not (hasattr(pvrelief, "decompose") and hasattr(pvrelief, "combine")),
+    reason="needs pvrelief.decompose and pvrelief.combine (issues 3 and 4)",
+)
+
 
 class Recorder:
     """Stand-ins for the three public functions that record how they were called."""
@@ -268,6 +274,31 @@ def test_unknown_keyword_is_rejected():
 # -- the pipeline, with the real functions -------------------------------------------
 
 
+def test_real_analysis_in_a_vtk_pipeline(monkeypatch):
+    # Real analyze (a wavelet from a VTK source as the height field), stand-in combine.
+    rec = Recorder()
+    monkeypatch.setattr(pvrelief, "combine", rec.combine, raising=False)
+    source = wavelet(12)
+    relief = ReliefFilter(height_array="RTData", scales=(5, 9), directions=2, backend="numpy")
+    relief.SetInputConnection(source.GetOutputPort())
+    assert relief.Update(), relief.GetLastError()
+    out = pv.wrap(relief.GetOutput())
+    heights = pvrelief.height_field(
+        point_array(source.GetOutput(), "RTData").reshape(25, 25), spacing=1.0
+    )
+    expected = pvrelief.analyze(heights, scales=(5, 9), directions=2, backend="numpy")
+    np.testing.assert_allclose(out["relief_fits"], expected["relief_fits"], rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(out.field_data["relief_scales"], [5, 9])
+    # The cached fits are reused by a combine parameter.
+    fits = np.array(out["relief_fits"])
+    monkeypatch.setattr(pvrelief, "analyze", lambda *a, **k: pytest.fail("analysis re-ran"))
+    relief.SetGamma(3.0)
+    assert relief.Update()
+    np.testing.assert_array_equal(pv.wrap(relief.GetOutput())["relief_fits"], fits)
+    assert len(rec.calls["combine"]) == 2
+
+
+
 @needs_core
 def test_real_pipeline_matches_the_python_api(monkeypatch):
     grid = pvrelief.height_field(
@@ -408,3 +439,16 @@ def test_plugin_class_drives_the_filter(monkeypatch, recorder):
     relief.Update()
     assert recorder.calls["combine"][-1]["feature_filter"] is None
     assert recorder.count()["analyze"] == 1
+
+
+@needs_decompose
+def test_real_pipeline_decomposes_a_detailed_surface():
+    detailed = pvrelief.datasets.load_tablet(resolution=(96, 48), detailed=True)
+    relief = ReliefFilter(scales=(9, 15), directions=4, relief_scale=5.0)
+    relief.SetInputData(detailed)
+    assert relief.Update(), relief.GetLastError()
+    out = pv.wrap(relief.GetOutput())
+    assert {"relief_height", "relief_fits", "relief_membership"} <= set(out.point_data.keys())
+    # The letters come out as relief: the recovered heights are lower in the cuts.
+    cut = detailed["inscription"] == 1
+    assert out["relief_height"][~cut].mean() - out["relief_height"][cut].mean() > 0.2
