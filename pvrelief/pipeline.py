@@ -48,11 +48,11 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     ``TypeError``/``ValueError`` at once) and call ``Modified()`` when the value
     changes:
 
-    ============================  ===============================  =========================
-    setter                        pvrelief argument                stage re-run
-    ============================  ===============================  =========================
-    ``SetHeightArray(name)``      heights taken from ``name``      decompose, analyze, combine
-    ``SetReliefScale(L)``         ``decompose(scale=L)``           decompose, analyze, combine
+    ============================  ===============================  ===========================
+    setter                        pvrelief argument                stages it re-runs
+    ============================  ===============================  ===========================
+    ``SetHeightArray(name)``      heights taken from ``name``      all
+    ``SetReliefScale(L)``         ``decompose(scale=L)``           all, if decomposing
     ``SetScales(*n)``             ``analyze(scales=n)``            analyze, combine
     ``SetDirections(d)``          ``analyze(directions=d)``        analyze, combine
     ``SetSampleSpacing(dt)``      ``analyze(spacing=dt)``          analyze, combine
@@ -61,7 +61,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     ``SetFeatureFilter(lo, hi)``  ``combine(feature_filter=...)``  combine
     ``SetGamma(g)``               ``combine(gamma=g)``             combine
     ``SetBeta(b)``                ``combine(beta=b)``              combine
-    ============================  ===============================  =========================
+    ============================  ===============================  ===========================
 
     ``None`` (or ``0`` for ``ReliefScale`` and ``SampleSpacing``) selects
     pvrelief's default; ``SetScaleWeights()`` and ``SetFeatureFilter(None)``
@@ -269,12 +269,15 @@ class ReliefFilter(VTKPythonAlgorithmBase):
 
         source = vtkDataObject.GetData(inInfo[0], 0)
         output = vtkDataObject.GetData(outInfo, 0)
+        decomposing = self._height_array in ("", "relief_height") and not source.GetPointData().HasArray(
+            "relief_height"
+        )
         analysis_key = (
             # The C++ object and its modification time (Python wrappers come and go).
             source.GetAddressAsString("vtkObject"),
             source.GetMTime(),
             self._height_array,
-            self._relief_scale,
+            self._relief_scale if decomposing else None,
             self._scales,
             self._directions,
             self._sample_spacing,

@@ -198,10 +198,24 @@ def test_polydata_without_heights_is_decomposed(recorder):
     assert recorder.calls["decompose"] == [{"scale": 3.0}]
     assert isinstance(relief.GetOutput(), vtkPolyData)
     assert relief.GetOutput().GetPointData().HasArray("relief_curvature")
-    # A combine parameter reuses the decomposition too.
+    # A combine parameter reuses the decomposition too; the relief scale does not.
     relief.SetGamma(0.3)
     relief.Update()
     assert recorder.count() == {"decompose": 1, "analyze": 1, "combine": 2}
+    relief.SetReliefScale(4.0)
+    relief.Update()
+    assert recorder.count() == {"decompose": 2, "analyze": 2, "combine": 3}
+
+
+def test_relief_scale_is_ignored_when_heights_are_given(recorder):
+    mesh = pv.Plane(i_resolution=6, j_resolution=6).triangulate()
+    mesh.point_data["relief_height"] = np.zeros(mesh.n_points)
+    relief = ReliefFilter()
+    relief.SetInputData(mesh)
+    relief.Update()
+    relief.SetReliefScale(4.0)
+    relief.Update()
+    assert recorder.count() == {"decompose": 0, "analyze": 1, "combine": 1}
 
 
 def test_image_without_heights_fails_with_a_clear_message(recorder):
