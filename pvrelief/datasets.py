@@ -47,7 +47,9 @@ def _check_resolution(resolution) -> tuple[int, int]:
         if len(pair) != 2 or not all(
             isinstance(n, numbers.Integral) and not isinstance(n, bool) for n in pair
         ):
-            raise TypeError(f"resolution must be an integer or a pair of integers (nx, ny), got {resolution!r}")
+            raise TypeError(
+                f"resolution must be an integer or a pair of integers (nx, ny), got {resolution!r}"
+            )
         pair = (int(pair[0]), int(pair[1]))
     if min(pair) < 16:
         raise ValueError(f"resolution must be at least 16 vertices along each side, got {pair}")
@@ -170,7 +172,8 @@ def _tablet_relief(u, v, text, seed, spacing):
     for _ in range(5):
         side = rng.integers(4)
         t = rng.uniform(-1, 1)
-        cu, cv = [(t * half_w, half_h), (t * half_w, -half_h), (half_w, t * half_h), (-half_w, t * half_h)][side]
+        edges = [(t * half_w, half_h), (t * half_w, -half_h), (half_w, t * half_h), (-half_w, t * half_h)]
+        cu, cv = edges[side]
         radius = rng.uniform(1.5, 3.5)
         height -= 0.4 * np.exp(-((u - cu) ** 2 + (v - cv) ** 2) / radius**2)
     return height, cut

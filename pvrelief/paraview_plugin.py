@@ -5,9 +5,10 @@ This file is meant to be loaded by ParaView, not imported by Python programs
 import ``pvrelief`` and its dependencies: install pvrelief into the Python that
 ParaView uses (or put it on ``PYTHONPATH``), then either
 
-- in the GUI: *Tools > Manage Plugins > Load New...*, choose this file (its
-  path is printed by ``python -c "import pvrelief.pipeline as p; print(p.__file__.replace('pipeline', 'paraview_plugin'))"``),
-  and tick *Auto Load* to keep it; the filter appears as
+- in the GUI: *Tools > Manage Plugins > Load New...*, choose this file
+  (``paraview_plugin.py`` in the folder that
+  ``python -c "import pvrelief, os; print(os.path.dirname(pvrelief.__file__))"``
+  prints), and tick *Auto Load* to keep it; the filter appears as
   *Filters > pvrelief > Relief Analysis*;
 - in ``pvpython``: ``LoadPlugin("/path/to/paraview_plugin.py", ns=globals())``,
   then ``relief = ReliefAnalysis(Input=source, Scales=[35, 55, 75])``.
@@ -31,7 +32,11 @@ except ImportError as error:  # plain Python: say what this file is for
 
 from pvrelief.pipeline import ReliefFilter
 
-_BACKENDS = '<StringListDomain name="list"><String value="auto"/><String value="opencl"/><String value="numpy"/></StringListDomain>'
+_BACKENDS = (
+    '<StringListDomain name="list">'
+    '<String value="auto"/><String value="opencl"/><String value="numpy"/>'
+    "</StringListDomain>"
+)
 
 
 @smproxy.filter(name="pvreliefReliefAnalysis", label="Relief Analysis")

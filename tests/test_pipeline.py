@@ -264,7 +264,7 @@ def test_other_dataset_types_are_rejected(recorder, capfd):
         ("SetBackend", ("cuda",), ValueError),
         ("SetGamma", (-1.0,), ValueError),
         ("SetBeta", ("big",), TypeError),
-        ("SetScaleWeights", (1.0, -0.5),ValueError),
+        ("SetScaleWeights", (1.0, -0.5), ValueError),
         ("SetFeatureFilter", (0.5, 0.1), ValueError),
         ("SetFeatureFilter", (0.5,), ValueError),
         ("SetReliefScale", (-2.0,), ValueError),
@@ -356,7 +356,8 @@ def test_real_pipeline_on_the_tablet():
 def plugin_class_node():
     tree = ast.parse(PLUGIN.read_text())
     classes = [node for node in tree.body if isinstance(node, ast.ClassDef)]
-    (cls,) = [c for c in classes if any(ast.unparse(d).startswith("smproxy.filter") for d in c.decorator_list)]
+    is_filter = lambda c: any(ast.unparse(d).startswith("smproxy.filter") for d in c.decorator_list)  # noqa: E731
+    (cls,) = [c for c in classes if is_filter(c)]
     return cls
 
 
@@ -389,8 +390,9 @@ def test_plugin_structure():
     filter_setters = {name for name in dir(ReliefFilter) if name.startswith("Set")}
     own = {"SetUseFeatureFilter", "SetFeatureThresholds"}
     assert {method for method, _ in properties.values()} - own <= filter_setters
-    assert {"Set" + p for p in ("Scales", "Directions", "ReliefScale", "ScaleWeights", "Gamma", "Beta",
-                                "Backend", "SampleSpacing", "HeightArray")} <= set(m for m, _ in properties.values())
+    wanted = ("Scales", "Directions", "ReliefScale", "ScaleWeights", "Gamma", "Beta", "Backend", "SampleSpacing",
+              "HeightArray")
+    assert {"Set" + p for p in wanted} <= {m for m, _ in properties.values()}
     # The GUI defaults are the filter's defaults.
     relief = ReliefFilter()
     assert tuple(properties["Scales"][1]) == relief.GetScales()
@@ -422,9 +424,9 @@ def _fake_paraview(monkeypatch):
     module = types.ModuleType("paraview.util.vtkAlgorithm")
     for name in ("smproxy", "smproperty", "smdomain", "smhint"):
         setattr(module, name, Decorators())
-    for name, mod in (("paraview", types.ModuleType("paraview")), ("paraview.util", types.ModuleType("paraview.util")),
-                      ("paraview.util.vtkAlgorithm", module)):
-        monkeypatch.setitem(sys.modules, name, mod)
+    monkeypatch.setitem(sys.modules, "paraview", types.ModuleType("paraview"))
+    monkeypatch.setitem(sys.modules, "paraview.util", types.ModuleType("paraview.util"))
+    monkeypatch.setitem(sys.modules, "paraview.util.vtkAlgorithm", module)
     monkeypatch.delitem(sys.modules, "pvrelief.paraview_plugin", raising=False)
     return recorded
 
@@ -433,7 +435,8 @@ def test_plugin_class_drives_the_filter(monkeypatch, recorder):
     recorded = _fake_paraview(monkeypatch)
     plugin = importlib.import_module("pvrelief.paraview_plugin")
     monkeypatch.delitem(sys.modules, "pvrelief.paraview_plugin")
-    assert ("filter", "ReliefAnalysis", (), {"name": "pvreliefReliefAnalysis", "label": "Relief Analysis"}) in recorded
+    proxy = {"name": "pvreliefReliefAnalysis", "label": "Relief Analysis"}
+    assert ("filter", "ReliefAnalysis", (), proxy) in recorded
 
     relief = plugin.ReliefAnalysis()
     # ParaView calls the setters with the property's elements as arguments.
