@@ -12,6 +12,7 @@ from pvrelief.analysis import analyze
 from pvrelief.combine import combine
 from pvrelief.decompose import decompose, height_field
 from pvrelief.io import read
+from pvrelief.pipeline import ReliefFilter
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 
@@ -22,8 +23,18 @@ _LAZY = {
     "datasets": "pvrelief.datasets",
 }
 
-__all__ = ["add_relief", "analyze", "combine", "datasets", "decompose", "height_field", "read", "screenshot",
-           "set_relief_params"]  # fmt: skip
+__all__ = [
+    "ReliefFilter",
+    "add_relief",
+    "analyze",
+    "combine",
+    "datasets",
+    "decompose",
+    "height_field",
+    "read",
+    "screenshot",
+    "set_relief_params",
+]
 __version__ = "0.1.0"
 
 
