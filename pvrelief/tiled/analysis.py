@@ -1,0 +1,366 @@
+"""Relief analysis and combination of a height field held as a dask array, tile by tile.
+
+Every tile is extended by a halo of ``support_margin + 1`` cells per axis
+(``dask.array.map_overlap`` with ``boundary="none"``), analysed with the
+single-piece code (``fit_grid`` of the chosen backend), and combined with the
+single-piece combination; only its core is kept. Why this is exact:
+
+- a core cell's slices reach at most ``support_margin`` cells away, so every
+  sample it uses lies in the extended tile;
+- the detailed normals (central differences) of the cells that samples touch
+  need one cell more: hence the ``+ 1``;
+- at the raster's edge nothing is added (``boundary="none"``), so the tile ends
+  where the raster ends: samples beyond are missing and the normals are
+  one-sided, exactly as in the single-piece analysis. (A reflected or constant
+  pad would put samples where there are none.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pvrelief import _validate
+
+#: The combined point arrays of ``pvrelief.combine`` (plus the detailed normal), with their component counts;
+#: ``relief_scale_weight`` has one component per scale.
+PRODUCTS = (
+    ("relief_membership", 3),
+    ("relief_normal", 3),
+    ("relief_detail_normal", 3),
+    ("relief_curvature", 1),
+    ("relief_mean_curvature", 1),
+    ("relief_feature_curvature", 1),
+    ("relief_visibility", 1),
+    ("relief_height_fit", 1),
+    ("relief_inflection_distance", 1),
+    ("relief_alpha", 1),
+    ("relief_scale_weight", None),
+)
+
+
+class ReliefArrays(dict):
+    """The ``relief_*`` dask arrays of :func:`relief_arrays`, keyed by name, with the analysis parameters.
+
+    Attributes
+    ----------
+    scales : tuple of int
+        The sample counts ``N_j``, increasing.
+    directions : int
+        ``D``.
+    sample_spacing : float
+        ``dt``.
+    support_length : float
+        The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses.
+    """
+
+    def __init__(self, arrays, *, scales, directions, sample_spacing):
+        super().__init__(arrays)
+        self.scales = tuple(scales)
+        self.directions = int(directions)
+        self.sample_spacing = float(sample_spacing)
+        self.support_length = float(np.mean((np.asarray(scales) - 1.0) * sample_spacing))
+
+
+@dataclass(frozen=True)
+class _TileJob:
+    """Everything a worker needs for one tile (small and picklable)."""
+
+    dx: float
+    dy: float
+    dt: float
+    scales: tuple
+    directions: int
+    backend: str
+    depth: tuple  # (rows, cols) of halo
+    nodata: float | None
+    scale_weights: tuple | None
+    feature_filter: tuple | None
+    gamma: float
+    beta: float
+
+
+def halo(*, scales=(35, 55, 75), directions=8, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
+    """Halo ``(rows, cols)`` of cells a tile needs around it: the largest tap offset plus one.
+
+    Examples
+    --------
+    >>> from pvrelief.tiled import halo
+    >>> halo(scales=(9, 17), directions=4)
+    (9, 9)
+    """
+    from pvrelief.analysis.grid_taps import support_margin
+
+    scales = _validate.check_scales(scales)
+    directions = _validate.check_positive_int(directions, "directions")
+    dx, dy = _spacing_pair(spacing)
+    dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
+    mx, my = support_margin(directions, (scales[-1] - 1) // 2, dt, dx, dy)
+    return my + 1, mx + 1
+
+
+def relief_arrays(
+    height,
+    *,
+    spacing=1.0,
+    valid=None,
+    nodata=None,
+    chunks=None,
+    scales=(35, 55, 75),
+    directions=8,
+    sample_spacing=None,
+    backend="auto",
+    scale_weights=None,
+    feature_filter=None,
+    gamma=1.0,
+    beta=1.0,
+):
+    """Analyse and combine a height field held as a dask array, tile by tile, lazily.
+
+    The result equals ``pvrelief.combine(pvrelief.analyze(pvrelief.height_field(height, ...)))``
+    to float32 precision, whatever the tiles: every tile is analysed with a halo
+    of :func:`halo` cells (``dask.array.map_overlap``), and at the raster's edge
+    samples beyond it are missing as in the single-piece analysis. Nothing is
+    computed until the arrays are (``.compute()``, ``dask.array.store``,
+    :func:`pvrelief.tiled.write_zarr` ...), on any dask scheduler: threads, or a
+    ``dask.distributed`` cluster.
+
+    Parameters
+    ----------
+    height : dask.array.Array, numpy.ndarray or xarray.DataArray
+        2D heights, ``height[row, col]`` at ``x = col * dx``, ``y = row * dy``
+        (row 0 at the smallest ``y``, as :func:`pvrelief.height_field`; flip a
+        north-up raster with ``height[::-1]``). Heights and cell sizes in one unit.
+    spacing : float or tuple of float, default: 1.0
+        The cell size, or ``(dx, dy)``.
+    valid : array_like, optional
+        2D mask of the same shape (and chunks), 0 on missing cells. Their
+        heights never enter a fit but must be finite (they enter the detailed
+        normals of their neighbours, as in ``analyze``).
+    nodata : float, optional
+        Cells equal to it (and non-finite cells) are missing too; their heights
+        are filled, per tile, with the nearest valid height.
+    chunks : int or tuple, optional
+        Rechunk ``height`` to these tiles first (a NumPy input defaults to 512).
+        Tiles smaller than the halo are grown to it.
+    scales, directions, backend
+        As in :func:`pvrelief.analyze`. The backend runs on each worker
+        (``"opencl"``: one context per worker process).
+    sample_spacing : float, optional
+        ``dt`` (``analyze``'s ``spacing``); default the smaller cell size.
+    scale_weights, feature_filter, gamma, beta
+        As in :func:`pvrelief.combine`.
+
+    Returns
+    -------
+    ReliefArrays
+        A dict of float32 dask arrays ``(rows, cols)`` or ``(rows, cols, c)``:
+        ``relief_membership`` (3), ``relief_normal`` (3),
+        ``relief_detail_normal`` (3), ``relief_curvature``,
+        ``relief_mean_curvature``, ``relief_feature_curvature``,
+        ``relief_visibility``, ``relief_height_fit``,
+        ``relief_inflection_distance``, ``relief_alpha`` and
+        ``relief_scale_weight`` (S), with attributes ``scales``,
+        ``directions``, ``sample_spacing`` and ``support_length``. For an
+        ``xarray.DataArray`` input, an ``xarray.Dataset`` with its coordinates
+        (and those attributes in ``attrs``).
+
+    Examples
+    --------
+    >>> import dask.array as da
+    >>> import pvrelief.tiled
+    >>> y, x = da.meshgrid(da.arange(96.0), da.arange(96.0), indexing="ij")
+    >>> height = (0.5 * da.sin(x / 4)).rechunk(32)
+    >>> out = pvrelief.tiled.relief_arrays(height, scales=(9, 17), directions=4, backend="numpy")
+    >>> out["relief_membership"].shape, out["relief_membership"].chunksize
+    ((96, 96, 3), (32, 32, 3))
+    >>> bool((out["relief_visibility"].compute() <= 1).all())
+    True
+    """
+    import dask.array as da
+
+    xr_input = _xarray_input(height)
+    if xr_input is not None:
+        height = xr_input.data
+    scales = _validate.check_scales(scales)
+    directions = _validate.check_positive_int(directions, "directions")
+    _validate.check_choice(backend, "backend", _validate.BACKENDS)
+    dx, dy = _spacing_pair(spacing)
+    dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
+    if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
+        raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
+    # the combination's own checks, run once here rather than on every worker
+    from pvrelief.combine import _check_parameters
+
+    params = _check_parameters(len(scales), scale_weights, feature_filter, gamma, beta)
+
+    height = _as_dask(height, "height", chunks)
+    if not np.issubdtype(height.dtype, np.number) or np.issubdtype(height.dtype, np.complexfloating):
+        raise TypeError(f"height must hold real numbers, got dtype {height.dtype}")
+    if valid is None:
+        valid = da.ones(height.shape, dtype=np.uint8, chunks=height.chunks)
+    else:
+        valid = _as_dask(valid, "valid", height.chunks)
+        if valid.shape != height.shape:
+            raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
+        valid = valid.rechunk(height.chunks)
+
+    from pvrelief.analysis.opencl import resolve_backend
+
+    depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
+    # tiles at least as large as the halo, so that one neighbour on each side is enough
+    from dask.array.overlap import ensure_minimum_chunksize
+
+    grown = tuple(ensure_minimum_chunksize(d, c) for d, c in zip(depth, height.chunks))
+    if grown != height.chunks:
+        height, valid = height.rechunk(grown), valid.rechunk(grown)
+
+    job = _TileJob(
+        dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
+        depth=depth, nodata=None if nodata is None else float(nodata),
+        scale_weights=tuple(params.scale_weights.tolist()) if scale_weights is not None else None,
+        feature_filter=params.feature_filter, gamma=params.gamma, beta=params.beta,
+    )  # fmt: skip
+    n_channels = _n_channels(len(scales))
+    stacked = da.map_overlap(
+        _relief_tile,
+        height,
+        valid,
+        depth={0: depth[0], 1: depth[1]},
+        boundary="none",
+        trim=False,  # _relief_tile returns the core of its tile itself
+        new_axis=2,
+        chunks=(height.chunks[0], height.chunks[1], (n_channels,)),
+        dtype=np.float32,
+        meta=np.empty((0, 0, 0), dtype=np.float32),
+        job=job,
+    )
+    arrays, start = {}, 0
+    for name, components in PRODUCTS:
+        c = len(scales) if components is None else components
+        arrays[name] = stacked[:, :, start] if c == 1 and components == 1 else stacked[:, :, start : start + c]
+        start += c
+    result = ReliefArrays(arrays, scales=scales, directions=directions, sample_spacing=dt)
+    if xr_input is not None:
+        return _to_dataset(result, xr_input)
+    return result
+
+
+def _n_channels(n_scales):
+    return sum(n_scales if c is None else c for _, c in PRODUCTS)
+
+
+def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
+    """Relief products ``(rows, cols, channels)`` of the core of one extended tile."""
+    from pvrelief.analysis.api import grid_normals
+    from pvrelief.analysis.inputs import ReliefGrid
+    from pvrelief.combine import _Analysis, _check_parameters, _NumpyPrepared, _OpenCLPrepared
+
+    (row, col), (n_rows, n_cols) = block_info[0]["chunk-location"], block_info[0]["num-chunks"]
+    # boundary="none": the tile was extended only towards its neighbours
+    top, left = (job.depth[0] if row > 0 else 0), (job.depth[1] if col > 0 else 0)
+    bottom = height.shape[0] - (job.depth[0] if row < n_rows - 1 else 0)
+    right = height.shape[1] - (job.depth[1] if col < n_cols - 1 else 0)
+
+    h = np.array(height, dtype=np.float64)
+    present = np.isfinite(h)
+    if job.nodata is not None:
+        present &= h != job.nodata
+    if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
+        h = _fill_nearest(h, present)
+    ok = present & (np.asarray(valid) != 0)
+    grid = ReliefGrid(height=h, valid=ok, dx=job.dx, dy=job.dy)
+    if job.backend == "opencl":
+        from pvrelief.analysis.fit_opencl import fit_grid
+    else:
+        from pvrelief.analysis.reference import fit_grid
+    fits = fit_grid(grid, job.scales, job.directions, job.dt)
+    D, S = job.directions, len(job.scales)
+    core = (slice(top, bottom), slice(left, right))
+    fits = np.ascontiguousarray(fits.reshape(*h.shape, D * S * 5)[core], dtype=np.float32)
+    normals = grid_normals(grid)[core]
+    rows, cols = fits.shape[:2]
+    n = rows * cols
+    frame = np.tile(np.array([1.0, 0.0, 0.0], np.float32), (n, 1))
+    base = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (n, 1))
+    half_support = np.array([(s - 1) // 2 for s in job.scales], dtype=np.float64) * job.dt
+    data = _Analysis(fits.reshape(n, -1), frame, base, D, job.scales, half_support, key=None, owners=())
+    params = _check_parameters(S, job.scale_weights, job.feature_filter, job.gamma, job.beta)
+    prepared = _OpenCLPrepared(data) if job.backend == "opencl" else _NumpyPrepared(data)
+    outputs = prepared.combine(params)
+    outputs["relief_detail_normal"] = normals.reshape(n, 3)
+    out = np.empty((rows, cols, _n_channels(S)), dtype=np.float32)
+    start = 0
+    for name, components in PRODUCTS:
+        c = S if components is None else components
+        out[:, :, start : start + c] = np.asarray(outputs[name], dtype=np.float32).reshape(rows, cols, c)
+        start += c
+    return out
+
+
+def _fill_nearest(h, ok):
+    """Heights of missing cells replaced by the nearest valid one in the tile (0 if none)."""
+    if not ok.any():
+        return np.zeros_like(h)
+    from scipy import ndimage
+
+    index = ndimage.distance_transform_edt(~ok, return_distances=False, return_indices=True)
+    return h[tuple(index)]
+
+
+def _spacing_pair(spacing):
+    if isinstance(spacing, (int, float, np.number)) and not isinstance(spacing, bool):
+        pair = (float(spacing), float(spacing))
+    else:
+        try:
+            pair = tuple(float(v) for v in spacing)
+        except (TypeError, ValueError):
+            raise TypeError(f"spacing must be a number or a pair (dx, dy), got {spacing!r}") from None
+        if len(pair) != 2:
+            raise ValueError(f"spacing must be a number or a pair (dx, dy), got {spacing!r}")
+    if not all(np.isfinite(v) and v > 0 for v in pair):
+        raise ValueError(f"spacing must be positive and finite, got {spacing!r}")
+    return pair
+
+
+def _as_dask(array, name, chunks):
+    import dask.array as da
+
+    if isinstance(array, da.Array):
+        out = array if chunks is None else array.rechunk(chunks)
+    else:
+        values = np.asarray(array)
+        out = da.from_array(values, chunks=512 if chunks is None else chunks)
+    if out.ndim != 2 or min(out.shape) < 2:
+        raise ValueError(f"{name} must be a 2D array of at least 2 x 2, got shape {out.shape}")
+    return out
+
+
+def _xarray_input(height):
+    try:
+        import xarray as xr
+    except ImportError:
+        return None
+    if isinstance(height, xr.DataArray):
+        if height.ndim != 2:
+            raise ValueError(f"height must be a 2D DataArray, got dims {height.dims}")
+        return height
+    return None
+
+
+def _to_dataset(result: ReliefArrays, template):
+    import xarray as xr
+
+    y, x = template.dims
+    variables = {}
+    for name, values in result.items():
+        dims = (y, x) if values.ndim == 2 else (y, x, f"{name}_component")
+        variables[name] = (dims, values)
+    attrs = {
+        "relief_scales": list(result.scales),
+        "relief_directions": result.directions,
+        "relief_spacing": result.sample_spacing,
+        "relief_support_length": result.support_length,
+    }
+    return xr.Dataset(variables, coords=template.coords, attrs=attrs)
