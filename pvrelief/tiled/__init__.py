@@ -4,5 +4,19 @@ Needs the optional dependencies of ``pip install "pvrelief[tiled]"`` (dask, dist
 """
 
 from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, halo, relief_arrays
+from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
+from pvrelief.tiled.shading import STYLES, shade, shade_cells
 
-__all__ = ["PRODUCTS", "ReliefArrays", "halo", "relief_arrays"]
+__all__ = [
+    "PRODUCTS",
+    "STYLES",
+    "RasterInfo",
+    "ReliefArrays",
+    "halo",
+    "open_raster",
+    "relief_arrays",
+    "shade",
+    "shade_cells",
+    "write_geotiff",
+    "write_zarr",
+]

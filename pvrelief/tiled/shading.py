@@ -1,0 +1,213 @@
+"""Shaded raster products without VTK: the styles of ``pvrelief.shading`` per cell, seen from above.
+
+The formulas are those of the GLSL blocks in ``glsl/`` (``relief_shade.glsl``
+and the files it calls), evaluated in NumPy on each cell of a raster: the view
+looks down ``-z``, so view space is world space (``+x`` east/right, ``+y``
+north/up). VTK's scene lights are replaced by one fixed directional light
+(azimuth and altitude, as in cartographic hill shading) for the Lambertian
+styles. Each tile is shaded independently, so tiles can be produced on workers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pvrelief import _validate
+
+# style -> (reflectance, accessibility on, radiance scaling on, shading normals), as pvrelief.shading.STYLES
+STYLES = {
+    "plain": ("lambert", False, False, "detail"),
+    "features": ("litsphere", False, False, "detail"),
+    "accessibility": ("lambert", True, False, "detail"),
+    "radiance_scaling": ("lambert", False, True, "detail"),
+    "enhanced_normals": ("lambert", False, False, "enhanced"),
+    "combined": ("litsphere", True, True, "detail"),
+}
+#: The ``relief_*`` arrays that shading reads.
+SHADING_INPUTS = ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal",
+                  "relief_detail_normal")
+_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def light_direction(azimuth=315.0, altitude=45.0) -> np.ndarray:
+    """Unit vector towards a light at ``azimuth`` degrees clockwise from north (+y) and ``altitude`` above the horizon."""
+    az, alt = np.radians(float(azimuth)), np.radians(float(altitude))
+    return np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
+
+
+def litsphere_lookup(picture, normals) -> np.ndarray:
+    """``reliefLitSphere``: bilinear, edge-clamped texel at ``0.5 + 0.5 n.xy`` of a picture (row 0 at the top).
+
+    The picture is quantised to 8 bits as VTK's texture is.
+    """
+    texture = np.round(np.clip(picture, 0, 1) * 255.0) / 255.0
+    h, w, _ = texture.shape
+    n = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+    # texel centres sit at (i + 0.5) / w; v runs upwards, picture rows downwards
+    x = np.clip((0.5 + 0.5 * n[..., 0]) * w - 0.5, 0, w - 1)
+    y = np.clip((h - 1) - ((0.5 + 0.5 * n[..., 1]) * h - 0.5), 0, h - 1)
+    x0, y0 = np.minimum(np.floor(x).astype(np.int64), w - 2), np.minimum(np.floor(y).astype(np.int64), h - 2)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    top = texture[y0, x0] * (1 - fx) + texture[y0, x0 + 1] * fx
+    bottom = texture[y0 + 1, x0] * (1 - fx) + texture[y0 + 1, x0 + 1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def shade_cells(
+    products,
+    *,
+    style="features",
+    support_length,
+    lambda_=1.0,
+    enhancement=1.0,
+    base_color=(0.86, 0.86, 0.84),
+    litspheres=None,
+    light=(315.0, 45.0),
+) -> np.ndarray:
+    """Shade cells from their ``relief_*`` values: an RGB float array in ``[0, 1]``.
+
+    Parameters
+    ----------
+    products : dict of numpy.ndarray
+        ``relief_membership`` ``(..., 3)``, ``relief_alpha``, ``relief_visibility``,
+        ``relief_curvature``, ``relief_normal`` ``(..., 3)`` and
+        ``relief_detail_normal`` ``(..., 3)`` (only those the style reads are needed).
+    style : str, default: "features"
+        One of ``plain``, ``features``, ``accessibility``, ``radiance_scaling``,
+        ``enhanced_normals``, ``combined`` (see :func:`pvrelief.add_relief`).
+    support_length : float
+        ``L`` of radiance scaling, ``sigma = tanh(-enhancement C L)``.
+    lambda_, enhancement, base_color, litspheres
+        As in :func:`pvrelief.add_relief`.
+    light : tuple of float, default: (315.0, 45.0)
+        Azimuth (degrees clockwise from north) and altitude of the one
+        directional light of the Lambertian styles.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(..., 3)`` float64 in ``[0, 1]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pvrelief.tiled.shading import shade_cells
+    >>> flat = {"relief_detail_normal": np.array([[0.0, 0.0, 1.0]])}
+    >>> shade_cells(flat, style="plain", support_length=1.0, base_color=(1, 1, 1), light=(0, 90)).round(3)
+    array([[1., 1., 1.]])
+    """
+    _validate.check_choice(style, "style", tuple(STYLES))
+    lambda_ = _validate.check_positive_float(lambda_, "lambda_", allow_zero=True)
+    enhancement = _validate.check_positive_float(enhancement, "enhancement", allow_zero=True)
+    reflectance, accessibility, radiance, normals_kind = STYLES[style]
+    base_color = np.asarray(base_color, dtype=np.float64)
+    if base_color.shape != (3,) or not np.all((base_color >= 0) & (base_color <= 1)):
+        raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
+    try:
+        azimuth, altitude = (float(v) for v in light)
+    except (TypeError, ValueError):
+        raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
+    if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
+        raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
+    p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
+    normals = p["relief_normal"] if normals_kind == "enhanced" else p["relief_detail_normal"]
+
+    if reflectance == "litsphere":
+        from pvrelief.shading.litspheres import default_litspheres
+
+        pictures = default_litspheres()
+        pictures.update(litspheres or {})
+        # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
+        weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
+        color = np.zeros(normals.shape[:-1] + (3,))
+        for k, key in enumerate(("convex", "inflection", "concave")):
+            color += weights[..., k : k + 1] * litsphere_lookup(pictures[key], normals)
+        base = 1.0 - weights.sum(-1, keepdims=True)
+        color += np.maximum(base, 0.0) * litsphere_lookup(pictures["base"], normals)
+    else:
+        unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+        diffuse = np.maximum(unit @ light_direction(azimuth, altitude), 0.0)
+        color = diffuse[..., None] * base_color
+    if radiance and enhancement:
+        sigma = np.tanh(-enhancement * p["relief_curvature"] * float(support_length))
+        color = radiance_scaling(color, np.exp(-sigma))
+    if accessibility and lambda_:
+        color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** lambda_)[..., None]
+    return np.clip(color, 0.0, 1.0)
+
+
+def radiance_scaling(color, exp_minus_sigma):
+    """``reliefRadianceScaling``: the warp of Vergne et al. 2010 on the luminance, hue kept."""
+    a, e = 0.1, np.asarray(exp_minus_sigma)
+    intensity = np.clip(color @ _LUMINANCE, 0.0, 1.0)
+    scale = (a * e + intensity * (1 - a - a * e)) / (a + intensity * (e - a - a * e))
+    return np.clip(color * scale[..., None], 0.0, 1.0)
+
+
+def shade(products, *, style="features", support_length=None, **params):
+    """Shade the ``relief_*`` dask arrays of :func:`pvrelief.tiled.relief_arrays`: a lazy RGB uint8 raster.
+
+    Parameters
+    ----------
+    products : ReliefArrays or dict of dask.array.Array
+        The result of :func:`pvrelief.tiled.relief_arrays`.
+    style : str, default: "features"
+        See :func:`shade_cells`.
+    support_length : float, optional
+        Default: ``products.support_length``.
+    **params
+        ``lambda_``, ``enhancement``, ``base_color``, ``litspheres``, ``light`` (see :func:`shade_cells`).
+
+    Returns
+    -------
+    dask.array.Array
+        ``(rows, cols, 3)`` uint8, chunked as the products, in the products' row order.
+
+    Examples
+    --------
+    >>> import dask.array as da
+    >>> import pvrelief.tiled
+    >>> height = 0.5 * da.sin(da.arange(64.0) / 3)[None, :] * da.ones((48, 1), chunks=16)
+    >>> relief = pvrelief.tiled.relief_arrays(height.rechunk(16), scales=(9,), directions=4, backend="numpy")
+    >>> image = pvrelief.tiled.shade(relief, style="features")
+    >>> image.shape, image.dtype.name
+    ((48, 64, 3), 'uint8')
+    """
+    import dask.array as da
+
+    _validate.check_choice(style, "style", tuple(STYLES))
+    if support_length is None:
+        support_length = getattr(products, "support_length", None)
+        if support_length is None:
+            raise ValueError("support_length is needed when products is not the result of relief_arrays")
+    support_length = _validate.check_positive_float(support_length, "support_length")
+    missing = [name for name in SHADING_INPUTS if name not in products]
+    if missing:
+        raise ValueError(f"products lacks {', '.join(missing)}: pass the result of pvrelief.tiled.relief_arrays")
+    if params.get("litspheres"):
+        from pvrelief.shading.litspheres import load_litsphere
+
+        params["litspheres"] = {k: load_litsphere(v, f"litspheres[{k!r}]") for k, v in params["litspheres"].items()}
+    # check every parameter here, on one cell, rather than on the workers
+    one_cell = {name: np.array([[0.0, 0.0, 1.0]]) if name.endswith(("normal", "membership")) else np.zeros(1)
+                for name in SHADING_INPUTS}
+    shade_cells(one_cell, style=style, support_length=support_length, **params)
+    inputs = [products[name] if products[name].ndim == 3 else products[name][..., None] for name in SHADING_INPUTS]
+    stacked = da.concatenate(inputs, axis=2).rechunk({2: -1})
+    return stacked.map_blocks(
+        _shade_block, dtype=np.uint8, chunks=stacked.chunks[:2] + ((3,),),
+        meta=np.empty((0, 0, 0), np.uint8), style=style, support_length=support_length, params=params,
+    )  # fmt: skip
+
+
+def _shade_block(block, *, style, support_length, params):
+    products = {
+        "relief_membership": block[..., 0:3],
+        "relief_alpha": block[..., 3],
+        "relief_visibility": block[..., 4],
+        "relief_curvature": block[..., 5],
+        "relief_normal": block[..., 6:9],
+        "relief_detail_normal": block[..., 9:12],
+    }
+    rgb = shade_cells(products, style=style, support_length=support_length, **params)
+    return np.round(rgb * 255.0).astype(np.uint8)
