@@ -201,7 +201,8 @@ def relief_arrays(
     if valid is None:
         valid = da.ones(height.shape, dtype=np.uint8, chunks=height.chunks)
     else:
-        valid = _as_dask(valid, "valid", height.chunks)
+        # chunks=None: from_array with height's chunks would fail on a wrong shape before the check below
+        valid = _as_dask(valid, "valid", None)
         if valid.shape != height.shape:
             raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
         valid = valid.rechunk(height.chunks)

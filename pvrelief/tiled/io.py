@@ -221,6 +221,7 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
     if info is not None and not any(tag[0] == 33550 for tag in extratags):  # keep the cell size at least
         extratags.append((33550, 12, 3, (float(info.spacing[0]), float(info.spacing[1]), 0.0)))
     tile_shape = (tile, tile) + array.shape[2:]
+    reported = [0]
 
     def tiles():
         for start, values in _bands(array, band, prefetch):
@@ -233,6 +234,7 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
                         block = padded
                     yield block
             if progress is not None:
+                reported[0] += values.shape[0]
                 progress(values.shape[0])
 
     nbytes = rows * cols * array.dtype.itemsize * int(np.prod(array.shape[2:], dtype=np.int64))
@@ -241,6 +243,9 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
         photometric="rgb" if rgb else "minisblack", planarconfig="contig" if array.ndim == 3 else None,
         compression=compression, extratags=extratags, bigtiff=nbytes > 2**31 - 2**25,
     )  # fmt: skip
+    # tifffile stops pulling after the last tile, so the last band is reported here
+    if progress is not None and reported[0] < rows:
+        progress(rows - reported[0])
 
 
 def _bands(array, band, prefetch):

@@ -1,0 +1,281 @@
+"""Tiled analysis on Dask: equal to the single-piece result (no seams), shading per cell, streaming I/O, CLI."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+
+da = pytest.importorskip("dask.array")
+dask = pytest.importorskip("dask")
+
+import pvrelief  # noqa: E402
+from pvrelief.analysis.opencl import opencl_available  # noqa: E402
+
+tiled = pytest.importorskip("pvrelief.tiled")
+
+SCALES, DIRECTIONS, SPACING = (9, 25), 4, (1.0, 1.25)
+SUPPORT = SCALES[-1] - 1  # cells along x: tiles below are smaller than this
+CHUNKS = (14, 19)
+
+
+@pytest.fixture(scope="module")
+def raster():
+    """A rough height field with an offset (float32 matters), a masked hole near a tile corner."""
+    rng = np.random.default_rng(3)
+    y, x = np.mgrid[0:56, 0:76]
+    z = 50.0 + 0.4 * np.sin(x / 3.0) * np.cos(y / 5.0) + rng.normal(size=(56, 76)).cumsum(1) * 0.03
+    valid = np.ones(z.shape, np.uint8)
+    valid[26:31, 36:41] = 0
+    return z, valid
+
+
+_single_cache = {}
+
+
+def single_piece(raster, backend, **combine_params):
+    """``combine(analyze(height_field))`` reshaped to rasters: the reference the tiles must match."""
+    key = (backend, tuple(sorted(combine_params.items())))
+    if key not in _single_cache:
+        z, valid = raster
+        grid = pvrelief.height_field(z, spacing=SPACING)
+        grid.point_data["relief_valid"] = valid.ravel()
+        analysis = pvrelief.analyze(grid, scales=SCALES, directions=DIRECTIONS, backend=backend)
+        result = pvrelief.combine(analysis, backend=backend, **combine_params)
+        out = {}
+        for name, _ in tiled.PRODUCTS:
+            values = np.asarray(result.point_data[name])
+            out[name] = values.reshape(z.shape + values.shape[1:])
+        _single_cache[key] = out
+    return _single_cache[key]
+
+
+def tiled_arrays(raster, backend, **params):
+    z, valid = raster
+    return tiled.relief_arrays(
+        da.from_array(z, chunks=CHUNKS), valid=da.from_array(valid, chunks=CHUNKS), spacing=SPACING,
+        scales=SCALES, directions=DIRECTIONS, backend=backend, **params,
+    )  # fmt: skip
+
+
+def assert_same(result, reference, backend):
+    for name, expected in reference.items():
+        got = np.asarray(result[name])
+        assert got.shape == expected.shape, name
+        if backend == "numpy":
+            # the same float64 code on the same samples: bit for bit, seams would show at once
+            np.testing.assert_array_equal(got, expected, err_msg=name)
+        else:
+            # float32 kernels re-centre heights per tile: round-off only (near-degenerate cubics move most)
+            diff = np.abs(got - expected).reshape(len(got.reshape(-1, *expected.shape[2:])), -1).max(1)
+            assert np.quantile(diff, 0.995) < 1e-4, name
+            assert diff.max() < 5e-2, name
+
+
+BACKENDS = ["numpy", pytest.param("opencl", marks=pytest.mark.skipif(not opencl_available(), reason="no OpenCL"))]
+
+
+def test_tiles_are_smaller_than_the_support_but_not_than_the_halo():
+    rows, cols = tiled.halo(scales=SCALES, directions=DIRECTIONS, spacing=SPACING)
+    assert max(CHUNKS) < SUPPORT
+    assert CHUNKS[0] >= rows and CHUNKS[1] >= cols
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_threaded_equals_single_piece(raster, backend):
+    params = {"scale_weights": (1.0, 0.5), "gamma": 2.0, "beta": 1.5}
+    out = tiled_arrays(raster, backend, **params)
+    assert out["relief_alpha"].numblocks == (4, 4)
+    with dask.config.set(scheduler="threads", num_workers=2):
+        (result,) = dask.compute(dict(out))
+    assert_same(result, single_piece(raster, backend, **params), backend)
+
+
+def test_local_cluster_equals_single_piece(raster):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            result = client.compute(dict(tiled_arrays(raster, "numpy"))).result()
+    assert_same(result, single_piece(raster, "numpy"), "numpy")
+
+
+def test_tiles_grown_to_the_halo_still_agree(raster):
+    z, valid = raster
+    out = tiled.relief_arrays(da.from_array(z, chunks=5), valid=valid, spacing=SPACING, scales=SCALES,
+                              directions=DIRECTIONS, backend="numpy")
+    assert min(out["relief_alpha"].chunks[1][:-1]) >= tiled.halo(scales=SCALES, directions=DIRECTIONS,
+                                                                  spacing=SPACING)[1]
+    np.testing.assert_array_equal(out["relief_visibility"].compute(), single_piece(raster, "numpy")["relief_visibility"])
+
+
+def test_missing_cells_as_nan_fall_back(raster):
+    z, _ = raster
+    holed = z.copy()
+    holed[:3, :4] = np.nan  # at the corner: nothing to fill from inside the tile but the tile itself
+    out = tiled.relief_arrays(da.from_array(holed, chunks=CHUNKS), spacing=SPACING, scales=SCALES,
+                              directions=DIRECTIONS, backend="numpy")
+    (result,) = dask.compute(dict(out))
+    for name, values in result.items():
+        assert np.all(np.isfinite(values)), name
+    assert np.all(result["relief_alpha"][:3, :4] == 0)
+    np.testing.assert_array_equal(result["relief_membership"][:3, :4], np.broadcast_to([0, 1, 0], (3, 4, 3)))
+    assert np.all(result["relief_alpha"][20:30, 50:60] > 0)
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match="height must be a 2D"):
+        tiled.relief_arrays(da.zeros((4, 4, 4)))
+    with pytest.raises(ValueError, match="valid must have the shape"):
+        tiled.relief_arrays(da.zeros((8, 8)), valid=np.ones((8, 9)))
+    with pytest.raises(ValueError, match="spacing"):
+        tiled.relief_arrays(da.zeros((8, 8)), spacing=-1.0)
+    with pytest.raises(ValueError, match="scale_weights"):
+        tiled.relief_arrays(da.zeros((8, 8)), scales=(9,), scale_weights=(1.0, 2.0))
+
+
+def test_xarray_input_keeps_coordinates(raster):
+    xr = pytest.importorskip("xarray")
+    z, _ = raster
+    field = xr.DataArray(da.from_array(z, chunks=CHUNKS), dims=("y", "x"),
+                         coords={"y": np.arange(z.shape[0]) * SPACING[1], "x": np.arange(z.shape[1]) * SPACING[0]})
+    ds = tiled.relief_arrays(field, spacing=SPACING, scales=SCALES, directions=DIRECTIONS, backend="numpy")
+    assert ds["relief_membership"].dims == ("y", "x", "relief_membership_component")
+    np.testing.assert_array_equal(ds["x"].values, field["x"].values)
+    assert ds.attrs["relief_directions"] == DIRECTIONS
+
+
+# ----------------------------------------------------------------------------- shading
+
+
+def test_litsphere_lookup_orientation():
+    from pvrelief.tiled.shading import litsphere_lookup
+
+    h, w = 16, 20
+    u = (np.arange(w) + 0.5) / w  # texel centres
+    v = 1 - (np.arange(h) + 0.5) / h  # row 0 is the top of the picture: v = 1
+    picture = np.zeros((h, w, 3))
+    picture[..., 0], picture[..., 1] = u[None, :], v[:, None]
+    normals = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [0.0, -0.6, 0.8], [-0.3, 0.4, np.sqrt(0.75)]])
+    rgb = litsphere_lookup(picture, normals)
+    np.testing.assert_allclose(rgb[:, 0], 0.5 + 0.5 * normals[:, 0], atol=1 / 255)
+    np.testing.assert_allclose(rgb[:, 1], 0.5 + 0.5 * normals[:, 1], atol=1 / 255)
+
+
+def test_shading_formulas_on_single_cells():
+    from pvrelief.shading.litspheres import default_litspheres
+    from pvrelief.tiled.shading import light_direction, litsphere_lookup, shade_cells
+
+    up = np.array([[0.0, 0.0, 1.0]])
+    tilted = np.array([[0.6, 0.0, 0.8]])
+    cell = {"relief_membership": np.array([[0.0, 1.0, 0.0]]), "relief_alpha": np.zeros(1),
+            "relief_visibility": np.array([0.25]), "relief_curvature": np.zeros(1),
+            "relief_normal": tilted, "relief_detail_normal": up}
+    white = (1.0, 1.0, 1.0)
+    plain = shade_cells(cell, style="plain", support_length=1.0, base_color=white, light=(315, 30))
+    np.testing.assert_allclose(plain, 0.5, atol=1e-12)  # n . l = sin(30 deg)
+    enhanced = shade_cells(cell, style="enhanced_normals", support_length=1.0, base_color=white, light=(90, 0))
+    np.testing.assert_allclose(enhanced, 0.6, atol=1e-12)  # the enhanced normal, light due east
+    access = shade_cells(cell, style="accessibility", support_length=1.0, base_color=white, light=(0, 90), lambda_=2)
+    np.testing.assert_allclose(access, 0.25**2, atol=1e-12)
+    # zero curvature: radiance scaling is the identity
+    np.testing.assert_allclose(shade_cells(cell, style="radiance_scaling", support_length=1.0, light=(315, 30)),
+                               shade_cells(cell, style="plain", support_length=1.0, light=(315, 30)), atol=1e-12)
+    # convexity (curvature < 0) brightens a lit cell, as in the shader
+    convex = dict(cell, relief_curvature=np.array([-0.5]))
+    assert (shade_cells(convex, style="radiance_scaling", support_length=1.0, base_color=(0.8,) * 3, light=(0, 90))
+            > 0.8 + 1e-3).all()
+    # alpha 0: the base lit-sphere; alpha 1 on a convexity: the convex one
+    pictures = default_litspheres()
+    np.testing.assert_allclose(shade_cells(cell, style="features", support_length=1.0),
+                               litsphere_lookup(pictures["base"], up), atol=1e-12)
+    convex_feature = dict(cell, relief_alpha=np.ones(1), relief_membership=np.array([[1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(shade_cells(convex_feature, style="features", support_length=1.0),
+                               litsphere_lookup(pictures["convex"], up), atol=1e-12)
+    assert light_direction(90, 0) @ np.array([1.0, 0, 0]) == pytest.approx(1.0)
+
+
+def test_tiled_picture_equals_single_piece_picture(raster):
+    from pvrelief.tiled.shading import shade_cells
+
+    out = tiled_arrays(raster, "numpy")
+    image = tiled.shade(out, style="combined", enhancement=2.0).compute()
+    reference = single_piece(raster, "numpy")
+    expected = np.round(shade_cells(reference, style="combined", support_length=out.support_length,
+                                    enhancement=2.0) * 255).astype(np.uint8)
+    assert image.dtype == np.uint8 and image.shape == raster[0].shape + (3,)
+    np.testing.assert_array_equal(image, expected)
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50  # a picture, not a flat colour
+
+
+# ----------------------------------------------------------------------------- I/O and CLI
+
+GEOTAGS = [
+    (33550, 12, 3, (2.0, 2.0, 0.0)),
+    (33922, 12, 6, (0.0, 0.0, 0.0, 564000.0, 147000.0, 0.0)),
+    (34735, 3, 16, (1, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 27700)),
+]
+
+
+def test_geotiff_round_trip_streams_bands_and_keeps_georeferencing(tmp_path):
+    pytest.importorskip("zarr")
+    z = np.random.default_rng(0).normal(size=(70, 90)).astype(np.float32)
+    path = tmp_path / "dem.tif"
+    bands = []
+    source = da.from_array(z, chunks=(16, 32))
+    tiled.write_geotiff(source, path, info=tiled.RasterInfo(geotags=GEOTAGS), tile=16, progress=bands.append)
+    assert bands == [16, 16, 16, 16, 6]  # written band by band, never whole
+    dem, info = tiled.open_raster(path, chunks=(32, 40))
+    assert dem.chunksize == (32, 40)
+    np.testing.assert_array_equal(dem.compute(), z)
+    assert info.spacing == (2.0, 2.0)
+    assert [tag[0] for tag in info.geotags] == [tag[0] for tag in GEOTAGS]
+    assert [tuple(tag[3]) for tag in info.geotags] == [tag[3] for tag in GEOTAGS]
+    # a shaded product keeps them too
+    rgb = da.from_array(np.random.default_rng(1).integers(0, 255, (70, 90, 3), dtype=np.uint8), chunks=(32, 32, 3))
+    tiled.write_geotiff(rgb, tmp_path / "rgb.tif", info=info, tile=32)
+    import tifffile
+
+    with tifffile.TiffFile(tmp_path / "rgb.tif") as tif:
+        page = tif.pages[0]
+        assert page.photometric == tifffile.PHOTOMETRIC.RGB and page.is_tiled
+        assert page.tags[33922].value == GEOTAGS[1][3]
+        np.testing.assert_array_equal(page.asarray(), rgb.compute())
+
+
+def test_zarr_round_trip_keeps_georeferencing(tmp_path):
+    pytest.importorskip("zarr")
+    z = np.arange(60 * 50, dtype=np.float32).reshape(60, 50)
+    info = tiled.RasterInfo(spacing=(2.0, 2.0), nodata=-9999.0, geotags=GEOTAGS)
+    tiled.write_zarr({"elevation": da.from_array(z, chunks=(16, 20)), "other": da.zeros((60, 50), chunks=16)},
+                     tmp_path / "dem.zarr", info=info)
+    dem, back = tiled.open_raster(tmp_path / "dem.zarr", chunks=24)
+    np.testing.assert_array_equal(dem.compute(), z)
+    assert back.spacing == (2.0, 2.0) and back.nodata == -9999.0
+    assert [(c, t, n, tuple(v)) for c, t, n, v in back.geotags] == GEOTAGS
+
+
+def test_render_raster_cli(tmp_path, raster):
+    pytest.importorskip("zarr")
+    from pvrelief.tiled.cli import add_render_raster_parser
+
+    z, _ = raster
+    north_up = z[::-1].astype(np.float32)
+    tiled.write_geotiff(north_up, tmp_path / "dem.tif", info=tiled.RasterInfo(geotags=GEOTAGS[1:], spacing=SPACING),
+                        tile=16)
+    parser = argparse.ArgumentParser(prog="pvrelief")
+    add_render_raster_parser(parser.add_subparsers())
+    args = parser.parse_args(["render-raster", str(tmp_path / "dem.tif"), "-o", str(tmp_path / "out.tif"),
+                              "--style", "features", "--chunk", "16", "--scales", *map(str, SCALES),
+                              "--directions", str(DIRECTIONS), "--backend", "numpy"])
+    assert args.func(args) == 0
+    import tifffile
+
+    with tifffile.TiffFile(tmp_path / "out.tif") as tif:
+        image = tif.pages[0].asarray()
+        assert tif.pages[0].tags[33922].value == GEOTAGS[1][3]
+        assert tif.pages[0].tags[33550].value[:2] == SPACING
+    # the file's picture is north up: the API's picture of the flipped field, flipped back
+    relief = tiled.relief_arrays(da.from_array(north_up[::-1], chunks=16), spacing=SPACING, scales=SCALES,
+                                 directions=DIRECTIONS, backend="numpy")
+    np.testing.assert_array_equal(image, tiled.shade(relief, style="features").compute()[::-1])
