@@ -1,11 +1,12 @@
 /* Multi-direction, multi-scale cubic fits on a triangle mesh (relief-math.md sections 2-3).
  *
- * One work item per (vertex, direction), directions fastest so that the eight
- * walks of a vertex run side by side over the same triangles. Each walk follows
- * the intersection of the slicing plane with the base mesh from the vertex, both
- * ways, sampling height and normal deviation every dt of arc length; the scales
- * are closed one after another as the walk passes their half-support, so the cost
- * follows the largest scale only.
+ * One work item per vertex. Its 2 * NDIR walks (both sides of every slicing plane)
+ * run in the 16 lanes of vector registers, in lockstep: each iteration crosses one
+ * triangle in every live walk. Each walk follows the intersection of its plane with
+ * the base mesh, samples height and normal deviation every dt of arc length, and
+ * closes the scales one after another as it passes their half-supports, so the cost
+ * follows the largest scale only. Walk w of a vertex is direction w / 2, side w % 2
+ * (0: along +t, 1: along -t).
  *
  * Build options: NDIR, NSCALES, SCALE_K (comma-separated half-supports K_j, increasing),
  * KMAX (= the last of SCALE_K), MAX_STEPS (bound on the triangles one walk visits).
@@ -14,199 +15,248 @@
 
 __constant int scale_k[NSCALES] = {SCALE_K};
 
-typedef struct {
-    float3 p;   /* base position */
-    float h;    /* relief height */
-    float nq;   /* detailed normal . plane normal */
-    float d;    /* signed distance to the slicing plane */
-    int id;     /* vertex index */
-} EdgeEnd;
+#define LANES 16
+#define NWALKS (2 * NDIR)
+#define NGROUPS ((NWALKS + LANES - 1) / LANES)
 
-INLINE EdgeEnd edge_end(__global const float8 *vdata, int id, float3 b, float3 q)
+typedef float16 vfloat;
+typedef int16 vint;
+
+/* Vector helpers written out: PoCL's own vector built-ins are out-of-line calls. */
+INLINE int any_lane(vint m)
 {
-    float8 v = vdata[id];
-    EdgeEnd e;
-    e.p = v.s012;
-    e.h = v.s3;
-    e.nq = dot3(v.s456, q);
-    e.d = dot3(q, e.p - b);
+    int8 a = m.lo | m.hi;
+    int4 b = a.lo | a.hi;
+    int2 c = b.lo | b.hi;
+    return (c.x | c.y) < 0;
+}
+
+INLINE vfloat vabs(vfloat x) { return as_float16(as_int16(x) & (vint)0x7fffffff); }
+
+INLINE vfloat vsqrt(vfloat x)
+{
+    return (vfloat)(sqrt1(x.s0), sqrt1(x.s1), sqrt1(x.s2), sqrt1(x.s3), sqrt1(x.s4), sqrt1(x.s5), sqrt1(x.s6),
+                    sqrt1(x.s7), sqrt1(x.s8), sqrt1(x.s9), sqrt1(x.sa), sqrt1(x.sb), sqrt1(x.sc), sqrt1(x.sd),
+                    sqrt1(x.se), sqrt1(x.sf));
+}
+
+#define GATHER(type, p, i)                                                                            \
+    ((type)((p)[(i).s0], (p)[(i).s1], (p)[(i).s2], (p)[(i).s3], (p)[(i).s4], (p)[(i).s5], (p)[(i).s6], \
+            (p)[(i).s7], (p)[(i).s8], (p)[(i).s9], (p)[(i).sa], (p)[(i).sb], (p)[(i).sc], (p)[(i).sd], \
+            (p)[(i).se], (p)[(i).sf]))
+
+INLINE vfloat mask_to_one(vint m) { return as_float16(m & as_int16((vfloat)1.0f)); }
+
+/* An edge end per lane: base position, height, detailed normal . q, distance to the plane. */
+typedef struct {
+    vfloat x, y, z, h, nq, d;
+    vint id;
+} Ends;
+
+INLINE Ends load_ends(__global const float *vdata, vint id, vfloat bx, vfloat by, vfloat bz,
+                      vfloat qx, vfloat qy, vfloat qz, vfloat *valid)
+{
+    Ends e;
+    vint o = 8 * id;
+    e.x = GATHER(vfloat, vdata, o);
+    e.y = GATHER(vfloat, vdata + 1, o);
+    e.z = GATHER(vfloat, vdata + 2, o);
+    e.h = GATHER(vfloat, vdata + 3, o);
+    e.nq = GATHER(vfloat, vdata + 4, o) * qx + GATHER(vfloat, vdata + 5, o) * qy + GATHER(vfloat, vdata + 6, o) * qz;
+    e.d = qx * (e.x - bx) + qy * (e.y - by) + qz * (e.z - bz);
     e.id = id;
+    if (valid)
+        *valid = GATHER(vfloat, vdata + 7, o);
     return e;
 }
 
-/* d = 0 counts as positive, so a plane through a vertex still picks one way. */
-INLINE int side_of(float d) { return d >= 0.0f; }
-
-/* One side of a slice: the walk's position on the mesh and its running sums. */
-typedef struct {
-    EdgeEnd A, C;     /* the edge through which the plane leaves the current triangle */
-    float3 P;         /* last edge point passed, at arc length tP */
-    float hP, nqP, tP;
-    float sign;       /* +1 along +t, -1 along -t */
-    int tri, slot;    /* current triangle and the slot of its exit edge */
-    int k, j;         /* next sample, next scale to close */
-    int alive;
-    float R0, R1, R2, R3, RE;
-} Walk;
-
-INLINE void walk_start(Walk *w, __global const float8 *vdata, __global const int *tri_v, int tri, int slot,
-                       float sign, float3 b, float3 q, float h0, float nq0)
+INLINE Ends pick(vint m, Ends a, Ends b) /* a where m is false, b where it is true */
 {
-    w->sign = sign;
-    w->tri = tri;
-    w->slot = slot;
-    w->k = 1;
-    w->j = 0;
-    w->alive = tri >= 0;
-    w->R0 = w->R1 = w->R2 = w->R3 = w->RE = 0.0f;
-    w->P = b;
-    w->hP = h0;
-    w->nqP = nq0;
-    w->tP = 0.0f;
-    if (w->alive) {
-        w->A = edge_end(vdata, tri_v[4 * tri + slot], b, q);
-        w->C = edge_end(vdata, tri_v[4 * tri + (slot + 1) % 3], b, q);
-    }
+    Ends e;
+    e.x = m ? b.x : a.x;
+    e.y = m ? b.y : a.y;
+    e.z = m ? b.z : a.z;
+    e.h = m ? b.h : a.h;
+    e.nq = m ? b.nq : a.nq;
+    e.d = m ? b.d : a.d;
+    e.id = m ? b.id : a.id;
+    return e;
 }
 
-/* Cross one triangle: sample the segment to the exit point, then step into the neighbour. */
-INLINE void walk_step(Walk *w, float acc[NSCALES][5], __global const float8 *vdata,
-                      __global const int *tri_v, __global const int *tri_n, float3 b, float3 q,
-                      float h0, float dt)
-{
-    if (!w->alive)
-        return;
-    EdgeEnd A = w->A, C = w->C;
-    float s = A.d / (A.d - C.d);
-    float3 X = lerp3(A.p, C.p, s);
-    float hX = lerp1(A.h, C.h, s), nqX = lerp1(A.nq, C.nq, s);
-    float3 seg = X - w->P;
-    float L = sqrt1(dot3(seg, seg));
-    float end = w->tP + L, inv_L = L > 0.0f ? 1.0f / L : 0.0f;
-    while (w->k <= KMAX && (float)w->k * dt <= end) {
-        float f = L > 0.0f ? ((float)w->k * dt - w->tP) * inv_L : 1.0f;
-        float hk = lerp1(w->hP, hX, f) - h0;
-        float kk = w->sign * (float)w->k;
-        float p1 = hk * kk, p2 = p1 * kk;
-        w->R0 += hk;
-        w->R1 += p1;
-        w->R2 += p2;
-        w->R3 += p2 * kk;
-        w->RE += abs1(lerp1(w->nqP, nqX, f));
-        if (w->k == scale_k[w->j]) {
-            int j = w->j++;
-            acc[j][0] += w->R0; acc[j][1] += w->R1; acc[j][2] += w->R2; acc[j][3] += w->R3; acc[j][4] += w->RE;
-        }
-        ++w->k;
-    }
-    w->tP = end;
-    w->P = X;
-    w->hP = hX;
-    w->nqP = nqX;
-    /* boundaries and non-manifold edges (-1) end the walk */
-    int nbr = tri_n[4 * w->tri + w->slot];
-    if (w->k > KMAX || nbr < 0) {
-        w->alive = 0;
-        return;
-    }
-    int tri = nbr >> 2, ns = nbr & 3;
-    int first = tri_v[4 * tri + ns], ie = tri_v[4 * tri + (ns + 2) % 3];
-    if (first != A.id) { /* the shared edge is usually reversed in the neighbour */
-        EdgeEnd t = A; A = C; C = t;
-    }
-    EdgeEnd E = edge_end(vdata, ie, b, q);
-    w->alive = vdata[ie].s7 != 0.0f;
-    int via_c = side_of(E.d) == side_of(A.d); /* leaves through (C, E), else through (E, A) */
-    w->A = via_c ? C : E;
-    w->C = via_c ? E : A;
-    w->slot = (ns + (via_c ? 1 : 2)) % 3;
-    w->tri = tri;
-}
-
-INLINE int walk_finish(Walk *w, float acc[NSCALES][5])
-{
-    for (int j = w->j; j < NSCALES; ++j) {
-        acc[j][0] += w->R0; acc[j][1] += w->R1; acc[j][2] += w->R2; acc[j][3] += w->R3; acc[j][4] += w->RE;
-    }
-    return w->k - 1;
-}
-
-__kernel void mesh_fits(__global const float8 *vdata,   /* x y z h nx ny nz valid */
+__kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h nx ny nz valid */
                         __global const float4 *base_normal,
                         __global const float4 *frame_e1,
                         __global const int *tri_v,      /* 4 per triangle: its vertices, padding */
                         __global const int *tri_n,      /* 4 per triangle: across edge slot s, 4 * neighbour + its slot, or -1 */
                         __global const int *ring_start, /* CSR of the triangles around each vertex */
                         __global const int *ring_tri,
+                        __global const float2 *dir_cs,  /* (cos, sin) of each direction */
+                        __global const float *gain,     /* NSCALES x 8: inverted normal equations of whole slices */
                         const int first_vertex,
                         const int n_vertices,
                         const float dt,
                         __global float *fits)           /* (n_vertices, NDIR, NSCALES, 5) */
 {
-    int item = get_global_id(0);
-    int v = first_vertex + item / NDIR;
-    int dir = item % NDIR;
+    int v = first_vertex + get_global_id(0);
     if (v >= n_vertices)
         return;
-    __global float *out = fits + ((size_t)v * NDIR + dir) * NSCALES * 5;
+    const float bxs = vdata[8 * v], bys = vdata[8 * v + 1], bzs = vdata[8 * v + 2];
+    const float h0 = vdata[8 * v + 3], centre_valid = vdata[8 * v + 7];
+    const float3 nb = base_normal[v].xyz, e1 = frame_e1[v].xyz, e2 = cross3(nb, e1);
+    const vfloat bx = bxs, by = bys, bz = bzs;
+    const vint lane = (vint)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
 
-    float8 vv = vdata[v];
-    float3 b = vv.s012, nb = base_normal[v].xyz, e1 = frame_e1[v].xyz;
-    float3 e2 = cross3(nb, e1);
-    float ct, st = sincos(M_PI_F * (float)dir / (float)NDIR, &ct);
-    float3 t = ct * e1 + st * e2;
-    float3 q = cross3(t, nb);
-    float h0 = vv.s3;
+    for (int group = 0; group < NGROUPS; ++group) {
+        vint walk = LANES * group + lane;
+        vint used = walk < NWALKS;
+        vint dir = used ? walk >> 1 : 0;
+        vint behind = (walk & 1) != 0;
+        vfloat sign = behind ? (vfloat)-1.0f : (vfloat)1.0f;
+        vfloat ct = GATHER(vfloat, (__global const float *)dir_cs, 2 * dir);
+        vfloat st = GATHER(vfloat, (__global const float *)dir_cs + 1, 2 * dir);
+        vfloat tx = ct * e1.x + st * e2.x, ty = ct * e1.y + st * e2.y, tz = ct * e1.z + st * e2.z;
+        /* q = t x n_B, the slicing plane's normal */
+        vfloat qx = ty * nb.z - tz * nb.y, qy = tz * nb.x - tx * nb.z, qz = tx * nb.y - ty * nb.x;
+        vfloat nq0 = vdata[8 * v + 4] * qx + vdata[8 * v + 5] * qy + vdata[8 * v + 6] * qz;
 
-    /* Start: in the fan around b, the plane leaves each crossed triangle through the
-     * edge opposite b; the exit furthest along +t (resp. -t) starts that side's walk. */
-    int start_tri[2] = {-1, -1}, start_slot[2] = {0, 0};
-    float best[2] = {0.0f, 0.0f};
-    if (vv.s7 != 0.0f) {
-        for (int r = ring_start[v]; r < ring_start[v + 1]; ++r) {
-            int tri = ring_tri[r];
-            int corner = (tri_v[4 * tri] == v) ? 0 : ((tri_v[4 * tri + 1] == v) ? 1 : 2);
-            int slot = (corner + 1) % 3;
-            float8 va = vdata[tri_v[4 * tri + slot]], vc = vdata[tri_v[4 * tri + (slot + 1) % 3]];
-            if (va.s7 == 0.0f || vc.s7 == 0.0f)
-                continue;
-            float da = dot3(q, va.s012 - b), dc = dot3(q, vc.s012 - b);
-            if (side_of(da) == side_of(dc))
-                continue;
-            float along = dot3(lerp3(va.s012, vc.s012, da / (da - dc)) - b, t);
-            int side = along > 0.0f ? 0 : 1;
-            if (abs1(along) > best[side]) {
-                best[side] = abs1(along);
-                start_tri[side] = tri;
-                start_slot[side] = slot;
+        /* Start: in the fan around b, the plane leaves each crossed triangle through the
+         * edge opposite b; the exit furthest along this walk's way starts it. */
+        vint tri = -1, slot = 0;
+        vfloat best = 0.0f;
+        if (centre_valid != 0.0f) {
+            for (int r = ring_start[v]; r < ring_start[v + 1]; ++r) {
+                int t = ring_tri[r];
+                int corner = (tri_v[4 * t] == v) ? 0 : ((tri_v[4 * t + 1] == v) ? 1 : 2);
+                int s = (corner + 1) % 3;
+                int ia = tri_v[4 * t + s], ic = tri_v[4 * t + (s + 1) % 3];
+                if (vdata[8 * ia + 7] == 0.0f || vdata[8 * ic + 7] == 0.0f)
+                    continue;
+                float ax = vdata[8 * ia] - bxs, ay = vdata[8 * ia + 1] - bys, az = vdata[8 * ia + 2] - bzs;
+                float cx = vdata[8 * ic] - bxs, cy = vdata[8 * ic + 1] - bys, cz = vdata[8 * ic + 2] - bzs;
+                vfloat da = qx * ax + qy * ay + qz * az, dc = qx * cx + qy * cy + qz * cz;
+                vint crosses = (da >= 0.0f) != (dc >= 0.0f);
+                vfloat f = da / (crosses ? da - dc : (vfloat)1.0f);
+                vfloat along = tx * (ax + f * (cx - ax)) + ty * (ay + f * (cy - ay)) + tz * (az + f * (cz - az));
+                vfloat score = sign * along;
+                vint better = crosses & (score > best) & used;
+                best = better ? score : best;
+                tri = better ? (vint)t : tri;
+                slot = better ? (vint)s : slot;
             }
         }
-    }
+        vint alive = tri >= 0;
+        vint t4 = 4 * (alive ? tri : 0);
+        Ends A = load_ends(vdata, GATHER(vint, tri_v, t4 + slot), bx, by, bz, qx, qy, qz, 0);
+        Ends C = load_ends(vdata, GATHER(vint, tri_v, t4 + (slot + 1) % 3), bx, by, bz, qx, qy, qz, 0);
 
-    float acc[NSCALES][5];
-    float nq0 = dot3(vv.s456, q);
-    for (int j = 0; j < NSCALES; ++j) {
-        for (int p = 0; p < 4; ++p)
-            acc[j][p] = 0.0f;
-        acc[j][4] = abs1(nq0);
-    }
-    /* both sides advance in the same loop: two independent dependency chains keep
-     * the core busy while one waits on its loads and divisions */
-    Walk ahead, behind;
-    walk_start(&ahead, vdata, tri_v, start_tri[0], start_slot[0], 1.0f, b, q, h0, nq0);
-    walk_start(&behind, vdata, tri_v, start_tri[1], start_slot[1], -1.0f, b, q, h0, nq0);
-    for (int step = 0; step < MAX_STEPS && (ahead.alive || behind.alive); ++step) {
-        walk_step(&ahead, acc, vdata, tri_v, tri_n, b, q, h0, dt);
-        walk_step(&behind, acc, vdata, tri_v, tri_n, b, q, h0, dt);
-    }
-    int reach_pos = walk_finish(&ahead, acc), reach_neg = walk_finish(&behind, acc);
+        vfloat acc[NSCALES][5];
+        for (int j = 0; j < NSCALES; ++j) {
+            for (int p = 0; p < 4; ++p)
+                acc[j][p] = 0.0f;
+            acc[j][4] = behind ? (vfloat)0.0f : vabs(nq0); /* the centre sample, counted once */
+        }
+        vfloat px = bx, py = by, pz = bz, hp = h0, nqp = nq0, tp = 0.0f;
+        vfloat r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, re = 0.0f;
+        vint k = 1, j = 0, kj = scale_k[0]; /* next sample, next scale to close and its half-support */
 
-    for (int j = 0; j < NSCALES; ++j) {
-        int kj = scale_k[j];
-        int a = min1(reach_neg, kj), bb = min1(reach_pos, kj);
-        float m[7];
-        contiguous_moments(a, bb, m);
-        float r[4] = {acc[j][0], acc[j][1], acc[j][2], acc[j][3]};
-        write_fit(m, r, acc[j][4], a, bb, h0, dt, out + j * 5);
+        for (int step = 0; step < MAX_STEPS && any_lane(alive); ++step) {
+            /* the plane leaves this triangle at the zero of d on edge (A, C) */
+            vfloat s = A.d / (alive ? A.d - C.d : (vfloat)1.0f);
+            vfloat xx = A.x + s * (C.x - A.x), xy = A.y + s * (C.y - A.y), xz = A.z + s * (C.z - A.z);
+            vfloat hx = A.h + s * (C.h - A.h), nqx = A.nq + s * (C.nq - A.nq);
+            vfloat lx = xx - px, ly = xy - py, lz = xz - pz;
+            vfloat len = vsqrt(lx * lx + ly * ly + lz * lz);
+            vfloat end = tp + len;
+            vint positive = len > 0.0f;
+            vfloat inv_len = 1.0f / (positive ? len : (vfloat)1.0f);
+            vint emit = alive & (k <= KMAX) & (convert_float16(k) * dt <= end);
+            while (any_lane(emit)) {
+                vfloat kf = convert_float16(k);
+                vfloat f = positive ? (kf * dt - tp) * inv_len : (vfloat)1.0f;
+                vfloat on = mask_to_one(emit);
+                vfloat hk = (hp + f * (hx - hp) - h0) * on;
+                vfloat kk = sign * kf;
+                vfloat p1 = hk * kk, p2 = p1 * kk;
+                r0 += hk;
+                r1 += p1;
+                r2 += p2;
+                r3 += p2 * kk;
+                re += on * vabs(nqp + f * (nqx - nqp));
+                vint closing = emit & (k == kj);
+                if (any_lane(closing)) {
+                    for (int jj = 0; jj < NSCALES; ++jj) {
+                        vfloat c = mask_to_one(closing & (j == jj));
+                        acc[jj][0] += c * r0; acc[jj][1] += c * r1; acc[jj][2] += c * r2;
+                        acc[jj][3] += c * r3; acc[jj][4] += c * re;
+                    }
+                    j -= closing; /* a true mask is -1 */
+                    for (int jj = NSCALES - 1; jj >= 0; --jj)
+                        kj = (j == jj) ? (vint)scale_k[jj] : kj;
+                    kj = (j >= NSCALES) ? (vint)(KMAX + 1) : kj;
+                }
+                k -= emit;
+                emit = alive & (k <= KMAX) & (convert_float16(k) * dt <= end);
+            }
+            tp = end;
+            px = xx;
+            py = xy;
+            pz = xz;
+            hp = hx;
+            nqp = nqx;
+            /* cross into the neighbour; boundaries and non-manifold edges (-1) end the walk */
+            vint nbr = GATHER(vint, tri_n, 4 * (alive ? tri : 0) + slot);
+            alive &= (k <= KMAX) & (nbr >= 0);
+            vint next = alive ? nbr >> 2 : 0, ns = alive ? nbr & 3 : 0;
+            vint first = GATHER(vint, tri_v, 4 * next + ns);
+            vint ie = GATHER(vint, tri_v, 4 * next + (ns + 2) % 3);
+            vint swap = first != A.id; /* the shared edge is usually reversed in the neighbour */
+            Ends A2 = pick(swap, A, C), C2 = pick(swap, C, A);
+            vfloat valid_e;
+            Ends E = load_ends(vdata, ie, bx, by, bz, qx, qy, qz, &valid_e);
+            alive &= valid_e != 0.0f;
+            vint via_c = (E.d >= 0.0f) == (A2.d >= 0.0f); /* leaves through (C, E), else through (E, A) */
+            A = pick(via_c, E, C2);
+            C = pick(via_c, A2, E);
+            slot = (ns + (via_c ? (vint)1 : (vint)2)) % 3;
+            tri = alive ? next : tri;
+        }
+        /* scales not reached by a walk take all its samples */
+        for (int jj = 0; jj < NSCALES; ++jj) {
+            vfloat c = mask_to_one(j <= jj);
+            acc[jj][0] += c * r0; acc[jj][1] += c * r1; acc[jj][2] += c * r2; acc[jj][3] += c * r3; acc[jj][4] += c * re;
+        }
+        lanes16 reach;
+        reach.v = convert_float16(k - 1);
+        lanes16 sums[NSCALES][5];
+        for (int jj = 0; jj < NSCALES; ++jj)
+            for (int p = 0; p < 5; ++p)
+                sums[jj][p].v = acc[jj][p];
+        for (int l = 0; l + 1 < LANES; l += 2) {
+            int d = (LANES * group + l) >> 1;
+            if (d >= NDIR)
+                break;
+            __global float *out = fits + ((size_t)v * NDIR + d) * NSCALES * 5;
+            for (int jj = 0; jj < NSCALES; ++jj) {
+                int kj = scale_k[jj];
+                int a = min1((int)reach.s[l + 1], kj), b = min1((int)reach.s[l], kj);
+                float r[4];
+                for (int p = 0; p < 4; ++p)
+                    r[p] = sums[jj][p].s[l] + sums[jj][p].s[l + 1];
+                float eta = sums[jj][4].s[l] + sums[jj][4].s[l + 1];
+                __global float *o = out + jj * 5;
+                if (a == kj && b == kj) { /* a whole slice: the normal equations are inverted once */
+                    __global const float *g = gain + 8 * jj;
+                    o[0] = g[0] * r[0] + g[1] * r[2] + h0;
+                    o[1] = g[4] * r[1] + g[5] * r[3];
+                    o[2] = g[2] * r[0] + g[3] * r[2];
+                    o[3] = g[6] * r[1] + g[7] * r[3];
+                    o[4] = eta / (float)(2 * kj + 1);
+                } else {
+                    float m[7];
+                    contiguous_moments(a, b, m);
+                    write_fit(m, r, eta, a, b, h0, dt, o);
+                }
+            }
+        }
     }
 }

@@ -31,5 +31,9 @@ typedef union {
     float8 v;
     float s[8];
 } lanes8;
+typedef union {
+    float16 v;
+    float s[16];
+} lanes16;
 
 #endif

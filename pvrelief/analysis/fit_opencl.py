@@ -44,6 +44,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     pad4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a))].astype(np.float32))  # noqa: E731
     pad_int4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a), dtype=a.dtype)].astype(np.int32))  # noqa: E731
 
+    theta = np.pi * np.arange(directions) / directions
     buffers = [
         ocl.to_device(vdata),
         ocl.to_device(pad4(mesh.base_normal)),
@@ -52,19 +53,20 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
         ocl.to_device(pad_int4(topo.neighbours).ravel()),
         ocl.to_device(topo.ring_start),
         ocl.to_device(topo.ring_triangles),
+        ocl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)),
+        ocl.to_device(_gains([(s - 1) // 2 for s in scales], dt)),
     ]
     n_fit = n * directions * len(scales) * 5
     out = ocl.empty_device(4 * n_fit)
     kernel = ocl.cl.Kernel(program, "mesh_fits")
-    vertices_per_chunk = max(1, _CHUNK_ITEMS // directions)
     with progress(progress_bar, n, "relief analysis") as bar:
         ocl.launch_chunked(
             kernel,
-            n * directions,
-            lambda start, count: (*buffers, np.int32(start // directions), np.int32(n), np.float32(dt), out),
-            chunk=vertices_per_chunk * directions,
+            n,
+            lambda start, count: (*buffers, np.int32(start), np.int32(n), np.float32(dt), out),
+            chunk=max(_MESH_LOCAL_SIZE, _CHUNK_ITEMS // directions),
             local_size=_MESH_LOCAL_SIZE,
-            progress=_ScaledProgress(bar, 1 / directions),
+            progress=bar,
         )
     fits = np.empty(n_fit, dtype=np.float32)
     ocl.cl.enqueue_copy(ocl.get_queue(), fits, out)
