@@ -145,9 +145,16 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             }
         }
         vint alive = tri >= 0;
-        vint t4 = 4 * (alive ? tri : 0);
-        Ends A = load_ends(vdata, GATHER(vint, tri_v, t4 + slot), bx, by, bz, qx, qy, qz, 0);
-        Ends C = load_ends(vdata, GATHER(vint, tri_v, t4 + (slot + 1) % 3), bx, by, bz, qx, qy, qz, 0);
+        /* lanes without a walk read the centre vertex: never an index out of bounds,
+         * even for a mesh without a single triangle */
+        vint ia = (vint)v, ic = (vint)v;
+        if (any_lane(alive)) {
+            vint t4 = 4 * (alive ? tri : 0);
+            ia = alive ? GATHER(vint, tri_v, t4 + slot) : ia;
+            ic = alive ? GATHER(vint, tri_v, t4 + (slot + 1) % 3) : ic;
+        }
+        Ends A = load_ends(vdata, ia, bx, by, bz, qx, qy, qz, 0);
+        Ends C = load_ends(vdata, ic, bx, by, bz, qx, qy, qz, 0);
 
         vfloat acc[NSCALES][5];
         for (int j = 0; j < NSCALES; ++j) {

@@ -7,7 +7,6 @@ import numpy as np
 from pvrelief._progress import progress
 from pvrelief.analysis import opencl as ocl
 from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh
-from pvrelief.analysis.topology import build_topology
 
 # Work items per launch: small enough for the progress bar to move and Ctrl-C to land
 # within a fraction of a second, large enough to keep both cores busy.
@@ -32,7 +31,7 @@ def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
 def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False):
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
     n = len(mesh.points)
-    topo = build_topology(mesh.triangles, n)
+    topo = mesh.topology
     kmax = (scales[-1] - 1) // 2
     program = ocl.build_program("mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
 

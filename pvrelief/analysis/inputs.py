@@ -13,27 +13,26 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief._validate import check_point_array
+from pvrelief.analysis.topology import MeshTopology, build_topology
 
 
 @dataclass
 class ReliefMesh:
     """A triangulated base surface with per-vertex relief (float64 arrays)."""
 
-    surface: pv.PolyData  # triangulated copy of the input, consistently oriented
+    surface: pv.PolyData  # triangulated copy of the input
     points: np.ndarray  # (n, 3) base positions b
-    triangles: np.ndarray  # (m, 3) int vertex indices, consistently oriented
+    topology: MeshTopology  # non-degenerate triangles, consistently oriented, and their adjacency
     height: np.ndarray  # (n,)
     base_normal: np.ndarray  # (n, 3) unit
     detail_normal: np.ndarray  # (n, 3) unit
     valid: np.ndarray  # (n,) bool
 
     @property
-    def mean_edge_length(self) -> float:
-        """Mean length of the edges of non-zero length (0 when there are none)."""
-        t, p = self.triangles, self.points
-        lengths = np.concatenate([np.linalg.norm(p[t[:, a]] - p[t[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))])
-        lengths = lengths[lengths > 0]
-        return float(lengths.mean()) if len(lengths) else 0.0
+    def triangles(self) -> np.ndarray:
+        return self.topology.triangles
+
+    mean_edge_length: float  # over the input's edges of non-zero length (0 when there are none)
 
 
 @dataclass
@@ -52,11 +51,11 @@ class ReliefGrid:
 
 def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of a consistently oriented triangle mesh."""
-    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
-    face = np.cross(p1 - p0, p2 - p0)  # length = 2 * area: area weighting for free
-    normals = np.zeros_like(points)
-    for k in range(3):
-        np.add.at(normals, triangles[:, k], face)
+    face = _face_normals(points, triangles)  # length = 2 * area: area weighting for free
+    corners = triangles.ravel()
+    normals = np.stack(
+        [np.bincount(corners, weights=np.repeat(face[:, c], 3), minlength=len(points)) for c in range(3)], axis=1
+    )
     return _normalize_or(normals, fallback=np.array([0.0, 0.0, 1.0]))
 
 
@@ -78,28 +77,44 @@ def tangent_frame(normals: np.ndarray) -> np.ndarray:
     return e1 / np.linalg.norm(e1, axis=1, keepdims=True)
 
 
-def _oriented_triangles(surface: pv.PolyData) -> np.ndarray:
-    """Triangles reordered so that neighbouring faces agree.
+def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
+    """Adjacency of the triangles, reoriented so that neighbouring faces agree.
 
-    A closed surface is oriented outward; an open one keeps the orientation most of
-    its faces had (VTK's automatic orientation is only defined for closed surfaces).
+    A closed surface is turned outward (positive volume); an open one keeps the
+    orientation most of its faces had. VTK's consistency pass runs only when the
+    input's winding disagrees somewhere.
     """
-    closed = surface.n_open_edges == 0
-    oriented = surface.compute_normals(
-        cell_normals=False,
-        point_normals=True,
-        split_vertices=False,
-        consistent_normals=True,
-        auto_orient_normals=closed,
-        progress_bar=False,
-    )
-    triangles = oriented.regular_faces.astype(np.int64)
-    if not closed:
-        before = _face_normals(np.asarray(surface.points), surface.regular_faces)
-        after = _face_normals(np.asarray(oriented.points), triangles)
-        if np.sum(before * after) < 0:
-            triangles = triangles[:, ::-1].copy()
-    return triangles
+    points = np.asarray(surface.points, dtype=np.float64)
+    triangles = np.asarray(surface.regular_faces, dtype=np.int64).reshape(-1, 3)
+    topology = build_topology(triangles, len(points))
+    if not topology.consistent:
+        oriented = surface.compute_normals(
+            cell_normals=False,
+            point_normals=True,
+            split_vertices=False,
+            consistent_normals=True,
+            auto_orient_normals=False,
+            progress_bar=False,
+        )
+        reoriented = build_topology(np.asarray(oriented.regular_faces, dtype=np.int64), len(points))
+        if np.sum(_face_normals(points, topology.triangles) * _face_normals(points, reoriented.triangles)) < 0:
+            reoriented = reoriented.flipped()  # keep the majority's orientation
+        topology = reoriented
+    if topology.closed and _signed_volume(points, topology.triangles) < 0:
+        topology = topology.flipped()
+    return topology
+
+
+def _mean_edge_length(points, triangles) -> float:
+    edges = np.concatenate([points[triangles[:, a]] - points[triangles[:, b]] for a, b in ((0, 1), (1, 2), (2, 0))])
+    lengths = np.linalg.norm(edges, axis=1)
+    lengths = lengths[lengths > 0]
+    return float(lengths.mean()) if len(lengths) else 0.0
+
+
+def _signed_volume(points, triangles):
+    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
+    return float(np.sum(p0 * np.cross(p1, p2))) / 6.0
 
 
 def _face_normals(points, triangles):
@@ -160,7 +175,8 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
     if surface.n_lines or surface.n_verts or not surface.is_all_triangles:
         triangulated = surface.triangulate()
         surface = pv.PolyData(triangulated.points, faces=triangulated.faces)  # drop lines and vertices
-    triangles = _oriented_triangles(surface)
+    topology = _oriented_topology(surface)
+    triangles = topology.triangles
     if "relief_base_normal" in mesh.point_data:
         base_normal = check_point_array(mesh.point_data["relief_base_normal"], "relief_base_normal", mesh.n_points, 3)
         base_normal = _unit(base_normal, "relief_base_normal")
@@ -177,7 +193,8 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
     return ReliefMesh(
         surface=surface,
         points=points,
-        triangles=triangles,
+        topology=topology,
+        mean_edge_length=_mean_edge_length(points, np.asarray(surface.regular_faces).reshape(-1, 3)),
         height=height,
         base_normal=base_normal,
         detail_normal=detail_normal,

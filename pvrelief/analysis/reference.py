@@ -13,7 +13,6 @@ from pvrelief._progress import progress
 from pvrelief.analysis.fit_opencl import max_walk_steps
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps
 from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh
-from pvrelief.analysis.topology import build_topology
 
 
 def solve_fits(mk, rk, eta_sum, a, b, h0, dt):
@@ -139,7 +138,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     ks = np.array([(s - 1) // 2 for s in scales])
     kmax = int(ks[-1])
     n_scales = len(ks)
-    topo = build_topology(mesh.triangles, n)
+    topo = mesh.topology
     points, height, normal = mesh.points, mesh.height, mesh.detail_normal
     vertex_data = (points, height, normal)
     vertex = np.repeat(np.arange(n), directions)

@@ -19,6 +19,22 @@ class MeshTopology:
     neighbours: np.ndarray  # (m, 3) int32, 4 * triangle + slot, or -1
     ring_start: np.ndarray  # (n + 1,) int32, CSR offsets into ring_triangles
     ring_triangles: np.ndarray  # triangles around each vertex
+    consistent: bool  # every manifold edge is walked in opposite directions by its two triangles
+    closed: bool  # no boundary or non-manifold edge
+
+    def flipped(self) -> MeshTopology:
+        """The same mesh with every triangle's orientation reversed: (v0, v1, v2) -> (v0, v2, v1)."""
+        # slot s of the flipped triangle is slot (2 - s) of the original, on both sides of an edge
+        nbr = self.neighbours[:, ::-1]
+        nbr = np.where(nbr >= 0, (nbr & ~3) | (2 - (nbr & 3)), -1).astype(np.int32)
+        return MeshTopology(
+            triangles=np.ascontiguousarray(self.triangles[:, [0, 2, 1]]),
+            neighbours=np.ascontiguousarray(nbr),
+            ring_start=self.ring_start,
+            ring_triangles=self.ring_triangles,
+            consistent=self.consistent,
+            closed=self.closed,
+        )
 
 
 def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
@@ -39,6 +55,7 @@ def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
     counts = np.diff(np.r_[starts, len(sorted_key)])
     pairs = starts[counts == 2]  # manifold interior edges only
     first, second = order[pairs], order[pairs + 1]
+    consistent = bool(np.all(a[first] == b[second]))
     neighbours = np.full(3 * m, -1, dtype=np.int64)
     neighbours[first] = 4 * (half[second] // 3) + half[second] % 3
     neighbours[second] = 4 * (half[first] // 3) + half[first] % 3
@@ -52,4 +69,6 @@ def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
         neighbours=neighbours.reshape(m, 3).astype(np.int32),
         ring_start=ring_start.astype(np.int32),
         ring_triangles=(ring_order // 3).astype(np.int32),
+        consistent=consistent,
+        closed=bool(np.all(counts == 2)) and m > 0,
     )
