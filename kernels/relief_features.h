@@ -100,10 +100,12 @@ static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
     }
     f.d_feature = fmin(f.d_convex, f.d_concave);
 
-    f.kappa0 = 2.0f * b2 / pow(1.0f + b1 * b1, 1.5f) / H;
+    const float q0 = 1.0f + b1 * b1; /* (1 + h'^2)^1.5, without the slow pow() */
+    f.kappa0 = 2.0f * b2 / (q0 * sqrt(q0)) / H;
     if (f.kind >= RELIEF_PARABOLA) {
         float slope = b1 + 2.0f * b2 * x_o + 3.0f * b3 * x_o * x_o;
-        f.kappa_feature = (2.0f * b2 + 6.0f * b3 * x_o) / pow(1.0f + slope * slope, 1.5f) / H;
+        const float qo = 1.0f + slope * slope;
+        f.kappa_feature = (2.0f * b2 + 6.0f * b3 * x_o) / (qo * sqrt(qo)) / H;
     }
 
     float g_plus = relief_horizon_slope(b1, b2, b3, 1.0f);
