@@ -122,7 +122,8 @@ static inline relief_vec relief_smoothstep(float low, float high, relief_vec x)
 }
 
 /* Write the lanes of v that are points (p < n) to out[p * stride + offset]. */
-static inline void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride, int offset)
+static inline void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride,
+                                      int offset)
 {
     __attribute__((aligned(32))) float lanes[RELIEF_LANES];
     *(relief_vec *)lanes = v;

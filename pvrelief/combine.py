@@ -206,9 +206,10 @@ class _NumpyPrepared:
         feature = np.where(w_feature > 0, s["kappa_feature"][rows] / np.where(w_feature > 0, w_feature, 1), 0.0)
         s["filter"][rows] = np.sqrt(var) * np.abs(feature)
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
+        # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
-        with np.errstate(divide="ignore"):
-            self.log_attenuation[rows] = np.moveaxis(np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX), 1, 2)
+        log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
+        self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
 
     def combine(self, params: _Parameters) -> dict:
         s = self.sums

@@ -234,7 +234,8 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     row = np.arange(72) + 12 * 72
     curvature = [pvrelief.combine(analysis, gamma=g, backend=backend)["relief_curvature"][row] for g in (0.0, 1.0, 3.0)]
     # gamma = 0: eq. 6 on kappa(0) with the feature weights
-    w = F.cubic_features(np.asarray(analysis["relief_fits"][row], np.float64).reshape(72, 8, 2, 5), np.array([6.0, 9.0]))
+    fits = np.asarray(analysis["relief_fits"][row], np.float64).reshape(72, 8, 2, 5)
+    w = F.cubic_features(fits, np.array([6.0, 9.0]))
     total = w.w_feature.sum((1, 2))
     expected = np.where(total > 0, (w.w_feature * w.kappa0).sum((1, 2)) / np.where(total > 0, total, 1), 0.0)
     np.testing.assert_allclose(curvature[0], expected, rtol=1e-4, atol=1e-6)
