@@ -27,3 +27,15 @@ class ReliefAccessor:
         from pvrelief.combine import combine
 
         return combine(self._dataset, **kwargs)
+
+    def decompose(self, **kwargs):
+        """Split a detailed mesh into a smooth base and relief heights; see :func:`pvrelief.decompose`."""
+        from pvrelief.decompose import decompose
+
+        return decompose(self._dataset, **kwargs)
+
+    def plot(self, *, style="features", **kwargs):
+        """Show the dataset with illustrative relief shading; see :func:`pvrelief.add_relief`."""
+        from pvrelief.shading.api import plot
+
+        return plot(self._dataset, style=style, **kwargs)
