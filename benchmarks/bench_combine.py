@@ -6,8 +6,8 @@ Usage::
 
 The mesh is analysed once with 8 directions x scales (35, 55, 75) (OpenCL). A mesh
 without a ``relief_height`` point array (a raw scan) is split into a base and a relief
-first: the base is a Taubin-smoothed copy, the height the offset along its normal.
-``--fabricate`` skips the analysis and uses random fits of the right shape instead.
+first with ``pvrelief.decompose`` (default scale). ``--fabricate`` skips the analysis and
+uses random fits of the right shape instead.
 
 Printed: the first call (preparation of the cached per-cubic features) and the median
 and minimum of repeated calls, each with other parameters, for OpenCL and NumPy.
@@ -22,18 +22,10 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
+from pvrelief.analysis.opencl import opencl_available
 
 SCALES = (35, 55, 75)
 DIRECTIONS = 8
-
-
-def relief_of_scan(mesh: pv.PolyData) -> pv.PolyData:
-    """A base (smoothed copy) carrying the scan's offset from it as relief_height."""
-    mesh = mesh.triangulate().clean()
-    base = mesh.smooth_taubin(n_iter=30, pass_band=0.02)
-    base = base.compute_normals(point_normals=True, cell_normals=False, auto_orient_normals=True)
-    base.point_data["relief_height"] = np.einsum("ij,ij->i", mesh.points - base.points, base["Normals"])
-    return base
 
 
 def fabricated_analysis(mesh: pv.PolyData, seed=0) -> pv.PolyData:
@@ -88,14 +80,16 @@ def main():
         print(f"{args.mesh}: {analysis.n_points} points, FABRICATED random fits, "
               f"{DIRECTIONS} directions x scales {SCALES}")
     else:
-        relief = mesh if "relief_height" in mesh.point_data else relief_of_scan(mesh)
+        start = time.perf_counter()
+        relief = mesh if "relief_height" in mesh.point_data else pvrelief.decompose(mesh)
+        decomposed = time.perf_counter() - start
         start = time.perf_counter()
         analysis = pvrelief.analyze(relief, scales=SCALES, directions=DIRECTIONS, backend="auto")
-        source = "its relief_height" if relief is mesh else "base = Taubin-smoothed copy"
+        source = "its relief_height" if relief is mesh else f"relief by pvrelief.decompose in {decomposed:.1f} s"
         print(f"{args.mesh}: {analysis.n_points} points ({source}), analyze with "
               f"{DIRECTIONS} directions x scales {SCALES}: {time.perf_counter() - start:.2f} s")
 
-    backends = (["opencl"] if pvrelief.analysis.opencl.opencl_available() else []) + ["numpy"]
+    backends = (["opencl"] if opencl_available() else []) + ["numpy"]
     for backend in backends:
         repeat = args.repeat if backend == "opencl" else max(args.repeat // 5, 3)
         first, median, best = time_combine(analysis, backend, repeat)
