@@ -39,7 +39,7 @@ OUTPUT_ARRAYS = (
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
-_CACHE_SIZE = 3  # analyses kept prepared (each holds its arrays and device buffers)
+_CACHE_SIZE = 3  # prepared analyses kept (each holds its prepared arrays or device buffers)
 _CHUNK = 8192  # points per NumPy preparation chunk (bounds its temporaries)
 
 
@@ -60,7 +60,7 @@ class _Analysis:
     scales: tuple[int, ...]
     half_support: np.ndarray  # (S,) float64
     key: tuple
-    owners: tuple  # the VTK arrays, kept alive while cached so that the key stays unique
+    owners: tuple  # the VTK arrays behind the key
 
 
 def _field_value(dataset, name):
@@ -333,13 +333,17 @@ def _prepared(data: _Analysis, backend: str):
     entry = _cache.get(key)
     if entry is not None:
         _cache.move_to_end(key)
-        return entry[1]
+        return entry
     for name, values in (("relief_frame", data.frame), ("relief_base_normal", data.base_normal)):
         norms = np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
         if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
             raise ValueError(f"point array {name!r} must hold finite, non-zero vectors")
     prepared = _OpenCLPrepared(data) if backend == "opencl" else _NumpyPrepared(data)
-    _cache[key] = (data.owners, prepared)  # owners keep the keyed buffers alive
+    _cache[key] = prepared
+    # The key holds buffer addresses: forget the entry when one of its arrays is deleted,
+    # before the memory can be reused (and so that the cache never keeps an analysis alive).
+    for owner in data.owners:
+        owner.AddObserver("DeleteEvent", lambda *_, key=key: _cache.pop(key, None))
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)
     return prepared

@@ -1,5 +1,6 @@
 """combine(): known answers on analytic reliefs, fall-backs, parameters, backends, validation."""
 
+import gc
 import importlib
 
 import numpy as np
@@ -404,9 +405,9 @@ def test_cache_reuses_the_preparation_and_sees_new_fits(backend):
     combine_module.clear_cache()
     analysis = fabricated(n=200, seed=6)
     first = pvrelief.combine(analysis, backend=backend)
-    prepared = list(combine_module._cache.values())[-1][1]
+    prepared = list(combine_module._cache.values())[-1]
     second = pvrelief.combine(analysis, gamma=3.0, backend=backend)
-    assert list(combine_module._cache.values())[-1][1] is prepared and len(combine_module._cache) == 1
+    assert list(combine_module._cache.values())[-1] is prepared and len(combine_module._cache) == 1
     assert not np.array_equal(first["relief_curvature"], second["relief_curvature"])
     # a new fits array is a new analysis
     analysis.point_data["relief_fits"] = fabricated(n=200, seed=7)["relief_fits"]
@@ -414,6 +415,21 @@ def test_cache_reuses_the_preparation_and_sees_new_fits(backend):
     assert not np.allclose(third["relief_mean_curvature"], first["relief_mean_curvature"])
     expected = pvrelief.combine(fabricated(n=200, seed=7), backend=backend)
     np.testing.assert_array_equal(third["relief_mean_curvature"], expected["relief_mean_curvature"])
+
+
+def test_cache_forgets_deleted_analyses():
+    combine_module.clear_cache()
+    analysis = fabricated(n=100, seed=8)
+    result = pvrelief.combine(analysis, backend="numpy")
+    assert len(combine_module._cache) == 1
+    del analysis
+    gc.collect()
+    assert len(combine_module._cache) == 1  # the result still shares the fits
+    again = pvrelief.combine(result, gamma=2.0, backend="numpy")
+    assert len(combine_module._cache) == 1
+    del result, again
+    gc.collect()
+    assert len(combine_module._cache) == 0
 
 
 def without(dataset, name):
