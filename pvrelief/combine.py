@@ -408,6 +408,19 @@ def combine(analysis, *, scale_weights=None, feature_filter=None, gamma=1.0, bet
         ``relief_scale_weights``, ``relief_gamma``, ``relief_beta`` and, when
         the filter is on, ``relief_feature_filter``.
 
+    Notes
+    -----
+    The convexity and concavity of a cubic are its curvature extrema (paper
+    eqs. 13-14). They sit about ``0.39 / sqrt(|u3|)`` from the inflection when
+    the slopes are small, so on gentle relief (height variations across a
+    support much smaller than the support) they fall outside the support: the
+    feature weights vanish and ``relief_feature_curvature`` and
+    ``relief_curvature`` keep their fall-back 0 except near crests and troughs,
+    where the fits are nearly parabolas. Exaggerating the heights before
+    :func:`pvrelief.analyze` (slopes of order 1) brings the features back.
+    ``V_alpha`` is clamped to ``[0, 1]`` and the slerp turns ``n_B`` by at most
+    a quarter turn, so that weights above 1 cannot produce invalid shading.
+
     Examples
     --------
     Fabricated fits of a crest (``h = -t^2 / 2`` in every direction):
