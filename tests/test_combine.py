@@ -64,7 +64,6 @@ def grid_row(values, shape):
 # ----------------------------------------------------------------------------- known answers
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_sine_relief_memberships(backend):
     lam = 24.0  # supports of 12 and 18 samples: between half and one wavelength
     y, x = np.mgrid[0:24, 0:72].astype(float)
@@ -89,7 +88,6 @@ def test_sine_mean_curvature_tends_to_half_the_principal_curvature():
     np.testing.assert_allclose(crest, -(amplitude / 2) * (2 * np.pi / lam) ** 2, rtol=1e-2)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_paraboloid_apex_curvature_is_one_over_r(backend):
     R = 40.0
     y, x = (np.mgrid[0:41, 0:41] - 20).astype(float)
@@ -118,7 +116,6 @@ def test_exact_paraboloid_fits_give_one_over_r_in_every_direction():
         np.testing.assert_allclose(result["relief_mean_curvature"], 1 / R, rtol=1e-6)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_visibility_is_one_on_flat_ground_and_falls_as_a_pit_deepens(backend):
     y, x = (np.mgrid[0:33, 0:33] - 16).astype(float)
     centre = 16 * 33 + 16
@@ -158,7 +155,6 @@ def expected_fitted_normal(analysis):
     return total / np.linalg.norm(total, axis=1, keepdims=True), nb
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_beta_zero_gives_the_base_normal_and_one_the_fitted_normal(backend, random_analysis):
     fitted, nb = expected_fitted_normal(random_analysis)
     zero = pvrelief.combine(random_analysis, beta=0.0, backend=backend)["relief_normal"]
@@ -175,7 +171,6 @@ def test_beta_zero_gives_the_base_normal_and_one_the_fitted_normal(backend, rand
     assert np.all((more * nb).sum(1)[tilted] < (fitted * nb).sum(1)[tilted])
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_zero_scale_weight_removes_the_scale(backend):
     a = fabricated(seed=1)
     b = fabricated(seed=1)
@@ -204,7 +199,6 @@ def assert_fallbacks(result, nb):
     np.testing.assert_allclose(result["relief_normal"], nb, atol=1e-6)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_all_zero_weights_give_the_fallbacks(backend, random_analysis):
     nb = random_analysis["relief_base_normal"]
     assert_fallbacks(pvrelief.combine(random_analysis, scale_weights=[0, 0, 0], backend=backend), nb)
@@ -214,7 +208,6 @@ def test_all_zero_weights_give_the_fallbacks(backend, random_analysis):
     assert_fallbacks(pvrelief.combine(random_analysis, feature_filter=(1e6, 2e6), backend=backend), nb)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_feature_filter(backend, random_analysis):
     plain = pvrelief.combine(random_analysis, backend=backend)
     # a step at 0 lets everything through (the measure is >= 0)
@@ -227,7 +220,6 @@ def test_feature_filter(backend, random_analysis):
     assert 0 < np.mean(alphas[1]) < np.mean(plain["relief_alpha"])
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     y, x = np.mgrid[0:24, 0:72].astype(float)
     # slopes near 1: the cubics' curvature extrema sit inside the supports (see relief-math notes)
@@ -248,7 +240,6 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     assert np.all(magnitude[0] > 0) and np.all(magnitude[1] < magnitude[0]) and np.all(magnitude[2] < magnitude[1])
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_combination_follows_eqs_5_to_7(backend, random_analysis):
     """Each quantity averaged over directions and scales with its own weight (section 5)."""
     alpha = np.array([1.0, 0.5, 2.0])
@@ -300,7 +291,6 @@ def test_scale_weights_scale_alpha_and_exaggerate_shading(random_analysis):
 # ----------------------------------------------------------------------------- invariants, backends
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_partition_of_unity_and_finite_everywhere(backend):
     analysis = fabricated(seed=3)
     fits = analysis["relief_fits"].copy()
@@ -364,7 +354,6 @@ def assert_unchanged(dataset, before):
         np.testing.assert_array_equal(fields[k], v)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_returns_a_new_dataset_with_parameters_and_keeps_the_input(backend):
     analysis = fabricated(n=300, seed=5)
     before = snapshot(analysis)
@@ -400,7 +389,6 @@ def test_image_data_and_saved_files(tmp_path):
     np.testing.assert_array_equal(loaded.field_data["relief_gamma"], [1.0])
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_cache_reuses_the_preparation_and_sees_new_fits(backend):
     combine_module.clear_cache()
     analysis = fabricated(n=200, seed=6)
