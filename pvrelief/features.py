@@ -37,7 +37,7 @@ import numpy as np
 #: ``|b3| <= PARABOLA_RATIO * |b2|`` makes a cubic a parabola.
 PARABOLA_RATIO = 1e-3
 #: ``|b2|, |b3| <= LINE_TOLERANCE * (1 + |b0| + |b1|)`` makes a cubic a line.
-LINE_TOLERANCE = 1e-5
+LINE_TOLERANCE = 1e-6
 #: A fit whose normalised coefficients exceed this is invalid.
 MAX_COEFFICIENT = 1e18
 
