@@ -39,7 +39,7 @@ OUTPUT_ARRAYS = (
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
-_CACHE_SIZE = 3  # analyses kept prepared (each holds its arrays and device buffers)
+_CACHE_SIZE = 3  # prepared analyses kept (each holds its prepared arrays or device buffers)
 _CHUNK = 8192  # points per NumPy preparation chunk (bounds its temporaries)
 
 
@@ -60,7 +60,7 @@ class _Analysis:
     scales: tuple[int, ...]
     half_support: np.ndarray  # (S,) float64
     key: tuple
-    owners: tuple  # the VTK arrays, kept alive while cached so that the key stays unique
+    owners: tuple  # the VTK arrays behind the key
 
 
 def _field_value(dataset, name):
@@ -206,9 +206,10 @@ class _NumpyPrepared:
         feature = np.where(w_feature > 0, s["kappa_feature"][rows] / np.where(w_feature > 0, w_feature, 1), 0.0)
         s["filter"][rows] = np.sqrt(var) * np.abs(feature)
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
+        # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
-        with np.errstate(divide="ignore"):
-            self.log_attenuation[rows] = np.moveaxis(np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX), 1, 2)
+        log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
+        self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
 
     def combine(self, params: _Parameters) -> dict:
         s = self.sums
@@ -332,13 +333,17 @@ def _prepared(data: _Analysis, backend: str):
     entry = _cache.get(key)
     if entry is not None:
         _cache.move_to_end(key)
-        return entry[1]
+        return entry
     for name, values in (("relief_frame", data.frame), ("relief_base_normal", data.base_normal)):
         norms = np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
         if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
             raise ValueError(f"point array {name!r} must hold finite, non-zero vectors")
     prepared = _OpenCLPrepared(data) if backend == "opencl" else _NumpyPrepared(data)
-    _cache[key] = (data.owners, prepared)  # owners keep the keyed buffers alive
+    _cache[key] = prepared
+    # The key holds buffer addresses: forget the entry when one of its arrays is deleted,
+    # before the memory can be reused (and so that the cache never keeps an analysis alive).
+    for owner in data.owners:
+        owner.AddObserver("DeleteEvent", lambda *_, key=key: _cache.pop(key, None))
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)
     return prepared
@@ -402,6 +407,19 @@ def combine(analysis, *, scale_weights=None, feature_filter=None, gamma=1.0, bet
         ``relief_scale_weight`` ``(n, S)``, and the field arrays
         ``relief_scale_weights``, ``relief_gamma``, ``relief_beta`` and, when
         the filter is on, ``relief_feature_filter``.
+
+    Notes
+    -----
+    The convexity and concavity of a cubic are its curvature extrema (paper
+    eqs. 13-14). They sit about ``0.39 / sqrt(|u3|)`` from the inflection when
+    the slopes are small, so on gentle relief (height variations across a
+    support much smaller than the support) they fall outside the support: the
+    feature weights vanish and ``relief_feature_curvature`` and
+    ``relief_curvature`` keep their fall-back 0 except near crests and troughs,
+    where the fits are nearly parabolas. Exaggerating the heights before
+    :func:`pvrelief.analyze` (slopes of order 1) brings the features back.
+    ``V_alpha`` is clamped to ``[0, 1]`` and the slerp turns ``n_B`` by at most
+    a quarter turn, so that weights above 1 cannot produce invalid shading.
 
     Examples
     --------
