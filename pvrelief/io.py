@@ -23,7 +23,9 @@ _PIXEL_SCALE_TAG = 33550  # GeoTIFF ModelPixelScaleTag: (sx, sy, sz)
 _NODATA_TAG = 42113  # GDAL_NODATA: the nodata value as ASCII text
 
 
-def read(path) -> pv.PolyData | pv.ImageData:
+def read(
+    path, *, spacing=None, nodata=None, base_scale=None, vertical_exaggeration=1.0
+) -> pv.PolyData | pv.ImageData:
     """Read a mesh or an elevation raster.
 
     Parameters
@@ -39,6 +41,14 @@ def read(path) -> pv.PolyData | pv.ImageData:
         - meshes: every other format :func:`pyvista.read` knows, for instance
           ``.ply``, ``.obj``, ``.stl``, ``.vtp``, ``.vtk``. A ``.vti`` holding a
           2D grid (a saved height field) is returned as it is.
+    spacing : float or tuple of float, optional
+        Raster only: the cell size ``(dx, dy)``, overriding the file's
+        (GeoTIFF ``ModelPixelScaleTag``; 1 for other rasters).
+    nodata : float, optional
+        Raster only: the missing value, overriding the file's (GeoTIFF
+        ``GDAL_NODATA``). Non-finite cells are always missing.
+    base_scale, vertical_exaggeration
+        Raster only: passed to :func:`pvrelief.height_field`.
 
     Returns
     -------
@@ -47,17 +57,17 @@ def read(path) -> pv.PolyData | pv.ImageData:
         boundary surface), or for a raster the height field of
         :func:`pvrelief.height_field`. Rasters are taken as images, north up:
         their rows are flipped so that row 0 of the file (the top) lies at the
-        largest ``y``. The spacing is the GeoTIFF cell size, else 1. Cells
-        equal to the GeoTIFF nodata value, and non-finite cells, are missing
-        (``relief_valid`` is 0 there).
+        largest ``y``. Cells equal to the nodata value, and non-finite cells,
+        are missing (``relief_valid`` is 0 there).
 
     Raises
     ------
     TypeError
-        If ``path`` is not a path.
+        If ``path`` is not a path, or an option has the wrong type.
     ValueError
         Naming the path, if the file is missing, empty, corrupt, of an unknown
-        format, or holds no surface or no 2D raster.
+        format, or holds no surface or no 2D raster; if an option is out of
+        range, or a raster option is given for a mesh.
 
     Examples
     --------
@@ -69,6 +79,8 @@ def read(path) -> pv.PolyData | pv.ImageData:
     >>> grid = pvrelief.read(path)
     >>> grid.dimensions, float(grid["relief_height"][0])
     ((4, 3, 1), 8.0)
+    >>> pvrelief.read(path, spacing=(30.0, 20.0)).spacing
+    (30.0, 20.0, 1.0)
     """
     try:
         path = Path(os.fspath(path))
@@ -80,14 +92,25 @@ def read(path) -> pv.PolyData | pv.ImageData:
         raise ValueError(f"path {str(path)!r} is not a file")
     if path.stat().st_size == 0:
         raise ValueError(f"path {str(path)!r} is an empty file")
+    options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
     suffix = path.suffix.lower()
     if suffix in RASTER_SUFFIXES:
-        return _read_raster(path, suffix)
+        # Check the options first, with height_field's own messages, before blaming the file.
+        probe = np.array([[0.0, 1.0], [0.0, 1.0]])  # two values: one of them is not nodata
+        height_field(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **options)
+        return _read_raster(path, suffix, spacing, nodata, options)
+    given = [name for name, value in [("spacing", spacing), ("nodata", nodata), ("base_scale", base_scale)]
+             if value is not None]
+    if vertical_exaggeration != 1.0:
+        given.append("vertical_exaggeration")
+    if given:
+        names = ", ".join(given)
+        raise ValueError(f"{names}: raster options, but {str(path)!r} is a mesh (see decompose(mesh, scale=...))")
     return _read_mesh(path, suffix)
 
 
-def _read_raster(path: Path, suffix: str) -> pv.ImageData:
-    spacing, nodata = 1.0, None
+def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageData:
+    file_spacing, file_nodata = 1.0, None
     try:
         if suffix == ".npy":
             elevation = np.load(path, allow_pickle=False)
@@ -98,7 +121,7 @@ def _read_raster(path: Path, suffix: str) -> pv.ImageData:
                 name = "elevation" if "elevation" in archive.files else archive.files[0]
                 elevation = archive[name]
         elif suffix in (".tif", ".tiff"):
-            elevation, spacing, nodata = _read_tiff(path)
+            elevation, file_spacing, file_nodata = _read_tiff(path)
         else:
             elevation = _read_png(path)
     except (OSError, EOFError, ValueError, zipfile.BadZipFile, KeyError, RuntimeError) as exc:
@@ -111,10 +134,12 @@ def _read_raster(path: Path, suffix: str) -> pv.ImageData:
         raise ValueError(f"raster {str(path)!r} must hold a 2D array of at least 2 x 2, got shape {elevation.shape}")
     if not np.issubdtype(elevation.dtype, np.number) or np.issubdtype(elevation.dtype, np.complexfloating):
         raise ValueError(f"raster {str(path)!r} must hold real numbers, got dtype {elevation.dtype}")
+    spacing = file_spacing if spacing is None else spacing
+    nodata = file_nodata if nodata is None else nodata
     if nodata is None and not np.all(np.isfinite(elevation)):
         nodata = float("nan")  # NaN cells of a float raster are its holes
     try:
-        return height_field(elevation[::-1], spacing=spacing, nodata=nodata)
+        return height_field(elevation[::-1], spacing=spacing, nodata=nodata, **options)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"raster {str(path)!r}: {exc}") from exc
 

@@ -191,3 +191,35 @@ def test_missing_unknown_and_not_a_path(tmp_path):
         pvrelief.read(tmp_path)
     with pytest.raises(TypeError, match="path"):
         pvrelief.read(42)
+
+
+def test_raster_options_override_the_file(tmp_path):
+    data = _raster()
+    data[0, 0] = 0.0
+    path = tmp_path / "dem.tif"
+    tifffile.imwrite(path, data, extratags=[(33550, "d", 3, (2.0, 3.0, 0.0), False)])
+    grid = pvrelief.read(path, spacing=(5.0, 7.0), nodata=0.0, base_scale=10.0, vertical_exaggeration=2.0)
+    assert grid.spacing[:2] == (5.0, 7.0)
+    assert grid["relief_valid"].sum() == data.size - 1  # nodata=0 is honoured, not taken for "no value"
+    expected = pvrelief.height_field(
+        data[::-1], spacing=(5.0, 7.0), nodata=0.0, base_scale=10.0, vertical_exaggeration=2.0
+    )
+    np.testing.assert_allclose(grid["relief_height"], expected["relief_height"])
+    np.testing.assert_allclose(grid["relief_base_height"], expected["relief_base_height"])
+
+
+def test_bad_options_name_the_option(tmp_path):
+    path = tmp_path / "dem.npy"
+    np.save(path, _raster())
+    with pytest.raises(ValueError, match="base_scale"):
+        pvrelief.read(path, base_scale=-1.0)
+    with pytest.raises(ValueError, match="spacing"):
+        pvrelief.read(path, spacing=0.0)
+    with pytest.raises(TypeError, match="vertical_exaggeration"):
+        pvrelief.read(path, vertical_exaggeration="x")
+    mesh_path = tmp_path / "scan.ply"
+    _mesh().save(mesh_path)
+    with pytest.raises(ValueError, match="base_scale.*is a mesh"):
+        pvrelief.read(mesh_path, base_scale=2.0)
+    with pytest.raises(ValueError, match="nodata.*is a mesh"):
+        pvrelief.read(mesh_path, nodata=0.0)
