@@ -62,7 +62,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         bounding-box diagonal, which separates the hair locks of a marble head
         or the ornaments of a crown from the shape they sit on.
     method : str, default: "bilaplacian"
-        The smoothing. ``"bilaplacian"``: the base solves the screened
+        The smoothing (the only one at present). ``"bilaplacian"``: the base solves the screened
         bi-Laplacian problem ``(M + scale^4 L M^-1 L) b = M x``, with ``L`` the
         cotangent Laplacian and ``M`` the lumped (barycentric) mass matrix,
         i.e. ``b = (I + scale^4 Delta^2)^-1 x``, the filter
@@ -70,7 +70,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         planes exactly, does not shrink curved shapes much larger than
         ``scale`` (a sphere of radius ``R`` shrinks by the factor
         ``1 / (1 + 4 (scale / R)^4)``: 0.04% in radius for ``R = 10 scale``),
-        and it is independent of the tessellation. It is solved as the complex
+        and it is independent of the tessellation. On an open scan the
+        border's conormal flux is taken out of ``L x``, so that the border is
+        not drawn inwards and gets no false relief. It is solved as the complex
         shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
         bi-Laplacian solution) by preconditioned conjugate-orthogonal
         conjugate gradients: memory ``O(n)``, about ``27 scale / mean edge``
@@ -141,7 +143,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         stiffness, mass = _cotangent_operator(points, faces)
         bar.update()
         bar.set_description("solve")
-        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale)
+        flux = _boundary_flux(points, faces)
+        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux)
         bar.update()
         bar.set_description("normals")
         base = points + displacement
@@ -163,7 +166,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
 def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     """Return float64 points and an (m, 3) int64 triangle array of a PolyData's polygons."""
     if not isinstance(mesh, pv.PolyData):
-        raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}")
+        hint = " (for a height field, pass base_scale to height_field)" if isinstance(mesh, pv.ImageData) else ""
+        raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}{hint}")
     if mesh.n_points == 0:
         raise ValueError("mesh has no points")
     points = np.asarray(mesh.points, dtype=np.float64)
@@ -264,7 +268,40 @@ def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     return stiffness, mass
 
 
-def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
+
+    For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
+    the vertex's cell plus, on a boundary, the flux ``integral phi_i nu ds`` of
+    the outward conormal ``nu``. Taking that flux out of the right-hand side
+    keeps the boundary of an open scan from being drawn inwards (a flat patch
+    is then kept exactly, border included).
+    """
+    n = len(points)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    boundary = counts[inverse] == 1
+    flux = np.zeros_like(points)
+    if not boundary.any():
+        return flux
+    a, b, c = edges[boundary, 0], edges[boundary, 1], third[boundary]
+    edge = points[b] - points[a]
+    normal = np.cross(edge, points[c] - points[a])
+    length = np.linalg.norm(normal, axis=1)
+    normal /= np.where(length > 0, length, 1.0)[:, None]
+    conormal = np.cross(edge, normal)  # |edge| long, in the face's plane, perpendicular to the edge
+    side = np.einsum("ij,ij->i", conormal, points[c] - points[a])
+    conormal[side > 0] *= -1.0  # pointing away from the triangle
+    for axis in range(3):
+        flux[:, axis] = 0.5 * (
+            np.bincount(a, conormal[:, axis], minlength=n) + np.bincount(b, conormal[:, axis], minlength=n)
+        )
+    return flux
+
+
+def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux) -> np.ndarray:
     """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve.
 
     With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``; solving for the
@@ -283,7 +320,7 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarra
         [np.bincount(row, weight * (points[col, a] - points[row, a]), minlength=len(points)) for a in range(3)],
         axis=1,
     )
-    rhs = -1j * s * lap
+    rhs = -1j * s * (lap - flux)
     dinv = 1.0 / (mass + 1j * s * stiffness.diagonal())
     solution = _cocg(system, rhs, dinv)
     return solution.real

@@ -138,6 +138,21 @@ def test_two_spheres_each_outward():
     assert np.all(np.einsum("ij,ij->i", relief["relief_base_normal"], radial) > 0)
 
 
+def test_open_cap_border_is_not_drawn_in_nor_given_false_relief():
+    # A smooth spherical cap (no relief) cut along mesh edges: an open scan of a curved surface.
+    sphere = _sphere()
+    faces = sphere.regular_faces
+    keep = np.all(sphere.points[faces][:, :, 2] > 0.3, axis=1)
+    cap = pv.PolyData(sphere.points, faces=np.hstack([np.full((keep.sum(), 1), 3), faces[keep]]).ravel()).clean()
+    cap = pv.PolyData(np.asarray(cap.points, dtype=np.float64), faces=cap.faces)
+    relief = pvrelief.decompose(cap, scale=0.05)
+    shift = np.linalg.norm(relief.points - cap.points, axis=1)
+    assert shift.max() < 0.005  # without the boundary flux term the border moves in by about 0.04
+    assert np.abs(relief["relief_height"]).max() < 1.5e-3
+    radial = cap.points / np.linalg.norm(cap.points, axis=1)[:, None]
+    assert np.all(np.einsum("ij,ij->i", relief["relief_base_normal"], radial) > 0.99)
+
+
 def test_translation_invariance():
     scan, _, _ = _grooved_sphere()
     shift = np.array([1.0e3, -2.5e3, 7.0e2])
