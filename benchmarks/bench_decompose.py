@@ -38,6 +38,7 @@ def render(mesh, relief, out: Path) -> None:
             clim=(-limit, limit),
             smooth_shading=True,
             show_scalar_bar=column == 2,
+            scalar_bar_args={"fmt": "%.2g", "n_labels": 3},
         )
         plotter.add_text(f"view {view}", font_size=8)
         plotter.view_vector(view)
