@@ -85,8 +85,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     Returns
     -------
     pyvista.PolyData
-        The base surface: the same points count and triangles (wound
-        consistently) as the input, with the input's point arrays (except
+        The base surface: the same points and triangles as the input
+        (polygons triangulated, wound consistently; triangles that repeat a
+        vertex dropped), with the input's point arrays (except
         ``Normals``) and the point arrays
 
         - ``relief_height`` (float32): the signed height, positive outward;
