@@ -8,13 +8,14 @@ Prints, for 8 directions and scales {35}, {75} and {35, 55, 75}: the analysis ti
 (best of ``--repeat`` runs, after one warm-up that also builds the kernels), vertices
 per second and samples per second (walks x samples per walk), then the NumPy
 reference on a subset of the input for the OpenCL/NumPy ratio.
-A mesh without ``relief_height`` is decomposed first when ``pvrelief.decompose`` is
-available, else analysed with zero height (the walks cost the same).
+A mesh without ``relief_height`` is decomposed first (not timed). Run the mesh and
+the grid in separate processes to read each one's peak memory.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 import numpy as np
@@ -28,10 +29,7 @@ SCALE_SETS = [(35,), (75,), (35, 55, 75)]
 def load_mesh(path):
     mesh = pv.read(path).triangulate().clean()
     if "relief_height" not in mesh.point_data:
-        if callable(getattr(pvrelief, "decompose", None)):
-            mesh = pvrelief.decompose(mesh)
-        else:
-            mesh.point_data["relief_height"] = np.zeros(mesh.n_points)
+        mesh = pvrelief.decompose(mesh)
     return mesh
 
 
@@ -64,6 +62,8 @@ def report(name, dataset, repeat, numpy_points):
               f"{samples / seconds / 1e6:8.1f} M samples/s")
     ratio = timings[(35, 55, 75)] / timings[(75,)]
     print(f"  cost of {{35, 55, 75}} / cost of {{75}}: {ratio:.2f}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"  peak resident memory of the process so far: {peak:.0f} MB")
     subset = subset_of(dataset, numpy_points)
     scales = (35, 55, 75)
     t_np = best_time(lambda: pvrelief.analyze(subset, scales=scales, directions=8, backend="numpy"), 1)

@@ -15,8 +15,8 @@ import numpy as np
 import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import progress
 from pvrelief._validate import check_choice, check_positive_float
 
@@ -138,7 +138,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
 
     with progress(progress_bar, 4, "decompose") as bar:
         bar.set_description("orient")
-        faces = _orient(points, faces)
+        faces = orient_triangles(points, faces)
         bar.update()
         bar.set_description("operator")
         stiffness, mass = _cotangent_operator(points, faces)
@@ -149,8 +149,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         bar.update()
         bar.set_description("normals")
         base = points + displacement
-        base_normal = _vertex_normals(base, faces)
-        detail_normal = _vertex_normals(points, faces)
+        base_normal = vertex_normals(base, faces)
+        detail_normal = vertex_normals(points, faces)
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
@@ -192,65 +192,11 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     return points, faces
 
 
-def _cell_array(faces: np.ndarray) -> np.ndarray:
-    return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
-
-
-def _face_cross(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    return np.cross(b - a, c - a)
-
-
-def _orient(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Wind the triangles consistently; closed components outward, open ones by majority."""
-    from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
-
-    poly = pv.PolyData(points, faces=_cell_array(faces))
-    normals = vtkPolyDataNormals()
-    normals.SetInputData(poly)
-    normals.SplittingOff()
-    normals.ConsistencyOn()
-    normals.AutoOrientNormalsOff()
-    normals.NonManifoldTraversalOn()
-    normals.ComputeCellNormalsOff()
-    normals.Update()
-    out = pv.wrap(normals.GetOutput())
-    oriented = np.asarray(out.regular_faces, dtype=np.int64).reshape(-1, 3)
-    if oriented.shape != faces.shape or out.n_points != len(points):
-        oriented = faces.copy()  # VTK gave up (should not happen); keep the input winding
-
-    # Does each triangle keep its input winding? (oriented row is a rotation of the input row)
-    position = np.argmax(faces == oriented[:, :1], axis=1)
-    kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
-
-    n = len(points)
-    edges = np.sort(np.concatenate([oriented[:, [0, 1]], oriented[:, [1, 2]], oriented[:, [2, 0]]]), axis=1)
-    _, inverse, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_inverse=True, return_counts=True)
-    open_face = np.zeros(len(faces), dtype=bool)
-    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), counts[inverse] == 1)
-
-    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    component = labels[oriented[:, 0]]
-    n_comp = labels.max() + 1
-    is_open = np.bincount(component, open_face, minlength=n_comp) > 0
-    centred = points - points.mean(axis=0)
-    cross = _face_cross(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], cross), minlength=n_comp)
-    area = np.linalg.norm(cross, axis=1)
-    kept_area = np.bincount(component, area * kept, minlength=n_comp)
-    total_area = np.bincount(component, area, minlength=n_comp)
-    flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
-    oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
-    return oriented
-
-
 def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
     n = len(points)
     corners = [points[faces[:, k]] for k in range(3)]
-    cross = _face_cross(points, faces)
+    cross = face_normals(points, faces)
     double_area = np.linalg.norm(cross, axis=1)
     rows, cols, weights = [], [], []
     for k in range(3):
@@ -370,20 +316,6 @@ def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
 
 def _norm(v: np.ndarray) -> float:
     return float(np.sqrt(np.einsum("i,i", v.real, v.real) + np.einsum("i,i", v.imag, v.imag)))
-
-
-def _vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals; (0, 0, 1) where undefined."""
-    cross = _face_cross(points, faces)
-    normals = np.zeros_like(points)
-    for k in range(3):
-        for axis in range(3):
-            normals[:, axis] += np.bincount(faces[:, k], cross[:, axis], minlength=len(points))
-    length = np.linalg.norm(normals, axis=1)
-    bad = length <= 0
-    normals[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    return normals / length[:, None]
 
 
 # --------------------------------------------------------------------------- height fields

@@ -37,7 +37,7 @@ def awkward_meshes(draw):
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(mesh=awkward_meshes(), directions=st.integers(1, 5))
 def test_awkward_meshes_never_crash_and_give_finite_fits_or_invalid_marks(backend, mesh, directions):
-    edges = mesh.extract_all_edges(use_all_points=True)
+    edges = mesh.extract_all_edges()
     if not (edges.compute_cell_sizes(length=True, area=False, volume=False)["Length"] > 0).any():
         with pytest.raises(ValueError, match="spacing"):  # nothing to derive a sample spacing from
             pvrelief.analyze(mesh, scales=(5, 9), directions=directions, backend=backend)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyvista as pv
 
+from pvrelief._mesh import face_normals, vertex_normals
 from pvrelief._validate import check_point_array
 from pvrelief.analysis.topology import MeshTopology, build_topology
 
@@ -49,25 +50,6 @@ class ReliefGrid:
         return self.height.shape
 
 
-def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals of a consistently oriented triangle mesh."""
-    face = _face_normals(points, triangles)  # length = 2 * area: area weighting for free
-    corners = triangles.ravel()
-    normals = np.stack(
-        [np.bincount(corners, weights=np.repeat(face[:, c], 3), minlength=len(points)) for c in range(3)], axis=1
-    )
-    return _normalize_or(normals, fallback=np.array([0.0, 0.0, 1.0]))
-
-
-def _normalize_or(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
-    ok = norms[:, 0] > 1e-300
-    out = np.empty_like(vectors)
-    out[ok] = vectors[ok] / norms[ok]
-    out[~ok] = fallback
-    return out
-
-
 def tangent_frame(normals: np.ndarray) -> np.ndarray:
     """Unit tangents ``e1`` orthogonal to ``normals``: the world axis least aligned with n, projected."""
     axis = np.argmin(np.abs(normals), axis=1)
@@ -97,7 +79,7 @@ def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
             progress_bar=False,
         )
         reoriented = build_topology(np.asarray(oriented.regular_faces, dtype=np.int64), len(points))
-        if np.sum(_face_normals(points, topology.triangles) * _face_normals(points, reoriented.triangles)) < 0:
+        if np.sum(face_normals(points, topology.triangles) * face_normals(points, reoriented.triangles)) < 0:
             reoriented = reoriented.flipped()  # keep the majority's orientation
         topology = reoriented
     if topology.closed and _signed_volume(points, topology.triangles) < 0:
@@ -115,11 +97,6 @@ def _mean_edge_length(points, triangles) -> float:
 def _signed_volume(points, triangles):
     p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
     return float(np.sum(p0 * np.cross(p1, p2))) / 6.0
-
-
-def _face_normals(points, triangles):
-    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
-    return np.cross(p1 - p0, p2 - p0)
 
 
 def _get_valid(dataset, n_points: int) -> np.ndarray:
