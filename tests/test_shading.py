@@ -477,3 +477,23 @@ def test_actor_is_a_pyvista_actor_usable_in_any_plotter():
     plotter.render()
     assert plotter.screenshot(return_img=True).std() > 5
     plotter.close()
+
+
+def test_update_relief_draws_new_arrays_with_the_same_program():
+    grid = sine_relief()
+    image, plotter, actor = render(grid, style="features")
+    watch = ProgramWatch(actor)
+    plotter.render()
+    times = watch.rebuild_times()
+    flipped = grid.copy()
+    flipped.point_data["relief_membership"] = grid.point_data["relief_membership"][:, ::-1]  # convex <-> concave
+    actor.update_relief(flipped)
+    plotter.render()
+    new = plotter.screenshot(return_img=True).astype(float)
+    assert watch.rebuild_times() == times
+    r, c = pixel(plotter, (0.25, 1.0, AMPLITUDE))  # a crest now shows the concave lit-sphere
+    plotter.close()
+    assert new[r, c, 2] > new[r, c, 0] and image[r, c, 0] > image[r, c, 2]
+    assert len(set(watch.handles)) == 1
+    with pytest.raises(ValueError, match="points"):
+        actor.update_relief(sine_relief(n=11))

@@ -31,8 +31,8 @@ STYLES = {
 }
 
 DEFAULT_PARAMS = {
-    "lambda_": 1.0,
-    "enhancement": 1.0,
+    "lambda_": 8.0,  # as in the paper's Figure 9
+    "enhancement": 0.5,
     "base_color": (0.86, 0.86, 0.84),
     "reflectance": None,  # None: the style's choice
     "normals": None,  # None: the style's choice
@@ -107,6 +107,31 @@ class ReliefActor(pv.Actor):
     def shader_replacement_count(self) -> int:
         """How many shader replacements the relief shading added."""
         return self._replacement_count
+
+    def update_relief(self, dataset) -> None:
+        """Draw new relief arrays (e.g. after ``combine`` with other parameters) on the same surface.
+
+        The arrays and points are copied into the buffers of the drawn surface:
+        the next render uploads them, with the same shader program.
+
+        Parameters
+        ----------
+        dataset : pyvista.PolyData or pyvista.ImageData
+            The dataset this actor was made from, or one with the same points
+            and faces (new arrays).
+        """
+        surface = relief_surface(dataset)
+        if surface.n_points != self._surface.n_points or surface.n_cells != self._surface.n_cells:
+            raise ValueError(
+                f"dataset must have the {self._surface.n_points} points and {self._surface.n_cells} faces "
+                f"of the drawn surface, got {surface.n_points} and {surface.n_cells}"
+            )
+        self._surface.points[:] = surface.points
+        for name in ("Normals", *VERTEX_ATTRIBUTES):
+            self._surface.point_data[name][:] = surface.point_data[name]
+        self._surface.field_data["relief_support_length"] = surface.field_data["relief_support_length"]
+        self._surface.Modified()
+        self._update_uniforms()
 
     def set_relief_params(self, **params) -> None:
         """Change the style or parameters; the next render uses them, without a shader rebuild.

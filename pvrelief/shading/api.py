@@ -43,9 +43,9 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
             Pictures keyed by ``"convex"``, ``"inflection"``, ``"concave"``, ``"base"``:
             an image path or an ``(h, w, 3)`` array each; missing keys take the
             package's defaults (:func:`pvrelief.shading.default_litspheres`).
-        lambda_ : float, default: 1.0
+        lambda_ : float, default: 8.0
             Exponent of the visibility (accessibility and combined styles).
-        enhancement : float, default: 1.0
+        enhancement : float, default: 0.5
             Strength of radiance scaling, ``sigma = tanh(enhancement * C * L)``
             with ``L`` the mean support of the analysis (radiance_scaling, combined).
         base_color : color, default: (0.86, 0.86, 0.84)

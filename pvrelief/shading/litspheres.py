@@ -15,12 +15,12 @@ import numpy as np
 LITSPHERE_KEYS = ("convex", "inflection", "concave", "base")
 
 
-def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0.4, 0.55, 0.73), size=256):
+def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0.55, 0.55, 0.6), wrap=0.25, size=256):
     """Draw a lit-sphere: a sphere lit by one light, toned from ``dark`` to ``light``.
 
-    The tone follows a wrapped Lambertian term, so the side away from the light
-    stays readable instead of black; a white highlight of strength ``highlight``
-    marks the convex shape.
+    The tone is a wrapped Lambertian term ``(cos + wrap) / (1 + wrap)``: ``wrap = 0``
+    is Lambert's law (black away from the light), ``wrap = 1`` half-Lambert (soft).
+    A white highlight of strength ``highlight`` marks the convex shape.
 
     Parameters
     ----------
@@ -30,9 +30,11 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
         Strength of the specular highlight in ``[0, 1]``.
     shininess : float, default: 24.0
         Phong exponent of the highlight.
-    light_direction : sequence of float, default: (-0.4, 0.55, 0.73)
+    light_direction : sequence of float, default: (-0.55, 0.55, 0.6)
         Direction towards the light in view space (``+x`` right, ``+y`` up, ``+z``
         towards the viewer).
+    wrap : float, default: 0.25
+        How far the light wraps around the sphere, in ``[0, 1]``.
     size : int, default: 256
         Width and height of the picture in pixels.
 
@@ -54,6 +56,8 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
     dark = _check_rgb(dark, "dark")
     if not 0.0 <= float(highlight) <= 1.0:
         raise ValueError(f"highlight must lie in [0, 1], got {highlight!r}")
+    if not 0.0 <= float(wrap) <= 1.0:
+        raise ValueError(f"wrap must lie in [0, 1], got {wrap!r}")
     if int(size) < 8:
         raise ValueError(f"size must be at least 8 pixels, got {size!r}")
     size = int(size)
@@ -72,7 +76,7 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
     normal = np.stack([x, y, z], axis=-1)
 
     cosine = normal @ direction
-    tone = np.clip(0.5 + 0.5 * cosine, 0.0, 1.0) ** 1.5  # wrapped Lambert
+    tone = np.clip((cosine + float(wrap)) / (1.0 + float(wrap)), 0.0, 1.0)
     color = dark + tone[..., None] * (light - dark)
     if highlight:
         reflected = 2.0 * cosine[..., None] * normal - direction
@@ -83,15 +87,18 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
 
 @cache
 def _defaults():
+    # Saturated and far apart in tone, so that partial memberships still read;
+    # the light sits fairly low, so that even the centre (a surface facing the
+    # viewer, as a terrain seen from above) has a clear light-to-dark gradient.
     return {
-        # warm and bright, with a highlight: bumps and ridges
-        "convex": litsphere((1.0, 0.86, 0.62), (0.50, 0.28, 0.12), highlight=0.35),
-        # neutral grey: the flanks between features
-        "inflection": litsphere((0.80, 0.80, 0.78), (0.36, 0.36, 0.36)),
-        # dark and cool: pits and grooves
-        "concave": litsphere((0.36, 0.46, 0.66), (0.04, 0.06, 0.16)),
+        # warm gold with a highlight: bumps and ridges
+        "convex": litsphere((1.0, 0.80, 0.45), (0.55, 0.30, 0.08), highlight=0.5),
+        # neutral, with a strong gradient: the flanks between features
+        "inflection": litsphere((0.80, 0.80, 0.78), (0.18, 0.18, 0.19)),
+        # deep blue: pits and grooves
+        "concave": litsphere((0.16, 0.24, 0.56), (0.0, 0.01, 0.08)),
         # light neutral: where no feature was found (alpha = 0)
-        "base": litsphere((0.88, 0.88, 0.86), (0.42, 0.42, 0.42)),
+        "base": litsphere((0.86, 0.86, 0.84), (0.25, 0.25, 0.25)),
     }
 
 
@@ -101,8 +108,8 @@ def default_litspheres() -> dict:
     Returns
     -------
     dict of numpy.ndarray
-        Fresh ``(256, 256, 3)`` float32 arrays (warm convex, neutral inflection,
-        dark cool concave, light neutral base).
+        Fresh ``(256, 256, 3)`` float32 arrays (warm gold convex, neutral inflection,
+        deep blue concave, light neutral base).
 
     Examples
     --------
@@ -128,7 +135,7 @@ def load_litsphere(source, name: str = "litsphere") -> np.ndarray:
     --------
     >>> import numpy as np
     >>> from pvrelief.shading import load_litsphere
-    >>> load_litsphere(np.full((4, 4, 3), 255, np.uint8)).max()
+    >>> float(load_litsphere(np.full((4, 4, 3), 255, np.uint8)).max())
     1.0
     """
     if isinstance(source, (str, os.PathLike)):
