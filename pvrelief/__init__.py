@@ -2,13 +2,44 @@
 
 The public API; the ``relief`` dataset accessor (``mesh.relief.analyze()``)
 is registered on import and through the ``pyvista.accessors`` entry point.
+Rendering (``add_relief``, ``screenshot``) is imported on first use, so that
+analysis pipelines never load VTK's rendering modules.
 """
 
+from importlib import import_module
+
 from pvrelief.analysis import analyze
-from pvrelief.decompose import height_field
-from pvrelief.shading import add_relief, screenshot, set_relief_params
+from pvrelief.combine import combine
+from pvrelief.decompose import decompose, height_field
+from pvrelief.io import read
+from pvrelief.pipeline import ReliefFilter
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 
-__all__ = ["add_relief", "analyze", "height_field", "screenshot", "set_relief_params"]
+_LAZY = {
+    "add_relief": "pvrelief.shading",
+    "screenshot": "pvrelief.shading",
+    "set_relief_params": "pvrelief.shading",
+    "datasets": "pvrelief.datasets",
+}
+
+__all__ = [
+    "ReliefFilter",
+    "add_relief",
+    "analyze",
+    "combine",
+    "datasets",
+    "decompose",
+    "height_field",
+    "read",
+    "screenshot",
+    "set_relief_params",
+]
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        module = import_module(_LAZY[name])
+        return module if name == "datasets" else getattr(module, name)
+    raise AttributeError(f"module 'pvrelief' has no attribute {name!r}")
