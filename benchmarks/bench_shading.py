@@ -4,10 +4,10 @@ Usage::
 
     python benchmarks/bench_shading.py MESH_PATH [--style combined] [--size 1024x768] [--frames 30] [--analyze]
 
-The mesh is drawn as it is (``relief_height`` 0). Without ``--analyze`` the
-combined arrays are fabricated from PyVista's mean curvature (plausible values:
-the cost of a frame does not depend on them); with ``--analyze`` they come from
-``pvrelief.analyze`` and ``pvrelief.combine``. Prints the median frame time of
+Without ``--analyze`` the mesh is drawn as it is (``relief_height`` 0) with
+combined arrays fabricated from PyVista's mean curvature (plausible values: the
+cost of a frame does not depend on them); with ``--analyze`` they come from
+``pvrelief.decompose``, ``pvrelief.analyze`` and ``pvrelief.combine``. Prints the median frame time of
 each renderer and their ratio, after a warm-up frame that compiles the shaders.
 """
 
@@ -80,10 +80,9 @@ def main() -> None:
 
     mesh = pv.read(args.mesh).extract_surface(algorithm="dataset_surface").triangulate().clean()
     if args.analyze:
-        mesh.point_data["relief_height"] = np.zeros(mesh.n_points)
         start = time.perf_counter()
-        relief = pvrelief.combine(pvrelief.analyze(mesh))
-        print(f"analyze + combine: {time.perf_counter() - start:.2f} s")
+        relief = pvrelief.combine(pvrelief.analyze(pvrelief.decompose(mesh)))
+        print(f"decompose + analyze + combine: {time.perf_counter() - start:.2f} s")
     else:
         relief = fabricate_relief(mesh)
     print(f"{args.mesh}: {mesh.n_points} points, {mesh.n_cells} triangles, {width}x{height}, {args.frames} frames")

@@ -497,3 +497,19 @@ def test_update_relief_draws_new_arrays_with_the_same_program():
     assert len(set(watch.handles)) == 1
     with pytest.raises(ValueError, match="points"):
         actor.update_relief(sine_relief(n=11))
+
+
+def test_a_bare_relief_is_analysed_and_combined_with_defaults():
+    x = np.linspace(0.0, 2.0, 41)
+    xx, _ = np.meshgrid(x, x)
+    bare = pvrelief.height_field(AMPLITUDE * np.sin(K * xx), spacing=0.05)
+    plotter = pv.Plotter(off_screen=True)
+    actor = add_relief(plotter, bare, style="combined")
+    plotter.close()
+    assert list(bare.point_data) == ["relief_height"]  # untouched
+    expected = pvrelief.combine(pvrelief.analyze(bare))
+    drawn = actor.relief_surface.point_data
+    for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal"):
+        np.testing.assert_allclose(drawn[name], expected.point_data[name], atol=1e-5, err_msg=name)
+    scales, dt = expected.field_data["relief_scales"], expected.field_data["relief_spacing"][0]
+    assert actor.relief_surface.field_data["relief_support_length"][0] == pytest.approx(np.mean((scales - 1) * dt))
