@@ -20,6 +20,7 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
+from pvrelief.shading import STYLES
 
 
 def fabricate_relief(mesh: pv.PolyData, seed: int = 0) -> pv.PolyData:
@@ -71,7 +72,7 @@ def time_frames(plotters: dict, frames: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("mesh", help="path of a surface mesh (e.g. igea.ply)")
-    parser.add_argument("--style", default="combined", choices=sorted(pvrelief.shading.STYLES))
+    parser.add_argument("--style", default="combined", choices=sorted(STYLES))
     parser.add_argument("--size", default="1024x768", help="window size WIDTHxHEIGHT")
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument("--analyze", action="store_true", help="run analyze and combine instead of fabricating")

@@ -1,15 +1,16 @@
 // Feature visualisation (paper 5.3): the convex, inflection and concave lit-spheres
 // blended by the memberships, faded to the base lit-sphere as alpha goes to 0:
 //   lerp(base, sum m_i rho_i, alpha) = sum (alpha m_i) rho_i + (1 - alpha) base.
+// The four RGB lit-spheres are packed into three RGBA textures (convex.rgb
+// inflection.r | inflection.gb concave.rg | concave.b base.rgb): filtering is per
+// channel, so this is exact, and it saves a texture fetch per fragment.
 // The samplers are declared by VTK from the property's named textures.
-// Lookups whose weight is 0 are skipped.
 vec3 reliefFeatureColor(vec3 normalVC, vec3 weights)
 {
-  vec3 rho = vec3(0.0);
-  if (weights.x > 0.0) rho += weights.x * reliefLitSphere(reliefLitConvex, normalVC);
-  if (weights.y > 0.0) rho += weights.y * reliefLitSphere(reliefLitInflection, normalVC);
-  if (weights.z > 0.0) rho += weights.z * reliefLitSphere(reliefLitConcave, normalVC);
+  vec2 uv = reliefLitSphereCoord(normalVC);
+  vec4 a = texture(reliefLitSpheresA, uv);
+  vec4 b = texture(reliefLitSpheresB, uv);
+  vec4 c = texture(reliefLitSpheresC, uv);
   float base = 1.0 - weights.x - weights.y - weights.z;
-  if (base > 0.0) rho += base * reliefLitSphere(reliefLitBase, normalVC);
-  return rho;
+  return weights.x * a.rgb + weights.y * vec3(a.a, b.rg) + weights.z * vec3(b.ba, c.r) + base * c.gba;
 }

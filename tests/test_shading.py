@@ -310,7 +310,7 @@ def test_shader_replacements_are_in_the_program():
     fragment = programs[-1].GetFragmentShader().GetSource()
     vertex = programs[-1].GetVertexShader().GetSource()
     assert actor.shader_replacement_count == 6
-    assert "vec3 reliefShade(" in fragment and "uniform sampler2D reliefLitConvex;" in fragment
+    assert "vec3 reliefShade(" in fragment and "uniform sampler2D reliefLitSpheresA;" in fragment
     assert "in vec3 reliefMembership;" in vertex
     assert "//VTK::Light::Impl" in fragment  # the tag kept for VTK and later passes
     assert watch.handles

@@ -47,13 +47,8 @@ VERTEX_ATTRIBUTES = {
     "relief_normal": "reliefNormal",
 }
 
-# lit-sphere key -> sampler of glsl/features.glsl
-TEXTURE_NAMES = {
-    "convex": "reliefLitConvex",
-    "inflection": "reliefLitInflection",
-    "concave": "reliefLitConcave",
-    "base": "reliefLitBase",
-}
+# samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
+TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
 
 
 class ReliefActor(pv.Actor):
@@ -76,14 +71,14 @@ class ReliefActor(pv.Actor):
         self.prop.interpolation = "phong"
         self._replacement_count = _glsl.inject(self.GetShaderProperty())
 
-        self._textures = {}
-        for key, name in TEXTURE_NAMES.items():
+        self._textures = []
+        for name in TEXTURE_NAMES:
             texture = vtkTexture()
             texture.InterpolateOn()
             texture.EdgeClampOn()
             texture.RepeatOff()
             texture.MipmapOff()
-            self._textures[key] = texture
+            self._textures.append(texture)
             self.GetProperty().SetTexture(name, texture)
 
         self._params = {"style": "features", **DEFAULT_PARAMS}
@@ -167,9 +162,10 @@ class ReliefActor(pv.Actor):
         pictures = _check_litspheres(params.get("litspheres"))  # validate all before changing anything
 
         self._params = new
-        for key, picture in pictures.items():
-            self._litspheres[key] = picture
-            self._textures[key].SetInputData(_texture_image(picture))
+        if pictures:
+            self._litspheres.update(pictures)
+            for texture, image in zip(self._textures, _packed_images(self._litspheres)):
+                texture.SetInputData(image)
         self._update_uniforms()
 
     def _update_uniforms(self) -> None:
@@ -216,13 +212,36 @@ def _check_litspheres(litspheres) -> dict:
     return pictures
 
 
-def _texture_image(picture: np.ndarray) -> vtkImageData:
-    """An RGB ``vtkImageData`` of a picture (row 0 at the top, as VTK's row 0 is the bottom)."""
+def _packed_images(litspheres: dict) -> list:
+    """Three RGBA ``vtkImageData`` holding the four RGB lit-spheres, channel after channel.
+
+    Pictures of different sizes are resampled to the largest one. Rows are
+    flipped: a picture's row 0 is its top, VTK's row 0 is the bottom.
+    """
+    size = max(max(p.shape[:2]) for p in litspheres.values())
+    channels = np.concatenate([_resample(litspheres[key], size) for key in LITSPHERE_KEYS], axis=2)
+    rgba = (np.clip(channels[::-1], 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    images = []
+    for i in range(3):
+        image = vtkImageData()
+        image.SetDimensions(size, size, 1)
+        scalars = numpy_to_vtk(np.ascontiguousarray(rgba[:, :, 4 * i : 4 * i + 4].reshape(-1, 4)), deep=True)
+        scalars.SetName("litspheres")
+        image.GetPointData().SetScalars(scalars)
+        images.append(image)
+    return images
+
+
+def _resample(picture: np.ndarray, size: int) -> np.ndarray:
+    """Bilinear resampling of an ``(h, w, 3)`` picture to ``(size, size, 3)`` (pixel centres aligned)."""
     height, width, _ = picture.shape
-    rgb = np.ascontiguousarray((np.clip(picture[::-1], 0, 1) * 255.0 + 0.5).astype(np.uint8).reshape(-1, 3))
-    image = vtkImageData()
-    image.SetDimensions(width, height, 1)
-    scalars = numpy_to_vtk(rgb, deep=True)
-    scalars.SetName("litsphere")
-    image.GetPointData().SetScalars(scalars)
-    return image
+    if (height, width) == (size, size):
+        return picture
+    rows = np.clip((np.arange(size) + 0.5) * height / size - 0.5, 0, height - 1)
+    cols = np.clip((np.arange(size) + 0.5) * width / size - 0.5, 0, width - 1)
+    r0, c0 = np.floor(rows).astype(int), np.floor(cols).astype(int)
+    r1, c1 = np.minimum(r0 + 1, height - 1), np.minimum(c0 + 1, width - 1)
+    fr, fc = (rows - r0)[:, None, None], (cols - c0)[None, :, None]
+    top = picture[r0][:, c0] * (1 - fc) + picture[r0][:, c1] * fc
+    bottom = picture[r1][:, c0] * (1 - fc) + picture[r1][:, c1] * fc
+    return top * (1 - fr) + bottom * fr
