@@ -28,7 +28,7 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
         A relief mesh or a height field (see the README's input contract).
     style : str, default: "features"
         ``"features"``: lit-spheres blended by the memberships, faded to the base
-        lit-sphere where ``relief_alpha`` is 0 (paper 5.3);
+        lit-sphere where ``relief_alpha`` is 0 (paper 5.3; alpha is clamped to 1 here);
         ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
         ``"radiance_scaling"``: Lambertian shading warped by ``relief_curvature`` (5.4);
         ``"enhanced_normals"``: Lambertian shading with ``relief_normal`` (5.1);
@@ -46,8 +46,11 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
         lambda_ : float, default: 8.0
             Exponent of the visibility (accessibility and combined styles).
         enhancement : float, default: 0.5
-            Strength of radiance scaling, ``sigma = tanh(enhancement * C * L)``
-            with ``L`` the mean support of the analysis (radiance_scaling, combined).
+            Strength of radiance scaling, ``sigma = tanh(-enhancement * C * L)``
+            with ``C`` = ``relief_curvature`` (negative on convexities, so that
+            ``sigma > 0`` there) and ``L = mean((N_j - 1) dt)`` the mean support
+            of the analysis, so that the picture does not depend on the model's
+            size (radiance_scaling, combined).
         base_color : color, default: (0.86, 0.86, 0.84)
             Colour of Lambertian shading.
         reflectance : {"lambert", "litsphere"}, optional
