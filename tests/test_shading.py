@@ -513,3 +513,20 @@ def test_a_bare_relief_is_analysed_and_combined_with_defaults():
         np.testing.assert_allclose(drawn[name], expected.point_data[name], atol=1e-5, err_msg=name)
     scales, dt = expected.field_data["relief_scales"], expected.field_data["relief_spacing"][0]
     assert actor.relief_surface.field_data["relief_support_length"][0] == pytest.approx(np.mean((scales - 1) * dt))
+
+
+def test_radiance_scaling_does_not_depend_on_the_model_size():
+    grid = sine_relief()
+    big = grid.copy()
+    big.spacing = tuple(10 * s for s in grid.spacing)
+    big.point_data["relief_height"] = 10 * grid.point_data["relief_height"]
+    big.point_data["relief_curvature"] = grid.point_data["relief_curvature"] / 10
+    big.field_data["relief_spacing"] = 10 * grid.field_data["relief_spacing"]
+    small_image, plotter, _ = render(grid, style="radiance_scaling", enhancement=2.0, lights=side_light())
+    plotter.close()
+    big_image, plotter, _ = render(big, style="radiance_scaling", enhancement=2.0, lights=side_light())
+    plotter.close()
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
+    plotter.close()
+    assert np.abs(small_image - plain).max() > 20
+    assert np.abs(big_image - small_image).max() <= 2
