@@ -1,0 +1,472 @@
+"""The ``pvrelief`` command: demo, render, analyze and view relief datasets.
+
+Every subcommand reports its steps on stderr (``-q`` silences them) and bad
+input (a missing file, an unknown format, a bad option) ends the program with
+exit code 2 and a one-line message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import textwrap
+import time
+import warnings
+from pathlib import Path
+
+STYLES = ("combined", "features", "accessibility", "radiance_scaling", "enhanced_normals", "plain")
+VIEWS = ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso")
+BACKENDS = ("auto", "opencl", "numpy")
+DEFAULT_SCALES = (35, 55, 75)
+# The longer side of a picture when --size is not given; the other follows the object.
+DEFAULT_LONG_SIDE = 1200
+# A mesh whose thinnest extent is below this fraction of the middle one is a
+# slab (a tablet, a terrain patch) and is seen face on.
+FLAT_RATIO = 0.35
+
+EPILOG_MAIN = """\
+examples:
+  pvrelief demo                          shade the built-in engraved tablet into pvrelief-demo.png
+  pvrelief render scan.ply               decompose, analyse and shade a scan into scan-relief.png
+  pvrelief render dem.tif --style features -o dem.png
+  pvrelief analyze scan.ply -o scan.vtp  save the analysis arrays for PyVista or ParaView
+  pvrelief view scan.vtp                 explore it in the browser
+
+Run "pvrelief COMMAND --help" for the options of a command.
+"""
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints the usage too)."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _scale(text):
+    value = _positive_int(text)
+    if value < 5 or value % 2 == 0:
+        raise argparse.ArgumentTypeError(f"scales are odd sample counts >= 5, got {text!r}")
+    return value
+
+
+def _add_analysis_options(parser):
+    group = parser.add_argument_group("analysis")
+    group.add_argument(
+        "--scales", type=_scale, nargs="+", default=list(DEFAULT_SCALES), metavar="N",
+        help="sample counts of the fits, odd, >= 5 (default: %s)" % " ".join(map(str, DEFAULT_SCALES)),
+    )
+    group.add_argument(
+        "--directions", type=_positive_int, default=8, metavar="D",
+        help="slicing directions over half a turn (default: %(default)s)",
+    )
+    group.add_argument(
+        "--relief-scale", type=_positive_float, default=None, metavar="L",
+        help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
+        "mesh's units (default: 1%% of the bounding-box diagonal)",
+    )
+    group.add_argument(
+        "--backend", choices=BACKENDS, default="auto",
+        help="OpenCL or the NumPy reference (default: %(default)s: OpenCL when a device is available)",
+    )
+
+
+def _add_picture_options(parser, *, style):
+    group = parser.add_argument_group("picture")
+    group.add_argument(
+        "--style", choices=STYLES, default=style,
+        help="illustrative shading style (default: %(default)s)",
+    )
+    group.add_argument(
+        "--size", type=_positive_int, nargs=2, default=None, metavar=("W", "H"),
+        help=f"picture size in pixels (default: {DEFAULT_LONG_SIDE} on the longer side, the object's aspect)",
+    )
+    group.add_argument(
+        "--view", choices=VIEWS, default="auto",
+        help="side the camera looks from; auto: a slab or height field face on, "
+        "a bust from the front (up: its longest axis) (default: %(default)s)",
+    )
+
+
+def _wrap(text):
+    # The raw formatter keeps the epilogs' layout; descriptions are wrapped here.
+    return textwrap.fill(text, width=min(shutil.get_terminal_size().columns, 88) - 2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``pvrelief`` command."""
+    parser = _Parser(
+        prog="pvrelief",
+        description=_wrap("Surface relief analysis and illustrative shading (Ammann et al., CGF 2012) "
+        "for meshes (scans) and elevation rasters."),
+        epilog=EPILOG_MAIN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    from pvrelief import __version__
+
+    parser.add_argument("--version", action="version", version=f"pvrelief {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", help="print no progress")
+
+    demo = commands.add_parser(
+        "demo", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade the built-in engraved tablet (no input, no download)",
+        description=_wrap("Build the built-in sample (a stone tablet with an engraved inscription, "
+        "pvrelief.datasets.load_tablet), analyse it, combine the fits and write a shaded picture."),
+        epilog="examples:\n  pvrelief demo\n  pvrelief demo -o tablet.png --style features",
+    )
+    demo.add_argument("-o", "--output", default="pvrelief-demo.png", metavar="FILE",
+                      help="picture to write (default: %(default)s)")
+    demo.add_argument("--resolution", type=_positive_int, default=256, metavar="NX",
+                      help="tablet vertices along its width, at least 16 (default: %(default)s)")
+    demo.add_argument("--backend", choices=BACKENDS, default="auto", help="analysis backend (default: %(default)s)")
+    _add_picture_options(demo, style="combined")
+
+    render = commands.add_parser(
+        "render", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="analyse a mesh or raster and write a shaded picture",
+        description=_wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
+        "(.npy, .npz, .tif, .png), split a mesh without relief_height into base and relief "
+        "(pvrelief.decompose), analyse, combine and write a shaded picture."),
+        epilog="examples:\n"
+        "  pvrelief render scan.ply\n"
+        "  pvrelief render scan.ply --relief-scale 0.5 --style features -o scan.png\n"
+        "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
+        "  pvrelief render analysed.vtp      (reuses saved relief_fits)",
+    )
+    render.add_argument("input", metavar="INPUT", help="mesh or raster file")
+    render.add_argument("-o", "--output", default=None, metavar="OUT.png",
+                        help="picture to write (default: INPUT's name + '-relief.png' in the current directory)")
+    _add_analysis_options(render)
+    _add_picture_options(render, style="combined")
+
+    analyze = commands.add_parser(
+        "analyze", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="analyse a mesh or raster and save the relief arrays",
+        description=_wrap("Read, decompose (a mesh without relief_height), analyse and combine, and save "
+        "the dataset with the relief_* arrays: .vtp for a mesh, .vti for a height field "
+        "(open it with pyvista.read or in ParaView)."),
+        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti",
+    )
+    analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti",
+                         help="file to write: .vtp for a mesh, .vti for a raster")
+    _add_analysis_options(analyze)
+
+    view = commands.add_parser(
+        "view", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="explore a dataset in the browser (trame viewer)",
+        description=_wrap("Serve an interactive viewer of INPUT (styles and parameters live) on a local web port."),
+        epilog="examples:\n  pvrelief view scan.vtp\n  pvrelief view dem.tif --port 8080",
+    )
+    view.add_argument("input", metavar="INPUT", help="mesh, raster, or a saved analysis (.vtp, .vti)")
+    view.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
+    view.add_argument("--port", type=int, default=0, metavar="N",
+                      help="port to listen on; 0 picks a free one (default: %(default)s)")
+    return parser
+
+
+# -- steps ------------------------------------------------------------------------------------
+
+
+class _Log:
+    """Step messages on stderr, with the time each took."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+
+    def step(self, message):
+        if not self.quiet:
+            print(message, file=sys.stderr, flush=True)
+        return time.perf_counter()
+
+    def done(self, start, message=""):
+        if not self.quiet:
+            suffix = f", {message}" if message else ""
+            print(f"  {time.perf_counter() - start:.1f} s{suffix}", file=sys.stderr, flush=True)
+
+
+def _read(path, log):
+    import pvrelief
+
+    if not Path(path).exists():
+        raise UsageError(f"{path}: no such file")
+    start = log.step(f"reading {path}")
+    dataset = pvrelief.read(path)
+    kind = "height field %d x %d" % dataset.dimensions[:2] if _is_grid(dataset) else "mesh"
+    log.done(start, f"{kind}, {dataset.n_points:,} points")
+    return dataset
+
+
+def _is_grid(dataset) -> bool:
+    import pyvista as pv
+
+    return isinstance(dataset, pv.ImageData)
+
+
+def _relief(dataset, args, log):
+    """Decompose (a mesh without heights), analyse and combine, reusing saved arrays."""
+    import pvrelief
+
+    data = dataset.point_data
+    if "relief_height" not in data:
+        scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
+        start = log.step(f"decompose: base and relief (relief scale {scale})")
+        dataset = pvrelief.decompose(dataset, scale=args.relief_scale, progress_bar=not log.quiet)
+        log.done(start)
+    if "relief_fits" not in dataset.point_data:
+        scales = " ".join(map(str, args.scales))
+        start = log.step(f"analyze: {args.directions} directions, scales {scales}")
+        dataset = pvrelief.analyze(
+            dataset, scales=args.scales, directions=args.directions, backend=args.backend,
+            progress_bar=not log.quiet,
+        )
+        log.done(start)
+    start = log.step("combine")
+    dataset = pvrelief.combine(dataset, backend=args.backend)
+    log.done(start)
+    return dataset
+
+
+def _render(dataset, output, args, log):
+    start = log.step(f"render: {args.style}")
+    size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view)
+    log.done(start, "%d x %d pixels" % size)
+
+
+def _check_picture_path(path):
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
+        raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+
+
+# -- camera -------------------------------------------------------------------------------------
+
+
+def _auto_view(surface, grid: bool):
+    """(camera side, up axis) as unit vectors for a first look at ``surface``.
+
+    A height field, or a mesh much thinner along one axis than the others, is
+    seen face on, from the side its normals point to, with the longer side
+    across the picture. A bulky mesh (a bust) stands on its longest axis and is
+    seen along the middle one, from the side away from its surface centroid's
+    offset: the back of a head (hair, crown) carries more surface than the face.
+    """
+    import numpy as np
+
+    if grid:
+        return np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+    lo, hi = np.array(surface.bounds).reshape(3, 2).T
+    extent = hi - lo
+    thin, middle, longest = np.argsort(extent, kind="stable")
+    axes = np.eye(3)
+    cells = surface.compute_cell_sizes(length=False, volume=False)
+    area = np.abs(np.asarray(cells["Area"]))
+    centres = np.asarray(surface.cell_centers().points)
+    if extent[thin] < FLAT_RATIO * extent[middle]:
+        normals = np.asarray(surface.cell_normals)
+        side = np.sign((area[:, None] * normals).sum(axis=0)[thin]) or 1.0
+        return side * axes[thin], axes[middle]
+    centroid = (area[:, None] * centres).sum(axis=0) / max(area.sum(), 1e-300)
+    offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
+    side = -np.sign(offset) or 1.0
+    return side * axes[middle], axes[longest]
+
+
+def _view_vectors(view, surface, grid):
+    import numpy as np
+
+    if view == "auto":
+        return _auto_view(surface, grid)
+    if view == "iso":
+        return np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0), np.array([0.0, 0.0, 1.0])
+    axis = "xyz".index(view[1])
+    side = np.zeros(3)
+    side[axis] = 1.0 if view[0] == "+" else -1.0
+    # Up: z when looking sideways, y when looking along z (the conventions of scans and maps).
+    return side, np.eye(3)[2 if axis != 2 else 1]
+
+
+def _frame(points, side, up, size):
+    """Parallel camera fitting ``points`` seen from ``side``; the picture size if ``size`` is None."""
+    import numpy as np
+
+    right = np.cross(up, side)
+    right /= np.linalg.norm(right)
+    up = np.cross(side, right)
+    u, v, w = points @ right, points @ up, points @ side
+    width, height = np.ptp(u), np.ptp(v)
+    if size is None:
+        aspect = float(np.clip(width / max(height, 1e-300), 0.5, 2.0))
+        size = (DEFAULT_LONG_SIDE, round(DEFAULT_LONG_SIDE / aspect)) if aspect >= 1 else (
+            round(DEFAULT_LONG_SIDE * aspect), DEFAULT_LONG_SIDE)
+    centre = (
+        0.5 * (u.min() + u.max()) * right + 0.5 * (v.min() + v.max()) * up + 0.5 * (w.min() + w.max()) * side
+    )
+    depth = max(np.ptp(w), width, height, 1e-12)
+    margin = 1.04
+    scale = 0.5 * margin * max(height, width * size[1] / size[0])
+    camera = {
+        "position": centre + 2.0 * depth * side,
+        "focal_point": centre,
+        "up": up,
+        "parallel_scale": scale,
+    }
+    return camera, tuple(int(s) for s in size)
+
+
+def render_picture(dataset, path, *, style="combined", size=None, view="auto"):
+    """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size."""
+    import numpy as np
+    import pyvista as pv
+
+    from pvrelief.shading import add_relief
+    from pvrelief.shading._surface import relief_surface
+
+    surface = relief_surface(dataset)
+    side, up = _view_vectors(view, surface, _is_grid(dataset))
+    camera, size = _frame(np.asarray(surface.points, dtype=np.float64), side, up, size)
+    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    try:
+        plotter.background_color = "white"
+        add_relief(plotter, dataset, style=style, reset_camera=False)
+        plotter.enable_parallel_projection()
+        plotter.camera.position = camera["position"]
+        plotter.camera.focal_point = camera["focal_point"]
+        plotter.camera.up = camera["up"]
+        plotter.camera.parallel_scale = camera["parallel_scale"]
+        plotter.reset_camera_clipping_range()
+        plotter.screenshot(str(path))
+    finally:
+        plotter.close()
+    return size
+
+
+# -- commands -----------------------------------------------------------------------------------
+
+
+def _demo(args, log):
+    import pvrelief
+
+    _check_picture_path(args.output)
+    start = log.step(f"building the sample tablet ({args.resolution} vertices wide)")
+    try:
+        tablet = pvrelief.datasets.load_tablet(resolution=args.resolution)
+    except ValueError as error:
+        raise UsageError(f"--resolution: {error}") from None
+    log.done(start, f"{tablet.n_points:,} points")
+    args.scales, args.directions, args.relief_scale = list(DEFAULT_SCALES), 8, None
+    tablet = _relief(tablet, args, log)
+    _render(tablet, args.output, args, log)
+    print(f"wrote {args.output}")
+
+
+def _render_command(args, log):
+    output = args.output or f"{Path(args.input).stem}-relief.png"
+    _check_picture_path(output)
+    dataset = _relief(_read(args.input, log), args, log)
+    _render(dataset, output, args, log)
+    print(f"wrote {output}")
+
+
+def _analyze_command(args, log):
+    import pyvista as pv
+
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in (".vtp", ".vti"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
+    dataset = _read(args.input, log)
+    expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
+    if suffix != expected:
+        kind = "a height field" if expected == ".vti" else "a mesh"
+        raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
+    parent = Path(args.output).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    dataset = _relief(dataset, args, log)
+    start = log.step(f"saving {args.output}")
+    dataset.save(args.output)
+    log.done(start)
+    print(f"wrote {args.output}")
+
+
+def _view_command(args, log):
+    if not Path(args.input).exists():
+        raise UsageError(f"{args.input}: no such file")
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be between 0 and 65535, got {args.port}")
+    try:
+        from pvrelief import viewer
+    except ImportError as error:
+        raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
+    viewer.serve(args.input, host=args.host, port=args.port)
+
+
+COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}
+
+
+def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
+    print(f"pvrelief: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    """Run the ``pvrelief`` command with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        # Headless: VTK would try X first and print a warning before falling back to EGL.
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        log = _Log(args.quiet)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings
+            COMMANDS[args.command](args, log)
+    except (UsageError, ValueError, TypeError, OSError) as error:
+        if os.environ.get("PVRELIEF_DEBUG") and not isinstance(error, UsageError):
+            raise
+        # One line: messages of readers and solvers may span several.
+        message = " ".join(str(error).split())
+        print(f"pvrelief: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pvrelief: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
