@@ -69,6 +69,13 @@ def _positive_float(text):
     return value
 
 
+def _resolution(text):
+    value = _positive_int(text)
+    if value < 32:
+        raise argparse.ArgumentTypeError(f"the tablet needs at least 32 vertices along its width, got {text!r}")
+    return value
+
+
 def _scale(text):
     value = _positive_int(text)
     if value < 5 or value % 2 == 0:
@@ -145,8 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("-o", "--output", default="pvrelief-demo.png", metavar="FILE",
                       help="picture to write (default: %(default)s)")
-    demo.add_argument("--resolution", type=_positive_int, default=256, metavar="NX",
-                      help="tablet vertices along its width, at least 16 (default: %(default)s)")
+    demo.add_argument("--resolution", type=_resolution, default=256, metavar="NX",
+                      help="tablet vertices along its width, at least 32 (default: %(default)s)")
     demo.add_argument("--backend", choices=BACKENDS, default="auto", help="analysis backend (default: %(default)s)")
     _add_picture_options(demo, style="combined")
 
@@ -198,20 +205,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class _Log:
-    """Step messages on stderr, with the time each took."""
+    """Step messages on stderr, each with the time it took.
+
+    A step is reported when it is done (``done``), so that a bad input gives
+    just the error line; the long steps announce themselves first (``step``)
+    since their progress bars follow.
+    """
 
     def __init__(self, quiet: bool):
         self.quiet = quiet
 
-    def step(self, message):
-        if not self.quiet:
-            print(message, file=sys.stderr, flush=True)
+    def step(self, message=None):
+        if message and not self.quiet:
+            print(f"{message} ...", file=sys.stderr, flush=True)
         return time.perf_counter()
 
-    def done(self, start, message=""):
+    def done(self, start, message):
         if not self.quiet:
-            suffix = f", {message}" if message else ""
-            print(f"  {time.perf_counter() - start:.1f} s{suffix}", file=sys.stderr, flush=True)
+            print(f"{message} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
 
 def _read(path, log):
@@ -219,10 +230,10 @@ def _read(path, log):
 
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")
-    start = log.step(f"reading {path}")
+    start = log.step()
     dataset = pvrelief.read(path)
     kind = "height field %d x %d" % dataset.dimensions[:2] if _is_grid(dataset) else "mesh"
-    log.done(start, f"{kind}, {dataset.n_points:,} points")
+    log.done(start, f"read {path}: {kind}, {dataset.n_points:,} points")
     return dataset
 
 
@@ -239,27 +250,27 @@ def _relief(dataset, args, log):
     data = dataset.point_data
     if "relief_height" not in data:
         scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
-        start = log.step(f"decompose: base and relief (relief scale {scale})")
+        start = log.step(f"decompose: base and relief, relief scale {scale}")
         dataset = pvrelief.decompose(dataset, scale=args.relief_scale, progress_bar=not log.quiet)
-        log.done(start)
+        log.done(start, "decompose: done")
     if "relief_fits" not in dataset.point_data:
         scales = " ".join(map(str, args.scales))
-        start = log.step(f"analyze: {args.directions} directions, scales {scales}")
+        start = log.step(f"analyze: {dataset.n_points:,} points, {args.directions} directions, scales {scales}")
         dataset = pvrelief.analyze(
             dataset, scales=args.scales, directions=args.directions, backend=args.backend,
             progress_bar=not log.quiet,
         )
-        log.done(start)
-    start = log.step("combine")
+        log.done(start, "analyze: done")
+    start = log.step()
     dataset = pvrelief.combine(dataset, backend=args.backend)
-    log.done(start)
+    log.done(start, "combine: done")
     return dataset
 
 
 def _render(dataset, output, args, log):
-    start = log.step(f"render: {args.style}")
+    start = log.step()
     size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view)
-    log.done(start, "%d x %d pixels" % size)
+    log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
 def _check_picture_path(path):
@@ -280,8 +291,9 @@ def _auto_view(surface, grid: bool):
     A height field, or a mesh much thinner along one axis than the others, is
     seen face on, from the side its normals point to, with the longer side
     across the picture. A bulky mesh (a bust) stands on its longest axis and is
-    seen along the middle one, from the side away from its surface centroid's
-    offset: the back of a head (hair, crown) carries more surface than the face.
+    seen along the middle one, from the side its surface centroid leans to:
+    the front of a bust (face, ears, ornaments) carries more surface than its
+    back, which is often smooth or cut flat.
     """
     import numpy as np
 
@@ -300,7 +312,7 @@ def _auto_view(surface, grid: bool):
         return side * axes[thin], axes[middle]
     centroid = (area[:, None] * centres).sum(axis=0) / max(area.sum(), 1e-300)
     offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
-    side = -np.sign(offset) or 1.0
+    side = np.sign(offset) or 1.0
     return side * axes[middle], axes[longest]
 
 
@@ -380,12 +392,12 @@ def _demo(args, log):
     import pvrelief
 
     _check_picture_path(args.output)
-    start = log.step(f"building the sample tablet ({args.resolution} vertices wide)")
+    start = log.step()
     try:
         tablet = pvrelief.datasets.load_tablet(resolution=args.resolution)
     except ValueError as error:
         raise UsageError(f"--resolution: {error}") from None
-    log.done(start, f"{tablet.n_points:,} points")
+    log.done(start, f"sample tablet: {tablet.n_points:,} points")
     args.scales, args.directions, args.relief_scale = list(DEFAULT_SCALES), 8, None
     tablet = _relief(tablet, args, log)
     _render(tablet, args.output, args, log)
@@ -403,21 +415,27 @@ def _render_command(args, log):
 def _analyze_command(args, log):
     import pyvista as pv
 
+    from pvrelief.io import RASTER_SUFFIXES
+
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
+    parent = Path(args.output).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    # A raster is known by its suffix: complain before reading it.
+    raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
+    if raster and suffix != ".vti":
+        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti")
     dataset = _read(args.input, log)
     expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
     if suffix != expected:
         kind = "a height field" if expected == ".vti" else "a mesh"
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
-    parent = Path(args.output).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
     dataset = _relief(dataset, args, log)
-    start = log.step(f"saving {args.output}")
+    start = log.step()
     dataset.save(args.output)
-    log.done(start)
+    log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 
 

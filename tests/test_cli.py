@@ -1,0 +1,234 @@
+"""The ``pvrelief`` command: every subcommand on small inputs, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import types
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+import pvrelief
+from pvrelief import cli
+
+# Small and quick: few scales and directions (the defaults are for real scans).
+FAST = ["--scales", "7", "11", "--directions", "4", "-q"]
+
+
+def run(capsys, *argv):
+    code = cli.main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def read_png(path):
+    import skimage.io
+
+    return skimage.io.imread(path)[..., :3].astype(float).mean(axis=-1)
+
+
+@pytest.fixture(scope="module")
+def groove_npy(tmp_path_factory):
+    """A 40 x 40 raster (unit cells) with a V groove along y at column 20."""
+    path = tmp_path_factory.mktemp("raster") / "groove.npy"
+    col = np.arange(40.0)
+    row = np.maximum(0.0, 3.0 - np.abs(col - 20.0)) * -1.0
+    np.save(path, np.tile(row, (40, 1)))
+    return path
+
+
+@pytest.fixture(scope="module")
+def bumpy_ply(tmp_path_factory):
+    """A detailed mesh (a sphere with bumps, no relief_height): render must decompose it."""
+    path = tmp_path_factory.mktemp("mesh") / "bumpy.ply"
+    sphere = pv.Sphere(radius=1.0, theta_resolution=40, phi_resolution=40)
+    sphere.points = sphere.points * (1 + 0.03 * np.sin(12 * sphere.points[:, 0]))[:, None]
+    sphere.save(path)
+    return path
+
+
+def test_demo_writes_a_picture_where_the_inscription_reads(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "demo", "--resolution", 128, "--size", 400, 200)
+    assert code == 0, err
+    picture = tmp_path / "pvrelief-demo.png"
+    assert out.strip() == f"wrote {picture.name}"
+    assert "analyze" in err and "combine" in err  # progress of the steps
+    image = read_png(picture)
+    assert image.shape == (200, 400)
+
+    # Project the tablet's vertices with the camera the command used and compare the
+    # picture inside the letters' cuts with the stone of the panel around them.
+    tablet = pvrelief.datasets.load_tablet(resolution=128)
+    points = np.asarray(tablet.points) + tablet["relief_height"][:, None] * tablet["relief_base_normal"]
+    side, up = cli._auto_view(pv.PolyData(points, faces=tablet.faces), grid=False)
+    np.testing.assert_allclose(side, [0, 0, 1])  # face on, from the front
+    camera, _ = cli._frame(points, side, up, (400, 200))
+    scale, centre = camera["parallel_scale"], camera["focal_point"]
+    col = np.round(200 + (points[:, 0] - centre[0]) / scale * 100).astype(int)
+    row = np.round(100 - (points[:, 1] - centre[1]) / scale * 100).astype(int)
+    assert col.min() >= 0 and col.max() < 400 and row.min() >= 0 and row.max() < 200
+    assert col.max() - col.min() > 0.9 * 400  # framed tightly
+    shade = image[row, col]
+    letters = tablet["inscription"] == 1
+    panel = (np.abs(points[:, 0]) < 25) & (np.abs(points[:, 1]) < 11) & ~letters
+    assert shade[letters].mean() < shade[panel].mean() - 40
+
+
+def test_render_raster_with_size_and_style(capsys, tmp_path, groove_npy):
+    out_png = tmp_path / "groove.png"
+    code, out, err = run(capsys, "render", groove_npy, "-o", out_png, "--size", 120, 100, "--style", "accessibility",
+                         "--backend", "numpy", *FAST)
+    assert code == 0, err
+    assert err == ""  # -q
+    image = read_png(out_png)
+    assert image.shape == (100, 120)
+    # Seen from above, the groove (the middle columns) is darker than the flat ground.
+    assert image[20:80, 57:63].mean() < image[20:80, 10:40].mean() - 10
+
+
+def test_render_default_output_name(capsys, tmp_path, monkeypatch, groove_npy):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "render", groove_npy, "--size", 64, 64, *FAST)
+    assert code == 0
+    assert (tmp_path / "groove-relief.png").is_file() and "groove-relief.png" in out
+
+
+def test_render_decomposes_a_mesh_without_heights(capsys, tmp_path, bumpy_ply):
+    out_png = tmp_path / "bumpy.png"
+    code, _, err = run(capsys, "render", bumpy_ply, "-o", out_png, "--size", 100, 100, "--relief-scale", 0.1,
+                       "--scales", 7, 11, "--directions", 4)
+    assert code == 0, err
+    assert "decompose" in err and "relief scale 0.1" in err
+    image = read_png(out_png)
+    assert (image < 250).mean() > 0.3  # the sphere fills the picture
+
+
+def test_analyze_then_render_reuses_the_saved_fits(capsys, tmp_path, groove_npy):
+    saved = tmp_path / "groove.vti"
+    code, out, err = run(capsys, "analyze", groove_npy, "-o", saved, "--backend", "numpy", *FAST)
+    assert code == 0, err
+    grid = pv.read(saved)
+    assert isinstance(grid, pv.ImageData) and grid.dimensions == (40, 40, 1)
+    assert grid["relief_fits"].shape == (1600, 4 * 2 * 5)
+    assert list(grid.field_data["relief_scales"]) == [7, 11]
+    membership = grid["relief_membership"].reshape(40, 40, 3)
+    # Concave in the groove's bottom, as combine says, saved for ParaView.
+    assert membership[20, 20, 2] > 0.5 and membership[20, 20, 2] > membership[20, 5, 2]
+
+    code, _, err = run(capsys, "render", saved, "-o", tmp_path / "again.png", "--size", 50, 50)
+    assert code == 0
+    assert "analyze:" not in err and "combine" in err
+
+
+def test_analyze_mesh_to_vtp(capsys, tmp_path):
+    tablet = pvrelief.datasets.load_tablet(resolution=32)
+    tablet.save(tmp_path / "tablet.vtp")
+    code, _, err = run(capsys, "analyze", tmp_path / "tablet.vtp", "-o", tmp_path / "out.vtp", "--backend", "numpy",
+                       *FAST)
+    assert code == 0, err
+    mesh = pv.read(tmp_path / "out.vtp")
+    assert mesh.n_points == tablet.n_points
+    for name in ("relief_fits", "relief_membership", "relief_visibility", "relief_normal"):
+        assert name in mesh.point_data
+    np.testing.assert_array_equal(mesh["relief_height"], tablet["relief_height"])
+
+
+def _one_line_error(code, out, err):
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pvrelief: error: ") and "Traceback" not in err
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["render", "{tmp}/missing.ply"], "no such file"),
+        (["render", "{tmp}/garbage.xyz"], "garbage.xyz"),
+        (["render", "{tmp}/corrupt.npy"], "corrupt.npy"),
+        (["render", "{raster}", "-o", "{tmp}/out.gif"], ".png"),
+        (["render", "{raster}", "-o", "{tmp}/no/such/dir/out.png"], "does not exist"),
+        (["render", "{raster}", "--scales", "4"], "odd"),
+        (["render", "{raster}", "--size", "0", "10"], "positive integer"),
+        (["render", "{raster}", "--style", "sketchy"], "invalid choice"),
+        (["render", "{raster}", "--relief-scale", "-1"], "positive number"),
+        (["render"], "INPUT"),
+        (["analyze", "{raster}", "-o", "{tmp}/out.vtp"], ".vti"),
+        (["analyze", "{raster}", "-o", "{tmp}/out.stl"], ".vtp"),
+        (["analyze", "{raster}"], "--output"),
+        (["demo", "--resolution", "8"], "at least 32"),
+        (["view", "{tmp}/missing.vtp"], "no such file"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_2(capsys, tmp_path, groove_npy, argv, needle):
+    (tmp_path / "garbage.xyz").write_text("not a mesh\n")
+    (tmp_path / "corrupt.npy").write_bytes(b"\x93NUMPY garbage")
+    argv = [a.format(tmp=tmp_path, raster=groove_npy) for a in argv]
+    line = _one_line_error(*run(capsys, *argv))
+    assert needle in line
+
+
+def test_view_without_the_viewer_is_a_one_line_error(capsys, monkeypatch, groove_npy):
+    monkeypatch.setitem(sys.modules, "pvrelief.viewer", None)  # import fails
+    line = _one_line_error(*run(capsys, "view", groove_npy))
+    assert "viewer is not available" in line
+
+
+def test_view_calls_the_viewer(capsys, monkeypatch, groove_npy):
+    calls = []
+    fake = types.ModuleType("pvrelief.viewer")
+    fake.serve = lambda path, **kw: calls.append((path, kw))
+    monkeypatch.setitem(sys.modules, "pvrelief.viewer", fake)
+    monkeypatch.setattr(pvrelief, "viewer", fake, raising=False)
+    code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123)
+    assert code == 0
+    assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123})]
+
+
+def test_auto_view_of_a_bust_looks_at_the_face():
+    # A tall box (up: z), deeper along y than wide along x, with a lump (a face) on its -y
+    # side: the camera looks along y from that side, up +z.
+    bust = pv.Box(bounds=(-1, 1, -1.5, 1.5, -3, 3), level=40).triangulate()
+    x, y, z = bust.points.T
+    front = y < -1.499
+    # Features carved into the front face (inward: the bounds stay the same) add surface there.
+    y[front] += 0.1 * (1 + np.sin(12 * x[front]) * np.sin(12 * z[front]))
+    bust.points = np.c_[x, y, z]
+    side, up = cli._auto_view(bust, grid=False)
+    np.testing.assert_allclose(side, [0, -1, 0])
+    np.testing.assert_allclose(up, [0, 0, 1])
+    # A slab facing -z is seen from -z.
+    slab = pv.Plane(i_size=4, j_size=2, direction=(0, 0, -1)).triangulate()
+    side, up = cli._auto_view(slab, grid=False)
+    np.testing.assert_allclose(side, [0, 0, -1])
+    np.testing.assert_allclose(up, [0, 1, 0])
+
+
+def test_styles_are_those_of_the_shading():
+    from pvrelief.shading._actor import STYLES
+
+    assert set(cli.STYLES) == set(STYLES)
+
+
+@pytest.mark.parametrize("command", [None, "demo", "render", "analyze", "view"])
+def test_help_has_examples(capsys, command):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([command, "--help"] if command else ["--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text and "pvrelief" in text
+
+
+def test_python_m_pvrelief():
+    done = subprocess.run([sys.executable, "-m", "pvrelief", "--help"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "render" in done.stdout and "examples:" in done.stdout
+    done = subprocess.run([sys.executable, "-m", "pvrelief", "render", "no-such-file.ply"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == ["pvrelief: error: no-such-file.ply: no such file"]
