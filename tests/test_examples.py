@@ -1,0 +1,92 @@
+"""The scripts and the notebook in examples/ run headless on small inputs and make what they promise."""
+
+from __future__ import annotations
+
+import json
+import runpy
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.fixture
+def small(monkeypatch, tmp_path):
+    """Run in an empty folder, with the examples' small-input switch on."""
+    monkeypatch.setenv("PVRELIEF_EXAMPLE_SMALL", "1")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def run_script(name, monkeypatch, *args):
+    path = EXAMPLES / name
+    monkeypatch.setattr(sys, "argv", [str(path), *args])
+    return runpy.run_path(str(path), run_name="__main__")
+
+
+def read_png(path):
+    import skimage.io
+
+    return skimage.io.imread(path)[..., :3]
+
+
+def test_filter_chain(small, monkeypatch):
+    run_script("filter_chain.py", monkeypatch)
+    image = read_png(small / "filter_chain.png")
+    assert image.shape == (300, 600, 3)
+    # Four subplots, each with the tablet in it: none is blank.
+    for quarter in (image[:150, :300], image[:150, 300:], image[150:, :300], image[150:, 300:]):
+        assert quarter.std() > 10
+
+
+def test_vtk_pipeline(small, monkeypatch, capsys):
+    run_script("vtk_pipeline.py", monkeypatch)
+    out = capsys.readouterr().out
+    assert "combination only" in out
+    saved = pv.read(small / "tablet_relief.vtp")
+    membership = saved["relief_membership"]
+    np.testing.assert_allclose(membership.sum(axis=1), 1.0, atol=1e-4)
+    # The letters are grooves: more concave than the rest of the tablet.
+    letters = saved["inscription"] == 1
+    assert membership[letters, 2].mean() > membership[~letters, 2].mean() + 0.1
+
+
+def test_vtk_pipeline_reads_a_file(small, monkeypatch):
+    import pvrelief
+
+    pvrelief.datasets.load_tablet(resolution=48).save(small / "in.vtp")
+    run_script("vtk_pipeline.py", monkeypatch, str(small / "in.vtp"))
+    assert "relief_fits" in pv.read(small / "in_relief.vtp").point_data
+
+
+def test_dem(small, monkeypatch):
+    run_script("dem.py", monkeypatch)
+    image = read_png(small / "dem.png")
+    assert image.shape == (300, 600, 3)
+    assert image[:, :300].std() > 10 and image[:, 300:].std() > 10
+
+
+def test_notebook_is_nbformat4_and_runs(small):
+    notebook = json.loads((EXAMPLES / "relief_tablet.ipynb").read_text())
+    assert notebook["nbformat"] == 4 and isinstance(notebook["cells"], list)
+    for cell in notebook["cells"]:
+        assert cell["cell_type"] in ("markdown", "code") and isinstance(cell["source"], list)
+        if cell["cell_type"] == "code":
+            assert cell["outputs"] == [] and "execution_count" in cell
+    import matplotlib
+
+    matplotlib.use("Agg")
+    namespace = {}
+    for cell in notebook["cells"]:
+        if cell["cell_type"] == "code":
+            exec(compile("".join(cell["source"]), "relief_tablet.ipynb", "exec"), namespace)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    membership, letters = namespace["membership"], namespace["letters"]
+    assert membership[letters, 2].mean() > membership[~letters, 2].mean() + 0.1
+    assert (small / "tablet_relief.vtp").is_file()
