@@ -1,0 +1,439 @@
+"""The trame application: a page of controls around a server-side rendered view.
+
+The picture is rendered by VTK on the server (``VtkRemoteView``) and sent as an
+image, because the relief shading is a set of VTK shader replacements that
+vtk.js (trame's local rendering) does not run. The analysis runs once, in a
+worker thread, while the page shows its progress; afterwards a combine
+parameter re-runs :func:`pvrelief.combine` (milliseconds on a cached analysis)
+and a shader parameter only changes uniforms.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import socket
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pyvista as pv
+
+from pvrelief.shading import STYLES
+from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
+
+STYLE_TITLES = {
+    "features": "Features (lit-spheres)",
+    "accessibility": "Accessibility",
+    "radiance_scaling": "Radiance scaling",
+    "enhanced_normals": "Enhanced normals",
+    "combined": "Combined",
+    "plain": "Plain (no relief shading)",
+}
+_SERVER_COUNT = 0
+
+
+def _free_port(host: str) -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+@contextlib.contextmanager
+def _own_argv():
+    """Hide our caller's command line from trame, which parses ``sys.argv`` when it starts."""
+    saved = sys.argv
+    sys.argv = saved[:1] or ["pvrelief"]
+    try:
+        yield
+    finally:
+        sys.argv = saved
+
+
+class ReliefViewer:
+    """The relief explorer: a trame server, its page and a :class:`ReliefSession`.
+
+    Parameters
+    ----------
+    dataset : pyvista.DataSet, str, os.PathLike or None
+        What to explore (see :func:`serve`); ``None``: the built-in tablet.
+    scales, directions, backend
+        Analysis options (see :func:`pvrelief.analyze`).
+    window_size : tuple of int, default: (1000, 700)
+        Size of the server's render window; the page scales the picture.
+    server : trame server, optional
+        Use this server instead of a new one.
+    """
+
+    def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, backend="auto",
+                 window_size=(1000, 700), server=None):
+        from trame.app import get_server
+
+        global _SERVER_COUNT
+        _SERVER_COUNT += 1
+        self.server = server or get_server(f"pvrelief_viewer_{_SERVER_COUNT}", client_type="vue3")
+        self.state, self.ctrl = self.server.state, self.server.controller
+        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions, backend=backend)
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pvrelief-analysis")
+        self._analysis_task = None
+
+        self.plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
+        self.plotter.background_color = "white"
+        self._interactor = _remote_interactor(self.plotter.render_window)
+        self.session.attach(self.plotter)
+
+        self.weight_keys = [f"weight_{j}" for j in range(len(self.session.scales))]
+        self._init_state()
+        self._build_ui()
+        self.state.change(*self.weight_keys, "filter_on", "filter_range", "gamma", "beta")(self._on_combine)
+        self.state.change("style", "lambda_", "enhancement", "litspheres")(self._on_shader)
+        self.state.change("array")(self._on_array)
+        self.ctrl.on_server_ready.add(self._start_analysis)
+        self.ctrl.on_server_bind.add(_answer_launcher_probe)
+        self.ctrl.trigger("export_png")(self._export_png)
+        self.ctrl.trigger("export_vtp")(self._export_vtp)
+
+    # ------------------------------------------------------------------ state
+
+    def _init_state(self):
+        p = self.session.params
+        s = self.state
+        for key, weight in zip(self.weight_keys, p["scale_weights"]):
+            s[key] = weight
+        s.filter_on = False
+        s.filter_range = [0.0, 0.0]
+        s.filter_max = 1.0
+        s.gamma, s.beta = p["gamma"], p["beta"]
+        s.lambda_, s.enhancement = p["lambda_"], p["enhancement"]
+        s.style = p["style"]
+        s.litspheres = p["litspheres"]
+        s.array = SHADING
+        s.array_items = [SHADING]
+        s.ready = False
+        s.progress_text = "starting"
+        s.progress_value = None
+        s.error = ""
+        s.combine_ms = 0.0
+        s.combine_count = 0
+
+    def _combine_params(self):
+        s = self.state
+        feature_filter = tuple(float(v) for v in s.filter_range) if s.filter_on else None
+        return {
+            "scale_weights": tuple(float(s[key]) for key in self.weight_keys),
+            "feature_filter": feature_filter,
+            "gamma": float(s.gamma),
+            "beta": float(s.beta),
+        }
+
+    def _on_combine(self, **_):
+        if self.session.set_params(**self._combine_params()):
+            self.state.combine_ms = round(1000 * self.session.combine_seconds, 1)
+            self.state.combine_count = self.session.combine_count
+            self.ctrl.view_update()
+
+    def _on_shader(self, style, lambda_, enhancement, litspheres, **_):
+        if self.session.set_params(style=style, lambda_=float(lambda_), enhancement=float(enhancement),
+                                   litspheres=litspheres):
+            self.ctrl.view_update()
+
+    def _on_array(self, array, **_):
+        if not self.session.ready:
+            return
+        self.session.set_array(array)
+        self.ctrl.view_update()
+
+    # ------------------------------------------------------------------ background analysis
+
+    def _start_analysis(self, **_):
+        if self._analysis_task is None:
+            self._analysis_task = asyncio.ensure_future(self._run_analysis())
+
+    async def _run_analysis(self):
+        loop = asyncio.get_running_loop()
+        future = loop.run_in_executor(self._executor, self.session.prepare)
+        while not future.done():
+            self._show_progress()
+            await asyncio.wait([future], timeout=0.25)
+        try:
+            future.result()
+        except Exception:  # the message is in the progress; keep serving the page
+            self._show_progress()
+            return
+        combined = self.session.combined
+        with self.state:
+            self._show_progress()
+            self.state.array_items = [SHADING, *self.session.arrays()]
+            # The filter's quantity is std(eta) |F(kappa)|: at most half the feature curvature.
+            curvature = np.abs(np.asarray(combined.point_data["relief_feature_curvature"], dtype=np.float64))
+            curvature = curvature[np.isfinite(curvature)]
+            top = float(np.percentile(curvature, 99)) * 0.5 if curvature.size else 1.0
+            self.state.filter_max = float(f"{top if top > 0 else 1.0:.3g}")
+            self.state.combine_ms = round(1000 * self.session.combine_seconds, 1)
+            self.state.combine_count = self.session.combine_count
+            self.state.ready = True
+        self.session.show_relief()
+        self.ctrl.view_update()
+
+    def _show_progress(self):
+        snap = self.session.progress.snapshot()
+        with self.state:
+            if snap["error"]:
+                self.state.error = snap["error"]
+            fraction = snap["fraction"]
+            self.state.progress_value = None if fraction is None else round(100 * fraction, 1)
+            percent = "" if fraction is None or snap["done"] else f" {100 * fraction:.0f} %"
+            self.state.progress_text = f"{snap['stage']}{percent} ({snap['elapsed']:.0f} s)"
+
+    # ------------------------------------------------------------------ export
+
+    def _export_png(self):
+        return self.server.protocol.addAttachment(self.session.export_png())
+
+    def _export_vtp(self):
+        return self.server.protocol.addAttachment(self.session.export_vtp())
+
+    # ------------------------------------------------------------------ page
+
+    def _build_ui(self):
+        from trame.ui.vuetify3 import SinglePageWithDrawerLayout
+        from trame.widgets import html
+        from trame.widgets import vtk as vtk_widgets
+        from trame.widgets import vuetify3 as v
+
+        with SinglePageWithDrawerLayout(self.server, full_height=True) as layout:
+            self.ui = layout
+            layout.title.set_text("pvrelief: relief explorer")
+            with layout.toolbar:
+                v.VSpacer()
+                html.Div("{{ progress_text }}", v_show="!ready", classes="text-body-2 mr-4",
+                         id="progress-text", style="white-space: nowrap;")
+                v.VProgressLinear(v_show="!ready", model_value=("progress_value ?? 0",),
+                                  indeterminate=("progress_value === null",), color="primary",
+                                  style="max-width: 240px;", classes="mr-4", height=6, rounded=True)
+                html.Div("{{ error }}", v_show="error", classes="text-error text-body-2 mr-4")
+                v.VBtn("Reset view", click=self._reset_camera, variant="text", id="reset-camera")
+                v.VBtn("PNG", id="export-png", variant="text", disabled=("!ready",),
+                       click="utils.download('relief.png', trigger('export_png'), 'image/png')")
+                v.VBtn("VTP", id="export-vtp", variant="text", disabled=("!ready",),
+                       click="utils.download('relief.vtp', trigger('export_vtp'), 'application/octet-stream')")
+
+            with layout.drawer as drawer:
+                drawer.width = 340
+                with v.VContainer(classes="pa-3", fluid=True):
+                    self._shading_controls(v, html)
+                    v.VDivider(classes="my-3")
+                    self._combine_controls(v, html)
+
+            with layout.content:
+                with v.VContainer(fluid=True, classes="pa-0 fill-height"):
+                    view = vtk_widgets.VtkRemoteView(
+                        self.plotter.render_window, ref="view", id="relief-view",
+                        interactive_ratio=1, interactive_quality=80, still_quality=92,
+                        style="width: 100%; height: 100%;",
+                    )
+                    self.ctrl.view_update = view.update
+                    self.ctrl.view_reset_camera = view.reset_camera
+
+    def _shading_controls(self, v, html):
+        html.Div("Shading (instant)", classes="text-subtitle-2 mb-2")
+        v.VSelect(label="Style", v_model=("style",), id="style-select", density="compact", hide_details=True,
+                  items=("styles", [{"title": STYLE_TITLES.get(k, k), "value": k} for k in STYLES]),
+                  classes="mb-3", disabled=("!ready",))
+        v.VSelect(label="Lit-spheres", v_model=("litspheres",), items=("litsphere_items", list(LITSPHERE_SETS)),
+                  density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
+        v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
+                  density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
+        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 4, 0.05,
+                     "Used by the accessibility and combined styles")
+        self._slider(v, "enhancement", "Radiance-scaling enhancement", 0, 5, 0.05,
+                     "Used by the radiance scaling and combined styles")
+
+    def _combine_controls(self, v, html):
+        html.Div("Combination (re-runs combine)", classes="text-subtitle-2 mb-2")
+        for j, (key, scale) in enumerate(zip(self.weight_keys, self.session.scales)):
+            self._slider(v, key, f"Weight of scale {j + 1} ({scale} samples)", 0, 2, 0.05,
+                         "The contribution of this scale; 0 removes it")
+        self._slider(v, "gamma", "γ: curvature attenuation", 0, 4, 0.05,
+                     "Exponent of the radiance-scaling attenuation (radiance scaling, combined)")
+        self._slider(v, "beta", "β: normal enhancement", 0, 3, 0.05,
+                     "0 gives the base normal, 1 the fitted one (enhanced normals style)")
+        v.VSwitch(label="Feature filter", v_model=("filter_on",), density="compact", hide_details=True,
+                  color="primary", disabled=("!ready",), id="filter-switch",
+                  title="Fade out features whose strength std(η)·|F(κ)| is below the range (eq. 8)")
+        with html.Div(v_show="filter_on"):
+            with html.Div(classes="d-flex text-caption"):
+                html.Span("strength std(η)·|F(κ)|, 1 / length")
+                v.VSpacer()
+                html.Span("{{ Number(filter_range[0]).toPrecision(3) }} – "
+                          "{{ Number(filter_range[1]).toPrecision(3) }}", classes="font-weight-medium")
+            v.VRangeSlider(v_model=("filter_range",), min=0, max=("filter_max",), step=("filter_max / 200",),
+                           disabled=("!ready",), density="compact", hide_details=True, id="filter-range",
+                           color="primary", classes="mb-2")
+        html.Div("last combine: {{ combine_ms }} ms (runs: {{ combine_count }})", v_show="ready",
+                 classes="text-caption text-medium-emphasis", id="combine-timing")
+
+    def _slider(self, v, key, label, low, high, step, hint):
+        from trame.widgets import html
+
+        with html.Div(classes="d-flex text-caption", title=hint or ""):
+            html.Span(label)
+            v.VSpacer()
+            html.Span(f"{{{{ Number({key}).toFixed(2) }}}}", classes="font-weight-medium")
+        v.VSlider(v_model=(key,), min=low, max=high, step=step, density="compact", hide_details=True,
+                  disabled=("!ready",), id=f"slider-{key}", color="primary", classes="mb-1")
+
+    def _reset_camera(self):
+        self.plotter.reset_camera(render=False)
+        self.ctrl.view_update()
+
+    # ------------------------------------------------------------------ running
+
+    def start(self, *, host="127.0.0.1", port=0, open_browser=False, exec_mode="main", **kwargs):
+        """Start the server (blocking with ``exec_mode="main"``); return what trame's ``start`` returns."""
+        with _own_argv():
+            return self.server.start(host=host, port=port, open_browser=open_browser, exec_mode=exec_mode,
+                                     timeout=0, show_connection_info=False, **kwargs)
+
+    def close(self):
+        """Release the render window and the worker."""
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        self.plotter.close()
+
+
+def _answer_launcher_probe(wslink_server):
+    """Answer the trame client's launcher probe (a POST to ``paraview/``) with our own WebSocket.
+
+    Without a launcher the client's POST gets a 405, logged as an error in the
+    browser's console, before it falls back to this same address.
+    """
+    from aiohttp import web
+
+    async def session(_request):
+        return web.json_response({"sessionURL": "ws://USE_HOST/ws"})
+
+    wslink_server.app.router.add_post("/paraview/", session)
+
+
+def _remote_interactor(render_window):
+    """An interactor for the offscreen window: the remote view sends the mouse events to it."""
+    from vtkmodules.vtkInteractionStyle import vtkInteractorStyleTrackballCamera
+    from vtkmodules.vtkRenderingCore import vtkRenderWindowInteractor
+
+    interactor = vtkRenderWindowInteractor()
+    interactor.SetRenderWindow(render_window)
+    interactor.SetInteractorStyle(vtkInteractorStyleTrackballCamera())
+    return interactor
+
+
+def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
+          backend="auto"):
+    """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
+
+    The page shows the shaded surface, rendered on the server so that the
+    relief shaders run, with controls for the style, the lit-spheres, the
+    shader parameters, the per-scale weights and the feature filter, a
+    colour map of any ``relief_*`` array, and PNG / VTP export. The analysis
+    runs once, in the background, with its progress shown in the page.
+
+    Parameters
+    ----------
+    dataset : pyvista.DataSet, str, os.PathLike or None, optional
+        A relief dataset or height field (``relief_height``), an analysis
+        (``relief_fits``), a detailed mesh (split by :func:`pvrelief.decompose`
+        first), or a path that :func:`pvrelief.read` opens. ``None``: the
+        built-in tablet (:func:`pvrelief.datasets.load_tablet`).
+    host : str, default: "127.0.0.1"
+        Interface to listen on; the default serves this machine only.
+    port : int, default: 0
+        Port; 0 picks a free one. The URL is printed either way.
+    open_browser : bool, default: False
+        Open the page in the default browser.
+    scales : sequence of int, default: (35, 55, 75)
+        Scales of the analysis (see :func:`pvrelief.analyze`).
+    directions : int, default: 8
+        Directions of the analysis.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        Backend of the analysis and of the combination.
+
+    Examples
+    --------
+    >>> import pvrelief.viewer
+    >>> pvrelief.viewer.serve()  # doctest: +SKIP
+    pvrelief viewer: http://127.0.0.1:40213/
+    """
+    port = int(port) if port else _free_port(host)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
+    shown = "localhost" if host in ("127.0.0.1", "::1", "localhost") else host
+    url = f"http://{'127.0.0.1' if shown == 'localhost' else host}:{port}/"
+    viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {url}", flush=True))
+    try:
+        viewer.start(host=host, port=port, open_browser=open_browser)
+    finally:
+        viewer.close()
+
+
+class ViewerWidget:
+    """What :func:`show` returns: displays the viewer's page in a notebook cell (an iframe).
+
+    Attributes
+    ----------
+    viewer : ReliefViewer
+        The application (its ``session`` holds the dataset and parameters).
+    url : str
+        The page's address.
+    """
+
+    def __init__(self, viewer, url, height):
+        self.viewer, self.url, self.height = viewer, url, height
+
+    def _repr_html_(self):
+        return (f'<iframe src="{self.url}" style="border: none; width: 100%; height: {self.height}px;" '
+                f'class="trame-iframe"></iframe>')
+
+    def __repr__(self):
+        return f"<pvrelief viewer at {self.url}>"
+
+    async def stop(self):
+        """Stop the server and release the render window."""
+        await self.viewer.server.stop()
+        self.viewer.close()
+
+
+def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 75), directions=8, backend="auto"):
+    """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
+
+    The server runs as a task of the notebook's event loop (trame's Jupyter
+    mode), so the cell returns at once and the page fills in as the
+    analysis runs. See :func:`serve` for the page and the parameters.
+
+    Parameters
+    ----------
+    dataset : pyvista.DataSet, str, os.PathLike or None, optional
+        What to explore (see :func:`serve`).
+    height : int, default: 700
+        Height of the cell's view in pixels.
+    host, port, scales, directions, backend
+        As in :func:`serve`.
+
+    Returns
+    -------
+    ViewerWidget
+        Displays itself as the page; ``await widget.stop()`` ends the server.
+
+    Examples
+    --------
+    >>> import pvrelief
+    >>> widget = pvrelief.show(pvrelief.datasets.load_tablet())  # doctest: +SKIP
+    >>> widget  # doctest: +SKIP
+    """
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        raise RuntimeError(
+            "pvrelief.show needs a running event loop (a Jupyter notebook); use pvrelief.viewer.serve in a script"
+        ) from None
+    port = int(port) if port else _free_port(host)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
+    viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
+    return ViewerWidget(viewer, f"http://{host}:{port}/", int(height))

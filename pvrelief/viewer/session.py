@@ -1,0 +1,413 @@
+"""The viewer's logic without any web code: one dataset, its analysis, a plotter and the parameters.
+
+A :class:`ReliefSession` is what the trame application drives. It is kept apart
+from the web page so that it can be tested directly: a change of a combine
+parameter re-runs :func:`pvrelief.combine` on the cached analysis and writes the
+new arrays into the drawn surface; a change of a shader parameter only calls
+:func:`pvrelief.set_relief_params`; neither rebuilds the shader.
+
+Threads: :meth:`ReliefSession.prepare` (decompose, analyse, first combine) does
+no rendering and may run in a worker thread; everything that touches the
+plotter runs in the thread that renders.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+import pvrelief
+from pvrelief._validate import check_choice, check_positive_float
+from pvrelief.shading import STYLES, litsphere
+from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field
+
+#: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
+COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
+#: Parameters of the shader: changing one only re-renders.
+SHADER_PARAMS = ("style", "lambda_", "enhancement", "litspheres")
+
+#: Lit-sphere sets offered by the viewer (convex, inflection, concave, base).
+LITSPHERE_SETS = {
+    "warm and cool": None,  # the package's defaults
+    "clay": (
+        ((0.95, 0.72, 0.52), (0.45, 0.22, 0.12), 0.25),
+        ((0.78, 0.62, 0.50), (0.34, 0.24, 0.18), 0.0),
+        ((0.42, 0.30, 0.24), (0.10, 0.05, 0.03), 0.0),
+        ((0.85, 0.74, 0.64), (0.40, 0.32, 0.26), 0.0),
+    ),
+    "grey": (
+        ((1.0, 1.0, 1.0), (0.45, 0.45, 0.45), 0.3),
+        ((0.75, 0.75, 0.75), (0.30, 0.30, 0.30), 0.0),
+        ((0.35, 0.35, 0.35), (0.03, 0.03, 0.03), 0.0),
+        ((0.85, 0.85, 0.85), (0.40, 0.40, 0.40), 0.0),
+    ),
+    "bronze": (
+        ((1.0, 0.85, 0.45), (0.45, 0.30, 0.08), 0.6),
+        ((0.62, 0.50, 0.30), (0.22, 0.16, 0.08), 0.0),
+        ((0.22, 0.32, 0.26), (0.03, 0.06, 0.05), 0.0),
+        ((0.70, 0.58, 0.38), (0.28, 0.20, 0.10), 0.0),
+    ),
+}
+
+#: What the viewer's "colour by" picker shows instead of the shading.
+SHADING = "shading"
+_COMPONENT_NAMES = {"relief_membership": ("convexity", "inflection", "concavity")}
+# Arrays not worth colour-mapping (hundreds of components, or unit vectors of the input).
+_NOT_MAPPED = ("relief_fits", "relief_frame")
+
+
+def litsphere_set(name: str) -> dict:
+    """The four lit-sphere pictures of one of :data:`LITSPHERE_SETS`, keyed for ``set_relief_params``."""
+    check_choice(name, "litsphere_set", tuple(LITSPHERE_SETS))
+    spec = LITSPHERE_SETS[name]
+    if spec is None:
+        return {key: None for key in ("convex", "inflection", "concave", "base")}  # None: the default picture
+    keys = ("convex", "inflection", "concave", "base")
+    return {key: litsphere(light, dark, highlight=h, size=128) for key, (light, dark, h) in zip(keys, spec)}
+
+
+def load_input(source) -> pv.DataSet:
+    """A dataset from a path (through :func:`pvrelief.read`), a dataset, or ``None`` (the built-in tablet)."""
+    if source is None:
+        return pvrelief.datasets.load_tablet()
+    if isinstance(source, (str, os.PathLike)):
+        return pvrelief.read(source)
+    if isinstance(source, pv.DataSet):
+        return source
+    raise TypeError(f"dataset must be a pyvista dataset, a path or None, got {type(source).__name__}")
+
+
+class Progress:
+    """What the worker is doing, read by the page: a stage, a fraction in [0, 1] or None, and timing."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.stage = "waiting"
+        self.fraction = None
+        self.started = time.perf_counter()
+        self.done = False
+        self.error = None
+
+    def set(self, stage, fraction=None):
+        with self._lock:
+            self.stage, self.fraction = stage, fraction
+
+    def snapshot(self) -> dict:
+        with self._lock:
+            fraction = self.fraction
+            if fraction is None and not self.done:
+                fraction = _tqdm_fraction()
+            return {
+                "stage": self.stage,
+                "fraction": fraction,
+                "elapsed": time.perf_counter() - self.started,
+                "done": self.done,
+                "error": self.error,
+            }
+
+
+def _tqdm_fraction():
+    """The fraction done of the newest running tqdm bar (the analysis reports through tqdm), if any."""
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    bars = [bar for bar in list(getattr(tqdm, "_instances", ())) if bar.total]
+    if not bars:
+        return None
+    bar = bars[-1]
+    return min(1.0, bar.n / bar.total)
+
+
+class ReliefSession:
+    """One dataset explored in one plotter.
+
+    Parameters
+    ----------
+    dataset : pyvista.DataSet
+        A relief dataset (``relief_height``; see the README's input contract),
+        an analysis (``relief_fits``), or a detailed mesh without ``relief_height``,
+        which is split by :func:`pvrelief.decompose` first.
+    scales : sequence of int, default: (35, 55, 75)
+        Scales of the analysis (ignored when the dataset is already analysed).
+    directions : int, default: 8
+        Directions of the analysis (ignored when the dataset is already analysed).
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        Backend of the analysis and of the combination.
+    """
+
+    def __init__(self, dataset, *, scales=(35, 55, 75), directions=8, backend="auto"):
+        if not isinstance(dataset, pv.DataSet):
+            raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
+        self.dataset = dataset
+        self.backend = backend
+        self.directions = directions
+        if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
+            self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
+        else:
+            self.scales = tuple(int(s) for s in scales)
+        self.params = {
+            "scale_weights": (1.0,) * len(self.scales),
+            "feature_filter": None,
+            "gamma": 1.0,
+            "beta": 1.0,
+            "style": "features",
+            "lambda_": 1.0,
+            "enhancement": 1.0,
+            "litspheres": "warm and cool",
+        }
+        self.array = SHADING
+        self.progress = Progress()
+        self.analysis = None
+        self.combined = None
+        self.plotter = None
+        self.actor = None
+        self._colour_mesh = None
+        self._colour_actor = None
+        self.combine_count = 0  # how often combine ran (the page shows it, tests read it)
+        self.combine_seconds = 0.0
+
+    # ------------------------------------------------------------------ worker side (no rendering)
+
+    def prepare(self) -> None:
+        """Decompose if needed, analyse and combine once; safe to run in a worker thread."""
+        progress = self.progress
+        try:
+            data = self.dataset
+            if "relief_fits" not in data.point_data:
+                if "relief_height" not in data.point_data:
+                    progress.set("splitting the surface into base and relief (decompose)")
+                    data = pvrelief.decompose(data)
+                progress.set(f"analysing {data.n_points:,} points at scales {', '.join(map(str, self.scales))}")
+                data = pvrelief.analyze(
+                    data, scales=self.scales, directions=self.directions, backend=self.backend, progress_bar=True
+                )
+            self.analysis = data
+            progress.set("combining scales", None)
+            self.combined = self._combine()
+            progress.set("ready", 1.0)
+        except Exception as error:  # shown in the page; the server keeps running
+            progress.error = f"{type(error).__name__}: {error}"
+            progress.set("failed", None)
+            raise
+        finally:
+            progress.done = True
+
+    def _combine(self):
+        p = self.params
+        start = time.perf_counter()
+        combined = pvrelief.combine(
+            self.analysis,
+            scale_weights=p["scale_weights"],
+            feature_filter=p["feature_filter"],
+            gamma=p["gamma"],
+            beta=p["beta"],
+            backend=self.backend,
+        )
+        self.combine_seconds = time.perf_counter() - start
+        self.combine_count += 1
+        return combined
+
+    @property
+    def ready(self) -> bool:
+        """Whether the analysis and the first combination are done."""
+        return self.combined is not None
+
+    # ------------------------------------------------------------------ render side
+
+    def attach(self, plotter) -> None:
+        """Draw the dataset in ``plotter``: plain shading now, the relief once :meth:`prepare` is done."""
+        self.plotter = plotter
+        if self.combined is not None:
+            self.show_relief()
+        elif "relief_height" in self.dataset.point_data:
+            self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief", reset_camera=True)
+
+    def show_relief(self) -> None:
+        """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
+        first = self.actor is None
+        self.actor = pvrelief.add_relief(
+            self.plotter, self.combined, name="relief", reset_camera=first, **self._shader_kwargs(self.params)
+        )
+        if self.array != SHADING:
+            self._show_array()
+
+    def set_params(self, **changes) -> set:
+        """Apply parameter changes; return what was redone (``{"combine", "shader"}`` or a part of it).
+
+        Parameters
+        ----------
+        **changes
+            Any of :data:`COMBINE_PARAMS` and :data:`SHADER_PARAMS`.
+            ``feature_filter`` is ``None`` or ``(low, high)``; ``litspheres``
+            names one of :data:`LITSPHERE_SETS`.
+        """
+        unknown = set(changes) - set(COMBINE_PARAMS) - set(SHADER_PARAMS)
+        if unknown:
+            raise TypeError(f"unknown viewer parameter(s): {', '.join(sorted(unknown))}")
+        changes = {k: v for k, v in self._checked(changes).items() if not _same(v, self.params[k])}
+        done = set()
+        if not changes:
+            return done
+        self.params.update(changes)
+        if self.analysis is not None and any(k in COMBINE_PARAMS for k in changes):
+            self.combined = self._combine()
+            self._update_arrays()
+            done.add("combine")
+        shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
+        if shader and self.actor is not None and self.combined is not None:
+            pvrelief.set_relief_params(self.actor, **self._shader_kwargs(shader))
+            done.add("shader")
+        return done
+
+    def _checked(self, changes):
+        out = dict(changes)
+        if "scale_weights" in out:
+            weights = tuple(float(w) for w in out["scale_weights"])
+            if len(weights) != len(self.scales):
+                raise ValueError(f"scale_weights must have {len(self.scales)} values, got {len(weights)}")
+            out["scale_weights"] = weights
+        if out.get("feature_filter") is not None:
+            low, high = (float(v) for v in out["feature_filter"])
+            out["feature_filter"] = (min(low, high), max(low, high))
+        for name in ("gamma", "beta", "lambda_", "enhancement"):
+            if name in out:
+                out[name] = check_positive_float(out[name], name, allow_zero=True)
+        if "style" in out:
+            check_choice(out["style"], "style", tuple(STYLES))
+        if "litspheres" in out:
+            check_choice(out["litspheres"], "litspheres", tuple(LITSPHERE_SETS))
+        return out
+
+    @staticmethod
+    def _shader_kwargs(params):
+        kwargs = {k: params[k] for k in SHADER_PARAMS if k in params}
+        if "litspheres" in kwargs:
+            kwargs["litspheres"] = litsphere_set(kwargs["litspheres"])
+        return kwargs
+
+    def _update_arrays(self) -> None:
+        """Write the new combination into the drawn surface (same size: no new actor, no new shader)."""
+        if self.actor is None or self.combined is None:
+            return
+        surface = self.actor.relief_surface
+        for name in COMBINED_ARRAYS:
+            surface.point_data[name] = np.ascontiguousarray(self.combined.point_data[name], dtype=np.float32)
+        if self.array != SHADING:
+            self._show_array()
+
+    # ------------------------------------------------------------------ colour mapping
+
+    def arrays(self) -> list[str]:
+        """The ``relief_*`` point arrays that can be colour-mapped, one entry per component."""
+        data = self.combined if self.combined is not None else self.dataset
+        names = []
+        for name in sorted(data.point_data.keys()):
+            if not name.startswith("relief_") or name in _NOT_MAPPED:
+                continue
+            values = data.point_data[name]
+            if not np.issubdtype(values.dtype, np.number):
+                continue
+            components = 1 if values.ndim == 1 else values.shape[1]
+            if components == 1:
+                names.append(name)
+            elif components <= 8:
+                labels = _COMPONENT_NAMES.get(name) or [str(i) for i in range(components)]
+                names.extend(f"{name} [{label}]" for label in labels)
+        return names
+
+    def _values(self, entry):
+        data = self.combined if self.combined is not None else self.dataset
+        name, _, label = entry.partition(" [")
+        values = np.asarray(data.point_data[name], dtype=np.float64)
+        if label:
+            labels = _COMPONENT_NAMES.get(name) or [str(i) for i in range(values.shape[1])]
+            values = values[:, labels.index(label.rstrip("]"))]
+        return values
+
+    def set_array(self, entry) -> None:
+        """Colour-map one of :meth:`arrays` (with a scalar bar), or go back to the shading with ``"shading"``."""
+        if entry != SHADING and entry not in self.arrays():
+            raise ValueError(f"array must be 'shading' or one of {self.arrays()}, got {entry!r}")
+        self.array = entry
+        if self.plotter is None or self.actor is None:
+            return
+        if entry == SHADING:
+            self.actor.visibility = True
+            if self._colour_actor is not None:
+                self._colour_actor.visibility = False
+            if len(self.plotter.scalar_bars):
+                self.plotter.remove_scalar_bar(render=False)
+            return
+        self._show_array()
+
+    def _show_array(self):
+        values = self._values(self.array)
+        finite = values[np.isfinite(values)]
+        low, high = (np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0))
+        if not high > low:
+            low, high = low - 0.5, high + 0.5
+        surface = self.actor.relief_surface
+        if self._colour_mesh is None or self._colour_mesh.n_points != surface.n_points:
+            self._colour_mesh = pv.PolyData(surface.points, faces=surface.faces)
+            self._colour_mesh.point_data["value"] = values
+            self._colour_actor = self.plotter.add_mesh(
+                self._colour_mesh, scalars="value", cmap="viridis", clim=(low, high), name="colour",
+                smooth_shading=True, show_scalar_bar=False, reset_camera=False, nan_color="grey",
+            )
+        else:
+            self._colour_mesh.point_data["value"] = values
+            self._colour_actor.mapper.scalar_range = (low, high)
+        if len(self.plotter.scalar_bars):
+            self.plotter.remove_scalar_bar(render=False)
+        self.plotter.add_scalar_bar(title=self.array, mapper=self._colour_actor.mapper, vertical=True,
+                                    position_x=0.88, position_y=0.2, height=0.6, width=0.06,
+                                    color="black", title_font_size=14, label_font_size=12, n_labels=5, fmt="%.3g")
+        self._colour_actor.visibility = True
+        self.actor.visibility = False
+
+    # ------------------------------------------------------------------ export
+
+    def export_png(self) -> bytes:
+        """The current view as PNG bytes."""
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "view.png"
+            self.plotter.screenshot(str(path))
+            return path.read_bytes()
+
+    def export_surface(self) -> pv.PolyData:
+        """The drawn surface with the current point and field arrays (all but ``relief_fits``)."""
+        data = self.combined if self.combined is not None else self.dataset
+        surface = self.actor.relief_surface if self.actor is not None else None
+        if surface is None:
+            raise ValueError("nothing is drawn yet")
+        out = pv.PolyData(np.asarray(surface.points), faces=surface.faces)
+        for name in data.point_data.keys():
+            if name != "relief_fits" and len(data.point_data[name]) == out.n_points:
+                out.point_data[name] = data.point_data[name]
+        for name in data.field_data.keys():
+            out.field_data[name] = data.field_data[name]
+        if is_height_field(self.dataset):
+            out.field_data["relief_grid_dimensions"] = np.asarray(self.dataset.dimensions, dtype=np.int32)
+        return out
+
+    def export_vtp(self) -> bytes:
+        """:meth:`export_surface` as the bytes of a ``.vtp`` file."""
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "relief.vtp"
+            self.export_surface().save(str(path))
+            return path.read_bytes()
+
+
+def _same(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    if isinstance(a, str) or isinstance(b, str):
+        return a == b
+    return bool(np.array_equal(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)))
