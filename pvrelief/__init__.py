@@ -21,6 +21,7 @@ _LAZY = {
     "screenshot": "pvrelief.shading",
     "set_relief_params": "pvrelief.shading",
     "datasets": "pvrelief.datasets",
+    "show": "pvrelief.viewer.app",
 }
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "read",
     "screenshot",
     "set_relief_params",
+    "show",
 ]
 __version__ = "0.1.0"
 

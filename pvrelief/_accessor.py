@@ -39,3 +39,9 @@ class ReliefAccessor:
         from pvrelief.shading.api import plot
 
         return plot(self._dataset, style=style, **kwargs)
+
+    def explore(self, **kwargs):
+        """Explore the dataset in a Jupyter notebook (the trame viewer); see :func:`pvrelief.show`."""
+        from pvrelief.viewer import app
+
+        return app.show(self._dataset, **kwargs)

@@ -284,7 +284,7 @@ class ReliefViewer:
                   disabled=("!ready",), id=f"slider-{key}", color="primary", classes="mb-1")
 
     def _reset_camera(self):
-        self.plotter.reset_camera(render=False)
+        self.session.fit_view()
         self.ctrl.view_update()
 
     # ------------------------------------------------------------------ running

@@ -227,14 +227,23 @@ class ReliefSession:
         if self.combined is not None:
             self.show_relief()
         elif "relief_height" in self.dataset.point_data:
-            self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief", reset_camera=True)
+            self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief")
+            self.fit_view()
+
+    def fit_view(self) -> None:
+        """Frame the surface (PyVista's reset fits the bounding sphere, which leaves flat slabs small)."""
+        if self.plotter is not None:
+            self.plotter.reset_camera(render=False)
+            self.plotter.camera.zoom(1.3)
 
     def show_relief(self) -> None:
         """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
         first = self.actor is None
         self.actor = pvrelief.add_relief(
-            self.plotter, self.combined, name="relief", reset_camera=first, **self._shader_kwargs(self.params)
+            self.plotter, self.combined, name="relief", reset_camera=False, **self._shader_kwargs(self.params)
         )
+        if first:
+            self.fit_view()
         if self.array != SHADING:
             self._show_array()
 
@@ -378,6 +387,7 @@ class ReliefSession:
         """The current view as PNG bytes."""
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "view.png"
+            self.plotter.render()
             self.plotter.screenshot(str(path))
             return path.read_bytes()
 

@@ -1,0 +1,286 @@
+"""The viewer's logic: which parameter re-runs combine, which only touches the shader, colour maps, export.
+
+The trame page itself is driven in a real browser by ``test_viewer_browser.py``;
+here the session and the application's state wiring are tested without a
+browser, on a small analysed height field.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+import pvrelief
+
+pytest.importorskip("trame")
+pytest.importorskip("trame_vtk")
+pytest.importorskip("trame_vuetify")
+
+from pvrelief.viewer import COMBINE_PARAMS, SHADER_PARAMS, ReliefSession, ReliefViewer  # noqa: E402
+
+SCALES = (5, 9)
+SIZE = (160, 120)
+
+
+def bumpy_grid():
+    """Crests and troughs along x plus a pit: every style has something to show."""
+    n = 40
+    y, x = np.mgrid[0:n, 0:n] / (n - 1)
+    z = 0.03 * np.sin(2 * np.pi * 3 * x) - 0.05 * np.exp(-((x - 0.5) ** 2 + (y - 0.5) ** 2) / 0.02)
+    return pvrelief.height_field(z, spacing=1 / (n - 1))
+
+
+@pytest.fixture(scope="module")
+def analysis():
+    return pvrelief.analyze(bumpy_grid(), scales=SCALES, directions=4)
+
+
+@pytest.fixture
+def session(analysis):
+    session = ReliefSession(analysis)
+    session.prepare()
+    plotter = pv.Plotter(off_screen=True, window_size=list(SIZE))
+    session.attach(plotter)
+    yield session
+    plotter.close()
+
+
+class Spy:
+    """Wraps a function and counts its calls."""
+
+    def __init__(self, function):
+        self.function, self.calls = function, []
+
+    def __call__(self, *args, **kwargs):
+        self.calls.append(kwargs)
+        return self.function(*args, **kwargs)
+
+
+@pytest.fixture
+def spies(monkeypatch):
+    combine = Spy(pvrelief.combine)
+    set_params = Spy(pvrelief.set_relief_params)
+    monkeypatch.setattr(pvrelief, "combine", combine)
+    monkeypatch.setattr(pvrelief, "set_relief_params", set_params, raising=False)
+    return combine, set_params
+
+
+def image(session):
+    session.plotter.render()  # the screenshot alone may return the previous frame
+    return session.plotter.screenshot(return_img=True).astype(np.int16)
+
+
+def test_scales_come_from_the_analysis(analysis):
+    assert ReliefSession(analysis, scales=(35, 55, 75)).scales == SCALES
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"scale_weights": (0.2, 1.0)}, {"feature_filter": (0.5, 3.0)}, {"gamma": 2.5}, {"beta": 0.0}],
+    ids=lambda c: next(iter(c)),
+)
+def test_combine_parameter_reruns_combine_only(session, spies, change):
+    combine, set_params = spies
+    before = {name: np.array(session.actor.relief_surface.point_data[name]) for name in
+              ("relief_membership", "relief_alpha", "relief_curvature", "relief_normal")}
+    assert session.set_params(**change) == {"combine"}
+    assert len(combine.calls) == 1 and not set_params.calls
+    (name, value), = change.items()
+    assert combine.calls[0][name] == value
+    # the drawn surface now holds the new combination
+    drawn = session.actor.relief_surface.point_data
+    assert any(not np.allclose(before[k], drawn[k]) for k in before)
+    for k in before:
+        np.testing.assert_allclose(drawn[k], session.combined.point_data[k], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"style": "accessibility"}, {"lambda_": 3.0}, {"enhancement": 0.0}, {"litspheres": "grey"}],
+    ids=lambda c: next(iter(c)),
+)
+def test_shader_parameter_only_sets_shader_params(session, spies, change):
+    combine, set_params = spies
+    assert session.set_params(**change) == {"shader"}
+    assert not combine.calls and len(set_params.calls) == 1
+    (name, value), = change.items()
+    if name == "litspheres":
+        assert set(set_params.calls[0]["litspheres"]) == {"convex", "inflection", "concave", "base"}
+    else:
+        assert set_params.calls[0] == {name: value}
+        assert session.actor.relief_params[name] == value
+
+
+def test_mixed_change_does_both_and_unchanged_does_nothing(session, spies):
+    combine, set_params = spies
+    assert session.set_params(gamma=1.0, style="features") == set()  # the current values
+    assert session.set_params(gamma=2.0, style="combined") == {"combine", "shader"}
+    assert len(combine.calls) == 1 and len(set_params.calls) == 1
+
+
+def test_parameter_groups_are_disjoint_and_complete(session):
+    assert not set(COMBINE_PARAMS) & set(SHADER_PARAMS)
+    assert set(session.params) == set(COMBINE_PARAMS) | set(SHADER_PARAMS)
+
+
+def test_changes_change_the_picture(session):
+    first = image(session)
+    session.set_params(scale_weights=(0.0, 0.3))
+    second = image(session)
+    session.set_params(style="radiance_scaling")
+    third = image(session)
+    assert np.abs(second - first).mean() > 0.5
+    assert np.abs(third - second).mean() > 0.5
+
+
+def test_bad_parameters_are_refused(session):
+    with pytest.raises(TypeError, match="unknown viewer parameter"):
+        session.set_params(weights=(1, 1))
+    with pytest.raises(ValueError, match="scale_weights must have 2"):
+        session.set_params(scale_weights=(1, 1, 1))
+    with pytest.raises(ValueError, match="style"):
+        session.set_params(style="cartoon")
+    with pytest.raises(ValueError, match="gamma"):
+        session.set_params(gamma=-1)
+
+
+def test_colour_map_of_an_array_with_scalar_bar(session):
+    arrays = session.arrays()
+    assert "relief_curvature" in arrays and "relief_membership [concavity]" in arrays
+    assert not any(a.startswith("relief_fits") for a in arrays)
+    shaded = image(session)
+    session.set_array("relief_membership [concavity]")
+    mapped = image(session)
+    assert not session.actor.visibility and len(session.plotter.scalar_bars) == 1
+    np.testing.assert_allclose(session._colour_mesh["value"], session.combined["relief_membership"][:, 2])
+    assert np.abs(mapped - shaded).mean() > 1.0
+    # a re-combination updates the mapped values
+    session.set_params(scale_weights=(1.0, 0.0))
+    np.testing.assert_allclose(session._colour_mesh["value"], session.combined["relief_membership"][:, 2])
+    session.set_array("shading")
+    assert session.actor.visibility and len(session.plotter.scalar_bars) == 0
+    with pytest.raises(ValueError, match="array must be"):
+        session.set_array("relief_fits")
+
+
+def test_export_vtp_and_png(session, tmp_path):
+    session.set_params(beta=0.5)
+    path = tmp_path / "out.vtp"
+    path.write_bytes(session.export_vtp())
+    back = pv.read(path)
+    assert back.n_points == session.dataset.n_points and "relief_fits" not in back.point_data
+    np.testing.assert_allclose(back["relief_normal"], session.combined["relief_normal"])
+    assert float(back.field_data["relief_beta"][0]) == 0.5
+    png = session.export_png()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_background_progress_and_plain_preview():
+    """Before the analysis the plain surface is drawn; afterwards the progress says ready."""
+    session = ReliefSession(bumpy_grid(), scales=SCALES, directions=4)
+    plotter = pv.Plotter(off_screen=True, window_size=list(SIZE))
+    try:
+        session.attach(plotter)
+        assert session.actor is not None and session.actor.relief_params["style"] == "plain"
+        assert not session.ready and session.set_params(gamma=2.0) == set()  # remembered, applied by prepare
+        session.prepare()
+        session.show_relief()
+        snap = session.progress.snapshot()
+        assert snap["done"] and snap["stage"] == "ready" and snap["error"] is None
+        assert float(session.combined.field_data["relief_gamma"][0]) == 2.0
+        assert session.actor.relief_params["style"] == "features"
+    finally:
+        plotter.close()
+
+
+def test_app_state_changes_dispatch(analysis, monkeypatch):
+    """A trame state change of a slider reaches the session: combine for a weight, shader for lambda."""
+    viewer = ReliefViewer(analysis, window_size=SIZE)
+    try:
+        viewer.session.prepare()
+        viewer.session.show_relief()
+        calls = []
+        monkeypatch.setattr(viewer.session, "set_params", lambda **kw: calls.append(kw) or {"x"})
+        pushed = []
+        viewer.ctrl.view_update = lambda: pushed.append(1)
+        viewer.state.ready()  # as when the server starts: from now on changes call the handlers
+        calls.clear(), pushed.clear()
+        with viewer.state:
+            viewer.state.weight_1 = 0.25
+        assert calls == [{"scale_weights": (1.0, 0.25), "feature_filter": None, "gamma": 1.0, "beta": 1.0}]
+        calls.clear()
+        with viewer.state:
+            viewer.state.lambda_ = 2.0
+        assert calls == [{"style": "features", "lambda_": 2.0, "enhancement": 1.0, "litspheres": "warm and cool"}]
+        calls.clear()
+        with viewer.state:
+            viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]
+        assert calls[-1]["feature_filter"] == (0.1, 0.4)
+        assert len(pushed) == 3
+    finally:
+        viewer.close()
+
+
+SERVE = """
+import pvrelief, pvrelief.viewer
+grid = pvrelief.height_field(__import__("numpy").zeros((24, 24)), spacing=0.1)
+pvrelief.viewer.serve(grid, scales=(5, 9), directions=4)
+"""
+
+
+def test_serve_prints_a_local_url_and_serves_the_page():
+    env_path = str(Path(pvrelief.__file__).parent.parent)
+    process = subprocess.Popen([sys.executable, "-c", SERVE], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               text=True, env={**__import__("os").environ, "PYTHONPATH": env_path})
+    try:
+        line = ""
+        while "pvrelief viewer:" not in line:
+            line = process.stdout.readline()
+            assert line, "the server exited before printing its URL"
+        url = line.split()[-1]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200 and b"<html" in response.read().lower()
+        # the client's launcher probe is answered (no 405 in the browser console)
+        request = urllib.request.Request(url + "paraview/", data=b"{}", method="POST")
+        with urllib.request.urlopen(request, timeout=10) as response:
+            assert json.loads(response.read())["sessionURL"].endswith("/ws")
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+def test_show_needs_an_event_loop():
+    with pytest.raises(RuntimeError, match="event loop"):
+        pvrelief.show(bumpy_grid())
+
+
+def test_show_in_a_running_loop_serves_the_page(analysis):
+    async def run():
+        widget = pvrelief.show(analysis, height=300)
+        try:
+            await widget.viewer.server.ready
+            html = await asyncio.to_thread(lambda: urllib.request.urlopen(widget.url, timeout=10).read())
+            assert b"<html" in html.lower()
+            assert widget.url in widget._repr_html_() and "height: 300px" in widget._repr_html_()
+        finally:
+            await widget.stop()
+
+    asyncio.run(run())
+
+
+def test_accessor_explore_is_show(analysis, monkeypatch):
+    import pvrelief.viewer.app as app
+
+    seen = []
+    monkeypatch.setattr(app, "show", lambda dataset, **kw: seen.append((dataset, kw)) or "widget")
+    assert analysis.relief.explore(height=400) == "widget"
+    assert seen[0][0] is analysis and seen[0][1] == {"height": 400}
