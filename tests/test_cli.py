@@ -74,7 +74,7 @@ def test_demo_writes_a_picture_where_the_inscription_reads(capsys, tmp_path, mon
     shade = image[row, col]
     letters = tablet["inscription"] == 1
     panel = (np.abs(points[:, 0]) < 25) & (np.abs(points[:, 1]) < 11) & ~letters
-    assert shade[letters].mean() < shade[panel].mean() - 40
+    assert shade[letters].mean() < 0.8 * shade[panel].mean()  # the cuts read darker than the stone
 
 
 def test_render_raster_with_size_and_style(capsys, tmp_path, groove_npy):
@@ -176,6 +176,7 @@ def test_bad_input_gives_one_line_and_exit_2(capsys, tmp_path, groove_npy, argv,
 
 def test_view_without_the_viewer_is_a_one_line_error(capsys, monkeypatch, groove_npy):
     monkeypatch.setitem(sys.modules, "pvrelief.viewer", None)  # import fails
+    monkeypatch.delattr(pvrelief, "viewer", raising=False)  # even when an earlier test imported it
     line = _one_line_error(*run(capsys, "view", groove_npy))
     assert "viewer is not available" in line
 
