@@ -4,10 +4,10 @@ Usage::
 
     python benchmarks/bench_shading.py MESH_PATH [--style combined] [--size 1024x768] [--frames 30] [--analyze]
 
-The mesh is drawn as it is (``relief_height`` 0). Without ``--analyze`` the
-combined arrays are fabricated from PyVista's mean curvature (plausible values:
-the cost of a frame does not depend on them); with ``--analyze`` they come from
-``pvrelief.analyze`` and ``pvrelief.combine``. Prints the median frame time of
+Without ``--analyze`` the mesh is drawn as it is (``relief_height`` 0) with
+combined arrays fabricated from PyVista's mean curvature (plausible values: the
+cost of a frame does not depend on them); with ``--analyze`` they come from
+``pvrelief.decompose``, ``pvrelief.analyze`` and ``pvrelief.combine``. Prints the median frame time of
 each renderer and their ratio, after a warm-up frame that compiles the shaders.
 """
 
@@ -20,6 +20,7 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
+from pvrelief.shading import STYLES
 
 
 def fabricate_relief(mesh: pv.PolyData, seed: int = 0) -> pv.PolyData:
@@ -71,7 +72,7 @@ def time_frames(plotters: dict, frames: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("mesh", help="path of a surface mesh (e.g. igea.ply)")
-    parser.add_argument("--style", default="combined", choices=sorted(pvrelief.shading.STYLES))
+    parser.add_argument("--style", default="combined", choices=sorted(STYLES))
     parser.add_argument("--size", default="1024x768", help="window size WIDTHxHEIGHT")
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument("--analyze", action="store_true", help="run analyze and combine instead of fabricating")
@@ -80,10 +81,9 @@ def main() -> None:
 
     mesh = pv.read(args.mesh).extract_surface(algorithm="dataset_surface").triangulate().clean()
     if args.analyze:
-        mesh.point_data["relief_height"] = np.zeros(mesh.n_points)
         start = time.perf_counter()
-        relief = pvrelief.combine(pvrelief.analyze(mesh))
-        print(f"analyze + combine: {time.perf_counter() - start:.2f} s")
+        relief = pvrelief.combine(pvrelief.analyze(pvrelief.decompose(mesh)))
+        print(f"decompose + analyze + combine: {time.perf_counter() - start:.2f} s")
     else:
         relief = fabricate_relief(mesh)
     print(f"{args.mesh}: {mesh.n_points} points, {mesh.n_cells} triangles, {width}x{height}, {args.frames} frames")

@@ -15,8 +15,8 @@ import numpy as np
 import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import progress
 from pvrelief._validate import check_choice, check_positive_float
 
@@ -62,7 +62,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         bounding-box diagonal, which separates the hair locks of a marble head
         or the ornaments of a crown from the shape they sit on.
     method : str, default: "bilaplacian"
-        The smoothing. ``"bilaplacian"``: the base solves the screened
+        The smoothing (the only one at present). ``"bilaplacian"``: the base solves the screened
         bi-Laplacian problem ``(M + scale^4 L M^-1 L) b = M x``, with ``L`` the
         cotangent Laplacian and ``M`` the lumped (barycentric) mass matrix,
         i.e. ``b = (I + scale^4 Delta^2)^-1 x``, the filter
@@ -70,7 +70,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         planes exactly, does not shrink curved shapes much larger than
         ``scale`` (a sphere of radius ``R`` shrinks by the factor
         ``1 / (1 + 4 (scale / R)^4)``: 0.04% in radius for ``R = 10 scale``),
-        and it is independent of the tessellation. It is solved as the complex
+        and it is independent of the tessellation. On an open scan the
+        border's conormal flux is taken out of ``L x``, so that the border is
+        not drawn inwards and gets no false relief. It is solved as the complex
         shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
         bi-Laplacian solution) by preconditioned conjugate-orthogonal
         conjugate gradients: memory ``O(n)``, about ``27 scale / mean edge``
@@ -83,8 +85,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     Returns
     -------
     pyvista.PolyData
-        The base surface: the same points count and triangles (wound
-        consistently) as the input, with the input's point arrays (except
+        The base surface: the same points and triangles as the input
+        (polygons triangulated, wound consistently; triangles that repeat a
+        vertex dropped), with the input's point arrays (except
         ``Normals``) and the point arrays
 
         - ``relief_height`` (float32): the signed height, positive outward;
@@ -135,18 +138,19 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
 
     with progress(progress_bar, 4, "decompose") as bar:
         bar.set_description("orient")
-        faces = _orient(points, faces)
+        faces = orient_triangles(points, faces)
         bar.update()
         bar.set_description("operator")
         stiffness, mass = _cotangent_operator(points, faces)
         bar.update()
         bar.set_description("solve")
-        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale)
+        flux = _boundary_flux(points, faces)
+        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux)
         bar.update()
         bar.set_description("normals")
         base = points + displacement
-        base_normal = _vertex_normals(base, faces)
-        detail_normal = _vertex_normals(points, faces)
+        base_normal = vertex_normals(base, faces)
+        detail_normal = vertex_normals(points, faces)
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
@@ -163,7 +167,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
 def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     """Return float64 points and an (m, 3) int64 triangle array of a PolyData's polygons."""
     if not isinstance(mesh, pv.PolyData):
-        raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}")
+        hint = " (for a height field, pass base_scale to height_field)" if isinstance(mesh, pv.ImageData) else ""
+        raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}{hint}")
     if mesh.n_points == 0:
         raise ValueError("mesh has no points")
     points = np.asarray(mesh.points, dtype=np.float64)
@@ -187,65 +192,11 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     return points, faces
 
 
-def _cell_array(faces: np.ndarray) -> np.ndarray:
-    return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
-
-
-def _face_cross(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    return np.cross(b - a, c - a)
-
-
-def _orient(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Wind the triangles consistently; closed components outward, open ones by majority."""
-    from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
-
-    poly = pv.PolyData(points, faces=_cell_array(faces))
-    normals = vtkPolyDataNormals()
-    normals.SetInputData(poly)
-    normals.SplittingOff()
-    normals.ConsistencyOn()
-    normals.AutoOrientNormalsOff()
-    normals.NonManifoldTraversalOn()
-    normals.ComputeCellNormalsOff()
-    normals.Update()
-    out = pv.wrap(normals.GetOutput())
-    oriented = np.asarray(out.regular_faces, dtype=np.int64).reshape(-1, 3)
-    if oriented.shape != faces.shape or out.n_points != len(points):
-        oriented = faces.copy()  # VTK gave up (should not happen); keep the input winding
-
-    # Does each triangle keep its input winding? (oriented row is a rotation of the input row)
-    position = np.argmax(faces == oriented[:, :1], axis=1)
-    kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
-
-    n = len(points)
-    edges = np.sort(np.concatenate([oriented[:, [0, 1]], oriented[:, [1, 2]], oriented[:, [2, 0]]]), axis=1)
-    _, inverse, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_inverse=True, return_counts=True)
-    open_face = np.zeros(len(faces), dtype=bool)
-    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), counts[inverse] == 1)
-
-    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    component = labels[oriented[:, 0]]
-    n_comp = labels.max() + 1
-    is_open = np.bincount(component, open_face, minlength=n_comp) > 0
-    centred = points - points.mean(axis=0)
-    cross = _face_cross(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], cross), minlength=n_comp)
-    area = np.linalg.norm(cross, axis=1)
-    kept_area = np.bincount(component, area * kept, minlength=n_comp)
-    total_area = np.bincount(component, area, minlength=n_comp)
-    flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
-    oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
-    return oriented
-
-
 def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
     n = len(points)
     corners = [points[faces[:, k]] for k in range(3)]
-    cross = _face_cross(points, faces)
+    cross = face_normals(points, faces)
     double_area = np.linalg.norm(cross, axis=1)
     rows, cols, weights = [], [], []
     for k in range(3):
@@ -264,7 +215,40 @@ def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     return stiffness, mass
 
 
-def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
+
+    For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
+    the vertex's cell plus, on a boundary, the flux ``integral phi_i nu ds`` of
+    the outward conormal ``nu``. Taking that flux out of the right-hand side
+    keeps the boundary of an open scan from being drawn inwards (a flat patch
+    is then kept exactly, border included).
+    """
+    n = len(points)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    boundary = counts[inverse] == 1
+    flux = np.zeros_like(points)
+    if not boundary.any():
+        return flux
+    a, b, c = edges[boundary, 0], edges[boundary, 1], third[boundary]
+    edge = points[b] - points[a]
+    normal = np.cross(edge, points[c] - points[a])
+    length = np.linalg.norm(normal, axis=1)
+    normal /= np.where(length > 0, length, 1.0)[:, None]
+    conormal = np.cross(edge, normal)  # |edge| long, in the face's plane, perpendicular to the edge
+    side = np.einsum("ij,ij->i", conormal, points[c] - points[a])
+    conormal[side > 0] *= -1.0  # pointing away from the triangle
+    for axis in range(3):
+        flux[:, axis] = 0.5 * (
+            np.bincount(a, conormal[:, axis], minlength=n) + np.bincount(b, conormal[:, axis], minlength=n)
+        )
+    return flux
+
+
+def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux) -> np.ndarray:
     """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve.
 
     With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``; solving for the
@@ -283,7 +267,7 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale) -> np.ndarra
         [np.bincount(row, weight * (points[col, a] - points[row, a]), minlength=len(points)) for a in range(3)],
         axis=1,
     )
-    rhs = -1j * s * lap
+    rhs = -1j * s * (lap - flux)
     dinv = 1.0 / (mass + 1j * s * stiffness.diagonal())
     solution = _cocg(system, rhs, dinv)
     return solution.real
@@ -332,20 +316,6 @@ def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
 
 def _norm(v: np.ndarray) -> float:
     return float(np.sqrt(np.einsum("i,i", v.real, v.real) + np.einsum("i,i", v.imag, v.imag)))
-
-
-def _vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals; (0, 0, 1) where undefined."""
-    cross = _face_cross(points, faces)
-    normals = np.zeros_like(points)
-    for k in range(3):
-        for axis in range(3):
-            normals[:, axis] += np.bincount(faces[:, k], cross[:, axis], minlength=len(points))
-    length = np.linalg.norm(normals, axis=1)
-    bad = length <= 0
-    normals[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    return normals / length[:, None]
 
 
 # --------------------------------------------------------------------------- height fields

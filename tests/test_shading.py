@@ -310,7 +310,7 @@ def test_shader_replacements_are_in_the_program():
     fragment = programs[-1].GetFragmentShader().GetSource()
     vertex = programs[-1].GetVertexShader().GetSource()
     assert actor.shader_replacement_count == 6
-    assert "vec3 reliefShade(" in fragment and "uniform sampler2D reliefLitConvex;" in fragment
+    assert "vec3 reliefShade(" in fragment and "uniform sampler2D reliefLitSpheresA;" in fragment
     assert "in vec3 reliefMembership;" in vertex
     assert "//VTK::Light::Impl" in fragment  # the tag kept for VTK and later passes
     assert watch.handles
@@ -477,3 +477,56 @@ def test_actor_is_a_pyvista_actor_usable_in_any_plotter():
     plotter.render()
     assert plotter.screenshot(return_img=True).std() > 5
     plotter.close()
+
+
+def test_update_relief_draws_new_arrays_with_the_same_program():
+    grid = sine_relief()
+    image, plotter, actor = render(grid, style="features")
+    watch = ProgramWatch(actor)
+    plotter.render()
+    times = watch.rebuild_times()
+    flipped = grid.copy()
+    flipped.point_data["relief_membership"] = grid.point_data["relief_membership"][:, ::-1]  # convex <-> concave
+    actor.update_relief(flipped)
+    plotter.render()
+    new = plotter.screenshot(return_img=True).astype(float)
+    assert watch.rebuild_times() == times
+    r, c = pixel(plotter, (0.25, 1.0, AMPLITUDE))  # a crest now shows the concave lit-sphere
+    plotter.close()
+    assert new[r, c, 2] > new[r, c, 0] and image[r, c, 0] > image[r, c, 2]
+    assert len(set(watch.handles)) == 1
+    with pytest.raises(ValueError, match="points"):
+        actor.update_relief(sine_relief(n=11))
+
+
+def test_a_bare_relief_is_analysed_and_combined_with_defaults():
+    x = np.linspace(0.0, 2.0, 41)
+    xx, _ = np.meshgrid(x, x)
+    bare = pvrelief.height_field(AMPLITUDE * np.sin(K * xx), spacing=0.05)
+    plotter = pv.Plotter(off_screen=True)
+    actor = add_relief(plotter, bare, style="combined")
+    plotter.close()
+    assert list(bare.point_data) == ["relief_height"]  # untouched
+    expected = pvrelief.combine(pvrelief.analyze(bare))
+    drawn = actor.relief_surface.point_data
+    for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal"):
+        np.testing.assert_allclose(drawn[name], expected.point_data[name], atol=1e-5, err_msg=name)
+    scales, dt = expected.field_data["relief_scales"], expected.field_data["relief_spacing"][0]
+    assert actor.relief_surface.field_data["relief_support_length"][0] == pytest.approx(np.mean((scales - 1) * dt))
+
+
+def test_radiance_scaling_does_not_depend_on_the_model_size():
+    grid = sine_relief()
+    big = grid.copy()
+    big.spacing = tuple(10 * s for s in grid.spacing)
+    big.point_data["relief_height"] = 10 * grid.point_data["relief_height"]
+    big.point_data["relief_curvature"] = grid.point_data["relief_curvature"] / 10
+    big.field_data["relief_spacing"] = 10 * grid.field_data["relief_spacing"]
+    small_image, plotter, _ = render(grid, style="radiance_scaling", enhancement=2.0, lights=side_light())
+    plotter.close()
+    big_image, plotter, _ = render(big, style="radiance_scaling", enhancement=2.0, lights=side_light())
+    plotter.close()
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
+    plotter.close()
+    assert np.abs(small_image - plain).max() > 20
+    assert np.abs(big_image - small_image).max() <= 2
