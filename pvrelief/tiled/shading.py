@@ -38,7 +38,8 @@ def light_direction(azimuth=315.0, altitude=45.0) -> np.ndarray:
 def litsphere_lookup(picture, normals) -> np.ndarray:
     """``reliefLitSphere``: bilinear, edge-clamped texel at ``0.5 + 0.5 n.xy`` of a picture (row 0 at the top).
 
-    The picture is quantised to 8 bits as VTK's texture is.
+    The picture ``(h, w, c)`` is quantised to 8 bits as VTK's texture is; any
+    number of channels ``c`` (several pictures stacked are looked up at once).
     """
     texture = np.round(np.clip(picture, 0, 1) * 255.0) / 255.0
     h, w, _ = texture.shape
@@ -119,11 +120,17 @@ def shade_cells(
         pictures.update(litspheres or {})
         # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
         weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
+        keys = ("convex", "inflection", "concave", "base")
+        if len({pictures[key].shape for key in keys}) == 1:  # one lookup of the 4 pictures stacked
+            texels = litsphere_lookup(np.concatenate([pictures[key] for key in keys], axis=-1), normals)
+            texels = [texels[..., 3 * k : 3 * k + 3] for k in range(4)]
+        else:
+            texels = [litsphere_lookup(pictures[key], normals) for key in keys]
         color = np.zeros(normals.shape[:-1] + (3,))
-        for k, key in enumerate(("convex", "inflection", "concave")):
-            color += weights[..., k : k + 1] * litsphere_lookup(pictures[key], normals)
+        for k in range(3):
+            color += weights[..., k : k + 1] * texels[k]
         base = 1.0 - weights.sum(-1, keepdims=True)
-        color += np.maximum(base, 0.0) * litsphere_lookup(pictures["base"], normals)
+        color += np.maximum(base, 0.0) * texels[3]
     else:
         unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
         diffuse = np.maximum(unit @ light_direction(azimuth, altitude), 0.0)
