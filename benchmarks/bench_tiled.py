@@ -101,7 +101,7 @@ def start_cluster(n_workers, args):
     from dask.distributed import Client, LocalCluster
 
     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, memory_limit=args.memory_limit,
-                           dashboard_address=None, processes=True)
+                           dashboard_address=":0", processes=True)
     client = Client(cluster)
     pids = sorted(client.run(os.getpid).values())
     return cluster, client, pids

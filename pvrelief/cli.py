@@ -1,4 +1,4 @@
-"""The ``pvrelief`` command: demo, render, analyze and view relief datasets.
+"""The ``pvrelief`` command: demo, render, analyze and view relief datasets; render-raster for large rasters.
 
 Every subcommand reports its steps on stderr (``-q`` silences them) and bad
 input (a missing file, an unknown format, a bad option) ends the program with
@@ -33,6 +33,8 @@ examples:
   pvrelief render dem.tif --style features -o dem.png
   pvrelief analyze scan.ply -o scan.vtp  save the analysis arrays for PyVista or ParaView
   pvrelief view scan.vtp                 explore it in the browser
+  pvrelief render-raster big.tif -o big-relief.tif --scheduler local
+                                         shade a raster of any size tile by tile (Dask)
 
 Run "pvrelief COMMAND --help" for the options of a command.
 """
@@ -198,7 +200,62 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
     view.add_argument("--port", type=int, default=0, metavar="N",
                       help="port to listen on; 0 picks a free one (default: %(default)s)")
+    _add_render_raster(commands, common)
     return parser
+
+
+def _add_render_raster(commands, common):
+    raster = commands.add_parser(
+        "render-raster", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade an elevation raster of any size, tile by tile, on Dask (no VTK)",
+        description=_wrap("Read a GeoTIFF or Zarr elevation raster lazily, analyse, combine and shade it "
+        "tile by tile with Dask (each tile with a halo of half the largest support, so that the tiles "
+        "do not show), seen from above with a fixed light, and write the picture band by band as an "
+        "RGB GeoTIFF with the input's georeferencing, or chunk by chunk to Zarr. The raster is never "
+        "held whole. Needs the dask extra."),
+        epilog="examples:\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
+        "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
+    )
+    raster.add_argument("input", metavar="IN", help="elevation raster: .tif/.tiff (first page) or .zarr")
+    raster.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="picture to write: .tif/.tiff (tiled RGB GeoTIFF) or .zarr (array 'image')")
+    analysis = raster.add_argument_group("analysis")
+    analysis.add_argument(
+        "--scales", type=_scale, nargs="+", default=list(DEFAULT_SCALES), metavar="N",
+        help="sample counts of the fits, odd, >= 5, in cells (default: %s)" % " ".join(map(str, DEFAULT_SCALES)),
+    )
+    analysis.add_argument("--directions", type=_positive_int, default=8, metavar="D",
+                          help="slicing directions over half a turn (default: %(default)s)")
+    analysis.add_argument("--backend", choices=BACKENDS, default="auto",
+                          help="analysis backend on each worker (default: %(default)s)")
+    analysis.add_argument("--vertical-exaggeration", type=_positive_float, default=1.0, metavar="F",
+                          help="factor on every height (default: %(default)s)")
+    picture = raster.add_argument_group("picture")
+    picture.add_argument("--style", choices=STYLES, default="combined",
+                         help="illustrative shading style (default: %(default)s)")
+    picture.add_argument("--light", type=float, nargs=2, default=[315.0, 45.0], metavar=("AZIMUTH", "ALTITUDE"),
+                         help="light of the Lambertian styles, degrees, azimuth clockwise from north "
+                         "(default: 315 45)")
+    picture.add_argument("--lambda", dest="lambda_", type=float, default=1.0, metavar="L",
+                         help="accessibility exponent (default: %(default)s)")
+    picture.add_argument("--enhancement", type=float, default=1.0, metavar="E",
+                         help="radiance-scaling strength (default: %(default)s)")
+    picture.add_argument("--products", action="store_true",
+                         help="with a .zarr output, also store every relief_* array (north up, float32)")
+    tiles = raster.add_argument_group("tiles and scheduler")
+    tiles.add_argument("--chunk", type=_positive_int, default=512, metavar="CELLS",
+                       help="tile size, a multiple of 16 (default: %(default)s)")
+    tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
+                       help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
+                       "address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786 (default: %(default)s)")
+    tiles.add_argument("--workers", type=_positive_int, default=2, metavar="N",
+                       help="workers of --scheduler local, one thread each (default: %(default)s)")
+    tiles.add_argument("--memory-limit", default="2GB", metavar="SIZE",
+                       help="memory limit of each worker of --scheduler local (default: %(default)s)")
 
 
 # -- steps ------------------------------------------------------------------------------------
@@ -451,7 +508,15 @@ def _view_command(args, log):
     viewer.serve(args.input, host=args.host, port=args.port)
 
 
-COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}
+def _render_raster_command(args, log):
+    from pvrelief.tiled.cli import render_raster
+
+    render_raster(args, log)
+    print(f"wrote {args.output}")
+
+
+COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command,
+            "render-raster": _render_raster_command}
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

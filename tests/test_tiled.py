@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 import pytest
@@ -94,7 +93,7 @@ def test_threaded_equals_single_piece(raster, backend):
 
 def test_local_cluster_equals_single_piece(raster):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         with distributed.Client(cluster) as client:
             result = client.compute(dict(tiled_arrays(raster, "numpy"))).result()
     assert_same(result, single_piece(raster, "numpy"), "numpy")
@@ -255,27 +254,103 @@ def test_zarr_round_trip_keeps_georeferencing(tmp_path):
     assert [(c, t, n, tuple(v)) for c, t, n, v in back.geotags] == GEOTAGS
 
 
-def test_render_raster_cli(tmp_path, raster):
-    pytest.importorskip("zarr")
-    from pvrelief.tiled.cli import add_render_raster_parser
+def run_cli(capsys, *argv):
+    from pvrelief import cli
 
+    code = cli.main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def dem_tif(tmp_path_factory, raster):
+    """The test raster as a north-up GeoTIFF with georeferencing, and its heights in the analysis' row order."""
+    pytest.importorskip("zarr")
     z, _ = raster
     north_up = z[::-1].astype(np.float32)
-    tiled.write_geotiff(north_up, tmp_path / "dem.tif", info=tiled.RasterInfo(geotags=GEOTAGS[1:], spacing=SPACING),
-                        tile=16)
-    parser = argparse.ArgumentParser(prog="pvrelief")
-    add_render_raster_parser(parser.add_subparsers())
-    args = parser.parse_args(["render-raster", str(tmp_path / "dem.tif"), "-o", str(tmp_path / "out.tif"),
-                              "--style", "features", "--chunk", "16", "--scales", *map(str, SCALES),
-                              "--directions", str(DIRECTIONS), "--backend", "numpy"])
-    assert args.func(args) == 0
+    path = tmp_path_factory.mktemp("dem") / "dem.tif"
+    tiled.write_geotiff(north_up, path, info=tiled.RasterInfo(geotags=GEOTAGS[1:], spacing=SPACING), tile=16)
+    return path, north_up[::-1]
+
+
+FAST_RASTER = ["--chunk", "16", "--scales", *map(str, SCALES), "--directions", str(DIRECTIONS), "--backend", "numpy"]
+
+
+def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_path, dem_tif):
     import tifffile
 
-    with tifffile.TiffFile(tmp_path / "out.tif") as tif:
+    path, height = dem_tif
+    out = tmp_path / "out.tif"
+    code, stdout, err = run_cli(capsys, "render-raster", path, "-o", out, "--style", "features", *FAST_RASTER)
+    assert code == 0, err
+    assert stdout.strip() == f"wrote {out}"
+    assert f"{len(height)}/{len(height)} rows" in err  # progress, band by band
+    with tifffile.TiffFile(out) as tif:
         image = tif.pages[0].asarray()
+        assert tif.pages[0].is_tiled
         assert tif.pages[0].tags[33922].value == GEOTAGS[1][3]
         assert tif.pages[0].tags[33550].value[:2] == SPACING
     # the file's picture is north up: the API's picture of the flipped field, flipped back
-    relief = tiled.relief_arrays(da.from_array(north_up[::-1], chunks=16), spacing=SPACING, scales=SCALES,
+    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
                                  directions=DIRECTIONS, backend="numpy")
     np.testing.assert_array_equal(image, tiled.shade(relief, style="features").compute()[::-1])
+
+
+def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif):
+    pytest.importorskip("distributed")
+    zarr = pytest.importorskip("zarr")
+    path, height = dem_tif
+    out = tmp_path / "out.zarr"
+    code, _, err = run_cli(capsys, "render-raster", path, "-o", out, "--products", "--scheduler", "local",
+                           "--workers", 1, "--memory-limit", "1GB", "-q", *FAST_RASTER)
+    assert code == 0, err
+    assert err == ""  # -q
+    group = zarr.open_group(str(out), mode="r")
+    reference = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
+                                    directions=DIRECTIONS, backend="numpy")
+    # the products are stored north up, as the picture, and are those of the API
+    np.testing.assert_array_equal(group["relief_visibility"][:][::-1], reference["relief_visibility"].compute())
+    np.testing.assert_array_equal(group["image"][:][::-1], tiled.shade(reference, style="combined").compute())
+    assert group["image"].shape == height.shape + (3,)
+    tags = {code: value for code, _, _, value in tiled.open_raster(out)[1].geotags}
+    assert tags[33922] == GEOTAGS[1][3] and tags[33550][:2] == SPACING
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["{tmp}/missing.tif", "-o", "{tmp}/out.tif"], "no such file"),
+        (["{dem}", "-o", "{tmp}/out.png"], ".zarr"),
+        (["{dem}", "-o", "{tmp}/no/such/dir/out.tif"], "does not exist"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--chunk", "20"], "multiple of 16"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--products"], "--products"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--scales", "4"], "odd"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--style", "sketchy"], "invalid choice"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--light", "0", "120"], "light"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--scheduler", "nowhere"], "--scheduler"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--scheduler", "local", "--memory-limit", "lots"], "--memory-limit"),
+        (["{tmp}/garbage.tif", "-o", "{tmp}/out.tif"], "garbage.tif"),
+        (["{dem}"], "--output"),
+    ],
+)
+def test_render_raster_bad_input_gives_one_line_and_exit_2(capsys, tmp_path, dem_tif, argv, needle):
+    (tmp_path / "garbage.tif").write_bytes(b"II*\x00 not a tiff")
+    argv = [a.format(tmp=tmp_path, dem=dem_tif[0]) for a in argv]
+    code, out, err = run_cli(capsys, "render-raster", *argv)
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pvrelief: error: ") and "Traceback" not in err
+    assert needle in lines[0]
+    assert not (tmp_path / "out.tif").exists()
+
+
+def test_render_raster_help_has_examples(capsys):
+    from pvrelief import cli
+
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["render-raster", "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text and "--scheduler" in text

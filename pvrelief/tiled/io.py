@@ -10,8 +10,10 @@ attribute of Zarr outputs, so a product lies exactly over its input.
 
 from __future__ import annotations
 
+import logging
 import os
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,6 +69,8 @@ class _TiffWindows:
 
         self.path = os.fspath(path)
         with tifffile.TiffFile(self.path) as tif:
+            if len(tif.pages) == 0:
+                raise ValueError("it holds no image")
             page = tif.pages[0]
             self.shape, self.dtype = tuple(page.shape), page.dtype
         self.ndim = len(self.shape)
@@ -119,12 +123,20 @@ def open_raster(path, *, chunks=512):
         raise ValueError(f"path {str(path)!r}: no such file or store")
     suffix = path.suffix.lower()
     if suffix in (".tif", ".tiff"):
-        source = _TiffWindows(path)
+        from dask.base import tokenize
+
+        try:
+            with _quiet_tifffile():
+                source = _TiffWindows(path)
+                info = _tiff_info(path)
+        except Exception as error:  # tifffile raises various errors on a damaged file
+            raise ValueError(f"{str(path)!r} is not a readable TIFF: {error}") from None
         if len(source.shape) != 2:
             raise ValueError(f"raster {str(path)!r} must hold a 2D single-band image, got shape {source.shape}")
-        info = _tiff_info(path)
+        # the key names the file and its version, so that a rewritten file is read again
+        token = tokenize(str(path.resolve()), path.stat().st_mtime_ns, chunks)
         array = da.from_array(source, chunks=chunks, lock=False, asarray=True, meta=np.empty((0, 0), source.dtype),
-                              name=f"read-tiff-{path.name}-{path.stat().st_mtime_ns}")
+                              name=f"read-tiff-{token}")
         return array, info
     if suffix == ".zarr" or path.is_dir():
         import zarr
@@ -142,6 +154,18 @@ def open_raster(path, *, chunks=512):
             raise ValueError(f"Zarr array {str(path)!r} must be 2D, got shape {node.shape}")
         return da.from_zarr(node, chunks=chunks), RasterInfo.from_attrs(attrs)
     raise ValueError(f"path {str(path)!r}: expected a .tif, .tiff or .zarr raster")
+
+
+@contextmanager
+def _quiet_tifffile():
+    """Silence tifffile's log while a file is probed: its complaints end up in the one error raised."""
+    logger = logging.getLogger("tifffile")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 def _tiff_info(path) -> RasterInfo:
