@@ -120,6 +120,7 @@ def run_large(args):
     import dask
 
     import pvrelief.tiled
+    from pvrelief.tiled.analysis import _n_channels
 
     if args.input:
         height, info = pvrelief.tiled.open_raster(args.input, chunks=args.chunk)
@@ -128,7 +129,8 @@ def run_large(args):
         height, info, spacing = synthetic_terrain(args.size, args.chunk), None, (1.0, 1.0)
     rows, cols = height.shape
     print(f"raster {rows} x {cols} {height.dtype} ({height.nbytes / 1e9:.2f} GB; products "
-          f"{rows * cols * (21 + len(args.scales)) * 4 / 1e9:.1f} GB float32, picture {rows * cols * 3 / 1e9:.2f} GB), "
+          f"{rows * cols * _n_channels(len(args.scales)) * 4 / 1e9:.1f} GB float32, "
+          f"picture {rows * cols * 3 / 1e9:.2f} GB), "
           f"tiles {args.chunk}, scales {tuple(args.scales)}, {args.directions} directions, backend {args.backend}, "
           f"style {args.style}")
     print(f"{args.workers} workers x 1 thread, memory_limit {args.memory_limit} each")

@@ -93,7 +93,8 @@ def test_threaded_equals_single_piece(raster, backend):
 
 def test_local_cluster_equals_single_piece(raster):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=":0") as cluster:
         with distributed.Client(cluster) as client:
             result = client.compute(dict(tiled_arrays(raster, "numpy"))).result()
     assert_same(result, single_piece(raster, "numpy"), "numpy")
@@ -105,7 +106,8 @@ def test_tiles_grown_to_the_halo_still_agree(raster):
                               directions=DIRECTIONS, backend="numpy")
     assert min(out["relief_alpha"].chunks[1][:-1]) >= tiled.halo(scales=SCALES, directions=DIRECTIONS,
                                                                   spacing=SPACING)[1]
-    np.testing.assert_array_equal(out["relief_visibility"].compute(), single_piece(raster, "numpy")["relief_visibility"])
+    reference = single_piece(raster, "numpy")["relief_visibility"]
+    np.testing.assert_array_equal(out["relief_visibility"].compute(), reference)
 
 
 def test_missing_cells_as_nan_fall_back(raster):

@@ -1,6 +1,48 @@
-"""Relief analysis and shading of rasters larger than memory, on Dask.
+"""Relief analysis and shading of rasters larger than memory, tile by tile, on Dask.
 
-Needs the optional dependencies of ``pip install "pvrelief[dask]"`` (dask, distributed, zarr).
+Needs the optional dependencies of ``pip install "pvrelief[dask]"`` (dask, distributed, zarr, xarray).
+
+A height field held as a ``dask.array`` (or an ``xarray.DataArray`` backed by
+one) is analysed and combined tile by tile with ``dask.array.map_overlap``:
+each tile is extended by a halo of half the largest support plus one cell
+(:func:`halo`), analysed with the single-piece code and cut back to its core.
+The result equals ``pvrelief.combine(pvrelief.analyze(pvrelief.height_field(...)))``
+to float32 precision whatever the tiles, including tiles smaller than the
+support: there are no seams. Everything is lazy and runs on any dask
+scheduler: threads, or a ``dask.distributed`` cluster.
+
+Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
+(lit-sphere features, accessibility, radiance scaling, ...) on each cell,
+seen from above with one fixed light, into an RGB ``uint8`` raster.
+
+Rasters are read lazily from GeoTIFF or Zarr (:func:`open_raster`) and
+written band by band to a tiled GeoTIFF (:func:`write_geotiff`, with the
+input's georeferencing) or chunk by chunk to Zarr (:func:`write_zarr`): the
+raster is never held whole, so a worker's memory is bounded by a few tiles.
+
+Examples
+--------
+From Python, on a LocalCluster of two workers::
+
+    from dask.distributed import Client, LocalCluster
+    import pvrelief.tiled
+
+    client = Client(LocalCluster(n_workers=2, threads_per_worker=1, memory_limit="2GB"))
+    dem, info = pvrelief.tiled.open_raster("dem.tif", chunks=512)  # north up, lazy
+    relief = pvrelief.tiled.relief_arrays(dem[::-1], spacing=info.spacing, nodata=info.nodata,
+                                          scales=(9, 17, 25), directions=8)
+    picture = pvrelief.tiled.shade(relief, style="combined", light=(315, 45))
+    pvrelief.tiled.write_geotiff(picture[::-1], "dem-relief.tif", info=info)  # north up again
+
+From the command line (``pvrelief render-raster --help`` lists the options)::
+
+    pvrelief render-raster dem.tif -o dem-relief.tif --style features
+    pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB
+    pvrelief render-raster big.zarr -o big-relief.zarr --products --scheduler tcp://10.0.0.5:8786
+
+Memory: a worker holds a few extended tiles at once; with ``--chunk 512`` and
+the default products this is a few hundred MB per worker thread, whatever
+the raster's size (``benchmarks/bench_tiled.py`` measures it).
 """
 
 from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, halo, relief_arrays

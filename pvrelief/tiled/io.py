@@ -45,7 +45,8 @@ class RasterInfo:
     geotags: list = field(default_factory=list)
 
     def to_attrs(self) -> dict:
-        tags = [[int(c), int(t), int(n), v if isinstance(v, str) else np.asarray(v).tolist()] for c, t, n, v in self.geotags]
+        tags = [[int(c), int(t), int(n), v if isinstance(v, str) else np.asarray(v).tolist()]
+                for c, t, n, v in self.geotags]
         return {"spacing": list(self.spacing), "nodata": self.nodata, "geotags": tags}
 
     @classmethod

@@ -30,7 +30,7 @@ _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def light_direction(azimuth=315.0, altitude=45.0) -> np.ndarray:
-    """Unit vector towards a light at ``azimuth`` degrees clockwise from north (+y) and ``altitude`` above the horizon."""
+    """Unit vector towards a light ``azimuth`` degrees clockwise from north (+y), ``altitude`` above the horizon."""
     az, alt = np.radians(float(azimuth)), np.radians(float(altitude))
     return np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
 
