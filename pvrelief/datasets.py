@@ -292,12 +292,6 @@ def load_jacksboro() -> pv.ImageData:
     """
     from matplotlib import cbook
 
-    with np.load(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)) as data:
-        elevation = np.asarray(data["elevation"])
-        dlon, dlat = float(data["dx"]), float(data["dy"])  # degrees
-        lat = np.radians(0.5 * (float(data["ymin"]) + float(data["ymax"])))
-    # Lengths of a degree on the WGS84 ellipsoid at latitude `lat`.
-    metres_lat = 111132.954 - 559.822 * np.cos(2 * lat) + 1.175 * np.cos(4 * lat)
-    metres_lon = 111412.84 * np.cos(lat) - 93.5 * np.cos(3 * lat) + 0.118 * np.cos(5 * lat)
-    # Row 0 of the file is the northern edge; height_field puts row 0 at the smallest y.
-    return height_field(elevation[::-1], spacing=(dlon * metres_lon, dlat * metres_lat))
+    from pvrelief.io import read  # degrees to metres, rows north up
+
+    return read(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))

@@ -34,7 +34,9 @@ def read(
         The file. The format follows its suffix (case-insensitive):
 
         - rasters: ``.npy``; ``.npz`` (the array named ``elevation`` if present,
-          else the first); ``.tif`` / ``.tiff`` (first page, through tifffile;
+          else the first; cell size from ``dx``/``dy``, converted from degrees to
+          metres when ``xmin``/``xmax``/``ymin``/``ymax`` are longitudes and
+          latitudes, as in matplotlib's sample DEM); ``.tif`` / ``.tiff`` (first page, through tifffile;
           GeoTIFF cell size from ``ModelPixelScaleTag`` and missing value from
           ``GDAL_NODATA`` when present); ``.png`` (8- or 16-bit grey, through
           scikit-image);
@@ -43,7 +45,7 @@ def read(
           2D grid (a saved height field) is returned as it is.
     spacing : float or tuple of float, optional
         Raster only: the cell size ``(dx, dy)``, overriding the file's
-        (GeoTIFF ``ModelPixelScaleTag``; 1 for other rasters).
+        (GeoTIFF ``ModelPixelScaleTag``, ``.npz`` ``dx``/``dy``; 1 for other rasters).
     nodata : float, optional
         Raster only: the missing value, overriding the file's (GeoTIFF
         ``GDAL_NODATA``). Non-finite cells are always missing.
@@ -109,6 +111,32 @@ def read(
     return _read_mesh(path, suffix)
 
 
+def degree_lengths(latitude_degrees: float) -> tuple[float, float]:
+    """Metres on the ground of one degree of longitude and of latitude (WGS84) at a latitude."""
+    lat = np.radians(latitude_degrees)
+    metres_lon = 111412.84 * np.cos(lat) - 93.5 * np.cos(3 * lat) + 0.118 * np.cos(5 * lat)
+    metres_lat = 111132.954 - 559.822 * np.cos(2 * lat) + 1.175 * np.cos(4 * lat)
+    return float(metres_lon), float(metres_lat)
+
+
+def _npz_spacing(archive):
+    """Cell size of an archive in matplotlib's DEM layout (``dx``, ``dy``, bounds), else 1.
+
+    Bounds that are longitudes and latitudes make ``dx``/``dy`` degrees: they are
+    turned into metres at the mean latitude, so that heights in metres keep their
+    true proportion to the ground.
+    """
+    if not {"dx", "dy"} <= set(archive.files):
+        return 1.0
+    dx, dy = abs(float(archive["dx"])), abs(float(archive["dy"]))
+    bounds = {key: float(archive[key]) for key in ("xmin", "xmax", "ymin", "ymax") if key in archive.files}
+    if len(bounds) == 4 and max(abs(bounds["xmin"]), abs(bounds["xmax"])) <= 180 \
+            and max(abs(bounds["ymin"]), abs(bounds["ymax"])) <= 90 and max(dx, dy) < 0.1:
+        metres_lon, metres_lat = degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
+        dx, dy = dx * metres_lon, dy * metres_lat
+    return (dx, dy)
+
+
 def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageData:
     file_spacing, file_nodata = 1.0, None
     try:
@@ -120,6 +148,7 @@ def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageD
                     raise ValueError("the archive holds no array")
                 name = "elevation" if "elevation" in archive.files else archive.files[0]
                 elevation = archive[name]
+                file_spacing = _npz_spacing(archive)
         elif suffix in (".tif", ".tiff"):
             elevation, file_spacing, file_nodata = _read_tiff(path)
         else:

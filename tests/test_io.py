@@ -78,6 +78,18 @@ def test_npz_prefers_elevation_else_first(tmp_path):
     _check_flipped(pvrelief.read(path), _raster())
 
 
+def test_npz_cell_size_in_metres_or_degrees(tmp_path):
+    z = np.arange(12.0).reshape(3, 4)
+    np.savez(tmp_path / "metres.npz", elevation=z, dx=2.0, dy=3.0)
+    assert pvrelief.read(tmp_path / "metres.npz").spacing[:2] == (2.0, 3.0)
+    # matplotlib's layout: 3 arc-second cells at latitude 60, where a degree of longitude is half of one at the equator
+    np.savez(tmp_path / "degrees.npz", elevation=z, dx=1 / 1200, dy=1 / 1200, xmin=10.0, xmax=10.003, ymin=60.0,
+             ymax=60.002)
+    dx, dy, _ = pvrelief.read(tmp_path / "degrees.npz").spacing
+    np.testing.assert_allclose([dx, dy], [111412.84 * 0.5 / 1200, 111412.0 / 1200], rtol=2e-3)
+    assert pvrelief.read(tmp_path / "degrees.npz", spacing=5.0).spacing[:2] == (5.0, 5.0)
+
+
 def test_npy_nan_cells_are_missing(tmp_path):
     data = _raster()
     data[1, 2] = np.nan
