@@ -104,12 +104,42 @@ def _add_analysis_options(parser):
     )
 
 
+def _non_negative_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def _add_combine_options(parser):
+    group = parser.add_argument_group("combination (pvrelief.combine)")
+    group.add_argument(
+        "--scale-weights", type=_non_negative_float, nargs="+", default=None, metavar="W",
+        help="weight of each scale, one per --scales value (default: 1 each)",
+    )
+    group.add_argument(
+        "--feature-filter", type=_non_negative_float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+        help="keep the prominent features only: thresholds of the anisotropic filter (default: off)",
+    )
+    group.add_argument("--gamma", type=_non_negative_float, default=1.0,
+                       help="sharpness of the radiance-scaling curvature (default: %(default)s)")
+    group.add_argument("--beta", type=_non_negative_float, default=1.0,
+                       help="normal enhancement: > 1 exaggerates the relief, < 1 attenuates it (default: %(default)s)")
+
+
 def _add_picture_options(parser, *, style):
     group = parser.add_argument_group("picture")
     group.add_argument(
         "--style", choices=STYLES, default=style,
         help="illustrative shading style (default: %(default)s)",
     )
+    group.add_argument("--lambda", dest="lambda_", type=_non_negative_float, default=None, metavar="LAMBDA",
+                       help="accessibility exponent: darker cavities when larger (default: the shader's, 8)")
+    group.add_argument("--enhancement", type=_non_negative_float, default=None,
+                       help="radiance-scaling strength (default: the shader's, 0.5)")
     group.add_argument(
         "--size", type=_positive_int, nargs=2, default=None, metavar=("W", "H"),
         help=f"picture size in pixels (default: {DEFAULT_LONG_SIDE} on the longer side, the object's aspect)",
@@ -155,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--resolution", type=_resolution, default=256, metavar="NX",
                       help="tablet vertices along its width, at least 32 (default: %(default)s)")
     demo.add_argument("--backend", choices=BACKENDS, default="auto", help="analysis backend (default: %(default)s)")
+    _add_combine_options(demo)
     _add_picture_options(demo, style="combined")
 
     render = commands.add_parser(
@@ -173,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("-o", "--output", default=None, metavar="OUT.png",
                         help="picture to write (default: INPUT's name + '-relief.png' in the current directory)")
     _add_analysis_options(render)
+    _add_combine_options(render)
     _add_picture_options(render, style="combined")
 
     analyze = commands.add_parser(
@@ -187,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti",
                          help="file to write: .vtp for a mesh, .vti for a raster")
     _add_analysis_options(analyze)
+    _add_combine_options(analyze)
 
     view = commands.add_parser(
         "view", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -243,11 +276,25 @@ def _is_grid(dataset) -> bool:
     return isinstance(dataset, pv.ImageData)
 
 
+def _check_scale_weights(args, n_scales):
+    if args.scale_weights is not None and len(args.scale_weights) != n_scales:
+        raise UsageError(f"--scale-weights: one weight per scale ({n_scales}), got {len(args.scale_weights)}")
+
+
+def _read_for_relief(path, args, log):
+    """Read INPUT; options that do not fit the analysis to come fail before the reading."""
+    if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
+        _check_scale_weights(args, len(args.scales))
+    return _read(path, log)
+
+
 def _relief(dataset, args, log):
     """Decompose (a mesh without heights), analyse and combine, reusing saved arrays."""
     import pvrelief
 
     data = dataset.point_data
+    saved = "relief_fits" in data and "relief_scales" in dataset.field_data
+    _check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else len(args.scales))
     if "relief_height" not in data:
         scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
         start = log.step(f"decompose: base and relief, relief scale {scale}")
@@ -262,14 +309,18 @@ def _relief(dataset, args, log):
         )
         log.done(start, "analyze: done")
     start = log.step()
-    dataset = pvrelief.combine(dataset, backend=args.backend)
+    dataset = pvrelief.combine(
+        dataset, scale_weights=args.scale_weights, feature_filter=args.feature_filter, gamma=args.gamma,
+        beta=args.beta, backend=args.backend,
+    )
     log.done(start, "combine: done")
     return dataset
 
 
 def _render(dataset, output, args, log):
     start = log.step()
-    size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view)
+    params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
+    size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view, **params)
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
@@ -358,8 +409,11 @@ def _frame(points, side, up, size):
     return camera, tuple(int(s) for s in size)
 
 
-def render_picture(dataset, path, *, style="combined", size=None, view="auto"):
-    """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size."""
+def render_picture(dataset, path, *, style="combined", size=None, view="auto", **params):
+    """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
+
+    ``params`` are shading parameters of :func:`pvrelief.add_relief`.
+    """
     import numpy as np
     import pyvista as pv
 
@@ -372,7 +426,7 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto"):
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         plotter.background_color = "white"
-        add_relief(plotter, dataset, style=style, reset_camera=False)
+        add_relief(plotter, dataset, style=style, reset_camera=False, **params)
         plotter.enable_parallel_projection()
         plotter.camera.position = camera["position"]
         plotter.camera.focal_point = camera["focal_point"]
@@ -407,7 +461,7 @@ def _demo(args, log):
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
     _check_picture_path(output)
-    dataset = _relief(_read(args.input, log), args, log)
+    dataset = _relief(_read_for_relief(args.input, args, log), args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
 
@@ -427,7 +481,7 @@ def _analyze_command(args, log):
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
     if raster and suffix != ".vti":
         raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti")
-    dataset = _read(args.input, log)
+    dataset = _read_for_relief(args.input, args, log)
     expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
     if suffix != expected:
         kind = "a height field" if expected == ".vti" else "a mesh"

@@ -136,6 +136,25 @@ def test_analyze_mesh_to_vtp(capsys, tmp_path):
     np.testing.assert_array_equal(mesh["relief_height"], tablet["relief_height"])
 
 
+def test_combine_and_shading_options_take_effect(capsys, tmp_path, groove_npy):
+    saved = tmp_path / "flat-normals.vti"
+    code, _, err = run(capsys, "analyze", groove_npy, "-o", saved, "--beta", 0, "--scale-weights", 1, 0.5, *FAST)
+    assert code == 0, err
+    grid = pv.read(saved)
+    np.testing.assert_allclose(grid["relief_normal"], np.tile([0.0, 0.0, 1.0], (grid.n_points, 1)), atol=1e-6)
+    np.testing.assert_allclose(grid["relief_alpha"][grid["relief_alpha"] > 0], 0.75, rtol=1e-6)
+
+    pictures = {}
+    for name, options in {"plain": ["--style", "plain"], "lambda0": ["--style", "accessibility", "--lambda", 0],
+                          "lambda8": ["--style", "accessibility", "--lambda", 8]}.items():
+        path = tmp_path / f"{name}.png"
+        code, _, err = run(capsys, "render", groove_npy, "-o", path, "--size", 80, 80, *options, *FAST)
+        assert code == 0, err
+        pictures[name] = read_png(path)
+    assert np.abs(pictures["lambda0"] - pictures["plain"]).max() <= 2  # visibility ** 0 = 1
+    assert pictures["lambda8"][20:60, 38:42].mean() < pictures["lambda0"][20:60, 38:42].mean() - 5
+
+
 def _one_line_error(code, out, err):
     assert code == 2
     assert out == ""
@@ -157,6 +176,9 @@ def _one_line_error(code, out, err):
         (["render", "{raster}", "--size", "0", "10"], "positive integer"),
         (["render", "{raster}", "--style", "sketchy"], "invalid choice"),
         (["render", "{raster}", "--relief-scale", "-1"], "positive number"),
+        (["render", "{raster}", "--beta", "-1"], "number >= 0"),
+        (["render", "{raster}", "--scale-weights", "1"], "--scale-weights"),
+        (["render", "{raster}", "--feature-filter", "0.5"], "--feature-filter"),
         (["render"], "INPUT"),
         (["analyze", "{raster}", "-o", "{tmp}/out.vtp"], ".vti"),
         (["analyze", "{raster}", "-o", "{tmp}/out.stl"], ".vtp"),
