@@ -70,13 +70,15 @@ INLINE int solve_normal4(const float m[7], const float r[4], float c[4])
 
 /* Fit from k-unit moments m[7], r[4] (heights relative to h0), eta sum and the
  * furthest samples a (t < 0 side) and b (t > 0 side); writes u0..u3, eta.
- * Invalid fits (fewer than 4 samples, one side empty, singular) are five NaN. */
+ * Invalid fits (fewer than 4 samples, one side reaching less than half as far as
+ * the other, singular) are five NaN: a lopsided slice would be extrapolated over
+ * its missing side (false horizons and features along borders and holes). */
 INLINE void write_fit(const float mk[7], const float rk[4], float eta_sum, int a, int b,
                       float h0, float dt, __global float *out)
 {
     int n = (int)(mk[0] + 0.5f);
     float c[4];
-    if (a >= 1 && b >= 1 && n >= 4) {
+    if (a >= 1 && b >= 1 && 2 * min1(a, b) >= max1(a, b) && n >= 4) {
         float kn = (float)max1(a, b), inv = 1.0f / kn;
         float m[7], r[4], scale = 1.0f;
         for (int p = 0; p < 7; ++p) {

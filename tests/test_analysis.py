@@ -46,9 +46,11 @@ def test_cubic_height_field_fitted_exactly_along_grid_axes(backend):
         for j in range(len(SCALES)):
             expected = normalised(np.c_[exact, np.zeros(len(x))][:, None, None], SCALES, dx)[:, 0, j, :4]
             valid = ~np.isnan(fits[:, i, j, 0])
-            # only the first and last pixel of a slice lack samples on one side; the border
-            # pixels with truncated slices are fitted exactly too
-            np.testing.assert_array_equal(valid, (across > 0) & (across < 40))
+            # a slice truncated by the border is fitted (exactly) while its nearer side reaches
+            # at least half as far as the other; a lopsided one would be extrapolated
+            half = (SCALES[j] - 1) // 2
+            near, far = np.minimum(across, 40 - across), np.minimum(np.maximum(across, 40 - across), half)
+            np.testing.assert_array_equal(valid, (near >= 1) & (2 * np.minimum(near, half) >= far))
             np.testing.assert_allclose(fits[valid, i, j, :4], expected[valid], atol=2e-5)
 
 

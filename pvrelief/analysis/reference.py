@@ -24,7 +24,7 @@ def solve_fits(mk, rk, eta_sum, a, b, h0, dt):
     """
     w = len(mk)
     out = np.full((w, 5), np.nan)
-    ok = (a >= 1) & (b >= 1) & (mk[:, 0] >= 3.5)
+    ok = (a >= 1) & (b >= 1) & (2 * np.minimum(a, b) >= np.maximum(a, b)) & (mk[:, 0] >= 3.5)
     kn = np.maximum(np.maximum(a, b), 1).astype(np.float64)
     powers = kn[:, None] ** -np.arange(7)
     m = mk * powers
