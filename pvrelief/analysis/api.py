@@ -45,7 +45,9 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     pyvista.PolyData or pyvista.ImageData
         A copy of ``dataset`` with the point arrays ``relief_fits``
         ``(n, directions * len(scales) * 5)`` float32, laid out
-        ``[direction][scale][u0, u1, u2, u3, eta]`` (invalid fits are five NaN),
+        ``[direction][scale][u0, u1, u2, u3, eta]`` (invalid fits are five NaN:
+        fewer than 4 samples, a singular system, or a slice cut by a border or
+        hole so that its nearer side reaches less than half as far as the other),
         ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` and the
         field data ``relief_scales``, ``relief_directions``, ``relief_spacing``.
 
