@@ -25,10 +25,7 @@ parser.add_argument("--spacing", type=float, default=None, help="cell size, in t
 args = parser.parse_args()
 
 if args.raster:
-    dem = pvrelief.read(args.raster)
-    if args.spacing:
-        heights = dem["relief_height"].reshape(dem.dimensions[1], dem.dimensions[0])
-        dem = pvrelief.height_field(heights, spacing=args.spacing)
+    dem = pvrelief.read(args.raster, spacing=args.spacing)
 else:
     dem = pvrelief.datasets.load_jacksboro()
 if SMALL:  # a 96 x 96 corner
