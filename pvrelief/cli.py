@@ -267,16 +267,17 @@ def _add_render_raster(commands, common):
                           help="analysis backend on each worker (default: %(default)s)")
     analysis.add_argument("--vertical-exaggeration", type=_positive_float, default=1.0, metavar="F",
                           help="factor on every height (default: %(default)s)")
+    _add_combine_options(raster)
     picture = raster.add_argument_group("picture")
     picture.add_argument("--style", choices=STYLES, default="combined",
                          help="illustrative shading style (default: %(default)s)")
     picture.add_argument("--light", type=float, nargs=2, default=[315.0, 45.0], metavar=("AZIMUTH", "ALTITUDE"),
                          help="light of the Lambertian styles, degrees, azimuth clockwise from north "
                          "(default: 315 45)")
-    picture.add_argument("--lambda", dest="lambda_", type=float, default=1.0, metavar="L",
-                         help="accessibility exponent (default: %(default)s)")
-    picture.add_argument("--enhancement", type=float, default=1.0, metavar="E",
-                         help="radiance-scaling strength (default: %(default)s)")
+    picture.add_argument("--lambda", dest="lambda_", type=_non_negative_float, default=None, metavar="LAMBDA",
+                         help="accessibility exponent: darker cavities when larger (default: the shader's, 8)")
+    picture.add_argument("--enhancement", type=_non_negative_float, default=None,
+                         help="radiance-scaling strength (default: the shader's, 0.5)")
     picture.add_argument("--products", action="store_true",
                          help="with a .zarr output, also store every relief_* array (north up, float32)")
     tiles = raster.add_argument_group("tiles and scheduler")

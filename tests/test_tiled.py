@@ -327,6 +327,8 @@ def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif)
         (["{dem}", "-o", "{tmp}/out.tif", "--chunk", "20"], "multiple of 16"),
         (["{dem}", "-o", "{tmp}/out.tif", "--products"], "--products"),
         (["{dem}", "-o", "{tmp}/out.tif", "--scales", "4"], "odd"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--scale-weights", "1"], "--scale-weights"),
+        (["{dem}", "-o", "{tmp}/out.tif", "--lambda", "-1"], "--lambda"),
         (["{dem}", "-o", "{tmp}/out.tif", "--style", "sketchy"], "invalid choice"),
         (["{dem}", "-o", "{tmp}/out.tif", "--light", "0", "120"], "light"),
         (["{dem}", "-o", "{tmp}/out.tif", "--scheduler", "nowhere"], "--scheduler"),

@@ -24,7 +24,7 @@ def render_raster(args, log):
     chunk to Zarr (:func:`pvrelief.tiled.write_zarr`), on the scheduler
     ``args.scheduler``.
     """
-    from pvrelief.cli import UsageError
+    from pvrelief.cli import UsageError, _check_scale_weights
 
     try:
         import dask
@@ -46,6 +46,7 @@ def render_raster(args, log):
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
     _check_scheduler(args)
+    _check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
     start = log.step()
@@ -59,9 +60,10 @@ def render_raster(args, log):
         height = da.where(missing, float("nan"), height * args.vertical_exaggeration)
         nodata = None
     relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
-                           directions=args.directions, backend=args.backend)
-    image = shade(relief, style=args.style, lambda_=args.lambda_, enhancement=args.enhancement,
-                  light=tuple(args.light))[::-1]
+                           directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
+                           feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
+    params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
+    image = shade(relief, style=args.style, light=tuple(args.light), **params)[::-1]
     # reported once every option is known to be good: a bad one gives just the error line
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                     f"tiles of {args.chunk}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import _validate
+from pvrelief.shading._actor import DEFAULT_PARAMS
 
 # style -> (reflectance, accessibility on, radiance scaling on, shading normals), as pvrelief.shading.STYLES
 STYLES = {
@@ -59,9 +60,9 @@ def shade_cells(
     *,
     style="features",
     support_length,
-    lambda_=1.0,
-    enhancement=1.0,
-    base_color=(0.86, 0.86, 0.84),
+    lambda_=DEFAULT_PARAMS["lambda_"],
+    enhancement=DEFAULT_PARAMS["enhancement"],
+    base_color=DEFAULT_PARAMS["base_color"],
     litspheres=None,
     light=(315.0, 45.0),
 ) -> np.ndarray:
@@ -79,7 +80,8 @@ def shade_cells(
     support_length : float
         ``L`` of radiance scaling, ``sigma = tanh(-enhancement C L)``.
     lambda_, enhancement, base_color, litspheres
-        As in :func:`pvrelief.add_relief`.
+        As in :func:`pvrelief.add_relief`, with its defaults (``lambda_`` 8,
+        ``enhancement`` 0.5).
     light : tuple of float, default: (315.0, 45.0)
         Azimuth (degrees clockwise from north) and altitude of the one
         directional light of the Lambertian styles.
@@ -130,7 +132,7 @@ def shade_cells(
         for k in range(3):
             color += weights[..., k : k + 1] * texels[k]
         base = 1.0 - weights.sum(-1, keepdims=True)
-        color += np.maximum(base, 0.0) * texels[3]
+        color += base * texels[3]
     else:
         unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
         diffuse = np.maximum(unit @ light_direction(azimuth, altitude), 0.0)
