@@ -23,6 +23,16 @@ workers share the machine's cores with whatever else runs.
 Each worker's OpenCL device (pocl on the CPU) is limited to one thread
 (``POCL_MAX_PTHREAD_COUNT=1``) so that a worker uses one core, as its one
 dask thread does with the NumPy backend.
+
+Measured on a 2-core machine with pocl (OpenCL on the CPU), scales 9 17, 4 directions, tiles of 512:
+
+- ``large --size 20000 --scales 9 17 --directions 4`` (1.6 GB float32 input, 28.8 GB of products, two
+  workers of 1 GB): 956 s, 418,000 cells/s, load average about 2.7 (the two workers); peak RSS 598 and
+  656 MiB per worker, 646 MiB for the client; no worker restarted. The default scales (35 55 75, 8
+  directions) ran at 127,000 cells/s on a 1000 x 1000 DEM (``--input``, machine shared with another
+  job) and peaked at about 820 MiB per worker with tiles of 512, 680 MiB with ``--chunk 384``.
+- ``ratio --size 3072 --repeat 2``: best 37.7 s with one worker, 20.7 s with two: 1.82x (load average
+  0.2 before the one-worker runs, from the runs themselves only).
 """
 
 from __future__ import annotations
