@@ -1,0 +1,150 @@
+"""End to end in a real headless Chromium: the page loads the built-in sample, a slider and the style change the picture.
+
+Needs Debian's ``chromium`` (``/usr/bin/chromium``, or ``PVRELIEF_CHROMIUM``)
+and Playwright for Python; skipped when either is missing. The server runs in a
+subprocess on 127.0.0.1 (a free port) with a small tablet and small scales, so
+that the whole test takes well under a minute; every wait has a timeout and the
+server is killed on teardown.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pvrelief
+
+CHROMIUM = os.environ.get("PVRELIEF_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+SERVER = """
+import pvrelief, pvrelief.viewer
+tablet = pvrelief.datasets.load_tablet(resolution=(96, 48))
+pvrelief.viewer.serve(tablet, scales=(9, 15), directions=4)
+"""
+
+pytestmark = [
+    pytest.mark.skipif(not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)), reason=f"no {CHROMIUM}"),
+]
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+pytest.importorskip("trame")
+Image = pytest.importorskip("PIL.Image")
+
+# The remote view shows each picture the server pushes as an <img> (a new blob
+# URL each time) under its canvas: count the pictures that have loaded.
+COUNT_PAINTS = """
+window.__paints = 0;
+document.addEventListener("load", (event) => {
+  if (event.target.tagName === "IMG" && event.target.closest("#relief-view")) window.__paints += 1;
+}, true);
+"""
+
+
+def _read_url(process, timeout):
+    """The URL the server prints, read in a thread so that a silent server cannot hang the test."""
+    found = []
+
+    def read():
+        for line in process.stdout:
+            if "pvrelief viewer:" in line:
+                found.append(line.split()[-1])
+                return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout)
+    if not found:
+        pytest.fail(f"the viewer printed no URL within {timeout} s (exit code {process.poll()})")
+    return found[0]
+
+
+@pytest.fixture(scope="module")
+def server_url():
+    root = str(Path(pvrelief.__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    process = subprocess.Popen([sys.executable, "-c", SERVER], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               text=True, env=env)
+    try:
+        url = _read_url(process, timeout=60)
+        # Keep reading, so that a full pipe never blocks the server.
+        threading.Thread(target=process.stdout.read, daemon=True).start()
+        yield url
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def page(server_url):
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=30_000)
+        try:
+            page = browser.new_page(viewport={"width": 1200, "height": 800})
+            page.set_default_timeout(20_000)
+            page.add_init_script(COUNT_PAINTS)
+            page.console_errors = []
+            page.on("console", lambda m: page.console_errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: page.console_errors.append(str(e)))
+            page.goto(server_url)
+            yield page
+        finally:
+            browser.close()
+
+
+def view_picture(page) -> np.ndarray:
+    shot = page.locator("#relief-view").screenshot()
+    return np.asarray(Image.open(io.BytesIO(shot)).convert("RGB"), np.int16)
+
+
+def paints(page) -> int:
+    return page.evaluate("() => window.__paints")
+
+
+def wait_for_new_picture(page, before, timeout=20_000):
+    """Wait until the view has loaded a picture after the ``before``-th, then let it settle."""
+    page.wait_for_function("(n) => window.__paints > n", arg=before, timeout=timeout)
+    time.sleep(0.3)  # a change may push twice (state echo); take the last picture
+    return paints(page)
+
+
+def test_slider_and_style_change_the_rendered_picture(page):
+    # the analysis runs in the background; the page says when it is ready
+    page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=45_000)
+    page.wait_for_function("() => window.__paints > 0", timeout=10_000)
+    time.sleep(0.5)
+    count = paints(page)
+    before = view_picture(page)
+    assert before.std() > 5, "the view shows no surface"
+
+    # a combine parameter: the first scale's weight, moved to 0 with the keyboard
+    page.locator("#slider-weight_0 ~ .v-slider-thumb").focus()
+    page.keyboard.press("Home")
+    count = wait_for_new_picture(page, count)
+    assert page.evaluate("() => window.trame.state.get('weight_0')") == 0
+    after_slider = view_picture(page)
+    assert np.abs(after_slider - before).mean() > 1.0
+
+    # a shader parameter: the style, chosen from the menu
+    page.locator(".v-select", has=page.locator("#style-select")).click()  # the field, not its input
+    page.get_by_role("option", name="Radiance scaling").click()
+    wait_for_new_picture(page, count)
+    assert page.evaluate("() => window.trame.state.get('style')") == "radiance_scaling"
+    after_style = view_picture(page)
+    assert np.abs(after_style - after_slider).mean() > 1.0
+
+    assert page.console_errors == []
