@@ -1,4 +1,4 @@
-"""End to end in a real headless Chromium: the page loads the built-in sample, a slider and the style change the picture.
+"""End to end in headless Chromium: the page loads the built-in sample; a slider and the style change the picture.
 
 Needs Debian's ``chromium`` (``/usr/bin/chromium``, or ``PVRELIEF_CHROMIUM``)
 and Playwright for Python; skipped when either is missing. The server runs in a
@@ -116,18 +116,24 @@ def paints(page) -> int:
 
 
 def wait_for_new_picture(page, before, timeout=20_000):
-    """Wait until the view has loaded a picture after the ``before``-th, then let it settle."""
+    """Wait until the view has loaded a picture after the ``before``-th and no other follows for a second.
+
+    A change sends a quick picture, then the full one once the parameters rest.
+    """
     page.wait_for_function("(n) => window.__paints > n", arg=before, timeout=timeout)
-    time.sleep(0.3)  # a change may push twice (state echo); take the last picture
-    return paints(page)
+    count, deadline = paints(page), time.monotonic() + timeout / 1000
+    while time.monotonic() < deadline:
+        time.sleep(1.0)
+        count, last = paints(page), count
+        if count == last:
+            break
+    return count
 
 
 def test_slider_and_style_change_the_rendered_picture(page):
     # the analysis runs in the background; the page says when it is ready
     page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=45_000)
-    page.wait_for_function("() => window.__paints > 0", timeout=10_000)
-    time.sleep(0.5)
-    count = paints(page)
+    count = wait_for_new_picture(page, 0)
     before = view_picture(page)
     assert before.std() > 5, "the view shows no surface"
 

@@ -14,11 +14,13 @@ import asyncio
 import contextlib
 import socket
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pyvista as pv
 
+from pvrelief._validate import check_positive_float
 from pvrelief.shading import STYLES
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
@@ -31,6 +33,13 @@ STYLE_TITLES = {
     "plain": "Plain (no relief shading)",
 }
 _SERVER_COUNT = 0
+# JPEG quality of the full picture and of the quick pictures sent while a slider moves.
+STILL_QUALITY = 92
+PREVIEW_QUALITY = 80
+# Rest after the last change before the full picture is sent.
+REFINE_SECONDS = 0.3
+# How long a reply waits for the JPEG encoder before leaving it to trame-vtk's re-check.
+ENCODER_WAIT_SECONDS = 2.0
 
 
 def _free_port(host: str) -> int:
@@ -63,10 +72,14 @@ class ReliefViewer:
         Size of the server's render window; the page scales the picture.
     server : trame server, optional
         Use this server instead of a new one.
+    preview_ratio : float, default: 0.5
+        Size of the quick pictures sent while parameters change, relative to
+        the view (the full picture follows when they rest); 1 sends full
+        pictures only.
     """
 
     def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, backend="auto",
-                 window_size=(1000, 700), server=None):
+                 window_size=(1000, 700), server=None, preview_ratio=0.5):
         from trame.app import get_server
 
         global _SERVER_COUNT
@@ -74,11 +87,18 @@ class ReliefViewer:
         self.server = server or get_server(f"pvrelief_viewer_{_SERVER_COUNT}", client_type="vue3")
         self.state, self.ctrl = self.server.state, self.server.controller
         self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions, backend=backend)
+        self.preview_ratio = check_positive_float(preview_ratio, "preview_ratio")
+        if self.preview_ratio > 1:
+            raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
+        self._refine = None
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pvrelief-analysis")
         self._analysis_task = None
 
         self.plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
         self.plotter.background_color = "white"
+        # Multisampling quadruples the cost of a frame in a software renderer
+        # (llvmpipe, the usual case on a headless server) for smoother edges only.
+        self.plotter.render_window.SetMultiSamples(0)
         self._interactor = _remote_interactor(self.plotter.render_window)
         self.session.attach(self.plotter)
 
@@ -89,6 +109,7 @@ class ReliefViewer:
         self.state.change("style", "lambda_", "enhancement", "litspheres")(self._on_shader)
         self.state.change("array")(self._on_array)
         self.ctrl.on_server_ready.add(self._start_analysis)
+        self.ctrl.on_server_ready.add(self._tune_image_delivery)
         self.ctrl.on_server_bind.add(_answer_launcher_probe)
         self.ctrl.trigger("export_png")(self._export_png)
         self.ctrl.trigger("export_vtp")(self._export_vtp)
@@ -142,6 +163,20 @@ class ReliefViewer:
             return
         self.session.set_array(array)
         self.ctrl.view_update()
+
+    def _tune_image_delivery(self, **_):
+        """Send each picture as soon as it is encoded, never the picture of the frame before.
+
+        The remote view's JPEG encoder runs in a thread. A picture not encoded
+        by the end of its render is left to a re-check that trame-vtk schedules
+        0.5 s later, which would add half a second to every change: wait for
+        the encoder here instead (a few milliseconds; no new render).
+        """
+        from trame_vtk.modules.vtk.protocols import vtkWebPublishImageDelivery
+
+        for protocol in self.server.protocol.getLinkProtocols():
+            if isinstance(protocol, vtkWebPublishImageDelivery):
+                protocol.still_render = _encoded_before_reply(protocol.still_render)
 
     # ------------------------------------------------------------------ background analysis
 
@@ -229,10 +264,11 @@ class ReliefViewer:
                 with v.VContainer(fluid=True, classes="pa-0 fill-height"):
                     view = vtk_widgets.VtkRemoteView(
                         self.plotter.render_window, ref="view", id="relief-view",
-                        interactive_ratio=1, interactive_quality=80, still_quality=92,
+                        interactive_ratio=1, interactive_quality=80, still_quality=STILL_QUALITY,
                         style="width: 100%; height: 100%;",
                     )
-                    self.ctrl.view_update = view.update
+                    self._view = view
+                    self.ctrl.view_update = self._update_view
                     self.ctrl.view_reset_camera = view.reset_camera
 
     def _shading_controls(self, v, html):
@@ -283,6 +319,31 @@ class ReliefViewer:
         v.VSlider(v_model=(key,), min=low, max=high, step=step, density="compact", hide_details=True,
                   disabled=("!ready",), id=f"slider-{key}", color="primary", classes="mb-1")
 
+    def _update_view(self):
+        """Send a quick picture of a change now and the full picture once the parameters rest.
+
+        A frame costs about its pixel count in a software renderer: while a
+        slider moves, the view gets pictures of ``preview_ratio`` times the
+        size (the page scales them up), and the full-size picture follows
+        :data:`REFINE_SECONDS` after the last change.
+        """
+        if self.preview_ratio >= 1 or self.server.protocol is None:
+            self._view.update()
+            return
+        self._set_image_quality(PREVIEW_QUALITY, self.preview_ratio)
+        self._view.update()
+        if self._refine is not None:
+            self._refine.cancel()
+        self._refine = asyncio.get_running_loop().call_later(REFINE_SECONDS, self._refine_view)
+
+    def _refine_view(self):
+        self._refine = None
+        self._set_image_quality(STILL_QUALITY, 1)
+        self._view.update()
+
+    def _set_image_quality(self, quality, ratio):
+        self.server.protocol_call("viewport.image.push.quality", self.state["viewId"], quality, ratio)
+
     def _reset_camera(self):
         self.session.fit_view()
         self.ctrl.view_update()
@@ -313,6 +374,21 @@ def _answer_launcher_probe(wslink_server):
         return web.json_response({"sessionURL": "ws://USE_HOST/ws"})
 
     wslink_server.app.router.add_post("/paraview/", session)
+
+
+def _encoded_before_reply(still_render):
+    """Wrap trame-vtk's ``still_render`` so that its reply carries the picture it rendered."""
+
+    def wrapper(options):
+        reply = still_render(options)
+        deadline = time.perf_counter() + ENCODER_WAIT_SECONDS
+        while reply["stale"] and time.perf_counter() < deadline:
+            time.sleep(0.001)
+            # The same modification time: fetch the encoded picture, do not render again.
+            reply = still_render({**options, "mtime": reply["mtime"]})
+        return reply
+
+    return wrapper
 
 
 def _remote_interactor(render_window):
