@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_viewer.py MESH_PATH [--changes 20] [--chromium /usr/bin/chromium]
+    python benchmarks/bench_viewer.py MESH_PATH [--changes 20] [--preview-ratio 0.5] [--chromium PATH]
 
 The mesh is decomposed (when it has no ``relief_height``) and analysed with
 8 directions x scales (35, 55, 75) first, not timed; then the viewer serves it
@@ -15,8 +15,9 @@ a slider's thumb, alternating right and left:
 
 The latency of a change is measured in the page, from the ``keydown`` event to
 the ``load`` event of the next picture the remote view receives (it shows each
-pushed JPEG as an ``<img>``). Printed: median and p90 of each kind, the pictures
-per change (more than one means a redundant render), and the server's share
+pushed JPEG as an ``<img>``). Printed, for each kind: median and p90 of the first
+picture (a quick one of ``--preview-ratio`` times the size) and of the full
+picture (sent once the slider rests), the pictures per change, and the server's share
 (parameter update; render + JPEG encoding in ``still_render``), measured in the
 server process, so that the rest is transport and decoding in the browser.
 """
@@ -48,6 +49,7 @@ from pvrelief.viewer.session import ReliefSession
 from trame_vtk.modules.vtk.protocols.publish_image_delivery import vtkWebPublishImageDelivery
 
 path, scales, directions = sys.argv[1], tuple(int(s) for s in sys.argv[2].split(",")), int(sys.argv[3])
+preview_ratio = float(sys.argv[4])
 start = time.perf_counter()
 data = pvrelief.read(path)
 if "relief_height" not in data.point_data:
@@ -60,14 +62,15 @@ def timed(name, function):
     def wrapper(*args, **kwargs):
         t, wall = time.perf_counter(), time.time()
         result = function(*args, **kwargs)
-        print(f"TIMING {name} {1000 * (time.perf_counter() - t):.2f} {1000 * wall:.1f}", flush=True)
+        width = result["size"][0] if isinstance(result, dict) else 0
+        print(f"TIMING {name} {1000 * (time.perf_counter() - t):.2f} {1000 * wall:.1f} {width}", flush=True)
         return result
     return wrapper
 
 
 ReliefSession.set_params = timed("params", ReliefSession.set_params)
 vtkWebPublishImageDelivery.still_render = timed("still_render", vtkWebPublishImageDelivery.still_render)
-pvrelief.viewer.serve(data)
+pvrelief.viewer.serve(data, preview_ratio=preview_ratio)
 """
 
 # Run in the page before its scripts: when keys go down and pictures arrive.
@@ -89,11 +92,11 @@ document.addEventListener("load", (event) => {
 class Server:
     """The viewer in a subprocess; collects its timing lines."""
 
-    def __init__(self, mesh, scales, directions):
+    def __init__(self, mesh, scales, directions, preview_ratio):
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parent.parent),
                                                            os.environ.get("PYTHONPATH", "")])}
         self.process = subprocess.Popen(
-            [sys.executable, "-c", SERVER, str(mesh), ",".join(map(str, scales)), str(directions)],
+            [sys.executable, "-c", SERVER, str(mesh), ",".join(map(str, scales)), str(directions), str(preview_ratio)],
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
         )
         self.url = None
@@ -106,7 +109,7 @@ class Server:
         for line in self.process.stdout:
             words = line.split()
             if line.startswith("TIMING"):
-                self.timings.append((words[1], float(words[2]), float(words[3])))
+                self.timings.append((words[1], float(words[2]), float(words[3]), int(words[4])))
             elif line.startswith("PREPARED"):
                 self.prepared = (int(words[1]), float(words[2]))
             elif "pvrelief viewer:" in line:
@@ -157,16 +160,17 @@ def measure(page, server, key, changes, settle):
         widths.append((width[0], width[-1]))
         pictures.append(len(arrived))
         timings = server.take_timings()
-        params.append(sum(ms for name, ms, _ in timings if name == "params"))
-        renders.extend(ms for name, ms, _ in timings if name == "still_render" and ms > 1)  # > 1: not a re-check
+        params.append(sum(ms for name, ms, _, _ in timings if name == "params"))
+        # > 1 ms: a render, not a wait for the encoder
+        renders.extend((width, ms) for name, ms, _, width in timings if name == "still_render" and ms > 1)
         if os.environ.get("BENCH_TRACE"):
             origin = page.evaluate("() => window.__origin")
             print("  key at 0; server:", [(name, round(ms, 1), round(wall - origin - pressed, 1))
-                                         for name, ms, wall in timings if ms > 1],
+                                         for name, ms, wall, _ in timings if ms > 1],
                   "pictures at", [round(t - pressed, 1) for t in arrived], "widths", width)
     return {
         "first": np.array(first), "last": np.array(last), "widths": widths, "pictures": np.array(pictures),
-        "params": np.array(params), "renders": np.array(renders),
+        "params": np.array(params), "renders": renders,
     }
 
 
@@ -181,12 +185,14 @@ def main():
     parser.add_argument("--scales", default="35,55,75")
     parser.add_argument("--directions", type=int, default=8)
     parser.add_argument("--settle", type=float, default=1.5, help="seconds of quiet before and after a change")
+    parser.add_argument("--preview-ratio", type=float, default=0.5,
+                        help="size of the quick pictures while a slider moves (1: full pictures only)")
     parser.add_argument("--chromium", default=os.environ.get("PVRELIEF_CHROMIUM", "/usr/bin/chromium"))
     args = parser.parse_args()
 
     from playwright.sync_api import sync_playwright
 
-    server = Server(args.mesh, [int(s) for s in args.scales.split(",")], args.directions)
+    server = Server(args.mesh, [int(s) for s in args.scales.split(",")], args.directions, args.preview_ratio)
     try:
         url = server.wait_for_url(timeout=1800)
         n_points, seconds = server.prepared
@@ -216,9 +222,12 @@ def main():
                     print(f"{label}: target < {target} ms, {r['pictures'].mean():.2f} pictures per change")
                     print(f"  first picture ({quick} px wide):  {_figures(r['first'])}")
                     print(f"  full picture ({full} px wide):   {_figures(r['last'])}")
-                    print(f"  server: parameter update median {np.median(r['params']):.1f} ms,"
-                          f" render + JPEG (still_render) median {np.median(r['renders']):.1f} ms"
-                          f" over {len(r['renders'])} renders")
+                    renders = {}
+                    for width, ms in r["renders"]:
+                        renders.setdefault(width, []).append(ms)
+                    print(f"  server: parameter update median {np.median(r['params']):.1f} ms; render + JPEG"
+                          " (still_render) median " + ", ".join(f"{np.median(v):.1f} ms at {w} px ({len(v)})"
+                                                                for w, v in sorted(renders.items())))
                 if errors:
                     print(f"browser console errors: {errors}")
             finally:

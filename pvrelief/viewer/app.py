@@ -403,7 +403,7 @@ def _remote_interactor(render_window):
 
 
 def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
-          backend="auto"):
+          backend="auto", preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The page shows the shaded surface, rendered on the server so that the
@@ -431,6 +431,9 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Directions of the analysis.
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
+    preview_ratio : float, default: 0.5
+        Size of the quick pictures sent while a slider moves (see
+        :class:`ReliefViewer`); 1 sends full pictures only.
 
     Examples
     --------
@@ -439,7 +442,8 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
     pvrelief viewer: http://127.0.0.1:40213/
     """
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend,
+                          preview_ratio=preview_ratio)
     shown = "localhost" if host in ("127.0.0.1", "::1", "localhost") else host
     url = f"http://{'127.0.0.1' if shown == 'localhost' else host}:{port}/"
     viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {url}", flush=True))
