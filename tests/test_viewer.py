@@ -284,3 +284,42 @@ def test_accessor_explore_is_show(analysis, monkeypatch):
     monkeypatch.setattr(app, "show", lambda dataset, **kw: seen.append((dataset, kw)) or "widget")
     assert analysis.relief.explore(height=400) == "widget"
     assert seen[0][0] is analysis and seen[0][1] == {"height": 400}
+
+
+def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkeypatch):
+    """A large surface gets a coarse copy: fewer triangles, same parameters, shown only on request."""
+    from pvrelief.viewer import session as session_module
+
+    monkeypatch.setattr(session_module, "COARSE_MIN_POINTS", 100)  # the 40 x 40 grid counts as large
+    session = ReliefSession(analysis)
+    session.prepare()
+    plotter = pv.Plotter(off_screen=True, window_size=list(SIZE))
+    try:
+        session.attach(plotter)
+        full, coarse = session.actor, session.coarse_actor
+        assert coarse is not None and not coarse.visibility and full.visibility
+        assert coarse.relief_surface.n_cells < 0.5 * full.relief_surface.n_cells
+        # its arrays are the surface's, at the nearest points
+        tree_index = session._coarse[1]
+        np.testing.assert_array_equal(coarse.relief_surface.point_data["relief_curvature"],
+                                      full.relief_surface.point_data["relief_curvature"][tree_index])
+
+        assert session.set_coarse(True) and coarse.visibility and not full.visibility
+        session.set_params(style="radiance_scaling", enhancement=2.5)
+        assert coarse.relief_params["style"] == "radiance_scaling" and coarse.relief_params["enhancement"] == 2.5
+        before = np.array(coarse.relief_surface.point_data["relief_curvature"])
+        session.set_params(gamma=3.0)  # combine: the coarse copy gets the new arrays too
+        after = np.asarray(coarse.relief_surface.point_data["relief_curvature"])
+        assert not np.allclose(after, before)
+        np.testing.assert_array_equal(after, full.relief_surface.point_data["relief_curvature"][tree_index])
+
+        session.export_png()  # exports the surface, never the coarse copy
+        assert full.visibility and not coarse.visibility
+        session.set_array("relief_curvature")  # a colour map always draws the surface
+        assert not session.set_coarse(True) and not coarse.visibility
+    finally:
+        plotter.close()
+
+
+def test_small_surfaces_have_no_coarse_copy(session):
+    assert session.coarse_actor is None and not session.set_coarse(True) and session.actor.visibility

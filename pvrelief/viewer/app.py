@@ -322,15 +322,17 @@ class ReliefViewer:
     def _update_view(self):
         """Send a quick picture of a change now and the full picture once the parameters rest.
 
-        A frame costs about its pixel count in a software renderer: while a
-        slider moves, the view gets pictures of ``preview_ratio`` times the
-        size (the page scales them up), and the full-size picture follows
-        :data:`REFINE_SECONDS` after the last change.
+        A frame in a software renderer costs its pixels and its triangles:
+        while a slider moves, the view gets pictures of ``preview_ratio`` times
+        the size (the page scales them up) of the session's coarse copy of a
+        large surface, and the full picture follows :data:`REFINE_SECONDS`
+        after the last change.
         """
         if self.preview_ratio >= 1 or self.server.protocol is None:
             self._view.update()
             return
         self._set_image_quality(PREVIEW_QUALITY, self.preview_ratio)
+        self.session.set_coarse(True)
         self._view.update()
         if self._refine is not None:
             self._refine.cancel()
@@ -339,6 +341,7 @@ class ReliefViewer:
     def _refine_view(self):
         self._refine = None
         self._set_image_quality(STILL_QUALITY, 1)
+        self.session.set_coarse(False)
         self._view.update()
 
     def _set_image_quality(self, quality, ratio):

@@ -25,7 +25,7 @@ import pyvista as pv
 import pvrelief
 from pvrelief._validate import check_choice, check_positive_float
 from pvrelief.shading import STYLES, litsphere
-from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field
+from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
@@ -54,6 +54,11 @@ LITSPHERE_SETS = {
         ((0.70, 0.58, 0.38), (0.28, 0.20, 0.10), 0.0),
     ),
 }
+
+#: Surfaces with at least this many points get a coarse copy for quick pictures.
+COARSE_MIN_POINTS = 50_000
+#: Fraction of the triangles the coarse copy keeps.
+COARSE_FRACTION = 0.25
 
 #: What the viewer's "colour by" picker shows instead of the shading.
 SHADING = "shading"
@@ -170,6 +175,8 @@ class ReliefSession:
         self.actor = None
         self._colour_mesh = None
         self._colour_actor = None
+        self._coarse = None  # (coarse surface, index of its points' nearest drawn points)
+        self.coarse_actor = None
         self.combine_count = 0  # how often combine ran (the page shows it, tests read it)
         self.combine_seconds = 0.0
 
@@ -191,6 +198,9 @@ class ReliefSession:
             self.analysis = data
             progress.set("combining scales", None)
             self.combined = self._combine()
+            if self.combined.n_points >= COARSE_MIN_POINTS:
+                progress.set("simplifying a copy for quick pictures", None)
+                self._coarse = _coarse_copy(relief_surface(self.combined))
             progress.set("ready", 1.0)
         except Exception as error:  # shown in the page; the server keeps running
             progress.error = f"{type(error).__name__}: {error}"
@@ -244,8 +254,39 @@ class ReliefSession:
         )
         if first:
             self.fit_view()
+        if self._coarse is not None:
+            self.coarse_actor = pvrelief.add_relief(
+                self.plotter, self._coarse_dataset(), name="relief_coarse", reset_camera=False,
+                **self._shader_kwargs(self.params),
+            )
+            self.coarse_actor.visibility = False
         if self.array != SHADING:
             self._show_array()
+
+    def set_coarse(self, coarse: bool) -> bool:
+        """Draw the coarse copy of a large surface (quick pictures) or the surface; return whether it is drawn.
+
+        Only the shading has a coarse copy: a colour map always draws the surface.
+        """
+        coarse = bool(coarse) and self.coarse_actor is not None and self.array == SHADING
+        if self.coarse_actor is not None:
+            self.coarse_actor.visibility = coarse
+            if self.array == SHADING:
+                self.actor.visibility = not coarse
+        return coarse
+
+    def _coarse_dataset(self) -> pv.PolyData:
+        """The coarse surface with the drawn surface's shading arrays at its points (nearest drawn point)."""
+        coarse, index = self._coarse
+        drawn = self.actor.relief_surface
+        out = pv.PolyData(coarse.points, faces=coarse.faces)
+        out.point_data["relief_detail_normal"] = np.asarray(drawn.point_data["Normals"])[index]
+        for name in COMBINED_ARRAYS:
+            out.point_data[name] = np.asarray(drawn.point_data[name])[index]
+        for name in ("relief_scales", "relief_spacing"):  # the length of radiance scaling
+            if name in self.combined.field_data:
+                out.field_data[name] = self.combined.field_data[name]
+        return out
 
     def set_params(self, **changes) -> set:
         """Apply parameter changes; return what was redone (``{"combine", "shader"}`` or a part of it).
@@ -271,7 +312,10 @@ class ReliefSession:
             done.add("combine")
         shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
         if shader and self.actor is not None and self.combined is not None:
-            pvrelief.set_relief_params(self.actor, **self._shader_kwargs(shader))
+            kwargs = self._shader_kwargs(shader)
+            pvrelief.set_relief_params(self.actor, **kwargs)
+            if self.coarse_actor is not None:
+                pvrelief.set_relief_params(self.coarse_actor, **kwargs)
             done.add("shader")
         return done
 
@@ -308,6 +352,10 @@ class ReliefSession:
         surface = self.actor.relief_surface
         for name in COMBINED_ARRAYS:
             surface.point_data[name] = np.ascontiguousarray(self.combined.point_data[name], dtype=np.float32)
+        if self.coarse_actor is not None:
+            index, coarse = self._coarse[1], self.coarse_actor.relief_surface
+            for name in COMBINED_ARRAYS:
+                coarse.point_data[name] = np.asarray(surface.point_data[name])[index]
         if self.array != SHADING:
             self._show_array()
 
@@ -384,7 +432,8 @@ class ReliefSession:
     # ------------------------------------------------------------------ export
 
     def export_png(self) -> bytes:
-        """The current view as PNG bytes."""
+        """The current view as PNG bytes (of the surface, never of its coarse copy)."""
+        self.set_coarse(False)
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "view.png"
             self.plotter.render()
@@ -413,6 +462,15 @@ class ReliefSession:
             path = Path(folder) / "relief.vtp"
             self.export_surface().save(str(path))
             return path.read_bytes()
+
+
+def _coarse_copy(surface):
+    """A simplified copy of a drawn surface and, for each of its points, the nearest point of the surface."""
+    from scipy.spatial import cKDTree
+
+    coarse = pv.PolyData(np.asarray(surface.points), faces=surface.faces).decimate(1.0 - COARSE_FRACTION)
+    index = cKDTree(np.asarray(surface.points)).query(np.asarray(coarse.points))[1]
+    return coarse, index
 
 
 def _same(a, b) -> bool:
