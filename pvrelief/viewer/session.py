@@ -4,9 +4,11 @@ A :class:`ReliefSession` is what the trame application drives. It is kept apart
 from the web page so that it can be tested directly: a change of a combine
 parameter re-runs :func:`pvrelief.combine` on the cached analysis and writes the
 new arrays into the drawn surface; a change of a shader parameter only calls
-:func:`pvrelief.set_relief_params`; neither rebuilds the shader.
+:func:`pvrelief.set_relief_params`; neither rebuilds the shader. A large
+surface also gets a coarse copy, drawn instead of it for the quick pictures
+sent while a slider moves (:meth:`ReliefSession.set_coarse`).
 
-Threads: :meth:`ReliefSession.prepare` (decompose, analyse, first combine) does
+Threads: :meth:`ReliefSession.prepare` (decompose, analyse, first combine, coarse copy) does
 no rendering and may run in a worker thread; everything that touches the
 plotter runs in the thread that renders.
 """
