@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pvrelief import _validate
+from pvrelief.decompose import _check_spacing_pair
 
 #: The combined point arrays of ``pvrelief.combine`` (plus the detailed normal), with their component counts;
 #: ``relief_scale_weight`` has one component per scale.
@@ -94,7 +95,7 @@ def halo(*, scales=(35, 55, 75), directions=8, spacing=1.0, sample_spacing=None)
 
     scales = _validate.check_scales(scales)
     directions = _validate.check_positive_int(directions, "directions")
-    dx, dy = _spacing_pair(spacing)
+    dx, dy = _check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     mx, my = support_margin(directions, (scales[-1] - 1) // 2, dt, dx, dy)
     return my + 1, mx + 1
@@ -186,7 +187,7 @@ def relief_arrays(
     scales = _validate.check_scales(scales)
     directions = _validate.check_positive_int(directions, "directions")
     _validate.check_choice(backend, "backend", _validate.BACKENDS)
-    dx, dy = _spacing_pair(spacing)
+    dx, dy = _check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
         raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
@@ -308,21 +309,6 @@ def _fill_nearest(h, ok):
 
     index = ndimage.distance_transform_edt(~ok, return_distances=False, return_indices=True)
     return h[tuple(index)]
-
-
-def _spacing_pair(spacing):
-    if isinstance(spacing, (int, float, np.number)) and not isinstance(spacing, bool):
-        pair = (float(spacing), float(spacing))
-    else:
-        try:
-            pair = tuple(float(v) for v in spacing)
-        except (TypeError, ValueError):
-            raise TypeError(f"spacing must be a number or a pair (dx, dy), got {spacing!r}") from None
-        if len(pair) != 2:
-            raise ValueError(f"spacing must be a number or a pair (dx, dy), got {spacing!r}")
-    if not all(np.isfinite(v) and v > 0 for v in pair):
-        raise ValueError(f"spacing must be positive and finite, got {spacing!r}")
-    return pair
 
 
 def _as_dask(array, name, chunks):

@@ -13,17 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import _validate
-from pvrelief.shading._actor import DEFAULT_PARAMS
+from pvrelief.shading._actor import DEFAULT_PARAMS, STYLES  # the same styles as the VTK shader
 
-# style -> (reflectance, accessibility on, radiance scaling on, shading normals), as pvrelief.shading.STYLES
-STYLES = {
-    "plain": ("lambert", False, False, "detail"),
-    "features": ("litsphere", False, False, "detail"),
-    "accessibility": ("lambert", True, False, "detail"),
-    "radiance_scaling": ("lambert", False, True, "detail"),
-    "enhanced_normals": ("lambert", False, False, "enhanced"),
-    "combined": ("litsphere", True, True, "detail"),
-}
 #: The ``relief_*`` arrays that shading reads.
 SHADING_INPUTS = ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal",
                   "relief_detail_normal")
