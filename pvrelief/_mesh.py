@@ -74,5 +74,3 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
     oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
     return oriented
-
-

@@ -111,7 +111,7 @@ def read(
     return _read_mesh(path, suffix)
 
 
-def degree_lengths(latitude_degrees: float) -> tuple[float, float]:
+def _degree_lengths(latitude_degrees: float) -> tuple[float, float]:
     """Metres on the ground of one degree of longitude and of latitude (WGS84) at a latitude."""
     lat = np.radians(latitude_degrees)
     metres_lon = 111412.84 * np.cos(lat) - 93.5 * np.cos(3 * lat) + 0.118 * np.cos(5 * lat)
@@ -132,7 +132,7 @@ def _npz_spacing(archive):
     bounds = {key: float(archive[key]) for key in ("xmin", "xmax", "ymin", "ymax") if key in archive.files}
     if len(bounds) == 4 and max(abs(bounds["xmin"]), abs(bounds["xmax"])) <= 180 \
             and max(abs(bounds["ymin"]), abs(bounds["ymax"])) <= 90 and max(dx, dy) < 0.1:
-        metres_lon, metres_lat = degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
+        metres_lon, metres_lat = _degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
         dx, dy = dx * metres_lon, dy * metres_lat
     return (dx, dy)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pyvista as pv
 
 from pvrelief._validate import BACKENDS, check_choice, check_positive_float, check_positive_int, check_scales
 from pvrelief.analysis import opencl as ocl
