@@ -237,7 +237,6 @@ class ReliefViewer:
         from trame.widgets import vuetify3 as v
 
         with SinglePageWithDrawerLayout(self.server, full_height=True) as layout:
-            self.ui = layout
             layout.title.set_text("pvrelief: relief explorer")
             with layout.toolbar:
                 v.VSpacer()
@@ -269,7 +268,6 @@ class ReliefViewer:
                     )
                     self._view = view
                     self.ctrl.view_update = self._update_view
-                    self.ctrl.view_reset_camera = view.reset_camera
 
     def _shading_controls(self, v, html):
         html.Div("Shading (instant)", classes="text-subtitle-2 mb-2")

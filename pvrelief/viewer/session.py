@@ -25,8 +25,9 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief._validate import check_choice, check_positive_float, check_scales
 from pvrelief.shading import STYLES, litsphere
+from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
@@ -74,9 +75,8 @@ def litsphere_set(name: str) -> dict:
     check_choice(name, "litsphere_set", tuple(LITSPHERE_SETS))
     spec = LITSPHERE_SETS[name]
     if spec is None:
-        return {key: None for key in ("convex", "inflection", "concave", "base")}  # None: the default picture
-    keys = ("convex", "inflection", "concave", "base")
-    return {key: litsphere(light, dark, highlight=h, size=128) for key, (light, dark, h) in zip(keys, spec)}
+        return {key: None for key in LITSPHERE_KEYS}  # None: the default picture
+    return {key: litsphere(light, dark, highlight=h, size=128) for key, (light, dark, h) in zip(LITSPHERE_KEYS, spec)}
 
 
 def load_input(source) -> pv.DataSet:
@@ -158,7 +158,7 @@ class ReliefSession:
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
-            self.scales = tuple(int(s) for s in scales)
+            self.scales = check_scales(scales)  # increasing, as analyze orders them and combine weights them
         self.params = {
             "scale_weights": (1.0,) * len(self.scales),
             "feature_filter": None,
@@ -211,8 +211,8 @@ class ReliefSession:
         finally:
             progress.done = True
 
-    def _combine(self):
-        p = self.params
+    def _combine(self, p=None):
+        p = self.params if p is None else p
         start = time.perf_counter()
         combined = pvrelief.combine(
             self.analysis,
@@ -251,15 +251,15 @@ class ReliefSession:
     def show_relief(self) -> None:
         """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
         first = self.actor is None
+        shader_kwargs = self._shader_kwargs(self.params)  # draws the lit-spheres: once for both actors
         self.actor = pvrelief.add_relief(
-            self.plotter, self.combined, name="relief", reset_camera=False, **self._shader_kwargs(self.params)
+            self.plotter, self.combined, name="relief", reset_camera=False, **shader_kwargs
         )
         if first:
             self.fit_view()
         if self._coarse is not None:
             self.coarse_actor = pvrelief.add_relief(
-                self.plotter, self._coarse_dataset(), name="relief_coarse", reset_camera=False,
-                **self._shader_kwargs(self.params),
+                self.plotter, self._coarse_dataset(), name="relief_coarse", reset_camera=False, **shader_kwargs,
             )
             self.coarse_actor.visibility = False
         if self.array != SHADING:
@@ -307,11 +307,12 @@ class ReliefSession:
         done = set()
         if not changes:
             return done
-        self.params.update(changes)
+        params = {**self.params, **changes}
         if self.analysis is not None and any(k in COMBINE_PARAMS for k in changes):
-            self.combined = self._combine()
+            self.combined = self._combine(params)  # may raise: the parameters change only once it succeeded
             self._update_arrays()
             done.add("combine")
+        self.params = params
         shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
         if shader and self.actor is not None and self.combined is not None:
             kwargs = self._shader_kwargs(shader)
