@@ -17,26 +17,9 @@ from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 
 from pvrelief._validate import check_choice, check_positive_float
 from pvrelief.shading import _glsl
+from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES
 from pvrelief.shading._surface import relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
-
-# style -> (reflectance, accessibility on, radiance scaling on, shading normals)
-STYLES = {
-    "plain": ("lambert", False, False, "detail"),
-    "features": ("litsphere", False, False, "detail"),
-    "accessibility": ("lambert", True, False, "detail"),
-    "radiance_scaling": ("lambert", False, True, "detail"),
-    "enhanced_normals": ("lambert", False, False, "enhanced"),
-    "combined": ("litsphere", True, True, "detail"),
-}
-
-DEFAULT_PARAMS = {
-    "lambda_": 8.0,  # as in the paper's Figure 9
-    "enhancement": 0.5,
-    "base_color": (0.86, 0.86, 0.84),
-    "reflectance": None,  # None: the style's choice
-    "normals": None,  # None: the style's choice
-}
 
 # relief array -> vertex attribute of glsl/relief_vs_dec.glsl
 VERTEX_ATTRIBUTES = {

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import _validate
-from pvrelief.shading._actor import DEFAULT_PARAMS, STYLES  # the same styles as the VTK shader
+from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES  # the same styles as the VTK shader
 
 #: The ``relief_*`` arrays that shading reads.
 SHADING_INPUTS = ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal",
