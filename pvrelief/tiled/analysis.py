@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pvrelief import _validate
-from pvrelief.decompose import _check_spacing_pair
+from pvrelief.decompose import _check_spacing_pair, _fill_nearest
 
 #: The combined point arrays of ``pvrelief.combine`` (plus the detailed normal), with their component counts;
 #: ``relief_scale_weight`` has one component per scale.
@@ -270,7 +270,7 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     if job.nodata is not None:
         present &= h != job.nodata
     if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
-        h = _fill_nearest(h, present)
+        h = _fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
     ok = present & (np.asarray(valid) != 0)
     grid = ReliefGrid(height=h, valid=ok, dx=job.dx, dy=job.dy)
     if job.backend == "opencl":
@@ -299,16 +299,6 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
         out[:, :, start : start + c] = np.asarray(outputs[name], dtype=np.float32).reshape(rows, cols, c)
         start += c
     return out
-
-
-def _fill_nearest(h, ok):
-    """Heights of missing cells replaced by the nearest valid one in the tile (0 if none)."""
-    if not ok.any():
-        return np.zeros_like(h)
-    from scipy import ndimage
-
-    index = ndimage.distance_transform_edt(~ok, return_distances=False, return_indices=True)
-    return h[tuple(index)]
 
 
 def _as_dask(array, name, chunks):
