@@ -180,18 +180,23 @@ def _read_tiff(path: Path):
         if not tif.pages:
             raise ValueError("the TIFF has no image")
         page = tif.pages[0]
-        elevation = page.asarray()
-        spacing, nodata = 1.0, None
-        scale_tag = page.tags.get(_PIXEL_SCALE_TAG)
-        if scale_tag is not None:
-            sx, sy = (abs(float(v)) for v in scale_tag.value[:2])
-            if sx > 0 and sy > 0:
-                spacing = (sx, sy)
-        nodata_tag = page.tags.get(_NODATA_TAG)
-        if nodata_tag is not None:
-            text = str(nodata_tag.value).strip().strip("\x00")
-            nodata = float(text) if text else None
-    return elevation, spacing, nodata
+        spacing, nodata = _tiff_georeference(page)
+        return page.asarray(), spacing, nodata
+
+
+def _tiff_georeference(page):
+    """Cell size ``(dx, dy)`` (GeoTIFF ``ModelPixelScaleTag``, else 1) and nodata value (``GDAL_NODATA``, else None)."""
+    spacing, nodata = 1.0, None
+    scale_tag = page.tags.get(_PIXEL_SCALE_TAG)
+    if scale_tag is not None:
+        sx, sy = (abs(float(v)) for v in scale_tag.value[:2])
+        if sx > 0 and sy > 0:
+            spacing = (sx, sy)
+    nodata_tag = page.tags.get(_NODATA_TAG)
+    if nodata_tag is not None:
+        text = str(nodata_tag.value).strip().strip("\x00")
+        nodata = float(text) if text else None
+    return spacing, nodata
 
 
 def _read_png(path: Path) -> np.ndarray:
