@@ -6,7 +6,18 @@ Rendering (``add_relief``, ``screenshot``) is imported on first use, so that
 analysis pipelines never load VTK's rendering modules.
 """
 
+import sys
 from importlib import import_module
+
+if "paraview" in sys.modules:
+    # PyVista, on import, puts its own output window in place of VTK's. In ParaView that
+    # window is where Python's print and VTK's messages go: keep ParaView's.
+    from vtkmodules.vtkCommonCore import vtkOutputWindow
+
+    _window = vtkOutputWindow.GetInstance()
+    import pyvista  # noqa: F401
+
+    vtkOutputWindow.SetInstance(_window)
 
 from pvrelief.analysis import analyze
 from pvrelief.combine import combine

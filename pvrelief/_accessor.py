@@ -9,7 +9,6 @@ from __future__ import annotations
 import pyvista as pv
 
 
-@pv.register_dataset_accessor("relief", pv.DataSet)
 class ReliefAccessor:
     """Relief analysis and shading on any PyVista dataset, as ``dataset.relief``."""
 
@@ -45,3 +44,9 @@ class ReliefAccessor:
         from pvrelief.viewer import app
 
         return app.show(self._dataset, **kwargs)
+
+
+# Accessors came with PyVista 0.48; older ones (those that ParaView's VTK can
+# carry, see the README) run pvrelief through its functions only.
+if hasattr(pv, "register_dataset_accessor"):
+    pv.register_dataset_accessor("relief", pv.DataSet)(ReliefAccessor)

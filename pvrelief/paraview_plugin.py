@@ -2,8 +2,9 @@
 
 This file is meant to be loaded by ParaView, not imported by Python programs
 (outside ParaView it raises ``ImportError``). ParaView's Python must be able to
-import ``pvrelief`` and its dependencies: install pvrelief into the Python that
-ParaView uses (or put it on ``PYTHONPATH``), then either
+import ``pvrelief`` and its dependencies, with ParaView's VTK: the README's
+ParaView section says how (``scripts/paraview-env.sh DIR`` for Debian's
+ParaView 5.11, then ``DIR/bin/pvpython`` or ``DIR/bin/paraview``). Then either
 
 - in the GUI: *Tools > Manage Plugins > Load New...*, choose this file
   (``paraview_plugin.py`` in the folder that
