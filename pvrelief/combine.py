@@ -14,6 +14,7 @@ The work is split in two (relief-math.md sections 4-5):
 from __future__ import annotations
 
 import numbers
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -274,7 +275,11 @@ def _padded(n, multiple=64):
 
 
 class _OpenCLPrepared:
-    """The prepared slots resident on the device, and a reusable output buffer."""
+    """The prepared slots resident on the device, and a reusable output buffer.
+
+    The kernel's arguments and the output buffer are shared by every call: a lock
+    makes each call's launch and copy back one step, so that threads cannot mix results.
+    """
 
     LANES = 8  # points per work item of relief_combine (RELIEF_LANES in the kernels)
 
@@ -302,6 +307,7 @@ class _OpenCLPrepared:
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
+        self._lock = threading.Lock()
 
     def combine(self, params: _Parameters) -> dict:
         import pyopencl as cl
@@ -311,11 +317,13 @@ class _OpenCLPrepared:
         weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                             hostbuf=params.scale_weights.astype(np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
-        self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
-                              np.float32(params.beta), np.float32(low), np.float32(high),
-                              np.int32(params.feature_filter is not None))
-        cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(n_pad // self.LANES, 16),), None)
-        cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        with self._lock:
+            self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
+                                  np.float32(params.beta), np.float32(low), np.float32(high),
+                                  np.int32(params.feature_filter is not None))
+            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(n_pad // self.LANES, 16),), None)
+            cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        weights.release()
         scalars = host[: 7 * n_pad].reshape(7, n_pad)[:, :n]
         rest = np.split(host[7 * n_pad :], [3 * n, 6 * n])
         outputs = dict(zip(OUTPUT_ARRAYS[2:9], scalars))
@@ -326,9 +334,22 @@ class _OpenCLPrepared:
 
 
 _cache: OrderedDict = OrderedDict()
+# Guards _cache; held while preparing, so that threads asking for the same analysis prepare it once.
+# Re-entrant: a VTK DeleteEvent (below) may fire in the thread that holds it.
+_cache_lock = threading.RLock()
+
+
+def _forget(key):
+    with _cache_lock:
+        _cache.pop(key, None)
 
 
 def _prepared(data: _Analysis, backend: str):
+    with _cache_lock:
+        return _prepared_locked(data, backend)
+
+
+def _prepared_locked(data: _Analysis, backend: str):
     key = (backend, data.key)
     entry = _cache.get(key)
     if entry is not None:
@@ -343,7 +364,7 @@ def _prepared(data: _Analysis, backend: str):
     # The key holds buffer addresses: forget the entry when one of its arrays is deleted,
     # before the memory can be reused (and so that the cache never keeps an analysis alive).
     for owner in data.owners:
-        owner.AddObserver("DeleteEvent", lambda *_, key=key: _cache.pop(key, None))
+        owner.AddObserver("DeleteEvent", lambda *_, key=key: _forget(key))
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)
     return prepared
@@ -351,7 +372,8 @@ def _prepared(data: _Analysis, backend: str):
 
 def clear_cache():
     """Drop every prepared analysis (device buffers included)."""
-    _cache.clear()
+    with _cache_lock:
+        _cache.clear()
 
 
 def combine(analysis, *, scale_weights=None, feature_filter=None, gamma=1.0, beta=1.0, backend="auto"):

@@ -2,6 +2,7 @@
 
 import gc
 import importlib
+import threading
 
 import numpy as np
 import pytest
@@ -418,6 +419,40 @@ def test_cache_forgets_deleted_analyses():
     del result, again
     gc.collect()
     assert len(combine_module._cache) == 0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_two_threads_with_different_parameters_get_their_own_results(backend):
+    """Each call's result is its single-thread value while another thread combines the same analysis."""
+    combine_module.clear_cache()
+    analysis = fabricated(n=6000, seed=9)
+    params = [dict(gamma=0.5, beta=0.3, scale_weights=(1, 0, 0.5)),
+              dict(gamma=3.0, beta=2.0, scale_weights=(0, 1, 1), feature_filter=(0.0, 5.0))]
+    barrier = threading.Barrier(2)
+    results = [[], []]
+    errors = []
+
+    def work(i, calls=60):
+        try:
+            barrier.wait()  # the first calls prepare the cache at the same time
+            for _ in range(calls):
+                out = pvrelief.combine(analysis, backend=backend, **params[i])
+                results[i].append({name: np.array(out[name]) for name in combine_module.OUTPUT_ARRAYS})
+        except Exception as exc:  # reported below, not lost in the thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors
+    assert len(combine_module._cache) == 1  # prepared once
+    for i in range(2):
+        expected = pvrelief.combine(analysis, backend=backend, **params[i])
+        wrong = sum(not all(np.array_equal(r[name], expected[name], equal_nan=True) for name in r)
+                    for r in results[i])
+        assert wrong == 0, f"{wrong} of {len(results[i])} results of thread {i} differ from its own"
 
 
 def without(dataset, name):

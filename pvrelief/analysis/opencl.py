@@ -9,6 +9,7 @@ on-disk cache of compiled kernels.
 from __future__ import annotations
 
 import os
+import threading
 import warnings
 from functools import cache
 
@@ -26,8 +27,17 @@ class OpenCLUnavailable(RuntimeError):
     """No OpenCL platform or device could be used."""
 
 
-@cache
+_context_lock = threading.Lock()
+
+
 def _context_and_queue():
+    # functools.cache alone would let two threads' first calls each create a context
+    with _context_lock:
+        return _create_context_and_queue()
+
+
+@cache
+def _create_context_and_queue():
     if cl is None:
         raise OpenCLUnavailable("pyopencl is not installed")
     try:
