@@ -19,13 +19,17 @@ if "paraview" in sys.modules:
 
     vtkOutputWindow.SetInstance(_window)
 
-from pvrelief.analysis import analyze
-from pvrelief.combine import combine
-from pvrelief.decompose import decompose, height_field
-from pvrelief.io import read
-from pvrelief.pipeline import ReliefFilter
+from pvrelief._display import offscreen_without_display
 
-from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
+offscreen_without_display()  # before anything opens a render window: no "bad X server connection"
+
+from pvrelief.analysis import analyze  # noqa: E402
+from pvrelief.combine import combine  # noqa: E402
+from pvrelief.decompose import decompose, height_field  # noqa: E402
+from pvrelief.io import read  # noqa: E402
+from pvrelief.pipeline import ReliefFilter  # noqa: E402
+
+from pvrelief import _accessor  # noqa: E402, F401  (registers dataset.relief)
 
 _LAZY = {
     "add_relief": "pvrelief.shading",

@@ -33,7 +33,7 @@ class ReliefAccessor:
 
         return decompose(self._dataset, **kwargs)
 
-    def plot(self, *, style="features", **kwargs):
+    def plot(self, *, style="combined", **kwargs):
         """Show the dataset with illustrative relief shading; see :func:`pvrelief.add_relief`."""
         from pvrelief.shading.api import plot
 

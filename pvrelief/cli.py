@@ -16,15 +16,11 @@ import time
 import warnings
 from pathlib import Path
 
+from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
+
 STYLES = ("combined", "features", "accessibility", "radiance_scaling", "enhanced_normals", "plain")
-VIEWS = ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso")
 BACKENDS = ("auto", "opencl", "numpy")
 DEFAULT_SCALES = (35, 55, 75)
-# The longer side of a picture when --size is not given; the other follows the object.
-DEFAULT_LONG_SIDE = 1200
-# A mesh whose thinnest extent is below this fraction of the middle one is a
-# slab (a tablet, a terrain patch) and is seen face on.
-FLAT_RATIO = 0.35
 
 EPILOG_MAIN = """\
 examples:
@@ -218,8 +214,21 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti",
     )
     analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
-    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti",
-                         help="file to write: .vtp for a mesh, .vti for a raster")
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.ply",
+                         help="file to write: .vtp for a mesh, .vti for a raster (compressed VTK XML), or .ply "
+                         "(either: the detailed surface with vertex colours of --style and the relief_* arrays "
+                         "as vertex properties, for MeshLab, CloudCompare, Blender or Sketchfab)")
+    saved = analyze.add_argument_group("saved data")
+    saved.add_argument("--geometry", choices=("scan", "base"), default="scan",
+                       help="a mesh's points: the scan's own surface, or the smooth base of the decomposition "
+                       "with relief_height over it (default: %(default)s)")
+    saved.add_argument("--fits", action="store_true",
+                       help="keep relief_fits (large: 4 floats per scale and direction and point), needed to "
+                       "combine again with other parameters later")
+    saved.add_argument("--style", choices=STYLES, default="combined",
+                       help="with .ply: the style of the vertex colours (default: %(default)s)")
+    saved.add_argument("--view", choices=VIEWS, default="auto",
+                       help="with .ply: the side the colours are seen from (default: %(default)s)")
     _add_analysis_options(analyze)
     _add_combine_options(analyze)
 
@@ -353,7 +362,7 @@ def _relief(dataset, args, log):
     data = dataset.point_data
     saved = "relief_fits" in data and "relief_scales" in dataset.field_data
     _check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else len(args.scales))
-    if "relief_height" not in data:
+    if "relief_height" not in data and not saved:  # a scan saved with its fits needs no new base
         scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
         start = log.step(f"decompose: base and relief, relief scale {scale}")
         dataset = pvrelief.decompose(dataset, scale=args.relief_scale, progress_bar=not log.quiet)
@@ -391,80 +400,7 @@ def _check_picture_path(path):
         raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
 
 
-# -- camera -------------------------------------------------------------------------------------
-
-
-def _auto_view(surface, grid: bool):
-    """(camera side, up axis) as unit vectors for a first look at ``surface``.
-
-    A height field, or a mesh much thinner along one axis than the others, is
-    seen face on, from the side its normals point to, with the longer side
-    across the picture. A bulky mesh (a bust) stands on its longest axis and is
-    seen along the middle one, from the side its surface centroid leans to:
-    the front of a bust (face, ears, ornaments) carries more surface than its
-    back, which is often smooth or cut flat.
-    """
-    import numpy as np
-
-    if grid:
-        return np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
-    lo, hi = np.array(surface.bounds).reshape(3, 2).T
-    extent = hi - lo
-    thin, middle, longest = np.argsort(extent, kind="stable")
-    axes = np.eye(3)
-    cells = surface.compute_cell_sizes(length=False, volume=False)
-    area = np.abs(np.asarray(cells["Area"]))
-    centres = np.asarray(surface.cell_centers().points)
-    if extent[thin] < FLAT_RATIO * extent[middle]:
-        normals = np.asarray(surface.cell_normals)
-        side = np.sign((area[:, None] * normals).sum(axis=0)[thin]) or 1.0
-        return side * axes[thin], axes[middle]
-    centroid = (area[:, None] * centres).sum(axis=0) / max(area.sum(), 1e-300)
-    offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
-    side = np.sign(offset) or 1.0
-    return side * axes[middle], axes[longest]
-
-
-def _view_vectors(view, surface, grid):
-    import numpy as np
-
-    if view == "auto":
-        return _auto_view(surface, grid)
-    if view == "iso":
-        return np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0), np.array([0.0, 0.0, 1.0])
-    axis = "xyz".index(view[1])
-    side = np.zeros(3)
-    side[axis] = 1.0 if view[0] == "+" else -1.0
-    # Up: z when looking sideways, y when looking along z (the conventions of scans and maps).
-    return side, np.eye(3)[2 if axis != 2 else 1]
-
-
-def _frame(points, side, up, size):
-    """Parallel camera fitting ``points`` seen from ``side``; the picture size if ``size`` is None."""
-    import numpy as np
-
-    right = np.cross(up, side)
-    right /= np.linalg.norm(right)
-    up = np.cross(side, right)
-    u, v, w = points @ right, points @ up, points @ side
-    width, height = np.ptp(u), np.ptp(v)
-    if size is None:
-        aspect = float(np.clip(width / max(height, 1e-300), 0.5, 2.0))
-        size = (DEFAULT_LONG_SIDE, round(DEFAULT_LONG_SIDE / aspect)) if aspect >= 1 else (
-            round(DEFAULT_LONG_SIDE * aspect), DEFAULT_LONG_SIDE)
-    centre = (
-        0.5 * (u.min() + u.max()) * right + 0.5 * (v.min() + v.max()) * up + 0.5 * (w.min() + w.max()) * side
-    )
-    depth = max(np.ptp(w), width, height, 1e-12)
-    margin = 1.04
-    scale = 0.5 * margin * max(height, width * size[1] / size[0])
-    camera = {
-        "position": centre + 2.0 * depth * side,
-        "focal_point": centre,
-        "up": up,
-        "parallel_scale": scale,
-    }
-    return camera, tuple(int(s) for s in size)
+# -- picture ------------------------------------------------------------------------------------
 
 
 def render_picture(dataset, path, *, style="combined", size=None, view="auto", **params):
@@ -472,25 +408,20 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
 
     ``params`` are shading parameters of :func:`pvrelief.add_relief`.
     """
-    import numpy as np
     import pyvista as pv
 
     from pvrelief.shading import add_relief
     from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.camera import frame, set_camera, view_vectors
 
     surface = relief_surface(dataset)
-    side, up = _view_vectors(view, surface, _is_grid(dataset))
-    camera, size = _frame(np.asarray(surface.points, dtype=np.float64), side, up, size)
+    if size is None:  # the object's aspect
+        _, size = frame(surface.points, *view_vectors(view, surface, _is_grid(dataset)))
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         plotter.background_color = "white"
-        add_relief(plotter, dataset, style=style, reset_camera=False, **params)
-        plotter.enable_parallel_projection()
-        plotter.camera.position = camera["position"]
-        plotter.camera.focal_point = camera["focal_point"]
-        plotter.camera.up = camera["up"]
-        plotter.camera.parallel_scale = camera["parallel_scale"]
-        plotter.reset_camera_clipping_range()
+        actor = add_relief(plotter, dataset, style=style, reset_camera=False, **params)
+        set_camera(plotter, actor.relief_surface, view, grid=_is_grid(dataset))
         plotter.screenshot(str(path))
     finally:
         plotter.close()
@@ -530,25 +461,51 @@ def _analyze_command(args, log):
     from pvrelief.io import RASTER_SUFFIXES
 
     suffix = Path(args.output).suffix.lower()
-    if suffix not in (".vtp", ".vti"):
-        raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
+    if suffix not in (".vtp", ".vti", ".ply"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti (height field) or .ply file")
     parent = Path(args.output).resolve().parent
     if not parent.is_dir():
         raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
-    if raster and suffix != ".vti":
+    if raster and suffix == ".vtp":
         raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti")
     dataset = _read_for_relief(args.input, args, log)
     expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
-    if suffix != expected:
+    if suffix not in (expected, ".ply"):
         kind = "a height field" if expected == ".vti" else "a mesh"
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     dataset = _relief(dataset, args, log)
     start = log.step()
-    dataset.save(args.output)
+    if suffix == ".ply":
+        from pvrelief.export import save_ply
+
+        save_ply(dataset, args.output, style=args.style, view=args.view)
+    else:
+        saved_data(dataset, geometry=args.geometry, fits=args.fits).save(args.output, compression="zlib")
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
+
+
+def saved_data(dataset, *, geometry="scan", fits=False):
+    """What ``analyze`` saves of a combined relief dataset (a new dataset; ``dataset`` is untouched).
+
+    ``geometry="scan"`` puts a mesh's points on its detailed surface ``b + h n_B``
+    (what the user scanned) and drops ``relief_height``, which that surface
+    already holds; ``"base"`` keeps the decomposition's base and heights. The
+    fits, only needed to combine again, are kept when ``fits``.
+    """
+    import pyvista as pv
+
+    from pvrelief.shading._surface import relief_surface
+
+    out = dataset.copy(deep=False)
+    if not fits:
+        out.point_data.pop("relief_fits", None)
+    if geometry == "scan" and not isinstance(dataset, pv.ImageData) and "relief_height" in dataset.point_data:
+        out.points = relief_surface(dataset).points
+        out.point_data.pop("relief_height")
+    return out
 
 
 def _view_command(args, log):
@@ -580,9 +537,9 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
 
 def main(argv=None) -> int:
     """Run the ``pvrelief`` command with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
-    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-        # Headless: VTK would try X first and print a warning before falling back to EGL.
-        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    from pvrelief._display import offscreen_without_display
+
+    offscreen_without_display()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -41,7 +41,7 @@ class ReliefActor(pv.Actor):
     :meth:`set_relief_params`; read them from :attr:`relief_params`.
     """
 
-    def __init__(self, dataset, *, style="features", **params):
+    def __init__(self, dataset, *, style="combined", **params):
         mapper = vtkOpenGLPolyDataMapper()
         super().__init__(mapper=mapper)
         self._surface = relief_surface(dataset)
@@ -64,7 +64,7 @@ class ReliefActor(pv.Actor):
             self._textures.append(texture)
             self.GetProperty().SetTexture(name, texture)
 
-        self._params = {"style": "features", **DEFAULT_PARAMS}
+        self._params = {"style": "combined", **DEFAULT_PARAMS}
         self._litspheres = {}
         # Every uniform and texture must exist before the first render: set them all now.
         litspheres = default_litspheres()

@@ -6,10 +6,11 @@ import pyvista as pv
 
 from pvrelief._validate import check_choice
 from pvrelief.shading._actor import STYLES, ReliefActor
-from pvrelief.shading._surface import ensure_combined
+from pvrelief.shading._surface import ensure_combined, is_height_field
+from pvrelief.shading.camera import VIEWS, set_camera
 
 
-def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=None, **params) -> ReliefActor:
+def add_relief(plotter, dataset, *, style="combined", name=None, reset_camera=None, **params) -> ReliefActor:
     """Add a relief dataset to a plotter, drawn with illustrative shading.
 
     A mesh is drawn as its detailed surface ``b + relief_height * relief_base_normal``,
@@ -26,7 +27,7 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
         The plotter; its lights and camera are used.
     dataset : pyvista.PolyData or pyvista.ImageData
         A relief mesh or a height field (see the README's input contract).
-    style : str, default: "features"
+    style : str, default: "combined"
         ``"features"``: lit-spheres blended by the memberships, faded to the base
         lit-sphere where ``relief_alpha`` is 0 (paper 5.3; alpha is clamped to 1 here);
         ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
@@ -118,7 +119,8 @@ def set_relief_params(actor, **params) -> None:
     actor.set_relief_params(**params)
 
 
-def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), camera=None, background="white", **params):
+def screenshot(dataset, path=None, *, style="combined", window_size=(800, 600), camera="auto", background="white",
+               **params):
     """Render a relief dataset offscreen and save the picture.
 
     Parameters
@@ -127,14 +129,16 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
         A relief mesh or height field (see :func:`add_relief`).
     path : str or os.PathLike, optional
         Where to write the picture (PNG, JPEG, ...). ``None``: only return it.
-    style : str, default: "features"
+    style : str, default: "combined"
         The style (see :func:`add_relief`).
     window_size : tuple of int, default: (800, 600)
         Width and height in pixels.
-    camera : str, list or pyvista.Camera, optional
-        Anything that ``Plotter.camera_position`` accepts (``"xy"``, ``"iso"``,
-        ``[position, focal_point, view_up]``), or a ``pyvista.Camera``.
-        ``None``: PyVista's default view of the whole surface.
+    camera : str, list or pyvista.Camera, default: "auto"
+        A named view of :data:`pvrelief.shading.camera.VIEWS` (``"auto"``: a
+        slab or height field face on, a bust from the front, framed tightly, as
+        ``pvrelief render`` does), anything else that ``Plotter.camera_position``
+        accepts (``"xy"``, ``[position, focal_point, view_up]``), a
+        ``pyvista.Camera``, or ``None`` for PyVista's default view.
     background : color, default: "white"
         Background colour.
     **params
@@ -157,18 +161,17 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     try:
         plotter.background_color = background
-        add_relief(plotter, dataset, style=style, **params)
-        if isinstance(camera, pv.Camera):
-            plotter.camera = camera
-        elif camera is not None:
-            plotter.camera_position = camera
+        actor = add_relief(plotter, dataset, style=style, **params)
+        _point_camera(plotter, actor, dataset, camera)
         return plotter.screenshot(path, return_img=True)
     finally:
         plotter.close()
 
 
-def plot(dataset, *, style="features", window_size=None, off_screen=None, screenshot=None, cpos=None, **params):
+def plot(dataset, *, style="combined", window_size=None, off_screen=None, screenshot=None, cpos="auto", **params):
     """Show a relief dataset in a new plotter window; see :func:`add_relief` for ``style`` and ``params``.
+
+    ``cpos`` is the first view, as ``camera`` of :func:`screenshot` (default: ``"auto"``).
 
     Returns what ``pyvista.Plotter.show`` returns.
 
@@ -180,5 +183,15 @@ def plot(dataset, *, style="features", window_size=None, off_screen=None, screen
     >>> _ = grid.relief.plot(style="plain", off_screen=True)
     """
     plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
-    add_relief(plotter, dataset, style=style, **params)
-    return plotter.show(cpos=cpos, screenshot=screenshot)
+    actor = add_relief(plotter, dataset, style=style, **params)
+    _point_camera(plotter, actor, dataset, cpos)
+    return plotter.show(screenshot=screenshot)
+
+
+def _point_camera(plotter, actor, dataset, camera):
+    if isinstance(camera, str) and camera in VIEWS:
+        set_camera(plotter, actor.relief_surface, camera, grid=is_height_field(dataset))
+    elif isinstance(camera, pv.Camera):
+        plotter.camera = camera
+    elif camera is not None:
+        plotter.camera_position = camera

@@ -1,0 +1,119 @@
+"""Exports that other programs open: PLY with the shading as vertex colours and the relief arrays as scalars.
+
+MeshLab, CloudCompare, GigaMesh, Blender and Sketchfab read a PLY's per-vertex
+``red green blue``; CloudCompare (and VTK's reader) also take the further
+float vertex properties as scalar fields, here the ``relief_*`` arrays.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+# Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
+_MAX_COMPONENTS = 3
+_AXES = "xyz"
+
+
+def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0), **shader_params) -> np.ndarray:
+    """The colour of each vertex of the drawn surface in ``style``, seen from a named view: ``(n, 3)`` uint8.
+
+    The shading is that of :func:`pvrelief.add_relief` evaluated per vertex
+    (the formulas of the GLSL, as :func:`pvrelief.tiled.shade_cells`), with
+    normals in the camera's frame of ``view`` (:mod:`pvrelief.shading.camera`)
+    and one directional light ``light`` (azimuth clockwise from the picture's
+    up, altitude towards the viewer) for the Lambertian styles.
+    """
+    from pvrelief.shading._surface import ensure_combined, is_height_field, relief_surface
+    from pvrelief.shading.camera import view_vectors
+    from pvrelief.tiled.shading import shade_cells
+
+    if style != "plain":
+        dataset = ensure_combined(dataset)
+    surface = relief_surface(dataset)
+    side, up = view_vectors(view, surface, is_height_field(dataset))
+    right = np.cross(up, side)
+    right /= np.linalg.norm(right)
+    rotation = np.stack([right, np.cross(side, right), side])  # world -> view (x right, y up, z to the viewer)
+    data = surface.point_data
+    products = {
+        "relief_detail_normal": np.asarray(data["Normals"], np.float64) @ rotation.T,
+        "relief_normal": np.asarray(data["relief_normal"], np.float64) @ rotation.T,
+        **{name: np.asarray(data[name], np.float64)
+           for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature")},
+    }
+    length = float(surface.field_data["relief_support_length"][0])
+    rgb = shade_cells(products, style=style, support_length=length, light=light, **shader_params)
+    return np.round(rgb * 255.0).astype(np.uint8)
+
+
+def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0), **shader_params) -> None:
+    """Write the detailed surface as a binary PLY: vertex colours of ``style`` and the ``relief_*`` arrays.
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData or pyvista.ImageData
+        A relief dataset (a mesh or a height field), combined or not (it is
+        analysed and combined with the defaults if needed).
+    path : str or os.PathLike
+        The ``.ply`` file to write.
+    style, view, light, **shader_params
+        The colours: see :func:`vertex_colors`.
+
+    Notes
+    -----
+    Vertices carry ``x y z`` (the scan's own surface, ``b + h n``, or the warped
+    height field), ``nx ny nz`` (the detailed normal), ``red green blue`` and one
+    float property per component of every ``relief_*`` point array of up to
+    three components (``relief_normal_x`` ...); faces are triangles.
+
+    Examples
+    --------
+    >>> import numpy as np, pyvista as pv, pvrelief, tempfile, os
+    >>> from pvrelief.export import save_ply
+    >>> x, y = np.meshgrid(np.linspace(0, 1, 32), np.linspace(0, 1, 32))
+    >>> grid = pvrelief.height_field(0.02 * np.sin(12 * x), spacing=1 / 31)
+    >>> path = os.path.join(tempfile.mkdtemp(), "relief.ply")
+    >>> save_ply(grid, path, style="plain")
+    >>> pv.read(path)["RGB"].shape
+    (1024, 3)
+    """
+    from pvrelief.shading._surface import ensure_combined, relief_surface
+
+    if style != "plain":
+        dataset = ensure_combined(dataset)
+    surface = relief_surface(dataset)
+    colors = vertex_colors(dataset, style=style, view=view, light=light, **shader_params)
+    n = surface.n_points
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"),
+              ("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    columns = [*np.asarray(surface.points, np.float32).T, *np.asarray(surface.point_data["Normals"], np.float32).T,
+               *colors.T]
+    for name in dataset.point_data.keys():
+        if not name.startswith("relief_"):
+            continue
+        values = np.asarray(dataset.point_data[name], dtype=np.float32).reshape(n, -1)
+        if values.shape[1] > _MAX_COMPONENTS:
+            continue
+        if values.shape[1] == 1:
+            fields.append((name, "<f4"))
+        else:
+            fields += [(f"{name}_{_AXES[c]}", "<f4") for c in range(values.shape[1])]
+        columns += list(values.T)
+    vertices = np.empty(n, dtype=fields)
+    for (name, _), column in zip(fields, columns):
+        vertices[name] = column
+    triangles = np.asarray(surface.faces).reshape(-1, 4)
+    faces = np.empty(len(triangles), dtype=[("count", "u1"), ("index", "<i4", (3,))])
+    faces["count"] = 3
+    faces["index"] = triangles[:, 1:]
+    ply_type = {"<f4": "float", "u1": "uchar"}
+    header = ["ply", "format binary_little_endian 1.0", "comment made by pvrelief: vertex colours of the "
+              f"{style} style seen from {view}", f"element vertex {n}"]
+    header += [f"property {ply_type[kind]} {name}" for name, kind in fields]
+    header += [f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
+    with open(os.fspath(path), "wb") as file:
+        file.write(("\n".join(header) + "\n").encode("ascii"))
+        file.write(vertices.tobytes())
+        file.write(faces.tobytes())

@@ -1,0 +1,138 @@
+"""The one first-look camera of every picture: ``pvrelief render``, ``screenshot``, ``plot`` and the viewer.
+
+A height field, or a mesh much thinner along one axis than the others, is seen
+face on; a bulky mesh (a bust) from the front, standing on its longest axis.
+The named views look along an axis or diagonally; every view is a parallel
+projection framing the whole surface tightly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: The named views: ``auto`` (see :func:`view_vectors`), along an axis, or diagonally (``iso``).
+VIEWS = ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso")
+#: The longer side of a picture whose size is not given; the other follows the object.
+DEFAULT_LONG_SIDE = 1200
+# A mesh whose thinnest extent is below this fraction of the middle one is a
+# slab (a tablet, a terrain patch) and is seen face on.
+FLAT_RATIO = 0.35
+# Room around the object, as a factor on its extent.
+MARGIN = 1.04
+
+
+def auto_view(surface, grid: bool = False):
+    """(camera side, up axis) as unit vectors for a first look at ``surface``.
+
+    A height field, or a mesh much thinner along one axis than the others, is
+    seen face on, from the side its normals point to, with the longer side
+    across the picture. A bulky mesh (a bust) stands on its longest axis and is
+    seen along the middle one, from the side its surface centroid leans to:
+    the front of a bust (face, ears, ornaments) carries more surface than its
+    back, which is often smooth or cut flat.
+    """
+    if grid:
+        return np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+    lo, hi = np.array(surface.bounds).reshape(3, 2).T
+    extent = hi - lo
+    thin, middle, longest = np.argsort(extent, kind="stable")
+    axes = np.eye(3)
+    cells = surface.compute_cell_sizes(length=False, volume=False)
+    area = np.abs(np.asarray(cells["Area"]))
+    centres = np.asarray(surface.cell_centers().points)
+    if extent[thin] < FLAT_RATIO * extent[middle]:
+        normals = np.asarray(surface.cell_normals)
+        side = np.sign((area[:, None] * normals).sum(axis=0)[thin]) or 1.0
+        return side * axes[thin], axes[middle]
+    centroid = (area[:, None] * centres).sum(axis=0) / max(area.sum(), 1e-300)
+    offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
+    side = np.sign(offset) or 1.0
+    return side * axes[middle], axes[longest]
+
+
+def view_vectors(view, surface, grid: bool = False):
+    """(camera side, up) unit vectors of a named view (one of :data:`VIEWS`) of ``surface``.
+
+    ``iso`` looks diagonally down onto the side that ``auto`` shows, with
+    ``auto``'s up; ``+x`` ... ``-z`` look from that side of the axis, up ``z``
+    (``y`` when looking along ``z``, as for scans and maps).
+    """
+    from pvrelief._validate import check_choice
+
+    check_choice(view, "view", VIEWS)
+    if view in ("auto", "iso"):
+        side, up = auto_view(surface, grid)
+        if view == "auto":
+            return side, up
+        right = np.cross(up, side)
+        side = side + 0.6 * up + 0.6 * right
+        return side / np.linalg.norm(side), up
+    axis = "xyz".index(view[1])
+    side = np.zeros(3)
+    side[axis] = 1.0 if view[0] == "+" else -1.0
+    return side, np.eye(3)[2 if axis != 2 else 1]
+
+
+def frame(points, side, up, size=None):
+    """Parallel camera fitting ``points`` seen from ``side``; the picture size follows the object if ``size`` is None.
+
+    Returns ``(camera, size)``: a dict of ``position``, ``focal_point``, ``up``
+    and ``parallel_scale``, and the ``(width, height)`` in pixels.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    side = np.asarray(side, dtype=np.float64)
+    right = np.cross(up, side)
+    right /= np.linalg.norm(right)
+    up = np.cross(side, right)
+    u, v, w = points @ right, points @ up, points @ side
+    width, height = np.ptp(u), np.ptp(v)
+    if size is None:
+        aspect = float(np.clip(width / max(height, 1e-300), 0.5, 2.0))
+        size = (DEFAULT_LONG_SIDE, round(DEFAULT_LONG_SIDE / aspect)) if aspect >= 1 else (
+            round(DEFAULT_LONG_SIDE * aspect), DEFAULT_LONG_SIDE)
+    centre = (
+        0.5 * (u.min() + u.max()) * right + 0.5 * (v.min() + v.max()) * up + 0.5 * (w.min() + w.max()) * side
+    )
+    depth = max(np.ptp(w), width, height, 1e-12)
+    scale = 0.5 * MARGIN * max(height, width * size[1] / size[0])
+    camera = {
+        "position": centre + 2.0 * depth * side,
+        "focal_point": centre,
+        "up": up,
+        "parallel_scale": scale,
+    }
+    return camera, tuple(int(s) for s in size)
+
+
+def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
+    """Point ``plotter``'s camera at ``surface`` from a named view, framed tightly (parallel projection).
+
+    Parameters
+    ----------
+    plotter : pyvista.Plotter
+        Its window size sets the framing.
+    surface : pyvista.PolyData
+        The drawn surface (``pvrelief.shading`` draws the detailed one).
+    view : str, default: "auto"
+        One of :data:`VIEWS`.
+    grid : bool, default: False
+        ``surface`` is a height field: ``auto`` looks down onto it, north up.
+
+    Examples
+    --------
+    >>> import pyvista as pv
+    >>> from pvrelief.shading.camera import set_camera
+    >>> plotter = pv.Plotter(off_screen=True, window_size=(200, 100))
+    >>> _ = plotter.add_mesh(pv.Plane(i_size=2, j_size=1))
+    >>> set_camera(plotter, pv.Plane(i_size=2, j_size=1))
+    >>> round(plotter.camera.parallel_scale, 2)
+    0.52
+    """
+    side, up = view_vectors(view, surface, grid)
+    camera, _ = frame(surface.points, side, up, tuple(plotter.window_size))
+    plotter.enable_parallel_projection()
+    plotter.camera.position = camera["position"]
+    plotter.camera.focal_point = camera["focal_point"]
+    plotter.camera.up = camera["up"]
+    plotter.camera.parallel_scale = camera["parallel_scale"]
+    plotter.reset_camera_clipping_range()
