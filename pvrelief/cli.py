@@ -382,13 +382,21 @@ def _render(dataset, output, args, log):
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
-def _check_picture_path(path):
+def _check_picture_path(path, inputs=()):
     suffix = Path(path).suffix.lower()
     if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
         raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+    _check_output(path, inputs)
+
+
+def _check_output(path, inputs):
+    """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
+    from pvrelief.safeio import check_output
+
+    try:
+        check_output(path, inputs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 # -- camera -------------------------------------------------------------------------------------
@@ -475,6 +483,7 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
     import numpy as np
     import pyvista as pv
 
+    from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
     from pvrelief.shading._surface import relief_surface
 
@@ -491,7 +500,8 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
         plotter.camera.up = camera["up"]
         plotter.camera.parallel_scale = camera["parallel_scale"]
         plotter.reset_camera_clipping_range()
-        plotter.screenshot(str(path))
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            plotter.screenshot(str(partial))
     finally:
         plotter.close()
     return size
@@ -518,7 +528,7 @@ def _demo(args, log):
 
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
-    _check_picture_path(output)
+    _check_picture_path(output, [args.input])
     dataset = _relief(_read_for_relief(args.input, args, log), args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
@@ -532,9 +542,7 @@ def _analyze_command(args, log):
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
-    parent = Path(args.output).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    _check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
     if raster and suffix != ".vti":
@@ -545,8 +553,11 @@ def _analyze_command(args, log):
         kind = "a height field" if expected == ".vti" else "a mesh"
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     dataset = _relief(dataset, args, log)
+    from pvrelief.safeio import atomic_output
+
     start = log.step()
-    dataset.save(args.output)
+    with atomic_output(args.output) as partial:
+        dataset.save(partial)
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 

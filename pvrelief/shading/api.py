@@ -5,6 +5,7 @@ from __future__ import annotations
 import pyvista as pv
 
 from pvrelief._validate import check_choice
+from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import STYLES, ReliefActor
 from pvrelief.shading._surface import ensure_combined
 
@@ -126,7 +127,8 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
     dataset : pyvista.PolyData or pyvista.ImageData
         A relief mesh or height field (see :func:`add_relief`).
     path : str or os.PathLike, optional
-        Where to write the picture (PNG, JPEG, ...). ``None``: only return it.
+        Where to write the picture (PNG, JPEG, ...), through a temporary file
+        renamed when complete. ``None``: only return it.
     style : str, default: "features"
         The style (see :func:`add_relief`).
     window_size : tuple of int, default: (800, 600)
@@ -162,7 +164,10 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
             plotter.camera = camera
         elif camera is not None:
             plotter.camera_position = camera
-        return plotter.screenshot(path, return_img=True)
+        if path is None:
+            return plotter.screenshot(None, return_img=True)
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            return plotter.screenshot(str(partial), return_img=True)
     finally:
         plotter.close()
 

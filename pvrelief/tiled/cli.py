@@ -24,7 +24,7 @@ def render_raster(args, log):
     chunk to Zarr (:func:`pvrelief.tiled.write_zarr`), on the scheduler
     ``args.scheduler``.
     """
-    from pvrelief.cli import UsageError, _check_scale_weights
+    from pvrelief.cli import UsageError, _check_output, _check_scale_weights
 
     try:
         import dask
@@ -39,8 +39,6 @@ def render_raster(args, log):
     suffix = out.suffix.lower()
     if suffix not in (".tif", ".tiff", ".zarr"):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
-    if not out.resolve().parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(out.resolve().parent)!r} does not exist")
     if args.products and suffix != ".zarr":
         raise UsageError("--products needs a .zarr output")
     if args.chunk < 16 or args.chunk % 16:
@@ -49,6 +47,7 @@ def render_raster(args, log):
     _check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
+    _check_output(args.output, [args.input])  # the writers check it again, against what they read
     start = log.step()
     elevation, info = open_raster(args.input, chunks=args.chunk)
     rows, cols = elevation.shape

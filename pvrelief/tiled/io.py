@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pvrelief.io import _PIXEL_SCALE_TAG, _tiff_georeference
+from pvrelief.safeio import atomic_output, check_output, commit, discard, partial_path
 
 # GeoTIFF tags that place a raster on the ground (copied to every product)
 GEO_TAGS = {
@@ -198,7 +199,9 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
         ``(rows, cols)`` or ``(rows, cols, bands)``, in file order; 3 uint8
         bands are written as RGB.
     path : str or os.PathLike
-        The ``.tif`` to write (BigTIFF when over 2 GB).
+        The ``.tif`` to write (BigTIFF when over 2 GB): written to a hidden
+        temporary name beside it and renamed when complete. It must not be a
+        file that ``array`` reads (``ValueError``).
     info : RasterInfo, optional
         Georeferencing to copy (the cell size alone becomes a
         ``ModelPixelScaleTag``); ``info.nodata`` is not copied (products have none).
@@ -226,6 +229,7 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
 
     if not isinstance(array, da.Array):
         array = da.from_array(np.asarray(array), chunks=(tile, -1) + (-1,) * (np.ndim(array) - 2))
+    path = check_output(path, source_files(array), name="path")
     if array.ndim not in (2, 3):
         raise ValueError(f"array must be (rows, cols) or (rows, cols, bands), got shape {array.shape}")
     if not isinstance(tile, int) or tile < 16 or tile % 16:
@@ -256,11 +260,12 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
                 progress(values.shape[0])
 
     nbytes = rows * cols * array.dtype.itemsize * int(np.prod(array.shape[2:], dtype=np.int64))
-    tifffile.imwrite(
-        os.fspath(path), tiles(), shape=array.shape, dtype=array.dtype, tile=(tile, tile),
-        photometric="rgb" if rgb else "minisblack", planarconfig="contig" if array.ndim == 3 else None,
-        compression=compression, extratags=extratags, bigtiff=nbytes > 2**31 - 2**25,
-    )  # fmt: skip
+    with atomic_output(path) as partial:  # an interrupted write leaves no TIFF that looks whole
+        tifffile.imwrite(
+            os.fspath(partial), tiles(), shape=array.shape, dtype=array.dtype, tile=(tile, tile),
+            photometric="rgb" if rgb else "minisblack", planarconfig="contig" if array.ndim == 3 else None,
+            compression=compression, extratags=extratags, bigtiff=nbytes > 2**31 - 2**25,
+        )  # fmt: skip
     # tifffile stops pulling after the last tile, so the last band is reported here
     if progress is not None and reported[0] < rows:
         progress(rows - reported[0])
@@ -297,11 +302,15 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     arrays : dask.array.Array or dict of dask.array.Array
         A single array is stored as ``image``.
     path : str or os.PathLike
-        The Zarr store (a folder), overwritten.
+        The Zarr store (a folder), replaced when complete (it is written to a
+        hidden temporary store beside it first). It must not be, hold or lie
+        inside a store that ``arrays`` read (``ValueError``).
     info : RasterInfo, optional
         Georeferencing, kept in the group's attributes (``pvrelief_raster``).
     compute : bool, default: True
-        ``False`` returns the ``dask.delayed`` write instead.
+        ``False`` returns the ``dask.delayed`` write instead (computing it
+        writes and renames the store; if that computation fails, the hidden
+        partial store beside ``path`` is left for the caller to remove).
 
     Examples
     --------
@@ -316,22 +325,101 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     import dask.array as da
     import zarr
 
+    import dask
+
     if isinstance(arrays, da.Array):
         arrays = {"image": arrays}
-    group = zarr.open_group(os.fspath(path), mode="w")
-    if info is not None:
-        group.attrs[_ATTRS_KEY] = info.to_attrs()
-    sources, targets = [], []
-    for name, array in arrays.items():
-        if not isinstance(array, da.Array):
-            array = da.from_array(np.asarray(array))
-        if not _regular(array):  # Zarr needs regular chunks
-            array = array.rechunk(tuple(c[0] for c in array.chunks))
-        chunks = tuple(c[0] for c in array.chunks)
-        sources.append(array)
-        targets.append(group.create_array(name, shape=array.shape, dtype=array.dtype, chunks=chunks))
-    # one store call: one graph, so the tiles that several products share are computed once
-    return da.store(sources, targets, lock=False, compute=compute)
+    arrays = {name: array if isinstance(array, da.Array) else da.from_array(np.asarray(array))
+              for name, array in arrays.items()}
+    path = check_output(path, source_files(*arrays.values()), name="path")
+    partial = partial_path(path)  # renamed onto path once every chunk is written
+    try:
+        group = zarr.open_group(os.fspath(partial), mode="w")
+        if info is not None:
+            group.attrs[_ATTRS_KEY] = info.to_attrs()
+        sources, targets = [], []
+        for name, array in arrays.items():
+            if not _regular(array):  # Zarr needs regular chunks
+                array = array.rechunk(tuple(c[0] for c in array.chunks))
+            chunks = tuple(c[0] for c in array.chunks)
+            sources.append(array)
+            target = group.create_array(name, shape=array.shape, dtype=array.dtype, chunks=chunks)
+            targets.append(_PartialTarget(target, os.fspath(partial)))
+        # one store call: one graph, so the tiles that several products share are computed once
+        stored = da.store(sources, targets, lock=False, compute=False)
+    except BaseException:
+        discard(partial)
+        raise
+    if not compute:
+        return dask.delayed(_finish_store, pure=False)(stored, str(partial), str(path))
+    try:
+        dask.compute(stored)
+        commit(partial, path)
+    finally:
+        discard(partial)
+
+
+class _PartialTarget:
+    """A Zarr array of a partial store that takes no chunk once the store is discarded.
+
+    After a failed task the scheduler may still run others: without this, their
+    writes would bring the removed partial store back.
+    """
+
+    def __init__(self, array, store):
+        self.array, self.store = array, store
+        self.marker = os.path.join(store, "zarr.json")  # the group's metadata: gone once discarded
+        self.shape, self.dtype, self.ndim = array.shape, array.dtype, array.ndim
+
+    def __setitem__(self, index, values):
+        if os.path.exists(self.marker):
+            self.array[index] = values
+            if not os.path.exists(self.marker):  # discarded while this chunk was written
+                discard(self.store)
+
+
+def _finish_store(_, partial, path):
+    """The last step of a delayed :func:`write_zarr`: the written store replaces ``path``."""
+    try:
+        commit(partial, path)
+    finally:
+        discard(partial)
+
+
+def source_files(*arrays) -> list:
+    """The files and Zarr stores that dask ``arrays`` read (their graphs' data sources).
+
+    Writers check against them that they do not overwrite what they read.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import dask.array as da
+    >>> from pvrelief.tiled import write_zarr, open_raster
+    >>> from pvrelief.tiled.io import source_files
+    >>> path = os.path.join(tempfile.mkdtemp(), "dem.zarr")
+    >>> write_zarr({"elevation": da.ones((64, 48), chunks=16)}, path)
+    >>> [os.path.basename(p) for p in source_files(open_raster(path)[0] * 2)]
+    ['dem.zarr']
+    """
+    import zarr
+
+    found = []
+    for array in arrays:
+        graph = array.__dask_graph__()
+        layers = getattr(graph, "layers", {"original-": graph})
+        for name, layer in layers.items():
+            if not str(name).startswith("original-"):  # from_array keeps its source in such a layer
+                continue
+            for value in layer.values():
+                value = getattr(value, "value", value)  # a DataNode wraps it in some dask versions
+                if isinstance(value, zarr.Array):  # the whole store: writing inside it changes the input
+                    root = getattr(value.store, "root", None)
+                    if root is not None:
+                        found.append(Path(root))
+                elif isinstance(getattr(value, "path", None), (str, os.PathLike)):
+                    found.append(Path(value.path))
+    return found
 
 
 def _regular(array):

@@ -1,0 +1,203 @@
+"""Safe outputs: never overwrite an input, never leave a partial file that looks like a result.
+
+Every writer of pvrelief (the CLI's pictures and datasets, the tiled GeoTIFF
+and Zarr writers) goes through two steps:
+
+- :func:`check_output` before any work: the output is not one of the inputs
+  (the same path, the same file through a symbolic or hard link, a store inside
+  an input store or holding one), and its folder exists and takes a new file;
+- :func:`atomic_output` around the writing: the writer writes to a hidden
+  temporary name beside the output, renamed onto it (``os.replace``) only once
+  complete, and removed if the writing fails or is interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["atomic_output", "check_output", "commit", "discard", "partial_path", "same_file"]
+
+# Hidden temporary names carry this mark, so that a killed run's leftovers are recognisable.
+TEMP_MARK = ".pvrelief-partial-"
+
+
+def _stat(path):
+    try:
+        return os.stat(path)
+    except OSError:
+        return None
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name the same file (also through a symbolic or hard link).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pvrelief.safeio import same_file
+    >>> folder = tempfile.mkdtemp()
+    >>> a = os.path.join(folder, "a.tif")
+    >>> open(a, "w").close()
+    >>> os.link(a, os.path.join(folder, "b.tif"))
+    >>> same_file(a, os.path.join(folder, "b.tif")), same_file(a, os.path.join(folder, "c.tif"))
+    (True, False)
+    """
+    sa, sb = _stat(a), _stat(b)
+    if sa is not None and sb is not None:
+        return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+    return Path(os.path.abspath(a)).resolve() == Path(os.path.abspath(b)).resolve()
+
+
+def _contains(folder: Path, path: Path) -> bool:
+    """Whether ``path`` lies inside the folder ``folder`` (links followed)."""
+    folder_stat = _stat(folder)
+    if folder_stat is None or not os.path.isdir(folder):
+        return False
+    for parent in Path(os.path.abspath(path)).resolve().parents:
+        st = _stat(parent)
+        if st is not None and (st.st_dev, st.st_ino) == (folder_stat.st_dev, folder_stat.st_ino):
+            return True
+    return False
+
+
+def check_output(output, inputs=(), *, name="output") -> Path:
+    """Check, before any work, that ``output`` may be written; return it as a ``Path``.
+
+    Parameters
+    ----------
+    output : str or os.PathLike
+        The file (or store folder) to be written.
+    inputs : iterable of str or os.PathLike
+        Files and stores the work reads.
+    name : str, default: "output"
+        How messages call the output.
+
+    Raises
+    ------
+    ValueError
+        If ``output`` is one of ``inputs`` (same path, or the same file through
+        a link), lies inside an input store, or is a folder holding an input;
+        if its folder does not exist or takes no new file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pvrelief.safeio import check_output
+    >>> folder = tempfile.mkdtemp()
+    >>> dem = os.path.join(folder, "dem.tif")
+    >>> open(dem, "w").close()
+    >>> check_output(os.path.join(folder, "dem-relief.tif"), [dem]).name
+    'dem-relief.tif'
+    >>> check_output(dem, [dem])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: output ... is the input ...: refusing to overwrite it
+    """
+    out = Path(os.fspath(output))
+    for source in inputs:
+        source = Path(os.fspath(source))
+        if same_file(out, source):
+            raise ValueError(f"{name} {str(out)!r} is the input {str(source)!r}: refusing to overwrite it")
+        if _contains(source, out):
+            raise ValueError(f"{name} {str(out)!r} lies inside the input {str(source)!r}: refusing to write there")
+        if _contains(out, source):
+            raise ValueError(f"{name} {str(out)!r} holds the input {str(source)!r}: refusing to replace it")
+    parent = Path(os.path.abspath(out)).parent
+    if not parent.is_dir():
+        raise ValueError(f"{name} {str(out)!r}: folder {str(parent)!r} does not exist")
+    # The writer creates a temporary file beside the output: try that now, not after the work.
+    probe = parent / f"{TEMP_MARK}probe-{secrets.token_hex(4)}"
+    try:
+        with open(probe, "xb"):
+            pass
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise ValueError(f"{name} {str(out)!r}: cannot write in folder {str(parent)!r} ({reason})") from None
+    finally:
+        try:
+            os.unlink(probe)
+        except OSError:
+            pass
+    if out.exists() and not os.access(out, os.W_OK, follow_symlinks=False) and not out.is_symlink():
+        raise ValueError(f"{name} {str(out)!r} exists and is read-only")
+    return out
+
+
+def partial_path(output) -> Path:
+    """A fresh hidden temporary name beside ``output``, with its suffix (see :func:`atomic_output`)."""
+    out = Path(os.fspath(output))
+    return out.with_name(f"{TEMP_MARK}{secrets.token_hex(4)}-{out.name}")
+
+
+def commit(partial, output) -> None:
+    """Rename the complete ``partial`` onto ``output`` (a folder replaces a folder too).
+
+    A link at ``output`` is replaced, never written through (it may point to an input).
+    """
+    partial, out = Path(partial), Path(output)
+    if not partial.exists():
+        raise OSError(f"{str(out)!r} was not written")
+    if partial.is_dir() and out.is_dir() and not out.is_symlink():
+        old = partial_path(out)
+        os.replace(out, old)
+        try:
+            os.replace(partial, out)
+        except BaseException:
+            os.replace(old, out)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        if out.is_dir() and not out.is_symlink():
+            raise OSError(f"{str(out)!r} is a folder: refusing to replace it by a file")
+        os.replace(partial, out)
+
+
+def discard(partial) -> None:
+    """Remove ``partial`` (a file or a folder), if it is there."""
+    partial = Path(partial)
+    if partial.is_dir() and not partial.is_symlink():
+        # a writer still running (a dask task after another one failed) may add a file meanwhile
+        for attempt in range(50):
+            shutil.rmtree(partial, ignore_errors=True)
+            if not partial.exists():
+                break
+            time.sleep(0.02 * attempt)
+    else:
+        try:
+            os.unlink(partial)
+        except OSError:
+            pass
+
+
+@contextmanager
+def atomic_output(output):
+    """Yield a temporary path beside ``output``; rename it onto ``output`` when the block completes.
+
+    The temporary name is hidden, carries ``output``'s suffix (writers that
+    choose the format by the suffix choose the same) and is removed if the
+    block raises or is interrupted (``KeyboardInterrupt`` included), so that an
+    output either is complete or keeps what it was before. A folder (a Zarr
+    store) replaces an existing output folder too.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pvrelief.safeio import atomic_output
+    >>> path = os.path.join(tempfile.mkdtemp(), "out.txt")
+    >>> with atomic_output(path) as partial:
+    ...     with open(partial, "w") as stream:
+    ...         _ = stream.write("complete")
+    >>> open(path).read()
+    'complete'
+    """
+    partial = partial_path(output)
+    try:
+        yield partial
+        commit(partial, output)
+    finally:
+        discard(partial)

@@ -1,0 +1,290 @@
+"""Outputs never destroy inputs and are complete or absent: pvrelief.safeio and every writer that uses it."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+import pvrelief
+from pvrelief import cli
+from pvrelief.safeio import TEMP_MARK, atomic_output, check_output, discard, same_file
+
+FAST = ["--scales", "7", "11", "--directions", "4", "-q"]
+
+
+def run(capsys, *argv):
+    code = cli.main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def snapshot(path):
+    """Every file under ``path`` (a file or a folder) with its bytes."""
+    if os.path.isfile(path):
+        return {"": open(path, "rb").read()}
+    return {os.path.relpath(os.path.join(root, f), path): open(os.path.join(root, f), "rb").read()
+            for root, _, files in os.walk(path) for f in files}
+
+
+def leftovers(folder):
+    return [name for name in os.listdir(folder) if name.startswith(TEMP_MARK)]
+
+
+def unwritable_folder(tmp_path):
+    """A folder that takes no new file, for this process (root ignores permission bits)."""
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        (folder / "probe").touch()
+    except OSError:
+        return folder
+    (folder / "probe").unlink()
+    if os.path.isdir("/sys"):  # sysfs refuses new files even to root
+        try:
+            open("/sys/pvrelief-probe", "xb").close()
+        except OSError:
+            return "/sys"
+    pytest.skip("no folder refuses files to this user")
+
+
+@pytest.fixture
+def dem(tmp_path):
+    """A small GeoTIFF, a Zarr group holding it as 'elevation', and a .npy of it."""
+    zarr = pytest.importorskip("zarr")
+    tifffile = pytest.importorskip("tifffile")
+    y, x = np.mgrid[0:48, 0:48]
+    z = (np.sin(x / 4.0) + np.cos(y / 6.0)).astype(np.float32)
+    tif = tmp_path / "dem.tif"
+    tifffile.imwrite(tif, z)
+    store = tmp_path / "dem.zarr"
+    group = zarr.open_group(str(store), mode="w")
+    group.create_array("elevation", shape=z.shape, dtype="f4", chunks=(16, 16))[:] = z
+    npy = tmp_path / "dem.npy"
+    np.save(npy, z)
+    return {"tif": tif, "zarr": store, "npy": npy}
+
+
+# -- check_output -----------------------------------------------------------------------------
+
+
+def test_same_file_through_symbolic_and_hard_links(tmp_path):
+    a = tmp_path / "a.tif"
+    a.write_bytes(b"x")
+    (tmp_path / "soft.tif").symlink_to(a)
+    os.link(a, tmp_path / "hard.tif")
+    (tmp_path / "other.tif").write_bytes(b"x")
+    assert same_file(a, tmp_path / "soft.tif") and same_file(a, tmp_path / "hard.tif")
+    assert same_file(a, tmp_path / "sub" / ".." / "a.tif")
+    assert not same_file(a, tmp_path / "other.tif")
+    assert not same_file(a, tmp_path / "missing.tif")
+
+
+@pytest.mark.parametrize("output, needle", [
+    ("in.tif", "is the input"),
+    ("soft.tif", "is the input"),
+    ("hard.tif", "is the input"),
+    ("store.zarr", "is the input"),
+    ("store.zarr/inner.zarr", "lies inside the input"),
+    ("store.zarr/elevation/../x.tif", "lies inside the input"),
+])
+def test_check_output_refuses_an_output_that_is_an_input(tmp_path, output, needle):
+    (tmp_path / "in.tif").write_bytes(b"x")
+    (tmp_path / "soft.tif").symlink_to(tmp_path / "in.tif")
+    os.link(tmp_path / "in.tif", tmp_path / "hard.tif")
+    (tmp_path / "store.zarr" / "elevation").mkdir(parents=True)
+    with pytest.raises(ValueError, match=needle):
+        check_output(tmp_path / output, [tmp_path / "in.tif", tmp_path / "store.zarr"])
+    # a store holding an input (the array of a group) would be replaced with it
+    with pytest.raises(ValueError, match="holds the input"):
+        check_output(tmp_path / "store.zarr", [tmp_path / "store.zarr" / "elevation"])
+    assert check_output(tmp_path / "out.tif", [tmp_path / "in.tif"]) == tmp_path / "out.tif"
+    assert leftovers(tmp_path) == []
+
+
+def test_check_output_refuses_missing_and_unwritable_folders(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        check_output(tmp_path / "no" / "out.png")
+    with pytest.raises(ValueError, match="cannot write"):
+        check_output(os.path.join(unwritable_folder(tmp_path), "out.png"))
+
+
+# -- atomic writes ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("error", [RuntimeError, KeyboardInterrupt])
+def test_an_interrupted_write_keeps_the_old_output_and_leaves_nothing(tmp_path, error):
+    out = tmp_path / "out.png"
+    out.write_bytes(b"old picture")
+    with pytest.raises(error):
+        with atomic_output(out) as partial:
+            assert partial.parent == tmp_path and partial.suffix == ".png" and partial.name.startswith(".")
+            partial.write_bytes(b"half a pict")
+            raise error
+    assert out.read_bytes() == b"old picture"
+    assert leftovers(tmp_path) == []
+
+
+def test_a_folder_output_replaces_the_old_folder_whole(tmp_path):
+    out = tmp_path / "out.zarr"
+    (out / "stale").mkdir(parents=True)
+    with atomic_output(out) as partial:
+        (partial / "image").mkdir(parents=True)
+    assert sorted(os.listdir(out)) == ["image"]
+    assert leftovers(tmp_path) == []
+
+
+def test_a_link_at_the_output_is_replaced_not_written_through(tmp_path):
+    target = tmp_path / "elsewhere.txt"
+    target.write_text("keep")
+    (tmp_path / "out.txt").symlink_to(target)
+    with atomic_output(tmp_path / "out.txt") as partial:
+        partial.write_text("new")
+    assert target.read_text() == "keep"
+    assert not (tmp_path / "out.txt").is_symlink() and (tmp_path / "out.txt").read_text() == "new"
+
+
+# -- the tiled writers ------------------------------------------------------------------------
+
+
+def test_tiled_writers_refuse_to_overwrite_what_they_read(dem):
+    tiled = pytest.importorskip("pvrelief.tiled")
+    for key in ("tif", "zarr"):
+        before = snapshot(dem[key])
+        source, _ = tiled.open_raster(dem[key], chunks=16)
+        with pytest.raises(ValueError, match="is the input|holds the input"):
+            tiled.write_zarr({"image": source * 2}, dem[key])
+        if key == "tif":
+            with pytest.raises(ValueError, match="is the input"):
+                tiled.write_geotiff(source * 2, dem[key], tile=16)
+        else:
+            with pytest.raises(ValueError, match="lies inside the input"):
+                tiled.write_zarr({"image": source * 2}, dem[key] / "inner.zarr")
+        assert snapshot(dem[key]) == before
+
+
+@pytest.mark.parametrize("writer", ["geotiff", "zarr", "zarr-delayed"])
+def test_tiled_writers_failing_midway_leave_the_old_output_and_no_partial(tmp_path, writer):
+    tiled = pytest.importorskip("pvrelief.tiled")
+    da = pytest.importorskip("dask.array")
+    out = tmp_path / ("old.tif" if writer == "geotiff" else "old.zarr")
+    good = da.ones((64, 64), chunks=16, dtype="f4")
+    if writer == "geotiff":
+        tiled.write_geotiff(good, out, tile=16)
+    else:
+        tiled.write_zarr(good, out)
+    before = snapshot(out)
+
+    def fail_late(block, block_info=None):
+        if block_info[0]["chunk-location"] == (3, 3):  # the last tile: the others are written by then
+            raise RuntimeError("worker lost")
+        return block + 1
+
+    bad = good.map_blocks(fail_late, dtype="f4")
+    with pytest.raises(RuntimeError, match="worker lost"):
+        if writer == "geotiff":
+            tiled.write_geotiff(bad, out, tile=16)
+        elif writer == "zarr":
+            tiled.write_zarr(bad, out)
+        else:
+            tiled.write_zarr(bad, out, compute=False).compute(scheduler="threads")
+    assert snapshot(out) == before
+    if writer == "zarr-delayed":  # nothing runs after a failed task of the caller's graph: a hidden store stays
+        assert [name.endswith(out.name) for name in leftovers(tmp_path)] == [True]
+        for name in leftovers(tmp_path):
+            discard(tmp_path / name)
+    assert leftovers(tmp_path) == []
+    # and a complete write does replace it
+    if writer == "geotiff":
+        tiled.write_geotiff(good + 1, out, tile=16)
+    else:
+        tiled.write_zarr(good + 1, out, compute=False).compute()
+    assert float(tiled.open_raster(out)[0][0, 0].compute()) == 2.0
+    assert leftovers(tmp_path) == []
+
+
+# -- the commands -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [
+    ["render-raster", "{zarr}", "-o", "{zarr}"],
+    ["render-raster", "{zarr}", "-o", "{zarr}/inner.zarr"],
+    ["render-raster", "{zarr}/elevation", "-o", "{zarr}"],
+    ["render-raster", "{tif}", "-o", "{tif}"],
+    ["render-raster", "{tif}", "-o", "{hard}"],
+    ["render", "{tif}", "-o", "{tif}"],
+    ["render", "{tif}", "-o", "{soft}"],
+    ["render", "{tif}", "-o", "{hard}"],
+    ["analyze", "{vti}", "-o", "{vti}"],
+])
+def test_commands_refuse_an_output_that_is_their_input_before_any_work(capsys, tmp_path, dem, monkeypatch, argv):
+    if argv[0] == "render-raster":
+        pytest.importorskip("pvrelief.tiled")
+    os.link(dem["tif"], tmp_path / "hard.tif")
+    (tmp_path / "soft.tif").symlink_to(dem["tif"])
+    vti = tmp_path / "dem.vti"
+    pvrelief.height_field(np.load(dem["npy"])).save(vti)
+    names = {**dem, "hard": tmp_path / "hard.tif", "soft": tmp_path / "soft.tif", "vti": vti}
+    argv = [a.format(**names) for a in argv]
+    before = {key: snapshot(path) for key, path in names.items()}
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work started")
+
+    monkeypatch.setattr(pvrelief, "analyze", no_work)
+    monkeypatch.setattr(pvrelief, "read", no_work)
+    code, out, err = run(capsys, *argv, *FAST)
+    assert code == 2, err
+    assert out == "" and len(err.strip().splitlines()) == 1 and "refusing" in err
+    assert {key: snapshot(path) for key, path in names.items()} == before
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("command", ["demo", "render", "analyze", "render-raster"])
+def test_an_unwritable_output_folder_fails_at_once_with_one_line(capsys, tmp_path, dem, monkeypatch, command):
+    if command == "render-raster":
+        tiled_io = pytest.importorskip("pvrelief.tiled.io")
+        monkeypatch.setattr(tiled_io, "open_raster", lambda *a, **k: pytest.fail("the work started"))
+    folder = unwritable_folder(tmp_path)
+    monkeypatch.setattr(pvrelief, "analyze", lambda *a, **k: pytest.fail("the work started"))
+    monkeypatch.setattr(pvrelief, "read", lambda *a, **k: pytest.fail("the work started"))
+    monkeypatch.setattr(pvrelief.datasets, "load_tablet", lambda *a, **k: pytest.fail("the work started"))
+    suffix = {"demo": ".png", "render": ".png", "analyze": ".vti", "render-raster": ".tif"}[command]
+    argv = [command] + ([] if command == "demo" else [dem["tif"]]) + ["-o", os.path.join(folder, "out" + suffix)]
+    code, out, err = run(capsys, *argv, *(FAST if command != "demo" else ["-q"]))
+    assert code == 2
+    assert out == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith("pvrelief: error: ") and "cannot write" in err
+
+
+def test_render_interrupted_while_writing_the_picture_leaves_no_picture(capsys, tmp_path, dem, monkeypatch):
+    out = tmp_path / "out.png"
+
+    def interrupted_screenshot(self, filename=None, **kwargs):
+        with open(filename, "wb") as stream:
+            stream.write(b"\x89PNG\r\n\x1a\n half")  # a truncated picture
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pv.Plotter, "screenshot", interrupted_screenshot)
+    code, out_text, err = run(capsys, "render", dem["npy"], "-o", out, *FAST)
+    assert code == 130
+    assert err.strip() == "pvrelief: interrupted"
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_analyze_failing_while_saving_keeps_the_old_file(capsys, tmp_path, dem, monkeypatch):
+    out = tmp_path / "out.vti"
+    out.write_bytes(b"the previous analysis")
+
+    def broken_save(self, filename, *args, **kwargs):
+        with open(filename, "wb") as stream:
+            stream.write(b"<VTKFile")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pv.ImageData, "save", broken_save)
+    code, _, err = run(capsys, "analyze", dem["npy"], "-o", out, *FAST)
+    assert code == 2 and "disk full" in err
+    assert out.read_bytes() == b"the previous analysis" and leftovers(tmp_path) == []
