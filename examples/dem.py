@@ -16,6 +16,7 @@ import os
 import pyvista as pv
 
 import pvrelief
+from pvrelief.shading import set_camera
 
 SMALL = os.environ.get("PVRELIEF_EXAMPLE_SMALL") == "1"
 
@@ -42,10 +43,8 @@ plotter = pv.Plotter(shape=(1, 2), off_screen=True, window_size=(2 * size[0], si
 for k, style in enumerate(["plain", "features"]):
     plotter.subplot(0, k)
     plotter.add_text({"plain": "hillshade", "features": "relief features"}[style], font_size=10)
-    pvrelief.add_relief(plotter, relief, style=style)
-    plotter.view_xy()
-    plotter.enable_parallel_projection()
-plotter.link_views()
+    actor = pvrelief.add_relief(plotter, relief, style=style)
+    set_camera(plotter, actor.relief_surface, grid=True)  # the camera of `pvrelief render`: north up
 plotter.screenshot("dem.png")
 plotter.close()
 print("wrote dem.png")

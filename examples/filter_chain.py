@@ -16,6 +16,7 @@ import os
 import pyvista as pv
 
 import pvrelief
+from pvrelief.shading import set_camera
 
 SMALL = os.environ.get("PVRELIEF_EXAMPLE_SMALL") == "1"
 
@@ -47,10 +48,8 @@ plotter = pv.Plotter(shape=(2, 2), off_screen=True, window_size=(600, 300) if SM
 for k, style in enumerate(styles):
     plotter.subplot(k // 2, k % 2)
     plotter.add_text(style, font_size=10)
-    pvrelief.add_relief(plotter, relief, style=style)
-    plotter.view_xy()
-    plotter.camera.zoom(1.6)
-plotter.link_views()
+    actor = pvrelief.add_relief(plotter, relief, style=style)
+    set_camera(plotter, actor.relief_surface)  # the camera of `pvrelief render`: the tablet face on
 plotter.screenshot("filter_chain.png")
 plotter.close()
 print("wrote filter_chain.png")

@@ -391,13 +391,21 @@ def _render(dataset, output, args, log):
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
-def _check_picture_path(path):
+def _check_picture_path(path, inputs=()):
     suffix = Path(path).suffix.lower()
     if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
         raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+    _check_output(path, inputs)
+
+
+def _check_output(path, inputs):
+    """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
+    from pvrelief.safeio import check_output
+
+    try:
+        check_output(path, inputs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 # -- picture ------------------------------------------------------------------------------------
@@ -410,6 +418,7 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
     """
     import pyvista as pv
 
+    from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
     from pvrelief.shading._surface import relief_surface
     from pvrelief.shading.camera import frame, set_camera, view_vectors
@@ -422,7 +431,8 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
         plotter.background_color = "white"
         actor = add_relief(plotter, dataset, style=style, reset_camera=False, **params)
         set_camera(plotter, actor.relief_surface, view, grid=_is_grid(dataset))
-        plotter.screenshot(str(path))
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            plotter.screenshot(str(partial))
     finally:
         plotter.close()
     return size
@@ -449,7 +459,7 @@ def _demo(args, log):
 
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
-    _check_picture_path(output)
+    _check_picture_path(output, [args.input])
     dataset = _relief(_read_for_relief(args.input, args, log), args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
@@ -463,9 +473,7 @@ def _analyze_command(args, log):
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti", ".ply"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti (height field) or .ply file")
-    parent = Path(args.output).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    _check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
     if raster and suffix == ".vtp":
@@ -475,25 +483,31 @@ def _analyze_command(args, log):
     if suffix not in (expected, ".ply"):
         kind = "a height field" if expected == ".vti" else "a mesh"
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
+    scan = dataset
     dataset = _relief(dataset, args, log)
-    start = log.step()
-    if suffix == ".ply":
-        from pvrelief.export import save_ply
+    from pvrelief.safeio import atomic_output
 
-        save_ply(dataset, args.output, style=args.style, view=args.view)
-    else:
-        saved_data(dataset, geometry=args.geometry, fits=args.fits).save(args.output, compression="zlib")
+    start = log.step()
+    with atomic_output(args.output) as partial:
+        if suffix == ".ply":
+            from pvrelief.export import save_ply
+
+            save_ply(dataset, partial, style=args.style, view=args.view)
+        else:
+            saved = saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan)
+            saved.save(partial, compression="zlib")
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 
 
-def saved_data(dataset, *, geometry="scan", fits=False):
+def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
     """What ``analyze`` saves of a combined relief dataset (a new dataset; ``dataset`` is untouched).
 
-    ``geometry="scan"`` puts a mesh's points on its detailed surface ``b + h n_B``
-    (what the user scanned) and drops ``relief_height``, which that surface
-    already holds; ``"base"`` keeps the decomposition's base and heights. The
-    fits, only needed to combine again, are kept when ``fits``.
+    ``geometry="scan"`` puts a mesh's points on its detailed surface (the points
+    of ``scan``, the mesh that was decomposed, or else ``b + h n_B``) and drops
+    ``relief_height``, which that surface already holds; ``"base"`` keeps the
+    decomposition's base and heights. The fits, only needed to combine again,
+    are kept when ``fits``.
     """
     import pyvista as pv
 
@@ -503,7 +517,8 @@ def saved_data(dataset, *, geometry="scan", fits=False):
     if not fits:
         out.point_data.pop("relief_fits", None)
     if geometry == "scan" and not isinstance(dataset, pv.ImageData) and "relief_height" in dataset.point_data:
-        out.points = relief_surface(dataset).points
+        same = scan is not None and scan.n_points == dataset.n_points and "relief_height" not in scan.point_data
+        out.points = scan.points if same else relief_surface(dataset).points
         out.point_data.pop("relief_height")
     return out
 

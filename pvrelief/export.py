@@ -66,7 +66,8 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
     Vertices carry ``x y z`` (the scan's own surface, ``b + h n``, or the warped
     height field), ``nx ny nz`` (the detailed normal), ``red green blue`` and one
     float property per component of every ``relief_*`` point array of up to
-    three components (``relief_normal_x`` ...); faces are triangles.
+    three components (``relief_normal_x`` ... for vectors, ``relief_membership_0``
+    ... otherwise); faces are triangles.
 
     Examples
     --------
@@ -98,8 +99,9 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
             continue
         if values.shape[1] == 1:
             fields.append((name, "<f4"))
-        else:
-            fields += [(f"{name}_{_AXES[c]}", "<f4") for c in range(values.shape[1])]
+        else:  # vectors by axis, the others (memberships, weights) by index
+            labels = _AXES if name.endswith(("normal", "frame")) else "0123"
+            fields += [(f"{name}_{labels[c]}", "<f4") for c in range(values.shape[1])]
         columns += list(values.T)
     vertices = np.empty(n, dtype=fields)
     for (name, _), column in zip(fields, columns):

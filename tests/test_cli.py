@@ -11,6 +11,7 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+from pvrelief.shading.camera import auto_view, frame
 from pvrelief import cli
 
 # Small and quick: few scales and directions (the defaults are for real scans).
@@ -63,9 +64,9 @@ def test_demo_writes_a_picture_where_the_inscription_reads(capsys, tmp_path, mon
     # picture inside the letters' cuts with the stone of the panel around them.
     tablet = pvrelief.datasets.load_tablet(resolution=128)
     points = np.asarray(tablet.points) + tablet["relief_height"][:, None] * tablet["relief_base_normal"]
-    side, up = cli._auto_view(pv.PolyData(points, faces=tablet.faces), grid=False)
+    side, up = auto_view(pv.PolyData(points, faces=tablet.faces), grid=False)
     np.testing.assert_allclose(side, [0, 0, 1])  # face on, from the front
-    camera, _ = cli._frame(points, side, up, (400, 200))
+    camera, _ = frame(points, side, up, (400, 200))
     scale, centre = camera["parallel_scale"], camera["focal_point"]
     col = np.round(200 + (points[:, 0] - centre[0]) / scale * 100).astype(int)
     row = np.round(100 - (points[:, 1] - centre[1]) / scale * 100).astype(int)
@@ -108,7 +109,7 @@ def test_render_decomposes_a_mesh_without_heights(capsys, tmp_path, bumpy_ply):
 
 def test_analyze_then_render_reuses_the_saved_fits(capsys, tmp_path, groove_npy):
     saved = tmp_path / "groove.vti"
-    code, out, err = run(capsys, "analyze", groove_npy, "-o", saved, "--backend", "numpy", *FAST)
+    code, out, err = run(capsys, "analyze", groove_npy, "-o", saved, "--fits", "--backend", "numpy", *FAST)
     assert code == 0, err
     grid = pv.read(saved)
     assert isinstance(grid, pv.ImageData) and grid.dimensions == (40, 40, 1)
@@ -127,13 +128,44 @@ def test_analyze_mesh_to_vtp(capsys, tmp_path):
     tablet = pvrelief.datasets.load_tablet(resolution=32)
     tablet.save(tmp_path / "tablet.vtp")
     code, _, err = run(capsys, "analyze", tmp_path / "tablet.vtp", "-o", tmp_path / "out.vtp", "--backend", "numpy",
-                       *FAST)
+                       "--geometry", "base", "--fits", *FAST)
     assert code == 0, err
     mesh = pv.read(tmp_path / "out.vtp")
     assert mesh.n_points == tablet.n_points
     for name in ("relief_fits", "relief_membership", "relief_visibility", "relief_normal"):
         assert name in mesh.point_data
     np.testing.assert_array_equal(mesh["relief_height"], tablet["relief_height"])
+    np.testing.assert_array_equal(mesh.points, tablet.points)
+
+
+def test_analyze_saves_the_scan_itself_compressed_and_the_fits_when_asked(capsys, tmp_path):
+    # A bumpy sphere: decomposed into a smooth base and heights, then saved as the scan it was.
+    scan = pv.Sphere(radius=1.0, theta_resolution=40, phi_resolution=40)
+    scan.points = scan.points + (0.02 * np.sin(15 * scan.points[:, [0]])) * scan.point_normals
+    scan.save(tmp_path / "scan.ply")
+    sizes = {}
+    for name, options in {"lean": [], "fits": ["--fits"]}.items():
+        out = tmp_path / f"{name}.vtp"
+        code, _, err = run(capsys, "analyze", tmp_path / "scan.ply", "-o", out, *options, "--backend", "numpy", *FAST)
+        assert code == 0, err
+        sizes[name] = out.stat().st_size
+        saved = pv.read(out)
+        # The scan's own points, not the smoothed base.
+        np.testing.assert_array_equal(saved.points, scan.points)
+        assert "relief_height" not in saved.point_data and "relief_membership" in saved.point_data
+        assert ("relief_fits" in saved.point_data) == (name == "fits")
+        assert 'compressor="vtkZLibDataCompressor"' in out.read_bytes()[:400].decode("latin-1")
+    assert sizes["lean"] < 0.5 * sizes["fits"]
+    # Saved with its fits, the scan renders as the original does (no second decomposition).
+    pictures = []
+    for source in (tmp_path / "scan.ply", tmp_path / "fits.vtp"):
+        path = tmp_path / f"{source.stem}.png"
+        code, _, err = run(capsys, "render", source, "-o", path, "--size", 120, 120, "--view=-y", "--backend", "numpy",
+                           *FAST)
+        assert code == 0, err
+        pictures.append(read_png(path).astype(float))
+    assert "decompose" not in err
+    assert np.abs(pictures[0] - pictures[1]).mean() < 0.5
 
 
 def test_combine_and_shading_options_take_effect(capsys, tmp_path, groove_npy):
@@ -223,12 +255,12 @@ def test_auto_view_of_a_bust_looks_at_the_face():
     # Features carved into the front face (inward: the bounds stay the same) add surface there.
     y[front] += 0.1 * (1 + np.sin(12 * x[front]) * np.sin(12 * z[front]))
     bust.points = np.c_[x, y, z]
-    side, up = cli._auto_view(bust, grid=False)
+    side, up = auto_view(bust, grid=False)
     np.testing.assert_allclose(side, [0, -1, 0])
     np.testing.assert_allclose(up, [0, 0, 1])
     # A slab facing -z is seen from -z.
     slab = pv.Plane(i_size=4, j_size=2, direction=(0, 0, -1)).triangulate()
-    side, up = cli._auto_view(slab, grid=False)
+    side, up = auto_view(slab, grid=False)
     np.testing.assert_allclose(side, [0, 0, -1])
     np.testing.assert_allclose(up, [0, 1, 0])
 

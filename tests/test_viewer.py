@@ -121,8 +121,8 @@ def test_shader_parameter_only_sets_shader_params(session, spies, change):
 
 def test_mixed_change_does_both_and_unchanged_does_nothing(session, spies):
     combine, set_params = spies
-    assert session.set_params(gamma=1.0, style="features") == set()  # the current values
-    assert session.set_params(gamma=2.0, style="combined") == {"combine", "shader"}
+    assert session.set_params(gamma=1.0, style="combined") == set()  # the current values
+    assert session.set_params(gamma=2.0, style="features") == {"combine", "shader"}
     assert len(combine.calls) == 1 and len(set_params.calls) == 1
 
 
@@ -196,7 +196,7 @@ def test_background_progress_and_plain_preview():
         snap = session.progress.snapshot()
         assert snap["done"] and snap["stage"] == "ready" and snap["error"] is None
         assert float(session.combined.field_data["relief_gamma"][0]) == 2.0
-        assert session.actor.relief_params["style"] == "features"
+        assert session.actor.relief_params["style"] == "combined"
     finally:
         plotter.close()
 
@@ -219,7 +219,7 @@ def test_app_state_changes_dispatch(analysis, monkeypatch):
         calls.clear()
         with viewer.state:
             viewer.state.lambda_ = 2.0
-        assert calls == [{"style": "features", "lambda_": 2.0, "enhancement": 1.0, "litspheres": "warm and cool"}]
+        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": 0.5, "litspheres": "warm and cool"}]
         calls.clear()
         with viewer.state:
             viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]

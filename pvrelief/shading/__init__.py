@@ -7,6 +7,7 @@ renders one offscreen. The GLSL lives in the repository's ``glsl/`` folder.
 from importlib import import_module
 
 from pvrelief.shading._styles import STYLES
+from pvrelief.shading.camera import VIEWS, set_camera
 from pvrelief.shading.litspheres import default_litspheres, litsphere, load_litsphere
 
 # Imported on first use: the rendering modules of VTK load only for drawing.
@@ -20,6 +21,7 @@ _LAZY = {
 
 __all__ = [
     "STYLES",
+    "VIEWS",
     "ReliefActor",
     "add_relief",
     "default_litspheres",
@@ -27,6 +29,7 @@ __all__ = [
     "load_litsphere",
     "plot",
     "screenshot",
+    "set_camera",
     "set_relief_params",
 ]
 

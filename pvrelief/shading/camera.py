@@ -110,7 +110,7 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     Parameters
     ----------
     plotter : pyvista.Plotter
-        Its window size sets the framing.
+        Its active renderer (subplot) and window size set the framing.
     surface : pyvista.PolyData
         The drawn surface (``pvrelief.shading`` draws the detailed one).
     view : str, default: "auto"
@@ -129,7 +129,11 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     0.52
     """
     side, up = view_vectors(view, surface, grid)
-    camera, _ = frame(surface.points, side, up, tuple(plotter.window_size))
+    # The active renderer's share of the window (a subplot is a part of it).
+    x0, y0, x1, y1 = plotter.renderer.GetViewport()
+    width, height = plotter.window_size
+    size = (max(1, round(width * (x1 - x0))), max(1, round(height * (y1 - y0))))
+    camera, _ = frame(surface.points, side, up, size)
     plotter.enable_parallel_projection()
     plotter.camera.position = camera["position"]
     plotter.camera.focal_point = camera["focal_point"]

@@ -278,7 +278,7 @@ class ReliefViewer:
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 4, 0.05,
+        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 16, 0.1,
                      "Used by the accessibility and combined styles")
         self._slider(v, "enhancement", "Radiance-scaling enhancement", 0, 5, 0.05,
                      "Used by the radiance scaling and combined styles")

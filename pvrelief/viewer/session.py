@@ -26,7 +26,9 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief._validate import check_choice, check_positive_float, check_scales
-from pvrelief.shading import STYLES, litsphere
+from pvrelief.shading import STYLES, litsphere, set_camera
+from pvrelief.shading._styles import DEFAULT_PARAMS
+from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
 
@@ -164,9 +166,10 @@ class ReliefSession:
             "feature_filter": None,
             "gamma": 1.0,
             "beta": 1.0,
-            "style": "features",
-            "lambda_": 1.0,
-            "enhancement": 1.0,
+            # the shader's defaults, as in every other entry point
+            "style": "combined",
+            "lambda_": DEFAULT_PARAMS["lambda_"],
+            "enhancement": DEFAULT_PARAMS["enhancement"],
             "litspheres": "warm and cool",
         }
         self.array = SHADING
@@ -238,15 +241,17 @@ class ReliefSession:
         self.plotter = plotter
         if self.combined is not None:
             self.show_relief()
-        elif "relief_height" in self.dataset.point_data:
-            self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief")
+        else:  # the surface as it is (a scan, a height field) while the analysis runs
+            try:
+                self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief")
+            except (TypeError, ValueError):  # not drawable before decomposition (a point cloud)
+                return
             self.fit_view()
 
     def fit_view(self) -> None:
-        """Frame the surface (PyVista's reset fits the bounding sphere, which leaves flat slabs small)."""
-        if self.plotter is not None:
-            self.plotter.reset_camera(render=False)
-            self.plotter.camera.zoom(1.3)
+        """Frame the whole surface with the camera of every picture (``pvrelief render``'s ``auto``)."""
+        if self.plotter is not None and self.actor is not None:
+            set_camera(self.plotter, self.actor.relief_surface, "auto", grid=is_height_field(self.dataset))
 
     def show_relief(self) -> None:
         """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
@@ -409,24 +414,22 @@ class ReliefSession:
 
     def _show_array(self):
         values = self._values(self.array)
-        finite = values[np.isfinite(values)]
-        low, high = (np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0))
-        if not high > low:
-            low, high = low - 0.5, high + 0.5
+        cmap, (low, high) = color_map(values)
         surface = self.actor.relief_surface
         if self._colour_mesh is None or self._colour_mesh.n_points != surface.n_points:
             self._colour_mesh = pv.PolyData(surface.points, faces=surface.faces)
             self._colour_mesh.point_data["value"] = values
             self._colour_actor = self.plotter.add_mesh(
-                self._colour_mesh, scalars="value", cmap="viridis", clim=(low, high), name="colour",
+                self._colour_mesh, scalars="value", cmap=cmap, clim=(low, high), name="colour",
                 smooth_shading=True, show_scalar_bar=False, reset_camera=False, nan_color="grey",
             )
         else:
             self._colour_mesh.point_data["value"] = values
             self._colour_actor.mapper.scalar_range = (low, high)
+            self._colour_actor.mapper.lookup_table.cmap = cmap
         if len(self.plotter.scalar_bars):
             self.plotter.remove_scalar_bar(render=False)
-        self.plotter.add_scalar_bar(title=self.array, mapper=self._colour_actor.mapper, vertical=True,
+        self.plotter.add_scalar_bar(title=array_title(self.array), mapper=self._colour_actor.mapper, vertical=True,
                                     position_x=0.88, position_y=0.2, height=0.6, width=0.06,
                                     color="black", title_font_size=14, label_font_size=12, n_labels=5, fmt="%.3g")
         self._colour_actor.visibility = True

@@ -1,0 +1,202 @@
+"""One tool: the same defaults and camera in every entry point, exports other programs open, quiet output."""
+
+from __future__ import annotations
+
+import inspect
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+import pvrelief
+from pvrelief import cli
+from pvrelief.export import save_ply
+from pvrelief.pipeline import ReliefFilter
+from pvrelief.shading import api
+from pvrelief.shading._actor import ReliefActor
+from pvrelief.shading._styles import DEFAULT_PARAMS
+from pvrelief.shading.camera import set_camera
+from pvrelief.shading.colormap import color_map
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _default(function, name):
+    return inspect.signature(function).parameters[name].default
+
+
+def bust():
+    """A tall lumpy box (a bust): up z, its face (more surface) on -y."""
+    box = pv.Box(bounds=(-1, 1, -1.5, 1.5, -3, 3), level=30).triangulate()
+    x, y, z = box.points.T
+    front = y < -1.499
+    y[front] += 0.15 * (1 + np.sin(10 * x[front]) * np.sin(10 * z[front]))
+    box.points = np.c_[x, y, z]
+    return box
+
+
+@pytest.fixture(scope="module")
+def relief():
+    mesh = pvrelief.decompose(bust(), scale=0.3)
+    return pvrelief.combine(pvrelief.analyze(mesh, scales=(7, 11), directions=4, backend="numpy"))
+
+
+def test_style_and_shader_defaults_are_one_set():
+    from pvrelief._accessor import ReliefAccessor
+    from pvrelief.viewer.session import ReliefSession
+
+    styles = {
+        "add_relief": _default(api.add_relief, "style"),
+        "screenshot": _default(api.screenshot, "style"),
+        "plot": _default(api.plot, "style"),
+        "dataset.relief.plot": _default(ReliefAccessor.plot, "style"),
+        "ReliefActor": _default(ReliefActor.__init__, "style"),
+        "render_picture": _default(cli.render_picture, "style"),
+        "pvrelief render": cli.build_parser().parse_args(["render", "x.ply"]).style,
+        "pvrelief demo": cli.build_parser().parse_args(["demo"]).style,
+        "pvrelief analyze (.ply colours)": cli.build_parser().parse_args(["analyze", "x", "-o", "y.ply"]).style,
+        "pvrelief render-raster": cli.build_parser().parse_args(["render-raster", "x.tif", "-o", "y.tif"]).style,
+        "save_ply": _default(save_ply, "style"),
+    }
+    assert set(styles.values()) == {"combined"}, styles
+    session = ReliefSession(pv.Sphere())
+    assert session.params["style"] == "combined"
+    for name in ("lambda_", "enhancement"):
+        assert session.params[name] == DEFAULT_PARAMS[name]
+        # the CLI leaves them unset: the shader's default applies
+        assert getattr(cli.build_parser().parse_args(["render", "x.ply"]), name) is None
+    # The combination's defaults: the CLI's and the filter's are combine's own.
+    combine = inspect.signature(pvrelief.combine).parameters
+    args = cli.build_parser().parse_args(["render", "x.ply"])
+    relief_filter = ReliefFilter()
+    for name in ("gamma", "beta"):
+        assert getattr(args, name) == combine[name].default == getattr(relief_filter, name)
+    assert tuple(args.scales) == tuple(relief_filter.scales) == tuple(session.scales)
+    # The camera: every picture-making entry point starts from the same named view.
+    assert _default(api.screenshot, "camera") == _default(api.plot, "cpos") == "auto"
+    assert cli.build_parser().parse_args(["render", "x.ply"]).view == "auto"
+
+
+def _object_share(image, background=255):
+    """The object's bounding box as a share of the picture's width and height."""
+    mask = np.any(np.abs(image.astype(int) - background) > 8, axis=-1)
+    rows, cols = np.nonzero(mask)
+    return (np.ptp(cols) + 1) / image.shape[1], (np.ptp(rows) + 1) / image.shape[0]
+
+
+def test_screenshot_uses_the_render_camera_and_frames_the_object(relief, tmp_path):
+    size = (240, 320)
+    shot = pvrelief.screenshot(relief, window_size=size)
+    # The command's picture of the same dataset at the same size: the same pixels.
+    cli.render_picture(relief, tmp_path / "render.png", size=size)
+    import skimage.io
+
+    rendered = skimage.io.imread(tmp_path / "render.png")[..., :3]
+    assert np.abs(shot.astype(int) - rendered.astype(int)).max() <= 1
+    # The bust fills the picture along its tall side (the margin is 4 %) and is seen from its face
+    # (-y): its height (6) across the picture's height, its width (2) across the width.
+    width, height = _object_share(shot)
+    assert height > 0.9 and 0.4 < width < 0.75
+    # PyVista's own camera (looking down an iso diagonal, bounding sphere) leaves it much smaller.
+    pyvista_view = pvrelief.screenshot(relief, window_size=size, camera=None)
+    assert max(_object_share(pyvista_view)) < 0.8 * height
+
+
+def test_set_camera_frames_each_subplot():
+    plane = pv.Plane(i_size=4, j_size=1, direction=(0, 0, 1)).triangulate()
+    plotter = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(400, 100))
+    for k in range(2):
+        plotter.subplot(0, k)
+        plotter.add_mesh(plane, color="black")
+        set_camera(plotter, plane)
+    image = plotter.screenshot(return_img=True)
+    plotter.close()
+    for half in (image[:, :200], image[:, 200:]):
+        width, height = _object_share(half)
+        assert width > 0.9  # the long side across each subplot (not the whole window)
+
+
+def test_ply_export_round_trip_and_header(relief, tmp_path):
+    path = tmp_path / "relief.ply"
+    save_ply(relief, path, style="combined", view="auto")
+    read = pv.read(path)
+    assert read.n_points == relief.n_points and read.n_cells == relief.triangulate().n_cells
+    # The scan's own surface b + h n, and the colours as VTK's reader names them.
+    detail = np.asarray(relief.points) + relief["relief_height"][:, None] * relief["relief_base_normal"]
+    np.testing.assert_allclose(read.points, detail, atol=1e-5)
+    colors = read["RGB"]
+    assert colors.shape == (relief.n_points, 3) and colors.dtype == np.uint8
+    # Seen from the face (-y): the face's vertices are lit, the back's face away and are darker.
+    face, back = detail[:, 1] < -1.4, detail[:, 1] > 1.4
+    assert colors[face].mean() > colors[back].mean() + 20
+    # The header names every scalar field as a float vertex property (what CloudCompare and
+    # plyfile list); the binary block holds the arrays' values.
+    raw = path.read_bytes()
+    header, body = raw.split(b"end_header\n", 1)
+    lines = header.decode("ascii").splitlines()
+    assert lines[:2] == ["ply", "format binary_little_endian 1.0"]
+    properties = [line.split()[-1] for line in lines if line.startswith("property float")]
+    for name in ("relief_curvature", "relief_visibility", "relief_alpha", "relief_height",
+                 "relief_membership_0", "relief_membership_2", "relief_normal_x", "relief_normal_z"):
+        assert name in properties
+    assert "property uchar red" in lines and "property list uchar int vertex_indices" in lines
+    kinds = [(line.split()[-1], "<f4" if line.split()[1] == "float" else "u1")
+             for line in lines if line.startswith("property ") and "list" not in line]
+    vertices = np.frombuffer(body, dtype=kinds, count=relief.n_points)
+    np.testing.assert_allclose(vertices["relief_curvature"], relief["relief_curvature"], rtol=1e-6)
+    np.testing.assert_allclose(vertices["relief_membership_2"], relief["relief_membership"][:, 2], rtol=1e-6)
+    np.testing.assert_array_equal(np.c_[vertices["red"], vertices["green"], vertices["blue"]], colors)
+
+
+def test_signed_arrays_get_a_centred_diverging_map():
+    cmap, (low, high) = color_map(np.r_[np.linspace(-0.2, 0, 50), np.linspace(0, 1.0, 50)])
+    assert cmap == "RdBu_r" and low == -high and high >= 0.95
+    cmap, (low, high) = color_map(np.linspace(0.2, 1.0, 100))
+    assert cmap == "viridis" and 0.2 <= low < high <= 1.0
+
+
+def _headless(env=None):
+    env = {**os.environ, **(env or {})}
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    env.pop("VTK_DEFAULT_OPENGL_WINDOW", None)
+    return env
+
+
+def test_no_display_warnings_from_the_python_api():
+    # A plain pyvista.Plotter after `import pvrelief`, as the examples and the README do.
+    code = (
+        "import numpy as np, pyvista as pv, pvrelief\n"
+        "grid = pvrelief.height_field(np.random.default_rng(0).normal(size=(24, 24)))\n"
+        "plotter = pv.Plotter(window_size=(64, 64))\n"
+        "pvrelief.add_relief(plotter, grid, style='plain')\n"
+        "plotter.screenshot('a.png')\n"
+        "pvrelief.screenshot(grid, style='plain', window_size=(64, 64))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_headless(), timeout=300,
+                         cwd=os.environ.get("TMPDIR", "/tmp"))
+    assert run.returncode == 0, run.stderr
+    assert run.stderr == "", run.stderr  # no "bad X server connection", nothing else
+
+
+@pytest.mark.parametrize("script", ["dem.py", "filter_chain.py"])
+def test_examples_print_no_warnings(script, tmp_path):
+    run = subprocess.run([sys.executable, str(ROOT / "examples" / script)], capture_output=True, text=True,
+                         env=_headless({"PVRELIEF_EXAMPLE_SMALL": "1"}), cwd=tmp_path, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert run.stderr == "", run.stderr
+
+
+def test_cli_progress_is_clean_lines(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "pvrelief", "demo", "--resolution", "48", "-o", "demo.png",
+                          "--backend", "numpy"], capture_output=True, text=True, env=_headless(), cwd=tmp_path,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr
+    # Steps only, one per line: no progress bar's carriage returns, no VTK warning.
+    assert "\r" not in run.stderr and "it/s" not in run.stderr and "WARN" not in run.stderr
+    for line in run.stderr.splitlines():
+        assert line.endswith(("...", "s)")) and not line.startswith(" "), line
