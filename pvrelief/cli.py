@@ -106,6 +106,53 @@ def _add_analysis_options(parser):
     )
 
 
+def _add_input_options(parser):
+    group = parser.add_argument_group("input (rasters and point clouds)")
+    group.add_argument(
+        "--cell-size", type=_positive_float, default=None, metavar="D",
+        help="cell size in the heights' unit: overrides a raster's; for a .las/.laz the grid's (default: "
+        "about two points per cell); needed for a raster without georeferencing",
+    )
+    group.add_argument(
+        "--classes", default="auto", metavar="auto|all|C,C",
+        help=".las/.laz: the ASPRS classes gridded; auto: ground (2) when classified, else all (default: auto)",
+    )
+    group.add_argument(
+        "--max-hole", type=_non_negative_int, default=None, metavar="CELLS",
+        help=".las/.laz: widest hole filled by interpolation; wider ones stay nodata (default: 4)",
+    )
+
+
+def _non_negative_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _read_options(args) -> dict:
+    """The options of pvrelief.read that the input options give (only those given)."""
+    options = {}
+    if getattr(args, "cell_size", None) is not None:
+        options["spacing"] = args.cell_size
+    classes = getattr(args, "classes", "auto")
+    if classes != "auto":
+        if classes == "all":
+            options["classes"] = "all"
+        else:
+            try:
+                options["classes"] = [int(c) for c in classes.split(",")]
+            except ValueError:
+                raise UsageError(f"--classes: expected auto, all or class numbers such as 2,9, got {classes!r}") \
+                    from None
+    if getattr(args, "max_hole", None) is not None:
+        options["max_hole"] = args.max_hole
+    return options
+
+
 def _non_negative_float(text):
     try:
         value = float(text)
@@ -194,17 +241,28 @@ def build_parser() -> argparse.ArgumentParser:
         "render", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
         help="analyse a mesh or raster and write a shaded picture",
         description=_wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
-        "(.npy, .npz, .tif, .png), split a mesh without relief_height into base and relief "
-        "(pvrelief.decompose), analyse, combine and write a shaded picture."),
+        "(.tif, .asc, .img, .vrt and whatever else GDAL reads, .npy, .npz, .png) or a LiDAR point cloud "
+        "(.las, .laz, gridded), split a mesh without relief_height into base and relief "
+        "(pvrelief.decompose), analyse, combine and write a shaded picture. For a raster or a point "
+        "cloud, a .tif picture is a Cloud-Optimised GeoTIFF over the input (one pixel per cell, seen from "
+        "above, RGBA: cells without data are transparent)."),
         epilog="examples:\n"
         "  pvrelief render scan.ply\n"
         "  pvrelief render scan.ply --relief-scale 0.5 --style features -o scan.png\n"
         "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
+        "  pvrelief render dem.tif -o dem-relief.tif --products dem-products.tif   (COG + float32 products)\n"
+        "  pvrelief render tile.laz --cell-size 0.5 -o tile.png\n"
         "  pvrelief render analysed.vtp      (reuses saved relief_fits)",
     )
     render.add_argument("input", metavar="INPUT", help="mesh or raster file")
     render.add_argument("-o", "--output", default=None, metavar="OUT.png",
                         help="picture to write (default: INPUT's name + '-relief.png' in the current directory)")
+    render.add_argument("--products", default=None, metavar="OUT.tif",
+                        help="raster or point cloud: also write the analysis products (relief_visibility, "
+                        "relief_curvature, memberships, ...) as one float32 GeoTIFF, a band each")
+    render.add_argument("--light", type=float, nargs=2, default=[315.0, 45.0], metavar=("AZIMUTH", "ALTITUDE"),
+                        help="light of a .tif picture's Lambertian styles, degrees (default: 315 45)")
+    _add_input_options(render)
     _add_analysis_options(render)
     _add_combine_options(render)
     _add_picture_options(render, style="combined")
@@ -214,12 +272,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="analyse a mesh or raster and save the relief arrays",
         description=_wrap("Read, decompose (a mesh without relief_height), analyse and combine, and save "
         "the dataset with the relief_* arrays: .vtp for a mesh, .vti for a height field "
-        "(open it with pyvista.read or in ParaView)."),
-        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti",
+        "(open it with pyvista.read or in ParaView), or .tif for a height field: the products as one "
+        "float32 GeoTIFF over the input, a band each, NaN (nodata) where the input has no data."),
+        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti\n"
+        "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2",
     )
     analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
-    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti",
-                         help="file to write: .vtp for a mesh, .vti for a raster")
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif",
+                         help="file to write: .vtp for a mesh, .vti or .tif (GeoTIFF products) for a raster")
+    _add_input_options(analyze)
     _add_analysis_options(analyze)
     _add_combine_options(analyze)
 
@@ -241,21 +302,26 @@ def _add_render_raster(commands, common):
     raster = commands.add_parser(
         "render-raster", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
         help="shade an elevation raster of any size, tile by tile, on Dask (no VTK)",
-        description=_wrap("Read a GeoTIFF or Zarr elevation raster lazily, analyse, combine and shade it "
-        "tile by tile with Dask (each tile with a halo of half the largest support, so that the tiles "
-        "do not show), seen from above with a fixed light, and write the picture band by band as an "
-        "RGB GeoTIFF with the input's georeferencing, or chunk by chunk to Zarr. The raster is never "
-        "held whole. Needs the dask extra."),
+        description=_wrap("Read an elevation raster (anything GDAL reads, or Zarr) lazily, analyse, combine "
+        "and shade it tile by tile with Dask (each tile with a halo of half the largest support, so that the "
+        "tiles do not show), seen from above with a fixed light, and write the picture band by band as an "
+        "RGBA Cloud-Optimised GeoTIFF with the input's CRS and transform (cells without data transparent), "
+        "or chunk by chunk to Zarr. The raster is never held whole (a .las/.laz is gridded in memory "
+        "first). Needs the dask extra."),
         epilog="examples:\n"
         "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
         "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
         "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
+        "  pvrelief render-raster dem.asc -o dem-relief.tif --products   (also dem-relief-products.tif)\n"
+        "  pvrelief render-raster tile.laz -o tile-relief.tif --cell-size 0.5\n"
         "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
         "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
     )
-    raster.add_argument("input", metavar="IN", help="elevation raster: .tif/.tiff (first page) or .zarr")
+    raster.add_argument("input", metavar="IN", help="elevation raster: any single-band raster GDAL reads "
+                        "(.tif, .asc, .img, .vrt, ...), a .zarr store, or a .las/.laz point cloud")
     raster.add_argument("-o", "--output", required=True, metavar="OUT",
-                        help="picture to write: .tif/.tiff (tiled RGB GeoTIFF) or .zarr (array 'image')")
+                        help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
+    _add_input_options(raster)
     analysis = raster.add_argument_group("analysis")
     analysis.add_argument(
         "--scales", type=_scale, nargs="+", default=list(DEFAULT_SCALES), metavar="N",
@@ -279,7 +345,8 @@ def _add_render_raster(commands, common):
     picture.add_argument("--enhancement", type=_non_negative_float, default=None,
                          help="radiance-scaling strength (default: the shader's, 0.5)")
     picture.add_argument("--products", action="store_true",
-                         help="with a .zarr output, also store every relief_* array (north up, float32)")
+                         help="also write the relief_* products (north up, float32, NaN where there is no data): "
+                         "into a .zarr output, or beside a .tif one as OUT-products.tif, a band each")
     tiles = raster.add_argument_group("tiles and scheduler")
     tiles.add_argument("--chunk", type=_positive_int, default=512, metavar="CELLS",
                        help="tile size, a multiple of 16 (default: %(default)s)")
@@ -316,13 +383,13 @@ class _Log:
             print(f"{message} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
 
-def _read(path, log):
+def _read(path, log, options=None):
     import pvrelief
 
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")
     start = log.step()
-    dataset = pvrelief.read(path)
+    dataset = pvrelief.read(path, **(options or {}))
     kind = "height field %d x %d" % dataset.dimensions[:2] if _is_grid(dataset) else "mesh"
     log.done(start, f"read {path}: {kind}, {dataset.n_points:,} points")
     return dataset
@@ -343,7 +410,7 @@ def _read_for_relief(path, args, log):
     """Read INPUT; options that do not fit the analysis to come fail before the reading."""
     if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
         _check_scale_weights(args, len(args.scales))
-    return _read(path, log)
+    return _read(path, log, _read_options(args))
 
 
 def _relief(dataset, args, log):
@@ -378,8 +445,35 @@ def _relief(dataset, args, log):
 def _render(dataset, output, args, log):
     start = log.step()
     params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
+    if _is_grid(dataset) and Path(output).suffix.lower() in (".tif", ".tiff"):
+        from pvrelief.raster import write_picture
+
+        write_picture(dataset, output, style=args.style, light=tuple(getattr(args, "light", (315.0, 45.0))),
+                      **params)
+        log.done(start, "render: %s style, Cloud-Optimised GeoTIFF of %d x %d cells" % (args.style,
+                                                                                       *dataset.dimensions[:2]))
+        return
     size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view, **params)
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
+
+
+def _check_products_path(path):
+    if Path(path).suffix.lower() not in (".tif", ".tiff"):
+        raise UsageError(f"{path}: the products must be a .tif GeoTIFF")
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+
+
+def _write_products(dataset, path, log):
+    from pvrelief.raster import write_products
+
+    if not _is_grid(dataset):
+        raise UsageError(f"{path}: GeoTIFF products need a raster or point-cloud input, not a mesh")
+    start = log.step()
+    write_products(dataset, path)
+    log.done(start, f"products: {path}")
+    print(f"wrote {path}")
 
 
 def _check_picture_path(path):
@@ -470,7 +564,9 @@ def _frame(points, side, up, size):
 def render_picture(dataset, path, *, style="combined", size=None, view="auto", **params):
     """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
 
-    ``params`` are shading parameters of :func:`pvrelief.add_relief`.
+    ``params`` are shading parameters of :func:`pvrelief.add_relief`. A height
+    field with missing cells is drawn without them on a transparent background
+    (in a .png), so that cells without data are transparent, not invented.
     """
     import numpy as np
     import pyvista as pv
@@ -491,7 +587,9 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
         plotter.camera.up = camera["up"]
         plotter.camera.parallel_scale = camera["parallel_scale"]
         plotter.reset_camera_clipping_range()
-        plotter.screenshot(str(path))
+        holes = _is_grid(dataset) and "relief_valid" in dataset.point_data and \
+            not np.all(dataset.point_data["relief_valid"])
+        plotter.screenshot(str(path), transparent_background=bool(holes))
     finally:
         plotter.close()
     return size
@@ -519,9 +617,16 @@ def _demo(args, log):
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
     _check_picture_path(output)
-    dataset = _relief(_read_for_relief(args.input, args, log), args, log)
+    if args.products is not None:
+        _check_products_path(args.products)
+    dataset = _read_for_relief(args.input, args, log)
+    if args.products is not None and not _is_grid(dataset):
+        raise UsageError(f"--products: {args.input} is a mesh; GeoTIFF products need a raster or point cloud")
+    dataset = _relief(dataset, args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
+    if args.products is not None:
+        _write_products(dataset, args.products, log)
 
 
 def _analyze_command(args, log):
@@ -530,21 +635,24 @@ def _analyze_command(args, log):
     from pvrelief.io import RASTER_SUFFIXES
 
     suffix = Path(args.output).suffix.lower()
-    if suffix not in (".vtp", ".vti"):
-        raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
+    if suffix not in (".vtp", ".vti", ".tif", ".tiff"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) file")
     parent = Path(args.output).resolve().parent
     if not parent.is_dir():
         raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
-    if raster and suffix != ".vti":
-        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti")
+    if raster and suffix == ".vtp":
+        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
     dataset = _read_for_relief(args.input, args, log)
-    expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
-    if suffix != expected:
-        kind = "a height field" if expected == ".vti" else "a mesh"
+    grid = isinstance(dataset, pv.ImageData)
+    if grid == (suffix == ".vtp"):
+        kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     dataset = _relief(dataset, args, log)
+    if suffix in (".tif", ".tiff"):
+        _write_products(dataset, args.output, log)
+        return
     start = log.step()
     dataset.save(args.output)
     log.done(start, f"save {args.output}")
@@ -564,10 +672,12 @@ def _view_command(args, log):
 
 
 def _render_raster_command(args, log):
-    from pvrelief.tiled.cli import render_raster
+    from pvrelief.tiled.cli import products_path, render_raster
 
     render_raster(args, log)
     print(f"wrote {args.output}")
+    if args.products and Path(args.output).suffix.lower() != ".zarr":
+        print(f"wrote {products_path(Path(args.output))}")
 
 
 COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command,

@@ -1,8 +1,10 @@
-"""Read the files people have: scanned meshes and elevation rasters.
+"""Read the files people have: scanned meshes, elevation rasters and LiDAR point clouds.
 
 ``read`` returns a ``pyvista.PolyData`` for a mesh (to pass to
 :func:`pvrelief.decompose`) and a height-field ``pyvista.ImageData`` (built by
-:func:`pvrelief.height_field`) for a raster.
+:func:`pvrelief.height_field`) for a raster or a point cloud. Georeferenced
+inputs (GDAL rasters, LAS/LAZ) keep their CRS, transform and nodata value in
+the height field's field arrays (:mod:`pvrelief.raster`).
 """
 
 from __future__ import annotations
@@ -16,15 +18,20 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief.decompose import height_field
+from pvrelief.raster import degree_lengths, is_gdal_raster, read_raster
 
-RASTER_SUFFIXES = (".npy", ".npz", ".tif", ".tiff", ".png")
-
-_PIXEL_SCALE_TAG = 33550  # GeoTIFF ModelPixelScaleTag: (sx, sy, sz)
-_NODATA_TAG = 42113  # GDAL_NODATA: the nodata value as ASCII text
+#: Rasters GDAL reads, known by their suffix (any other file GDAL opens is read too).
+GDAL_SUFFIXES = (".tif", ".tiff", ".asc", ".img", ".vrt", ".bil", ".hgt", ".dem", ".dt0", ".dt1", ".dt2",
+                 ".flt", ".sdat", ".grd", ".nc", ".jp2", ".ers", ".rst", ".kea", ".gpkg")
+#: LiDAR point clouds.
+POINT_CLOUD_SUFFIXES = (".las", ".laz")
+#: Every input read as a height field.
+RASTER_SUFFIXES = (".npy", ".npz", ".png") + GDAL_SUFFIXES + POINT_CLOUD_SUFFIXES
 
 
 def read(
-    path, *, spacing=None, nodata=None, base_scale=None, vertical_exaggeration=1.0
+    path, *, spacing=None, nodata=None, base_scale=None, vertical_exaggeration=1.0, classes="auto",
+    max_hole=None,
 ) -> pv.PolyData | pv.ImageData:
     """Read a mesh or an elevation raster.
 
@@ -36,21 +43,33 @@ def read(
         - rasters: ``.npy``; ``.npz`` (the array named ``elevation`` if present,
           else the first; cell size from ``dx``/``dy``, converted from degrees to
           metres when ``xmin``/``xmax``/``ymin``/``ymax`` are longitudes and
-          latitudes, as in matplotlib's sample DEM); ``.tif`` / ``.tiff`` (first page, through tifffile;
-          GeoTIFF cell size from ``ModelPixelScaleTag`` and missing value from
-          ``GDAL_NODATA`` when present); ``.png`` (8- or 16-bit grey, through
-          scikit-image);
+          latitudes, as in matplotlib's sample DEM); ``.png`` (8- or 16-bit grey,
+          through scikit-image); every single-band raster GDAL reads (GeoTIFF,
+          COG, ``.asc``, ``.img``, ``.vrt``, ...; see
+          :func:`pvrelief.raster.read_raster`), with its CRS, transform, nodata
+          value or mask, and heights' unit;
+        - point clouds: ``.las``, ``.laz``, gridded as
+          :mod:`pvrelief.lidar` documents (ground points, mean per cell, small
+          holes interpolated), with their CRS;
         - meshes: every other format :func:`pyvista.read` knows, for instance
           ``.ply``, ``.obj``, ``.stl``, ``.vtp``, ``.vtk``. A ``.vti`` holding a
           2D grid (a saved height field) is returned as it is.
     spacing : float or tuple of float, optional
-        Raster only: the cell size ``(dx, dy)``, overriding the file's
-        (GeoTIFF ``ModelPixelScaleTag``, ``.npz`` ``dx``/``dy``; 1 for other rasters).
+        Raster and point cloud only: the cell size ``(dx, dy)`` in the heights'
+        unit, overriding the file's (``.npz`` ``dx``/``dy``, a GDAL raster's
+        transform; 1 for ``.npy``/``.png``; a point cloud's from its density).
+        Needed for a GDAL raster without georeferencing.
     nodata : float, optional
-        Raster only: the missing value, overriding the file's (GeoTIFF
-        ``GDAL_NODATA``). Non-finite cells are always missing.
+        Raster only: the missing value, overriding the file's. Non-finite cells
+        and the cells masked by a GDAL raster's nodata or mask are always missing.
     base_scale, vertical_exaggeration
-        Raster only: passed to :func:`pvrelief.height_field`.
+        Raster and point cloud only: passed to :func:`pvrelief.height_field`.
+    classes : "auto", "all" or sequence of int, default: "auto"
+        Point cloud only: the ASPRS classes gridded; ``auto``: ground (2) when
+        the file has any, else all points.
+    max_hole : int, optional
+        Point cloud only: the widest hole, in cells, filled by interpolation
+        (default :data:`pvrelief.lidar.MAX_HOLE`).
 
     Returns
     -------
@@ -68,8 +87,10 @@ def read(
         If ``path`` is not a path, or an option has the wrong type.
     ValueError
         Naming the path, if the file is missing, empty, corrupt, of an unknown
-        format, or holds no surface or no 2D raster; if an option is out of
-        range, or a raster option is given for a mesh.
+        format, or holds no surface, no single-band 2D raster or no point; if a
+        GDAL raster has no georeferencing (and no ``spacing``), rotated cells or
+        a CRS of unknown unit; if an option is out of range, or a raster option
+        is given for a mesh.
 
     Examples
     --------
@@ -96,10 +117,20 @@ def read(
         raise ValueError(f"path {str(path)!r} is an empty file")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
     suffix = path.suffix.lower()
-    if suffix in RASTER_SUFFIXES:
+    cloud = suffix in POINT_CLOUD_SUFFIXES
+    if not cloud:
+        given = [name for name, value in [("classes", classes != "auto"), ("max_hole", max_hole is not None)]
+                 if value]
+        if given:
+            raise ValueError(f"{', '.join(given)}: point-cloud options, but {str(path)!r} is not a .las/.laz file")
+    if suffix in RASTER_SUFFIXES or (suffix not in _mesh_suffixes() and is_gdal_raster(path)):
         # Check the options first, with height_field's own messages, before blaming the file.
         probe = np.array([[0.0, 1.0], [0.0, 1.0]])  # two values: one of them is not nodata
         height_field(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **options)
+        if cloud:
+            if nodata is not None:
+                raise ValueError(f"nodata: a raster option, but {str(path)!r} is a point cloud")
+            return _read_point_cloud(path, spacing, classes, max_hole, options)
         return _read_raster(path, suffix, spacing, nodata, options)
     given = [name for name, value in [("spacing", spacing), ("nodata", nodata), ("base_scale", base_scale)]
              if value is not None]
@@ -109,14 +140,6 @@ def read(
         names = ", ".join(given)
         raise ValueError(f"{names}: raster options, but {str(path)!r} is a mesh (see decompose(mesh, scale=...))")
     return _read_mesh(path, suffix)
-
-
-def _degree_lengths(latitude_degrees: float) -> tuple[float, float]:
-    """Metres on the ground of one degree of longitude and of latitude (WGS84) at a latitude."""
-    lat = np.radians(latitude_degrees)
-    metres_lon = 111412.84 * np.cos(lat) - 93.5 * np.cos(3 * lat) + 0.118 * np.cos(5 * lat)
-    metres_lat = 111132.954 - 559.822 * np.cos(2 * lat) + 1.175 * np.cos(4 * lat)
-    return float(metres_lon), float(metres_lat)
 
 
 def _npz_spacing(archive):
@@ -132,13 +155,19 @@ def _npz_spacing(archive):
     bounds = {key: float(archive[key]) for key in ("xmin", "xmax", "ymin", "ymax") if key in archive.files}
     if len(bounds) == 4 and max(abs(bounds["xmin"]), abs(bounds["xmax"])) <= 180 \
             and max(abs(bounds["ymin"]), abs(bounds["ymax"])) <= 90 and max(dx, dy) < 0.1:
-        metres_lon, metres_lat = _degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
+        metres_lon, metres_lat = degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
         dx, dy = dx * metres_lon, dy * metres_lat
     return (dx, dy)
 
 
+def _mesh_suffixes():
+    from pyvista.core.utilities.reader import CLASS_READERS
+
+    return CLASS_READERS
+
+
 def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageData:
-    file_spacing, file_nodata = 1.0, None
+    file_spacing, file_nodata, georeference = 1.0, None, None
     try:
         if suffix == ".npy":
             elevation = np.load(path, allow_pickle=False)
@@ -149,11 +178,16 @@ def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageD
                 name = "elevation" if "elevation" in archive.files else archive.files[0]
                 elevation = archive[name]
                 file_spacing = _npz_spacing(archive)
-        elif suffix in (".tif", ".tiff"):
-            elevation, file_spacing, file_nodata = _read_tiff(path)
-        else:
+        elif suffix == ".png":
             elevation = _read_png(path)
-    except (OSError, EOFError, ValueError, zipfile.BadZipFile, KeyError, RuntimeError) as exc:
+        else:
+            elevation, file_spacing, georeference = read_raster(path, spacing=spacing)
+            file_nodata = georeference.nodata
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as exc:
+        raise ValueError(f"could not read raster {str(path)!r}: {exc}") from exc
+    except ValueError as exc:
+        if str(path) in str(exc):
+            raise
         raise ValueError(f"could not read raster {str(path)!r}: {exc}") from exc
 
     elevation = np.asarray(elevation)
@@ -167,36 +201,31 @@ def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageD
     nodata = file_nodata if nodata is None else nodata
     if nodata is None and not np.all(np.isfinite(elevation)):
         nodata = float("nan")  # NaN cells of a float raster are its holes
+    return _height_field(path, elevation, spacing, nodata, georeference, options)
+
+
+def _height_field(path, elevation, spacing, nodata, georeference, options) -> pv.ImageData:
     try:
-        return height_field(elevation[::-1], spacing=spacing, nodata=nodata, **options)
+        grid = height_field(elevation[::-1], spacing=spacing, nodata=nodata, **options)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"raster {str(path)!r}: {exc}") from exc
+    if georeference is not None:
+        georeference.attach(grid)
+    return grid
 
 
-def _read_tiff(path: Path):
-    import tifffile
+def _read_point_cloud(path: Path, spacing, classes, max_hole, options) -> pv.ImageData:
+    from pvrelief import lidar
 
-    with tifffile.TiffFile(path) as tif:
-        if not tif.pages:
-            raise ValueError("the TIFF has no image")
-        page = tif.pages[0]
-        spacing, nodata = _tiff_georeference(page)
-        return page.asarray(), spacing, nodata
-
-
-def _tiff_georeference(page):
-    """Cell size ``(dx, dy)`` (GeoTIFF ``ModelPixelScaleTag``, else 1) and nodata value (``GDAL_NODATA``, else None)."""
-    spacing, nodata = 1.0, None
-    scale_tag = page.tags.get(_PIXEL_SCALE_TAG)
-    if scale_tag is not None:
-        sx, sy = (abs(float(v)) for v in scale_tag.value[:2])
-        if sx > 0 and sy > 0:
-            spacing = (sx, sy)
-    nodata_tag = page.tags.get(_NODATA_TAG)
-    if nodata_tag is not None:
-        text = str(nodata_tag.value).strip().strip("\x00")
-        nodata = float(text) if text else None
-    return spacing, nodata
+    if spacing is not None:
+        pair = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        if pair[0] != pair[1]:
+            raise ValueError(f"spacing: a point cloud is gridded to square cells, got {spacing!r}")
+        spacing = float(pair[0])
+    elevation, cell, georeference, _ = lidar.read_lidar(
+        path, cell_size=spacing, classes=classes, max_hole=lidar.MAX_HOLE if max_hole is None else max_hole)
+    return _height_field(path, elevation, cell, float("nan") if np.isnan(elevation).any() else None,
+                         georeference, options)
 
 
 def _read_png(path: Path) -> np.ndarray:
@@ -216,12 +245,11 @@ def _read_png(path: Path) -> np.ndarray:
 
 
 def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
-    from pyvista.core.utilities.reader import CLASS_READERS
-
-    if suffix not in CLASS_READERS and not path.name.lower().endswith(".nii.gz"):
-        raster = ", ".join(RASTER_SUFFIXES)
+    if suffix not in _mesh_suffixes() and not path.name.lower().endswith(".nii.gz"):
+        raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
         raise ValueError(
-            f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}) "
+            f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}, "
+            "or any other GDAL reads), a point cloud (.las, .laz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
     # VTK readers report a corrupt file as a warning and return an empty dataset:

@@ -101,15 +101,21 @@ def test_npy_nan_cells_are_missing(tmp_path):
     assert np.all(np.isfinite(grid["relief_height"]))
 
 
+def _write_geotiff(path, data, *, spacing=(2.0, 3.0), nodata=None, **profile):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    profile = {"crs": "EPSG:32633", "transform": from_origin(500000.0, 4000000.0, *spacing), **profile}
+    with rasterio.open(path, "w", driver="GTiff", width=data.shape[1], height=data.shape[0], count=1,
+                       dtype=data.dtype, nodata=nodata, **profile) as out:
+        out.write(data, 1)
+
+
 def test_geotiff_spacing_and_nodata(tmp_path):
     data = _raster()
     data[2, 3] = -9999.0
     path = tmp_path / "dem.tif"
-    tifffile.imwrite(
-        path,
-        data,
-        extratags=[(33550, "d", 3, (2.0, 3.0, 0.0), False), (42113, "s", 0, "-9999", False)],
-    )
+    _write_geotiff(path, data, nodata=-9999.0)
     grid = pvrelief.read(path)
     assert grid.spacing[:2] == (2.0, 3.0)
     valid = grid["relief_valid"].reshape(data.shape)[::-1]
@@ -119,10 +125,12 @@ def test_geotiff_spacing_and_nodata(tmp_path):
     assert np.all(height > 0)  # the hole is filled, never -9999
 
 
-def test_plain_tiff_lzw(tmp_path):
+def test_plain_tiff_needs_a_cell_size(tmp_path):
     path = tmp_path / "plain.tiff"
     tifffile.imwrite(path, _raster(), compression="lzw")
-    _check_flipped(pvrelief.read(path), _raster())
+    with pytest.raises(ValueError, match="plain.tiff.*no georeferencing"):
+        pvrelief.read(path)
+    _check_flipped(pvrelief.read(path, spacing=1.0), _raster())
 
 
 def test_png_16_bit(tmp_path):
@@ -209,7 +217,7 @@ def test_raster_options_override_the_file(tmp_path):
     data = _raster()
     data[0, 0] = 0.0
     path = tmp_path / "dem.tif"
-    tifffile.imwrite(path, data, extratags=[(33550, "d", 3, (2.0, 3.0, 0.0), False)])
+    _write_geotiff(path, data)
     grid = pvrelief.read(path, spacing=(5.0, 7.0), nodata=0.0, base_scale=10.0, vertical_exaggeration=2.0)
     assert grid.spacing[:2] == (5.0, 7.0)
     assert grid["relief_valid"].sum() == data.size - 1  # nodata=0 is honoured, not taken for "no value"

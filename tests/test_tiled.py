@@ -211,49 +211,60 @@ def test_tiled_picture_equals_single_piece_picture(raster):
 
 # ----------------------------------------------------------------------------- I/O and CLI
 
-GEOTAGS = [
-    (33550, 12, 3, (2.0, 2.0, 0.0)),
-    (33922, 12, 6, (0.0, 0.0, 0.0, 564000.0, 147000.0, 0.0)),
-    (34735, 3, 16, (1, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 27700)),
-]
+def _georeference(spacing=(2.0, 2.0)):
+    from pyproj import CRS
+
+    from pvrelief.raster import Georeference
+
+    # British National Grid, cells of `spacing` metres from (564000, 147000) at the north-west corner
+    return Georeference(CRS.from_epsg(27700).to_wkt(), (spacing[0], 0.0, 564000.0, 0.0, -spacing[1], 147000.0))
+
+
+def _same_crs(wkt, epsg):
+    from pyproj import CRS
+
+    return CRS.from_wkt(wkt).to_epsg() == epsg
 
 
 def test_geotiff_round_trip_streams_bands_and_keeps_georeferencing(tmp_path):
-    pytest.importorskip("zarr")
+    import rasterio
+
     z = np.random.default_rng(0).normal(size=(70, 90)).astype(np.float32)
     path = tmp_path / "dem.tif"
     bands = []
     source = da.from_array(z, chunks=(16, 32))
-    tiled.write_geotiff(source, path, info=tiled.RasterInfo(geotags=GEOTAGS), tile=16, progress=bands.append)
+    geo = _georeference()
+    tiled.write_geotiff(source, path, info=tiled.RasterInfo(georeference=geo), tile=16, progress=bands.append,
+                        nodata=-9999.0)
     assert bands == [16, 16, 16, 16, 6]  # written band by band, never whole
     dem, info = tiled.open_raster(path, chunks=(32, 40))
     assert dem.chunksize == (32, 40)
     np.testing.assert_array_equal(dem.compute(), z)
-    assert info.spacing == (2.0, 2.0)
-    assert [tag[0] for tag in info.geotags] == [tag[0] for tag in GEOTAGS]
-    assert [tuple(tag[3]) for tag in info.geotags] == [tag[3] for tag in GEOTAGS]
-    # a shaded product keeps them too
-    rgb = da.from_array(np.random.default_rng(1).integers(0, 255, (70, 90, 3), dtype=np.uint8), chunks=(32, 32, 3))
-    tiled.write_geotiff(rgb, tmp_path / "rgb.tif", info=info, tile=32)
-    import tifffile
-
-    with tifffile.TiffFile(tmp_path / "rgb.tif") as tif:
-        page = tif.pages[0]
-        assert page.photometric == tifffile.PHOTOMETRIC.RGB and page.is_tiled
-        assert page.tags[33922].value == GEOTAGS[1][3]
-        np.testing.assert_array_equal(page.asarray(), rgb.compute())
+    assert info.spacing == (2.0, 2.0) and info.nodata == -9999.0
+    assert info.georeference.transform == geo.transform and _same_crs(info.georeference.crs, 27700)
+    # a shaded picture keeps them too, as a Cloud-Optimised GeoTIFF with overviews
+    rgba = np.random.default_rng(1).integers(0, 255, (700, 900, 4), dtype=np.uint8)
+    big = tiled.RasterInfo(georeference=_georeference((0.2, 0.2)))
+    tiled.write_geotiff(da.from_array(rgba, chunks=(256, 256, 4)), tmp_path / "rgba.tif", info=big, tile=32, cog=True)
+    with rasterio.open(tmp_path / "rgba.tif") as f:
+        assert f.profile["tiled"] and f.count == 4 and f.overviews(1)
+        assert f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert f.colorinterp[3] == rasterio.enums.ColorInterp.alpha
+        assert tuple(f.transform)[:6] == big.georeference.transform and f.crs.to_epsg() == 27700
+        np.testing.assert_array_equal(np.moveaxis(f.read(), 0, 2), rgba)
 
 
 def test_zarr_round_trip_keeps_georeferencing(tmp_path):
     pytest.importorskip("zarr")
     z = np.arange(60 * 50, dtype=np.float32).reshape(60, 50)
-    info = tiled.RasterInfo(spacing=(2.0, 2.0), nodata=-9999.0, geotags=GEOTAGS)
+    info = tiled.RasterInfo(spacing=(2.0, 2.0), nodata=-9999.0, georeference=_georeference())
     tiled.write_zarr({"elevation": da.from_array(z, chunks=(16, 20)), "other": da.zeros((60, 50), chunks=16)},
                      tmp_path / "dem.zarr", info=info)
     dem, back = tiled.open_raster(tmp_path / "dem.zarr", chunks=24)
     np.testing.assert_array_equal(dem.compute(), z)
     assert back.spacing == (2.0, 2.0) and back.nodata == -9999.0
-    assert [(c, t, n, tuple(v)) for c, t, n, v in back.geotags] == GEOTAGS
+    assert back.georeference.transform == info.georeference.transform
+    assert _same_crs(back.georeference.crs, 27700)
 
 
 def run_cli(capsys, *argv):
@@ -271,7 +282,7 @@ def dem_tif(tmp_path_factory, raster):
     z, _ = raster
     north_up = z[::-1].astype(np.float32)
     path = tmp_path_factory.mktemp("dem") / "dem.tif"
-    tiled.write_geotiff(north_up, path, info=tiled.RasterInfo(geotags=GEOTAGS[1:], spacing=SPACING), tile=16)
+    tiled.write_geotiff(north_up, path, info=tiled.RasterInfo(georeference=_georeference(SPACING)), tile=16)
     return path, north_up[::-1]
 
 
@@ -279,23 +290,27 @@ FAST_RASTER = ["--chunk", "16", "--scales", *map(str, SCALES), "--directions", s
 
 
 def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_path, dem_tif):
-    import tifffile
+    import rasterio
 
     path, height = dem_tif
     out = tmp_path / "out.tif"
-    code, stdout, err = run_cli(capsys, "render-raster", path, "-o", out, "--style", "features", *FAST_RASTER)
+    code, stdout, err = run_cli(capsys, "render-raster", path, "-o", out, "--style", "features", "--products",
+                                *FAST_RASTER)
     assert code == 0, err
-    assert stdout.strip() == f"wrote {out}"
+    assert stdout.split() == ["wrote", str(out), "wrote", str(tmp_path / "out-products.tif")]
     assert f"{len(height)}/{len(height)} rows" in err  # progress, band by band
-    with tifffile.TiffFile(out) as tif:
-        image = tif.pages[0].asarray()
-        assert tif.pages[0].is_tiled
-        assert tif.pages[0].tags[33922].value == GEOTAGS[1][3]
-        assert tif.pages[0].tags[33550].value[:2] == SPACING
-    # the file's picture is north up: the API's picture of the flipped field, flipped back
+    with rasterio.open(out) as f:
+        image = np.moveaxis(f.read(), 0, 2)
+        assert f.profile["tiled"] and f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert tuple(f.transform)[:6] == _georeference(SPACING).transform and f.crs.to_epsg() == 27700
+    # the file's picture is north up: the API's picture of the flipped field, flipped back, opaque
     relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
                                  directions=DIRECTIONS, backend="numpy")
-    np.testing.assert_array_equal(image, tiled.shade(relief, style="features").compute()[::-1])
+    np.testing.assert_array_equal(image[..., :3], tiled.shade(relief, style="features").compute()[::-1])
+    assert np.all(image[..., 3] == 255)
+    with rasterio.open(tmp_path / "out-products.tif") as f:
+        assert f.descriptions[0] == "relief_visibility" and f.dtypes[0] == "float32" and np.isnan(f.nodata)
+        np.testing.assert_array_equal(f.read(1)[::-1], relief["relief_visibility"].compute())
 
 
 def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif):
@@ -312,10 +327,11 @@ def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif)
                                     directions=DIRECTIONS, backend="numpy")
     # the products are stored north up, as the picture, and are those of the API
     np.testing.assert_array_equal(group["relief_visibility"][:][::-1], reference["relief_visibility"].compute())
-    np.testing.assert_array_equal(group["image"][:][::-1], tiled.shade(reference, style="combined").compute())
-    assert group["image"].shape == height.shape + (3,)
-    tags = {code: value for code, _, _, value in tiled.open_raster(out)[1].geotags}
-    assert tags[33922] == GEOTAGS[1][3] and tags[33550][:2] == SPACING
+    np.testing.assert_array_equal(group["image"][:][::-1, :, :3],
+                                  tiled.shade(reference, style="combined").compute())
+    assert group["image"].shape == height.shape + (4,)
+    back = tiled.open_raster(out)[1]
+    assert back.georeference.transform == _georeference(SPACING).transform and back.spacing == SPACING
 
 
 @pytest.mark.parametrize(
@@ -325,7 +341,6 @@ def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif)
         (["{dem}", "-o", "{tmp}/out.png"], ".zarr"),
         (["{dem}", "-o", "{tmp}/no/such/dir/out.tif"], "does not exist"),
         (["{dem}", "-o", "{tmp}/out.tif", "--chunk", "20"], "multiple of 16"),
-        (["{dem}", "-o", "{tmp}/out.tif", "--products"], "--products"),
         (["{dem}", "-o", "{tmp}/out.tif", "--scales", "4"], "odd"),
         (["{dem}", "-o", "{tmp}/out.tif", "--scale-weights", "1"], "--scale-weights"),
         (["{dem}", "-o", "{tmp}/out.tif", "--lambda", "-1"], "--lambda"),

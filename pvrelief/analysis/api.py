@@ -108,10 +108,33 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
 
 
 def grid_normals(grid: ReliefGrid) -> np.ndarray:
-    """Unit normals ``(ny, nx, 3)`` of the height field (central differences)."""
-    gy, gx = np.gradient(grid.height, grid.dy, grid.dx)
+    """Unit normals ``(ny, nx, 3)`` of the height field.
+
+    Central differences; one-sided ones at the grid's edge and next to a missing
+    cell (``grid.valid`` False), whose height is a fill, not data; 0 along an
+    axis where neither neighbour is there.
+    """
+    gx = _slope(grid.height, grid.valid, 1, grid.dx)
+    gy = _slope(grid.height, grid.valid, 0, grid.dy)
     normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
     return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+
+def _slope(height, valid, axis, step):
+    """Derivative along ``axis`` from the neighbours that are present (see :func:`grid_normals`)."""
+    h, ok = np.moveaxis(height, axis, 0), np.moveaxis(valid, axis, 0)
+    forward = np.zeros_like(h)
+    forward[:-1] = (h[1:] - h[:-1]) / step
+    has_forward = np.zeros_like(ok)
+    has_forward[:-1] = ok[1:] & ok[:-1]
+    backward = np.zeros_like(h)
+    backward[1:] = forward[:-1]
+    has_backward = np.zeros_like(ok)
+    has_backward[1:] = has_forward[:-1]
+    both = has_forward & has_backward
+    slope = np.where(both, 0.5 * (forward + backward), np.where(has_forward, forward, np.where(has_backward,
+                                                                                                backward, 0.0)))
+    return np.moveaxis(slope, 0, axis)
 
 
 __all__ = ["analyze"]

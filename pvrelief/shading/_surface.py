@@ -1,7 +1,8 @@
 """The surface that shading draws: the detailed surface with the relief arrays as float32.
 
 A mesh is drawn as its detailed surface ``b + h n_B``, a height field as the
-grid warped by its heights (plus ``relief_base_height`` when present). The
+grid warped by its heights (plus ``relief_base_height`` when present), without
+the triangles that touch a missing cell (``relief_valid`` 0): holes stay holes. The
 caller's dataset is never modified: a new ``PolyData`` holds what the GPU needs.
 """
 
@@ -86,7 +87,7 @@ def relief_surface(dataset) -> pv.PolyData:
     data = dataset.point_data
     height = _optional(data, "relief_height", n, 1, 0.0)
     if is_height_field(dataset):
-        points, faces = _grid_geometry(dataset)
+        points, faces = _grid_geometry(dataset, _optional(data, "relief_valid", n, 1, 1.0) != 0)
         points[:, 2] += height + _optional(data, "relief_base_height", n, 1, 0.0)
         detail = _optional(data, "relief_detail_normal", n, 3, None)
         if detail is None:
@@ -137,13 +138,16 @@ def _unit(vectors):
     return np.where(norm > 0, vectors / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
 
 
-def _grid_geometry(grid):
+def _grid_geometry(grid, valid):
+    """Points and triangles of a height field; triangles touching a missing cell are left out (holes)."""
     nx, ny, _ = grid.dimensions
     points = np.array(grid.points, dtype=np.float64)
     index = np.arange(nx * ny).reshape(ny, nx)
     a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
     c, d = index[1:, 1:].ravel(), index[1:, :-1].ravel()
     tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])  # counter-clockwise from +z
+    if not valid.all():
+        tris = tris[valid[tris].all(axis=1)]
     faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
     return points, faces
 

@@ -15,10 +15,12 @@ Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
 (lit-sphere features, accessibility, radiance scaling, ...) on each cell,
 seen from above with one fixed light, into an RGB ``uint8`` raster.
 
-Rasters are read lazily from GeoTIFF or Zarr (:func:`open_raster`) and
-written band by band to a tiled GeoTIFF (:func:`write_geotiff`, with the
-input's georeferencing) or chunk by chunk to Zarr (:func:`write_zarr`): the
-raster is never held whole, so a worker's memory is bounded by a few tiles.
+Rasters are read lazily from anything GDAL reads (through rioxarray) or Zarr
+(:func:`open_raster`; a LAS/LAZ is gridded in memory first) and written band
+by band to a tiled GeoTIFF or Cloud-Optimised GeoTIFF (:func:`write_geotiff`,
+with the input's CRS and transform) or chunk by chunk to Zarr
+(:func:`write_zarr`): the raster is never held whole, so a worker's memory is
+bounded by a few tiles.
 
 Examples
 --------
@@ -32,7 +34,7 @@ From Python, on a LocalCluster of two workers::
     relief = pvrelief.tiled.relief_arrays(dem[::-1], spacing=info.spacing, nodata=info.nodata,
                                           scales=(9, 17, 25), directions=8)
     picture = pvrelief.tiled.shade(relief, style="combined", light=(315, 45))
-    pvrelief.tiled.write_geotiff(picture[::-1], "dem-relief.tif", info=info)  # north up again
+    pvrelief.tiled.write_geotiff(picture[::-1], "dem-relief.tif", info=info, cog=True)  # north up again
 
 From the command line (``pvrelief render-raster --help`` lists the options)::
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import logging
 import sys
+
+import numpy as np
 import time
 from pathlib import Path
 
@@ -20,11 +22,13 @@ def render_raster(args, log):
     to the analysis' row order (row 0 at the smallest ``y``), analyses and
     combines it tile by tile (:func:`pvrelief.tiled.relief_arrays`), shades it
     (:func:`pvrelief.tiled.shade`), flips it back to north up and writes it band
-    by band to a GeoTIFF (:func:`pvrelief.tiled.write_geotiff`) or chunk by
-    chunk to Zarr (:func:`pvrelief.tiled.write_zarr`), on the scheduler
-    ``args.scheduler``.
+    by band to a Cloud-Optimised GeoTIFF (RGBA, alpha 0 where the input has no
+    data; :func:`pvrelief.tiled.write_geotiff`) or chunk by chunk to Zarr
+    (:func:`pvrelief.tiled.write_zarr`), on the scheduler ``args.scheduler``.
+    With ``--products``, the ``relief_*`` products (NaN where there is no data)
+    go to the Zarr store, or to a float32 GeoTIFF beside a .tif picture.
     """
-    from pvrelief.cli import UsageError, _check_scale_weights
+    from pvrelief.cli import UsageError, _check_scale_weights, _read_options
 
     try:
         import dask
@@ -41,8 +45,6 @@ def render_raster(args, log):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
     if not out.resolve().parent.is_dir():
         raise UsageError(f"{args.output}: folder {str(out.resolve().parent)!r} does not exist")
-    if args.products and suffix != ".zarr":
-        raise UsageError("--products needs a .zarr output")
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
     _check_scheduler(args)
@@ -50,20 +52,24 @@ def render_raster(args, log):
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
     start = log.step()
-    elevation, info = open_raster(args.input, chunks=args.chunk)
+    elevation, info = open_raster(args.input, chunks=args.chunk, **_read_options(args))
     rows, cols = elevation.shape
 
     # files are north up (row 0 north); the analysis wants row 0 at the smallest y
     height, nodata = elevation[::-1], info.nodata
+    missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
     if args.vertical_exaggeration != 1:  # NaN marks the missing cells, so that nodata is not scaled
-        missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
         height = da.where(missing, float("nan"), height * args.vertical_exaggeration)
         nodata = None
     relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
                            directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
                            feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
     params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
-    image = shade(relief, style=args.style, light=tuple(args.light), **params)[::-1]
+    rgb = shade(relief, style=args.style, light=tuple(args.light), **params)
+    # cells without data: transparent in the picture, NaN in the products
+    image = da.concatenate([da.where(missing[..., None], np.uint8(0), rgb),
+                            da.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
+    products = _products(relief, missing) if args.products else None
     # reported once every option is known to be good: a bad one gives just the error line
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                     f"tiles of {args.chunk}")
@@ -80,14 +86,41 @@ def render_raster(args, log):
 
         if suffix == ".zarr":
             arrays = {"image": image}
-            if args.products:
-                arrays.update({name: values[::-1] for name, values in relief.items()})
+            if products is not None:
+                arrays.update({name: values for name, values in products.items()})
             with dask.config.set(scheduler=where.scheduler):
                 write_zarr(arrays, out, info=info)
         else:
             with dask.config.set(scheduler=where.scheduler):
-                write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress)
+                write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
+                if products is not None:
+                    names = list(products)
+                    stack = da.stack([products[name] for name in names], axis=2)
+                    write_geotiff(stack, products_path(out), info=info, tile=min(256, args.chunk),
+                                  descriptions=names, nodata=float("nan"))
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+
+
+def products_path(out: Path) -> Path:
+    """Where ``render-raster --products`` puts the products of a GeoTIFF picture: ``NAME-products.tif``."""
+    return out.with_name(f"{out.stem}-products{out.suffix}")
+
+
+def _products(relief, missing):
+    """The products as north-up float32 dask arrays, one per band (memberships by component), NaN on missing."""
+    import dask.array as da
+
+    from pvrelief.raster import DEFAULT_PRODUCTS
+
+    bands = {}
+    for name, components in DEFAULT_PRODUCTS:
+        values = relief[name]
+        if components is None:
+            bands[name] = da.where(missing, np.float32(np.nan), values)[::-1]
+        else:
+            for k, component in enumerate(components):
+                bands[f"{name}_{component}"] = da.where(missing, np.float32(np.nan), values[..., k])[::-1]
+    return bands
 
 
 def _check_scheduler(args):

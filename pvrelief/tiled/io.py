@@ -1,108 +1,90 @@
-"""Streaming raster I/O: GeoTIFF and Zarr read lazily, products written chunk by chunk.
+"""Streaming raster I/O: GDAL rasters and Zarr read lazily, products written band by band or chunk by chunk.
 
 Arrays are in file order (row 0 is the first row of the file, the north of a
 north-up raster). :func:`pvrelief.tiled.relief_arrays` wants row 0 at the
 smallest ``y``: flip with ``array[::-1]`` (lazy) on the way in and out.
-Georeferencing travels as the GeoTIFF tags themselves (pixel scale, tie points
-or transformation, geo keys), copied verbatim to GeoTIFF outputs and kept as an
+GDAL rasters are read through rioxarray (windows on demand, any raster GDAL
+reads); their georeferencing (:class:`pvrelief.raster.Georeference`: CRS,
+transform, nodata, heights' unit) is copied to GeoTIFF outputs and kept as an
 attribute of Zarr outputs, so a product lies exactly over its input.
 """
 
 from __future__ import annotations
 
-import logging
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from pvrelief.io import _PIXEL_SCALE_TAG, _tiff_georeference
+from pvrelief.raster import Georeference, describe, open_gdal, write_geotiff_rows
 
-# GeoTIFF tags that place a raster on the ground (copied to every product)
-GEO_TAGS = {
-    _PIXEL_SCALE_TAG: "ModelPixelScaleTag",
-    33922: "ModelTiepointTag",
-    34264: "ModelTransformationTag",
-    34735: "GeoKeyDirectoryTag",
-    34736: "GeoDoubleParamsTag",
-    34737: "GeoAsciiParamsTag",
-}
 _ATTRS_KEY = "pvrelief_raster"
 
 
 @dataclass
 class RasterInfo:
-    """Where a raster lies: cell size, missing value and the GeoTIFF tags to copy.
+    """Where a raster lies: cell size (in the heights' unit), missing value, georeferencing.
 
-    ``geotags`` holds ``(code, tiff_datatype, count, value)`` tuples as
-    ``tifffile.imwrite(extratags=...)`` takes them.
+    ``georeference`` is ``None`` for a raster that carries none (a Zarr store
+    without it, an array): writers then place cell ``(col, row)`` at
+    ``(col dx, -row dy)``.
     """
 
     spacing: tuple = (1.0, 1.0)
     nodata: float | None = None
-    geotags: list = field(default_factory=list)
+    georeference: Georeference | None = None
+
+    def georeference_or_grid(self, rows) -> Georeference:
+        if self.georeference is not None:
+            return self.georeference
+        dx, dy = self.spacing
+        return Georeference(None, (dx, 0.0, 0.0, 0.0, -dy, rows * dy), self.nodata)
 
     def to_attrs(self) -> dict:
-        tags = [[int(c), int(t), int(n), v if isinstance(v, str) else np.asarray(v).tolist()]
-                for c, t, n, v in self.geotags]
-        return {"spacing": list(self.spacing), "nodata": self.nodata, "geotags": tags}
+        geo = self.georeference
+        attrs = {"spacing": list(self.spacing), "nodata": self.nodata}
+        if geo is not None:
+            attrs.update(crs=geo.crs, transform=list(geo.transform), height_unit=geo.height_unit)
+        return attrs
 
     @classmethod
     def from_attrs(cls, attrs) -> RasterInfo:
         data = dict(attrs.get(_ATTRS_KEY, {}))
         nodata = data.get("nodata")
-        tags = [(c, t, n, v if isinstance(v, str) else tuple(v)) for c, t, n, v in data.get("geotags", [])]
-        return cls(tuple(data.get("spacing", (1.0, 1.0))), None if nodata is None else float(nodata), tags)
+        nodata = None if nodata is None else float(nodata)
+        geo = None
+        if data.get("transform") is not None:
+            geo = Georeference(data.get("crs"), tuple(float(v) for v in data["transform"]), nodata,
+                               data.get("height_unit"))
+        return cls(tuple(data.get("spacing", (1.0, 1.0))), nodata, geo)
 
 
-class _TiffWindows:
-    """Array-like view of a TIFF's first page that reads only the requested window.
-
-    It holds a path, not an open file, so that dask can send it to workers; each
-    read opens the file (tifffile parses one page's header, then reads the
-    tiles or strips of the window).
-    """
-
-    def __init__(self, path):
-        import tifffile
-
-        self.path = os.fspath(path)
-        with tifffile.TiffFile(self.path) as tif:
-            if len(tif.pages) == 0:
-                raise ValueError("it holds no image")
-            page = tif.pages[0]
-            self.shape, self.dtype = tuple(page.shape), page.dtype
-        self.ndim = len(self.shape)
-
-    def __getitem__(self, index):
-        import tifffile
-        import zarr
-
-        with tifffile.imread(self.path, aszarr=True, key=0) as store:
-            return np.asarray(zarr.open(store, mode="r")[index])
-
-
-def open_raster(path, *, chunks=512):
-    """Open a GeoTIFF or a Zarr raster lazily.
+def open_raster(path, *, chunks=512, spacing=None, **point_cloud_options):
+    """Open an elevation raster lazily: any GDAL raster, a Zarr store, or a LAS/LAZ point cloud.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.tif`` / ``.tiff`` (first page; tiled files read fastest) or a Zarr
-        store (``.zarr``): an array, or a group holding ``elevation`` (else its
-        first 2D array).
+        A single-band raster GDAL reads (GeoTIFF, COG, ``.asc``, ``.img``,
+        ``.vrt``, ...; tiled files read fastest), a Zarr store (``.zarr``): an
+        array, or a group holding ``elevation`` (else its first 2D array), or a
+        ``.las``/``.laz`` (gridded in memory by :mod:`pvrelief.lidar`).
     chunks : int or tuple, default: 512
         Tile size of the returned dask array.
+    spacing : float or tuple, optional
+        Cell size in the heights' unit, overriding the file's (needed for a
+        raster without georeferencing).
+    **point_cloud_options
+        ``classes``, ``max_hole`` of :func:`pvrelief.lidar.read_lidar`.
 
     Returns
     -------
     (dask.array.Array, RasterInfo)
-        The 2D raster in file order, and its cell size (from
-        ``ModelPixelScaleTag``, else 1), missing value (``GDAL_NODATA``) and
-        georeferencing tags.
+        The 2D raster in file order (north up, as the georeference says), and
+        its cell size, missing value and georeferencing.
 
     Examples
     --------
@@ -124,22 +106,13 @@ def open_raster(path, *, chunks=512):
     if not path.exists():
         raise ValueError(f"path {str(path)!r}: no such file or store")
     suffix = path.suffix.lower()
-    if suffix in (".tif", ".tiff"):
-        from dask.base import tokenize
+    if suffix in (".las", ".laz"):
+        from pvrelief.lidar import read_lidar
 
-        try:
-            with _quiet_tifffile():
-                source = _TiffWindows(path)
-                info = _tiff_info(path)
-        except Exception as error:  # tifffile raises various errors on a damaged file
-            raise ValueError(f"{str(path)!r} is not a readable TIFF: {error}") from None
-        if len(source.shape) != 2:
-            raise ValueError(f"raster {str(path)!r} must hold a 2D single-band image, got shape {source.shape}")
-        # the key names the file and its version, so that a rewritten file is read again
-        token = tokenize(str(path.resolve()), path.stat().st_mtime_ns, chunks)
-        array = da.from_array(source, chunks=chunks, lock=False, asarray=True, meta=np.empty((0, 0), source.dtype),
-                              name=f"read-tiff-{token}")
-        return array, info
+        cell = None if spacing is None else float(np.ravel(spacing)[0])
+        elevation, cell, geo, _ = read_lidar(path, cell_size=cell, **point_cloud_options)
+        nodata = float("nan") if np.isnan(elevation).any() else None
+        return da.from_array(elevation, chunks=chunks), RasterInfo(cell, nodata, geo)
     if suffix == ".zarr" or path.is_dir():
         import zarr
 
@@ -154,38 +127,35 @@ def open_raster(path, *, chunks=512):
             attrs = {**attrs, **dict(node.attrs)}
         if node.ndim != 2:
             raise ValueError(f"Zarr array {str(path)!r} must be 2D, got shape {node.shape}")
-        return da.from_zarr(node, chunks=chunks), RasterInfo.from_attrs(attrs)
-    raise ValueError(f"path {str(path)!r}: expected a .tif, .tiff or .zarr raster")
+        info = RasterInfo.from_attrs(attrs)
+        if spacing is not None:
+            info.spacing = tuple(np.broadcast_to(np.asarray(spacing, dtype=float), (2,)).tolist())
+        return da.from_zarr(node, chunks=chunks), info
+    return _open_gdal_lazily(path, chunks, spacing)
 
 
-@contextmanager
-def _quiet_tifffile():
-    """Silence tifffile's log while a file is probed: its complaints end up in the one error raised."""
-    logger = logging.getLogger("tifffile")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
+def _open_gdal_lazily(path, chunks, spacing):
+    import rioxarray
+
+    with open_gdal(path) as source:
+        spacing, geo, flip_rows, flip_cols = describe(source, str(path), spacing)
+    spacing = tuple(float(v) for v in np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)))
+    with open_gdal(path), warnings.catch_warnings():  # GDAL's and rioxarray's complaints are not the user's
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        data = rioxarray.open_rasterio(path, chunks={"band": 1, "y": chunks, "x": chunks} if np.isscalar(chunks)
+                                       else {"band": 1, "y": chunks[0], "x": chunks[1]},
+                                       lock=False, masked=False, cache=False, mask_and_scale=False)
+    array = data.data[0]
+    if flip_rows:
+        array = array[::-1]
+    if flip_cols:
+        array = array[:, ::-1]
+    array = array.rechunk(chunks)
+    return array, RasterInfo(spacing, geo.nodata, geo)
 
 
-def _tiff_info(path) -> RasterInfo:
-    import tifffile
-
-    with tifffile.TiffFile(path) as tif:
-        tags = tif.pages[0].tags
-        geotags = []
-        for code in GEO_TAGS:
-            tag = tags.get(code)
-            if tag is not None:
-                value = tag.value if isinstance(tag.value, str) else tuple(np.asarray(tag.value).ravel().tolist())
-                geotags.append((code, int(tag.dtype), int(tag.count), value))
-        spacing, nodata = _tiff_georeference(tif.pages[0])
-    return RasterInfo((spacing, spacing) if np.isscalar(spacing) else spacing, nodata, geotags)
-
-
-def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefetch=2, progress=None):
+def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None, descriptions=None, nodata=None,
+                  cog=False):
     """Write a 2D (or ``(rows, cols, bands)``) array to a tiled GeoTIFF, one band of tiles at a time.
 
     The array is computed in horizontal bands of ``tile`` rows (a multiple of
@@ -195,34 +165,36 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
     Parameters
     ----------
     array : dask.array.Array or numpy.ndarray
-        ``(rows, cols)`` or ``(rows, cols, bands)``, in file order; 3 uint8
-        bands are written as RGB.
+        ``(rows, cols)`` or ``(rows, cols, bands)``, north up; 3 or 4 uint8
+        bands are written as RGB or RGBA (alpha).
     path : str or os.PathLike
-        The ``.tif`` to write (BigTIFF when over 2 GB).
+        The ``.tif`` to write (BigTIFF when needed).
     info : RasterInfo, optional
-        Georeferencing to copy (the cell size alone becomes a
-        ``ModelPixelScaleTag``); ``info.nodata`` is not copied (products have none).
+        Georeferencing to copy (CRS and transform; without any, the cell size).
     tile : int, default: 256
         TIFF tile size, a multiple of 16.
-    compression : str or None, default: "zlib"
-        Any compression tifffile writes.
     prefetch : int, default: 2
         Bands computed ahead of the one being written.
     progress : callable, optional
         Called with the number of rows written after each band.
+    descriptions : sequence of str, optional
+        Band descriptions (names shown by QGIS).
+    nodata : float, optional
+        The nodata value declared (NaN for float products).
+    cog : bool, default: False
+        Lay the file out as a Cloud-Optimised GeoTIFF (internal overviews) with GDAL's COG driver.
 
     Examples
     --------
     >>> import os, tempfile
-    >>> import dask.array as da
+    >>> import dask.array as da, rasterio
     >>> from pvrelief.tiled import write_geotiff
     >>> path = os.path.join(tempfile.mkdtemp(), "out.tif")
     >>> write_geotiff(da.zeros((100, 70), chunks=32, dtype="float32"), path, tile=32)
-    >>> import tifffile; tifffile.imread(path).shape
+    >>> rasterio.open(path).shape
     (100, 70)
     """
     import dask.array as da
-    import tifffile
 
     if not isinstance(array, da.Array):
         array = da.from_array(np.asarray(array), chunks=(tile, -1) + (-1,) * (np.ndim(array) - 2))
@@ -231,39 +203,21 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
     if not isinstance(tile, int) or tile < 16 or tile % 16:
         raise ValueError(f"tile must be a positive multiple of 16, got {tile!r}")
     rows, cols = array.shape[:2]
+    count = 1 if array.ndim == 2 else array.shape[2]
     # bands of whole row chunks, a multiple of the tile height
     band = max(tile, -(-int(array.chunks[0][0]) // tile) * tile)
     array = array.rechunk({0: band} if array.ndim == 2 else {0: band, 2: -1})
-    rgb = array.ndim == 3 and array.shape[2] == 3 and array.dtype == np.uint8
-    extratags = list(info.geotags) if info is not None else []
-    if info is not None and not any(tag[0] == _PIXEL_SCALE_TAG for tag in extratags):  # keep the cell size at least
-        extratags.append((_PIXEL_SCALE_TAG, 12, 3, (float(info.spacing[0]), float(info.spacing[1]), 0.0)))
-    tile_shape = (tile, tile) + array.shape[2:]
-    reported = [0]
+    info = info if info is not None else RasterInfo()
 
-    def tiles():
+    def row_bands():
         for start, values in _bands(array, band, prefetch):
-            for r in range(0, values.shape[0], tile):
-                for c in range(0, cols, tile):
-                    block = values[r : r + tile, c : c + tile]
-                    if block.shape != tile_shape:  # edge tiles are padded, as TIFF stores whole tiles
-                        padded = np.zeros(tile_shape, dtype=values.dtype)
-                        padded[: block.shape[0], : block.shape[1]] = block
-                        block = padded
-                    yield block
+            yield start, values.reshape(values.shape[:2] + (count,))
             if progress is not None:
-                reported[0] += values.shape[0]
                 progress(values.shape[0])
 
-    nbytes = rows * cols * array.dtype.itemsize * int(np.prod(array.shape[2:], dtype=np.int64))
-    tifffile.imwrite(
-        os.fspath(path), tiles(), shape=array.shape, dtype=array.dtype, tile=(tile, tile),
-        photometric="rgb" if rgb else "minisblack", planarconfig="contig" if array.ndim == 3 else None,
-        compression=compression, extratags=extratags, bigtiff=nbytes > 2**31 - 2**25,
-    )  # fmt: skip
-    # tifffile stops pulling after the last tile, so the last band is reported here
-    if progress is not None and reported[0] < rows:
-        progress(rows - reported[0])
+    write_geotiff_rows(path, row_bands(), shape=(rows, cols, count), dtype=array.dtype,
+                       georeference=info.georeference_or_grid(rows), nodata=nodata, descriptions=descriptions,
+                       cog=cog, tile=tile)
 
 
 def _bands(array, band, prefetch):

@@ -1,0 +1,212 @@
+"""LiDAR point clouds (LAS, and LAZ through lazrs) gridded to a height field.
+
+The gridding is the usual one of DEM production from classified point clouds:
+
+1. the ground points are kept: ASPRS class 2 when the file has any, else every
+   point (``classes`` chooses otherwise);
+2. the cell size is the one given, else ``sqrt(2 / density)`` rounded to two
+   significant digits, with the density the points per unit area of the
+   points' bounding box: about two points per cell;
+3. each cell takes the **mean height of its points** (the cells are aligned
+   to multiples of the cell size, as tiles of a national grid are);
+4. empty cells in holes at most ``max_hole`` cells across are filled by
+   **harmonic (Laplace) interpolation** from the cells around them (exact on
+   planes, smooth elsewhere); larger holes (water, buildings removed from the
+   ground class, the area outside the survey) stay nodata.
+
+The file's CRS (its WKT or GeoTIFF-keys VLR) is kept. Heights are taken in the
+unit of the coordinates, as LAS files store them.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+#: ASPRS class of ground points.
+GROUND = 2
+#: Default largest hole (cells across) filled by interpolation.
+MAX_HOLE = 4
+_CHUNK = 2_000_000  # points read at a time
+
+
+def _check_classes(classes):
+    if classes is None or (isinstance(classes, str) and classes in ("auto", "all")):
+        return "auto" if classes is None else classes
+    if isinstance(classes, numbers.Integral) and not isinstance(classes, bool):
+        classes = (classes,)
+    try:
+        values = tuple(int(c) for c in classes)
+    except (TypeError, ValueError):
+        raise TypeError(f"classes must be 'auto', 'all' or a sequence of ASPRS class numbers, got {classes!r}") \
+            from None
+    if not values or any(c < 0 or c > 255 for c in values):
+        raise ValueError(f"classes must be ASPRS class numbers 0-255, got {classes!r}")
+    return values
+
+
+def read_points(path, *, classes="auto"):
+    """Read the points of a LAS/LAZ file: ``(x, y, z, crs_wkt_or_None, description)``.
+
+    ``classes``: ``"auto"`` (ground, class 2, when any point has it, else all),
+    ``"all"``, or a sequence of ASPRS class numbers. ``description`` says which
+    points were kept, for messages.
+    """
+    import laspy
+
+    classes = _check_classes(classes)
+    name = str(path)
+    try:
+        reader = laspy.open(path)
+    except (laspy.LaspyException, OSError, ValueError) as error:
+        raise ValueError(f"could not read point cloud {name!r}: {error}") from None
+    with reader:
+        header = reader.header
+        if header.point_count == 0:
+            raise ValueError(f"point cloud {name!r} holds no points")
+        try:
+            crs = header.parse_crs()
+        except Exception as error:  # pyproj's and laspy's errors on a bad CRS record vary
+            raise ValueError(f"point cloud {name!r}: unknown CRS ({' '.join(str(error).split())})") from None
+        xs, ys, zs, cs = [], [], [], []
+        try:
+            for chunk in reader.chunk_iterator(_CHUNK):
+                xs.append(np.asarray(chunk.x, dtype=np.float64))
+                ys.append(np.asarray(chunk.y, dtype=np.float64))
+                zs.append(np.asarray(chunk.z, dtype=np.float64))
+                cs.append(np.asarray(chunk.classification, dtype=np.uint8))
+        except (laspy.LaspyException, OSError, ValueError, RuntimeError) as error:
+            raise ValueError(f"could not read point cloud {name!r}: {error}") from None
+    x, y, z, cls = (np.concatenate(a) for a in (xs, ys, zs, cs))
+    if classes == "auto":
+        ground = cls == GROUND
+        if ground.any():
+            keep, what = ground, f"{int(ground.sum()):,} ground points (class 2) of {len(x):,}"
+        else:
+            keep, what = None, f"all {len(x):,} points (none classified ground)"
+    elif classes == "all":
+        keep, what = None, f"all {len(x):,} points"
+    else:
+        keep = np.isin(cls, classes)
+        what = f"{int(keep.sum()):,} points of class {', '.join(map(str, classes))} of {len(x):,}"
+        if not keep.any():
+            raise ValueError(f"point cloud {name!r} has no point of class {', '.join(map(str, classes))}")
+    if keep is not None:
+        x, y, z = x[keep], y[keep], z[keep]
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+        raise ValueError(f"point cloud {name!r} has non-finite coordinates")
+    if crs is not None and crs.is_geographic:
+        raise ValueError(f"point cloud {name!r} is in degrees ({crs.name}); reproject it to a projected CRS "
+                         "(metres or feet) first")
+    return x, y, z, (None if crs is None else crs.to_wkt()), what
+
+
+def default_cell_size(x, y) -> float:
+    """``sqrt(2 / density)`` to two significant digits: about two points per cell."""
+    area = float(np.ptp(x)) * float(np.ptp(y))
+    if not area > 0:
+        raise ValueError("the points lie on a line or a point: no area to grid")
+    cell = np.sqrt(2.0 * area / len(x))
+    return float(f"{cell:.2g}")
+
+
+def grid_points(x, y, z, *, cell_size=None, max_hole=MAX_HOLE):
+    """Grid points to north-up elevations: mean per cell, small holes filled (see the module docstring).
+
+    Returns
+    -------
+    elevation : numpy.ndarray
+        ``(rows, cols)`` float64, row 0 the north, NaN on the cells left without data.
+    transform : tuple of float
+        GDAL's affine ``(cell, 0, west, 0, -cell, north)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pvrelief.lidar import grid_points
+    >>> rng = np.random.default_rng(0)
+    >>> x, y = rng.uniform(0, 10, 2000), rng.uniform(0, 10, 2000)
+    >>> elevation, transform = grid_points(x, y, 0.5 * x + 2.0, cell_size=0.5)
+    >>> elevation.shape, transform
+    ((21, 21), (0.5, 0.0, 0.0, 0.0, -0.5, 10.5))
+    """
+    from scipy import ndimage
+
+    cell = default_cell_size(x, y) if cell_size is None else float(cell_size)
+    if not (np.isfinite(cell) and cell > 0):
+        raise ValueError(f"cell_size must be positive and finite, got {cell_size!r}")
+    if isinstance(max_hole, bool) or not isinstance(max_hole, numbers.Integral) or max_hole < 0:
+        raise ValueError(f"max_hole must be an integer >= 0, got {max_hole!r}")
+    west = np.floor(x.min() / cell) * cell
+    north = (np.floor(y.max() / cell) + 1) * cell
+    cols = int(np.floor((x.max() - west) / cell)) + 1
+    rows = int(np.floor((north - y.min()) / cell)) + 1
+    if rows < 2 or cols < 2:
+        raise ValueError(f"cell_size {cell:g} leaves fewer than 2 x 2 cells; choose a smaller one")
+    if rows * cols > 2**31:
+        raise ValueError(f"cell_size {cell:g} gives {rows} x {cols} cells; choose a larger one")
+    col = np.clip(((x - west) / cell).astype(np.int64), 0, cols - 1)
+    row = np.clip(((north - y) / cell).astype(np.int64), 0, rows - 1)
+    index = row * cols + col
+    count = np.bincount(index, minlength=rows * cols)
+    total = np.bincount(index, weights=z, minlength=rows * cols)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        elevation = (total / count).reshape(rows, cols)
+    empty = count.reshape(rows, cols) == 0
+    if empty.any() and max_hole > 0:
+        labels, n = ndimage.label(empty)
+        reach = ndimage.distance_transform_edt(empty)  # cells to the nearest data
+        widest = ndimage.maximum(reach, labels, index=np.arange(1, n + 1))
+        small = np.concatenate([[False], np.asarray(widest) <= np.ceil(max_hole / 2)])[labels]
+        if small.any():
+            elevation = _harmonic_fill(elevation, small)
+    return elevation, (cell, 0.0, float(west), 0.0, -cell, float(north))
+
+
+def _harmonic_fill(values, unknown):
+    """Fill ``unknown`` cells with the discrete harmonic interpolant of the known ones (grid edges free)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    rows, cols = values.shape
+    where = np.flatnonzero(unknown.ravel())
+    number = np.full(values.size, -1, dtype=np.int64)
+    number[where] = np.arange(len(where))
+    r, c = np.divmod(where, cols)
+    diag = np.zeros(len(where))
+    rhs = np.zeros(len(where))
+    i_s, j_s = [], []
+    flat = values.ravel()
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        rr, cc = r + dr, c + dc
+        inside = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)
+        neighbour = np.where(inside, rr * cols + cc, 0)
+        diag += inside
+        other = number[neighbour]
+        link = inside & (other >= 0)
+        i_s.append(np.flatnonzero(link))
+        j_s.append(other[link])
+        known = inside & (other < 0)
+        rhs[known] += flat[neighbour[known]]
+    i, j = np.concatenate(i_s), np.concatenate(j_s)
+    matrix = sp.csr_matrix((np.concatenate([diag, -np.ones(len(i))]),
+                            (np.concatenate([np.arange(len(where)), i]), np.concatenate([np.arange(len(where)), j]))),
+                           shape=(len(where), len(where)))
+    filled = flat.copy()
+    filled[where] = spsolve(matrix, rhs)
+    return filled.reshape(rows, cols)
+
+
+def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
+    """Grid a LAS/LAZ file: ``(elevation north up with NaN holes, (cell, cell), Georeference, description)``."""
+    from pvrelief.raster import Georeference
+
+    x, y, z, crs, what = read_points(path, classes=classes)
+    try:
+        elevation, transform = grid_points(x, y, z, cell_size=cell_size, max_hole=max_hole)
+    except ValueError as error:
+        raise ValueError(f"point cloud {str(path)!r}: {error}") from None
+    cell = transform[0]
+    description = f"{what} gridded to {elevation.shape[1]} x {elevation.shape[0]} cells of {cell:g}"
+    return elevation, (cell, cell), Georeference(crs, transform, None, None), description

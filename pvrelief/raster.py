@@ -1,0 +1,493 @@
+"""Rasters as GIS people have them, through GDAL (rasterio): georeferenced reading and writing.
+
+Reading (:func:`read_raster`, behind :func:`pvrelief.read`) takes any single-band
+raster GDAL opens (GeoTIFF, COG, ESRI ASCII ``.asc``, Erdas ``.img``, ``.vrt``,
+...) and keeps where it lies: the CRS, the affine transform, the nodata value
+and the heights' unit travel with the height field as field arrays
+(:data:`GEOREFERENCE_ARRAYS`), and every writer here puts them back.
+
+Writing gives files QGIS opens as they are:
+
+- :func:`write_products`: the analysis products (``relief_visibility``,
+  ``relief_curvature``, the memberships, ...) as one float32 GeoTIFF, one band
+  per product named by its band description, NaN (declared as nodata) where
+  the raster had no data;
+- :func:`write_picture`: a shaded picture of the height field, one pixel per
+  cell, as a Cloud-Optimised GeoTIFF (RGBA, alpha 0 where there is no data,
+  internal overviews) over the input's CRS and transform.
+
+Cell sizes and heights must share a unit for the analysis: a projected CRS's
+unit is converted to the heights' unit (the band's unit, metres when the file
+names none); a geographic CRS's degrees become metres at the raster's mean
+latitude. Rotated or sheared cells are refused (warp the raster north up first).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: The field arrays that carry a height field's georeferencing (absent ones are unknown).
+GEOREFERENCE_ARRAYS = ("relief_crs", "relief_transform", "relief_nodata", "relief_height_unit")
+
+#: Products written by default: ``(array, component names or None)``.
+DEFAULT_PRODUCTS = (
+    ("relief_visibility", None),
+    ("relief_curvature", None),
+    ("relief_mean_curvature", None),
+    ("relief_feature_curvature", None),
+    ("relief_membership", ("convexity", "inflection", "concavity")),
+    ("relief_height_fit", None),
+    ("relief_inflection_distance", None),
+    ("relief_alpha", None),
+)
+
+# Metres per unit of the heights, for the names GDAL files give a band's unit.
+_HEIGHT_UNITS = {
+    "m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
+    "cm": 0.01, "centimetre": 0.01, "centimeter": 0.01, "mm": 0.001,
+    "ft": 0.3048, "foot": 0.3048, "feet": 0.3048, "international foot": 0.3048,
+    "us-ft": 1200 / 3937, "us survey foot": 1200 / 3937, "ftus": 1200 / 3937,
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Georeference:
+    """Where a north-up raster lies.
+
+    Attributes
+    ----------
+    crs : str or None
+        The CRS as WKT, ``None`` when the file names none.
+    transform : tuple of float
+        GDAL's affine transform ``(a, b, c, d, e, f)`` in rasterio's order: the
+        cell ``(col, row)`` corner lies at ``x = a col + b row + c``,
+        ``y = d col + e row + f``; ``b = d = 0`` and ``e < 0`` (north up).
+    nodata : float or None
+        The file's missing value (written back to products of the same type).
+    height_unit : str or None
+        The heights' unit as the file names it (``"m"``, ``"ft"``, ...).
+    """
+
+    crs: str | None
+    transform: tuple
+    nodata: float | None = None
+    height_unit: str | None = None
+
+    def attach(self, dataset) -> None:
+        """Store this georeferencing in ``dataset.field_data`` (it survives ``.vti`` files)."""
+        field = dataset.field_data
+        for name in GEOREFERENCE_ARRAYS:
+            if name in field:
+                field.remove(name)
+        if self.crs is not None:
+            field["relief_crs"] = np.frombuffer(self.crs.encode("utf-8"), dtype=np.uint8)
+        field["relief_transform"] = np.asarray(self.transform, dtype=np.float64)
+        if self.nodata is not None:
+            field["relief_nodata"] = np.asarray([self.nodata], dtype=np.float64)
+        if self.height_unit is not None:
+            field["relief_height_unit"] = np.frombuffer(self.height_unit.encode("utf-8"), dtype=np.uint8)
+
+    @classmethod
+    def of(cls, dataset) -> Georeference:
+        """The georeferencing of a height field: the stored one, else its grid (no CRS, y up from 0)."""
+        field = dataset.field_data
+
+        def text(name):
+            return bytes(np.asarray(field[name], dtype=np.uint8)).decode("utf-8") if name in field else None
+
+        if "relief_transform" in field:
+            transform = tuple(float(v) for v in np.asarray(field["relief_transform"]).ravel())
+        else:  # a plain grid: the file is laid out north up, its south-west corner at the origin
+            dx, dy, _ = dataset.spacing
+            ny = dataset.dimensions[1]
+            transform = (dx, 0.0, -0.5 * dx, 0.0, -dy, (ny - 0.5) * dy)
+        nodata = float(np.asarray(field["relief_nodata"]).ravel()[0]) if "relief_nodata" in field else None
+        return cls(text("relief_crs"), transform, nodata, text("relief_height_unit"))
+
+
+def degree_lengths(latitude_degrees: float) -> tuple[float, float]:
+    """Metres on the ground of one degree of longitude and of latitude (WGS84) at a latitude."""
+    lat = np.radians(latitude_degrees)
+    metres_lon = 111412.84 * np.cos(lat) - 93.5 * np.cos(3 * lat) + 0.118 * np.cos(5 * lat)
+    metres_lat = 111132.954 - 559.822 * np.cos(2 * lat) + 1.175 * np.cos(4 * lat)
+    return float(metres_lon), float(metres_lat)
+
+
+def is_gdal_raster(path) -> bool:
+    """Whether GDAL opens ``path`` as a raster (quietly: no warning, no error)."""
+    import rasterio
+
+    try:
+        with warnings.catch_warnings(), rasterio.Env(CPL_LOG="/dev/null"):
+            warnings.simplefilter("ignore")
+            with rasterio.open(path) as source:
+                return source.count > 0
+    except Exception:  # GDAL's errors for a file it cannot read take many forms
+        return False
+
+
+def read_raster(path, *, spacing=None):
+    """Read a single-band raster through GDAL: elevations north up, cell size, georeferencing.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any raster GDAL opens.
+    spacing : float or tuple of float, optional
+        The cell size ``(dx, dy)`` in the heights' unit. Required for a raster
+        without georeferencing; given, it replaces the one of the transform.
+
+    Returns
+    -------
+    elevation : numpy.ndarray
+        ``(rows, cols)`` float64, row 0 the north; NaN where the file has no
+        data (its nodata value or its mask).
+    spacing : tuple of float
+        ``(dx, dy)`` in the heights' unit.
+    georeference : Georeference
+
+    Raises
+    ------
+    ValueError
+        Naming the path: GDAL cannot read it, it has several bands, no
+        georeferencing (and no ``spacing``), rotated or sheared cells, or a CRS
+        whose unit is unknown.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np, rasterio
+    >>> from rasterio.transform import from_origin
+    >>> from pvrelief.raster import read_raster
+    >>> path = os.path.join(tempfile.mkdtemp(), "dem.tif")
+    >>> with rasterio.open(path, "w", driver="GTiff", width=4, height=3, count=1, dtype="float32",
+    ...                    crs="EPSG:32633", transform=from_origin(500000, 4000030, 10, 10), nodata=-9999) as f:
+    ...     f.write(np.arange(12, dtype="float32").reshape(3, 4), 1)
+    >>> elevation, spacing, geo = read_raster(path)
+    >>> elevation.shape, spacing, geo.transform[2], geo.nodata
+    ((3, 4), (10.0, 10.0), 500000.0, -9999.0)
+    """
+    with open_gdal(path) as source:
+        spacing, georeference, flip_rows, flip_cols = describe(source, str(path), spacing)
+        values = source.read(1).astype(np.float64)
+        values[source.read_masks(1) == 0] = np.nan
+    if flip_rows:
+        values = values[::-1]
+    if flip_cols:
+        values = values[:, ::-1]
+    return np.ascontiguousarray(values), spacing, georeference
+
+
+class open_gdal:
+    """``with open_gdal(path) as source``: a rasterio dataset, GDAL's complaints turned into one ``ValueError``."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        import rasterio
+        from rasterio.errors import NotGeoreferencedWarning
+
+        self._warnings = warnings.catch_warnings()
+        self._warnings.__enter__()
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        self._env = rasterio.Env(CPL_LOG="/dev/null")
+        self._env.__enter__()
+        try:
+            self.source = rasterio.open(self.path)
+        except rasterio.errors.RasterioError as error:
+            self.__exit__(None, None, None)
+            raise ValueError(f"could not read raster {str(self.path)!r}: {error}") from None
+        return self.source
+
+    def __exit__(self, *exc):
+        if getattr(self, "source", None) is not None:
+            self.source.close()
+        self._env.__exit__(*exc)
+        self._warnings.__exit__(*exc)
+
+
+def describe(source, name, spacing=None):
+    """Check an open rasterio dataset as an elevation raster: ``(spacing, Georeference, flip_rows, flip_cols)``.
+
+    The flips turn the file's rows and columns north up and west to east; the
+    georeference is that of the flipped raster. Raises the ``ValueError`` of
+    :func:`read_raster`.
+    """
+    if source.count != 1:
+        raise ValueError(f"raster {name!r} has {source.count} bands (a picture?); an elevation raster has one band")
+    transform, crs, gcps = source.transform, source.crs, source.gcps[0]
+    georeferenced = crs is not None or not transform.is_identity
+    if not georeferenced and gcps:
+        raise ValueError(f"raster {name!r} is placed by ground control points only; warp it to a north-up "
+                         "grid first (gdalwarp)")
+    if not georeferenced and spacing is None:
+        raise ValueError(f"raster {name!r} has no georeferencing (no CRS, no geotransform); pass spacing= "
+                         "(the CLI's --cell-size) to take it as a plain grid")
+    if not transform.is_rectilinear:
+        raise ValueError(f"raster {name!r} has rotated or sheared cells (geotransform {tuple(transform)[:6]}); "
+                         "warp it north up first (gdalwarp)")
+    rows, cols = source.height, source.width
+    if georeferenced:
+        a, _, c, _, e, f = tuple(transform)[:6]
+    else:  # pixel coordinates, row 0 at the top: north up, with the given cells
+        a, e = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)) * (1, -1)
+        c, f = 0.0, -e * rows
+    flip_cols, flip_rows = a < 0, e > 0
+    if flip_cols:  # east to west
+        c, a = c + a * cols, -a
+    if flip_rows:  # south up
+        f, e = f + e * rows, -e
+    unit = source.units[0] or None
+    if spacing is None:
+        spacing = _ground_spacing(name, a, -e, crs, f + 0.5 * e * rows, unit)
+    crs_wkt = None if crs is None else crs.to_wkt()
+    geo = Georeference(crs_wkt, tuple(float(v) for v in (a, 0.0, c, 0.0, e, f)), source.nodata, unit)
+    return spacing, geo, bool(flip_rows), bool(flip_cols)
+
+
+def _ground_spacing(name, dx, dy, crs, mid_y, unit):
+    """Cell size in the heights' unit from the transform's and the CRS's units."""
+    metres_per_height = _height_unit_metres(unit)
+    if crs is None:  # cells in the unit of the heights, as nothing says otherwise
+        return (dx, dy)
+    if crs.is_geographic:
+        metres_lon, metres_lat = degree_lengths(mid_y)
+        return (dx * metres_lon / metres_per_height, dy * metres_lat / metres_per_height)
+    unit_name, factor = crs.units_factor
+    # GDAL reads a GeoTIFF's undefined CRS as a local one named "unknown", in metres by default only
+    undefined = not crs.is_projected and _crs_name(crs) == "unknown"
+    if undefined or not unit_name or unit_name.lower() == "unknown" or not factor > 0:
+        raise ValueError(f"raster {name!r}: unknown CRS ({crs.to_string() or 'without a name'}, unit "
+                         f"{unit_name or 'unknown'}): the cell size cannot be related to the heights; pass "
+                         "spacing= (the CLI's --cell-size)")
+    return (dx * factor / metres_per_height, dy * factor / metres_per_height)
+
+
+def _crs_name(crs) -> str:
+    from pyproj import CRS
+
+    try:
+        return CRS.from_wkt(crs.to_wkt()).name.strip().lower()
+    except Exception:  # pyproj cannot parse it: as good as unknown
+        return "unknown"
+
+
+def _height_unit_metres(unit) -> float:
+    if unit is None:
+        return 1.0  # elevation rasters without a unit are in metres, as a rule
+    key = unit.strip().lower()
+    if key not in _HEIGHT_UNITS:
+        warnings.warn(f"unknown height unit {unit!r}: taken as the unit of the cell size", stacklevel=4)
+        return 1.0
+    return _HEIGHT_UNITS[key]
+
+
+def _north_up(values, grid):
+    """``(rows, cols, ...)`` north up from a height field's point array (row 0 at the smallest y)."""
+    nx, ny, _ = grid.dimensions
+    return values.reshape((ny, nx) + values.shape[1:])[::-1]
+
+
+def _missing(grid) -> np.ndarray:
+    """North-up mask of the cells without data."""
+    if "relief_valid" not in grid.point_data:
+        return np.zeros(grid.dimensions[1::-1], dtype=bool)
+    return _north_up(np.asarray(grid.point_data["relief_valid"]) == 0, grid)
+
+
+def _check_height_field(dataset, name="dataset"):
+    import pyvista as pv
+
+    if not isinstance(dataset, pv.ImageData) or dataset.dimensions[2] != 1:
+        raise TypeError(f"{name} must be a height field (a 2D pyvista.ImageData from pvrelief.read or "
+                        f"pvrelief.height_field), got {type(dataset).__name__}")
+
+
+def product_bands(dataset, arrays=None):
+    """``(name, north-up float32 band)`` of each product of a combined height field, NaN where data is missing.
+
+    ``arrays`` names point arrays (default: :data:`DEFAULT_PRODUCTS` that the
+    dataset has); a multi-component array gives one band per component,
+    named ``array_component`` (memberships) or ``array_k``.
+    """
+    _check_height_field(dataset)
+    known = dict(DEFAULT_PRODUCTS)
+    if arrays is None:
+        arrays = [name for name, _ in DEFAULT_PRODUCTS if name in dataset.point_data]
+        if not arrays:
+            raise ValueError("dataset has no relief products: pass the result of pvrelief.combine()")
+    elif isinstance(arrays, str):
+        arrays = [arrays]
+    missing = _missing(dataset)
+    bands = []
+    for name in arrays:
+        if name not in dataset.point_data:
+            raise ValueError(f"arrays: dataset has no point array {name!r}")
+        values = _north_up(np.asarray(dataset.point_data[name], dtype=np.float32), dataset)
+        if values.ndim == 2:
+            bands.append((name, np.where(missing, np.float32(np.nan), values)))
+            continue
+        labels = known.get(name) or tuple(str(k) for k in range(values.shape[2]))
+        for k in range(values.shape[2]):
+            bands.append((f"{name}_{labels[k]}", np.where(missing, np.float32(np.nan), values[..., k])))
+    return bands
+
+
+def write_products(dataset, path, *, arrays=None):
+    """Write the analysis products of a combined height field to one float32 GeoTIFF.
+
+    Parameters
+    ----------
+    dataset : pyvista.ImageData
+        A height field after :func:`pvrelief.combine` (from :func:`pvrelief.read`
+        to keep the input's georeferencing).
+    path : str or os.PathLike
+        The ``.tif`` to write.
+    arrays : sequence of str, optional
+        The point arrays to write; default: those of :data:`DEFAULT_PRODUCTS`
+        the dataset has.
+
+    Notes
+    -----
+    One band per product (per component for memberships), named by its band
+    description (``relief_visibility``, ``relief_membership_convexity``, ...),
+    north up, tiled, deflate-compressed, with the input's CRS and transform;
+    NaN, declared as the nodata value, where the input had no data.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np, rasterio, pvrelief
+    >>> from pvrelief.raster import write_products
+    >>> z = np.add.outer(np.sin(np.arange(40) / 3), np.cos(np.arange(50) / 4))
+    >>> relief = pvrelief.combine(pvrelief.analyze(pvrelief.height_field(z), scales=(5, 9), directions=4))
+    >>> path = os.path.join(tempfile.mkdtemp(), "products.tif")
+    >>> write_products(relief, path, arrays=["relief_visibility", "relief_membership"])
+    >>> with rasterio.open(path) as f:
+    ...     f.count, f.descriptions[:2], f.dtypes[0]
+    (4, ('relief_visibility', 'relief_membership_convexity'), 'float32')
+    """
+    bands = product_bands(dataset, arrays)
+    stack = np.stack([values for _, values in bands], axis=-1)
+    write_geotiff_rows(path, [(0, stack)], shape=stack.shape, dtype="float32", georeference=Georeference.of(dataset),
+                       nodata=float("nan"), descriptions=[name for name, _ in bands])
+
+
+def rgba(rgb, missing) -> np.ndarray:
+    """RGBA ``uint8`` from an RGB picture in ``[0, 1]`` (float) or ``uint8``: alpha 0 on ``missing``."""
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.uint8:
+        rgb = np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
+    out = np.empty(rgb.shape[:2] + (4,), dtype=np.uint8)
+    out[..., :3] = np.where(missing[..., None], 0, rgb)
+    out[..., 3] = np.where(missing, 0, 255)
+    return out
+
+
+COG_OPTIONS = {"compress": "deflate", "overview_resampling": "average", "blocksize": 512, "BIGTIFF": "IF_SAFER"}
+
+
+def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=None, descriptions=None, cog=False,
+                       tile=256):
+    """Write a north-up raster ``(rows, cols, bands)`` given as row bands, never held whole, to a tiled GeoTIFF.
+
+    ``row_bands`` yields ``(first_row, values (n, cols, bands))`` in any order.
+    Three or four ``uint8`` bands are RGB(A) (the fourth is alpha). With
+    ``cog``, GDAL's COG driver then lays the file out as a Cloud-Optimised
+    GeoTIFF (512-pixel tiles, internal overviews) from a staging file next to
+    ``path``, removed afterwards.
+    """
+    import rasterio
+    import rasterio.shutil
+    from affine import Affine
+    from rasterio.crs import CRS
+    from rasterio.enums import ColorInterp
+    from rasterio.windows import Window
+
+    rows, cols, count = shape
+    picture = np.dtype(dtype) == np.uint8 and count in (3, 4)
+    profile = {
+        "driver": "GTiff", "width": cols, "height": rows, "count": count, "dtype": dtype, "nodata": nodata,
+        "crs": None if georeference.crs is None else CRS.from_wkt(georeference.crs),
+        "transform": Affine(*georeference.transform), "tiled": True, "blockxsize": tile, "blockysize": tile,
+        "compress": "deflate", "BIGTIFF": "IF_SAFER",
+    }  # fmt: skip
+    if picture:
+        profile.update(photometric="RGB", alpha="YES" if count == 4 else "NO")
+    elif np.dtype(dtype).kind == "f":
+        profile["predictor"] = 3
+    path = Path(os.fspath(path))
+    target = path.with_name(f".{path.name}.staging.tif") if cog else path
+    try:
+        with rasterio.Env(CPL_LOG="/dev/null"):
+            with rasterio.open(target, "w", **profile) as out:
+                if picture:
+                    out.colorinterp = (ColorInterp.red, ColorInterp.green, ColorInterp.blue, ColorInterp.alpha)[:count]
+                for k, name in enumerate(descriptions or (), start=1):
+                    out.set_band_description(k, name)
+                for first, values in row_bands:
+                    values = np.asarray(values, dtype=dtype)
+                    window = Window(0, first, cols, values.shape[0])
+                    out.write(np.moveaxis(values.reshape(values.shape[:2] + (count,)), 2, 0), window=window)
+            if cog:
+                rasterio.shutil.copy(target, path, driver="COG", **COG_OPTIONS)
+    finally:
+        if cog:
+            target.unlink(missing_ok=True)
+
+
+def write_cog(picture, path, *, georeference) -> None:
+    """Write a north-up RGBA ``uint8`` picture ``(rows, cols, 4)`` as a Cloud-Optimised GeoTIFF."""
+    picture = np.asarray(picture)
+    if picture.ndim != 3 or picture.shape[2] != 4 or picture.dtype != np.uint8:
+        raise ValueError(f"picture must be RGBA uint8 (rows, cols, 4), got {picture.dtype} {picture.shape}")
+    write_geotiff_rows(path, [(0, picture)], shape=picture.shape, dtype="uint8", georeference=georeference, cog=True)
+
+
+def shade_height_field(dataset, *, style="combined", light=(315.0, 45.0), **params) -> np.ndarray:
+    """A combined height field shaded cell by cell, seen from above: RGBA ``uint8``, north up, alpha 0 on missing cells.
+
+    ``params`` are the shading parameters of :func:`pvrelief.tiled.shade_cells`
+    (``lambda_``, ``enhancement``, ...); the formulas are those of the VTK shader.
+    """
+    from pvrelief.shading._surface import support_length
+    from pvrelief.tiled.shading import SHADING_INPUTS, shade_cells
+
+    _check_height_field(dataset)
+    lacking = [name for name in SHADING_INPUTS if name not in dataset.point_data]
+    if lacking:
+        raise ValueError(f"dataset lacks {', '.join(lacking)}: pass the result of pvrelief.combine()")
+    products = {name: _north_up(np.asarray(dataset.point_data[name], dtype=np.float64), dataset)
+                for name in SHADING_INPUTS}
+    length = support_length(dataset, dataset.length)
+    picture = shade_cells(products, style=style, support_length=length, light=light, **params)
+    return rgba(picture, _missing(dataset))
+
+
+def write_picture(dataset, path, *, style="combined", light=(315.0, 45.0), **params) -> None:
+    """Write a combined height field's shaded picture as a georeferenced COG (see :func:`shade_height_field`).
+
+    One pixel per cell, with the CRS and transform of the raster it was read
+    from; cells without data are transparent (alpha 0).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np, rasterio, pvrelief
+    >>> from pvrelief.raster import write_picture
+    >>> z = np.add.outer(np.sin(np.arange(40) / 3), np.cos(np.arange(50) / 4))
+    >>> relief = pvrelief.combine(pvrelief.analyze(pvrelief.height_field(z), scales=(5, 9), directions=4))
+    >>> path = os.path.join(tempfile.mkdtemp(), "picture.tif")
+    >>> write_picture(relief, path, style="features")
+    >>> with rasterio.open(path) as f:
+    ...     f.count, f.shape, f.profile["tiled"]
+    (4, (40, 50), True)
+    """
+    write_cog(shade_height_field(dataset, style=style, light=light, **params), path,
+              georeference=Georeference.of(dataset))
