@@ -129,7 +129,7 @@ def grid_points(x, y, z, *, cell_size=None, max_hole=MAX_HOLE):
     >>> x, y = rng.uniform(0, 10, 2000), rng.uniform(0, 10, 2000)
     >>> elevation, transform = grid_points(x, y, 0.5 * x + 2.0, cell_size=0.5)
     >>> elevation.shape, transform
-    ((21, 21), (0.5, 0.0, 0.0, 0.0, -0.5, 10.5))
+    ((20, 20), (0.5, 0.0, 0.0, 0.0, -0.5, 10.0))
     """
     from scipy import ndimage
 

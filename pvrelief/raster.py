@@ -162,11 +162,11 @@ def read_raster(path, *, spacing=None):
     --------
     >>> import os, tempfile
     >>> import numpy as np, rasterio
-    >>> from rasterio.transform import from_origin
+    >>> from affine import Affine
     >>> from pvrelief.raster import read_raster
     >>> path = os.path.join(tempfile.mkdtemp(), "dem.tif")
     >>> with rasterio.open(path, "w", driver="GTiff", width=4, height=3, count=1, dtype="float32",
-    ...                    crs="EPSG:32633", transform=from_origin(500000, 4000030, 10, 10), nodata=-9999) as f:
+    ...                    crs="EPSG:32633", transform=Affine(10, 0, 500000, 0, -10, 4000030), nodata=-9999) as f:
     ...     f.write(np.arange(12, dtype="float32").reshape(3, 4), 1)
     >>> elevation, spacing, geo = read_raster(path)
     >>> elevation.shape, spacing, geo.transform[2], geo.nodata

@@ -103,9 +103,10 @@ def test_npy_nan_cells_are_missing(tmp_path):
 
 def _write_geotiff(path, data, *, spacing=(2.0, 3.0), nodata=None, **profile):
     import rasterio
-    from rasterio.transform import from_origin
+    from affine import Affine
 
-    profile = {"crs": "EPSG:32633", "transform": from_origin(500000.0, 4000000.0, *spacing), **profile}
+    transform = Affine(spacing[0], 0.0, 500000.0, 0.0, -spacing[1], 4000000.0)
+    profile = {"crs": "EPSG:32633", "transform": transform, **profile}
     with rasterio.open(path, "w", driver="GTiff", width=data.shape[1], height=data.shape[0], count=1,
                        dtype=data.dtype, nodata=nodata, **profile) as out:
         out.write(data, 1)
