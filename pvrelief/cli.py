@@ -457,12 +457,10 @@ def _render(dataset, output, args, log):
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
-def _check_products_path(path):
+def _check_products_path(path, inputs=()):
     if Path(path).suffix.lower() not in (".tif", ".tiff"):
         raise UsageError(f"{path}: the products must be a .tif GeoTIFF")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+    _check_output(path, inputs)
 
 
 def _write_products(dataset, path, log):
@@ -476,13 +474,21 @@ def _write_products(dataset, path, log):
     print(f"wrote {path}")
 
 
-def _check_picture_path(path):
+def _check_picture_path(path, inputs=()):
     suffix = Path(path).suffix.lower()
     if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
         raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+    _check_output(path, inputs)
+
+
+def _check_output(path, inputs):
+    """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
+    from pvrelief.safeio import check_output
+
+    try:
+        check_output(path, inputs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 # -- camera -------------------------------------------------------------------------------------
@@ -571,6 +577,7 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
     import numpy as np
     import pyvista as pv
 
+    from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
     from pvrelief.shading._surface import relief_surface
 
@@ -589,7 +596,8 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
         plotter.reset_camera_clipping_range()
         holes = _is_grid(dataset) and "relief_valid" in dataset.point_data and \
             not np.all(dataset.point_data["relief_valid"])
-        plotter.screenshot(str(path), transparent_background=bool(holes))
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            plotter.screenshot(str(partial), transparent_background=bool(holes))
     finally:
         plotter.close()
     return size
@@ -616,9 +624,9 @@ def _demo(args, log):
 
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
-    _check_picture_path(output)
+    _check_picture_path(output, [args.input])
     if args.products is not None:
-        _check_products_path(args.products)
+        _check_products_path(args.products, [args.input])
     dataset = _read_for_relief(args.input, args, log)
     if args.products is not None and not _is_grid(dataset):
         raise UsageError(f"--products: {args.input} is a mesh; GeoTIFF products need a raster or point cloud")
@@ -637,9 +645,7 @@ def _analyze_command(args, log):
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti", ".tif", ".tiff"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) file")
-    parent = Path(args.output).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    _check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
     if raster and suffix == ".vtp":
@@ -653,8 +659,11 @@ def _analyze_command(args, log):
     if suffix in (".tif", ".tiff"):
         _write_products(dataset, args.output, log)
         return
+    from pvrelief.safeio import atomic_output
+
     start = log.step()
-    dataset.save(args.output)
+    with atomic_output(args.output) as partial:
+        dataset.save(partial)
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 

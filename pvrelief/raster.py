@@ -401,7 +401,8 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
     Three or four ``uint8`` bands are RGB(A) (the fourth is alpha). With
     ``cog``, GDAL's COG driver then lays the file out as a Cloud-Optimised
     GeoTIFF (512-pixel tiles, internal overviews) from a staging file next to
-    ``path``, removed afterwards.
+    ``path``, removed afterwards. The file appears only once complete
+    (:func:`pvrelief.safeio.atomic_output`).
     """
     import rasterio
     import rasterio.shutil
@@ -422,8 +423,10 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
         profile.update(photometric="RGB", alpha="YES" if count == 4 else "NO")
     elif np.dtype(dtype).kind == "f":
         profile["predictor"] = 3
-    path = Path(os.fspath(path))
-    target = path.with_name(f".{path.name}.staging.tif") if cog else path
+    from pvrelief.safeio import atomic_output, discard, partial_path
+
+    # written under a hidden name, renamed when complete: an interrupted write leaves no file that looks whole
+    target = partial_path(path)
     try:
         with rasterio.Env(CPL_LOG="/dev/null"):
             with rasterio.open(target, "w", **profile) as out:
@@ -435,11 +438,13 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
                     values = np.asarray(values, dtype=dtype)
                     window = Window(0, first, cols, values.shape[0])
                     out.write(np.moveaxis(values.reshape(values.shape[:2] + (count,)), 2, 0), window=window)
-            if cog:
-                rasterio.shutil.copy(target, path, driver="COG", **COG_OPTIONS)
+            with atomic_output(path) as partial:
+                if cog:
+                    rasterio.shutil.copy(target, partial, driver="COG", **COG_OPTIONS)
+                else:
+                    os.replace(target, partial)
     finally:
-        if cog:
-            target.unlink(missing_ok=True)
+        discard(target)
 
 
 def write_cog(picture, path, *, georeference) -> None:

@@ -15,7 +15,7 @@ Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
 (lit-sphere features, accessibility, radiance scaling, ...) on each cell,
 seen from above with one fixed light, into an RGB ``uint8`` raster.
 
-Rasters are read lazily from anything GDAL reads (through rioxarray) or Zarr
+Rasters are read lazily from anything GDAL reads (window by window) or Zarr
 (:func:`open_raster`; a LAS/LAZ is gridded in memory first) and written band
 by band to a tiled GeoTIFF or Cloud-Optimised GeoTIFF (:func:`write_geotiff`,
 with the input's CRS and transform) or chunk by chunk to Zarr

@@ -28,7 +28,7 @@ def render_raster(args, log):
     With ``--products``, the ``relief_*`` products (NaN where there is no data)
     go to the Zarr store, or to a float32 GeoTIFF beside a .tif picture.
     """
-    from pvrelief.cli import UsageError, _check_scale_weights, _read_options
+    from pvrelief.cli import UsageError, _check_output, _check_scale_weights, _read_options
 
     try:
         import dask
@@ -43,14 +43,13 @@ def render_raster(args, log):
     suffix = out.suffix.lower()
     if suffix not in (".tif", ".tiff", ".zarr"):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
-    if not out.resolve().parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(out.resolve().parent)!r} does not exist")
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
     _check_scheduler(args)
     _check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
+    _check_output(args.output, [args.input])  # the writers check it again, against what they read
     start = log.step()
     elevation, info = open_raster(args.input, chunks=args.chunk, **_read_options(args))
     rows, cols = elevation.shape

@@ -3,7 +3,7 @@
 Arrays are in file order (row 0 is the first row of the file, the north of a
 north-up raster). :func:`pvrelief.tiled.relief_arrays` wants row 0 at the
 smallest ``y``: flip with ``array[::-1]`` (lazy) on the way in and out.
-GDAL rasters are read through rioxarray (windows on demand, any raster GDAL
+GDAL rasters are read window by window through rasterio (any raster GDAL
 reads); their georeferencing (:class:`pvrelief.raster.Georeference`: CRS,
 transform, nodata, heights' unit) is copied to GeoTIFF outputs and kept as an
 attribute of Zarr outputs, so a product lies exactly over its input.
@@ -12,7 +12,6 @@ attribute of Zarr outputs, so a product lies exactly over its input.
 from __future__ import annotations
 
 import os
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pvrelief.raster import Georeference, describe, open_gdal, write_geotiff_rows
+from pvrelief.safeio import check_output, commit, discard, partial_path
 
 _ATTRS_KEY = "pvrelief_raster"
 
@@ -134,23 +134,50 @@ def open_raster(path, *, chunks=512, spacing=None, **point_cloud_options):
     return _open_gdal_lazily(path, chunks, spacing)
 
 
+class _GdalWindows:
+    """Array-like view of a raster's first band that reads only the requested window (through rasterio).
+
+    It holds a path, not an open file, so that dask can send it to workers (and
+    writers can tell that it reads ``path``); each read opens the file.
+    """
+
+    def __init__(self, path, shape, dtype):
+        self.path, self.shape, self.dtype, self.ndim = os.fspath(path), tuple(shape), np.dtype(dtype), len(shape)
+
+    def __getitem__(self, index):
+        from rasterio.windows import Window
+
+        index = index if isinstance(index, tuple) else (index,)
+        index = index + (slice(None),) * (2 - len(index))
+        # the cells asked for along each axis (dask asks for blocks, at times for single cells)
+        wanted = [np.arange(n)[k] for k, n in zip(index, self.shape)]
+        spans = [(int(w.min()), int(w.max()) + 1) if w.size else (0, 0) for w in map(np.atleast_1d, wanted)]
+        with open_gdal(self.path) as source:
+            window = source.read(1, window=Window(spans[1][0], spans[0][0], spans[1][1] - spans[1][0],
+                                                  spans[0][1] - spans[0][0]))
+        if all(isinstance(k, slice) and k.step in (None, 1) for k in index):
+            return window
+        rows, cols = (np.atleast_1d(w) - lo for w, (lo, _) in zip(wanted, spans))
+        picked = window[np.ix_(rows, cols)]
+        return picked[tuple(0 if np.ndim(w) == 0 else slice(None) for w in wanted)]
+
+
 def _open_gdal_lazily(path, chunks, spacing):
-    import rioxarray
+    import dask.array as da
+    from dask.base import tokenize
 
     with open_gdal(path) as source:
         spacing, geo, flip_rows, flip_cols = describe(source, str(path), spacing)
+        windows = _GdalWindows(path, (source.height, source.width), source.dtypes[0])
     spacing = tuple(float(v) for v in np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)))
-    with open_gdal(path), warnings.catch_warnings():  # GDAL's and rioxarray's complaints are not the user's
-        warnings.simplefilter("ignore", PendingDeprecationWarning)
-        data = rioxarray.open_rasterio(path, chunks={"band": 1, "y": chunks, "x": chunks} if np.isscalar(chunks)
-                                       else {"band": 1, "y": chunks[0], "x": chunks[1]},
-                                       lock=False, masked=False, cache=False, mask_and_scale=False)
-    array = data.data[0]
+    # the key names the file and its version, so that a rewritten file is read again
+    token = tokenize(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, chunks)
+    array = da.from_array(windows, chunks=chunks, lock=False, asarray=True, meta=np.empty((0, 0), windows.dtype),
+                          name=f"read-raster-{token}")
     if flip_rows:
         array = array[::-1]
     if flip_cols:
         array = array[:, ::-1]
-    array = array.rechunk(chunks)
     return array, RasterInfo(spacing, geo.nodata, geo)
 
 
@@ -168,7 +195,9 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
         ``(rows, cols)`` or ``(rows, cols, bands)``, north up; 3 or 4 uint8
         bands are written as RGB or RGBA (alpha).
     path : str or os.PathLike
-        The ``.tif`` to write (BigTIFF when needed).
+        The ``.tif`` to write (BigTIFF when needed): written to a hidden
+        temporary name beside it and renamed when complete. It must not be a
+        file that ``array`` reads (``ValueError``).
     info : RasterInfo, optional
         Georeferencing to copy (CRS and transform; without any, the cell size).
     tile : int, default: 256
@@ -198,6 +227,7 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
 
     if not isinstance(array, da.Array):
         array = da.from_array(np.asarray(array), chunks=(tile, -1) + (-1,) * (np.ndim(array) - 2))
+    path = check_output(path, source_files(array), name="path")
     if array.ndim not in (2, 3):
         raise ValueError(f"array must be (rows, cols) or (rows, cols, bands), got shape {array.shape}")
     if not isinstance(tile, int) or tile < 16 or tile % 16:
@@ -251,11 +281,15 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     arrays : dask.array.Array or dict of dask.array.Array
         A single array is stored as ``image``.
     path : str or os.PathLike
-        The Zarr store (a folder), overwritten.
+        The Zarr store (a folder), replaced when complete (it is written to a
+        hidden temporary store beside it first). It must not be, hold or lie
+        inside a store that ``arrays`` read (``ValueError``).
     info : RasterInfo, optional
         Georeferencing, kept in the group's attributes (``pvrelief_raster``).
     compute : bool, default: True
-        ``False`` returns the ``dask.delayed`` write instead.
+        ``False`` returns the ``dask.delayed`` write instead (computing it
+        writes and renames the store; if that computation fails, the hidden
+        partial store beside ``path`` is left for the caller to remove).
 
     Examples
     --------
@@ -270,22 +304,101 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     import dask.array as da
     import zarr
 
+    import dask
+
     if isinstance(arrays, da.Array):
         arrays = {"image": arrays}
-    group = zarr.open_group(os.fspath(path), mode="w")
-    if info is not None:
-        group.attrs[_ATTRS_KEY] = info.to_attrs()
-    sources, targets = [], []
-    for name, array in arrays.items():
-        if not isinstance(array, da.Array):
-            array = da.from_array(np.asarray(array))
-        if not _regular(array):  # Zarr needs regular chunks
-            array = array.rechunk(tuple(c[0] for c in array.chunks))
-        chunks = tuple(c[0] for c in array.chunks)
-        sources.append(array)
-        targets.append(group.create_array(name, shape=array.shape, dtype=array.dtype, chunks=chunks))
-    # one store call: one graph, so the tiles that several products share are computed once
-    return da.store(sources, targets, lock=False, compute=compute)
+    arrays = {name: array if isinstance(array, da.Array) else da.from_array(np.asarray(array))
+              for name, array in arrays.items()}
+    path = check_output(path, source_files(*arrays.values()), name="path")
+    partial = partial_path(path)  # renamed onto path once every chunk is written
+    try:
+        group = zarr.open_group(os.fspath(partial), mode="w")
+        if info is not None:
+            group.attrs[_ATTRS_KEY] = info.to_attrs()
+        sources, targets = [], []
+        for name, array in arrays.items():
+            if not _regular(array):  # Zarr needs regular chunks
+                array = array.rechunk(tuple(c[0] for c in array.chunks))
+            chunks = tuple(c[0] for c in array.chunks)
+            sources.append(array)
+            target = group.create_array(name, shape=array.shape, dtype=array.dtype, chunks=chunks)
+            targets.append(_PartialTarget(target, os.fspath(partial)))
+        # one store call: one graph, so the tiles that several products share are computed once
+        stored = da.store(sources, targets, lock=False, compute=False)
+    except BaseException:
+        discard(partial)
+        raise
+    if not compute:
+        return dask.delayed(_finish_store, pure=False)(stored, str(partial), str(path))
+    try:
+        dask.compute(stored)
+        commit(partial, path)
+    finally:
+        discard(partial)
+
+
+class _PartialTarget:
+    """A Zarr array of a partial store that takes no chunk once the store is discarded.
+
+    After a failed task the scheduler may still run others: without this, their
+    writes would bring the removed partial store back.
+    """
+
+    def __init__(self, array, store):
+        self.array, self.store = array, store
+        self.marker = os.path.join(store, "zarr.json")  # the group's metadata: gone once discarded
+        self.shape, self.dtype, self.ndim = array.shape, array.dtype, array.ndim
+
+    def __setitem__(self, index, values):
+        if os.path.exists(self.marker):
+            self.array[index] = values
+            if not os.path.exists(self.marker):  # discarded while this chunk was written
+                discard(self.store)
+
+
+def _finish_store(_, partial, path):
+    """The last step of a delayed :func:`write_zarr`: the written store replaces ``path``."""
+    try:
+        commit(partial, path)
+    finally:
+        discard(partial)
+
+
+def source_files(*arrays) -> list:
+    """The files and Zarr stores that dask ``arrays`` read (their graphs' data sources).
+
+    Writers check against them that they do not overwrite what they read.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import dask.array as da
+    >>> from pvrelief.tiled import write_zarr, open_raster
+    >>> from pvrelief.tiled.io import source_files
+    >>> path = os.path.join(tempfile.mkdtemp(), "dem.zarr")
+    >>> write_zarr({"elevation": da.ones((64, 48), chunks=16)}, path)
+    >>> [os.path.basename(p) for p in source_files(open_raster(path)[0] * 2)]
+    ['dem.zarr']
+    """
+    import zarr
+
+    found = []
+    for array in arrays:
+        graph = array.__dask_graph__()
+        layers = getattr(graph, "layers", {"original-": graph})
+        for name, layer in layers.items():
+            if not str(name).startswith("original-"):  # from_array keeps its source in such a layer
+                continue
+            for value in layer.values():
+                value = getattr(value, "value", value)  # a DataNode wraps it in some dask versions
+                if isinstance(value, zarr.Array):  # the whole store: writing inside it changes the input
+                    root = getattr(value.store, "root", None)
+                    if root is not None:
+                        found.append(Path(root))
+                elif isinstance(getattr(value, "path", None), (str, os.PathLike)):
+                    found.append(Path(value.path))
+    return found
 
 
 def _regular(array):
