@@ -32,16 +32,23 @@ Pictures scored, all pixel-aligned with the grid (one pixel per grid point):
   default analysis (``pvrelief.read`` + ``analyze`` + ``combine``, defaults),
   drawn from straight above with a parallel camera one pixel per point;
 - ``VTK plain``: PyVista's smooth shading of the same surface, default lights,
-  same camera; ``VTK SSAO``: the same with ``Plotter.enable_ssao`` (radius 8 mm,
-  about a stroke's width; bias 0.05 mm; 128 samples; blurred);
+  same camera; ``VTK SSAO``: the same with ``Plotter.enable_ssao`` (bias
+  0.05 mm, 128 samples, blurred);
 - RVT (``rvt-py``, optional, for this benchmark only: ``pip install --no-deps rvt-py``;
   ``--no-deps`` because its metadata asks for GDAL, geopandas and jupyter, of
   which ``rvt.vis`` needs none; it declares Python < 3.12): positive and
-  negative openness and the sky-view factor (16 directions, radius 10 mm),
-  MSRM (features 1 to 20 mm, scaling factor 2), SLRM (radius 15 mm), and the
-  multi-direction hillshade as RVT's 8-bit product shows it (an RGB of
-  hillshades from azimuths 315, 22.5 and 90 degrees, sun 35 degrees up);
-  rasters on the grid itself, scored as their float values.
+  negative openness and the sky-view factor (16 directions), MSRM (features
+  from 1 mm, scaling factor 2), SLRM, and the multi-direction hillshade as
+  RVT's 8-bit product shows it (an RGB of hillshades from azimuths 315, 22.5
+  and 90 degrees, sun 35 degrees up); rasters on the grid itself, scored as
+  their float values.
+
+The comparison methods' scale (the SSAO radius, the search radius of openness
+and sky-view factor, the SLRM radius within the 10-50 cells RVT allows, MSRM's
+largest feature) is tried at 0.5, 1, 2, 4 and 8 stroke widths (5 to 80 mm) and
+each method is reported at its best (an upper bound for it: the setting is
+chosen on the stone it is scored on); every setting's score is printed too.
+pvrelief is scored with its defaults only.
 
 The score (:func:`legibility_auc`): the AUC (area under the ROC curve) of the
 best linear read-out of the picture's channels, i.e. how well any weighted sum
@@ -98,11 +105,14 @@ GRAIN = 0.1
 # Score: LDA fitted and scored on the two colours of a checkerboard of tiles this many points wide.
 TILE = 32
 
-# Comparison methods, lengths in millimetres.
-SSAO_RADIUS, SSAO_BIAS, SSAO_SAMPLES = 8.0, 0.05, 128
-SVF_RADIUS, SVF_DIRECTIONS = 10.0, 16
-SLRM_RADIUS = 15.0
-MSRM_FEATURES, MSRM_SCALING = (1.0, 20.0), 2
+# Comparison methods, lengths in millimetres. Each one's scale is tried at these multiples of the
+# stroke's width and the method is scored at its best: the goal (pvrelief's default above every one
+# of them) must not rest on a poor choice of their parameters.
+TRIED_SCALES = (0.5, 1.0, 2.0, 4.0, 8.0)
+STROKE_WIDTH = 2 * STROKE_HALF_WIDTH
+SSAO_BIAS, SSAO_SAMPLES = 0.05, 128
+SVF_DIRECTIONS = 16
+MSRM_FEATURE_MIN, MSRM_SCALING = 1.0, 2
 HILLSHADE_AZIMUTHS, HILLSHADE_ELEVATION = (315.0, 22.5, 90.0), 35.0
 
 PVRELIEF_STYLES = ("plain", "enhanced_normals", "accessibility", "features", "radiance_scaling", "combined")
@@ -347,7 +357,10 @@ def _plotter(shape):
 
 
 def pvrelief_style_pictures(dataset, shape, spacing, z_range):
-    """Each pvrelief style of the combined ``dataset``, seen from above on the grid."""
+    """Each pvrelief style of the combined ``dataset``, seen from above on the grid.
+
+    Returns ``{method: [("defaults", picture, seconds)]}``.
+    """
     import pvrelief
 
     pictures = {}
@@ -357,28 +370,35 @@ def pvrelief_style_pictures(dataset, shape, spacing, z_range):
         try:
             pvrelief.add_relief(plotter, dataset, style=style, reset_camera=False)
             _top_view(plotter, shape, spacing, z_range)
-            pictures[f"pvrelief {style}"] = (plotter.screenshot(return_img=True), time.perf_counter() - start)
+            picture = plotter.screenshot(return_img=True)
         finally:
             plotter.close()
+        pictures[f"pvrelief {style}"] = [("defaults", picture, time.perf_counter() - start)]
     return pictures
 
 
 def vtk_pictures(dataset, shape, spacing, z_range):
-    """PyVista's smooth shading of the height field, plain and with SSAO, seen from above on the grid."""
+    """PyVista's smooth shading of the height field, plain and with SSAO at each tried radius, from above.
+
+    Returns ``{method: [(setting, picture, seconds), ...]}``.
+    """
     surface = dataset.warp_by_scalar("relief_height").extract_surface(algorithm="dataset_surface")
     surface = surface.compute_normals(cell_normals=False, split_vertices=False)
+    settings = [("VTK plain", "", None)]
+    settings += [("VTK SSAO", f"radius {k * STROKE_WIDTH:g} mm", k * STROKE_WIDTH) for k in TRIED_SCALES]
     pictures = {}
-    for name, ssao in (("VTK plain", False), ("VTK SSAO", True)):
+    for name, setting, radius in settings:
         start = time.perf_counter()
         plotter = _plotter(shape)
         try:
             plotter.add_mesh(surface, color=(0.86, 0.86, 0.84), smooth_shading=True)
             _top_view(plotter, shape, spacing, z_range)
-            if ssao:
-                plotter.enable_ssao(radius=SSAO_RADIUS, bias=SSAO_BIAS, kernel_size=SSAO_SAMPLES, blur=True)
-            pictures[name] = (plotter.screenshot(return_img=True), time.perf_counter() - start)
+            if radius is not None:
+                plotter.enable_ssao(radius=radius, bias=SSAO_BIAS, kernel_size=SSAO_SAMPLES, blur=True)
+            picture = plotter.screenshot(return_img=True)
         finally:
             plotter.close()
+        pictures.setdefault(name, []).append((setting, picture, time.perf_counter() - start))
     return pictures
 
 
@@ -396,7 +416,7 @@ def cli_picture(stone_path, out_dir, shape):
     output = Path(out_dir) / "pvrelief_default_cli.png"
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "pvrelief", "render", str(stone_path), "-o", str(output), "-q"],
-                   check=True)
+                   check=True, stdout=subprocess.DEVNULL)
     seconds = time.perf_counter() - start
     image = skimage.io.imread(output)[..., :3].astype(np.float64)
     stone = np.any(image != image[0, 0], axis=2)
@@ -419,39 +439,48 @@ def cli_picture(stone_path, out_dir, shape):
 
 
 def rvt_pictures(height, spacing):
-    """RVT's visualisations of the raster (None without rvt-py): one float raster (or an RGB) each."""
+    """RVT's visualisations of the raster, each at the tried scales; None without rvt-py.
+
+    Returns ``{method: [(setting, picture, seconds), ...]}``, a picture being a float
+    raster (or an RGB of three, the multi-direction hillshade).
+    """
     try:
         import rvt.vis
     except ImportError:
         return None
     pictures = {}
-    svf_radius = max(int(round(SVF_RADIUS / spacing)), 1)
 
-    start = time.perf_counter()
-    result = rvt.vis.sky_view_factor(height, spacing, compute_svf=True, compute_opns=True,
-                                     svf_n_dir=SVF_DIRECTIONS, svf_r_max=svf_radius)
-    seconds = (time.perf_counter() - start) / 2
-    pictures["RVT sky-view factor"] = (result["svf"], seconds)
-    pictures["RVT openness +"] = (result["opns"], seconds)
+    def add(name, setting, picture, start, share=1):
+        pictures.setdefault(name, []).append((setting, picture, (time.perf_counter() - start) / share))
 
-    start = time.perf_counter()
-    negative = rvt.vis.sky_view_factor(-height, spacing, compute_svf=False, compute_opns=True,
-                                       svf_n_dir=SVF_DIRECTIONS, svf_r_max=svf_radius)
-    pictures["RVT openness -"] = (negative["opns"], time.perf_counter() - start)
-
-    start = time.perf_counter()
-    msrm = rvt.vis.msrm(height, spacing, feature_min=MSRM_FEATURES[0], feature_max=MSRM_FEATURES[1],
-                        scaling_factor=MSRM_SCALING)
-    pictures["RVT MSRM"] = (msrm, time.perf_counter() - start)
-
-    start = time.perf_counter()
-    slrm = rvt.vis.slrm(height, radius_cell=max(int(round(SLRM_RADIUS / spacing)), 1))
-    pictures["RVT SLRM"] = (slrm, time.perf_counter() - start)
+    for k in TRIED_SCALES:
+        length = k * STROKE_WIDTH
+        cells = max(int(round(length / spacing)), 1)
+        setting = f"radius {length:g} mm"
+        start = time.perf_counter()
+        result = rvt.vis.sky_view_factor(height, spacing, compute_svf=True, compute_opns=True,
+                                         svf_n_dir=SVF_DIRECTIONS, svf_r_max=cells)
+        add("RVT sky-view factor", setting, result["svf"], start, share=2)
+        add("RVT openness +", setting, result["opns"], start, share=2)
+        start = time.perf_counter()
+        negative = rvt.vis.sky_view_factor(-height, spacing, compute_svf=False, compute_opns=True,
+                                           svf_n_dir=SVF_DIRECTIONS, svf_r_max=cells)
+        add("RVT openness -", setting, negative["opns"], start)
+        # RVT takes SLRM radii of 10 to 50 cells only.
+        slrm_cells = min(max(cells, 10), 50)
+        slrm_setting = f"radius {slrm_cells * spacing:.3g} mm"
+        if slrm_setting not in [tried for tried, _, _ in pictures.get("RVT SLRM", [])]:
+            start = time.perf_counter()
+            add("RVT SLRM", slrm_setting, rvt.vis.slrm(height, radius_cell=slrm_cells), start)
+        start = time.perf_counter()
+        msrm = rvt.vis.msrm(height, spacing, feature_min=MSRM_FEATURE_MIN, feature_max=length,
+                            scaling_factor=MSRM_SCALING)
+        add("RVT MSRM", f"features {MSRM_FEATURE_MIN:g} to {length:g} mm", msrm, start)
 
     start = time.perf_counter()
     bands = [rvt.vis.hillshade(height, spacing, spacing, sun_azimuth=azimuth, sun_elevation=HILLSHADE_ELEVATION)
              for azimuth in HILLSHADE_AZIMUTHS]
-    pictures["RVT multi-hillshade"] = (np.stack(bands, axis=-1), time.perf_counter() - start)
+    add("RVT multi-hillshade", "", np.stack(bands, axis=-1), start)
     return pictures
 
 
@@ -530,12 +559,29 @@ def save_pictures(out_dir, pictures, scores, height, mask):
     plt.close(figure)
 
 
+def array_scores(dataset, mask):
+    """The AUC of each ``relief_*`` point array of ``dataset`` read as a raster (its components as channels)."""
+    rows, cols = mask.shape
+    scores = {}
+    for name in dataset.point_data.keys():
+        values = np.asarray(dataset.point_data[name], dtype=np.float64)
+        if not name.startswith("relief_") or values.size % (rows * cols) or values.size > 8 * rows * cols:
+            continue
+        if np.ptp(values, axis=0).max() == 0:  # constant: nothing to read
+            continue
+        # Point order is x fastest, y up: flip the rows to the picture's (row 0 at the top).
+        scores[name] = legibility_auc(_finite(values.reshape(rows, cols, -1)[::-1]), mask)
+    return scores
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--grid", type=int, default=512, help="grid points across the slab, >= 128 (default: 512)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the stone (default: 0)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="folder for the stone, the pictures, their overlays and a contact sheet")
+    parser.add_argument("--arrays", action="store_true",
+                        help="also score each relief_* array of the default analysis as a raster")
     args = parser.parse_args(argv)
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -554,42 +600,58 @@ def main(argv=None) -> None:
               f"({time.perf_counter() - start:.1f} s)")
         z_range = (float(height.min()), float(height.max()))
 
-        pictures, seconds = {}, {}
-        resampled, cli_image, seconds["pvrelief default"] = cli_picture(stone_path, out_dir, height.shape)
-        pictures["pvrelief default"] = resampled
-
+        # {method: [(setting, picture, seconds), ...]}
+        resampled, _, cli_seconds = cli_picture(stone_path, out_dir, height.shape)
+        candidates = {"pvrelief default": [("pvrelief render, defaults", resampled, cli_seconds)]}
         start = time.perf_counter()
         dataset = pvrelief.combine(pvrelief.analyze(pvrelief.read(stone_path)))
         analysis_seconds = time.perf_counter() - start
-        rendered = pvrelief_style_pictures(dataset, height.shape, spacing, z_range)
-        rendered.update(vtk_pictures(dataset, height.shape, spacing, z_range))
-        for name, (picture, took) in rendered.items():
-            pictures[name] = picture
-            seconds[name] = took + (analysis_seconds if name.startswith("pvrelief") else 0.0)
+        candidates.update(pvrelief_style_pictures(dataset, height.shape, spacing, z_range))
+        candidates.update(vtk_pictures(dataset, height.shape, spacing, z_range))
         rvt = rvt_pictures(height, spacing)
         if rvt is None:
             print("RVT is missing (pip install --no-deps rvt-py): its methods are not scored")
         else:
-            for name, (picture, took) in rvt.items():
-                pictures[name], seconds[name] = picture, took
+            candidates.update(rvt)
 
-        scores = {name: legibility_auc(_finite(picture), mask) for name, picture in pictures.items()}
+        # Each method at its best setting.
+        best, tried = {}, {}
+        for name, options in candidates.items():
+            tried[name] = [(setting, legibility_auc(_finite(picture), mask)) for setting, picture, _ in options]
+            pick = max(range(len(options)), key=lambda i: tried[name][i][1])
+            best[name] = (options[pick][0], tried[name][pick][1], options[pick][2], options[pick][1])
         # The CLI's picture and the aligned render of the same style must coincide: a check of the resampling.
         from skimage.registration import phase_cross_correlation
 
-        shift = phase_cross_correlation(pictures["pvrelief combined"][..., 1].astype(np.float64),
-                                        pictures["pvrelief default"][..., 1], upsample_factor=10)[0]
+        shift = phase_cross_correlation(best["pvrelief combined"][3][..., 1].astype(np.float64),
+                                        best["pvrelief default"][3][..., 1], upsample_factor=10)[0]
         print(f"alignment: the CLI's picture lies ({shift[1]:+.1f}, {shift[0]:+.1f}) grid cells (x, y) "
               f"from the aligned render of the same style")
         if args.out:
-            save_pictures(out_dir, pictures, scores, height, mask)
+            save_pictures(out_dir, {name: b[3] for name, b in best.items()},
+                          {name: b[1] for name, b in best.items()}, height, mask)
 
-    width = max(len(name) for name in pictures)
-    print(f"\n{'method':<{width}}  {'AUC':>6}  {'seconds':>7}")
-    for name in sorted(pictures, key=scores.get, reverse=True):
-        print(f"{name:<{width}}  {scores[name]:6.3f}  {seconds[name]:7.1f}")
-    print(f"\n(pvrelief styles include the analysis, {analysis_seconds:.1f} s; the default includes the whole CLI run)")
-    print(f"total: {time.perf_counter() - total:.1f} s")
+    names = sorted(best, key=lambda name: best[name][1], reverse=True)
+    width = max(len(name) for name in names)
+    setting_width = max(len(best[name][0]) for name in names)
+    print(f"\n{'method':<{width}}  {'setting':<{setting_width}}  {'AUC':>6}  {'seconds':>7}")
+    for name in names:
+        setting, score, seconds, _ = best[name]
+        if name.startswith("pvrelief") and name != "pvrelief default":
+            seconds += analysis_seconds
+        print(f"{name:<{width}}  {setting:<{setting_width}}  {score:6.3f}  {seconds:7.1f}")
+    print(f"\n(seconds: pvrelief styles include the analysis, {analysis_seconds:.1f} s; the default is the whole "
+          "CLI run; the others are the best setting's own time)")
+    print("settings tried:")
+    for name in names:
+        if len(tried[name]) > 1:
+            print(f"  {name}: " + ", ".join(f"{setting} {score:.3f}" for setting, score in tried[name]))
+    if args.arrays:
+        print("\nrelief arrays of the default analysis, scored as rasters:")
+        scores = array_scores(dataset, mask)
+        for name in sorted(scores, key=scores.get, reverse=True):
+            print(f"  {name:<28} {scores[name]:6.3f}")
+    print(f"\ntotal: {time.perf_counter() - total:.1f} s")
     if args.out:
         print(f"pictures in {args.out}: <method>.png, <method>_overlay.png (mask outline in red), sheet.png")
 
