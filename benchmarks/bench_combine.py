@@ -22,7 +22,7 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
-from pvrelief.analysis.opencl import opencl_available
+from pvrelief._opencl import opencl_available
 
 SCALES = (35, 55, 75)
 DIRECTIONS = 8

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import pvrelief
-from pvrelief.decompose import DEFAULT_SCALE_FRACTION
+from pvrelief.params import RELIEF_SCALE_FRACTION
 
 
 def render(mesh, relief, out: Path) -> None:
@@ -58,7 +58,7 @@ def main() -> None:
     for path in args.paths:
         mesh = pvrelief.read(path)
         if args.scale is None:
-            scale = DEFAULT_SCALE_FRACTION * float(np.linalg.norm(np.ptp(np.asarray(mesh.points), axis=0)))
+            scale = RELIEF_SCALE_FRACTION * float(np.linalg.norm(np.ptp(np.asarray(mesh.points), axis=0)))
         else:
             scale = args.scale
         best = np.inf

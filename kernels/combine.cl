@@ -5,12 +5,14 @@
  *                    directions of each scale (the parameter-independent part of eq. 5);
  *   relief_combine   per call: the feature filter (eq. 8), the sum over scales (eqs. 6-7),
  *                    the radiance-scaling exponent gamma and the normal slerp with beta.
- * Build options: -DRELIEF_D=<directions> -DRELIEF_S=<scales>.
+ * Build options (pvrelief/combine/opencl.py): -DRELIEF_D=<directions> -DRELIEF_S=<scales>,
+ * RELIEF_LANES, RELIEF_RADIANCE (the prepared slots below), and the output slots of
+ * pvrelief/arrays.py: RELIEF_N_SCALARS and one RELIEF_OUT_<NAME> per combined array.
  *
  * The prepared buffer is blocked: points are grouped by RELIEF_LANES, and a block holds its
  * N_SLOTS slots one after the other, each as RELIEF_LANES consecutive floats (one per point),
  * so relief_combine reads a block contiguously, one float8 per slot. Slots, per scale j,
- * from j * PER_SCALE:
+ * from j * PER_SCALE (RELIEF_RADIANCE = 16):
  *   0 W_free   1 W_membership   2 W_feature   3 W_inflection   (sums over i of the weights)
  *   4-6 sum w_membership * (m_cvx, m_inf, m_ccv)
  *   7 sum w_free kappa(0)   8 sum w_feature kappa(t_o)   9 sum w_free h(0)
@@ -22,8 +24,7 @@
  */
 #include "relief_features.h"
 
-#define RADIANCE 16
-#define PER_SCALE (RADIANCE + 2 * RELIEF_D)
+#define PER_SCALE (RELIEF_RADIANCE + 2 * RELIEF_D)
 #define BASE_NORMAL (PER_SCALE * RELIEF_S)
 #define N_SLOTS (BASE_NORMAL + 3)
 
@@ -80,7 +81,7 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
             a[13] += f.w_free * normal.y;
             a[14] += f.w_free * normal.z;
             etas[j][i] = valid ? clamp(fit[4], 0.0f, 1.0f) : NAN;
-            const int r = j * PER_SCALE + RADIANCE + 2 * i;
+            const int r = j * PER_SCALE + RELIEF_RADIANCE + 2 * i;
             SLOT(r) = f.w_feature * f.kappa0;
             SLOT(r + 1) = relief_log_attenuation(f.spread);
         }
@@ -133,9 +134,9 @@ static inline void relief_store_lanes(__global float *out, relief_vec v, int fir
 }
 
 /* One work item combines a block of RELIEF_LANES points.
- * Output layout (floats), with n_pad = n rounded up to RELIEF_LANES: (n_pad,) each of
- * curvature C_alpha, mean curvature, feature curvature, visibility V_alpha, height fit,
- * inflection distance, alpha_bar; then membership (n, 3), normal (n, 3), scale weights (n, S). */
+ * Output layout (floats; pvrelief.arrays.output_layout), with n_pad = n rounded up to RELIEF_LANES:
+ * RELIEF_N_SCALARS sections of n_pad, scalar array X in section RELIEF_OUT_X; then the vectors
+ * (n, c) interleaved, vector array X at RELIEF_OUT_X * n floats after the scalar sections. */
 __kernel void relief_combine(__global const float *prep, __global float *out, const int n,
                              __constant float *scale_weights, /* (S,) the user's alpha_j */
                              const float gamma, const float beta, const float low, const float high,
@@ -175,7 +176,7 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
         nz += a * VSLOT(s + 14);
         relief_vec c = zero;
         for (int i = 0; i < RELIEF_D; ++i) {
-            const int r = s + RADIANCE + 2 * i;
+            const int r = s + RELIEF_RADIANCE + 2 * i;
             c += VSLOT(r) * relief_exp2_neg(gamma * VSLOT(r + 1));
         }
         radiance += a * c;
@@ -218,24 +219,28 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
 
     __global relief_vec *scalars = (__global relief_vec *)(out + first);
     const int section = n_pad / RELIEF_LANES; /* in vectors */
-    scalars[0] = alpha_bar * radiance * feature_norm;
-    scalars[section] = kappa0 * free_norm;
-    scalars[2 * section] = kappa_o * feature_norm;
-    scalars[3 * section] = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
-    scalars[4 * section] = height * free_norm;
-    scalars[5 * section] = w_inflection > 0.0f ? inflection / w_inflection : zero;
-    scalars[6 * section] = alpha_bar;
-    __global float *membership = out + (size_t)7 * n_pad;
+#define SCALAR(name) scalars[(name) * section]
+#define VECTOR(name) (out + (size_t)RELIEF_N_SCALARS * n_pad + (size_t)(name) * n)
+    SCALAR(RELIEF_OUT_CURVATURE) = alpha_bar * radiance * feature_norm;
+    SCALAR(RELIEF_OUT_MEAN_CURVATURE) = kappa0 * free_norm;
+    SCALAR(RELIEF_OUT_FEATURE_CURVATURE) = kappa_o * feature_norm;
+    SCALAR(RELIEF_OUT_VISIBILITY) = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
+    SCALAR(RELIEF_OUT_HEIGHT_FIT) = height * free_norm;
+    SCALAR(RELIEF_OUT_INFLECTION_DISTANCE) = w_inflection > 0.0f ? inflection / w_inflection : zero;
+    SCALAR(RELIEF_OUT_ALPHA) = alpha_bar;
+    __global float *membership = VECTOR(RELIEF_OUT_MEMBERSHIP);
     relief_store_lanes(membership, any_membership ? m_cvx * membership_norm : zero, first, n, 3, 0);
     relief_store_lanes(membership, any_membership ? m_inf * membership_norm : (relief_vec)(1.0f), first, n, 3, 1);
     relief_store_lanes(membership, any_membership ? m_ccv * membership_norm : zero, first, n, 3, 2);
-    __global float *normal = membership + (size_t)3 * n;
+    __global float *normal = VECTOR(RELIEF_OUT_NORMAL);
     relief_store_lanes(normal, sx, first, n, 3, 0);
     relief_store_lanes(normal, sy, first, n, 3, 1);
     relief_store_lanes(normal, sz, first, n, 3, 2);
-    __global float *weights = normal + (size_t)3 * n;
+    __global float *weights = VECTOR(RELIEF_OUT_SCALE_WEIGHT);
     for (int j = 0; j < RELIEF_S; ++j)
         relief_store_lanes(weights, alpha[j] * VSLOT(j * PER_SCALE + 1) * membership_norm, first, n, RELIEF_S, j);
+#undef SCALAR
+#undef VECTOR
 }
 
 /* Per-cubic features for tests (header against pvrelief.features): 16 floats per cubic. */

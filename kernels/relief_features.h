@@ -141,7 +141,12 @@ static inline float relief_log_attenuation(float spread)
  * scalar builtins exp2/atan2/sin/cos are out-of-line library calls, 10x slower than the
  * polynomials below). That kernel runs on every slider move. Accuracy is stated per
  * function (float32 round-off aside). */
+#ifndef RELIEF_LANES /* given by the host (pvrelief/combine/opencl.py) */
 #define RELIEF_LANES 8
+#endif
+#if RELIEF_LANES != 8
+#error "relief_vec is a float8: RELIEF_LANES must be 8"
+#endif
 typedef float8 relief_vec;
 typedef int8 relief_ivec;
 #if defined(__clang__)

@@ -17,11 +17,10 @@ import scipy.ndimage as ndi
 import scipy.sparse as sp
 
 from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
-from pvrelief._progress import progress
+from pvrelief import params
+from pvrelief._progress import check_progress
+from pvrelief._progress import progress as reporter
 from pvrelief._validate import check_choice, check_positive_float
-
-#: Default ``scale`` of :func:`decompose`, as a fraction of the bounding-box diagonal.
-DEFAULT_SCALE_FRACTION = 0.01
 
 METHODS = ("bilaplacian",)
 
@@ -35,7 +34,7 @@ _MAX_ITERATIONS = 5000
 # --------------------------------------------------------------------------- meshes
 
 
-def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> pv.PolyData:
+def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, progress=None) -> pv.PolyData:
     """Split a detailed triangle mesh into a smooth base surface and relief heights.
 
     The base ``b`` is a low-pass filtered copy of the vertex positions ``x`` on
@@ -58,7 +57,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         bump pattern of wavelength ``2 pi scale`` goes half into the base and
         half into the relief; at half that wavelength (features about
         ``1.6 scale`` wide) 94% goes into the relief, at twice that wavelength
-        94% stays in the base. Default: ``DEFAULT_SCALE_FRACTION`` (1%) of the
+        94% stays in the base. Default: ``pvrelief.params.RELIEF_SCALE_FRACTION`` (1%) of the
         bounding-box diagonal, which separates the hair locks of a marble head
         or the ornaments of a crown from the shape they sit on.
     method : str, default: "bilaplacian"
@@ -81,6 +80,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         shared cores).
     progress_bar : bool, default: False
         Show a progress bar.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the steps complete.
 
     Returns
     -------
@@ -124,19 +125,18 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     """
     points, faces = _check_mesh(mesh)
     check_choice(method, "method", METHODS)
-    if not isinstance(progress_bar, bool):
-        raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
+    check_progress(progress, progress_bar)
     used = np.zeros(len(points), dtype=bool)
     used[faces] = True
     if scale is None:
         lo, hi = points[used].min(axis=0), points[used].max(axis=0)
-        scale = DEFAULT_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
+        scale = params.RELIEF_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
         if scale <= 0:
             raise ValueError("mesh has zero extent: all its polygon points coincide")
     else:
         scale = check_positive_float(scale, "scale")
 
-    with progress(progress_bar, 4, "decompose") as bar:
+    with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("orient")
         faces = orient_triangles(points, faces)
         bar.update()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from pvrelief.analysis.opencl import opencl_available
+from pvrelief._opencl import opencl_available
 
 pv.OFF_SCREEN = True
 

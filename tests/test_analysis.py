@@ -7,6 +7,7 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+import pvrelief._opencl
 from conftest import fits_of, normalised, planar_mesh
 
 # a bivariate cubic: every straight slice of it is a cubic in arc length
@@ -104,7 +105,7 @@ def wavy_relief(mesh):
     return 0.03 * np.sin(9 * x) * np.cos(7 * y) + 0.01 * np.sin(5 * z + 1)
 
 
-@pytest.mark.skipif(not pvrelief.analysis.opencl.opencl_available(), reason="no OpenCL")
+@pytest.mark.skipif(not pvrelief._opencl.opencl_available(), reason="no OpenCL")
 @pytest.mark.parametrize("kind", ["plane_with_holes", "sphere"])
 def test_opencl_matches_numpy_on_meshes(kind):
     if kind == "sphere":
@@ -129,7 +130,7 @@ def test_opencl_matches_numpy_on_meshes(kind):
 
 
 def test_opencl_matches_numpy_on_grid_with_nodata():
-    if not pvrelief.analysis.opencl.opencl_available():
+    if not pvrelief._opencl.opencl_available():
         pytest.skip("no OpenCL")
     rng = np.random.default_rng(4)
     y, x = np.mgrid[0:48, 0:64] * 0.5

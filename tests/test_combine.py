@@ -9,10 +9,10 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import features as F
-from pvrelief.analysis import opencl
+from pvrelief import _opencl as opencl
 
 # the module (the package attribute pvrelief.combine is the function)
-combine_module = importlib.import_module("pvrelief.combine")
+combine_module = importlib.import_module("pvrelief.combine.api")
 HAS_OPENCL = opencl.opencl_available()
 BACKENDS = ["numpy"] + (["opencl"] if HAS_OPENCL else [])
 needs_opencl = pytest.mark.skipif(not HAS_OPENCL, reason="no OpenCL device")

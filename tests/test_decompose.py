@@ -7,6 +7,7 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+from pvrelief import params
 
 dec = sys.modules["pvrelief.decompose"]  # the module (pvrelief.decompose is the function)
 
@@ -196,9 +197,9 @@ def test_default_scale_is_a_fraction_of_the_diagonal():
     scan, _, _ = _grooved_sphere()
     diagonal = np.linalg.norm(np.ptp(scan.points, axis=0))
     default = pvrelief.decompose(scan)
-    explicit = pvrelief.decompose(scan, scale=dec.DEFAULT_SCALE_FRACTION * diagonal)
+    explicit = pvrelief.decompose(scan, scale=params.RELIEF_SCALE_FRACTION * diagonal)
     np.testing.assert_allclose(default["relief_height"], explicit["relief_height"], atol=1e-9)
-    different = pvrelief.decompose(scan, scale=3 * dec.DEFAULT_SCALE_FRACTION * diagonal)
+    different = pvrelief.decompose(scan, scale=3 * params.RELIEF_SCALE_FRACTION * diagonal)
     assert np.abs(different["relief_height"] - default["relief_height"]).max() > 1e-4
 
 

@@ -224,7 +224,8 @@ def test_local_normal_is_normal_to_the_slice_curve():
 
 
 def test_opencl_header_matches_numpy():
-    from pvrelief.analysis import opencl
+    from pvrelief import _opencl as opencl
+    from pvrelief.combine.opencl import build_options
 
     if not opencl.opencl_available():
         pytest.skip("no OpenCL device")
@@ -237,7 +238,7 @@ def test_opencl_header_matches_numpy():
     fits[::23] = np.nan
     fits = fits.astype(np.float32)
     half = rng.uniform(0.2, 3, m).astype(np.float32)
-    program = opencl.build_program("combine.cl", ("-DRELIEF_D=1", "-DRELIEF_S=1"))
+    program = opencl.build_program("combine.cl", build_options(1, 1))
     out = np.empty((m, 16), np.float32)
     buffer = opencl.empty_device(out.nbytes)
     program.relief_cubic_features_kernel(

@@ -10,7 +10,7 @@ da = pytest.importorskip("dask.array")
 dask = pytest.importorskip("dask")
 
 import pvrelief  # noqa: E402
-from pvrelief.analysis.opencl import opencl_available  # noqa: E402
+from pvrelief._opencl import opencl_available  # noqa: E402
 
 tiled = pytest.importorskip("pvrelief.tiled")
 

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from pvrelief._validate import BACKENDS, check_choice, check_positive_float, check_positive_int, check_scales
-from pvrelief.analysis import opencl as ocl
-from pvrelief.analysis.inputs import ReliefGrid, prepare, tangent_frame
+from pvrelief import params
+from pvrelief._opencl import resolve_backend
+from pvrelief._progress import check_progress
+from pvrelief._validate import check_positive_float
+from pvrelief.analysis import opencl, reference
+from pvrelief.analysis.inputs import ReliefGrid, grid_normals, prepare, tangent_frame
 
 
-def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend="auto", progress_bar=False):
+def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None, backend=params.BACKEND,
+            progress_bar=False, progress=None):
     """Fit cubics to the relief along slices in several directions and at several scales.
 
     Around every point, the relief is sliced by ``directions`` planes through the
@@ -38,6 +42,8 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
         it) and falls back to the NumPy reference with a warning.
     progress_bar : bool, default: False
         Show a progress bar.
+    progress : callable, optional
+        Called as ``progress(done, total)`` while the fits are computed.
 
     Returns
     -------
@@ -60,11 +66,10 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     >>> result.point_data["relief_fits"].shape
     (4096, 40)
     """
-    scales = check_scales(scales)
-    directions = check_positive_int(directions, "directions")
-    check_choice(backend, "backend", BACKENDS)
-    if not isinstance(progress_bar, bool):
-        raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
+    scales = params.check_scales(scales)
+    directions = params.check_directions(directions)
+    params.check_backend(backend)
+    check_progress(progress, progress_bar)
     relief = prepare(dataset)
     if spacing is None:
         dt = min(relief.dx, relief.dy) if isinstance(relief, ReliefGrid) else relief.mean_edge_length / 2
@@ -72,31 +77,25 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
             raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
     else:
         dt = check_positive_float(spacing, "spacing")
-    backend = ocl.resolve_backend(backend)
+    fits_of = opencl if resolve_backend(backend) == "opencl" else reference
+    report = {"progress_bar": progress_bar, "progress": progress}
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
-        detail_normal = grid_normals(relief).reshape(-1, 3)
-        if backend == "opencl":
-            from pvrelief.analysis.fit_opencl import fit_grid
-        else:
-            from pvrelief.analysis.reference import fit_grid
-        fits = fit_grid(relief, scales, directions, dt, progress_bar=progress_bar)
+        detail_normal = grid_normals(relief.height, relief.dx, relief.dy).reshape(-1, 3)
+        fits = fits_of.fit_grid(relief, scales, directions, dt, **report)
         output = dataset.copy(deep=True)
     else:
         base_normal, detail_normal = relief.base_normal, relief.detail_normal
         frame = tangent_frame(base_normal)
-        if backend == "opencl":
-            from pvrelief.analysis.fit_opencl import fit_mesh
-        else:
-            from pvrelief.analysis.reference import fit_mesh
-        fits = fit_mesh(relief, frame, scales, directions, dt, progress_bar=progress_bar)
-        output = dataset.copy(deep=True)
+        fits = fits_of.fit_mesh(relief, frame, scales, directions, dt, **report)
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
             output = relief.surface.copy()
             output.point_data.update(dataset.point_data)
+        else:
+            output = dataset.copy(deep=True)
     output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
     output.point_data["relief_frame"] = frame.astype(np.float32)
     output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
@@ -105,13 +104,6 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     return output
-
-
-def grid_normals(grid: ReliefGrid) -> np.ndarray:
-    """Unit normals ``(ny, nx, 3)`` of the height field (central differences)."""
-    gy, gx = np.gradient(grid.height, grid.dy, grid.dx)
-    normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
 
 
 __all__ = ["analyze"]

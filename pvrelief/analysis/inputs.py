@@ -50,6 +50,13 @@ class ReliefGrid:
         return self.height.shape
 
 
+def grid_normals(height: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """Unit normals ``(ny, nx, 3)`` of a height field ``(ny, nx)`` of cell size ``(dx, dy)`` (central differences)."""
+    gy, gx = np.gradient(height, dy, dx)
+    normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+
 def tangent_frame(normals: np.ndarray) -> np.ndarray:
     """Unit tangents ``e1`` orthogonal to ``normals``: the world axis least aligned with n, projected."""
     axis = np.argmin(np.abs(normals), axis=1)

@@ -1,121 +1,199 @@
-"""OpenCL plumbing: one context and queue per process, cached programs, chunked launches.
-
-Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
-does); without it the first CPU or GPU device found is used. Programs are
-built once per (context, source, options) and kept; PoCL also keeps its own
-on-disk cache of compiled kernels.
-"""
+"""The OpenCL analysis (host side): pack the inputs, launch ``kernels/mesh_walk.cl`` and ``grid_fits.cl`` in chunks."""
 
 from __future__ import annotations
 
-import os
-import warnings
-from functools import cache
-
 import numpy as np
 
-from pvrelief._resources import resource_dir
+from pvrelief._progress import progress as reporter
+from pvrelief import _opencl as ocl
+from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps, support_margin
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals
+from pvrelief.analysis.topology import max_walk_steps
 
-try:  # pyopencl is a hard dependency, but keep the NumPy path usable without it
-    import pyopencl as cl
-except ImportError:  # pragma: no cover - exercised only on broken installs
-    cl = None
-
-
-class OpenCLUnavailable(RuntimeError):
-    """No OpenCL platform or device could be used."""
-
-
-@cache
-def _context_and_queue():
-    if cl is None:
-        raise OpenCLUnavailable("pyopencl is not installed")
-    try:
-        if os.environ.get("PYOPENCL_CTX"):
-            context = cl.create_some_context(interactive=False)
-        else:
-            devices = [d for p in cl.get_platforms() for d in p.get_devices()]
-            if not devices:
-                raise OpenCLUnavailable("no OpenCL device found")
-            context = cl.Context([devices[0]])
-    except cl.Error as exc:
-        raise OpenCLUnavailable(f"no usable OpenCL device: {exc}") from exc
-    return context, cl.CommandQueue(context)
+# Work items per launch: small enough for the progress bar to move and Ctrl-C to land
+# within a fraction of a second, large enough to keep both cores busy.
+_CHUNK_ITEMS = 1 << 17
+# Small work-groups for the divergent walks: PoCL's work-group vectoriser gains nothing on
+# them, and eight walks of one vertex side by side share the triangles they load.
+_MESH_LOCAL_SIZE = 8
 
 
-def get_queue():
-    """Return the process-wide ``pyopencl.CommandQueue``."""
-    return _context_and_queue()[1]
+def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
+    ks = [(n - 1) // 2 for n in scales]
+    options = [f"-DNDIR={directions}", f"-DNSCALES={len(ks)}", f"-DSCALE_K={','.join(map(str, ks))}", f"-DKMAX={ks[-1]}"]
+    options += [f"-D{name}={value}" for name, value in extra.items()]
+    return tuple(options)
 
 
-def opencl_available() -> bool:
-    """Return whether an OpenCL device can be used."""
-    try:
-        _context_and_queue()
-    except OpenCLUnavailable:
-        return False
-    return True
+def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
+    """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
+    n = len(mesh.points)
+    topo = mesh.topology
+    kmax = (scales[-1] - 1) // 2
+    program = ocl.build_program("mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
+
+    vdata = np.zeros((n, 8), dtype=np.float32)
+    vdata[:, 0:3] = mesh.points
+    vdata[:, 3] = mesh.height
+    vdata[:, 4:7] = mesh.detail_normal
+    vdata[:, 7] = mesh.valid
+    pad4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a))].astype(np.float32))  # noqa: E731
+    pad_int4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a), dtype=a.dtype)].astype(np.int32))  # noqa: E731
+
+    theta = np.pi * np.arange(directions) / directions
+    buffers = [
+        ocl.to_device(vdata),
+        ocl.to_device(pad4(mesh.base_normal)),
+        ocl.to_device(pad4(frame)),
+        ocl.to_device(pad_int4(topo.triangles).ravel()),
+        ocl.to_device(pad_int4(topo.neighbours).ravel()),
+        ocl.to_device(topo.ring_start),
+        ocl.to_device(topo.ring_triangles),
+        ocl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)),
+        ocl.to_device(_gains([(s - 1) // 2 for s in scales], dt)),
+    ]
+    n_fit = n * directions * len(scales) * 5
+    out = ocl.empty_device(4 * n_fit)
+    kernel = ocl.cl.Kernel(program, "mesh_fits")
+    with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
+        ocl.launch_chunked(
+            kernel,
+            n,
+            lambda start, count: (*buffers, np.int32(start), np.int32(n), np.float32(dt), out),
+            chunk=max(_MESH_LOCAL_SIZE, _CHUNK_ITEMS // directions),
+            local_size=_MESH_LOCAL_SIZE,
+            progress=bar,
+        )
+    fits = np.empty(n_fit, dtype=np.float32)
+    ocl.cl.enqueue_copy(ocl.get_queue(), fits, out)
+    return fits.reshape(n, directions, len(scales), 5)
 
 
-def resolve_backend(backend: str) -> str:
-    """Map ``"auto"`` to ``"opencl"`` or, with a warning, ``"numpy"``."""
-    if backend == "opencl":
-        _context_and_queue()  # raises OpenCLUnavailable with the reason
-        return "opencl"
-    if backend == "auto":
-        if opencl_available():
-            return "opencl"
-        warnings.warn("OpenCL is unavailable; using the (much slower) NumPy reference", stacklevel=3)
-        return "numpy"
-    return "numpy"
+class _ScaledProgress:
+    """Adapt work-item counts to a progress bar counting vertices or pixels."""
+
+    def __init__(self, bar, factor: float):
+        self.bar, self.factor = bar, factor
+
+    def update(self, count):
+        self.bar.update(round(count * self.factor))
 
 
-@cache
-def build_program(filename: str, options: tuple[str, ...] = ()):
-    """Build ``kernels/<filename>`` for the process context, once per option set.
-
-    ``#include "relief_features.h"`` works: the kernels folder is on the include path.
-    """
-    context = _context_and_queue()[0]
-    folder = resource_dir("kernels")
-    source = (folder / filename).read_text(encoding="utf-8")
-    build_options = [f"-I{folder}", "-cl-mad-enable", *options]
-    try:
-        return cl.Program(context, source).build(options=build_options)
-    except cl.RuntimeError as exc:
-        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
-
-
-def to_device(array: np.ndarray, *, writable: bool = False):
-    """Copy a contiguous array to a new device buffer."""
-    context = _context_and_queue()[0]
-    array = np.ascontiguousarray(array)
-    if array.nbytes == 0:  # OpenCL has no empty buffers; kernels never read this one
-        return empty_device(4)
-    flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
-    return cl.Buffer(context, flags, hostbuf=array)
+def _ring_taps(offsets, weights, ks, pitch):
+    """Merge the taps of each ring of samples per linear offset: (offsets, (sum w k^q)_q, ring ends)."""
+    kmax = ks[-1]
+    k = np.arange(-kmax, kmax + 1)
+    all_off, all_w, ends = [], [], []
+    inner = -1
+    for kj in ks:
+        ring = (np.abs(k) > inner) & (np.abs(k) <= kj)
+        linear = (offsets[ring, :, 1] * pitch + offsets[ring, :, 0]).ravel()
+        w = weights[ring].ravel()
+        kk = np.repeat(k[ring], 4).astype(np.float64)
+        used = w > 0
+        unique, index = np.unique(linear[used], return_inverse=True)
+        merged = np.zeros((len(unique), 4))
+        for q in range(4):
+            np.add.at(merged[:, q], index, w[used] * kk[used] ** q)
+        all_off.append(unique)
+        all_w.append(merged)
+        ends.append(sum(len(o) for o in all_off))
+        inner = kj
+    return np.concatenate(all_off).astype(np.int32), np.concatenate(all_w).astype(np.float32), np.array(ends, np.int32)
 
 
-def empty_device(nbytes: int):
-    """Allocate an uninitialised device buffer."""
-    context = _context_and_queue()[0]
-    return cl.Buffer(context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 4))
+def _gains(ks, dt):
+    """Per scale the pre-inverted normal equations of a complete slice, mapped to world units."""
+    gains = []
+    for kj in ks:
+        k = np.arange(-kj, kj + 1, dtype=np.float64)
+        A = np.array([[np.sum(k ** (a + b)) for b in range(4)] for a in range(4)])
+        G = np.diag(dt ** -np.arange(4.0)) @ np.linalg.inv(A)
+        gains.append([G[0, 0], G[0, 2], G[2, 0], G[2, 2], G[1, 1], G[1, 3], G[3, 1], G[3, 3]])
+    return np.asarray(gains, dtype=np.float32)
 
 
-def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, local_size=None, progress=None):
-    """Run ``kernel`` over ``n_items`` work items in chunks of ``chunk``.
+def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
+    """Return the ``(ny * nx, D, S, 5)`` float32 fits of a height field computed with OpenCL."""
+    from scipy import ndimage
 
-    ``args_for_chunk(start, count)`` returns the kernel arguments of one chunk.
-    Waiting on each chunk lets the progress bar move and a ``KeyboardInterrupt``
-    land between chunks instead of after the whole job.
-    """
-    queue = get_queue()
-    if local_size:
-        chunk = max(local_size, chunk // local_size * local_size)
-    for start in range(0, n_items, chunk):
-        count = min(chunk, n_items - start)
-        global_size = -(-count // local_size) * local_size if local_size else count
-        event = kernel(queue, (global_size,), (local_size,) if local_size else None, *args_for_chunk(start, count))
-        event.wait()
-        if progress is not None:
-            progress.update(count)
+    ny, nx = grid.shape
+    ks = [(s - 1) // 2 for s in scales]
+    kmax = ks[-1]
+    program = ocl.build_program("grid_fits.cl", _scale_options(scales, directions))
+    fast_kernel = ocl.cl.Kernel(program, "grid_fast")
+    general_kernel = ocl.cl.Kernel(program, "grid_general")
+    queue = ocl.get_queue()
+    reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
+    normals = grid_normals(grid.height, grid.dx, grid.dy)
+
+    # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
+    mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
+    pitch = nx + 2 * mx + 8
+    padded_shape = (ny + 2 * my, pitch)
+    grid_size = padded_shape[0] * pitch
+
+    def padded(values):
+        out = np.zeros(padded_shape, dtype=np.float32)
+        out[my : my + ny, mx : mx + nx] = values
+        return out
+
+    h_buf = ocl.to_device(padded(grid.height - reference))  # float32 keeps the relief, not the altitude
+    valid_buf = ocl.to_device(padded(grid.valid))
+    thetas = np.pi * np.arange(directions) / directions
+    a_buf = ocl.to_device(np.stack([padded(abs_normal_dot(normals, th)) for th in thetas]))
+    taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
+
+    # pixels for the general kernel: near the edge, or whose slices touch nodata
+    general = np.ones((ny, nx), dtype=bool)
+    general[my : ny - my, mx : nx - mx] = False
+    if not grid.valid.all():
+        general |= ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
+    per_row = (nx + 7) // 8
+    padded_general = np.zeros((ny, per_row * 8), dtype=bool)
+    padded_general[:, :nx] = general
+    general_blocks = np.flatnonzero(padded_general.reshape(ny, per_row, 8).any(axis=2)).astype(np.int32)
+    interior_cols, interior_rows = max(0, nx - 2 * mx), max(0, ny - 2 * my)
+
+    fits = np.empty((ny * nx, directions, len(ks), 5), dtype=np.float32)
+    out = ocl.cl.Buffer(queue.context, ocl.cl.mem_flags.WRITE_ONLY | ocl.cl.mem_flags.USE_HOST_PTR, hostbuf=fits)
+    total = interior_cols * interior_rows + 8 * len(general_blocks)
+    with reporter(total, "relief analysis", bar=progress_bar, callback=progress) as bar:
+        if interior_cols and interior_rows:
+            ring = [_ring_taps(offsets, weights, ks, pitch) for offsets, weights in taps]
+            tap_off = np.concatenate([r[0] for r in ring])
+            tap_w = np.concatenate([r[1] for r in ring])
+            ring_end = np.concatenate([r[2] + sum(len(q[0]) for q in ring[:i]) for i, r in enumerate(ring)])
+            fixed = (ocl.to_device(tap_off), ocl.to_device(tap_w), ocl.to_device(ring_end.astype(np.int32)))
+            gain_buf = ocl.to_device(_gains(ks, dt))
+            blocks = (interior_cols + 7) // 8
+            rows_per_launch = max(1, (1 << 14) // blocks)
+            for row0 in range(my, ny - my, rows_per_launch):
+                rows = min(rows_per_launch, ny - my - row0)
+                fast_kernel(
+                    queue, (blocks, rows), None,
+                    h_buf, a_buf, np.int32(grid_size), *fixed, gain_buf,
+                    np.int32(pitch), np.int32(mx), np.int32(my), np.int32(nx),
+                    np.int32(mx), np.int32(nx - mx), np.int32(row0), np.float32(reference), out,
+                ).wait()  # fmt: skip
+                bar.update(rows * interior_cols)
+        if len(general_blocks):
+            offsets = np.stack([(o[..., 1] * pitch + o[..., 0]) for o, _ in taps]).astype(np.int32)
+            weights = np.stack([w for _, w in taps]).astype(np.float32)
+            fixed = (ocl.to_device(offsets.reshape(-1, 4)), ocl.to_device(weights.reshape(-1, 4)))
+            ocl.launch_chunked(
+                general_kernel, len(general_blocks),
+                lambda start, count: (
+                    h_buf, a_buf, valid_buf, np.int32(grid_size), *fixed,
+                    ocl.to_device(general_blocks[start : start + count]), np.int32(count),
+                    np.int32(pitch), np.int32(mx), np.int32(my), np.int32(nx),
+                    np.float32(dt), np.float32(reference), out,
+                ),
+                chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
+            )  # fmt: skip
+    # USE_HOST_PTR: mapping makes the device's writes visible in ``fits`` without a copy
+    mapped, _ = ocl.cl.enqueue_map_buffer(queue, out, ocl.cl.map_flags.READ, 0, fits.shape, fits.dtype)
+    del mapped
+    return fits
+
+

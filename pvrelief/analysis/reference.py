@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pvrelief._progress import progress
-from pvrelief.analysis.fit_opencl import max_walk_steps
+from pvrelief._progress import progress as reporter
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps
-from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals
+from pvrelief.analysis.topology import max_walk_steps
 
 
 def solve_fits(mk, rk, eta_sum, a, b, h0, dt):
@@ -132,7 +132,7 @@ def _start_exits(topo, points, valid, vertex, q, t):
     return start_tri, start_slot
 
 
-def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False):
+def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
     """Return the ``(n, D, S, 5)`` fits of ``mesh`` (float64), mirroring ``kernels/mesh_walk.cl``."""
     n = len(mesh.points)
     ks = np.array([(s - 1) // 2 for s in scales])
@@ -159,7 +159,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     tri_v = topo.triangles.astype(np.int64)
     if not len(tri_v):  # every triangle degenerate: no walk can start
         tri_v = np.zeros((1, 3), dtype=np.int64)
-    with progress(progress_bar, 2 * max_walk_steps(kmax), "relief analysis (NumPy)") as bar:
+    with reporter(2 * max_walk_steps(kmax), "relief analysis (NumPy)", bar=progress_bar, callback=progress) as bar:
         for side, sign in ((0, 1.0), (1, -1.0)):
             R = np.zeros((n_walks, 5))
             k = np.ones(n_walks, dtype=np.int64)
@@ -240,17 +240,15 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
 # ----------------------------------------------------------------------------- grids
 
 
-def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False):
+def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
     """Return the ``(ny * nx, D, S, 5)`` fits of a height field (float64), mirroring ``kernels/grid_fits.cl``."""
-    from pvrelief.analysis.api import grid_normals
-
     ny, nx = grid.shape
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
-    normals = grid_normals(grid)
+    normals = grid_normals(grid.height, grid.dx, grid.dy)
     fits = np.empty((ny * nx, directions, len(ks), 5))
     h0 = grid.height.ravel()
-    with progress(progress_bar, directions, "relief analysis (NumPy)") as bar:
+    with reporter(directions, "relief analysis (NumPy)", bar=progress_bar, callback=progress) as bar:
         for i in range(directions):
             theta = np.pi * i / directions
             offsets, weights = sample_taps(theta, kmax, dt, grid.dx, grid.dy)

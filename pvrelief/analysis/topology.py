@@ -37,6 +37,11 @@ class MeshTopology:
         )
 
 
+def max_walk_steps(kmax: int) -> int:
+    """Bound on the triangles one walk of ``kmax`` samples may visit (dt is half an edge, so ~kmax/2 are typical)."""
+    return 8 * kmax + 64
+
+
 def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
     """Return the adjacency of ``triangles`` (an ``(m, 3)`` integer array)."""
     tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)

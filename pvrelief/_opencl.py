@@ -1,0 +1,159 @@
+"""OpenCL plumbing shared by the analysis, the combination and the tiles: context, queue, programs, launches.
+
+Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
+does); without it the first CPU or GPU device found is used. Programs are
+built once per (context, source, options) and kept; PoCL also keeps its own
+on-disk cache of compiled kernels.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+import warnings
+from functools import cache
+
+import numpy as np
+
+from pvrelief._resources import resource_dir
+
+try:  # pyopencl is a hard dependency, but keep the NumPy path usable without it
+    import pyopencl as cl
+except ImportError:  # pragma: no cover - exercised only on broken installs
+    cl = None
+
+
+class OpenCLUnavailable(RuntimeError):
+    """No OpenCL platform or device could be used."""
+
+
+@cache
+def _context_and_queue():
+    if cl is None:
+        raise OpenCLUnavailable("pyopencl is not installed")
+    try:
+        if os.environ.get("PYOPENCL_CTX"):
+            context = cl.create_some_context(interactive=False)
+        else:
+            devices = [d for p in cl.get_platforms() for d in p.get_devices()]
+            if not devices:
+                raise OpenCLUnavailable("no OpenCL device found")
+            context = cl.Context([devices[0]])
+    except cl.Error as exc:
+        raise OpenCLUnavailable(f"no usable OpenCL device: {exc}") from exc
+    return context, cl.CommandQueue(context)
+
+
+def get_queue():
+    """Return the process-wide ``pyopencl.CommandQueue``."""
+    return _context_and_queue()[1]
+
+
+def opencl_available() -> bool:
+    """Return whether an OpenCL device can be used."""
+    try:
+        _context_and_queue()
+    except OpenCLUnavailable:
+        return False
+    return True
+
+
+def resolve_backend(backend: str) -> str:
+    """Map ``"auto"`` to ``"opencl"`` or, with a warning, ``"numpy"``."""
+    if backend == "opencl":
+        _context_and_queue()  # raises OpenCLUnavailable with the reason
+        return "opencl"
+    if backend == "auto":
+        if opencl_available():
+            return "opencl"
+        warnings.warn("OpenCL is unavailable; using the (much slower) NumPy reference", stacklevel=3)
+        return "numpy"
+    return "numpy"
+
+
+def get_context():
+    """Return the process-wide ``pyopencl.Context``."""
+    return _context_and_queue()[0]
+
+
+# (context, filename, options) -> built program
+_programs: dict = {}
+_build_lock = threading.Lock()
+
+
+def build_program(filename: str, options: tuple[str, ...] = (), *, context=None):
+    """Build ``kernels/<filename>`` for ``context`` (default: the process context), once per option set.
+
+    The kernels' own ``#include "relief_features.h"`` lines are resolved here
+    (:func:`kernel_source`), not through an ``-I`` option: PoCL accepts no quoted
+    include path, so an unquoted one would break in a folder with a space.
+    """
+    context = get_context() if context is None else context
+    key = (context, filename, tuple(options))
+    with _build_lock:
+        program = _programs.get(key)
+        if program is None:
+            program = _programs[key] = _build(context, filename, options)
+    return program
+
+
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$', re.MULTILINE)
+
+
+def kernel_source(filename: str) -> str:
+    """The text of ``kernels/<filename>`` with its ``#include "..."`` of the kernels folder inlined (once each)."""
+    folder = resource_dir("kernels")
+    seen = set()
+
+    def inline(name):
+        if name in seen:
+            return ""
+        seen.add(name)
+        text = (folder / name).read_text(encoding="utf-8")
+        return _INCLUDE.sub(lambda match: inline(match.group(1)), text)
+
+    return inline(filename)
+
+
+def _build(context, filename, options):
+    build_options = ["-cl-mad-enable", *options]
+    try:
+        return cl.Program(context, kernel_source(filename)).build(options=build_options)
+    except cl.RuntimeError as exc:
+        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
+
+
+def to_device(array: np.ndarray, *, writable: bool = False):
+    """Copy a contiguous array to a new device buffer."""
+    context = _context_and_queue()[0]
+    array = np.ascontiguousarray(array)
+    if array.nbytes == 0:  # OpenCL has no empty buffers; kernels never read this one
+        return empty_device(4)
+    flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
+    return cl.Buffer(context, flags, hostbuf=array)
+
+
+def empty_device(nbytes: int):
+    """Allocate an uninitialised device buffer."""
+    context = _context_and_queue()[0]
+    return cl.Buffer(context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 4))
+
+
+def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, local_size=None, progress=None):
+    """Run ``kernel`` over ``n_items`` work items in chunks of ``chunk``.
+
+    ``args_for_chunk(start, count)`` returns the kernel arguments of one chunk.
+    Waiting on each chunk lets the progress bar move and a ``KeyboardInterrupt``
+    land between chunks instead of after the whole job.
+    """
+    queue = get_queue()
+    if local_size:
+        chunk = max(local_size, chunk // local_size * local_size)
+    for start in range(0, n_items, chunk):
+        count = min(chunk, n_items - start)
+        global_size = -(-count // local_size) * local_size if local_size else count
+        event = kernel(queue, (global_size,), (local_size,) if local_size else None, *args_for_chunk(start, count))
+        event.wait()
+        if progress is not None:
+            progress.update(count)

@@ -1,0 +1,75 @@
+"""The analysis that :func:`pvrelief.combine` reads, checked and gathered from a dataset."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyvista as pv
+
+
+@dataclass
+class Analysis:
+    """The arrays of an analysis and what the cache knows it by."""
+
+    fits: np.ndarray  # (n, D * S * 5)
+    frame: np.ndarray  # (n, 3)
+    base_normal: np.ndarray  # (n, 3)
+    n_directions: int
+    scales: tuple[int, ...]
+    half_support: np.ndarray  # (S,) float64
+    key: tuple
+    owners: tuple  # the VTK arrays behind the key
+
+
+def _field_value(dataset, name):
+    if name not in dataset.field_data:
+        raise ValueError(f"analysis has no field array {name!r}: pass the result of pvrelief.analyze()")
+    return np.asarray(dataset.field_data[name]).ravel()
+
+
+def _point_array(dataset, name, components):
+    if name not in dataset.point_data:
+        raise ValueError(f"analysis has no point array {name!r}: pass the result of pvrelief.analyze()")
+    values = dataset.point_data[name]
+    expected = (dataset.n_points, components)
+    if values.shape != expected:
+        raise ValueError(f"point array {name!r} must have shape {expected}, got {values.shape}")
+    if not np.issubdtype(values.dtype, np.floating):
+        raise TypeError(f"point array {name!r} must be floating point, got dtype {values.dtype}")
+    return values
+
+
+def read_analysis(analysis) -> Analysis:
+    """Check ``analysis`` (the result of :func:`pvrelief.analyze`) and gather its arrays."""
+    if not isinstance(analysis, pv.DataSet):
+        raise TypeError(f"analysis must be a pyvista.DataSet returned by pvrelief.analyze(), got {type(analysis)}")
+    if "relief_fits" not in analysis.point_data:
+        raise ValueError("analysis has no point array 'relief_fits': pass the result of pvrelief.analyze()")
+    scales = _field_value(analysis, "relief_scales")
+    directions = _field_value(analysis, "relief_directions")
+    spacing = _field_value(analysis, "relief_spacing")
+    if scales.size == 0 or not np.all(np.isfinite(scales)) or np.any(scales < 2) or np.any(np.diff(scales) <= 0):
+        raise ValueError(f"field array 'relief_scales' must hold increasing sample counts >= 2, got {scales}")
+    if directions.size != 1 or not np.isfinite(directions[0]) or directions[0] < 1:
+        raise ValueError(f"field array 'relief_directions' must hold one count >= 1, got {directions}")
+    if spacing.size != 1 or not np.isfinite(spacing[0]) or spacing[0] <= 0:
+        raise ValueError(f"field array 'relief_spacing' must hold one positive length, got {spacing}")
+    scales = tuple(int(s) for s in scales)
+    n_directions = int(directions[0])
+    fits = _point_array(analysis, "relief_fits", n_directions * len(scales) * 5)
+    frame = _point_array(analysis, "relief_frame", 3)
+    base_normal = _point_array(analysis, "relief_base_normal", 3)
+    # s_j = 2 K_j dt with K_j = (N_j - 1) // 2; the fit uses t in [-s_j / 2, s_j / 2].
+    half_support = np.array([(s - 1) // 2 for s in scales], dtype=np.float64) * float(spacing[0])
+
+    point_data = analysis.GetPointData()
+    owners = tuple(point_data.GetArray(name) for name in ("relief_fits", "relief_frame", "relief_base_normal"))
+    key = (
+        tuple((a.__array_interface__["data"][0], a.shape, a.dtype.str) for a in (fits, frame, base_normal)),
+        tuple(owner.GetMTime() for owner in owners),
+        scales,
+        n_directions,
+        float(spacing[0]),
+    )
+    return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners)

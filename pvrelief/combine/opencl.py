@@ -1,0 +1,77 @@
+"""The OpenCL combination: ``relief_prepare`` once per analysis, ``relief_combine`` per call (``kernels/combine.cl``).
+
+The output slots of ``relief_combine`` and the layout of its output buffer
+come from :mod:`pvrelief.arrays`, the prepared buffer's from the constants below.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pvrelief import _opencl, arrays
+from pvrelief.combine.inputs import Analysis
+from pvrelief.params import CombineParameters
+
+#: Points per work item of ``relief_combine`` (``RELIEF_LANES``: ``relief_vec`` is a float8).
+LANES = 8
+#: Prepared slots per scale before the per-direction pairs (``RELIEF_RADIANCE`` in the kernel).
+FIXED_SLOTS = 16
+
+
+def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
+    """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions and ``S`` scales."""
+    return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={LANES}",
+            f"-DRELIEF_RADIANCE={FIXED_SLOTS}", *arrays.kernel_options(n_scales))
+
+
+def _padded(n, multiple=64):
+    # a global size with many divisors lets the runtime pick a good work-group size
+    return -(-n // multiple) * multiple
+
+
+class OpenCLPrepared:
+    """The prepared slots resident on the device, and a reusable output buffer."""
+
+    def __init__(self, data: Analysis):
+        import pyopencl as cl
+
+        self.n = n = data.fits.shape[0]
+        self.S = S = len(data.scales)
+        D = data.n_directions
+        self.n_pad = _padded(n, LANES)
+        self.program = _opencl.build_program("combine.cl", build_options(D, S))
+        self.queue = _opencl.get_queue()
+        n_slots = S * (FIXED_SLOTS + 2 * D) + 3  # per scale, then the base normal
+        self.prep = _opencl.empty_device(4 * n_slots * self.n_pad)
+        self.layout = arrays.output_layout(n, self.n_pad, S)
+        self.size = arrays.output_size(n, self.n_pad, S)
+        self.out = _opencl.empty_device(4 * self.size)
+        fits = _opencl.to_device(np.ascontiguousarray(data.fits, dtype=np.float32))
+        frame = _opencl.to_device(np.ascontiguousarray(data.frame, dtype=np.float32))
+        base = _opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
+        half = _opencl.to_device(data.half_support.astype(np.float32))
+        prepare = cl.Kernel(self.program, "relief_prepare")
+        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
+        for buffer in (fits, frame, base, half):
+            buffer.release()
+        self._kernel = cl.Kernel(self.program, "relief_combine")
+
+    def combine(self, params: CombineParameters) -> dict:
+        import pyopencl as cl
+
+        n, S = self.n, self.S
+        host = np.empty(self.size, dtype=np.float32)
+        weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                            hostbuf=params.scale_weights.astype(np.float32))
+        low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
+        self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
+                              np.float32(params.beta), np.float32(low), np.float32(high),
+                              np.int32(params.feature_filter is not None))
+        cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(self.n_pad // LANES, 16),), None)
+        cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        outputs = {}
+        for array in arrays.COMBINED:
+            offset, length = self.layout[array.name]
+            values = host[offset : offset + length]
+            outputs[array.name] = values if array.components == 1 else values.reshape(n, array.n_components(S))
+        return outputs

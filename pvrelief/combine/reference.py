@@ -1,0 +1,132 @@
+"""The NumPy reference of the combination, in float64: the same sums and formulas as ``kernels/combine.cl``.
+
+:class:`NumpyPrepared` holds the parameter-independent sums over directions
+of every scale (the preparation); :meth:`NumpyPrepared.combine` applies the
+user's parameters. Its output dictionary has one entry per array of
+:data:`pvrelief.arrays.COMBINED`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pvrelief.combine.inputs import Analysis
+from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
+from pvrelief.params import CombineParameters
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
+
+
+def _smoothstep(low, high, x):
+    if high <= low:
+        return (x >= high).astype(np.float64)
+    s = np.clip((x - low) / (high - low), 0.0, 1.0)
+    return s * s * (3 - 2 * s)
+
+
+class NumpyPrepared:
+    """The parameter-independent sums over directions, as float64 arrays."""
+
+    def __init__(self, data: Analysis):
+        n, D, S = data.fits.shape[0], data.n_directions, len(data.scales)
+        names = ("w_free", "w_membership", "w_feature", "w_inflection", "kappa0", "kappa_feature", "height",
+                 "inflection", "visibility", "filter")
+        self.sums = {name: np.empty((n, S)) for name in names}
+        self.membership = np.empty((n, S, 3))
+        self.normal = np.empty((n, S, 3))
+        self.radiance_weight = np.empty((n, S, D))
+        self.log_attenuation = np.empty((n, S, D))
+        base = np.asarray(data.base_normal, dtype=np.float64)
+        self.base_normal = base / np.linalg.norm(base, axis=1, keepdims=True)
+        for start in range(0, n, _CHUNK):
+            self._prepare(data, slice(start, min(start + _CHUNK, n)))
+
+    def _prepare(self, data, rows):
+        D, S = data.n_directions, len(data.scales)
+        u = np.asarray(data.fits[rows], dtype=np.float64).reshape(-1, D, S, 5)
+        f = cubic_features(u, data.half_support)
+        valid = f.kind != INVALID
+        nb = self.base_normal[rows]
+        t_dir = slice_directions(data.frame[rows], nb, D)
+        normals = local_normal(u[..., 1], t_dir[:, :, None, :], nb[:, None, None, :])
+        wf, wm, wo, wi = f.w_free, f.w_membership, f.w_feature, f.w_inflection
+        s = self.sums
+        s["w_free"][rows] = wf.sum(1)
+        s["w_membership"][rows] = wm.sum(1)
+        s["w_feature"][rows] = wo.sum(1)
+        s["w_inflection"][rows] = wi.sum(1)
+        s["kappa0"][rows] = (wf * f.kappa0).sum(1)
+        s["kappa_feature"][rows] = (wo * f.kappa_feature).sum(1)
+        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1)
+        s["inflection"][rows] = (wi * (1 - f.d_inflection)).sum(1)
+        s["visibility"][rows] = (wf * f.visibility).sum(1)
+        self.membership[rows] = (wm[..., None] * f.membership).sum(1)
+        self.normal[rows] = (wf[..., None] * normals).sum(1)
+        # eq. 8: std over the valid directions of eta, times |F_j| of the feature curvature
+        eta = np.where(valid, np.clip(np.nan_to_num(u[..., 4]), 0, 1), np.nan)
+        count = valid.sum(1)
+        safe = np.maximum(count, 1)
+        mean = np.where(valid, eta, 0.0).sum(1) / safe
+        var = np.where(valid, (np.nan_to_num(eta) - mean[:, None, :]) ** 2, 0.0).sum(1) / safe
+        w_feature = s["w_feature"][rows]
+        feature = np.where(w_feature > 0, s["kappa_feature"][rows] / np.where(w_feature > 0, w_feature, 1), 0.0)
+        s["filter"][rows] = np.sqrt(var) * np.abs(feature)
+        self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
+        # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
+        q = 1 - f.spread**2
+        log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
+        self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
+
+    def combine(self, params: CombineParameters) -> dict:
+        s = self.sums
+        S = s["w_free"].shape[1]
+        alpha = np.broadcast_to(params.scale_weights, s["w_free"].shape)
+        if params.feature_filter is not None:
+            alpha = alpha * _smoothstep(*params.feature_filter, s["filter"])
+
+        def total(values):
+            return np.einsum("ns,ns...->n...", alpha, values)
+
+        def ratio(numerator, weight, fallback):
+            ok = weight > 0
+            shape = (-1,) + (1,) * (numerator.ndim - 1)
+            out = numerator / np.where(ok, weight, 1).reshape(shape)
+            return np.where(ok.reshape(shape), out, fallback)
+
+        w_free, w_membership = total(s["w_free"]), total(s["w_membership"])
+        w_feature, w_inflection = total(s["w_feature"]), total(s["w_inflection"])
+        any_fit = w_free > 0
+        alpha_bar = np.where(any_fit, alpha.sum(1) / S, 0.0)
+        radiance = total((self.radiance_weight * np.exp2(params.gamma * self.log_attenuation)).sum(2))
+        membership = ratio(total(self.membership), w_membership, np.array([0.0, 1.0, 0.0]))
+        visibility = ratio(total(s["visibility"]), w_free, 1.0)
+
+        nb = self.base_normal
+        normal_sum = total(self.normal)
+        length = np.linalg.norm(normal_sum, axis=1, keepdims=True)
+        fitted = np.where(any_fit[:, None], normal_sum / np.where(length > 0, length, 1), nb)
+        # slerp as a rotation of n_B towards N, capped at a quarter turn (as the kernel)
+        cos_angle = np.maximum((nb * fitted).sum(1), 0.0)
+        perp = fitted - cos_angle[:, None] * nb
+        sin_angle = np.linalg.norm(perp, axis=1)
+        angle = np.minimum(np.arctan2(sin_angle, cos_angle) * params.beta * alpha_bar, np.pi / 2)
+        direction = perp / np.where(sin_angle > 0, sin_angle, 1)[:, None]
+        shading = np.cos(angle)[:, None] * nb + np.sin(angle)[:, None] * direction
+        shading = np.where((sin_angle > 0)[:, None], shading, nb)
+        shading /= np.linalg.norm(shading, axis=1, keepdims=True)
+
+        scale_weight = ratio(alpha * s["w_membership"], w_membership, 0.0)
+        outputs = {
+            "relief_membership": membership,
+            "relief_normal": shading,
+            "relief_curvature": alpha_bar * ratio(radiance, w_feature, 0.0),
+            "relief_mean_curvature": ratio(total(s["kappa0"]), w_free, 0.0),
+            "relief_feature_curvature": ratio(total(s["kappa_feature"]), w_feature, 0.0),
+            "relief_visibility": np.clip(1 + alpha_bar * (visibility - 1), 0, 1),
+            "relief_height_fit": ratio(total(s["height"]), w_free, 0.0),
+            "relief_inflection_distance": ratio(total(s["inflection"]), w_inflection, 0.0),
+            "relief_alpha": alpha_bar,
+            "relief_scale_weight": scale_weight,
+        }
+        return {name: np.ascontiguousarray(value, dtype=np.float32) for name, value in outputs.items()}

@@ -1,0 +1,164 @@
+"""Every parameter's default and check, in one place.
+
+The public functions, the CLI, the viewer, :class:`pvrelief.ReliefFilter`, the
+ParaView plugin and :mod:`pvrelief.tiled` take their defaults from here and
+validate through the ``check_*`` functions below, so that an option means the
+same and fails the same way wherever it is given. Each check raises
+``TypeError`` for the wrong kind of value and ``ValueError`` for a value out of
+range, naming the argument and what was expected.
+
+Examples
+--------
+>>> from pvrelief import params
+>>> params.SCALES, params.STYLE, params.LAMBDA, params.ENHANCEMENT
+((35, 55, 75), 'combined', 8.0, 0.5)
+>>> params.check_scales([9, 5])
+(5, 9)
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from pvrelief._validate import check_choice, check_positive_float, check_positive_int
+
+# -- decompose ---------------------------------------------------------------------------------
+#: ``scale`` of :func:`pvrelief.decompose` when not given, as a fraction of the bounding-box diagonal.
+RELIEF_SCALE_FRACTION = 0.01
+
+# -- analyze -----------------------------------------------------------------------------------
+#: Sample counts ``N_j`` of the fits.
+SCALES = (35, 55, 75)
+#: Slicing directions ``D`` over half a turn.
+DIRECTIONS = 8
+#: Where the analysis and the combination run.
+BACKENDS = ("auto", "opencl", "numpy")
+BACKEND = "auto"
+
+# -- combine -----------------------------------------------------------------------------------
+#: The user's ``alpha_j``: ``None`` is 1 for every scale.
+SCALE_WEIGHTS = None
+#: ``None``: no feature filter.
+FEATURE_FILTER = None
+#: Exponent of the radiance-scaling attenuation (eq. 12).
+GAMMA = 1.0
+#: Normal enhancement of the slerp.
+BETA = 1.0
+#: The largest accepted scale weight (keeps every sum finite in float32).
+MAX_SCALE_WEIGHT = 1e6
+
+# -- shading -----------------------------------------------------------------------------------
+#: The shading style of every picture (see :mod:`pvrelief.shading.styles`).
+STYLE = "combined"
+#: Accessibility exponent, as in the paper's Figure 9.
+LAMBDA = 8.0
+#: Radiance-scaling strength.
+ENHANCEMENT = 0.5
+#: Colour of Lambertian shading.
+BASE_COLOR = (0.86, 0.86, 0.84)
+#: The light of the per-cell shading of rasters: azimuth (degrees clockwise from north), altitude.
+LIGHT = (315.0, 45.0)
+
+
+def check_scales(scales) -> tuple[int, ...]:
+    """Return ``scales`` as a sorted tuple of odd sample counts >= 5."""
+    if isinstance(scales, numbers.Integral):
+        scales = (scales,)
+    if not isinstance(scales, Iterable) or isinstance(scales, (str, bytes)):
+        raise TypeError(f"scales must be a sequence of odd integers >= 5, got {scales!r}")
+    values = list(scales)
+    if not values:
+        raise ValueError("scales must contain at least one sample count")
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise TypeError(f"scales must contain integers, got {value!r}")
+        if value < 5 or value % 2 == 0:
+            raise ValueError(f"scales must be odd integers >= 5 (sample counts), got {value}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"scales must not repeat a value, got {values}")
+    return tuple(sorted(int(v) for v in values))
+
+
+def check_directions(directions) -> int:
+    """Return ``directions`` as an ``int`` >= 1."""
+    return check_positive_int(directions, "directions")
+
+
+def check_backend(backend) -> str:
+    """Return ``backend`` if it is one of :data:`BACKENDS`."""
+    return check_choice(backend, "backend", BACKENDS)
+
+
+def check_scale_weights(scale_weights, n_scales: int | None = None) -> np.ndarray | None:
+    """Return ``scale_weights`` as a float64 array (``None`` stays ``None``: all 1).
+
+    Each weight is finite, in ``[0, MAX_SCALE_WEIGHT]``; with ``n_scales``
+    there must be one per scale.
+    """
+    if scale_weights is None:
+        return None
+    expected = "a sequence of numbers" if n_scales is None else f"a sequence of {n_scales} numbers"
+    if isinstance(scale_weights, (str, bytes, numbers.Number)):
+        raise TypeError(f"scale_weights must be {expected}, got {scale_weights!r}")
+    try:
+        weights = np.array(scale_weights, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"scale_weights must be {expected}, got {scale_weights!r}") from None
+    if weights.ndim != 1 or (n_scales is not None and weights.shape != (n_scales,)):
+        count = "one weight per scale" if n_scales is None else f"one weight per scale ({n_scales})"
+        raise ValueError(f"scale_weights must have {count}, got shape {weights.shape}")
+    if not np.all(np.isfinite(weights)) or np.any(weights < 0) or np.any(weights > MAX_SCALE_WEIGHT):
+        raise ValueError(f"scale_weights must be finite, >= 0 and <= {MAX_SCALE_WEIGHT:g}, got {weights}")
+    return weights
+
+
+def check_feature_filter(feature_filter) -> tuple[float, float] | None:
+    """Return ``feature_filter`` as ``None`` or a pair ``(low, high)`` of finite numbers, ``0 <= low <= high``."""
+    if feature_filter is None:
+        return None
+    message = f"feature_filter must be None or a pair (low, high), got {feature_filter!r}"
+    if isinstance(feature_filter, (str, bytes)):
+        raise TypeError(message)
+    try:
+        low, high = (float(v) for v in feature_filter)
+    except (TypeError, ValueError):
+        raise TypeError(message) from None
+    if not (np.isfinite(low) and np.isfinite(high)):
+        raise ValueError(f"feature_filter thresholds must be finite, got {feature_filter!r}")
+    if low < 0:
+        # the filtered measure std(eta) |F| is never negative
+        raise ValueError(f"feature_filter thresholds must be >= 0, got low={low}")
+    if low > high:
+        raise ValueError(f"feature_filter must have low <= high, got low={low}, high={high}")
+    return (low, high)
+
+
+def check_non_negative(value, name: str) -> float:
+    """Return ``value`` as a finite ``float`` >= 0 (``gamma``, ``beta``, ``lambda_``, ``enhancement``)."""
+    return check_positive_float(value, name, allow_zero=True)
+
+
+@dataclass(frozen=True)
+class CombineParameters:
+    """The checked parameters of :func:`pvrelief.combine`."""
+
+    scale_weights: np.ndarray  # (S,) float64
+    feature_filter: tuple[float, float] | None
+    gamma: float
+    beta: float
+
+
+def combine_parameters(n_scales, *, scale_weights=SCALE_WEIGHTS, feature_filter=FEATURE_FILTER, gamma=GAMMA,
+                       beta=BETA) -> CombineParameters:
+    """Check the parameters of :func:`pvrelief.combine` for an analysis of ``n_scales`` scales."""
+    weights = check_scale_weights(scale_weights, n_scales)
+    return CombineParameters(
+        scale_weights=np.ones(n_scales) if weights is None else weights,
+        feature_filter=check_feature_filter(feature_filter),
+        gamma=check_non_negative(gamma, "gamma"),
+        beta=check_non_negative(beta, "beta"),
+    )
