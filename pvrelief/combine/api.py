@@ -13,6 +13,7 @@ The work is split in two (relief-math.md sections 4-5):
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 
 import numpy as np
@@ -28,9 +29,22 @@ OUTPUT_ARRAYS = tuple(array.name for array in arrays.COMBINED)
 _CACHE_SIZE = 3  # prepared analyses kept (each holds its prepared arrays or device buffers)
 
 _cache: OrderedDict = OrderedDict()
+# Guards _cache; held while preparing, so that threads asking for the same analysis prepare it once.
+# Re-entrant: a VTK DeleteEvent (below) may fire in the thread that holds it.
+_cache_lock = threading.RLock()
+
+
+def _forget(key):
+    with _cache_lock:
+        _cache.pop(key, None)
 
 
 def _prepared(data: Analysis, backend: str):
+    with _cache_lock:
+        return _prepared_locked(data, backend)
+
+
+def _prepared_locked(data: Analysis, backend: str):
     key = (backend, data.key)
     entry = _cache.get(key)
     if entry is not None:
@@ -45,7 +59,7 @@ def _prepared(data: Analysis, backend: str):
     # The key holds buffer addresses: forget the entry when one of its arrays is deleted,
     # before the memory can be reused (and so that the cache never keeps an analysis alive).
     for owner in data.owners:
-        owner.AddObserver("DeleteEvent", lambda *_, key=key: _cache.pop(key, None))
+        owner.AddObserver("DeleteEvent", lambda *_, key=key: _forget(key))
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)
     return prepared
@@ -53,7 +67,8 @@ def _prepared(data: Analysis, backend: str):
 
 def clear_cache():
     """Drop every prepared analysis (device buffers included)."""
-    _cache.clear()
+    with _cache_lock:
+        _cache.clear()
 
 
 def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=params.FEATURE_FILTER, gamma=params.GAMMA,

@@ -6,6 +6,8 @@ come from :mod:`pvrelief.arrays`, the prepared buffer's from the constants below
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from pvrelief import _opencl, arrays
@@ -30,7 +32,11 @@ def _padded(n, multiple=64):
 
 
 class OpenCLPrepared:
-    """The prepared slots resident on the device, and a reusable output buffer."""
+    """The prepared slots resident on the device, and a reusable output buffer.
+
+    The kernel's arguments and the output buffer are shared by every call: a lock
+    makes each call's launch and copy back one step, so that threads cannot mix results.
+    """
 
     def __init__(self, data: Analysis):
         import pyopencl as cl
@@ -55,6 +61,7 @@ class OpenCLPrepared:
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
+        self._lock = threading.Lock()
 
     def combine(self, params: CombineParameters) -> dict:
         import pyopencl as cl
@@ -64,11 +71,13 @@ class OpenCLPrepared:
         weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                             hostbuf=params.scale_weights.astype(np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
-        self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
-                              np.float32(params.beta), np.float32(low), np.float32(high),
-                              np.int32(params.feature_filter is not None))
-        cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(self.n_pad // LANES, 16),), None)
-        cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        with self._lock:
+            self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
+                                  np.float32(params.beta), np.float32(low), np.float32(high),
+                                  np.int32(params.feature_filter is not None))
+            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(self.n_pad // LANES, 16),), None)
+            cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
+        weights.release()
         outputs = {}
         for array in arrays.COMBINED:
             offset, length = self.layout[array.name]
