@@ -15,6 +15,7 @@ from pvrelief.io import read
 from pvrelief.pipeline import ReliefFilter
 
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
+from pvrelief import arrays, params, workflow
 
 _LAZY = {
     "add_relief": "pvrelief.shading",
@@ -28,14 +29,17 @@ __all__ = [
     "ReliefFilter",
     "add_relief",
     "analyze",
+    "arrays",
     "combine",
     "datasets",
     "decompose",
     "height_field",
+    "params",
     "read",
     "screenshot",
     "set_relief_params",
     "show",
+    "workflow",
 ]
 __version__ = "0.1.0"
 

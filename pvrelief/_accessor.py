@@ -34,11 +34,11 @@ class ReliefAccessor:
 
         return decompose(self._dataset, **kwargs)
 
-    def plot(self, *, style="features", **kwargs):
+    def plot(self, **kwargs):
         """Show the dataset with illustrative relief shading; see :func:`pvrelief.add_relief`."""
         from pvrelief.shading.api import plot
 
-        return plot(self._dataset, style=style, **kwargs)
+        return plot(self._dataset, **kwargs)
 
     def explore(self, **kwargs):
         """Explore the dataset in a Jupyter notebook (the trame viewer); see :func:`pvrelief.show`."""

@@ -28,7 +28,7 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return normals / length[:, None]
 
 
-def _cell_array(faces: np.ndarray) -> np.ndarray:
+def cell_array(faces: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
 
 
@@ -36,7 +36,7 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Wind the triangles consistently; closed components outward, open ones by majority."""
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
-    poly = pv.PolyData(points, faces=_cell_array(faces))
+    poly = pv.PolyData(points, faces=cell_array(faces))
     normals = vtkPolyDataNormals()
     normals.SetInputData(poly)
     normals.SplittingOff()

@@ -16,7 +16,7 @@ import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
 
-from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
+from pvrelief._mesh import cell_array, face_normals, orient_triangles, vertex_normals
 from pvrelief import params
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
@@ -154,7 +154,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
-    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=_cell_array(faces))
+    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=cell_array(faces))
     for name in mesh.point_data.keys():
         if name != "Normals" and not name.startswith("relief_"):
             out.point_data[name] = np.array(mesh.point_data[name], copy=True)
@@ -321,7 +321,8 @@ def _norm(v: np.ndarray) -> float:
 # --------------------------------------------------------------------------- height fields
 
 
-def _check_spacing_pair(spacing) -> tuple[float, float]:
+def check_spacing_pair(spacing) -> tuple[float, float]:
+    """Return the cell size ``spacing`` (one number or ``(dx, dy)``) as a pair of positive floats."""
     if isinstance(spacing, numbers.Real) and not isinstance(spacing, bool):
         pair = (float(spacing), float(spacing))
     else:
@@ -334,8 +335,6 @@ def _check_spacing_pair(spacing) -> tuple[float, float]:
     if not all(np.isfinite(s) and s > 0 for s in pair):
         raise ValueError(f"spacing must be positive and finite, got {spacing!r}")
     return pair
-
-
 
 
 def height_field(
@@ -416,7 +415,7 @@ def height_field(
     if min(values.shape) < 2:
         raise ValueError(f"elevation must have at least 2 rows and 2 columns, got shape {values.shape}")
     values = values.astype(np.float64)  # always a copy: the caller's array is never touched
-    dx, dy = _check_spacing_pair(spacing)
+    dx, dy = check_spacing_pair(spacing)
     exaggeration = check_positive_float(vertical_exaggeration, "vertical_exaggeration")
 
     missing = None
@@ -429,7 +428,7 @@ def height_field(
         missing = ~np.isfinite(values) | (values == float(nodata))
         if missing.all():
             raise ValueError(f"elevation has no valid cell: every value is nodata ({nodata}) or not finite")
-        values = _fill_nearest(values, missing)
+        values = fill_nearest(values, missing)
 
     grid = pv.ImageData(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))
     if base_scale is None:
@@ -447,8 +446,8 @@ def height_field(
     return grid
 
 
-def _fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
-    """Replace missing cells by the value of the nearest valid cell."""
+def fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    """``values`` with its ``missing`` cells (a boolean mask) set to the value of the nearest valid cell."""
     if not missing.any():
         return values
     index = ndi.distance_transform_edt(missing, return_distances=False, return_indices=True)
@@ -463,4 +462,4 @@ def _gaussian_base(values: np.ndarray, missing, sigma_cells) -> np.ndarray:
     reached = denominator > 1e-8
     base = np.where(reached, numerator / np.where(reached, denominator, 1.0), 0.0)
     # Cells beyond the kernel's reach of any valid cell (huge holes) take the nearest base value.
-    return _fill_nearest(base, ~reached)
+    return fill_nearest(base, ~reached)

@@ -19,7 +19,7 @@ from pvrelief.decompose import height_field
 
 RASTER_SUFFIXES = (".npy", ".npz", ".tif", ".tiff", ".png")
 
-_PIXEL_SCALE_TAG = 33550  # GeoTIFF ModelPixelScaleTag: (sx, sy, sz)
+PIXEL_SCALE_TAG = 33550  # GeoTIFF ModelPixelScaleTag: (sx, sy, sz)
 _NODATA_TAG = 42113  # GDAL_NODATA: the nodata value as ASCII text
 
 
@@ -180,14 +180,14 @@ def _read_tiff(path: Path):
         if not tif.pages:
             raise ValueError("the TIFF has no image")
         page = tif.pages[0]
-        spacing, nodata = _tiff_georeference(page)
+        spacing, nodata = tiff_georeference(page)
         return page.asarray(), spacing, nodata
 
 
-def _tiff_georeference(page):
+def tiff_georeference(page):
     """Cell size ``(dx, dy)`` (GeoTIFF ``ModelPixelScaleTag``, else 1) and nodata value (``GDAL_NODATA``, else None)."""
     spacing, nodata = 1.0, None
-    scale_tag = page.tags.get(_PIXEL_SCALE_TAG)
+    scale_tag = page.tags.get(PIXEL_SCALE_TAG)
     if scale_tag is not None:
         sx, sy = (abs(float(v)) for v in scale_tag.value[:2])
         if sx > 0 and sy > 0:

@@ -30,12 +30,13 @@ except ImportError as error:  # plain Python: say what this file is for
         "in plain VTK pipelines use pvrelief.pipeline.ReliefFilter"
     ) from error
 
+from pvrelief import params
 from pvrelief.pipeline import ReliefFilter
 
 _BACKENDS = (
     '<StringListDomain name="list">'
-    '<String value="auto"/><String value="opencl"/><String value="numpy"/>'
-    "</StringListDomain>"
+    + "".join(f'<String value="{name}"/>' for name in params.BACKENDS)
+    + "</StringListDomain>"
 )
 
 
@@ -54,12 +55,12 @@ class ReliefAnalysis(ReliefFilter):
 
     # ParaView calls each setter with the property's elements as arguments; the
     # number of elements is the number of parameters after ``self``.
-    @smproperty.doublevector(name="Beta", default_values=1.0)
+    @smproperty.doublevector(name="Beta", default_values=params.BETA)
     @smdomain.doublerange(min=0.0, max=4.0)
     def SetBeta(self, beta):
         super().SetBeta(beta)
 
-    @smproperty.doublevector(name="Gamma", default_values=1.0)
+    @smproperty.doublevector(name="Gamma", default_values=params.GAMMA)
     @smdomain.doublerange(min=0.0, max=4.0)
     def SetGamma(self, gamma):
         super().SetGamma(gamma)
@@ -78,12 +79,12 @@ class ReliefAnalysis(ReliefFilter):
     def _apply_feature_filter(self):
         super().SetFeatureFilter(self._feature_thresholds if self._use_feature_filter else None)
 
-    @smproperty.doublevector(name="ScaleWeights", default_values=[1.0, 1.0, 1.0])
+    @smproperty.doublevector(name="ScaleWeights", default_values=[1.0] * len(params.SCALES))
     @smdomain.doublerange(min=0.0, max=1.0)
     def SetScaleWeights(self, small, medium, large):
         super().SetScaleWeights(small, medium, large)
 
-    @smproperty.stringvector(name="Backend", default_values="auto")
+    @smproperty.stringvector(name="Backend", default_values=params.BACKEND)
     @smdomain.xml(_BACKENDS)
     def SetBackend(self, backend):
         super().SetBackend(backend)
@@ -92,12 +93,12 @@ class ReliefAnalysis(ReliefFilter):
     def SetSampleSpacing(self, spacing):
         super().SetSampleSpacing(spacing)
 
-    @smproperty.intvector(name="Directions", default_values=8)
+    @smproperty.intvector(name="Directions", default_values=params.DIRECTIONS)
     @smdomain.intrange(min=1, max=32)
     def SetDirections(self, directions):
         super().SetDirections(directions)
 
-    @smproperty.intvector(name="Scales", default_values=[35, 55, 75])
+    @smproperty.intvector(name="Scales", default_values=list(params.SCALES))
     def SetScales(self, small, medium, large):
         super().SetScales(small, medium, large)
 

@@ -22,7 +22,7 @@ from vtkmodules.vtkCommonCore import vtkOutputWindow
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
 
-from pvrelief import _validate
+from pvrelief import _validate, params, workflow
 
 
 def _optional_positive(value, name):
@@ -91,14 +91,14 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1, outputType="vtkDataSet")
         self._height_array = ""
         self._relief_scale = None
-        self._scales = (35, 55, 75)
-        self._directions = 8
+        self._scales = params.SCALES
+        self._directions = params.DIRECTIONS
         self._sample_spacing = None
-        self._backend = "auto"
-        self._scale_weights = None
-        self._feature_filter = None
-        self._gamma = 1.0
-        self._beta = 1.0
+        self._backend = params.BACKEND
+        self._scale_weights = params.SCALE_WEIGHTS
+        self._feature_filter = params.FEATURE_FILTER
+        self._gamma = params.GAMMA
+        self._beta = params.BETA
         # (key, dataset) of the last analysis and the last combination.
         self._analysis = None
         self._combined = None
@@ -135,14 +135,14 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         """Scales as sample counts: odd integers >= 5, e.g. ``SetScales(35, 55, 75)``."""
         if len(scales) == 1 and not isinstance(scales[0], numbers.Integral):
             scales = tuple(scales[0])  # also accept one sequence
-        self._set("_scales", _validate.check_scales(scales))
+        self._set("_scales", params.check_scales(scales))
 
     def GetScales(self):
         return self._scales
 
     def SetDirections(self, directions):
         """Number of slicing directions ``D`` (>= 1)."""
-        self._set("_directions", _validate.check_positive_int(directions, "directions"))
+        self._set("_directions", params.check_directions(directions))
 
     def GetDirections(self):
         return self._directions
@@ -156,7 +156,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
 
     def SetBackend(self, backend):
         """``"auto"``, ``"opencl"`` or ``"numpy"``, for both analyze and combine."""
-        self._set("_backend", _validate.check_choice(backend, "backend", _validate.BACKENDS))
+        self._set("_backend", params.check_backend(backend))
 
     def GetBackend(self):
         return self._backend
@@ -165,8 +165,8 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         """The user's per-scale weights ``alpha_j``, one per scale; no argument or None: all 1."""
         if len(weights) == 1 and (weights[0] is None or not isinstance(weights[0], numbers.Real)):
             weights = () if weights[0] is None else tuple(weights[0])
-        values = tuple(_validate.check_positive_float(w, "scale_weights", allow_zero=True) for w in weights)
-        self._set("_scale_weights", values or None)
+        values = params.check_scale_weights(weights) if weights else None
+        self._set("_scale_weights", None if values is None else tuple(values.tolist()))
 
     def GetScaleWeights(self):
         return self._scale_weights
@@ -178,26 +178,23 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         if not thresholds:
             self._set("_feature_filter", None)
             return
-        if len(thresholds) != 2:
+        if len(thresholds) != 2:  # the setter's arguments
             raise ValueError(f"feature_filter must be None or a pair (low, high), got {thresholds!r}")
-        low, high = (_validate.check_positive_float(t, "feature_filter", allow_zero=True) for t in thresholds)
-        if low > high:
-            raise ValueError(f"feature_filter must have low <= high, got ({low}, {high})")
-        self._set("_feature_filter", (low, high))
+        self._set("_feature_filter", params.check_feature_filter(thresholds))
 
     def GetFeatureFilter(self):
         return self._feature_filter
 
     def SetGamma(self, gamma):
         """Exponent ``gamma`` of the radiance-scaling curvature (eq. 12), >= 0."""
-        self._set("_gamma", _validate.check_positive_float(gamma, "gamma", allow_zero=True))
+        self._set("_gamma", params.check_non_negative(gamma, "gamma"))
 
     def GetGamma(self):
         return self._gamma
 
     def SetBeta(self, beta):
         """Normal enhancement ``beta`` (> 1 exaggerates, < 1 attenuates), >= 0."""
-        self._set("_beta", _validate.check_positive_float(beta, "beta", allow_zero=True))
+        self._set("_beta", params.check_non_negative(beta, "beta"))
 
     def GetBeta(self):
         return self._beta
@@ -265,8 +262,6 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     def _execute(self, inInfo, outInfo):
         import pyvista as pv
 
-        import pvrelief
-
         source = vtkDataObject.GetData(inInfo[0], 0)
         output = vtkDataObject.GetData(outInfo, 0)
         decomposing = self._height_array in ("", "relief_height") and not source.GetPointData().HasArray(
@@ -290,25 +285,24 @@ class ReliefFilter(VTKPythonAlgorithmBase):
                 self._analysis = None  # free the old fits before computing new ones
                 self._combined = None
                 self.UpdateProgress(0.0)
-                relief = self._relief_dataset(pv.wrap(source), pvrelief)
-                self.UpdateProgress(0.2)
-                analysis = pvrelief.analyze(
-                    relief,
-                    scales=self._scales,
-                    directions=self._directions,
-                    spacing=self._sample_spacing,
-                    backend=self._backend,
-                )
-                self._analysis = (analysis_key, analysis)
-            self.UpdateProgress(0.9)
-            combined = pvrelief.combine(
-                self._analysis[1],
+                relief = self._relief_dataset(pv.wrap(source))
+            else:
+                relief = self._analysis[1]  # carries the fits: only combined again
+            combined = workflow.relief(
+                relief,
+                relief_scale=self._relief_scale,
+                scales=self._scales,
+                directions=self._directions,
+                spacing=self._sample_spacing,
+                backend=self._backend,
                 scale_weights=self._scale_weights,
                 feature_filter=self._feature_filter,
                 gamma=self._gamma,
                 beta=self._beta,
-                backend=self._backend,
+                progress=lambda done, total: self.UpdateProgress(done / total),
             )
+            if self._analysis is None:
+                self._analysis = (analysis_key, combined)
             self._combined = (combine_key, combined)
         result = self._combined[1]
         if result.GetClassName() != output.GetClassName():
@@ -317,24 +311,22 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         self.UpdateProgress(1.0)
         return 1
 
-    def _relief_dataset(self, data, pvrelief):
-        """The input as a relief dataset: heights renamed, or found by decomposition."""
+    def _relief_dataset(self, data):
+        """The input as the workflow's input: heights renamed, fits of an earlier analysis dropped."""
         name = self._height_array
+        data = data.copy(deep=False)  # never touch the upstream dataset's arrays
+        if "relief_fits" in data.point_data:  # analysed again with this filter's parameters
+            data.point_data.remove("relief_fits")
         if name and name != "relief_height":
             if name not in data.point_data:
                 raise ValueError(
                     f"height_array {name!r} is not a point array of the input "
                     f"(it has {', '.join(map(repr, data.point_data.keys())) or 'none'})"
                 )
-            heights = np.asarray(data.point_data[name])
-            data = data.copy(deep=False)  # never touch the upstream dataset's arrays
-            data.point_data["relief_height"] = heights
-            return data
-        if "relief_height" in data.point_data:
-            return data
-        if isinstance(data, vtkImageData):
+            data.point_data["relief_height"] = np.asarray(data.point_data[name])
+        elif "relief_height" not in data.point_data and isinstance(data, vtkImageData):
             raise ValueError(
                 "an ImageData input needs the point array 'relief_height' "
                 "or SetHeightArray(name) naming its heights"
             )
-        return pvrelief.decompose(data, scale=self._relief_scale)
+        return data

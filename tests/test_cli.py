@@ -63,9 +63,9 @@ def test_demo_writes_a_picture_where_the_inscription_reads(capsys, tmp_path, mon
     # picture inside the letters' cuts with the stone of the panel around them.
     tablet = pvrelief.datasets.load_tablet(resolution=128)
     points = np.asarray(tablet.points) + tablet["relief_height"][:, None] * tablet["relief_base_normal"]
-    side, up = cli._auto_view(pv.PolyData(points, faces=tablet.faces), grid=False)
+    side, up = cli.picture.auto_view(pv.PolyData(points, faces=tablet.faces), grid=False)
     np.testing.assert_allclose(side, [0, 0, 1])  # face on, from the front
-    camera, _ = cli._frame(points, side, up, (400, 200))
+    camera, _ = cli.picture.frame(points, side, up, (400, 200))
     scale, centre = camera["parallel_scale"], camera["focal_point"]
     col = np.round(200 + (points[:, 0] - centre[0]) / scale * 100).astype(int)
     row = np.round(100 - (points[:, 1] - centre[1]) / scale * 100).astype(int)
@@ -223,20 +223,23 @@ def test_auto_view_of_a_bust_looks_at_the_face():
     # Features carved into the front face (inward: the bounds stay the same) add surface there.
     y[front] += 0.1 * (1 + np.sin(12 * x[front]) * np.sin(12 * z[front]))
     bust.points = np.c_[x, y, z]
-    side, up = cli._auto_view(bust, grid=False)
+    side, up = cli.picture.auto_view(bust, grid=False)
     np.testing.assert_allclose(side, [0, -1, 0])
     np.testing.assert_allclose(up, [0, 0, 1])
     # A slab facing -z is seen from -z.
     slab = pv.Plane(i_size=4, j_size=2, direction=(0, 0, -1)).triangulate()
-    side, up = cli._auto_view(slab, grid=False)
+    side, up = cli.picture.auto_view(slab, grid=False)
     np.testing.assert_allclose(side, [0, 0, -1])
     np.testing.assert_allclose(up, [0, 1, 0])
 
 
 def test_styles_are_those_of_the_shading():
-    from pvrelief.shading._actor import STYLES
+    from pvrelief.shading.styles import STYLES
 
-    assert set(cli.STYLES) == set(STYLES)
+    parser = cli.build_parser()
+    for command in ("demo", "render", "render-raster"):
+        (style,) = [a for a in parser._subparsers._group_actions[0].choices[command]._actions if a.dest == "style"]
+        assert tuple(style.choices) == tuple(STYLES) and style.default == pvrelief.params.STYLE
 
 
 @pytest.mark.parametrize("command", [None, "demo", "render", "analyze", "view"])

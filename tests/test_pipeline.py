@@ -19,6 +19,7 @@ from vtkmodules.vtkFiltersSources import vtkPlaneSource
 from vtkmodules.vtkImagingCore import vtkRTAnalyticSource
 
 import pvrelief
+from pvrelief import params
 from pvrelief.pipeline import ReliefFilter
 
 PLUGIN = Path(pvrelief.__file__).with_name("paraview_plugin.py")
@@ -37,18 +38,18 @@ needs_decompose = pytest.mark.skipif(
 
 
 class Recorder:
-    """Stand-ins for the three public functions that record how they were called."""
+    """Stand-ins for the three public functions (as the workflow calls them) that record how they were called."""
 
     def __init__(self):
         self.calls = {"decompose": [], "analyze": [], "combine": []}
 
-    def decompose(self, mesh, *, scale=None):
+    def decompose(self, mesh, *, scale=None, **progress):
         self.calls["decompose"].append({"scale": scale})
         base = mesh.copy()
         base.point_data["relief_height"] = base.points[:, 2].copy()
         return base
 
-    def analyze(self, dataset, *, scales, directions, spacing, backend):
+    def analyze(self, dataset, *, scales, directions, spacing, backend, **progress):
         self.calls["analyze"].append(
             {"scales": scales, "directions": directions, "spacing": spacing, "backend": backend,
              "heights": np.array(dataset["relief_height"])}
@@ -73,7 +74,7 @@ class Recorder:
 def recorder(monkeypatch):
     rec = Recorder()
     for name in ("decompose", "analyze", "combine"):
-        monkeypatch.setattr(pvrelief, name, getattr(rec, name), raising=False)
+        monkeypatch.setattr(pvrelief.workflow, name, getattr(rec, name))
     return rec
 
 
@@ -238,7 +239,7 @@ def test_errors_of_the_core_functions_are_reported(recorder, monkeypatch):
     def reject(dataset, **kwargs):
         raise ValueError("scales too large for this mesh")
 
-    monkeypatch.setattr(pvrelief, "analyze", reject)
+    monkeypatch.setattr(pvrelief.workflow, "analyze", reject)
     source = wavelet()
     relief = ReliefFilter(height_array="RTData")
     relief.SetInputConnection(source.GetOutputPort())
@@ -291,7 +292,7 @@ def test_unknown_keyword_is_rejected():
 def test_real_analysis_in_a_vtk_pipeline(monkeypatch):
     # Real analyze (a wavelet from a VTK source as the height field), stand-in combine.
     rec = Recorder()
-    monkeypatch.setattr(pvrelief, "combine", rec.combine, raising=False)
+    monkeypatch.setattr(pvrelief.workflow, "combine", rec.combine)
     source = wavelet(12)
     relief = ReliefFilter(height_array="RTData", scales=(5, 9), directions=2, backend="numpy")
     relief.SetInputConnection(source.GetOutputPort())
@@ -305,7 +306,7 @@ def test_real_analysis_in_a_vtk_pipeline(monkeypatch):
     np.testing.assert_array_equal(out.field_data["relief_scales"], [5, 9])
     # The cached fits are reused by a combine parameter.
     fits = np.array(out["relief_fits"])
-    monkeypatch.setattr(pvrelief, "analyze", lambda *a, **k: pytest.fail("analysis re-ran"))
+    monkeypatch.setattr(pvrelief.workflow, "analyze", lambda *a, **k: pytest.fail("analysis re-ran"))
     relief.SetGamma(3.0)
     assert relief.Update()
     np.testing.assert_array_equal(pv.wrap(relief.GetOutput())["relief_fits"], fits)
@@ -331,7 +332,7 @@ def test_real_pipeline_matches_the_python_api(monkeypatch):
     # A combine parameter re-executes the filter without a new analysis.
     analyses = []
     real_analyze = pvrelief.analyze
-    monkeypatch.setattr(pvrelief, "analyze", lambda *a, **k: analyses.append(1) or real_analyze(*a, **k))
+    monkeypatch.setattr(pvrelief.workflow, "analyze", lambda *a, **k: analyses.append(1) or real_analyze(*a, **k))
     before = np.array(out["relief_curvature"])
     relief.SetGamma(2.0)
     assert relief.Update()
@@ -375,7 +376,8 @@ def test_plugin_structure():
         if isinstance(node, ast.FunctionDef):
             for deco in node.decorator_list:
                 if isinstance(deco, ast.Call) and ast.unparse(deco.func).startswith("smproperty."):
-                    kwargs = {k.arg: ast.literal_eval(k.value) for k in deco.keywords}
+                    # defaults are literals or pvrelief.params' values
+                    kwargs = {k.arg: eval(ast.unparse(k.value), {"params": params}) for k in deco.keywords}
                     default = kwargs.get("default_values")
                     properties[kwargs["name"]] = (node.name, default)
                     # ParaView asserts that the element count (given, or the number of

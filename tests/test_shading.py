@@ -352,19 +352,19 @@ def test_height_field_adds_base_height_and_heights():
 def test_missing_combined_arrays_are_computed(monkeypatch):
     calls = []
 
-    def fake_analyze(dataset):
+    def fake_analyze(dataset, **options):
         calls.append("analyze")
         out = dataset.copy()
         out.point_data["relief_fits"] = np.zeros((dataset.n_points, 5))
         return out
 
-    def fake_combine(analysis):
+    def fake_combine(analysis, **options):
         calls.append("combine")
         assert "relief_fits" in analysis.point_data
         return sine_relief(n=analysis.dimensions[0])
 
-    monkeypatch.setattr(pvrelief, "analyze", fake_analyze)
-    monkeypatch.setattr(pvrelief, "combine", fake_combine, raising=False)
+    monkeypatch.setattr(pvrelief.workflow, "analyze", fake_analyze)
+    monkeypatch.setattr(pvrelief.workflow, "combine", fake_combine)
     bare = pvrelief.height_field(np.zeros((9, 9)))
     plotter = pv.Plotter(off_screen=True)
     add_relief(plotter, bare, style="features")

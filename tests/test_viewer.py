@@ -66,9 +66,9 @@ class Spy:
 
 @pytest.fixture
 def spies(monkeypatch):
-    combine = Spy(pvrelief.combine)
+    combine = Spy(pvrelief.workflow.combine)
     set_params = Spy(pvrelief.set_relief_params)
-    monkeypatch.setattr(pvrelief, "combine", combine)
+    monkeypatch.setattr(pvrelief.workflow, "combine", combine)
     monkeypatch.setattr(pvrelief, "set_relief_params", set_params, raising=False)
     return combine, set_params
 
@@ -121,8 +121,8 @@ def test_shader_parameter_only_sets_shader_params(session, spies, change):
 
 def test_mixed_change_does_both_and_unchanged_does_nothing(session, spies):
     combine, set_params = spies
-    assert session.set_params(gamma=1.0, style="features") == set()  # the current values
-    assert session.set_params(gamma=2.0, style="combined") == {"combine", "shader"}
+    assert session.set_params(gamma=1.0, style="combined") == set()  # the current values (the defaults)
+    assert session.set_params(gamma=2.0, style="features") == {"combine", "shader"}
     assert len(combine.calls) == 1 and len(set_params.calls) == 1
 
 
@@ -144,7 +144,7 @@ def test_changes_change_the_picture(session):
 def test_bad_parameters_are_refused(session):
     with pytest.raises(TypeError, match="unknown viewer parameter"):
         session.set_params(weights=(1, 1))
-    with pytest.raises(ValueError, match="scale_weights must have 2"):
+    with pytest.raises(ValueError, match=r"one weight per scale \(2\)"):
         session.set_params(scale_weights=(1, 1, 1))
     with pytest.raises(ValueError, match="style"):
         session.set_params(style="cartoon")
@@ -196,7 +196,7 @@ def test_background_progress_and_plain_preview():
         snap = session.progress.snapshot()
         assert snap["done"] and snap["stage"] == "ready" and snap["error"] is None
         assert float(session.combined.field_data["relief_gamma"][0]) == 2.0
-        assert session.actor.relief_params["style"] == "features"
+        assert session.actor.relief_params["style"] == "combined"  # pvrelief.params.STYLE
     finally:
         plotter.close()
 
@@ -219,7 +219,7 @@ def test_app_state_changes_dispatch(analysis, monkeypatch):
         calls.clear()
         with viewer.state:
             viewer.state.lambda_ = 2.0
-        assert calls == [{"style": "features", "lambda_": 2.0, "enhancement": 1.0, "litspheres": "warm and cool"}]
+        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": 0.5, "litspheres": "warm and cool"}]
         calls.clear()
         with viewer.state:
             viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]

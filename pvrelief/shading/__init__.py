@@ -6,7 +6,7 @@ renders one offscreen. The GLSL lives in the repository's ``glsl/`` folder.
 
 from importlib import import_module
 
-from pvrelief.shading._styles import STYLES
+from pvrelief.shading.styles import STYLES
 from pvrelief.shading.litspheres import default_litspheres, litsphere, load_litsphere
 
 # Imported on first use: the rendering modules of VTK load only for drawing.

@@ -15,20 +15,15 @@ from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkRenderingCore import vtkTexture
 from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief import arrays, params
+from pvrelief._validate import check_choice
 from pvrelief.shading import _glsl
-from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES
 from pvrelief.shading._surface import relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
+from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, STYLES, effects
 
-# relief array -> vertex attribute of glsl/relief_vs_dec.glsl
-VERTEX_ATTRIBUTES = {
-    "relief_membership": "reliefMembership",
-    "relief_alpha": "reliefAlpha",
-    "relief_visibility": "reliefVisibility",
-    "relief_curvature": "reliefCurvature",
-    "relief_normal": "reliefNormal",
-}
+# relief array -> vertex attribute (declared by _glsl from the same table)
+VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
 
 # samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
 TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
@@ -41,7 +36,7 @@ class ReliefActor(pv.Actor):
     :meth:`set_relief_params`; read them from :attr:`relief_params`.
     """
 
-    def __init__(self, dataset, *, style="features", **params):
+    def __init__(self, dataset, *, style=params.STYLE, **relief_params):
         mapper = vtkOpenGLPolyDataMapper()
         super().__init__(mapper=mapper)
         self._surface = relief_surface(dataset)
@@ -64,12 +59,12 @@ class ReliefActor(pv.Actor):
             self._textures.append(texture)
             self.GetProperty().SetTexture(name, texture)
 
-        self._params = {"style": "features", **DEFAULT_PARAMS}
+        self._params = {"style": params.STYLE, **SHADER_DEFAULTS}
         self._litspheres = {}
         # Every uniform and texture must exist before the first render: set them all now.
         litspheres = default_litspheres()
-        litspheres.update(params.pop("litspheres", None) or {})
-        self.set_relief_params(style=style, litspheres=litspheres, **params)
+        litspheres.update(relief_params.pop("litspheres", None) or {})
+        self.set_relief_params(style=style, litspheres=litspheres, **relief_params)
 
     @property
     def relief_params(self) -> dict:
@@ -111,38 +106,34 @@ class ReliefActor(pv.Actor):
         self._surface.Modified()
         self._update_uniforms()
 
-    def set_relief_params(self, **params) -> None:
+    def set_relief_params(self, **changes) -> None:
         """Change the style or parameters; the next render uses them, without a shader rebuild.
 
         Parameters
         ----------
-        **params
+        **changes
             Any of ``style``, ``litspheres``, ``lambda_``, ``enhancement``,
             ``base_color``, ``reflectance``, ``normals``
             (see :func:`pvrelief.add_relief`). Lit-sphere keys not given keep
             their current picture.
         """
-        unknown = set(params) - {"style", "litspheres", *DEFAULT_PARAMS}
+        unknown = set(changes) - {"style", "litspheres", *SHADER_DEFAULTS}
         if unknown:
             raise TypeError(f"unknown relief parameter(s): {', '.join(sorted(unknown))}")
         new = dict(self._params)
-        if "style" in params:
-            new["style"] = check_choice(params["style"], "style", tuple(STYLES))
-        if "lambda_" in params:
-            new["lambda_"] = check_positive_float(params["lambda_"], "lambda_", allow_zero=True)
-        if "enhancement" in params:
-            new["enhancement"] = check_positive_float(params["enhancement"], "enhancement", allow_zero=True)
-        if "base_color" in params:
-            new["base_color"] = _check_color(params["base_color"])
-        if "reflectance" in params:
-            if params["reflectance"] is not None:
-                check_choice(params["reflectance"], "reflectance", ("lambert", "litsphere"))
-            new["reflectance"] = params["reflectance"]
-        if "normals" in params:
-            if params["normals"] is not None:
-                check_choice(params["normals"], "normals", ("detail", "enhanced"))
-            new["normals"] = params["normals"]
-        pictures = _check_litspheres(params.get("litspheres"))  # validate all before changing anything
+        if "style" in changes:
+            new["style"] = check_choice(changes["style"], "style", tuple(STYLES))
+        for name in ("lambda_", "enhancement"):
+            if name in changes:
+                new[name] = params.check_non_negative(changes[name], name)
+        if "base_color" in changes:
+            new["base_color"] = _check_color(changes["base_color"])
+        for name, choices in (("reflectance", REFLECTANCES), ("normals", NORMALS)):
+            if name in changes:
+                if changes[name] is not None:
+                    check_choice(changes[name], name, choices)
+                new[name] = changes[name]
+        pictures = _check_litspheres(changes.get("litspheres"))  # validate all before changing anything
 
         self._params = new
         if pictures:
@@ -153,20 +144,19 @@ class ReliefActor(pv.Actor):
 
     def _update_uniforms(self) -> None:
         p = self._params
-        reflectance, accessibility, radiance, normals = STYLES[p["style"]]
-        reflectance = p["reflectance"] or reflectance
-        normals = p["normals"] or normals
+        on = effects(p["style"], lambda_=p["lambda_"], enhancement=p["enhancement"], reflectance=p["reflectance"],
+                     normals=p["normals"])
         length = float(self._surface.field_data["relief_support_length"][0])
         shader = self.GetShaderProperty()
         vertex = shader.GetVertexCustomUniforms()
-        vertex.SetUniformf("reliefEnhancedNormals", 1.0 if normals == "enhanced" else 0.0)
-        vertex.SetUniformf("reliefLambda", p["lambda_"] if accessibility else 0.0)
-        vertex.SetUniformf("reliefEnhancement", p["enhancement"] if radiance else 0.0)
+        vertex.SetUniformf("reliefEnhancedNormals", 1.0 if on["normals"] == "enhanced" else 0.0)
+        vertex.SetUniformf("reliefLambda", on["lambda_"])
+        vertex.SetUniformf("reliefEnhancement", on["enhancement"])
         vertex.SetUniformf("reliefSupportLength", length)
         fragment = shader.GetFragmentCustomUniforms()
-        fragment.SetUniformf("reliefLitSphereWeight", 1.0 if reflectance == "litsphere" else 0.0)
-        fragment.SetUniformf("reliefAccessibilityOn", 1.0 if accessibility and p["lambda_"] else 0.0)
-        fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if radiance and p["enhancement"] else 0.0)
+        fragment.SetUniformf("reliefLitSphereWeight", 1.0 if on["litsphere"] else 0.0)
+        fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
+        fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
 
 def _check_color(color):

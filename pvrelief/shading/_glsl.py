@@ -9,13 +9,18 @@ from __future__ import annotations
 
 from vtkmodules.vtkRenderingOpenGL2 import vtkShader
 
+from pvrelief import arrays
 from pvrelief._resources import read_resource
 
 _STAGES = {"vertex": vtkShader.Vertex, "fragment": vtkShader.Fragment}
 
+#: Stands for the declarations of the relief vertex attributes, generated from :mod:`pvrelief.arrays`.
+ATTRIBUTES = "<relief attributes>"
+
 # (stage, VTK tag, files before the tag, files after the tag). ``None`` blanks the tag.
 RELIEF_REPLACEMENTS = (
-    ("vertex", "//VTK::Normal::Dec", (), ("relief_vs_dec.glsl", "accessibility.glsl", "radiance_sigma.glsl")),
+    ("vertex", "//VTK::Normal::Dec", (),
+     (ATTRIBUTES, "relief_vs_dec.glsl", "accessibility.glsl", "radiance_sigma.glsl")),
     ("vertex", "//VTK::Normal::Impl", (), ("relief_vs_impl.glsl",)),
     ("fragment", "//VTK::Normal::Dec", (), ("relief_fs_dec.glsl",)),
     # After VTK's sampler declarations (TMap::Dec), which our functions use.
@@ -32,8 +37,9 @@ RELIEF_REPLACEMENTS = (
 
 
 def compose(*filenames: str) -> str:
-    """Return the GLSL files ``filenames`` of ``glsl/`` joined in order."""
-    return "\n".join(read_resource("glsl", name).rstrip("\n") for name in filenames) + "\n"
+    """Return the GLSL files ``filenames`` of ``glsl/`` (or :data:`ATTRIBUTES`) joined in order."""
+    texts = (arrays.shader_declarations() if name == ATTRIBUTES else read_resource("glsl", name) for name in filenames)
+    return "\n".join(text.rstrip("\n") for text in texts) + "\n"
 
 
 def inject(shader_property, replacements=RELIEF_REPLACEMENTS) -> int:

@@ -10,16 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 
+from pvrelief import arrays, workflow
 from pvrelief._validate import check_point_array
+from pvrelief.analysis.inputs import grid_normals
 
 # The arrays that ``pvrelief.combine`` adds and the shader reads, with their component counts.
-COMBINED_ARRAYS = {
-    "relief_membership": 3,
-    "relief_alpha": 1,
-    "relief_visibility": 1,
-    "relief_curvature": 1,
-    "relief_normal": 3,
-}
+COMBINED_ARRAYS = {array.name: array.components for array in arrays.SHADED}
 
 
 def is_height_field(dataset) -> bool:
@@ -49,16 +45,9 @@ def missing_combined(dataset) -> list[str]:
 
 def ensure_combined(dataset):
     """Return ``dataset`` with the combined arrays, analysing and combining with defaults if needed."""
-    missing = missing_combined(dataset)
-    if not missing:
+    if not missing_combined(dataset):
         return dataset
-    import pvrelief
-
-    combine = getattr(pvrelief, "combine", None)
-    if combine is None:  # pragma: no cover - only before combine is installed
-        raise ValueError(f"dataset lacks {', '.join(missing)}; run pvrelief.combine first")
-    analysis = dataset if "relief_fits" in dataset.point_data else pvrelief.analyze(dataset)
-    return combine(analysis)
+    return workflow.relief(dataset)
 
 
 def support_length(dataset, surface_length: float) -> float:
@@ -90,7 +79,9 @@ def relief_surface(dataset) -> pv.PolyData:
         points[:, 2] += height + _optional(data, "relief_base_height", n, 1, 0.0)
         detail = _optional(data, "relief_detail_normal", n, 3, None)
         if detail is None:
-            detail = _grid_normals(points[:, 2], dataset)
+            nx, ny, _ = dataset.dimensions
+            dx, dy, _ = dataset.spacing
+            detail = grid_normals(points[:, 2].reshape(ny, nx), dx, dy).reshape(-1, 3)
     else:
         triangles = dataset.triangulate()
         faces = triangles.faces
@@ -107,18 +98,11 @@ def relief_surface(dataset) -> pv.PolyData:
     surface = pv.PolyData(points, faces=faces)
     surface.point_data["Normals"] = detail.astype(np.float32)
     surface.point_data.active_normals_name = "Normals"
-    fallback = {
-        "relief_membership": np.array([0.0, 1.0, 0.0]),
-        "relief_alpha": 0.0,
-        "relief_visibility": 1.0,
-        "relief_curvature": 0.0,
-        "relief_normal": None,
-    }
-    for name, components in COMBINED_ARRAYS.items():
-        values = _optional(data, name, n, components, fallback[name])
-        if name == "relief_normal":
+    for array in arrays.SHADED:
+        values = _optional(data, array.name, n, array.components, array.fallback)
+        if array.fallback is None:  # a normal: the detailed one where absent
             values = detail if values is None else _unit(values)
-        surface.point_data[name] = np.ascontiguousarray(values, dtype=np.float32)
+        surface.point_data[array.name] = np.ascontiguousarray(values, dtype=np.float32)
     surface.field_data["relief_support_length"] = np.array([support_length(dataset, surface.length)])
     return surface
 
@@ -146,11 +130,3 @@ def _grid_geometry(grid):
     tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])  # counter-clockwise from +z
     faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
     return points, faces
-
-
-def _grid_normals(z, grid):
-    nx, ny, _ = grid.dimensions
-    dx, dy, _ = grid.spacing
-    dzdy, dzdx = np.gradient(z.reshape(ny, nx), dy, dx)
-    normals = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1).reshape(-1, 3)
-    return _unit(normals)

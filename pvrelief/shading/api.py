@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import pyvista as pv
 
+from pvrelief import params
 from pvrelief._validate import check_choice
-from pvrelief.shading._actor import STYLES, ReliefActor
+from pvrelief.shading._actor import ReliefActor
 from pvrelief.shading._surface import ensure_combined
+from pvrelief.shading.styles import STYLES
 
 
-def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=None, **params) -> ReliefActor:
+def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=None, **shader_params) -> ReliefActor:
     """Add a relief dataset to a plotter, drawn with illustrative shading.
 
     A mesh is drawn as its detailed surface ``b + relief_height * relief_base_normal``,
@@ -17,8 +19,8 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
     ``relief_base_height`` when present), shaded with ``relief_detail_normal``.
     A dataset that lacks the combined arrays (``relief_membership``,
     ``relief_alpha``, ``relief_visibility``, ``relief_curvature``,
-    ``relief_normal``) is analysed and combined with default parameters first,
-    except for ``style="plain"``. The dataset itself is never modified.
+    ``relief_normal``) is analysed and combined with default parameters first
+    (:func:`pvrelief.workflow.relief`), except for ``style="plain"``. The dataset itself is never modified.
 
     Parameters
     ----------
@@ -26,7 +28,8 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
         The plotter; its lights and camera are used.
     dataset : pyvista.PolyData or pyvista.ImageData
         A relief mesh or a height field (see the README's input contract).
-    style : str, default: "features"
+    style : str, default: "combined"
+        One of :data:`pvrelief.shading.styles.STYLES`.
         ``"features"``: lit-spheres blended by the memberships, faded to the base
         lit-sphere where ``relief_alpha`` is 0 (paper 5.3; alpha is clamped to 1 here);
         ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
@@ -82,14 +85,14 @@ def add_relief(plotter, dataset, *, style="features", name=None, reset_camera=No
     check_choice(style, "style", tuple(STYLES))
     if style != "plain":
         dataset = ensure_combined(dataset)
-    actor = ReliefActor(dataset, style=style, **params)
+    actor = ReliefActor(dataset, style=style, **shader_params)
     plotter.add_actor(actor, name=name, reset_camera=bool(reset_camera) if reset_camera is not None else False)
     if reset_camera is None and not plotter.camera_set:
         plotter.reset_camera(render=False)
     return actor
 
 
-def set_relief_params(actor, **params) -> None:
+def set_relief_params(actor, **changes) -> None:
     """Change the style or parameters of an actor made by :func:`add_relief`.
 
     The next render uses them with the same compiled shader: parameters are
@@ -99,7 +102,7 @@ def set_relief_params(actor, **params) -> None:
     ----------
     actor : ReliefActor
         The actor returned by :func:`add_relief`.
-    **params
+    **changes
         ``style``, ``litspheres`` (only the given keys change), ``lambda_``,
         ``enhancement``, ``base_color``, ``reflectance``, ``normals``.
 
@@ -115,10 +118,11 @@ def set_relief_params(actor, **params) -> None:
     """
     if not isinstance(actor, ReliefActor):
         raise TypeError(f"actor must be an actor made by pvrelief.add_relief, got {type(actor).__name__}")
-    actor.set_relief_params(**params)
+    actor.set_relief_params(**changes)
 
 
-def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), camera=None, background="white", **params):
+def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600), camera=None, background="white",
+               **shader_params):
     """Render a relief dataset offscreen and save the picture.
 
     Parameters
@@ -127,7 +131,7 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
         A relief mesh or height field (see :func:`add_relief`).
     path : str or os.PathLike, optional
         Where to write the picture (PNG, JPEG, ...). ``None``: only return it.
-    style : str, default: "features"
+    style : str, default: "combined"
         The style (see :func:`add_relief`).
     window_size : tuple of int, default: (800, 600)
         Width and height in pixels.
@@ -137,7 +141,7 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
         ``None``: PyVista's default view of the whole surface.
     background : color, default: "white"
         Background colour.
-    **params
+    **shader_params
         Shading parameters (see :func:`add_relief`).
 
     Returns
@@ -157,7 +161,7 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     try:
         plotter.background_color = background
-        add_relief(plotter, dataset, style=style, **params)
+        add_relief(plotter, dataset, style=style, **shader_params)
         if isinstance(camera, pv.Camera):
             plotter.camera = camera
         elif camera is not None:
@@ -167,7 +171,8 @@ def screenshot(dataset, path=None, *, style="features", window_size=(800, 600), 
         plotter.close()
 
 
-def plot(dataset, *, style="features", window_size=None, off_screen=None, screenshot=None, cpos=None, **params):
+def plot(dataset, *, style=params.STYLE, window_size=None, off_screen=None, screenshot=None, cpos=None,
+         **shader_params):
     """Show a relief dataset in a new plotter window; see :func:`add_relief` for ``style`` and ``params``.
 
     Returns what ``pyvista.Plotter.show`` returns.
@@ -180,5 +185,5 @@ def plot(dataset, *, style="features", window_size=None, off_screen=None, screen
     >>> _ = grid.relief.plot(style="plain", off_screen=True)
     """
     plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
-    add_relief(plotter, dataset, style=style, **params)
+    add_relief(plotter, dataset, style=style, **shader_params)
     return plotter.show(cpos=cpos, screenshot=screenshot)

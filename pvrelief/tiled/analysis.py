@@ -2,8 +2,8 @@
 
 Every tile is extended by a halo of ``support_margin + 1`` cells per axis
 (``dask.array.map_overlap`` with ``boundary="none"``), analysed with the
-single-piece code (``fit_grid`` of the chosen backend), and combined with the
-single-piece combination; only its core is kept. Why this is exact:
+single-piece workflow (:func:`pvrelief.workflow.relief`: ``analyze`` then
+``combine``); only its core is kept. Why this is exact:
 
 - a core cell's slices reach at most ``support_margin`` cells away, so every
   sample it uses lies in the extended tile;
@@ -21,24 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvrelief import _validate
-from pvrelief.decompose import _check_spacing_pair, _fill_nearest
+from pvrelief import _validate, arrays, params, workflow
+from pvrelief._opencl import resolve_backend
+from pvrelief.decompose import check_spacing_pair, fill_nearest
 
-#: The combined point arrays of ``pvrelief.combine`` (plus the detailed normal), with their component counts;
-#: ``relief_scale_weight`` has one component per scale.
-PRODUCTS = (
-    ("relief_membership", 3),
-    ("relief_normal", 3),
-    ("relief_detail_normal", 3),
-    ("relief_curvature", 1),
-    ("relief_mean_curvature", 1),
-    ("relief_feature_curvature", 1),
-    ("relief_visibility", 1),
-    ("relief_height_fit", 1),
-    ("relief_inflection_distance", 1),
-    ("relief_alpha", 1),
-    ("relief_scale_weight", None),
-)
+#: The channels (:data:`pvrelief.arrays.TILED`: the combined point arrays and the detailed normal), with
+#: their component counts; ``relief_scale_weight`` (``None``) has one component per scale.
+PRODUCTS = tuple((a.name, None if a.components == arrays.PER_SCALE else a.components) for a in arrays.TILED)
 
 
 class ReliefArrays(dict):
@@ -82,7 +71,7 @@ class _TileJob:
     beta: float
 
 
-def halo(*, scales=(35, 55, 75), directions=8, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
+def halo(*, scales=params.SCALES, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
     """Halo ``(rows, cols)`` of cells a tile needs around it: the largest tap offset plus one.
 
     Examples
@@ -93,9 +82,9 @@ def halo(*, scales=(35, 55, 75), directions=8, spacing=1.0, sample_spacing=None)
     """
     from pvrelief.analysis.grid_taps import support_margin
 
-    scales = _validate.check_scales(scales)
-    directions = _validate.check_positive_int(directions, "directions")
-    dx, dy = _check_spacing_pair(spacing)
+    scales = params.check_scales(scales)
+    directions = params.check_directions(directions)
+    dx, dy = check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     mx, my = support_margin(directions, (scales[-1] - 1) // 2, dt, dx, dy)
     return my + 1, mx + 1
@@ -108,14 +97,14 @@ def relief_arrays(
     valid=None,
     nodata=None,
     chunks=None,
-    scales=(35, 55, 75),
-    directions=8,
+    scales=params.SCALES,
+    directions=params.DIRECTIONS,
     sample_spacing=None,
-    backend="auto",
-    scale_weights=None,
-    feature_filter=None,
-    gamma=1.0,
-    beta=1.0,
+    backend=params.BACKEND,
+    scale_weights=params.SCALE_WEIGHTS,
+    feature_filter=params.FEATURE_FILTER,
+    gamma=params.GAMMA,
+    beta=params.BETA,
 ):
     """Analyse and combine a height field held as a dask array, tile by tile, lazily.
 
@@ -184,17 +173,16 @@ def relief_arrays(
     xr_input = _xarray_input(height)
     if xr_input is not None:
         height = xr_input.data
-    scales = _validate.check_scales(scales)
-    directions = _validate.check_positive_int(directions, "directions")
-    _validate.check_choice(backend, "backend", _validate.BACKENDS)
-    dx, dy = _check_spacing_pair(spacing)
+    scales = params.check_scales(scales)
+    directions = params.check_directions(directions)
+    params.check_backend(backend)
+    dx, dy = check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
         raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
     # the combination's own checks, run once here rather than on every worker
-    from pvrelief.combine import _check_parameters
-
-    params = _check_parameters(len(scales), scale_weights, feature_filter, gamma, beta)
+    checked = params.combine_parameters(len(scales), scale_weights=scale_weights, feature_filter=feature_filter,
+                                        gamma=gamma, beta=beta)
 
     height = _as_dask(height, "height", chunks)
     if not np.issubdtype(height.dtype, np.number) or np.issubdtype(height.dtype, np.complexfloating):
@@ -208,8 +196,6 @@ def relief_arrays(
             raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
         valid = valid.rechunk(height.chunks)
 
-    from pvrelief.analysis.opencl import resolve_backend
-
     depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
     # tiles at least as large as the halo, so that one neighbour on each side is enough
     from dask.array.overlap import ensure_minimum_chunksize
@@ -221,8 +207,8 @@ def relief_arrays(
     job = _TileJob(
         dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
         depth=depth, nodata=None if nodata is None else float(nodata),
-        scale_weights=tuple(params.scale_weights.tolist()) if scale_weights is not None else None,
-        feature_filter=params.feature_filter, gamma=params.gamma, beta=params.beta,
+        scale_weights=tuple(checked.scale_weights.tolist()) if scale_weights is not None else None,
+        feature_filter=checked.feature_filter, gamma=checked.gamma, beta=checked.beta,
     )  # fmt: skip
     n_channels = _n_channels(len(scales))
     stacked = da.map_overlap(
@@ -238,26 +224,24 @@ def relief_arrays(
         meta=np.empty((0, 0, 0), dtype=np.float32),
         job=job,
     )
-    arrays, start = {}, 0
-    for name, components in PRODUCTS:
-        c = len(scales) if components is None else components
-        arrays[name] = stacked[:, :, start] if c == 1 and components == 1 else stacked[:, :, start : start + c]
+    products, start = {}, 0
+    for array in arrays.TILED:
+        c = array.n_components(len(scales))
+        products[array.name] = stacked[:, :, start] if array.components == 1 else stacked[:, :, start : start + c]
         start += c
-    result = ReliefArrays(arrays, scales=scales, directions=directions, sample_spacing=dt)
+    result = ReliefArrays(products, scales=scales, directions=directions, sample_spacing=dt)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result
 
 
 def _n_channels(n_scales):
-    return sum(n_scales if c is None else c for _, c in PRODUCTS)
+    return sum(array.n_components(n_scales) for array in arrays.TILED)
 
 
 def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     """Relief products ``(rows, cols, channels)`` of the core of one extended tile."""
-    from pvrelief.analysis.api import grid_normals
-    from pvrelief.analysis.inputs import ReliefGrid
-    from pvrelief.combine import _Analysis, _check_parameters, _NumpyPrepared, _OpenCLPrepared
+    import pyvista as pv
 
     (row, col), (n_rows, n_cols) = block_info[0]["chunk-location"], block_info[0]["num-chunks"]
     # boundary="none": the tile was extended only towards its neighbours
@@ -270,33 +254,21 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     if job.nodata is not None:
         present &= h != job.nodata
     if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
-        h = _fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
-    ok = present & (np.asarray(valid) != 0)
-    grid = ReliefGrid(height=h, valid=ok, dx=job.dx, dy=job.dy)
-    if job.backend == "opencl":
-        from pvrelief.analysis.fit_opencl import fit_grid
-    else:
-        from pvrelief.analysis.reference import fit_grid
-    fits = fit_grid(grid, job.scales, job.directions, job.dt)
-    D, S = job.directions, len(job.scales)
+        h = fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
+    grid = pv.ImageData(dimensions=(h.shape[1], h.shape[0], 1), spacing=(job.dx, job.dy, 1.0))
+    grid.point_data["relief_height"] = h.ravel()
+    grid.point_data["relief_valid"] = (present & (np.asarray(valid) != 0)).astype(np.uint8).ravel()
+    result = workflow.relief(grid, scales=job.scales, directions=job.directions, spacing=job.dt, backend=job.backend,
+                             scale_weights=job.scale_weights, feature_filter=job.feature_filter, gamma=job.gamma,
+                             beta=job.beta)
+    S = len(job.scales)
     core = (slice(top, bottom), slice(left, right))
-    fits = np.ascontiguousarray(fits.reshape(*h.shape, D * S * 5)[core], dtype=np.float32)
-    normals = grid_normals(grid)[core]
-    rows, cols = fits.shape[:2]
-    n = rows * cols
-    frame = np.tile(np.array([1.0, 0.0, 0.0], np.float32), (n, 1))
-    base = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (n, 1))
-    half_support = np.array([(s - 1) // 2 for s in job.scales], dtype=np.float64) * job.dt
-    data = _Analysis(fits.reshape(n, -1), frame, base, D, job.scales, half_support, key=None, owners=())
-    params = _check_parameters(S, job.scale_weights, job.feature_filter, job.gamma, job.beta)
-    prepared = _OpenCLPrepared(data) if job.backend == "opencl" else _NumpyPrepared(data)
-    outputs = prepared.combine(params)
-    outputs["relief_detail_normal"] = normals.reshape(n, 3)
-    out = np.empty((rows, cols, _n_channels(S)), dtype=np.float32)
+    out = np.empty((bottom - top, right - left, _n_channels(S)), dtype=np.float32)
     start = 0
-    for name, components in PRODUCTS:
-        c = S if components is None else components
-        out[:, :, start : start + c] = np.asarray(outputs[name], dtype=np.float32).reshape(rows, cols, c)
+    for array in arrays.TILED:
+        c = array.n_components(S)
+        values = np.asarray(result.point_data[array.name]).reshape(*h.shape, c)
+        out[:, :, start : start + c] = values[core]
         start += c
     return out
 

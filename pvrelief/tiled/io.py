@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pvrelief.io import _PIXEL_SCALE_TAG, _tiff_georeference
+from pvrelief.io import PIXEL_SCALE_TAG, tiff_georeference
 
 # GeoTIFF tags that place a raster on the ground (copied to every product)
 GEO_TAGS = {
-    _PIXEL_SCALE_TAG: "ModelPixelScaleTag",
+    PIXEL_SCALE_TAG: "ModelPixelScaleTag",
     33922: "ModelTiepointTag",
     34264: "ModelTransformationTag",
     34735: "GeoKeyDirectoryTag",
@@ -181,7 +181,7 @@ def _tiff_info(path) -> RasterInfo:
             if tag is not None:
                 value = tag.value if isinstance(tag.value, str) else tuple(np.asarray(tag.value).ravel().tolist())
                 geotags.append((code, int(tag.dtype), int(tag.count), value))
-        spacing, nodata = _tiff_georeference(tif.pages[0])
+        spacing, nodata = tiff_georeference(tif.pages[0])
     return RasterInfo((spacing, spacing) if np.isscalar(spacing) else spacing, nodata, geotags)
 
 
@@ -236,8 +236,8 @@ def write_geotiff(array, path, *, info=None, tile=256, compression="zlib", prefe
     array = array.rechunk({0: band} if array.ndim == 2 else {0: band, 2: -1})
     rgb = array.ndim == 3 and array.shape[2] == 3 and array.dtype == np.uint8
     extratags = list(info.geotags) if info is not None else []
-    if info is not None and not any(tag[0] == _PIXEL_SCALE_TAG for tag in extratags):  # keep the cell size at least
-        extratags.append((_PIXEL_SCALE_TAG, 12, 3, (float(info.spacing[0]), float(info.spacing[1]), 0.0)))
+    if info is not None and not any(tag[0] == PIXEL_SCALE_TAG for tag in extratags):  # keep the cell size at least
+        extratags.append((PIXEL_SCALE_TAG, 12, 3, (float(info.spacing[0]), float(info.spacing[1]), 0.0)))
     tile_shape = (tile, tile) + array.shape[2:]
     reported = [0]
 

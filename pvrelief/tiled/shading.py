@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from pvrelief import _validate
-from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES  # the same styles as the VTK shader
+from pvrelief import _validate, arrays, params
+from pvrelief.shading.styles import STYLES, effects  # the same styles as the VTK shader
 
-#: The ``relief_*`` arrays that shading reads.
-SHADING_INPUTS = ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal",
-                  "relief_detail_normal")
+#: The ``relief_*`` arrays that shading reads: the shader's, and the detailed normal.
+SHADING_INPUTS = (*(array.name for array in arrays.SHADED), "relief_detail_normal")
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -49,13 +48,13 @@ def litsphere_lookup(picture, normals) -> np.ndarray:
 def shade_cells(
     products,
     *,
-    style="features",
+    style=params.STYLE,
     support_length,
-    lambda_=DEFAULT_PARAMS["lambda_"],
-    enhancement=DEFAULT_PARAMS["enhancement"],
-    base_color=DEFAULT_PARAMS["base_color"],
+    lambda_=params.LAMBDA,
+    enhancement=params.ENHANCEMENT,
+    base_color=params.BASE_COLOR,
     litspheres=None,
-    light=(315.0, 45.0),
+    light=params.LIGHT,
 ) -> np.ndarray:
     """Shade cells from their ``relief_*`` values: an RGB float array in ``[0, 1]``.
 
@@ -65,9 +64,8 @@ def shade_cells(
         ``relief_membership`` ``(..., 3)``, ``relief_alpha``, ``relief_visibility``,
         ``relief_curvature``, ``relief_normal`` ``(..., 3)`` and
         ``relief_detail_normal`` ``(..., 3)`` (only those the style reads are needed).
-    style : str, default: "features"
-        One of ``plain``, ``features``, ``accessibility``, ``radiance_scaling``,
-        ``enhanced_normals``, ``combined`` (see :func:`pvrelief.add_relief`).
+    style : str, default: "combined"
+        One of :data:`pvrelief.shading.styles.STYLES` (see :func:`pvrelief.add_relief`).
     support_length : float
         ``L`` of radiance scaling, ``sigma = tanh(-enhancement C L)``.
     lambda_, enhancement, base_color, litspheres
@@ -91,9 +89,9 @@ def shade_cells(
     array([[1., 1., 1.]])
     """
     _validate.check_choice(style, "style", tuple(STYLES))
-    lambda_ = _validate.check_positive_float(lambda_, "lambda_", allow_zero=True)
-    enhancement = _validate.check_positive_float(enhancement, "enhancement", allow_zero=True)
-    reflectance, accessibility, radiance, normals_kind = STYLES[style]
+    lambda_ = params.check_non_negative(lambda_, "lambda_")
+    enhancement = params.check_non_negative(enhancement, "enhancement")
+    on = effects(style, lambda_=lambda_, enhancement=enhancement)
     base_color = np.asarray(base_color, dtype=np.float64)
     if base_color.shape != (3,) or not np.all((base_color >= 0) & (base_color <= 1)):
         raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
@@ -104,9 +102,9 @@ def shade_cells(
     if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
         raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
     p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
-    normals = p["relief_normal"] if normals_kind == "enhanced" else p["relief_detail_normal"]
+    normals = p["relief_normal"] if on["normals"] == "enhanced" else p["relief_detail_normal"]
 
-    if reflectance == "litsphere":
+    if on["litsphere"]:
         from pvrelief.shading.litspheres import default_litspheres
 
         pictures = default_litspheres()
@@ -128,10 +126,10 @@ def shade_cells(
         unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
         diffuse = np.maximum(unit @ light_direction(azimuth, altitude), 0.0)
         color = diffuse[..., None] * base_color
-    if radiance and enhancement:
+    if on["radiance"]:
         sigma = np.tanh(-enhancement * p["relief_curvature"] * float(support_length))
         color = radiance_scaling(color, np.exp(-sigma))
-    if accessibility and lambda_:
+    if on["accessibility"]:
         color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** lambda_)[..., None]
     return np.clip(color, 0.0, 1.0)
 
@@ -144,18 +142,18 @@ def radiance_scaling(color, exp_minus_sigma):
     return np.clip(color * scale[..., None], 0.0, 1.0)
 
 
-def shade(products, *, style="features", support_length=None, **params):
+def shade(products, *, style=params.STYLE, support_length=None, **shader_params):
     """Shade the ``relief_*`` dask arrays of :func:`pvrelief.tiled.relief_arrays`: a lazy RGB uint8 raster.
 
     Parameters
     ----------
     products : ReliefArrays or dict of dask.array.Array
         The result of :func:`pvrelief.tiled.relief_arrays`.
-    style : str, default: "features"
+    style : str, default: "combined"
         See :func:`shade_cells`.
     support_length : float, optional
         Default: ``products.support_length``.
-    **params
+    **shader_params
         ``lambda_``, ``enhancement``, ``base_color``, ``litspheres``, ``light`` (see :func:`shade_cells`).
 
     Returns
@@ -184,30 +182,28 @@ def shade(products, *, style="features", support_length=None, **params):
     missing = [name for name in SHADING_INPUTS if name not in products]
     if missing:
         raise ValueError(f"products lacks {', '.join(missing)}: pass the result of pvrelief.tiled.relief_arrays")
-    if params.get("litspheres"):
+    if shader_params.get("litspheres"):
         from pvrelief.shading.litspheres import load_litsphere
 
-        params["litspheres"] = {k: load_litsphere(v, f"litspheres[{k!r}]") for k, v in params["litspheres"].items()}
+        shader_params["litspheres"] = {k: load_litsphere(v, f"litspheres[{k!r}]")
+                                       for k, v in shader_params["litspheres"].items()}
     # check every parameter here, on one cell, rather than on the workers
     one_cell = {name: np.array([[0.0, 0.0, 1.0]]) if name.endswith(("normal", "membership")) else np.zeros(1)
                 for name in SHADING_INPUTS}
-    shade_cells(one_cell, style=style, support_length=support_length, **params)
+    shade_cells(one_cell, style=style, support_length=support_length, **shader_params)
     inputs = [products[name] if products[name].ndim == 3 else products[name][..., None] for name in SHADING_INPUTS]
     stacked = da.concatenate(inputs, axis=2).rechunk({2: -1})
     return stacked.map_blocks(
         _shade_block, dtype=np.uint8, chunks=stacked.chunks[:2] + ((3,),),
-        meta=np.empty((0, 0, 0), np.uint8), style=style, support_length=support_length, params=params,
+        meta=np.empty((0, 0, 0), np.uint8), style=style, support_length=support_length, shader_params=shader_params,
     )  # fmt: skip
 
 
-def _shade_block(block, *, style, support_length, params):
-    products = {
-        "relief_membership": block[..., 0:3],
-        "relief_alpha": block[..., 3],
-        "relief_visibility": block[..., 4],
-        "relief_curvature": block[..., 5],
-        "relief_normal": block[..., 6:9],
-        "relief_detail_normal": block[..., 9:12],
-    }
-    rgb = shade_cells(products, style=style, support_length=support_length, **params)
+def _shade_block(block, *, style, support_length, shader_params):
+    products, start = {}, 0
+    for name in SHADING_INPUTS:  # the channels as shade stacked them
+        c = arrays.ARRAYS[name].components
+        products[name] = block[..., start] if c == 1 else block[..., start : start + c]
+        start += c
+    rgb = shade_cells(products, style=style, support_length=support_length, **shader_params)
     return np.round(rgb * 255.0).astype(np.uint8)

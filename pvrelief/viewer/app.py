@@ -20,18 +20,11 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pyvista as pv
 
+from pvrelief import params
 from pvrelief._validate import check_positive_float
 from pvrelief.shading import STYLES
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
-STYLE_TITLES = {
-    "features": "Features (lit-spheres)",
-    "accessibility": "Accessibility",
-    "radiance_scaling": "Radiance scaling",
-    "enhanced_normals": "Enhanced normals",
-    "combined": "Combined",
-    "plain": "Plain (no relief shading)",
-}
 _SERVER_COUNT = 0
 # JPEG quality of the full picture and of the quick pictures sent while a slider moves.
 STILL_QUALITY = 92
@@ -78,7 +71,7 @@ class ReliefViewer:
         pictures only.
     """
 
-    def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, backend="auto",
+    def __init__(self, dataset=None, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND,
                  window_size=(1000, 700), server=None, preview_ratio=0.5):
         from trame.app import get_server
 
@@ -272,13 +265,13 @@ class ReliefViewer:
     def _shading_controls(self, v, html):
         html.Div("Shading (instant)", classes="text-subtitle-2 mb-2")
         v.VSelect(label="Style", v_model=("style",), id="style-select", density="compact", hide_details=True,
-                  items=("styles", [{"title": STYLE_TITLES.get(k, k), "value": k} for k in STYLES]),
+                  items=("styles", [{"title": style.title, "value": name} for name, style in STYLES.items()]),
                   classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Lit-spheres", v_model=("litspheres",), items=("litsphere_items", list(LITSPHERE_SETS)),
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 4, 0.05,
+        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 16, 0.1,
                      "Used by the accessibility and combined styles")
         self._slider(v, "enhancement", "Radiance-scaling enhancement", 0, 5, 0.05,
                      "Used by the radiance scaling and combined styles")
@@ -403,8 +396,8 @@ def _remote_interactor(render_window):
     return interactor
 
 
-def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
-          backend="auto", preview_ratio=0.5):
+def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=params.SCALES,
+          directions=params.DIRECTIONS, backend=params.BACKEND, preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The page shows the shaded surface, rendered on the server so that the
@@ -426,7 +419,7 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Port; 0 picks a free one. The URL is printed either way.
     open_browser : bool, default: False
         Open the page in the default browser.
-    scales : sequence of int, default: (35, 55, 75)
+    scales : sequence of int, default: pvrelief.params.SCALES
         Scales of the analysis (see :func:`pvrelief.analyze`).
     directions : int, default: 8
         Directions of the analysis.
@@ -481,7 +474,8 @@ class ViewerWidget:
         self.viewer.close()
 
 
-def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 75), directions=8, backend="auto"):
+def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SCALES, directions=params.DIRECTIONS,
+         backend=params.BACKEND):
     """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
 
     The server runs as a task of the notebook's event loop (trame's Jupyter

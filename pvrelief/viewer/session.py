@@ -25,10 +25,11 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
-from pvrelief._validate import check_choice, check_positive_float, check_scales
+from pvrelief import params, workflow
+from pvrelief._validate import check_choice
 from pvrelief.shading import STYLES, litsphere
-from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
+from pvrelief.shading.litspheres import LITSPHERE_KEYS
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
@@ -107,29 +108,13 @@ class Progress:
 
     def snapshot(self) -> dict:
         with self._lock:
-            fraction = self.fraction
-            if fraction is None and not self.done:
-                fraction = _tqdm_fraction()
             return {
                 "stage": self.stage,
-                "fraction": fraction,
+                "fraction": self.fraction,
                 "elapsed": time.perf_counter() - self.started,
                 "done": self.done,
                 "error": self.error,
             }
-
-
-def _tqdm_fraction():
-    """The fraction done of the newest running tqdm bar (the analysis reports through tqdm), if any."""
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    bars = [bar for bar in list(getattr(tqdm, "_instances", ())) if bar.total]
-    if not bars:
-        return None
-    bar = bars[-1]
-    return min(1.0, bar.n / bar.total)
 
 
 class ReliefSession:
@@ -141,15 +126,13 @@ class ReliefSession:
         A relief dataset (``relief_height``; see the README's input contract),
         an analysis (``relief_fits``), or a detailed mesh without ``relief_height``,
         which is split by :func:`pvrelief.decompose` first.
-    scales : sequence of int, default: (35, 55, 75)
-        Scales of the analysis (ignored when the dataset is already analysed).
-    directions : int, default: 8
-        Directions of the analysis (ignored when the dataset is already analysed).
+    scales, directions
+        As in :func:`pvrelief.analyze` (ignored when the dataset is already analysed).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     """
 
-    def __init__(self, dataset, *, scales=(35, 55, 75), directions=8, backend="auto"):
+    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND):
         if not isinstance(dataset, pv.DataSet):
             raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
         self.dataset = dataset
@@ -158,15 +141,15 @@ class ReliefSession:
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
-            self.scales = check_scales(scales)  # increasing, as analyze orders them and combine weights them
+            self.scales = params.check_scales(scales)  # increasing, as analyze orders them and combine weights them
         self.params = {
             "scale_weights": (1.0,) * len(self.scales),
-            "feature_filter": None,
-            "gamma": 1.0,
-            "beta": 1.0,
-            "style": "features",
-            "lambda_": 1.0,
-            "enhancement": 1.0,
+            "feature_filter": params.FEATURE_FILTER,
+            "gamma": params.GAMMA,
+            "beta": params.BETA,
+            "style": params.STYLE,
+            "lambda_": params.LAMBDA,
+            "enhancement": params.ENHANCEMENT,
             "litspheres": "warm and cool",
         }
         self.array = SHADING
@@ -187,19 +170,21 @@ class ReliefSession:
     def prepare(self) -> None:
         """Decompose if needed, analyse and combine once; safe to run in a worker thread."""
         progress = self.progress
+        todo = workflow.stages(self.dataset)
+        label = {
+            "decompose": "splitting the surface into base and relief (decompose)",
+            "analyze": f"analysing {self.dataset.n_points:,} points at scales {', '.join(map(str, self.scales))}",
+            "combine": "combining scales",
+        }
+
+        def report(done, total):
+            stage = todo[min(int(done), total - 1)]
+            # the combination reports no steps of its own
+            progress.set(label[stage], None if stage == "combine" else done / total)
+
         try:
-            data = self.dataset
-            if "relief_fits" not in data.point_data:
-                if "relief_height" not in data.point_data:
-                    progress.set("splitting the surface into base and relief (decompose)")
-                    data = pvrelief.decompose(data)
-                progress.set(f"analysing {data.n_points:,} points at scales {', '.join(map(str, self.scales))}")
-                data = pvrelief.analyze(
-                    data, scales=self.scales, directions=self.directions, backend=self.backend, progress_bar=True
-                )
-            self.analysis = data
-            progress.set("combining scales", None)
-            self.combined = self._combine()
+            self.combined = self._combine(on_progress=report)
+            self.analysis = self.combined  # it carries the fits: later combinations start from it
             if self.combined.n_points >= COARSE_MIN_POINTS:
                 progress.set("simplifying a copy for quick pictures", None)
                 self._coarse = _coarse_copy(relief_surface(self.combined))
@@ -211,16 +196,20 @@ class ReliefSession:
         finally:
             progress.done = True
 
-    def _combine(self, p=None):
+    def _combine(self, p=None, on_progress=None):
+        """The workflow on the analysis (the dataset before the first combination) with the parameters ``p``."""
         p = self.params if p is None else p
         start = time.perf_counter()
-        combined = pvrelief.combine(
-            self.analysis,
+        combined = workflow.relief(
+            self.dataset if self.analysis is None else self.analysis,
+            scales=self.scales,
+            directions=self.directions,
+            backend=self.backend,
             scale_weights=p["scale_weights"],
             feature_filter=p["feature_filter"],
             gamma=p["gamma"],
             beta=p["beta"],
-            backend=self.backend,
+            progress=on_progress,
         )
         self.combine_seconds = time.perf_counter() - start
         self.combine_count += 1
@@ -325,16 +314,12 @@ class ReliefSession:
     def _checked(self, changes):
         out = dict(changes)
         if "scale_weights" in out:
-            weights = tuple(float(w) for w in out["scale_weights"])
-            if len(weights) != len(self.scales):
-                raise ValueError(f"scale_weights must have {len(self.scales)} values, got {len(weights)}")
-            out["scale_weights"] = weights
-        if out.get("feature_filter") is not None:
-            low, high = (float(v) for v in out["feature_filter"])
-            out["feature_filter"] = (min(low, high), max(low, high))
+            out["scale_weights"] = tuple(params.check_scale_weights(out["scale_weights"], len(self.scales)).tolist())
+        if "feature_filter" in out:
+            out["feature_filter"] = params.check_feature_filter(out["feature_filter"])
         for name in ("gamma", "beta", "lambda_", "enhancement"):
             if name in out:
-                out[name] = check_positive_float(out[name], name, allow_zero=True)
+                out[name] = params.check_non_negative(out[name], name)
         if "style" in out:
             check_choice(out["style"], "style", tuple(STYLES))
         if "litspheres" in out:

@@ -1,20 +1,74 @@
-"""``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask.
+"""``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask (:mod:`pvrelief.tiled`).
 
-:mod:`pvrelief.cli` declares the subcommand's options and calls
-:func:`render_raster`; bad input raises ``UsageError`` / ``ValueError`` /
-``OSError``, which the command reports as one line with exit code 2.
+Bad input raises ``UsageError`` / ``ValueError`` / ``OSError``, which the
+command reports as one line with exit code 2.
 """
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 import time
 from pathlib import Path
 
+from pvrelief import params
+from pvrelief.cli.options import (
+    UsageError,
+    add_analysis_options,
+    add_combine_options,
+    add_shading_options,
+    check_scale_weights,
+    positive_float,
+    positive_int,
+    wrap,
+)
+
+
+def add_command(commands, common):
+    """Add ``render-raster`` to the subparsers ``commands``."""
+    raster = commands.add_parser(
+        "render-raster", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade an elevation raster of any size, tile by tile, on Dask (no VTK)",
+        description=wrap("Read a GeoTIFF or Zarr elevation raster lazily, analyse, combine and shade it "
+        "tile by tile with Dask (each tile with a halo of half the largest support, so that the tiles "
+        "do not show), seen from above with a fixed light, and write the picture band by band as an "
+        "RGB GeoTIFF with the input's georeferencing, or chunk by chunk to Zarr. The raster is never "
+        "held whole. Needs the dask extra."),
+        epilog="examples:\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
+        "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
+    )
+    raster.add_argument("input", metavar="IN", help="elevation raster: .tif/.tiff (first page) or .zarr")
+    raster.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="picture to write: .tif/.tiff (tiled RGB GeoTIFF) or .zarr (array 'image')")
+    analysis = add_analysis_options(raster, unit=", in cells")
+    analysis.add_argument("--vertical-exaggeration", type=positive_float, default=1.0, metavar="F",
+                          help="factor on every height (default: %(default)s)")
+    add_combine_options(raster)
+    picture = add_shading_options(raster)
+    picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
+                         help="light of the Lambertian styles, degrees, azimuth clockwise from north "
+                         "(default: %s)" % " ".join(f"{v:g}" for v in params.LIGHT))
+    picture.add_argument("--products", action="store_true",
+                         help="with a .zarr output, also store every relief_* array (north up, float32)")
+    tiles = raster.add_argument_group("tiles and scheduler")
+    tiles.add_argument("--chunk", type=positive_int, default=512, metavar="CELLS",
+                       help="tile size, a multiple of 16 (default: %(default)s)")
+    tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
+                       help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
+                       "address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786 (default: %(default)s)")
+    tiles.add_argument("--workers", type=positive_int, default=2, metavar="N",
+                       help="workers of --scheduler local, one thread each (default: %(default)s)")
+    tiles.add_argument("--memory-limit", default="2GB", metavar="SIZE",
+                       help="memory limit of each worker of --scheduler local (default: %(default)s)")
+
 
 def render_raster(args, log):
-    """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`.
+    """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print the output's name.
 
     Reads ``args.input`` lazily (:func:`pvrelief.tiled.open_raster`), flips it
     to the analysis' row order (row 0 at the smallest ``y``), analyses and
@@ -24,8 +78,6 @@ def render_raster(args, log):
     chunk to Zarr (:func:`pvrelief.tiled.write_zarr`), on the scheduler
     ``args.scheduler``.
     """
-    from pvrelief.cli import UsageError, _check_scale_weights
-
     try:
         import dask
         import dask.array as da
@@ -46,7 +98,7 @@ def render_raster(args, log):
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
     _check_scheduler(args)
-    _check_scale_weights(args, len(args.scales))
+    check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
     start = log.step()
@@ -62,8 +114,8 @@ def render_raster(args, log):
     relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
                            directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
                            feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
-    params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
-    image = shade(relief, style=args.style, light=tuple(args.light), **params)[::-1]
+    image = shade(relief, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
+                  enhancement=args.enhancement)[::-1]
     # reported once every option is known to be good: a bad one gives just the error line
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                     f"tiles of {args.chunk}")
@@ -88,11 +140,10 @@ def render_raster(args, log):
             with dask.config.set(scheduler=where.scheduler):
                 write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress)
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+    print(f"wrote {args.output}")
 
 
 def _check_scheduler(args):
-    from pvrelief.cli import UsageError
-
     if args.scheduler in ("threads", "synchronous"):
         return
     try:
@@ -126,7 +177,6 @@ class _scheduler:
         from dask.distributed import Client, LocalCluster
 
         if args.scheduler == "local":
-            # ":0": a free port for the scheduler's HTTP server (it starts one even without a dashboard)
             # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
             self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
                                         memory_limit=args.memory_limit, dashboard_address=":0",

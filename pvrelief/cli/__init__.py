@@ -1,0 +1,91 @@
+"""The ``pvrelief`` command: demo, render, analyze and view relief datasets; render-raster for large rasters.
+
+Every subcommand reports its steps on stderr (``-q`` silences them) and bad
+input (a missing file, an unknown format, a bad option) ends the program with
+exit code 2 and a one-line message, never a traceback.
+
+One module per command group (:mod:`~pvrelief.cli.relief`: demo, render,
+analyze, view; :mod:`~pvrelief.cli.raster`: render-raster), the options they
+share declared once in :mod:`~pvrelief.cli.options` with the defaults of
+:mod:`pvrelief.params`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+
+from pvrelief.cli import raster, relief
+from pvrelief.cli.options import Log, Parser, UsageError, wrap
+
+EPILOG_MAIN = """\
+examples:
+  pvrelief demo                          shade the built-in engraved tablet into pvrelief-demo.png
+  pvrelief render scan.ply               decompose, analyse and shade a scan into scan-relief.png
+  pvrelief render dem.tif --style features -o dem.png
+  pvrelief analyze scan.ply -o scan.vtp  save the analysis arrays for PyVista or ParaView
+  pvrelief view scan.vtp                 explore it in the browser
+  pvrelief render-raster big.tif -o big-relief.tif --scheduler local
+                                         shade a raster of any size tile by tile (Dask)
+
+Run "pvrelief COMMAND --help" for the options of a command.
+"""
+
+COMMANDS = {**relief.COMMANDS, "render-raster": raster.render_raster}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``pvrelief`` command."""
+    parser = Parser(
+        prog="pvrelief",
+        description=wrap("Surface relief analysis and illustrative shading (Ammann et al., CGF 2012) "
+        "for meshes (scans) and elevation rasters."),
+        epilog=EPILOG_MAIN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    from pvrelief import __version__
+
+    parser.add_argument("--version", action="version", version=f"pvrelief {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", help="print no progress")
+    relief.add_commands(commands, common)
+    raster.add_command(commands, common)
+    return parser
+
+
+def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
+    print(f"pvrelief: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    """Run the ``pvrelief`` command with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        # Headless: VTK would try X first and print a warning before falling back to EGL.
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        log = Log(args.quiet)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings
+            COMMANDS[args.command](args, log)
+    except (UsageError, ValueError, TypeError, OSError) as error:
+        if os.environ.get("PVRELIEF_DEBUG") and not isinstance(error, UsageError):
+            raise
+        # One line: messages of readers and solvers may span several.
+        message = " ".join(str(error).split())
+        print(f"pvrelief: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pvrelief: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+__all__ = ["UsageError", "build_parser", "main"]

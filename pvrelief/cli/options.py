@@ -1,0 +1,158 @@
+"""What the subcommands share: one-line errors, the option types, the option groups (declared once), the step log."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import textwrap
+import time
+
+from pvrelief import params
+from pvrelief.shading.styles import STYLES
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line with exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints the usage too)."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def wrap(text):
+    """A description wrapped to the terminal (the raw formatter keeps the epilogs' layout)."""
+    return textwrap.fill(text, width=min(shutil.get_terminal_size().columns, 88) - 2)
+
+
+# -- option types -------------------------------------------------------------------------------
+
+
+def positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def non_negative_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def scale(text):
+    value = positive_int(text)
+    if value < 5 or value % 2 == 0:
+        raise argparse.ArgumentTypeError(f"scales are odd sample counts >= 5, got {text!r}")
+    return value
+
+
+# -- option groups --------------------------------------------------------------------------------
+
+
+def add_backend_option(group, help="OpenCL or the NumPy reference (default: %(default)s: OpenCL when a device is "
+                                   "available)"):
+    group.add_argument("--backend", choices=params.BACKENDS, default=params.BACKEND, help=help)
+
+
+def add_analysis_options(parser, *, unit=""):
+    """``--scales``, ``--directions`` and ``--backend`` (pvrelief.analyze); returns the group."""
+    group = parser.add_argument_group("analysis")
+    group.add_argument(
+        "--scales", type=scale, nargs="+", default=list(params.SCALES), metavar="N",
+        help=f"sample counts of the fits, odd, >= 5{unit} (default: %s)" % " ".join(map(str, params.SCALES)),
+    )
+    group.add_argument(
+        "--directions", type=positive_int, default=params.DIRECTIONS, metavar="D",
+        help="slicing directions over half a turn (default: %(default)s)",
+    )
+    add_backend_option(group)
+    return group
+
+
+def add_relief_scale_option(group):
+    group.add_argument(
+        "--relief-scale", type=positive_float, default=None, metavar="L",
+        help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
+        "mesh's units (default: 1%% of the bounding-box diagonal)",
+    )
+
+
+def add_combine_options(parser):
+    """The options of pvrelief.combine."""
+    group = parser.add_argument_group("combination (pvrelief.combine)")
+    group.add_argument(
+        "--scale-weights", type=non_negative_float, nargs="+", default=params.SCALE_WEIGHTS, metavar="W",
+        help="weight of each scale, one per --scales value (default: 1 each)",
+    )
+    group.add_argument(
+        "--feature-filter", type=non_negative_float, nargs=2, default=params.FEATURE_FILTER, metavar=("LOW", "HIGH"),
+        help="keep the prominent features only: thresholds of the anisotropic filter (default: off)",
+    )
+    group.add_argument("--gamma", type=non_negative_float, default=params.GAMMA,
+                       help="sharpness of the radiance-scaling curvature (default: %(default)s)")
+    group.add_argument("--beta", type=non_negative_float, default=params.BETA,
+                       help="normal enhancement: > 1 exaggerates the relief, < 1 attenuates it (default: %(default)s)")
+
+
+def add_shading_options(parser):
+    """``--style``, ``--lambda`` and ``--enhancement`` (the shader's); returns the group."""
+    group = parser.add_argument_group("picture")
+    group.add_argument("--style", choices=tuple(STYLES), default=params.STYLE,
+                       help="illustrative shading style (default: %(default)s)")
+    group.add_argument("--lambda", dest="lambda_", type=non_negative_float, default=params.LAMBDA, metavar="LAMBDA",
+                       help="accessibility exponent: darker cavities when larger (default: %(default)s)")
+    group.add_argument("--enhancement", type=non_negative_float, default=params.ENHANCEMENT,
+                       help="radiance-scaling strength (default: %(default)s)")
+    return group
+
+
+def check_scale_weights(args, n_scales):
+    """``--scale-weights`` must give one weight per scale."""
+    if args.scale_weights is not None and len(args.scale_weights) != n_scales:
+        raise UsageError(f"--scale-weights: one weight per scale ({n_scales}), got {len(args.scale_weights)}")
+
+
+# -- steps ------------------------------------------------------------------------------------
+
+
+class Log:
+    """Step messages on stderr, each with the time it took.
+
+    A step is reported when it is done (``done``), so that a bad input gives
+    just the error line; the long steps announce themselves first (``step``)
+    since their progress bars follow.
+    """
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+
+    def step(self, message=None):
+        if message and not self.quiet:
+            print(f"{message} ...", file=sys.stderr, flush=True)
+        return time.perf_counter()
+
+    def done(self, start, message):
+        if not self.quiet:
+            print(f"{message} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)

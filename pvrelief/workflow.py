@@ -1,0 +1,122 @@
+"""The one workflow: decompose if needed, analyze if needed, combine.
+
+Every entry point runs a dataset through :func:`relief`: the ``pvrelief``
+command, the viewer's session, :class:`pvrelief.ReliefFilter`,
+:func:`pvrelief.add_relief` / :func:`pvrelief.screenshot` and each tile of
+:mod:`pvrelief.tiled`. So a dataset is prepared the same way, with the same
+defaults (:mod:`pvrelief.params`) and checks, whichever door it came in by.
+
+Progress is one callback, ``progress(done, total)``, counted in stages:
+``total`` is the number of stages that run (:func:`stages`) and ``done``
+goes from 0 to ``total`` (``1.5`` of 3: half-way through the second). A tqdm
+bar, a web page or a VTK algorithm's ``UpdateProgress(done / total)`` can
+each listen.
+"""
+
+from __future__ import annotations
+
+from pvrelief import params
+from pvrelief._progress import check_progress, staged
+from pvrelief.analysis import analyze
+from pvrelief.combine import combine
+from pvrelief.decompose import decompose
+
+#: The stages of :func:`relief`, in order.
+STAGES = ("decompose", "analyze", "combine")
+
+
+def stages(dataset) -> tuple[str, ...]:
+    """The stages :func:`relief` runs on ``dataset``: ``decompose`` without heights, ``analyze`` without fits.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> from pvrelief.workflow import stages
+    >>> stages(pvrelief.height_field(np.zeros((8, 8))))
+    ('analyze', 'combine')
+    """
+    data = dataset.point_data
+    if "relief_fits" in data:
+        return ("combine",)
+    if "relief_height" in data:
+        return ("analyze", "combine")
+    return STAGES
+
+
+def relief(
+    dataset,
+    *,
+    relief_scale=None,
+    scales=params.SCALES,
+    directions=params.DIRECTIONS,
+    spacing=None,
+    backend=params.BACKEND,
+    scale_weights=params.SCALE_WEIGHTS,
+    feature_filter=params.FEATURE_FILTER,
+    gamma=params.GAMMA,
+    beta=params.BETA,
+    progress=None,
+    progress_bar=False,
+):
+    """Decompose (a mesh without ``relief_height``), analyze (a dataset without fits) and combine.
+
+    A dataset that already carries ``relief_fits`` (a saved analysis, or the
+    result of an earlier call) is only combined: its analysis parameters are
+    its own, and ``relief_scale``, ``scales``, ``directions`` and ``spacing``
+    are not used. Combining again with other parameters is cheap (the
+    combination caches its preparation).
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData or pyvista.ImageData
+        A detailed mesh, a relief dataset (``relief_height``), or an analysis.
+    relief_scale : float, optional
+        ``scale`` of :func:`pvrelief.decompose`.
+    scales, directions, spacing
+        As in :func:`pvrelief.analyze`.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        The backend of the analysis and of the combination.
+    scale_weights, feature_filter, gamma, beta
+        As in :func:`pvrelief.combine`.
+    progress : callable, optional
+        Called as ``progress(done, total)``, in stages (see the module's docstring).
+    progress_bar : bool, default: False
+        Show the progress bars of the decomposition and of the analysis.
+
+    Returns
+    -------
+    pyvista.DataSet
+        The combined dataset: what :func:`pvrelief.combine` returns, with the
+        analysis arrays (so that it can be combined again).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> y, x = np.mgrid[0:32, 0:32] * 0.1
+    >>> grid = pvrelief.height_field(0.2 * np.sin(x), spacing=0.1)
+    >>> seen = []
+    >>> out = pvrelief.workflow.relief(grid, scales=(9,), directions=4, backend="numpy",
+    ...                                progress=lambda done, total: seen.append((done, total)))
+    >>> seen[-1], "relief_membership" in out.point_data
+    ((2.0, 2), True)
+    """
+    check_progress(progress, progress_bar)
+    params.check_backend(backend)
+    todo = stages(dataset)
+    if todo != ("combine",):  # bad combination parameters fail before the long stages
+        params.combine_parameters(len(params.check_scales(scales)), scale_weights=scale_weights,
+                                  feature_filter=feature_filter, gamma=gamma, beta=beta)
+    n = len(todo)
+    if "decompose" in todo:
+        dataset = decompose(dataset, scale=relief_scale, progress_bar=progress_bar,
+                            progress=staged(progress, todo.index("decompose"), n))
+    if "analyze" in todo:
+        dataset = analyze(dataset, scales=scales, directions=directions, spacing=spacing, backend=backend,
+                          progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
+    result = combine(dataset, scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta,
+                     backend=backend)
+    if progress is not None:
+        progress(float(n), n)
+    return result
