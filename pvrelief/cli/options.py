@@ -128,6 +128,16 @@ def add_shading_options(parser):
     return group
 
 
+def check_output(path, inputs=()):
+    """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
+    from pvrelief.safeio import check_output as check
+
+    try:
+        check(path, inputs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
 def check_scale_weights(args, n_scales):
     """``--scale-weights`` must give one weight per scale."""
     if args.scale_weights is not None and len(args.scale_weights) != n_scales:

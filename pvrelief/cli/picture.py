@@ -88,6 +88,7 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
     """
     import pyvista as pv
 
+    from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
     from pvrelief.shading._surface import relief_surface
 
@@ -104,7 +105,8 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
         plotter.camera.up = camera["up"]
         plotter.camera.parallel_scale = camera["parallel_scale"]
         plotter.reset_camera_clipping_range()
-        plotter.screenshot(str(path))
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            plotter.screenshot(str(partial))
     finally:
         plotter.close()
     return size

@@ -18,6 +18,7 @@ from pvrelief.cli.options import (
     add_analysis_options,
     add_combine_options,
     add_shading_options,
+    check_output,
     check_scale_weights,
     positive_float,
     positive_int,
@@ -91,8 +92,6 @@ def render_raster(args, log):
     suffix = out.suffix.lower()
     if suffix not in (".tif", ".tiff", ".zarr"):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
-    if not out.resolve().parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(out.resolve().parent)!r} does not exist")
     if args.products and suffix != ".zarr":
         raise UsageError("--products needs a .zarr output")
     if args.chunk < 16 or args.chunk % 16:
@@ -101,6 +100,7 @@ def render_raster(args, log):
     check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
+    check_output(args.output, [args.input])  # the writers check it again, against what they read
     start = log.step()
     elevation, info = open_raster(args.input, chunks=args.chunk)
     rows, cols = elevation.shape

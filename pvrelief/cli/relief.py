@@ -9,6 +9,7 @@ import pyvista as pv
 
 from pvrelief import datasets, params, workflow
 from pvrelief.io import RASTER_SUFFIXES, read
+from pvrelief.safeio import atomic_output
 from pvrelief.cli.options import (
     UsageError,
     add_analysis_options,
@@ -16,6 +17,7 @@ from pvrelief.cli.options import (
     add_combine_options,
     add_relief_scale_option,
     add_shading_options,
+    check_output,
     check_scale_weights,
     positive_int,
     wrap,
@@ -169,13 +171,11 @@ def _render(dataset, output, args, log):
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
 
 
-def _check_picture_path(path):
+def _check_picture_path(path, inputs=()):
     suffix = Path(path).suffix.lower()
     if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
         raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{path}: folder {str(parent)!r} does not exist")
+    check_output(path, inputs)
 
 
 # -- commands -----------------------------------------------------------------------------------
@@ -197,7 +197,7 @@ def _demo(args, log):
 
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
-    _check_picture_path(output)
+    _check_picture_path(output, [args.input])
     dataset = _relief(_read_for_relief(args.input, args, log), args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
@@ -208,9 +208,7 @@ def _analyze_command(args, log):
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
-    parent = Path(args.output).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{args.output}: folder {str(parent)!r} does not exist")
+    check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
     if raster and suffix != ".vti":
@@ -222,7 +220,8 @@ def _analyze_command(args, log):
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     dataset = _relief(dataset, args, log)
     start = log.step()
-    dataset.save(args.output)
+    with atomic_output(args.output) as partial:
+        dataset.save(partial)
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 
