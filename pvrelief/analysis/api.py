@@ -84,7 +84,7 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         n = relief.height.size
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
-        detail_normal = grid_normals(relief.height, relief.dx, relief.dy).reshape(-1, 3)
+        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         fits = fits_of.fit_grid(relief, scales, directions, dt, **report)
         output = dataset.copy(deep=True)
     else:

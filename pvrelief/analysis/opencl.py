@@ -125,7 +125,7 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     general_kernel = ocl.cl.Kernel(program, "grid_general")
     queue = ocl.get_queue()
     reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
-    normals = grid_normals(grid.height, grid.dx, grid.dy)
+    normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
 
     # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
     mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)

@@ -245,7 +245,7 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     ny, nx = grid.shape
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
-    normals = grid_normals(grid.height, grid.dx, grid.dy)
+    normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
     fits = np.empty((ny * nx, directions, len(ks), 5))
     h0 = grid.height.ravel()
     with reporter(directions, "relief analysis (NumPy)", bar=progress_bar, callback=progress) as bar:

@@ -61,6 +61,16 @@ def non_negative_float(text):
     return value
 
 
+def non_negative_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
 def scale(text):
     value = positive_int(text)
     if value < 5 or value % 2 == 0:
@@ -97,6 +107,44 @@ def add_relief_scale_option(group):
         help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
         "mesh's units (default: 1%% of the bounding-box diagonal)",
     )
+
+
+def add_input_options(parser):
+    """The reading options of rasters and point clouds (pvrelief.read)."""
+    group = parser.add_argument_group("input (rasters and point clouds)")
+    group.add_argument(
+        "--cell-size", type=positive_float, default=None, metavar="D",
+        help="cell size in the heights' unit: overrides a raster's; for a .las/.laz the grid's (default: "
+        "about two points per cell); needed for a raster without georeferencing",
+    )
+    group.add_argument(
+        "--classes", default="auto", metavar="auto|all|C,C",
+        help=".las/.laz: the ASPRS classes gridded; auto: ground (2) when classified, else all (default: auto)",
+    )
+    group.add_argument(
+        "--max-hole", type=non_negative_int, default=None, metavar="CELLS",
+        help=".las/.laz: widest hole filled by interpolation; wider ones stay nodata (default: 4)",
+    )
+
+
+def input_options(args) -> dict:
+    """The options of pvrelief.read that the input options give (only those given)."""
+    options = {}
+    if getattr(args, "cell_size", None) is not None:
+        options["spacing"] = args.cell_size
+    classes = getattr(args, "classes", "auto")
+    if classes != "auto":
+        if classes == "all":
+            options["classes"] = "all"
+        else:
+            try:
+                options["classes"] = [int(c) for c in classes.split(",")]
+            except ValueError:
+                raise UsageError(f"--classes: expected auto, all or class numbers such as 2,9, got {classes!r}") \
+                    from None
+    if getattr(args, "max_hole", None) is not None:
+        options["max_hole"] = args.max_hole
+    return options
 
 
 def add_combine_options(parser):

@@ -84,7 +84,9 @@ def frame(points, side, up, size):
 def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto", **shader_params):
     """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
 
-    ``shader_params`` are shading parameters of :func:`pvrelief.add_relief`.
+    ``shader_params`` are shading parameters of :func:`pvrelief.add_relief`. A height
+    field with missing cells is drawn without them on a transparent background
+    (in a .png), so that cells without data are transparent, not invented.
     """
     import pyvista as pv
 
@@ -105,8 +107,10 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
         plotter.camera.up = camera["up"]
         plotter.camera.parallel_scale = camera["parallel_scale"]
         plotter.reset_camera_clipping_range()
+        holes = isinstance(dataset, pv.ImageData) and "relief_valid" in dataset.point_data and \
+            not np.all(dataset.point_data["relief_valid"])
         with atomic_output(path) as partial:  # no truncated picture if interrupted
-            plotter.screenshot(str(partial))
+            plotter.screenshot(str(partial), transparent_background=bool(holes))
     finally:
         plotter.close()
     return size

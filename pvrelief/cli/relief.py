@@ -15,10 +15,12 @@ from pvrelief.cli.options import (
     add_analysis_options,
     add_backend_option,
     add_combine_options,
+    add_input_options,
     add_relief_scale_option,
     add_shading_options,
     check_output,
     check_scale_weights,
+    input_options,
     positive_int,
     wrap,
 )
@@ -66,17 +68,29 @@ def add_commands(commands, common):
         "render", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
         help="analyse a mesh or raster and write a shaded picture",
         description=wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
-        "(.npy, .npz, .tif, .png), split a mesh without relief_height into base and relief "
-        "(pvrelief.decompose), analyse, combine and write a shaded picture."),
+        "(.tif, .asc, .img, .vrt and whatever else GDAL reads, .npy, .npz, .png) or a LiDAR point cloud "
+        "(.las, .laz, gridded), split a mesh without relief_height into base and relief "
+        "(pvrelief.decompose), analyse, combine and write a shaded picture. For a raster or a point "
+        "cloud, a .tif picture is a Cloud-Optimised GeoTIFF over the input (one pixel per cell, seen from "
+        "above, RGBA: cells without data are transparent)."),
         epilog="examples:\n"
         "  pvrelief render scan.ply\n"
         "  pvrelief render scan.ply --relief-scale 0.5 --style features -o scan.png\n"
         "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
+        "  pvrelief render dem.tif -o dem-relief.tif --products dem-products.tif   (COG + float32 products)\n"
+        "  pvrelief render tile.laz --cell-size 0.5 -o tile.png\n"
         "  pvrelief render analysed.vtp      (reuses saved relief_fits)",
     )
     render.add_argument("input", metavar="INPUT", help="mesh or raster file")
     render.add_argument("-o", "--output", default=None, metavar="OUT.png",
                         help="picture to write (default: INPUT's name + '-relief.png' in the current directory)")
+    render.add_argument("--products", default=None, metavar="OUT.tif",
+                        help="raster or point cloud: also write the analysis products (relief_visibility, "
+                        "relief_curvature, memberships, ...) as one float32 GeoTIFF, a band each")
+    render.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
+                        help="light of a .tif picture's Lambertian styles, degrees (default: %s)"
+                        % " ".join(f"{v:g}" for v in params.LIGHT))
+    add_input_options(render)
     add_relief_scale_option(add_analysis_options(render))
     add_combine_options(render)
     _add_picture_options(render)
@@ -86,12 +100,15 @@ def add_commands(commands, common):
         help="analyse a mesh or raster and save the relief arrays",
         description=wrap("Read, decompose (a mesh without relief_height), analyse and combine, and save "
         "the dataset with the relief_* arrays: .vtp for a mesh, .vti for a height field "
-        "(open it with pyvista.read or in ParaView)."),
-        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti",
+        "(open it with pyvista.read or in ParaView), or .tif for a height field: the products as one "
+        "float32 GeoTIFF over the input, a band each, NaN (nodata) where the input has no data."),
+        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti\n"
+        "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2",
     )
     analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
-    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti",
-                         help="file to write: .vtp for a mesh, .vti for a raster")
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif",
+                         help="file to write: .vtp for a mesh, .vti or .tif (GeoTIFF products) for a raster")
+    add_input_options(analyze)
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
 
@@ -110,26 +127,21 @@ def add_commands(commands, common):
 # -- steps ------------------------------------------------------------------------------------
 
 
-def _read(path, log):
+def _read(path, log, options=None):
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")
     start = log.step()
-    dataset = read(path)
+    dataset = read(path, **(options or {}))
     kind = "height field %d x %d" % dataset.dimensions[:2] if isinstance(dataset, pv.ImageData) else "mesh"
     log.done(start, f"read {path}: {kind}, {dataset.n_points:,} points")
     return dataset
-
-
-def check_scale_weights(args, n_scales):
-    if args.scale_weights is not None and len(args.scale_weights) != n_scales:
-        raise UsageError(f"--scale-weights: one weight per scale ({n_scales}), got {len(args.scale_weights)}")
 
 
 def _read_for_relief(path, args, log):
     """Read INPUT; options that do not fit the analysis to come fail before the reading."""
     if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
         check_scale_weights(args, len(args.scales))
-    return _read(path, log)
+    return _read(path, log, input_options(args))
 
 
 def _relief(dataset, args, log):
@@ -166,9 +178,34 @@ def _relief(dataset, args, log):
 
 def _render(dataset, output, args, log):
     start = log.step()
+    if isinstance(dataset, pv.ImageData) and Path(output).suffix.lower() in (".tif", ".tiff"):
+        from pvrelief.raster import write_picture
+
+        write_picture(dataset, output, style=args.style, light=tuple(getattr(args, "light", params.LIGHT)),
+                      lambda_=args.lambda_, enhancement=args.enhancement)
+        log.done(start, "render: %s style, Cloud-Optimised GeoTIFF of %d x %d cells" % (args.style,
+                                                                                       *dataset.dimensions[:2]))
+        return
     size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view, lambda_=args.lambda_,
                           enhancement=args.enhancement)
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
+
+
+def _check_products_path(path, inputs=()):
+    if Path(path).suffix.lower() not in (".tif", ".tiff"):
+        raise UsageError(f"{path}: the products must be a .tif GeoTIFF")
+    check_output(path, inputs)
+
+
+def _write_products(dataset, path, log):
+    from pvrelief.raster import write_products
+
+    if not isinstance(dataset, pv.ImageData):
+        raise UsageError(f"{path}: GeoTIFF products need a raster or point-cloud input, not a mesh")
+    start = log.step()
+    write_products(dataset, path)
+    log.done(start, f"products: {path}")
+    print(f"wrote {path}")
 
 
 def _check_picture_path(path, inputs=()):
@@ -198,27 +235,36 @@ def _demo(args, log):
 def _render_command(args, log):
     output = args.output or f"{Path(args.input).stem}-relief.png"
     _check_picture_path(output, [args.input])
-    dataset = _relief(_read_for_relief(args.input, args, log), args, log)
+    if args.products is not None:
+        _check_products_path(args.products, [args.input])
+    dataset = _read_for_relief(args.input, args, log)
+    if args.products is not None and not isinstance(dataset, pv.ImageData):
+        raise UsageError(f"--products: {args.input} is a mesh; GeoTIFF products need a raster or point cloud")
+    dataset = _relief(dataset, args, log)
     _render(dataset, output, args, log)
     print(f"wrote {output}")
+    if args.products is not None:
+        _write_products(dataset, args.products, log)
 
 
 def _analyze_command(args, log):
-
     suffix = Path(args.output).suffix.lower()
-    if suffix not in (".vtp", ".vti"):
-        raise UsageError(f"{args.output}: the output must be a .vtp (mesh) or .vti (height field) file")
+    if suffix not in (".vtp", ".vti", ".tif", ".tiff"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) file")
     check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
-    if raster and suffix != ".vti":
-        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti")
+    if raster and suffix == ".vtp":
+        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
     dataset = _read_for_relief(args.input, args, log)
-    expected = ".vti" if isinstance(dataset, pv.ImageData) else ".vtp"
-    if suffix != expected:
-        kind = "a height field" if expected == ".vti" else "a mesh"
+    grid = isinstance(dataset, pv.ImageData)
+    if grid == (suffix == ".vtp"):
+        kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     dataset = _relief(dataset, args, log)
+    if suffix in (".tif", ".tiff"):
+        _write_products(dataset, args.output, log)
+        return
     start = log.step()
     with atomic_output(args.output) as partial:
         dataset.save(partial)
