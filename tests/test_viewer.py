@@ -11,6 +11,8 @@ import asyncio
 import json
 import subprocess
 import sys
+import urllib.error
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -246,13 +248,21 @@ def test_serve_prints_a_local_url_and_serves_the_page():
             line = process.stdout.readline()
             assert line, "the server exited before printing its URL"
         url = line.split()[-1]
-        assert url.startswith("http://127.0.0.1:")
+        parts = urllib.parse.urlsplit(url)
+        assert url.startswith("http://127.0.0.1:") and parts.query.startswith("secret=")
+        secret = urllib.parse.parse_qs(parts.query)["secret"][0]
+        assert len(secret) >= 24
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200 and b"<html" in response.read().lower()
-        # the client's launcher probe is answered (no 405 in the browser console)
-        request = urllib.request.Request(url + "paraview/", data=b"{}", method="POST")
+        # the client's launcher probe is answered (no 405 in the browser console), with the secret only
+        probe = f"http://{parts.netloc}/paraview/"
+        request = urllib.request.Request(probe, data=json.dumps({"secret": secret}).encode(), method="POST")
         with urllib.request.urlopen(request, timeout=10) as response:
-            assert json.loads(response.read())["sessionURL"].endswith("/ws")
+            answer = json.loads(response.read())
+        assert answer["sessionURL"].endswith("/ws") and answer["secret"] == secret
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(urllib.request.Request(probe, data=b"{}", method="POST"), timeout=10)
+        assert refused.value.code == 403 and "secret" in json.loads(refused.value.read())["error"]
     finally:
         process.terminate()
         process.wait(timeout=10)

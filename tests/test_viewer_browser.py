@@ -90,20 +90,26 @@ def server_url():
 
 
 @pytest.fixture(scope="module")
-def page(server_url):
+def browser():
     with sync_api.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=30_000)
         try:
-            page = browser.new_page(viewport={"width": 1200, "height": 800})
-            page.set_default_timeout(20_000)
-            page.add_init_script(COUNT_PAINTS)
-            page.console_errors = []
-            page.on("console", lambda m: page.console_errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: page.console_errors.append(str(e)))
-            page.goto(server_url)
-            yield page
+            yield browser
         finally:
             browser.close()
+
+
+@pytest.fixture(scope="module")
+def page(server_url, browser):
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    page.set_default_timeout(20_000)
+    page.add_init_script(COUNT_PAINTS)
+    page.console_errors = []
+    page.on("console", lambda m: page.console_errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: page.console_errors.append(str(e)))
+    page.goto(server_url)
+    yield page
+    page.close()
 
 
 def view_picture(page) -> np.ndarray:
@@ -154,3 +160,74 @@ def test_slider_and_style_change_the_rendered_picture(page):
     assert np.abs(after_style - after_slider).mean() > 1.0
 
     assert page.console_errors == []
+
+
+def wait_ready(page):
+    page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=45_000)
+
+
+def test_a_second_browser_takes_over_and_the_first_says_so(server_url, browser):
+    """Two browsers (separate cookie jars) open the printed address: the newer one steers, the older one says why not.
+
+    Runs after the test above (which holds the module's page).
+    """
+    contexts = [browser.new_context() for _ in range(3)]
+    try:
+        first, second, stranger = (context.new_page() for context in contexts)
+        errors = []  # of the page in use (trame's client in a page let go rejects its pending calls)
+        for page in (first, second):
+            page.set_default_timeout(20_000)
+        second.on("pageerror", lambda e: errors.append(str(e)))
+        first.goto(server_url)
+        wait_ready(first)
+        second.goto(server_url)
+        wait_ready(second)
+        # the first page no longer shows the controls but why
+        first.wait_for_selector("#closed-message")
+        assert "another browser tab or window" in first.locator("#closed-message").inner_text()
+        assert first.locator("#slider-weight_0").count() == 0
+        # the second one steers the view
+        second.locator("#slider-weight_0 ~ .v-slider-thumb").focus()
+        second.keyboard.press("End")
+        second.wait_for_function("() => window.trame.state.get('weight_0') === 2")
+        assert errors == []
+        # a reload (the secret is gone from the address bar) connects again, to the same parameters
+        assert "secret" not in second.url
+        second.reload()
+        wait_ready(second)
+        assert second.evaluate("() => window.trame.state.get('weight_0')") == 2
+        # the address without the secret: refused, and told why
+        response = stranger.goto(server_url.split("?")[0])
+        assert response.status == 403 and "address that pvrelief printed" in stranger.content()
+    finally:
+        for context in contexts:
+            context.close()
+
+
+def test_a_page_of_another_site_cannot_open_the_websocket(server_url, browser):
+    """A page served from another origin tries the viewer's websocket (the browser sends its Origin): refused."""
+    from urllib.parse import urlsplit
+
+    netloc = urlsplit(server_url).netloc
+    context = browser.new_context()
+    try:
+        page = context.new_page()
+        page.route("http://other.example/**", lambda route: route.fulfill(body="<html><body>other</body></html>",
+                                                                          content_type="text/html"))
+        page.goto("http://other.example/")
+        outcome = page.evaluate("""(url) => new Promise((resolve) => {
+            const ws = new WebSocket(url);
+            ws.onopen = () => resolve("open");
+            ws.onclose = (event) => resolve(`closed ${event.code}`);
+        })""", f"ws://{netloc}/ws")
+        assert outcome == "closed 1006"  # the handshake failed (403)
+        # the same script from the viewer's own page opens it (so the test above can fail)
+        page.goto(server_url)
+        wait_ready(page)
+        assert page.evaluate("""(url) => new Promise((resolve) => {
+            const ws = new WebSocket(url);
+            ws.onopen = () => { resolve("open"); ws.close(); };
+            ws.onclose = (event) => resolve(`closed ${event.code}`);
+        })""", f"ws://{netloc}/ws") == "open"
+    finally:
+        context.close()

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
+import math
+import numbers
 import socket
 import sys
 import time
@@ -20,8 +23,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pyvista as pv
 
-from pvrelief._validate import check_positive_float
+from pvrelief._validate import check_choice, check_positive_float
 from pvrelief.shading import STYLES
+from pvrelief.viewer.guard import LOOPBACK_NAMES, STOPPED_MESSAGE, Gate, new_secret
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
 STYLE_TITLES = {
@@ -40,6 +44,12 @@ PREVIEW_QUALITY = 80
 REFINE_SECONDS = 0.3
 # How long a reply waits for the JPEG encoder before leaving it to trame-vtk's re-check.
 ENCODER_WAIT_SECONDS = 2.0
+#: The range of each slider; a value a client sends outside it is refused (the last good one is kept).
+SLIDER_RANGES = {"weight": (0.0, 2.0), "gamma": (0.0, 4.0), "beta": (0.0, 3.0), "lambda_": (0.0, 4.0),
+                 "enhancement": (0.0, 5.0)}
+SLIDER_LABELS = {"gamma": "γ", "beta": "β", "lambda_": "λ", "enhancement": "enhancement"}
+
+logger = logging.getLogger(__name__)
 
 
 def _free_port(host: str) -> int:
@@ -61,6 +71,13 @@ def _own_argv():
 
 class ReliefViewer:
     """The relief explorer: a trame server, its page and a :class:`ReliefSession`.
+
+    It serves one page at a time, opened at :attr:`url` (it holds a secret
+    made for this launch); a newer page takes over from an older one, which
+    says so. See :mod:`pvrelief.viewer.guard`. Every state
+    change a browser sends is checked: a key the page does not define is
+    ignored, a bad value is refused with a short message and the last good
+    value is kept.
 
     Parameters
     ----------
@@ -91,6 +108,9 @@ class ReliefViewer:
         if self.preview_ratio > 1:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
         self._refine = None
+        self.secret = new_secret()
+        self.gate = Gate(self.secret, self._check_changes, self._notify_closed, loopback=True)
+        self.url = None  # set by start(): the address to open, with the secret
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pvrelief-analysis")
         self._analysis_task = None
 
@@ -110,7 +130,8 @@ class ReliefViewer:
         self.state.change("array")(self._on_array)
         self.ctrl.on_server_ready.add(self._start_analysis)
         self.ctrl.on_server_ready.add(self._tune_image_delivery)
-        self.ctrl.on_server_bind.add(_answer_launcher_probe)
+        self.server.add_protocol_to_configure(self.gate.configure_protocol)
+        self.ctrl.on_server_bind.add(self.gate.bind)
         self.ctrl.trigger("export_png")(self._export_png)
         self.ctrl.trigger("export_vtp")(self._export_vtp)
 
@@ -134,8 +155,63 @@ class ReliefViewer:
         s.progress_text = "starting"
         s.progress_value = None
         s.error = ""
+        s.message = ""  # why the last change was refused
+        # What a page shows once its connection closes (trame's client draws this template then).
+        s.closed_message = STOPPED_MESSAGE
+        s.trame__template_error = ('<div id="closed-message" style="padding: 2em; font: 16px sans-serif;">'
+                                   '{{ closed_message }}</div>')
         s.combine_ms = 0.0
         s.combine_count = 0
+
+    def _notify_closed(self, message):
+        with self.state:
+            self.state.closed_message = message
+
+    def _client_checks(self):
+        """The state keys a browser may set, each with the check of its value (raises TypeError/ValueError)."""
+        checks = {key: self._slider_check("weight", f"weight of scale {j + 1}")
+                  for j, key in enumerate(self.weight_keys)}
+        for key in ("gamma", "beta", "lambda_", "enhancement"):
+            checks[key] = self._slider_check(key, SLIDER_LABELS[key])
+        checks["filter_on"] = _check_bool
+        checks["filter_range"] = _check_range
+        checks["style"] = lambda value: check_choice(value, "style", tuple(STYLES))
+        checks["litspheres"] = lambda value: check_choice(value, "lit-spheres", tuple(LITSPHERE_SETS))
+        checks["array"] = lambda value: check_choice(value, "colour by", tuple(self.state.array_items))
+        return checks
+
+    @staticmethod
+    def _slider_check(kind, label):
+        low, high = SLIDER_RANGES[kind]
+
+        def check(value):
+            value = check_positive_float(value, label, allow_zero=True)
+            if not low <= value <= high:
+                raise ValueError(f"{label} must be in [{low:g}, {high:g}], got {value:g}")
+            return value
+
+        return check
+
+    def _check_changes(self, changes):
+        """What trame applies of a browser's state changes: known keys with good values (see :class:`Gate`)."""
+        checks = self._client_checks()
+        accepted, refused = [], []
+        for change in changes if isinstance(changes, list) else ():
+            key = change.get("key") if isinstance(change, dict) else None
+            if key not in checks:
+                logger.warning("pvrelief viewer: ignored a change of the state key %r", key)
+                continue
+            try:
+                accepted.append({"key": key, "value": checks[key](change.get("value"))})
+            except (TypeError, ValueError) as error:
+                refused.append((key, str(error)))
+        if refused:
+            self.state.message = "; ".join(reason for _, reason in refused) + " (kept the last good value)"
+            # the browser shows the refused value: send it the one the server kept
+            self.server.protocol.force_push_state(*(key for key, _ in refused))
+        elif accepted:
+            self.state.message = ""
+        return accepted
 
     def _combine_params(self):
         s = self.state
@@ -148,15 +224,36 @@ class ReliefViewer:
         }
 
     def _on_combine(self, **_):
-        if self.session.set_params(**self._combine_params()):
+        if self._set_params(self._combine_params()):
             self.state.combine_ms = round(1000 * self.session.combine_seconds, 1)
             self.state.combine_count = self.session.combine_count
             self.ctrl.view_update()
 
     def _on_shader(self, style, lambda_, enhancement, litspheres, **_):
-        if self.session.set_params(style=style, lambda_=float(lambda_), enhancement=float(enhancement),
-                                   litspheres=litspheres):
+        if self._set_params({"style": style, "lambda_": float(lambda_), "enhancement": float(enhancement),
+                             "litspheres": litspheres}):
             self.ctrl.view_update()
+
+    def _set_params(self, changes):
+        """Apply checked parameters; should the session still refuse them, say so and show its values again."""
+        try:
+            return self.session.set_params(**changes)
+        except (TypeError, ValueError) as error:
+            self.state.message = f"{error} (kept the last good value)"
+            self._show_params()
+            return set()
+
+    def _show_params(self):
+        """Put the session's parameters (the last good ones) back into the state."""
+        p = self.session.params
+        with self.state:
+            for key, weight in zip(self.weight_keys, p["scale_weights"]):
+                self.state[key] = weight
+            self.state.filter_on = p["feature_filter"] is not None
+            if p["feature_filter"] is not None:
+                self.state.filter_range = list(p["feature_filter"])
+            for key in ("gamma", "beta", "lambda_", "enhancement", "style", "litspheres"):
+                self.state[key] = p[key]
 
     def _on_array(self, array, **_):
         if not self.session.ready:
@@ -246,6 +343,8 @@ class ReliefViewer:
                                   indeterminate=("progress_value === null",), color="primary",
                                   style="max-width: 240px;", classes="mr-4", height=6, rounded=True)
                 html.Div("{{ error }}", v_show="error", classes="text-error text-body-2 mr-4")
+                html.Div("{{ message }}", v_show="message", classes="text-warning text-body-2 mr-4",
+                         id="message", style="max-width: 40em;")
                 v.VBtn("Reset view", click=self._reset_camera, variant="text", id="reset-camera")
                 v.VBtn("PNG", id="export-png", variant="text", disabled=("!ready",),
                        click="utils.download('relief.png', trigger('export_png'), 'image/png')")
@@ -278,19 +377,19 @@ class ReliefViewer:
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        self._slider(v, "lambda_", "λ: accessibility exponent", 0, 4, 0.05,
+        self._slider(v, "lambda_", "λ: accessibility exponent", *SLIDER_RANGES["lambda_"], 0.05,
                      "Used by the accessibility and combined styles")
-        self._slider(v, "enhancement", "Radiance-scaling enhancement", 0, 5, 0.05,
+        self._slider(v, "enhancement", "Radiance-scaling enhancement", *SLIDER_RANGES["enhancement"], 0.05,
                      "Used by the radiance scaling and combined styles")
 
     def _combine_controls(self, v, html):
         html.Div("Combination (re-runs combine)", classes="text-subtitle-2 mb-2")
         for j, (key, scale) in enumerate(zip(self.weight_keys, self.session.scales)):
-            self._slider(v, key, f"Weight of scale {j + 1} ({scale} samples)", 0, 2, 0.05,
+            self._slider(v, key, f"Weight of scale {j + 1} ({scale} samples)", *SLIDER_RANGES["weight"], 0.05,
                          "The contribution of this scale; 0 removes it")
-        self._slider(v, "gamma", "γ: curvature attenuation", 0, 4, 0.05,
+        self._slider(v, "gamma", "γ: curvature attenuation", *SLIDER_RANGES["gamma"], 0.05,
                      "Exponent of the radiance-scaling attenuation (radiance scaling, combined)")
-        self._slider(v, "beta", "β: normal enhancement", 0, 3, 0.05,
+        self._slider(v, "beta", "β: normal enhancement", *SLIDER_RANGES["beta"], 0.05,
                      "0 gives the base normal, 1 the fitted one (enhanced normals style)")
         v.VSwitch(label="Feature filter", v_model=("filter_on",), density="compact", hide_details=True,
                   color="primary", disabled=("!ready",), id="filter-switch",
@@ -352,9 +451,26 @@ class ReliefViewer:
     # ------------------------------------------------------------------ running
 
     def start(self, *, host="127.0.0.1", port=0, open_browser=False, exec_mode="main", **kwargs):
-        """Start the server (blocking with ``exec_mode="main"``); return what trame's ``start`` returns."""
+        """Start the server (blocking with ``exec_mode="main"``); return what trame's ``start`` returns.
+
+        :attr:`url`, the address to open (with the launch's secret), is set once the server is ready.
+        """
+        self.gate.loopback = host in (*LOOPBACK_NAMES, "::1")
+        shown = "127.0.0.1" if host == "localhost" else f"[{host}]" if ":" in host else host
+
+        def set_url(port):
+            self.url = f"http://{shown}:{port}/?secret={self.secret}"
+
+        if port:
+            set_url(port)
+        else:
+            self.ctrl.on_server_ready.add(lambda **_: set_url(self.server.port))
+        if open_browser:  # trame's own would open the address without the secret
+            import webbrowser
+
+            self.ctrl.on_server_ready.add(lambda **_: webbrowser.open(self.url))
         with _own_argv():
-            return self.server.start(host=host, port=port, open_browser=open_browser, exec_mode=exec_mode,
+            return self.server.start(host=host, port=port, open_browser=False, exec_mode=exec_mode,
                                      timeout=0, show_connection_info=False, **kwargs)
 
     def close(self):
@@ -363,18 +479,21 @@ class ReliefViewer:
         self.plotter.close()
 
 
-def _answer_launcher_probe(wslink_server):
-    """Answer the trame client's launcher probe (a POST to ``paraview/``) with our own WebSocket.
+def _check_bool(value):
+    if not isinstance(value, bool):
+        raise TypeError(f"the feature filter switch must be true or false, got {value!r}")
+    return value
 
-    Without a launcher the client's POST gets a 405, logged as an error in the
-    browser's console, before it falls back to this same address.
-    """
-    from aiohttp import web
 
-    async def session(_request):
-        return web.json_response({"sessionURL": "ws://USE_HOST/ws"})
-
-    wslink_server.app.router.add_post("/paraview/", session)
+def _check_range(value):
+    """The feature filter's range: two finite numbers >= 0, returned sorted."""
+    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(
+            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
+        raise TypeError(f"the feature filter range must be two numbers, got {value!r}")
+    low, high = sorted(float(v) for v in value)
+    if not (math.isfinite(low) and math.isfinite(high)) or low < 0:
+        raise ValueError(f"the feature filter range must be finite and >= 0, got {value!r}")
+    return [low, high]
 
 
 def _encoded_before_reply(still_render):
@@ -406,6 +525,13 @@ def _remote_interactor(render_window):
 def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
           backend="auto", preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
+
+    The viewer serves **one user, one page at a time**: it prints an address
+    holding a secret made for this launch
+    (``http://127.0.0.1:PORT/?secret=...``), which is needed to connect;
+    opening it in a second tab or window takes the viewer over (the first
+    page says so and stops steering it), and requests from pages of other
+    sites are refused (see :mod:`pvrelief.viewer.guard`).
 
     The page shows the shaded surface, rendered on the server so that the
     relief shaders run, with controls for the style, the lit-spheres, the
@@ -440,14 +566,12 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
     --------
     >>> import pvrelief.viewer
     >>> pvrelief.viewer.serve()  # doctest: +SKIP
-    pvrelief viewer: http://127.0.0.1:40213/
+    pvrelief viewer: http://127.0.0.1:40213/?secret=...
     """
     port = int(port) if port else _free_port(host)
     viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend,
                           preview_ratio=preview_ratio)
-    shown = "localhost" if host in ("127.0.0.1", "::1", "localhost") else host
-    url = f"http://{'127.0.0.1' if shown == 'localhost' else host}:{port}/"
-    viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {url}", flush=True))
+    viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {viewer.url}", flush=True))
     try:
         viewer.start(host=host, port=port, open_browser=open_browser)
     finally:
@@ -517,4 +641,4 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 
     port = int(port) if port else _free_port(host)
     viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
     viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
-    return ViewerWidget(viewer, f"http://{host}:{port}/", int(height))
+    return ViewerWidget(viewer, viewer.url, int(height))
