@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_legibility.py [--grid 512] [--seed 0] [--out DIR]
+    python benchmarks/bench_legibility.py [--grid 512] [--seed 0] [--out DIR] [--arrays]
+        [--render-options "--scales 15 25 35" ...]
 
 The stone is made here, from the seed (nothing is downloaded or read): a
 400 x 300 mm slab sampled on a square grid of ``--grid`` points across,
@@ -57,7 +58,9 @@ linear discriminant (LDA) fitted on half of the pixels and the AUC measured on
 the other half: the grid is cut into 32 x 32 tiles coloured like a
 checkerboard, LDA is fitted on the white tiles and scored on the black ones and
 the other way round, and the two AUCs are averaged. Three weights cannot
-overfit 100k pixels, but held-out tiles keep the measure honest anyway. 0.5 is
+overfit 100k pixels, but held-out tiles keep the measure honest anyway (and on
+these pictures LDA comes within 0.005 of a direct search of the read-out
+direction that maximises the AUC). 0.5 is
 chance, 1.0 a perfect separation; the score does not change under an affine
 change of the channels, and for a grey picture under any increasing or
 decreasing transform of its grey levels.
@@ -67,13 +70,18 @@ With ``--out DIR`` the stone (``stone.npz``), its height and mask
 mask's outline drawn over it in red (``<method>_overlay.png``) and a contact
 sheet of all of them with their scores (``sheet.png``) are written there, so
 that a person can look; otherwise they go to a temporary folder that is removed.
-Prints a table of (method, AUC, seconds) and the total time.
+Prints a table of (method, setting, AUC, seconds), every setting tried, and the
+total time. ``--render-options`` scores further ``pvrelief render`` pictures
+with the given options (to try parameters against the default), ``--arrays``
+the ``relief_*`` arrays of the default analysis read as rasters (which of them
+carries the strokes).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -402,8 +410,8 @@ def vtk_pictures(dataset, shape, spacing, z_range):
     return pictures
 
 
-def cli_picture(stone_path, out_dir, shape):
-    """``pvrelief render STONE`` with every default, as a user runs it, resampled onto the grid.
+def cli_picture(stone_path, output, shape, options=()):
+    """``pvrelief render STONE [OPTIONS]`` (every default without options), as a user runs it, on the grid.
 
     Returns ``(picture on the grid, the CLI's picture, seconds)``. The CLI frames the
     stone with a margin at its own size: the stone's footprint in the picture (the
@@ -413,10 +421,9 @@ def cli_picture(stone_path, out_dir, shape):
     import skimage.io
     from scipy import ndimage
 
-    output = Path(out_dir) / "pvrelief_default_cli.png"
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pvrelief", "render", str(stone_path), "-o", str(output), "-q"],
-                   check=True, stdout=subprocess.DEVNULL)
+    command = [sys.executable, "-m", "pvrelief", "render", str(stone_path), "-o", str(output), "-q", *options]
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     seconds = time.perf_counter() - start
     image = skimage.io.imread(output)[..., :3].astype(np.float64)
     stone = np.any(image != image[0, 0], axis=2)
@@ -580,6 +587,9 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the stone (default: 0)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="folder for the stone, the pictures, their overlays and a contact sheet")
+    parser.add_argument("--render-options", action="append", default=[], metavar="OPTIONS",
+                        help="also score 'pvrelief render STONE OPTIONS', e.g. --render-options '--scales 15 25 35' "
+                        "(repeat for more pictures; they are named 'pvrelief render 1', 2, ...)")
     parser.add_argument("--arrays", action="store_true",
                         help="also score each relief_* array of the default analysis as a raster")
     args = parser.parse_args(argv)
@@ -601,8 +611,12 @@ def main(argv=None) -> None:
         z_range = (float(height.min()), float(height.max()))
 
         # {method: [(setting, picture, seconds), ...]}
-        resampled, _, cli_seconds = cli_picture(stone_path, out_dir, height.shape)
+        resampled, _, cli_seconds = cli_picture(stone_path, out_dir / "pvrelief_default_cli.png", height.shape)
         candidates = {"pvrelief default": [("pvrelief render, defaults", resampled, cli_seconds)]}
+        for k, options in enumerate(args.render_options, start=1):
+            resampled, _, cli_seconds = cli_picture(stone_path, out_dir / f"pvrelief_render_{k}_cli.png",
+                                                    height.shape, shlex.split(options))
+            candidates[f"pvrelief render {k}"] = [(options, resampled, cli_seconds)]
         start = time.perf_counter()
         dataset = pvrelief.combine(pvrelief.analyze(pvrelief.read(stone_path)))
         analysis_seconds = time.perf_counter() - start
