@@ -55,11 +55,13 @@ def unwritable_folder(tmp_path):
 def dem(tmp_path):
     """A small GeoTIFF, a Zarr group holding it as 'elevation', and a .npy of it."""
     zarr = pytest.importorskip("zarr")
-    tifffile = pytest.importorskip("tifffile")
+    from pvrelief.raster import Georeference, write_geotiff_rows
+
     y, x = np.mgrid[0:48, 0:48]
     z = (np.sin(x / 4.0) + np.cos(y / 6.0)).astype(np.float32)
     tif = tmp_path / "dem.tif"
-    tifffile.imwrite(tif, z)
+    write_geotiff_rows(tif, [(0, z[..., None])], shape=z.shape + (1,), dtype="float32",
+                       georeference=Georeference(None, (1.0, 0.0, 0.0, 0.0, -1.0, 48.0)))
     store = tmp_path / "dem.zarr"
     group = zarr.open_group(str(store), mode="w")
     group.create_array("elevation", shape=z.shape, dtype="f4", chunks=(16, 16))[:] = z
