@@ -30,6 +30,7 @@ from pvrelief.io import read  # noqa: E402
 from pvrelief.pipeline import ReliefFilter  # noqa: E402
 
 from pvrelief import _accessor  # noqa: E402, F401  (registers dataset.relief)
+from pvrelief import arrays, params, workflow  # noqa: E402
 
 _LAZY = {
     "add_relief": "pvrelief.shading",
@@ -43,14 +44,17 @@ __all__ = [
     "ReliefFilter",
     "add_relief",
     "analyze",
+    "arrays",
     "combine",
     "datasets",
     "decompose",
     "height_field",
+    "params",
     "read",
     "screenshot",
     "set_relief_params",
     "show",
+    "workflow",
 ]
 __version__ = "0.1.0"
 

@@ -39,7 +39,9 @@ def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0)
     data = surface.point_data
     products = {
         "relief_detail_normal": np.asarray(data["Normals"], np.float64) @ rotation.T,
+        # the drawn relief_normal is already the enhanced style's normal: no base to add
         "relief_normal": np.asarray(data["relief_normal"], np.float64) @ rotation.T,
+        "relief_base_normal": np.asarray(data["Normals"], np.float64) @ rotation.T,
         **{name: np.asarray(data[name], np.float64)
            for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature")},
     }

@@ -160,6 +160,11 @@ def _npz_spacing(archive):
     return (dx, dy)
 
 
+def readable_suffixes() -> set[str]:
+    """The file suffixes that :func:`read` takes: rasters, point clouds and the meshes VTK reads."""
+    return set(RASTER_SUFFIXES) | {suffix.lower() for suffix in _mesh_suffixes()}
+
+
 def _mesh_suffixes():
     from pyvista.core.utilities.reader import CLASS_READERS
 

@@ -266,9 +266,12 @@ def test_auto_view_of_a_bust_looks_at_the_face():
 
 
 def test_styles_are_those_of_the_shading():
-    from pvrelief.shading._actor import STYLES
+    from pvrelief.shading.styles import STYLES
 
-    assert set(cli.STYLES) == set(STYLES)
+    parser = cli.build_parser()
+    for command in ("demo", "render", "render-raster"):
+        (style,) = [a for a in parser._subparsers._group_actions[0].choices[command]._actions if a.dest == "style"]
+        assert tuple(style.choices) == tuple(STYLES) and style.default == pvrelief.params.STYLE
 
 
 @pytest.mark.parametrize("command", [None, "demo", "render", "analyze", "view"])

@@ -18,7 +18,6 @@ from pvrelief.export import save_ply
 from pvrelief.pipeline import ReliefFilter
 from pvrelief.shading import api
 from pvrelief.shading._actor import ReliefActor
-from pvrelief.shading._styles import DEFAULT_PARAMS
 from pvrelief.shading.camera import set_camera
 from pvrelief.shading.colormap import color_map
 
@@ -46,16 +45,14 @@ def relief():
 
 
 def test_style_and_shader_defaults_are_one_set():
-    from pvrelief._accessor import ReliefAccessor
     from pvrelief.viewer.session import ReliefSession
 
     styles = {
         "add_relief": _default(api.add_relief, "style"),
         "screenshot": _default(api.screenshot, "style"),
         "plot": _default(api.plot, "style"),
-        "dataset.relief.plot": _default(ReliefAccessor.plot, "style"),
         "ReliefActor": _default(ReliefActor.__init__, "style"),
-        "render_picture": _default(cli.render_picture, "style"),
+        "render_picture": _default(cli.picture.render_picture, "style"),
         "pvrelief render": cli.build_parser().parse_args(["render", "x.ply"]).style,
         "pvrelief demo": cli.build_parser().parse_args(["demo"]).style,
         "pvrelief analyze (.ply colours)": cli.build_parser().parse_args(["analyze", "x", "-o", "y.ply"]).style,
@@ -65,10 +62,10 @@ def test_style_and_shader_defaults_are_one_set():
     assert set(styles.values()) == {"combined"}, styles
     session = ReliefSession(pv.Sphere())
     assert session.params["style"] == "combined"
-    for name in ("lambda_", "enhancement"):
-        assert session.params[name] == DEFAULT_PARAMS[name]
-        # the CLI leaves them unset: the shader's default applies
-        assert getattr(cli.build_parser().parse_args(["render", "x.ply"]), name) is None
+    args = cli.build_parser().parse_args(["render", "x.ply"])
+    actor_defaults = ReliefActor(pvrelief.height_field(np.zeros((4, 4))), style="plain").relief_params
+    for name, value in (("lambda_", pvrelief.params.LAMBDA), ("enhancement", pvrelief.params.ENHANCEMENT)):
+        assert session.params[name] == getattr(args, name) == actor_defaults[name] == value
     # The combination's defaults: the CLI's and the filter's are combine's own.
     combine = inspect.signature(pvrelief.combine).parameters
     args = cli.build_parser().parse_args(["render", "x.ply"])
@@ -92,7 +89,7 @@ def test_screenshot_uses_the_render_camera_and_frames_the_object(relief, tmp_pat
     size = (240, 320)
     shot = pvrelief.screenshot(relief, window_size=size)
     # The command's picture of the same dataset at the same size: the same pixels.
-    cli.render_picture(relief, tmp_path / "render.png", size=size)
+    cli.picture.render_picture(relief, tmp_path / "render.png", size=size)
     import skimage.io
 
     rendered = skimage.io.imread(tmp_path / "render.png")[..., :3]
@@ -200,3 +197,52 @@ def test_cli_progress_is_clean_lines(tmp_path):
     assert "\r" not in run.stderr and "it/s" not in run.stderr and "WARN" not in run.stderr
     for line in run.stderr.splitlines():
         assert line.endswith(("...", "s)")) and not line.startswith(" "), line
+
+
+def _bench_style_detail():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_style_detail", ROOT / "benchmarks" / "bench_style_detail.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def engraved():
+    """A height field with strokes (grooves), pits and ridges at the analysis' scales, and fine texture."""
+    n = 160
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 0.6, round(0.6 * n)))
+    rng = np.random.default_rng(3)
+    height = 0.02 * np.sin(3 * x)  # a gentle base
+    for _ in range(14):
+        cx, cy, r = rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.5), rng.uniform(0.02, 0.05)
+        height += rng.choice([-1, 1]) * 0.01 * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / r**2)
+    height -= 0.008 * np.exp(-(((y - 0.3) - 0.2 * np.sin(8 * x)) / 0.012) ** 2)  # a winding groove
+    height += 0.0005 * rng.normal(size=height.shape)
+    grid = pvrelief.height_field(height, spacing=1 / (n - 1))
+    return pvrelief.combine(pvrelief.analyze(grid, scales=(9, 15, 21), directions=8, backend="numpy"))
+
+
+def test_every_style_at_its_defaults_shows_at_least_the_detail_of_plain(engraved):
+    bench = _bench_style_detail()
+    energies = bench.style_energies(engraved, size=(400, 240))
+    for style, value in energies.items():
+        assert value >= energies["plain"], (style, energies)
+    # The measure tells soft from detailed: the fitted normal alone (the former enhanced style) is softer.
+    from pvrelief.shading.normals import enhanced_shading_normal  # noqa: F401  (the style's normal)
+
+    smooth = engraved.copy()
+    smooth["relief_detail_normal"] = engraved["relief_normal"]
+    soft = bench.style_energies(smooth, size=(400, 240))["plain"]
+    assert soft < 0.8 * energies["plain"]
+
+
+def test_enhanced_normals_at_beta_0_is_plain(engraved, tmp_path):
+    import skimage.io
+
+    flat = pvrelief.combine(engraved, beta=0.0)
+    for style in ("plain", "enhanced_normals"):
+        cli.picture.render_picture(flat, tmp_path / f"{style}.png", style=style, size=(200, 120))
+    plain, enhanced = (skimage.io.imread(tmp_path / f"{s}.png").astype(int) for s in ("plain", "enhanced_normals"))
+    assert np.abs(plain - enhanced).max() <= 2

@@ -213,20 +213,27 @@ def test_radiance_scaling_raises_the_contrast_across_a_ridge():
 # ------------------------------------------------------------------ enhanced normals
 
 
-def test_enhanced_normals_with_fitted_normals_match_detailed_shading():
-    grid = sine_relief()  # relief_normal == relief_detail_normal, as beta = 1 on an exact fit
+def test_enhanced_normals_add_the_relief_tilt_to_the_detail():
+    # beta = 0 (relief_normal is the base normal, +z): the enhanced style is plain.
+    grid = sine_relief()
     plain, plotter, _ = render(grid, style="plain", lights=side_light())
     plotter.close()
-    enhanced, plotter, _ = render(grid, style="enhanced_normals", lights=side_light())
-    plotter.close()
-    assert np.abs(enhanced - plain).max() <= 1
-    # and the normals are really read: flat normals (beta = 0 over a plane) look different
     grid.point_data["relief_normal"] = np.tile([0.0, 0.0, 1.0], (grid.n_points, 1))
     flat, plotter, _ = render(grid, style="enhanced_normals", lights=side_light())
+    plotter.close()
+    assert np.abs(flat - plain).max() <= 1
+    # The fitted normal (beta = 1 on an exact fit) doubles the tilt: the same surface in starker light.
+    grid = sine_relief()
+    enhanced, plotter, actor = render(grid, style="enhanced_normals", lights=side_light())
     (r0, c0), (r1, c1) = pixel(plotter, (0.2, 1.8, 0.0)), pixel(plotter, (1.8, 0.2, 0.0))
     plotter.close()
-    assert np.abs(flat - plain).max() > 20
-    assert flat[r0:r1, c0:c1].std() < 2  # one normal everywhere: one colour
+    detail = grid["relief_detail_normal"] if "relief_detail_normal" in grid.point_data else None
+    drawn = actor.relief_surface.point_data["relief_normal"]
+    tilt = np.arctan2(drawn[:, 0], drawn[:, 2])
+    expected = np.arctan2(2 * grid["relief_normal"][:, 0], 2 * grid["relief_normal"][:, 2] - 1)
+    np.testing.assert_allclose(tilt, expected, atol=2e-3)
+    assert detail is None or np.abs(detail - drawn).max() > 0.01
+    assert enhanced[r0:r1, c0:c1].std() > 1.2 * plain[r0:r1, c0:c1].std()
 
 
 def test_plain_style_gives_the_pixels_of_vtk_own_shading():
@@ -256,7 +263,8 @@ def test_plain_style_gives_the_pixels_of_vtk_own_shading():
 def test_parameter_changes_change_pixels_without_a_shader_rebuild():
     grid = sine_relief()
     grid.point_data["relief_visibility"] = 0.5 + 0.5 * grid.point_data["relief_membership"][:, 0]
-    grid.point_data["relief_normal"] = np.tile([0.0, 0.0, 1.0], (grid.n_points, 1))
+    # tilted away from the base (+z): the enhanced normals differ from the detailed ones
+    grid.point_data["relief_normal"] = np.tile([0.4, 0.0, np.sqrt(0.84)], (grid.n_points, 1))
     image, plotter, actor = render(grid, style="combined", lights=side_light())
     watch = ProgramWatch(actor)
     times = watch.rebuild_times()
@@ -352,19 +360,19 @@ def test_height_field_adds_base_height_and_heights():
 def test_missing_combined_arrays_are_computed(monkeypatch):
     calls = []
 
-    def fake_analyze(dataset):
+    def fake_analyze(dataset, **options):
         calls.append("analyze")
         out = dataset.copy()
         out.point_data["relief_fits"] = np.zeros((dataset.n_points, 5))
         return out
 
-    def fake_combine(analysis):
+    def fake_combine(analysis, **options):
         calls.append("combine")
         assert "relief_fits" in analysis.point_data
         return sine_relief(n=analysis.dimensions[0])
 
-    monkeypatch.setattr(pvrelief, "analyze", fake_analyze)
-    monkeypatch.setattr(pvrelief, "combine", fake_combine, raising=False)
+    monkeypatch.setattr(pvrelief.workflow, "analyze", fake_analyze)
+    monkeypatch.setattr(pvrelief.workflow, "combine", fake_combine)
     bare = pvrelief.height_field(np.zeros((9, 9)))
     plotter = pv.Plotter(off_screen=True)
     add_relief(plotter, bare, style="features")
@@ -509,8 +517,12 @@ def test_a_bare_relief_is_analysed_and_combined_with_defaults():
     assert list(bare.point_data) == ["relief_height"]  # untouched
     expected = pvrelief.combine(pvrelief.analyze(bare))
     drawn = actor.relief_surface.point_data
-    for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature", "relief_normal"):
+    for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature"):
         np.testing.assert_allclose(drawn[name], expected.point_data[name], atol=1e-5, err_msg=name)
+    from pvrelief.shading.normals import enhanced_shading_normal
+
+    shading = enhanced_shading_normal(expected["relief_detail_normal"], expected["relief_normal"], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(drawn["relief_normal"], shading, atol=1e-5)
     scales, dt = expected.field_data["relief_scales"], expected.field_data["relief_spacing"][0]
     assert actor.relief_surface.field_data["relief_support_length"][0] == pytest.approx(np.mean((scales - 1) * dt))
 

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import pyvista as pv
 
+from pvrelief import params
 from pvrelief._validate import check_choice
 from pvrelief.safeio import atomic_output
-from pvrelief.shading._actor import STYLES, ReliefActor
+from pvrelief.shading._actor import ReliefActor
 from pvrelief.shading._surface import ensure_combined, is_height_field
-from pvrelief.shading.camera import VIEWS, set_camera
+from pvrelief.shading.camera import VIEWS, set_camera, set_light
+from pvrelief.shading.styles import STYLES
 
 
-def add_relief(plotter, dataset, *, style="combined", name=None, reset_camera=None, **params) -> ReliefActor:
+def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=None, **shader_params) -> ReliefActor:
     """Add a relief dataset to a plotter, drawn with illustrative shading.
 
     A mesh is drawn as its detailed surface ``b + relief_height * relief_base_normal``,
@@ -19,8 +21,8 @@ def add_relief(plotter, dataset, *, style="combined", name=None, reset_camera=No
     ``relief_base_height`` when present), shaded with ``relief_detail_normal``.
     A dataset that lacks the combined arrays (``relief_membership``,
     ``relief_alpha``, ``relief_visibility``, ``relief_curvature``,
-    ``relief_normal``) is analysed and combined with default parameters first,
-    except for ``style="plain"``. The dataset itself is never modified.
+    ``relief_normal``) is analysed and combined with default parameters first
+    (:func:`pvrelief.workflow.relief`), except for ``style="plain"``. The dataset itself is never modified.
 
     Parameters
     ----------
@@ -29,6 +31,7 @@ def add_relief(plotter, dataset, *, style="combined", name=None, reset_camera=No
     dataset : pyvista.PolyData or pyvista.ImageData
         A relief mesh or a height field (see the README's input contract).
     style : str, default: "combined"
+        One of :data:`pvrelief.shading.styles.STYLES`.
         ``"features"``: lit-spheres blended by the memberships, faded to the base
         lit-sphere where ``relief_alpha`` is 0 (paper 5.3; alpha is clamped to 1 here);
         ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
@@ -84,14 +87,14 @@ def add_relief(plotter, dataset, *, style="combined", name=None, reset_camera=No
     check_choice(style, "style", tuple(STYLES))
     if style != "plain":
         dataset = ensure_combined(dataset)
-    actor = ReliefActor(dataset, style=style, **params)
+    actor = ReliefActor(dataset, style=style, **shader_params)
     plotter.add_actor(actor, name=name, reset_camera=bool(reset_camera) if reset_camera is not None else False)
     if reset_camera is None and not plotter.camera_set:
         plotter.reset_camera(render=False)
     return actor
 
 
-def set_relief_params(actor, **params) -> None:
+def set_relief_params(actor, **changes) -> None:
     """Change the style or parameters of an actor made by :func:`add_relief`.
 
     The next render uses them with the same compiled shader: parameters are
@@ -101,7 +104,7 @@ def set_relief_params(actor, **params) -> None:
     ----------
     actor : ReliefActor
         The actor returned by :func:`add_relief`.
-    **params
+    **changes
         ``style``, ``litspheres`` (only the given keys change), ``lambda_``,
         ``enhancement``, ``base_color``, ``reflectance``, ``normals``.
 
@@ -117,11 +120,11 @@ def set_relief_params(actor, **params) -> None:
     """
     if not isinstance(actor, ReliefActor):
         raise TypeError(f"actor must be an actor made by pvrelief.add_relief, got {type(actor).__name__}")
-    actor.set_relief_params(**params)
+    actor.set_relief_params(**changes)
 
 
-def screenshot(dataset, path=None, *, style="combined", window_size=(800, 600), camera="auto", background="white",
-               **params):
+def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600), camera="auto", light=None,
+               background="white", **shader_params):
     """Render a relief dataset offscreen and save the picture.
 
     Parameters
@@ -141,9 +144,13 @@ def screenshot(dataset, path=None, *, style="combined", window_size=(800, 600), 
         ``pvrelief render`` does), anything else that ``Plotter.camera_position``
         accepts (``"xy"``, ``[position, focal_point, view_up]``), a
         ``pyvista.Camera``, or ``None`` for PyVista's default view.
+    light : tuple of float, optional
+        One directional light fixed to the camera, ``(azimuth, altitude)`` in
+        degrees (azimuth clockwise from the picture's up), as ``pvrelief render
+        --light``, e.g. ``(315, 45)`` for a hillshade. ``None``: PyVista's light kit.
     background : color, default: "white"
         Background colour.
-    **params
+    **shader_params
         Shading parameters (see :func:`add_relief`).
 
     Returns
@@ -163,8 +170,9 @@ def screenshot(dataset, path=None, *, style="combined", window_size=(800, 600), 
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     try:
         plotter.background_color = background
-        actor = add_relief(plotter, dataset, style=style, **params)
+        actor = add_relief(plotter, dataset, style=style, **shader_params)
         _point_camera(plotter, actor, dataset, camera)
+        set_light(plotter, light)
         if path is None:
             return plotter.screenshot(None, return_img=True)
         with atomic_output(path) as partial:  # no truncated picture if interrupted
@@ -173,7 +181,8 @@ def screenshot(dataset, path=None, *, style="combined", window_size=(800, 600), 
         plotter.close()
 
 
-def plot(dataset, *, style="combined", window_size=None, off_screen=None, screenshot=None, cpos="auto", **params):
+def plot(dataset, *, style=params.STYLE, window_size=None, off_screen=None, screenshot=None, cpos="auto", light=None,
+         **shader_params):
     """Show a relief dataset in a new plotter window; see :func:`add_relief` for ``style`` and ``params``.
 
     ``cpos`` is the first view, as ``camera`` of :func:`screenshot` (default: ``"auto"``).
@@ -188,8 +197,9 @@ def plot(dataset, *, style="combined", window_size=None, off_screen=None, screen
     >>> _ = grid.relief.plot(style="plain", off_screen=True)
     """
     plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
-    actor = add_relief(plotter, dataset, style=style, **params)
+    actor = add_relief(plotter, dataset, style=style, **shader_params)
     _point_camera(plotter, actor, dataset, cpos)
+    set_light(plotter, light)
     return plotter.show(screenshot=screenshot)
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pvrelief import params
+
 #: The named views: ``auto`` (see :func:`view_vectors`), along an axis, or diagonally (``iso``).
 VIEWS = ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso")
 #: The longer side of a picture whose size is not given; the other follows the object.
@@ -140,3 +142,40 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     plotter.camera.up = camera["up"]
     plotter.camera.parallel_scale = camera["parallel_scale"]
     plotter.reset_camera_clipping_range()
+
+
+#: The light of every picture (:data:`pvrelief.params.LIGHT`), as in cartographic hill shading: azimuth in
+#: degrees clockwise from the picture's up (north for a map seen from above), altitude above its plane.
+LIGHT = params.LIGHT
+
+
+def set_light(plotter, light=LIGHT) -> None:
+    """Light ``plotter`` with one directional light fixed to the camera, from ``(azimuth, altitude)``.
+
+    The light moves with the camera, so that a picture is lit from its upper
+    left whatever the view; ``None`` keeps the plotter's own lights.
+
+    Examples
+    --------
+    >>> import pyvista as pv
+    >>> from pvrelief.shading.camera import set_light
+    >>> plotter = pv.Plotter(off_screen=True)
+    >>> set_light(plotter, (315, 45))
+    >>> len(plotter.renderer.lights)
+    1
+    """
+    if light is None:
+        return
+    try:
+        azimuth, altitude = (float(v) for v in light)
+    except (TypeError, ValueError):
+        raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
+    if not (np.isfinite(azimuth) and 0 < altitude <= 90):
+        raise ValueError(f"light must have a finite azimuth and an altitude in (0, 90], got {light!r}")
+    import pyvista as pv
+
+    az, alt = np.radians(azimuth), np.radians(altitude)
+    # Camera coordinates: x right, y up, z towards the viewer.
+    towards = (np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt))
+    plotter.remove_all_lights()
+    plotter.add_light(pv.Light(position=towards, focal_point=(0, 0, 0), light_type="camera light"))

@@ -1,0 +1,90 @@
+"""The pictures of ``render`` and ``demo``: the offscreen render with the one camera of every picture.
+
+The camera and the light are :mod:`pvrelief.shading.camera`'s, as in
+:func:`pvrelief.screenshot`, :func:`pvrelief.shading.api.plot` and the viewer.
+"""
+
+from __future__ import annotations
+
+from pvrelief import params
+from pvrelief.cli.options import UsageError
+from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS  # noqa: F401  (the CLI's choices)
+
+
+def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto", light=None, background="white",
+                   color_by=None, **params):
+    """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
+
+    ``params`` are shading parameters of :func:`pvrelief.add_relief`; ``light``
+    (azimuth, altitude) the one directional light (:func:`pvrelief.shading.camera.set_light`);
+    ``color_by`` a point array (``NAME`` or ``NAME:COMPONENT``) drawn colour-mapped
+    with a titled scalar bar instead of the shading. A height
+    field with missing cells is drawn without them on a transparent background
+    (in a .png), so that cells without data are transparent, not invented.
+    """
+    import numpy as np
+    import pyvista as pv
+
+    from pvrelief.safeio import atomic_output
+    from pvrelief.shading import add_relief
+    from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.camera import frame, set_camera, set_light, view_vectors
+
+    surface = relief_surface(dataset)
+    if size is None:  # the object's aspect
+        _, size = frame(surface.points, *view_vectors(view, surface, isinstance(dataset, pv.ImageData)))
+    values = None if color_by is None else color_by_values(dataset, color_by)
+    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    try:
+        plotter.background_color = background
+        actor = add_relief(plotter, dataset, style=style, reset_camera=False, **params)
+        set_camera(plotter, actor.relief_surface, view, grid=isinstance(dataset, pv.ImageData))
+        set_light(plotter, light)
+        if values is not None:
+            _add_color_map(plotter, actor, values, color_by, background)
+        holes = isinstance(dataset, pv.ImageData) and "relief_valid" in dataset.point_data and \
+            not np.all(dataset.point_data["relief_valid"])
+        with atomic_output(path) as partial:  # no truncated picture if interrupted
+            plotter.screenshot(str(partial), transparent_background=bool(holes))
+    finally:
+        plotter.close()
+    return size
+
+
+def color_by_values(dataset, entry):
+    """The values of ``entry`` (``NAME`` or ``NAME:COMPONENT``), a point array of ``dataset``, one per point."""
+    import numpy as np
+
+    name, _, component = entry.partition(":")
+    if name not in dataset.point_data:
+        arrays = ", ".join(sorted(dataset.point_data.keys()))
+        raise UsageError(f"--color-by: {name!r} is not a point array of the dataset (it has {arrays})")
+    values = np.asarray(dataset.point_data[name], dtype=np.float64).reshape(dataset.n_points, -1)
+    if component:
+        if not component.isdigit() or int(component) >= values.shape[1]:
+            raise UsageError(f"--color-by: {name} has components 0 to {values.shape[1] - 1}, got {component!r}")
+        return values[:, int(component)]
+    if values.shape[1] != 1:
+        raise UsageError(f"--color-by: {name} has {values.shape[1]} components: name one, as {name}:0")
+    return values[:, 0]
+
+
+def _add_color_map(plotter, actor, values, entry, background):
+    import pyvista as pv
+
+    from pvrelief.shading.colormap import array_title, color_map
+
+    surface = actor.relief_surface
+    mesh = pv.PolyData(surface.points, faces=surface.faces)
+    mesh.point_data["Normals"] = surface.point_data["Normals"]
+    mesh.point_data.active_normals_name = "Normals"
+    mesh.point_data["value"] = values
+    name, _, component = entry.partition(":")
+    title = array_title(f"{name} [{component}]" if component else name)
+    cmap, clim = color_map(values)
+    text = "black" if sum(pv.Color(background).float_rgb) > 1.5 else "white"
+    plotter.add_mesh(mesh, scalars="value", cmap=cmap, clim=clim, reset_camera=False, nan_color="grey",
+                     scalar_bar_args={"title": title, "vertical": True, "position_x": 0.86, "position_y": 0.15,
+                                      "height": 0.7, "width": 0.06, "color": text, "fmt": "%.3g",
+                                      "title_font_size": 16, "label_font_size": 13})
+    actor.visibility = False

@@ -1,0 +1,439 @@
+"""The single-piece commands: ``demo``, ``render``, ``analyze`` and ``view``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import pyvista as pv
+
+from pvrelief import datasets, params, workflow
+from pvrelief.io import RASTER_SUFFIXES, read
+from pvrelief.safeio import atomic_output
+from pvrelief.cli.options import (
+    Log,
+    UsageError,
+    add_analysis_options,
+    add_backend_option,
+    add_combine_options,
+    add_input_options,
+    add_relief_scale_option,
+    add_shading_options,
+    check_output,
+    check_scale_weights,
+    input_options,
+    positive_int,
+    wrap,
+)
+from pvrelief.cli.picture import DEFAULT_LONG_SIDE, VIEWS, color_by_values, render_picture
+from pvrelief.shading.styles import STYLES
+
+
+def _resolution(text):
+    value = positive_int(text)
+    if value < 32:
+        raise argparse.ArgumentTypeError(f"the tablet needs at least 32 vertices along its width, got {text!r}")
+    return value
+
+
+def _add_picture_options(parser):
+    group = add_shading_options(parser)
+    group.add_argument(
+        "--size", type=positive_int, nargs=2, default=None, metavar=("W", "H"),
+        help=f"picture size in pixels (default: {DEFAULT_LONG_SIDE} on the longer side, the object's aspect)",
+    )
+    group.add_argument(
+        "--view", choices=VIEWS, default="auto",
+        help="side the camera looks from; auto: a slab or height field face on, "
+        "a bust from the front (up: its longest axis) (default: %(default)s)",
+    )
+
+
+def add_commands(commands, common):
+    """Add ``demo``, ``render``, ``analyze`` and ``view`` to the subparsers ``commands``."""
+    demo = commands.add_parser(
+        "demo", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade the built-in engraved tablet (no input, no download)",
+        description=wrap("Build the built-in sample (a stone tablet with an engraved inscription, "
+        "pvrelief.datasets.load_tablet), analyse it, combine the fits and write a shaded picture."),
+        epilog="examples:\n  pvrelief demo\n  pvrelief demo -o tablet.png --style features",
+    )
+    demo.add_argument("-o", "--output", default="pvrelief-demo.png", metavar="FILE",
+                      help="picture to write (default: %(default)s)")
+    demo.add_argument("--resolution", type=_resolution, default=256, metavar="NX",
+                      help="tablet vertices along its width, at least 32 (default: %(default)s)")
+    add_backend_option(demo, help="analysis backend (default: %(default)s)")
+    add_combine_options(demo)
+    _add_picture_options(demo)
+
+    render = commands.add_parser(
+        "render", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="analyse a mesh or raster and write a shaded picture",
+        description=wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
+        "(.tif, .asc, .img, .vrt and whatever else GDAL reads, .npy, .npz, .png) or a LiDAR point cloud "
+        "(.las, .laz, gridded), split a mesh without relief_height into base and relief "
+        "(pvrelief.decompose), analyse, combine and write a shaded picture. For a raster or a point "
+        "cloud, a .tif picture is a Cloud-Optimised GeoTIFF over the input (one pixel per cell, seen from "
+        "above, RGBA: cells without data are transparent)."),
+        epilog="examples:\n"
+        "  pvrelief render scan.ply\n"
+        "  pvrelief render scan.ply --relief-scale 0.5 --style features -o scan.png\n"
+        "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
+        "  pvrelief render dem.tif -o dem-relief.tif --products dem-products.tif   (COG + float32 products)\n"
+        "  pvrelief render tile.laz --cell-size 0.5 -o tile.png\n"
+        "  pvrelief render analysed.vtp      (reuses saved relief_fits)",
+    )
+    render.add_argument("input", metavar="INPUT", nargs="+",
+                        help="mesh or raster files, or folders of them: one picture each")
+    render.add_argument("-o", "--output", default=None, metavar="OUT.png|FOLDER",
+                        help="picture to write; with several inputs, the folder to write them to (default: "
+                        "INPUT's name + '-relief.png' in the current folder, with its suffix too, as "
+                        "'scan-tif-relief.png', where another input of the same name lies beside it)")
+    render.add_argument("--products", default=None, metavar="OUT.tif",
+                        help="raster or point cloud: also write the analysis products (relief_visibility, "
+                        "relief_curvature, memberships, ...) as one float32 GeoTIFF, a band each")
+    render.add_argument("--light", type=float, nargs=2, default=None, metavar=("AZIMUTH", "ALTITUDE"),
+                        help="one directional light for the Lambertian styles, degrees: azimuth clockwise from "
+                        "the picture's up (north for a raster), altitude above the picture, e.g. 315 45 for a "
+                        "hillshade (default: VTK's light kit; %s for a .tif picture)"
+                        % " ".join(f"{v:g}" for v in params.LIGHT))
+    render.add_argument("--background", default="white", metavar="COLOR",
+                        help="background colour: a name, #rrggbb or 'r,g,b' in [0, 1] (default: %(default)s)")
+    render.add_argument("--color-by", default=None, metavar="ARRAY",
+                        help="draw the point array ARRAY (NAME or NAME:COMPONENT, e.g. relief_curvature, "
+                        "relief_membership:2) colour-mapped with a titled scalar bar, diverging and centred on 0 "
+                        "for signed values, instead of the shading")
+    add_input_options(render)
+    add_relief_scale_option(add_analysis_options(render))
+    add_combine_options(render)
+    _add_picture_options(render)
+
+    analyze = commands.add_parser(
+        "analyze", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="analyse a mesh or raster and save the relief arrays",
+        description=wrap("Read, decompose (a mesh without relief_height), analyse and combine, and save "
+        "the dataset with the relief_* arrays: .vtp for a mesh, .vti for a height field "
+        "(open it with pyvista.read or in ParaView), or .tif for a height field: the products as one "
+        "float32 GeoTIFF over the input, a band each, NaN (nodata) where the input has no data."),
+        epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti\n"
+        "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2",
+    )
+    analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif|OUT.ply",
+                         help="file to write: .vtp for a mesh, .vti (compressed VTK XML) or .tif (GeoTIFF "
+                         "products) for a raster, or .ply (either: the detailed surface with vertex colours of "
+                         "--style and the relief_* arrays as vertex properties, for MeshLab, CloudCompare, "
+                         "Blender or Sketchfab)")
+    saved = analyze.add_argument_group("saved data")
+    saved.add_argument("--geometry", choices=("scan", "base"), default="scan",
+                       help="a mesh's points: the scan's own surface, or the smooth base of the decomposition "
+                       "with relief_height over it (default: %(default)s)")
+    saved.add_argument("--fits", action="store_true",
+                       help="keep relief_fits (large: 5 floats per scale, direction and point), needed to "
+                       "combine again with other parameters later")
+    saved.add_argument("--style", choices=STYLES, default=params.STYLE,
+                       help="with .ply: the style of the vertex colours (default: %(default)s)")
+    saved.add_argument("--view", choices=VIEWS, default="auto",
+                       help="with .ply: the side the colours are seen from (default: %(default)s)")
+    add_input_options(analyze)
+    add_relief_scale_option(add_analysis_options(analyze))
+    add_combine_options(analyze)
+
+    view = commands.add_parser(
+        "view", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="explore a dataset in the browser (trame viewer)",
+        description=wrap("Serve an interactive viewer of INPUT (styles and parameters live) on a local web port."),
+        epilog="examples:\n  pvrelief view scan.vtp\n  pvrelief view dem.tif --port 8080",
+    )
+    view.add_argument("input", metavar="INPUT", help="mesh, raster, or a saved analysis (.vtp, .vti)")
+    view.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
+    view.add_argument("--port", type=int, default=0, metavar="N",
+                      help="port to listen on; 0 picks a free one (default: %(default)s)")
+
+
+# -- steps ------------------------------------------------------------------------------------
+
+
+def _read(path, log, options=None):
+    if not Path(path).exists():
+        raise UsageError(f"{path}: no such file")
+    start = log.step()
+    dataset = read(path, **(options or {}))
+    kind = "height field %d x %d" % dataset.dimensions[:2] if isinstance(dataset, pv.ImageData) else "mesh"
+    log.done(start, f"read {path}: {kind}, {dataset.n_points:,} points")
+    return dataset
+
+
+def _read_for_relief(path, args, log):
+    """Read INPUT; options that do not fit the analysis to come fail before the reading."""
+    if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
+        check_scale_weights(args, len(args.scales))
+    return _read(path, log, input_options(args))
+
+
+def _relief(dataset, args, log):
+    """Decompose (a mesh without heights), analyse and combine (pvrelief.workflow.relief), reusing saved arrays."""
+    saved = "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data
+    check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else len(args.scales))
+    todo = workflow.stages(dataset)
+    scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
+    announce = {
+        "decompose": f"decompose: base and relief, relief scale {scale}",
+        "analyze": f"analyze: {dataset.n_points:,} points, {args.directions} directions, "
+                   f"scales {' '.join(map(str, args.scales))}",
+        "combine": None,
+    }
+    current = {"stage": -1, "start": 0.0}
+
+    def progress(done, total):
+        # a stage is done when the count passes its end; the next one is announced then
+        stage = min(int(done), total)
+        while current["stage"] < stage:
+            if current["stage"] >= 0:
+                log.done(current["start"], f"{todo[current['stage']]}: done")
+            current["stage"] += 1
+            if current["stage"] < total:
+                current["start"] = log.step(announce[todo[current["stage"]]])
+
+    progress(0, len(todo))
+    return workflow.relief(
+        dataset, relief_scale=args.relief_scale, scales=args.scales, directions=args.directions,
+        backend=args.backend, scale_weights=args.scale_weights, feature_filter=args.feature_filter,
+        gamma=args.gamma, beta=args.beta, progress=progress, progress_bar=not log.quiet,
+    )
+
+
+def _render(dataset, output, args, log):
+    start = log.step()
+    if isinstance(dataset, pv.ImageData) and Path(output).suffix.lower() in (".tif", ".tiff"):
+        from pvrelief.raster import write_picture
+
+        write_picture(dataset, output, style=args.style, light=tuple(getattr(args, "light", None) or params.LIGHT),
+                      lambda_=args.lambda_, enhancement=args.enhancement)
+        log.done(start, "render: %s style, Cloud-Optimised GeoTIFF of %d x %d cells" % (args.style,
+                                                                                       *dataset.dimensions[:2]))
+        return
+    if getattr(args, "color_by", None) is not None:
+        color_by_values(dataset, args.color_by)  # a missing array fails here, in one line
+    size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view,
+                          light=getattr(args, "light", None), background=getattr(args, "background", "white"),
+                          color_by=getattr(args, "color_by", None), lambda_=args.lambda_, enhancement=args.enhancement)
+    log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
+
+
+def _check_products_path(path, inputs=()):
+    if Path(path).suffix.lower() not in (".tif", ".tiff"):
+        raise UsageError(f"{path}: the products must be a .tif GeoTIFF")
+    check_output(path, inputs)
+
+
+def _write_products(dataset, path, log):
+    from pvrelief.raster import write_products
+
+    if not isinstance(dataset, pv.ImageData):
+        raise UsageError(f"{path}: GeoTIFF products need a raster or point-cloud input, not a mesh")
+    start = log.step()
+    write_products(dataset, path)
+    log.done(start, f"products: {path}")
+    print(f"wrote {path}")
+
+
+def _check_picture_path(path, inputs=()):
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
+        raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
+    check_output(path, inputs)
+
+
+# -- commands -----------------------------------------------------------------------------------
+
+
+def _demo(args, log):
+    _check_picture_path(args.output)
+    start = log.step()
+    try:
+        tablet = datasets.load_tablet(resolution=args.resolution)
+    except ValueError as error:
+        raise UsageError(f"--resolution: {error}") from None
+    log.done(start, f"sample tablet: {tablet.n_points:,} points")
+    args.scales, args.directions, args.relief_scale = list(params.SCALES), params.DIRECTIONS, None
+    tablet = _relief(tablet, args, log)
+    _render(tablet, args.output, args, log)
+    print(f"wrote {args.output}")
+
+
+def _render_command(args, log):
+    inputs = _expand_inputs(args.input)
+    several = len(args.input) > 1 or Path(args.input[0]).is_dir()
+    if several and args.products is not None:
+        raise UsageError("--products: one input at a time")
+    outputs = _picture_outputs(inputs, args.output, several)
+    for source, output in zip(inputs, outputs):
+        _check_picture_path(output, inputs)
+    if args.products is not None:
+        _check_products_path(args.products, inputs)
+    args.background = _check_color(args.background)
+    if not several:
+        _render_one(inputs[0], outputs[0], args, log)
+        return
+    from pvrelief._progress import progress
+
+    quiet = Log(True)
+    with progress(len(inputs), "render", bar=not log.quiet) as bar:
+        for k, (source, output) in enumerate(zip(inputs, outputs), 1):
+            start = time.perf_counter()
+            _render_one(source, output, args, quiet)
+            if not log.quiet:
+                _write_line(f"[{k}/{len(inputs)}] {source} -> {output} ({time.perf_counter() - start:.1f} s)")
+            bar.update(1)
+
+
+def _write_line(message):
+    """A line on stderr that a progress bar on the terminal keeps below it."""
+    from tqdm import tqdm
+
+    tqdm.write(message, file=sys.stderr)
+
+
+def _render_one(source, output, args, log):
+    dataset = _read_for_relief(source, args, log)
+    if args.products is not None and not isinstance(dataset, pv.ImageData):
+        raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
+    dataset = _relief(dataset, args, log)
+    _render(dataset, output, args, log)
+    print(f"wrote {output}")
+    if args.products is not None:
+        _write_products(dataset, args.products, log)
+
+
+def _expand_inputs(paths):
+    """The input files: each path, or the readable files of each folder (sorted)."""
+    from pvrelief.io import readable_suffixes
+
+    readable = readable_suffixes()
+    files = []
+    for path in map(Path, paths):
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in readable)
+            if not found:
+                raise UsageError(f"{path}: no mesh or raster files in this folder")
+            files += [str(p) for p in found]
+        elif not path.exists():
+            raise UsageError(f"{path}: no such file")
+        else:
+            files.append(str(path))
+    return files
+
+
+def _picture_outputs(inputs, output, several):
+    """One picture path per input; two inputs never write the same picture."""
+    if not several:
+        return [output or default_picture_name(inputs[0])]
+    folder = Path(output or ".")
+    if output is not None and not folder.is_dir():
+        raise UsageError(f"{output}: with several inputs, -o names an existing folder")
+    outputs = [str(folder / default_picture_name(source)) for source in inputs]
+    seen = {}
+    for source, out in zip(inputs, outputs):
+        if out in seen:
+            raise UsageError(f"{seen[out]} and {source} would both write {out}: render them into different folders")
+        seen[out] = source
+    return outputs
+
+
+def default_picture_name(source) -> str:
+    """``scan-relief.png`` for ``scan.ply``; ``scan-tif-relief.png`` when a ``scan.npy`` (any other
+    readable file of the same name) lies beside it, so that the two never overwrite each other."""
+    path = Path(source)
+    twins = [p for p in path.parent.glob(path.stem + ".*") if p.is_file() and p.stem == path.stem and p != path]
+    if twins:
+        return f"{path.stem}-{path.suffix.lstrip('.').lower()}-relief.png"
+    return f"{path.stem}-relief.png"
+
+
+def _check_color(text):
+    import pyvista as pv
+
+    value = text
+    if "," in text:
+        try:
+            value = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise UsageError(f"--background: expected a colour name, #rrggbb or r,g,b, got {text!r}") from None
+    try:
+        pv.Color(value)
+    except (ValueError, TypeError):
+        raise UsageError(f"--background: expected a colour name, #rrggbb or r,g,b in [0, 1], got {text!r}") from None
+    return value
+
+
+def _analyze_command(args, log):
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in (".vtp", ".vti", ".tif", ".tiff", ".ply"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) or .ply file")
+    check_output(args.output, [args.input])
+    # A raster is known by its suffix: complain before reading it.
+    raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
+    if raster and suffix == ".vtp":
+        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
+    dataset = _read_for_relief(args.input, args, log)
+    grid = isinstance(dataset, pv.ImageData)
+    if suffix != ".ply" and grid == (suffix == ".vtp"):
+        kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
+        raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
+    scan = dataset
+    dataset = _relief(dataset, args, log)
+    if suffix in (".tif", ".tiff"):
+        _write_products(dataset, args.output, log)
+        return
+    start = log.step()
+    with atomic_output(args.output) as partial:
+        if suffix == ".ply":
+            from pvrelief.export import save_ply
+
+            save_ply(dataset, partial, style=args.style, view=args.view)
+        else:
+            saved = saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan)
+            saved.save(partial, compression="zlib")
+    log.done(start, f"save {args.output}")
+    print(f"wrote {args.output}")
+
+
+def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
+    """What ``analyze`` saves of a combined relief dataset (a new dataset; ``dataset`` is untouched).
+
+    ``geometry="scan"`` puts a mesh's points on its detailed surface (the points
+    of ``scan``, the mesh that was decomposed, or else ``b + h n_B``) and drops
+    ``relief_height``, which that surface already holds; ``"base"`` keeps the
+    decomposition's base and heights. The fits, only needed to combine again,
+    are kept when ``fits``.
+    """
+    import pyvista as pv
+
+    from pvrelief.shading._surface import relief_surface
+
+    out = dataset.copy(deep=False)
+    if not fits:
+        out.point_data.pop("relief_fits", None)
+    if geometry == "scan" and not isinstance(dataset, pv.ImageData) and "relief_height" in dataset.point_data:
+        same = scan is not None and scan.n_points == dataset.n_points and "relief_height" not in scan.point_data
+        out.points = scan.points if same else relief_surface(dataset).points
+        out.point_data.pop("relief_height")
+    return out
+
+
+def _view_command(args, log):
+    if not Path(args.input).exists():
+        raise UsageError(f"{args.input}: no such file")
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be between 0 and 65535, got {args.port}")
+    try:
+        from pvrelief import viewer
+    except ImportError as error:
+        raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
+    viewer.serve(args.input, host=args.host, port=args.port)
+
+
+COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}
