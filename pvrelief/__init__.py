@@ -35,6 +35,7 @@ from pvrelief import arrays, params, workflow  # noqa: E402
 _LAZY = {
     "add_relief": "pvrelief.shading",
     "screenshot": "pvrelief.shading",
+    "set_camera": "pvrelief.shading",
     "set_relief_params": "pvrelief.shading",
     "datasets": "pvrelief.datasets",
     "show": "pvrelief.viewer.app",
@@ -52,6 +53,7 @@ __all__ = [
     "params",
     "read",
     "screenshot",
+    "set_camera",
     "set_relief_params",
     "show",
     "workflow",

@@ -39,8 +39,15 @@ def entry_points():
 
 @pytest.mark.parametrize("function", entry_points(), ids=lambda f: f.__qualname__)
 def test_signature_defaults_are_the_params(function):
-    found = {k: v for k, v in defaults(function).items() if k in EXPECTED}
-    assert found == {k: EXPECTED[k] for k in found}
+    from pvrelief.shading import api as shading
+
+    expected = EXPECTED
+    if function in (shading.screenshot, shading.plot):
+        # VTK pictures keep VTK's light kit unless a light is given (as `pvrelief render --light`);
+        # the per-cell shading of rasters has no lights but its one, params.LIGHT.
+        expected = dict(EXPECTED, light=None)
+    found = {k: v for k, v in defaults(function).items() if k in expected}
+    assert found == {k: expected[k] for k in found}
 
 
 def test_filter_and_viewer_start_from_the_same_defaults():
