@@ -74,3 +74,22 @@ def check_point_array(array, name: str, n_points: int, components: int = 1) -> n
     if not np.all(np.isfinite(values)):
         raise ValueError(f"point array {name!r} contains NaN or infinite values")
     return values
+
+
+def check_cells(mesh, name: str) -> None:
+    """Raise ``ValueError`` if a vertex, line, polygon or strip of PolyData ``mesh`` refers to a missing point.
+
+    VTK does not check the indices of a cell array; filters then read past the
+    points (garbage or a crash) and NumPy raises an ``IndexError``.
+    """
+    n = mesh.n_points
+    for kind, cells in (("vertex", mesh.GetVerts()), ("line", mesh.GetLines()), ("polygon", mesh.GetPolys()),
+                        ("strip", mesh.GetStrips())):
+        if cells is None or cells.GetNumberOfCells() == 0:
+            continue
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+
+        index = vtk_to_numpy(cells.GetConnectivityArray())
+        if index.size and (index.min() < 0 or index.max() >= n):
+            bad = int(index[(index < 0) | (index >= n)][0])
+            raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")

@@ -456,6 +456,10 @@ def _frame(points, side, up, size):
     up = np.cross(side, right)
     u, v, w = points @ right, points @ up, points @ side
     width, height = np.ptp(u), np.ptp(v)
+    ratio = max(width, height) / max(min(width, height), 1e-300)
+    if ratio > 20:
+        warnings.warn(f"the surface is {ratio:,.0f} times longer than wide: the picture shows a thin strip "
+                      "(try --view or --size)", stacklevel=2)
     if size is None:
         aspect = float(np.clip(width / max(height, 1e-300), 0.5, 2.0))
         size = (DEFAULT_LONG_SIDE, round(DEFAULT_LONG_SIDE / aspect)) if aspect >= 1 else (
@@ -594,6 +598,9 @@ def main(argv=None) -> int:
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         # Headless: VTK would try X first and print a warning before falling back to EGL.
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    from pvrelief.vtklog import route_vtk_messages
+
+    route_vtk_messages()  # VTK's own lines would pass -q and the one-line errors
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

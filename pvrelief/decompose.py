@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import progress
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief._validate import check_cells, check_choice, check_positive_float
 
 #: Default ``scale`` of :func:`decompose`, as a fraction of the bounding-box diagonal.
 DEFAULT_SCALE_FRACTION = 0.01
@@ -176,6 +176,7 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("mesh has NaN or infinite point coordinates")
     if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
         raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
+    check_cells(mesh, "mesh")
     surface = pv.PolyData(mesh.points.copy())
     surface.faces = mesh.faces.copy()
     if mesh.GetNumberOfStrips():

@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
+from pvrelief._validate import check_cells
 from pvrelief.decompose import height_field
+from pvrelief.ply import read_ply
 
 RASTER_SUFFIXES = (".npy", ".npz", ".tif", ".tiff", ".png")
 
@@ -41,7 +43,11 @@ def read(
           ``GDAL_NODATA`` when present); ``.png`` (8- or 16-bit grey, through
           scikit-image);
         - meshes: every other format :func:`pyvista.read` knows, for instance
-          ``.ply``, ``.obj``, ``.stl``, ``.vtp``, ``.vtk``. A ``.vti`` holding a
+          ``.obj``, ``.stl``, ``.vtp``, ``.vtk``, and ``.ply`` (through
+          :func:`pvrelief.ply.read_ply`, which checks the file against its
+          header first). Points with the same coordinates are merged
+          (:func:`merge_coincident_points`: textured OBJ files split them) and
+          cells referring to missing points are refused. A ``.vti`` holding a
           2D grid (a saved height field) is returned as it is.
     spacing : float or tuple of float, optional
         Raster only: the cell size ``(dx, dy)``, overriding the file's
@@ -215,6 +221,33 @@ def _read_png(path: Path) -> np.ndarray:
     return image
 
 
+def merge_coincident_points(mesh: pv.PolyData) -> pv.PolyData:
+    """``mesh`` with the points that share exact coordinates merged into one (``mesh`` itself if none do).
+
+    Readers split a vertex wherever its faces disagree on an attribute: VTK's
+    OBJ reader gives every face corner with its own texture coordinate a point
+    of its own, so each triangle of a textured scan is an island and no slice
+    can cross from one to the next. A merged point keeps the attributes of the
+    first of its copies (a texture seam keeps one side's coordinates).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pyvista as pv
+    >>> from pvrelief.io import merge_coincident_points
+    >>> points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    >>> split = pv.PolyData.from_regular_faces(points, [[0, 1, 2], [3, 4, 5]])
+    >>> merge_coincident_points(split).n_points
+    4
+    """
+    points = np.asarray(mesh.points)
+    if len(np.unique(points, axis=0)) == len(points):
+        return mesh
+    merged = mesh.clean(tolerance=0.0, lines_to_points=False, polys_to_lines=False, strips_to_polys=False,
+                        progress_bar=False)
+    return merged
+
+
 def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     from pyvista.core.utilities.reader import CLASS_READERS
 
@@ -229,7 +262,10 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            data = pv.read(path)
+            # VTK's PLY reader crashes on damaged files: ours checks them first
+            data = read_ply(path) if suffix == ".ply" else pv.read(path)
+        except ValueError:
+            raise
         except Exception as exc:  # VTK and meshio readers raise many kinds of error
             raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
     complaint = f": {str(caught[0].message).splitlines()[0]}" if caught else ""
@@ -248,6 +284,8 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
         data = pv.wrap(surface.GetOutput())
     if data.n_cells == 0:
         raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
+    check_cells(data, f"mesh {str(path)!r}")
+    data = merge_coincident_points(data)
     for warning in caught:
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     return data

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from pvrelief._validate import BACKENDS, check_choice, check_positive_float, check_positive_int, check_scales
@@ -97,6 +99,7 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
             output = relief.surface.copy()
             output.point_data.update(dataset.point_data)
+    warn_if_mostly_invalid(fits, relief, scales, dt)
     output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
     output.point_data["relief_frame"] = frame.astype(np.float32)
     output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
@@ -105,6 +108,24 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     return output
+
+
+def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:
+    """Warn, with the likely reason, when fewer than half of the fits are valid (the picture shows little relief)."""
+    share = float(np.isfinite(fits[..., 4]).mean()) if fits.size else 0.0
+    if share >= 0.5:
+        return
+    n, holding = relief.valid.size, int(np.count_nonzero(relief.valid))
+    if holding < 0.5 * n:
+        reason = f"only {holding:,} of {n:,} points hold data (the rest is nodata or marked invalid)"
+    elif isinstance(relief, ReliefGrid):
+        reason = (f"the height field is {relief.shape[0]} x {relief.shape[1]} cells: slices of "
+                  f"{scales[0]} samples do not fit across it")
+    else:
+        reason = (f"the surface may be split into islands (coincident points not merged: "
+                  f"pvrelief.io.merge_coincident_points) or be narrower than the slices "
+                  f"({(scales[0] - 1) * dt:.3g} long at the smallest scale)")
+    warnings.warn(f"only {100 * share:.1f}% of the fits are valid: {reason}", stacklevel=3)
 
 
 def grid_normals(grid: ReliefGrid) -> np.ndarray:

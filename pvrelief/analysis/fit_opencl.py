@@ -36,7 +36,9 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     program = ocl.build_program("mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
 
     vdata = np.zeros((n, 8), dtype=np.float32)
-    vdata[:, 0:3] = mesh.points
+    # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
+    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    vdata[:, 0:3] = mesh.points - 0.5 * (lo + hi)
     vdata[:, 3] = mesh.height
     vdata[:, 4:7] = mesh.detail_normal
     vdata[:, 7] = mesh.valid

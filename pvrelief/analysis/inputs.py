@@ -13,7 +13,7 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief._mesh import face_normals, vertex_normals
-from pvrelief._validate import check_point_array
+from pvrelief._validate import check_cells, check_point_array
 from pvrelief.analysis.topology import MeshTopology, build_topology
 
 
@@ -119,6 +119,11 @@ def prepare(dataset) -> ReliefMesh | ReliefGrid:
     raise TypeError(f"dataset must be a pyvista.PolyData or pyvista.ImageData, got {type(dataset).__name__}")
 
 
+# Largest relief height (about the grid's mean) the analysis takes: the float32 kernels' sums of
+# h k^3 over a slice stay finite well below float32's 3.4e38, and both backends agree (1e34 tested).
+MAX_HEIGHT = 1e30
+
+
 def _require_height(dataset, n_points: int) -> np.ndarray:
     if "relief_height" not in dataset.point_data:
         raise ValueError(
@@ -128,12 +133,23 @@ def _require_height(dataset, n_points: int) -> np.ndarray:
     return check_point_array(dataset.point_data["relief_height"], "relief_height", n_points)
 
 
+def _check_height_range(height: np.ndarray, valid: np.ndarray) -> None:
+    """Refuse heights the float32 analysis cannot hold, the same for both backends."""
+    values = height[valid] if valid.any() else height
+    reference = float(np.mean(values)) if values.size else 0.0
+    spread = float(np.max(np.abs(values - reference))) if values.size else 0.0
+    if not spread <= MAX_HEIGHT:
+        raise ValueError(f"point array 'relief_height' spans {spread:.3g} about its mean, beyond the "
+                         f"{MAX_HEIGHT:.0e} the analysis holds (float32): rescale the heights")
+
+
 def _prepare_grid(grid: pv.ImageData) -> ReliefGrid:
     nx, ny, nz = grid.dimensions
     if nz != 1 or nx < 2 or ny < 2:
         raise ValueError(f"dataset: an ImageData height field must have dimensions (nx, ny, 1), got {grid.dimensions}")
     height = _require_height(grid, grid.n_points).reshape(ny, nx)
     valid = _get_valid(grid, grid.n_points).reshape(ny, nx)
+    _check_height_range(height, valid)
     dx, dy, _ = grid.spacing
     if dx <= 0 or dy <= 0:
         raise ValueError(f"dataset: grid spacing must be positive, got {grid.spacing}")
@@ -143,7 +159,10 @@ def _prepare_grid(grid: pv.ImageData) -> ReliefGrid:
 def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
     if mesh.n_points == 0 or mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips() == 0:
         raise ValueError("dataset must be a surface with polygonal faces; it has none (points or lines only?)")
+    check_cells(mesh, "dataset")
     height = _require_height(mesh, mesh.n_points)
+    valid = _get_valid(mesh, mesh.n_points)
+    _check_height_range(height, valid)
     points = np.asarray(mesh.points, dtype=np.float64)
     if not np.all(np.isfinite(points)):
         raise ValueError("dataset points contain NaN or infinite coordinates")
@@ -175,7 +194,7 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
         height=height,
         base_normal=base_normal,
         detail_normal=detail_normal,
-        valid=_get_valid(mesh, mesh.n_points),
+        valid=valid,
     )
 
 

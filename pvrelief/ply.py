@@ -1,0 +1,299 @@
+"""A validating PLY reader: the header is checked against the file before anything is allocated.
+
+VTK's ``vtkPLYReader`` trusts the file: a truncated or corrupt binary PLY
+crashes the process (segmentation fault, double free) and a header claiming
+10^9 vertices makes it allocate tens of gigabytes. :func:`read_ply` parses the
+header itself, bounds every element count by what the file's size can hold,
+reads the data with NumPy (binary) or from its tokens (ASCII), checks every
+face index, and raises ``ValueError`` naming the defect.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyvista as pv
+
+__all__ = ["read_ply"]
+
+_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
+@dataclass
+class _Property:
+    name: str
+    dtype: np.dtype
+    count_dtype: np.dtype | None = None  # a list property: the type of its length
+
+    @property
+    def min_size(self) -> int:
+        """Bytes of the smallest record of this property (an empty list: its length alone)."""
+        return self.count_dtype.itemsize if self.count_dtype is not None else self.dtype.itemsize
+
+
+@dataclass
+class _Element:
+    name: str
+    count: int
+    properties: list = field(default_factory=list)
+
+
+def _header(data: bytes, path: str):
+    """(format, elements, offset of the body) of a PLY file's bytes."""
+    if not data.startswith(b"ply"):
+        raise ValueError(f"{path!r} is not a PLY file (no 'ply' signature)")
+    end = data.find(b"end_header")
+    if end < 0:
+        raise ValueError(f"PLY file {path!r} has no 'end_header' line (truncated or corrupt header)")
+    body = data.find(b"\n", end) + 1 or len(data)
+    fmt, seen, elements = None, False, []
+    for number, raw in enumerate(data[:end].decode("ascii", "replace").splitlines()[1:], start=2):
+        words = raw.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        where = f"PLY file {path!r}, header line {number}"
+        try:
+            if words[0] == "format":
+                if words[1] not in _FORMATS:
+                    raise ValueError(f"{where}: unknown format {words[1]!r}")
+                fmt, seen = _FORMATS[words[1]], True
+            elif words[0] == "element":
+                count = int(words[2])
+                if count < 0:
+                    raise ValueError(f"{where}: negative element count {count}")
+                elements.append(_Element(words[1], count))
+            elif words[0] == "property":
+                if not elements:
+                    raise ValueError(f"{where}: a property before any element")
+                if words[1] == "list":
+                    prop = _Property(words[4], np.dtype(_TYPES[words[3]]), np.dtype(_TYPES[words[2]]))
+                else:
+                    prop = _Property(words[2], np.dtype(_TYPES[words[1]]))
+                elements[-1].properties.append(prop)
+            else:
+                raise ValueError(f"{where}: unknown keyword {words[0]!r}")
+        except (IndexError, KeyError) as error:
+            raise ValueError(f"{where}: cannot parse {raw.strip()!r} ({type(error).__name__}: {error})") from None
+    if not seen:
+        raise ValueError(f"PLY file {path!r}: the header has no 'format' line")
+    return fmt, elements, body
+
+
+def _bound_counts(elements, available: int, binary: bool, path: str):
+    """Refuse counts the file cannot hold, before anything is allocated."""
+    need = 0
+    for element in elements:
+        # binary: the smallest record's bytes; ASCII: a character and a separator per value at least
+        per_record = sum(p.min_size for p in element.properties) if binary else 2 * len(element.properties)
+        need += element.count * per_record
+        if need > available:
+            raise ValueError(
+                f"PLY file {path!r}: the header claims {element.count:,} {element.name} records, more than "
+                f"its {available:,} bytes of data can hold (truncated or corrupt file)"
+            )
+
+
+def _read_binary(data: bytes, offset: int, elements, order: str, path: str) -> dict:
+    values = {}
+    for element in elements:
+        props = element.properties
+        if element.count == 0:
+            values[element.name] = {}
+            continue
+        if all(p.count_dtype is None for p in props):
+            dtype = np.dtype([(p.name, p.dtype.newbyteorder(order)) for p in props])
+            end = offset + element.count * dtype.itemsize
+            if end > len(data):
+                raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+            records = np.frombuffer(data, dtype=dtype, count=element.count, offset=offset)
+            values[element.name] = {p.name: records[p.name] for p in props}
+            offset = end
+            continue
+        # lists: first assume every list has the first record's length (triangles), then check
+        fixed = _fixed_lists(data, offset, element, order)
+        if fixed is not None:
+            values[element.name], offset = fixed
+        else:
+            values[element.name], offset = _variable_lists(data, offset, element, order, path)
+    return values
+
+
+def _fixed_lists(data, offset, element, order):
+    fields, position = [], offset
+    for p in element.properties:
+        if p.count_dtype is None:
+            fields.append((p.name, p.dtype.newbyteorder(order)))
+            position += p.dtype.itemsize
+            continue
+        if position + p.count_dtype.itemsize > len(data):
+            return None
+        n = int(np.frombuffer(data, p.count_dtype.newbyteorder(order), 1, position)[0])
+        fields.append((p.name + "\0n", p.count_dtype.newbyteorder(order)))
+        fields.append((p.name, p.dtype.newbyteorder(order), (n,)))
+        position += p.count_dtype.itemsize + n * p.dtype.itemsize
+    dtype = np.dtype(fields)
+    end = offset + element.count * dtype.itemsize
+    if end > len(data):
+        return None
+    records = np.frombuffer(data, dtype=dtype, count=element.count, offset=offset)
+    for p in element.properties:
+        if p.count_dtype is not None and not np.all(records[p.name + "\0n"] == records[p.name].shape[-1]):
+            return None
+    return {p.name: records[p.name] for p in element.properties}, end
+
+
+def _variable_lists(data, offset, element, order, path):
+    out = {p.name: [] for p in element.properties}
+    for _ in range(element.count):
+        for p in element.properties:
+            if p.count_dtype is None:
+                size, n, dtype = p.dtype.itemsize, None, p.dtype
+            else:
+                if offset + p.count_dtype.itemsize > len(data):
+                    raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+                n = int(np.frombuffer(data, p.count_dtype.newbyteorder(order), 1, offset)[0])
+                offset += p.count_dtype.itemsize
+                size, dtype = n * p.dtype.itemsize, p.dtype
+            if offset + size > len(data):
+                raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+            value = np.frombuffer(data, dtype.newbyteorder(order), 1 if n is None else n, offset)
+            out[p.name].append(value[0] if n is None else value)
+            offset += size
+    return {name: (np.array(v) if element.properties[i].count_dtype is None else v)
+            for i, (name, v) in enumerate(out.items())}, offset
+
+
+def _read_ascii(data: bytes, offset: int, elements, path: str) -> dict:
+    tokens = data[offset:].split()
+    position, values = 0, {}
+    for element in elements:
+        props = element.properties
+        if all(p.count_dtype is None for p in props):
+            n = element.count * len(props)
+            if position + n > len(tokens):
+                raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+            table = _numbers(tokens[position : position + n], path, element.name).reshape(element.count, len(props))
+            values[element.name] = {p.name: table[:, i].astype(p.dtype) for i, p in enumerate(props)}
+            position += n
+            continue
+        out = {p.name: [] for p in props}
+        for _ in range(element.count):
+            for p in props:
+                if position >= len(tokens):
+                    raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+                if p.count_dtype is None:
+                    out[p.name].append(_numbers(tokens[position : position + 1], path, element.name)[0])
+                    position += 1
+                    continue
+                n = int(_numbers(tokens[position : position + 1], path, element.name)[0])
+                if n < 0 or position + 1 + n > len(tokens):
+                    raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+                out[p.name].append(_numbers(tokens[position + 1 : position + 1 + n], path, element.name).astype(np.int64))
+                position += 1 + n
+        values[element.name] = {p.name: (np.array(out[p.name], dtype=p.dtype) if p.count_dtype is None else out[p.name])
+                                for p in props}
+    return values
+
+
+def _numbers(tokens, path, name):
+    try:
+        return np.array(tokens, dtype=np.float64)
+    except ValueError:
+        raise ValueError(f"PLY file {path!r}: a {name} record holds a value that is not a number") from None
+
+
+def _faces(lists, n_points: int, path: str) -> np.ndarray:
+    """VTK's flat cell array of the face lists, every index checked against the vertices."""
+    if isinstance(lists, np.ndarray):  # all lists of one length
+        lists = lists.reshape(len(lists), -1).astype(np.int64)
+        if lists.size and (lists.min() < 0 or lists.max() >= n_points):
+            bad = int(lists[(lists < 0) | (lists >= n_points)][0])
+            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
+        keep = lists if lists.shape[1] >= 3 else lists[:0]
+        return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
+    cells = []
+    for face in lists:
+        face = np.asarray(face, dtype=np.int64)
+        if len(face) and (face.min() < 0 or face.max() >= n_points):
+            bad = int(face[(face < 0) | (face >= n_points)][0])
+            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
+        if len(face) >= 3:
+            cells.append(np.r_[len(face), face])
+    return np.concatenate(cells) if cells else np.empty(0, np.int64)
+
+
+def read_ply(path) -> pv.PolyData:
+    """Read a PLY mesh (ASCII or binary), checking it against its header first.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.ply`` file.
+
+    Returns
+    -------
+    pyvista.PolyData
+        Points (``x``, ``y``, ``z``) and polygonal faces (``vertex_indices``
+        lists of 3 or more). Vertex normals ``nx, ny, nz`` become ``Normals``,
+        colours ``red, green, blue[, alpha]`` become ``RGB`` / ``RGBA``, other
+        scalar vertex properties point arrays of their own name.
+
+    Raises
+    ------
+    ValueError
+        Naming the path and the defect: no PLY header, a count the file's size
+        cannot hold, truncated data, a face index out of range, values that are
+        not numbers.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import pyvista as pv
+    >>> from pvrelief.ply import read_ply
+    >>> path = os.path.join(tempfile.mkdtemp(), "sphere.ply")
+    >>> pv.Sphere().save(path)
+    >>> read_ply(path).n_cells
+    1680
+    >>> with open(path, "r+b") as stream:
+    ...     _ = stream.truncate(os.path.getsize(path) // 2)
+    >>> read_ply(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: PLY file ...: the header claims 1,680 face records, more than its ... bytes of data can hold ...
+    """
+    path = os.fspath(path)
+    with open(path, "rb") as stream:
+        data = stream.read()
+    order, elements, body = _header(data, path)
+    _bound_counts(elements, len(data) - body, order is not None, path)
+    values = _read_binary(data, body, elements, order, path) if order else _read_ascii(data, body, elements, path)
+    vertices = values.get("vertex")
+    if vertices is None or not {"x", "y", "z"} <= set(vertices):
+        raise ValueError(f"PLY file {path!r} has no vertex element with x, y, z")
+    points = np.column_stack([np.asarray(vertices[c]) for c in "xyz"])
+    points = points.astype(np.float64 if points.dtype == np.float64 else np.float32)
+    faces = values.get("face", {})
+    lists = next((faces[name] for name in _FACE_LISTS if name in faces), None)
+    cells = _faces(lists, len(points), path) if lists is not None else np.empty(0, np.int64)
+    mesh = pv.PolyData(points, faces=cells) if len(cells) else pv.PolyData(points)
+    names = set(vertices) - set("xyz")
+    if {"nx", "ny", "nz"} <= names:
+        mesh.point_data["Normals"] = np.column_stack([vertices[c] for c in ("nx", "ny", "nz")]).astype(np.float32)
+        names -= {"nx", "ny", "nz"}
+    colour = [c for c in ("red", "green", "blue", "alpha") if c in names]
+    if len(colour) >= 3 and colour[:3] == ["red", "green", "blue"]:
+        mesh.point_data["RGBA" if len(colour) == 4 else "RGB"] = np.column_stack([vertices[c] for c in colour])
+        names -= set(colour)
+    for name in sorted(names):
+        if isinstance(vertices[name], np.ndarray) and vertices[name].ndim == 1:
+            mesh.point_data[name] = np.ascontiguousarray(vertices[name])
+    return mesh

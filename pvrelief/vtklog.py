@@ -1,0 +1,38 @@
+"""VTK's messages routed away from the terminal: into Python warnings, or nowhere.
+
+VTK prints its warnings and errors through ``vtkOutputWindow`` and its log
+(``vtkLogger``, e.g. "bad X server connection" before falling back to EGL)
+straight to stderr, past ``-q`` and past the one-line error messages of the
+``pvrelief`` command. :func:`route_vtk_messages` silences both streams;
+readers' complaints still reach the caller, since PyVista turns the errors of
+its readers and filters into Python warnings and exceptions through observers.
+"""
+
+from __future__ import annotations
+
+__all__ = ["route_vtk_messages"]
+
+_window = None
+
+
+def route_vtk_messages() -> None:
+    """Keep VTK's output window and log off stderr for the rest of the process (idempotent).
+
+    The messages are kept in a ``vtkStringOutputWindow`` (``PVRELIEF_DEBUG=1``
+    leaves VTK's defaults in place, to see them).
+
+    Examples
+    --------
+    >>> from pvrelief.vtklog import route_vtk_messages
+    >>> route_vtk_messages()
+    """
+    import os
+
+    global _window
+    if _window is not None or os.environ.get("PVRELIEF_DEBUG"):
+        return
+    from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
+
+    _window = vtkStringOutputWindow()
+    vtkOutputWindow.SetInstance(_window)
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
