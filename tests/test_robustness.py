@@ -34,6 +34,7 @@ def awkward_meshes(draw):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.filterwarnings("ignore:only .* of the fits are valid")  # tiny random meshes: expected
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(mesh=awkward_meshes(), directions=st.integers(1, 5))
 def test_awkward_meshes_never_crash_and_give_finite_fits_or_invalid_marks(backend, mesh, directions):
