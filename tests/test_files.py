@@ -262,6 +262,7 @@ def test_a_picture_with_little_to_show_says_why(capsys, tmp_path, case, needle):
         sliver.points[:, 2] += 1e-5 * np.sin(np.asarray(sliver.points)[:, 0] * 50)
         path = tmp_path / "sliver.ply"
         sliver.save(path)
-    code, out, err = run(capsys, "render", path, "-o", tmp_path / "o.png", "--size", 200, 100, *FAST)
+    cell = ["--cell-size", 1] if path.suffix == ".tif" else []  # a TIFF without georeferencing
+    code, out, err = run(capsys, "render", path, "-o", tmp_path / "o.png", "--size", 200, 100, *cell, *FAST)
     assert code == 0, err
     assert "pvrelief: warning: " in err and needle in err

@@ -1,0 +1,216 @@
+"""What the subcommands share: one-line errors, the option types, the option groups (declared once), the step log."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import textwrap
+import time
+
+from pvrelief import params
+from pvrelief.shading.styles import STYLES
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line with exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints the usage too)."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def wrap(text):
+    """A description wrapped to the terminal (the raw formatter keeps the epilogs' layout)."""
+    return textwrap.fill(text, width=min(shutil.get_terminal_size().columns, 88) - 2)
+
+
+# -- option types -------------------------------------------------------------------------------
+
+
+def positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def non_negative_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def non_negative_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def scale(text):
+    value = positive_int(text)
+    if value < 5 or value % 2 == 0:
+        raise argparse.ArgumentTypeError(f"scales are odd sample counts >= 5, got {text!r}")
+    return value
+
+
+# -- option groups --------------------------------------------------------------------------------
+
+
+def add_backend_option(group, help="OpenCL or the NumPy reference (default: %(default)s: OpenCL when a device is "
+                                   "available)"):
+    group.add_argument("--backend", choices=params.BACKENDS, default=params.BACKEND, help=help)
+
+
+def add_analysis_options(parser, *, unit=""):
+    """``--scales``, ``--directions`` and ``--backend`` (pvrelief.analyze); returns the group."""
+    group = parser.add_argument_group("analysis")
+    group.add_argument(
+        "--scales", type=scale, nargs="+", default=list(params.SCALES), metavar="N",
+        help=f"sample counts of the fits, odd, >= 5{unit} (default: %s)" % " ".join(map(str, params.SCALES)),
+    )
+    group.add_argument(
+        "--directions", type=positive_int, default=params.DIRECTIONS, metavar="D",
+        help="slicing directions over half a turn (default: %(default)s)",
+    )
+    add_backend_option(group)
+    return group
+
+
+def add_relief_scale_option(group):
+    group.add_argument(
+        "--relief-scale", type=positive_float, default=None, metavar="L",
+        help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
+        "mesh's units (default: 1%% of the bounding-box diagonal)",
+    )
+
+
+def add_input_options(parser):
+    """The reading options of rasters and point clouds (pvrelief.read)."""
+    group = parser.add_argument_group("input (rasters and point clouds)")
+    group.add_argument(
+        "--cell-size", type=positive_float, default=None, metavar="D",
+        help="cell size in the heights' unit: overrides a raster's; for a .las/.laz the grid's (default: "
+        "about two points per cell); needed for a raster without georeferencing",
+    )
+    group.add_argument(
+        "--classes", default="auto", metavar="auto|all|C,C",
+        help=".las/.laz: the ASPRS classes gridded; auto: ground (2) when classified, else all (default: auto)",
+    )
+    group.add_argument(
+        "--max-hole", type=non_negative_int, default=None, metavar="CELLS",
+        help=".las/.laz: widest hole filled by interpolation; wider ones stay nodata (default: 4)",
+    )
+
+
+def input_options(args) -> dict:
+    """The options of pvrelief.read that the input options give (only those given)."""
+    options = {}
+    if getattr(args, "cell_size", None) is not None:
+        options["spacing"] = args.cell_size
+    classes = getattr(args, "classes", "auto")
+    if classes != "auto":
+        if classes == "all":
+            options["classes"] = "all"
+        else:
+            try:
+                options["classes"] = [int(c) for c in classes.split(",")]
+            except ValueError:
+                raise UsageError(f"--classes: expected auto, all or class numbers such as 2,9, got {classes!r}") \
+                    from None
+    if getattr(args, "max_hole", None) is not None:
+        options["max_hole"] = args.max_hole
+    return options
+
+
+def add_combine_options(parser):
+    """The options of pvrelief.combine."""
+    group = parser.add_argument_group("combination (pvrelief.combine)")
+    group.add_argument(
+        "--scale-weights", type=non_negative_float, nargs="+", default=params.SCALE_WEIGHTS, metavar="W",
+        help="weight of each scale, one per --scales value (default: 1 each)",
+    )
+    group.add_argument(
+        "--feature-filter", type=non_negative_float, nargs=2, default=params.FEATURE_FILTER, metavar=("LOW", "HIGH"),
+        help="keep the prominent features only: thresholds of the anisotropic filter (default: off)",
+    )
+    group.add_argument("--gamma", type=non_negative_float, default=params.GAMMA,
+                       help="sharpness of the radiance-scaling curvature (default: %(default)s)")
+    group.add_argument("--beta", type=non_negative_float, default=params.BETA,
+                       help="normal enhancement: > 1 exaggerates the relief, < 1 attenuates it (default: %(default)s)")
+
+
+def add_shading_options(parser):
+    """``--style``, ``--lambda`` and ``--enhancement`` (the shader's); returns the group."""
+    group = parser.add_argument_group("picture")
+    group.add_argument("--style", choices=tuple(STYLES), default=params.STYLE,
+                       help="illustrative shading style (default: %(default)s)")
+    group.add_argument("--lambda", dest="lambda_", type=non_negative_float, default=params.LAMBDA, metavar="LAMBDA",
+                       help="accessibility exponent: darker cavities when larger (default: %(default)s)")
+    group.add_argument("--enhancement", type=non_negative_float, default=params.ENHANCEMENT,
+                       help="radiance-scaling strength (default: %(default)s)")
+    return group
+
+
+def check_output(path, inputs=()):
+    """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
+    from pvrelief.safeio import check_output as check
+
+    try:
+        check(path, inputs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
+def check_scale_weights(args, n_scales):
+    """``--scale-weights`` must give one weight per scale."""
+    if args.scale_weights is not None and len(args.scale_weights) != n_scales:
+        raise UsageError(f"--scale-weights: one weight per scale ({n_scales}), got {len(args.scale_weights)}")
+
+
+# -- steps ------------------------------------------------------------------------------------
+
+
+class Log:
+    """Step messages on stderr, each with the time it took.
+
+    A step is reported when it is done (``done``), so that a bad input gives
+    just the error line; the long steps announce themselves first (``step``)
+    since their progress bars follow.
+    """
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+
+    def step(self, message=None):
+        if message and not self.quiet:
+            print(f"{message} ...", file=sys.stderr, flush=True)
+        return time.perf_counter()
+
+    def done(self, start, message):
+        if not self.quiet:
+            print(f"{message} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)

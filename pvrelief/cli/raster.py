@@ -1,0 +1,244 @@
+"""``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask (:mod:`pvrelief.tiled`).
+
+Bad input raises ``UsageError`` / ``ValueError`` / ``OSError``, which the
+command reports as one line with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pvrelief import params
+from pvrelief.cli.options import (
+    UsageError,
+    add_analysis_options,
+    add_combine_options,
+    add_input_options,
+    add_shading_options,
+    check_output,
+    check_scale_weights,
+    input_options,
+    positive_float,
+    positive_int,
+    wrap,
+)
+
+
+def add_command(commands, common):
+    """Add ``render-raster`` to the subparsers ``commands``."""
+    raster = commands.add_parser(
+        "render-raster", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade an elevation raster of any size, tile by tile, on Dask (no VTK)",
+        description=wrap("Read an elevation raster (anything GDAL reads, or Zarr) lazily, analyse, combine "
+        "and shade it tile by tile with Dask (each tile with a halo of half the largest support, so that the "
+        "tiles do not show), seen from above with a fixed light, and write the picture band by band as an "
+        "RGBA Cloud-Optimised GeoTIFF with the input's CRS and transform (cells without data transparent), "
+        "or chunk by chunk to Zarr. The raster is never held whole (a .las/.laz is gridded in memory "
+        "first). Needs the dask extra."),
+        epilog="examples:\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
+        "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
+        "  pvrelief render-raster dem.asc -o dem-relief.tif --products   (also dem-relief-products.tif)\n"
+        "  pvrelief render-raster tile.laz -o tile-relief.tif --cell-size 0.5\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
+    )
+    raster.add_argument("input", metavar="IN", help="elevation raster: any single-band raster GDAL reads "
+                        "(.tif, .asc, .img, .vrt, ...), a .zarr store, or a .las/.laz point cloud")
+    raster.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
+    add_input_options(raster)
+    analysis = add_analysis_options(raster, unit=", in cells")
+    analysis.add_argument("--vertical-exaggeration", type=positive_float, default=1.0, metavar="F",
+                          help="factor on every height (default: %(default)s)")
+    add_combine_options(raster)
+    picture = add_shading_options(raster)
+    picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
+                         help="light of the Lambertian styles, degrees, azimuth clockwise from north "
+                         "(default: %s)" % " ".join(f"{v:g}" for v in params.LIGHT))
+    picture.add_argument("--products", action="store_true",
+                         help="also write the relief_* products (north up, float32, NaN where there is no data): "
+                         "into a .zarr output, or beside a .tif one as OUT-products.tif, a band each")
+    tiles = raster.add_argument_group("tiles and scheduler")
+    tiles.add_argument("--chunk", type=positive_int, default=512, metavar="CELLS",
+                       help="tile size, a multiple of 16 (default: %(default)s)")
+    tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
+                       help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
+                       "address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786 (default: %(default)s)")
+    tiles.add_argument("--workers", type=positive_int, default=2, metavar="N",
+                       help="workers of --scheduler local, one thread each (default: %(default)s)")
+    tiles.add_argument("--memory-limit", default="2GB", metavar="SIZE",
+                       help="memory limit of each worker of --scheduler local (default: %(default)s)")
+
+
+def render_raster(args, log):
+    """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print the output's name.
+
+    Reads ``args.input`` lazily (:func:`pvrelief.tiled.open_raster`), flips it
+    to the analysis' row order (row 0 at the smallest ``y``), analyses and
+    combines it tile by tile (:func:`pvrelief.tiled.relief_arrays`), shades it
+    (:func:`pvrelief.tiled.shade`), flips it back to north up and writes it band
+    by band to a Cloud-Optimised GeoTIFF (RGBA, alpha 0 where the input has no
+    data; :func:`pvrelief.tiled.write_geotiff`) or chunk by chunk to Zarr
+    (:func:`pvrelief.tiled.write_zarr`), on the scheduler ``args.scheduler``.
+    With ``--products``, the ``relief_*`` products (NaN where there is no data)
+    go to the Zarr store, or to a float32 GeoTIFF beside a .tif picture.
+    """
+    try:
+        import dask
+        import dask.array as da
+    except ImportError as error:
+        raise UsageError(f"render-raster needs dask ({error}); install pvrelief with its dask extra") from None
+    from pvrelief.tiled.analysis import relief_arrays
+    from pvrelief.tiled.io import open_raster, write_geotiff, write_zarr
+    from pvrelief.tiled.shading import shade
+
+    out = Path(args.output)
+    suffix = out.suffix.lower()
+    if suffix not in (".tif", ".tiff", ".zarr"):
+        raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
+    if args.chunk < 16 or args.chunk % 16:
+        raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
+    _check_scheduler(args)
+    check_scale_weights(args, len(args.scales))
+    if not Path(args.input).exists():
+        raise UsageError(f"{args.input}: no such file")
+    check_output(args.output, [args.input])  # the writers check it again, against what they read
+    start = log.step()
+    elevation, info = open_raster(args.input, chunks=args.chunk, **input_options(args))
+    rows, cols = elevation.shape
+
+    # files are north up (row 0 north); the analysis wants row 0 at the smallest y
+    height, nodata = elevation[::-1], info.nodata
+    missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
+    if args.vertical_exaggeration != 1:  # NaN marks the missing cells, so that nodata is not scaled
+        height = da.where(missing, float("nan"), height * args.vertical_exaggeration)
+        nodata = None
+    relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
+                           directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
+                           feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
+    rgb = shade(relief, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
+                enhancement=args.enhancement)
+    # cells without data: transparent in the picture, NaN in the products
+    image = da.concatenate([da.where(missing[..., None], np.uint8(0), rgb),
+                            da.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
+    products = _products(relief, missing) if args.products else None
+    # reported once every option is known to be good: a bad one gives just the error line
+    log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
+                    f"tiles of {args.chunk}")
+
+    with _scheduler(args) as where:
+        start = log.step(f"render-raster: {args.style} style, scales {' '.join(map(str, args.scales))}, "
+                         f"{args.directions} directions, on {where}")
+        done = [0]
+
+        def progress(n):
+            done[0] += n
+            if not log.quiet:
+                print(f"\r  {done[0]}/{rows} rows", end="\n" if done[0] >= rows else "", file=sys.stderr, flush=True)
+
+        if suffix == ".zarr":
+            arrays = {"image": image}
+            if products is not None:
+                arrays.update({name: values for name, values in products.items()})
+            with dask.config.set(scheduler=where.scheduler):
+                write_zarr(arrays, out, info=info)
+        else:
+            with dask.config.set(scheduler=where.scheduler):
+                write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
+                if products is not None:
+                    names = list(products)
+                    stack = da.stack([products[name] for name in names], axis=2)
+                    write_geotiff(stack, products_path(out), info=info, tile=min(256, args.chunk),
+                                  descriptions=names, nodata=float("nan"))
+        log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+    print(f"wrote {args.output}")
+    if products is not None and suffix != ".zarr":
+        print(f"wrote {products_path(out)}")
+
+
+def products_path(out: Path) -> Path:
+    """Where ``render-raster --products`` puts the products of a GeoTIFF picture: ``NAME-products.tif``."""
+    return out.with_name(f"{out.stem}-products{out.suffix}")
+
+
+def _products(relief, missing):
+    """The products as north-up float32 dask arrays, one per band (memberships by component), NaN on missing."""
+    import dask.array as da
+
+    from pvrelief.raster import DEFAULT_PRODUCTS
+
+    bands = {}
+    for name, components in DEFAULT_PRODUCTS:
+        values = relief[name]
+        if components is None:
+            bands[name] = da.where(missing, np.float32(np.nan), values)[::-1]
+        else:
+            for k, component in enumerate(components):
+                bands[f"{name}_{component}"] = da.where(missing, np.float32(np.nan), values[..., k])[::-1]
+    return bands
+
+
+def _check_scheduler(args):
+    if args.scheduler in ("threads", "synchronous"):
+        return
+    try:
+        import distributed  # noqa: F401
+    except ImportError as error:
+        raise UsageError(f"--scheduler {args.scheduler} needs dask.distributed ({error})") from None
+    if args.scheduler == "local":
+        from dask.utils import parse_bytes
+
+        try:
+            parse_bytes(args.memory_limit)
+        except (ValueError, TypeError):
+            raise UsageError(f"--memory-limit must be a size such as 2GB, got {args.memory_limit!r}") from None
+    elif "://" not in args.scheduler and ":" not in args.scheduler:
+        raise UsageError(f"--scheduler must be threads, synchronous, local or an address such as "
+                         f"tcp://host:8786, got {args.scheduler!r}")
+
+
+class _scheduler:
+    """Context manager of the scheduler ``--scheduler`` names; closes what it started."""
+
+    def __init__(self, args):
+        self.args = args
+        self.client = self.cluster = None
+        self.scheduler = args.scheduler
+
+    def __enter__(self):
+        args = self.args  # checked by _check_scheduler
+        if args.scheduler in ("threads", "synchronous"):
+            return self
+        from dask.distributed import Client, LocalCluster
+
+        if args.scheduler == "local":
+            # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
+            self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
+                                        memory_limit=args.memory_limit, dashboard_address=":0",
+                                        silence_logs=logging.ERROR)  # warnings such as slow shutdowns are noise
+            self.client = Client(self.cluster)
+        else:
+            self.client = Client(args.scheduler, timeout="10s")
+        self.scheduler = self.client
+        return self
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    def __str__(self):
+        if self.cluster is not None:
+            return f"a LocalCluster of {self.args.workers} workers"
+        if self.client is not None:
+            return f"the cluster at {self.args.scheduler}"
+        return f"the {self.args.scheduler} scheduler"
