@@ -6,16 +6,18 @@ The camera and the light are :mod:`pvrelief.shading.camera`'s, as in
 
 from __future__ import annotations
 
+import warnings
+
 from pvrelief import params
 from pvrelief.cli.options import UsageError
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS  # noqa: F401  (the CLI's choices)
 
 
 def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto", light=None, background="white",
-                   color_by=None, **params):
+                   color_by=None, **shader_params):
     """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
 
-    ``params`` are shading parameters of :func:`pvrelief.add_relief`; ``light``
+    ``shader_params`` are shading parameters of :func:`pvrelief.add_relief`; ``light``
     (azimuth, altitude) the one directional light (:func:`pvrelief.shading.camera.set_light`);
     ``color_by`` a point array (``NAME`` or ``NAME:COMPONENT``) drawn colour-mapped
     with a titled scalar bar instead of the shading. A height
@@ -31,13 +33,15 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
     from pvrelief.shading.camera import frame, set_camera, set_light, view_vectors
 
     surface = relief_surface(dataset)
-    if size is None:  # the object's aspect
-        _, size = frame(surface.points, *view_vectors(view, surface, isinstance(dataset, pv.ImageData)))
+    if size is None:  # the object's aspect (set_camera warns of a thin strip, once)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, size = frame(surface.points, *view_vectors(view, surface, isinstance(dataset, pv.ImageData)))
     values = None if color_by is None else color_by_values(dataset, color_by)
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         plotter.background_color = background
-        actor = add_relief(plotter, dataset, style=style, reset_camera=False, **params)
+        actor = add_relief(plotter, dataset, style=style, reset_camera=False, **shader_params)
         set_camera(plotter, actor.relief_surface, view, grid=isinstance(dataset, pv.ImageData))
         set_light(plotter, light)
         if values is not None:
