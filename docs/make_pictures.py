@@ -17,15 +17,9 @@ from pathlib import Path
 import pvrelief
 from pvrelief.cli import main
 
-# Each style with the options of its picture in the README.
-STYLES = {
-    "plain": [],
-    "features": [],
-    "accessibility": [],
-    "radiance_scaling": [],
-    "enhanced_normals": ["--beta", "3"],  # the multi-scale normal, exaggerated
-    "combined": [],
-}
+# Each style at its defaults (pvrelief.params), as every entry point draws it.
+STYLES = {style: [] for style in ("plain", "features", "accessibility", "radiance_scaling", "enhanced_normals",
+                                  "combined")}
 
 
 def make_pictures(out: Path) -> list[Path]:
