@@ -1,11 +1,11 @@
-/* Multi-scale combination and filtering of the relief fits (relief-math.md section 5).
+/* Multi-scale combination and filtering of the relief fits (docs/math.md sections 5 and 6).
  *
  * Two kernels, so that a re-run with new user parameters is cheap:
  *   relief_prepare   once per analysis: the features of every cubic, summed over the
  *                    directions of each scale (the parameter-independent part of eq. 5);
  *   relief_combine   per call: the feature filter (eq. 8), the sum over scales (eqs. 6-7),
  *                    the radiance-scaling exponent gamma and the normal slerp with beta.
- * Build options: -DRELIEF_D=<directions> -DRELIEF_S=<scales>.
+ * Build options: -DRELIEF_D=<directions> -DRELIEF_S=<scales> -DRELIEF_CONFIDENCE_WEIGHT=<c_0>.
  *
  * The prepared buffer is blocked: points are grouped by RELIEF_LANES, and a block holds its
  * N_SLOTS slots one after the other, each as RELIEF_LANES consecutive floats (one per point),
@@ -15,7 +15,7 @@
  *   4-6 sum w_membership * (m_cvx, m_inf, m_ccv)
  *   7 sum w_free kappa(0)   8 sum w_feature kappa(t_o)   9 sum w_free h(0)
  *   10 sum w_inflection (1 - d_inf)   11 sum w_free v   12-14 sum w_free n (world)
- *   15 filter measure std_i(eta) |sum w_feature kappa(t_o) / W_feature|
+ *   15 filter measure std_i(eta) |sum w_feature kappa_feature / max(W_feature, D c_0)|
  *   16 + 2 i, 17 + 2 i: w_feature kappa(0) and log2(1 - spread^2) of direction i
  *   ((1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)): the log is taken once per analysis);
  * then the unit base normal (3 slots) at BASE_NORMAL.
@@ -35,7 +35,8 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
                              __global const float *frame,       /* (n, 3) e1 */
                              __global const float *base_normal, /* (n, 3) */
                              __constant float *half_support,    /* (S,) */
-                             __global float *prep, const int n)
+                             __global float *prep, const int n,
+                             const float inv_vertical_scale) /* 1 / s: normals and heights as given */
 {
     const int p = get_global_id(0);
     if (p >= n) { /* the padding lanes of the last block: weights 0, finite */
@@ -62,7 +63,7 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
             const float4 u = (float4)(fit[0], fit[1], fit[2], fit[3]);
             const relief_cubic f = relief_cubic_features(u, fit[4], half_support[j]);
             const int valid = f.kind != RELIEF_INVALID;
-            const float3 normal = valid ? relief_local_normal(u.s1, t_dir, nb) : nb;
+            const float3 normal = valid ? relief_local_normal(u.s1 * inv_vertical_scale, t_dir, nb) : nb;
             float *a = acc[j];
             a[0] += f.w_free;
             a[1] += f.w_membership;
@@ -73,7 +74,7 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
             a[6] += f.w_membership * f.m_concave;
             a[7] += f.w_free * f.kappa0;
             a[8] += f.w_feature * f.kappa_feature;
-            a[9] += valid ? f.w_free * u.s0 : 0.0f;
+            a[9] += valid ? f.w_free * u.s0 * inv_vertical_scale : 0.0f;
             a[10] += f.w_inflection * (1.0f - f.d_inflection);
             a[11] += f.w_free * f.visibility;
             a[12] += f.w_free * normal.x;
@@ -104,8 +105,8 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
                     var += (etas[j][i] - mean) * (etas[j][i] - mean);
             var /= count;
         }
-        const float feature = acc[j][2] > 0.0f ? acc[j][8] / acc[j][2] : 0.0f;
-        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature);
+        const float feature = acc[j][8] / fmax(acc[j][2], RELIEF_D * RELIEF_CONFIDENCE_WEIGHT);
+        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature) * half_support[j]; /* dimensionless */
     }
     SLOT(BASE_NORMAL) = nb.x;
     SLOT(BASE_NORMAL + 1) = nb.y;
@@ -181,21 +182,24 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
         radiance += a * c;
     }
     const relief_vec bx = VSLOT(BASE_NORMAL), by = VSLOT(BASE_NORMAL + 1), bz = VSLOT(BASE_NORMAL + 2);
-    const relief_ivec any = w_free > 0.0f;
-    const relief_vec alpha_bar = any ? alpha_sum * (1.0f / RELIEF_S) : zero;
+    const relief_vec alpha_bar = alpha_sum * (1.0f / RELIEF_S);
 
-    /* eq. 6 with the fall-backs F_B where every weight is 0 */
-    const relief_ivec any_membership = w_membership > 0.0f;
-    const relief_vec membership_norm = any_membership ? 1.0f / w_membership : zero;
-    const relief_vec feature_norm = w_feature > 0.0f ? 1.0f / w_feature : zero;
-    const relief_vec free_norm = any ? 1.0f / w_free : zero;
-    const relief_vec v = any ? visibility * free_norm : (relief_vec)(1.0f);
+    /* eq. 6 faded towards the fall-backs F_B with the confidence c = min(W / (D c_0 sum_j alpha_j), 1):
+     * c F = sum / max(W, D c_0 sum_j alpha_j) (docs/math.md 6.3) */
+    const relief_ivec any = alpha_sum > 0.0f;
+    const relief_vec full = alpha_sum * (RELIEF_D * RELIEF_CONFIDENCE_WEIGHT);
+    const relief_vec free_norm = any ? 1.0f / relief_vmax(w_free, full) : zero;
+    const relief_vec membership_norm = any ? 1.0f / relief_vmax(w_membership, full) : zero;
+    const relief_vec feature_norm = any ? 1.0f / relief_vmax(w_feature, full) : zero;
+    const relief_vec inflection_norm = any ? 1.0f / relief_vmax(w_inflection, full) : zero;
+    const relief_vec c_free = w_free * free_norm;
+    const relief_vec alpha_eff = alpha_bar * c_free;
 
-    /* N_alpha = slerp(n_B, N, beta alpha_bar): n_B turned towards N by beta alpha_bar times
+    /* N_alpha = slerp(n_B, N, beta alpha_bar c): n_B turned towards N by beta alpha_bar c times
      * their angle, at most a quarter turn (never past the base's tangent plane). Every local
      * normal leans to the n_B side, so dot(n_B, N) > 0. */
     const relief_vec length = sqrt(nx * nx + ny * ny + nz * nz);
-    const relief_ivec fitted_ok = any & (length > 0.0f);
+    const relief_ivec fitted_ok = length > 0.0f;
     const relief_vec inv_length = fitted_ok ? 1.0f / length : zero;
     const relief_vec fx = fitted_ok ? nx * inv_length : bx;
     const relief_vec fy = fitted_ok ? ny * inv_length : by;
@@ -203,7 +207,7 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     const relief_vec cos_angle = relief_vmax(bx * fx + by * fy + bz * fz, zero);
     const relief_vec px = fx - cos_angle * bx, py = fy - cos_angle * by, pz = fz - cos_angle * bz;
     const relief_vec sin_angle = sqrt(px * px + py * py + pz * pz);
-    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_bar), (relief_vec)(M_PI_2_F));
+    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_eff), (relief_vec)(M_PI_2_F));
     relief_vec sine, cosine;
     relief_sincos_quarter(angle, &sine, &cosine);
     const relief_ivec turned = sin_angle > 0.0f;
@@ -221,14 +225,14 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     scalars[0] = alpha_bar * radiance * feature_norm;
     scalars[section] = kappa0 * free_norm;
     scalars[2 * section] = kappa_o * feature_norm;
-    scalars[3 * section] = relief_clamp01(1.0f + alpha_bar * (v - 1.0f));
+    scalars[3 * section] = relief_clamp01(1.0f + alpha_bar * (visibility * free_norm - c_free));
     scalars[4 * section] = height * free_norm;
-    scalars[5 * section] = w_inflection > 0.0f ? inflection / w_inflection : zero;
-    scalars[6 * section] = alpha_bar;
+    scalars[5 * section] = inflection * inflection_norm;
+    scalars[6 * section] = alpha_eff;
     __global float *membership = out + (size_t)7 * n_pad;
-    relief_store_lanes(membership, any_membership ? m_cvx * membership_norm : zero, first, n, 3, 0);
-    relief_store_lanes(membership, any_membership ? m_inf * membership_norm : (relief_vec)(1.0f), first, n, 3, 1);
-    relief_store_lanes(membership, any_membership ? m_ccv * membership_norm : zero, first, n, 3, 2);
+    relief_store_lanes(membership, m_cvx * membership_norm, first, n, 3, 0);
+    relief_store_lanes(membership, m_inf * membership_norm + (1.0f - w_membership * membership_norm), first, n, 3, 1);
+    relief_store_lanes(membership, m_ccv * membership_norm, first, n, 3, 2);
     __global float *normal = membership + (size_t)3 * n;
     relief_store_lanes(normal, sx, first, n, 3, 0);
     relief_store_lanes(normal, sy, first, n, 3, 1);

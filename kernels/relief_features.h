@@ -1,17 +1,17 @@
-/* Features of one fitted cubic (relief-math.md section 4), shared by the kernels.
+/* Features of one fitted cubic (docs/math.md sections 4 and 6), shared by the kernels.
  *
  * The same math as pvrelief/features.py (the NumPy reference): read that module's
  * docstring for the normalised variables x = t / H, y = h / H (H the half support,
- * b_p = u_p H^(p-1)) and for the degenerate cases. Everything here is float32 and
- * returns finite values for every input, NaN fits included (they are invalid).
- * Do not build with -cl-fast-relaxed-math: the validity test relies on isfinite.
+ * b_p = u_p H^(p-1)) and for the closed forms, continuous across cubics, parabolas and
+ * lines. Everything here is float32 and returns finite values for every input, NaN fits
+ * included (they are invalid). Do not build with -cl-fast-relaxed-math: the validity
+ * test relies on isfinite.
  */
 #ifndef RELIEF_FEATURES_H
 #define RELIEF_FEATURES_H
 
-#define RELIEF_PARABOLA_RATIO 1e-3f
-#define RELIEF_LINE_TOLERANCE 1e-6f
-#define RELIEF_MAX_COEFFICIENT 1e18f
+#define RELIEF_MAX_COEFFICIENT 1e8f
+#define RELIEF_STRENGTH_REFERENCE 0.02f
 
 #define RELIEF_INVALID 0
 #define RELIEF_LINE 1
@@ -23,7 +23,7 @@ typedef struct {
     float d_convex, d_concave, d_inflection, d_feature; /* clamp(2|t|/s_j), 1 if undefined */
     float m_convex, m_inflection, m_concave;            /* memberships at t = 0 */
     float spread;                                       /* clamp(|t_o| / Delta) */
-    float kappa0, kappa_feature;                        /* kappa(0), kappa(t_o), world units */
+    float kappa0, kappa_feature;                        /* kappa(0), m_o kappa(t_o), world units */
     float visibility;                                   /* v of eq. 10 */
     float w_free, w_membership, w_feature, w_inflection;
 } relief_cubic;
@@ -41,7 +41,12 @@ static inline float relief_horizon_slope(float b1, float b2, float b3, float sid
     return best;
 }
 
-static inline float relief_distance(float x) { return fmin(fabs(x), 1.0f); }
+/* clamp(far / (3 |b3|)) without dividing by zero */
+static inline float relief_far_distance(float far, float b3)
+{
+    const float d = 3.0f * fabs(b3);
+    return far >= d ? 1.0f : far / d;
+}
 
 /* u = (u0, u1, u2, u3) in world units, eta the normal deviation, H = s_j / 2. */
 static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
@@ -52,7 +57,7 @@ static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
                 && isfinite(H) && H > 0.0f && fabs(b0) <= RELIEF_MAX_COEFFICIENT
                 && fabs(b1) <= RELIEF_MAX_COEFFICIENT && fabs(b2) <= RELIEF_MAX_COEFFICIENT
                 && fabs(b3) <= RELIEF_MAX_COEFFICIENT;
-    /* fall-back values, kept by invalid fits and lines */
+    /* fall-back values, kept by invalid fits */
     f.kind = RELIEF_INVALID;
     f.d_convex = f.d_concave = f.d_inflection = f.d_feature = 1.0f;
     f.m_convex = 0.0f; f.m_inflection = 1.0f; f.m_concave = 0.0f;
@@ -62,51 +67,37 @@ static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
     f.w_free = f.w_membership = f.w_feature = f.w_inflection = 0.0f;
     if (!valid)
         return f;
+    f.kind = (b2 == 0.0f && b3 == 0.0f) ? RELIEF_LINE : (b3 == 0.0f ? RELIEF_PARABOLA : RELIEF_CUBIC);
 
-    float tolerance = RELIEF_LINE_TOLERANCE * (1.0f + fabs(b0) + fabs(b1));
-    int line = fabs(b2) <= tolerance && fabs(b3) <= tolerance;
-    int parabola = !line && fabs(b3) <= RELIEF_PARABOLA_RATIO * fabs(b2);
-    f.kind = line ? RELIEF_LINE : (parabola ? RELIEF_PARABOLA : RELIEF_CUBIC);
-
-    float x_o = 0.0f;
-    if (f.kind == RELIEF_CUBIC) {
-        float x_inf = -b2 / (3.0f * b3);
-        float a = b1 + b2 * x_inf; /* slope at the inflection */
-        float s3 = b3 > 0.0f ? 1.0f : -1.0f;
-        float delta = sqrt((hypot(3.0f * a, 2.2360679775f) - 2.0f * a * s3) / (15.0f * fabs(b3)));
-        /* h'' = 6 u3 (t - t_inf): the + side has the sign of u3 (concave for u3 > 0) */
-        float x_ccv = x_inf + s3 * delta;
-        float x_cvx = x_inf - s3 * delta;
-        f.d_convex = relief_distance(x_cvx);
-        f.d_concave = relief_distance(x_ccv);
-        f.d_inflection = relief_distance(x_inf);
-        x_o = fabs(x_cvx) <= fabs(x_ccv) ? x_cvx : x_ccv;
-        float side_cvx = -s3; /* sign(x_cvx - x_inf) */
-        f.m_convex = clamp(-x_inf * side_cvx / delta, 0.0f, 1.0f);
-        f.m_concave = clamp(x_inf * side_cvx / delta, 0.0f, 1.0f);
-        f.m_inflection = clamp(1.0f - fabs(x_inf) / delta, 0.0f, 1.0f);
-        f.spread = fmin(fabs(x_o) / delta, 1.0f);
-    } else if (f.kind == RELIEF_PARABOLA) {
-        x_o = -b1 / (2.0f * b2);
-        if (b2 < 0.0f) {
-            f.d_convex = relief_distance(x_o);
-            f.m_convex = 1.0f;
-        } else {
-            f.d_concave = relief_distance(x_o);
-            f.m_concave = 1.0f;
-        }
-        f.m_inflection = 0.0f;
-        f.spread = 0.0f;
-    }
-    f.d_feature = fmin(f.d_convex, f.d_concave);
+    /* the curvature extrema and the inflection, with no division by b3 (docs/math.md 6.2) */
+    const float P = b2 * b2 - 3.0f * b1 * b3;
+    const float R = hypot(P, 2.2360679775f * b3);
+    float D = R + (2.0f / 3.0f) * P;
+    const float Q = b2 * b2 + 2.0f * b1 * b3 + R;
+    D = D > 0.0f ? D : 1.0f;
+    const float root = sqrt(0.6f * D); /* 3 |b3| Delta */
+    const float rho = fabs(b2) * sqrt(5.0f / (3.0f * D)); /* |x_inf| / Delta */
+    const float far = fabs(b2) + root;
+    const float denominator = Q * far;
+    const float sign2 = b2 < 0.0f ? -1.0f : 1.0f;
+    const float x_o = -sign2 * (2.0f * b1 * b2 * b2 - b3 * (1.0f + b1 * b1)) / (denominator > 0.0f ? denominator : 1.0f);
+    const int convex_near = b2 < 0.0f; /* the nearer extremum has the type of h''(0) */
+    const float d_near = fmin(fabs(x_o), 1.0f), d_far = relief_far_distance(far, b3);
+    f.d_convex = convex_near ? d_near : d_far;
+    f.d_concave = convex_near ? d_far : d_near;
+    f.d_inflection = relief_far_distance(fabs(b2), b3);
+    f.d_feature = d_near;
+    const float m_near = fmin(rho, 1.0f);
+    f.m_convex = convex_near ? m_near : 0.0f;
+    f.m_concave = convex_near ? 0.0f : m_near;
+    f.m_inflection = fmax(1.0f - rho, 0.0f);
+    f.spread = fmin(fabs(1.0f - rho), 1.0f);
 
     const float q0 = 1.0f + b1 * b1; /* (1 + h'^2)^1.5, without the slow pow() */
     f.kappa0 = 2.0f * b2 / (q0 * sqrt(q0)) / H;
-    if (f.kind >= RELIEF_PARABOLA) {
-        float slope = b1 + 2.0f * b2 * x_o + 3.0f * b3 * x_o * x_o;
-        const float qo = 1.0f + slope * slope;
-        f.kappa_feature = (2.0f * b2 + 6.0f * b3 * x_o) / (qo * sqrt(qo)) / H;
-    }
+    const float slope = b1 + 2.0f * b2 * x_o + 3.0f * b3 * x_o * x_o;
+    const float qo = 1.0f + slope * slope;
+    f.kappa_feature = m_near * (2.0f * b2 + 6.0f * b3 * x_o) / (qo * sqrt(qo)) / H;
 
     float g_plus = relief_horizon_slope(b1, b2, b3, 1.0f);
     float g_minus = relief_horizon_slope(b1, b2, b3, -1.0f);
@@ -115,10 +106,14 @@ static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
     float cos_minus = fmax(0.0f, (g_minus + b1) / (norm_n * sqrt(1.0f + g_minus * g_minus)));
     f.visibility = 1.0f - 0.5f * (cos_plus * cos_plus + cos_minus * cos_minus);
 
+    const float bend = b2 * b2 + b3 * b3;
+    const float a0 = RELIEF_STRENGTH_REFERENCE * RELIEF_STRENGTH_REFERENCE;
+    const float strength = bend / (bend + a0);
     f.w_free = 1.0f - clamp(eta, 0.0f, 1.0f);
-    f.w_membership = f.w_free * (1.0f - fmin(fmin(f.d_convex, f.d_inflection), f.d_concave));
-    f.w_feature = f.w_free * (1.0f - f.d_feature);
-    f.w_inflection = f.w_free * (1.0f - f.d_inflection);
+    const float w = f.w_free * strength;
+    f.w_membership = w * (1.0f - fmin(d_near, f.d_inflection));
+    f.w_feature = w * (1.0f - d_near);
+    f.w_inflection = w * (1.0f - f.d_inflection);
     return f;
 }
 

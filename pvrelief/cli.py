@@ -85,6 +85,21 @@ def _scale(text):
     return value
 
 
+def _vertical_scale(text):
+    if text == "auto":
+        return text
+    try:
+        return _positive_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a positive number, got {text!r}") from None
+
+
+_VERTICAL_SCALE_HELP = (
+    "factor on the heights for the analysis only (features, not geometry or shading normals): auto chooses it "
+    "from the relief so that features do not depend on the unit of height; 1 is the paper (default: auto)"
+)
+
+
 def _add_analysis_options(parser):
     group = parser.add_argument_group("analysis")
     group.add_argument(
@@ -95,6 +110,8 @@ def _add_analysis_options(parser):
         "--directions", type=_positive_int, default=8, metavar="D",
         help="slicing directions over half a turn (default: %(default)s)",
     )
+    group.add_argument("--vertical-scale", type=_vertical_scale, default="auto", metavar="S",
+                       help=_VERTICAL_SCALE_HELP)
     group.add_argument(
         "--relief-scale", type=_positive_float, default=None, metavar="L",
         help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
@@ -233,6 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
     view.add_argument("--port", type=int, default=0, metavar="N",
                       help="port to listen on; 0 picks a free one (default: %(default)s)")
+    view.add_argument("--vertical-scale", type=_vertical_scale, default="auto", metavar="S", help=_VERTICAL_SCALE_HELP)
     _add_render_raster(commands, common)
     return parser
 
@@ -265,8 +283,8 @@ def _add_render_raster(commands, common):
                           help="slicing directions over half a turn (default: %(default)s)")
     analysis.add_argument("--backend", choices=BACKENDS, default="auto",
                           help="analysis backend on each worker (default: %(default)s)")
-    analysis.add_argument("--vertical-exaggeration", type=_positive_float, default=1.0, metavar="F",
-                          help="factor on every height (default: %(default)s)")
+    analysis.add_argument("--vertical-scale", type=_vertical_scale, default="auto", metavar="S",
+                          help=_VERTICAL_SCALE_HELP + "; one value for the whole raster")
     _add_combine_options(raster)
     picture = raster.add_argument_group("picture")
     picture.add_argument("--style", choices=STYLES, default="combined",
@@ -362,8 +380,8 @@ def _relief(dataset, args, log):
         scales = " ".join(map(str, args.scales))
         start = log.step(f"analyze: {dataset.n_points:,} points, {args.directions} directions, scales {scales}")
         dataset = pvrelief.analyze(
-            dataset, scales=args.scales, directions=args.directions, backend=args.backend,
-            progress_bar=not log.quiet,
+            dataset, scales=args.scales, directions=args.directions, vertical_scale=args.vertical_scale,
+            backend=args.backend, progress_bar=not log.quiet,
         )
         log.done(start, "analyze: done")
     start = log.step()
@@ -510,7 +528,7 @@ def _demo(args, log):
     except ValueError as error:
         raise UsageError(f"--resolution: {error}") from None
     log.done(start, f"sample tablet: {tablet.n_points:,} points")
-    args.scales, args.directions, args.relief_scale = list(DEFAULT_SCALES), 8, None
+    args.scales, args.directions, args.relief_scale, args.vertical_scale = list(DEFAULT_SCALES), 8, None, "auto"
     tablet = _relief(tablet, args, log)
     _render(tablet, args.output, args, log)
     print(f"wrote {args.output}")
@@ -560,7 +578,7 @@ def _view_command(args, log):
         from pvrelief import viewer
     except ImportError as error:
         raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
-    viewer.serve(args.input, host=args.host, port=args.port)
+    viewer.serve(args.input, host=args.host, port=args.port, vertical_scale=args.vertical_scale)
 
 
 def _render_raster_command(args, log):

@@ -36,6 +36,9 @@ OUTPUT_ARRAYS = (
     "relief_alpha",
     "relief_scale_weight",
 )
+#: The mean weight per fit at which a combined value is fully trusted: below it, outputs fade
+#: linearly towards their fall-back with the total weight (docs/math.md 6.3).
+CONFIDENCE_WEIGHT = 0.4
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -61,6 +64,7 @@ class _Analysis:
     half_support: np.ndarray  # (S,) float64
     key: tuple
     owners: tuple  # the VTK arrays behind the key
+    vertical_scale: float = 1.0  # s: the fits are those of s * relief_height
 
 
 def _field_value(dataset, name):
@@ -95,6 +99,13 @@ def _read_analysis(analysis) -> _Analysis:
         raise ValueError(f"field array 'relief_directions' must hold one count >= 1, got {directions}")
     if spacing.size != 1 or not np.isfinite(spacing[0]) or spacing[0] <= 0:
         raise ValueError(f"field array 'relief_spacing' must hold one positive length, got {spacing}")
+    if "relief_vertical_scale" in analysis.field_data:  # analyses saved before it existed: 1
+        vertical_scale = _field_value(analysis, "relief_vertical_scale")
+        if vertical_scale.size != 1 or not np.isfinite(vertical_scale[0]) or vertical_scale[0] <= 0:
+            raise ValueError(f"field array 'relief_vertical_scale' must hold one positive number, got {vertical_scale}")
+        vertical_scale = float(vertical_scale[0])
+    else:
+        vertical_scale = 1.0
     scales = tuple(int(s) for s in scales)
     n_directions = int(directions[0])
     fits = _point_array(analysis, "relief_fits", n_directions * len(scales) * 5)
@@ -111,8 +122,9 @@ def _read_analysis(analysis) -> _Analysis:
         scales,
         n_directions,
         float(spacing[0]),
+        vertical_scale,
     )
-    return _Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners)
+    return _Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners, vertical_scale)
 
 
 def _check_parameters(n_scales, scale_weights, feature_filter, gamma, beta) -> _Parameters:
@@ -170,6 +182,7 @@ class _NumpyPrepared:
         self.normal = np.empty((n, S, 3))
         self.radiance_weight = np.empty((n, S, D))
         self.log_attenuation = np.empty((n, S, D))
+        self.n_directions = D
         base = np.asarray(data.base_normal, dtype=np.float64)
         self.base_normal = base / np.linalg.norm(base, axis=1, keepdims=True)
         for start in range(0, n, _CHUNK):
@@ -182,7 +195,8 @@ class _NumpyPrepared:
         valid = f.kind != INVALID
         nb = self.base_normal[rows]
         t_dir = slice_directions(data.frame[rows], nb, D)
-        normals = local_normal(u[..., 1], t_dir[:, :, None, :], nb[:, None, None, :])
+        # the shading normal and the height are those of the relief as given: slope u1 / s, height u0 / s
+        normals = local_normal(u[..., 1] / data.vertical_scale, t_dir[:, :, None, :], nb[:, None, None, :])
         wf, wm, wo, wi = f.w_free, f.w_membership, f.w_feature, f.w_inflection
         s = self.sums
         s["w_free"][rows] = wf.sum(1)
@@ -191,7 +205,7 @@ class _NumpyPrepared:
         s["w_inflection"][rows] = wi.sum(1)
         s["kappa0"][rows] = (wf * f.kappa0).sum(1)
         s["kappa_feature"][rows] = (wo * f.kappa_feature).sum(1)
-        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1)
+        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1) / data.vertical_scale
         s["inflection"][rows] = (wi * (1 - f.d_inflection)).sum(1)
         s["visibility"][rows] = (wf * f.visibility).sum(1)
         self.membership[rows] = (wm[..., None] * f.membership).sum(1)
@@ -203,8 +217,9 @@ class _NumpyPrepared:
         mean = np.where(valid, eta, 0.0).sum(1) / safe
         var = np.where(valid, (np.nan_to_num(eta) - mean[:, None, :]) ** 2, 0.0).sum(1) / safe
         w_feature = s["w_feature"][rows]
-        feature = np.where(w_feature > 0, s["kappa_feature"][rows] / np.where(w_feature > 0, w_feature, 1), 0.0)
-        s["filter"][rows] = np.sqrt(var) * np.abs(feature)
+        feature = s["kappa_feature"][rows] / np.maximum(w_feature, D * CONFIDENCE_WEIGHT)
+        # dimensionless: the curvature times the half support (the normalised bend of the feature)
+        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
         # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
@@ -217,49 +232,56 @@ class _NumpyPrepared:
         alpha = np.broadcast_to(params.scale_weights, s["w_free"].shape)
         if params.feature_filter is not None:
             alpha = alpha * _smoothstep(*params.feature_filter, s["filter"])
+        alpha_sum = alpha.sum(1)
+        # per direction and per unit of alpha, so that the confidence is that of a mean fit
+        per_fit = self.n_directions * np.where(alpha_sum > 0, alpha_sum, 1.0) * CONFIDENCE_WEIGHT
 
         def total(values):
             return np.einsum("ns,ns...->n...", alpha, values)
 
-        def ratio(numerator, weight, fallback):
-            ok = weight > 0
+        def ratio(numerator, weight):
             shape = (-1,) + (1,) * (numerator.ndim - 1)
-            out = numerator / np.where(ok, weight, 1).reshape(shape)
-            return np.where(ok.reshape(shape), out, fallback)
+            return numerator / np.where(weight > 0, weight, 1).reshape(shape)
+
+        def confidence(weight):
+            return np.where(alpha_sum > 0, np.minimum(weight / per_fit, 1.0), 0.0)
 
         w_free, w_membership = total(s["w_free"]), total(s["w_membership"])
         w_feature, w_inflection = total(s["w_feature"]), total(s["w_inflection"])
-        any_fit = w_free > 0
-        alpha_bar = np.where(any_fit, alpha.sum(1) / S, 0.0)
+        c_free, c_membership = confidence(w_free), confidence(w_membership)
+        c_feature, c_inflection = confidence(w_feature), confidence(w_inflection)
+        alpha_bar = alpha_sum / S
         radiance = total((self.radiance_weight * np.exp2(params.gamma * self.log_attenuation)).sum(2))
-        membership = ratio(total(self.membership), w_membership, np.array([0.0, 1.0, 0.0]))
-        visibility = ratio(total(s["visibility"]), w_free, 1.0)
+        inflection = np.array([0.0, 1.0, 0.0])
+        membership = inflection + c_membership[:, None] * (ratio(total(self.membership), w_membership) - inflection)
+        visibility = ratio(total(s["visibility"]), w_free)
+        turn = params.beta * alpha_bar * c_free
 
         nb = self.base_normal
         normal_sum = total(self.normal)
         length = np.linalg.norm(normal_sum, axis=1, keepdims=True)
-        fitted = np.where(any_fit[:, None], normal_sum / np.where(length > 0, length, 1), nb)
+        fitted = np.where(length > 0, normal_sum / np.where(length > 0, length, 1), nb)
         # slerp as a rotation of n_B towards N, capped at a quarter turn (as the kernel)
         cos_angle = np.maximum((nb * fitted).sum(1), 0.0)
         perp = fitted - cos_angle[:, None] * nb
         sin_angle = np.linalg.norm(perp, axis=1)
-        angle = np.minimum(np.arctan2(sin_angle, cos_angle) * params.beta * alpha_bar, np.pi / 2)
+        angle = np.minimum(np.arctan2(sin_angle, cos_angle) * turn, np.pi / 2)
         direction = perp / np.where(sin_angle > 0, sin_angle, 1)[:, None]
         shading = np.cos(angle)[:, None] * nb + np.sin(angle)[:, None] * direction
         shading = np.where((sin_angle > 0)[:, None], shading, nb)
         shading /= np.linalg.norm(shading, axis=1, keepdims=True)
 
-        scale_weight = ratio(alpha * s["w_membership"], w_membership, 0.0)
+        scale_weight = c_membership[:, None] * ratio(alpha * s["w_membership"], w_membership)
         outputs = {
             "relief_membership": membership,
             "relief_normal": shading,
-            "relief_curvature": alpha_bar * ratio(radiance, w_feature, 0.0),
-            "relief_mean_curvature": ratio(total(s["kappa0"]), w_free, 0.0),
-            "relief_feature_curvature": ratio(total(s["kappa_feature"]), w_feature, 0.0),
-            "relief_visibility": np.clip(1 + alpha_bar * (visibility - 1), 0, 1),
-            "relief_height_fit": ratio(total(s["height"]), w_free, 0.0),
-            "relief_inflection_distance": ratio(total(s["inflection"]), w_inflection, 0.0),
-            "relief_alpha": alpha_bar,
+            "relief_curvature": alpha_bar * c_feature * ratio(radiance, w_feature),
+            "relief_mean_curvature": c_free * ratio(total(s["kappa0"]), w_free),
+            "relief_feature_curvature": c_feature * ratio(total(s["kappa_feature"]), w_feature),
+            "relief_visibility": np.clip(1 + alpha_bar * c_free * (visibility - 1), 0, 1),
+            "relief_height_fit": c_free * ratio(total(s["height"]), w_free),
+            "relief_inflection_distance": c_inflection * ratio(total(s["inflection"]), w_inflection),
+            "relief_alpha": alpha_bar * c_free,
             "relief_scale_weight": scale_weight,
         }
         return {name: np.ascontiguousarray(value, dtype=np.float32) for name, value in outputs.items()}
@@ -287,7 +309,7 @@ class _OpenCLPrepared:
         self.S = S = len(data.scales)
         D = data.n_directions
         self.n_pad = _padded(n, self.LANES)
-        options = (f"-DRELIEF_D={D}", f"-DRELIEF_S={S}")
+        options = (f"-DRELIEF_D={D}", f"-DRELIEF_S={S}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f")
         self.program = opencl.build_program("combine.cl", options)
         self.queue = opencl.get_queue()
         n_slots = S * (16 + 2 * D) + 3
@@ -298,7 +320,8 @@ class _OpenCLPrepared:
         base = opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
         half = opencl.to_device(data.half_support.astype(np.float32))
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
+        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n),
+                np.float32(1.0 / data.vertical_scale)).wait()
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")

@@ -4,8 +4,8 @@ Every function is vectorised over arrays of cubics. A cubic is given by its
 coefficients ``(u0, u1, u2, u3)`` of ``h(t) = u0 + u1 t + u2 t^2 + u3 t^3``
 (``t`` the arc length along the slice, in world units), optionally followed by
 the normal deviation ``eta``, as the last axis of an array, and by the half
-support ``s_j / 2`` of its scale. The formulas are those of section 4 of
-``relief-math.md``.
+support ``s_j / 2`` of its scale. The formulas are those of ``docs/math.md``
+(sections 4 and 6).
 
 The features are computed in the normalised variables ``x = t / H`` and
 ``y = h / H`` (``H`` the half support), where the fit is well conditioned and
@@ -14,18 +14,14 @@ the cubic becomes ``y = b0 + b1 x + b2 x^2 + b3 x^3`` with ``b_p = u_p H^(p-1)``
 Slopes (and so normals and visibility) are the same in both variables, curvature
 scales as ``kappa_t = kappa_x / H``.
 
-Degenerate cubics (decided on the ``b_p``):
-
-- invalid: a coefficient or ``eta`` is not finite, or a normalised coefficient
-  exceeds :data:`MAX_COEFFICIENT` (float32 could not represent its features);
-  every weight is 0;
-- line: ``|b2|`` and ``|b3|`` are below ``LINE_TOLERANCE * (1 + |b0| + |b1|)``
-  (round-off of a float32 fit of a flat or tilted slice); no feature, all
-  distances 1, so every feature weight is 0;
-- parabola: ``|b3| <= PARABOLA_RATIO * |b2|`` (the inflection is more than
-  ``1 / (3 PARABOLA_RATIO)`` half supports away); one feature at the vertex,
-  no inflection, all membership on the vertex's type, and the spread ratio
-  ``|t_o| / Delta`` is 0 (its limit as ``u3 -> 0``).
+Every output is a continuous function of the coefficients (docs/math.md 6.2):
+the curvature extrema, the memberships and the spread are written in closed
+forms that hold for cubics, parabolas (``b3 = 0``, where the far extremum
+leaves for infinity) and every case in between, with no switch between kinds;
+the feature weights carry a *strength* factor ``A^2 / (A^2 + A_0^2)``,
+``A^2 = b2^2 + b3^2``, that vanishes on a line, where no feature is defined.
+A fit is invalid (every weight 0) when a coefficient or ``eta`` is not finite
+or a normalised coefficient exceeds :data:`MAX_COEFFICIENT`.
 """
 
 from __future__ import annotations
@@ -34,15 +30,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: ``|b3| <= PARABOLA_RATIO * |b2|`` makes a cubic a parabola.
-PARABOLA_RATIO = 1e-3
-#: ``|b2|, |b3| <= LINE_TOLERANCE * (1 + |b0| + |b1|)`` makes a cubic a line.
-LINE_TOLERANCE = 1e-6
-#: A fit whose normalised coefficients exceed this is invalid.
-MAX_COEFFICIENT = 1e18
+#: A fit whose normalised coefficients exceed this is invalid (keeps every float32 product finite).
+MAX_COEFFICIENT = 1e8
+#: ``A_0`` of the strength factor: the normalised bend ``sqrt(b2^2 + b3^2)`` at which a feature gets half weight.
+STRENGTH_REFERENCE = 0.02
 
-#: Kinds of cubic, as stored in :attr:`CubicFeatures.kind`.
+#: Kinds of cubic, as stored in :attr:`CubicFeatures.kind` (for information: no formula switches on them).
 INVALID, LINE, PARABOLA, CUBIC = 0, 1, 2, 3
+
+_SQRT5 = np.sqrt(5.0)
 
 
 def curvature(coeffs, t):
@@ -117,15 +113,16 @@ def curvature_extrema(coeffs):
 class CubicFeatures:
     """Features of cubics at ``t = 0`` (arrays of the cubics' shape).
 
-    Positions are in world units (NaN where the feature does not exist);
+    Positions are in world units (NaN where the feature does not exist, i.e.
+    for invalid fits and lines; infinite for the far extremum of a parabola);
     everything else is finite for every input.
     """
 
-    kind: np.ndarray  #: INVALID, LINE, PARABOLA or CUBIC
+    kind: np.ndarray  #: INVALID, LINE (b2 = b3 = 0), PARABOLA (b3 = 0) or CUBIC
     t_convex: np.ndarray
     t_concave: np.ndarray
     t_inflection: np.ndarray
-    t_feature: np.ndarray  #: ``t_o``, the closer of convexity and concavity
+    t_feature: np.ndarray  #: ``t_o``, the nearer curvature extremum (of the type of ``h''(0)``)
     d_convex: np.ndarray  #: normalised distances ``clamp(2 |t| / s_j)``, 1 if undefined
     d_concave: np.ndarray
     d_inflection: np.ndarray
@@ -133,12 +130,13 @@ class CubicFeatures:
     membership: np.ndarray  #: ``(..., 3)`` convexity, inflection, concavity at ``t = 0``
     spread: np.ndarray  #: ``clamp(|t_o| / Delta)``, the radiance-scaling attenuation argument
     kappa0: np.ndarray  #: ``kappa(0)``
-    kappa_feature: np.ndarray  #: ``kappa(t_o)`` (0 without feature)
+    kappa_feature: np.ndarray  #: ``m_o kappa(t_o)``: the nearer feature's curvature times its membership
     visibility: np.ndarray  #: ``v`` of eq. 10, in ``[0, 1]``
+    strength: np.ndarray  #: ``A^2 / (A^2 + A_0^2)``: 0 on a line, towards 1 for marked bends
     w_free: np.ndarray  #: ``1 - eta`` (0 if invalid): weight of height, mean curvature, normal, visibility
-    w_membership: np.ndarray  #: ``(1 - eta)(1 - min(d_cvx, d_inf, d_ccv))``
-    w_feature: np.ndarray  #: ``(1 - eta)(1 - d_o)``: weight of ``kappa(t_o)`` and of ``c``
-    w_inflection: np.ndarray  #: ``(1 - eta)(1 - d_inf)``
+    w_membership: np.ndarray  #: ``(1 - eta) strength (1 - min(d_cvx, d_inf, d_ccv))``
+    w_feature: np.ndarray  #: ``(1 - eta) strength (1 - d_o)``: weight of ``kappa_feature`` and of ``c``
+    w_inflection: np.ndarray  #: ``(1 - eta) strength (1 - d_inf)``
 
     def radiance_curvature(self, gamma=1.0):
         """Return ``c = kappa(0) (1 - spread^2)^gamma`` (eq. 12)."""
@@ -164,8 +162,46 @@ def _horizon_slope(b1, b2, b3, side):
     return np.where(inside, np.maximum(best, side * (b1 + b2 * x_y + b3 * x_y * x_y)), best)
 
 
-def cubic_features(coeffs, half_support) -> CubicFeatures:
-    """Compute the features of fitted cubics at ``t = 0`` (section 4 of relief-math.md).
+def extrema_closed_form(b1, b2, b3):
+    """Return ``(rho, x_near, far)`` of normalised cubics, with no division by ``b3``.
+
+    ``rho = |x_inf| / Delta`` (``x_inf = -b2 / (3 b3)`` the inflection, ``Delta``
+    the half distance between the curvature extrema), ``x_near`` the extremum
+    nearer to 0 (its type is the sign of ``b2``: convex for ``b2 < 0``) and
+    ``far = 3 |b3| |x_far|`` (so that ``|x_far| = far / (3 |b3|)``). With
+    ``P = b2^2 - 3 b1 b3``, ``R = sqrt(P^2 + 5 b3^2)``, ``D = R + 2P/3`` and
+    ``Q = b2^2 + 2 b1 b3 + R`` (docs/math.md 6.2):
+
+    ``rho = |b2| sqrt(5 / (3D))``,
+    ``x_near = -sign(b2) (2 b1 b2^2 - b3 (1 + b1^2)) / (Q (|b2| + sqrt(3D/5)))``,
+    ``far = |b2| + sqrt(3D/5)``.
+
+    At ``b3 = 0`` they give the parabola's vertex ``-b1 / (2 b2)`` and
+    ``rho = 1``; ``D`` and ``Q`` vanish only on a line (``b2 = b3 = 0``), where
+    ``rho = 0`` and ``x_near = 0`` are returned.
+    """
+    P = b2 * b2 - 3 * b1 * b3
+    R = np.hypot(P, _SQRT5 * b3)
+    D = R + 2 * P / 3
+    Q = b2 * b2 + 2 * b1 * b3 + R
+    D = np.where(D > 0, D, 1.0)
+    root = np.sqrt(0.6 * D)  # 3 |b3| Delta
+    rho = np.abs(b2) * np.sqrt(5 / (3 * D))
+    far = np.abs(b2) + root
+    denominator = Q * far
+    sign2 = np.where(b2 < 0, -1.0, 1.0)
+    x_near = -sign2 * (2 * b1 * b2 * b2 - b3 * (1 + b1 * b1)) / np.where(denominator > 0, denominator, 1.0)
+    return rho, x_near, far
+
+
+def _far_distance(far, b3):
+    """``clamp(far / (3 |b3|))`` without dividing by zero."""
+    b3 = 3 * np.abs(b3)
+    return np.where(far >= b3, 1.0, far / np.where(b3 > 0, b3, 1.0))
+
+
+def cubic_features(coeffs, half_support, *, strength_reference=STRENGTH_REFERENCE) -> CubicFeatures:
+    """Compute the features of fitted cubics at ``t = 0`` (docs/math.md sections 4 and 6).
 
     Parameters
     ----------
@@ -173,6 +209,9 @@ def cubic_features(coeffs, half_support) -> CubicFeatures:
         ``u0, u1, u2, u3, eta`` per cubic; an invalid fit is NaN.
     half_support : array_like
         ``s_j / 2`` per cubic, broadcast against ``coeffs[..., 0]``.
+    strength_reference : float, default: STRENGTH_REFERENCE
+        ``A_0`` of the strength factor (0: every feature at full weight, except
+        on an exact line).
 
     Returns
     -------
@@ -204,54 +243,25 @@ def cubic_features(coeffs, half_support) -> CubicFeatures:
     H = np.where(valid, H, 1.0)
     eta = np.where(valid, np.clip(np.nan_to_num(u[..., 4]), 0, 1), 1.0)
     b0, b1, b2, b3 = np.moveaxis(b, -1, 0)
+    line = valid & (b2 == 0) & (b3 == 0)
+    kind = np.select([~valid, line, b3 == 0], [INVALID, LINE, PARABOLA], CUBIC).astype(np.int8)
 
-    tolerance = LINE_TOLERANCE * (1 + np.abs(b0) + np.abs(b1))
-    line = valid & (np.abs(b2) <= tolerance) & (np.abs(b3) <= tolerance)
-    parabola = valid & ~line & (np.abs(b3) <= PARABOLA_RATIO * np.abs(b2))
-    cubic = valid & ~line & ~parabola
-    kind = np.select([cubic, parabola, line], [CUBIC, PARABOLA, LINE], INVALID).astype(np.int8)
-
-    # Cubic: extrema symmetric about the inflection (x variables).
-    b3c = np.where(cubic, b3, 1.0)
-    x_inf = -b2 / (3 * b3c)
-    a = b1 + b2 * x_inf
-    spread_x = np.sqrt((np.hypot(3 * a, np.sqrt(5.0)) - 2 * a * np.sign(b3c)) / (15 * np.abs(b3c)))
-    x_ccv = np.where(b3c > 0, x_inf + spread_x, x_inf - spread_x)
-    x_cvx = np.where(b3c > 0, x_inf - spread_x, x_inf + spread_x)
-    # Parabola: one feature at the vertex.
-    b2p = np.where(parabola, b2, 1.0)
-    x_vertex = -b1 / (2 * b2p)
-    x_cvx = np.where(cubic, x_cvx, np.where(parabola & (b2 < 0), x_vertex, np.nan))
-    x_ccv = np.where(cubic, x_ccv, np.where(parabola & (b2 > 0), x_vertex, np.nan))
-    x_inf = np.where(cubic, x_inf, np.nan)
-
-    def distance(x):
-        return np.where(np.isnan(x), 1.0, np.minimum(np.abs(np.nan_to_num(x)), 1.0))
-
-    d_cvx, d_ccv, d_inf = distance(x_cvx), distance(x_ccv), distance(x_inf)
-    convex_first = np.nan_to_num(np.abs(x_cvx), nan=np.inf) <= np.nan_to_num(np.abs(x_ccv), nan=np.inf)
-    x_o = np.where(convex_first, x_cvx, x_ccv)
-    d_o = np.minimum(d_cvx, d_ccv)
-
-    # Memberships at x = 0 (section 5.3); delta = |x_cvx - x_ccv| / 2 = spread_x.
-    xi = np.where(cubic, x_inf, 0.0)
-    side_cvx = -np.sign(b3c)  # sign(x_cvx - x_inf)
-    m_cvx = np.clip(-xi * side_cvx / spread_x, 0, 1)
-    m_ccv = np.clip(xi * side_cvx / spread_x, 0, 1)
-    m_inf = np.clip(1 - np.abs(xi) / spread_x, 0, 1)
-    m_cvx = np.where(cubic, m_cvx, np.where(parabola & (b2 < 0), 1.0, 0.0))
-    m_ccv = np.where(cubic, m_ccv, np.where(parabola & (b2 > 0), 1.0, 0.0))
-    m_inf = np.where(cubic, m_inf, np.where(parabola, 0.0, 1.0))
-    membership = np.stack([m_cvx, m_inf, m_ccv], axis=-1)
-    spread = np.where(cubic, np.minimum(np.abs(np.nan_to_num(x_o)) / spread_x, 1.0), np.where(parabola, 0.0, 1.0))
+    rho, x_near, far = extrema_closed_form(b1, b2, b3)
+    convex_near = b2 < 0
+    m_near = np.minimum(rho, 1.0)
+    m_inf = np.maximum(1 - rho, 0.0)
+    membership = np.stack([np.where(convex_near, m_near, 0.0), m_inf, np.where(convex_near, 0.0, m_near)], -1)
+    membership = np.where(valid[..., None], membership, np.array([0.0, 1.0, 0.0]))
+    spread = np.where(valid, np.minimum(np.abs(1 - rho), 1.0), 1.0)
+    d_near = np.where(valid, np.minimum(np.abs(x_near), 1.0), 1.0)
+    d_far = np.where(valid, _far_distance(far, b3), 1.0)
+    d_inf = np.where(valid, _far_distance(np.abs(b2), b3), 1.0)
+    d_cvx, d_ccv = np.where(convex_near, d_near, d_far), np.where(convex_near, d_far, d_near)
 
     # Curvatures (world units: kappa_t = kappa_x / H).
     kappa0 = np.where(valid, 2 * b2 / (1 + b1 * b1) ** 1.5 / H, 0.0)
-    xo = np.nan_to_num(x_o)
-    slope_o = b1 + 2 * b2 * xo + 3 * b3 * xo * xo
-    with np.errstate(over="ignore"):
-        kappa_o = (2 * b2 + 6 * b3 * xo) / (1 + slope_o * slope_o) ** 1.5 / H
-    kappa_o = np.where(cubic | parabola, kappa_o, 0.0)
+    slope_o = b1 + 2 * b2 * x_near + 3 * b3 * x_near * x_near
+    kappa_o = np.where(valid, m_near * (2 * b2 + 6 * b3 * x_near) / (1 + slope_o * slope_o) ** 1.5 / H, 0.0)
 
     # Accessibility (eq. 10): horizon slopes on both sides, normal (-b1, 1).
     g_plus = _horizon_slope(b1, b2, b3, 1.0)
@@ -261,27 +271,41 @@ def cubic_features(coeffs, half_support) -> CubicFeatures:
     cos_minus = np.maximum(0.0, (g_minus + b1) / (norm_n * np.sqrt(1 + g_minus * g_minus)))
     visibility = np.where(valid, 1 - (cos_plus**2 + cos_minus**2) / 2, 1.0)
 
+    bend = b2 * b2 + b3 * b3
+    a0 = float(strength_reference) ** 2
+    strength = np.where(valid, bend / np.where(bend + a0 > 0, bend + a0, 1.0), 0.0)
+    strength = np.where(valid & (a0 == 0) & ~line, 1.0, strength)
     w_free = np.where(valid, 1 - eta, 0.0)
-    to_world = np.where(valid, H, np.nan)
+    w_strong = w_free * strength
+
+    # Positions in world units, for information.
+    defined = valid & ~line
+    to_world = np.where(defined, H, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sign_inf = -np.sign(b2) * np.sign(b3)
+        x_far = np.where(b3 != 0, np.where(sign_inf == 0, -np.sign(x_near), sign_inf) * far / (3 * np.abs(b3)),
+                         np.inf)
+        x_inf = np.where(b3 != 0, -b2 / (3 * np.where(b3 != 0, b3, 1.0)), np.nan)
     return CubicFeatures(
         kind=kind,
-        t_convex=x_cvx * to_world,
-        t_concave=x_ccv * to_world,
+        t_convex=np.where(convex_near, x_near, x_far) * to_world,
+        t_concave=np.where(convex_near, x_far, x_near) * to_world,
         t_inflection=x_inf * to_world,
-        t_feature=x_o * to_world,
+        t_feature=x_near * to_world,
         d_convex=d_cvx,
         d_concave=d_ccv,
         d_inflection=d_inf,
-        d_feature=d_o,
+        d_feature=d_near,
         membership=membership,
         spread=spread,
         kappa0=kappa0,
         kappa_feature=kappa_o,
         visibility=visibility,
+        strength=strength,
         w_free=w_free,
-        w_membership=w_free * (1 - np.minimum(np.minimum(d_cvx, d_inf), d_ccv)),
-        w_feature=w_free * (1 - d_o),
-        w_inflection=w_free * (1 - d_inf),
+        w_membership=w_strong * (1 - np.minimum(d_near, d_inf)),
+        w_feature=w_strong * (1 - d_near),
+        w_inflection=w_strong * (1 - d_inf),
     )
 
 

@@ -56,6 +56,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     ``SetScales(*n)``             ``analyze(scales=n)``            analyze, combine
     ``SetDirections(d)``          ``analyze(directions=d)``        analyze, combine
     ``SetSampleSpacing(dt)``      ``analyze(spacing=dt)``          analyze, combine
+    ``SetVerticalScale(s)``       ``analyze(vertical_scale=s)``    analyze, combine
     ``SetBackend(name)``          ``backend`` of both              analyze, combine
     ``SetScaleWeights(*w)``       ``combine(scale_weights=w)``     combine
     ``SetFeatureFilter(lo, hi)``  ``combine(feature_filter=...)``  combine
@@ -94,6 +95,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         self._scales = (35, 55, 75)
         self._directions = 8
         self._sample_spacing = None
+        self._vertical_scale = "auto"
         self._backend = "auto"
         self._scale_weights = None
         self._feature_filter = None
@@ -154,6 +156,15 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     def GetSampleSpacing(self):
         return self._sample_spacing
 
+    def SetVerticalScale(self, vertical_scale):
+        """``"auto"`` or a factor > 0 on the heights for the analysis only (1: the paper)."""
+        from pvrelief.analysis.vertical import check_vertical_scale
+
+        self._set("_vertical_scale", check_vertical_scale(vertical_scale))
+
+    def GetVerticalScale(self):
+        return self._vertical_scale
+
     def SetBackend(self, backend):
         """``"auto"``, ``"opencl"`` or ``"numpy"``, for both analyze and combine."""
         self._set("_backend", _validate.check_choice(backend, "backend", _validate.BACKENDS))
@@ -208,6 +219,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     scales = property(GetScales, SetScales)
     directions = property(GetDirections, SetDirections)
     sample_spacing = property(GetSampleSpacing, SetSampleSpacing)
+    vertical_scale = property(GetVerticalScale, SetVerticalScale)
     backend = property(GetBackend, SetBackend)
     scale_weights = property(GetScaleWeights, SetScaleWeights)
     feature_filter = property(GetFeatureFilter, SetFeatureFilter)
@@ -281,6 +293,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
             self._scales,
             self._directions,
             self._sample_spacing,
+            self._vertical_scale,
             self._backend,
         )
         combine_key = (analysis_key, self._scale_weights, self._feature_filter, self._gamma, self._beta)
@@ -297,6 +310,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
                     scales=self._scales,
                     directions=self._directions,
                     spacing=self._sample_spacing,
+                    vertical_scale=self._vertical_scale,
                     backend=self._backend,
                 )
                 self._analysis = (analysis_key, analysis)

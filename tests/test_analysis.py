@@ -38,7 +38,7 @@ SCALES = (5, 9, 15)
 def test_cubic_height_field_fitted_exactly_along_grid_axes(backend):
     grid, x, y = cubic_grid()
     dx = 0.05
-    result = pvrelief.analyze(grid, scales=SCALES, directions=4, backend=backend)
+    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, backend=backend)
     fits = normalised(fits_of(result), SCALES, dx)
     rows, cols = np.divmod(np.arange(len(x)), 41)
     for i, across in ((0, cols), (2, rows)):  # theta = 0 and pi / 2: samples fall on grid nodes
@@ -57,7 +57,7 @@ def test_cubic_height_field_fitted_exactly_along_grid_axes(backend):
 def test_cubic_height_field_within_interpolation_error_on_diagonals(backend):
     grid, x, y = cubic_grid()
     dx = 0.05
-    result = pvrelief.analyze(grid, scales=SCALES, directions=4, backend=backend)
+    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, backend=backend)
     fits = normalised(fits_of(result), SCALES, dx)
     # bilinear interpolation of a cubic errs by at most dx^2 / 8 (|P_xx| + |P_yy|) ~ 6e-4 here;
     # pixels whose slices are whole (the truncated ones near the border extrapolate more)
@@ -77,7 +77,7 @@ def test_linear_relief_exact_on_irregular_mesh_with_holes(backend):
     mesh = planar_mesh(25, holes=[(0.5, 0.5, 0.15)])
     slope = np.array([0.4, -0.25])
     mesh.point_data["relief_height"] = 0.1 + mesh.points[:, :2] @ slope
-    result = pvrelief.analyze(mesh, scales=(5, 9), directions=6, backend=backend)
+    result = pvrelief.analyze(mesh, scales=(5, 9), directions=6, vertical_scale=1.0, backend=backend)
     fits = fits_of(result)
     dt = result.field_data["relief_spacing"][0]
     e1 = result.point_data["relief_frame"]
@@ -114,8 +114,8 @@ def test_opencl_matches_numpy_on_meshes(kind):
         mesh = planar_mesh(30, holes=[(0.3, 0.4, 0.12), (0.7, 0.7, 0.08)], seed=3)
     mesh.point_data["relief_height"] = wavy_relief(mesh)
     scales = (5, 11, 21)
-    a = pvrelief.analyze(mesh, scales=scales, directions=8, backend="numpy")
-    b = pvrelief.analyze(mesh, scales=scales, directions=8, backend="opencl")
+    a = pvrelief.analyze(mesh, scales=scales, directions=8, vertical_scale=1.0, backend="numpy")
+    b = pvrelief.analyze(mesh, scales=scales, directions=8, vertical_scale=1.0, backend="opencl")
     dt = a.field_data["relief_spacing"][0]
     fa, fb = normalised(fits_of(a), scales, dt), normalised(fits_of(b), scales, dt)
     invalid_a, invalid_b = np.isnan(fa), np.isnan(fb)
@@ -139,8 +139,8 @@ def test_opencl_matches_numpy_on_grid_with_nodata():
     valid[rng.integers(0, z.size, 12)] = 0
     grid.point_data["relief_valid"] = valid
     scales = (5, 9, 15)
-    a = fits_of(pvrelief.analyze(grid, scales=scales, directions=8, backend="numpy"))
-    b = fits_of(pvrelief.analyze(grid, scales=scales, directions=8, backend="opencl"))
+    a = fits_of(pvrelief.analyze(grid, scales=scales, directions=8, vertical_scale=1.0, backend="numpy"))
+    b = fits_of(pvrelief.analyze(grid, scales=scales, directions=8, vertical_scale=1.0, backend="opencl"))
     assert (np.isnan(a) == np.isnan(b)).all()
     assert np.isnan(a[valid == 0]).all()
     both = ~np.isnan(a)
@@ -165,8 +165,8 @@ def test_grid_and_its_triangulation_agree(backend):
     grid = pvrelief.height_field(z, spacing=dx)
     mesh = grid_triangulation(grid)
     scales = (7, 13)
-    a = normalised(fits_of(pvrelief.analyze(grid, scales=scales, directions=8, backend=backend)), scales, dx)
-    b = normalised(fits_of(pvrelief.analyze(mesh, scales=scales, directions=8, spacing=dx, backend=backend)), scales, dx)
+    a = normalised(fits_of(pvrelief.analyze(grid, scales=scales, directions=8, vertical_scale=1.0, backend=backend)), scales, dx)
+    b = normalised(fits_of(pvrelief.analyze(mesh, scales=scales, directions=8, spacing=dx, vertical_scale=1.0, backend=backend)), scales, dx)
     rows, cols = np.divmod(np.arange(n * n), n)
     inner = (rows >= 7) & (rows < n - 7) & (cols >= 7) & (cols < n - 7)
     assert not np.isnan(a[inner]).any() and not np.isnan(b[inner]).any()
@@ -180,8 +180,8 @@ def test_scales_are_independent_of_each_other(backend):
     """Fitting all scales at once (incrementally) gives each scale's fit alone."""
     mesh = planar_mesh(24, seed=5)
     mesh.point_data["relief_height"] = wavy_relief(mesh)
-    together = fits_of(pvrelief.analyze(mesh, scales=(5, 9, 13), directions=4, backend=backend))
-    alone = fits_of(pvrelief.analyze(mesh, scales=(9,), directions=4, backend=backend))
+    together = fits_of(pvrelief.analyze(mesh, scales=(5, 9, 13), directions=4, vertical_scale=1.0, backend=backend))
+    alone = fits_of(pvrelief.analyze(mesh, scales=(9,), directions=4, vertical_scale=1.0, backend=backend))
     np.testing.assert_allclose(together[:, :, 1], alone[:, :, 0], rtol=1e-5, atol=1e-6)
 
 
@@ -190,7 +190,7 @@ def test_eta_is_zero_on_flat_relief_and_grows_with_cross_slope(backend):
     etas = []
     for slope in (0.0, 0.2, 0.6):
         grid = pvrelief.height_field(slope * y, spacing=0.1)
-        fits = fits_of(pvrelief.analyze(grid, scales=(5,), directions=4, backend=backend))
+        fits = fits_of(pvrelief.analyze(grid, scales=(5,), directions=4, vertical_scale=1.0, backend=backend))
         along_x, along_y = fits[:, 0, 0, 4], fits[:, 2, 0, 4]
         along_x, along_y = along_x[~np.isnan(along_x)], along_y[~np.isnan(along_y)]
         np.testing.assert_allclose(along_y, 0.0, atol=1e-6)  # slope along the slice: normal in its plane

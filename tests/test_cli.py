@@ -142,7 +142,9 @@ def test_combine_and_shading_options_take_effect(capsys, tmp_path, groove_npy):
     assert code == 0, err
     grid = pv.read(saved)
     np.testing.assert_allclose(grid["relief_normal"], np.tile([0.0, 0.0, 1.0], (grid.n_points, 1)), atol=1e-6)
-    np.testing.assert_allclose(grid["relief_alpha"][grid["relief_alpha"] > 0], 0.75, rtol=1e-6)
+    # the mean of the scale weights inside, fading to 0 towards the borders (docs/math.md 6.3)
+    np.testing.assert_allclose(grid["relief_alpha"].max(), 0.75, rtol=1e-6)
+    assert np.all(grid["relief_alpha"] <= 0.75 + 1e-6)
 
     pictures = {}
     for name, options in {"plain": ["--style", "plain"], "lambda0": ["--style", "accessibility", "--lambda", 0],

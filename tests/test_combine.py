@@ -49,7 +49,8 @@ def with_fits(dataset, fits, e1, normal, scales, dt):
 
 
 def analysed(z, scales=(9, 13), dx=1.0):
-    return pvrelief.analyze(pvrelief.height_field(z, spacing=dx), scales=scales, directions=8, backend="numpy")
+    return pvrelief.analyze(pvrelief.height_field(z, spacing=dx), scales=scales, directions=8, vertical_scale=1.0,
+                            backend="numpy")
 
 
 @pytest.fixture(scope="module")
@@ -230,7 +231,8 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     fits = np.asarray(analysis["relief_fits"][row], np.float64).reshape(72, 8, 2, 5)
     w = F.cubic_features(fits, np.array([6.0, 9.0]))
     total = w.w_feature.sum((1, 2))
-    expected = np.where(total > 0, (w.w_feature * w.kappa0).sum((1, 2)) / np.where(total > 0, total, 1), 0.0)
+    # eq. 6 faded by the confidence min(W / (16 fits x c_0), 1): sum / max(W, 16 c_0)
+    expected = (w.w_feature * w.kappa0).sum((1, 2)) / np.maximum(total, 16 * combine_module.CONFIDENCE_WEIGHT)
     np.testing.assert_allclose(curvature[0], expected, rtol=1e-4, atol=1e-6)
     # at crests and troughs t_o = 0: no attenuation; between, stronger with gamma
     crests = [18, 30, 42]
@@ -249,24 +251,30 @@ def test_combination_follows_eqs_5_to_7(backend, random_analysis):
     fits = np.asarray(random_analysis["relief_fits"], np.float64).reshape(n, 8, 3, 5)
     f = F.cubic_features(fits, np.array([4, 6, 8]) * 0.05)
 
+    full = 8 * alpha.sum() * combine_module.CONFIDENCE_WEIGHT  # the weight of full confidence
+
+    def confidence(weight):
+        return np.minimum((weight * alpha).sum((1, 2)) / full, 1.0)
+
     def eq6(values, weight, fallback):
+        """Eq. 6 faded towards the fall-back with the confidence (docs/math.md 6.3)."""
         weight = weight * alpha
         total = weight.sum((1, 2))
+        c = np.minimum(total / full, 1.0)
         if values.ndim == 4:
             combined = (weight[..., None] * values).sum((1, 2)) / np.where(total > 0, total, 1)[:, None]
-            return np.where((total > 0)[:, None], combined, fallback)
-        return np.where(total > 0, (weight * values).sum((1, 2)) / np.where(total > 0, total, 1), fallback)
+            return np.asarray(fallback) + c[:, None] * (combined - np.asarray(fallback))
+        return fallback + c * ((weight * values).sum((1, 2)) / np.where(total > 0, total, 1) - fallback)
 
-    any_fit = f.w_free.sum((1, 2)) > 0
-    alpha_bar = np.where(any_fit, alpha.mean(), 0.0)
+    alpha_bar = alpha.mean() * confidence(f.w_free)
     expected = {
         "relief_membership": eq6(f.membership, f.w_membership, [0.0, 1.0, 0.0]),
         "relief_mean_curvature": eq6(f.kappa0, f.w_free, 0.0),
         "relief_feature_curvature": eq6(f.kappa_feature, f.w_feature, 0.0),
-        "relief_curvature": alpha_bar * eq6(f.radiance_curvature(gamma), f.w_feature, 0.0),
+        "relief_curvature": alpha.mean() * eq6(f.radiance_curvature(gamma), f.w_feature, 0.0),
         "relief_height_fit": eq6(np.nan_to_num(fits[..., 0]), f.w_free, 0.0),
         "relief_inflection_distance": eq6(1 - f.d_inflection, f.w_inflection, 0.0),
-        "relief_visibility": np.clip(1 + alpha_bar * (eq6(f.visibility, f.w_free, 1.0) - 1), 0, 1),
+        "relief_visibility": np.clip(1 + alpha.mean() * (eq6(f.visibility, f.w_free, 1.0) - 1), 0, 1),
         "relief_alpha": alpha_bar,
     }
     for name, values in expected.items():
@@ -274,7 +282,8 @@ def test_combination_follows_eqs_5_to_7(backend, random_analysis):
         np.testing.assert_allclose(result[name] / scale, values / scale, atol=2e-5, err_msg=name)
     share = alpha * (f.w_membership).sum(1)
     total = share.sum(1, keepdims=True)
-    np.testing.assert_allclose(result["relief_scale_weight"], share / np.where(total > 0, total, 1), atol=2e-5)
+    expected = confidence(f.w_membership)[:, None] * share / np.where(total > 0, total, 1)
+    np.testing.assert_allclose(result["relief_scale_weight"], expected, atol=2e-5)
 
 
 def test_scale_weights_scale_alpha_and_exaggerate_shading(random_analysis):
@@ -308,8 +317,8 @@ def test_partition_of_unity_and_finite_everywhere(backend):
         np.testing.assert_allclose(np.linalg.norm(result["relief_normal"], axis=1), 1, atol=1e-5)
         visibility = result["relief_visibility"]
         assert np.all((visibility >= 0) & (visibility <= 1))
-        sums = result["relief_scale_weight"].sum(1)
-        assert np.all((np.abs(sums - 1) < 1e-5) | (sums == 0))
+        sums = result["relief_scale_weight"].sum(1)  # the membership confidence, in [0, 1]
+        assert np.all((sums >= 0) & (sums <= 1 + 1e-5))
 
 
 @needs_opencl

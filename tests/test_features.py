@@ -74,7 +74,9 @@ def test_features_of_cubics_agree_with_closed_form_and_curvature():
     np.testing.assert_allclose(f.d_convex, np.minimum(np.abs(t_cvx) / half, 1))
     t_o = np.where(np.abs(t_cvx) <= np.abs(t_ccv), t_cvx, t_ccv)
     np.testing.assert_allclose(f.t_feature, t_o)
-    np.testing.assert_allclose(f.kappa_feature, F.curvature(u, t_o), rtol=1e-9, atol=1e-12)
+    # the nearer extremum's curvature times its membership (0 at the inflection: no switch there)
+    m_o = np.where(t_o == t_cvx, f.membership[:, 0], f.membership[:, 2])
+    np.testing.assert_allclose(f.kappa_feature, m_o * F.curvature(u, t_o), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(f.kappa0, F.curvature(u, 0.0), rtol=1e-12)
     delta = np.abs(t_cvx - t_ccv) / 2
     np.testing.assert_allclose(f.spread, np.minimum(np.abs(t_o) / delta, 1))
@@ -82,10 +84,13 @@ def test_features_of_cubics_agree_with_closed_form_and_curvature():
     np.testing.assert_allclose(f.radiance_curvature(2.5), expected_c, rtol=1e-9, atol=1e-14)
     eta = u[:, 4]
     np.testing.assert_allclose(f.w_free, 1 - eta)
+    bend = (u[:, 2] * half) ** 2 + (u[:, 3] * half**2) ** 2
+    strength = bend / (bend + F.STRENGTH_REFERENCE**2)
+    np.testing.assert_allclose(f.strength, strength)
     d_min = np.minimum(np.minimum(f.d_convex, f.d_concave), f.d_inflection)
-    np.testing.assert_allclose(f.w_membership, (1 - eta) * (1 - d_min))
-    np.testing.assert_allclose(f.w_feature, (1 - eta) * (1 - f.d_feature))
-    np.testing.assert_allclose(f.w_inflection, (1 - eta) * (1 - f.d_inflection))
+    np.testing.assert_allclose(f.w_membership, (1 - eta) * strength * (1 - d_min))
+    np.testing.assert_allclose(f.w_feature, (1 - eta) * strength * (1 - f.d_feature))
+    np.testing.assert_allclose(f.w_inflection, (1 - eta) * strength * (1 - f.d_inflection))
 
 
 @pytest.mark.parametrize("where, expected", [("convex", [1, 0, 0]), ("inflection", [0, 1, 0]), ("concave", [0, 0, 1])])
@@ -147,7 +152,8 @@ def test_parabola_line_and_invalid_cases():
     np.testing.assert_allclose(f.d_inflection, 1)  # no inflection anywhere
     np.testing.assert_allclose(f.kappa_feature[:2], [1.0, -0.5])  # 2 u2 at the vertex
     np.testing.assert_allclose(f.spread[:2], 0)
-    np.testing.assert_allclose(f.w_feature, [0.8 * (1 - 0.15), 1 - 0.4, 0, 0])
+    strength = 1 / (1 + F.STRENGTH_REFERENCE**2 / np.array([1.0, 0.25]))  # b2 = u2 H = 1 and -0.5
+    np.testing.assert_allclose(f.w_feature, [0.8 * (1 - 0.15) * strength[0], (1 - 0.4) * strength[1], 0, 0])
     np.testing.assert_allclose(f.w_free, [0.8, 1, 1, 0])
     assert f.w_membership[2] == 0 and f.w_inflection[2] == 0  # a line has no feature
 
@@ -156,10 +162,10 @@ def test_near_parabola_cubic_tends_to_the_parabola():
     parabola = np.array([0.0, 0.2, 0.5, 0.0, 0.0])
     a = F.cubic_features(parabola, 1.0)
     assert a.kind == F.PARABOLA
-    for u3 in (1e-2, 1e-3, 6e-4):  # down to just above the parabola threshold (5e-4 here)
+    for u3 in (1e-2, 1e-3, 6e-4, 1e-9):
         b = F.cubic_features(parabola + [0, 0, 0, u3, 0], 1.0)
         assert b.kind == F.CUBIC
-        # the difference vanishes linearly with u3, so the switch to the parabola is nearly seamless
+        # the difference vanishes linearly with u3: the same formulas hold on both sides
         assert abs(b.t_concave - a.t_concave) < 4 * u3
         assert abs(b.kappa_feature / a.kappa_feature - 1) < 4 * u3
         assert abs(b.spread - a.spread) < 4 * u3
@@ -237,7 +243,7 @@ def test_opencl_header_matches_numpy():
     fits[::23] = np.nan
     fits = fits.astype(np.float32)
     half = rng.uniform(0.2, 3, m).astype(np.float32)
-    program = opencl.build_program("combine.cl", ("-DRELIEF_D=1", "-DRELIEF_S=1"))
+    program = opencl.build_program("combine.cl", ("-DRELIEF_D=1", "-DRELIEF_S=1", "-DRELIEF_CONFIDENCE_WEIGHT=0.4f"))
     out = np.empty((m, 16), np.float32)
     buffer = opencl.empty_device(out.nbytes)
     program.relief_cubic_features_kernel(

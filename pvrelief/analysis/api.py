@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from pvrelief._validate import BACKENDS, check_choice, check_positive_float, check_positive_int, check_scales
 from pvrelief.analysis import opencl as ocl
-from pvrelief.analysis.inputs import ReliefGrid, prepare, tangent_frame
+from pvrelief.analysis import vertical
+from pvrelief.analysis.inputs import ReliefGrid, detail_normals, prepare, tangent_frame
 
 
-def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend="auto", progress_bar=False):
+def analyze(
+    dataset, *, scales=(35, 55, 75), directions=8, spacing=None, vertical_scale="auto", backend="auto",
+    progress_bar=False,
+):
     """Fit cubics to the relief along slices in several directions and at several scales.
 
     Around every point, the relief is sliced by ``directions`` planes through the
@@ -33,6 +39,14 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     spacing : float, optional
         Distance ``dt`` between samples. Default: half the mean edge length of a
         mesh, the (smaller) cell size of a grid.
+    vertical_scale : "auto" or float, default: "auto"
+        The factor ``s`` applied to ``relief_height`` (and to the slopes of the
+        detailed normals that ``eta`` measures) before fitting, so that the
+        features do not depend on the unit of height (docs/math.md 6.1).
+        ``"auto"`` chooses it from the relief: the median bend
+        ``|h(p + H e) - 2 h(p) + h(p - H e)| / (2H)`` at the half supports
+        ``H`` becomes ``0.3``. ``1.0`` fits the heights as they are (the paper).
+        The geometry and the shading normals are never rescaled.
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         ``"auto"`` uses OpenCL when a device is available (``PYOPENCL_CTX`` picks
         it) and falls back to the NumPy reference with a warning.
@@ -47,8 +61,10 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
         ``[direction][scale][u0, u1, u2, u3, eta]`` (invalid fits are five NaN:
         fewer than 4 samples, a singular system, or a slice cut by a border or
         hole so that its nearer side reaches less than half as far as the other),
-        ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` and the
-        field data ``relief_scales``, ``relief_directions``, ``relief_spacing``.
+        ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` (of the
+        relief as given) and the field data ``relief_scales``,
+        ``relief_directions``, ``relief_spacing`` and ``relief_vertical_scale``
+        (``s``: the fits are those of ``s * relief_height``).
 
     Examples
     --------
@@ -63,6 +79,7 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     scales = check_scales(scales)
     directions = check_positive_int(directions, "directions")
     check_choice(backend, "backend", BACKENDS)
+    vertical_scale = vertical.check_vertical_scale(vertical_scale)
     if not isinstance(progress_bar, bool):
         raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
     relief = prepare(dataset)
@@ -79,20 +96,32 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
         detail_normal = grid_normals(relief).reshape(-1, 3)
+        if vertical_scale == "auto":
+            vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         if backend == "opencl":
             from pvrelief.analysis.fit_opencl import fit_grid
         else:
             from pvrelief.analysis.reference import fit_grid
-        fits = fit_grid(relief, scales, directions, dt, progress_bar=progress_bar)
+        rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
+        fits = fit_grid(rescaled, scales, directions, dt, progress_bar=progress_bar)
         output = dataset.copy(deep=True)
     else:
         base_normal, detail_normal = relief.base_normal, relief.detail_normal
         frame = tangent_frame(base_normal)
+        if vertical_scale == "auto":
+            vertical_scale = vertical.mesh_vertical_scale(
+                relief.points, base_normal, frame, relief.height, relief.valid, scales, dt
+            )
+        if "relief_detail_normal" in dataset.point_data:
+            detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
+        else:
+            detail = detail_normals(relief.points, relief.triangles, relief.height * vertical_scale, base_normal)
         if backend == "opencl":
             from pvrelief.analysis.fit_opencl import fit_mesh
         else:
             from pvrelief.analysis.reference import fit_mesh
-        fits = fit_mesh(relief, frame, scales, directions, dt, progress_bar=progress_bar)
+        rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=detail)
+        fits = fit_mesh(rescaled, frame, scales, directions, dt, progress_bar=progress_bar)
         output = dataset.copy(deep=True)
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
             output = relief.surface.copy()
@@ -104,6 +133,7 @@ def analyze(dataset, *, scales=(35, 55, 75), directions=8, spacing=None, backend
     output.field_data["relief_scales"] = np.asarray(scales, dtype=np.int32)
     output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
+    output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
     return output
 
 

@@ -163,10 +163,7 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
         detail = check_point_array(mesh.point_data["relief_detail_normal"], "relief_detail_normal", mesh.n_points, 3)
         detail_normal = _unit(detail, "relief_detail_normal")
     else:
-        detail_normal = vertex_normals(points + height[:, None] * base_normal, triangles)
-        # keep the detailed normals on the side of the base normals
-        if np.sum(np.einsum("ij,ij->i", detail_normal, base_normal)) < 0:
-            detail_normal = -detail_normal
+        detail_normal = detail_normals(points, triangles, height, base_normal)
     return ReliefMesh(
         surface=surface,
         points=points,
@@ -177,6 +174,14 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
         detail_normal=detail_normal,
         valid=_get_valid(mesh, mesh.n_points),
     )
+
+
+def detail_normals(points, triangles, height, base_normal) -> np.ndarray:
+    """Vertex normals of the detailed surface ``b + h n_B``, on the side of the base normals."""
+    normals = vertex_normals(points + height[:, None] * base_normal, triangles)
+    if np.sum(np.einsum("ij,ij->i", normals, base_normal)) < 0:
+        normals = -normals
+    return normals
 
 
 def _unit(vectors: np.ndarray, name: str) -> np.ndarray:

@@ -54,10 +54,13 @@ class ReliefArrays(dict):
         ``dt``.
     support_length : float
         The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses.
+    vertical_scale : float
+        The factor ``s`` on the heights of the analysis (one for the whole raster).
     """
 
-    def __init__(self, arrays, *, scales, directions, sample_spacing):
+    def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0):
         super().__init__(arrays)
+        self.vertical_scale = float(vertical_scale)
         self.scales = tuple(scales)
         self.directions = int(directions)
         self.sample_spacing = float(sample_spacing)
@@ -76,6 +79,7 @@ class _TileJob:
     backend: str
     depth: tuple  # (rows, cols) of halo
     nodata: float | None
+    vertical_scale: float
     scale_weights: tuple | None
     feature_filter: tuple | None
     gamma: float
@@ -111,6 +115,7 @@ def relief_arrays(
     scales=(35, 55, 75),
     directions=8,
     sample_spacing=None,
+    vertical_scale="auto",
     backend="auto",
     scale_weights=None,
     feature_filter=None,
@@ -150,6 +155,11 @@ def relief_arrays(
         (``"opencl"``: one context per worker process).
     sample_spacing : float, optional
         ``dt`` (``analyze``'s ``spacing``); default the smaller cell size.
+    vertical_scale : "auto" or float, default: "auto"
+        As in :func:`pvrelief.analyze`: one value for the whole raster
+        (``"auto"`` reads a lattice of sample cells of every tile before the
+        analysis, the same cells as the single-piece analysis), recorded in the
+        result's ``vertical_scale``.
     scale_weights, feature_filter, gamma, beta
         As in :func:`pvrelief.combine`.
 
@@ -163,7 +173,8 @@ def relief_arrays(
         ``relief_visibility``, ``relief_height_fit``,
         ``relief_inflection_distance``, ``relief_alpha`` and
         ``relief_scale_weight`` (S), with attributes ``scales``,
-        ``directions``, ``sample_spacing`` and ``support_length``. For an
+        ``directions``, ``sample_spacing``, ``support_length`` and
+        ``vertical_scale``. For an
         ``xarray.DataArray`` input, an ``xarray.Dataset`` with its coordinates
         (and those attributes in ``attrs``).
 
@@ -208,7 +219,15 @@ def relief_arrays(
             raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
         valid = valid.rechunk(height.chunks)
 
+    from pvrelief.analysis import vertical
     from pvrelief.analysis.opencl import resolve_backend
+
+    vertical_scale = vertical.check_vertical_scale(vertical_scale)
+    if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
+        present = da.isfinite(height) & (valid != 0)
+        if nodata is not None:
+            present &= height != nodata
+        vertical_scale = vertical.grid_vertical_scale(height, present, dx, dy, scales, dt)
 
     depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
     # tiles at least as large as the halo, so that one neighbour on each side is enough
@@ -220,7 +239,7 @@ def relief_arrays(
 
     job = _TileJob(
         dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
-        depth=depth, nodata=None if nodata is None else float(nodata),
+        depth=depth, nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale,
         scale_weights=tuple(params.scale_weights.tolist()) if scale_weights is not None else None,
         feature_filter=params.feature_filter, gamma=params.gamma, beta=params.beta,
     )  # fmt: skip
@@ -243,7 +262,8 @@ def relief_arrays(
         c = len(scales) if components is None else components
         arrays[name] = stacked[:, :, start] if c == 1 and components == 1 else stacked[:, :, start : start + c]
         start += c
-    result = ReliefArrays(arrays, scales=scales, directions=directions, sample_spacing=dt)
+    result = ReliefArrays(arrays, scales=scales, directions=directions, sample_spacing=dt,
+                          vertical_scale=vertical_scale)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result
@@ -277,7 +297,8 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
         from pvrelief.analysis.fit_opencl import fit_grid
     else:
         from pvrelief.analysis.reference import fit_grid
-    fits = fit_grid(grid, job.scales, job.directions, job.dt)
+    rescaled = ReliefGrid(height=h * job.vertical_scale, valid=ok, dx=job.dx, dy=job.dy)
+    fits = fit_grid(rescaled, job.scales, job.directions, job.dt)
     D, S = job.directions, len(job.scales)
     core = (slice(top, bottom), slice(left, right))
     fits = np.ascontiguousarray(fits.reshape(*h.shape, D * S * 5)[core], dtype=np.float32)
@@ -287,7 +308,8 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     frame = np.tile(np.array([1.0, 0.0, 0.0], np.float32), (n, 1))
     base = np.tile(np.array([0.0, 0.0, 1.0], np.float32), (n, 1))
     half_support = np.array([(s - 1) // 2 for s in job.scales], dtype=np.float64) * job.dt
-    data = _Analysis(fits.reshape(n, -1), frame, base, D, job.scales, half_support, key=None, owners=())
+    data = _Analysis(fits.reshape(n, -1), frame, base, D, job.scales, half_support, key=None, owners=(),
+                     vertical_scale=job.vertical_scale)
     params = _check_parameters(S, job.scale_weights, job.feature_filter, job.gamma, job.beta)
     prepared = _OpenCLPrepared(data) if job.backend == "opencl" else _NumpyPrepared(data)
     outputs = prepared.combine(params)
@@ -339,5 +361,6 @@ def _to_dataset(result: ReliefArrays, template):
         "relief_directions": result.directions,
         "relief_spacing": result.sample_spacing,
         "relief_support_length": result.support_length,
+        "relief_vertical_scale": result.vertical_scale,
     }
     return xr.Dataset(variables, coords=template.coords, attrs=attrs)

@@ -28,7 +28,7 @@ def render_raster(args, log):
 
     try:
         import dask
-        import dask.array as da
+        import dask.array  # noqa: F401 (the extra's check)
     except ImportError as error:
         raise UsageError(f"render-raster needs dask ({error}); install pvrelief with its dask extra") from None
     from pvrelief.tiled.analysis import relief_arrays
@@ -55,12 +55,9 @@ def render_raster(args, log):
 
     # files are north up (row 0 north); the analysis wants row 0 at the smallest y
     height, nodata = elevation[::-1], info.nodata
-    if args.vertical_exaggeration != 1:  # NaN marks the missing cells, so that nodata is not scaled
-        missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
-        height = da.where(missing, float("nan"), height * args.vertical_exaggeration)
-        nodata = None
     relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
-                           directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
+                           directions=args.directions, vertical_scale=args.vertical_scale, backend=args.backend,
+                           scale_weights=args.scale_weights,
                            feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
     params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
     image = shade(relief, style=args.style, light=tuple(args.light), **params)[::-1]

@@ -66,7 +66,7 @@ class ReliefViewer:
     ----------
     dataset : pyvista.DataSet, str, os.PathLike or None
         What to explore (see :func:`serve`); ``None``: the built-in tablet.
-    scales, directions, backend
+    scales, directions, vertical_scale, backend
         Analysis options (see :func:`pvrelief.analyze`).
     window_size : tuple of int, default: (1000, 700)
         Size of the server's render window; the page scales the picture.
@@ -78,7 +78,7 @@ class ReliefViewer:
         pictures only.
     """
 
-    def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, backend="auto",
+    def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, vertical_scale="auto", backend="auto",
                  window_size=(1000, 700), server=None, preview_ratio=0.5):
         from trame.app import get_server
 
@@ -86,7 +86,8 @@ class ReliefViewer:
         _SERVER_COUNT += 1
         self.server = server or get_server(f"pvrelief_viewer_{_SERVER_COUNT}", client_type="vue3")
         self.state, self.ctrl = self.server.state, self.server.controller
-        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions, backend=backend)
+        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions,
+                                     vertical_scale=vertical_scale, backend=backend)
         self.preview_ratio = check_positive_float(preview_ratio, "preview_ratio")
         if self.preview_ratio > 1:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
@@ -404,7 +405,7 @@ def _remote_interactor(render_window):
 
 
 def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
-          backend="auto", preview_ratio=0.5):
+          vertical_scale="auto", backend="auto", preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The page shows the shaded surface, rendered on the server so that the
@@ -430,6 +431,8 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Scales of the analysis (see :func:`pvrelief.analyze`).
     directions : int, default: 8
         Directions of the analysis.
+    vertical_scale : "auto" or float, default: "auto"
+        Factor on the heights for the analysis only (see :func:`pvrelief.analyze`).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     preview_ratio : float, default: 0.5
@@ -443,8 +446,8 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
     pvrelief viewer: http://127.0.0.1:40213/
     """
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend,
-                          preview_ratio=preview_ratio)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
+                          backend=backend, preview_ratio=preview_ratio)
     shown = "localhost" if host in ("127.0.0.1", "::1", "localhost") else host
     url = f"http://{'127.0.0.1' if shown == 'localhost' else host}:{port}/"
     viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {url}", flush=True))
@@ -481,7 +484,8 @@ class ViewerWidget:
         self.viewer.close()
 
 
-def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 75), directions=8, backend="auto"):
+def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 75), directions=8,
+         vertical_scale="auto", backend="auto"):
     """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
 
     The server runs as a task of the notebook's event loop (trame's Jupyter
@@ -494,7 +498,7 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 
         What to explore (see :func:`serve`).
     height : int, default: 700
         Height of the cell's view in pixels.
-    host, port, scales, directions, backend
+    host, port, scales, directions, vertical_scale, backend
         As in :func:`serve`.
 
     Returns
@@ -515,6 +519,7 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 
             "pvrelief.show needs a running event loop (a Jupyter notebook); use pvrelief.viewer.serve in a script"
         ) from None
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
+                          backend=backend)
     viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
     return ViewerWidget(viewer, f"http://{host}:{port}/", int(height))

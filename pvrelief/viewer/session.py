@@ -145,16 +145,21 @@ class ReliefSession:
         Scales of the analysis (ignored when the dataset is already analysed).
     directions : int, default: 8
         Directions of the analysis (ignored when the dataset is already analysed).
+    vertical_scale : "auto" or float, default: "auto"
+        As in :func:`pvrelief.analyze` (ignored when the dataset is already analysed).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     """
 
-    def __init__(self, dataset, *, scales=(35, 55, 75), directions=8, backend="auto"):
+    def __init__(self, dataset, *, scales=(35, 55, 75), directions=8, vertical_scale="auto", backend="auto"):
+        from pvrelief.analysis.vertical import check_vertical_scale
+
         if not isinstance(dataset, pv.DataSet):
             raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
         self.dataset = dataset
         self.backend = backend
         self.directions = directions
+        self.vertical_scale = check_vertical_scale(vertical_scale)
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
@@ -195,7 +200,8 @@ class ReliefSession:
                     data = pvrelief.decompose(data)
                 progress.set(f"analysing {data.n_points:,} points at scales {', '.join(map(str, self.scales))}")
                 data = pvrelief.analyze(
-                    data, scales=self.scales, directions=self.directions, backend=self.backend, progress_bar=True
+                    data, scales=self.scales, directions=self.directions, vertical_scale=self.vertical_scale,
+                    backend=self.backend, progress_bar=True,
                 )
             self.analysis = data
             progress.set("combining scales", None)
