@@ -211,9 +211,9 @@ def test_view_calls_the_viewer(capsys, monkeypatch, groove_npy):
     fake.serve = lambda path, **kw: calls.append((path, kw))
     monkeypatch.setitem(sys.modules, "pvrelief.viewer", fake)
     monkeypatch.setattr(pvrelief, "viewer", fake, raising=False)
-    code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123)
+    code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123, "--vertical-scale", 2)
     assert code == 0
-    assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123})]
+    assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123, "vertical_scale": 2.0})]
 
 
 def test_auto_view_of_a_bust_looks_at_the_face():

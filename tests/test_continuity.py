@@ -167,3 +167,18 @@ def test_bad_vertical_scale_is_refused(value, error):
     grid = pvrelief.height_field(np.zeros((8, 8)), spacing=1.0)
     with pytest.raises(error, match="vertical_scale"):
         pvrelief.analyze(grid, scales=(5,), directions=2, vertical_scale=value, backend="numpy")
+
+
+def test_relief_filter_passes_the_vertical_scale_on():
+    from pvrelief.pipeline import ReliefFilter
+
+    grid = pvrelief.height_field(sine_bumps(32), spacing=1.0)
+    relief = ReliefFilter(scales=(5, 9), directions=2, backend="numpy", vertical_scale=2.0)
+    relief.SetInputData(grid)
+    assert relief.Update()
+    assert float(relief.GetOutput().GetFieldData().GetArray("relief_vertical_scale").GetValue(0)) == 2.0
+    assert relief.GetVerticalScale() == 2.0
+    relief.vertical_scale = "auto"
+    assert relief.Update() and relief.GetOutput().GetFieldData().GetArray("relief_vertical_scale").GetValue(0) != 2.0
+    with pytest.raises(ValueError, match="vertical_scale"):
+        relief.SetVerticalScale(-1.0)

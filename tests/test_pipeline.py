@@ -48,9 +48,10 @@ class Recorder:
         base.point_data["relief_height"] = base.points[:, 2].copy()
         return base
 
-    def analyze(self, dataset, *, scales, directions, spacing, backend):
+    def analyze(self, dataset, *, scales, directions, spacing, vertical_scale, backend):
         self.calls["analyze"].append(
-            {"scales": scales, "directions": directions, "spacing": spacing, "backend": backend,
+            {"scales": scales, "directions": directions, "spacing": spacing, "vertical_scale": vertical_scale,
+             "backend": backend,
              "heights": np.array(dataset["relief_height"])}
         )
         out = dataset.copy()
