@@ -16,12 +16,11 @@ import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
 
-from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
-from pvrelief._progress import progress
+from pvrelief._mesh import cell_array, face_normals, orient_triangles, vertex_normals
+from pvrelief import params
+from pvrelief._progress import check_progress
+from pvrelief._progress import progress as reporter
 from pvrelief._validate import check_choice, check_positive_float
-
-#: Default ``scale`` of :func:`decompose`, as a fraction of the bounding-box diagonal.
-DEFAULT_SCALE_FRACTION = 0.01
 
 METHODS = ("bilaplacian",)
 
@@ -35,7 +34,7 @@ _MAX_ITERATIONS = 5000
 # --------------------------------------------------------------------------- meshes
 
 
-def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> pv.PolyData:
+def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, progress=None) -> pv.PolyData:
     """Split a detailed triangle mesh into a smooth base surface and relief heights.
 
     The base ``b`` is a low-pass filtered copy of the vertex positions ``x`` on
@@ -58,7 +57,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         bump pattern of wavelength ``2 pi scale`` goes half into the base and
         half into the relief; at half that wavelength (features about
         ``1.6 scale`` wide) 94% goes into the relief, at twice that wavelength
-        94% stays in the base. Default: ``DEFAULT_SCALE_FRACTION`` (1%) of the
+        94% stays in the base. Default: ``pvrelief.params.RELIEF_SCALE_FRACTION`` (1%) of the
         bounding-box diagonal, which separates the hair locks of a marble head
         or the ornaments of a crown from the shape they sit on.
     method : str, default: "bilaplacian"
@@ -81,6 +80,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         shared cores).
     progress_bar : bool, default: False
         Show a progress bar.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the steps complete.
 
     Returns
     -------
@@ -124,19 +125,18 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
     """
     points, faces = _check_mesh(mesh)
     check_choice(method, "method", METHODS)
-    if not isinstance(progress_bar, bool):
-        raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
+    check_progress(progress, progress_bar)
     used = np.zeros(len(points), dtype=bool)
     used[faces] = True
     if scale is None:
         lo, hi = points[used].min(axis=0), points[used].max(axis=0)
-        scale = DEFAULT_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
+        scale = params.RELIEF_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
         if scale <= 0:
             raise ValueError("mesh has zero extent: all its polygon points coincide")
     else:
         scale = check_positive_float(scale, "scale")
 
-    with progress(progress_bar, 4, "decompose") as bar:
+    with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("orient")
         faces = orient_triangles(points, faces)
         bar.update()
@@ -154,7 +154,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
-    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=_cell_array(faces))
+    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=cell_array(faces))
     for name in mesh.point_data.keys():
         if name != "Normals" and not name.startswith("relief_"):
             out.point_data[name] = np.array(mesh.point_data[name], copy=True)
@@ -321,7 +321,8 @@ def _norm(v: np.ndarray) -> float:
 # --------------------------------------------------------------------------- height fields
 
 
-def _check_spacing_pair(spacing) -> tuple[float, float]:
+def check_spacing_pair(spacing) -> tuple[float, float]:
+    """Return the cell size ``spacing`` (one number or ``(dx, dy)``) as a pair of positive floats."""
     if isinstance(spacing, numbers.Real) and not isinstance(spacing, bool):
         pair = (float(spacing), float(spacing))
     else:
@@ -334,8 +335,6 @@ def _check_spacing_pair(spacing) -> tuple[float, float]:
     if not all(np.isfinite(s) and s > 0 for s in pair):
         raise ValueError(f"spacing must be positive and finite, got {spacing!r}")
     return pair
-
-
 
 
 def height_field(
@@ -416,7 +415,7 @@ def height_field(
     if min(values.shape) < 2:
         raise ValueError(f"elevation must have at least 2 rows and 2 columns, got shape {values.shape}")
     values = values.astype(np.float64)  # always a copy: the caller's array is never touched
-    dx, dy = _check_spacing_pair(spacing)
+    dx, dy = check_spacing_pair(spacing)
     exaggeration = check_positive_float(vertical_exaggeration, "vertical_exaggeration")
 
     missing = None
@@ -429,7 +428,7 @@ def height_field(
         missing = ~np.isfinite(values) | (values == float(nodata))
         if missing.all():
             raise ValueError(f"elevation has no valid cell: every value is nodata ({nodata}) or not finite")
-        values = _fill_nearest(values, missing)
+        values = fill_nearest(values, missing)
 
     grid = pv.ImageData(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))
     if base_scale is None:
@@ -447,8 +446,8 @@ def height_field(
     return grid
 
 
-def _fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
-    """Replace missing cells by the value of the nearest valid cell."""
+def fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    """``values`` with its ``missing`` cells (a boolean mask) set to the value of the nearest valid cell."""
     if not missing.any():
         return values
     index = ndi.distance_transform_edt(missing, return_distances=False, return_indices=True)
@@ -463,4 +462,4 @@ def _gaussian_base(values: np.ndarray, missing, sigma_cells) -> np.ndarray:
     reached = denominator > 1e-8
     base = np.where(reached, numerator / np.where(reached, denominator, 1.0), 0.0)
     # Cells beyond the kernel's reach of any valid cell (huge holes) take the nearest base value.
-    return _fill_nearest(base, ~reached)
+    return fill_nearest(base, ~reached)

@@ -10,10 +10,11 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import features as F
-from pvrelief.analysis import opencl
+from pvrelief import params
+from pvrelief import _opencl as opencl
 
 # the module (the package attribute pvrelief.combine is the function)
-combine_module = importlib.import_module("pvrelief.combine")
+combine_module = importlib.import_module("pvrelief.combine.api")
 HAS_OPENCL = opencl.opencl_available()
 BACKENDS = ["numpy"] + (["opencl"] if HAS_OPENCL else [])
 needs_opencl = pytest.mark.skipif(not HAS_OPENCL, reason="no OpenCL device")
@@ -233,7 +234,7 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     w = F.cubic_features(fits, np.array([6.0, 9.0]))
     total = w.w_feature.sum((1, 2))
     # eq. 6 faded by the confidence min(W / (16 fits x c_0), 1): sum / max(W, 16 c_0)
-    expected = (w.w_feature * w.kappa0).sum((1, 2)) / np.maximum(total, 16 * combine_module.CONFIDENCE_WEIGHT)
+    expected = (w.w_feature * w.kappa0).sum((1, 2)) / np.maximum(total, 16 * params.CONFIDENCE_WEIGHT)
     np.testing.assert_allclose(curvature[0], expected, rtol=1e-4, atol=1e-6)
     # at crests and troughs t_o = 0: no attenuation; between, stronger with gamma
     crests = [18, 30, 42]
@@ -252,7 +253,7 @@ def test_combination_follows_eqs_5_to_7(backend, random_analysis):
     fits = np.asarray(random_analysis["relief_fits"], np.float64).reshape(n, 8, 3, 5)
     f = F.cubic_features(fits, np.array([4, 6, 8]) * 0.05)
 
-    full = 8 * alpha.sum() * combine_module.CONFIDENCE_WEIGHT  # the weight of full confidence
+    full = 8 * alpha.sum() * params.CONFIDENCE_WEIGHT  # the weight of full confidence
 
     def confidence(weight):
         return np.minimum((weight * alpha).sum((1, 2)) / full, 1.0)

@@ -5,7 +5,7 @@ import pytest
 
 import pvrelief
 from pvrelief import features as F
-from pvrelief.analysis.opencl import opencl_available
+from pvrelief._opencl import opencl_available
 
 BACKENDS = ["numpy"] + (["opencl"] if opencl_available() else [])
 FIELDS = ("d_convex", "d_concave", "d_inflection", "d_feature", "membership", "spread", "kappa0", "kappa_feature",

@@ -11,6 +11,8 @@ import asyncio
 import json
 import subprocess
 import sys
+import urllib.error
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -66,9 +68,9 @@ class Spy:
 
 @pytest.fixture
 def spies(monkeypatch):
-    combine = Spy(pvrelief.combine)
+    combine = Spy(pvrelief.workflow.combine)
     set_params = Spy(pvrelief.set_relief_params)
-    monkeypatch.setattr(pvrelief, "combine", combine)
+    monkeypatch.setattr(pvrelief.workflow, "combine", combine)
     monkeypatch.setattr(pvrelief, "set_relief_params", set_params, raising=False)
     return combine, set_params
 
@@ -121,8 +123,8 @@ def test_shader_parameter_only_sets_shader_params(session, spies, change):
 
 def test_mixed_change_does_both_and_unchanged_does_nothing(session, spies):
     combine, set_params = spies
-    assert session.set_params(gamma=1.0, style="features") == set()  # the current values
-    assert session.set_params(gamma=2.0, style="combined") == {"combine", "shader"}
+    assert session.set_params(gamma=1.0, style="combined") == set()  # the current values (the defaults)
+    assert session.set_params(gamma=2.0, style="features") == {"combine", "shader"}
     assert len(combine.calls) == 1 and len(set_params.calls) == 1
 
 
@@ -144,7 +146,7 @@ def test_changes_change_the_picture(session):
 def test_bad_parameters_are_refused(session):
     with pytest.raises(TypeError, match="unknown viewer parameter"):
         session.set_params(weights=(1, 1))
-    with pytest.raises(ValueError, match="scale_weights must have 2"):
+    with pytest.raises(ValueError, match=r"one weight per scale \(2\)"):
         session.set_params(scale_weights=(1, 1, 1))
     with pytest.raises(ValueError, match="style"):
         session.set_params(style="cartoon")
@@ -196,7 +198,7 @@ def test_background_progress_and_plain_preview():
         snap = session.progress.snapshot()
         assert snap["done"] and snap["stage"] == "ready" and snap["error"] is None
         assert float(session.combined.field_data["relief_gamma"][0]) == 2.0
-        assert session.actor.relief_params["style"] == "features"
+        assert session.actor.relief_params["style"] == "combined"  # pvrelief.params.STYLE
     finally:
         plotter.close()
 
@@ -219,7 +221,7 @@ def test_app_state_changes_dispatch(analysis, monkeypatch):
         calls.clear()
         with viewer.state:
             viewer.state.lambda_ = 2.0
-        assert calls == [{"style": "features", "lambda_": 2.0, "enhancement": 1.0, "litspheres": "warm and cool"}]
+        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": 0.5, "litspheres": "warm and cool"}]
         calls.clear()
         with viewer.state:
             viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]
@@ -246,13 +248,21 @@ def test_serve_prints_a_local_url_and_serves_the_page():
             line = process.stdout.readline()
             assert line, "the server exited before printing its URL"
         url = line.split()[-1]
-        assert url.startswith("http://127.0.0.1:")
+        parts = urllib.parse.urlsplit(url)
+        assert url.startswith("http://127.0.0.1:") and parts.query.startswith("secret=")
+        secret = urllib.parse.parse_qs(parts.query)["secret"][0]
+        assert len(secret) >= 24
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200 and b"<html" in response.read().lower()
-        # the client's launcher probe is answered (no 405 in the browser console)
-        request = urllib.request.Request(url + "paraview/", data=b"{}", method="POST")
+        # the client's launcher probe is answered (no 405 in the browser console), with the secret only
+        probe = f"http://{parts.netloc}/paraview/"
+        request = urllib.request.Request(probe, data=json.dumps({"secret": secret}).encode(), method="POST")
         with urllib.request.urlopen(request, timeout=10) as response:
-            assert json.loads(response.read())["sessionURL"].endswith("/ws")
+            answer = json.loads(response.read())
+        assert answer["sessionURL"].endswith("/ws") and answer["secret"] == secret
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(urllib.request.Request(probe, data=b"{}", method="POST"), timeout=10)
+        assert refused.value.code == 403 and "secret" in json.loads(refused.value.read())["error"]
     finally:
         process.terminate()
         process.wait(timeout=10)

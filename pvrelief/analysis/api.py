@@ -6,16 +6,16 @@ import dataclasses
 
 import numpy as np
 
-from pvrelief._validate import BACKENDS, check_choice, check_positive_float, check_positive_int, check_scales
-from pvrelief.analysis import opencl as ocl
-from pvrelief.analysis import vertical
-from pvrelief.analysis.inputs import ReliefGrid, detail_normals, prepare, tangent_frame
+from pvrelief import params
+from pvrelief._opencl import resolve_backend
+from pvrelief._progress import check_progress
+from pvrelief._validate import check_positive_float
+from pvrelief.analysis import opencl, reference, vertical
+from pvrelief.analysis.inputs import ReliefGrid, detail_normals, grid_normals, prepare, tangent_frame
 
 
-def analyze(
-    dataset, *, scales=(35, 55, 75), directions=8, spacing=None, vertical_scale="auto", backend="auto",
-    progress_bar=False,
-):
+def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None,
+            vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND, progress_bar=False, progress=None):
     """Fit cubics to the relief along slices in several directions and at several scales.
 
     Around every point, the relief is sliced by ``directions`` planes through the
@@ -52,6 +52,8 @@ def analyze(
         it) and falls back to the NumPy reference with a warning.
     progress_bar : bool, default: False
         Show a progress bar.
+    progress : callable, optional
+        Called as ``progress(done, total)`` while the fits are computed.
 
     Returns
     -------
@@ -76,12 +78,11 @@ def analyze(
     >>> result.point_data["relief_fits"].shape
     (4096, 40)
     """
-    scales = check_scales(scales)
-    directions = check_positive_int(directions, "directions")
-    check_choice(backend, "backend", BACKENDS)
-    vertical_scale = vertical.check_vertical_scale(vertical_scale)
-    if not isinstance(progress_bar, bool):
-        raise TypeError(f"progress_bar must be a bool, got {progress_bar!r}")
+    scales = params.check_scales(scales)
+    directions = params.check_directions(directions)
+    params.check_backend(backend)
+    vertical_scale = params.check_vertical_scale(vertical_scale)
+    check_progress(progress, progress_bar)
     relief = prepare(dataset)
     if spacing is None:
         dt = min(relief.dx, relief.dy) if isinstance(relief, ReliefGrid) else relief.mean_edge_length / 2
@@ -89,21 +90,18 @@ def analyze(
             raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
     else:
         dt = check_positive_float(spacing, "spacing")
-    backend = ocl.resolve_backend(backend)
+    fits_of = opencl if resolve_backend(backend) == "opencl" else reference
+    report = {"progress_bar": progress_bar, "progress": progress}
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
-        detail_normal = grid_normals(relief).reshape(-1, 3)
+        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
-        if backend == "opencl":
-            from pvrelief.analysis.fit_opencl import fit_grid
-        else:
-            from pvrelief.analysis.reference import fit_grid
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
-        fits = fit_grid(rescaled, scales, directions, dt, progress_bar=progress_bar)
+        fits = fits_of.fit_grid(rescaled, scales, directions, dt, **report)
         output = dataset.copy(deep=True)
     else:
         base_normal, detail_normal = relief.base_normal, relief.detail_normal
@@ -116,16 +114,13 @@ def analyze(
             detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
         else:
             detail = detail_normals(relief.points, relief.triangles, relief.height * vertical_scale, base_normal)
-        if backend == "opencl":
-            from pvrelief.analysis.fit_opencl import fit_mesh
-        else:
-            from pvrelief.analysis.reference import fit_mesh
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=detail)
-        fits = fit_mesh(rescaled, frame, scales, directions, dt, progress_bar=progress_bar)
-        output = dataset.copy(deep=True)
+        fits = fits_of.fit_mesh(rescaled, frame, scales, directions, dt, **report)
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
             output = relief.surface.copy()
             output.point_data.update(dataset.point_data)
+        else:
+            output = dataset.copy(deep=True)
     output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
     output.point_data["relief_frame"] = frame.astype(np.float32)
     output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
@@ -135,36 +130,6 @@ def analyze(
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
     return output
-
-
-def grid_normals(grid: ReliefGrid) -> np.ndarray:
-    """Unit normals ``(ny, nx, 3)`` of the height field.
-
-    Central differences; one-sided ones at the grid's edge and next to a missing
-    cell (``grid.valid`` False), whose height is a fill, not data; 0 along an
-    axis where neither neighbour is there.
-    """
-    gx = _slope(grid.height, grid.valid, 1, grid.dx)
-    gy = _slope(grid.height, grid.valid, 0, grid.dy)
-    normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
-
-
-def _slope(height, valid, axis, step):
-    """Derivative along ``axis`` from the neighbours that are present (see :func:`grid_normals`)."""
-    h, ok = np.moveaxis(height, axis, 0), np.moveaxis(valid, axis, 0)
-    forward = np.zeros_like(h)
-    forward[:-1] = (h[1:] - h[:-1]) / step
-    has_forward = np.zeros_like(ok)
-    has_forward[:-1] = ok[1:] & ok[:-1]
-    backward = np.zeros_like(h)
-    backward[1:] = forward[:-1]
-    has_backward = np.zeros_like(ok)
-    has_backward[1:] = has_forward[:-1]
-    both = has_forward & has_backward
-    slope = np.where(both, 0.5 * (forward + backward), np.where(has_forward, forward, np.where(has_backward,
-                                                                                                backward, 0.0)))
-    return np.moveaxis(slope, 0, axis)
 
 
 __all__ = ["analyze"]

@@ -50,6 +50,38 @@ class ReliefGrid:
         return self.height.shape
 
 
+def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals ``(ny, nx, 3)`` of a height field ``(ny, nx)`` of cell size ``(dx, dy)``.
+
+    Central differences; one-sided ones at the grid's edge and next to a missing
+    cell (``valid`` False), whose height is a fill, not data; 0 along an axis
+    where neither neighbour is there.
+    """
+    if valid is None or valid.all():
+        gy, gx = np.gradient(height, dy, dx)
+    else:
+        gx, gy = _slope(height, valid, 1, dx), _slope(height, valid, 0, dy)
+    normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+
+def _slope(height, valid, axis, step):
+    """Derivative along ``axis`` from the neighbours that are present (see :func:`grid_normals`)."""
+    h, ok = np.moveaxis(height, axis, 0), np.moveaxis(valid, axis, 0)
+    forward = np.zeros_like(h)
+    forward[:-1] = (h[1:] - h[:-1]) / step
+    has_forward = np.zeros_like(ok)
+    has_forward[:-1] = ok[1:] & ok[:-1]
+    backward = np.zeros_like(h)
+    backward[1:] = forward[:-1]
+    has_backward = np.zeros_like(ok)
+    has_backward[1:] = has_forward[:-1]
+    both = has_forward & has_backward
+    slope = np.where(both, 0.5 * (forward + backward),
+                     np.where(has_forward, forward, np.where(has_backward, backward, 0.0)))
+    return np.moveaxis(slope, 0, axis)
+
+
 def tangent_frame(normals: np.ndarray) -> np.ndarray:
     """Unit tangents ``e1`` orthogonal to ``normals``: the world axis least aligned with n, projected."""
     axis = np.argmin(np.abs(normals), axis=1)

@@ -19,8 +19,6 @@ and the shading normals are never rescaled.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 #: The median bend ``|u2| H`` of the rescaled relief at the analysis scales.
@@ -31,20 +29,6 @@ _GRID_SAMPLES = 256
 _MESH_SAMPLES = 20000
 #: Bounds of an automatic scale (a flat or broken relief gets 1).
 _LIMITS = (1e-6, 1e6)
-
-
-def check_vertical_scale(value) -> str | float:
-    """Return ``"auto"`` or ``value`` as a finite positive float; else raise ``TypeError``/``ValueError``."""
-    if isinstance(value, str):
-        if value == "auto":
-            return value
-        raise ValueError(f"vertical_scale must be 'auto' or a positive number, got {value!r}")
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"vertical_scale must be 'auto' or a positive number, got {value!r}")
-    value = float(value)
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"vertical_scale must be 'auto' or a finite number > 0, got {value}")
-    return value
 
 
 def _scale_from_bends(bends) -> float:

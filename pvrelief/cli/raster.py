@@ -1,22 +1,83 @@
-"""``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask.
+"""``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask (:mod:`pvrelief.tiled`).
 
-:mod:`pvrelief.cli` declares the subcommand's options and calls
-:func:`render_raster`; bad input raises ``UsageError`` / ``ValueError`` /
-``OSError``, which the command reports as one line with exit code 2.
+Bad input raises ``UsageError`` / ``ValueError`` / ``OSError``, which the
+command reports as one line with exit code 2.
 """
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
-
-import numpy as np
 import time
 from pathlib import Path
 
+import numpy as np
+
+from pvrelief import params
+from pvrelief.cli.options import (
+    UsageError,
+    add_analysis_options,
+    add_combine_options,
+    add_input_options,
+    add_shading_options,
+    check_output,
+    check_scale_weights,
+    input_options,
+    positive_float,
+    positive_int,
+    wrap,
+)
+
+
+def add_command(commands, common):
+    """Add ``render-raster`` to the subparsers ``commands``."""
+    raster = commands.add_parser(
+        "render-raster", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="shade an elevation raster of any size, tile by tile, on Dask (no VTK)",
+        description=wrap("Read an elevation raster (anything GDAL reads, or Zarr) lazily, analyse, combine "
+        "and shade it tile by tile with Dask (each tile with a halo of half the largest support, so that the "
+        "tiles do not show), seen from above with a fixed light, and write the picture band by band as an "
+        "RGBA Cloud-Optimised GeoTIFF with the input's CRS and transform (cells without data transparent), "
+        "or chunk by chunk to Zarr. The raster is never held whole (a .las/.laz is gridded in memory "
+        "first). Needs the dask extra."),
+        epilog="examples:\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
+        "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
+        "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
+        "  pvrelief render-raster dem.asc -o dem-relief.tif --products   (also dem-relief-products.tif)\n"
+        "  pvrelief render-raster tile.laz -o tile-relief.tif --cell-size 0.5\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
+        "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
+    )
+    raster.add_argument("input", metavar="IN", help="elevation raster: any single-band raster GDAL reads "
+                        "(.tif, .asc, .img, .vrt, ...), a .zarr store, or a .las/.laz point cloud")
+    raster.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
+    add_input_options(raster)
+    add_analysis_options(raster, unit=", in cells")  # --vertical-scale: one value for the whole raster
+    add_combine_options(raster)
+    picture = add_shading_options(raster)
+    picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
+                         help="light of the Lambertian styles, degrees, azimuth clockwise from north "
+                         "(default: %s)" % " ".join(f"{v:g}" for v in params.LIGHT))
+    picture.add_argument("--products", action="store_true",
+                         help="also write the relief_* products (north up, float32, NaN where there is no data): "
+                         "into a .zarr output, or beside a .tif one as OUT-products.tif, a band each")
+    tiles = raster.add_argument_group("tiles and scheduler")
+    tiles.add_argument("--chunk", type=positive_int, default=512, metavar="CELLS",
+                       help="tile size, a multiple of 16 (default: %(default)s)")
+    tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
+                       help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
+                       "address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786 (default: %(default)s)")
+    tiles.add_argument("--workers", type=positive_int, default=2, metavar="N",
+                       help="workers of --scheduler local, one thread each (default: %(default)s)")
+    tiles.add_argument("--memory-limit", default="2GB", metavar="SIZE",
+                       help="memory limit of each worker of --scheduler local (default: %(default)s)")
+
 
 def render_raster(args, log):
-    """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`.
+    """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print the output's name.
 
     Reads ``args.input`` lazily (:func:`pvrelief.tiled.open_raster`), flips it
     to the analysis' row order (row 0 at the smallest ``y``), analyses and
@@ -28,8 +89,6 @@ def render_raster(args, log):
     With ``--products``, the ``relief_*`` products (NaN where there is no data)
     go to the Zarr store, or to a float32 GeoTIFF beside a .tif picture.
     """
-    from pvrelief.cli import UsageError, _check_output, _check_scale_weights, _read_options
-
     try:
         import dask
         import dask.array as da
@@ -46,12 +105,12 @@ def render_raster(args, log):
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
     _check_scheduler(args)
-    _check_scale_weights(args, len(args.scales))
+    check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
-    _check_output(args.output, [args.input])  # the writers check it again, against what they read
+    check_output(args.output, [args.input])  # the writers check it again, against what they read
     start = log.step()
-    elevation, info = open_raster(args.input, chunks=args.chunk, **_read_options(args))
+    elevation, info = open_raster(args.input, chunks=args.chunk, **input_options(args))
     rows, cols = elevation.shape
 
     # files are north up (row 0 north); the analysis wants row 0 at the smallest y
@@ -61,8 +120,8 @@ def render_raster(args, log):
                            directions=args.directions, vertical_scale=args.vertical_scale, backend=args.backend,
                            scale_weights=args.scale_weights,
                            feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
-    params = {name: getattr(args, name) for name in ("lambda_", "enhancement") if getattr(args, name) is not None}
-    rgb = shade(relief, style=args.style, light=tuple(args.light), **params)
+    rgb = shade(relief, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
+                enhancement=args.enhancement)
     # cells without data: transparent in the picture, NaN in the products
     image = da.concatenate([da.where(missing[..., None], np.uint8(0), rgb),
                             da.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
@@ -96,6 +155,9 @@ def render_raster(args, log):
                     write_geotiff(stack, products_path(out), info=info, tile=min(256, args.chunk),
                                   descriptions=names, nodata=float("nan"))
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+    print(f"wrote {args.output}")
+    if products is not None and suffix != ".zarr":
+        print(f"wrote {products_path(out)}")
 
 
 def products_path(out: Path) -> Path:
@@ -121,8 +183,6 @@ def _products(relief, missing):
 
 
 def _check_scheduler(args):
-    from pvrelief.cli import UsageError
-
     if args.scheduler in ("threads", "synchronous"):
         return
     try:
@@ -156,7 +216,6 @@ class _scheduler:
         from dask.distributed import Client, LocalCluster
 
         if args.scheduler == "local":
-            # ":0": a free port for the scheduler's HTTP server (it starts one even without a dashboard)
             # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
             self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
                                         memory_limit=args.memory_limit, dashboard_address=":0",
