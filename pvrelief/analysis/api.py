@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress
 from pvrelief._validate import check_positive_float
 from pvrelief.analysis import opencl, reference, vertical
-from pvrelief.analysis.inputs import ReliefGrid, detail_normals, grid_normals, prepare, tangent_frame
+from pvrelief.analysis.inputs import ReliefGrid, grid_normals, prepare, tangent_frame
 
 
 def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None,
@@ -110,10 +111,8 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
             vertical_scale = vertical.mesh_vertical_scale(
                 relief.points, base_normal, frame, relief.height, relief.valid, scales, dt
             )
-        if "relief_detail_normal" in dataset.point_data:
-            detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
-        else:
-            detail = detail_normals(relief.points, relief.triangles, relief.height * vertical_scale, base_normal)
+        # the normals of s h: their tangential part times s (exact for the vertex normals of a flat base)
+        detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=detail)
         fits = fits_of.fit_mesh(rescaled, frame, scales, directions, dt, **report)
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
@@ -121,6 +120,7 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
             output.point_data.update(dataset.point_data)
         else:
             output = dataset.copy(deep=True)
+    warn_if_mostly_invalid(fits, relief, scales, dt)
     output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
     output.point_data["relief_frame"] = frame.astype(np.float32)
     output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
@@ -130,6 +130,24 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
     return output
+
+
+def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:
+    """Warn, with the likely reason, when fewer than half of the fits are valid (the picture shows little relief)."""
+    share = float(np.isfinite(fits[..., 4]).mean()) if fits.size else 0.0
+    if share >= 0.5:
+        return
+    n, holding = relief.valid.size, int(np.count_nonzero(relief.valid))
+    if holding < 0.5 * n:
+        reason = f"only {holding:,} of {n:,} points hold data (the rest is nodata or marked invalid)"
+    elif isinstance(relief, ReliefGrid):
+        reason = (f"the height field is {relief.shape[0]} x {relief.shape[1]} cells: slices of "
+                  f"{scales[0]} samples do not fit across it")
+    else:
+        reason = (f"the surface may be split into islands (coincident points not merged: "
+                  f"pvrelief.io.merge_coincident_points) or be narrower than the slices "
+                  f"({(scales[0] - 1) * dt:.3g} long at the smallest scale)")
+    warnings.warn(f"only {100 * share:.1f}% of the fits are valid: {reason}", stacklevel=3)
 
 
 __all__ = ["analyze"]

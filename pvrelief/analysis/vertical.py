@@ -26,7 +26,7 @@ TARGET_BEND = 0.3
 #: Sample points per axis of a height field (at most this squared are used).
 _GRID_SAMPLES = 256
 #: Sample vertices of a mesh (at most).
-_MESH_SAMPLES = 20000
+_MESH_SAMPLES = 4096
 #: Bounds of an automatic scale (a flat or broken relief gets 1).
 _LIMITS = (1e-6, 1e6)
 
@@ -99,13 +99,14 @@ def mesh_vertical_scale(points, base_normal, frame, height, valid, scales, spaci
     sample = sample[valid[sample]]
     if not len(sample):
         return 1.0
-    tree = cKDTree(points)
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
     b, h0 = points[sample], height[sample]
     bends = []
     for e in (frame[sample], np.cross(base_normal[sample], frame[sample])):
         for H in _half_supports(scales, spacing):
-            _, plus = tree.query(b + H * e)
-            _, minus = tree.query(b - H * e)
+            # a vertex within 1.5 times the nearest one's distance is as good a sample (and much quicker)
+            _, plus = tree.query(b + H * e, eps=0.5)
+            _, minus = tree.query(b - H * e, eps=0.5)
             t_plus = np.einsum("ij,ij->i", points[plus] - b, e)
             t_minus = np.einsum("ij,ij->i", points[minus] - b, e)
             ok = (t_plus >= H / 2) & (t_minus <= -H / 2) & valid[plus] & valid[minus]
