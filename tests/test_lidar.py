@@ -126,6 +126,13 @@ def test_empty_cloud_and_bad_crs(tmp_path):
         pvrelief.read(path)
     with pytest.raises(ValueError, match="classes"):
         pvrelief.read(tmp_path / "empty.las", classes=[300])
+    header = laspy.LasHeader(point_format=6, version="1.4")
+    header.vlrs.append(laspy.vlrs.known.WktCoordinateSystemVlr('PROJCS["garbage'))
+    cloud = laspy.LasData(header)
+    cloud.x, cloud.y, cloud.z = np.arange(10.0), np.arange(10.0), np.zeros(10)
+    cloud.write(str(tmp_path / "bad_crs.las"))
+    with pytest.raises(ValueError, match="bad_crs.las.*unknown CRS"):
+        pvrelief.read(tmp_path / "bad_crs.las")
 
 
 def test_cli_renders_and_analyses_a_laz_tile(terrain, tmp_path, capsys):

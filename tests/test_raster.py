@@ -195,3 +195,32 @@ def test_bad_rasters_give_one_line_and_exit_2(tmp_path, capsys, case, needle):
     # the cell size given, a plain TIFF is read as a grid
     if case == "no_georeferencing":
         assert pvrelief.read(path, spacing=2.0).spacing[:2] == (2.0, 2.0)
+
+
+def test_render_raster_leaves_nodata_out_of_the_cog_and_the_products(tmp_path, capsys):
+    pytest.importorskip("dask")
+    from pvrelief import cli
+
+    path = tmp_path / "dem.asc"
+    data = dem()
+    from rasterio.io import MemoryFile
+
+    with MemoryFile() as memory:
+        with memory.open(driver="GTiff", width=64, height=48, count=1, dtype="float32", crs="EPSG:32633",
+                         transform=Affine(2.0, 0, 500000.0, 0, -2.0, 4000000.0), nodata=-9999.0) as staging:
+            staging.write(data[None])
+            rasterio.shutil.copy(staging, path, driver="AAIGrid")
+    out = tmp_path / "picture.tif"
+    code = cli.main(["render-raster", str(path), "-o", str(out), "--products", "--chunk", "16", "--scales", "5", "9",
+                     "--directions", "4", "--backend", "numpy", "-q"])
+    assert code == 0, capsys.readouterr().err
+    hole = data == -9999.0
+    with rasterio.open(out) as f:
+        assert f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG" and f.count == 4 and f.crs.to_epsg() == 32633
+        alpha = f.read(4)
+    assert (alpha[hole] == 0).all() and (alpha[~hole] == 255).all()
+    with rasterio.open(tmp_path / "picture-products.tif") as f:
+        assert "relief_membership_inflection" in f.descriptions
+        for band in range(1, f.count + 1):
+            values = f.read(band)
+            assert np.isnan(values[hole]).all() and np.isfinite(values[~hole]).all()
