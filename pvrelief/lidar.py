@@ -156,9 +156,12 @@ def grid_points(x, y, z, *, cell_size=None, max_hole=MAX_HOLE):
     empty = count.reshape(rows, cols) == 0
     if empty.any() and max_hole > 0:
         labels, n = ndimage.label(empty)
-        reach = ndimage.distance_transform_edt(empty)  # cells to the nearest data
-        widest = ndimage.maximum(reach, labels, index=np.arange(1, n + 1))
-        small = np.concatenate([[False], np.asarray(widest) <= np.ceil(max_hole / 2)])[labels]
+        # a hole is wider than max_hole where some cell lies more than max_hole / 2 cells from data
+        reach = int(np.ceil(max_hole / 2))
+        far = ndimage.binary_erosion(empty, structure=np.ones((3, 3), bool), iterations=reach, border_value=1)
+        large = np.zeros(n + 1, dtype=bool)
+        large[np.unique(labels[far])] = True
+        small = empty & ~large[labels]
         if small.any():
             elevation = _harmonic_fill(elevation, small)
     return elevation, (cell, 0.0, float(west), 0.0, -cell, float(north))
