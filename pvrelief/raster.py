@@ -102,12 +102,16 @@ class Georeference:
 
         if "relief_transform" in field:
             transform = tuple(float(v) for v in np.asarray(field["relief_transform"]).ravel())
-        else:  # a plain grid: the file is laid out north up, its south-west corner at the origin
+        else:
             dx, dy, _ = dataset.spacing
-            ny = dataset.dimensions[1]
-            transform = (dx, 0.0, -0.5 * dx, 0.0, -dy, (ny - 0.5) * dy)
+            transform = cls.grid(dx, dy, dataset.dimensions[1]).transform
         nodata = float(np.asarray(field["relief_nodata"]).ravel()[0]) if "relief_nodata" in field else None
         return cls(text("relief_crs"), transform, nodata, text("relief_height_unit"))
+
+    @classmethod
+    def grid(cls, dx, dy, rows, nodata=None) -> Georeference:
+        """A plain grid's: no CRS, north up, the centre of the south-west cell at the origin (as the height field)."""
+        return cls(None, (float(dx), 0.0, -0.5 * dx, 0.0, -float(dy), (rows - 0.5) * dy), nodata)
 
 
 def degree_lengths(latitude_degrees: float) -> tuple[float, float]:

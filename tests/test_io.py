@@ -128,7 +128,7 @@ def test_geotiff_spacing_and_nodata(tmp_path):
 
 def test_plain_tiff_needs_a_cell_size(tmp_path):
     path = tmp_path / "plain.tiff"
-    tifffile.imwrite(path, _raster(), compression="lzw")
+    tifffile.imwrite(path, _raster())
     with pytest.raises(ValueError, match="plain.tiff.*no georeferencing"):
         pvrelief.read(path)
     _check_flipped(pvrelief.read(path, spacing=1.0), _raster())

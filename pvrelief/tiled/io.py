@@ -29,8 +29,7 @@ class RasterInfo:
     """Where a raster lies: cell size (in the heights' unit), missing value, georeferencing.
 
     ``georeference`` is ``None`` for a raster that carries none (a Zarr store
-    without it, an array): writers then place cell ``(col, row)`` at
-    ``(col dx, -row dy)``.
+    without it, an array): writers then use :meth:`pvrelief.raster.Georeference.grid`.
     """
 
     spacing: tuple = (1.0, 1.0)
@@ -40,8 +39,7 @@ class RasterInfo:
     def georeference_or_grid(self, rows) -> Georeference:
         if self.georeference is not None:
             return self.georeference
-        dx, dy = self.spacing
-        return Georeference(None, (dx, 0.0, 0.0, 0.0, -dy, rows * dy), self.nodata)
+        return Georeference.grid(*self.spacing, rows, self.nodata)
 
     def to_attrs(self) -> dict:
         geo = self.georeference
