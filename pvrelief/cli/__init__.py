@@ -65,6 +65,9 @@ def main(argv=None) -> int:
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         # Headless: VTK would try X first and print a warning before falling back to EGL.
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    from pvrelief.vtklog import route_vtk_messages
+
+    route_vtk_messages()  # VTK's own lines would pass -q and the one-line errors
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
