@@ -1,4 +1,4 @@
-/* Multi-direction, multi-scale cubic fits on a triangle mesh (relief-math.md sections 2-3).
+/* Multi-direction, multi-scale cubic fits on a triangle mesh (docs/math.md sections 2-3).
  *
  * One work item per vertex. Its 2 * NDIR walks (both sides of every slicing plane)
  * run in the 16 lanes of vector registers, in lockstep: each iteration crosses one

@@ -1,6 +1,6 @@
 """The public ``combine`` filter and its cache of prepared analyses.
 
-The work is split in two (relief-math.md sections 4-5):
+The work is split in two (docs/math.md sections 4-6):
 
 1. *prepare*, once per analysis: the features of every cubic and their weighted
    sums over the directions of each scale, which do not depend on any user
@@ -76,7 +76,7 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     """Combine the relief fits into features, curvatures, visibility and normals.
 
     The features of every fitted cubic (curvature extrema, inflection,
-    memberships, horizon-based visibility, local normal; relief-math.md
+    memberships, horizon-based visibility, local normal; docs/math.md
     section 4) are averaged over directions with weights that trust low normal
     deviation and nearby features (eq. 5), then over scales with the user's
     weights ``alpha_j`` (eqs. 6-7), optionally filtered (eq. 8).

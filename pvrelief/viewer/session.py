@@ -127,18 +127,20 @@ class ReliefSession:
         A relief dataset (``relief_height``; see the README's input contract),
         an analysis (``relief_fits``), or a detailed mesh without ``relief_height``,
         which is split by :func:`pvrelief.decompose` first.
-    scales, directions
+    scales, directions, vertical_scale
         As in :func:`pvrelief.analyze` (ignored when the dataset is already analysed).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     """
 
-    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND):
+    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS,
+                 vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND):
         if not isinstance(dataset, pv.DataSet):
             raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
         self.dataset = dataset
         self.backend = backend
         self.directions = directions
+        self.vertical_scale = params.check_vertical_scale(vertical_scale)
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
@@ -205,6 +207,7 @@ class ReliefSession:
             self.dataset if self.analysis is None else self.analysis,
             scales=self.scales,
             directions=self.directions,
+            vertical_scale=self.vertical_scale,
             backend=self.backend,
             scale_weights=p["scale_weights"],
             feature_filter=p["feature_filter"],
