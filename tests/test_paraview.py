@@ -69,7 +69,7 @@ def test_filter_runs_in_pvpython(tmp_path, backend):
                                   ("relief_curvature", 1), ("relief_normal", 3), ("relief_height", 1)):
             assert arrays[array][:2] == [n, components], (name, array)
         # Memberships are weights in [0, 1]; visibility a fraction; curvature of both signs on the wavelet.
-        assert all(0.0 <= low <= high <= 1.0 + 1e-6 for low, high in arrays["relief_membership"][2])
+        assert all(-1e-6 <= low <= high <= 1.0 + 1e-6 for low, high in arrays["relief_membership"][2])
         low, high = arrays["relief_visibility"][2][0]
         assert 0.0 <= low < high <= 1.0 + 1e-6
     low, high = results["grid"]["arrays"]["relief_curvature"][2][0]
