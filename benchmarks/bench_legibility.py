@@ -123,7 +123,6 @@ SVF_DIRECTIONS = 16
 MSRM_FEATURE_MIN, MSRM_SCALING = 1.0, 2
 HILLSHADE_AZIMUTHS, HILLSHADE_ELEVATION = (315.0, 22.5, 90.0), 35.0
 
-PVRELIEF_STYLES = ("plain", "enhanced_normals", "accessibility", "features", "radiance_scaling", "combined")
 
 
 # -- the score ----------------------------------------------------------------------------------
@@ -370,9 +369,10 @@ def pvrelief_style_pictures(dataset, shape, spacing, z_range):
     Returns ``{method: [("defaults", picture, seconds)]}``.
     """
     import pvrelief
+    from pvrelief.shading.styles import STYLES
 
     pictures = {}
-    for style in PVRELIEF_STYLES:
+    for style in STYLES:
         start = time.perf_counter()
         plotter = _plotter(shape)
         try:
@@ -390,6 +390,8 @@ def vtk_pictures(dataset, shape, spacing, z_range):
 
     Returns ``{method: [(setting, picture, seconds), ...]}``.
     """
+    from pvrelief import params
+
     surface = dataset.warp_by_scalar("relief_height").extract_surface(algorithm="dataset_surface")
     surface = surface.compute_normals(cell_normals=False, split_vertices=False)
     settings = [("VTK plain", "", None)]
@@ -399,7 +401,7 @@ def vtk_pictures(dataset, shape, spacing, z_range):
         start = time.perf_counter()
         plotter = _plotter(shape)
         try:
-            plotter.add_mesh(surface, color=(0.86, 0.86, 0.84), smooth_shading=True)
+            plotter.add_mesh(surface, color=params.BASE_COLOR, smooth_shading=True)
             _top_view(plotter, shape, spacing, z_range)
             if radius is not None:
                 plotter.enable_ssao(radius=radius, bias=SSAO_BIAS, kernel_size=SSAO_SAMPLES, blur=True)
