@@ -1,4 +1,4 @@
-/* Least-squares cubic fit of one slice from its moments (relief-math.md section 3).
+/* Least-squares cubic fit of one slice from its moments (docs/math.md section 3).
  *
  * Samples sit at t_k = k * dt with integer k; missing samples are allowed. The
  * moments are accumulated in units of k and solved in the normalised variable

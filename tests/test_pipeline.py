@@ -49,7 +49,7 @@ class Recorder:
         base.point_data["relief_height"] = base.points[:, 2].copy()
         return base
 
-    def analyze(self, dataset, *, scales, directions, spacing, backend, **progress):
+    def analyze(self, dataset, *, scales, directions, spacing, backend, vertical_scale="auto", **progress):
         self.calls["analyze"].append(
             {"scales": scales, "directions": directions, "spacing": spacing, "backend": backend,
              "heights": np.array(dataset["relief_height"])}

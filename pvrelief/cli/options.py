@@ -71,6 +71,15 @@ def non_negative_int(text):
     return value
 
 
+def vertical_scale(text):
+    if text == "auto":
+        return text
+    try:
+        return positive_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a positive number, got {text!r}") from None
+
+
 def scale(text):
     value = positive_int(text)
     if value < 5 or value % 2 == 0:
@@ -87,7 +96,7 @@ def add_backend_option(group, help="OpenCL or the NumPy reference (default: %(de
 
 
 def add_analysis_options(parser, *, unit=""):
-    """``--scales``, ``--directions`` and ``--backend`` (pvrelief.analyze); returns the group."""
+    """``--scales``, ``--directions``, ``--vertical-scale`` and ``--backend`` (pvrelief.analyze); returns the group."""
     group = parser.add_argument_group("analysis")
     group.add_argument(
         "--scales", type=scale, nargs="+", default=list(params.SCALES), metavar="N",
@@ -97,8 +106,19 @@ def add_analysis_options(parser, *, unit=""):
         "--directions", type=positive_int, default=params.DIRECTIONS, metavar="D",
         help="slicing directions over half a turn (default: %(default)s)",
     )
+    add_vertical_scale_option(group)
     add_backend_option(group)
     return group
+
+
+def add_vertical_scale_option(group):
+    """``--vertical-scale`` (pvrelief.analyze's ``vertical_scale``)."""
+    group.add_argument(
+        "--vertical-scale", type=vertical_scale, default=params.VERTICAL_SCALE, metavar="S",
+        help="factor on the heights for the analysis only (the features; never the geometry or the shading "
+        "normals): auto chooses it from the relief, so that features do not depend on the unit of height; "
+        "1 is the paper as published (default: %(default)s)",
+    )
 
 
 def add_relief_scale_option(group):

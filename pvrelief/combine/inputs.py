@@ -20,6 +20,7 @@ class Analysis:
     half_support: np.ndarray  # (S,) float64
     key: tuple
     owners: tuple  # the VTK arrays behind the key
+    vertical_scale: float = 1.0  # s: the fits are those of s * relief_height (docs/math.md 6.1)
 
 
 def _field_value(dataset, name):
@@ -55,6 +56,13 @@ def read_analysis(analysis) -> Analysis:
         raise ValueError(f"field array 'relief_directions' must hold one count >= 1, got {directions}")
     if spacing.size != 1 or not np.isfinite(spacing[0]) or spacing[0] <= 0:
         raise ValueError(f"field array 'relief_spacing' must hold one positive length, got {spacing}")
+    if "relief_vertical_scale" in analysis.field_data:  # analyses saved before it existed: 1
+        vertical_scale = _field_value(analysis, "relief_vertical_scale")
+        if vertical_scale.size != 1 or not np.isfinite(vertical_scale[0]) or vertical_scale[0] <= 0:
+            raise ValueError(f"field array 'relief_vertical_scale' must hold one positive number, got {vertical_scale}")
+        vertical_scale = float(vertical_scale[0])
+    else:
+        vertical_scale = 1.0
     scales = tuple(int(s) for s in scales)
     n_directions = int(directions[0])
     fits = _point_array(analysis, "relief_fits", n_directions * len(scales) * 5)
@@ -71,5 +79,6 @@ def read_analysis(analysis) -> Analysis:
         scales,
         n_directions,
         float(spacing[0]),
+        vertical_scale,
     )
-    return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners)
+    return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners, vertical_scale)

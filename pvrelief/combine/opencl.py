@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
-from pvrelief.params import CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
 #: Points per work item of ``relief_combine`` (``RELIEF_LANES``: ``relief_vec`` is a float8).
 LANES = 8
@@ -23,7 +23,8 @@ FIXED_SLOTS = 16
 def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
     """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions and ``S`` scales."""
     return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={LANES}",
-            f"-DRELIEF_RADIANCE={FIXED_SLOTS}", *arrays.kernel_options(n_scales))
+            f"-DRELIEF_RADIANCE={FIXED_SLOTS}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f",
+            *arrays.kernel_options(n_scales))
 
 
 def _padded(n, multiple=64):
@@ -57,7 +58,8 @@ class OpenCLPrepared:
         base = _opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
         half = _opencl.to_device(data.half_support.astype(np.float32))
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n)).wait()
+        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n),
+                np.float32(1.0 / data.vertical_scale)).wait()
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")

@@ -76,7 +76,7 @@ class ReliefViewer:
     ----------
     dataset : pyvista.DataSet, str, os.PathLike or None
         What to explore (see :func:`serve`); ``None``: the built-in tablet.
-    scales, directions, backend
+    scales, directions, vertical_scale, backend
         Analysis options (see :func:`pvrelief.analyze`).
     window_size : tuple of int, default: (1000, 700)
         Size of the server's render window; the page scales the picture.
@@ -88,7 +88,8 @@ class ReliefViewer:
         pictures only.
     """
 
-    def __init__(self, dataset=None, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND,
+    def __init__(self, dataset=None, *, scales=params.SCALES, directions=params.DIRECTIONS,
+                 vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND,
                  window_size=(1000, 700), server=None, preview_ratio=0.5):
         from trame.app import get_server
 
@@ -96,7 +97,8 @@ class ReliefViewer:
         _SERVER_COUNT += 1
         self.server = server or get_server(f"pvrelief_viewer_{_SERVER_COUNT}", client_type="vue3")
         self.state, self.ctrl = self.server.state, self.server.controller
-        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions, backend=backend)
+        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions,
+                                     vertical_scale=vertical_scale, backend=backend)
         self.preview_ratio = check_positive_float(preview_ratio, "preview_ratio")
         if self.preview_ratio > 1:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
@@ -516,7 +518,8 @@ def _remote_interactor(render_window):
 
 
 def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=params.SCALES,
-          directions=params.DIRECTIONS, backend=params.BACKEND, preview_ratio=0.5):
+          directions=params.DIRECTIONS, vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND,
+          preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The viewer serves **one user, one page at a time**: it prints an address
@@ -549,6 +552,8 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Scales of the analysis (see :func:`pvrelief.analyze`).
     directions : int, default: 8
         Directions of the analysis.
+    vertical_scale : "auto" or float, default: "auto"
+        Factor on the heights for the analysis only (see :func:`pvrelief.analyze`).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     preview_ratio : float, default: 0.5
@@ -562,8 +567,8 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
     pvrelief viewer: http://127.0.0.1:40213/?secret=...
     """
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend,
-                          preview_ratio=preview_ratio)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
+                          backend=backend, preview_ratio=preview_ratio)
     viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {viewer.url}", flush=True))
     try:
         viewer.start(host=host, port=port, open_browser=open_browser)
@@ -599,7 +604,7 @@ class ViewerWidget:
 
 
 def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SCALES, directions=params.DIRECTIONS,
-         backend=params.BACKEND):
+         vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND):
     """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
 
     The server runs as a task of the notebook's event loop (trame's Jupyter
@@ -612,7 +617,7 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SC
         What to explore (see :func:`serve`).
     height : int, default: 700
         Height of the cell's view in pixels.
-    host, port, scales, directions, backend
+    host, port, scales, directions, vertical_scale, backend
         As in :func:`serve`.
 
     Returns
@@ -633,6 +638,7 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SC
             "pvrelief.show needs a running event loop (a Jupyter notebook); use pvrelief.viewer.serve in a script"
         ) from None
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, backend=backend)
+    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
+                          backend=backend)
     viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
     return ViewerWidget(viewer, viewer.url, int(height))
