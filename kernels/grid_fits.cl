@@ -15,39 +15,39 @@
  *               taps drop the sample, moments are accumulated and the normal equations
  *               solved per fit.
  *
- * Build options: NDIR, NSCALES, SCALE_K (half-supports K_j, increasing), KMAX.
+ * Build options: RELIEF_D, RELIEF_S, RELIEF_SCALE_K (half-supports K_j, increasing), RELIEF_KMAX.
  */
 #include "relief_fit.h"
 
-__constant int scale_k[NSCALES] = {SCALE_K};
+__constant int scale_k[RELIEF_S] = {RELIEF_SCALE_K};
 
-#define NSAMPLES (2 * KMAX + 1)
+#define NSAMPLES (2 * RELIEF_KMAX + 1)
 
 __kernel void grid_fast(__global const float *height,   /* padded relative heights */
-                        __global const float *absnq,    /* NDIR padded grids of |n . q_i| */
+                        __global const float *absnq,    /* RELIEF_D padded grids of |n . q_i| */
                         const int grid_size,            /* cells of one padded grid */
                         __global const int *tap_offset, /* linear offsets, all directions */
                         __global const float4 *tap_weight,
-                        __global const int *ring_end,   /* NDIR x NSCALES ends in the tap table */
-                        __global const float *gain,     /* NSCALES x 8: g00 g02 g20 g22 g11 g13 g31 g33 */
+                        __global const int *ring_end,   /* RELIEF_D x RELIEF_S ends in the tap table */
+                        __global const float *gain,     /* RELIEF_S x 8: g00 g02 g20 g22 g11 g13 g31 g33 */
                         const int pitch,                /* row length of a padded grid */
                         const int pad_x, const int pad_y,
                         const int nx,
                         const int col0, const int col1, /* interior columns [col0, col1) */
                         const int row0,                 /* first row of this launch */
                         const float height_offset,
-                        __global float *fits)           /* (ny * nx, NDIR, NSCALES, 5) */
+                        __global float *fits)           /* (ny * nx, RELIEF_D, RELIEF_S, 5) */
 {
     int col = col0 + 8 * get_global_id(0);
     int row = row0 + get_global_id(1);
     int base = (row + pad_y) * pitch + col + pad_x;
     float8 h0 = LOAD8(height + base);
     int t = 0;
-    for (int dir = 0; dir < NDIR; ++dir) {
+    for (int dir = 0; dir < RELIEF_D; ++dir) {
         __global const float *a = absnq + (size_t)dir * grid_size;
         float8 r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, e = 0.0f;
-        for (int j = 0; j < NSCALES; ++j) {
-            int end = ring_end[dir * NSCALES + j];
+        for (int j = 0; j < RELIEF_S; ++j) {
+            int end = ring_end[dir * RELIEF_S + j];
             for (; t < end; ++t) {
                 const int off = base + tap_offset[t];
                 const float4 w = tap_weight[t];
@@ -66,7 +66,7 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
             u[3].v = g[6] * r1 + g[7] * r3;
             u[4].v = e * (1.0f / (float)(2 * scale_k[j] + 1));
             for (int lane = 0; lane < 8 && col + lane < col1; ++lane) {
-                __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
+                __global float *out = fits + (((size_t)row * nx + col + lane) * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
                 for (int p = 0; p < 5; ++p)
                     out[p] = u[p].s[lane];
             }
@@ -75,11 +75,11 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
 }
 
 __kernel void grid_general(__global const float *height,   /* padded relative heights */
-                           __global const float *absnq,    /* NDIR padded grids */
+                           __global const float *absnq,    /* RELIEF_D padded grids */
                            __global const float *valid,    /* padded, 1 valid, 0 missing or outside */
                            const int grid_size,
-                           __global const int4 *sample_offset,   /* NDIR x NSAMPLES: 4 linear tap offsets */
-                           __global const float4 *sample_weight, /* NDIR x NSAMPLES: 4 weights, 0 = unused */
+                           __global const int4 *sample_offset,   /* RELIEF_D x NSAMPLES: 4 linear tap offsets */
+                           __global const float4 *sample_weight, /* RELIEF_D x NSAMPLES: 4 weights, 0 = unused */
                            __global const int *blocks,     /* blocks of 8 pixels, as row * ceil(nx / 8) + col / 8 */
                            const int n_blocks,
                            const int pitch, const int pad_x, const int pad_y,
@@ -98,16 +98,16 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
     float8 h0 = LOAD8(height + base);
     centre_h.v = h0;
     centre_valid.v = LOAD8(valid + base);
-    for (int dir = 0; dir < NDIR; ++dir) {
+    for (int dir = 0; dir < RELIEF_D; ++dir) {
         __global const float *a = absnq + (size_t)dir * grid_size + base;
         __global const float *hb = height + base, *vb = valid + base;
         float8 m0 = 0.0f, m1 = 0.0f, m2 = 0.0f, m3 = 0.0f, m4 = 0.0f, m5 = 0.0f, m6 = 0.0f;
         float8 r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, e = 0.0f, far_pos = 0.0f, far_neg = 0.0f;
         int j = 0;
-        for (int step = 0; step <= KMAX; ++step) {
+        for (int step = 0; step <= RELIEF_KMAX; ++step) {
             for (int pass = 0; pass < (step ? 2 : 1); ++pass) {
                 int k = pass ? -step : step;
-                int s = dir * NSAMPLES + k + KMAX;
+                int s = dir * NSAMPLES + k + RELIEF_KMAX;
                 int4 o = sample_offset[s];
                 float4 w = sample_weight[s];
                 int off[4] = {o.x, o.y, o.z, o.w};
@@ -147,7 +147,7 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                 rr[0].v = r0; rr[1].v = r1; rr[2].v = r2; rr[3].v = r3;
                 ee.v = e; fp.v = far_pos; fn.v = far_neg;
                 for (int lane = 0; lane < 8 && col + lane < nx; ++lane) {
-                    __global float *out = fits + (((size_t)row * nx + col + lane) * NDIR + dir) * NSCALES * 5 + j * 5;
+                    __global float *out = fits + (((size_t)row * nx + col + lane) * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
                     float ml[7], rl[4];
                     for (int i = 0; i < 7; ++i)
                         ml[i] = mm[i].s[lane];

@@ -1,6 +1,6 @@
 /* Multi-direction, multi-scale cubic fits on a triangle mesh (relief-math.md sections 2-3).
  *
- * One work item per vertex. Its 2 * NDIR walks (both sides of every slicing plane)
+ * One work item per vertex. Its 2 * RELIEF_D walks (both sides of every slicing plane)
  * run in the 16 lanes of vector registers, in lockstep: each iteration crosses one
  * triangle in every live walk. Each walk follows the intersection of its plane with
  * the base mesh, samples height and normal deviation every dt of arc length, and
@@ -8,15 +8,15 @@
  * follows the largest scale only. Walk w of a vertex is direction w / 2, side w % 2
  * (0: along +t, 1: along -t).
  *
- * Build options: NDIR, NSCALES, SCALE_K (comma-separated half-supports K_j, increasing),
- * KMAX (= the last of SCALE_K), MAX_STEPS (bound on the triangles one walk visits).
+ * Build options: RELIEF_D, RELIEF_S, RELIEF_SCALE_K (comma-separated half-supports K_j, increasing),
+ * RELIEF_KMAX (= the last of RELIEF_SCALE_K), RELIEF_MAX_STEPS (bound on the triangles one walk visits).
  */
 #include "relief_fit.h"
 
-__constant int scale_k[NSCALES] = {SCALE_K};
+__constant int scale_k[RELIEF_S] = {RELIEF_SCALE_K};
 
 #define LANES 16
-#define NWALKS (2 * NDIR)
+#define NWALKS (2 * RELIEF_D)
 #define NGROUPS ((NWALKS + LANES - 1) / LANES)
 
 typedef float16 vfloat;
@@ -91,11 +91,11 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
                         __global const int *ring_start, /* CSR of the triangles around each vertex */
                         __global const int *ring_tri,
                         __global const float2 *dir_cs,  /* (cos, sin) of each direction */
-                        __global const float *gain,     /* NSCALES x 8: inverted normal equations of whole slices */
+                        __global const float *gain,     /* RELIEF_S x 8: inverted normal equations of whole slices */
                         const int first_vertex,
                         const int n_vertices,
                         const float dt,
-                        __global float *fits)           /* (n_vertices, NDIR, NSCALES, 5) */
+                        __global float *fits)           /* (n_vertices, RELIEF_D, RELIEF_S, 5) */
 {
     int v = first_vertex + get_global_id(0);
     if (v >= n_vertices)
@@ -156,8 +156,8 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
         Ends A = load_ends(vdata, ia, bx, by, bz, qx, qy, qz, 0);
         Ends C = load_ends(vdata, ic, bx, by, bz, qx, qy, qz, 0);
 
-        vfloat acc[NSCALES][5];
-        for (int j = 0; j < NSCALES; ++j) {
+        vfloat acc[RELIEF_S][5];
+        for (int j = 0; j < RELIEF_S; ++j) {
             for (int p = 0; p < 4; ++p)
                 acc[j][p] = 0.0f;
             acc[j][4] = behind ? (vfloat)0.0f : vabs(nq0); /* the centre sample, counted once */
@@ -166,7 +166,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
         vfloat r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, re = 0.0f;
         vint k = 1, j = 0, kj = scale_k[0]; /* next sample, next scale to close and its half-support */
 
-        for (int step = 0; step < MAX_STEPS && any_lane(alive); ++step) {
+        for (int step = 0; step < RELIEF_MAX_STEPS && any_lane(alive); ++step) {
             /* the plane leaves this triangle at the zero of d on edge (A, C) */
             vfloat s = A.d / (alive ? A.d - C.d : (vfloat)1.0f);
             vfloat xx = A.x + s * (C.x - A.x), xy = A.y + s * (C.y - A.y), xz = A.z + s * (C.z - A.z);
@@ -176,7 +176,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             vfloat end = tp + len;
             vint positive = len > 0.0f;
             vfloat inv_len = 1.0f / (positive ? len : (vfloat)1.0f);
-            vint emit = alive & (k <= KMAX) & (convert_float16(k) * dt <= end);
+            vint emit = alive & (k <= RELIEF_KMAX) & (convert_float16(k) * dt <= end);
             while (any_lane(emit)) {
                 vfloat kf = convert_float16(k);
                 vfloat f = positive ? (kf * dt - tp) * inv_len : (vfloat)1.0f;
@@ -191,18 +191,18 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
                 re += on * vabs(nqp + f * (nqx - nqp));
                 vint closing = emit & (k == kj);
                 if (any_lane(closing)) {
-                    for (int jj = 0; jj < NSCALES; ++jj) {
+                    for (int jj = 0; jj < RELIEF_S; ++jj) {
                         vfloat c = mask_to_one(closing & (j == jj));
                         acc[jj][0] += c * r0; acc[jj][1] += c * r1; acc[jj][2] += c * r2;
                         acc[jj][3] += c * r3; acc[jj][4] += c * re;
                     }
                     j -= closing; /* a true mask is -1 */
-                    for (int jj = NSCALES - 1; jj >= 0; --jj)
+                    for (int jj = RELIEF_S - 1; jj >= 0; --jj)
                         kj = (j == jj) ? (vint)scale_k[jj] : kj;
-                    kj = (j >= NSCALES) ? (vint)(KMAX + 1) : kj;
+                    kj = (j >= RELIEF_S) ? (vint)(RELIEF_KMAX + 1) : kj;
                 }
                 k -= emit;
-                emit = alive & (k <= KMAX) & (convert_float16(k) * dt <= end);
+                emit = alive & (k <= RELIEF_KMAX) & (convert_float16(k) * dt <= end);
             }
             tp = end;
             px = xx;
@@ -212,7 +212,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             nqp = nqx;
             /* cross into the neighbour; boundaries and non-manifold edges (-1) end the walk */
             vint nbr = GATHER(vint, tri_n, 4 * (alive ? tri : 0) + slot);
-            alive &= (k <= KMAX) & (nbr >= 0);
+            alive &= (k <= RELIEF_KMAX) & (nbr >= 0);
             vint next = alive ? nbr >> 2 : 0, ns = alive ? nbr & 3 : 0;
             vint first = GATHER(vint, tri_v, 4 * next + ns);
             vint ie = GATHER(vint, tri_v, 4 * next + (ns + 2) % 3);
@@ -228,22 +228,22 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             tri = alive ? next : tri;
         }
         /* scales not reached by a walk take all its samples */
-        for (int jj = 0; jj < NSCALES; ++jj) {
+        for (int jj = 0; jj < RELIEF_S; ++jj) {
             vfloat c = mask_to_one(j <= jj);
             acc[jj][0] += c * r0; acc[jj][1] += c * r1; acc[jj][2] += c * r2; acc[jj][3] += c * r3; acc[jj][4] += c * re;
         }
         lanes16 reach;
         reach.v = convert_float16(k - 1);
-        lanes16 sums[NSCALES][5];
-        for (int jj = 0; jj < NSCALES; ++jj)
+        lanes16 sums[RELIEF_S][5];
+        for (int jj = 0; jj < RELIEF_S; ++jj)
             for (int p = 0; p < 5; ++p)
                 sums[jj][p].v = acc[jj][p];
         for (int l = 0; l + 1 < LANES; l += 2) {
             int d = (LANES * group + l) >> 1;
-            if (d >= NDIR)
+            if (d >= RELIEF_D)
                 break;
-            __global float *out = fits + ((size_t)v * NDIR + d) * NSCALES * 5;
-            for (int jj = 0; jj < NSCALES; ++jj) {
+            __global float *out = fits + ((size_t)v * RELIEF_D + d) * RELIEF_S * 5;
+            for (int jj = 0; jj < RELIEF_S; ++jj) {
                 int kj = scale_k[jj];
                 int a = min1((int)reach.s[l + 1], kj), b = min1((int)reach.s[l], kj);
                 float r[4];

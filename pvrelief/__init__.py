@@ -6,7 +6,7 @@ Rendering (``add_relief``, ``screenshot``) is imported on first use, so that
 analysis pipelines never load VTK's rendering modules.
 """
 
-from importlib import import_module
+import lazy_loader as lazy
 
 from pvrelief.analysis import analyze
 from pvrelief.combine import combine
@@ -17,13 +17,12 @@ from pvrelief.pipeline import ReliefFilter
 from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
 from pvrelief import arrays, params, workflow
 
-_LAZY = {
-    "add_relief": "pvrelief.shading",
-    "screenshot": "pvrelief.shading",
-    "set_relief_params": "pvrelief.shading",
-    "datasets": "pvrelief.datasets",
-    "show": "pvrelief.viewer.app",
-}
+# Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
+__getattr__, __dir__, _ = lazy.attach(
+    __name__,
+    submodules=["datasets"],
+    submod_attrs={"shading": ["add_relief", "screenshot", "set_relief_params"], "viewer.app": ["show"]},
+)
 
 __all__ = [
     "ReliefFilter",
@@ -43,9 +42,3 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        module = import_module(_LAZY[name])
-        return module if name == "datasets" else getattr(module, name)
-    raise AttributeError(f"module 'pvrelief' has no attribute {name!r}")

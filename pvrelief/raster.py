@@ -461,7 +461,7 @@ def shade_height_field(dataset, *, style="combined", light=(315.0, 45.0), **para
     ``params`` are the shading parameters of :func:`pvrelief.tiled.shade_cells`
     (``lambda_``, ``enhancement``, ...); the formulas are those of the VTK shader.
     """
-    from pvrelief.shading._surface import support_length
+    from pvrelief.shading.surface import support_length
     from pvrelief.tiled.shading import SHADING_INPUTS, shade_cells
 
     _check_height_field(dataset)

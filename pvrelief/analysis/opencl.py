@@ -19,9 +19,11 @@ _MESH_LOCAL_SIZE = 8
 
 
 def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
+    """``-DRELIEF_D``, ``-DRELIEF_S`` (the names of combine.cl), the half-supports ``RELIEF_SCALE_K`` and their largest."""
     ks = [(n - 1) // 2 for n in scales]
-    options = [f"-DNDIR={directions}", f"-DNSCALES={len(ks)}", f"-DSCALE_K={','.join(map(str, ks))}", f"-DKMAX={ks[-1]}"]
-    options += [f"-D{name}={value}" for name, value in extra.items()]
+    options = [f"-DRELIEF_D={directions}", f"-DRELIEF_S={len(ks)}", f"-DRELIEF_SCALE_K={','.join(map(str, ks))}",
+               f"-DRELIEF_KMAX={ks[-1]}"]
+    options += [f"-DRELIEF_{name}={value}" for name, value in extra.items()]
     return tuple(options)
 
 

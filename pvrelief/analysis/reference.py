@@ -110,7 +110,6 @@ def _start_exits(topo, points, valid, vertex, q, t):
     slot = (corner + 1) % 3
     rows = np.arange(len(tv))
     ia, ic = tv[rows, slot], tv[rows, (slot + 1) % 3]
-    walks_of_vertex = np.flatnonzero(valid[vertex])  # walks from valid vertices
     directions = len(vertex) // len(ring_len) if len(ring_len) else 1
     for i in range(directions):
         w = ring_vertex * directions + i
@@ -128,7 +127,6 @@ def _start_exits(topo, points, valid, vertex, q, t):
         order = keep[np.lexsort((-keep, score[keep]))]
         start_tri[w[order], side[order]] = topo.ring_triangles[order]
         start_slot[w[order], side[order]] = slot[order]
-    del walks_of_vertex
     return start_tri, start_slot
 
 

@@ -92,7 +92,7 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
-    from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.surface import relief_surface
 
     surface = relief_surface(dataset)
     side, up = view_vectors(view, surface, isinstance(dataset, pv.ImageData))

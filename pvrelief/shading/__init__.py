@@ -4,19 +4,16 @@
 renders one offscreen. The GLSL lives in the repository's ``glsl/`` folder.
 """
 
-from importlib import import_module
+import lazy_loader as lazy
 
-from pvrelief.shading.styles import STYLES
 from pvrelief.shading.litspheres import default_litspheres, litsphere, load_litsphere
+from pvrelief.shading.styles import STYLES
 
 # Imported on first use: the rendering modules of VTK load only for drawing.
-_LAZY = {
-    "ReliefActor": "pvrelief.shading._actor",
-    "add_relief": "pvrelief.shading.api",
-    "plot": "pvrelief.shading.api",
-    "screenshot": "pvrelief.shading.api",
-    "set_relief_params": "pvrelief.shading.api",
-}
+__getattr__, __dir__, _ = lazy.attach(
+    __name__,
+    submod_attrs={"_actor": ["ReliefActor"], "api": ["add_relief", "plot", "screenshot", "set_relief_params"]},
+)
 
 __all__ = [
     "STYLES",
@@ -29,9 +26,3 @@ __all__ = [
     "screenshot",
     "set_relief_params",
 ]
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'pvrelief.shading' has no attribute {name!r}")

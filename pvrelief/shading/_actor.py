@@ -18,7 +18,7 @@ from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 from pvrelief import arrays, params
 from pvrelief._validate import check_choice
 from pvrelief.shading import _glsl
-from pvrelief.shading._surface import relief_surface
+from pvrelief.shading.surface import relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
 from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, STYLES, effects
 
@@ -207,14 +207,9 @@ def _packed_images(litspheres: dict) -> list:
 
 def _resample(picture: np.ndarray, size: int) -> np.ndarray:
     """Bilinear resampling of an ``(h, w, 3)`` picture to ``(size, size, 3)`` (pixel centres aligned)."""
-    height, width, _ = picture.shape
-    if (height, width) == (size, size):
+    if picture.shape[:2] == (size, size):
         return picture
-    rows = np.clip((np.arange(size) + 0.5) * height / size - 0.5, 0, height - 1)
-    cols = np.clip((np.arange(size) + 0.5) * width / size - 0.5, 0, width - 1)
-    r0, c0 = np.floor(rows).astype(int), np.floor(cols).astype(int)
-    r1, c1 = np.minimum(r0 + 1, height - 1), np.minimum(c0 + 1, width - 1)
-    fr, fc = (rows - r0)[:, None, None], (cols - c0)[None, :, None]
-    top = picture[r0][:, c0] * (1 - fc) + picture[r0][:, c1] * fc
-    bottom = picture[r1][:, c0] * (1 - fc) + picture[r1][:, c1] * fc
-    return top * (1 - fr) + bottom * fr
+    from skimage.transform import resize
+
+    return resize(picture, (size, size, picture.shape[2]), order=1, mode="edge", anti_aliasing=False,
+                  preserve_range=True)

@@ -8,7 +8,7 @@ from pvrelief import params
 from pvrelief._validate import check_choice
 from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor
-from pvrelief.shading._surface import ensure_combined
+from pvrelief.shading.surface import ensure_combined
 from pvrelief.shading.styles import STYLES
 
 

@@ -28,7 +28,7 @@ import pvrelief
 from pvrelief import params, workflow
 from pvrelief._validate import check_choice
 from pvrelief.shading import STYLES, litsphere
-from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
+from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
