@@ -29,7 +29,24 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def cell_array(faces: np.ndarray) -> np.ndarray:
+    """VTK's flat cell array ``[3, a, b, c, 3, ...]`` of ``(m, 3)`` triangles."""
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
+
+
+def half_edges(faces: np.ndarray) -> np.ndarray:
+    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot: row ``s * m + t`` is slot ``s`` of ``t``."""
+    return np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+
+
+def edge_keys(a: np.ndarray, b: np.ndarray, n_points: int) -> np.ndarray:
+    """One integer per undirected edge ``{a, b}``: the two half-edges of an edge share it."""
+    return np.minimum(a, b) * n_points + np.maximum(a, b)
+
+
+def edge_use(keys: np.ndarray) -> np.ndarray:
+    """For each half-edge, how many half-edges lie on its edge (1 on a boundary, 2 inside, more if non-manifold)."""
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    return counts[inverse]
 
 
 def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -55,10 +72,10 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
 
     n = len(points)
-    edges = np.sort(np.concatenate([oriented[:, [0, 1]], oriented[:, [1, 2]], oriented[:, [2, 0]]]), axis=1)
-    _, inverse, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_inverse=True, return_counts=True)
+    edges = half_edges(oriented)
     open_face = np.zeros(len(faces), dtype=bool)
-    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), counts[inverse] == 1)
+    boundary = edge_use(edge_keys(edges[:, 0], edges[:, 1], n)) == 1
+    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), boundary)
 
     graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)

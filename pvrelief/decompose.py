@@ -16,7 +16,7 @@ import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
 
-from pvrelief._mesh import cell_array, face_normals, orient_triangles, vertex_normals
+from pvrelief._mesh import cell_array, edge_keys, edge_use, face_normals, half_edges, orient_triangles, vertex_normals
 from pvrelief import params
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
@@ -225,11 +225,9 @@ def _boundary_flux(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     is then kept exactly, border included).
     """
     n = len(points)
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = half_edges(faces)
     third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
-    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    boundary = counts[inverse] == 1
+    boundary = edge_use(edge_keys(edges[:, 0], edges[:, 1], n)) == 1
     flux = np.zeros_like(points)
     if not boundary.any():
         return flux

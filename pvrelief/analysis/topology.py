@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pvrelief._mesh import edge_keys
+
 
 @dataclass
 class MeshTopology:
@@ -52,7 +54,7 @@ def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
     # every half-edge: its triangle, slot and the undirected edge key
     a = tris.ravel()
     b = np.roll(tris, -1, axis=1).ravel()
-    key = np.minimum(a, b) * n_points + np.maximum(a, b)
+    key = edge_keys(a, b, n_points)
     half = np.arange(3 * m)
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
