@@ -57,6 +57,8 @@ class ReliefArray:
         the detailed normal).
     tiled : bool
         A channel of :func:`pvrelief.tiled.relief_arrays`.
+    labels : tuple of str or None
+        Names of the components, as menus and band descriptions show them.
     """
 
     name: str
@@ -68,6 +70,7 @@ class ReliefArray:
     attribute: str | None = None
     fallback: float | tuple | None = 0.0
     tiled: bool = False
+    labels: tuple | None = None
 
     @property
     def macro(self) -> str:
@@ -89,6 +92,7 @@ _TABLE = (
         "relief_membership", 3, "combine",
         "convexity, inflection, concavity memberships at the vertex; they sum to 1 (drives the feature lit-spheres)",
         kernel=True, attribute="reliefMembership", fallback=(0.0, 1.0, 0.0), tiled=True,
+        labels=("convexity", "inflection", "concavity"),
     ),
     ReliefArray(
         "relief_normal", 3, "combine", "enhanced normal `N_alpha = slerp(n_B, N, beta alpha)`",

@@ -73,4 +73,5 @@ def test_shader_declares_what_the_actor_maps():
 
 
 def test_readme_table_is_generated_from_the_table():
-    assert arrays.markdown_table("combine") in (ROOT / "README.md").read_text(encoding="utf-8")
+    table = arrays.markdown_table("combine")
+    assert table in (ROOT / "README.md").read_text(encoding="utf-8"), f"paste into the README:\n{table}"

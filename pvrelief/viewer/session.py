@@ -25,7 +25,7 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
-from pvrelief import params, workflow
+from pvrelief import arrays, params, workflow
 from pvrelief._validate import check_choice
 from pvrelief.shading import STYLES, litsphere
 from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
@@ -66,7 +66,7 @@ COARSE_FRACTION = 0.25
 
 #: What the viewer's "colour by" picker shows instead of the shading.
 SHADING = "shading"
-_COMPONENT_NAMES = {"relief_membership": ("convexity", "inflection", "concavity")}
+_COMPONENT_NAMES = {array.name: array.labels for array in arrays.ARRAYS.values() if array.labels}
 # Arrays not worth colour-mapping (hundreds of components, or unit vectors of the input).
 _NOT_MAPPED = ("relief_fits", "relief_frame")
 
