@@ -20,7 +20,7 @@ from pvrelief._mesh import cell_array, edge_keys, edge_use, face_normals, half_e
 from pvrelief import params
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief._validate import check_cells, check_choice, check_positive_float
 
 METHODS = ("bilaplacian",)
 
@@ -176,6 +176,7 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("mesh has NaN or infinite point coordinates")
     if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
         raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
+    check_cells(mesh, "mesh")
     surface = pv.PolyData(mesh.points.copy())
     surface.faces = mesh.faces.copy()
     if mesh.GetNumberOfStrips():

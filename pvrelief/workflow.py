@@ -51,6 +51,7 @@ def relief(
     scales=params.SCALES,
     directions=params.DIRECTIONS,
     spacing=None,
+    vertical_scale=params.VERTICAL_SCALE,
     backend=params.BACKEND,
     scale_weights=params.SCALE_WEIGHTS,
     feature_filter=params.FEATURE_FILTER,
@@ -63,8 +64,8 @@ def relief(
 
     A dataset that already carries ``relief_fits`` (a saved analysis, or the
     result of an earlier call) is only combined: its analysis parameters are
-    its own, and ``relief_scale``, ``scales``, ``directions`` and ``spacing``
-    are not used. Combining again with other parameters is cheap (the
+    its own, and ``relief_scale``, ``scales``, ``directions``, ``spacing`` and
+    ``vertical_scale`` are not used. Combining again with other parameters is cheap (the
     combination caches its preparation).
 
     Parameters
@@ -73,7 +74,7 @@ def relief(
         A detailed mesh, a relief dataset (``relief_height``), or an analysis.
     relief_scale : float, optional
         ``scale`` of :func:`pvrelief.decompose`.
-    scales, directions, spacing
+    scales, directions, spacing, vertical_scale
         As in :func:`pvrelief.analyze`.
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         The backend of the analysis and of the combination.
@@ -104,6 +105,7 @@ def relief(
     """
     check_progress(progress, progress_bar)
     params.check_backend(backend)
+    params.check_vertical_scale(vertical_scale)
     todo = stages(dataset)
     if todo != ("combine",):  # bad combination parameters fail before the long stages
         params.combine_parameters(len(params.check_scales(scales)), scale_weights=scale_weights,
@@ -113,8 +115,8 @@ def relief(
         dataset = decompose(dataset, scale=relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))
     if "analyze" in todo:
-        dataset = analyze(dataset, scales=scales, directions=directions, spacing=spacing, backend=backend,
-                          progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
+        dataset = analyze(dataset, scales=scales, directions=directions, spacing=spacing,
+                          vertical_scale=vertical_scale, backend=backend, progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
     result = combine(dataset, scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta,
                      backend=backend)
     if progress is not None:

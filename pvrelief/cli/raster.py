@@ -55,9 +55,7 @@ def add_command(commands, common):
     raster.add_argument("-o", "--output", required=True, metavar="OUT",
                         help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
     add_input_options(raster)
-    analysis = add_analysis_options(raster, unit=", in cells")
-    analysis.add_argument("--vertical-exaggeration", type=positive_float, default=1.0, metavar="F",
-                          help="factor on every height (default: %(default)s)")
+    add_analysis_options(raster, unit=", in cells")  # --vertical-scale: one value for the whole raster
     add_combine_options(raster)
     picture = add_shading_options(raster)
     picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
@@ -118,11 +116,9 @@ def render_raster(args, log):
     # files are north up (row 0 north); the analysis wants row 0 at the smallest y
     height, nodata = elevation[::-1], info.nodata
     missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
-    if args.vertical_exaggeration != 1:  # NaN marks the missing cells, so that nodata is not scaled
-        height = da.where(missing, float("nan"), height * args.vertical_exaggeration)
-        nodata = None
     relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
-                           directions=args.directions, backend=args.backend, scale_weights=args.scale_weights,
+                           directions=args.directions, vertical_scale=args.vertical_scale, backend=args.backend,
+                           scale_weights=args.scale_weights,
                            feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
     rgb = shade(relief, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
                 enhancement=args.enhancement)

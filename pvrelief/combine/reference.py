@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
@@ -37,6 +37,7 @@ class NumpyPrepared:
         self.normal = np.empty((n, S, 3))
         self.radiance_weight = np.empty((n, S, D))
         self.log_attenuation = np.empty((n, S, D))
+        self.n_directions = D
         base = np.asarray(data.base_normal, dtype=np.float64)
         self.base_normal = base / np.linalg.norm(base, axis=1, keepdims=True)
         for start in range(0, n, _CHUNK):
@@ -49,7 +50,8 @@ class NumpyPrepared:
         valid = f.kind != INVALID
         nb = self.base_normal[rows]
         t_dir = slice_directions(data.frame[rows], nb, D)
-        normals = local_normal(u[..., 1], t_dir[:, :, None, :], nb[:, None, None, :])
+        # the shading normal and the height are those of the relief as given: slope u1 / s, height u0 / s
+        normals = local_normal(u[..., 1] / data.vertical_scale, t_dir[:, :, None, :], nb[:, None, None, :])
         wf, wm, wo, wi = f.w_free, f.w_membership, f.w_feature, f.w_inflection
         s = self.sums
         s["w_free"][rows] = wf.sum(1)
@@ -58,7 +60,7 @@ class NumpyPrepared:
         s["w_inflection"][rows] = wi.sum(1)
         s["kappa0"][rows] = (wf * f.kappa0).sum(1)
         s["kappa_feature"][rows] = (wo * f.kappa_feature).sum(1)
-        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1)
+        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1) / data.vertical_scale
         s["inflection"][rows] = (wi * (1 - f.d_inflection)).sum(1)
         s["visibility"][rows] = (wf * f.visibility).sum(1)
         self.membership[rows] = (wm[..., None] * f.membership).sum(1)
@@ -70,8 +72,9 @@ class NumpyPrepared:
         mean = np.where(valid, eta, 0.0).sum(1) / safe
         var = np.where(valid, (np.nan_to_num(eta) - mean[:, None, :]) ** 2, 0.0).sum(1) / safe
         w_feature = s["w_feature"][rows]
-        feature = np.where(w_feature > 0, s["kappa_feature"][rows] / np.where(w_feature > 0, w_feature, 1), 0.0)
-        s["filter"][rows] = np.sqrt(var) * np.abs(feature)
+        feature = s["kappa_feature"][rows] / np.maximum(w_feature, D * CONFIDENCE_WEIGHT)  # faded (docs/math.md 6.3)
+        # dimensionless: the curvature times the half support (the normalised bend of the feature)
+        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
         # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
@@ -84,49 +87,56 @@ class NumpyPrepared:
         alpha = np.broadcast_to(params.scale_weights, s["w_free"].shape)
         if params.feature_filter is not None:
             alpha = alpha * _smoothstep(*params.feature_filter, s["filter"])
+        alpha_sum = alpha.sum(1)
+        # per direction and per unit of alpha, so that the confidence is that of a mean fit
+        per_fit = self.n_directions * np.where(alpha_sum > 0, alpha_sum, 1.0) * CONFIDENCE_WEIGHT
 
         def total(values):
             return np.einsum("ns,ns...->n...", alpha, values)
 
-        def ratio(numerator, weight, fallback):
-            ok = weight > 0
+        def ratio(numerator, weight):
             shape = (-1,) + (1,) * (numerator.ndim - 1)
-            out = numerator / np.where(ok, weight, 1).reshape(shape)
-            return np.where(ok.reshape(shape), out, fallback)
+            return numerator / np.where(weight > 0, weight, 1).reshape(shape)
+
+        def confidence(weight):
+            return np.where(alpha_sum > 0, np.minimum(weight / per_fit, 1.0), 0.0)
 
         w_free, w_membership = total(s["w_free"]), total(s["w_membership"])
         w_feature, w_inflection = total(s["w_feature"]), total(s["w_inflection"])
-        any_fit = w_free > 0
-        alpha_bar = np.where(any_fit, alpha.sum(1) / S, 0.0)
+        c_free, c_membership = confidence(w_free), confidence(w_membership)
+        c_feature, c_inflection = confidence(w_feature), confidence(w_inflection)
+        alpha_bar = alpha_sum / S
         radiance = total((self.radiance_weight * np.exp2(params.gamma * self.log_attenuation)).sum(2))
-        membership = ratio(total(self.membership), w_membership, np.array([0.0, 1.0, 0.0]))
-        visibility = ratio(total(s["visibility"]), w_free, 1.0)
+        inflection = np.array([0.0, 1.0, 0.0])
+        membership = inflection + c_membership[:, None] * (ratio(total(self.membership), w_membership) - inflection)
+        visibility = ratio(total(s["visibility"]), w_free)
+        turn = params.beta * alpha_bar * c_free
 
         nb = self.base_normal
         normal_sum = total(self.normal)
         length = np.linalg.norm(normal_sum, axis=1, keepdims=True)
-        fitted = np.where(any_fit[:, None], normal_sum / np.where(length > 0, length, 1), nb)
+        fitted = np.where(length > 0, normal_sum / np.where(length > 0, length, 1), nb)
         # slerp as a rotation of n_B towards N, capped at a quarter turn (as the kernel)
         cos_angle = np.maximum((nb * fitted).sum(1), 0.0)
         perp = fitted - cos_angle[:, None] * nb
         sin_angle = np.linalg.norm(perp, axis=1)
-        angle = np.minimum(np.arctan2(sin_angle, cos_angle) * params.beta * alpha_bar, np.pi / 2)
+        angle = np.minimum(np.arctan2(sin_angle, cos_angle) * turn, np.pi / 2)
         direction = perp / np.where(sin_angle > 0, sin_angle, 1)[:, None]
         shading = np.cos(angle)[:, None] * nb + np.sin(angle)[:, None] * direction
         shading = np.where((sin_angle > 0)[:, None], shading, nb)
         shading /= np.linalg.norm(shading, axis=1, keepdims=True)
 
-        scale_weight = ratio(alpha * s["w_membership"], w_membership, 0.0)
+        scale_weight = c_membership[:, None] * ratio(alpha * s["w_membership"], w_membership)
         outputs = {
             "relief_membership": membership,
             "relief_normal": shading,
-            "relief_curvature": alpha_bar * ratio(radiance, w_feature, 0.0),
-            "relief_mean_curvature": ratio(total(s["kappa0"]), w_free, 0.0),
-            "relief_feature_curvature": ratio(total(s["kappa_feature"]), w_feature, 0.0),
-            "relief_visibility": np.clip(1 + alpha_bar * (visibility - 1), 0, 1),
-            "relief_height_fit": ratio(total(s["height"]), w_free, 0.0),
-            "relief_inflection_distance": ratio(total(s["inflection"]), w_inflection, 0.0),
-            "relief_alpha": alpha_bar,
+            "relief_curvature": alpha_bar * c_feature * ratio(radiance, w_feature),
+            "relief_mean_curvature": c_free * ratio(total(s["kappa0"]), w_free),
+            "relief_feature_curvature": c_feature * ratio(total(s["kappa_feature"]), w_feature),
+            "relief_visibility": np.clip(1 + alpha_bar * c_free * (visibility - 1), 0, 1),
+            "relief_height_fit": c_free * ratio(total(s["height"]), w_free),
+            "relief_inflection_distance": c_inflection * ratio(total(s["inflection"]), w_inflection),
+            "relief_alpha": alpha_bar * c_free,
             "relief_scale_weight": scale_weight,
         }
         return {name: np.ascontiguousarray(value, dtype=np.float32) for name, value in outputs.items()}
