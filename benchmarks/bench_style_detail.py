@@ -74,7 +74,7 @@ def main():
             data = pvrelief.decompose(data)
         relief = pvrelief.combine(pvrelief.analyze(data))
         from pvrelief.shading.camera import frame, view_vectors
-        from pvrelief.shading._surface import is_height_field, relief_surface
+        from pvrelief.shading.surface import is_height_field, relief_surface
 
         surface = relief_surface(relief)
         _, size = frame(surface.points, *view_vectors("auto", surface, is_height_field(relief)))

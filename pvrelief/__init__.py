@@ -7,7 +7,8 @@ analysis pipelines never load VTK's rendering modules.
 """
 
 import sys
-from importlib import import_module
+
+import lazy_loader as lazy
 
 if "paraview" in sys.modules:
     # PyVista, on import, puts its own output window in place of VTK's. In ParaView that
@@ -32,14 +33,12 @@ from pvrelief.pipeline import ReliefFilter  # noqa: E402
 from pvrelief import _accessor  # noqa: E402, F401  (registers dataset.relief)
 from pvrelief import arrays, params, workflow  # noqa: E402
 
-_LAZY = {
-    "add_relief": "pvrelief.shading",
-    "screenshot": "pvrelief.shading",
-    "set_camera": "pvrelief.shading",
-    "set_relief_params": "pvrelief.shading",
-    "datasets": "pvrelief.datasets",
-    "show": "pvrelief.viewer.app",
-}
+# Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
+__getattr__, __dir__, _ = lazy.attach(
+    __name__,
+    submodules=["datasets"],
+    submod_attrs={"shading": ["add_relief", "screenshot", "set_camera", "set_relief_params"], "viewer.app": ["show"]},
+)
 
 __all__ = [
     "ReliefFilter",
@@ -60,9 +59,3 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        module = import_module(_LAZY[name])
-        return module if name == "datasets" else getattr(module, name)
-    raise AttributeError(f"module 'pvrelief' has no attribute {name!r}")

@@ -25,7 +25,7 @@ def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0)
     and one directional light ``light`` (azimuth clockwise from the picture's
     up, altitude towards the viewer) for the Lambertian styles.
     """
-    from pvrelief.shading._surface import ensure_combined, is_height_field, relief_surface
+    from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
     from pvrelief.shading.camera import view_vectors
     from pvrelief.tiled.shading import shade_cells
 
@@ -82,7 +82,7 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
     >>> pv.read(path)["RGB"].shape
     (1024, 3)
     """
-    from pvrelief.shading._surface import ensure_combined, relief_surface
+    from pvrelief.shading.surface import ensure_combined, relief_surface
 
     if style != "plain":
         dataset = ensure_combined(dataset)

@@ -22,7 +22,8 @@ $pip install --quiet --no-deps "$source"
 $pip install --quiet --no-deps "pyvista>=0.43,<0.45"
 # ParaView's matplotlib serves (a second one would break its mpl_toolkits).
 $pip install --quiet "numpy==$numpy_version" scooby pooch typing-extensions "scipy>=1.10" "scikit-image>=0.22" \
-    "pyopencl>=2023.1" "pocl-binary-distribution>=3.0" "tqdm>=4.60" "tifffile>=2023.1" "imagecodecs>=2023.1"
+    "pyopencl>=2023.1" "pocl-binary-distribution>=3.0" "tqdm>=4.60" "tifffile>=2023.1" "imagecodecs>=2023.1" \
+    "lazy_loader>=0.3"
 site=$("$dir/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
 # ParaView links the system's OpenCL loader, which finds pyopencl's PoCL only by an absolute path.
 mkdir -p "$dir/etc/OpenCL/vendors"

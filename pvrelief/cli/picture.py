@@ -29,7 +29,7 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
-    from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.surface import relief_surface
     from pvrelief.shading.camera import frame, set_camera, set_light, view_vectors
 
     surface = relief_surface(dataset)

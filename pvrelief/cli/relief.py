@@ -415,7 +415,7 @@ def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
     """
     import pyvista as pv
 
-    from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.surface import relief_surface
 
     out = dataset.copy(deep=False)
     if not fits:

@@ -8,7 +8,7 @@ from pvrelief import params
 from pvrelief._validate import check_choice
 from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor
-from pvrelief.shading._surface import ensure_combined, is_height_field
+from pvrelief.shading.surface import ensure_combined, is_height_field
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
 from pvrelief.shading.styles import STYLES
 
