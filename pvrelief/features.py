@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pvrelief import params
+
 #: A fit whose normalised coefficients exceed this is invalid (keeps every float32 product finite).
 MAX_COEFFICIENT = 1e8
 #: ``A_0`` of the strength factor: the normalised bend ``sqrt(b2^2 + b3^2)`` at which a feature gets half weight.
@@ -138,7 +140,7 @@ class CubicFeatures:
     w_feature: np.ndarray  #: ``(1 - eta) strength (1 - d_o)``: weight of ``kappa_feature`` and of ``c``
     w_inflection: np.ndarray  #: ``(1 - eta) strength (1 - d_inf)``
 
-    def radiance_curvature(self, gamma=1.0):
+    def radiance_curvature(self, gamma=params.GAMMA):
         """Return ``c = kappa(0) (1 - spread^2)^gamma`` (eq. 12)."""
         return self.kappa0 * radiance_attenuation(self.spread, gamma)
 

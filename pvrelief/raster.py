@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pvrelief import params
+
 #: The field arrays that carry a height field's georeferencing (absent ones are unknown).
 GEOREFERENCE_ARRAYS = ("relief_crs", "relief_transform", "relief_nodata", "relief_height_unit")
 
@@ -459,10 +461,10 @@ def write_cog(picture, path, *, georeference) -> None:
     write_geotiff_rows(path, [(0, picture)], shape=picture.shape, dtype="uint8", georeference=georeference, cog=True)
 
 
-def shade_height_field(dataset, *, style="combined", light=(315.0, 45.0), **params) -> np.ndarray:
+def shade_height_field(dataset, *, style=params.STYLE, light=params.LIGHT, **shader_params) -> np.ndarray:
     """A combined height field shaded cell by cell, seen from above: RGBA ``uint8``, north up, alpha 0 on missing cells.
 
-    ``params`` are the shading parameters of :func:`pvrelief.tiled.shade_cells`
+    ``shader_params`` are the shading parameters of :func:`pvrelief.tiled.shade_cells`
     (``lambda_``, ``enhancement``, ...); the formulas are those of the VTK shader.
     """
     from pvrelief.shading.surface import support_length
@@ -475,11 +477,11 @@ def shade_height_field(dataset, *, style="combined", light=(315.0, 45.0), **para
     products = {name: _north_up(np.asarray(dataset.point_data[name], dtype=np.float64), dataset)
                 for name in SHADING_INPUTS}
     length = support_length(dataset, dataset.length)
-    picture = shade_cells(products, style=style, support_length=length, light=light, **params)
+    picture = shade_cells(products, style=style, support_length=length, light=light, **shader_params)
     return rgba(picture, _missing(dataset))
 
 
-def write_picture(dataset, path, *, style="combined", light=(315.0, 45.0), **params) -> None:
+def write_picture(dataset, path, *, style=params.STYLE, light=params.LIGHT, **shader_params) -> None:
     """Write a combined height field's shaded picture as a georeferenced COG (see :func:`shade_height_field`).
 
     One pixel per cell, with the CRS and transform of the raster it was read
@@ -498,5 +500,5 @@ def write_picture(dataset, path, *, style="combined", light=(315.0, 45.0), **par
     ...     f.count, f.shape, f.profile["tiled"]
     (4, (40, 50), True)
     """
-    write_cog(shade_height_field(dataset, style=style, light=light, **params), path,
+    write_cog(shade_height_field(dataset, style=style, light=light, **shader_params), path,
               georeference=Georeference.of(dataset))
