@@ -292,3 +292,18 @@ def test_height_field_orientation_and_spacing():
         pvrelief.height_field(np.zeros(5), spacing=1.0)
     with pytest.raises(ValueError, match="spacing"):
         pvrelief.height_field(np.zeros((3, 3)), spacing=(1.0, 0.0))
+
+
+def test_mixed_winding_is_analysed_as_the_majority_winding():
+    # the orientation rule of decompose (pvrelief._mesh.orient_triangles) winds an inconsistent mesh
+    plane = pv.Plane(i_resolution=16, j_resolution=16).triangulate()
+    height = 0.05 * np.sin(6 * plane.points[:, 0])
+    faces = np.asarray(plane.regular_faces).copy()
+    flipped = np.random.default_rng(4).random(len(faces)) < 0.3
+    faces[flipped] = faces[flipped][:, ::-1]
+    mixed = pv.PolyData(plane.points, faces=np.c_[np.full(len(faces), 3), faces].ravel())
+    plane.point_data["relief_height"] = mixed.point_data["relief_height"] = height
+    expected = pvrelief.analyze(plane, scales=(5, 9), directions=4, backend="numpy")
+    result = pvrelief.analyze(mixed, scales=(5, 9), directions=4, backend="numpy")
+    assert np.all(result["relief_base_normal"][:, 2] > 0.99)
+    np.testing.assert_allclose(result["relief_fits"], expected["relief_fits"], atol=1e-6)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyvista as pv
 
-from pvrelief._mesh import face_normals, vertex_normals
+from pvrelief._mesh import orient_triangles, vertex_normals
 from pvrelief._validate import check_cells, check_point_array
 from pvrelief.analysis.topology import MeshTopology, build_topology
 
@@ -94,26 +94,17 @@ def tangent_frame(normals: np.ndarray) -> np.ndarray:
 def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
     """Adjacency of the triangles, reoriented so that neighbouring faces agree.
 
-    A closed surface is turned outward (positive volume); an open one keeps the
-    orientation most of its faces had. VTK's consistency pass runs only when the
-    input's winding disagrees somewhere.
+    A consistently wound surface keeps its winding, turned outward when it is
+    closed (positive volume). Any other is wound by :func:`pvrelief._mesh.orient_triangles`,
+    as :func:`pvrelief.decompose` winds it: closed components outward, open ones
+    as most of their area was.
     """
     points = np.asarray(surface.points, dtype=np.float64)
     triangles = np.asarray(surface.regular_faces, dtype=np.int64).reshape(-1, 3)
     topology = build_topology(triangles, len(points))
     if not topology.consistent:
-        oriented = surface.compute_normals(
-            cell_normals=False,
-            point_normals=True,
-            split_vertices=False,
-            consistent_normals=True,
-            auto_orient_normals=False,
-            progress_bar=False,
-        )
-        reoriented = build_topology(np.asarray(oriented.regular_faces, dtype=np.int64), len(points))
-        if np.sum(face_normals(points, topology.triangles) * face_normals(points, reoriented.triangles)) < 0:
-            reoriented = reoriented.flipped()  # keep the majority's orientation
-        topology = reoriented
+        oriented = orient_triangles(points, topology.triangles.astype(np.int64))
+        return build_topology(oriented, len(points))
     if topology.closed and _signed_volume(points, topology.triangles) < 0:
         topology = topology.flipped()
     return topology
