@@ -6,16 +6,20 @@ Rendering (``add_relief``, ``screenshot``) is imported on first use, so that
 analysis pipelines never load VTK's rendering modules.
 """
 
-from importlib import import_module
+from pvrelief.interrupt import install_for_program as _install_for_program
 
-from pvrelief.analysis import analyze
-from pvrelief.combine import combine
-from pvrelief.decompose import decompose, height_field
-from pvrelief.io import read
-from pvrelief.pipeline import ReliefFilter
+_install_for_program()  # the pvrelief command: Ctrl-C, during the imports below too, exits cleanly
 
-from pvrelief import _accessor  # noqa: F401  (registers dataset.relief)
-from pvrelief import arrays, params, workflow
+from importlib import import_module  # noqa: E402
+
+from pvrelief.analysis import analyze  # noqa: E402
+from pvrelief.combine import combine  # noqa: E402
+from pvrelief.decompose import decompose, height_field  # noqa: E402
+from pvrelief.io import read  # noqa: E402
+from pvrelief.pipeline import ReliefFilter  # noqa: E402
+
+from pvrelief import _accessor  # noqa: F401, E402  (registers dataset.relief)
+from pvrelief import arrays, params, workflow  # noqa: E402
 
 _LAZY = {
     "add_relief": "pvrelief.shading",

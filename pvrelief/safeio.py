@@ -20,7 +20,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_output", "commit", "discard", "partial_path", "same_file"]
+__all__ = ["atomic_output", "check_output", "commit", "discard", "discard_partial_outputs", "partial_path", "same_file"]
 
 # Hidden temporary names carry this mark, so that a killed run's leftovers are recognisable.
 TEMP_MARK = ".pvrelief-partial-"
@@ -128,10 +128,30 @@ def check_output(output, inputs=(), *, name="output") -> Path:
     return out
 
 
-def partial_path(output) -> Path:
-    """A fresh hidden temporary name beside ``output``, with its suffix (see :func:`atomic_output`)."""
+# Partial outputs being written, removed by discard_partial_outputs when the program is interrupted.
+_ACTIVE: set = set()
+
+
+def _hidden_name(output) -> Path:
     out = Path(os.fspath(output))
     return out.with_name(f"{TEMP_MARK}{secrets.token_hex(4)}-{out.name}")
+
+
+def partial_path(output) -> Path:
+    """A fresh hidden temporary name beside ``output``, with its suffix (see :func:`atomic_output`).
+
+    It is remembered until :func:`commit` or :func:`discard`, so that
+    :func:`discard_partial_outputs` can remove it if the program is stopped.
+    """
+    partial = _hidden_name(output)
+    _ACTIVE.add(os.fspath(partial))
+    return partial
+
+
+def discard_partial_outputs() -> None:
+    """Remove every partial output still being written (``pvrelief.interrupt`` calls it before exiting)."""
+    for partial in list(_ACTIVE):
+        discard(partial)
 
 
 def commit(partial, output) -> None:
@@ -143,7 +163,7 @@ def commit(partial, output) -> None:
     if not partial.exists():
         raise OSError(f"{str(out)!r} was not written")
     if partial.is_dir() and out.is_dir() and not out.is_symlink():
-        old = partial_path(out)
+        old = _hidden_name(out)  # the previous output: never discarded by an interrupt
         os.replace(out, old)
         try:
             os.replace(partial, out)
@@ -155,10 +175,12 @@ def commit(partial, output) -> None:
         if out.is_dir() and not out.is_symlink():
             raise OSError(f"{str(out)!r} is a folder: refusing to replace it by a file")
         os.replace(partial, out)
+    _ACTIVE.discard(os.fspath(partial))
 
 
 def discard(partial) -> None:
     """Remove ``partial`` (a file or a folder), if it is there."""
+    _ACTIVE.discard(os.fspath(partial))
     partial = Path(partial)
     if partial.is_dir() and not partial.is_symlink():
         # a writer still running (a dask task after another one failed) may add a file meanwhile

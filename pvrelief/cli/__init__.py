@@ -17,6 +17,7 @@ import os
 import sys
 import warnings
 
+from pvrelief import interrupt
 from pvrelief.cli import raster, relief
 from pvrelief.cli.options import Log, Parser, UsageError, wrap
 
@@ -62,6 +63,13 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
 
 def main(argv=None) -> int:
     """Run the ``pvrelief`` command with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
+    try:
+        return _main(argv)
+    finally:
+        interrupt.finished()
+
+
+def _main(argv):
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         # Headless: VTK would try X first and print a warning before falling back to EGL.
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")

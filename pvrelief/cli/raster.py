@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pvrelief import params
+from pvrelief import interrupt, params
 from pvrelief.cli.options import (
     UsageError,
     add_analysis_options,
@@ -111,6 +111,8 @@ def render_raster(args, log):
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
     check_output(args.output, [args.input])  # the writers check it again, against what they read
+    if args.products and suffix != ".zarr":
+        check_output(products_path(out), [args.input])
     start = log.step()
     elevation, info = open_raster(args.input, chunks=args.chunk, **input_options(args))
     rows, cols = elevation.shape
@@ -134,7 +136,7 @@ def render_raster(args, log):
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                     f"tiles of {args.chunk}")
 
-    with _scheduler(args) as where:
+    with interrupt.raising(), _scheduler(args) as where:  # Ctrl-C: the cluster's workers are closed
         start = log.step(f"render-raster: {args.style} style, scales {' '.join(map(str, args.scales))}, "
                          f"{args.directions} directions, on {where}")
         done = [0]

@@ -1,0 +1,125 @@
+"""Ctrl-C in the ``pvrelief`` program: exit 130 at once, with one line, leaving no partial output.
+
+Raising ``KeyboardInterrupt`` wherever the interrupt lands is not safe in a
+VTK program: landing inside the import of VTK's rendering modules leaves them
+half initialised, and the next import fails (``ImportError``) or the
+interpreter crashes while finalising them (segmentation fault). So the program
+(never a library user: :func:`install_for_program` checks how Python was
+started) handles SIGINT by removing the partial outputs being written
+(:func:`pvrelief.safeio.discard_partial_outputs`), printing
+``pvrelief: interrupted`` and ending the process with :func:`os._exit` (no
+unwinding, no finalisation), as soon as the interpreter runs again.
+
+Commands that own resources to release (a Dask cluster's worker processes) use
+:func:`raising` around that part: there the interrupt raises
+``KeyboardInterrupt`` as usual and the command's ``with`` blocks clean up.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from contextlib import contextmanager
+
+__all__ = ["finished", "install_for_program", "raising"]
+
+EXIT_CODE = 130
+MESSAGE = b"pvrelief: interrupted\n"
+
+_installed = False
+_exiting = threading.Lock()
+_raising = False  # inside raising(): the watcher leaves the interrupt to KeyboardInterrupt
+
+
+def _exit_now(signum, frame):  # pragma: no cover (runs in the program, tested through a subprocess)
+    from pvrelief.safeio import discard_partial_outputs
+
+    if not _exiting.acquire(blocking=False):  # the watcher and the handler both got it: one exits
+        time.sleep(60)
+        return
+    try:
+        discard_partial_outputs()
+    finally:
+        os.write(2, MESSAGE)
+        os._exit(EXIT_CODE)
+
+
+def _started_as_program() -> bool:
+    """Whether this process is the ``pvrelief`` command (its console script or ``python -m pvrelief``)."""
+    argv = getattr(sys, "orig_argv", None) or []
+    if "-m" in argv[:-1] and argv[argv.index("-m") + 1] == "pvrelief":
+        return True
+    return bool(sys.argv) and os.path.basename(sys.argv[0]) == "pvrelief"
+
+
+def _watch(fd):  # pragma: no cover (a thread of the program)
+    """Exit on SIGINT while the main thread is inside a long call that released the GIL (VTK's Render)."""
+    while True:
+        try:
+            data = os.read(fd, 64)
+        except OSError:
+            return
+        if not data:
+            return
+        if signal.SIGINT in data and not _raising:
+            _exit_now(signal.SIGINT, None)
+
+
+def install_for_program() -> bool:
+    """Handle SIGINT as described above if this process is the ``pvrelief`` command; return whether it is.
+
+    Called first thing when :mod:`pvrelief` is imported, so that an interrupt
+    during the imports exits cleanly too. Python runs a signal handler only
+    between two bytecodes of the main thread, which may be seconds away (a
+    render); Python's C-level handler also writes the signal's number to a
+    wake-up pipe at once, which a small thread watches, to exit without
+    waiting. Does nothing in a library user's process, or outside the main thread.
+    """
+    global _installed
+    if not _installed and _started_as_program():
+        try:
+            signal.signal(signal.SIGINT, _exit_now)
+        except ValueError:  # not the main thread
+            return False
+        read_end, write_end = os.pipe()
+        os.set_blocking(write_end, False)
+        signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+        threading.Thread(target=_watch, args=(read_end,), name="pvrelief-sigint", daemon=True).start()
+        _installed = True
+    return _installed
+
+
+def finished() -> None:
+    """The command's work is done (its outputs complete): a later SIGINT is ignored while Python shuts down.
+
+    Python restores SIGINT's default action while it finalises, so an interrupt
+    then would end the finished program by the signal instead of its exit code.
+    """
+    if _installed:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def raising():
+    """Inside the block, SIGINT raises ``KeyboardInterrupt`` (Python's default), so that ``with`` blocks clean up.
+
+    Examples
+    --------
+    >>> from pvrelief.interrupt import raising
+    >>> with raising():
+    ...     pass
+    """
+    global _raising
+    if not _installed:
+        yield
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    _raising = True
+    try:
+        yield
+    finally:
+        _raising = False
+        signal.signal(signal.SIGINT, _exit_now)

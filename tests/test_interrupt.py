@@ -1,0 +1,74 @@
+"""Ctrl-C: the program exits 130 with one line and no partial output, wherever the interrupt lands."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from pvrelief.safeio import TEMP_MARK
+
+# Python's own start-up (before pvrelief's first line runs) is not pvrelief's to handle.
+STARTUP = 0.3
+TRIES = 20
+
+
+def png_is_complete(path, size):
+    from PIL import Image
+
+    with Image.open(path) as image:
+        image.load()  # reads every row: a truncated file raises
+        return image.size == size
+
+
+@pytest.fixture(scope="module")
+def small_dem(tmp_path_factory):
+    y, x = np.mgrid[0:64, 0:64]
+    path = tmp_path_factory.mktemp("dem") / "dem.npy"
+    np.save(path, np.sin(x / 3.0) * np.cos(y / 4.0) + 0.01 * x)
+    return path
+
+
+def test_ctrl_c_at_random_moments_of_render_exits_130_with_one_line_and_no_partial_output(small_dem, tmp_path):
+    out = tmp_path / "out.png"
+    command = [sys.executable, "-m", "pvrelief", "render", str(small_dem), "-o", str(out), "-q",
+               "--scales", "7", "11", "--directions", "4", "--size", "240", "160"]
+    start = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    whole = time.perf_counter() - start
+    out.unlink()
+    rng = random.Random(13)
+    interrupted = 0
+    for attempt in range(TRIES):
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        moment = rng.uniform(STARTUP, whole)
+        time.sleep(moment)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)  # a hang fails here
+        where = f"try {attempt}, SIGINT at {moment:.2f} s of {whole:.2f} s: exit {process.returncode}, {err!r}"
+        leftovers = [name for name in os.listdir(tmp_path) if name.startswith(TEMP_MARK)]
+        assert leftovers == [], where
+        if process.returncode == 0:  # the signal came after the work: a complete picture, a finished program
+            assert png_is_complete(out, (240, 160)), where
+            out.unlink()
+            continue
+        assert process.returncode == 130, where  # never a crash (-11), never killed by the signal (-2)
+        assert err == "pvrelief: interrupted\n", where  # one line: no traceback, no ImportError
+        assert not out.exists(), where
+        interrupted += 1
+    assert interrupted >= TRIES // 2  # most moments fall inside the work
+
+
+def test_a_library_user_keeps_pythons_ctrl_c():
+    """Importing pvrelief changes nothing about SIGINT outside the pvrelief program."""
+    import pvrelief  # noqa: F401
+    from pvrelief import interrupt
+
+    assert not interrupt.install_for_program()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
