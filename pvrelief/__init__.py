@@ -10,7 +10,7 @@ from pvrelief.interrupt import install_for_program as _install_for_program
 
 _install_for_program()  # the pvrelief command: Ctrl-C, during the imports below too, exits cleanly
 
-from importlib import import_module  # noqa: E402
+import lazy_loader as lazy  # noqa: E402
 
 from pvrelief.analysis import analyze  # noqa: E402
 from pvrelief.combine import combine  # noqa: E402
@@ -21,13 +21,12 @@ from pvrelief.pipeline import ReliefFilter  # noqa: E402
 from pvrelief import _accessor  # noqa: F401, E402  (registers dataset.relief)
 from pvrelief import arrays, params, workflow  # noqa: E402
 
-_LAZY = {
-    "add_relief": "pvrelief.shading",
-    "screenshot": "pvrelief.shading",
-    "set_relief_params": "pvrelief.shading",
-    "datasets": "pvrelief.datasets",
-    "show": "pvrelief.viewer.app",
-}
+# Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
+__getattr__, __dir__, _ = lazy.attach(
+    __name__,
+    submodules=["datasets"],
+    submod_attrs={"shading": ["add_relief", "screenshot", "set_relief_params"], "viewer.app": ["show"]},
+)
 
 __all__ = [
     "ReliefFilter",
@@ -47,9 +46,3 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        module = import_module(_LAZY[name])
-        return module if name == "datasets" else getattr(module, name)
-    raise AttributeError(f"module 'pvrelief' has no attribute {name!r}")

@@ -142,7 +142,9 @@ def test_combine_and_shading_options_take_effect(capsys, tmp_path, groove_npy):
     assert code == 0, err
     grid = pv.read(saved)
     np.testing.assert_allclose(grid["relief_normal"], np.tile([0.0, 0.0, 1.0], (grid.n_points, 1)), atol=1e-6)
-    np.testing.assert_allclose(grid["relief_alpha"][grid["relief_alpha"] > 0], 0.75, rtol=1e-6)
+    # the mean of the scale weights inside, fading to 0 towards the borders (docs/math.md 6.3)
+    np.testing.assert_allclose(grid["relief_alpha"].max(), 0.75, rtol=1e-6)
+    assert np.all(grid["relief_alpha"] <= 0.75 + 1e-6)
 
     pictures = {}
     for name, options in {"plain": ["--style", "plain"], "lambda0": ["--style", "accessibility", "--lambda", 0],
@@ -209,9 +211,9 @@ def test_view_calls_the_viewer(capsys, monkeypatch, groove_npy):
     fake.serve = lambda path, **kw: calls.append((path, kw))
     monkeypatch.setitem(sys.modules, "pvrelief.viewer", fake)
     monkeypatch.setattr(pvrelief, "viewer", fake, raising=False)
-    code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123)
+    code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123, "--vertical-scale", 2)
     assert code == 0
-    assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123})]
+    assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123, "vertical_scale": 2.0})]
 
 
 def test_auto_view_of_a_bust_looks_at_the_face():

@@ -25,10 +25,10 @@ import numpy as np
 import pyvista as pv
 
 import pvrelief
-from pvrelief import params, workflow
+from pvrelief import arrays, params, workflow
 from pvrelief._validate import check_choice
 from pvrelief.shading import STYLES, litsphere
-from pvrelief.shading._surface import COMBINED_ARRAYS, is_height_field, relief_surface
+from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
@@ -66,7 +66,7 @@ COARSE_FRACTION = 0.25
 
 #: What the viewer's "colour by" picker shows instead of the shading.
 SHADING = "shading"
-_COMPONENT_NAMES = {"relief_membership": ("convexity", "inflection", "concavity")}
+_COMPONENT_NAMES = {array.name: array.labels for array in arrays.ARRAYS.values() if array.labels}
 # Arrays not worth colour-mapping (hundreds of components, or unit vectors of the input).
 _NOT_MAPPED = ("relief_fits", "relief_frame")
 
@@ -126,18 +126,20 @@ class ReliefSession:
         A relief dataset (``relief_height``; see the README's input contract),
         an analysis (``relief_fits``), or a detailed mesh without ``relief_height``,
         which is split by :func:`pvrelief.decompose` first.
-    scales, directions
+    scales, directions, vertical_scale
         As in :func:`pvrelief.analyze` (ignored when the dataset is already analysed).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     """
 
-    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND):
+    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS,
+                 vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND):
         if not isinstance(dataset, pv.DataSet):
             raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
         self.dataset = dataset
         self.backend = backend
         self.directions = directions
+        self.vertical_scale = params.check_vertical_scale(vertical_scale)
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
@@ -204,6 +206,7 @@ class ReliefSession:
             self.dataset if self.analysis is None else self.analysis,
             scales=self.scales,
             directions=self.directions,
+            vertical_scale=self.vertical_scale,
             backend=self.backend,
             scale_weights=p["scale_weights"],
             feature_filter=p["feature_filter"],
