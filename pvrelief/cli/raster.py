@@ -1,14 +1,17 @@
 """``pvrelief render-raster``: shade an elevation raster of any size, tile by tile, on Dask (:mod:`pvrelief.tiled`).
 
 Bad input raises ``UsageError`` / ``ValueError`` / ``OSError``, which the
-command reports as one line with exit code 2.
+command reports as one line with exit code 2; so is a cluster that loses its
+workers for good (:class:`WorkerFailure`), once dask gives up on them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -78,6 +81,18 @@ def add_command(commands, common):
                        help="memory limit of each worker of --scheduler local (default: %(default)s)")
 
 
+#: How long tasks of a LocalCluster wait for a worker before they fail (its nanny restarts killed workers
+#: in seconds); dask's own ``distributed.scheduler.no-workers-timeout``, when set, wins.
+NO_WORKERS_TIMEOUT = "60s"
+#: Once a worker of a LocalCluster has died, how long its scheduler may go without a task changing state
+#: before the run is given up (dask can lose track of tasks when workers die mid-task, and then waits forever).
+STALL_SECONDS = 60.0
+
+
+class WorkerFailure(ConnectionError):
+    """The Dask workers died and the run could not go on: reported as one line, nothing written."""
+
+
 def render_raster(args, log):
     """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print the output's name.
 
@@ -144,14 +159,14 @@ def render_raster(args, log):
             if not log.quiet:
                 print(f"\r  {done[0]}/{rows} rows", end="\n" if done[0] >= rows else "", file=sys.stderr, flush=True)
 
-        if suffix == ".zarr":
-            arrays = {"image": image}
-            if products is not None:
-                arrays.update({name: values for name, values in products.items()})
-            with dask.config.set(scheduler=where.scheduler):
+        # the writers leave nothing behind when a task fails (they write to a temporary name)
+        with dask.config.set(scheduler=where.scheduler), where.failures():
+            if suffix == ".zarr":
+                arrays = {"image": image}
+                if products is not None:
+                    arrays.update({name: values for name, values in products.items()})
                 write_zarr(arrays, out, info=info)
-        else:
-            with dask.config.set(scheduler=where.scheduler):
+            else:
                 write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
                 if products is not None:
                     names = list(products)
@@ -206,35 +221,91 @@ def _check_scheduler(args):
 
 
 class _scheduler:
-    """Context manager of the scheduler ``--scheduler`` names; closes what it started."""
+    """Context manager of the scheduler ``--scheduler`` names; closes what it started.
+
+    ``scheduler`` is what ``dask.config.set(scheduler=...)`` takes: a name, never
+    the ``Client`` itself. A nanny hands the global configuration to the worker
+    it restarts, and a ``Client`` in it cannot be pickled: the nanny then fails
+    ("cannot pickle '_asyncio.Future'") and the computation waits forever.
+    """
 
     def __init__(self, args):
         self.args = args
         self.client = self.cluster = None
         self.scheduler = args.scheduler
+        self._asyncio_level = None
 
     def __enter__(self):
         args = self.args  # checked by _check_scheduler
         if args.scheduler in ("threads", "synchronous"):
             return self
+        import dask
         from dask.distributed import Client, LocalCluster
 
         if args.scheduler == "local":
-            # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
-            self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
-                                        memory_limit=args.memory_limit, dashboard_address=":0",
-                                        silence_logs=logging.ERROR)  # warnings such as slow shutdowns are noise
+            # Tasks that no worker can run fail after a while (the default is to wait forever).
+            timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
+            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}):
+                # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
+                self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
+                                            memory_limit=args.memory_limit, dashboard_address=":0",
+                                            silence_logs=logging.CRITICAL)  # restarts and shutdowns are noise
+            # the scheduler's failures after a worker died come through asyncio's handler: one line, ours, says it
+            asyncio_logger = logging.getLogger("asyncio")
+            self._asyncio_level = asyncio_logger.level
+            asyncio_logger.setLevel(logging.CRITICAL)
             self.client = Client(self.cluster)
         else:
             self.client = Client(args.scheduler, timeout="10s")
-        self.scheduler = self.client
+        self.scheduler = "dask.distributed"  # the client, which is the default one
         return self
+
+    @contextlib.contextmanager
+    def failures(self):
+        """Turn the cluster losing its workers into one :class:`WorkerFailure`, within a bounded time.
+
+        dask restarts killed workers and reruns their tasks; when that cannot
+        work (a task's workers died too often, no worker came back, a failure
+        after a worker died, or, on a LocalCluster, no progress for
+        :data:`STALL_SECONDS` after a worker died) the run stops: the client
+        is closed, which cancels what is still computing, and the writers
+        remove their partial outputs.
+        """
+        if self.client is None:
+            yield
+            return
+        import dask
+        from distributed.scheduler import KilledWorker, NoValidWorkerError
+
+        watchdog = _Watchdog(self.cluster.scheduler, self.client) if self.cluster is not None else None
+        try:
+            yield
+        except KilledWorker as error:
+            raise WorkerFailure(f"render-raster: the Dask workers running a task died "
+                                f"{error.allowed_failures + 1} times (distributed.scheduler.allowed-failures); "
+                                f"nothing was written") from None
+        except NoValidWorkerError:
+            timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
+            raise WorkerFailure(f"render-raster: the Dask workers died and none came back within {timeout}; "
+                                f"nothing was written") from None
+        except Exception as error:
+            if watchdog is None or not watchdog.lost:
+                raise
+            what = ("its scheduler made no progress for "
+                    f"{STALL_SECONDS:g} s" if watchdog.stalled else f"{type(error).__name__}: {error}")
+            raise WorkerFailure(f"render-raster: {watchdog.lost} Dask worker(s) died and the run could not "
+                                f"go on ({what}); nothing was written") from None
+        finally:
+            if watchdog is not None:
+                watchdog.stop()
 
     def __exit__(self, *exc):
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self._asyncio_level is not None:
+            logging.getLogger("asyncio").setLevel(self._asyncio_level)
 
     def __str__(self):
         if self.cluster is not None:
@@ -242,3 +313,31 @@ class _scheduler:
         if self.client is not None:
             return f"the cluster at {self.args.scheduler}"
         return f"the {self.args.scheduler} scheduler"
+
+
+class _Watchdog(threading.Thread):
+    """Watch a LocalCluster's scheduler (in this process): count lost workers; close the client on a stall."""
+
+    def __init__(self, scheduler, client, period=1.0):
+        super().__init__(daemon=True, name="pvrelief-dask-watchdog")
+        self.scheduler, self.client, self.period = scheduler, client, period
+        self.lost, self.stalled = 0, False
+        self._done = threading.Event()
+        self.start()
+
+    def run(self):
+        workers = set(self.scheduler.workers)
+        counter, since = self.scheduler.transition_counter, time.monotonic()
+        while not self._done.wait(self.period):
+            now = set(self.scheduler.workers)
+            self.lost += len(workers - now)  # a restarted worker has a new address
+            workers = now
+            if self.scheduler.transition_counter != counter:
+                counter, since = self.scheduler.transition_counter, time.monotonic()
+            elif self.lost and time.monotonic() - since > STALL_SECONDS:
+                self.stalled = True
+                self.client.close(timeout=10)  # cancels the computations: the writers stop and clean up
+                return
+
+    def stop(self):
+        self._done.set()
