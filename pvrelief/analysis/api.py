@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -10,12 +11,12 @@ from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress
 from pvrelief._validate import check_positive_float
-from pvrelief.analysis import opencl, reference
+from pvrelief.analysis import opencl, reference, vertical
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals, prepare, tangent_frame
 
 
-def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None, backend=params.BACKEND,
-            progress_bar=False, progress=None):
+def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None,
+            vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND, progress_bar=False, progress=None):
     """Fit cubics to the relief along slices in several directions and at several scales.
 
     Around every point, the relief is sliced by ``directions`` planes through the
@@ -39,6 +40,14 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     spacing : float, optional
         Distance ``dt`` between samples. Default: half the mean edge length of a
         mesh, the (smaller) cell size of a grid.
+    vertical_scale : "auto" or float, default: "auto"
+        The factor ``s`` applied to ``relief_height`` (and to the slopes of the
+        detailed normals that ``eta`` measures) before fitting, so that the
+        features do not depend on the unit of height (docs/math.md 6.1).
+        ``"auto"`` chooses it from the relief: the median bend
+        ``|h(p + H e) - 2 h(p) + h(p - H e)| / (2H)`` at the half supports
+        ``H`` becomes ``0.3``. ``1.0`` fits the heights as they are (the paper).
+        The geometry and the shading normals are never rescaled.
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         ``"auto"`` uses OpenCL when a device is available (``PYOPENCL_CTX`` picks
         it) and falls back to the NumPy reference with a warning.
@@ -55,8 +64,10 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         ``[direction][scale][u0, u1, u2, u3, eta]`` (invalid fits are five NaN:
         fewer than 4 samples, a singular system, or a slice cut by a border or
         hole so that its nearer side reaches less than half as far as the other),
-        ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` and the
-        field data ``relief_scales``, ``relief_directions``, ``relief_spacing``.
+        ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` (of the
+        relief as given) and the field data ``relief_scales``,
+        ``relief_directions``, ``relief_spacing`` and ``relief_vertical_scale``
+        (``s``: the fits are those of ``s * relief_height``).
 
     Examples
     --------
@@ -71,6 +82,7 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     scales = params.check_scales(scales)
     directions = params.check_directions(directions)
     params.check_backend(backend)
+    vertical_scale = params.check_vertical_scale(vertical_scale)
     check_progress(progress, progress_bar)
     relief = prepare(dataset)
     if spacing is None:
@@ -87,12 +99,22 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
         detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
-        fits = fits_of.fit_grid(relief, scales, directions, dt, **report)
+        if vertical_scale == "auto":
+            vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
+        rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
+        fits = fits_of.fit_grid(rescaled, scales, directions, dt, **report)
         output = dataset.copy(deep=True)
     else:
         base_normal, detail_normal = relief.base_normal, relief.detail_normal
         frame = tangent_frame(base_normal)
-        fits = fits_of.fit_mesh(relief, frame, scales, directions, dt, **report)
+        if vertical_scale == "auto":
+            vertical_scale = vertical.mesh_vertical_scale(
+                relief.points, base_normal, frame, relief.height, relief.valid, scales, dt
+            )
+        # the normals of s h: their tangential part times s (exact for the vertex normals of a flat base)
+        detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
+        rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=detail)
+        fits = fits_of.fit_mesh(rescaled, frame, scales, directions, dt, **report)
         if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
             output = relief.surface.copy()
             output.point_data.update(dataset.point_data)
@@ -106,6 +128,7 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     output.field_data["relief_scales"] = np.asarray(scales, dtype=np.int32)
     output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
+    output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
     return output
 
 

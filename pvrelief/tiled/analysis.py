@@ -43,10 +43,13 @@ class ReliefArrays(dict):
         ``dt``.
     support_length : float
         The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses.
+    vertical_scale : float
+        The factor ``s`` on the heights of the analysis (one for the whole raster).
     """
 
-    def __init__(self, arrays, *, scales, directions, sample_spacing):
+    def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0):
         super().__init__(arrays)
+        self.vertical_scale = float(vertical_scale)
         self.scales = tuple(scales)
         self.directions = int(directions)
         self.sample_spacing = float(sample_spacing)
@@ -65,6 +68,7 @@ class _TileJob:
     backend: str
     depth: tuple  # (rows, cols) of halo
     nodata: float | None
+    vertical_scale: float
     scale_weights: tuple | None
     feature_filter: tuple | None
     gamma: float
@@ -100,6 +104,7 @@ def relief_arrays(
     scales=params.SCALES,
     directions=params.DIRECTIONS,
     sample_spacing=None,
+    vertical_scale=params.VERTICAL_SCALE,
     backend=params.BACKEND,
     scale_weights=params.SCALE_WEIGHTS,
     feature_filter=params.FEATURE_FILTER,
@@ -139,6 +144,10 @@ def relief_arrays(
         (``"opencl"``: one context per worker process).
     sample_spacing : float, optional
         ``dt`` (``analyze``'s ``spacing``); default the smaller cell size.
+    vertical_scale : "auto" or float, default: "auto"
+        As in :func:`pvrelief.analyze`, one value for the whole raster:
+        ``"auto"`` reads the same lattice of sample cells as the single-piece
+        analysis (one pass over the rows it touches), so tiles agree with it.
     scale_weights, feature_filter, gamma, beta
         As in :func:`pvrelief.combine`.
 
@@ -152,7 +161,7 @@ def relief_arrays(
         ``relief_visibility``, ``relief_height_fit``,
         ``relief_inflection_distance``, ``relief_alpha`` and
         ``relief_scale_weight`` (S), with attributes ``scales``,
-        ``directions``, ``sample_spacing`` and ``support_length``. For an
+        ``directions``, ``sample_spacing``, ``support_length`` and ``vertical_scale``. For an
         ``xarray.DataArray`` input, an ``xarray.Dataset`` with its coordinates
         (and those attributes in ``attrs``).
 
@@ -196,6 +205,15 @@ def relief_arrays(
             raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
         valid = valid.rechunk(height.chunks)
 
+    vertical_scale = params.check_vertical_scale(vertical_scale)
+    if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
+        from pvrelief.analysis.vertical import grid_vertical_scale
+
+        present = da.isfinite(height) & (valid != 0)
+        if nodata is not None:
+            present &= height != nodata
+        vertical_scale = grid_vertical_scale(height, present, dx, dy, scales, dt)
+
     depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
     # tiles at least as large as the halo, so that one neighbour on each side is enough
     from dask.array.overlap import ensure_minimum_chunksize
@@ -206,7 +224,7 @@ def relief_arrays(
 
     job = _TileJob(
         dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
-        depth=depth, nodata=None if nodata is None else float(nodata),
+        depth=depth, nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale,
         scale_weights=tuple(checked.scale_weights.tolist()) if scale_weights is not None else None,
         feature_filter=checked.feature_filter, gamma=checked.gamma, beta=checked.beta,
     )  # fmt: skip
@@ -229,7 +247,8 @@ def relief_arrays(
         c = array.n_components(len(scales))
         products[array.name] = stacked[:, :, start] if array.components == 1 else stacked[:, :, start : start + c]
         start += c
-    result = ReliefArrays(products, scales=scales, directions=directions, sample_spacing=dt)
+    result = ReliefArrays(products, scales=scales, directions=directions, sample_spacing=dt,
+                          vertical_scale=vertical_scale)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result
@@ -258,8 +277,8 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     grid = pv.ImageData(dimensions=(h.shape[1], h.shape[0], 1), spacing=(job.dx, job.dy, 1.0))
     grid.point_data["relief_height"] = h.ravel()
     grid.point_data["relief_valid"] = (present & (np.asarray(valid) != 0)).astype(np.uint8).ravel()
-    result = workflow.relief(grid, scales=job.scales, directions=job.directions, spacing=job.dt, backend=job.backend,
-                             scale_weights=job.scale_weights, feature_filter=job.feature_filter, gamma=job.gamma,
+    result = workflow.relief(grid, scales=job.scales, directions=job.directions, spacing=job.dt,
+                             vertical_scale=job.vertical_scale, backend=job.backend, scale_weights=job.scale_weights, feature_filter=job.feature_filter, gamma=job.gamma,
                              beta=job.beta)
     S = len(job.scales)
     core = (slice(top, bottom), slice(left, right))
@@ -311,5 +330,6 @@ def _to_dataset(result: ReliefArrays, template):
         "relief_directions": result.directions,
         "relief_spacing": result.sample_spacing,
         "relief_support_length": result.support_length,
+        "relief_vertical_scale": result.vertical_scale,
     }
     return xr.Dataset(variables, coords=template.coords, attrs=attrs)
