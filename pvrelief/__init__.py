@@ -8,7 +8,11 @@ analysis pipelines never load VTK's rendering modules.
 
 import sys
 
-import lazy_loader as lazy
+from pvrelief.interrupt import install_for_program as _install_for_program
+
+_install_for_program()  # the pvrelief command: Ctrl-C, during the imports below too, exits cleanly
+
+import lazy_loader as lazy  # noqa: E402
 
 if "paraview" in sys.modules:
     # PyVista, on import, puts its own output window in place of VTK's. In ParaView that
@@ -20,7 +24,7 @@ if "paraview" in sys.modules:
 
     vtkOutputWindow.SetInstance(_window)
 
-from pvrelief._display import offscreen_without_display
+from pvrelief._display import offscreen_without_display  # noqa: E402
 
 offscreen_without_display()  # before anything opens a render window: no "bad X server connection"
 
@@ -30,7 +34,7 @@ from pvrelief.decompose import decompose, height_field  # noqa: E402
 from pvrelief.io import read  # noqa: E402
 from pvrelief.pipeline import ReliefFilter  # noqa: E402
 
-from pvrelief import _accessor  # noqa: E402, F401  (registers dataset.relief)
+from pvrelief import _accessor  # noqa: F401, E402  (registers dataset.relief)
 from pvrelief import arrays, params, workflow  # noqa: E402
 
 # Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
