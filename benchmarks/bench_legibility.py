@@ -533,7 +533,8 @@ def _slug(name):
     return name.replace(" ", "_").replace("-", "_")
 
 
-def save_pictures(out_dir, pictures, scores, height, mask):
+def save_pictures(out_dir, pictures, titles, height, mask):
+    """Write the mask, the height, each picture with and without the mask's outline, and a contact sheet."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -562,7 +563,7 @@ def save_pictures(out_dir, pictures, scores, height, mask):
     axes.ravel()[0].set_title("stroke mask", fontsize=10)
     for axis, (name, image) in zip(axes.ravel()[1:], shown.items()):
         axis.imshow(image)
-        axis.set_title(f"{name}: {scores[name]:.3f}", fontsize=10)
+        axis.set_title(titles[name], fontsize=9)
     figure.tight_layout()
     figure.savefig(out_dir / "sheet.png", dpi=100)
     plt.close(figure)
@@ -644,8 +645,9 @@ def main(argv=None) -> None:
         print(f"alignment: the CLI's picture lies ({shift[1]:+.1f}, {shift[0]:+.1f}) grid cells (x, y) "
               f"from the aligned render of the same style")
         if args.out:
-            save_pictures(out_dir, {name: b[3] for name, b in best.items()},
-                          {name: b[1] for name, b in best.items()}, height, mask)
+            titles = {name: f"{name}: {b[1]:.3f}" + (f"\n{b[0]}" if b[0] not in ("", "defaults") else "")
+                      for name, b in best.items()}
+            save_pictures(out_dir, {name: b[3] for name, b in best.items()}, titles, height, mask)
 
     names = sorted(best, key=lambda name: best[name][1], reverse=True)
     width = max(len(name) for name in names)
