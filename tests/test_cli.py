@@ -292,3 +292,55 @@ def test_python_m_pvrelief():
                           text=True, timeout=60)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == ["pvrelief: error: no-such-file.ply: no such file"]
+
+
+def test_render_light_background_and_color_by(capsys, tmp_path, groove_npy):
+    import skimage.io
+
+    pictures = {}
+    for name, options in {"east": ["--light", 90, 30], "west": ["--light", 270, 30],
+                          "black": ["--background", "black"],
+                          "curvature": ["--color-by", "relief_curvature"]}.items():
+        path = tmp_path / f"{name}.png"
+        code, _, err = run(capsys, "render", groove_npy, "-o", path, "--style", "plain", "--size", 120, 120, *options,
+                           *FAST)
+        assert code == 0, err
+        pictures[name] = skimage.io.imread(path)[..., :3].astype(float)
+    # A real directional light: the groove's two flanks (columns 17-19 face west, 21-23 east) swap
+    # brightness when the light moves from east to west; the plain flat floor is lit alike.
+    cols = lambda image, a, b: image[20:100, a:b].mean()  # noqa: E731
+    scale = 120 / 40
+    west_flank, east_flank = (int(17.5 * scale), int(19.5 * scale)), (int(20.5 * scale), int(22.5 * scale))
+    assert cols(pictures["east"], *west_flank) > cols(pictures["east"], *east_flank) + 5
+    assert cols(pictures["west"], *east_flank) > cols(pictures["west"], *west_flank) + 5
+    # A black background only where there is no object: the groove raster fills the picture's middle.
+    assert pictures["black"][0, 0].max() < 5 or pictures["black"][-1, -1].max() < 5
+    # Colour by a signed array: a diverging map (blue and red), not the grey shading, with a scalar bar.
+    image = pictures["curvature"]
+    saturation = image.max(axis=-1) - image.min(axis=-1)
+    assert saturation.max() > 100
+    code, _, err = run(capsys, "render", groove_npy, "-o", tmp_path / "x.png", "--color-by", "relief_nothing", *FAST)
+    assert code == 2 and "relief_nothing" in err
+    code, _, err = run(capsys, "render", groove_npy, "-o", tmp_path / "x.png", "--background", "notacolour", *FAST)
+    assert code == 2 and "--background" in err
+
+
+def test_render_several_inputs_one_picture_each_never_the_same_file(capsys, tmp_path, groove_npy):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    heights = np.load(groove_npy)
+    np.save(folder / "scan.npy", heights)
+    np.savez(folder / "scan.npz", heights=heights)  # a twin: same name, another format
+    np.save(folder / "other.npy", heights[:, ::-1])
+    out = tmp_path / "out"
+    out.mkdir()
+    code, stdout, err = run(capsys, "render", folder, "-o", out, "--size", 40, 40, *FAST[:-1])
+    assert code == 0, err
+    written = sorted(p.name for p in out.iterdir())
+    assert written == ["other-relief.png", "scan-npy-relief.png", "scan-npz-relief.png"]
+    assert stdout.count("wrote") == 3 and err.count("[") == 3 and "\r" not in err  # one line per file
+    # Two inputs that would write the same picture are refused before any work.
+    (tmp_path / "b").mkdir()
+    np.save(tmp_path / "b" / "other.npy", heights)
+    code, _, err = run(capsys, "render", folder / "other.npy", tmp_path / "b" / "other.npy", "-o", out, *FAST)
+    assert code == 2 and "would both write" in err
