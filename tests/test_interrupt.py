@@ -60,7 +60,9 @@ def test_ctrl_c_at_random_moments_of_render_exits_130_with_one_line_and_no_parti
             continue
         assert process.returncode == 130, where  # never a crash (-11), never killed by the signal (-2)
         assert err == "pvrelief: interrupted\n", where  # one line: no traceback, no ImportError
-        assert not out.exists(), where
+        if out.exists():  # interrupted after the picture was renamed into place: it is whole
+            assert png_is_complete(out, (240, 160)), where
+            out.unlink()
         interrupted += 1
     assert interrupted >= TRIES // 2  # most moments fall inside the work
 
