@@ -10,8 +10,37 @@ from scipy.sparse.csgraph import connected_components
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    return np.cross(b - a, c - a)
+    a = points[faces[:, 0]]
+    return cross(points[faces[:, 1]] - a, points[faces[:, 2]] - a)
+
+
+def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of two ``(m, 3)`` arrays (several times faster than ``np.cross`` on large arrays)."""
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape), dtype=np.result_type(u, v))
+    np.multiply(u[:, 1], v[:, 2], out=out[:, 0])
+    out[:, 0] -= u[:, 2] * v[:, 1]
+    np.multiply(u[:, 2], v[:, 0], out=out[:, 1])
+    out[:, 1] -= u[:, 0] * v[:, 2]
+    np.multiply(u[:, 0], v[:, 1], out=out[:, 2])
+    out[:, 2] -= u[:, 1] * v[:, 0]
+    return out
+
+
+def edge_multiplicity(faces: np.ndarray, n_points: int) -> np.ndarray:
+    """How many triangles share each triangle side, for the sides ``(0, 1)``, ``(1, 2)``, ``(2, 0)``: ``(3, m)``.
+
+    A side counted once lies on the border of an open surface.
+    """
+    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    key = np.minimum(first, second) * np.int64(n_points) + np.maximum(first, second)
+    order = np.argsort(key, kind="stable")
+    ordered = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+    counts = np.diff(np.append(starts, len(key)))
+    multiplicity = np.empty(len(key), dtype=np.int64)
+    multiplicity[order] = np.repeat(counts, counts)
+    return multiplicity.reshape(3, -1)
 
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -32,8 +61,11 @@ def _cell_array(faces: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
 
 
-def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Wind the triangles consistently; closed components outward, open ones by majority."""
+def orient_triangles(points: np.ndarray, faces: np.ndarray, multiplicity: np.ndarray | None = None) -> np.ndarray:
+    """Wind the triangles consistently; closed components outward, open ones by majority.
+
+    ``multiplicity`` is :func:`edge_multiplicity` of ``faces`` when the caller has it already.
+    """
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
     poly = pv.PolyData(points, faces=_cell_array(faces))
@@ -55,20 +87,22 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
 
     n = len(points)
-    edges = np.sort(np.concatenate([oriented[:, [0, 1]], oriented[:, [1, 2]], oriented[:, [2, 0]]]), axis=1)
-    _, inverse, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_inverse=True, return_counts=True)
-    open_face = np.zeros(len(faces), dtype=bool)
-    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), counts[inverse] == 1)
+    if multiplicity is None:
+        multiplicity = edge_multiplicity(faces, n)
+    # Rewinding a triangle keeps its sides: the input's multiplicities hold for the oriented triangles.
+    open_face = (multiplicity == 1).any(axis=0)
 
-    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    graph = sp.coo_matrix((np.ones(len(first)), (first, second)), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
-    cross = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], cross), minlength=n_comp)
-    area = np.linalg.norm(cross, axis=1)
+    doubled = face_normals(centred, oriented)
+    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
+    area = np.linalg.norm(doubled, axis=1)
     kept_area = np.bincount(component, area * kept, minlength=n_comp)
     total_area = np.bincount(component, area, minlength=n_comp)
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)

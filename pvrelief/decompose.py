@@ -8,6 +8,7 @@ Gaussian-smoothed base.
 
 from __future__ import annotations
 
+import functools
 import numbers
 import warnings
 
@@ -15,8 +16,10 @@ import numpy as np
 import pyvista as pv
 import scipy.ndimage as ndi
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
-from pvrelief._mesh import _cell_array, face_normals, orient_triangles, vertex_normals
+from pvrelief._mesh import _cell_array, cross, edge_multiplicity, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import progress
 from pvrelief._validate import check_choice, check_positive_float
 
@@ -29,7 +32,11 @@ METHODS = ("bilaplacian",)
 _MAX_COT = 100.0
 # Relative residual at which the iterative solve stops (about 1e-3 relative error on the heights).
 _TOLERANCE = 1e-4
-_MAX_ITERATIONS = 5000
+_MAX_ITERATIONS = 1000
+# Unknowns at which the multigrid hierarchy stops and the coarsest system is factorised.
+_COARSEST = 2000
+# Expected Jacobi iterations above which the multigrid preconditioner is cheaper (see _bilaplacian_displacement).
+_MULTIGRID_FROM = 160
 
 
 # --------------------------------------------------------------------------- meshes
@@ -75,10 +82,13 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
         not drawn inwards and gets no false relief. It is solved as the complex
         shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
         bi-Laplacian solution) by preconditioned conjugate-orthogonal
-        conjugate gradients: memory ``O(n)``, about ``27 scale / mean edge``
-        iterations of one sparse product each per coordinate (2.5 s in all
-        for a 134k-vertex head at the default scale, 3.3 mean edges, on two
-        shared cores).
+        conjugate gradients in single precision (relative residual 1e-4):
+        memory ``O(n)``. When ``scale`` spans few edges (the default on a
+        scan) the preconditioner is Jacobi, about ``27 scale / mean edge``
+        iterations of one sparse product each per coordinate; when it spans
+        more (a finer tessellation of the same surface) it is a multigrid
+        cycle, about 20 iterations at any resolution, so that the cost grows
+        linearly with the vertex count.
     progress_bar : bool, default: False
         Show a progress bar.
 
@@ -138,13 +148,14 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False) -> 
 
     with progress(progress_bar, 4, "decompose") as bar:
         bar.set_description("orient")
-        faces = orient_triangles(points, faces)
+        multiplicity = edge_multiplicity(faces, len(points))
+        flux = _boundary_flux(points, faces, multiplicity)
+        faces = orient_triangles(points, faces, multiplicity)
         bar.update()
         bar.set_description("operator")
         stiffness, mass = _cotangent_operator(points, faces)
         bar.update()
         bar.set_description("solve")
-        flux = _boundary_flux(points, faces)
         displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux)
         bar.update()
         bar.set_description("normals")
@@ -176,14 +187,18 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("mesh has NaN or infinite point coordinates")
     if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
         raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
-    surface = pv.PolyData(mesh.points.copy())
-    surface.faces = mesh.faces.copy()
-    if mesh.GetNumberOfStrips():
-        surface.strips = mesh.strips.copy()
-    tri = surface.triangulate()
-    faces = np.asarray(tri.regular_faces, dtype=np.int64).reshape(-1, 3)
-    if tri.n_points != mesh.n_points:
-        raise ValueError("mesh could not be triangulated without changing its points")
+    cells = np.asarray(mesh.faces)
+    if mesh.GetNumberOfStrips() == 0 and len(cells) == 4 * mesh.GetNumberOfPolys() and np.all(cells[::4] == 3):
+        faces = cells.reshape(-1, 4)[:, 1:].astype(np.int64)  # triangles already: no copy through VTK
+    else:
+        surface = pv.PolyData(mesh.points.copy())
+        surface.faces = mesh.faces.copy()
+        if mesh.GetNumberOfStrips():
+            surface.strips = mesh.strips.copy()
+        tri = surface.triangulate()
+        faces = np.asarray(tri.regular_faces, dtype=np.int64).reshape(-1, 3)
+        if tri.n_points != mesh.n_points:
+            raise ValueError("mesh could not be triangulated without changing its points")
     # Drop degenerate triangles that repeat a vertex: they carry no area and no orientation.
     keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
     faces = faces[keep]
@@ -195,50 +210,54 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
 def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
     n = len(points)
-    corners = [points[faces[:, k]] for k in range(3)]
-    cross = face_normals(points, faces)
-    double_area = np.linalg.norm(cross, axis=1)
+    double_area = np.linalg.norm(face_normals(points, faces), axis=1)
+    scale = 0.5 / np.maximum(double_area, 1e-300)
     rows, cols, weights = [], [], []
     for k in range(3):
-        # The angle at corner k is opposite the edge (k+1, k+2).
-        u = corners[(k + 1) % 3] - corners[k]
-        v = corners[(k + 2) % 3] - corners[k]
-        cot = np.einsum("ij,ij->i", u, v) / np.maximum(double_area, 1e-300)
+        # The angle at corner k is opposite the edge (k+1, k+2); cot = u.v / |u x v|.
+        u = points[faces[:, (k + 1) % 3]] - points[faces[:, k]]
+        v = points[faces[:, (k + 2) % 3]] - points[faces[:, k]]
+        half_cot = np.einsum("ij,ij->i", u, v) * scale
         rows.append(faces[:, (k + 1) % 3])
         cols.append(faces[:, (k + 2) % 3])
-        weights.append(0.5 * np.clip(cot, -_MAX_COT, _MAX_COT))
+        weights.append(np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT))
     rows, cols, weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-    off = sp.coo_matrix((weights, (rows, cols)), shape=(n, n)).tocsr()
-    off = off + off.T
-    stiffness = (sp.diags(np.asarray(off.sum(axis=1)).ravel()) - off).tocsr()
+    diagonal = np.bincount(rows, weights, minlength=n) + np.bincount(cols, weights, minlength=n)
+    # One assembly (duplicates summed): the symmetric off-diagonal entries and the diagonal.
+    everything = np.arange(n)
+    stiffness = sp.csr_matrix(
+        (np.concatenate([-weights, -weights, diagonal]),
+         (np.concatenate([rows, cols, everything]), np.concatenate([cols, rows, everything]))),
+        shape=(n, n),
+    )
     mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
     return stiffness, mass
 
 
-def _boundary_flux(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray, multiplicity: np.ndarray) -> np.ndarray:
     """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
 
     For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
     the vertex's cell plus, on a boundary, the flux ``integral phi_i nu ds`` of
     the outward conormal ``nu``. Taking that flux out of the right-hand side
     keeps the boundary of an open scan from being drawn inwards (a flat patch
-    is then kept exactly, border included).
+    is then kept exactly, border included). ``multiplicity`` is
+    :func:`~pvrelief._mesh.edge_multiplicity` of ``faces`` (any winding).
     """
     n = len(points)
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
-    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    boundary = counts[inverse] == 1
     flux = np.zeros_like(points)
+    boundary = (multiplicity == 1).ravel()
     if not boundary.any():
         return flux
-    a, b, c = edges[boundary, 0], edges[boundary, 1], third[boundary]
+    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    a, b, c = first[boundary], second[boundary], third[boundary]
     edge = points[b] - points[a]
-    normal = np.cross(edge, points[c] - points[a])
+    normal = cross(edge, points[c] - points[a])
     length = np.linalg.norm(normal, axis=1)
     normal /= np.where(length > 0, length, 1.0)[:, None]
-    conormal = np.cross(edge, normal)  # |edge| long, in the face's plane, perpendicular to the edge
+    conormal = cross(edge, normal)  # |edge| long, in the face's plane, perpendicular to the edge
     side = np.einsum("ij,ij->i", conormal, points[c] - points[a])
     conormal[side > 0] *= -1.0  # pointing away from the triangle
     for axis in range(3):
@@ -267,14 +286,103 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux) -> np.
         [np.bincount(row, weight * (points[col, a] - points[row, a]), minlength=len(points)) for a in range(3)],
         axis=1,
     )
-    rhs = -1j * s * (lap - flux)
-    dinv = 1.0 / (mass + 1j * s * stiffness.diagonal())
-    solution = _cocg(system, rhs, dinv)
-    return solution.real
+    # Single precision: the solve stops at a relative residual of 1e-4, far above its rounding, and moves half
+    # the bytes. Made unit-free first (the displacement in units of scale), so that it cannot overflow.
+    unit = float(mass[used].mean())
+    system = (system / unit).astype(np.complex64)
+    rhs = (-1j * s / (unit * scale) * (lap - flux)).astype(np.complex64)
+    # Unused points are identity rows with a zero right-hand side: their displacement is 0.
+    index = np.flatnonzero(used)
+    if len(index) < len(points):
+        system, rhs = system[index][:, index], rhs[index]
+    # Jacobi needs about 27 scale / edge iterations of one product; a multigrid cycle costs about seven
+    # products and its set-up some twenty-five, but it needs about 20 cycles at any resolution.
+    edge = float(np.linalg.norm(points[row] - points[col], axis=1).mean())
+    if 27.0 * scale / edge > _MULTIGRID_FROM:
+        preconditioner = _Multigrid(system, points[index])
+    else:
+        preconditioner = functools.partial(np.multiply, 1.0 / system.diagonal())
+    solution = np.zeros(points.shape)
+    solution[index] = scale * _cocg(system, rhs, preconditioner).real
+    return solution
 
 
-def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
-    """Jacobi-preconditioned COCG for a complex symmetric system, one column at a time.
+class _Multigrid:
+    """A smoothed-aggregation V-cycle for the complex symmetric ``A = M + i s L``, used as a preconditioner.
+
+    Jacobi alone needs about ``scale / edge`` iterations (the slow components are
+    the smooth ones), so the cost grew as ``n^1.5`` under refinement. The
+    coarse levels take those components out: vertices are grouped into
+    connected patches about two edges wide (grid cells of the positions, split
+    into the mesh's connected pieces), the piecewise-constant prolongation is
+    smoothed by one damped Jacobi step, the coarse operators are Galerkin
+    products ``P^T A P``, the coarsest one is factorised. One damped Jacobi step
+    before and after the coarse correction keeps the cycle complex symmetric,
+    as COCG needs; the iteration count then hardly depends on the resolution.
+    """
+
+    def __init__(self, system, positions):
+        self.levels = []  # (A, omega / diag(A), P, P^T) per level above the coarsest
+        matrix = system.tocsr()
+        while matrix.shape[0] > _COARSEST:
+            prolongation, positions = _aggregation(matrix, positions)
+            if prolongation.shape[1] > 0.7 * matrix.shape[0]:
+                break  # coarsening stalled (e.g. many disconnected pieces): factorise this level
+            # Complex copies: a real sparse matrix times a complex vector is upcast anew at every product.
+            prolongation = prolongation.astype(matrix.dtype)
+            restriction = prolongation.T.tocsr()
+            self.levels.append((matrix, _omega(matrix) / matrix.diagonal(), prolongation, restriction))
+            matrix = (restriction @ matrix @ prolongation).tocsr()
+        self.coarsest = spla.splu(matrix.tocsc())
+
+    def __call__(self, residual: np.ndarray) -> np.ndarray:
+        return self._cycle(0, residual)
+
+    def _cycle(self, level: int, residual: np.ndarray) -> np.ndarray:
+        if level == len(self.levels):
+            return self.coarsest.solve(residual)
+        matrix, dinv, prolongation, restriction = self.levels[level]
+        x = dinv * residual
+        x += prolongation @ self._cycle(level + 1, restriction @ (residual - matrix @ x))
+        x += dinv * (residual - matrix @ x)
+        return x
+
+
+def _omega(matrix) -> float:
+    """Damping ``4 / (3 rho)`` of a Jacobi step, ``rho`` the spectral radius of ``D^-1 A`` (power iteration)."""
+    dinv = 1.0 / matrix.diagonal()
+    vector = np.random.default_rng(0).standard_normal(matrix.shape[0]).astype(matrix.dtype)
+    radius = 1.0
+    for _ in range(10):
+        vector = dinv * (matrix @ vector)
+        radius = float(np.linalg.norm(vector))
+        vector /= radius
+    return 4.0 / (3.0 * radius)
+
+
+def _aggregation(matrix, positions):
+    """Smoothed prolongation onto patches about two edges wide, and the patches' mean positions."""
+    n = matrix.shape[0]
+    coo = matrix.tocoo()
+    off = coo.row != coo.col
+    row, col = coo.row[off], coo.col[off]
+    size = 2.0 * float(np.linalg.norm(positions[row] - positions[col], axis=1).mean())
+    cell = np.floor((positions - positions.min(axis=0)) / max(size, 1e-300)).astype(np.int64)
+    span = cell.max(axis=0) + 1
+    key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
+    inside = key[row] == key[col]
+    graph = sp.csr_matrix((np.ones(int(inside.sum())), (row[inside], col[inside])), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    tentative = sp.csr_matrix((np.ones(n), (np.arange(n), label)), shape=(n, count))
+    # Smooth with the real operator M + s L (the sum of A's real and imaginary parts).
+    real = (matrix.real + matrix.imag).tocsr()
+    prolongation = (tentative - sp.diags(_omega(real) / real.diagonal()) @ (real @ tentative)).tocsr()
+    centres = (tentative.T @ positions) / np.bincount(label, minlength=count)[:, None]
+    return prolongation, centres
+
+
+def _cocg(system, rhs: np.ndarray, preconditioner) -> np.ndarray:
+    """Preconditioned COCG for a complex symmetric system, one column at a time.
 
     Contiguous 1D columns are several times faster than the ``(n, 3)`` block.
     The products use ``einsum`` (the unconjugated bilinear form that COCG
@@ -286,9 +394,10 @@ def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
         norm = _norm(b)
         if norm == 0:
             continue  # e.g. a coordinate that is constant over a plane: nothing to smooth
+        b /= norm  # a unit right-hand side: nothing under- or overflows in single precision
         x = np.zeros_like(b)
         r = b.copy()
-        z = r * dinv
+        z = preconditioner(r)
         p = z.copy()
         rz = np.einsum("i,i", r, z)
         for _ in range(_MAX_ITERATIONS):
@@ -296,9 +405,9 @@ def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
             alpha = rz / np.einsum("i,i", p, q)
             x += alpha * p
             r -= alpha * q
-            if _norm(r) < _TOLERANCE * norm:
+            if _norm(r) < _TOLERANCE:
                 break
-            np.multiply(r, dinv, out=z)
+            z = preconditioner(r)
             rz_new = np.einsum("i,i", r, z)
             p *= rz_new / rz
             p += z
@@ -310,7 +419,7 @@ def _cocg(system, rhs: np.ndarray, dinv: np.ndarray) -> np.ndarray:
                 RuntimeWarning,
                 stacklevel=4,
             )
-        solution[:, column] = x
+        solution[:, column] = norm * x
     return solution
 
 
