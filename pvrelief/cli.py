@@ -470,9 +470,19 @@ def _frame(points, side, up, size):
 def render_picture(dataset, path, *, style="combined", size=None, view="auto", **params):
     """Render a combined relief dataset offscreen, framed tightly, into ``path``; return the size.
 
-    ``params`` are shading parameters of :func:`pvrelief.add_relief`.
+    ``params`` are shading parameters of :func:`pvrelief.add_relief`. A height
+    field seen from straight above in a lit-sphere style is drawn per pixel
+    without VTK (:mod:`pvrelief.shading.topdown`: the same picture, without
+    rasterising two triangles per cell); everything else is drawn by VTK.
     """
     import numpy as np
+
+    from pvrelief.shading.topdown import TOP_DOWN_STYLES
+
+    if _is_grid(dataset) and view in ("auto", "+z") and style in TOP_DOWN_STYLES and set(params) <= {
+        "lambda_", "enhancement"}:
+        return _render_top_down(dataset, path, style=style, size=size, **params)
+
     import pyvista as pv
 
     from pvrelief.shading import add_relief
@@ -494,6 +504,26 @@ def render_picture(dataset, path, *, style="combined", size=None, view="auto", *
         plotter.screenshot(str(path))
     finally:
         plotter.close()
+    return size
+
+
+def _render_top_down(dataset, path, *, style, size, **params):
+    """``render_picture`` of a height field seen from +z (+y up), framed as VTK's camera would be."""
+    import numpy as np
+    from PIL import Image
+
+    from pvrelief.shading._surface import height_field_surface
+    from pvrelief.shading.topdown import top_down_picture
+
+    points, _ = height_field_surface(dataset)
+    corners = np.array(np.meshgrid(*zip(points.min(axis=0), points.max(axis=0)))).reshape(3, -1).T
+    side, up = _view_vectors("+z", None, True)
+    camera, size = _frame(corners, side, up, size)
+    picture = top_down_picture(
+        dataset, size=size, centre=camera["focal_point"][:2], parallel_scale=camera["parallel_scale"], style=style,
+        **params,
+    )
+    Image.fromarray(picture).save(str(path))
     return size
 
 

@@ -84,14 +84,11 @@ def relief_surface(dataset) -> pv.PolyData:
     check_dataset(dataset)
     n = dataset.n_points
     data = dataset.point_data
-    height = _optional(data, "relief_height", n, 1, 0.0)
     if is_height_field(dataset):
-        points, faces = _grid_geometry(dataset)
-        points[:, 2] += height + _optional(data, "relief_base_height", n, 1, 0.0)
-        detail = _optional(data, "relief_detail_normal", n, 3, None)
-        if detail is None:
-            detail = _grid_normals(points[:, 2], dataset)
+        points, detail = height_field_surface(dataset)
+        faces = _grid_faces(dataset)
     else:
+        height = _optional(data, "relief_height", n, 1, 0.0)
         triangles = dataset.triangulate()
         faces = triangles.faces
         base_points = np.asarray(dataset.points, dtype=np.float64)
@@ -102,11 +99,40 @@ def relief_surface(dataset) -> pv.PolyData:
         detail = _optional(data, "relief_detail_normal", n, 3, None)
         if detail is None:
             detail = pv.PolyData(points, faces=faces).point_normals
-    detail = _unit(detail)
+        detail = _unit(detail)
 
     surface = pv.PolyData(points, faces=faces)
     surface.point_data["Normals"] = detail.astype(np.float32)
     surface.point_data.active_normals_name = "Normals"
+    for name, values in shaded_arrays(dataset, detail).items():
+        surface.point_data[name] = values
+    surface.field_data["relief_support_length"] = np.array([support_length(dataset, surface.length)])
+    return surface
+
+
+def height_field_surface(dataset) -> tuple[np.ndarray, np.ndarray]:
+    """The detailed surface of a height field: its points ``(n, 3)`` and unit detail normals ``(n, 3)``.
+
+    The grid's points are raised by ``relief_height`` plus ``relief_base_height``
+    (each 0 when absent); the normals are ``relief_detail_normal``, or the
+    gradient normals of the raised grid when it is absent.
+    """
+    n = dataset.n_points
+    data = dataset.point_data
+    points = np.array(dataset.points, dtype=np.float64)
+    points[:, 2] += _optional(data, "relief_height", n, 1, 0.0) + _optional(data, "relief_base_height", n, 1, 0.0)
+    detail = _optional(data, "relief_detail_normal", n, 3, None)
+    if detail is None:
+        detail = _grid_normals(points[:, 2], dataset)
+    return points, _unit(detail)
+
+
+def shaded_arrays(dataset, detail) -> dict:
+    """The combined arrays the shader reads, float32 per point, with their fall-backs (see :func:`relief_surface`).
+
+    ``detail`` holds the unit detail normals, the fall-back of ``relief_normal``.
+    """
+    n = dataset.n_points
     fallback = {
         "relief_membership": np.array([0.0, 1.0, 0.0]),
         "relief_alpha": 0.0,
@@ -114,13 +140,13 @@ def relief_surface(dataset) -> pv.PolyData:
         "relief_curvature": 0.0,
         "relief_normal": None,
     }
+    arrays = {}
     for name, components in COMBINED_ARRAYS.items():
-        values = _optional(data, name, n, components, fallback[name])
+        values = _optional(dataset.point_data, name, n, components, fallback[name])
         if name == "relief_normal":
             values = detail if values is None else _unit(values)
-        surface.point_data[name] = np.ascontiguousarray(values, dtype=np.float32)
-    surface.field_data["relief_support_length"] = np.array([support_length(dataset, surface.length)])
-    return surface
+        arrays[name] = np.ascontiguousarray(values, dtype=np.float32)
+    return arrays
 
 
 def _optional(data, name, n, components, default):
@@ -137,15 +163,13 @@ def _unit(vectors):
     return np.where(norm > 0, vectors / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
 
 
-def _grid_geometry(grid):
+def _grid_faces(grid):
     nx, ny, _ = grid.dimensions
-    points = np.array(grid.points, dtype=np.float64)
     index = np.arange(nx * ny).reshape(ny, nx)
     a, b = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
     c, d = index[1:, 1:].ravel(), index[1:, :-1].ravel()
     tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])  # counter-clockwise from +z
-    faces = np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
-    return points, faces
+    return np.hstack([np.full((len(tris), 1), 3), tris]).ravel()
 
 
 def _grid_normals(z, grid):

@@ -1,0 +1,136 @@
+"""Pictures of height fields seen from straight above, drawn without VTK.
+
+Seen along ``-z`` with ``+y`` up under a parallel projection, a height field's
+picture is its grid resampled: heights move nothing sideways, and view space
+is world space. Each pixel takes the vertex terms of the shader
+(``glsl/relief_vs_impl.glsl``: the weighted memberships, the accessibility and
+radiance-scaling factors, the normal) interpolated linearly over the grid's two
+triangles per cell, as the rasteriser does, and then the fragment shading of
+``glsl/relief_shade.glsl`` (the formulas of :mod:`pvrelief.tiled.shading`).
+The lit-sphere styles never read the scene's lights, so this is VTK's picture
+to within rounding, for a fraction of the time of rasterising two triangles
+per cell (the Lambertian styles, lit by VTK's lights, stay with VTK).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pvrelief._validate import check_choice, check_positive_float
+from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES
+from pvrelief.shading._surface import check_dataset, height_field_surface, is_height_field, shaded_arrays
+from pvrelief.shading._surface import support_length as _support_length
+from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
+from pvrelief.tiled.shading import litsphere_lookup, radiance_scaling
+
+#: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
+TOP_DOWN_STYLES = tuple(name for name, (reflectance, *_) in STYLES.items() if reflectance == "litsphere")
+
+
+def top_down_picture(
+    dataset,
+    *,
+    size,
+    centre,
+    parallel_scale,
+    style="combined",
+    lambda_=DEFAULT_PARAMS["lambda_"],
+    enhancement=DEFAULT_PARAMS["enhancement"],
+    background=(1.0, 1.0, 1.0),
+) -> np.ndarray:
+    """Draw a combined height field seen from ``+z`` (``+y`` up, parallel projection): an RGB uint8 picture.
+
+    Parameters
+    ----------
+    dataset : pyvista.ImageData
+        A height field of dimensions ``(nx, ny, 1)``, usually with the arrays of
+        :func:`pvrelief.combine` (missing ones shade as the base, as in
+        :func:`pvrelief.add_relief`).
+    size : tuple of int
+        Width and height of the picture in pixels.
+    centre : tuple of float
+        ``(x, y)`` at the centre of the picture.
+    parallel_scale : float
+        Half the picture's height in world units (VTK's camera parallel scale).
+    style : str, default: "combined"
+        One of :data:`TOP_DOWN_STYLES`.
+    lambda_, enhancement
+        As in :func:`pvrelief.add_relief` (with the default lit-spheres).
+    background : tuple of float, default: white
+        RGB in ``[0, 1]`` where the grid does not reach.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(height, width, 3)`` uint8, row 0 at the top.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> from pvrelief.shading.topdown import top_down_picture
+    >>> grid = pvrelief.height_field(np.zeros((16, 16)))
+    >>> top_down_picture(grid, size=(40, 30), centre=(7.5, 7.5), parallel_scale=8.0).shape
+    (30, 40, 3)
+    """
+    check_dataset(dataset)
+    if not is_height_field(dataset):
+        raise TypeError(f"dataset must be a height field (a 2D pyvista.ImageData), got {type(dataset).__name__}")
+    check_choice(style, "style", TOP_DOWN_STYLES)
+    _, accessibility, radiance, _ = STYLES[style]
+    lambda_ = check_positive_float(lambda_, "lambda_", allow_zero=True) if accessibility else 0.0
+    enhancement = check_positive_float(enhancement, "enhancement", allow_zero=True) if radiance else 0.0
+    width, height = (int(s) for s in size)
+    pictures = default_litspheres()
+
+    # The vertex terms, as relief_vs_impl.glsl computes them per point.
+    points, detail = height_field_surface(dataset)
+    arrays = shaded_arrays(dataset, detail)
+    extent = np.ptp(points, axis=0)
+    length = _support_length(dataset, float(np.linalg.norm(extent)))
+    terms = [
+        np.clip(arrays["relief_alpha"], 0.0, 1.0)[:, None] * arrays["relief_membership"],
+        (np.clip(arrays["relief_visibility"], 1e-4, 1.0) ** lambda_)[:, None],
+        np.exp(-np.tanh(-enhancement * arrays["relief_curvature"] * np.float32(length)))[:, None],
+        detail.astype(np.float32),
+    ]
+    nx, ny, _ = dataset.dimensions
+    terms = np.concatenate(terms, axis=1).reshape(ny, nx, -1)
+
+    # Pixel centres in grid coordinates; VTK maps the view height 2 * parallel_scale onto the picture's rows.
+    pixel = 2.0 * float(parallel_scale) / height
+    (ox, oy, _), (dx, dy, _) = dataset.origin, dataset.spacing
+    cols = (centre[0] + (np.arange(width) + 0.5 - 0.5 * width) * pixel - ox) / dx
+    rows = (centre[1] + (0.5 * height - np.arange(height) - 0.5) * pixel - oy) / dy
+    inside_col = np.flatnonzero((cols >= 0) & (cols <= nx - 1))
+    inside_row = np.flatnonzero((rows >= 0) & (rows <= ny - 1))
+    picture = np.empty((height, width, 3), dtype=np.uint8)
+    picture[:] = np.round(np.clip(np.asarray(background, dtype=np.float64), 0, 1) * 255.0).astype(np.uint8)
+    if len(inside_col) == 0 or len(inside_row) == 0:
+        return picture
+    fx, fy = cols[inside_col], rows[inside_row]
+    i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
+    j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
+    t = (fx - i0).astype(np.float32)[None, :, None]
+    s = (fy - j0).astype(np.float32)[:, None, None]
+    a = terms[j0[:, None], i0[None, :]]
+    b = terms[j0[:, None], i0[None, :] + 1]
+    c = terms[j0[:, None] + 1, i0[None, :] + 1]
+    d = terms[j0[:, None] + 1, i0[None, :]]
+    # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, a at the cell's lower left.
+    lower = t >= s
+    value = np.where(lower, a + t * (b - a) + s * (c - b), a + s * (d - a) + t * (c - d))
+    del a, b, c, d
+
+    weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
+    texels = litsphere_lookup(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1), normal)
+    color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
+    for k in range(3):
+        color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]
+    if enhancement:
+        color = radiance_scaling(color, exp_minus_sigma)
+    if lambda_:
+        color = color * access[..., None]
+    rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
+    picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1] = rgb
+    return picture

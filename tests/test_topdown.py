@@ -1,0 +1,83 @@
+"""Height fields drawn from straight above without VTK: the same pictures as VTK's in the lit-sphere styles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pyvista as pv
+from PIL import Image
+
+import pvrelief
+from pvrelief.cli import render_picture
+from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
+
+
+@pytest.fixture(scope="module")
+def relief():
+    """A combined height field with crests, troughs, pits and noise: every shading term varies."""
+    rng = np.random.default_rng(3)
+    y, x = np.mgrid[0:50, 0:70]
+    z = 3.0 * np.sin(x / 5.0) * np.cos(y / 7.0) + rng.normal(0.0, 0.15, x.shape)
+    grid = pvrelief.height_field(z, spacing=0.5)
+    return pvrelief.combine(pvrelief.analyze(grid, scales=(5, 9), directions=4, backend="numpy"), backend="numpy")
+
+
+def _vtk_picture(dataset, size, centre, parallel_scale, style, **params):
+    camera = pv.Camera()
+    camera.position = (centre[0], centre[1], 100.0)
+    camera.focal_point = (centre[0], centre[1], 0.0)
+    camera.up = (0.0, 1.0, 0.0)
+    camera.enable_parallel_projection()
+    camera.parallel_scale = parallel_scale
+    return pvrelief.screenshot(dataset, style=style, window_size=size, camera=camera, **params)
+
+
+def _inside(a, b):
+    """Both pictures without the grid's outline (VTK anti-aliases it) and the white margin around it."""
+    drawn = ~((a == 255).all(-1) & (b == 255).all(-1))
+    rows, cols = np.flatnonzero(drawn.any(1)), np.flatnonzero(drawn.any(0))
+    window = (slice(rows[0] + 1, rows[-1]), slice(cols[0] + 1, cols[-1]))
+    return a[window].astype(int), b[window].astype(int)
+
+
+@pytest.mark.parametrize("style", TOP_DOWN_STYLES)
+@pytest.mark.parametrize("params", [{}, {"lambda_": 3.0, "enhancement": 2.0}])
+def test_top_down_picture_is_vtk_picture(relief, style, params):
+    size, centre, scale = (180, 130), (17.0, 12.5), 13.5  # the grid spans x 0..34.5, y 0..24.5
+    ours = top_down_picture(relief, size=size, centre=centre, parallel_scale=scale, style=style, **params)
+    theirs = _vtk_picture(relief, size, centre, scale, style, **params)
+    assert ours.shape == theirs.shape == (130, 180, 3)
+    a, b = _inside(ours, theirs)
+    assert a.size > 0.6 * ours.size  # the grid fills most of the picture, and not a white one
+    assert a.std() > 15  # a picture with contrast, so that agreement means something
+    difference = np.abs(a - b)  # rounding, and the GPU's 8-bit texture filtering amplified by radiance scaling
+    assert difference.mean() < 2.0
+    assert np.percentile(difference, 99) <= 20  # a quarter-pixel shift gives a mean of 5, a 99th percentile of 36
+
+
+def test_top_down_picture_off_centre_leaves_the_background(relief):
+    ours = top_down_picture(relief, size=(100, 100), centre=(34.5, 24.5), parallel_scale=10.0, style="features")
+    theirs = _vtk_picture(relief, (100, 100), (34.5, 24.5), 10.0, "features")
+    assert (ours[:40, :] == 255).all() and (ours[:, 60:] == 255).all()  # beyond the grid's corner: white
+    a, b = _inside(ours, theirs)
+    assert np.abs(a - b).mean() < 2.0
+
+
+def test_render_picture_of_height_field_frames_and_shades_as_vtk(relief, tmp_path):
+    path = tmp_path / "top.png"
+    size = render_picture(relief, path, style="combined", size=(200, 120))
+    assert size == (200, 120)
+    picture = np.asarray(Image.open(path).convert("RGB"))
+    # Framed tightly: the longer relative side (here the 24.5 high y extent against 120 rows) with a 4% margin.
+    scale = 0.5 * 1.04 * max(24.5, 34.5 * 120 / 200)
+    theirs = _vtk_picture(relief, (200, 120), (17.25, 12.25), scale, "combined")
+    a, b = _inside(picture, theirs)
+    assert a.shape == b.shape and a.size > 0.5 * picture.size
+    assert np.abs(a - b).mean() < 2.0
+
+
+def test_top_down_picture_rejects_what_it_cannot_draw(relief):
+    with pytest.raises(ValueError, match="style"):
+        top_down_picture(relief, size=(10, 10), centre=(0, 0), parallel_scale=1.0, style="plain")
+    with pytest.raises(TypeError, match="height field"):
+        top_down_picture(pv.Sphere(), size=(10, 10), centre=(0, 0), parallel_scale=1.0)
