@@ -76,6 +76,28 @@ def test_render_picture_of_height_field_frames_and_shades_as_vtk(relief, tmp_pat
     assert np.abs(a - b).mean() < 2.0
 
 
+def test_holes_of_missing_cells_are_vtk_holes(relief):
+    holed = relief.copy()
+    valid = np.ones((50, 70), dtype=np.uint8)
+    valid[20:30, 30:45] = 0
+    holed.point_data["relief_valid"] = valid.ravel()
+    size, centre, scale = (180, 130), (17.0, 12.5), 13.5
+    ours = top_down_picture(holed, size=size, centre=centre, parallel_scale=scale, transparent_background=True)
+    camera = pv.Camera()
+    camera.position, camera.focal_point, camera.up = (*centre, 100.0), (*centre, 0.0), (0.0, 1.0, 0.0)
+    camera.enable_parallel_projection()
+    camera.parallel_scale = scale
+    theirs = pvrelief.screenshot(holed, style="combined", window_size=size, camera=camera)
+    hole = ours[..., 3] == 0
+    assert ours.shape == (130, 180, 4)
+    assert hole[65, 90] and not hole[20, 20]  # the hole's centre (x 17, y 12.5), and data outside it
+    white = (theirs == 255).all(-1)[10:-10, 10:-10]  # inside the grid's outline
+    inner = hole[10:-10, 10:-10]
+    assert abs(int(inner.sum()) - int(white.sum())) < 0.1 * white.sum()  # VTK's hole, to its anti-aliased outline
+    assert (inner == white).mean() > 0.99
+    assert (ours[hole][:, :3] == 255).all()
+
+
 def test_top_down_picture_rejects_what_it_cannot_draw(relief):
     with pytest.raises(ValueError, match="style"):
         top_down_picture(relief, size=(10, 10), centre=(0, 0), parallel_scale=1.0, style="plain")

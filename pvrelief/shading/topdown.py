@@ -37,6 +37,7 @@ def top_down_picture(
     lambda_=DEFAULT_PARAMS["lambda_"],
     enhancement=DEFAULT_PARAMS["enhancement"],
     background=(1.0, 1.0, 1.0),
+    transparent_background=False,
 ) -> np.ndarray:
     """Draw a combined height field seen from ``+z`` (``+y`` up, parallel projection): an RGB uint8 picture.
 
@@ -57,12 +58,16 @@ def top_down_picture(
     lambda_, enhancement
         As in :func:`pvrelief.add_relief` (with the default lit-spheres).
     background : tuple of float, default: white
-        RGB in ``[0, 1]`` where the grid does not reach.
+        RGB in ``[0, 1]`` where nothing is drawn: beyond the grid, and in the
+        holes that cells with ``relief_valid`` 0 leave (VTK drops the triangles
+        touching them).
+    transparent_background : bool, default: False
+        Add an alpha channel, 0 where nothing is drawn.
 
     Returns
     -------
     numpy.ndarray
-        ``(height, width, 3)`` uint8, row 0 at the top.
+        ``(height, width, 3)`` uint8 (4 with ``transparent_background``), row 0 at the top.
 
     Examples
     --------
@@ -94,6 +99,10 @@ def top_down_picture(
         np.exp(-np.tanh(-enhancement * arrays["relief_curvature"] * np.float32(length)))[:, None],
         detail.astype(np.float32),
     ]
+    valid = np.ones(dataset.n_points, dtype=np.float32)
+    if "relief_valid" in dataset.point_data:
+        valid = (np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)
+    terms.append(valid[:, None])  # a pixel is drawn where its triangle's three corners are valid
     nx, ny, _ = dataset.dimensions
     terms = np.concatenate(terms, axis=1).reshape(ny, nx, -1)
 
@@ -104,8 +113,9 @@ def top_down_picture(
     rows = (centre[1] + (0.5 * height - np.arange(height) - 0.5) * pixel - oy) / dy
     inside_col = np.flatnonzero((cols >= 0) & (cols <= nx - 1))
     inside_row = np.flatnonzero((rows >= 0) & (rows <= ny - 1))
-    picture = np.empty((height, width, 3), dtype=np.uint8)
-    picture[:] = np.round(np.clip(np.asarray(background, dtype=np.float64), 0, 1) * 255.0).astype(np.uint8)
+    back = np.round(np.clip(np.asarray(background, dtype=np.float64), 0, 1) * 255.0).astype(np.uint8)
+    picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
+    picture[..., :3] = back
     if len(inside_col) == 0 or len(inside_row) == 0:
         return picture
     fx, fy = cols[inside_col], rows[inside_row]
@@ -120,6 +130,8 @@ def top_down_picture(
     # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, a at the cell's lower left.
     lower = t >= s
     value = np.where(lower, a + t * (b - a) + s * (c - b), a + s * (d - a) + t * (c - d))
+    drawn = np.where(lower[..., 0], np.minimum(np.minimum(a[..., 8], b[..., 8]), c[..., 8]),
+                     np.minimum(np.minimum(a[..., 8], c[..., 8]), d[..., 8])) > 0  # fmt: skip
     del a, b, c, d
 
     weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
@@ -132,5 +144,9 @@ def top_down_picture(
     if lambda_:
         color = color * access[..., None]
     rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
-    picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1] = rgb
+    rgb[~drawn] = back
+    window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
+    window[..., :3] = rgb
+    if transparent_background:
+        window[..., 3] = np.where(drawn, 255, 0)
     return picture
