@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -66,6 +64,8 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, multiplicity: np.nda
 
     ``multiplicity`` is :func:`edge_multiplicity` of ``faces`` when the caller has it already.
     """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
     poly = pv.PolyData(points, faces=_cell_array(faces))

@@ -634,7 +634,7 @@ def _render_top_down(dataset, path, *, style, size, **params):
     if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
         picture = picture[..., :3]  # no alpha in these formats: holes show the white background
     with atomic_output(path) as partial:  # no truncated picture if interrupted
-        Image.fromarray(picture).save(str(partial))
+        Image.fromarray(picture).save(str(partial), compress_level=1)  # (for a PNG) fast, a little larger
     return size
 
 

@@ -14,14 +14,12 @@ import warnings
 
 import numpy as np
 import pyvista as pv
-import scipy.ndimage as ndi
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import connected_components
 
 from pvrelief._mesh import _cell_array, cross, edge_multiplicity, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import progress
 from pvrelief._validate import check_choice, check_positive_float
+
+# SciPy is imported where it is used: `import pvrelief` stays light, and height fields need no sparse solver.
 
 #: Default ``scale`` of :func:`decompose`, as a fraction of the bounding-box diagonal.
 DEFAULT_SCALE_FRACTION = 0.01
@@ -209,6 +207,8 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
 
 def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
+    import scipy.sparse as sp
+
     n = len(points)
     double_area = np.linalg.norm(face_normals(points, faces), axis=1)
     scale = 0.5 / np.maximum(double_area, 1e-300)
@@ -274,6 +274,8 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux) -> np.
     displacement keeps the right-hand side ``-i s L x`` free of the absolute
     position, so translating the mesh changes nothing.
     """
+    import scipy.sparse as sp
+
     s = scale * scale
     # Unused points: identity rows with a zero right-hand side; a floor keeps zero-area fans solvable.
     mass = np.where(used, np.maximum(mass, 1e-12 * mass[used].mean()), 1.0)
@@ -322,6 +324,8 @@ class _Multigrid:
     """
 
     def __init__(self, system, positions):
+        import scipy.sparse.linalg as spla
+
         self.levels = []  # (A, omega / diag(A), P, P^T) per level above the coarsest
         matrix = system.tocsr()
         while matrix.shape[0] > _COARSEST:
@@ -362,6 +366,9 @@ def _omega(matrix) -> float:
 
 def _aggregation(matrix, positions):
     """Smoothed prolongation onto patches about two edges wide, and the patches' mean positions."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
     n = matrix.shape[0]
     coo = matrix.tocoo()
     off = coo.row != coo.col
@@ -558,6 +565,8 @@ def height_field(
 
 def _fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
     """Replace missing cells by the value of the nearest valid cell."""
+    import scipy.ndimage as ndi
+
     if not missing.any():
         return values
     index = ndi.distance_transform_edt(missing, return_distances=False, return_indices=True)
@@ -566,6 +575,8 @@ def _fill_nearest(values: np.ndarray, missing: np.ndarray) -> np.ndarray:
 
 def _gaussian_base(values: np.ndarray, missing, sigma_cells) -> np.ndarray:
     """Gaussian smoothing as a normalised convolution over the valid cells."""
+    import scipy.ndimage as ndi
+
     weight = np.ones_like(values) if missing is None else (~missing).astype(np.float64)
     numerator = ndi.gaussian_filter(values * weight, sigma_cells, mode="constant")
     denominator = ndi.gaussian_filter(weight, sigma_cells, mode="constant")

@@ -118,8 +118,6 @@ def _gains(ks, dt):
 
 def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False):
     """Return the ``(ny * nx, D, S, 5)`` float32 fits of a height field computed with OpenCL."""
-    from scipy import ndimage
-
     from pvrelief.analysis.api import grid_normals
     from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps, support_margin
 
@@ -154,6 +152,8 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     general = np.ones((ny, nx), dtype=bool)
     general[my : ny - my, mx : nx - mx] = False
     if not grid.valid.all():
+        from scipy import ndimage  # only here: a complete grid does without (and its import time)
+
         general |= ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
     per_row = (nx + 7) // 8
     padded_general = np.zeros((ny, per_row * 8), dtype=bool)

@@ -23,6 +23,9 @@ from pvrelief.shading._surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.tiled.shading import litsphere_lookup, radiance_scaling
 
+# Pixels shaded at once.
+_BLOCK_PIXELS = 32768
+
 #: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
 TOP_DOWN_STYLES = tuple(name for name, (reflectance, *_) in STYLES.items() if reflectance == "litsphere")
 
@@ -122,31 +125,32 @@ def top_down_picture(
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)[None, :, None]
-    s = (fy - j0).astype(np.float32)[:, None, None]
-    a = terms[j0[:, None], i0[None, :]]
-    b = terms[j0[:, None], i0[None, :] + 1]
-    c = terms[j0[:, None] + 1, i0[None, :] + 1]
-    d = terms[j0[:, None] + 1, i0[None, :]]
-    # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, a at the cell's lower left.
-    lower = t >= s
-    value = np.where(lower, a + t * (b - a) + s * (c - b), a + s * (d - a) + t * (c - d))
-    drawn = np.where(lower[..., 0], np.minimum(np.minimum(a[..., 8], b[..., 8]), c[..., 8]),
-                     np.minimum(np.minimum(a[..., 8], c[..., 8]), d[..., 8])) > 0  # fmt: skip
-    del a, b, c, d
-
-    weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
-    texels = litsphere_lookup(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1), normal)
-    color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
-    for k in range(3):
-        color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]
-    if enhancement:
-        color = radiance_scaling(color, exp_minus_sigma)
-    if lambda_:
-        color = color * access[..., None]
-    rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
-    rgb[~drawn] = back
+    texture = np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32)
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
-    window[..., :3] = rgb
-    if transparent_background:
-        window[..., 3] = np.where(drawn, 255, 0)
+    # A few rows at a time: the temporaries stay in the cache.
+    block = max(1, _BLOCK_PIXELS // len(i0))
+    for first in range(0, len(j0), block):
+        rows_j = j0[first : first + block, None]
+        s = (fy[first : first + block] - j0[first : first + block]).astype(np.float32)[:, None, None]
+        a, b = terms[rows_j, i0[None, :]], terms[rows_j, i0[None, :] + 1]
+        c, d = terms[rows_j + 1, i0[None, :] + 1], terms[rows_j + 1, i0[None, :]]
+        # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, a at the cell's lower left.
+        lower = t >= s
+        value = np.where(lower, a + t * (b - a) + s * (c - b), a + s * (d - a) + t * (c - d))
+        drawn = np.where(lower[..., 0], np.minimum(np.minimum(a[..., 8], b[..., 8]), c[..., 8]),
+                         np.minimum(np.minimum(a[..., 8], c[..., 8]), d[..., 8])) > 0  # fmt: skip
+        weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
+        texels = litsphere_lookup(texture, normal)
+        color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
+        for k in range(3):
+            color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]
+        if enhancement:
+            color = radiance_scaling(color, exp_minus_sigma)
+        if lambda_:
+            color *= access[..., None]
+        rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
+        rgb[~drawn] = back
+        window[first : first + block, :, :3] = rgb
+        if transparent_background:
+            window[first : first + block, :, 3] = np.where(drawn, 255, 0)
     return picture
