@@ -32,7 +32,9 @@ _STAGES = r"""
 import json, sys, time
 start = time.perf_counter()
 import pvrelief
-from pvrelief import cli
+import pvrelief.cli
+from pvrelief import params
+from pvrelief.cli import picture
 times = {"import": time.perf_counter() - start}
 path, out, size = sys.argv[1], sys.argv[2], int(sys.argv[3])
 
@@ -45,11 +47,11 @@ def timed(name, function, *args, **kwargs):
 dataset = timed("read", pvrelief.read, path)
 if "relief_height" not in dataset.point_data:
     dataset = timed("decompose", pvrelief.decompose, dataset)
-analysis = timed("analyze", pvrelief.analyze, dataset, scales=cli.DEFAULT_SCALES, directions=8)
+analysis = timed("analyze", pvrelief.analyze, dataset, scales=params.SCALES, directions=params.DIRECTIONS)
 combined = timed("combine (first)", pvrelief.combine, analysis)
 timed("combine (again)", pvrelief.combine, analysis, gamma=2.0, beta=0.3)
-long_side = {"size": None} if size == cli.DEFAULT_LONG_SIDE else {"size": (size, size)}
-timed("render", cli.render_picture, combined, out, style="combined", **long_side)
+long_side = {"size": None} if size == picture.DEFAULT_LONG_SIDE else {"size": (size, size)}
+timed("render", picture.render_picture, combined, out, style=params.STYLE, **long_side)
 print(json.dumps({"points": dataset.n_points, "times": times}))
 """
 

@@ -8,7 +8,7 @@ import pyvista as pv
 from PIL import Image
 
 import pvrelief
-from pvrelief.cli import render_picture
+from pvrelief.cli.picture import render_picture
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
 

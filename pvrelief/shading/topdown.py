@@ -16,18 +16,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
-from pvrelief.shading._styles import DEFAULT_PARAMS, STYLES
 from pvrelief.shading._surface import check_dataset, height_field_surface, is_height_field, shaded_arrays
 from pvrelief.shading._surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
+from pvrelief.shading.styles import STYLES, effects
 from pvrelief.tiled.shading import litsphere_lookup, radiance_scaling
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
 
 #: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
-TOP_DOWN_STYLES = tuple(name for name, (reflectance, *_) in STYLES.items() if reflectance == "litsphere")
+TOP_DOWN_STYLES = tuple(name for name, style in STYLES.items() if style.reflectance == "litsphere")
 
 
 def top_down_picture(
@@ -36,9 +37,9 @@ def top_down_picture(
     size,
     centre,
     parallel_scale,
-    style="combined",
-    lambda_=DEFAULT_PARAMS["lambda_"],
-    enhancement=DEFAULT_PARAMS["enhancement"],
+    style=params.STYLE,
+    lambda_=params.LAMBDA,
+    enhancement=params.ENHANCEMENT,
     background=(1.0, 1.0, 1.0),
     transparent_background=False,
 ) -> np.ndarray:
@@ -85,9 +86,9 @@ def top_down_picture(
     if not is_height_field(dataset):
         raise TypeError(f"dataset must be a height field (a 2D pyvista.ImageData), got {type(dataset).__name__}")
     check_choice(style, "style", TOP_DOWN_STYLES)
-    _, accessibility, radiance, _ = STYLES[style]
-    lambda_ = check_positive_float(lambda_, "lambda_", allow_zero=True) if accessibility else 0.0
-    enhancement = check_positive_float(enhancement, "enhancement", allow_zero=True) if radiance else 0.0
+    on = effects(style, lambda_=check_positive_float(lambda_, "lambda_", allow_zero=True),
+                 enhancement=check_positive_float(enhancement, "enhancement", allow_zero=True))
+    lambda_, enhancement = on["lambda_"], on["enhancement"]
     width, height = (int(s) for s in size)
     pictures = default_litspheres()
 
@@ -144,9 +145,9 @@ def top_down_picture(
         color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
         for k in range(3):
             color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]
-        if enhancement:
+        if on["radiance"]:
             color = radiance_scaling(color, exp_minus_sigma)
-        if lambda_:
+        if on["accessibility"]:
             color *= access[..., None]
         rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
         rgb[~drawn] = back

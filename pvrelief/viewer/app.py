@@ -23,19 +23,12 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pyvista as pv
 
+from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
 from pvrelief.shading import STYLES
 from pvrelief.viewer.guard import LOOPBACK_NAMES, STOPPED_MESSAGE, Gate, new_secret
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
-STYLE_TITLES = {
-    "features": "Features (lit-spheres)",
-    "accessibility": "Accessibility",
-    "radiance_scaling": "Radiance scaling",
-    "enhanced_normals": "Enhanced normals",
-    "combined": "Combined",
-    "plain": "Plain (no relief shading)",
-}
 _SERVER_COUNT = 0
 # JPEG quality of the full picture and of the quick pictures sent while a slider moves.
 STILL_QUALITY = 92
@@ -45,7 +38,7 @@ REFINE_SECONDS = 0.3
 # How long a reply waits for the JPEG encoder before leaving it to trame-vtk's re-check.
 ENCODER_WAIT_SECONDS = 2.0
 #: The range of each slider; a value a client sends outside it is refused (the last good one is kept).
-SLIDER_RANGES = {"weight": (0.0, 2.0), "gamma": (0.0, 4.0), "beta": (0.0, 3.0), "lambda_": (0.0, 4.0),
+SLIDER_RANGES = {"weight": (0.0, 2.0), "gamma": (0.0, 4.0), "beta": (0.0, 3.0), "lambda_": (0.0, 16.0),
                  "enhancement": (0.0, 5.0)}
 SLIDER_LABELS = {"gamma": "γ", "beta": "β", "lambda_": "λ", "enhancement": "enhancement"}
 
@@ -95,7 +88,7 @@ class ReliefViewer:
         pictures only.
     """
 
-    def __init__(self, dataset=None, *, scales=(35, 55, 75), directions=8, backend="auto",
+    def __init__(self, dataset=None, *, scales=params.SCALES, directions=params.DIRECTIONS, backend=params.BACKEND,
                  window_size=(1000, 700), server=None, preview_ratio=0.5):
         from trame.app import get_server
 
@@ -371,13 +364,13 @@ class ReliefViewer:
     def _shading_controls(self, v, html):
         html.Div("Shading (instant)", classes="text-subtitle-2 mb-2")
         v.VSelect(label="Style", v_model=("style",), id="style-select", density="compact", hide_details=True,
-                  items=("styles", [{"title": STYLE_TITLES.get(k, k), "value": k} for k in STYLES]),
+                  items=("styles", [{"title": style.title, "value": name} for name, style in STYLES.items()]),
                   classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Lit-spheres", v_model=("litspheres",), items=("litsphere_items", list(LITSPHERE_SETS)),
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
         v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
                   density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        self._slider(v, "lambda_", "λ: accessibility exponent", *SLIDER_RANGES["lambda_"], 0.05,
+        self._slider(v, "lambda_", "λ: accessibility exponent", *SLIDER_RANGES["lambda_"], 0.1,
                      "Used by the accessibility and combined styles")
         self._slider(v, "enhancement", "Radiance-scaling enhancement", *SLIDER_RANGES["enhancement"], 0.05,
                      "Used by the radiance scaling and combined styles")
@@ -522,8 +515,8 @@ def _remote_interactor(render_window):
     return interactor
 
 
-def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=(35, 55, 75), directions=8,
-          backend="auto", preview_ratio=0.5):
+def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=params.SCALES,
+          directions=params.DIRECTIONS, backend=params.BACKEND, preview_ratio=0.5):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The viewer serves **one user, one page at a time**: it prints an address
@@ -552,7 +545,7 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Port; 0 picks a free one. The URL is printed either way.
     open_browser : bool, default: False
         Open the page in the default browser.
-    scales : sequence of int, default: (35, 55, 75)
+    scales : sequence of int, default: pvrelief.params.SCALES
         Scales of the analysis (see :func:`pvrelief.analyze`).
     directions : int, default: 8
         Directions of the analysis.
@@ -605,7 +598,8 @@ class ViewerWidget:
         self.viewer.close()
 
 
-def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=(35, 55, 75), directions=8, backend="auto"):
+def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SCALES, directions=params.DIRECTIONS,
+         backend=params.BACKEND):
     """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
 
     The server runs as a task of the notebook's event loop (trame's Jupyter
