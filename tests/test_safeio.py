@@ -7,6 +7,7 @@ import os
 import numpy as np
 import pytest
 import pyvista as pv
+from PIL import Image
 
 import pvrelief
 from pvrelief import cli
@@ -270,7 +271,11 @@ def test_render_interrupted_while_writing_the_picture_leaves_no_picture(capsys, 
             stream.write(b"\x89PNG\r\n\x1a\n half")  # a truncated picture
         raise KeyboardInterrupt
 
+    def interrupted_save(self, fp, *args, **kwargs):  # the writer of height fields seen from above
+        interrupted_screenshot(None, fp)
+
     monkeypatch.setattr(pv.Plotter, "screenshot", interrupted_screenshot)
+    monkeypatch.setattr(Image.Image, "save", interrupted_save)
     code, out_text, err = run(capsys, "render", dem["npy"], "-o", out, *FAST)
     assert code == 130
     assert err.strip() == "pvrelief: interrupted"
