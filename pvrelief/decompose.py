@@ -19,7 +19,7 @@ from pvrelief import params
 from pvrelief._mesh import cell_array, cross, edge_multiplicity, face_normals, orient_triangles, vertex_normals
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief._validate import check_cells, check_choice, check_positive_float
 
 # SciPy is imported where it is used: `import pvrelief` stays light, and height fields need no sparse solver.
 
@@ -185,6 +185,7 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("mesh has NaN or infinite point coordinates")
     if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
         raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
+    check_cells(mesh, "mesh")
     cells = np.asarray(mesh.faces)
     if mesh.GetNumberOfStrips() == 0 and len(cells) == 4 * mesh.GetNumberOfPolys() and np.all(cells[::4] == 3):
         faces = cells.reshape(-1, 4)[:, 1:].astype(np.int64)  # triangles already: no copy through VTK

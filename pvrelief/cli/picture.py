@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from pvrelief import params
@@ -62,6 +64,10 @@ def frame(points, side, up, size):
     up = np.cross(side, right)
     u, v, w = points @ right, points @ up, points @ side
     width, height = np.ptp(u), np.ptp(v)
+    ratio = max(width, height) / max(min(width, height), 1e-300)
+    if ratio > 20:
+        warnings.warn(f"the surface is {ratio:,.0f} times longer than wide: the picture shows a thin strip "
+                      "(try --view or --size)", stacklevel=2)
     if size is None:
         aspect = float(np.clip(width / max(height, 1e-300), 0.5, 2.0))
         size = (DEFAULT_LONG_SIDE, round(DEFAULT_LONG_SIDE / aspect)) if aspect >= 1 else (
