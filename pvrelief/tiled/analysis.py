@@ -9,6 +9,7 @@ single-piece workflow (:func:`pvrelief.workflow.relief`: ``analyze`` then
   sample it uses lies in the extended tile;
 - the detailed normals (central differences) of the cells that samples touch
   need one cell more: hence the ``+ 1``;
+- the combination is per point: only the core is combined;
 - at the raster's edge nothing is added (``boundary="none"``), so the tile ends
   where the raster ends: samples beyond are missing and the normals are
   one-sided, exactly as in the single-piece analysis. (A reflected or constant
@@ -23,6 +24,7 @@ import numpy as np
 
 from pvrelief import _validate, arrays, params, workflow
 from pvrelief._opencl import resolve_backend
+from pvrelief.analysis import analyze
 from pvrelief.decompose import check_spacing_pair, fill_nearest
 
 #: The channels (:data:`pvrelief.arrays.TILED`: the combined point arrays and the detailed normal), with
@@ -258,19 +260,37 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     grid = pv.ImageData(dimensions=(h.shape[1], h.shape[0], 1), spacing=(job.dx, job.dy, 1.0))
     grid.point_data["relief_height"] = h.ravel()
     grid.point_data["relief_valid"] = (present & (np.asarray(valid) != 0)).astype(np.uint8).ravel()
-    result = workflow.relief(grid, scales=job.scales, directions=job.directions, spacing=job.dt, backend=job.backend,
-                             scale_weights=job.scale_weights, feature_filter=job.feature_filter, gamma=job.gamma,
-                             beta=job.beta)
-    S = len(job.scales)
-    core = (slice(top, bottom), slice(left, right))
-    out = np.empty((bottom - top, right - left, _n_channels(S)), dtype=np.float32)
+    # Fits over the whole extended tile (the core's samples reach into the halo), combined on the core alone:
+    # the combination is per point, and a halo of a few dozen cells would otherwise add a third to it.
+    analysis = analyze(grid, scales=job.scales, directions=job.directions, spacing=job.dt, backend=job.backend)
+    core = _core(analysis, slice(top, bottom), slice(left, right))
+    del analysis, grid
+    result = workflow.relief(core, backend=job.backend, scale_weights=job.scale_weights,
+                             feature_filter=job.feature_filter, gamma=job.gamma, beta=job.beta)
+    S, shape = len(job.scales), (bottom - top, right - left)
+    out = np.empty((*shape, _n_channels(S)), dtype=np.float32)
     start = 0
     for array in arrays.TILED:
         c = array.n_components(S)
-        values = np.asarray(result.point_data[array.name]).reshape(*h.shape, c)
-        out[:, :, start : start + c] = values[core]
+        out[:, :, start : start + c] = np.asarray(result.point_data[array.name]).reshape(*shape, c)
         start += c
     return out
+
+
+def _core(grid, rows, cols):
+    """The cells ``rows`` x ``cols`` of a height-field dataset: a new grid with their point arrays and the field data."""
+    import pyvista as pv
+
+    nx, ny, _ = grid.dimensions
+    n_rows, n_cols = len(range(ny)[rows]), len(range(nx)[cols])
+    core = pv.ImageData(dimensions=(n_cols, n_rows, 1), spacing=grid.spacing)
+    for name in grid.point_data.keys():
+        values = np.asarray(grid.point_data[name])
+        window = values.reshape(ny, nx, -1)[rows, cols]
+        core.point_data[name] = window.reshape(n_rows * n_cols, *values.shape[1:])
+    for name in grid.field_data.keys():
+        core.field_data[name] = np.asarray(grid.field_data[name]).copy()
+    return core
 
 
 def _as_dask(array, name, chunks):

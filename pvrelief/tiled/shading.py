@@ -17,6 +17,8 @@ from pvrelief.shading.styles import STYLES, effects  # the same styles as the VT
 
 #: The ``relief_*`` arrays that shading reads: the shader's, and the detailed normal.
 SHADING_INPUTS = (*(array.name for array in arrays.SHADED), "relief_detail_normal")
+# Cells shaded at once by a tile's shading.
+_SHADE_CELLS = 16384
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -200,10 +202,15 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
 
 
 def _shade_block(block, *, style, support_length, shader_params):
-    products, start = {}, 0
-    for name in SHADING_INPUTS:  # the channels as shade stacked them
-        c = arrays.ARRAYS[name].components
-        products[name] = block[..., start] if c == 1 else block[..., start : start + c]
-        start += c
-    rgb = shade_cells(products, style=style, support_length=support_length, **shader_params)
-    return np.round(rgb * 255.0).astype(np.uint8)
+    out = np.empty(block.shape[:2] + (3,), dtype=np.uint8)
+    rows = max(1, _SHADE_CELLS // max(1, block.shape[1]))
+    for first in range(0, block.shape[0], rows):  # a few rows at a time: the temporaries stay in the cache
+        part = block[first : first + rows]
+        products, start = {}, 0
+        for name in SHADING_INPUTS:  # the channels as shade stacked them
+            c = arrays.ARRAYS[name].components
+            products[name] = part[..., start] if c == 1 else part[..., start : start + c]
+            start += c
+        rgb = shade_cells(products, style=style, support_length=support_length, **shader_params)
+        out[first : first + rows] = np.round(rgb * 255.0).astype(np.uint8)
+    return out
