@@ -1,4 +1,4 @@
-/* Multi-direction, multi-scale cubic fits on a regular grid (relief-math.md sections 2-3).
+/* Multi-direction, multi-scale cubic fits on a regular grid (docs/math.md sections 2-3).
  *
  * Every pixel of one direction shares the same sample offsets and bilinear weights,
  * so the fits are linear filters of the heights. The grids are padded (zero height,

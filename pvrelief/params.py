@@ -38,6 +38,8 @@ DIRECTIONS = 8
 #: Where the analysis and the combination run.
 BACKENDS = ("auto", "opencl", "numpy")
 BACKEND = "auto"
+#: The factor on the heights for the analysis only (docs/math.md 6.1): "auto" or a number > 0.
+VERTICAL_SCALE = "auto"
 
 # -- combine -----------------------------------------------------------------------------------
 #: The user's ``alpha_j``: ``None`` is 1 for every scale.
@@ -48,6 +50,9 @@ FEATURE_FILTER = None
 GAMMA = 1.0
 #: Normal enhancement of the slerp.
 BETA = 1.0
+#: The mean weight per fit at which a combined value is fully trusted: below it, the outputs fade
+#: linearly towards their fall-back with the total weight (docs/math.md 6.3; a fixed constant).
+CONFIDENCE_WEIGHT = 0.4
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 
@@ -86,6 +91,21 @@ def check_scales(scales) -> tuple[int, ...]:
 def check_directions(directions) -> int:
     """Return ``directions`` as an ``int`` >= 1."""
     return check_positive_int(directions, "directions")
+
+
+def check_vertical_scale(vertical_scale) -> str | float:
+    """Return ``"auto"`` or ``vertical_scale`` as a finite ``float`` > 0."""
+    message = f"vertical_scale must be 'auto' or a number > 0, got {vertical_scale!r}"
+    if isinstance(vertical_scale, str):
+        if vertical_scale == "auto":
+            return vertical_scale
+        raise ValueError(message)
+    if isinstance(vertical_scale, bool) or not isinstance(vertical_scale, numbers.Real):
+        raise TypeError(message)
+    value = float(vertical_scale)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(message)
+    return value
 
 
 def check_backend(backend) -> str:

@@ -18,6 +18,7 @@ from pvrelief.cli.options import (
     add_input_options,
     add_relief_scale_option,
     add_shading_options,
+    add_vertical_scale_option,
     check_output,
     check_scale_weights,
     input_options,
@@ -122,6 +123,7 @@ def add_commands(commands, common):
     view.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
     view.add_argument("--port", type=int, default=0, metavar="N",
                       help="port to listen on; 0 picks a free one (default: %(default)s)")
+    add_vertical_scale_option(view)
 
 
 # -- steps ------------------------------------------------------------------------------------
@@ -171,7 +173,7 @@ def _relief(dataset, args, log):
     progress(0, len(todo))
     return workflow.relief(
         dataset, relief_scale=args.relief_scale, scales=args.scales, directions=args.directions,
-        backend=args.backend, scale_weights=args.scale_weights, feature_filter=args.feature_filter,
+        vertical_scale=args.vertical_scale, backend=args.backend, scale_weights=args.scale_weights, feature_filter=args.feature_filter,
         gamma=args.gamma, beta=args.beta, progress=progress, progress_bar=not log.quiet,
     )
 
@@ -227,6 +229,7 @@ def _demo(args, log):
         raise UsageError(f"--resolution: {error}") from None
     log.done(start, f"sample tablet: {tablet.n_points:,} points")
     args.scales, args.directions, args.relief_scale = list(params.SCALES), params.DIRECTIONS, None
+    args.vertical_scale = params.VERTICAL_SCALE
     tablet = _relief(tablet, args, log)
     _render(tablet, args.output, args, log)
     print(f"wrote {args.output}")
@@ -281,7 +284,7 @@ def _view_command(args, log):
         from pvrelief import viewer
     except ImportError as error:
         raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
-    viewer.serve(args.input, host=args.host, port=args.port)
+    viewer.serve(args.input, host=args.host, port=args.port, vertical_scale=args.vertical_scale)
 
 
 COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}

@@ -6,7 +6,7 @@ a dataset), :mod:`~pvrelief.combine.reference` (NumPy) and
 :mod:`~pvrelief.combine.opencl` (``kernels/combine.cl``); the parameters are
 checked by :mod:`pvrelief.params`, the output arrays listed in :mod:`pvrelief.arrays`.
 
-The work is split in two (relief-math.md sections 4-5):
+The work is split in two (docs/math.md sections 4-6):
 
 1. *prepare*, once per analysis: the features of every cubic and their weighted
    sums over the directions of each scale, which do not depend on any user
