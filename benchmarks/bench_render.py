@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_render.py INPUT [INPUT ...] [--repeat 3] [--size 1200]
+    python benchmarks/bench_render.py INPUT [INPUT ...] [--repeat 3] [--size 1200] [--raster]
 
 Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
 
@@ -15,6 +15,12 @@ Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
   (which prepares the per-cubic features), a second ``combine`` with other
   parameters (the re-combination of a slider), ``render`` (the picture), and
   the ratio of the first combination to the analysis.
+
+With ``--raster`` (rasters: ``.tif``), also ``pvrelief render-raster INPUT -o
+OUT.tif -q`` (default scheduler and tiles; best of ``--repeat``) in cells per
+second, the single-piece ``analyze`` + ``combine`` + per-cell shading
+(:func:`pvrelief.tiled.shade_cells`, the same style) of the stage process, and
+the ratio of their costs per cell.
 """
 
 from __future__ import annotations
@@ -52,6 +58,15 @@ combined = timed("combine (first)", pvrelief.combine, analysis)
 timed("combine (again)", pvrelief.combine, analysis, gamma=2.0, beta=0.3)
 long_side = {"size": None} if size == picture.DEFAULT_LONG_SIDE else {"size": (size, size)}
 timed("render", picture.render_picture, combined, out, style=params.STYLE, **long_side)
+import pyvista as pv
+if isinstance(combined, pv.ImageData):  # the per-cell shading of render-raster, on the single piece
+    from pvrelief.shading._surface import support_length
+    from pvrelief.tiled import shade_cells
+    from pvrelief.tiled.shading import SHADING_INPUTS
+
+    products = {name: combined.point_data[name] for name in SHADING_INPUTS}
+    length = support_length(combined, combined.length)
+    timed("shade cells", shade_cells, products, style=params.STYLE, support_length=length)
 print(json.dumps({"points": dataset.n_points, "times": times}))
 """
 
@@ -74,6 +89,7 @@ def main() -> None:
     parser.add_argument("inputs", nargs="+", type=Path)
     parser.add_argument("--repeat", type=int, default=3, help="fresh processes per end-to-end figure (best taken)")
     parser.add_argument("--size", type=int, default=1200, help="picture size, the longer side in pixels")
+    parser.add_argument("--raster", action="store_true", help="rasters: also time render-raster (see above)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         picture = str(Path(folder) / "picture.png")
@@ -90,6 +106,17 @@ def main() -> None:
             for name, seconds in times.items():
                 print(f"  {name:<18} {seconds:7.2f} s")
             print(f"  {'combine / analyze':<18} {times['combine (first)'] / times['analyze']:7.2f}")
+            if args.raster and path.suffix.lower() in (".tif", ".tiff"):
+                tiled = [sys.executable, "-m", "pvrelief", "render-raster", str(path), "-o",
+                         str(Path(folder) / "raster.tif"), "-q"]
+                runs = [_run(tiled)[:2] for _ in range(max(1, args.repeat))]
+                wall, rss = min(r[0] for r in runs), min(r[1] for r in runs)
+                cells = stages["points"]
+                single = times["analyze"] + times["combine (first)"] + times["shade cells"]
+                print(f"  {'render-raster':<18} {wall:7.2f} s   peak RSS {rss:7.0f} MB   {cells / wall:10,.0f} cells/s")
+                print(f"  {'single piece':<18} {single:7.2f} s   (analyze + combine + shade cells)"
+                      f"   {cells / single:10,.0f} cells/s")
+                print(f"  {'tiled / single':<18} {wall / single:7.2f}   per cell")
 
 
 if __name__ == "__main__":
