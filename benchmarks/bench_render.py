@@ -60,7 +60,7 @@ long_side = {"size": None} if size == picture.DEFAULT_LONG_SIDE else {"size": (s
 timed("render", picture.render_picture, combined, out, style=params.STYLE, **long_side)
 import pyvista as pv
 if isinstance(combined, pv.ImageData):  # the per-cell shading of render-raster, on the single piece
-    from pvrelief.shading._surface import support_length
+    from pvrelief.shading.surface import support_length
     from pvrelief.tiled import shade_cells
     from pvrelief.tiled.shading import SHADING_INPUTS
 

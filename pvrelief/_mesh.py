@@ -24,23 +24,6 @@ def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
-def edge_multiplicity(faces: np.ndarray, n_points: int) -> np.ndarray:
-    """How many triangles share each triangle side, for the sides ``(0, 1)``, ``(1, 2)``, ``(2, 0)``: ``(3, m)``.
-
-    A side counted once lies on the border of an open surface.
-    """
-    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
-    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
-    key = np.minimum(first, second) * np.int64(n_points) + np.maximum(first, second)
-    order = np.argsort(key, kind="stable")
-    ordered = key[order]
-    starts = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
-    counts = np.diff(np.append(starts, len(key)))
-    multiplicity = np.empty(len(key), dtype=np.int64)
-    multiplicity[order] = np.repeat(counts, counts)
-    return multiplicity.reshape(3, -1)
-
-
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of consistently wound triangles; (0, 0, 1) where undefined."""
     cross = face_normals(points, faces)
@@ -56,13 +39,30 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def cell_array(faces: np.ndarray) -> np.ndarray:
+    """VTK's flat cell array ``[3, a, b, c, 3, ...]`` of ``(m, 3)`` triangles."""
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
 
 
-def orient_triangles(points: np.ndarray, faces: np.ndarray, multiplicity: np.ndarray | None = None) -> np.ndarray:
+def half_edges(faces: np.ndarray) -> np.ndarray:
+    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot: row ``s * m + t`` is slot ``s`` of ``t``."""
+    return np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+
+
+def edge_keys(a: np.ndarray, b: np.ndarray, n_points: int) -> np.ndarray:
+    """One integer per undirected edge ``{a, b}``: the two half-edges of an edge share it."""
+    return np.minimum(a, b) * n_points + np.maximum(a, b)
+
+
+def edge_use(keys: np.ndarray) -> np.ndarray:
+    """For each half-edge, how many half-edges lie on its edge (1 on a boundary, 2 inside, more if non-manifold)."""
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    return counts[inverse]
+
+
+def orient_triangles(points: np.ndarray, faces: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
     """Wind the triangles consistently; closed components outward, open ones by majority.
 
-    ``multiplicity`` is :func:`edge_multiplicity` of ``faces`` when the caller has it already.
+    ``use`` is :func:`edge_use` of the :func:`half_edges` of ``faces`` when the caller has it already.
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
@@ -87,14 +87,13 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, multiplicity: np.nda
     kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
 
     n = len(points)
-    if multiplicity is None:
-        multiplicity = edge_multiplicity(faces, n)
-    # Rewinding a triangle keeps its sides: the input's multiplicities hold for the oriented triangles.
-    open_face = (multiplicity == 1).any(axis=0)
+    edges = half_edges(faces)
+    if use is None:
+        use = edge_use(edge_keys(edges[:, 0], edges[:, 1], n))
+    # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
+    open_face = (use == 1).reshape(3, -1).any(axis=0)
 
-    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
-    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
-    graph = sp.coo_matrix((np.ones(len(first)), (first, second)), shape=(n, n))
+    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1

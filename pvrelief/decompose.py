@@ -16,7 +16,9 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import params
-from pvrelief._mesh import cell_array, cross, edge_multiplicity, face_normals, orient_triangles, vertex_normals
+from pvrelief._mesh import (
+    cell_array, cross, edge_keys, edge_use, face_normals, half_edges, orient_triangles, vertex_normals,
+)
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
 from pvrelief._validate import check_cells, check_choice, check_positive_float
@@ -146,9 +148,10 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
 
     with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("orient")
-        multiplicity = edge_multiplicity(faces, len(points))
-        flux = _boundary_flux(points, faces, multiplicity)
-        faces = orient_triangles(points, faces, multiplicity)
+        edges = half_edges(faces)
+        use = edge_use(edge_keys(edges[:, 0], edges[:, 1], len(points)))  # one edge table for both
+        flux = _boundary_flux(points, faces, use)
+        faces = orient_triangles(points, faces, use)
         bar.update()
         bar.set_description("operator")
         stiffness, mass = _cotangent_operator(points, faces)
@@ -235,25 +238,24 @@ def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
     return stiffness, mass
 
 
-def _boundary_flux(points: np.ndarray, faces: np.ndarray, multiplicity: np.ndarray) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray, use: np.ndarray) -> np.ndarray:
     """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
 
     For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
     the vertex's cell plus, on a boundary, the flux ``integral phi_i nu ds`` of
     the outward conormal ``nu``. Taking that flux out of the right-hand side
     keeps the boundary of an open scan from being drawn inwards (a flat patch
-    is then kept exactly, border included). ``multiplicity`` is
-    :func:`~pvrelief._mesh.edge_multiplicity` of ``faces`` (any winding).
+    is then kept exactly, border included). ``use`` is
+    :func:`~pvrelief._mesh.edge_use` of the :func:`~pvrelief._mesh.half_edges` of ``faces`` (any winding).
     """
     n = len(points)
     flux = np.zeros_like(points)
-    boundary = (multiplicity == 1).ravel()
+    boundary = use == 1
     if not boundary.any():
         return flux
-    first = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
-    second = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    edges = half_edges(faces)
     third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
-    a, b, c = first[boundary], second[boundary], third[boundary]
+    a, b, c = edges[boundary, 0], edges[boundary, 1], third[boundary]
     edge = points[b] - points[a]
     normal = cross(edge, points[c] - points[a])
     length = np.linalg.norm(normal, axis=1)

@@ -97,7 +97,7 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
     pixel without VTK (:mod:`pvrelief.shading.topdown`: the same picture,
     without rasterising two triangles per cell); everything else by VTK.
     """
-    from pvrelief.shading._surface import is_height_field
+    from pvrelief.shading.surface import is_height_field
     from pvrelief.shading.topdown import TOP_DOWN_STYLES
 
     if is_height_field(dataset) and view in ("auto", "+z") and style in TOP_DOWN_STYLES and set(shader_params) <= {
@@ -108,7 +108,7 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
-    from pvrelief.shading._surface import relief_surface
+    from pvrelief.shading.surface import relief_surface
 
     surface = relief_surface(dataset)
     side, up = view_vectors(view, surface, isinstance(dataset, pv.ImageData))
@@ -139,7 +139,7 @@ def _render_top_down(dataset, path, *, style, size, **shader_params):
     from PIL import Image
 
     from pvrelief.safeio import atomic_output
-    from pvrelief.shading._surface import height_field_surface
+    from pvrelief.shading.surface import height_field_surface
     from pvrelief.shading.topdown import top_down_picture
 
     points, _ = height_field_surface(dataset)

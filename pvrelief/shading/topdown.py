@@ -18,8 +18,8 @@ import numpy as np
 
 from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
-from pvrelief.shading._surface import check_dataset, height_field_surface, is_height_field, shaded_arrays
-from pvrelief.shading._surface import support_length as _support_length
+from pvrelief.shading.surface import check_dataset, height_field_surface, is_height_field, shaded_arrays
+from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.shading.styles import STYLES, effects
 from pvrelief.tiled.shading import litsphere_lookup, radiance_scaling
