@@ -80,6 +80,10 @@ def install_for_program() -> bool:
     """
     global _installed
     if not _installed and _started_as_program():
+        # What the exit needs, imported now: importing it from the watcher thread while the main thread is
+        # inside an import (pathlib's, say) finds half-initialised modules and fails.
+        import pvrelief.safeio  # noqa: F401
+
         try:
             signal.signal(signal.SIGINT, _exit_now)
         except ValueError:  # not the main thread
