@@ -119,8 +119,6 @@ def _gains(ks, dt):
 
 def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
     """Return the ``(ny * nx, D, S, 5)`` float32 fits of a height field computed with OpenCL."""
-    from scipy import ndimage
-
     ny, nx = grid.shape
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
@@ -152,6 +150,8 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     general = np.ones((ny, nx), dtype=bool)
     general[my : ny - my, mx : nx - mx] = False
     if not grid.valid.all():
+        from scipy import ndimage  # only here: a complete grid does without (and its import time)
+
         general |= ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
     per_row = (nx + 7) // 8
     padded_general = np.zeros((ny, per_row * 8), dtype=bool)
