@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
+
 from pvrelief import params
 from pvrelief.cli.options import UsageError
-from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS  # noqa: F401  (the CLI's choices)
+from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS, frame, view_vectors  # noqa: F401  (the CLI's choices)
 
 
 def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto", light=None, background="white",
@@ -22,9 +24,20 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
     ``color_by`` a point array (``NAME`` or ``NAME:COMPONENT``) drawn colour-mapped
     with a titled scalar bar instead of the shading. A height
     field with missing cells is drawn without them on a transparent background
-    (in a .png), so that cells without data are transparent, not invented.
+    (in a .png), so that cells without data are transparent, not invented. A
+    height field seen from straight above in a lit-sphere style is drawn per
+    pixel without VTK (:mod:`pvrelief.shading.topdown`: the same picture,
+    without rasterising two triangles per cell); everything else by VTK.
     """
     import numpy as np
+    from pvrelief.shading.surface import is_height_field
+    from pvrelief.shading.topdown import TOP_DOWN_STYLES
+
+    # (the lit-sphere styles ignore the light; a colour map and other backgrounds take VTK's path)
+    if is_height_field(dataset) and view in ("auto", "+z") and style in TOP_DOWN_STYLES and set(shader_params) <= {
+            "lambda_", "enhancement"} and color_by is None and background == "white":
+        return _render_top_down(dataset, path, style=style, size=size, **shader_params)
+
     import pyvista as pv
 
     from pvrelief.safeio import atomic_output
@@ -92,3 +105,29 @@ def _add_color_map(plotter, actor, values, entry, background):
                                       "height": 0.7, "width": 0.06, "color": text, "fmt": "%.3g",
                                       "title_font_size": 16, "label_font_size": 13})
     actor.visibility = False
+
+
+def _render_top_down(dataset, path, *, style, size, **shader_params):
+    """``render_picture`` of a height field seen from +z (+y up), framed as VTK's camera would be."""
+    from pathlib import Path
+
+    from PIL import Image
+
+    from pvrelief.safeio import atomic_output
+    from pvrelief.shading.surface import height_field_surface
+    from pvrelief.shading.topdown import top_down_picture
+
+    points, _ = height_field_surface(dataset)
+    corners = np.array(np.meshgrid(*zip(points.min(axis=0), points.max(axis=0)))).reshape(3, -1).T
+    side, up = view_vectors("+z", None, True)
+    camera, size = frame(corners, side, up, size)
+    holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    picture = top_down_picture(
+        dataset, size=size, centre=camera["focal_point"][:2], parallel_scale=camera["parallel_scale"], style=style,
+        transparent_background=bool(holes), **shader_params,
+    )
+    if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        picture = picture[..., :3]  # no alpha in these formats: holes show the white background
+    with atomic_output(path) as partial:  # no truncated picture if interrupted
+        Image.fromarray(picture).save(str(partial), compress_level=1)  # (for a PNG) fast, a little larger
+    return size
