@@ -13,7 +13,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import numbers
 import socket
 import sys
@@ -180,7 +179,7 @@ class ReliefViewer:
         low, high = SLIDER_RANGES[kind]
 
         def check(value):
-            value = check_positive_float(value, label, allow_zero=True)
+            value = params.check_non_negative(value, label)
             if not low <= value <= high:
                 raise ValueError(f"{label} must be in [{low:g}, {high:g}], got {value:g}")
             return value
@@ -481,14 +480,11 @@ def _check_bool(value):
 
 
 def _check_range(value):
-    """The feature filter's range: two finite numbers >= 0, returned sorted."""
+    """The feature filter's range as the page sends it: a list of two numbers, checked as combine's filter."""
     if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(
             isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
         raise TypeError(f"the feature filter range must be two numbers, got {value!r}")
-    low, high = sorted(float(v) for v in value)
-    if not (math.isfinite(low) and math.isfinite(high)) or low < 0:
-        raise ValueError(f"the feature filter range must be finite and >= 0, got {value!r}")
-    return [low, high]
+    return list(params.check_feature_filter(sorted(value)))
 
 
 def _encoded_before_reply(still_render):
