@@ -4,14 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    return np.cross(b - a, c - a)
+    a = points[faces[:, 0]]
+    return cross(points[faces[:, 1]] - a, points[faces[:, 2]] - a)
+
+
+def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of two ``(m, 3)`` arrays (several times faster than ``np.cross`` on large arrays)."""
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape), dtype=np.result_type(u, v))
+    np.multiply(u[:, 1], v[:, 2], out=out[:, 0])
+    out[:, 0] -= u[:, 2] * v[:, 1]
+    np.multiply(u[:, 2], v[:, 0], out=out[:, 1])
+    out[:, 1] -= u[:, 0] * v[:, 2]
+    np.multiply(u[:, 0], v[:, 1], out=out[:, 2])
+    out[:, 2] -= u[:, 1] * v[:, 0]
+    return out
 
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -49,8 +59,13 @@ def edge_use(keys: np.ndarray) -> np.ndarray:
     return counts[inverse]
 
 
-def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Wind the triangles consistently; closed components outward, open ones by majority."""
+def orient_triangles(points: np.ndarray, faces: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
+    """Wind the triangles consistently; closed components outward, open ones by majority.
+
+    ``use`` is :func:`edge_use` of the :func:`half_edges` of ``faces`` when the caller has it already.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
     poly = pv.PolyData(points, faces=cell_array(faces))
@@ -72,10 +87,11 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
 
     n = len(points)
-    edges = half_edges(oriented)
-    open_face = np.zeros(len(faces), dtype=bool)
-    boundary = edge_use(edge_keys(edges[:, 0], edges[:, 1], n)) == 1
-    np.logical_or.at(open_face, np.tile(np.arange(len(faces)), 3), boundary)
+    edges = half_edges(faces)
+    if use is None:
+        use = edge_use(edge_keys(edges[:, 0], edges[:, 1], n))
+    # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
+    open_face = (use == 1).reshape(3, -1).any(axis=0)
 
     graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
@@ -83,9 +99,9 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
-    cross = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], cross), minlength=n_comp)
-    area = np.linalg.norm(cross, axis=1)
+    doubled = face_normals(centred, oriented)
+    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
+    area = np.linalg.norm(doubled, axis=1)
     kept_area = np.bincount(component, area * kept, minlength=n_comp)
     total_area = np.bincount(component, area, minlength=n_comp)
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)

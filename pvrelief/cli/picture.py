@@ -92,8 +92,18 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     ``shader_params`` are shading parameters of :func:`pvrelief.add_relief`. A height
     field with missing cells is drawn without them on a transparent background
-    (in a .png), so that cells without data are transparent, not invented.
+    (in a .png), so that cells without data are transparent, not invented. A
+    height field seen from straight above in a lit-sphere style is drawn per
+    pixel without VTK (:mod:`pvrelief.shading.topdown`: the same picture,
+    without rasterising two triangles per cell); everything else by VTK.
     """
+    from pvrelief.shading.surface import is_height_field
+    from pvrelief.shading.topdown import TOP_DOWN_STYLES
+
+    if is_height_field(dataset) and view in ("auto", "+z") and style in TOP_DOWN_STYLES and set(shader_params) <= {
+        "lambda_", "enhancement"}:
+        return _render_top_down(dataset, path, style=style, size=size, **shader_params)
+
     import pyvista as pv
 
     from pvrelief.safeio import atomic_output
@@ -119,4 +129,30 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
             plotter.screenshot(str(partial), transparent_background=bool(holes))
     finally:
         plotter.close()
+    return size
+
+
+def _render_top_down(dataset, path, *, style, size, **shader_params):
+    """``render_picture`` of a height field seen from +z (+y up), framed as VTK's camera would be."""
+    from pathlib import Path
+
+    from PIL import Image
+
+    from pvrelief.safeio import atomic_output
+    from pvrelief.shading.surface import height_field_surface
+    from pvrelief.shading.topdown import top_down_picture
+
+    points, _ = height_field_surface(dataset)
+    corners = np.array(np.meshgrid(*zip(points.min(axis=0), points.max(axis=0)))).reshape(3, -1).T
+    side, up = view_vectors("+z", None, True)
+    camera, size = frame(corners, side, up, size)
+    holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    picture = top_down_picture(
+        dataset, size=size, centre=camera["focal_point"][:2], parallel_scale=camera["parallel_scale"], style=style,
+        transparent_background=bool(holes), **shader_params,
+    )
+    if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        picture = picture[..., :3]  # no alpha in these formats: holes show the white background
+    with atomic_output(path) as partial:  # no truncated picture if interrupted
+        Image.fromarray(picture).save(str(partial), compress_level=1)  # (for a PNG) fast, a little larger
     return size
