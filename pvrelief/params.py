@@ -53,6 +53,9 @@ BETA = 1.0
 #: The mean weight per fit at which a combined value is fully trusted: below it, the outputs fade
 #: linearly towards their fall-back with the total weight (docs/math.md 6.3; a fixed constant).
 CONFIDENCE_WEIGHT = 0.4
+#: ``feature_filter="auto"``: the thresholds are these quantiles of the filter's quantity over the (point, scale)
+#: pairs that hold a feature (feature confidence >= 1/2; docs/math.md 6.4).
+FEATURE_FILTER_QUANTILES = (0.5, 0.9)
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 
@@ -136,13 +139,13 @@ def check_scale_weights(scale_weights, n_scales: int | None = None) -> np.ndarra
     return weights
 
 
-def check_feature_filter(feature_filter) -> tuple[float, float] | None:
-    """Return ``feature_filter`` as ``None`` or a pair ``(low, high)`` of finite numbers, ``0 <= low <= high``."""
-    if feature_filter is None:
-        return None
-    message = f"feature_filter must be None or a pair (low, high), got {feature_filter!r}"
+def check_feature_filter(feature_filter) -> tuple[float, float] | str | None:
+    """Return ``feature_filter`` as ``None``, ``"auto"`` or a pair ``(low, high)`` of finite numbers, ``0 <= low <= high``."""
+    if feature_filter is None or feature_filter == "auto":
+        return feature_filter
+    message = f"feature_filter must be None, 'auto' or a pair (low, high), got {feature_filter!r}"
     if isinstance(feature_filter, (str, bytes)):
-        raise TypeError(message)
+        raise ValueError(message) if isinstance(feature_filter, str) else TypeError(message)
     try:
         low, high = (float(v) for v in feature_filter)
     except (TypeError, ValueError):

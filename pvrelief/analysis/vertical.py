@@ -9,7 +9,7 @@ the analysis scales is a fixed dimensionless number:
 
 ``s = TARGET_BEND / median |h(p + H e) - 2 h(p) + h(p - H e)| / (2 H)``
 
-over a regular sample of points ``p``, two tangent directions ``e`` and the
+(the median of the values above ``1e-6`` of the largest) over a regular sample of points ``p``, two tangent directions ``e`` and the
 half supports ``H`` of the scales (for a parabola ``u2 t^2`` the quantity is
 ``|u2| H``, the normalised coefficient ``|b2|`` of docs/math.md). It is
 homogeneous of degree -1 in the heights, so multiplying ``relief_height`` by any
@@ -33,12 +33,13 @@ _LIMITS = (1e-6, 1e6)
 
 def _scale_from_bends(bends) -> float:
     bends = np.concatenate([np.asarray(b, dtype=np.float64).ravel() for b in bends]) if bends else np.empty(0)
+    # flat ground (exact zeros, quantised heights, or a smooth function's round-off tails far from its
+    # features) carries no scale: the median of the bends above 1e-6 of the largest keeps s homogeneous
     bends = bends[np.isfinite(bends)]
+    bends = bends[bends > 1e-6 * bends.max(initial=0.0)]
     if not len(bends):
-        return 1.0
+        return 1.0  # flat: nothing to scale
     median = float(np.median(bends))
-    if not median > 0:
-        return 1.0
     return float(np.clip(TARGET_BEND / median, *_LIMITS))
 
 

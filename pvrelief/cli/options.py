@@ -80,6 +80,21 @@ def vertical_scale(text):
         raise argparse.ArgumentTypeError(f"expected 'auto' or a positive number, got {text!r}") from None
 
 
+class FeatureFilterAction(argparse.Action):
+    """``--feature-filter auto`` or ``--feature-filter LOW HIGH`` (two numbers >= 0)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values == ["auto"]:
+            setattr(namespace, self.dest, "auto")
+            return
+        if len(values) != 2:
+            parser.error(f"argument {option_string}: expected 'auto' or two thresholds LOW HIGH, got {' '.join(values)}")
+        try:
+            setattr(namespace, self.dest, [non_negative_float(value) for value in values])
+        except argparse.ArgumentTypeError as error:
+            parser.error(f"argument {option_string}: {error}")
+
+
 def scale(text):
     value = positive_int(text)
     if value < 5 or value % 2 == 0:
@@ -175,8 +190,9 @@ def add_combine_options(parser):
         help="weight of each scale, one per --scales value (default: 1 each)",
     )
     group.add_argument(
-        "--feature-filter", type=non_negative_float, nargs=2, default=params.FEATURE_FILTER, metavar=("LOW", "HIGH"),
-        help="keep the prominent features only: thresholds of the anisotropic filter (default: off)",
+        "--feature-filter", action=FeatureFilterAction, nargs="+", default=params.FEATURE_FILTER, metavar="T",
+        help="keep the anisotropic features only: 'auto', or two dimensionless thresholds LOW HIGH of the "
+        "filter's quantity (docs/math.md 6.4; default: off)",
     )
     group.add_argument("--gamma", type=non_negative_float, default=params.GAMMA,
                        help="sharpness of the radiance-scaling curvature (default: %(default)s)")

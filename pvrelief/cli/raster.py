@@ -104,6 +104,8 @@ def render_raster(args, log):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
+    if args.feature_filter == "auto":
+        raise UsageError("--feature-filter auto needs the whole raster at once: give two thresholds LOW HIGH")
     _check_scheduler(args)
     check_scale_weights(args, len(args.scales))
     if not Path(args.input).exists():

@@ -13,6 +13,7 @@ The work is split in two (docs/math.md sections 4-6):
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import OrderedDict
 
@@ -98,11 +99,14 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
         The user's ``alpha_j``, one per scale (in increasing order), each in
         ``[0, 1e6]`` (``pvrelief.params.MAX_SCALE_WEIGHT``); default all 1. A zero weight removes that scale; weights
         above 1 exaggerate the shading quantities (``relief_alpha > 1``).
-    feature_filter : tuple of float, optional
+    feature_filter : "auto" or tuple of float, optional
         ``(low, high)``, ``0 <= low <= high``: multiply each ``alpha_j`` by a cubic
-        smoothstep, from 0 at ``low`` to 1 at ``high``, of
-        ``std_i(eta_ij) |F_j(kappa(t_o))|`` (eq. 8; an inverse length, in the
-        dataset's units). Default: no filter.
+        smoothstep, from 0 at ``low`` to 1 at ``high``, of the dimensionless
+        ``std_i(eta_ij) |F_j(m_o kappa(t_o))| H_j`` (eq. 8 times the half support:
+        the anisotropy times the normalised bend of the nearest feature;
+        docs/math.md 6.4). ``"auto"``: the median and the 90th percentile of that
+        quantity over the points and scales that hold a feature (the thresholds
+        used are recorded in ``relief_feature_filter``). Default: no filter.
     gamma : float, default: 1.0
         Exponent ``>= 0`` of the radiance-scaling attenuation (eq. 12).
     beta : float, default: 1.0
@@ -161,7 +165,10 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     data = read_analysis(analysis)
     checked = params.combine_parameters(len(data.scales), scale_weights=scale_weights, feature_filter=feature_filter,
                                         gamma=gamma, beta=beta)
-    outputs = _prepared(data, resolve_backend(backend)).combine(checked)
+    prepared = _prepared(data, resolve_backend(backend))
+    if checked.feature_filter == "auto":
+        checked = dataclasses.replace(checked, feature_filter=prepared.auto_feature_filter())
+    outputs = prepared.combine(checked)
 
     result = analysis.copy(deep=False)
     for name, values in outputs.items():

@@ -12,6 +12,7 @@ import numpy as np
 
 from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
+from pvrelief.combine.reference import auto_feature_filter
 from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
 #: Points per work item of ``relief_combine`` (``RELIEF_LANES``: ``relief_vec`` is a float8).
@@ -46,6 +47,7 @@ class OpenCLPrepared:
         self.S = S = len(data.scales)
         D = data.n_directions
         self.n_pad = _padded(n, LANES)
+        self.D = D
         self.program = _opencl.build_program("combine.cl", build_options(D, S))
         self.queue = _opencl.get_queue()
         n_slots = S * (FIXED_SLOTS + 2 * D) + 3  # per scale, then the base normal
@@ -64,6 +66,23 @@ class OpenCLPrepared:
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
         self._lock = threading.Lock()
+
+    def auto_feature_filter(self) -> tuple[float, float]:
+        """The thresholds of ``feature_filter="auto"``: the filter's quantity and ``W_feature`` read back once."""
+        import pyopencl as cl
+
+        if getattr(self, "_auto_filter", None) is None:
+            per_scale = FIXED_SLOTS + 2 * self.D
+            n_slots = self.S * per_scale + 3
+            host = np.empty(n_slots * self.n_pad, dtype=np.float32)
+            with self._lock:
+                cl.enqueue_copy(self.queue, host, self.prep, is_blocking=True)
+            # blocked layout: (blocks, slots, lanes)
+            slots = host.reshape(self.n_pad // LANES, n_slots, LANES).transpose(1, 0, 2).reshape(n_slots, -1)
+            scales = np.arange(self.S) * per_scale
+            measure, weight = slots[scales + 15, : self.n].T, slots[scales + 2, : self.n].T
+            self._auto_filter = auto_feature_filter(measure, weight, self.D)
+        return self._auto_filter
 
     def combine(self, params: CombineParameters) -> dict:
         import pyopencl as cl

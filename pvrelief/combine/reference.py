@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, CombineParameters
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
@@ -23,6 +23,25 @@ def _smoothstep(low, high, x):
         return (x >= high).astype(np.float64)
     s = np.clip((x - low) / (high - low), 0.0, 1.0)
     return s * s * (3 - 2 * s)
+
+
+def auto_feature_filter(measure, feature_weight, n_directions) -> tuple[float, float]:
+    """The thresholds of ``feature_filter="auto"`` (docs/math.md 6.4).
+
+    ``measure`` and ``feature_weight`` are ``(n, S)``: the filter's quantity and
+    the total feature weight ``W_j`` of every point and scale. The thresholds
+    are the :data:`pvrelief.params.FEATURE_FILTER_QUANTILES` of the quantity
+    over the pairs whose feature confidence ``W_j / (D c_0)`` is at least 1/2
+    (the points that hold a feature at that scale); ``(0, 0)`` (keep all) when
+    there are none.
+    """
+    held = np.asarray(feature_weight, np.float64) >= 0.5 * n_directions * CONFIDENCE_WEIGHT
+    values = np.asarray(measure, np.float64)[held]
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return (0.0, 0.0)
+    low, high = np.quantile(values, FEATURE_FILTER_QUANTILES)
+    return (float(low), float(high))
 
 
 class NumpyPrepared:
@@ -80,6 +99,10 @@ class NumpyPrepared:
         q = 1 - f.spread**2
         log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
         self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
+
+    def auto_feature_filter(self) -> tuple[float, float]:
+        """The thresholds of ``feature_filter="auto"`` for this analysis."""
+        return auto_feature_filter(self.sums["filter"], self.sums["w_feature"], self.n_directions)
 
     def combine(self, params: CombineParameters) -> dict:
         s = self.sums

@@ -192,6 +192,10 @@ def relief_arrays(
     # the combination's own checks, run once here rather than on every worker
     checked = params.combine_parameters(len(scales), scale_weights=scale_weights, feature_filter=feature_filter,
                                         gamma=gamma, beta=beta)
+    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
+        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
+                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
+                         "array relief_feature_filter)")
 
     height = _as_dask(height, "height", chunks)
     if not np.issubdtype(height.dtype, np.number) or np.issubdtype(height.dtype, np.complexfloating):

@@ -291,10 +291,13 @@ class ReliefViewer:
         with self.state:
             self._show_progress()
             self.state.array_items = [SHADING, *self.session.arrays()]
-            # The filter's quantity is std(eta) |F(kappa)|: at most half the feature curvature.
+            # The filter's quantity is std(eta) |F(kappa)| H (docs/math.md 6.4): at most about half the
+            # feature curvature times the largest half support.
             curvature = np.abs(np.asarray(combined.point_data["relief_feature_curvature"], dtype=np.float64))
             curvature = curvature[np.isfinite(curvature)]
-            top = float(np.percentile(curvature, 99)) * 0.5 if curvature.size else 1.0
+            scales = np.asarray(combined.field_data["relief_scales"], dtype=np.float64)
+            half = float(np.max((scales - 1) // 2)) * float(np.asarray(combined.field_data["relief_spacing"])[0])
+            top = float(np.percentile(curvature, 99)) * 0.5 * half if curvature.size else 1.0
             self.state.filter_max = float(f"{top if top > 0 else 1.0:.3g}")
             self.state.combine_ms = round(1000 * self.session.combine_seconds, 1)
             self.state.combine_count = self.session.combine_count
