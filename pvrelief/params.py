@@ -145,7 +145,7 @@ def check_feature_filter(feature_filter) -> tuple[float, float] | str | None:
         return feature_filter
     message = f"feature_filter must be None, 'auto' or a pair (low, high), got {feature_filter!r}"
     if isinstance(feature_filter, (str, bytes)):
-        raise ValueError(message) if isinstance(feature_filter, str) else TypeError(message)
+        raise TypeError(message)
     try:
         low, high = (float(v) for v in feature_filter)
     except (TypeError, ValueError):

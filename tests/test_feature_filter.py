@@ -72,7 +72,7 @@ def test_tiles_refuse_the_automatic_filter():
         relief_arrays(np.zeros((64, 64)), scales=(9,), directions=2, feature_filter="auto", backend="numpy")
 
 
-@pytest.mark.parametrize("value, error", [("big", ValueError), ((1.0,), TypeError), ((2.0, 1.0), ValueError),
+@pytest.mark.parametrize("value, error", [("big", TypeError), ((1.0,), TypeError), ((2.0, 1.0), ValueError),
                                           ((-1.0, 1.0), ValueError)])
 def test_bad_feature_filter_is_refused(analysis, value, error):
     with pytest.raises(error, match="feature_filter"):

@@ -109,7 +109,7 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         frame = tangent_frame(base_normal)
         if vertical_scale == "auto":
             vertical_scale = vertical.mesh_vertical_scale(
-                relief.points, base_normal, frame, relief.height, relief.valid, scales, dt
+                relief.points, base_normal, frame, relief.height, detail_normal, relief.valid, scales, dt
             )
         # the normals of s h: their tangential part times s (exact for the vertex normals of a flat base)
         detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)

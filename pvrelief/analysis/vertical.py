@@ -9,7 +9,8 @@ the analysis scales is a fixed dimensionless number:
 
 ``s = TARGET_BEND / median |h(p + H e) - 2 h(p) + h(p - H e)| / (2 H)``
 
-(the median of the values above ``1e-6`` of the largest) over a regular sample of points ``p``, two tangent directions ``e`` and the
+(the median of the values above ``1e-6`` of the largest) over a regular sample
+of points ``p``, two tangent directions ``e`` and the
 half supports ``H`` of the scales (for a parabola ``u2 t^2`` the quantity is
 ``|u2| H``, the normalised coefficient ``|b2|`` of docs/math.md). It is
 homogeneous of degree -1 in the heights, so multiplying ``relief_height`` by any
@@ -36,11 +37,22 @@ def _scale_from_bends(bends) -> float:
     # flat ground (exact zeros, quantised heights, or a smooth function's round-off tails far from its
     # features) carries no scale: the median of the bends above 1e-6 of the largest keeps s homogeneous
     bends = bends[np.isfinite(bends)]
-    bends = bends[bends > 1e-6 * bends.max(initial=0.0)]
+    bends = bends[(bends > 0) & (bends > 1e-6 * bends.max(initial=0.0))]
     if not len(bends):
         return 1.0  # flat: nothing to scale
     median = float(np.median(bends))
     return float(np.clip(TARGET_BEND / median, *_LIMITS))
+
+
+def _bend(rise_plus, rise_minus, t_plus, t_minus):
+    """``|u2|`` of the parabola through ``(-t_minus, rise_minus)``, ``(0, 0)``, ``(t_plus, rise_plus)``:
+    ``|rise_plus / t_plus + rise_minus / t_minus| / (t_plus + t_minus)``.
+
+    0 where it is round-off (below 1e-6 of the rises, float32 data): a tilted plane has no bend.
+    """
+    second = rise_plus / t_plus + rise_minus / t_minus
+    first = np.maximum(np.abs(rise_plus / t_plus), np.abs(rise_minus / t_minus))
+    return np.where(np.abs(second) > 1e-6 * first, np.abs(second) / (t_plus + t_minus), 0.0)
 
 
 def _half_supports(scales, spacing):
@@ -81,16 +93,19 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
             ok = np.isfinite(h) & (np.asarray(next(values)).astype(bool) if valid is not None else True)
             samples.append((np.where(ok, h, 0.0), ok))
         (h_minus, a), (h0, b), (h_plus, c) = samples
-        bends.append(np.where(a & b & c, np.abs(h_plus - 2 * h0 + h_minus) / (2 * H), np.nan))
+        bends.append(np.where(a & b & c, _bend(h_plus - h0, h_minus - h0, H, H) * H, np.nan))
     return _scale_from_bends(bends)
 
 
-def mesh_vertical_scale(points, base_normal, frame, height, valid, scales, spacing) -> float:
-    """The automatic vertical scale of a relief mesh (base points, unit base normals and tangents ``e1``).
+def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid, scales, spacing) -> float:
+    """The automatic vertical scale of a relief mesh (base points, unit base normals, tangents ``e1``).
 
-    Each sample vertex ``b`` is compared with the vertices nearest to
-    ``b +- H e`` (``e`` = ``e1`` and ``n_B x e1``), whose tangential offsets must
-    reach at least ``H / 2`` on both sides (a border or hole drops the sample).
+    Each sample vertex ``b`` is compared with the vertices near ``b +- H e``
+    (``e`` = ``e1`` and ``n_B x e1``), whose offsets along ``e`` must reach at
+    least ``H / 2`` on both sides (a border or hole drops the sample). Their
+    offsets across ``e`` are taken out with the slope of the detailed normal at
+    ``b``, so that a tilted plane has no bend: ``u2 = mean((r - g . d) / t^2)``
+    over both sides, ``r`` the rise, ``d`` the offset, ``t`` its part along ``e``.
     """
     from scipy.spatial import cKDTree
 
@@ -101,19 +116,25 @@ def mesh_vertical_scale(points, base_normal, frame, height, valid, scales, spaci
     if not len(sample):
         return 1.0
     tree = cKDTree(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
-    b, h0 = points[sample], height[sample]
+    b, h0, nb = points[sample], height[sample], base_normal[sample]
+    n = detail_normal[sample]
+    along = np.einsum("ij,ij->i", n, nb)[:, None]
+    slope = -(n - along * nb) / np.where(np.abs(along) > 1e-6, along, 1e-6)  # grad h, tangential
     bends = []
-    for e in (frame[sample], np.cross(base_normal[sample], frame[sample])):
+    for e in (frame[sample], np.cross(nb, frame[sample])):
         for H in _half_supports(scales, spacing):
             # a vertex within 1.5 times the nearest one's distance is as good a sample (and much quicker)
-            _, plus = tree.query(b + H * e, eps=0.5)
-            _, minus = tree.query(b - H * e, eps=0.5)
-            t_plus = np.einsum("ij,ij->i", points[plus] - b, e)
-            t_minus = np.einsum("ij,ij->i", points[minus] - b, e)
-            ok = (t_plus >= H / 2) & (t_minus <= -H / 2) & valid[plus] & valid[minus]
-            t_plus, t_minus = np.where(ok, t_plus, 1.0), np.where(ok, t_minus, -1.0)
-            u2 = ((height[plus] - h0) / t_plus - (height[minus] - h0) / t_minus) / (t_plus - t_minus)
-            bends.append(np.where(ok, np.abs(u2) * H, np.nan))
+            ends = [tree.query(b + side * H * e, eps=0.5)[1] for side in (1.0, -1.0)]
+            offsets = [points[i] - b for i in ends]
+            t = [np.einsum("ij,ij->i", d, e) for d in offsets]
+            ok = (t[0] >= H / 2) & (t[1] <= -H / 2) & valid[ends[0]] & valid[ends[1]]
+            rises = [height[i] - h0 for i in ends]
+            curved = [r - np.einsum("ij,ij->i", slope, d) for r, d in zip(rises, offsets)]
+            safe = [np.where(ok, tt * tt, 1.0) for tt in t]
+            u2 = 0.5 * (curved[0] / safe[0] + curved[1] / safe[1])
+            scale_of_rises = np.maximum(np.abs(rises[0]), np.abs(rises[1])) / H**2
+            u2 = np.where(np.abs(u2) > 1e-6 * scale_of_rises, np.abs(u2), 0.0)  # round-off: no bend
+            bends.append(np.where(ok, u2 * H, np.nan))
     return _scale_from_bends(bends)
 
 
