@@ -63,7 +63,7 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
         for (int j = 0; j < RELIEF_S; ++j) {
             __global const float *fit = fits + ((size_t)p * RELIEF_D * RELIEF_S + i * RELIEF_S + j) * 5;
             const float4 u = (float4)(fit[0], fit[1], fit[2], fit[3]);
-            const relief_cubic f = relief_cubic_features(u, fit[4], half_support[j]);
+            const relief_cubic f = relief_cubic_features(u, fit[4], half_support[j], inv_vertical_scale);
             const int valid = f.kind != RELIEF_INVALID;
             const float3 normal = valid ? relief_local_normal(u.s1 * inv_vertical_scale, t_dir, nb) : nb;
             float *a = acc[j];
@@ -108,7 +108,8 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
             var /= count;
         }
         const float feature = acc[j][8] / fmax(acc[j][2], RELIEF_D * RELIEF_CONFIDENCE_WEIGHT);
-        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature) * half_support[j]; /* dimensionless */
+        /* dimensionless: the analysed relief's normalised bend (the curvatures are / s) */
+        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature) * half_support[j] / inv_vertical_scale;
     }
     SLOT(BASE_NORMAL) = nb.x;
     SLOT(BASE_NORMAL + 1) = nb.y;
@@ -258,7 +259,7 @@ __kernel void relief_cubic_features_kernel(__global const float *fits, /* (m, 5)
         return;
     __global const float *fit = fits + (size_t)k * 5;
     const relief_cubic f =
-        relief_cubic_features((float4)(fit[0], fit[1], fit[2], fit[3]), fit[4], half_support[k]);
+        relief_cubic_features((float4)(fit[0], fit[1], fit[2], fit[3]), fit[4], half_support[k], 1.0f);
     __global float *o = out + (size_t)k * 16;
     o[0] = (float)f.kind;
     o[1] = f.d_convex;

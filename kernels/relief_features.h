@@ -48,8 +48,9 @@ static inline float relief_far_distance(float far, float b3)
     return far >= d ? 1.0f : far / d;
 }
 
-/* u = (u0, u1, u2, u3) in world units, eta the normal deviation, H = s_j / 2. */
-static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
+/* u = (u0, u1, u2, u3) in world units, eta the normal deviation, H = s_j / 2; inv_scale = 1 / s (the fits
+ * are those of s h): curvatures and visibility are those of the relief as given (docs/math.md 6.1). */
+static inline relief_cubic relief_cubic_features(float4 u, float eta, float H, float inv_scale)
 {
     relief_cubic f;
     float b0 = u.s0 / H, b1 = u.s1, b2 = u.s2 * H, b3 = u.s3 * H * H;
@@ -94,16 +95,18 @@ static inline relief_cubic relief_cubic_features(float4 u, float eta, float H)
     f.spread = fmin(fabs(1.0f - rho), 1.0f);
 
     const float q0 = 1.0f + b1 * b1; /* (1 + h'^2)^1.5, without the slow pow() */
-    f.kappa0 = 2.0f * b2 / (q0 * sqrt(q0)) / H;
+    const float Hs = H / inv_scale;
+    f.kappa0 = 2.0f * b2 / (q0 * sqrt(q0)) / Hs;
     const float slope = b1 + 2.0f * b2 * x_o + 3.0f * b3 * x_o * x_o;
     const float qo = 1.0f + slope * slope;
-    f.kappa_feature = m_near * (2.0f * b2 + 6.0f * b3 * x_o) / (qo * sqrt(qo)) / H;
+    f.kappa_feature = m_near * (2.0f * b2 + 6.0f * b3 * x_o) / (qo * sqrt(qo)) / Hs;
 
-    float g_plus = relief_horizon_slope(b1, b2, b3, 1.0f);
-    float g_minus = relief_horizon_slope(b1, b2, b3, -1.0f);
-    float norm_n = sqrt(1.0f + b1 * b1);
-    float cos_plus = fmax(0.0f, (g_plus - b1) / (norm_n * sqrt(1.0f + g_plus * g_plus)));
-    float cos_minus = fmax(0.0f, (g_minus + b1) / (norm_n * sqrt(1.0f + g_minus * g_minus)));
+    const float v1 = b1 * inv_scale, v2 = b2 * inv_scale, v3 = b3 * inv_scale; /* the relief as given */
+    float g_plus = relief_horizon_slope(v1, v2, v3, 1.0f);
+    float g_minus = relief_horizon_slope(v1, v2, v3, -1.0f);
+    float norm_n = sqrt(1.0f + v1 * v1);
+    float cos_plus = fmax(0.0f, (g_plus - v1) / (norm_n * sqrt(1.0f + g_plus * g_plus)));
+    float cos_minus = fmax(0.0f, (g_minus + v1) / (norm_n * sqrt(1.0f + g_minus * g_minus)));
     f.visibility = 1.0f - 0.5f * (cos_plus * cos_plus + cos_minus * cos_minus);
 
     const float bend = b2 * b2 + b3 * b3;

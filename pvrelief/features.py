@@ -200,7 +200,7 @@ def _far_distance(far, b3):
     return np.where(far >= b3, 1.0, far / np.where(b3 > 0, b3, 1.0))
 
 
-def cubic_features(coeffs, half_support, *, strength_reference=STRENGTH_REFERENCE) -> CubicFeatures:
+def cubic_features(coeffs, half_support, *, vertical_scale=1.0, strength_reference=STRENGTH_REFERENCE) -> CubicFeatures:
     """Compute the features of fitted cubics at ``t = 0`` (docs/math.md sections 4 and 6).
 
     Parameters
@@ -209,6 +209,11 @@ def cubic_features(coeffs, half_support, *, strength_reference=STRENGTH_REFERENC
         ``u0, u1, u2, u3, eta`` per cubic; an invalid fit is NaN.
     half_support : array_like
         ``s_j / 2`` per cubic, broadcast against ``coeffs[..., 0]``.
+    vertical_scale : float, default: 1.0
+        ``s`` of the analysis (the cubics fit ``s h``): the features are those
+        of the cubics as given, the curvatures are divided by ``s`` and the
+        visibility is that of the cubic divided by ``s`` (the relief as given,
+        as drawn; docs/math.md 6.1).
     strength_reference : float, default: STRENGTH_REFERENCE
         ``A_0`` of the strength factor (0: every feature at full weight, except
         on an exact line).
@@ -258,17 +263,19 @@ def cubic_features(coeffs, half_support, *, strength_reference=STRENGTH_REFERENC
     d_inf = np.where(valid, _far_distance(np.abs(b2), b3), 1.0)
     d_cvx, d_ccv = np.where(convex_near, d_near, d_far), np.where(convex_near, d_far, d_near)
 
-    # Curvatures (world units: kappa_t = kappa_x / H).
+    # Curvatures (world units: kappa_t = kappa_x / H), in the unit of the relief as given (/ s).
+    H = H * vertical_scale
     kappa0 = np.where(valid, 2 * b2 / (1 + b1 * b1) ** 1.5 / H, 0.0)
     slope_o = b1 + 2 * b2 * x_near + 3 * b3 * x_near * x_near
     kappa_o = np.where(valid, m_near * (2 * b2 + 6 * b3 * x_near) / (1 + slope_o * slope_o) ** 1.5 / H, 0.0)
 
-    # Accessibility (eq. 10): horizon slopes on both sides, normal (-b1, 1).
-    g_plus = _horizon_slope(b1, b2, b3, 1.0)
-    g_minus = _horizon_slope(b1, b2, b3, -1.0)
-    norm_n = np.sqrt(1 + b1 * b1)
-    cos_plus = np.maximum(0.0, (g_plus - b1) / (norm_n * np.sqrt(1 + g_plus * g_plus)))
-    cos_minus = np.maximum(0.0, (g_minus + b1) / (norm_n * np.sqrt(1 + g_minus * g_minus)))
+    # Accessibility (eq. 10) of the relief as given: horizon slopes on both sides, normal (-b1, 1).
+    v1, v2, v3 = b1 / vertical_scale, b2 / vertical_scale, b3 / vertical_scale
+    g_plus = _horizon_slope(v1, v2, v3, 1.0)
+    g_minus = _horizon_slope(v1, v2, v3, -1.0)
+    norm_n = np.sqrt(1 + v1 * v1)
+    cos_plus = np.maximum(0.0, (g_plus - v1) / (norm_n * np.sqrt(1 + g_plus * g_plus)))
+    cos_minus = np.maximum(0.0, (g_minus + v1) / (norm_n * np.sqrt(1 + g_minus * g_minus)))
     visibility = np.where(valid, 1 - (cos_plus**2 + cos_minus**2) / 2, 1.0)
 
     bend = b2 * b2 + b3 * b3
@@ -280,7 +287,7 @@ def cubic_features(coeffs, half_support, *, strength_reference=STRENGTH_REFERENC
 
     # Positions in world units, for information.
     defined = valid & ~line
-    to_world = np.where(defined, H, np.nan)
+    to_world = np.where(defined, H / vertical_scale, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         sign_inf = -np.sign(b2) * np.sign(b3)
         x_far = np.where(b3 != 0, np.where(sign_inf == 0, -np.sign(x_near), sign_inf) * far / (3 * np.abs(b3)),

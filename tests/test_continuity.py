@@ -113,12 +113,13 @@ def test_memberships_do_not_depend_on_the_unit_of_height(backend):
         results.append((float(analysis.field_data["relief_vertical_scale"][0]), pvrelief.combine(analysis)))
     (s1, a), (s2, b), (s3, c) = results
     np.testing.assert_allclose([s2 * 0.01, s3 * 30.0], [s1, s1], rtol=1e-9)
-    for other in (b, c):
-        for name in ("relief_membership", "relief_curvature", "relief_visibility", "relief_alpha"):
+    for k, other in ((0.01, b), (30.0, c)):
+        for name in ("relief_membership", "relief_alpha", "relief_scale_weight"):
             np.testing.assert_allclose(other[name], a[name], atol=2e-4, err_msg=name)
-        # the shading normal and the fitted height follow the relief as given
-        np.testing.assert_allclose(other["relief_height_fit"] / (0.01 if other is b else 30.0),
-                                   a["relief_height_fit"], rtol=1e-3, atol=1e-4)
+        # curvatures and the fitted height are in the unit of the relief as given: they follow k
+        for name in ("relief_curvature", "relief_mean_curvature", "relief_height_fit"):
+            scale = np.abs(a[name]).max()
+            np.testing.assert_allclose(other[name] / k / scale, a[name] / scale, atol=2e-4, err_msg=name)
 
 
 def test_vertical_scale_of_a_mesh_is_invariant_and_recorded(tmp_path):

@@ -65,7 +65,7 @@ class NumpyPrepared:
     def _prepare(self, data, rows):
         D, S = data.n_directions, len(data.scales)
         u = np.asarray(data.fits[rows], dtype=np.float64).reshape(-1, D, S, 5)
-        f = cubic_features(u, data.half_support)
+        f = cubic_features(u, data.half_support, vertical_scale=data.vertical_scale)
         valid = f.kind != INVALID
         nb = self.base_normal[rows]
         t_dir = slice_directions(data.frame[rows], nb, D)
@@ -93,7 +93,8 @@ class NumpyPrepared:
         w_feature = s["w_feature"][rows]
         feature = s["kappa_feature"][rows] / np.maximum(w_feature, D * CONFIDENCE_WEIGHT)  # faded (docs/math.md 6.3)
         # dimensionless: the curvature times the half support (the normalised bend of the feature)
-        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support
+        # (of the analysed relief: the curvatures are / s)
+        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support * data.vertical_scale
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
         # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
