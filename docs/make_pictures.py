@@ -50,7 +50,7 @@ def make_pictures(out: Path) -> list[Path]:
 
 #: Scans and DEMs of a bench-data folder: file name, picture stem, picture size.
 BENCH = (("igea.ply", "igea", ("320", "400")), ("nefertiti.obj", "nefertiti", ("320", "400")),
-         ("TM1_564_146.npy", "tm1", ("400", "400")))
+         ("TM1_564_146.npy", "tm1", ("320", "320")))
 
 
 def make_bench_pictures(out: Path, folder: Path) -> list[Path]:

@@ -100,7 +100,8 @@ _TABLE = (
     ),
     ReliefArray(
         "relief_curvature", 1, "combine",
-        "radiance-scaling curvature `C_alpha` (eq. 12 with `gamma`); < 0 on convexities",
+        "radiance-scaling curvature `C_alpha` (eq. 12 with `gamma`), in the relief's own unit; < 0 on "
+        "convexities",
         kernel=True, attribute="reliefCurvature", fallback=0.0, tiled=True,
     ),
     ReliefArray(
@@ -109,7 +110,8 @@ _TABLE = (
     ),
     ReliefArray(
         "relief_feature_curvature", 1, "combine",
-        "`kappa(t_o)`, the curvature of the nearest convexity or concavity",
+        "`m_o kappa(t_o)`: the curvature of the nearest convexity or concavity times its membership "
+        "(docs/math.md 6.2)",
         kernel=True, tiled=True,
     ),
     ReliefArray(
@@ -127,7 +129,8 @@ _TABLE = (
     ),
     ReliefArray(
         "relief_alpha", 1, "combine",
-        "`alpha_bar`, the weight of the relief against the base (0 where no fit holds)",
+        "`alpha_bar c`, the weight of the relief against the base, faded with the fits' weight `c` towards "
+        "borders and holes (docs/math.md 6.3)",
         kernel=True, attribute="reliefAlpha", fallback=0.0, tiled=True,
     ),
     ReliefArray(

@@ -133,13 +133,11 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     Notes
     -----
     The convexity and concavity of a cubic are its curvature extrema (paper
-    eqs. 13-14). They sit about ``0.39 / sqrt(|u3|)`` from the inflection when
-    the slopes are small, so on gentle relief (height variations across a
-    support much smaller than the support) they fall outside the support: the
-    feature weights vanish and ``relief_feature_curvature`` and
-    ``relief_curvature`` keep their fall-back 0 except near crests and troughs,
-    where the fits are nearly parabolas. Exaggerating the heights before
-    :func:`pvrelief.analyze` (slopes of order 1) brings the features back.
+    eqs. 13-14). On gentle relief they leave the support unless the heights are
+    rescaled: :func:`pvrelief.analyze` does that (``vertical_scale="auto"``,
+    docs/math.md 6.1). Every output is a continuous function of the fits: it
+    fades towards its fall-back with the total weight behind it (docs/math.md
+    6.2-6.3), so borders, holes and flat ground go smoothly to the base.
     ``V_alpha`` is clamped to ``[0, 1]`` and the slerp turns ``n_B`` by at most
     a quarter turn, so that weights above 1 cannot produce invalid shading.
 
