@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, CombineParameters
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
@@ -23,6 +23,25 @@ def _smoothstep(low, high, x):
         return (x >= high).astype(np.float64)
     s = np.clip((x - low) / (high - low), 0.0, 1.0)
     return s * s * (3 - 2 * s)
+
+
+def auto_feature_filter(measure, feature_weight, n_directions) -> tuple[float, float]:
+    """The thresholds of ``feature_filter="auto"`` (docs/math.md 6.4).
+
+    ``measure`` and ``feature_weight`` are ``(n, S)``: the filter's quantity and
+    the total feature weight ``W_j`` of every point and scale. The thresholds
+    are the :data:`pvrelief.params.FEATURE_FILTER_QUANTILES` of the quantity
+    over the pairs whose feature confidence ``W_j / (D c_0)`` is at least 1/2
+    (the points that hold a feature at that scale); ``(0, 0)`` (keep all) when
+    there are none.
+    """
+    held = np.asarray(feature_weight, np.float64) >= 0.5 * n_directions * CONFIDENCE_WEIGHT
+    values = np.asarray(measure, np.float64)[held]
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return (0.0, 0.0)
+    low, high = np.quantile(values, FEATURE_FILTER_QUANTILES)
+    return (float(low), float(high))
 
 
 class NumpyPrepared:
@@ -46,7 +65,7 @@ class NumpyPrepared:
     def _prepare(self, data, rows):
         D, S = data.n_directions, len(data.scales)
         u = np.asarray(data.fits[rows], dtype=np.float64).reshape(-1, D, S, 5)
-        f = cubic_features(u, data.half_support)
+        f = cubic_features(u, data.half_support, vertical_scale=data.vertical_scale)
         valid = f.kind != INVALID
         nb = self.base_normal[rows]
         t_dir = slice_directions(data.frame[rows], nb, D)
@@ -74,12 +93,17 @@ class NumpyPrepared:
         w_feature = s["w_feature"][rows]
         feature = s["kappa_feature"][rows] / np.maximum(w_feature, D * CONFIDENCE_WEIGHT)  # faded (docs/math.md 6.3)
         # dimensionless: the curvature times the half support (the normalised bend of the feature)
-        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support
+        # (of the analysed relief: the curvatures are / s)
+        s["filter"][rows] = np.sqrt(var) * np.abs(feature) * data.half_support * data.vertical_scale
         self.radiance_weight[rows] = np.moveaxis(wo * f.kappa0, 1, 2)
         # (1 - spread^2)^gamma = 2^(gamma log2(1 - spread^2)), with 0^gamma = 0 and 0^0 = 1 (as the kernel)
         q = 1 - f.spread**2
         log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
         self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
+
+    def auto_feature_filter(self) -> tuple[float, float]:
+        """The thresholds of ``feature_filter="auto"`` for this analysis."""
+        return auto_feature_filter(self.sums["filter"], self.sums["w_feature"], self.n_directions)
 
     def combine(self, params: CombineParameters) -> dict:
         s = self.sums
