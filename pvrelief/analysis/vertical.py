@@ -27,7 +27,7 @@ TARGET_BEND = 0.3
 #: Sample points per axis of a height field (at most this squared are used).
 _GRID_SAMPLES = 256
 #: Sample vertices of a mesh (at most).
-_MESH_SAMPLES = 4096
+_MESH_SAMPLES = 1024
 #: Bounds of an automatic scale (a flat or broken relief gets 1).
 _LIMITS = (1e-6, 1e6)
 
