@@ -7,30 +7,10 @@ for a value out of range, naming the argument and what was expected.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Iterable
 
 import numpy as np
 
 BACKENDS = ("auto", "opencl", "numpy")
-
-
-def check_scales(scales) -> tuple[int, ...]:
-    """Return ``scales`` as a sorted tuple of odd sample counts >= 5."""
-    if isinstance(scales, numbers.Integral):
-        scales = (scales,)
-    if not isinstance(scales, Iterable) or isinstance(scales, (str, bytes)):
-        raise TypeError(f"scales must be a sequence of odd integers >= 5, got {scales!r}")
-    values = list(scales)
-    if not values:
-        raise ValueError("scales must contain at least one sample count")
-    for value in values:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise TypeError(f"scales must contain integers, got {value!r}")
-        if value < 5 or value % 2 == 0:
-            raise ValueError(f"scales must be odd integers >= 5 (sample counts), got {value}")
-    if len(set(values)) != len(values):
-        raise ValueError(f"scales must not repeat a value, got {values}")
-    return tuple(sorted(int(v) for v in values))
 
 
 def check_positive_int(value, name: str, minimum: int = 1) -> int:
