@@ -25,23 +25,30 @@ def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0)
     and one directional light ``light`` (azimuth clockwise from the picture's
     up, altitude towards the viewer) for the Lambertian styles.
     """
-    from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
-    from pvrelief.shading.camera import view_vectors
-    from pvrelief.tiled.shading import shade_cells
+    from pvrelief.shading.surface import ensure_combined, relief_surface
 
     if style != "plain":
         dataset = ensure_combined(dataset)
-    surface = relief_surface(dataset)
+    return _surface_colors(dataset, relief_surface(dataset), style=style, view=view, light=light, **shader_params)
+
+
+def _surface_colors(dataset, surface, *, style, view, light, **shader_params) -> np.ndarray:
+    """:func:`vertex_colors` of ``dataset`` on its drawn ``surface``, already built."""
+    from pvrelief.shading.camera import view_vectors
+    from pvrelief.shading.surface import is_height_field
+    from pvrelief.tiled.shading import shade_cells
+
     side, up = view_vectors(view, surface, is_height_field(dataset))
     right = np.cross(up, side)
     right /= np.linalg.norm(right)
     rotation = np.stack([right, np.cross(side, right), side])  # world -> view (x right, y up, z to the viewer)
     data = surface.point_data
+    detail_normal = np.asarray(data["Normals"], np.float64) @ rotation.T
     products = {
-        "relief_detail_normal": np.asarray(data["Normals"], np.float64) @ rotation.T,
+        "relief_detail_normal": detail_normal,
         # the drawn relief_normal is already the enhanced style's normal: no base to add
         "relief_normal": np.asarray(data["relief_normal"], np.float64) @ rotation.T,
-        "relief_base_normal": np.asarray(data["Normals"], np.float64) @ rotation.T,
+        "relief_base_normal": detail_normal,
         **{name: np.asarray(data[name], np.float64)
            for name in ("relief_membership", "relief_alpha", "relief_visibility", "relief_curvature")},
     }
@@ -87,7 +94,7 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
     if style != "plain":
         dataset = ensure_combined(dataset)
     surface = relief_surface(dataset)
-    colors = vertex_colors(dataset, style=style, view=view, light=light, **shader_params)
+    colors = _surface_colors(dataset, surface, style=style, view=view, light=light, **shader_params)
     n = surface.n_points
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"),
               ("red", "u1"), ("green", "u1"), ("blue", "u1")]

@@ -94,8 +94,8 @@ def _main(argv):
         print(f"pvrelief: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("pvrelief: interrupted", file=sys.stderr)
-        return 130
+        print(interrupt.MESSAGE.decode().rstrip(), file=sys.stderr)
+        return interrupt.EXIT_CODE
     return 0
 
 
