@@ -10,8 +10,7 @@
 #ifndef RELIEF_FEATURES_H
 #define RELIEF_FEATURES_H
 
-#define RELIEF_MAX_COEFFICIENT 1e8f
-#define RELIEF_STRENGTH_REFERENCE 0.02f
+/* RELIEF_MAX_COEFFICIENT and RELIEF_STRENGTH_REFERENCE come from the host (pvrelief/features.py) */
 
 #define RELIEF_INVALID 0
 #define RELIEF_LINE 1

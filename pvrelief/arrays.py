@@ -48,8 +48,6 @@ class ReliefArray:
         What it holds (the README's wording, Markdown).
     dtype : str
         The NumPy dtype of the stored array.
-    kernel : bool
-        Written by ``relief_combine`` in ``kernels/combine.cl`` (to ``RELIEF_OUT_<NAME>``).
     attribute : str or None
         The GLSL vertex attribute the shader reads it through.
     fallback : float, tuple or None
@@ -66,7 +64,6 @@ class ReliefArray:
     stage: str
     meaning: str
     dtype: str = "float32"
-    kernel: bool = False
     attribute: str | None = None
     fallback: float | tuple | None = 0.0
     tiled: bool = False
@@ -91,51 +88,51 @@ _TABLE = (
     ReliefArray(
         "relief_membership", 3, "combine",
         "convexity, inflection, concavity memberships at the vertex; they sum to 1 (drives the feature lit-spheres)",
-        kernel=True, attribute="reliefMembership", fallback=(0.0, 1.0, 0.0), tiled=True,
+        attribute="reliefMembership", fallback=(0.0, 1.0, 0.0), tiled=True,
         labels=("convexity", "inflection", "concavity"),
     ),
     ReliefArray(
         "relief_normal", 3, "combine", "enhanced normal `N_alpha = slerp(n_B, N, beta alpha)`",
-        kernel=True, attribute="reliefNormal", fallback=None, tiled=True,
+        attribute="reliefNormal", fallback=None, tiled=True,
     ),
     ReliefArray(
         "relief_curvature", 1, "combine",
         "radiance-scaling curvature `C_alpha` (eq. 12 with `gamma`), in the relief's own unit; < 0 on "
         "convexities",
-        kernel=True, attribute="reliefCurvature", fallback=0.0, tiled=True,
+        attribute="reliefCurvature", fallback=0.0, tiled=True,
     ),
     ReliefArray(
         "relief_mean_curvature", 1, "combine", "`kappa(0)`, combined with weights `1 - eta`",
-        kernel=True, tiled=True,
+        tiled=True,
     ),
     ReliefArray(
         "relief_feature_curvature", 1, "combine",
         "`m_o kappa(t_o)`: the curvature of the nearest convexity or concavity times its membership "
         "(docs/math.md 6.2)",
-        kernel=True, tiled=True,
+        tiled=True,
     ),
     ReliefArray(
         "relief_visibility", 1, "combine",
         "accessibility `V_alpha` in `[0, 1]` (eq. 10): 1 on open ground, towards 0 in narrow pits",
-        kernel=True, attribute="reliefVisibility", fallback=1.0, tiled=True,
+        attribute="reliefVisibility", fallback=1.0, tiled=True,
     ),
     ReliefArray(
         "relief_height_fit", 1, "combine", "the fitted height `h(0)`, smoothed across directions and scales",
-        kernel=True, tiled=True,
+        tiled=True,
     ),
     ReliefArray(
         "relief_inflection_distance", 1, "combine", "`1 - d_inf`: 1 on an inflection, 0 a support away from one",
-        kernel=True, tiled=True,
+        tiled=True,
     ),
     ReliefArray(
         "relief_alpha", 1, "combine",
         "`alpha_bar c`, the weight of the relief against the base, faded with the fits' weight `c` towards "
         "borders and holes (docs/math.md 6.3)",
-        kernel=True, attribute="reliefAlpha", fallback=0.0, tiled=True,
+        attribute="reliefAlpha", fallback=0.0, tiled=True,
     ),
     ReliefArray(
         "relief_scale_weight", PER_SCALE, "combine", "normalised `alpha_j W_j`: which scale dominates where",
-        kernel=True, tiled=True,
+        tiled=True,
     ),
 )
 
@@ -148,9 +145,9 @@ SHADED = tuple(a for a in _TABLE if a.attribute)
 #: The channels of :func:`pvrelief.tiled.relief_arrays`.
 TILED = tuple(a for a in _TABLE if a.tiled)
 
-_KERNEL = tuple(a for a in COMBINED if a.kernel)
-_KERNEL_SCALARS = tuple(a for a in _KERNEL if a.components == 1)
-_KERNEL_VECTORS = tuple(a for a in _KERNEL if a.components != 1)
+# every combined array is written by relief_combine in kernels/combine.cl (to RELIEF_OUT_<NAME>)
+_KERNEL_SCALARS = tuple(a for a in COMBINED if a.components == 1)
+_KERNEL_VECTORS = tuple(a for a in COMBINED if a.components != 1)
 
 
 def output_layout(n: int, n_padded: int, n_scales: int) -> dict[str, tuple[int, int]]:

@@ -202,7 +202,7 @@ def _far_distance(far, b3):
     return np.where(far >= b3, 1.0, far / np.where(b3 > 0, b3, 1.0))
 
 
-def cubic_features(coeffs, half_support, *, vertical_scale=1.0, strength_reference=STRENGTH_REFERENCE) -> CubicFeatures:
+def cubic_features(coeffs, half_support, *, vertical_scale=1.0) -> CubicFeatures:
     """Compute the features of fitted cubics at ``t = 0`` (docs/math.md sections 4 and 6).
 
     Parameters
@@ -216,9 +216,6 @@ def cubic_features(coeffs, half_support, *, vertical_scale=1.0, strength_referen
         of the cubics as given, the curvatures are divided by ``s`` and the
         visibility is that of the cubic divided by ``s`` (the relief as given,
         as drawn; docs/math.md 6.1).
-    strength_reference : float, default: STRENGTH_REFERENCE
-        ``A_0`` of the strength factor (0: every feature at full weight, except
-        on an exact line).
 
     Returns
     -------
@@ -281,9 +278,7 @@ def cubic_features(coeffs, half_support, *, vertical_scale=1.0, strength_referen
     visibility = np.where(valid, 1 - (cos_plus**2 + cos_minus**2) / 2, 1.0)
 
     bend = b2 * b2 + b3 * b3
-    a0 = float(strength_reference) ** 2
-    strength = np.where(valid, bend / np.where(bend + a0 > 0, bend + a0, 1.0), 0.0)
-    strength = np.where(valid & (a0 == 0) & ~line, 1.0, strength)
+    strength = np.where(valid, bend / (bend + STRENGTH_REFERENCE**2), 0.0)
     w_free = np.where(valid, 1 - eta, 0.0)
     w_strong = w_free * strength
 

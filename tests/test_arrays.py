@@ -42,7 +42,7 @@ def test_numpy_reference_returns_the_table_s_arrays():
 def test_kernel_writes_every_output_slot_once():
     source = read_resource("kernels", "combine.cl")
     written = re.findall(r"(?:SCALAR|VECTOR)\((RELIEF_OUT_\w+)\)", source)
-    assert sorted(written) == sorted(a.macro for a in arrays.COMBINED if a.kernel)
+    assert sorted(written) == sorted(a.macro for a in arrays.COMBINED)
     options = build_options(8, 3)
     for array in arrays.COMBINED:
         assert sum(option.startswith(f"-D{array.macro}=") for option in options) == 1
@@ -58,7 +58,7 @@ def test_output_layout_tiles_the_buffer():
         assert offset >= end
         end = offset + length
     assert end <= arrays.output_size(n, n_pad, S)
-    assert sum(length for _, length in spans) == sum(n * a.n_components(S) for a in arrays.COMBINED if a.kernel)
+    assert sum(length for _, length in spans) == sum(n * a.n_components(S) for a in arrays.COMBINED)
 
 
 def test_shader_declares_what_the_actor_maps():

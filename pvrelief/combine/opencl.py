@@ -13,6 +13,7 @@ import numpy as np
 from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
 from pvrelief.combine.reference import auto_feature_filter
+from pvrelief.features import MAX_COEFFICIENT, STRENGTH_REFERENCE
 from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
 #: Points per work item of ``relief_combine`` (``RELIEF_LANES``: ``relief_vec`` is a float8).
@@ -25,6 +26,7 @@ def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
     """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions and ``S`` scales."""
     return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={LANES}",
             f"-DRELIEF_RADIANCE={FIXED_SLOTS}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f",
+            f"-DRELIEF_MAX_COEFFICIENT={MAX_COEFFICIENT!r}f", f"-DRELIEF_STRENGTH_REFERENCE={STRENGTH_REFERENCE!r}f",
             *arrays.kernel_options(n_scales))
 
 

@@ -22,7 +22,7 @@ from pvrelief.shading.surface import check_dataset, height_field_surface, is_hei
 from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.shading.styles import STYLES, effects
-from pvrelief.tiled.shading import litsphere_lookup, radiance_scaling
+from pvrelief.tiled.shading import litsphere_lookup, quantise_litsphere, radiance_scaling
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
@@ -126,7 +126,7 @@ def top_down_picture(
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)[None, :, None]
-    texture = np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32)
+    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32))
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     # A few rows at a time: the temporaries stay in the cache.
     block = max(1, _BLOCK_PIXELS // len(i0))
@@ -141,7 +141,7 @@ def top_down_picture(
         drawn = np.where(lower[..., 0], np.minimum(np.minimum(a[..., 8], b[..., 8]), c[..., 8]),
                          np.minimum(np.minimum(a[..., 8], c[..., 8]), d[..., 8])) > 0  # fmt: skip
         weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
-        texels = litsphere_lookup(texture, normal)
+        texels = litsphere_lookup(texture, normal, quantised=True)
         color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
         for k in range(3):
             color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]

@@ -29,13 +29,20 @@ def light_direction(azimuth=315.0, altitude=45.0) -> np.ndarray:
     return np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
 
 
-def litsphere_lookup(picture, normals) -> np.ndarray:
+def quantise_litsphere(picture) -> np.ndarray:
+    """The picture quantised to 8 bits as VTK's texture is (values in [0, 1])."""
+    return np.round(np.clip(picture, 0, 1) * 255.0) / 255.0
+
+
+def litsphere_lookup(picture, normals, *, quantised=False) -> np.ndarray:
     """``reliefLitSphere``: bilinear, edge-clamped texel at ``0.5 + 0.5 n.xy`` of a picture (row 0 at the top).
 
-    The picture ``(h, w, c)`` is quantised to 8 bits as VTK's texture is; any
-    number of channels ``c`` (several pictures stacked are looked up at once).
+    The picture ``(h, w, c)`` is quantised to 8 bits as VTK's texture is
+    (pass ``quantised=True`` for one already through :func:`quantise_litsphere`:
+    callers looking up many blocks quantise once); any number of channels ``c``
+    (several pictures stacked are looked up at once).
     """
-    texture = np.round(np.clip(picture, 0, 1) * 255.0) / 255.0
+    texture = picture if quantised else quantise_litsphere(picture)
     h, w, _ = texture.shape
     n = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
     # texel centres sit at (i + 0.5) / w; v runs upwards, picture rows downwards
@@ -114,13 +121,13 @@ def shade_cells(
         normals = p["relief_detail_normal"]
 
     if on["litsphere"]:
-        from pvrelief.shading.litspheres import default_litspheres
+        from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 
         pictures = default_litspheres()
         pictures.update(litspheres or {})
         # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
         weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
-        keys = ("convex", "inflection", "concave", "base")
+        keys = LITSPHERE_KEYS
         if len({pictures[key].shape for key in keys}) == 1:  # one lookup of the 4 pictures stacked
             texels = litsphere_lookup(np.concatenate([pictures[key] for key in keys], axis=-1), normals)
             texels = [texels[..., 3 * k : 3 * k + 3] for k in range(4)]
