@@ -20,6 +20,8 @@ from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 LANES = 8
 #: Prepared slots per scale before the per-direction pairs (``RELIEF_RADIANCE`` in the kernel).
 FIXED_SLOTS = 16
+# Two of them, as kernels/combine.cl lays them out: W_feature and the filter's measure.
+W_FEATURE_SLOT, FILTER_SLOT = 2, 15
 
 
 def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
@@ -52,8 +54,9 @@ class OpenCLPrepared:
         self.D = D
         self.program = _opencl.build_program("combine.cl", build_options(D, S))
         self.queue = _opencl.get_queue()
-        n_slots = S * (FIXED_SLOTS + 2 * D) + 3  # per scale, then the base normal
-        self.prep = _opencl.empty_device(4 * n_slots * self.n_pad)
+        self.per_scale = FIXED_SLOTS + 2 * D
+        self.n_slots = S * self.per_scale + 3  # per scale, then the base normal
+        self.prep = _opencl.empty_device(4 * self.n_slots * self.n_pad)
         self.layout = arrays.output_layout(n, self.n_pad, S)
         self.size = arrays.output_size(n, self.n_pad, S)
         self.out = _opencl.empty_device(4 * self.size)
@@ -74,15 +77,14 @@ class OpenCLPrepared:
         import pyopencl as cl
 
         if getattr(self, "_auto_filter", None) is None:
-            per_scale = FIXED_SLOTS + 2 * self.D
-            n_slots = self.S * per_scale + 3
+            n_slots = self.n_slots
             host = np.empty(n_slots * self.n_pad, dtype=np.float32)
             with self._lock:
                 cl.enqueue_copy(self.queue, host, self.prep, is_blocking=True)
             # blocked layout: (blocks, slots, lanes)
             slots = host.reshape(self.n_pad // LANES, n_slots, LANES).transpose(1, 0, 2).reshape(n_slots, -1)
-            scales = np.arange(self.S) * per_scale
-            measure, weight = slots[scales + 15, : self.n].T, slots[scales + 2, : self.n].T
+            scales = np.arange(self.S) * self.per_scale
+            measure, weight = slots[scales + FILTER_SLOT, : self.n].T, slots[scales + W_FEATURE_SLOT, : self.n].T
             self._auto_filter = auto_feature_filter(measure, weight, self.D)
         return self._auto_filter
 
