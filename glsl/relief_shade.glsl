@@ -14,7 +14,10 @@ vec3 reliefShade(vec3 lit, vec3 normalVC)
   }
   if (reliefAccessibilityOn > 0.0)
   {
-    color *= reliefFactorsVSOutput.x;
+    // The occluded ambient light: the base colour under the scene's lights (VTK's
+    // lighting here has no ambient term of its own), the colour itself with a
+    // lit-sphere (whose picture holds its ambient light): there, the paper's product.
+    color = reliefOcclude(color, reliefFactorsVSOutput.x, mix(reliefBaseColor, color, reliefLitSphereWeight));
   }
   return color;
 }

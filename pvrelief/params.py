@@ -11,7 +11,7 @@ Examples
 --------
 >>> from pvrelief import params
 >>> params.SCALES, params.STYLE, params.LAMBDA, params.ENHANCEMENT
-((35, 55, 75), 'combined', 8.0, 0.5)
+((35, 55, 75), 'combined', 8.0, 1.0)
 >>> params.check_scales([9, 5])
 (5, 9)
 """
@@ -64,8 +64,9 @@ MAX_SCALE_WEIGHT = 1e6
 STYLE = "combined"
 #: Accessibility exponent, as in the paper's Figure 9.
 LAMBDA = 8.0
-#: Radiance-scaling strength.
-ENHANCEMENT = 0.5
+#: Radiance-scaling strength: at 0.5 the style showed 1 % more detail than plain on a DEM (TM1), at 1 5 %
+#: (benchmarks/bench_style_detail.py), the combined style's legibility unchanged.
+ENHANCEMENT = 1.0
 #: Colour of Lambertian shading.
 BASE_COLOR = (0.86, 0.86, 0.84)
 #: The light of the per-cell shading of rasters: azimuth (degrees clockwise from north), altitude.

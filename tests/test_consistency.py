@@ -224,18 +224,42 @@ def engraved():
     return pvrelief.combine(pvrelief.analyze(grid, scales=(9, 15, 21), directions=8, backend="numpy"))
 
 
-def test_every_style_at_its_defaults_shows_at_least_the_detail_of_plain(engraved):
-    bench = _bench_style_detail()
-    energies = bench.style_energies(engraved, size=(400, 240))
-    for style, value in energies.items():
-        assert value >= energies["plain"], (style, energies)
-    # The measure tells soft from detailed: the fitted normal alone (the former enhanced style) is softer.
-    from pvrelief.shading.normals import enhanced_shading_normal  # noqa: F401  (the style's normal)
+@pytest.fixture(scope="module")
+def valleys():
+    """A DEM-like height field: broad ridges and valleys, the fine detail (ditches, field edges) in the valleys.
 
+    Accessibility darkens the valleys, where the detail is: as a factor on the
+    whole shading (the former formula) it showed 0.77 times plain's detail here.
+    """
+    n = 160
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 0.6, round(0.6 * n)))
+    rng = np.random.default_rng(4)
+    base = 0.04 * np.cos(2 * np.pi * 3 * x + 0.5 * np.sin(5 * y))
+    floor = np.clip(-base / 0.04, 0, 1) ** 2  # 1 on the valley floors, 0 on the ridges
+    fine = 0.3 * rng.normal(size=x.shape)
+    for _ in range(40):
+        angle, offset = rng.uniform(0, np.pi), rng.uniform(0, 1)
+        fine -= np.exp(-((np.cos(angle) * x + np.sin(angle) * y - offset) / 0.006) ** 2)
+    grid = pvrelief.height_field(base + 0.006 * floor * fine, spacing=1 / (n - 1))
+    return pvrelief.combine(pvrelief.analyze(grid, scales=(9, 15, 21), directions=8, backend="numpy"))
+
+
+@pytest.mark.parametrize("surface", ["engraved", "valleys"])
+def test_every_style_at_its_defaults_shows_at_least_the_detail_of_plain(surface, request):
+    bench = _bench_style_detail()
+    energies = bench.style_energies(request.getfixturevalue(surface), size=(400, 240))
+    for style, value in energies.items():
+        assert value >= 1.02 * energies["plain"] or style == "plain", (style, energies)
+
+
+def test_the_fitted_normal_alone_is_softer_than_plain(engraved):
+    """The measure tells soft from detailed: the fitted normal alone (the former enhanced style) is softer."""
+    bench = _bench_style_detail()
+    plain = bench.style_energies(engraved, size=(400, 240))["plain"]
     smooth = engraved.copy()
     smooth["relief_detail_normal"] = engraved["relief_normal"]
     soft = bench.style_energies(smooth, size=(400, 240))["plain"]
-    assert soft < 0.8 * energies["plain"]
+    assert soft < 0.8 * plain
 
 
 def test_enhanced_normals_at_beta_0_is_plain(engraved, tmp_path):

@@ -12,6 +12,7 @@ import pyvista as pv
 import vtk
 
 import pvrelief
+from pvrelief import params
 from pvrelief.shading import ReliefActor, add_relief, default_litspheres, litsphere, load_litsphere
 
 SIZE = (200, 200)
@@ -159,18 +160,22 @@ def test_litsphere_lookup_follows_the_view_space_normal():
 
 def test_accessibility_darkens_a_pit_and_leaves_flat_ground_unchanged():
     grid = pit_relief()
-    plain, plotter, _ = render(grid, style="plain")
+    # a light from the side: the floor is lit at half strength, so that a difference and a product differ
+    plain, plotter, _ = render(grid, style="plain", lights=side_light())
     r0, c0 = pixel(plotter, (0.0, 0.0, -0.15))
     corner = pixel(plotter, (-0.85, -0.85, 0.0))
     plotter.close()
-    for lambda_ in (1.0, 2.0):
-        shaded, plotter, _ = render(grid, style="accessibility", lambda_=lambda_)
+    base = 255.0 * np.asarray(params.BASE_COLOR)
+    assert plain[r0, c0, :3].max() < 0.7 * base.min()
+    for lambda_ in (0.1, 0.25):
+        shaded, plotter, _ = render(grid, style="accessibility", lambda_=lambda_, lights=side_light())
         plotter.close()
         # flat ground: visibility 1, the very pixels of plain shading
         assert np.abs(shaded[corner] - plain[corner]).max() <= 1
-        # pit floor: darkened by visibility ** lambda (0.3 ** lambda)
-        ratio = shaded[r0, c0].mean() / plain[r0, c0].mean()
-        assert ratio == pytest.approx(0.3**lambda_, abs=0.03)
+        # pit floor: less the occluded share 1 - 0.3 ** lambda of an ambient light of the base colour
+        expected = plain[r0, c0, :3] - (1.0 - 0.3**lambda_) * base
+        assert expected.min() > 20  # (not clipped at 0: the test can tell a difference from a product)
+        np.testing.assert_allclose(shaded[r0, c0, :3], expected, atol=3)
 
 
 # ------------------------------------------------------------------ radiance scaling

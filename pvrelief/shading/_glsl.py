@@ -28,7 +28,7 @@ RELIEF_REPLACEMENTS = (
         "fragment",
         "//VTK::TMap::Dec",
         (),
-        ("litsphere.glsl", "features.glsl", "radiance_scaling.glsl", "relief_shade.glsl"),
+        ("litsphere.glsl", "features.glsl", "radiance_scaling.glsl", "accessibility.glsl", "relief_shade.glsl"),
     ),
     ("fragment", "//VTK::Light::Impl", ("relief_fs_base_color.glsl",), ("relief_fs_impl.glsl",)),
     # Named textures are lit-spheres, not colour maps over texture coordinates.

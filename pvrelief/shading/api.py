@@ -34,7 +34,9 @@ def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=
         One of :data:`pvrelief.shading.styles.STYLES`.
         ``"features"``: lit-spheres blended by the memberships, faded to the base
         lit-sphere where ``relief_alpha`` is 0 (paper 5.3; alpha is clamped to 1 here);
-        ``"accessibility"``: Lambertian shading times ``relief_visibility ** lambda_`` (5.2);
+        ``"accessibility"``: Lambertian shading less the occluded share ``1 - relief_visibility ** lambda_``
+        of an ambient light of ``base_color`` (5.2; with lit-spheres, as in ``"combined"``, the colour
+        is multiplied by ``relief_visibility ** lambda_``, the paper's formula);
         ``"radiance_scaling"``: Lambertian shading warped by ``relief_curvature`` (5.4);
         ``"enhanced_normals"``: Lambertian shading with ``relief_normal`` (5.1);
         ``"combined"``: features, accessibility and radiance scaling together;
@@ -50,7 +52,7 @@ def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=
             package's defaults (:func:`pvrelief.shading.default_litspheres`).
         lambda_ : float, default: 8.0
             Exponent of the visibility (accessibility and combined styles).
-        enhancement : float, default: 0.5
+        enhancement : float, default: 1.0
             Strength of radiance scaling, ``sigma = tanh(-enhancement * C * L)``
             with ``C`` = ``relief_curvature`` (negative on convexities, so that
             ``sigma > 0`` there) and ``L = mean((N_j - 1) dt)`` the mean support

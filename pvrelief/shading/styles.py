@@ -25,7 +25,7 @@ class Style(NamedTuple):
     name: str
     title: str  # as menus show it
     reflectance: str  # "lambert" (the scene's lights) or "litsphere" (features, 5.3)
-    accessibility: bool  # times visibility ** lambda_ (5.2)
+    accessibility: bool  # darkened where visibility ** lambda_ < 1 (5.2, glsl/accessibility.glsl)
     radiance: bool  # radiance scaling by the curvature (5.4)
     normals: str  # shading normals: "detail" or "enhanced" (5.1)
 

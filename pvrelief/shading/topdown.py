@@ -22,7 +22,7 @@ from pvrelief.shading.surface import check_dataset, height_field_surface, is_hei
 from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.shading.styles import STYLES, effects
-from pvrelief.tiled.shading import litsphere_lookup, quantise_litsphere, radiance_scaling
+from pvrelief.tiled.shading import accessibility, litsphere_lookup, quantise_litsphere, radiance_scaling
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
@@ -148,7 +148,7 @@ def top_down_picture(
         if on["radiance"]:
             color = radiance_scaling(color, exp_minus_sigma)
         if on["accessibility"]:
-            color *= access[..., None]
+            color = accessibility(color, access, color)  # a lit-sphere's ambient is its own colour
         rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
         rgb[~drawn] = back
         window[first : first + block, :, :3] = rgb

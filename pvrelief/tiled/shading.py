@@ -82,7 +82,7 @@ def shade_cells(
         ``L`` of radiance scaling, ``sigma = tanh(-enhancement C L)``.
     lambda_, enhancement, base_color, litspheres
         As in :func:`pvrelief.add_relief`, with its defaults (``lambda_`` 8,
-        ``enhancement`` 0.5).
+        ``enhancement`` 1).
     light : tuple of float, default: (315.0, 45.0)
         Azimuth (degrees clockwise from north) and altitude of the one
         directional light of the Lambertian styles.
@@ -146,8 +146,22 @@ def shade_cells(
         sigma = np.tanh(-enhancement * p["relief_curvature"] * float(support_length))
         color = radiance_scaling(color, np.exp(-sigma))
     if on["accessibility"]:
-        color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** lambda_)[..., None]
+        factor = np.clip(p["relief_visibility"], 1e-4, 1.0) ** lambda_
+        color = accessibility(color, factor, color if on["litsphere"] else base_color)
     return np.clip(color, 0.0, 1.0)
+
+
+def accessibility(color, factor, ambient):
+    """``reliefOcclude``: ``color`` less the occluded share ``1 - factor`` of an ambient light's colour, >= 0.
+
+    ``factor`` is ``visibility ** lambda_`` (shape ``(...)``); ``ambient`` (RGB,
+    or ``(..., 3)``) is the base colour under a directional light, the colour
+    itself with lit-spheres (whose pictures hold their ambient light: the
+    paper's product). A difference, not a product, under a light: the
+    directional shading keeps its contrast in the cavities (``glsl/accessibility.glsl``).
+    """
+    occluded = (1.0 - np.asarray(factor, dtype=color.dtype))[..., None] * np.asarray(ambient, dtype=color.dtype)
+    return np.maximum(color - occluded, 0.0)
 
 
 def radiance_scaling(color, exp_minus_sigma):
