@@ -21,6 +21,7 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+from pvrelief import params
 
 pytest.importorskip("trame")
 pytest.importorskip("trame_vtk")
@@ -221,7 +222,7 @@ def test_app_state_changes_dispatch(analysis, monkeypatch):
         calls.clear()
         with viewer.state:
             viewer.state.lambda_ = 2.0
-        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": 0.5, "litspheres": "warm and cool"}]
+        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": params.ENHANCEMENT, "litspheres": "warm and cool"}]
         calls.clear()
         with viewer.state:
             viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]
@@ -333,3 +334,26 @@ def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkey
 
 def test_small_surfaces_have_no_coarse_copy(session):
     assert session.coarse_actor is None and not session.set_coarse(True) and session.actor.visibility
+
+
+def test_a_resized_window_is_framed_again_unless_the_camera_was_moved():
+    """The browser sizes the render window to its view after the first fit: the whole surface stays in frame."""
+    wide = pvrelief.height_field(np.zeros((20, 60)))  # three times wider than tall: its width sets the frame
+    session = ReliefSession(wide, scales=SCALES, directions=4)
+    plotter = pv.Plotter(off_screen=True, window_size=[300, 200])
+    try:
+        session.attach(plotter)
+        before = plotter.camera.parallel_scale
+        plotter.render_window.SetSize(200, 200)  # narrower: the same scale would cut off both ends
+        # parallel scale = half the view's height: half the width (59, times the margin) at this aspect
+        assert plotter.camera.parallel_scale == pytest.approx(0.5 * 59 * 1.04, rel=1e-6)
+        assert plotter.camera.parallel_scale > 1.4 * before
+        plotter.camera.zoom(2.0)  # the user's own view is kept
+        moved = plotter.camera.parallel_scale
+        plotter.render_window.SetSize(300, 150)
+        assert plotter.camera.parallel_scale == moved
+        session.fit_view()  # "Reset view" frames again, and follows resizes again
+        plotter.render_window.SetSize(200, 200)
+        assert plotter.camera.parallel_scale == pytest.approx(0.5 * 59 * 1.04, rel=1e-6)
+    finally:
+        plotter.close()

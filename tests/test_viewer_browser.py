@@ -9,6 +9,7 @@ server is killed on teardown.
 
 from __future__ import annotations
 
+import base64
 import io
 import os
 import shutil
@@ -69,12 +70,12 @@ def _read_url(process, timeout):
     return found[0]
 
 
-@pytest.fixture(scope="module")
-def server_url():
+def _serve(script, *args):
+    """Run a viewer server (``script``, a Python program) in a subprocess; yield its URL; stop it."""
     root = str(Path(pvrelief.__file__).resolve().parent.parent)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    process = subprocess.Popen([sys.executable, "-c", SERVER], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                               text=True, env=env)
+    process = subprocess.Popen([sys.executable, "-c", script, *args], stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True, env=env)
     try:
         url = _read_url(process, timeout=60)
         # Keep reading, so that a full pipe never blocks the server.
@@ -87,6 +88,11 @@ def server_url():
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def server_url():
+    yield from _serve(SERVER)
 
 
 @pytest.fixture(scope="module")
@@ -231,3 +237,85 @@ def test_a_page_of_another_site_cannot_open_the_websocket(server_url, browser):
         })""", f"ws://{netloc}/ws") == "open"
     finally:
         context.close()
+
+
+SERVE_FILE = """
+import sys, pvrelief.viewer
+pvrelief.viewer.serve(sys.argv[1], scales=(9, 15), directions=4)
+"""
+
+
+def wide_dem(path):
+    """A height field three times wider than tall, with ridges and pits."""
+    y, x = np.mgrid[0:60, 0:180] / 59.0
+    z = 0.05 * np.sin(9 * x) * np.cos(7 * y) + 0.02 * np.sin(31 * x + 3 * y)
+    pvrelief.height_field(z, spacing=1 / 59).save(path)
+
+
+def tall_bust(path):
+    """A closed mesh twice as tall as wide (a bust's proportions), with rings of relief."""
+    import pyvista as pv
+
+    bust = pv.ParametricEllipsoid(0.45, 0.35, 1.0, u_res=60, v_res=60, w_res=60).triangulate().clean()
+    bust.points += 0.02 * np.sin(25 * bust.points[:, 2])[:, None] * bust.point_normals
+    bust.save(path)
+
+
+# The picture the view shows (its <img>, drawn into a canvas: the server's pixels) and its size on the page.
+SHOWN_PICTURE = """() => {
+  const img = [...document.querySelectorAll("#relief-view img")].filter((i) => i.naturalWidth > 0).pop();
+  const canvas = document.createElement("canvas");
+  canvas.width = img.naturalWidth;
+  canvas.height = img.naturalHeight;
+  canvas.getContext("2d").drawImage(img, 0, 0);
+  const box = img.getBoundingClientRect();
+  return {png: canvas.toDataURL("image/png"), width: box.width, height: box.height};
+}"""
+
+
+def object_box(picture, background=255, tolerance=24, min_pixels=3):
+    """(left, top, right, bottom) margins in pixels of what is not background in an RGB picture."""
+    mask = np.any(np.abs(picture - background) > tolerance, axis=-1)  # (JPEG noise stays below the tolerance)
+    cols, rows = np.flatnonzero(mask.sum(axis=0) >= min_pixels), np.flatnonzero(mask.sum(axis=1) >= min_pixels)
+    if not len(cols):
+        pytest.fail("the view shows no object")
+    height, width = mask.shape
+    return cols[0], rows[0], width - 1 - cols[-1], height - 1 - rows[-1]
+
+
+@pytest.mark.parametrize("make, across", [(wide_dem, "width"), (tall_bust, "height")], ids=["dem", "bust"])
+def test_the_whole_dataset_is_in_frame(make, across, browser, tmp_path):
+    """The page's view (its own size, not the server's first window) shows the whole object, tightly framed.
+
+    A wide DEM fills the view's width, a tall bust its height, each with a
+    margin on both sides; nothing touches an edge.
+    """
+    path = tmp_path / ("wide.vti" if make is wide_dem else "tall.ply")
+    make(path)
+    server = _serve(SERVE_FILE, str(path))
+    url = next(server)
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    try:
+        page.set_default_timeout(20_000)
+        page.add_init_script(COUNT_PAINTS)
+        page.goto(url)
+        wait_ready(page)
+        wait_for_new_picture(page, 0)
+        shown = page.evaluate(SHOWN_PICTURE)
+        picture = np.asarray(Image.open(io.BytesIO(base64.b64decode(shown["png"].split(",")[1]))).convert("RGB"),
+                             np.int16)
+        height, width = picture.shape[:2]
+        # the server renders at the size the view shows: the picture is neither scaled nor cut
+        view = page.locator("#relief-view").bounding_box()
+        ratio = page.evaluate("() => window.devicePixelRatio")
+        assert abs(shown["width"] - width / ratio) <= 2 and abs(shown["height"] - height / ratio) <= 2, shown
+        assert abs(shown["width"] - view["width"]) <= 2 and abs(shown["height"] - view["height"]) <= 2, view
+        left, top, right, bottom = object_box(picture)
+        share = {"width": 1 - (left + right) / width, "height": 1 - (top + bottom) / height}
+        # MARGIN 1.04 (pvrelief.shading.camera): the object spans 96 % across, 2 % on each side
+        assert share[across] > 0.9, (share, (left, top, right, bottom))
+        assert min(left, right) >= 0.01 * width and min(top, bottom) >= 0.01 * height, (left, top, right, bottom)
+        assert abs(left - right) <= 0.02 * width + 2 and abs(top - bottom) <= 0.02 * height + 2  # centred
+    finally:
+        page.close()
+        server.close()

@@ -161,6 +161,7 @@ class ReliefSession:
         self.combined = None
         self.plotter = None
         self.actor = None
+        self._fitted_camera = None  # the camera fit_view set, while the user has not moved it
         self._colour_mesh = None
         self._colour_actor = None
         self._coarse = None  # (coarse surface, index of its points' nearest drawn points)
@@ -229,6 +230,8 @@ class ReliefSession:
     def attach(self, plotter) -> None:
         """Draw the dataset in ``plotter``: plain shading now, the relief once :meth:`prepare` is done."""
         self.plotter = plotter
+        # A browser sizes the window to its view (after the first fit): refit, unless the camera was moved.
+        plotter.render_window.AddObserver("WindowResizeEvent", self._refit_on_resize)
         if self.combined is not None:
             self.show_relief()
         else:  # the surface as it is (a scan, a height field) while the analysis runs
@@ -242,6 +245,15 @@ class ReliefSession:
         """Frame the whole surface with the camera of every picture (``pvrelief render``'s ``auto``)."""
         if self.plotter is not None and self.actor is not None:
             set_camera(self.plotter, self.actor.relief_surface, "auto", grid=is_height_field(self.dataset))
+            self._fitted_camera = self._camera()
+
+    def _camera(self):
+        camera = self.plotter.camera
+        return (*camera.position, *camera.focal_point, *camera.up, camera.parallel_scale)
+
+    def _refit_on_resize(self, *_):
+        if self._fitted_camera is not None and self._camera() == self._fitted_camera:
+            self.fit_view()
 
     def show_relief(self) -> None:
         """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
