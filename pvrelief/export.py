@@ -1,8 +1,11 @@
 """Exports that other programs open: PLY with the shading as vertex colours and the relief arrays as scalars.
 
 MeshLab, CloudCompare, GigaMesh, Blender and Sketchfab read a PLY's per-vertex
-``red green blue``; CloudCompare (and VTK's reader) also take the further
-float vertex properties as scalar fields, here the ``relief_*`` arrays.
+``red green blue``. The ``relief_*`` arrays are float vertex properties named
+``scalar_relief_...``: CloudCompare loads the properties whose name holds
+"scal" as scalar fields (dropping the ``scalar_`` prefix, as it writes its
+own), from its command line or its import dialog; MeshLab reads one scalar,
+``quality``, which holds :data:`QUALITY`.
 """
 
 from __future__ import annotations
@@ -11,12 +14,16 @@ import os
 
 import numpy as np
 
+from pvrelief import params
+
 # Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
 _MAX_COMPONENTS = 3
 _AXES = "xyz"
+#: The array written once more as ``quality``, MeshLab's per-vertex scalar (signed: < 0 on convexities).
+QUALITY = "relief_curvature"
 
 
-def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0), **shader_params) -> np.ndarray:
+def vertex_colors(dataset, *, style=params.STYLE, view="auto", light=params.LIGHT, **shader_params) -> np.ndarray:
     """The colour of each vertex of the drawn surface in ``style``, seen from a named view: ``(n, 3)`` uint8.
 
     The shading is that of :func:`pvrelief.add_relief` evaluated per vertex
@@ -57,7 +64,7 @@ def _surface_colors(dataset, surface, *, style, view, light, **shader_params) ->
     return np.round(rgb * 255.0).astype(np.uint8)
 
 
-def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0), **shader_params) -> None:
+def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIGHT, **shader_params) -> None:
     """Write the detailed surface as a binary PLY: vertex colours of ``style`` and the ``relief_*`` arrays.
 
     Parameters
@@ -73,10 +80,14 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
     Notes
     -----
     Vertices carry ``x y z`` (the scan's own surface, ``b + h n``, or the warped
-    height field), ``nx ny nz`` (the detailed normal), ``red green blue`` and one
+    height field), ``nx ny nz`` (the detailed normal), ``red green blue``, one
     float property per component of every ``relief_*`` point array of up to
-    three components (``relief_normal_x`` ... for vectors, ``relief_membership_0``
-    ... otherwise); faces are triangles.
+    three components, named ``scalar_`` and the array's name
+    (``scalar_relief_curvature``; ``scalar_relief_normal_x`` ... for vectors,
+    ``scalar_relief_membership_0`` ... otherwise), and ``quality``, a copy of
+    :data:`QUALITY` (when the dataset has it); faces are triangles. The prefix
+    also keeps a reader from taking the file for a decomposed relief dataset
+    (its points are the detailed surface, not a base under ``relief_height``).
 
     Examples
     --------
@@ -107,11 +118,14 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
         if values.shape[1] > _MAX_COMPONENTS:
             continue
         if values.shape[1] == 1:
-            fields.append((name, "<f4"))
+            fields.append((f"scalar_{name}", "<f4"))
         else:  # vectors by axis, the others (memberships, weights) by index
             labels = _AXES if name.endswith(("normal", "frame")) else "0123"
-            fields += [(f"{name}_{labels[c]}", "<f4") for c in range(values.shape[1])]
+            fields += [(f"scalar_{name}_{labels[c]}", "<f4") for c in range(values.shape[1])]
         columns += list(values.T)
+    if QUALITY in dataset.point_data:
+        fields.append(("quality", "<f4"))
+        columns.append(np.asarray(dataset.point_data[QUALITY], dtype=np.float32).ravel())
     vertices = np.empty(n, dtype=fields)
     for (name, _), column in zip(fields, columns):
         vertices[name] = column
