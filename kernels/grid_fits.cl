@@ -5,6 +5,8 @@
  * invalid) by the largest tap offset, so no load needs a bounds check. Each work
  * item fits all directions of its pixels, so it writes their fits in one piece.
  *
+ * Both fit the pixels of a window of the grid (all of it, or the core of a tile: the rest are samples only).
+ *
  * grid_fast:    pixels whose slices lie wholly on valid data. The taps of each ring
  *               of samples (between two half-supports) are merged per offset into the
  *               weights (sum w, sum w k, sum w k^2, sum w k^3); a work item runs the
@@ -32,11 +34,11 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
                         __global const float *gain,     /* RELIEF_S x 8: g00 g02 g20 g22 g11 g13 g31 g33 */
                         const int pitch,                /* row length of a padded grid */
                         const int pad_x, const int pad_y,
-                        const int nx,
                         const int col0, const int col1, /* interior columns [col0, col1) */
                         const int row0,                 /* first row of this launch */
                         const float height_offset,
-                        __global float *fits)           /* (ny * nx, RELIEF_D, RELIEF_S, 5) */
+                        const int win_row0, const int win_col0, const int win_nx, /* the fitted window */
+                        __global float *fits)           /* (window cells, RELIEF_D, RELIEF_S, 5) */
 {
     int col = col0 + 8 * get_global_id(0);
     int row = row0 + get_global_id(1);
@@ -66,7 +68,8 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
             u[3].v = g[6] * r1 + g[7] * r3;
             u[4].v = e * (1.0f / (float)(2 * scale_k[j] + 1));
             for (int lane = 0; lane < 8 && col + lane < col1; ++lane) {
-                __global float *out = fits + (((size_t)row * nx + col + lane) * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
+                size_t cell = (size_t)(row - win_row0) * win_nx + col + lane - win_col0;
+                __global float *out = fits + (cell * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
                 for (int p = 0; p < 5; ++p)
                     out[p] = u[p].s[lane];
             }
@@ -80,19 +83,20 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                            const int grid_size,
                            __global const int4 *sample_offset,   /* RELIEF_D x NSAMPLES: 4 linear tap offsets */
                            __global const float4 *sample_weight, /* RELIEF_D x NSAMPLES: 4 weights, 0 = unused */
-                           __global const int *blocks,     /* blocks of 8 pixels, as row * ceil(nx / 8) + col / 8 */
+                           __global const int *blocks,     /* blocks of 8 window pixels: row * ceil(win_nx / 8) + col / 8 */
                            const int n_blocks,
                            const int pitch, const int pad_x, const int pad_y,
-                           const int nx,
+                           const int win_row0, const int win_col0, const int win_nx, /* the fitted window */
                            const float dt,
                            const float height_offset,
-                           __global float *fits)
+                           __global float *fits)           /* (window cells, RELIEF_D, RELIEF_S, 5) */
 {
     int item = get_global_id(0);
     if (item >= n_blocks)
         return;
-    int per_row = (nx + 7) / 8;
-    int row = blocks[item] / per_row, col = 8 * (blocks[item] % per_row);
+    int per_row = (win_nx + 7) / 8;
+    int win_row = blocks[item] / per_row, win_col = 8 * (blocks[item] % per_row);
+    int row = win_row0 + win_row, col = win_col0 + win_col;
     int base = (row + pad_y) * pitch + col + pad_x;
     lanes8 centre_h, centre_valid;
     float8 h0 = LOAD8(height + base);
@@ -146,8 +150,9 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                 mm[0].v = m0; mm[1].v = m1; mm[2].v = m2; mm[3].v = m3; mm[4].v = m4; mm[5].v = m5; mm[6].v = m6;
                 rr[0].v = r0; rr[1].v = r1; rr[2].v = r2; rr[3].v = r3;
                 ee.v = e; fp.v = far_pos; fn.v = far_neg;
-                for (int lane = 0; lane < 8 && col + lane < nx; ++lane) {
-                    __global float *out = fits + (((size_t)row * nx + col + lane) * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
+                for (int lane = 0; lane < 8 && win_col + lane < win_nx; ++lane) {
+                    size_t cell = (size_t)win_row * win_nx + win_col + lane;
+                    __global float *out = fits + (cell * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
                     float ml[7], rl[4];
                     for (int i = 0; i < 7; ++i)
                         ml[i] = mm[i].s[lane];

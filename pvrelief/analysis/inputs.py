@@ -50,6 +50,19 @@ class ReliefGrid:
         return self.height.shape
 
 
+def grid_window(shape, window=None) -> tuple[tuple[int, int], tuple[int, int]]:
+    """``((first_row, end_row), (first_col, end_col))`` of a window ``(rows, cols)`` (slices of step 1) of a grid."""
+    if window is None:
+        return (0, shape[0]), (0, shape[1])
+    bounds = []
+    for part, length in zip(window, shape):
+        start, stop, step = part.indices(length)
+        if step != 1 or stop <= start:
+            raise ValueError(f"window must be two non-empty slices of step 1 within {shape}, got {window!r}")
+        bounds.append((start, stop))
+    return tuple(bounds)
+
+
 def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | None = None) -> np.ndarray:
     """Unit normals ``(ny, nx, 3)`` of a height field ``(ny, nx)`` of cell size ``(dx, dy)``.
 

@@ -7,7 +7,7 @@ import numpy as np
 from pvrelief._progress import progress as reporter
 from pvrelief import _opencl as ocl
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps, support_margin
-from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, grid_window
 from pvrelief.analysis.topology import max_walk_steps
 
 # Work items per launch: small enough for the progress bar to move and Ctrl-C to land
@@ -117,9 +117,16 @@ def _gains(ks, dt):
     return np.asarray(gains, dtype=np.float32)
 
 
-def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
-    """Return the ``(ny * nx, D, S, 5)`` float32 fits of a height field computed with OpenCL."""
+def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=None, progress_bar=False,
+             progress=None):
+    """Return the ``(cells, D, S, 5)`` float32 fits of a height field computed with OpenCL.
+
+    ``window`` (``(rows, cols)``, two slices of step 1) picks the cells to fit,
+    row by row; the others are only sampled (the halo of a tile). Default: all.
+    """
     ny, nx = grid.shape
+    (r0, r1), (c0, c1) = grid_window(grid.shape, window)
+    wy, wx = r1 - r0, c1 - c0
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
     program = ocl.build_program("grid_fits.cl", _scale_options(scales, directions))
@@ -146,20 +153,25 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     a_buf = ocl.to_device(np.stack([padded(abs_normal_dot(normals, th)) for th in thetas]))
     taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
 
-    # pixels for the general kernel: near the edge, or whose slices touch nodata
-    general = np.ones((ny, nx), dtype=bool)
-    general[my : ny - my, mx : nx - mx] = False
+    # window pixels for the general kernel: near the grid's edge, or whose slices touch nodata
+    fast_rows = (max(r0, my), min(r1, ny - my))
+    fast_cols = (max(c0, mx), min(c1, nx - mx))
+    general = np.ones((wy, wx), dtype=bool)
+    if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
+        general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
     if not grid.valid.all():
         from scipy import ndimage  # only here: a complete grid does without (and its import time)
 
-        general |= ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
-    per_row = (nx + 7) // 8
-    padded_general = np.zeros((ny, per_row * 8), dtype=bool)
-    padded_general[:, :nx] = general
-    general_blocks = np.flatnonzero(padded_general.reshape(ny, per_row, 8).any(axis=2)).astype(np.int32)
-    interior_cols, interior_rows = max(0, nx - 2 * mx), max(0, ny - 2 * my)
+        near = ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
+        general |= near[r0:r1, c0:c1]
+    per_row = (wx + 7) // 8
+    padded_general = np.zeros((wy, per_row * 8), dtype=bool)
+    padded_general[:, :wx] = general
+    general_blocks = np.flatnonzero(padded_general.reshape(wy, per_row, 8).any(axis=2)).astype(np.int32)
+    interior_cols, interior_rows = max(0, fast_cols[1] - fast_cols[0]), max(0, fast_rows[1] - fast_rows[0])
+    window_args = (np.int32(r0), np.int32(c0), np.int32(wx))
 
-    fits = np.empty((ny * nx, directions, len(ks), 5), dtype=np.float32)
+    fits = np.empty((wy * wx, directions, len(ks), 5), dtype=np.float32)
     out = ocl.cl.Buffer(queue.context, ocl.cl.mem_flags.WRITE_ONLY | ocl.cl.mem_flags.USE_HOST_PTR, hostbuf=fits)
     total = interior_cols * interior_rows + 8 * len(general_blocks)
     with reporter(total, "relief analysis", bar=progress_bar, callback=progress) as bar:
@@ -172,13 +184,14 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
             gain_buf = ocl.to_device(_gains(ks, dt))
             blocks = (interior_cols + 7) // 8
             rows_per_launch = max(1, (1 << 14) // blocks)
-            for row0 in range(my, ny - my, rows_per_launch):
-                rows = min(rows_per_launch, ny - my - row0)
+            for row0 in range(fast_rows[0], fast_rows[1], rows_per_launch):
+                rows = min(rows_per_launch, fast_rows[1] - row0)
                 fast_kernel(
                     queue, (blocks, rows), None,
                     h_buf, a_buf, np.int32(grid_size), *fixed, gain_buf,
-                    np.int32(pitch), np.int32(mx), np.int32(my), np.int32(nx),
-                    np.int32(mx), np.int32(nx - mx), np.int32(row0), np.float32(reference), out,
+                    np.int32(pitch), np.int32(mx), np.int32(my),
+                    np.int32(fast_cols[0]), np.int32(fast_cols[1]), np.int32(row0), np.float32(reference),
+                    *window_args, out,
                 ).wait()  # fmt: skip
                 bar.update(rows * interior_cols)
         if len(general_blocks):
@@ -190,7 +203,7 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
                 lambda start, count: (
                     h_buf, a_buf, valid_buf, np.int32(grid_size), *fixed,
                     ocl.to_device(general_blocks[start : start + count]), np.int32(count),
-                    np.int32(pitch), np.int32(mx), np.int32(my), np.int32(nx),
+                    np.int32(pitch), np.int32(mx), np.int32(my), *window_args,
                     np.float32(dt), np.float32(reference), out,
                 ),
                 chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
@@ -199,5 +212,3 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
     mapped, _ = ocl.cl.enqueue_map_buffer(queue, out, ocl.cl.map_flags.READ, 0, fits.shape, fits.dtype)
     del mapped
     return fits
-
-

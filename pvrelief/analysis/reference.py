@@ -11,7 +11,7 @@ import numpy as np
 
 from pvrelief._progress import progress as reporter
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps
-from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, grid_window
 from pvrelief.analysis.topology import max_walk_steps
 
 
@@ -238,9 +238,14 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
 # ----------------------------------------------------------------------------- grids
 
 
-def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
-    """Return the ``(ny * nx, D, S, 5)`` fits of a height field (float64), mirroring ``kernels/grid_fits.cl``."""
+def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=None, progress_bar=False,
+             progress=None):
+    """Return the ``(cells, D, S, 5)`` fits of a height field (float64), mirroring ``kernels/grid_fits.cl``.
+
+    ``window`` as in :func:`pvrelief.analysis.opencl.fit_grid` (here every cell is fitted, then the window cut).
+    """
     ny, nx = grid.shape
+    (r0, r1), (c0, c1) = grid_window(grid.shape, window)
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
     normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
@@ -273,7 +278,9 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, progress_b
                     j += 1
             bar.update(1)
     fits[~grid.valid.ravel()] = np.nan
-    return fits
+    if (r0, r1, c0, c1) == (0, ny, 0, nx):
+        return fits
+    return fits.reshape(ny, nx, *fits.shape[1:])[r0:r1, c0:c1].reshape(-1, *fits.shape[1:])
 
 
 def _grid_sample(grid: ReliefGrid, a_grid, offsets, weights):

@@ -55,7 +55,7 @@ def _prepared_locked(data: Analysis, backend: str):
         norms = np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
         if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
             raise ValueError(f"point array {name!r} must hold finite, non-zero vectors")
-    prepared = OpenCLPrepared(data) if backend == "opencl" else NumpyPrepared(data)
+    prepared = prepare(data, backend)
     _cache[key] = prepared
     # The key holds buffer addresses: forget the entry when one of its arrays is deleted,
     # before the memory can be reused (and so that the cache never keeps an analysis alive).
@@ -64,6 +64,16 @@ def _prepared_locked(data: Analysis, backend: str):
     while len(_cache) > _CACHE_SIZE:
         _cache.popitem(last=False)
     return prepared
+
+
+def prepare(data: Analysis, backend: str):
+    """The parameter-independent preparation of an analysis, not cached: ``prepare(...).combine(checked)``.
+
+    ``backend`` is ``"opencl"`` or ``"numpy"`` (resolved); ``checked`` comes from
+    :func:`pvrelief.params.combine_parameters`. For callers that combine once and
+    check the parameters once for many analyses (the tiles of :mod:`pvrelief.tiled`).
+    """
+    return OpenCLPrepared(data) if backend == "opencl" else NumpyPrepared(data)
 
 
 def clear_cache():

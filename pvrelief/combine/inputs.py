@@ -41,6 +41,11 @@ def _point_array(dataset, name, components):
     return values
 
 
+def half_supports(scales, spacing) -> np.ndarray:
+    """``K_j dt`` per scale, ``K_j = (N_j - 1) // 2``: the fit of scale ``j`` uses ``t`` in ``[-K_j dt, K_j dt]``."""
+    return np.array([(s - 1) // 2 for s in scales], dtype=np.float64) * float(spacing)
+
+
 def read_analysis(analysis) -> Analysis:
     """Check ``analysis`` (the result of :func:`pvrelief.analyze`) and gather its arrays."""
     if not isinstance(analysis, pv.DataSet):
@@ -68,8 +73,7 @@ def read_analysis(analysis) -> Analysis:
     fits = _point_array(analysis, "relief_fits", n_directions * len(scales) * 5)
     frame = _point_array(analysis, "relief_frame", 3)
     base_normal = _point_array(analysis, "relief_base_normal", 3)
-    # s_j = 2 K_j dt with K_j = (N_j - 1) // 2; the fit uses t in [-s_j / 2, s_j / 2].
-    half_support = np.array([(s - 1) // 2 for s in scales], dtype=np.float64) * float(spacing[0])
+    half_support = half_supports(scales, float(spacing[0]))
 
     point_data = analysis.GetPointData()
     owners = tuple(point_data.GetArray(name) for name in ("relief_fits", "relief_frame", "relief_base_normal"))

@@ -1,9 +1,10 @@
 """Relief analysis and combination of a height field held as a dask array, tile by tile.
 
 Every tile is extended by a halo of ``support_margin + 1`` cells per axis
-(``dask.array.map_overlap`` with ``boundary="none"``), analysed with the
-single-piece workflow (:func:`pvrelief.workflow.relief`: ``analyze`` then
-``combine``); only its core is kept. Why this is exact:
+(``dask.array.map_overlap`` with ``boundary="none"``) and its core analysed
+with the single-piece code: the fits of :func:`pvrelief.analyze` (``fit_grid``
+over the core's cells, the halo's cells being samples only) and the
+preparation and combination of :func:`pvrelief.combine`. Why this is exact:
 
 - a core cell's slices reach at most ``support_margin`` cells away, so every
   sample it uses lies in the extended tile;
@@ -22,9 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvrelief import _validate, arrays, params, workflow
+from pvrelief import _validate, arrays, params
 from pvrelief._opencl import resolve_backend
-from pvrelief.analysis import analyze
+from pvrelief.analysis import opencl as analysis_opencl
+from pvrelief.analysis import reference as analysis_reference
+from pvrelief.analysis.inputs import ReliefGrid, grid_normals
+from pvrelief.combine.api import prepare
+from pvrelief.combine.inputs import Analysis, half_supports
 from pvrelief.decompose import check_spacing_pair, fill_nearest
 
 #: The channels (:data:`pvrelief.arrays.TILED`: the combined point arrays and the detailed normal), with
@@ -60,7 +65,7 @@ class ReliefArrays(dict):
 
 @dataclass(frozen=True)
 class _TileJob:
-    """Everything a worker needs for one tile (small and picklable)."""
+    """Everything a worker needs for one tile (small and picklable), checked once for all tiles."""
 
     dx: float
     dy: float
@@ -71,10 +76,7 @@ class _TileJob:
     depth: tuple  # (rows, cols) of halo
     nodata: float | None
     vertical_scale: float
-    scale_weights: tuple | None
-    feature_filter: tuple | None
-    gamma: float
-    beta: float
+    combine: params.CombineParameters
 
 
 def halo(*, scales=params.SCALES, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
@@ -231,8 +233,7 @@ def relief_arrays(
     job = _TileJob(
         dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
         depth=depth, nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale,
-        scale_weights=tuple(checked.scale_weights.tolist()) if scale_weights is not None else None,
-        feature_filter=checked.feature_filter, gamma=checked.gamma, beta=checked.beta,
+        combine=checked,
     )  # fmt: skip
     n_channels = _n_channels(len(scales))
     stacked = da.map_overlap(
@@ -265,56 +266,56 @@ def _n_channels(n_scales):
 
 
 def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
-    """Relief products ``(rows, cols, channels)`` of the core of one extended tile."""
-    import pyvista as pv
+    """Relief products ``(rows, cols, channels)`` of the core of one extended tile.
 
+    The cells of the halo are samples only: the fits, the normals and the
+    combination are made for the core's cells alone, straight from arrays (no
+    dataset, nothing cached between tiles).
+    """
     (row, col), (n_rows, n_cols) = block_info[0]["chunk-location"], block_info[0]["num-chunks"]
     # boundary="none": the tile was extended only towards its neighbours
     top, left = (job.depth[0] if row > 0 else 0), (job.depth[1] if col > 0 else 0)
     bottom = height.shape[0] - (job.depth[0] if row < n_rows - 1 else 0)
     right = height.shape[1] - (job.depth[1] if col < n_cols - 1 else 0)
 
-    h = np.array(height, dtype=np.float64)
+    h = np.asarray(height, dtype=np.float64)
     present = np.isfinite(h)
     if job.nodata is not None:
         present &= h != job.nodata
     if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
         h = fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
-    grid = pv.ImageData(dimensions=(h.shape[1], h.shape[0], 1), spacing=(job.dx, job.dy, 1.0))
-    grid.point_data["relief_height"] = h.ravel()
-    grid.point_data["relief_valid"] = (present & (np.asarray(valid) != 0)).astype(np.uint8).ravel()
-    # Fits over the whole extended tile (the core's samples reach into the halo), combined on the core alone:
-    # the combination is per point, and a halo of a few dozen cells would otherwise add a third to it.
-    analysis = analyze(grid, scales=job.scales, directions=job.directions, spacing=job.dt,
-                       vertical_scale=job.vertical_scale, backend=job.backend)
-    core = _core(analysis, slice(top, bottom), slice(left, right))
-    del analysis, grid
-    result = workflow.relief(core, backend=job.backend, scale_weights=job.scale_weights,
-                             feature_filter=job.feature_filter, gamma=job.gamma, beta=job.beta)
+    present &= np.asarray(valid) != 0
     S, shape = len(job.scales), (bottom - top, right - left)
+    n = shape[0] * shape[1]
+    fit_grid = (analysis_opencl if job.backend == "opencl" else analysis_reference).fit_grid
+    fits = fit_grid(ReliefGrid(h * job.vertical_scale, present, job.dx, job.dy), job.scales, job.directions,
+                    job.dt, window=(slice(top, bottom), slice(left, right)))
+    frame, base = np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32)
+    frame[:, 0] = base[:, 2] = 1.0  # a height field's frame and base normal, as analyze gives them
+    fits = np.asarray(fits.reshape(n, -1), dtype=np.float32)  # as analyze stores them (a no-op on OpenCL)
+    data = Analysis(fits, frame, base, job.directions, job.scales, half_supports(job.scales, job.dt),
+                    key=None, owners=(), vertical_scale=job.vertical_scale)
+    combined = prepare(data, job.backend).combine(job.combine)
+    del fits, data
+
     out = np.empty((*shape, _n_channels(S)), dtype=np.float32)
     start = 0
     for array in arrays.TILED:
         c = array.n_components(S)
-        out[:, :, start : start + c] = np.asarray(result.point_data[array.name]).reshape(*shape, c)
+        if array.name == "relief_detail_normal":
+            values = _core_normals(h, present, job, top, bottom, left, right)
+        else:
+            values = combined[array.name].reshape(*shape, c)
+        out[:, :, start : start + c] = values.reshape(*shape, c)
         start += c
     return out
 
 
-def _core(grid, rows, cols):
-    """The cells ``rows`` x ``cols`` of a height-field dataset: a new grid with their point arrays and the field data."""
-    import pyvista as pv
-
-    nx, ny, _ = grid.dimensions
-    n_rows, n_cols = len(range(ny)[rows]), len(range(nx)[cols])
-    core = pv.ImageData(dimensions=(n_cols, n_rows, 1), spacing=grid.spacing)
-    for name in grid.point_data.keys():
-        values = np.asarray(grid.point_data[name])
-        window = values.reshape(ny, nx, -1)[rows, cols]
-        core.point_data[name] = window.reshape(n_rows * n_cols, *values.shape[1:])
-    for name in grid.field_data.keys():
-        core.field_data[name] = np.asarray(grid.field_data[name]).copy()
-    return core
+def _core_normals(h, present, job, top, bottom, left, right):
+    """The detailed normals of the core ``[top, bottom) x [left, right)``, from it and one cell more where there is."""
+    r0, c0 = max(top - 1, 0), max(left - 1, 0)
+    normals = grid_normals(h[r0 : bottom + 1, c0 : right + 1], job.dx, job.dy, present[r0 : bottom + 1, c0 : right + 1])
+    return normals[top - r0 : top - r0 + bottom - top, left - c0 : left - c0 + right - left]
 
 
 def _as_dask(array, name, chunks):
