@@ -54,13 +54,26 @@ class ReliefArrays(dict):
         The factor ``s`` on the heights of the analysis (one for the whole raster).
     """
 
-    def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0):
+    def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0, channels=None,
+                 channel_slices=None):
         super().__init__(arrays)
+        # every product of a tile side by side, as the tiles make them: the arrays are its slices
+        self._channels, self._made, self._slices = channels, dict(arrays), dict(channel_slices or {})
         self.vertical_scale = float(vertical_scale)
         self.scales = tuple(scales)
         self.directions = int(directions)
         self.sample_spacing = float(sample_spacing)
         self.support_length = float(np.mean((np.asarray(scales) - 1.0) * sample_spacing))
+
+    def channels_of(self, names):
+        """``(channels, {name: slice})``: the tiles' channel array and where ``names`` lie in it, or ``None``.
+
+        ``None`` when one of ``names`` is not the array :func:`relief_arrays` made
+        (replaced since), so that readers never see stale values.
+        """
+        if self._channels is None or any(self.get(name) is not self._made.get(name) for name in names):
+            return None
+        return self._channels, {name: self._slices[name] for name in names}
 
 
 @dataclass(frozen=True)
@@ -249,13 +262,13 @@ def relief_arrays(
         meta=np.empty((0, 0, 0), dtype=np.float32),
         job=job,
     )
-    products, start = {}, 0
+    products, where, start = {}, {}, 0
     for array in arrays.TILED:
         c = array.n_components(len(scales))
         products[array.name] = stacked[:, :, start] if array.components == 1 else stacked[:, :, start : start + c]
-        start += c
+        where[array.name], start = slice(start, start + c), start + c
     result = ReliefArrays(products, scales=scales, directions=directions, sample_spacing=dt,
-                          vertical_scale=vertical_scale)
+                          vertical_scale=vertical_scale, channels=stacked, channel_slices=where)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result

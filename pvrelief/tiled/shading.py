@@ -10,11 +10,14 @@ styles. Each tile is shaded independently, so tiles can be produced on workers.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from pvrelief import _validate, arrays, params
 from pvrelief.shading.normals import enhanced_shading_normal
 from pvrelief.shading.styles import STYLES, effects  # the same styles as the VTK shader
+from pvrelief.tiled.analysis import ReliefArrays
 
 #: The ``relief_*`` arrays that shading reads: the shader's, and the detailed normal.
 SHADING_INPUTS = (*(array.name for array in arrays.SHADED), "relief_detail_normal")
@@ -92,6 +95,10 @@ def shade_cells(
     numpy.ndarray
         ``(..., 3)`` float64 in ``[0, 1]``.
 
+    See Also
+    --------
+    CellShader : the same, its parameters checked once for many blocks of cells.
+
     Examples
     --------
     >>> import numpy as np
@@ -100,54 +107,110 @@ def shade_cells(
     >>> shade_cells(flat, style="plain", support_length=1.0, base_color=(1, 1, 1), light=(0, 90)).round(3)
     array([[1., 1., 1.]])
     """
-    _validate.check_choice(style, "style", tuple(STYLES))
-    lambda_ = params.check_non_negative(lambda_, "lambda_")
-    enhancement = params.check_non_negative(enhancement, "enhancement")
-    on = effects(style, lambda_=lambda_, enhancement=enhancement)
-    base_color = np.asarray(base_color, dtype=np.float64)
-    if base_color.shape != (3,) or not np.all((base_color >= 0) & (base_color <= 1)):
-        raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
-    try:
-        azimuth, altitude = (float(v) for v in light)
-    except (TypeError, ValueError):
-        raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
-    if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
-        raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
-    p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
-    if on["normals"] == "enhanced":  # the base of a height field seen from above is +z
-        base = p.get("relief_base_normal", np.array([0.0, 0.0, 1.0]))
-        normals = enhanced_shading_normal(p["relief_detail_normal"], p["relief_normal"], base)
-    else:
-        normals = p["relief_detail_normal"]
+    shader = CellShader(style=style, support_length=support_length, lambda_=lambda_, enhancement=enhancement,
+                        base_color=base_color, litspheres=litspheres, light=light)
+    return shader(products)
 
-    if on["litsphere"]:
-        from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 
-        pictures = default_litspheres()
-        pictures.update(litspheres or {})
-        # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
-        weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
-        keys = LITSPHERE_KEYS
-        if len({pictures[key].shape for key in keys}) == 1:  # one lookup of the 4 pictures stacked
-            texels = litsphere_lookup(np.concatenate([pictures[key] for key in keys], axis=-1), normals)
-            texels = [texels[..., 3 * k : 3 * k + 3] for k in range(4)]
+class CellShader:
+    """:func:`shade_cells` with its parameters checked once: call it on any number of blocks of cells.
+
+    The lit-sphere table (the four pictures quantised and stacked) is made on
+    the first call and kept (for the default lit-spheres, once per process);
+    it is not pickled, so a shader sent to dask workers stays small.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pvrelief.tiled.shading import CellShader
+    >>> shader = CellShader(style="plain", support_length=1.0, base_color=(1, 1, 1), light=(0, 90))
+    >>> shader({"relief_detail_normal": np.array([[0.0, 0.0, 1.0]])}).round(3)
+    array([[1., 1., 1.]])
+    """
+
+    def __init__(self, *, style=params.STYLE, support_length, lambda_=params.LAMBDA, enhancement=params.ENHANCEMENT,
+                 base_color=params.BASE_COLOR, litspheres=None, light=params.LIGHT):
+        _validate.check_choice(style, "style", tuple(STYLES))
+        self.lambda_ = params.check_non_negative(lambda_, "lambda_")
+        self.enhancement = params.check_non_negative(enhancement, "enhancement")
+        self.on = effects(style, lambda_=self.lambda_, enhancement=self.enhancement)
+        self.base_color = np.asarray(base_color, dtype=np.float64)
+        if self.base_color.shape != (3,) or not np.all((self.base_color >= 0) & (self.base_color <= 1)):
+            raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
+        try:
+            azimuth, altitude = (float(v) for v in light)
+        except (TypeError, ValueError):
+            raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
+        if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
+            raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
+        self.light = light_direction(azimuth, altitude)
+        self.support_length = float(support_length)
+        self.litspheres = dict(litspheres) if litspheres else None  # the caller's, on top of the defaults
+        self._textures = None
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_textures"] = None  # made again where it is used
+        return state
+
+    def textures(self) -> list:
+        """The quantised lit-sphere textures: one of the four stacked (12 channels), or four (shapes differ)."""
+        if self._textures is None:
+            self._textures = [_default_texture()] if self.litspheres is None else _litsphere_textures(self.litspheres)
+        return self._textures
+
+    def __call__(self, products) -> np.ndarray:
+        """Shade cells from their ``relief_*`` values (see :func:`shade_cells`): ``(..., 3)`` float64 in ``[0, 1]``."""
+        on = self.on
+        p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
+        if on["normals"] == "enhanced":  # the base of a height field seen from above is +z
+            base = p.get("relief_base_normal", np.array([0.0, 0.0, 1.0]))
+            normals = enhanced_shading_normal(p["relief_detail_normal"], p["relief_normal"], base)
         else:
-            texels = [litsphere_lookup(pictures[key], normals) for key in keys]
-        color = np.zeros(normals.shape[:-1] + (3,))
-        for k in range(3):
-            color += weights[..., k : k + 1] * texels[k]
-        base = 1.0 - weights.sum(-1, keepdims=True)
-        color += base * texels[3]
-    else:
-        unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
-        diffuse = np.maximum(unit @ light_direction(azimuth, altitude), 0.0)
-        color = diffuse[..., None] * base_color
-    if on["radiance"]:
-        sigma = np.tanh(-enhancement * p["relief_curvature"] * float(support_length))
-        color = radiance_scaling(color, np.exp(-sigma))
-    if on["accessibility"]:
-        color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** lambda_)[..., None]
-    return np.clip(color, 0.0, 1.0)
+            normals = p["relief_detail_normal"]
+
+        if on["litsphere"]:
+            # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
+            weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
+            textures = self.textures()
+            if len(textures) == 1:  # one lookup of the 4 pictures stacked
+                texels = litsphere_lookup(textures[0], normals, quantised=True)
+                texels = [texels[..., 3 * k : 3 * k + 3] for k in range(4)]
+            else:
+                texels = [litsphere_lookup(texture, normals, quantised=True) for texture in textures]
+            color = (1.0 - weights.sum(-1, keepdims=True)) * texels[3]
+            for k in range(3):
+                color += weights[..., k : k + 1] * texels[k]
+        else:
+            unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+            diffuse = np.maximum(unit @ self.light, 0.0)
+            color = diffuse[..., None] * self.base_color
+        if on["radiance"]:
+            sigma = np.tanh(-self.enhancement * p["relief_curvature"] * self.support_length)
+            color = radiance_scaling(color, np.exp(-sigma))
+        if on["accessibility"]:
+            color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** self.lambda_)[..., None]
+        return np.clip(color, 0.0, 1.0)
+
+
+@functools.cache
+def _default_texture() -> np.ndarray:
+    from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
+
+    pictures = default_litspheres()
+    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1))
+    texture.flags.writeable = False  # shared by every shader of the process
+    return texture
+
+
+def _litsphere_textures(litspheres) -> list:
+    from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
+
+    pictures = default_litspheres()
+    pictures.update(litspheres)
+    if len({pictures[key].shape for key in LITSPHERE_KEYS}) == 1:
+        return [quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1))]
+    return [quantise_litsphere(pictures[key]) for key in LITSPHERE_KEYS]
 
 
 def radiance_scaling(color, exp_minus_sigma):
@@ -203,28 +266,31 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
 
         shader_params["litspheres"] = {k: load_litsphere(v, f"litspheres[{k!r}]")
                                        for k, v in shader_params["litspheres"].items()}
-    # check every parameter here, on one cell, rather than on the workers
-    one_cell = {name: np.array([[0.0, 0.0, 1.0]]) if name.endswith(("normal", "membership")) else np.zeros(1)
+    # every parameter checked here, once, rather than on the workers
+    shader = CellShader(style=style, support_length=support_length, **shader_params)
+    found = products.channels_of(SHADING_INPUTS) if isinstance(products, ReliefArrays) else None
+    if found is not None:  # the products of relief_arrays: shaded from its tiles' channels, no copy, no rechunk
+        stacked, where = found
+    else:
+        inputs = [products[name] if products[name].ndim == 3 else products[name][..., None] for name in SHADING_INPUTS]
+        stacked = da.concatenate(inputs, axis=2).rechunk({2: -1})
+        where, start = {}, 0
+        for name in SHADING_INPUTS:  # the channels as stacked here
+            c = arrays.ARRAYS[name].components
+            where[name], start = slice(start, start + c), start + c
+    channels = {name: (where[name].start if arrays.ARRAYS[name].components == 1 else where[name])
                 for name in SHADING_INPUTS}
-    shade_cells(one_cell, style=style, support_length=support_length, **shader_params)
-    inputs = [products[name] if products[name].ndim == 3 else products[name][..., None] for name in SHADING_INPUTS]
-    stacked = da.concatenate(inputs, axis=2).rechunk({2: -1})
     return stacked.map_blocks(
         _shade_block, dtype=np.uint8, chunks=stacked.chunks[:2] + ((3,),),
-        meta=np.empty((0, 0, 0), np.uint8), style=style, support_length=support_length, shader_params=shader_params,
+        meta=np.empty((0, 0, 0), np.uint8), shader=shader, channels=channels,
     )  # fmt: skip
 
 
-def _shade_block(block, *, style, support_length, shader_params):
+def _shade_block(block, *, shader, channels):
     out = np.empty(block.shape[:2] + (3,), dtype=np.uint8)
     rows = max(1, _SHADE_CELLS // max(1, block.shape[1]))
     for first in range(0, block.shape[0], rows):  # a few rows at a time: the temporaries stay in the cache
         part = block[first : first + rows]
-        products, start = {}, 0
-        for name in SHADING_INPUTS:  # the channels as shade stacked them
-            c = arrays.ARRAYS[name].components
-            products[name] = part[..., start] if c == 1 else part[..., start : start + c]
-            start += c
-        rgb = shade_cells(products, style=style, support_length=support_length, **shader_params)
+        rgb = shader({name: part[..., channel] for name, channel in channels.items()})
         out[first : first + rows] = np.round(rgb * 255.0).astype(np.uint8)
     return out
