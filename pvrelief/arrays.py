@@ -144,6 +144,32 @@ COMBINED = tuple(a for a in _TABLE if a.stage == "combine")
 SHADED = tuple(a for a in _TABLE if a.attribute)
 #: The channels of :func:`pvrelief.tiled.relief_arrays`.
 TILED = tuple(a for a in _TABLE if a.tiled)
+#: The products written as GeoTIFF bands by default: the combined arrays of one value per point, and
+#: those whose components have names (the memberships).
+PRODUCTS = tuple(a for a in COMBINED if a.components == 1 or a.labels)
+
+
+def component_names(name: str, n_components: int) -> tuple[str, ...]:
+    """The names of a point array's components as GeoTIFF bands and PLY properties.
+
+    One component: the array's name. Otherwise ``name_label`` with the
+    table's labels (``relief_membership_convexity``), ``name_x`` ... for
+    vectors (``*_normal``, ``*_frame``), else ``name_0`` ...
+
+    Examples
+    --------
+    >>> from pvrelief.arrays import component_names
+    >>> component_names("relief_membership", 3)[0], component_names("relief_normal", 3)[2]
+    ('relief_membership_convexity', 'relief_normal_z')
+    """
+    if n_components == 1:
+        return (name,)
+    labels = ARRAYS[name].labels if name in ARRAYS else None
+    if labels is None and name.endswith(("normal", "frame")) and n_components <= 3:
+        labels = "xyz"
+    if labels is None or len(labels) != n_components:
+        labels = [str(k) for k in range(n_components)]
+    return tuple(f"{name}_{label}" for label in labels)
 
 # every combined array is written by relief_combine in kernels/combine.cl (to RELIEF_OUT_<NAME>)
 _KERNEL_SCALARS = tuple(a for a in COMBINED if a.components == 1)

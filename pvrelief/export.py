@@ -11,9 +11,10 @@ import os
 
 import numpy as np
 
+from pvrelief.arrays import component_names
+
 # Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
 _MAX_COMPONENTS = 3
-_AXES = "xyz"
 
 
 def vertex_colors(dataset, *, style="combined", view="auto", light=(315.0, 45.0), **shader_params) -> np.ndarray:
@@ -75,8 +76,8 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
     Vertices carry ``x y z`` (the scan's own surface, ``b + h n``, or the warped
     height field), ``nx ny nz`` (the detailed normal), ``red green blue`` and one
     float property per component of every ``relief_*`` point array of up to
-    three components (``relief_normal_x`` ... for vectors, ``relief_membership_0``
-    ... otherwise); faces are triangles.
+    three components, named as the GeoTIFF bands (:func:`pvrelief.arrays.component_names`:
+    ``relief_normal_x`` ... for vectors, ``relief_membership_convexity`` ...); faces are triangles.
 
     Examples
     --------
@@ -106,11 +107,7 @@ def save_ply(dataset, path, *, style="combined", view="auto", light=(315.0, 45.0
         values = np.asarray(dataset.point_data[name], dtype=np.float32).reshape(n, -1)
         if values.shape[1] > _MAX_COMPONENTS:
             continue
-        if values.shape[1] == 1:
-            fields.append((name, "<f4"))
-        else:  # vectors by axis, the others (memberships, weights) by index
-            labels = _AXES if name.endswith(("normal", "frame")) else "0123"
-            fields += [(f"{name}_{labels[c]}", "<f4") for c in range(values.shape[1])]
+        fields += [(field, "<f4") for field in component_names(name, values.shape[1])]
         columns += list(values.T)
     vertices = np.empty(n, dtype=fields)
     for (name, _), column in zip(fields, columns):

@@ -31,22 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
+from pvrelief import arrays as _arrays
 from pvrelief import params
 
 #: The field arrays that carry a height field's georeferencing (absent ones are unknown).
 GEOREFERENCE_ARRAYS = ("relief_crs", "relief_transform", "relief_nodata", "relief_height_unit")
 
-#: Products written by default: ``(array, component names or None)``.
-DEFAULT_PRODUCTS = (
-    ("relief_visibility", None),
-    ("relief_curvature", None),
-    ("relief_mean_curvature", None),
-    ("relief_feature_curvature", None),
-    ("relief_membership", ("convexity", "inflection", "concavity")),
-    ("relief_height_fit", None),
-    ("relief_inflection_distance", None),
-    ("relief_alpha", None),
-)
+#: Products written by default: ``(array, component labels or None)`` (:data:`pvrelief.arrays.PRODUCTS`).
+DEFAULT_PRODUCTS = tuple((a.name, a.labels) for a in _arrays.PRODUCTS)
 
 # Metres per unit of the heights, for the names GDAL files give a band's unit.
 _HEIGHT_UNITS = {
@@ -320,10 +312,9 @@ def product_bands(dataset, arrays=None):
 
     ``arrays`` names point arrays (default: :data:`DEFAULT_PRODUCTS` that the
     dataset has); a multi-component array gives one band per component,
-    named ``array_component`` (memberships) or ``array_k``.
+    named by :func:`pvrelief.arrays.component_names` (``relief_membership_convexity``).
     """
     _check_height_field(dataset)
-    known = dict(DEFAULT_PRODUCTS)
     if arrays is None:
         arrays = [name for name, _ in DEFAULT_PRODUCTS if name in dataset.point_data]
         if not arrays:
@@ -339,9 +330,8 @@ def product_bands(dataset, arrays=None):
         if values.ndim == 2:
             bands.append((name, np.where(missing, np.float32(np.nan), values)))
             continue
-        labels = known.get(name) or tuple(str(k) for k in range(values.shape[2]))
-        for k in range(values.shape[2]):
-            bands.append((f"{name}_{labels[k]}", np.where(missing, np.float32(np.nan), values[..., k])))
+        for k, band in enumerate(_arrays.component_names(name, values.shape[2])):
+            bands.append((band, np.where(missing, np.float32(np.nan), values[..., k])))
     return bands
 
 

@@ -75,3 +75,17 @@ def test_shader_declares_what_the_actor_maps():
 def test_readme_table_is_generated_from_the_table():
     table = arrays.markdown_table("combine")
     assert table in (ROOT / "README.md").read_text(encoding="utf-8"), f"paste into the README:\n{table}"
+
+
+def test_product_bands_follow_the_table(tmp_path):
+    """The default GeoTIFF products are the table's one-value and labelled combined arrays, named by its labels."""
+    rasterio = pytest.importorskip("rasterio")
+    from pvrelief.raster import DEFAULT_PRODUCTS, write_products
+
+    combined = pvrelief.combine(tiny_analysis(), backend="numpy")
+    write_products(combined, tmp_path / "products.tif")
+    with rasterio.open(tmp_path / "products.tif") as f:
+        names = f.descriptions
+    expected = [name for a in arrays.PRODUCTS for name in arrays.component_names(a.name, a.n_components(2))]
+    assert list(names) == expected and "relief_membership_inflection" in names
+    assert "relief_normal" not in dict(DEFAULT_PRODUCTS) and "relief_visibility" in dict(DEFAULT_PRODUCTS)

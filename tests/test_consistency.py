@@ -138,7 +138,7 @@ def test_ply_export_round_trip_and_header(relief, tmp_path):
     assert lines[:2] == ["ply", "format binary_little_endian 1.0"]
     properties = [line.split()[-1] for line in lines if line.startswith("property float")]
     for name in ("relief_curvature", "relief_visibility", "relief_alpha", "relief_height",
-                 "relief_membership_0", "relief_membership_2", "relief_normal_x", "relief_normal_z"):
+                 "relief_membership_convexity", "relief_membership_concavity", "relief_normal_x", "relief_normal_z"):
         assert name in properties
     assert "property uchar red" in lines and "property list uchar int vertex_indices" in lines
     kinds = [(line.split()[-1], "<f4" if line.split()[1] == "float" else "u1")

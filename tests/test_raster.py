@@ -96,7 +96,7 @@ def test_products_geotiff_round_trip(tmp_path):
         assert f.crs.to_epsg() == 32633 and tuple(f.transform)[:6] == tuple(TRANSFORM)[:6]
         assert set(f.dtypes) == {"float32"} and np.isnan(f.nodata)
         names = f.descriptions
-        assert names[:2] == ("relief_visibility", "relief_curvature")
+        assert {"relief_visibility", "relief_curvature"} <= set(names)
         assert "relief_mean_curvature" in names and "relief_membership_concavity" in names
         visibility = f.read(names.index("relief_visibility") + 1)
         membership = f.read(names.index("relief_membership_convexity") + 1)

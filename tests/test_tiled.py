@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 
 import numpy as np
 import pytest
@@ -309,8 +310,26 @@ def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_p
     np.testing.assert_array_equal(image[..., :3], tiled.shade(relief, style="features").compute()[::-1])
     assert np.all(image[..., 3] == 255)
     with rasterio.open(tmp_path / "out-products.tif") as f:
-        assert f.descriptions[0] == "relief_visibility" and f.dtypes[0] == "float32" and np.isnan(f.nodata)
-        np.testing.assert_array_equal(f.read(1)[::-1], relief["relief_visibility"].compute())
+        band = f.descriptions.index("relief_visibility") + 1
+        assert set(f.dtypes) == {"float32"} and np.isnan(f.nodata)
+        np.testing.assert_array_equal(f.read(band)[::-1], relief["relief_visibility"].compute())
+
+
+def test_render_raster_cli_warns_of_a_nearly_empty_raster(capsys, tmp_path, raster):
+    import rasterio
+
+    z, _ = raster
+    north_up = np.full(z.shape, -9999.0, np.float32)
+    north_up[20:24, 30:36] = z[20:24, 30:36]  # 24 of 4256 cells hold data
+    path = tmp_path / "sparse.tif"
+    info = tiled.RasterInfo(georeference=dataclasses.replace(_georeference(SPACING), nodata=-9999.0), nodata=-9999.0)
+    tiled.write_geotiff(north_up, path, info=info, tile=16, nodata=-9999.0)
+    out = tmp_path / "out.tif"
+    code, _, err = run_cli(capsys, "render-raster", path, "-o", out, "-q", *FAST_RASTER)
+    assert code == 0, err
+    assert "warning: " in err and "% of the sampled cells hold data" in err and "mostly transparent" in err
+    with rasterio.open(out) as f:
+        assert np.count_nonzero(f.read(4)) == 24
 
 
 def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif):

@@ -13,6 +13,7 @@ import logging
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -145,6 +146,7 @@ def render_raster(args, log):
     image = da.concatenate([da.where(missing[..., None], np.uint8(0), rgb),
                             da.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
     products = _products(relief, missing) if args.products else None
+    warn_if_mostly_missing(missing, args.input)
     # reported once every option is known to be good: a bad one gives just the error line
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                     f"tiles of {args.chunk}")
@@ -188,17 +190,38 @@ def _products(relief, missing):
     """The products as north-up float32 dask arrays, one per band (memberships by component), NaN on missing."""
     import dask.array as da
 
-    from pvrelief.raster import DEFAULT_PRODUCTS
+    from pvrelief.arrays import PRODUCTS, component_names
 
     bands = {}
-    for name, components in DEFAULT_PRODUCTS:
-        values = relief[name]
-        if components is None:
-            bands[name] = da.where(missing, np.float32(np.nan), values)[::-1]
-        else:
-            for k, component in enumerate(components):
-                bands[f"{name}_{component}"] = da.where(missing, np.float32(np.nan), values[..., k])[::-1]
+    for array in PRODUCTS:
+        values = relief[array.name]
+        names = component_names(array.name, 1 if values.ndim == 2 else values.shape[2])
+        for k, band in enumerate(names):
+            bands[band] = da.where(missing, np.float32(np.nan), values if values.ndim == 2 else values[..., k])[::-1]
     return bands
+
+
+#: render-raster warns when fewer of the cells it samples than this hold data.
+MOSTLY_MISSING = 0.1
+# Tiles read (along each axis) to tell whether a raster is nearly empty: a bounded cost whatever its size.
+_SAMPLED_TILES = 8
+
+
+def warn_if_mostly_missing(missing, name) -> None:
+    """Warn when (nearly) every cell is missing: read a lattice of at most 8 x 8 tiles of the lazy mask."""
+    import dask
+
+    rows, cols = (np.unique(np.linspace(0, n - 1, min(n, _SAMPLED_TILES)).round().astype(int))
+                  for n in missing.numblocks)
+    tiles = [missing.blocks[i, j] for i in rows for j in cols]
+    counts = dask.compute(*[(tile.sum(), tile.size) for tile in tiles], scheduler="threads")
+    share = 1.0 - sum(int(n) for n, _ in counts) / max(1, sum(size for _, size in counts))
+    if share == 0.0:
+        warnings.warn(f"{name}: no cell of the sampled tiles holds data (all nodata): the picture will be "
+                      f"transparent", stacklevel=2)
+    elif share < MOSTLY_MISSING:
+        warnings.warn(f"{name}: only {100 * share:.1f}% of the sampled cells hold data (the rest is nodata): "
+                      f"the picture will be mostly transparent", stacklevel=2)
 
 
 def _check_scheduler(args):
