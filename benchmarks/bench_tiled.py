@@ -2,9 +2,11 @@
 
 Usage::
 
-    python benchmarks/bench_tiled.py large [--size 20000] [--scales 9 17] [--directions 4]
+    python benchmarks/bench_tiled.py large [--size 20000] [--scales 35 55 75] [--directions 8]
         [--workers 2] [--memory-limit 1GB] [--chunk 512] [--format tif|zarr] [--input DEM.tif]
-    python benchmarks/bench_tiled.py ratio [--size 3072] [--scales 9 17] [--directions 4]
+    python benchmarks/bench_tiled.py ratio [--size 3072] [--scales 35 55 75] [--directions 8]
+
+The scales and directions default to the package's (``pvrelief.params``).
 
 ``large`` shades a ``size x size`` float32 raster (synthetic terrain made
 chunk by chunk on the workers, never held whole; or ``--input``, read lazily)
@@ -45,6 +47,8 @@ import threading
 import time
 
 import numpy as np
+
+from pvrelief import params
 
 
 def synthetic_terrain(size, chunk, dtype=np.float32):
@@ -216,8 +220,8 @@ def main():
     parser.add_argument("mode", choices=("large", "ratio"))
     parser.add_argument("--size", type=int, default=None, help="raster side (default: 20000 large, 3072 ratio)")
     parser.add_argument("--input", default=None, help="large: a GeoTIFF or Zarr elevation raster instead")
-    parser.add_argument("--scales", type=int, nargs="+", default=[9, 17])
-    parser.add_argument("--directions", type=int, default=4)
+    parser.add_argument("--scales", type=int, nargs="+", default=list(params.SCALES))
+    parser.add_argument("--directions", type=int, default=params.DIRECTIONS)
     parser.add_argument("--style", default="combined")
     parser.add_argument("--backend", default="auto", choices=("auto", "opencl", "numpy"))
     parser.add_argument("--chunk", type=int, default=512)
