@@ -15,10 +15,10 @@ import os
 import numpy as np
 
 from pvrelief import params
+from pvrelief.arrays import component_names
 
 # Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
 _MAX_COMPONENTS = 3
-_AXES = "xyz"
 #: The array written once more as ``quality``, MeshLab's per-vertex scalar (signed: < 0 on convexities).
 QUALITY = "relief_curvature"
 
@@ -82,12 +82,12 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     Vertices carry ``x y z`` (the scan's own surface, ``b + h n``, or the warped
     height field), ``nx ny nz`` (the detailed normal), ``red green blue``, one
     float property per component of every ``relief_*`` point array of up to
-    three components, named ``scalar_`` and the array's name
-    (``scalar_relief_curvature``; ``scalar_relief_normal_x`` ... for vectors,
-    ``scalar_relief_membership_0`` ... otherwise), and ``quality``, a copy of
-    :data:`QUALITY` (when the dataset has it); faces are triangles. The prefix
-    also keeps a reader from taking the file for a decomposed relief dataset
-    (its points are the detailed surface, not a base under ``relief_height``).
+    three components, named ``scalar_`` and the component's name as a GeoTIFF band's
+    (:func:`pvrelief.arrays.component_names`: ``scalar_relief_curvature``,
+    ``scalar_relief_normal_x`` ... for vectors, ``scalar_relief_membership_convexity`` ...),
+    and ``quality``, a copy of :data:`QUALITY` (when the dataset has it); faces are
+    triangles. The prefix also keeps a reader from taking the file for a decomposed
+    relief dataset (its points are the detailed surface, not a base under ``relief_height``).
 
     Examples
     --------
@@ -117,11 +117,7 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
         values = np.asarray(dataset.point_data[name], dtype=np.float32).reshape(n, -1)
         if values.shape[1] > _MAX_COMPONENTS:
             continue
-        if values.shape[1] == 1:
-            fields.append((f"scalar_{name}", "<f4"))
-        else:  # vectors by axis, the others (memberships, weights) by index
-            labels = _AXES if name.endswith(("normal", "frame")) else "0123"
-            fields += [(f"scalar_{name}_{labels[c]}", "<f4") for c in range(values.shape[1])]
+        fields += [(f"scalar_{field}", "<f4") for field in component_names(name, values.shape[1])]
         columns += list(values.T)
     if QUALITY in dataset.point_data:
         fields.append(("quality", "<f4"))

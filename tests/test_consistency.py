@@ -140,7 +140,7 @@ def test_ply_export_round_trip_and_header(relief, tmp_path):
     assert lines[:2] == ["ply", "format binary_little_endian 1.0"]
     properties = [line.split()[-1] for line in lines if line.startswith("property float")]
     for name in ("relief_curvature", "relief_visibility", "relief_alpha", "relief_height",
-                 "relief_membership_0", "relief_membership_2", "relief_normal_x", "relief_normal_z"):
+                 "relief_membership_convexity", "relief_membership_concavity", "relief_normal_x", "relief_normal_z"):
         assert f"scalar_{name}" in properties
     assert "quality" in properties and not any(name.startswith("relief_") for name in properties)
     assert "property uchar red" in lines and "property list uchar int vertex_indices" in lines
@@ -149,7 +149,8 @@ def test_ply_export_round_trip_and_header(relief, tmp_path):
     vertices = np.frombuffer(body, dtype=kinds, count=relief.n_points)
     np.testing.assert_allclose(vertices["scalar_relief_curvature"], relief["relief_curvature"], rtol=1e-6)
     np.testing.assert_allclose(vertices["quality"], relief["relief_curvature"], rtol=1e-6)
-    np.testing.assert_allclose(vertices["scalar_relief_membership_2"], relief["relief_membership"][:, 2], rtol=1e-6)
+    np.testing.assert_allclose(vertices["scalar_relief_membership_concavity"], relief["relief_membership"][:, 2],
+                               rtol=1e-6)
     np.testing.assert_array_equal(np.c_[vertices["red"], vertices["green"], vertices["blue"]], colors)
 
 
@@ -187,12 +188,12 @@ def test_ply_export_opens_in_cloudcompare(relief, tmp_path):
     assert values.shape[0] == relief.n_points
     # its names: the prefix dropped, underscores as spaces; colours and the arrays' values as written
     column = {name: values[:, k] for k, name in enumerate(header)}
-    for name in ("relief curvature", "relief visibility", "relief membership 2", "relief normal x"):
+    for name in ("relief curvature", "relief visibility", "relief membership concavity", "relief normal x"):
         assert name in column, header
     detail = np.asarray(relief.points) + relief["relief_height"][:, None] * relief["relief_base_normal"]
     np.testing.assert_allclose(np.c_[column["X"], column["Y"], column["Z"]], detail, atol=1e-5)  # the same order
     np.testing.assert_allclose(column["relief curvature"], relief["relief_curvature"], atol=1e-9)
-    np.testing.assert_allclose(column["relief membership 2"], relief["relief_membership"][:, 2], atol=1e-9)
+    np.testing.assert_allclose(column["relief membership concavity"], relief["relief_membership"][:, 2], atol=1e-9)
     np.testing.assert_array_equal(np.c_[column["R"], column["G"], column["B"]], pvrelief.export.vertex_colors(relief))
 
 
