@@ -114,11 +114,11 @@ def _render_top_down(dataset, path, *, style, size, **shader_params):
     from PIL import Image
 
     from pvrelief.safeio import atomic_output
-    from pvrelief.shading.surface import height_field_surface
     from pvrelief.shading.topdown import top_down_picture
 
-    points, _ = height_field_surface(dataset)
-    corners = np.array(np.meshgrid(*zip(points.min(axis=0), points.max(axis=0)))).reshape(3, -1).T
+    # seen along z, the heights change neither the framing nor the picture's size
+    x0, x1, y0, y1, _, _ = dataset.bounds
+    corners = np.array(np.meshgrid([x0, x1], [y0, y1], [0.0])).reshape(3, -1).T
     side, up = view_vectors("+z", None, True)
     camera, size = frame(corners, side, up, size)
     holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])

@@ -108,31 +108,45 @@ def height_field_surface(dataset) -> tuple[np.ndarray, np.ndarray]:
     """The detailed surface of a height field: its points ``(n, 3)`` and unit detail normals ``(n, 3)``.
 
     The grid's points are raised by ``relief_height`` plus ``relief_base_height``
-    (each 0 when absent); the normals are ``relief_detail_normal``, or the
-    gradient normals of the raised grid when it is absent.
+    (each 0 when absent): :func:`height_field_heights`; the normals are
+    :func:`height_field_normals`.
     """
+    heights = height_field_heights(dataset)
+    points = np.array(dataset.points, dtype=np.float64)
+    points[:, 2] = heights
+    return points, height_field_normals(dataset, heights)
+
+
+def height_field_heights(dataset) -> np.ndarray:
+    """The ``z`` of a height field's detailed surface per point: the grid's plus ``relief_height`` plus ``relief_base_height``."""
     n = dataset.n_points
     data = dataset.point_data
-    points = np.array(dataset.points, dtype=np.float64)
-    points[:, 2] += _optional(data, "relief_height", n, 1, 0.0) + _optional(data, "relief_base_height", n, 1, 0.0)
-    detail = _optional(data, "relief_detail_normal", n, 3, None)
+    return dataset.origin[2] + (_optional(data, "relief_height", n, 1, 0.0) + _optional(data, "relief_base_height", n, 1, 0.0))
+
+
+def height_field_normals(dataset, heights) -> np.ndarray:
+    """Unit detail normals ``(n, 3)`` of a height field: ``relief_detail_normal``, or else the gradient normals of ``heights``."""
+    detail = _optional(dataset.point_data, "relief_detail_normal", dataset.n_points, 3, None)
     if detail is None:
         nx, ny, _ = dataset.dimensions
         dx, dy, _ = dataset.spacing
-        detail = grid_normals(points[:, 2].reshape(ny, nx), dx, dy).reshape(-1, 3)
-    return points, _unit(detail)
+        detail = grid_normals(np.asarray(heights).reshape(ny, nx), dx, dy).reshape(-1, 3)
+    return _unit(detail)
 
 
-def shaded_arrays(dataset, detail, base_normal=(0.0, 0.0, 1.0)) -> dict:
+def shaded_arrays(dataset, detail, base_normal=(0.0, 0.0, 1.0), names=None) -> dict:
     """The combined arrays the shader reads, float32 per point, with their fall-backs (see :func:`relief_surface`).
 
     ``detail`` holds the unit detail normals, the fall-back of the normal arrays;
     ``relief_normal`` becomes the enhanced style's shading normal
     (:func:`pvrelief.shading.normals.enhanced_shading_normal`, with ``base_normal``).
+    ``names``: only these arrays (default: all of :data:`pvrelief.arrays.SHADED`).
     """
     n = dataset.n_points
     out = {}
     for array in arrays.SHADED:
+        if names is not None and array.name not in names:
+            continue
         values = _optional(dataset.point_data, array.name, n, array.components, array.fallback)
         if array.name == "relief_normal":  # what the enhanced_normals style shades with
             values = detail if values is None else enhanced_shading_normal(detail, _unit(values), base_normal)

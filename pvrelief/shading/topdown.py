@@ -18,7 +18,8 @@ import numpy as np
 
 from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
-from pvrelief.shading.surface import check_dataset, height_field_surface, is_height_field, shaded_arrays
+from pvrelief.shading.surface import check_dataset, height_field_heights, height_field_normals, is_height_field
+from pvrelief.shading.surface import shaded_arrays
 from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.shading.styles import STYLES, effects
@@ -92,23 +93,25 @@ def top_down_picture(
     width, height = (int(s) for s in size)
     pictures = default_litspheres()
 
-    # The vertex terms, as relief_vs_impl.glsl computes them per point.
-    points, detail = height_field_surface(dataset)
-    arrays = shaded_arrays(dataset, detail)
-    extent = np.ptp(points, axis=0)
-    length = _support_length(dataset, float(np.linalg.norm(extent)))
+    # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
+    # detail normals, so relief_normal is not read).
+    heights = height_field_heights(dataset)
+    detail = height_field_normals(dataset, heights)
+    arrays = shaded_arrays(dataset, detail, names=("relief_membership", "relief_alpha", "relief_visibility",
+                                                   "relief_curvature"))
+    (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
+    length = _support_length(dataset, float(np.linalg.norm([x1 - x0, y1 - y0, z[1] - z[0]])))
     terms = [
         np.clip(arrays["relief_alpha"], 0.0, 1.0)[:, None] * arrays["relief_membership"],
         (np.clip(arrays["relief_visibility"], 1e-4, 1.0) ** lambda_)[:, None],
         np.exp(-np.tanh(-enhancement * arrays["relief_curvature"] * np.float32(length)))[:, None],
         detail.astype(np.float32),
     ]
-    valid = np.ones(dataset.n_points, dtype=np.float32)
-    if "relief_valid" in dataset.point_data:
-        valid = (np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)
-    terms.append(valid[:, None])  # a pixel is drawn where its triangle's three corners are valid
+    holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    if holes:  # a pixel is drawn where its triangle's three corners are valid
+        terms.append((np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)[:, None])
     nx, ny, _ = dataset.dimensions
-    terms = np.concatenate(terms, axis=1).reshape(ny, nx, -1)
+    terms = np.concatenate(terms, axis=1)  # (ny * nx, channels), row after row of the grid
 
     # Pixel centres in grid coordinates; VTK maps the view height 2 * parallel_scale onto the picture's rows.
     pixel = 2.0 * float(parallel_scale) / height
@@ -125,21 +128,22 @@ def top_down_picture(
     fx, fy = cols[inside_col], rows[inside_row]
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
-    t = (fx - i0).astype(np.float32)[None, :, None]
+    t = (fx - i0).astype(np.float32)[None, :]
     texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32))
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     # A few rows at a time: the temporaries stay in the cache.
     block = max(1, _BLOCK_PIXELS // len(i0))
     for first in range(0, len(j0), block):
-        rows_j = j0[first : first + block, None]
-        s = (fy[first : first + block] - j0[first : first + block]).astype(np.float32)[:, None, None]
-        a, b = terms[rows_j, i0[None, :]], terms[rows_j, i0[None, :] + 1]
-        c, d = terms[rows_j + 1, i0[None, :] + 1], terms[rows_j + 1, i0[None, :]]
-        # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, a at the cell's lower left.
+        lower_left = j0[first : first + block, None] * nx + i0[None, :]  # a: the cell's lower left corner
+        s = (fy[first : first + block] - j0[first : first + block]).astype(np.float32)[:, None]
+        # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, b and d its lower right and
+        # upper left corners: either is a + u (p - a) + v (c - p), with p, u, v = b, t, s or d, s, t.
         lower = t >= s
-        value = np.where(lower, a + t * (b - a) + s * (c - b), a + s * (d - a) + t * (c - d))
-        drawn = np.where(lower[..., 0], np.minimum(np.minimum(a[..., 8], b[..., 8]), c[..., 8]),
-                         np.minimum(np.minimum(a[..., 8], c[..., 8]), d[..., 8])) > 0  # fmt: skip
+        u, v = np.where(lower, t, s)[..., None], np.where(lower, s, t)[..., None]
+        a = terms.take(lower_left, axis=0)
+        p = terms.take(np.where(lower, lower_left + 1, lower_left + nx), axis=0)
+        c = terms.take(lower_left + (nx + 1), axis=0)
+        value = a + u * (p - a) + v * (c - p)
         weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
         texels = litsphere_lookup(texture, normal, quantised=True)
         color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
@@ -150,8 +154,10 @@ def top_down_picture(
         if on["accessibility"]:
             color *= access[..., None]
         rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
-        rgb[~drawn] = back
+        if holes:
+            drawn = np.minimum(np.minimum(a[..., 8], p[..., 8]), c[..., 8]) > 0
+            rgb[~drawn] = back
         window[first : first + block, :, :3] = rgb
         if transparent_background:
-            window[first : first + block, :, 3] = np.where(drawn, 255, 0)
+            window[first : first + block, :, 3] = 255 if not holes else np.where(drawn, 255, 0)
     return picture

@@ -49,9 +49,11 @@ def litsphere_lookup(picture, normals, *, quantised=False) -> np.ndarray:
     x = np.clip((0.5 + 0.5 * n[..., 0]) * w - 0.5, 0, w - 1)
     y = np.clip((h - 1) - ((0.5 + 0.5 * n[..., 1]) * h - 0.5), 0, h - 1)
     x0, y0 = np.minimum(np.floor(x).astype(np.int64), w - 2), np.minimum(np.floor(y).astype(np.int64), h - 2)
-    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-    top = texture[y0, x0] * (1 - fx) + texture[y0, x0 + 1] * fx
-    bottom = texture[y0 + 1, x0] * (1 - fx) + texture[y0 + 1, x0 + 1] * fx
+    # in the normals' precision (exact: x - x0 is in [0, 1])
+    fx, fy = (x - x0).astype(x.dtype)[..., None], (y - y0).astype(y.dtype)[..., None]
+    texels, first = texture.reshape(h * w, -1), y0 * w + x0  # texels by flat index: faster to gather
+    top = texels.take(first, axis=0) * (1 - fx) + texels.take(first + 1, axis=0) * fx
+    bottom = texels.take(first + w, axis=0) * (1 - fx) + texels.take(first + (w + 1), axis=0) * fx
     return top * (1 - fy) + bottom * fy
 
 
