@@ -59,6 +59,7 @@ def relief(
     beta=params.BETA,
     progress=None,
     progress_bar=False,
+    keep_fits=True,
 ):
     """Decompose (a mesh without ``relief_height``), analyze (a dataset without fits) and combine.
 
@@ -84,12 +85,18 @@ def relief(
         Called as ``progress(done, total)``, in stages (see the module's docstring).
     progress_bar : bool, default: False
         Show the progress bars of the decomposition and of the analysis.
+    keep_fits : bool, default: True
+        Keep ``relief_fits`` in the result, to combine it again. ``False``
+        drops them once combined, and the combination's cached preparation
+        with them: what a single picture needs, in less memory (on a
+        1000 x 1000 raster with the defaults, about 900 MB less).
 
     Returns
     -------
     pyvista.DataSet
         The combined dataset: what :func:`pvrelief.combine` returns, with the
-        analysis arrays (so that it can be combined again).
+        analysis arrays (so that it can be combined again; without
+        ``relief_fits`` when ``keep_fits`` is ``False``).
 
     Examples
     --------
@@ -119,6 +126,8 @@ def relief(
                           vertical_scale=vertical_scale, backend=backend, progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
     result = combine(dataset, scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta,
                      backend=backend)
+    if not keep_fits:  # the last reference to them, unless the caller's: the cache forgets them when deleted
+        result.point_data.remove("relief_fits")
     if progress is not None:
         progress(float(n), n)
     return result

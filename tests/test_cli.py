@@ -294,6 +294,18 @@ def test_python_m_pvrelief():
     assert done.stderr.strip().splitlines() == ["pvrelief: error: no-such-file.ply: no such file"]
 
 
+def test_render_of_a_raster_seen_from_above_needs_no_vtk_rendering(tmp_path, groove_npy):
+    # drawn per pixel (pvrelief.shading.topdown): neither VTK's rendering nor PyVista's plotting (matplotlib) load
+    script = ("import sys; from pvrelief import cli; code = cli.main(sys.argv[1:]); "
+              "print(sorted(m for m in ('pyvista.plotting', 'matplotlib', 'vtkmodules.vtkRenderingOpenGL2') "
+              "if m in sys.modules)); sys.exit(code)")
+    done = subprocess.run([sys.executable, "-c", script, "render", str(groove_npy), "-o", str(tmp_path / "g.png"),
+                           *map(str, FAST)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "g.png").is_file()
+
+
 def test_render_light_background_and_color_by(capsys, tmp_path, groove_npy):
     import skimage.io
 

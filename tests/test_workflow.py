@@ -22,6 +22,23 @@ def test_relief_is_analyze_then_combine(backend):
         np.testing.assert_array_equal(out[array.name], expected[array.name])
 
 
+def test_without_fits_the_same_combination_and_no_cached_preparation(backend):
+    from pvrelief.combine import api
+
+    api.clear_cache()
+    kept = workflow.relief(grid(), scales=(5, 9), directions=4, backend=backend)
+    assert "relief_fits" in kept.point_data and len(api._cache) == 1
+    api.clear_cache()
+    dropped = workflow.relief(grid(), scales=(5, 9), directions=4, backend=backend, keep_fits=False)
+    assert "relief_fits" not in dropped.point_data
+    assert len(api._cache) == 0  # the preparation went with the fits
+    for array in pvrelief.arrays.COMBINED:
+        np.testing.assert_array_equal(dropped[array.name], kept[array.name])
+    # a saved analysis passed in keeps its own fits
+    again = workflow.relief(kept, keep_fits=False, backend=backend)
+    assert "relief_fits" not in again.point_data and "relief_fits" in kept.point_data
+
+
 def test_stages_and_progress():
     data = grid()
     assert workflow.stages(data) == ("analyze", "combine")

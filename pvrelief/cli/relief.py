@@ -175,8 +175,11 @@ def _read_for_relief(path, args, log):
     return _read(path, log, input_options(args))
 
 
-def _relief(dataset, args, log):
-    """Decompose (a mesh without heights), analyse and combine (pvrelief.workflow.relief), reusing saved arrays."""
+def _relief(dataset, args, log, *, keep_fits=False):
+    """Decompose (a mesh without heights), analyse and combine (pvrelief.workflow.relief), reusing saved arrays.
+
+    The fits are dropped once combined unless ``keep_fits``: the pictures and products do without them.
+    """
     saved = "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data
     check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else len(args.scales))
     todo = workflow.stages(dataset)
@@ -203,7 +206,7 @@ def _relief(dataset, args, log):
     return workflow.relief(
         dataset, relief_scale=args.relief_scale, scales=args.scales, directions=args.directions,
         vertical_scale=args.vertical_scale, backend=args.backend, scale_weights=args.scale_weights, feature_filter=args.feature_filter,
-        gamma=args.gamma, beta=args.beta, progress=progress, progress_bar=not log.quiet,
+        gamma=args.gamma, beta=args.beta, progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits,
     )
 
 
@@ -304,7 +307,8 @@ def _render_one(source, output, args, log):
     dataset = _read_for_relief(source, args, log)
     if args.products is not None and not isinstance(dataset, pv.ImageData):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
-    dataset = _relief(dataset, args, log)
+    color_by = getattr(args, "color_by", None) or ""
+    dataset = _relief(dataset, args, log, keep_fits=color_by.partition(":")[0] == "relief_fits")
     _render(dataset, output, args, log)
     print(f"wrote {output}")
     if args.products is not None:
@@ -357,6 +361,8 @@ def default_picture_name(source) -> str:
 
 
 def _check_color(text):
+    if text == "white":  # the default: no need to load PyVista's plotting (and matplotlib) to check it
+        return text
     import pyvista as pv
 
     value = text
@@ -387,7 +393,7 @@ def _analyze_command(args, log):
         kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     scan = dataset
-    dataset = _relief(dataset, args, log)
+    dataset = _relief(dataset, args, log, keep_fits=args.fits)
     if suffix in (".tif", ".tiff"):
         _write_products(dataset, args.output, log)
         return
