@@ -23,7 +23,7 @@ from pvrelief.shading.surface import shaded_arrays
 from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 from pvrelief.shading.styles import STYLES, effects
-from pvrelief.tiled.shading import accessibility, litsphere_lookup, quantise_litsphere, radiance_scaling
+from pvrelief.tiled.shading import litsphere_lookup, quantise_litsphere, radiance_scaling
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
@@ -152,7 +152,7 @@ def top_down_picture(
         if on["radiance"]:
             color = radiance_scaling(color, exp_minus_sigma)
         if on["accessibility"]:
-            color = accessibility(color, access, color)  # a lit-sphere's ambient is its own colour
+            color *= access[..., None]  # reliefOcclude with a lit-sphere's colour as its ambient: the product
         rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
         if holes:
             drawn = np.minimum(np.minimum(a[..., 8], p[..., 8]), c[..., 8]) > 0
