@@ -1,4 +1,4 @@
-"""The feature filter (eq. 8, dimensionless, docs/math.md 6.5): it keeps elongated grooves and drops isotropic pits."""
+"""The feature filter (eq. 8, dimensionless, docs/math.md 6.4): it keeps elongated grooves and drops isotropic pits."""
 
 import numpy as np
 import pytest

@@ -2,7 +2,7 @@
 
 The features of a cubic (its curvature extrema, and so the memberships, the
 feature curvature and the filter) depend on the unit of height: with gentle
-slopes the extrema leave the support (docs/math.md section 7). The analysis
+slopes the extrema leave the support (docs/math.md 6.1). The analysis
 therefore fits ``s * relief_height`` (and measures ``eta`` on the normals of that
 relief), with ``s`` chosen from the relief itself so that its typical bend at
 the analysis scales is a fixed dimensionless number:
