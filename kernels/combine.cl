@@ -29,10 +29,32 @@
 #define BASE_NORMAL (PER_SCALE * RELIEF_S)
 #define N_SLOTS (BASE_NORMAL + 3)
 
-/* slot k of point p (prepare), and of the block b of RELIEF_LANES points (combine) */
-#define SLOT(k) prep[((size_t)(p / RELIEF_LANES) * N_SLOTS + (k)) * RELIEF_LANES + p % RELIEF_LANES]
+/* slot k of the block b of RELIEF_LANES points, as one vector */
 #define VSLOT(k) (*(__global const relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
+#define WSLOT(k) (*(__global relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
+#define FIT_STRIDE (RELIEF_D * RELIEF_S * 5)
 
+/* The rows (of `stride` floats) of the points of a block; the lanes past the last point repeat it. */
+typedef struct {
+    __global const float *row[RELIEF_LANES];
+} relief_rows;
+
+INLINE relief_rows relief_rows_of(__global const float *values, int stride, int first, int n)
+{
+    relief_rows r;
+    for (int l = 0; l < RELIEF_LANES; ++l)
+        r.row[l] = values + (size_t)(first + l < n ? first + l : n - 1) * stride;
+    return r;
+}
+
+/* Float k of every lane's row. */
+INLINE relief_vec relief_gather(const relief_rows *r, int k)
+{
+    return (relief_vec)(r->row[0][k], r->row[1][k], r->row[2][k], r->row[3][k], r->row[4][k], r->row[5][k],
+                        r->row[6][k], r->row[7][k]);
+}
+
+/* One work item prepares a block of RELIEF_LANES points (eq. 5's sums over the directions). */
 __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) */
                              __global const float *frame,       /* (n, 3) e1 */
                              __global const float *base_normal, /* (n, 3) */
@@ -40,84 +62,113 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
                              __global float *prep, const int n,
                              const float inv_vertical_scale) /* 1 / s: normals and heights as given */
 {
-    const int p = get_global_id(0);
-    if (p >= n) { /* the padding lanes of the last block: weights 0, finite */
-        if (p < (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES)
-            for (int k = 0; k < N_SLOTS; ++k)
-                SLOT(k) = k == BASE_NORMAL + 2 ? 1.0f : 0.0f;
+    const int b = get_global_id(0);
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
         return;
-    }
-    const float3 nb = normalize(vload3(p, base_normal));
-    const float3 e1 = vload3(p, frame);
-    const float3 e2 = cross(nb, e1);
+    const relief_vec zero = 0.0f, one = 1.0f;
+    /* the padding lanes of the last block: weights 0, finite */
+    const relief_ivec pad = (relief_ivec)(0, 1, 2, 3, 4, 5, 6, 7) >= n - first;
+    const relief_rows fit = relief_rows_of(fits, FIT_STRIDE, first, n);
+    const relief_rows frame_rows = relief_rows_of(frame, 3, first, n);
+    const relief_rows base_rows = relief_rows_of(base_normal, 3, first, n);
 
-    float acc[RELIEF_S][15];
-    float etas[RELIEF_S][RELIEF_D];
-    for (int j = 0; j < RELIEF_S; ++j)
-        for (int k = 0; k < 15; ++k)
-            acc[j][k] = 0.0f;
-
+    relief_vec3 nb = {relief_gather(&base_rows, 0), relief_gather(&base_rows, 1), relief_gather(&base_rows, 2)};
+    const relief_vec inv_length = 1.0f / relief_sqrt(nb.x * nb.x + nb.y * nb.y + nb.z * nb.z);
+    nb.x *= inv_length;
+    nb.y *= inv_length;
+    nb.z *= inv_length;
+    const relief_vec3 e1 = {relief_gather(&frame_rows, 0), relief_gather(&frame_rows, 1),
+                            relief_gather(&frame_rows, 2)};
+    const relief_vec3 e2 = {nb.y * e1.z - nb.z * e1.y, nb.z * e1.x - nb.x * e1.z, nb.x * e1.y - nb.y * e1.x};
+    float cos_theta[RELIEF_D], sin_theta[RELIEF_D];
     for (int i = 0; i < RELIEF_D; ++i) {
         const float theta = (float)i * M_PI_F / (float)RELIEF_D;
-        const float3 t_dir = cos(theta) * e1 + sin(theta) * e2;
-        for (int j = 0; j < RELIEF_S; ++j) {
-            __global const float *fit = fits + ((size_t)p * RELIEF_D * RELIEF_S + i * RELIEF_S + j) * 5;
-            const float4 u = (float4)(fit[0], fit[1], fit[2], fit[3]);
-            const relief_cubic f = relief_cubic_features(u, fit[4], half_support[j], inv_vertical_scale);
-            const int valid = f.kind != RELIEF_INVALID;
-            const float3 normal = valid ? relief_local_normal(u.s1 * inv_vertical_scale, t_dir, nb) : nb;
-            float *a = acc[j];
-            a[0] += f.w_free;
-            a[1] += f.w_membership;
-            a[2] += f.w_feature;
-            a[3] += f.w_inflection;
-            a[4] += f.w_membership * f.m_convex;
-            a[5] += f.w_membership * f.m_inflection;
-            a[6] += f.w_membership * f.m_concave;
-            a[7] += f.w_free * f.kappa0;
-            a[8] += f.w_feature * f.kappa_feature;
-            a[9] += valid ? f.w_free * u.s0 * inv_vertical_scale : 0.0f;
-            a[10] += f.w_inflection * (1.0f - f.d_inflection);
-            a[11] += f.w_free * f.visibility;
-            a[12] += f.w_free * normal.x;
-            a[13] += f.w_free * normal.y;
-            a[14] += f.w_free * normal.z;
-            etas[j][i] = valid ? clamp(fit[4], 0.0f, 1.0f) : NAN;
-            const int r = j * PER_SCALE + RELIEF_RADIANCE + 2 * i;
-            SLOT(r) = f.w_feature * f.kappa0;
-            SLOT(r + 1) = relief_log_attenuation(f.spread);
-        }
+        cos_theta[i] = cos(theta);
+        sin_theta[i] = sin(theta);
     }
 
+#pragma nounroll
     for (int j = 0; j < RELIEF_S; ++j) {
-        for (int k = 0; k < 15; ++k)
-            SLOT(j * PER_SCALE + k) = acc[j][k];
-        /* eq. 8: spread of eta over the valid directions times the scale's feature curvature */
-        float mean = 0.0f, count = 0.0f;
-        for (int i = 0; i < RELIEF_D; ++i)
-            if (!isnan(etas[j][i])) {
-                mean += etas[j][i];
-                count += 1.0f;
-            }
-        float var = 0.0f;
-        if (count > 0.0f) {
-            mean /= count;
-            for (int i = 0; i < RELIEF_D; ++i)
-                if (!isnan(etas[j][i]))
-                    var += (etas[j][i] - mean) * (etas[j][i] - mean);
-            var /= count;
+        const int s = j * PER_SCALE;
+        const relief_vec H = half_support[j];
+        relief_vec w_free = zero, w_membership = zero, w_feature = zero, w_inflection = zero;
+        relief_vec m_cvx = zero, m_inf = zero, m_ccv = zero, kappa0 = zero, kappa_o = zero, height = zero;
+        relief_vec inflection = zero, visibility = zero, nx = zero, ny = zero, nz = zero;
+        relief_vec etas[RELIEF_D];
+#pragma nounroll
+        for (int i = 0; i < RELIEF_D; ++i) {
+            const int k = (i * RELIEF_S + j) * 5;
+            const relief_vec u0 = relief_gather(&fit, k), u1 = relief_gather(&fit, k + 1);
+            const relief_vec eta = relief_gather(&fit, k + 4);
+            const relief_cubic f = relief_cubic_features(u0, u1, relief_gather(&fit, k + 2),
+                                                         relief_gather(&fit, k + 3), eta, H, inv_vertical_scale);
+            const relief_ivec valid = f.kind != RELIEF_INVALID;
+            const relief_vec3 t_dir = {cos_theta[i] * e1.x + sin_theta[i] * e2.x,
+                                       cos_theta[i] * e1.y + sin_theta[i] * e2.y,
+                                       cos_theta[i] * e1.z + sin_theta[i] * e2.z};
+            const relief_vec3 normal = relief_local_normal(u1 * inv_vertical_scale, t_dir, nb);
+            w_free += f.w_free;
+            w_membership += f.w_membership;
+            w_feature += f.w_feature;
+            w_inflection += f.w_inflection;
+            m_cvx += f.w_membership * f.m_convex;
+            m_inf += f.w_membership * f.m_inflection;
+            m_ccv += f.w_membership * f.m_concave;
+            kappa0 += f.w_free * f.kappa0;
+            kappa_o += f.w_feature * f.kappa_feature;
+            height += valid ? f.w_free * u0 * inv_vertical_scale : zero;
+            inflection += f.w_inflection * (1.0f - f.d_inflection);
+            visibility += f.w_free * f.visibility;
+            nx += f.w_free * (valid ? normal.x : nb.x);
+            ny += f.w_free * (valid ? normal.y : nb.y);
+            nz += f.w_free * (valid ? normal.z : nb.z);
+            etas[i] = valid ? relief_clamp01(eta) : (relief_vec)(NAN);
+            const int r = s + RELIEF_RADIANCE + 2 * i;
+            WSLOT(r) = pad ? zero : f.w_feature * f.kappa0;
+            WSLOT(r + 1) = pad ? zero : relief_log_attenuation(f.spread);
         }
-        const float feature = acc[j][8] / fmax(acc[j][2], RELIEF_D * RELIEF_CONFIDENCE_WEIGHT);
+        /* eq. 8: spread of eta over the valid directions times the scale's feature curvature */
+        relief_vec mean = zero, count = zero;
+        for (int i = 0; i < RELIEF_D; ++i) {
+            const relief_ivec ok = etas[i] == etas[i];
+            mean += ok ? etas[i] : zero;
+            count += ok ? one : zero;
+        }
+        mean /= count; /* NaN where no direction is valid, and unused there */
+        relief_vec var = zero;
+        for (int i = 0; i < RELIEF_D; ++i) {
+            const relief_vec deviation = etas[i] - mean;
+            var += etas[i] == etas[i] ? deviation * deviation : zero;
+        }
+        var = count > 0.0f ? var / count : zero;
+        const relief_vec feature = kappa_o / relief_vmax(w_feature, (relief_vec)(RELIEF_D * RELIEF_CONFIDENCE_WEIGHT));
         /* dimensionless: the analysed relief's normalised bend (the curvatures are / s) */
-        SLOT(j * PER_SCALE + 15) = sqrt(var) * fabs(feature) * half_support[j] / inv_vertical_scale;
+        const relief_vec filter = relief_sqrt(var) * relief_vabs(feature) * H / inv_vertical_scale;
+        WSLOT(s) = pad ? zero : w_free;
+        WSLOT(s + 1) = pad ? zero : w_membership;
+        WSLOT(s + 2) = pad ? zero : w_feature;
+        WSLOT(s + 3) = pad ? zero : w_inflection;
+        WSLOT(s + 4) = pad ? zero : m_cvx;
+        WSLOT(s + 5) = pad ? zero : m_inf;
+        WSLOT(s + 6) = pad ? zero : m_ccv;
+        WSLOT(s + 7) = pad ? zero : kappa0;
+        WSLOT(s + 8) = pad ? zero : kappa_o;
+        WSLOT(s + 9) = pad ? zero : height;
+        WSLOT(s + 10) = pad ? zero : inflection;
+        WSLOT(s + 11) = pad ? zero : visibility;
+        WSLOT(s + 12) = pad ? zero : nx;
+        WSLOT(s + 13) = pad ? zero : ny;
+        WSLOT(s + 14) = pad ? zero : nz;
+        WSLOT(s + 15) = pad ? zero : filter;
     }
-    SLOT(BASE_NORMAL) = nb.x;
-    SLOT(BASE_NORMAL + 1) = nb.y;
-    SLOT(BASE_NORMAL + 2) = nb.z;
+    WSLOT(BASE_NORMAL) = pad ? zero : nb.x;
+    WSLOT(BASE_NORMAL + 1) = pad ? zero : nb.y;
+    WSLOT(BASE_NORMAL + 2) = pad ? one : nb.z;
 }
 
 /* Cubic smoothstep psi between low and high (a step at high when low == high). */
-static inline relief_vec relief_smoothstep(float low, float high, relief_vec x)
+INLINE relief_vec relief_smoothstep(float low, float high, relief_vec x)
 {
     if (high <= low)
         return x >= high ? (relief_vec)(1.0f) : (relief_vec)(0.0f);
@@ -126,7 +177,7 @@ static inline relief_vec relief_smoothstep(float low, float high, relief_vec x)
 }
 
 /* Write the lanes of v that are points (p < n) to out[p * stride + offset]. */
-static inline void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride,
+INLINE void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride,
                                       int offset)
 {
     __attribute__((aligned(32))) float lanes[RELIEF_LANES];
@@ -201,7 +252,7 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     /* N_alpha = slerp(n_B, N, beta alpha_bar c): n_B turned towards N by beta alpha_bar c times
      * their angle, at most a quarter turn (never past the base's tangent plane). Every local
      * normal leans to the n_B side, so dot(n_B, N) > 0. */
-    const relief_vec length = sqrt(nx * nx + ny * ny + nz * nz);
+    const relief_vec length = relief_sqrt(nx * nx + ny * ny + nz * nz);
     const relief_ivec fitted_ok = length > 0.0f;
     const relief_vec inv_length = fitted_ok ? 1.0f / length : zero;
     const relief_vec fx = fitted_ok ? nx * inv_length : bx;
@@ -209,7 +260,7 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     const relief_vec fz = fitted_ok ? nz * inv_length : bz;
     const relief_vec cos_angle = relief_vmax(bx * fx + by * fy + bz * fz, zero);
     const relief_vec px = fx - cos_angle * bx, py = fy - cos_angle * by, pz = fz - cos_angle * bz;
-    const relief_vec sin_angle = sqrt(px * px + py * py + pz * pz);
+    const relief_vec sin_angle = relief_sqrt(px * px + py * py + pz * pz);
     const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_eff), (relief_vec)(M_PI_2_F));
     relief_vec sine, cosine;
     relief_sincos_quarter(angle, &sine, &cosine);
@@ -218,7 +269,7 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     relief_vec sx = turned ? cosine * bx + along * px : bx;
     relief_vec sy = turned ? cosine * by + along * py : by;
     relief_vec sz = turned ? cosine * bz + along * pz : bz;
-    const relief_vec inv = 1.0f / sqrt(sx * sx + sy * sy + sz * sz);
+    const relief_vec inv = 1.0f / relief_sqrt(sx * sx + sy * sy + sz * sz);
     sx *= inv;
     sy *= inv;
     sz *= inv;
@@ -258,23 +309,23 @@ __kernel void relief_cubic_features_kernel(__global const float *fits, /* (m, 5)
     if (k >= m)
         return;
     __global const float *fit = fits + (size_t)k * 5;
-    const relief_cubic f =
-        relief_cubic_features((float4)(fit[0], fit[1], fit[2], fit[3]), fit[4], half_support[k], 1.0f);
+    /* the same cubic in every lane */
+    const relief_cubic f = relief_cubic_features(fit[0], fit[1], fit[2], fit[3], fit[4], half_support[k], 1.0f);
     __global float *o = out + (size_t)k * 16;
-    o[0] = (float)f.kind;
-    o[1] = f.d_convex;
-    o[2] = f.d_concave;
-    o[3] = f.d_inflection;
-    o[4] = f.d_feature;
-    o[5] = f.m_convex;
-    o[6] = f.m_inflection;
-    o[7] = f.m_concave;
-    o[8] = f.spread;
-    o[9] = f.kappa0;
-    o[10] = f.kappa_feature;
-    o[11] = f.visibility;
-    o[12] = f.w_free;
-    o[13] = f.w_membership;
-    o[14] = f.w_feature;
-    o[15] = f.w_inflection;
+    o[0] = (float)f.kind.s0;
+    o[1] = f.d_convex.s0;
+    o[2] = f.d_concave.s0;
+    o[3] = f.d_inflection.s0;
+    o[4] = f.d_feature.s0;
+    o[5] = f.m_convex.s0;
+    o[6] = f.m_inflection.s0;
+    o[7] = f.m_concave.s0;
+    o[8] = f.spread.s0;
+    o[9] = f.kappa0.s0;
+    o[10] = f.kappa_feature.s0;
+    o[11] = f.visibility.s0;
+    o[12] = f.w_free.s0;
+    o[13] = f.w_membership.s0;
+    o[14] = f.w_feature.s0;
+    o[15] = f.w_inflection.s0;
 }

@@ -143,6 +143,19 @@ def to_device(array: np.ndarray, *, writable: bool = False):
     return cl.Buffer(context, flags, hostbuf=array)
 
 
+def host_buffer(array: np.ndarray, dtype=np.float32):
+    """A read-only device buffer over ``array`` itself (``USE_HOST_PTR``): no copy on a CPU device.
+
+    The array (converted to contiguous ``dtype`` first if it is not) must not change while
+    kernels read the buffer; the buffer keeps it alive.
+    """
+    context = _context_and_queue()[0]
+    array = np.ascontiguousarray(array, dtype=dtype)
+    if array.nbytes == 0:
+        return empty_device(4)
+    return cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
+
+
 def empty_device(nbytes: int):
     """Allocate an uninitialised device buffer."""
     context = _context_and_queue()[0]

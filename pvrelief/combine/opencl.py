@@ -60,13 +60,12 @@ class OpenCLPrepared:
         self.layout = arrays.output_layout(n, self.n_pad, S)
         self.size = arrays.output_size(n, self.n_pad, S)
         self.out = _opencl.empty_device(4 * self.size)
-        fits = _opencl.to_device(np.ascontiguousarray(data.fits, dtype=np.float32))
-        frame = _opencl.to_device(np.ascontiguousarray(data.frame, dtype=np.float32))
-        base = _opencl.to_device(np.ascontiguousarray(data.base_normal, dtype=np.float32))
+        # the analysis's arrays read in place (no copy of the fits, 480 bytes a point by default)
+        fits, frame, base = (_opencl.host_buffer(a) for a in (data.fits, data.frame, data.base_normal))
         half = _opencl.to_device(data.half_support.astype(np.float32))
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(self.n_pad),), None, fits, frame, base, half, self.prep, np.int32(n),
-                np.float32(1.0 / data.vertical_scale)).wait()
+        prepare(self.queue, (_padded(self.n_pad // LANES, 16),), None, fits, frame, base, half, self.prep,
+                np.int32(n), np.float32(1.0 / data.vertical_scale)).wait()
         for buffer in (fits, frame, base, half):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
