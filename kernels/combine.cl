@@ -59,6 +59,7 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
                              __global const float *frame,       /* (n, 3) e1 */
                              __global const float *base_normal, /* (n, 3) */
                              __constant float *half_support,    /* (S,) */
+                             __constant float2 *directions,     /* (D,) cos and sin of theta_i = i pi / D */
                              __global float *prep, const int n,
                              const float inv_vertical_scale) /* 1 / s: normals and heights as given */
 {
@@ -81,12 +82,6 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
     const relief_vec3 e1 = {relief_gather(&frame_rows, 0), relief_gather(&frame_rows, 1),
                             relief_gather(&frame_rows, 2)};
     const relief_vec3 e2 = {nb.y * e1.z - nb.z * e1.y, nb.z * e1.x - nb.x * e1.z, nb.x * e1.y - nb.y * e1.x};
-    float cos_theta[RELIEF_D], sin_theta[RELIEF_D];
-    for (int i = 0; i < RELIEF_D; ++i) {
-        const float theta = (float)i * M_PI_F / (float)RELIEF_D;
-        cos_theta[i] = cos(theta);
-        sin_theta[i] = sin(theta);
-    }
 
 #pragma nounroll
     for (int j = 0; j < RELIEF_S; ++j) {
@@ -100,13 +95,12 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
         for (int i = 0; i < RELIEF_D; ++i) {
             const int k = (i * RELIEF_S + j) * 5;
             const relief_vec u0 = relief_gather(&fit, k), u1 = relief_gather(&fit, k + 1);
+            const relief_vec u2 = relief_gather(&fit, k + 2), u3 = relief_gather(&fit, k + 3);
             const relief_vec eta = relief_gather(&fit, k + 4);
-            const relief_cubic f = relief_cubic_features(u0, u1, relief_gather(&fit, k + 2),
-                                                         relief_gather(&fit, k + 3), eta, H, inv_vertical_scale);
+            const relief_cubic f = relief_cubic_features(u0, u1, u2, u3, eta, H, inv_vertical_scale);
             const relief_ivec valid = f.kind != RELIEF_INVALID;
-            const relief_vec3 t_dir = {cos_theta[i] * e1.x + sin_theta[i] * e2.x,
-                                       cos_theta[i] * e1.y + sin_theta[i] * e2.y,
-                                       cos_theta[i] * e1.z + sin_theta[i] * e2.z};
+            const float2 cs = directions[i];
+            const relief_vec3 t_dir = {cs.x * e1.x + cs.y * e2.x, cs.x * e1.y + cs.y * e2.y, cs.x * e1.z + cs.y * e2.z};
             const relief_vec3 normal = relief_local_normal(u1 * inv_vertical_scale, t_dir, nb);
             w_free += f.w_free;
             w_membership += f.w_membership;

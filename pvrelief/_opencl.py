@@ -2,7 +2,7 @@
 
 Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
 does); without it the first CPU or GPU device found is used. Programs are
-built once per (context, source, options) and kept; PoCL also keeps its own
+built once per (context, file, options) and kept; PoCL also keeps its own
 on-disk cache of compiled kernels.
 """
 
@@ -86,25 +86,27 @@ def get_context():
     return _context_and_queue()[0]
 
 
-# (context, filename, options) -> built program
-_programs: dict = {}
-_build_lock = threading.Lock()
+_build_lock = threading.Lock()  # two threads' first calls build a program once
 
 
-def build_program(filename: str, options: tuple[str, ...] = (), *, context=None):
-    """Build ``kernels/<filename>`` for ``context`` (default: the process context), once per option set.
+def build_program(filename: str, options: tuple[str, ...] = ()):
+    """Build ``kernels/<filename>`` for the process context, once per option set.
 
     The kernels' own ``#include "relief_features.h"`` lines are resolved here
     (:func:`kernel_source`), not through an ``-I`` option: PoCL accepts no quoted
     include path, so an unquoted one would break in a folder with a space.
     """
-    context = get_context() if context is None else context
-    key = (context, filename, tuple(options))
     with _build_lock:
-        program = _programs.get(key)
-        if program is None:
-            program = _programs[key] = _build(context, filename, options)
-    return program
+        return _built_program(get_context(), filename, tuple(options))
+
+
+@cache
+def _built_program(context, filename, options):
+    build_options = ["-cl-mad-enable", *options]
+    try:
+        return cl.Program(context, kernel_source(filename)).build(options=build_options)
+    except cl.RuntimeError as exc:
+        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
 
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$', re.MULTILINE)
@@ -125,22 +127,13 @@ def kernel_source(filename: str) -> str:
     return inline(filename)
 
 
-def _build(context, filename, options):
-    build_options = ["-cl-mad-enable", *options]
-    try:
-        return cl.Program(context, kernel_source(filename)).build(options=build_options)
-    except cl.RuntimeError as exc:
-        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
-
-
-def to_device(array: np.ndarray, *, writable: bool = False):
-    """Copy a contiguous array to a new device buffer."""
+def to_device(array: np.ndarray):
+    """Copy an array to a new read-only device buffer."""
     context = _context_and_queue()[0]
     array = np.ascontiguousarray(array)
     if array.nbytes == 0:  # OpenCL has no empty buffers; kernels never read this one
         return empty_device(4)
-    flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
-    return cl.Buffer(context, flags, hostbuf=array)
+    return cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=array)
 
 
 def host_buffer(array: np.ndarray, dtype=np.float32):

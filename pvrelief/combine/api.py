@@ -52,8 +52,9 @@ def _prepared_locked(data: Analysis, backend: str):
         _cache.move_to_end(key)
         return entry
     for name, values in (("relief_frame", data.frame), ("relief_base_normal", data.base_normal)):
-        norms = np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
-        if not np.all(np.isfinite(norms)) or np.any(norms < 1e-6):
+        # in the arrays' own precision (float32: what the kernels compute with), without a float64 copy
+        squared = np.einsum("ij,ij->i", values, values)
+        if not np.all(np.isfinite(squared)) or np.any(squared < 1e-12):
             raise ValueError(f"point array {name!r} must hold finite, non-zero vectors")
     prepared = OpenCLPrepared(data) if backend == "opencl" else NumpyPrepared(data)
     _cache[key] = prepared

@@ -63,10 +63,12 @@ class OpenCLPrepared:
         # the analysis's arrays read in place (no copy of the fits, 480 bytes a point by default)
         fits, frame, base = (_opencl.host_buffer(a) for a in (data.fits, data.frame, data.base_normal))
         half = _opencl.to_device(data.half_support.astype(np.float32))
+        theta = np.pi * np.arange(D) / D  # as pvrelief.features.slice_directions
+        directions = _opencl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32))
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(self.n_pad // LANES, 16),), None, fits, frame, base, half, self.prep,
-                np.int32(n), np.float32(1.0 / data.vertical_scale)).wait()
-        for buffer in (fits, frame, base, half):
+        prepare(self.queue, (_padded(self.n_pad // LANES, 16),), None, fits, frame, base, half, directions,
+                self.prep, np.int32(n), np.float32(1.0 / data.vertical_scale)).wait()
+        for buffer in (fits, frame, base, half, directions):
             buffer.release()
         self._kernel = cl.Kernel(self.program, "relief_combine")
         self._lock = threading.Lock()
