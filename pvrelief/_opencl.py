@@ -149,6 +149,34 @@ def host_buffer(array: np.ndarray, dtype=np.float32):
     return cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
 
 
+def aligned_empty(count: int, dtype=np.float32, alignment: int = 4096) -> np.ndarray:
+    """An uninitialised 1-D array whose data starts on an ``alignment``-byte boundary.
+
+    For :func:`host_output`: kernels store whole vectors, which must be aligned.
+    """
+    itemsize = np.dtype(dtype).itemsize
+    raw = np.empty(count * itemsize + alignment, dtype=np.uint8)
+    start = -raw.ctypes.data % alignment
+    return raw[start : start + count * itemsize].view(dtype)
+
+
+def host_output(array: np.ndarray):
+    """A write-only device buffer over ``array`` itself (``USE_HOST_PTR``): kernels write into it in place.
+
+    Call :func:`read_back` after the kernels and before reading ``array``.
+    """
+    return cl.Buffer(_context_and_queue()[0], cl.mem_flags.WRITE_ONLY | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
+
+
+def read_back(buffer, array: np.ndarray) -> None:
+    """Make the device's writes to ``buffer`` (from :func:`host_output`) visible in ``array``.
+
+    A blocking map and unmap: no copy where the device shares the host's memory.
+    """
+    mapped, _ = cl.enqueue_map_buffer(get_queue(), buffer, cl.map_flags.READ, 0, array.shape, array.dtype)
+    del mapped
+
+
 def empty_device(nbytes: int):
     """Allocate an uninitialised device buffer."""
     context = _context_and_queue()[0]

@@ -38,10 +38,10 @@ def _padded(n, multiple=64):
 
 
 class OpenCLPrepared:
-    """The prepared slots resident on the device, and a reusable output buffer.
+    """The prepared slots resident on the device.
 
-    The kernel's arguments and the output buffer are shared by every call: a lock
-    makes each call's launch and copy back one step, so that threads cannot mix results.
+    The kernel's arguments are shared by every call: a lock makes each call's
+    launch one step, so that threads cannot mix results.
     """
 
     def __init__(self, data: Analysis):
@@ -59,7 +59,6 @@ class OpenCLPrepared:
         self.prep = _opencl.empty_device(4 * self.n_slots * self.n_pad)
         self.layout = arrays.output_layout(n, self.n_pad, S)
         self.size = arrays.output_size(n, self.n_pad, S)
-        self.out = _opencl.empty_device(4 * self.size)
         # the analysis's arrays read in place (no copy of the fits, 480 bytes a point by default)
         fits, frame, base = (_opencl.host_buffer(a) for a in (data.fits, data.frame, data.base_normal))
         half = _opencl.to_device(data.half_support.astype(np.float32))
@@ -78,14 +77,14 @@ class OpenCLPrepared:
         import pyopencl as cl
 
         if getattr(self, "_auto_filter", None) is None:
-            n_slots = self.n_slots
-            host = np.empty(n_slots * self.n_pad, dtype=np.float32)
-            with self._lock:
-                cl.enqueue_copy(self.queue, host, self.prep, is_blocking=True)
-            # blocked layout: (blocks, slots, lanes)
-            slots = host.reshape(self.n_pad // LANES, n_slots, LANES).transpose(1, 0, 2).reshape(n_slots, -1)
             scales = np.arange(self.S) * self.per_scale
-            measure, weight = slots[scales + FILTER_SLOT, : self.n].T, slots[scales + W_FEATURE_SLOT, : self.n].T
+            with self._lock:  # mapped, not copied: only two slots per scale are read
+                mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
+                                                  (self.n_pad // LANES, self.n_slots, LANES), np.float32)
+                # blocked layout: (blocks, slots, lanes) -> (n, S)
+                measure, weight = (mapped[:, scales + slot].transpose(0, 2, 1).reshape(-1, self.S)[: self.n]
+                                   for slot in (FILTER_SLOT, W_FEATURE_SLOT))
+                del mapped
             self._auto_filter = auto_feature_filter(measure, weight, self.D)
         return self._auto_filter
 
@@ -93,17 +92,18 @@ class OpenCLPrepared:
         import pyopencl as cl
 
         n, S = self.n, self.S
-        host = np.empty(self.size, dtype=np.float32)
-        weights = cl.Buffer(self.queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                            hostbuf=params.scale_weights.astype(np.float32))
+        host = _opencl.aligned_empty(self.size)  # the kernel writes the outputs here, in place
+        out = _opencl.host_output(host)
+        weights = _opencl.to_device(params.scale_weights.astype(np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
         with self._lock:
-            self._kernel.set_args(self.prep, self.out, np.int32(n), weights, np.float32(params.gamma),
+            self._kernel.set_args(self.prep, out, np.int32(n), weights, np.float32(params.gamma),
                                   np.float32(params.beta), np.float32(low), np.float32(high),
                                   np.int32(params.feature_filter is not None))
             cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(self.n_pad // LANES, 16),), None)
-            cl.enqueue_copy(self.queue, host, self.out, is_blocking=True)
-        weights.release()
+            _opencl.read_back(out, host)
+        for buffer in (out, weights):
+            buffer.release()
         outputs = {}
         for array in arrays.COMBINED:
             offset, length = self.layout[array.name]
