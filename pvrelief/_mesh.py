@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pyvista as pv
 
@@ -26,11 +28,12 @@ def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of consistently wound triangles; (0, 0, 1) where undefined."""
-    cross = face_normals(points, faces)
-    corners = faces.ravel()
-    normals = np.stack(
-        [np.bincount(corners, weights=np.repeat(cross[:, axis], 3), minlength=len(points)) for axis in range(3)], axis=1
-    )
+    import scipy.sparse as sp
+
+    m = len(faces)
+    # One product with the triangles' incidence matrix sums each vertex's triangle normals.
+    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, len(points)))
+    normals = incidence.T @ face_normals(points, faces)
     length = np.linalg.norm(normals, axis=1)
     bad = length <= 0
     normals[bad] = (0.0, 0.0, 1.0)
@@ -45,7 +48,12 @@ def cell_array(faces: np.ndarray) -> np.ndarray:
 
 def half_edges(faces: np.ndarray) -> np.ndarray:
     """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot: row ``s * m + t`` is slot ``s`` of ``t``."""
-    return np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    m = len(faces)
+    out = np.empty((3 * m, 2), dtype=faces.dtype)
+    for slot in range(3):
+        out[slot * m:(slot + 1) * m, 0] = faces[:, slot]
+        out[slot * m:(slot + 1) * m, 1] = faces[:, (slot + 1) % 3]
+    return out
 
 
 def edge_keys(a: np.ndarray, b: np.ndarray, n_points: int) -> np.ndarray:
@@ -53,19 +61,79 @@ def edge_keys(a: np.ndarray, b: np.ndarray, n_points: int) -> np.ndarray:
     return np.minimum(a, b) * n_points + np.maximum(a, b)
 
 
-def edge_use(keys: np.ndarray) -> np.ndarray:
-    """For each half-edge, how many half-edges lie on its edge (1 on a boundary, 2 inside, more if non-manifold)."""
-    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    return counts[inverse]
+@dataclass(frozen=True)
+class EdgeTable:
+    """The edges of ``(m, 3)`` triangles, built once for everything that needs them.
+
+    ``half`` is :func:`half_edges` of the triangles, ``edge[k]`` the undirected
+    edge of half-edge ``k``, ``ends`` the undirected edges ``(low, high)`` in
+    ascending order and ``count`` how many half-edges lie on each (1 on a
+    boundary, 2 inside, more if non-manifold).
+    """
+
+    half: np.ndarray
+    edge: np.ndarray
+    ends: np.ndarray
+    count: np.ndarray
+
+    @property
+    def use(self) -> np.ndarray:
+        """Per half-edge, the ``count`` of its edge."""
+        return self.count[self.edge]
+
+    @property
+    def consistent(self) -> bool:
+        """Manifold, and every interior edge walked in opposite directions by its two triangles."""
+        if np.any(self.count > 2):
+            return False
+        forward = np.bincount(self.edge, self.half[:, 0] < self.half[:, 1], minlength=len(self.count))
+        return bool(np.all(forward[self.count == 2] == 1))
 
 
-def orient_triangles(points: np.ndarray, faces: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
+def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
+    """The :class:`EdgeTable` of ``(m, 3)`` triangles on ``n_points`` points."""
+    half = half_edges(faces)
+    keys, edge, count = np.unique(edge_keys(half[:, 0], half[:, 1], n_points), return_inverse=True, return_counts=True)
+    return EdgeTable(half=half, edge=edge.ravel(), ends=np.stack(np.divmod(keys, n_points), axis=1), count=count)
+
+
+def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None) -> np.ndarray:
     """Wind the triangles consistently; closed components outward, open ones by majority.
 
-    ``use`` is :func:`edge_use` of the :func:`half_edges` of ``faces`` when the caller has it already.
+    ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already.
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
+
+    n = len(points)
+    if table is None:
+        table = edge_table(faces, n)
+    if table.consistent:
+        oriented, kept = faces.copy(), np.ones(len(faces), dtype=bool)  # only whole components may turn
+    else:
+        oriented, kept = _propagate_winding(points, faces)
+    # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
+    open_face = (table.use == 1).reshape(3, -1).any(axis=0)
+
+    low, high = table.ends[:, 0], table.ends[:, 1]
+    graph = sp.csr_matrix((np.ones(len(low), dtype=np.int8), (low, high)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    component = labels[oriented[:, 0]]
+    n_comp = labels.max() + 1
+    is_open = np.bincount(component, open_face, minlength=n_comp) > 0
+    centred = points - points.mean(axis=0)
+    doubled = face_normals(centred, oriented)
+    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
+    area = np.linalg.norm(doubled, axis=1)
+    kept_area = np.bincount(component, area * kept, minlength=n_comp)
+    total_area = np.bincount(component, area, minlength=n_comp)
+    flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
+    oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
+    return oriented
+
+
+def _propagate_winding(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """VTK's consistent winding of ``faces``, and whether each triangle kept its input winding."""
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
     poly = pv.PolyData(points, faces=cell_array(faces))
@@ -85,25 +153,4 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, use: np.ndarray | No
     # Does each triangle keep its input winding? (oriented row is a rotation of the input row)
     position = np.argmax(faces == oriented[:, :1], axis=1)
     kept = oriented[:, 1] == faces[np.arange(len(faces)), (position + 1) % 3]
-
-    n = len(points)
-    edges = half_edges(faces)
-    if use is None:
-        use = edge_use(edge_keys(edges[:, 0], edges[:, 1], n))
-    # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
-    open_face = (use == 1).reshape(3, -1).any(axis=0)
-
-    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    component = labels[oriented[:, 0]]
-    n_comp = labels.max() + 1
-    is_open = np.bincount(component, open_face, minlength=n_comp) > 0
-    centred = points - points.mean(axis=0)
-    doubled = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
-    area = np.linalg.norm(doubled, axis=1)
-    kept_area = np.bincount(component, area * kept, minlength=n_comp)
-    total_area = np.bincount(component, area, minlength=n_comp)
-    flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
-    oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
-    return oriented
+    return oriented, kept

@@ -16,9 +16,7 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import params
-from pvrelief._mesh import (
-    cell_array, cross, edge_keys, edge_use, face_normals, half_edges, orient_triangles, vertex_normals,
-)
+from pvrelief._mesh import EdgeTable, cell_array, cross, edge_table, orient_triangles, vertex_normals
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
 from pvrelief._validate import check_cells, check_choice, check_positive_float
@@ -32,11 +30,20 @@ _MAX_COT = 100.0
 # Relative residual at which the iterative solve stops (about 1e-3 relative error on the heights).
 _TOLERANCE = 1e-4
 _MAX_ITERATIONS = 1000
-# Unknowns at which the multigrid hierarchy stops and the coarsest system is factorised.
-_COARSEST = 2000
-# Expected Jacobi iterations above which the multigrid preconditioner is cheaper (see _bilaplacian_displacement).
-_MULTIGRID_FROM = 160
-
+# Scale, in mean edge lengths, above which the base is solved on patches (see _coarse_displacement) rather than
+# on the vertices: the vertex solve needs about 27 scale / edge iterations, the patch solve about 40 on a number
+# of patches set by the area in scale^2, whatever the vertex count.
+_COARSE_FROM = 4.0
+# The patches' width and the reach of a patch centre's weight, in scales.
+_PATCH = 0.5
+_REACH = 0.75
+# Ridge (in patch widths squared) on the moving least squares' linear terms: it keeps the fit defined about a
+# lone centre, where the centres are collinear and across the surface, and is small against their spread along it.
+_RIDGE = 1e-2
+# Damped Jacobi sweeps of the vertex problem after the patch solve: they take out most of the edge-scale roughness
+# that the patches' overlapping weights leave (on a fine sphere, neighbouring base normals then turn at most about
+# 1.6 times as much as in the vertex solve, against 2.6 times without).
+_SWEEPS = 8
 
 # --------------------------------------------------------------------------- meshes
 
@@ -80,14 +87,20 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         border's conormal flux is taken out of ``L x``, so that the border is
         not drawn inwards and gets no false relief. It is solved as the complex
         shifted system ``(M + i scale^2 L) z = M x`` (whose real part is the
-        bi-Laplacian solution) by preconditioned conjugate-orthogonal
+        bi-Laplacian solution) by Jacobi-preconditioned conjugate-orthogonal
         conjugate gradients in single precision (relative residual 1e-4):
-        memory ``O(n)``. When ``scale`` spans few edges (the default on a
-        scan) the preconditioner is Jacobi, about ``27 scale / mean edge``
-        iterations of one sparse product each per coordinate; when it spans
-        more (a finer tessellation of the same surface) it is a multigrid
-        cycle, about 20 iterations at any resolution, so that the cost grows
-        linearly with the vertex count.
+        memory ``O(n)``. When ``scale`` spans few edges (up to 4: the default
+        on a scan) it is solved on the vertices, in about ``27 scale / mean
+        edge`` iterations of one sparse product each per coordinate. When it
+        spans more (a finer tessellation of the same surface), the base, smooth
+        at that scale by construction, is sought on patches half a scale wide:
+        ``b = P c``, with ``P`` a moving-least-squares interpolation from the
+        patches' centres (smooth, reproducing planes) and ``c`` the Galerkin
+        solution of the same problem in that space, followed by a few
+        smoothing sweeps on the vertices, so that the cost grows linearly with
+        the vertex count (on a head scan the heights are within 0.3% RMS of
+        the height spread of the vertex solution; more where the base curves
+        within a few scales).
     progress_bar : bool, default: False
         Show a progress bar.
     progress : callable, optional
@@ -147,17 +160,18 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         scale = check_positive_float(scale, "scale")
 
     with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
-        bar.set_description("orient")
-        edges = half_edges(faces)
-        use = edge_use(edge_keys(edges[:, 0], edges[:, 1], len(points)))  # one edge table for both
-        flux = _boundary_flux(points, faces, use)
-        faces = orient_triangles(points, faces, use)
-        bar.update()
         bar.set_description("operator")
-        stiffness, mass = _cotangent_operator(points, faces)
+        # One edge table of the input's triangles for the border flux, the operator, the winding and the
+        # patches: none of them depends on the winding, which orient_triangles changes.
+        table = edge_table(faces, len(points))
+        flux = _boundary_flux(points, faces, table)
+        stiffness, mass = _cotangent_operator(points, faces, table)
+        bar.update()
+        bar.set_description("orient")
+        faces = orient_triangles(points, faces, table)
         bar.update()
         bar.set_description("solve")
-        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux)
+        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table)
         bar.update()
         bar.set_description("normals")
         base = points + displacement
@@ -209,53 +223,51 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     return points, faces
 
 
-def _cotangent_operator(points: np.ndarray, faces: np.ndarray):
-    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M``."""
+def _cotangent_operator(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
+    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M`` (any winding).
+
+    ``table`` is the :func:`~pvrelief._mesh.edge_table` of these ``faces``.
+    """
     import scipy.sparse as sp
 
     n = len(points)
-    double_area = np.linalg.norm(face_normals(points, faces), axis=1)
-    scale = 0.5 / np.maximum(double_area, 1e-300)
-    rows, cols, weights = [], [], []
-    for k in range(3):
-        # The angle at corner k is opposite the edge (k+1, k+2); cot = u.v / |u x v|.
-        u = points[faces[:, (k + 1) % 3]] - points[faces[:, k]]
-        v = points[faces[:, (k + 2) % 3]] - points[faces[:, k]]
-        half_cot = np.einsum("ij,ij->i", u, v) * scale
-        rows.append(faces[:, (k + 1) % 3])
-        cols.append(faces[:, (k + 2) % 3])
-        weights.append(np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT))
-    rows, cols, weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-    diagonal = np.bincount(rows, weights, minlength=n) + np.bincount(cols, weights, minlength=n)
-    # One assembly (duplicates summed): the symmetric off-diagonal entries and the diagonal.
+    # Edge vectors e_s = x_(s+1) - x_s; half-edge slot s is opposite the corner s + 2, whose cotangent is
+    # u.v / |u x v| with u = e_(s+2), v = -e_(s+1).
+    edges = [points[faces[:, (s + 1) % 3]] - points[faces[:, s]] for s in range(3)]
+    double_area = np.linalg.norm(cross(edges[0], edges[1]), axis=1)
+    scale = -0.5 / np.maximum(double_area, 1e-300)
+    half_cot = np.concatenate([np.einsum("ij,ij->i", edges[(s + 2) % 3], edges[(s + 1) % 3]) * scale for s in range(3)])
+    np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT, out=half_cot)
+    weight = np.bincount(table.edge, half_cot, minlength=len(table.count))  # per undirected edge
+    low, high = table.ends[:, 0], table.ends[:, 1]
+    diagonal = np.bincount(low, weight, minlength=n) + np.bincount(high, weight, minlength=n)
     everything = np.arange(n)
     stiffness = sp.csr_matrix(
-        (np.concatenate([-weights, -weights, diagonal]),
-         (np.concatenate([rows, cols, everything]), np.concatenate([cols, rows, everything]))),
+        (np.concatenate([-weight, -weight, diagonal]),
+         (np.concatenate([low, high, everything]), np.concatenate([high, low, everything]))),
         shape=(n, n),
     )
     mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
     return stiffness, mass
 
 
-def _boundary_flux(points: np.ndarray, faces: np.ndarray, use: np.ndarray) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> np.ndarray:
     """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
 
     For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
     the vertex's cell plus, on a boundary, the flux ``integral phi_i nu ds`` of
     the outward conormal ``nu``. Taking that flux out of the right-hand side
     keeps the boundary of an open scan from being drawn inwards (a flat patch
-    is then kept exactly, border included). ``use`` is
-    :func:`~pvrelief._mesh.edge_use` of the :func:`~pvrelief._mesh.half_edges` of ``faces`` (any winding).
+    is then kept exactly, border included). ``table`` is the
+    :func:`~pvrelief._mesh.edge_table` of ``faces`` (any winding).
     """
     n = len(points)
     flux = np.zeros_like(points)
-    boundary = use == 1
+    boundary = table.use == 1
     if not boundary.any():
         return flux
-    edges = half_edges(faces)
     third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
-    a, b, c = edges[boundary, 0], edges[boundary, 1], third[boundary]
+    a, b, c = table.half[boundary, 0], table.half[boundary, 1], third[boundary]
     edge = points[b] - points[a]
     normal = cross(edge, points[c] - points[a])
     length = np.linalg.norm(normal, axis=1)
@@ -270,125 +282,166 @@ def _boundary_flux(points: np.ndarray, faces: np.ndarray, use: np.ndarray) -> np
     return flux
 
 
-def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux) -> np.ndarray:
+def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table) -> np.ndarray:
     """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve.
 
-    With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``; solving for the
-    displacement keeps the right-hand side ``-i s L x`` free of the absolute
-    position, so translating the mesh changes nothing.
+    With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``. On the
+    vertices the unknown is the displacement, so that the right-hand side
+    ``-i s L x`` is free of the absolute position and translating the mesh
+    changes nothing. When the scale spans many edges the base is solved on
+    patches instead (:func:`_coarse_displacement`).
     """
     import scipy.sparse as sp
 
-    s = scale * scale
-    # Unused points: identity rows with a zero right-hand side; a floor keeps zero-area fans solvable.
-    mass = np.where(used, np.maximum(mass, 1e-12 * mass[used].mean()), 1.0)
-    system = (sp.diags(mass) + 1j * s * stiffness).tocsr()
-    # L x as sum_j L_ij (x_j - x_i) (rows of L sum to zero): exact under translation.
-    coo = stiffness.tocoo()
-    off = coo.row != coo.col
-    row, col, weight = coo.row[off], coo.col[off], coo.data[off]
-    lap = np.stack(
-        [np.bincount(row, weight * (points[col, a] - points[row, a]), minlength=len(points)) for a in range(3)],
-        axis=1,
-    )
-    # Single precision: the solve stops at a relative residual of 1e-4, far above its rounding, and moves half
-    # the bytes. Made unit-free first (the displacement in units of scale), so that it cannot overflow.
-    unit = float(mass[used].mean())
-    system = (system / unit).astype(np.complex64)
-    rhs = (-1j * s / (unit * scale) * (lap - flux)).astype(np.complex64)
-    # Unused points are identity rows with a zero right-hand side: their displacement is 0.
+    # Unused points: displacement 0. Everything below works on the used ones (all of them, almost always).
     index = np.flatnonzero(used)
     if len(index) < len(points):
-        system, rhs = system[index][:, index], rhs[index]
-    # Jacobi needs about 27 scale / edge iterations of one product; a multigrid cycle costs about seven
-    # products and its set-up some twenty-five, but it needs about 20 cycles at any resolution.
-    edge = float(np.linalg.norm(points[row] - points[col], axis=1).mean())
-    if 27.0 * scale / edge > _MULTIGRID_FROM:
-        preconditioner = _Multigrid(system, points[index])
+        where = np.full(len(points), -1)
+        where[index] = np.arange(len(index))
+        ends = where[table.ends]
+        table = EdgeTable(half=where[table.half], edge=table.edge, ends=ends, count=table.count)
+        stiffness = stiffness[index][:, index].tocsr()
+        points, mass, flux = points[index], mass[index], flux[index]
+    # Relative to the centroid: the patch solve's sums of positions then lose nothing to a far-away origin.
+    points = points - points.mean(axis=0)
+    # A floor keeps zero-area fans solvable.
+    mass = np.maximum(mass, 1e-12 * mass.mean())
+    low, high = table.ends[:, 0], table.ends[:, 1]
+    edge = float(np.linalg.norm(points[low] - points[high], axis=1).mean())
+    if scale > _COARSE_FROM * edge:
+        moved = _coarse_displacement(points, stiffness, mass, scale, flux, table)
     else:
-        preconditioner = functools.partial(np.multiply, 1.0 / system.diagonal())
-    solution = np.zeros(points.shape)
-    solution[index] = scale * _cocg(system, rhs, preconditioner).real
-    return solution
+        s = scale * scale
+        # Single precision: the solve stops at a relative residual of 1e-4, far above its rounding, and moves
+        # half the bytes. Made unit-free first (the displacement in units of scale), so that it cannot overflow.
+        unit = float(mass.mean())
+        system = ((sp.diags(mass) + 1j * s * stiffness) / unit).astype(np.complex64)
+        rhs = (-1j * s / (unit * scale) * (stiffness @ points - flux)).astype(np.complex64)
+        moved = scale * _cocg(system, rhs, functools.partial(np.multiply, 1.0 / system.diagonal())).real
+    displacement = np.zeros((len(used), 3))
+    displacement[index] = moved
+    return displacement
 
 
-class _Multigrid:
-    """A smoothed-aggregation V-cycle for the complex symmetric ``A = M + i s L``, used as a preconditioner.
+def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndarray:
+    """``b - x`` with the base sought in a smooth space of functions on patches half a scale wide.
 
-    Jacobi alone needs about ``scale / edge`` iterations (the slow components are
-    the smooth ones), so the cost grew as ``n^1.5`` under refinement. The
-    coarse levels take those components out: vertices are grouped into
-    connected patches about two edges wide (grid cells of the positions, split
-    into the mesh's connected pieces), the piecewise-constant prolongation is
-    smoothed by one damped Jacobi step, the coarse operators are Galerkin
-    products ``P^T A P``, the coarsest one is factorised. One damped Jacobi step
-    before and after the coarse correction keeps the cycle complex symmetric,
-    as COCG needs; the iteration count then hardly depends on the resolution.
+    The base is smooth at the scale by construction (its filter passes 1% of a
+    wave one scale long), so it is solved at a resolution set by the scale, not
+    by the vertex count: ``b = P c``, with ``P`` the moving-least-squares
+    interpolation (:func:`_patch_basis`) from the patches' centres to the
+    vertices, and ``c`` the Galerkin solution ``P^T (M + i s L) P c = P^T (M x + i s f)``
+    of the vertex problem restricted to that space (``f`` the border flux).
+    The restriction ``P^T`` averages the scan over each patch, so that relief
+    finer than a patch does not alias into the base. ``c`` is sought as the
+    patches' mean positions plus a displacement, which keeps the single
+    precision solve about the relief, not the positions. A few damped Jacobi
+    sweeps of the vertex problem then smooth what is left at the edge scale.
     """
-
-    def __init__(self, system, positions):
-        import scipy.sparse.linalg as spla
-
-        self.levels = []  # (A, omega / diag(A), P, P^T) per level above the coarsest
-        matrix = system.tocsr()
-        while matrix.shape[0] > _COARSEST:
-            prolongation, positions = _aggregation(matrix, positions)
-            if prolongation.shape[1] > 0.7 * matrix.shape[0]:
-                break  # coarsening stalled (e.g. many disconnected pieces): factorise this level
-            # Complex copies: a real sparse matrix times a complex vector is upcast anew at every product.
-            prolongation = prolongation.astype(matrix.dtype)
-            restriction = prolongation.T.tocsr()
-            self.levels.append((matrix, _omega(matrix) / matrix.diagonal(), prolongation, restriction))
-            matrix = (restriction @ matrix @ prolongation).tocsr()
-        self.coarsest = spla.splu(matrix.tocsc())
-
-    def __call__(self, residual: np.ndarray) -> np.ndarray:
-        return self._cycle(0, residual)
-
-    def _cycle(self, level: int, residual: np.ndarray) -> np.ndarray:
-        if level == len(self.levels):
-            return self.coarsest.solve(residual)
-        matrix, dinv, prolongation, restriction = self.levels[level]
-        x = dinv * residual
-        x += prolongation @ self._cycle(level + 1, restriction @ (residual - matrix @ x))
-        x += dinv * (residual - matrix @ x)
-        return x
-
-
-def _omega(matrix) -> float:
-    """Damping ``4 / (3 rho)`` of a Jacobi step, ``rho`` the spectral radius of ``D^-1 A`` (power iteration)."""
-    dinv = 1.0 / matrix.diagonal()
-    vector = np.random.default_rng(0).standard_normal(matrix.shape[0]).astype(matrix.dtype)
-    radius = 1.0
-    for _ in range(10):
-        vector = dinv * (matrix @ vector)
-        radius = float(np.linalg.norm(vector))
-        vector /= radius
-    return 4.0 / (3.0 * radius)
+    basis, centre = _patch_basis(points, table, _PATCH * scale)
+    s = scale * scale
+    start = basis @ centre
+    # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts.
+    transpose = basis.T.tocsr()
+    rhs_real = transpose @ (mass[:, None] * (points - start))
+    rhs_imag = transpose @ (s * (flux - stiffness @ start))
+    coarse_mass = transpose @ basis.multiply(mass[:, None]).tocsr()
+    coarse_stiffness = transpose @ (stiffness @ basis)
+    unit = float(coarse_mass.diagonal().mean())
+    system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
+    rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
+    delta = scale * _cocg(system, rhs, functools.partial(np.multiply, 1.0 / system.diagonal())).real
+    displacement = start + basis @ delta - points
+    # Damped Jacobi sweeps of the vertex problem in its real form, (M + s^2 L M^-1 L) d = s^2 L M^-1 (f - L x)
+    # for d = b - x: symmetric positive definite, so that they damp every error component (the complex form's
+    # Jacobi step would slowly amplify the smooth ones); the edge-scale ones go first.
+    inverse_mass = 1.0 / mass
+    target = s * s * (stiffness @ (inverse_mass[:, None] * (flux - stiffness @ points)))
+    diagonal = mass + s * s * (stiffness.multiply(stiffness) @ inverse_mass)
+    # Gershgorin's bound on the spectral radius of D^-1 A, from |A| = M + s^2 |L| M^-1 |L|.
+    magnitude = abs(stiffness)
+    row_sums = mass + s * s * (magnitude @ (inverse_mass * (magnitude @ np.ones(len(mass)))))
+    step = 1.0 / (float(np.max(row_sums / diagonal)) * diagonal)
+    for _ in range(_SWEEPS):
+        bilaplacian = stiffness @ (inverse_mass[:, None] * (stiffness @ displacement))
+        displacement += step[:, None] * (target - mass[:, None] * displacement - s * s * bilaplacian)
+    return displacement
 
 
-def _aggregation(matrix, positions):
-    """Smoothed prolongation onto patches about two edges wide, and the patches' mean positions."""
+def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
+    """Patches about ``size`` wide and a smooth interpolation ``P`` from their centres to the vertices.
+
+    The patches are the mesh's connected pieces within grid cells of side
+    ``size`` (so that the two sides of a thin part stay apart). Vertex ``i``
+    gets weights from the centres ``c_j`` of its own patch and of those
+    sharing an edge with it, ``w_ij = (1 - |x_i - c_j|^2 / r^2)^2`` (``r``
+    1.5 ``size``), corrected by a moving least squares fit so that ``P``
+    reproduces constants exactly and linear functions nearly so (up to a small
+    ridge): ``P c`` is then a smooth surface near the centres, with no
+    facets and no flat spots around them. Returns ``P`` (CSR, ``n`` by the
+    number of patches) and the centres (the patches' mean positions).
+    """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
-    n = matrix.shape[0]
-    coo = matrix.tocoo()
-    off = coo.row != coo.col
-    row, col = coo.row[off], coo.col[off]
-    size = 2.0 * float(np.linalg.norm(positions[row] - positions[col], axis=1).mean())
-    cell = np.floor((positions - positions.min(axis=0)) / max(size, 1e-300)).astype(np.int64)
+    n = len(points)
+    cell = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
     span = cell.max(axis=0) + 1
     key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
-    inside = key[row] == key[col]
-    graph = sp.csr_matrix((np.ones(int(inside.sum())), (row[inside], col[inside])), shape=(n, n))
+    low, high = table.ends[:, 0], table.ends[:, 1]
+    inside = key[low] == key[high]
+    graph = sp.csr_matrix((np.ones(int(inside.sum()), dtype=np.int8), (low[inside], high[inside])), shape=(n, n))
     count, label = connected_components(graph, directed=False)
-    tentative = sp.csr_matrix((np.ones(n), (np.arange(n), label)), shape=(n, count))
-    # Smooth with the real operator M + s L (the sum of A's real and imaginary parts).
-    real = (matrix.real + matrix.imag).tocsr()
-    prolongation = (tentative - sp.diags(_omega(real) / real.diagonal()) @ (real @ tentative)).tocsr()
-    centres = (tentative.T @ positions) / np.bincount(label, minlength=count)[:, None]
-    return prolongation, centres
+    members = np.bincount(label, minlength=count)
+    centre = np.stack([np.bincount(label, points[:, a], minlength=count) for a in range(3)], axis=1) / members[:, None]
+
+    # Patches sharing an edge, and each patch itself.
+    across = ~inside
+    pairs = np.concatenate([label[low[across]], label[high[across]], np.arange(count)])
+    partners = np.concatenate([label[high[across]], label[low[across]], np.arange(count)])
+    near = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), (pairs, partners)), shape=(count, count))
+    near.sum_duplicates()
+    # Each vertex's candidates: the row of its patch, laid out vertex by vertex (CSR order).
+    length = np.diff(near.indptr)[label]
+    indptr = np.concatenate([[0], np.cumsum(length)])
+    col = near.indices[np.arange(indptr[-1]) - np.repeat(indptr[:-1] - near.indptr[label], length)]
+
+    offset = (centre[col] - np.repeat(points, length, axis=0)) / size
+    weight = np.maximum(1.0 - np.einsum("ij,ij->i", offset, offset) / (_REACH / _PATCH) ** 2, 0.0) ** 2
+    starts = indptr[:-1]
+    total = np.add.reduceat(weight, starts)
+    lonely = total == 0
+    if lonely.any():  # no centre within reach (a far corner of an odd patch): its own patch's value
+        weight[np.repeat(lonely, length) & (col == np.repeat(label, length))] = 1.0
+        total = np.add.reduceat(weight, starts)
+    # Moving least squares fit of a + b.offset, in offsets about their weighted mean m: its value at the vertex
+    # (offset 0) is sum_j f_j (w_j / W) (1 - (o_j - m).g), with g = (C + ridge)^-1 m and C the weighted covariance
+    # of the offsets. The ridge keeps out the direction normal to the surface, along which the centres hardly spread.
+    mean = np.stack([np.add.reduceat(weight * offset[:, a], starts) for a in range(3)], axis=1) / total[:, None]
+    cov = {}
+    for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        cov[a, b] = np.add.reduceat(weight * offset[:, a] * offset[:, b], starts) / total - mean[:, a] * mean[:, b]
+    for a in range(3):
+        cov[a, a] = cov[a, a] + _RIDGE
+    g = _solve_symmetric3(cov, mean)
+    shift = np.einsum("ij,ij->i", g, mean)
+    value = np.repeat(1.0 / total, length) * weight * (
+        1.0 - np.einsum("ij,ij->i", offset, np.repeat(g, length, axis=0)) + np.repeat(shift, length)
+    )
+    return sp.csr_matrix((value, col, indptr), shape=(n, count)), centre
+
+
+def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``m x = rhs`` for a stack of symmetric positive definite 3 x 3 ``m`` (entries ``m[a, b]``, a <= b)."""
+    a, b, c, d, e, f = m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2]
+    adjugate = np.stack([d * f - e * e, c * e - b * f, b * e - c * d, a * f - c * c, b * c - a * e, a * d - b * b])
+    det = a * adjugate[0] + b * adjugate[1] + c * adjugate[2]
+    x0, x1, x2 = rhs[:, 0], rhs[:, 1], rhs[:, 2]
+    return np.stack([
+        adjugate[0] * x0 + adjugate[1] * x1 + adjugate[2] * x2,
+        adjugate[1] * x0 + adjugate[3] * x1 + adjugate[4] * x2,
+        adjugate[2] * x0 + adjugate[4] * x1 + adjugate[5] * x2,
+    ], axis=1) / det[:, None]
 
 
 def _cocg(system, rhs: np.ndarray, preconditioner) -> np.ndarray:

@@ -92,6 +92,91 @@ def test_plane_wave_splits_by_the_documented_transfer(wavelength):
     assert ratio == pytest.approx(1.0 - base_fraction, abs=0.05)
 
 
+def _patched_coarse_from(monkeypatch, value):
+    monkeypatch.setattr(dec, "_COARSE_FROM", value)
+
+
+def test_fine_tessellation_is_solved_on_patches_with_the_same_transfer(monkeypatch):
+    # 240 cells across: the scale spans about 10 edges, beyond the vertex solve's range.
+    scan, h_true = _bumpy_plane(n=240, wavelength=0.25)
+    scale = 0.04
+    calls = []
+    original = dec._coarse_displacement
+    monkeypatch.setattr(dec, "_coarse_displacement", lambda *a: calls.append(1) or original(*a))
+    relief = pvrelief.decompose(scan, scale=scale)
+    assert calls  # the patch solve ran
+    k = 2 * np.pi / 0.25
+    base_fraction = 1.0 / (1.0 + (scale * k * np.sqrt(2)) ** 4)
+    inner = np.all((scan.points[:, :2] > 0.2) & (scan.points[:, :2] < 0.8), axis=1)
+    ratio = np.polyfit(h_true[inner], relief["relief_height"][inner], 1)[0]
+    assert ratio == pytest.approx(1.0 - base_fraction, abs=0.05)
+    # The same decomposition as the vertex solve, to a fraction of the height spread, away from the border.
+    _patched_coarse_from(monkeypatch, np.inf)
+    vertex = pvrelief.decompose(scan, scale=scale)
+    h, ref = relief["relief_height"].astype(float), vertex["relief_height"].astype(float)
+    spread = np.ptp(ref)
+    assert np.sqrt(np.mean((h - ref)[inner] ** 2)) < 0.005 * spread
+    assert np.abs(h - ref)[inner].max() < 0.02 * spread
+    cosine = np.einsum("ij,ij->i", relief["relief_base_normal"], vertex["relief_base_normal"])
+    assert cosine[inner].min() > np.cos(np.radians(2.0))
+    # Within a scale of the border the two discretisations differ more, but the patch solve is no further from
+    # the infinite plane's transfer than the vertex solve.
+    edge = np.min(np.minimum(scan.points[:, :2], 1.0 - scan.points[:, :2]), axis=1) < scale
+    expected = (1.0 - base_fraction) * h_true
+    error = [np.sqrt(np.mean((z - expected)[edge] ** 2)) for z in (h, ref)]
+    assert error[0] < 1.1 * error[1]
+
+
+def test_patch_solve_on_a_fine_sphere_matches_the_vertex_solve_and_is_smooth(monkeypatch):
+    # A sphere with bumps, finely tessellated (edge ~0.017) at a scale of ~9 edges.
+    sphere = _sphere(nsub=6)
+    bumps = 0.01 * np.sin(12 * sphere.points[:, 0]) * np.sin(12 * sphere.points[:, 1])
+    scan = sphere.copy()
+    scan.points = sphere.points * (1 + bumps)[:, None]
+    scale = 0.15
+    patches = pvrelief.decompose(scan, scale=scale)
+    _patched_coarse_from(monkeypatch, np.inf)
+    vertex = pvrelief.decompose(scan, scale=scale)
+    h, ref = patches["relief_height"].astype(float), vertex["relief_height"].astype(float)
+    # A tightly curved base (radius under 7 scales): the patches' linear fits leave about 1% of the spread.
+    assert np.corrcoef(h, ref)[0, 1] > 0.998
+    assert np.sqrt(np.mean((h - ref) ** 2)) < 0.015 * np.ptp(ref)
+    # The base is smooth: neighbouring base normals differ by no more than the sphere's own turning (no facets).
+    edges = patches.extract_all_edges()
+    a, b = edges.lines.reshape(-1, 3)[:, 1], edges.lines.reshape(-1, 3)[:, 2]
+    normal = patches["relief_base_normal"]
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", normal[a], normal[b]), -1, 1)))
+    reference = vertex["relief_base_normal"]
+    turn_ref = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", reference[a], reference[b]), -1, 1)))
+    assert turn.max() < 2.0 * turn_ref.max() + 0.1
+
+
+def test_patch_solve_is_invariant_under_translation():
+    sphere = _sphere(nsub=6)
+    scan = sphere.copy()
+    scan.points = sphere.points * (1 + 0.01 * np.sin(12 * sphere.points[:, 2]))[:, None]
+    moved = scan.copy()
+    moved.points = scan.points + np.array([1.0e3, -2.5e3, 7.0e2])
+    ref = pvrelief.decompose(scan, scale=0.15)
+    out = pvrelief.decompose(moved, scale=0.15)
+    np.testing.assert_allclose(out["relief_height"], ref["relief_height"], atol=1e-6)
+    np.testing.assert_allclose(out["relief_base_normal"], ref["relief_base_normal"], atol=1e-5)
+
+
+def test_patch_basis_is_a_partition_of_unity_that_keeps_planes():
+    plane = pv.Plane(i_size=1, j_size=1, i_resolution=60, j_resolution=60).triangulate()
+    points = np.asarray(plane.points, dtype=np.float64)
+    faces = plane.regular_faces.astype(np.int64)
+    table = dec.edge_table(faces, len(points))
+    basis, centre = dec._patch_basis(points, table, 0.05)
+    assert basis.shape == (len(points), len(centre)) and len(centre) < len(points) / 4
+    np.testing.assert_allclose(np.asarray(basis.sum(axis=1)).ravel(), 1.0, atol=1e-12)
+    np.testing.assert_allclose(basis @ centre[:, 2], 0.0, atol=1e-15)  # stays in the plane
+    # Linear functions are reproduced up to the small ridge: within a few percent of a patch.
+    error = np.linalg.norm(basis @ centre - points, axis=1)
+    assert np.median(error) < 0.02 * 0.05 and error.max() < 0.5 * 0.05  # largest at the corners
+
+
 def test_open_scan_has_one_orientation_even_when_input_winding_is_mixed():
     scan, h_true = _bumpy_plane()
     faces = scan.regular_faces.copy()
