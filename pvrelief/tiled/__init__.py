@@ -5,7 +5,8 @@ Needs the optional dependencies of ``pip install "pvrelief[dask]"`` (dask, distr
 A height field held as a ``dask.array`` (or an ``xarray.DataArray`` backed by
 one) is analysed and combined tile by tile with ``dask.array.map_overlap``:
 each tile is extended by a halo of half the largest support plus one cell
-(:func:`halo`), analysed with the single-piece code and cut back to its core.
+(:func:`halo`) and its core analysed with the single-piece code (the halo's
+cells are samples only: only the core is fitted and combined).
 The result equals ``pvrelief.combine(pvrelief.analyze(pvrelief.height_field(...)))``
 to float32 precision whatever the tiles, including tiles smaller than the
 support: there are no seams. Everything is lazy and runs on any dask
@@ -49,9 +50,10 @@ the raster's size (``benchmarks/bench_tiled.py`` measures it).
 
 from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, halo, relief_arrays
 from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
-from pvrelief.tiled.shading import STYLES, shade, shade_cells
+from pvrelief.tiled.shading import STYLES, CellShader, shade, shade_cells
 
 __all__ = [
+    "CellShader",
     "PRODUCTS",
     "STYLES",
     "RasterInfo",
