@@ -69,13 +69,15 @@ def synthetic_terrain(size, chunk, dtype=np.float32):
 
 
 class MemorySampler:
-    """Peak RSS of the given processes, sampled in a thread."""
+    """Peak RSS and CPU seconds (user + system, from the start) of the given processes, sampled in a thread."""
 
     def __init__(self, pids, interval=0.1):
         import psutil
 
         self.processes = {pid: psutil.Process(pid) for pid in pids}
         self.peak = dict.fromkeys(pids, 0)
+        self.cpu = dict.fromkeys(pids, 0.0)
+        self._cpu0 = {pid: self._cpu_seconds(p) for pid, p in self.processes.items()}
         self.interval = interval
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -85,9 +87,15 @@ class MemorySampler:
             for pid, process in self.processes.items():
                 try:
                     self.peak[pid] = max(self.peak[pid], process.memory_info().rss)
+                    self.cpu[pid] = self._cpu_seconds(process) - self._cpu0[pid]
                 except Exception:  # a restarted (killed) worker
                     pass
             self._stop.wait(self.interval)
+
+    @staticmethod
+    def _cpu_seconds(process):
+        times = process.cpu_times()
+        return times.user + times.system
 
     def __enter__(self):
         self._thread.start()
@@ -180,7 +188,12 @@ def run_large(args):
         cluster.close()
     print(f"\nwall time {seconds:.1f} s, {rows * cols / seconds:,.0f} cells/s, end: {load()}")
     for pid in pids:
-        print(f"peak RSS of worker {pid}: {memory.peak[pid] / 2**20:.0f} MiB (memory_limit {args.memory_limit})")
+        print(f"peak RSS of worker {pid}: {memory.peak[pid] / 2**20:.0f} MiB (memory_limit {args.memory_limit}), "
+              f"{memory.cpu[pid]:.0f} CPU s")
+    # a loaded machine stretches the wall time, not the work: the workers' CPU time, one core each
+    busiest = max(memory.cpu.values())
+    print(f"the same on {len(pids)} free cores (the busiest worker's CPU time): about {busiest:.0f} s, "
+          f"{rows * cols / max(busiest, 1e-9):,.0f} cells/s")
     print(f"peak RSS of the client: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     print("workers restarted: " + ("none" if after == pids else f"yes ({pids} -> {after})"))
 
