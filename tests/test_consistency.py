@@ -145,7 +145,7 @@ def test_ply_export_round_trip_and_header(relief, tmp_path):
              for line in lines if line.startswith("property ") and "list" not in line]
     vertices = np.frombuffer(body, dtype=kinds, count=relief.n_points)
     np.testing.assert_allclose(vertices["relief_curvature"], relief["relief_curvature"], rtol=1e-6)
-    np.testing.assert_allclose(vertices["relief_membership_2"], relief["relief_membership"][:, 2], rtol=1e-6)
+    np.testing.assert_allclose(vertices["relief_membership_concavity"], relief["relief_membership"][:, 2], rtol=1e-6)
     np.testing.assert_array_equal(np.c_[vertices["red"], vertices["green"], vertices["blue"]], colors)
 
 
