@@ -35,6 +35,12 @@ Measured on a 2-core machine with pocl (OpenCL on the CPU), scales 9 17, 4 direc
   job) and peaked at about 820 MiB per worker with tiles of 512, 680 MiB with ``--chunk 384``.
 - ``ratio --size 3072 --repeat 2``: best 37.7 s with one worker, 20.7 s with two: 1.82x (load average
   0.2 before the one-worker runs, from the runs themselves only).
+
+After the tiles fit and combine only their core (the default scales, 35 55 75 and 8 directions, two
+workers of 1 GB, tiles of 512), on the same machine shared with other jobs (load average 13-23):
+``large --size 4096``: 725 s wall, no worker restarted, peak RSS 595 and 592 MiB per worker, 309 MiB
+for the client; ``large --size 2048``: 21 CPU s per worker (204,000 cells/s on two free cores), against
+28 CPU s (152,000 cells/s) for the code before, and peak RSS 577 / 575 MiB against 611 / 618 MiB.
 """
 
 from __future__ import annotations
