@@ -40,7 +40,9 @@ After the tiles fit and combine only their core (the default scales, 35 55 75 an
 workers of 1 GB, tiles of 512), on the same machine shared with other jobs (load average 13-23):
 ``large --size 4096``: 725 s wall, no worker restarted, peak RSS 595 and 592 MiB per worker, 309 MiB
 for the client; ``large --size 2048``: 21 CPU s per worker (204,000 cells/s on two free cores), against
-28 CPU s (152,000 cells/s) for the code before, and peak RSS 577 / 575 MiB against 611 / 618 MiB.
+28 CPU s (152,000 cells/s) for the code before, and peak RSS 577 / 575 MiB against 611 / 618 MiB; with
+the faster per-cubic preparation of ``combine`` as well: 11 CPU s per worker (387,000 cells/s on two
+free cores: about 17 minutes for 20000 x 20000), peak RSS 500 / 506 MiB.
 """
 
 from __future__ import annotations
