@@ -42,7 +42,9 @@ workers of 1 GB, tiles of 512), on the same machine shared with other jobs (load
 for the client; ``large --size 2048``: 21 CPU s per worker (204,000 cells/s on two free cores), against
 28 CPU s (152,000 cells/s) for the code before, and peak RSS 577 / 575 MiB against 611 / 618 MiB; with
 the faster per-cubic preparation of ``combine`` as well: 11 CPU s per worker (387,000 cells/s on two
-free cores: about 17 minutes for 20000 x 20000), peak RSS 500 / 506 MiB.
+free cores), peak RSS 500 / 506 MiB; ``large --size 4096``: 308 s wall (load average 15), 40 CPU s per
+worker (418,000 cells/s on two free cores: about 16 minutes for 20000 x 20000), peak RSS 498 / 498 MiB,
+308 MiB for the client, no worker restarted.
 """
 
 from __future__ import annotations
