@@ -35,6 +35,16 @@ Measured on a 2-core machine with pocl (OpenCL on the CPU), scales 9 17, 4 direc
   job) and peaked at about 820 MiB per worker with tiles of 512, 680 MiB with ``--chunk 384``.
 - ``ratio --size 3072 --repeat 2``: best 37.7 s with one worker, 20.7 s with two: 1.82x (load average
   0.2 before the one-worker runs, from the runs themselves only).
+
+After the tiles fit and combine only their core (the default scales, 35 55 75 and 8 directions, two
+workers of 1 GB, tiles of 512), on the same machine shared with other jobs (load average 13-23):
+``large --size 4096``: 725 s wall, no worker restarted, peak RSS 595 and 592 MiB per worker, 309 MiB
+for the client; ``large --size 2048``: 21 CPU s per worker (204,000 cells/s on two free cores), against
+28 CPU s (152,000 cells/s) for the code before, and peak RSS 577 / 575 MiB against 611 / 618 MiB; with
+the faster per-cubic preparation of ``combine`` as well: 11 CPU s per worker (387,000 cells/s on two
+free cores), peak RSS 500 / 506 MiB; ``large --size 4096``: 308 s wall (load average 15), 40 CPU s per
+worker (418,000 cells/s on two free cores: about 16 minutes for 20000 x 20000), peak RSS 498 / 498 MiB,
+308 MiB for the client, no worker restarted.
 """
 
 from __future__ import annotations
@@ -69,13 +79,15 @@ def synthetic_terrain(size, chunk, dtype=np.float32):
 
 
 class MemorySampler:
-    """Peak RSS of the given processes, sampled in a thread."""
+    """Peak RSS and CPU seconds (user + system, from the start) of the given processes, sampled in a thread."""
 
     def __init__(self, pids, interval=0.1):
         import psutil
 
         self.processes = {pid: psutil.Process(pid) for pid in pids}
         self.peak = dict.fromkeys(pids, 0)
+        self.cpu = dict.fromkeys(pids, 0.0)
+        self._cpu0 = {pid: self._cpu_seconds(p) for pid, p in self.processes.items()}
         self.interval = interval
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -85,9 +97,15 @@ class MemorySampler:
             for pid, process in self.processes.items():
                 try:
                     self.peak[pid] = max(self.peak[pid], process.memory_info().rss)
+                    self.cpu[pid] = self._cpu_seconds(process) - self._cpu0[pid]
                 except Exception:  # a restarted (killed) worker
                     pass
             self._stop.wait(self.interval)
+
+    @staticmethod
+    def _cpu_seconds(process):
+        times = process.cpu_times()
+        return times.user + times.system
 
     def __enter__(self):
         self._thread.start()
@@ -180,7 +198,12 @@ def run_large(args):
         cluster.close()
     print(f"\nwall time {seconds:.1f} s, {rows * cols / seconds:,.0f} cells/s, end: {load()}")
     for pid in pids:
-        print(f"peak RSS of worker {pid}: {memory.peak[pid] / 2**20:.0f} MiB (memory_limit {args.memory_limit})")
+        print(f"peak RSS of worker {pid}: {memory.peak[pid] / 2**20:.0f} MiB (memory_limit {args.memory_limit}), "
+              f"{memory.cpu[pid]:.0f} CPU s")
+    # a loaded machine stretches the wall time, not the work: the workers' CPU time, one core each
+    busiest = max(memory.cpu.values())
+    print(f"the same on {len(pids)} free cores (the busiest worker's CPU time): about {busiest:.0f} s, "
+          f"{rows * cols / max(busiest, 1e-9):,.0f} cells/s")
     print(f"peak RSS of the client: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     print("workers restarted: " + ("none" if after == pids else f"yes ({pids} -> {after})"))
 
