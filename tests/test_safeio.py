@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -182,7 +184,7 @@ def test_tiled_writers_failing_midway_leave_the_old_output_and_no_partial(tmp_pa
     before = snapshot(out)
 
     def fail_late(block, block_info=None):
-        if block_info[0]["chunk-location"] == (3, 3):  # the last tile: the others are written by then
+        if block_info[0]["chunk-location"] == (3, 3):  # one tile fails; others are being written meanwhile
             raise RuntimeError("worker lost")
         return block + 1
 
@@ -193,7 +195,10 @@ def test_tiled_writers_failing_midway_leave_the_old_output_and_no_partial(tmp_pa
         elif writer == "zarr":
             tiled.write_zarr(bad, out)
         else:
-            tiled.write_zarr(bad, out, compute=False).compute(scheduler="threads")
+            # The caller's own graph raises at the first failure while other tasks still run: the caller waits
+            # for them (its pool's shutdown) before removing what they write into.
+            with ThreadPoolExecutor(2) as pool:
+                tiled.write_zarr(bad, out, compute=False).compute(scheduler="threads", pool=pool)
     assert snapshot(out) == before
     if writer == "zarr-delayed":  # nothing runs after a failed task of the caller's graph: a hidden store stays
         assert [name.endswith(out.name) for name in leftovers(tmp_path)] == [True]
@@ -206,6 +211,48 @@ def test_tiled_writers_failing_midway_leave_the_old_output_and_no_partial(tmp_pa
     else:
         tiled.write_zarr(good + 1, out, compute=False).compute()
     assert float(tiled.open_raster(out)[0][0, 0].compute()) == 2.0
+    assert leftovers(tmp_path) == []
+
+
+def test_write_zarr_failing_returns_only_once_no_chunk_is_being_written(tmp_path, monkeypatch):
+    """The threaded scheduler raises at the first failed task while others still write: the writer waits for them.
+
+    Otherwise a chunk written after the partial store's removal brings it back after the writer has returned.
+    """
+    tiled = pytest.importorskip("pvrelief.tiled")
+    da = pytest.importorskip("dask.array")
+    dask = pytest.importorskip("dask")
+    zarr = pytest.importorskip("zarr")
+    out = tmp_path / "out.zarr"
+    writing, failed, returned = threading.Event(), threading.Event(), threading.Event()
+    late_writes = []  # for each chunk written after the failure: whether the writer had returned by its end
+    write_chunk = zarr.Array.__setitem__
+
+    def slow_write(self, index, values):
+        late = not writing.is_set() and not failed.is_set()
+        if late:  # the first chunk written: still being written when the failure comes
+            writing.set()
+            assert failed.wait(60)
+            returned.wait(0.5)  # a writer that does not wait returns meanwhile
+        write_chunk(self, index, values)
+        if late:
+            late_writes.append(returned.is_set())
+
+    def fail_while_writing(block, block_info=None):
+        if block_info[0]["chunk-location"] == (3, 3):
+            assert writing.wait(60)
+            failed.set()
+            raise RuntimeError("worker lost")
+        return block + 1
+
+    monkeypatch.setattr(zarr.Array, "__setitem__", slow_write)
+    bad = da.ones((64, 64), chunks=16, dtype="f4").map_blocks(fail_while_writing, dtype="f4")
+    with ThreadPoolExecutor(2) as pool, dask.config.set(scheduler="threads", pool=pool):
+        with pytest.raises(RuntimeError, match="worker lost"):
+            tiled.write_zarr(bad, out)
+        returned.set()
+        assert leftovers(tmp_path) == [] and not out.exists()
+    assert late_writes == [False]
     assert leftovers(tmp_path) == []
 
 

@@ -12,6 +12,7 @@ attribute of Zarr outputs, so a product lies exactly over its input.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -333,14 +334,35 @@ def write_zarr(arrays, path, *, info=None, compute=True):
         dask.compute(stored)
         commit(partial, path)
     finally:
-        discard(partial)
+        _close_and_discard(os.fspath(partial))
+
+
+# Chunks being written by this process's threads, per partial store, and the stores closed to new chunks.
+_writes = threading.Condition()
+_in_flight: dict = {}
+_closed: set = set()
+
+
+def _close_and_discard(store):
+    """Take no more chunk into the partial ``store``, wait for those being written, then remove it.
+
+    When one task fails, the threaded scheduler raises at once while other
+    tasks still run: a chunk written after the store's removal would bring it
+    back, after :func:`write_zarr` has returned.
+    """
+    with _writes:
+        _closed.add(store)
+        _writes.wait_for(lambda: not _in_flight.get(store))
+    discard(store)
 
 
 class _PartialTarget:
-    """A Zarr array of a partial store that takes no chunk once the store is discarded.
+    """A Zarr array of a partial store that takes no chunk once the store is closed or discarded.
 
     After a failed task the scheduler may still run others: without this, their
-    writes would bring the removed partial store back.
+    writes would bring the removed partial store back. In a worker process
+    (which does not see :func:`_close_and_discard`), the store's metadata gone
+    says it was discarded.
     """
 
     def __init__(self, array, store):
@@ -349,10 +371,18 @@ class _PartialTarget:
         self.shape, self.dtype, self.ndim = array.shape, array.dtype, array.ndim
 
     def __setitem__(self, index, values):
-        if os.path.exists(self.marker):
+        with _writes:
+            if self.store in _closed or not os.path.exists(self.marker):
+                return
+            _in_flight[self.store] = _in_flight.get(self.store, 0) + 1
+        try:
             self.array[index] = values
-            if not os.path.exists(self.marker):  # discarded while this chunk was written
-                discard(self.store)
+        finally:
+            with _writes:
+                _in_flight[self.store] -= 1
+                _writes.notify_all()
+        if not os.path.exists(self.marker):  # discarded by another process while this chunk was written
+            discard(self.store)
 
 
 def _finish_store(_, partial, path):
