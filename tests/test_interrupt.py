@@ -14,9 +14,8 @@ import pytest
 
 from pvrelief.safeio import TEMP_MARK
 
-# Python's own start-up (before pvrelief's first line runs) is not pvrelief's to handle.
-STARTUP = 0.3
 TRIES = 20
+TASKS = "/proc/{pid}/task"  # a process's threads (Linux)
 
 
 def png_is_complete(path, size):
@@ -27,6 +26,29 @@ def png_is_complete(path, size):
         return image.size == size
 
 
+def wait_until_handled(process, timeout=120):
+    """Wait until the program handles SIGINT itself; return that moment (``time.perf_counter()``).
+
+    Python's own start-up (before pvrelief's first line runs) is not pvrelief's
+    to handle, and lasts from a tenth of a second to seconds on a loaded
+    machine. pvrelief's first line installs the handler, then starts the
+    program's first thread (the watcher of :mod:`pvrelief.interrupt`): its
+    appearance says the handler is in place.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            if len(os.listdir(TASKS.format(pid=process.pid))) > 1:
+                return time.perf_counter()
+        except OSError:  # the process has ended
+            pass
+        if process.poll() is not None:
+            pytest.fail(f"the program ended (exit {process.returncode}) before it handled SIGINT")
+        if time.monotonic() > deadline:
+            pytest.fail(f"the program did not handle SIGINT within {timeout} s")
+        time.sleep(0.001)
+
+
 @pytest.fixture(scope="module")
 def small_dem(tmp_path_factory):
     y, x = np.mgrid[0:64, 0:64]
@@ -35,28 +57,33 @@ def small_dem(tmp_path_factory):
     return path
 
 
+@pytest.mark.skipif(not os.path.isdir(TASKS.format(pid=os.getpid())), reason="needs Linux's /proc")
 def test_ctrl_c_at_random_moments_of_render_exits_130_with_one_line_and_no_partial_output(small_dem, tmp_path):
     out = tmp_path / "out.png"
     command = [sys.executable, "-m", "pvrelief", "render", str(small_dem), "-o", str(out), "-q",
                "--scales", "7", "11", "--directions", "4", "--size", "240", "160"]
-    start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True, timeout=300)
-    whole = time.perf_counter() - start
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    ready = wait_until_handled(process)
+    assert process.communicate(timeout=300) and process.returncode == 0
+    work = time.perf_counter() - ready  # from the handler's installation to the exit
     out.unlink()
     rng = random.Random(13)
     interrupted = 0
     for attempt in range(TRIES):
         process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        moment = rng.uniform(STARTUP, whole)
-        time.sleep(moment)
+        ready = wait_until_handled(process)
+        moment = rng.uniform(0, work)
+        time.sleep(max(0.0, ready + moment - time.perf_counter()))
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=60)  # a hang fails here
-        where = f"try {attempt}, SIGINT at {moment:.2f} s of {whole:.2f} s: exit {process.returncode}, {err!r}"
+        where = f"try {attempt}, SIGINT at {moment:.2f} s of {work:.2f} s: exit {process.returncode}, {err!r}"
         leftovers = [name for name in os.listdir(tmp_path) if name.startswith(TEMP_MARK)]
         assert leftovers == [], where
         if process.returncode == 0:  # the signal came after the work: a complete picture, a finished program
             assert png_is_complete(out, (240, 160)), where
             out.unlink()
+            # the machine runs faster than when the work was timed: aim the next moments inside the work
+            work = min(work, time.perf_counter() - ready)
             continue
         assert process.returncode == 130, where  # never a crash (-11), never killed by the signal (-2)
         assert err == "pvrelief: interrupted\n", where  # one line: no traceback, no ImportError
