@@ -42,13 +42,28 @@ pytest.importorskip("trame")
 Image = pytest.importorskip("PIL.Image")
 
 # The remote view shows each picture the server pushes as an <img> (a new blob
-# URL each time) under its canvas: count the pictures that have loaded.
+# URL each time) under its canvas: count the pictures that have loaded, and keep
+# the last one's element (a quick picture, sent while parameters change, has
+# fewer pixels than the element shows; the full one follows once they rest).
 COUNT_PAINTS = """
 window.__paints = 0;
+window.__lastPicture = null;
 document.addEventListener("load", (event) => {
-  if (event.target.tagName === "IMG" && event.target.closest("#relief-view")) window.__paints += 1;
+  if (event.target.tagName === "IMG" && event.target.closest("#relief-view")) {
+    window.__paints += 1;
+    window.__lastPicture = event.target;
+  }
 }, true);
 """
+# Whether the last picture loaded is a full one of the view's present size (the layout settles after 'ready').
+LAST_PICTURE_IS_FULL = """() => {
+  const img = window.__lastPicture, ratio = window.devicePixelRatio || 1;
+  return img !== null && img.isConnected && img.clientWidth > 0
+    && Math.abs(img.naturalWidth - img.clientWidth * ratio) <= 2
+    && Math.abs(img.naturalHeight - img.clientHeight * ratio) <= 2;
+}"""
+# Every wait on the server or the browser: generous, so that a loaded machine is only slower.
+TIMEOUT_S = 180
 
 
 def _read_url(process, timeout):
@@ -76,7 +91,7 @@ def server_url():
     process = subprocess.Popen([sys.executable, "-c", SERVER], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                text=True, env=env)
     try:
-        url = _read_url(process, timeout=60)
+        url = _read_url(process, timeout=TIMEOUT_S)
         # Keep reading, so that a full pipe never blocks the server.
         threading.Thread(target=process.stdout.read, daemon=True).start()
         yield url
@@ -92,7 +107,7 @@ def server_url():
 @pytest.fixture(scope="module")
 def browser():
     with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=30_000)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=TIMEOUT_S * 1000)
         try:
             yield browser
         finally:
@@ -102,7 +117,7 @@ def browser():
 @pytest.fixture(scope="module")
 def page(server_url, browser):
     page = browser.new_page(viewport={"width": 1200, "height": 800})
-    page.set_default_timeout(20_000)
+    page.set_default_timeout(TIMEOUT_S * 1000)
     page.add_init_script(COUNT_PAINTS)
     page.console_errors = []
     page.on("console", lambda m: page.console_errors.append(m.text) if m.type == "error" else None)
@@ -121,49 +136,51 @@ def paints(page) -> int:
     return page.evaluate("() => window.__paints")
 
 
-def wait_for_new_picture(page, before, timeout=20_000):
-    """Wait until the view has loaded a picture after the ``before``-th and no other follows for a second.
+def wait_for_full_picture(page, shows, what, timeout=TIMEOUT_S):
+    """The view's picture once it is a full one (not a quick one) of the present layout and ``shows(picture)``.
 
-    A change sends a quick picture, then the full one once the parameters rest.
+    The server sends a quick picture of a change at once and the full one when
+    the parameters rest; pictures of the layout before 'ready' and of earlier
+    changes may still arrive meanwhile. The picture is taken between two reads
+    of the paint count that agree, so it is the full one that was checked.
     """
-    page.wait_for_function("(n) => window.__paints > n", arg=before, timeout=timeout)
-    count, deadline = paints(page), time.monotonic() + timeout / 1000
-    while time.monotonic() < deadline:
-        time.sleep(1.0)
-        count, last = paints(page), count
-        if count == last:
-            break
-    return count
+    deadline = time.monotonic() + timeout
+    while True:
+        count = paints(page)
+        if page.evaluate(LAST_PICTURE_IS_FULL):
+            picture = view_picture(page)
+            if paints(page) == count and shows(picture):
+                return picture
+        assert time.monotonic() < deadline, f"no full picture {what} within {timeout} s"
+        time.sleep(0.1)
+
+
+def differs_from(reference):
+    return lambda picture: picture.shape == reference.shape and np.abs(picture - reference).mean() > 1.0
 
 
 def test_slider_and_style_change_the_rendered_picture(page):
     # the analysis runs in the background; the page says when it is ready
-    page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=45_000)
-    count = wait_for_new_picture(page, 0)
-    before = view_picture(page)
-    assert before.std() > 5, "the view shows no surface"
+    wait_ready(page)
+    before = wait_for_full_picture(page, lambda picture: picture.std() > 5, "shows a surface")
 
     # a combine parameter: the first scale's weight, moved to 0 with the keyboard
     page.locator("#slider-weight_0 ~ .v-slider-thumb").focus()
     page.keyboard.press("Home")
-    count = wait_for_new_picture(page, count)
+    after_slider = wait_for_full_picture(page, differs_from(before), "differs from the one before the slider")
     assert page.evaluate("() => window.trame.state.get('weight_0')") == 0
-    after_slider = view_picture(page)
-    assert np.abs(after_slider - before).mean() > 1.0
 
     # a shader parameter: the style, chosen from the menu
     page.locator(".v-select", has=page.locator("#style-select")).click()  # the field, not its input
     page.get_by_role("option", name="Radiance scaling").click()
-    wait_for_new_picture(page, count)
+    wait_for_full_picture(page, differs_from(after_slider), "differs from the one before the style")
     assert page.evaluate("() => window.trame.state.get('style')") == "radiance_scaling"
-    after_style = view_picture(page)
-    assert np.abs(after_style - after_slider).mean() > 1.0
 
     assert page.console_errors == []
 
 
 def wait_ready(page):
-    page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=45_000)
+    page.wait_for_function("() => window.trame?.state?.get('ready') === true", timeout=TIMEOUT_S * 1000)
 
 
 def test_a_second_browser_takes_over_and_the_first_says_so(server_url, browser):
@@ -176,7 +193,7 @@ def test_a_second_browser_takes_over_and_the_first_says_so(server_url, browser):
         first, second, stranger = (context.new_page() for context in contexts)
         errors = []  # of the page in use (trame's client in a page let go rejects its pending calls)
         for page in (first, second):
-            page.set_default_timeout(20_000)
+            page.set_default_timeout(TIMEOUT_S * 1000)
         second.on("pageerror", lambda e: errors.append(str(e)))
         first.goto(server_url)
         wait_ready(first)
