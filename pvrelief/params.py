@@ -70,6 +70,8 @@ ENHANCEMENT = 0.5
 BASE_COLOR = (0.86, 0.86, 0.84)
 #: The light of the per-cell shading of rasters: azimuth (degrees clockwise from north), altitude.
 LIGHT = (315.0, 45.0)
+#: A light's altitude in degrees, from raking light (along the ground or the picture) to overhead.
+LIGHT_ALTITUDES = (0.0, 90.0)
 
 
 def check_scales(scales) -> tuple[int, ...]:
@@ -158,6 +160,36 @@ def check_feature_filter(feature_filter) -> tuple[float, float] | str | None:
     if low > high:
         raise ValueError(f"feature_filter must have low <= high, got low={low}, high={high}")
     return (low, high)
+
+
+def check_light(light) -> tuple[float, float]:
+    """Return ``light`` as ``(azimuth, altitude)`` in degrees: a finite azimuth, an altitude in :data:`LIGHT_ALTITUDES`.
+
+    The one check of the VTK pictures' light (:func:`pvrelief.shading.camera.set_light`)
+    and of the per-cell shading's (:func:`pvrelief.tiled.shade_cells`).
+
+    Examples
+    --------
+    >>> from pvrelief import params
+    >>> params.check_light([315, 45])
+    (315.0, 45.0)
+    >>> params.check_light((315, -10))
+    Traceback (most recent call last):
+    ...
+    ValueError: light must have a finite azimuth and an altitude in [0, 90] degrees, got (315, -10)
+    """
+    message = f"light must be a pair (azimuth, altitude) in degrees, got {light!r}"
+    if isinstance(light, (str, bytes)):
+        raise TypeError(message)
+    try:
+        azimuth, altitude = (float(v) for v in light)
+    except (TypeError, ValueError):
+        raise TypeError(message) from None
+    low, high = LIGHT_ALTITUDES
+    if not (np.isfinite(azimuth) and low <= altitude <= high):
+        raise ValueError(f"light must have a finite azimuth and an altitude in [{low:g}, {high:g}] degrees, "
+                         f"got {light!r}")
+    return azimuth, altitude
 
 
 def check_non_negative(value, name: str) -> float:

@@ -102,3 +102,38 @@ def test_feature_filter_check_is_the_same_everywhere(value, error, match):
         pvrelief.combine(analysis, feature_filter=value, backend="numpy")
     with pytest.raises(error, match=match):
         ReliefSession(analysis).set_params(feature_filter=value)
+
+
+@pytest.mark.parametrize(
+    "light, error",
+    [((315, -10), ValueError), ((315, 91), ValueError), ((np.nan, 45), ValueError), ((315, np.inf), ValueError),
+     ("45", TypeError), ((315, 45, 0), TypeError), (45, TypeError), ((315, "high"), TypeError)],
+)
+def test_light_check_is_the_same_for_vtk_pictures_and_per_cell_shading(light, error):
+    tiled = pytest.importorskip("pvrelief.tiled")
+    grid = pvrelief.height_field(np.zeros((8, 8)))
+    cell = {"relief_membership": np.array([[0.0, 1.0, 0.0]]), "relief_alpha": np.zeros(1),
+            "relief_visibility": np.ones(1), "relief_curvature": np.zeros(1),
+            "relief_normal": np.array([[0.0, 0.0, 1.0]]), "relief_detail_normal": np.array([[0.0, 0.0, 1.0]])}
+    with pytest.raises(error, match="light") as expected:
+        params.check_light(light)
+    with pytest.raises(error) as vtk_picture:  # pvrelief.shading.camera.set_light
+        pvrelief.screenshot(grid, style="plain", window_size=(32, 24), light=light)
+    with pytest.raises(error) as per_cell:
+        tiled.shade_cells(cell, style="plain", support_length=1.0, light=light)
+    assert str(vtk_picture.value) == str(per_cell.value) == str(expected.value)
+
+
+def test_light_range_ends_are_taken_by_both():
+    tiled = pytest.importorskip("pvrelief.tiled")
+    grid = pvrelief.height_field(np.zeros((8, 8)))
+    up = np.array([[0.0, 0.0, 1.0]])
+    cell = {"relief_membership": np.array([[0.0, 1.0, 0.0]]), "relief_alpha": np.zeros(1),
+            "relief_visibility": np.ones(1), "relief_curvature": np.zeros(1), "relief_normal": up,
+            "relief_detail_normal": up}
+    low, high = params.LIGHT_ALTITUDES
+    for altitude, flat in ((low, 0.0), (high, 1.0)):  # raking light leaves flat ground dark; overhead lights it whole
+        assert params.check_light((315, altitude)) == (315.0, altitude)
+        assert pvrelief.screenshot(grid, style="plain", window_size=(32, 24), light=(315, altitude)).shape == (24, 32, 3)
+        np.testing.assert_allclose(tiled.shade_cells(cell, style="plain", support_length=1.0, base_color=(1, 1, 1),
+                                                     light=(315, altitude)), flat, atol=1e-12)

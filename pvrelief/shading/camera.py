@@ -172,12 +172,7 @@ def set_light(plotter, light=LIGHT) -> None:
     """
     if light is None:
         return
-    try:
-        azimuth, altitude = (float(v) for v in light)
-    except (TypeError, ValueError):
-        raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
-    if not (np.isfinite(azimuth) and 0 < altitude <= 90):
-        raise ValueError(f"light must have a finite azimuth and an altitude in (0, 90], got {light!r}")
+    azimuth, altitude = params.check_light(light)
     import pyvista as pv
 
     az, alt = np.radians(azimuth), np.radians(altitude)

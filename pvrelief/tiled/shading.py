@@ -107,12 +107,7 @@ def shade_cells(
     base_color = np.asarray(base_color, dtype=np.float64)
     if base_color.shape != (3,) or not np.all((base_color >= 0) & (base_color <= 1)):
         raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
-    try:
-        azimuth, altitude = (float(v) for v in light)
-    except (TypeError, ValueError):
-        raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
-    if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
-        raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
+    azimuth, altitude = params.check_light(light)
     p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
     if on["normals"] == "enhanced":  # the base of a height field seen from above is +z
         base = p.get("relief_base_normal", np.array([0.0, 0.0, 1.0]))
