@@ -2,7 +2,7 @@
 
 Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
 does); without it the first CPU or GPU device found is used. Programs are
-built once per (context, source, options) and kept; PoCL also keeps its own
+built once per (context, file, options) and kept; PoCL also keeps its own
 on-disk cache of compiled kernels.
 """
 
@@ -86,25 +86,27 @@ def get_context():
     return _context_and_queue()[0]
 
 
-# (context, filename, options) -> built program
-_programs: dict = {}
-_build_lock = threading.Lock()
+_build_lock = threading.Lock()  # two threads' first calls build a program once
 
 
-def build_program(filename: str, options: tuple[str, ...] = (), *, context=None):
-    """Build ``kernels/<filename>`` for ``context`` (default: the process context), once per option set.
+def build_program(filename: str, options: tuple[str, ...] = ()):
+    """Build ``kernels/<filename>`` for the process context, once per option set.
 
     The kernels' own ``#include "relief_features.h"`` lines are resolved here
     (:func:`kernel_source`), not through an ``-I`` option: PoCL accepts no quoted
     include path, so an unquoted one would break in a folder with a space.
     """
-    context = get_context() if context is None else context
-    key = (context, filename, tuple(options))
     with _build_lock:
-        program = _programs.get(key)
-        if program is None:
-            program = _programs[key] = _build(context, filename, options)
-    return program
+        return _built_program(get_context(), filename, tuple(options))
+
+
+@cache
+def _built_program(context, filename, options):
+    build_options = ["-cl-mad-enable", *options]
+    try:
+        return cl.Program(context, kernel_source(filename)).build(options=build_options)
+    except cl.RuntimeError as exc:
+        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
 
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$', re.MULTILINE)
@@ -125,22 +127,54 @@ def kernel_source(filename: str) -> str:
     return inline(filename)
 
 
-def _build(context, filename, options):
-    build_options = ["-cl-mad-enable", *options]
-    try:
-        return cl.Program(context, kernel_source(filename)).build(options=build_options)
-    except cl.RuntimeError as exc:
-        raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
-
-
-def to_device(array: np.ndarray, *, writable: bool = False):
-    """Copy a contiguous array to a new device buffer."""
+def to_device(array: np.ndarray):
+    """Copy an array to a new read-only device buffer."""
     context = _context_and_queue()[0]
     array = np.ascontiguousarray(array)
     if array.nbytes == 0:  # OpenCL has no empty buffers; kernels never read this one
         return empty_device(4)
-    flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
-    return cl.Buffer(context, flags, hostbuf=array)
+    return cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=array)
+
+
+def host_buffer(array: np.ndarray, dtype=np.float32):
+    """A read-only device buffer over ``array`` itself (``USE_HOST_PTR``): no copy on a CPU device.
+
+    The array (converted to contiguous ``dtype`` first if it is not) must not change while
+    kernels read the buffer; the buffer keeps it alive.
+    """
+    context = _context_and_queue()[0]
+    array = np.ascontiguousarray(array, dtype=dtype)
+    if array.nbytes == 0:
+        return empty_device(4)
+    return cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
+
+
+def aligned_empty(count: int, dtype=np.float32, alignment: int = 4096) -> np.ndarray:
+    """An uninitialised 1-D array whose data starts on an ``alignment``-byte boundary.
+
+    For :func:`host_output`: kernels store whole vectors, which must be aligned.
+    """
+    itemsize = np.dtype(dtype).itemsize
+    raw = np.empty(count * itemsize + alignment, dtype=np.uint8)
+    start = -raw.ctypes.data % alignment
+    return raw[start : start + count * itemsize].view(dtype)
+
+
+def host_output(array: np.ndarray):
+    """A write-only device buffer over ``array`` itself (``USE_HOST_PTR``): kernels write into it in place.
+
+    Call :func:`read_back` after the kernels and before reading ``array``.
+    """
+    return cl.Buffer(_context_and_queue()[0], cl.mem_flags.WRITE_ONLY | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
+
+
+def read_back(buffer, array: np.ndarray) -> None:
+    """Make the device's writes to ``buffer`` (from :func:`host_output`) visible in ``array``.
+
+    A blocking map and unmap: no copy where the device shares the host's memory.
+    """
+    mapped, _ = cl.enqueue_map_buffer(get_queue(), buffer, cl.map_flags.READ, 0, array.shape, array.dtype)
+    del mapped
 
 
 def empty_device(nbytes: int):
