@@ -95,9 +95,13 @@ def test_ctrl_c_at_random_moments_of_render_exits_130_with_one_line_and_no_parti
 
 
 def test_a_library_user_keeps_pythons_ctrl_c():
-    """Importing pvrelief changes nothing about SIGINT outside the pvrelief program."""
-    import pvrelief  # noqa: F401
-    from pvrelief import interrupt
+    """Importing pvrelief changes nothing about SIGINT outside the pvrelief program.
 
-    assert not interrupt.install_for_program()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    Checked in a fresh process: this one's handler is whatever the tests before left (pytest, asyncio, VTK).
+    """
+    code = ("import signal, pvrelief\n"
+            "from pvrelief import interrupt\n"
+            "assert not interrupt.install_for_program()\n"
+            "assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, signal.getsignal(signal.SIGINT)\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
