@@ -48,7 +48,10 @@ def dem(tmp_path_factory):
 
 
 def kill_workers_while_computing(process, gap=1.5):
-    """Once the cluster computes, SIGKILL its two workers ``gap`` seconds apart; return the stderr lines read."""
+    """Once the cluster computes, SIGKILL its two workers ``gap`` seconds apart.
+
+    Returns the stderr lines (filled until the process's stderr closes) and their reader thread.
+    """
     lines, computing = [], threading.Event()
 
     def read():
@@ -57,7 +60,8 @@ def kill_workers_while_computing(process, gap=1.5):
             if "on a LocalCluster" in line:
                 computing.set()
 
-    threading.Thread(target=read, daemon=True).start()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
     assert computing.wait(120), "".join(lines)
     time.sleep(2.0)
     workers = [p for p in psutil.Process(process.pid).children(recursive=True)
@@ -67,7 +71,7 @@ def kill_workers_while_computing(process, gap=1.5):
         assert process.poll() is None, "the run ended before the workers were killed: make the raster larger"
         worker.send_signal(signal.SIGKILL)
         time.sleep(gap)
-    return lines
+    return lines, reader
 
 
 def test_two_workers_killed_recover_or_fail_in_one_line_without_partial_output(tmp_path, dem):
@@ -75,7 +79,7 @@ def test_two_workers_killed_recover_or_fail_in_one_line_without_partial_output(t
     out.parent.mkdir()
     process = render(dem, out, "--scheduler", "local", "--workers", "2", "--memory-limit", "1GB")
     try:
-        lines = kill_workers_while_computing(process)
+        lines, reader = kill_workers_while_computing(process)
         killed = time.monotonic()
         code = process.wait(timeout=BOUND_SECONDS)
         elapsed = time.monotonic() - killed
@@ -85,7 +89,7 @@ def test_two_workers_killed_recover_or_fail_in_one_line_without_partial_output(t
                 child.kill()
             process.kill()
             process.wait()
-    time.sleep(0.5)  # the reader thread takes the last lines
+    reader.join(60)  # the last lines: the reader ends when the run's stderr closes
     stderr = "".join(lines)
     assert "Traceback" not in stderr
     written = sorted(p.name for p in out.parent.iterdir())
