@@ -317,7 +317,7 @@ def test_the_whole_dataset_is_in_frame(make, across, browser, tmp_path):
         page.add_init_script(COUNT_PAINTS)
         page.goto(url)
         wait_ready(page)
-        wait_for_new_picture(page, 0)
+        wait_for_full_picture(page, lambda picture: picture.std() > 5, "of the dataset")
         shown = page.evaluate(SHOWN_PICTURE)
         picture = np.asarray(Image.open(io.BytesIO(base64.b64decode(shown["png"].split(",")[1]))).convert("RGB"),
                              np.int16)
