@@ -16,9 +16,12 @@ each listen.
 from __future__ import annotations
 
 from pvrelief import params
+from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis import analyze
 from pvrelief.combine import combine
+from pvrelief.combine.api import combined, prepare
+from pvrelief.combine.inputs import read_analysis
 from pvrelief.decompose import decompose
 
 #: The stages of :func:`relief`, in order.
@@ -124,10 +127,23 @@ def relief(
     if "analyze" in todo:
         dataset = analyze(dataset, scales=scales, directions=directions, spacing=spacing,
                           vertical_scale=vertical_scale, backend=backend, progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
-    result = combine(dataset, scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta,
-                     backend=backend)
-    if not keep_fits:  # the last reference to them, unless the caller's: the cache forgets them when deleted
-        result.point_data.remove("relief_fits")
+    parameters = {"scale_weights": scale_weights, "feature_filter": feature_filter, "gamma": gamma, "beta": beta}
+    if keep_fits or "analyze" not in todo:
+        result = combine(dataset, backend=backend, **parameters)
+        if not keep_fits:  # the last reference to them, unless the caller's: the cache forgets them when deleted
+            result.point_data.remove("relief_fits")
+    else:
+        result = _combine_once(dataset, backend=backend, **parameters)
     if progress is not None:
         progress(float(n), n)
     return result
+
+
+def _combine_once(analysis, *, backend, **parameters):
+    """``combine`` an analysis of our own whose fits are not kept: they go once prepared, before the outputs come."""
+    data = read_analysis(analysis)
+    checked = params.combine_parameters(len(data.scales), **parameters)
+    prepared = prepare(data, resolve_backend(backend))  # not cached: nothing combines it again
+    del data
+    analysis.point_data.remove("relief_fits")
+    return combined(analysis, prepared, checked)

@@ -40,7 +40,6 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     import pyvista as pv
 
-    from pvrelief.safeio import atomic_output
     from pvrelief.shading import add_relief
     from pvrelief.shading.surface import relief_surface
     from pvrelief.shading.camera import frame, set_camera, set_light, view_vectors
@@ -61,11 +60,25 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
             _add_color_map(plotter, actor, values, color_by, background)
         holes = isinstance(dataset, pv.ImageData) and "relief_valid" in dataset.point_data and \
             not np.all(dataset.point_data["relief_valid"])
-        with atomic_output(path) as partial:  # no truncated picture if interrupted
-            plotter.screenshot(str(partial), transparent_background=bool(holes))
+        picture = plotter.screenshot(None, transparent_background=bool(holes), return_img=True)
     finally:
         plotter.close()
+    save_picture(picture, path)
     return size
+
+
+def save_picture(picture, path) -> None:
+    """Write an RGB or RGBA uint8 picture (row 0 at the top) to ``path``, whole or not at all."""
+    from pathlib import Path
+
+    from PIL import Image
+
+    from pvrelief.safeio import atomic_output
+
+    if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        picture = picture[..., :3]  # no alpha in these formats: holes show the background
+    with atomic_output(path) as partial:  # no truncated picture if interrupted
+        Image.fromarray(np.asarray(picture)).save(str(partial), compress_level=1)  # (a PNG) fast, a little larger
 
 
 def color_by_values(dataset, entry):
@@ -109,11 +122,6 @@ def _add_color_map(plotter, actor, values, entry, background):
 
 def _render_top_down(dataset, path, *, style, size, **shader_params):
     """``render_picture`` of a height field seen from +z (+y up), framed as VTK's camera would be."""
-    from pathlib import Path
-
-    from PIL import Image
-
-    from pvrelief.safeio import atomic_output
     from pvrelief.shading.topdown import top_down_picture
 
     # seen along z, the heights change neither the framing nor the picture's size
@@ -126,8 +134,5 @@ def _render_top_down(dataset, path, *, style, size, **shader_params):
         dataset, size=size, centre=camera["focal_point"][:2], parallel_scale=camera["parallel_scale"], style=style,
         transparent_background=bool(holes), **shader_params,
     )
-    if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
-        picture = picture[..., :3]  # no alpha in these formats: holes show the white background
-    with atomic_output(path) as partial:  # no truncated picture if interrupted
-        Image.fromarray(picture).save(str(partial), compress_level=1)  # (for a PNG) fast, a little larger
+    save_picture(picture, path)
     return size

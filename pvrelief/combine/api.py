@@ -173,7 +173,16 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     data = read_analysis(analysis)
     checked = params.combine_parameters(len(data.scales), scale_weights=scale_weights, feature_filter=feature_filter,
                                         gamma=gamma, beta=beta)
-    prepared = _prepared(data, resolve_backend(backend))
+    return combined(analysis, _prepared(data, resolve_backend(backend)), checked)
+
+
+def combined(analysis, prepared, checked):
+    """What :func:`combine` returns: a shallow copy of ``analysis`` with the arrays of ``prepared.combine(checked)``.
+
+    ``prepared`` comes from :func:`prepare` (or the cache) for ``analysis``,
+    ``checked`` from :func:`pvrelief.params.combine_parameters`; ``"auto"``
+    feature filters are resolved here.
+    """
     if checked.feature_filter == "auto":
         checked = dataclasses.replace(checked, feature_filter=prepared.auto_feature_filter())
     outputs = prepared.combine(checked)
