@@ -6,7 +6,8 @@ is world space. Each pixel takes the vertex terms of the shader
 (``glsl/relief_vs_impl.glsl``: the weighted memberships, the accessibility and
 radiance-scaling factors, the normal) interpolated linearly over the grid's two
 triangles per cell, as the rasteriser does, and then the fragment shading of
-``glsl/relief_shade.glsl`` (the formulas of :mod:`pvrelief.tiled.shading`).
+``glsl/relief_shade.glsl``: the ``vertex_terms`` and ``fragment`` of
+:class:`pvrelief.tiled.shading.CellShader`, which shades rasters per cell.
 The lit-sphere styles never read the scene's lights, so this is VTK's picture
 to within rounding, for a fraction of the time of rasterising two triangles
 per cell (the Lambertian styles, lit by VTK's lights, stay with VTK).
@@ -17,13 +18,12 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import params
-from pvrelief._validate import check_choice, check_positive_float
+from pvrelief._validate import check_choice
 from pvrelief.shading.surface import check_dataset, height_field_heights, height_field_normals, is_height_field
 from pvrelief.shading.surface import shaded_arrays
 from pvrelief.shading.surface import support_length as _support_length
-from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
-from pvrelief.shading.styles import STYLES, effects
-from pvrelief.tiled.shading import litsphere_lookup, quantise_litsphere, radiance_scaling
+from pvrelief.shading.styles import STYLES
+from pvrelief.tiled.shading import CellShader
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
@@ -87,31 +87,27 @@ def top_down_picture(
     if not is_height_field(dataset):
         raise TypeError(f"dataset must be a height field (a 2D pyvista.ImageData), got {type(dataset).__name__}")
     check_choice(style, "style", TOP_DOWN_STYLES)
-    on = effects(style, lambda_=check_positive_float(lambda_, "lambda_", allow_zero=True),
-                 enhancement=check_positive_float(enhancement, "enhancement", allow_zero=True))
-    lambda_, enhancement = on["lambda_"], on["enhancement"]
     width, height = (int(s) for s in size)
-    pictures = default_litspheres()
 
     # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
-    # detail normals, so relief_normal is not read).
+    # detail normals, so relief_normal is not read), in float32 as the GPU does.
     heights = height_field_heights(dataset)
     detail = height_field_normals(dataset, heights)
     arrays = shaded_arrays(dataset, detail, names=("relief_membership", "relief_alpha", "relief_visibility",
                                                    "relief_curvature"))
     (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
     length = _support_length(dataset, float(np.linalg.norm([x1 - x0, y1 - y0, z[1] - z[0]])))
-    terms = [
-        np.clip(arrays["relief_alpha"], 0.0, 1.0)[:, None] * arrays["relief_membership"],
-        (np.clip(arrays["relief_visibility"], 1e-4, 1.0) ** lambda_)[:, None],
-        np.exp(-np.tanh(-enhancement * arrays["relief_curvature"] * np.float32(length)))[:, None],
-        detail.astype(np.float32),
-    ]
+    shader = CellShader(style=style, support_length=length, lambda_=lambda_, enhancement=enhancement)
+    terms = shader.vertex_terms({**arrays, "relief_detail_normal": detail.astype(np.float32)})
+    names = list(terms)
+    widths = [1 if terms[name].ndim == 1 else terms[name].shape[1] for name in names]
+    columns = [terms[name].reshape(len(detail), -1) for name in names]
     holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
     if holes:  # a pixel is drawn where its triangle's three corners are valid
-        terms.append((np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)[:, None])
+        columns.append((np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)[:, None])
     nx, ny, _ = dataset.dimensions
-    terms = np.concatenate(terms, axis=1)  # (ny * nx, channels), row after row of the grid
+    terms = np.concatenate(columns, axis=1)  # (ny * nx, channels), row after row of the grid
+    del columns
 
     # Pixel centres in grid coordinates; VTK maps the view height 2 * parallel_scale onto the picture's rows.
     pixel = 2.0 * float(parallel_scale) / height
@@ -129,7 +125,6 @@ def top_down_picture(
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)[None, :]
-    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32))
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     # A few rows at a time: the temporaries stay in the cache.
     block = max(1, _BLOCK_PIXELS // len(i0))
@@ -144,18 +139,13 @@ def top_down_picture(
         p = terms.take(np.where(lower, lower_left + 1, lower_left + nx), axis=0)
         c = terms.take(lower_left + (nx + 1), axis=0)
         value = a + u * (p - a) + v * (c - p)
-        weights, access, exp_minus_sigma, normal = value[..., :3], value[..., 3], value[..., 4], value[..., 5:8]
-        texels = litsphere_lookup(texture, normal, quantised=True)
-        color = (1.0 - weights.sum(axis=-1, keepdims=True)) * texels[..., 9:12]
-        for k in range(3):
-            color += weights[..., k : k + 1] * texels[..., 3 * k : 3 * k + 3]
-        if on["radiance"]:
-            color = radiance_scaling(color, exp_minus_sigma)
-        if on["accessibility"]:
-            color *= access[..., None]
-        rgb = np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.uint8)
+        fragments, start = {}, 0
+        for name, w in zip(names, widths):
+            fragments[name] = value[..., start] if w == 1 else value[..., start : start + w]
+            start += w
+        rgb = np.round(shader.fragment(fragments) * 255.0).astype(np.uint8)
         if holes:
-            drawn = np.minimum(np.minimum(a[..., 8], p[..., 8]), c[..., 8]) > 0
+            drawn = np.minimum(np.minimum(a[..., -1], p[..., -1]), c[..., -1]) > 0
             rgb[~drawn] = back
         window[first : first + block, :, :3] = rgb
         if transparent_background:

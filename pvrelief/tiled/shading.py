@@ -163,17 +163,36 @@ class CellShader:
 
     def __call__(self, products) -> np.ndarray:
         """Shade cells from their ``relief_*`` values (see :func:`shade_cells`): ``(..., 3)`` float64 in ``[0, 1]``."""
-        on = self.on
-        p = {name: np.asarray(value, dtype=np.float64) for name, value in products.items()}
+        return self.fragment(self.vertex_terms({name: np.asarray(value, dtype=np.float64)
+                                                for name, value in products.items()}))
+
+    def vertex_terms(self, products) -> dict:
+        """The shader's terms per point (``glsl/relief_vs_impl.glsl``), in the products' precision.
+
+        ``normals``, and where the style uses them ``weights`` (the alpha-weighted
+        memberships), ``exp_minus_sigma`` (radiance scaling) and ``access``
+        (``visibility ** lambda_``). Interpolated between points, as the
+        rasteriser does, :meth:`fragment` shades them.
+        """
+        on, p = self.on, products
         if on["normals"] == "enhanced":  # the base of a height field seen from above is +z
             base = p.get("relief_base_normal", np.array([0.0, 0.0, 1.0]))
-            normals = enhanced_shading_normal(p["relief_detail_normal"], p["relief_normal"], base)
+            terms = {"normals": enhanced_shading_normal(p["relief_detail_normal"], p["relief_normal"], base)}
         else:
-            normals = p["relief_detail_normal"]
+            terms = {"normals": p["relief_detail_normal"]}
+        if on["litsphere"]:  # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
+            terms["weights"] = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
+        if on["radiance"]:
+            terms["exp_minus_sigma"] = np.exp(-np.tanh(-self.enhancement * p["relief_curvature"] * self.support_length))
+        if on["accessibility"]:
+            terms["access"] = np.clip(p["relief_visibility"], 1e-4, 1.0) ** self.lambda_
+        return terms
 
+    def fragment(self, terms) -> np.ndarray:
+        """The colour of :meth:`vertex_terms` (``glsl/relief_shade.glsl``): ``(..., 3)`` in ``[0, 1]``."""
+        on, normals = self.on, terms["normals"]
         if on["litsphere"]:
-            # reliefFeatureColor: alpha-weighted memberships, the rest to the base lit-sphere
-            weights = np.clip(p["relief_alpha"], 0, 1)[..., None] * p["relief_membership"]
+            weights = terms["weights"]
             textures = self.textures()
             if len(textures) == 1:  # one lookup of the 4 pictures stacked
                 texels = litsphere_lookup(textures[0], normals, quantised=True)
@@ -188,10 +207,9 @@ class CellShader:
             diffuse = np.maximum(unit @ self.light, 0.0)
             color = diffuse[..., None] * self.base_color
         if on["radiance"]:
-            sigma = np.tanh(-self.enhancement * p["relief_curvature"] * self.support_length)
-            color = radiance_scaling(color, np.exp(-sigma))
+            color = radiance_scaling(color, terms["exp_minus_sigma"])
         if on["accessibility"]:
-            color = color * (np.clip(p["relief_visibility"], 1e-4, 1.0) ** self.lambda_)[..., None]
+            color = color * terms["access"][..., None]
         return np.clip(color, 0.0, 1.0)
 
 
@@ -200,7 +218,8 @@ def _default_texture() -> np.ndarray:
     from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 
     pictures = default_litspheres()
-    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1))
+    # float32, as VTK's texture: its texels blend in the precision of the normals that look them up
+    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32))
     texture.flags.writeable = False  # shared by every shader of the process
     return texture
 
