@@ -139,13 +139,7 @@ class CellShader:
         self.base_color = np.asarray(base_color, dtype=np.float64)
         if self.base_color.shape != (3,) or not np.all((self.base_color >= 0) & (self.base_color <= 1)):
             raise ValueError(f"base_color must be an RGB triple in [0, 1], got {base_color!r}")
-        try:
-            azimuth, altitude = (float(v) for v in light)
-        except (TypeError, ValueError):
-            raise TypeError(f"light must be a pair (azimuth, altitude) in degrees, got {light!r}") from None
-        if not (np.isfinite(azimuth) and -90 <= altitude <= 90):
-            raise ValueError(f"light must have a finite azimuth and an altitude in [-90, 90], got {light!r}")
-        self.light = light_direction(azimuth, altitude)
+        self.light = light_direction(*params.check_light(light))
         self.support_length = float(support_length)
         self.litspheres = dict(litspheres) if litspheres else None  # the caller's, on top of the defaults
         self._textures = None
