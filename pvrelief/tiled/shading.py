@@ -209,23 +209,21 @@ class CellShader:
 
 @functools.cache
 def _default_texture() -> np.ndarray:
-    from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
-
-    pictures = default_litspheres()
     # float32, as VTK's texture: its texels blend in the precision of the normals that look them up
-    texture = quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1).astype(np.float32))
+    (texture,) = _litsphere_textures({}, dtype=np.float32)
     texture.flags.writeable = False  # shared by every shader of the process
     return texture
 
 
-def _litsphere_textures(litspheres) -> list:
+def _litsphere_textures(litspheres, dtype=None) -> list:
     from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres
 
     pictures = default_litspheres()
     pictures.update(litspheres)
-    if len({pictures[key].shape for key in LITSPHERE_KEYS}) == 1:
-        return [quantise_litsphere(np.concatenate([pictures[key] for key in LITSPHERE_KEYS], axis=-1))]
-    return [quantise_litsphere(pictures[key]) for key in LITSPHERE_KEYS]
+    pictures = [np.asarray(pictures[key], dtype=dtype) for key in LITSPHERE_KEYS]
+    if len({picture.shape for picture in pictures}) == 1:
+        return [quantise_litsphere(np.concatenate(pictures, axis=-1))]
+    return [quantise_litsphere(picture) for picture in pictures]
 
 
 def accessibility(color, factor, ambient):
