@@ -387,6 +387,8 @@ def rgba(rgb, missing) -> np.ndarray:
 
 
 COG_OPTIONS = {"compress": "deflate", "overview_resampling": "average", "blocksize": 512, "BIGTIFF": "IF_SAFER"}
+#: Uncompressed size (bytes) up to which a COG is staged in memory rather than in a deflated file beside it.
+STAGED_IN_MEMORY = 256 * 2**20
 
 
 def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=None, descriptions=None, cog=False,
@@ -405,6 +407,7 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
     from affine import Affine
     from rasterio.crs import CRS
     from rasterio.enums import ColorInterp
+    from rasterio.io import MemoryFile
     from rasterio.windows import Window
 
     rows, cols, count = shape
@@ -421,10 +424,17 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
         profile["predictor"] = 3
     from pvrelief.safeio import atomic_output, discard, partial_path
 
+    # A COG is copied from a staging file. A small one is staged in memory, uncompressed: no deflate to undo.
+    in_memory = cog and rows * cols * count * np.dtype(dtype).itemsize <= STAGED_IN_MEMORY
+    if in_memory:
+        del profile["compress"]
+        profile.pop("predictor", None)
     # written under a hidden name, renamed when complete: an interrupted write leaves no file that looks whole
     target = partial_path(path)
     try:
-        with rasterio.Env(CPL_LOG="/dev/null"):
+        with rasterio.Env(CPL_LOG="/dev/null"), MemoryFile() as memory:
+            if in_memory:
+                target = memory.name
             with rasterio.open(target, "w", **profile) as out:
                 if picture:
                     out.colorinterp = (ColorInterp.red, ColorInterp.green, ColorInterp.blue, ColorInterp.alpha)[:count]
@@ -440,7 +450,8 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
                 else:
                     os.replace(target, partial)
     finally:
-        discard(target)
+        if not in_memory:
+            discard(target)
 
 
 def write_cog(picture, path, *, georeference) -> None:

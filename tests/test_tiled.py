@@ -101,6 +101,43 @@ def test_local_cluster_equals_single_piece(raster):
     assert_same(result, single_piece(raster, "numpy"), "numpy")
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_job_run_in_one_piece_equals_single_piece(raster, backend):
+    z, valid = raster
+    job = tiled.relief_job(z, valid=valid, spacing=SPACING, scales=SCALES, directions=DIRECTIONS, backend=backend)
+    result = job.run(z, valid)  # NumPy in, NumPy out: no dask array
+    assert all(type(values) is np.ndarray for values in result.values())
+    # the vertical scale of the same lattice of samples as the tiles'
+    assert result.vertical_scale == tiled_arrays(raster, backend).vertical_scale == job.vertical_scale
+    assert result.support_length == job.support_length
+    assert_same(result, single_piece(raster, backend), backend)
+    # shaded at once, it is the tiles' picture (but for the round-off of OpenCL's tiles, as above)
+    picture, tiles = tiled.shade(result), tiled.shade(tiled_arrays(raster, backend)).compute()
+    if backend == "numpy":
+        np.testing.assert_array_equal(picture, tiles)
+    else:
+        differ = picture != tiles
+        assert np.abs(picture.astype(int) - tiles).max() <= 1 and differ.mean() < 0.01
+
+
+def test_bands_of_a_picture_share_no_key_with_two_tasks(tmp_path, caplog):
+    """Tiles split across two bands of the GeoTIFF writer (grown tiles, a partial last row) keep one task each.
+
+    Each band is a computation of its own; were they fused per band, a key would reach the scheduler with
+    two different tasks (dask warns "different run_spec": it may deadlock).
+    """
+    distributed = pytest.importorskip("distributed")
+    rows, cols = np.mgrid[0:100, 0:70]
+    height = da.from_array(np.sin(cols / 5.0) * np.cos(rows / 7.0), chunks=32)  # last chunk 4 rows: grown
+    picture = tiled.shade(tiled.relief_arrays(height, scales=(9,), directions=4, backend="numpy"))
+    assert picture.chunks[0] != (32, 32, 32, 4)  # grown to the halo: 36 rows, split between two bands of 32
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+        with dask.config.set(scheduler=client), caplog.at_level("WARNING", logger="distributed.scheduler"):
+            tiled.write_geotiff(picture, tmp_path / "picture.tif", tile=16)
+    assert not [r for r in caplog.records if "run_spec" in r.getMessage()]
+
+
 def test_tiles_grown_to_the_halo_still_agree(raster):
     z, valid = raster
     out = tiled.relief_arrays(da.from_array(z, chunks=5), valid=valid, spacing=SPACING, scales=SCALES,
@@ -315,7 +352,41 @@ def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_p
         np.testing.assert_array_equal(f.read(band)[::-1], relief["relief_visibility"].compute())
 
 
-def test_render_raster_cli_warns_of_a_nearly_empty_raster(capsys, tmp_path, raster):
+def test_render_raster_cli_analyses_a_small_raster_in_one_piece_without_dask(tmp_path, dem_tif):
+    """At most 4 tiles (--chunk 64): read whole, no Dask imported, the picture and products of the tiles."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import rasterio
+
+    path, height = dem_tif
+    assert height.size <= 4 * 64**2
+    out = tmp_path / "out.tif"
+    options = [*FAST_RASTER[2:], "--chunk", "64", "--style", "features", "--products"]
+    script = ("import sys; from pvrelief import cli; code = cli.main(sys.argv[1:]); "
+              "print(sorted(m for m in ('dask.array', 'distributed', 'xarray', 'zarr') if m in sys.modules)); "
+              "sys.exit(code)")
+    root = str(Path(pvrelief.__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", script, "render-raster", str(path), "-o", str(out), *options],
+                         capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    assert "in one piece" in run.stderr and run.stdout.splitlines()[-1] == "[]"
+    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
+                                 directions=DIRECTIONS, backend="numpy")
+    with rasterio.open(out) as f:
+        assert f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        np.testing.assert_array_equal(np.moveaxis(f.read(), 0, 2)[..., :3],
+                                      tiled.shade(relief, style="features").compute()[::-1])
+    with rasterio.open(tmp_path / "out-products.tif") as f:
+        band = f.descriptions.index("relief_visibility") + 1
+        np.testing.assert_array_equal(f.read(band)[::-1], relief["relief_visibility"].compute())
+
+
+@pytest.mark.parametrize("chunk", ["16", "64"])  # tiles, one piece
+def test_render_raster_cli_warns_of_a_nearly_empty_raster(capsys, tmp_path, raster, chunk):
     import rasterio
 
     z, _ = raster
@@ -325,7 +396,7 @@ def test_render_raster_cli_warns_of_a_nearly_empty_raster(capsys, tmp_path, rast
     info = tiled.RasterInfo(georeference=dataclasses.replace(_georeference(SPACING), nodata=-9999.0), nodata=-9999.0)
     tiled.write_geotiff(north_up, path, info=info, tile=16, nodata=-9999.0)
     out = tmp_path / "out.tif"
-    code, _, err = run_cli(capsys, "render-raster", path, "-o", out, "-q", *FAST_RASTER)
+    code, _, err = run_cli(capsys, "render-raster", path, "-o", out, "-q", *FAST_RASTER, "--chunk", chunk)
     assert code == 0, err
     assert "warning: " in err and "% of the sampled cells hold data" in err and "mostly transparent" in err
     with rasterio.open(out) as f:

@@ -78,13 +78,17 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
             other = np.arange(0, (ny, nx)[1 - axis], max(1, (ny, nx)[1 - axis] // _GRID_SAMPLES))
             sets = [(other, centres + shift) if axis == 1 else (centres + shift, other) for shift in (-o, 0, o)]
             lattices.append((o * cell, sets))
-    lazy = [array[rows][:, cols] for _, sets in lattices for rows, cols in sets
-            for array in (height, valid) if array is not None]
-    if any(hasattr(v, "dask") for v in lazy):
+    # every sample at once: the rows and the columns any lattice touches (one pass over a dask array's tiles)
+    index_sets = [index for _, sets in lattices for pair in sets for index in pair]
+    rows, cols = (np.unique(np.concatenate(index_sets[k::2])) if index_sets else np.empty(0, int) for k in (0, 1))
+    grids = [array[rows][:, cols] for array in (height, valid) if array is not None]
+    if any(hasattr(v, "dask") for v in grids):
         import dask
 
-        lazy = dask.compute(*lazy)
-    values = iter(lazy)
+        grids = dask.compute(*grids)
+    grids = [np.asarray(grid) for grid in grids]
+    values = iter([grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))]
+                   for _, sets in lattices for r, c in sets for grid in grids])
     bends = []
     for H, _ in lattices:
         samples = []

@@ -34,6 +34,13 @@ from pvrelief.cli.options import (
 )
 
 
+#: The schedulers that run in this process.
+IN_PROCESS = ("threads", "synchronous")
+#: On them, a raster of at most this many tiles (``--chunk``) bound for a GeoTIFF is analysed in one piece, in
+#: memory: about what the threads hold at once on a few cores, without the halos and Dask's start-up.
+IN_ONE_PIECE_TILES = 4
+
+
 def add_command(commands, common):
     """Add ``render-raster`` to the subparsers ``commands``."""
     raster = commands.add_parser(
@@ -70,7 +77,9 @@ def add_command(commands, common):
                          "into a .zarr output, or beside a .tif one as OUT-products.tif, a band each")
     tiles = raster.add_argument_group("tiles and scheduler")
     tiles.add_argument("--chunk", type=positive_int, default=512, metavar="CELLS",
-                       help="tile size, a multiple of 16 (default: %(default)s)")
+                       help="tile size, a multiple of 16 (default: %(default)s); on the threads or synchronous "
+                       f"scheduler, a raster of at most {IN_ONE_PIECE_TILES} tiles bound for a GeoTIFF is analysed "
+                       "in one piece, in memory")
     tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
                        help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
                        "address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786 (default: %(default)s)")
@@ -95,8 +104,8 @@ class WorkerFailure(ConnectionError):
 def render_raster(args, log):
     """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print the output's name.
 
-    Reads ``args.input`` lazily (:func:`pvrelief.tiled.open_raster`), flips it
-    to the analysis' row order (row 0 at the smallest ``y``), analyses and
+    Opens ``args.input`` (:func:`pvrelief.tiled.io.open_raster_source`), flips
+    it to the analysis' row order (row 0 at the smallest ``y``), analyses and
     combines it tile by tile (:func:`pvrelief.tiled.relief_arrays`), shades it
     (:func:`pvrelief.tiled.shade`), flips it back to north up and writes it band
     by band to a Cloud-Optimised GeoTIFF (RGBA, alpha 0 where the input has no
@@ -104,15 +113,19 @@ def render_raster(args, log):
     (:func:`pvrelief.tiled.write_zarr`), on the scheduler ``args.scheduler``.
     With ``--products``, the ``relief_*`` products (NaN where there is no data)
     go to the Zarr store, or to a float32 GeoTIFF beside a .tif picture.
+
+    A raster of at most :data:`IN_ONE_PIECE_TILES` tiles bound for a GeoTIFF, on
+    the threads or synchronous scheduler, is read whole and analysed in one piece
+    instead (:meth:`pvrelief.tiled.ReliefJob.run`: the same products, without the
+    tiles' halos and Dask's start-up).
     """
-    try:
-        import dask
-        import dask.array as da
-    except ImportError as error:
-        raise UsageError(f"render-raster needs dask ({error}); install pvrelief with its dask extra") from None
-    from pvrelief.tiled.analysis import relief_arrays
-    from pvrelief.tiled.io import open_raster, write_geotiff, write_zarr
-    from pvrelief.tiled.shading import shade
+    import importlib.util
+
+    if importlib.util.find_spec("dask") is None:
+        raise UsageError("render-raster needs dask; install pvrelief with its dask extra")
+    from pvrelief.tiled.analysis import relief_job
+    from pvrelief.tiled.io import open_raster_source, write_geotiff, write_zarr
+    from pvrelief.tiled.shading import CellShader, shade
 
     out = Path(args.output)
     suffix = out.suffix.lower()
@@ -130,30 +143,38 @@ def render_raster(args, log):
     if args.products and suffix != ".zarr":
         check_output(products_path(out), [args.input])
     start = log.step()
-    elevation, info = open_raster(args.input, chunks=args.chunk, **input_options(args))
-    rows, cols = elevation.shape
-
+    source = open_raster_source(args.input, **input_options(args))
+    info, (rows, cols) = source.info, source.shape
+    whole = args.scheduler in IN_PROCESS and suffix != ".zarr" and rows * cols <= IN_ONE_PIECE_TILES * args.chunk**2
+    analysis = dict(spacing=info.spacing, nodata=info.nodata, scales=tuple(args.scales), directions=args.directions,
+                    vertical_scale=args.vertical_scale, backend=args.backend, scale_weights=args.scale_weights,
+                    feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
+    shading = dict(style=args.style, light=tuple(args.light), lambda_=args.lambda_, enhancement=args.enhancement)
     # files are north up (row 0 north); the analysis wants row 0 at the smallest y
-    height, nodata = elevation[::-1], info.nodata
-    missing = ~da.isfinite(height) if nodata is None else (height == nodata) | ~da.isfinite(height)
-    relief = relief_arrays(height, spacing=info.spacing, nodata=nodata, scales=tuple(args.scales),
-                           directions=args.directions, vertical_scale=args.vertical_scale, backend=args.backend,
-                           scale_weights=args.scale_weights,
-                           feature_filter=args.feature_filter, gamma=args.gamma, beta=args.beta)
-    rgb = shade(relief, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
-                enhancement=args.enhancement)
-    # cells without data: transparent in the picture, NaN in the products
-    image = da.concatenate([da.where(missing[..., None], np.uint8(0), rgb),
-                            da.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
-    products = _products(relief, missing) if args.products else None
+    if whole:
+        xp, height = np, source.read()[::-1]
+        job = relief_job(height, **analysis)
+        CellShader(support_length=job.support_length, **shading)  # its checks, before any work
+    else:
+        import dask
+        import dask.array as xp
+
+        from pvrelief.tiled.analysis import relief_arrays
+
+        height = source.lazy(args.chunk)[::-1]
+        # the vertical scale's samples are read here, by threads (a scheduler's name imports dask.distributed)
+        with dask.config.set(scheduler=dask.threaded.get):
+            relief = relief_arrays(height, **analysis)
+        rgb = shade(relief, **shading)
+    missing = ~xp.isfinite(height) if info.nodata is None else (height == info.nodata) | ~xp.isfinite(height)
     warn_if_mostly_missing(missing, args.input)
     # reported once every option is known to be good: a bad one gives just the error line
     log.done(start, f"open {args.input}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
-                    f"tiles of {args.chunk}")
+                    + ("in one piece" if whole else f"tiles of {args.chunk}"))
 
     with interrupt.raising(), _scheduler(args) as where:  # Ctrl-C: the cluster's workers are closed
         start = log.step(f"render-raster: {args.style} style, scales {' '.join(map(str, args.scales))}, "
-                         f"{args.directions} directions, on {where}")
+                         f"{args.directions} directions, " + ("in memory" if whole else f"on {where}"))
         done = [0]
 
         def progress(n):
@@ -162,17 +183,20 @@ def render_raster(args, log):
                 print(f"\r  {done[0]}/{rows} rows", end="\n" if done[0] >= rows else "", file=sys.stderr, flush=True)
 
         # the writers leave nothing behind when a task fails (they write to a temporary name)
-        with dask.config.set(scheduler=where.scheduler), where.failures():
+        tiles = contextlib.nullcontext() if whole else dask.config.set(scheduler=where.scheduler)
+        with tiles, where.failures():
+            if whole:
+                relief = job.run(height)
+                rgb = shade(relief, **shading)
+            image = _picture(rgb, missing, xp)
+            products = _products(relief, missing, xp) if args.products else None
             if suffix == ".zarr":
-                arrays = {"image": image}
-                if products is not None:
-                    arrays.update({name: values for name, values in products.items()})
-                write_zarr(arrays, out, info=info)
+                write_zarr({"image": image, **(products or {})}, out, info=info)
             else:
                 write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
                 if products is not None:
                     names = list(products)
-                    stack = da.stack([products[name] for name in names], axis=2)
+                    stack = xp.stack([products[name] for name in names], axis=2)
                     write_geotiff(stack, products_path(out), info=info, tile=min(256, args.chunk),
                                   descriptions=names, nodata=float("nan"))
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
@@ -186,10 +210,14 @@ def products_path(out: Path) -> Path:
     return out.with_name(f"{out.stem}-products{out.suffix}")
 
 
-def _products(relief, missing):
-    """The products as north-up float32 dask arrays, one per band (memberships by component), NaN on missing."""
-    import dask.array as da
+def _picture(rgb, missing, xp):
+    """The north-up RGBA picture: cells without data transparent (``xp``: numpy or dask.array, as the arrays)."""
+    return xp.concatenate([xp.where(missing[..., None], np.uint8(0), rgb),
+                           xp.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)[::-1]
 
+
+def _products(relief, missing, xp):
+    """The products as north-up float32 arrays, one per band (memberships by component), NaN on missing."""
     from pvrelief.arrays import PRODUCTS, component_names
 
     bands = {}
@@ -197,7 +225,7 @@ def _products(relief, missing):
         values = relief[array.name]
         names = component_names(array.name, 1 if values.ndim == 2 else values.shape[2])
         for k, band in enumerate(names):
-            bands[band] = da.where(missing, np.float32(np.nan), values if values.ndim == 2 else values[..., k])[::-1]
+            bands[band] = xp.where(missing, np.float32(np.nan), values if values.ndim == 2 else values[..., k])[::-1]
     return bands
 
 
@@ -208,13 +236,16 @@ _SAMPLED_TILES = 8
 
 
 def warn_if_mostly_missing(missing, name) -> None:
-    """Warn when (nearly) every cell is missing: read a lattice of at most 8 x 8 tiles of the lazy mask."""
-    import dask
+    """Warn when (nearly) every cell is missing: count at most 8 x 8 tiles of a lazy mask, or all of a NumPy one."""
+    if isinstance(missing, np.ndarray):
+        counts = [(np.count_nonzero(missing), missing.size)]
+    else:
+        import dask
 
-    rows, cols = (np.unique(np.linspace(0, n - 1, min(n, _SAMPLED_TILES)).round().astype(int))
-                  for n in missing.numblocks)
-    tiles = [missing.blocks[i, j] for i in rows for j in cols]
-    counts = dask.compute(*[(tile.sum(), tile.size) for tile in tiles], scheduler="threads")
+        rows, cols = (np.unique(np.linspace(0, n - 1, min(n, _SAMPLED_TILES)).round().astype(int))
+                      for n in missing.numblocks)
+        tiles = [missing.blocks[i, j] for i in rows for j in cols]
+        counts = dask.compute(*[(tile.sum(), tile.size) for tile in tiles], scheduler=dask.threaded.get)
     share = 1.0 - sum(int(n) for n, _ in counts) / max(1, sum(size for _, size in counts))
     if share == 0.0:
         warnings.warn(f"{name}: no cell of the sampled tiles holds data (all nodata): the picture will be "
@@ -225,7 +256,7 @@ def warn_if_mostly_missing(missing, name) -> None:
 
 
 def _check_scheduler(args):
-    if args.scheduler in ("threads", "synchronous"):
+    if args.scheduler in IN_PROCESS:
         return
     try:
         import distributed  # noqa: F401
@@ -246,21 +277,22 @@ def _check_scheduler(args):
 class _scheduler:
     """Context manager of the scheduler ``--scheduler`` names; closes what it started.
 
-    ``scheduler`` is what ``dask.config.set(scheduler=...)`` takes: a name, never
-    the ``Client`` itself. A nanny hands the global configuration to the worker
-    it restarts, and a ``Client`` in it cannot be pickled: the nanny then fails
-    ("cannot pickle '_asyncio.Future'") and the computation waits forever.
+    ``scheduler`` is what ``dask.config.set(scheduler=...)`` takes: a name (a
+    function for the in-process schedulers), never the ``Client`` itself. A
+    nanny hands the global configuration to the worker it restarts, and a
+    ``Client`` in it cannot be pickled: the nanny then fails ("cannot pickle
+    '_asyncio.Future'") and the computation waits forever.
     """
 
     def __init__(self, args):
         self.args = args
         self.client = self.cluster = None
-        self.scheduler = args.scheduler
+        self._name = args.scheduler
         self._asyncio_level = None
 
     def __enter__(self):
         args = self.args  # checked by _check_scheduler
-        if args.scheduler in ("threads", "synchronous"):
+        if args.scheduler in IN_PROCESS:
             return self
         import dask
         from dask.distributed import Client, LocalCluster
@@ -280,8 +312,25 @@ class _scheduler:
             self.client = Client(self.cluster)
         else:
             self.client = Client(args.scheduler, timeout="10s")
-        self.scheduler = "dask.distributed"  # the client, which is the default one
+        self._name = "dask.distributed"  # the client, which is the default one
         return self
+
+    @property
+    def scheduler(self):
+        """What ``dask.config.set(scheduler=...)`` takes: the client's name, or the in-process scheduler's function.
+
+        A function rather than ``"threads"``: with a name, dask imports
+        dask.distributed (a second or so) to look for a client first.
+        """
+        if self._name == "threads":
+            import dask.threaded
+
+            return dask.threaded.get
+        if self._name == "synchronous":
+            import dask.local
+
+            return dask.local.get_sync
+        return self._name
 
     @contextlib.contextmanager
     def failures(self):

@@ -48,7 +48,7 @@ the default products this is a few hundred MB per worker thread, whatever
 the raster's size (``benchmarks/bench_tiled.py`` measures it).
 """
 
-from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, halo, relief_arrays
+from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
 from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
 from pvrelief.tiled.shading import STYLES, CellShader, shade, shade_cells
 
@@ -58,9 +58,11 @@ __all__ = [
     "STYLES",
     "RasterInfo",
     "ReliefArrays",
+    "ReliefJob",
     "halo",
     "open_raster",
     "relief_arrays",
+    "relief_job",
     "shade",
     "shade_cells",
     "write_geotiff",

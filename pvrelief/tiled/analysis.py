@@ -19,6 +19,7 @@ preparation and combination of :func:`pvrelief.combine`. Why this is exact:
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,7 @@ PRODUCTS = tuple((a.name, None if a.components == arrays.PER_SCALE else a.compon
 
 
 class ReliefArrays(dict):
-    """The ``relief_*`` dask arrays of :func:`relief_arrays`, keyed by name, with the analysis parameters.
+    """The ``relief_*`` arrays of :func:`relief_arrays` (dask) or :meth:`ReliefJob.run` (NumPy), with the parameters.
 
     Attributes
     ----------
@@ -77,8 +78,11 @@ class ReliefArrays(dict):
 
 
 @dataclass(frozen=True)
-class _TileJob:
-    """Everything a worker needs for one tile (small and picklable), checked once for all tiles."""
+class ReliefJob:
+    """The checked parameters of the analysis of a raster, tile by tile or whole (:func:`relief_job`).
+
+    Small and picklable: dask sends it to the workers with every tile.
+    """
 
     dx: float
     dy: float
@@ -90,6 +94,22 @@ class _TileJob:
     nodata: float | None
     vertical_scale: float
     combine: params.CombineParameters
+
+    @property
+    def support_length(self) -> float:
+        """The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses."""
+        return float(np.mean((np.asarray(self.scales) - 1.0) * self.dt))
+
+    def run(self, height, valid=None) -> ReliefArrays:
+        """The products of a NumPy height field analysed whole, now (no Dask): NumPy arrays, as :func:`relief_arrays`.
+
+        ``height`` and ``valid`` as in :func:`relief_job` (the field the job was made for).
+        """
+        height = np.asarray(height)
+        valid = np.ones(height.shape, np.uint8) if valid is None else np.asarray(valid)
+        products = _relief_core(height, valid, self, 0, height.shape[0], 0, height.shape[1])
+        return ReliefArrays(products, scales=self.scales, directions=self.directions, sample_spacing=self.dt,
+                            vertical_scale=self.vertical_scale)
 
 
 def halo(*, scales=params.SCALES, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
@@ -199,43 +219,17 @@ def relief_arrays(
     xr_input = _xarray_input(height)
     if xr_input is not None:
         height = xr_input.data
-    scales = params.check_scales(scales)
-    directions = params.check_directions(directions)
-    params.check_backend(backend)
-    dx, dy = check_spacing_pair(spacing)
-    dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
-    if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
-        raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
-    # the combination's own checks, run once here rather than on every worker
-    checked = params.combine_parameters(len(scales), scale_weights=scale_weights, feature_filter=feature_filter,
-                                        gamma=gamma, beta=beta)
-    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
-        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
-                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
-                         "array relief_feature_filter)")
-
     height = _as_dask(height, "height", chunks)
-    if not np.issubdtype(height.dtype, np.number) or np.issubdtype(height.dtype, np.complexfloating):
-        raise TypeError(f"height must hold real numbers, got dtype {height.dtype}")
     if valid is None:
         valid = da.ones(height.shape, dtype=np.uint8, chunks=height.chunks)
     else:
-        # chunks=None: from_array with height's chunks would fail on a wrong shape before the check below
+        # chunks=None: from_array with height's chunks would fail on a wrong shape before the check
         valid = _as_dask(valid, "valid", None)
-        if valid.shape != height.shape:
-            raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
-        valid = valid.rechunk(height.chunks)
-
-    vertical_scale = params.check_vertical_scale(vertical_scale)
-    if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
-        from pvrelief.analysis.vertical import grid_vertical_scale
-
-        present = da.isfinite(height) & (valid != 0)
-        if nodata is not None:
-            present &= height != nodata
-        vertical_scale = grid_vertical_scale(height, present, dx, dy, scales, dt)
-
-    depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
+    job = relief_job(height, valid=valid, spacing=spacing, nodata=nodata, scales=scales, directions=directions,
+                     sample_spacing=sample_spacing, vertical_scale=vertical_scale, backend=backend,
+                     scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta)
+    valid = valid.rechunk(height.chunks)
+    depth = job.depth
     # tiles at least as large as the halo, so that one neighbour on each side is enough
     from dask.array.overlap import ensure_minimum_chunksize
 
@@ -243,12 +237,7 @@ def relief_arrays(
     if grown != height.chunks:
         height, valid = height.rechunk(grown), valid.rechunk(grown)
 
-    job = _TileJob(
-        dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
-        depth=depth, nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale,
-        combine=checked,
-    )  # fmt: skip
-    n_channels = _n_channels(len(scales))
+    n_channels = _n_channels(len(job.scales))
     stacked = da.map_overlap(
         _relief_tile,
         height,
@@ -264,33 +253,115 @@ def relief_arrays(
     )
     products, where, start = {}, {}, 0
     for array in arrays.TILED:
-        c = array.n_components(len(scales))
+        c = array.n_components(len(job.scales))
         products[array.name] = stacked[:, :, start] if array.components == 1 else stacked[:, :, start : start + c]
         where[array.name], start = slice(start, start + c), start + c
-    result = ReliefArrays(products, scales=scales, directions=directions, sample_spacing=dt,
-                          vertical_scale=vertical_scale, channels=stacked, channel_slices=where)
+    result = ReliefArrays(products, scales=job.scales, directions=job.directions, sample_spacing=job.dt,
+                          vertical_scale=job.vertical_scale, channels=stacked, channel_slices=where)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result
+
+
+def relief_job(
+    height,
+    *,
+    valid=None,
+    spacing=1.0,
+    nodata=None,
+    scales=params.SCALES,
+    directions=params.DIRECTIONS,
+    sample_spacing=None,
+    vertical_scale=params.VERTICAL_SCALE,
+    backend=params.BACKEND,
+    scale_weights=params.SCALE_WEIGHTS,
+    feature_filter=params.FEATURE_FILTER,
+    gamma=params.GAMMA,
+    beta=params.BETA,
+) -> ReliefJob:
+    """Check the parameters of :func:`relief_arrays` for a height field, and fix its vertical scale.
+
+    ``height`` (and ``valid``) as a NumPy or dask array: ``"auto"`` reads their
+    lattice of sample cells (:func:`pvrelief.analysis.vertical.grid_vertical_scale`).
+    :meth:`ReliefJob.run` then analyses a NumPy field whole, without Dask.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pvrelief.tiled.analysis import relief_job
+    >>> height = np.add.outer(np.sin(np.arange(40) / 3), np.cos(np.arange(50) / 4))
+    >>> job = relief_job(height, scales=(5, 9), directions=4, backend="numpy")
+    >>> job.run(height)["relief_membership"].shape
+    (40, 50, 3)
+    """
+    scales = params.check_scales(scales)
+    directions = params.check_directions(directions)
+    params.check_backend(backend)
+    dx, dy = check_spacing_pair(spacing)
+    dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
+    if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
+        raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
+    # the combination's own checks, run once here rather than on every worker
+    checked = params.combine_parameters(len(scales), scale_weights=scale_weights, feature_filter=feature_filter,
+                                        gamma=gamma, beta=beta)
+    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
+        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
+                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
+                         "array relief_feature_filter)")
+    height, valid = (a if a is None or hasattr(a, "dask") else np.asarray(a) for a in (height, valid))
+    if height.ndim != 2 or min(height.shape) < 2:
+        raise ValueError(f"height must be a 2D array of at least 2 x 2, got shape {height.shape}")
+    if not np.issubdtype(height.dtype, np.number) or np.issubdtype(height.dtype, np.complexfloating):
+        raise TypeError(f"height must hold real numbers, got dtype {height.dtype}")
+    if valid is not None and valid.shape != height.shape:
+        raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
+
+    vertical_scale = params.check_vertical_scale(vertical_scale)
+    if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
+        from pvrelief.analysis.vertical import grid_vertical_scale
+
+        present = np.isfinite(height)
+        if valid is not None:
+            present &= valid != 0
+        if nodata is not None:
+            present &= height != nodata
+        vertical_scale = grid_vertical_scale(height, present, dx, dy, scales, dt)
+    return ReliefJob(
+        dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
+        depth=halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt),
+        nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale, combine=checked,
+    )  # fmt: skip
 
 
 def _n_channels(n_scales):
     return sum(array.n_components(n_scales) for array in arrays.TILED)
 
 
-def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
-    """Relief products ``(rows, cols, channels)`` of the core of one extended tile.
-
-    The cells of the halo are samples only: the fits, the normals and the
-    combination are made for the core's cells alone, straight from arrays (no
-    dataset, nothing cached between tiles).
-    """
+def _relief_tile(height, valid, *, job: ReliefJob, block_info=None):
+    """Relief products ``(rows, cols, channels)`` of the core of one extended tile."""
     (row, col), (n_rows, n_cols) = block_info[0]["chunk-location"], block_info[0]["num-chunks"]
     # boundary="none": the tile was extended only towards its neighbours
     top, left = (job.depth[0] if row > 0 else 0), (job.depth[1] if col > 0 else 0)
     bottom = height.shape[0] - (job.depth[0] if row < n_rows - 1 else 0)
     right = height.shape[1] - (job.depth[1] if col < n_cols - 1 else 0)
+    products = _relief_core(height, valid, job, top, bottom, left, right)
+    out = np.empty((bottom - top, right - left, _n_channels(len(job.scales))), dtype=np.float32)
+    start = 0
+    for name, values in products.items():  # in the order of arrays.TILED
+        c = 1 if values.ndim == 2 else values.shape[2]
+        out[:, :, start : start + c] = values.reshape(*out.shape[:2], c)
+        start += c
+    return out
 
+
+def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dict:
+    """Relief products (float32 ``(rows, cols[, c])``, :data:`arrays.TILED`) of the core ``[top, bottom) x
+    [left, right)`` of a field.
+
+    The cells around the core are samples only: the fits, the normals and the
+    combination are made for the core's cells alone, straight from arrays (no
+    dataset, nothing cached between tiles).
+    """
     h = np.asarray(height, dtype=np.float64)
     present = np.isfinite(h)
     if job.nodata is not None:
@@ -311,17 +382,15 @@ def _relief_tile(height, valid, *, job: _TileJob, block_info=None):
     combined = prepare(data, job.backend).combine(job.combine)
     del fits, data
 
-    out = np.empty((*shape, _n_channels(S)), dtype=np.float32)
-    start = 0
+    products = {}
     for array in arrays.TILED:
-        c = array.n_components(S)
         if array.name == "relief_detail_normal":
             values = _core_normals(h, present, job, top, bottom, left, right)
         else:
-            values = combined[array.name].reshape(*shape, c)
-        out[:, :, start : start + c] = values.reshape(*shape, c)
-        start += c
-    return out
+            values = combined[array.name]
+        c = array.n_components(S)
+        products[array.name] = np.asarray(values, dtype=np.float32).reshape(shape if c == 1 else (*shape, c))
+    return products
 
 
 def _core_normals(h, present, job, top, bottom, left, right):
@@ -345,11 +414,8 @@ def _as_dask(array, name, chunks):
 
 
 def _xarray_input(height):
-    try:
-        import xarray as xr
-    except ImportError:
-        return None
-    if isinstance(height, xr.DataArray):
+    xr = sys.modules.get("xarray")  # a DataArray implies xarray is imported: no import (it is slow) otherwise
+    if xr is not None and isinstance(height, xr.DataArray):
         if height.ndim != 2:
             raise ValueError(f"height must be a 2D DataArray, got dims {height.dims}")
         return height

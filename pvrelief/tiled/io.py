@@ -12,6 +12,7 @@ attribute of Zarr outputs, so a product lies exactly over its input.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -96,8 +97,29 @@ def open_raster(path, *, chunks=512, spacing=None, **point_cloud_options):
     >>> dem.shape, dem.chunksize, info.spacing
     ((40, 50), (32, 32), (2.0, 2.0))
     """
-    import dask.array as da
+    source = open_raster_source(path, spacing=spacing, **point_cloud_options)
+    return source.lazy(chunks), source.info
 
+
+def open_raster_source(path, *, spacing=None, **point_cloud_options) -> RasterSource:
+    """Open an elevation raster as :func:`open_raster` does, without reading its cells.
+
+    They are read later, lazily (:meth:`RasterSource.lazy`: a dask array) or
+    whole (:meth:`RasterSource.read`: a NumPy array, without Dask), so that a
+    caller can choose by the raster's size. A LAS/LAZ is gridded here.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from pvrelief.tiled import write_geotiff, RasterInfo
+    >>> from pvrelief.tiled.io import open_raster_source
+    >>> path = os.path.join(tempfile.mkdtemp(), "dem.tif")
+    >>> write_geotiff(np.ones((40, 50), np.float32), path, info=RasterInfo(spacing=(2.0, 2.0)), tile=16)
+    >>> source = open_raster_source(path)
+    >>> source.shape, source.read().dtype.name, source.lazy(32).chunksize
+    ((40, 50), 'float32', (32, 32))
+    """
     try:
         path = Path(os.fspath(path))
     except TypeError:
@@ -111,7 +133,7 @@ def open_raster(path, *, chunks=512, spacing=None, **point_cloud_options):
         cell = None if spacing is None else float(np.ravel(spacing)[0])
         elevation, cell, geo, _ = read_lidar(path, cell_size=cell, **point_cloud_options)
         nodata = float("nan") if np.isnan(elevation).any() else None
-        return da.from_array(elevation, chunks=chunks), RasterInfo(cell, nodata, geo)
+        return RasterSource(elevation, RasterInfo(cell, nodata, geo))
     if suffix == ".zarr" or path.is_dir():
         import zarr
 
@@ -129,8 +151,57 @@ def open_raster(path, *, chunks=512, spacing=None, **point_cloud_options):
         info = RasterInfo.from_attrs(attrs)
         if spacing is not None:
             info.spacing = tuple(np.broadcast_to(np.asarray(spacing, dtype=float), (2,)).tolist())
-        return da.from_zarr(node, chunks=chunks), info
-    return _open_gdal_lazily(path, chunks, spacing)
+        return RasterSource(node, info)
+    with open_gdal(path) as source:
+        spacing, geo, flip_rows, flip_cols = describe(source, str(path), spacing)
+        windows = _GdalWindows(path, (source.height, source.width), source.dtypes[0])
+    spacing = tuple(float(v) for v in np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)))
+    return RasterSource(windows, RasterInfo(spacing, geo.nodata, geo), flips=(flip_rows, flip_cols))
+
+
+class RasterSource:
+    """The cells of a raster opened by :func:`open_raster_source`, not read yet.
+
+    Attributes
+    ----------
+    shape : tuple of int
+        ``(rows, cols)``.
+    info : RasterInfo
+    """
+
+    def __init__(self, cells, info, *, flips=(False, False)):
+        self._cells, self.info, self._flips = cells, info, tuple(flips)
+        self.shape = tuple(cells.shape)
+
+    def _north_up(self, array):
+        flip_rows, flip_cols = self._flips
+        if flip_rows:
+            array = array[::-1]
+        if flip_cols:
+            array = array[:, ::-1]
+        return array
+
+    def read(self) -> np.ndarray:
+        """Every cell at once, north up, in the file's type."""
+        return self._north_up(np.asarray(self._cells[:, :]))
+
+    def lazy(self, chunks=512):
+        """The cells as a dask array of ``chunks`` tiles, north up, read tile by tile when computed."""
+        import dask.array as da
+
+        cells = self._cells
+        if isinstance(cells, np.ndarray):
+            return da.from_array(cells, chunks=chunks)
+        if not isinstance(cells, _GdalWindows):
+            return da.from_zarr(cells, chunks=chunks)
+        from dask.base import tokenize
+
+        # the key names the file and its version, so that a rewritten file is read again
+        path = Path(cells.path)
+        token = tokenize(str(path.resolve()), path.stat().st_mtime_ns, chunks)
+        array = da.from_array(cells, chunks=chunks, lock=False, asarray=True, meta=np.empty((0, 0), cells.dtype),
+                              name=f"read-raster-{token}")
+        return self._north_up(array)
 
 
 class _GdalWindows:
@@ -159,25 +230,6 @@ class _GdalWindows:
         rows, cols = (np.atleast_1d(w) - lo for w, (lo, _) in zip(wanted, spans))
         picked = window[np.ix_(rows, cols)]
         return picked[tuple(0 if np.ndim(w) == 0 else slice(None) for w in wanted)]
-
-
-def _open_gdal_lazily(path, chunks, spacing):
-    import dask.array as da
-    from dask.base import tokenize
-
-    with open_gdal(path) as source:
-        spacing, geo, flip_rows, flip_cols = describe(source, str(path), spacing)
-        windows = _GdalWindows(path, (source.height, source.width), source.dtypes[0])
-    spacing = tuple(float(v) for v in np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)))
-    # the key names the file and its version, so that a rewritten file is read again
-    token = tokenize(str(Path(path).resolve()), Path(path).stat().st_mtime_ns, chunks)
-    array = da.from_array(windows, chunks=chunks, lock=False, asarray=True, meta=np.empty((0, 0), windows.dtype),
-                          name=f"read-raster-{token}")
-    if flip_rows:
-        array = array[::-1]
-    if flip_cols:
-        array = array[:, ::-1]
-    return array, RasterInfo(spacing, geo.nodata, geo)
 
 
 def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None, descriptions=None, nodata=None,
@@ -222,24 +274,26 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
     >>> rasterio.open(path).shape
     (100, 70)
     """
-    import dask.array as da
-
-    if not isinstance(array, da.Array):
-        array = da.from_array(np.asarray(array), chunks=(tile, -1) + (-1,) * (np.ndim(array) - 2))
-    path = check_output(path, source_files(array), name="path")
+    lazy = _is_dask(array)
+    if not lazy:
+        array = np.asarray(array)
+    path = check_output(path, source_files(array) if lazy else [], name="path")
     if array.ndim not in (2, 3):
         raise ValueError(f"array must be (rows, cols) or (rows, cols, bands), got shape {array.shape}")
     if not isinstance(tile, int) or tile < 16 or tile % 16:
         raise ValueError(f"tile must be a positive multiple of 16, got {tile!r}")
     rows, cols = array.shape[:2]
     count = 1 if array.ndim == 2 else array.shape[2]
-    # bands of whole row chunks, a multiple of the tile height
-    band = max(tile, -(-int(array.chunks[0][0]) // tile) * tile)
-    array = array.rechunk({0: band} if array.ndim == 2 else {0: band, 2: -1})
+    if lazy:  # bands of whole row chunks, a multiple of the tile height
+        band = max(tile, -(-int(array.chunks[0][0]) // tile) * tile)
+        array = array.rechunk({0: band} if array.ndim == 2 else {0: band, 2: -1})
+        bands = _bands(array, band, prefetch)
+    else:  # in memory already: no Dask
+        bands = ((start, array[start : start + tile]) for start in range(0, rows, tile))
     info = info if info is not None else RasterInfo()
 
     def row_bands():
-        for start, values in _bands(array, band, prefetch):
+        for start, values in bands:
             yield start, values.reshape(values.shape[:2] + (count,))
             if progress is not None:
                 progress(values.shape[0])
@@ -249,10 +303,25 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
                        cog=cog, tile=tile)
 
 
+def _is_dask(array) -> bool:
+    # without importing dask: an array of it implies dask.array is loaded
+    da = sys.modules.get("dask.array")
+    return da is not None and isinstance(array, da.Array)
+
+
 def _bands(array, band, prefetch):
-    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead."""
+    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead.
+
+    Each band is a computation of its own. Without low-level fusion: that would
+    fuse the tasks that neighbouring bands share (the split of a tile across
+    two bands) differently in each band's graph, giving one key two different
+    tasks, which a distributed scheduler warns of ("different run_spec") and
+    may deadlock on.
+    """
+    import dask
+
     starts = list(range(0, array.shape[0], band))
-    with ThreadPoolExecutor(max(1, prefetch)) as pool:
+    with ThreadPoolExecutor(max(1, prefetch)) as pool, dask.config.set({"optimization.fuse.active": False}):
         pending = [(s, pool.submit(_compute, array[s : s + band])) for s in starts[: prefetch + 1]]
         following = iter(starts[prefetch + 1 :])
         while pending:
@@ -409,8 +478,7 @@ def source_files(*arrays) -> list:
     >>> [os.path.basename(p) for p in source_files(open_raster(path)[0] * 2)]
     ['dem.zarr']
     """
-    import zarr
-
+    zarr = sys.modules.get("zarr")  # a graph holds a Zarr array only if zarr is imported
     found = []
     for array in arrays:
         graph = array.__dask_graph__()
@@ -420,7 +488,7 @@ def source_files(*arrays) -> list:
                 continue
             for value in layer.values():
                 value = getattr(value, "value", value)  # a DataNode wraps it in some dask versions
-                if isinstance(value, zarr.Array):  # the whole store: writing inside it changes the input
+                if zarr is not None and isinstance(value, zarr.Array):  # the whole store: writing in it alters it
                     root = getattr(value.store, "root", None)
                     if root is not None:
                         found.append(Path(root))

@@ -160,6 +160,21 @@ class CellShader:
         return self.fragment(self.vertex_terms({name: np.asarray(value, dtype=np.float64)
                                                 for name, value in products.items()}))
 
+    def picture(self, products) -> np.ndarray:
+        """The RGB ``uint8`` picture ``(rows, cols, 3)`` of NumPy products ``(rows, cols[, c])``, a few rows at a time.
+
+        ``products`` as for :meth:`__call__` (the result of :meth:`ReliefJob.run
+        <pvrelief.tiled.ReliefJob.run>`, for one); the rows are shaded in blocks
+        of about 16k cells, whose temporaries stay in the cache.
+        """
+        rows, cols = next(iter(products.values())).shape[:2]
+        out = np.empty((rows, cols, 3), dtype=np.uint8)
+        step = max(1, _SHADE_CELLS // max(1, cols))
+        for first in range(0, rows, step):
+            rgb = self({name: values[first : first + step] for name, values in products.items()})
+            out[first : first + step] = np.round(rgb * 255.0).astype(np.uint8)
+        return out
+
     def vertex_terms(self, products) -> dict:
         """The shader's terms per point (``glsl/relief_vs_impl.glsl``), in the products' precision.
 
@@ -250,10 +265,12 @@ def radiance_scaling(color, exp_minus_sigma):
 def shade(products, *, style=params.STYLE, support_length=None, **shader_params):
     """Shade the ``relief_*`` dask arrays of :func:`pvrelief.tiled.relief_arrays`: a lazy RGB uint8 raster.
 
+    NumPy products (:meth:`pvrelief.tiled.ReliefJob.run`) are shaded at once, into a NumPy picture.
+
     Parameters
     ----------
     products : ReliefArrays or dict of dask.array.Array
-        The result of :func:`pvrelief.tiled.relief_arrays`.
+        The result of :func:`pvrelief.tiled.relief_arrays` (or of :meth:`~pvrelief.tiled.ReliefJob.run`).
     style : str, default: "combined"
         See :func:`shade_cells`.
     support_length : float, optional
@@ -264,7 +281,8 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
     Returns
     -------
     dask.array.Array
-        ``(rows, cols, 3)`` uint8, chunked as the products, in the products' row order.
+        ``(rows, cols, 3)`` uint8, chunked as the products, in the products' row order
+        (a NumPy array for NumPy products).
 
     Examples
     --------
@@ -276,8 +294,6 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
     >>> image.shape, image.dtype.name
     ((48, 64, 3), 'uint8')
     """
-    import dask.array as da
-
     _validate.check_choice(style, "style", tuple(STYLES))
     if support_length is None:
         support_length = getattr(products, "support_length", None)
@@ -294,6 +310,10 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
                                        for k, v in shader_params["litspheres"].items()}
     # every parameter checked here, once, rather than on the workers
     shader = CellShader(style=style, support_length=support_length, **shader_params)
+    if not any(hasattr(products[name], "dask") for name in SHADING_INPUTS):  # in memory: shaded now
+        return shader.picture({name: np.asarray(products[name]) for name in SHADING_INPUTS})
+    import dask.array as da
+
     found = products.channels_of(SHADING_INPUTS) if isinstance(products, ReliefArrays) else None
     if found is not None:  # the products of relief_arrays: shaded from its tiles' channels, no copy, no rechunk
         stacked, where = found
@@ -313,10 +333,4 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
 
 
 def _shade_block(block, *, shader, channels):
-    out = np.empty(block.shape[:2] + (3,), dtype=np.uint8)
-    rows = max(1, _SHADE_CELLS // max(1, block.shape[1]))
-    for first in range(0, block.shape[0], rows):  # a few rows at a time: the temporaries stay in the cache
-        part = block[first : first + rows]
-        rgb = shader({name: part[..., channel] for name, channel in channels.items()})
-        out[first : first + rows] = np.round(rgb * 255.0).astype(np.uint8)
-    return out
+    return shader.picture({name: block[..., channel] for name, channel in channels.items()})
