@@ -21,6 +21,11 @@ __constant int scale_k[RELIEF_S] = {RELIEF_SCALE_K};
 
 typedef float16 vfloat;
 typedef int16 vint;
+#if defined(__clang__)
+/* Without AVX-512, clang warns that 16-wide arguments change the ABI: these helpers are all inlined, so no
+ * call crosses an ABI boundary (and a warning in the build log would reach the user as a CompilerWarning). */
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
 
 /* Vector helpers written out: PoCL's own vector built-ins are out-of-line calls. */
 INLINE int any_lane(vint m)
