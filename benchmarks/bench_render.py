@@ -17,8 +17,8 @@ Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
   the ratio of the first combination to the analysis.
 
 With ``--raster`` (rasters: ``.tif``), also ``pvrelief render-raster INPUT -o
-OUT.tif -q`` (default scheduler and tiles; best of ``--repeat``) in cells per
-second, the single-piece ``analyze`` + ``combine`` + per-cell shading
+OUT.tif -q`` (default scheduler and tiles, so one piece up to 4 tiles of 512;
+best of ``--repeat``) in cells per second, the single-piece ``analyze`` + ``combine`` + per-cell shading
 (:func:`pvrelief.tiled.shade_cells`, the same style) of the stage process, and
 the ratio of their costs per cell.
 """
