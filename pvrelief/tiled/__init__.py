@@ -12,6 +12,11 @@ to float32 precision whatever the tiles, including tiles smaller than the
 support: there are no seams. Everything is lazy and runs on any dask
 scheduler: threads, or a ``dask.distributed`` cluster.
 
+A height field held in memory can be analysed whole by the same code, without
+Dask: ``relief_job(height, ...).run(height)`` (NumPy products; :func:`shade`
+shades them at once). ``pvrelief render-raster`` does so for rasters of at most
+four tiles.
+
 Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
 (lit-sphere features, accessibility, radiance scaling, ...) on each cell,
 seen from above with one fixed light, into an RGB ``uint8`` raster.

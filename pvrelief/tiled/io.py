@@ -11,6 +11,7 @@ attribute of Zarr outputs, so a product lies exactly over its input.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -285,6 +286,8 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
     rows, cols = array.shape[:2]
     count = 1 if array.ndim == 2 else array.shape[2]
     if lazy:  # bands of whole row chunks, a multiple of the tile height
+        import dask
+
         band = max(tile, -(-int(array.chunks[0][0]) // tile) * tile)
         array = array.rechunk({0: band} if array.ndim == 2 else {0: band, 2: -1})
         bands = _bands(array, band, prefetch)
@@ -298,9 +301,13 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
             if progress is not None:
                 progress(values.shape[0])
 
-    write_geotiff_rows(path, row_bands(), shape=(rows, cols, count), dtype=array.dtype,
-                       georeference=info.georeference_or_grid(rows), nodata=nodata, descriptions=descriptions,
-                       cog=cog, tile=tile)
+    # Each band is a computation of its own, without low-level fusion: that fused the tasks neighbouring bands
+    # share (the split of a tile across two bands) differently in each band's graph, giving one key two tasks,
+    # which a distributed scheduler warns of ("different run_spec") and may deadlock on.
+    with dask.config.set({"optimization.fuse.active": False}) if lazy else contextlib.nullcontext():
+        write_geotiff_rows(path, row_bands(), shape=(rows, cols, count), dtype=array.dtype,
+                           georeference=info.georeference_or_grid(rows), nodata=nodata, descriptions=descriptions,
+                           cog=cog, tile=tile)
 
 
 def _is_dask(array) -> bool:
@@ -310,18 +317,9 @@ def _is_dask(array) -> bool:
 
 
 def _bands(array, band, prefetch):
-    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead.
-
-    Each band is a computation of its own. Without low-level fusion: that would
-    fuse the tasks that neighbouring bands share (the split of a tile across
-    two bands) differently in each band's graph, giving one key two different
-    tasks, which a distributed scheduler warns of ("different run_spec") and
-    may deadlock on.
-    """
-    import dask
-
+    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead."""
     starts = list(range(0, array.shape[0], band))
-    with ThreadPoolExecutor(max(1, prefetch)) as pool, dask.config.set({"optimization.fuse.active": False}):
+    with ThreadPoolExecutor(max(1, prefetch)) as pool:
         pending = [(s, pool.submit(_compute, array[s : s + band])) for s in starts[: prefetch + 1]]
         following = iter(starts[prefetch + 1 :])
         while pending:
