@@ -56,11 +56,25 @@ def address(viewer):
     return parts.netloc, parse_qs(parts.query)["secret"][0]
 
 
+class Session(WsLinkSession):
+    """trame's wslink client, whose calls answered with an error raise ``Exception(error)``.
+
+    (trame-server 3's client hands the error dict itself to the call's future, which asyncio refuses.)
+    """
+
+    async def on_msg_complete(self, payload):
+        future = self.in_flight_rpc.pop(payload.get("id"), None) if "error" in payload else None
+        if future is None:
+            return await super().on_msg_complete(payload)
+        if not future.done():
+            future.set_exception(Exception(payload["error"]))
+
+
 class Client:
     """One wslink connection: RPCs, and the state pushes it received."""
 
     def __init__(self, ws):
-        self.ws, self.session, self.pushed = ws, WsLinkSession(ws), []
+        self.ws, self.session, self.pushed = ws, Session(ws), []
         self.session.register_subscription("trame.state.topic", self.pushed.append)
         self._listen = asyncio.ensure_future(self.session.listen())
 

@@ -162,12 +162,21 @@ class Gate:
 
         wslink_server.app.middlewares.append(check_request)
         wslink_server.app.router.add_post(LAUNCHER_PATH, self._launcher)
-        handlers = {getattr(route.handler, "__self__", None) for route in wslink_server.app.router.routes()}
-        self._handlers = [handler for handler in handlers if isinstance(handler, WslinkHandler)]
-        for handler in self._handlers:
-            self._guard_handler(handler)
+
+        async def guard_handlers(app):
+            # at start-up, not now: trame 3 takes wslink's routes out of the router during on_server_bind
+            handlers = {getattr(route.handler, "__self__", None) for route in app.router.routes()}
+            self._handlers = [handler for handler in handlers if isinstance(handler, WslinkHandler)]
+            if not self._handlers:  # no checks, no server
+                raise RuntimeError("pvrelief viewer: no wslink websocket handler to guard")
+            for handler in self._handlers:
+                self._guard_handler(handler)
+
+        wslink_server.app.on_startup.append(guard_handlers)
 
     def _guard_handler(self, handler) -> None:
+        # trame 4 checks its own secret (and cookie) before the link protocols' check: make it the launch's
+        handler.getServerProtocol().updateSecret(self.secret)
         # Client state changes go through check_changes before trame's own update.
         entry = handler.functionMap.get("trame.state.update")
         if entry is not None:
