@@ -46,7 +46,7 @@ Pictures scored, all pixel-aligned with the grid (one pixel per grid point):
 
 The comparison methods' scale (the SSAO radius, the search radius of openness
 and sky-view factor, the SLRM radius within the 10-50 cells RVT allows, MSRM's
-largest feature) is tried at 0.5, 1, 2, 4 and 8 stroke widths (5 to 80 mm) and
+largest feature) is tried at 0.5, 1, 2, 4, 8 and 16 stroke widths (5 to 160 mm) and
 each method is reported at its best (an upper bound for it: the setting is
 chosen on the stone it is scored on); every setting's score is printed too.
 pvrelief is scored with its defaults only.
@@ -116,7 +116,7 @@ TILE = 32
 # Comparison methods, lengths in millimetres. Each one's scale is tried at these multiples of the
 # stroke's width and the method is scored at its best: the goal (pvrelief's default above every one
 # of them) must not rest on a poor choice of their parameters.
-TRIED_SCALES = (0.5, 1.0, 2.0, 4.0, 8.0)
+TRIED_SCALES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 STROKE_WIDTH = 2 * STROKE_HALF_WIDTH
 SSAO_BIAS, SSAO_SAMPLES = 0.05, 128
 SVF_DIRECTIONS = 16

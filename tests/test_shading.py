@@ -442,6 +442,11 @@ def test_default_litspheres_read_as_warm_convex_and_dark_cool_concave():
     assert np.ptp(inflection) < 0.03  # neutral
     luminance = {k: spheres[k][128, 128] @ [0.2126, 0.7152, 0.0722] for k in spheres}  # facing the viewer
     assert luminance["convex"] > luminance["inflection"] > luminance["concave"] + 0.2  # bright to dark
+    # Lit from the viewer: a slope is darker than the centre whichever way it faces, by the same amount.
+    for image in spheres.values():
+        grey = image @ np.float32([0.2126, 0.7152, 0.0722])
+        slopes = grey[128, [88, 168]].tolist() + grey[[88, 168], 128].tolist()  # 18 degrees left, right, up, down
+        assert max(slopes) < grey[128, 128] - 0.03 and np.ptp(slopes) < 0.01
     spheres["convex"][:] = 0  # a copy: the defaults stay intact
     assert default_litspheres()["convex"].max() > 0.5
 
@@ -452,6 +457,17 @@ def test_litsphere_is_lit_from_the_light_direction():
     assert top_left > bottom_right + 0.3
     with pytest.raises(ValueError, match="light"):
         litsphere((2, 0, 0), (0, 0, 0))
+
+
+def test_litsphere_lookup_of_a_normal_facing_away_is_the_rim():
+    from pvrelief.tiled.shading import litsphere_lookup
+
+    picture = litsphere((1, 1, 1), (0, 0, 0), light_direction=(-1, 1, 1), size=64)
+    away = np.array([[0.6, 0.0, -0.8], [0.0, -0.3, -0.95], [0.0, 0.0, -1.0]])
+    rim = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]])  # straight back: the bottom of the rim
+    np.testing.assert_allclose(litsphere_lookup(picture, away), litsphere_lookup(picture, rim))
+    front = litsphere_lookup(picture, np.array([[0.0, 0.0, 1.0]]))
+    assert not np.allclose(front, litsphere_lookup(picture, away[2:]))  # the centre is not the back's texel
 
 
 def test_litsphere_files_load_in_picture_order(tmp_path):

@@ -15,11 +15,15 @@ import numpy as np
 LITSPHERE_KEYS = ("convex", "inflection", "concave", "base")
 
 
-def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0.55, 0.55, 0.6), wrap=0.25, size=256):
+def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(0.0, 0.0, 1.0), wrap=0.0, falloff=3.0,
+              size=256):
     """Draw a lit-sphere: a sphere lit by one light, toned from ``dark`` to ``light``.
 
-    The tone is a wrapped Lambertian term ``(cos + wrap) / (1 + wrap)``: ``wrap = 0``
-    is Lambert's law (black away from the light), ``wrap = 1`` half-Lambert (soft).
+    The tone is a wrapped Lambertian term ``((cos + wrap) / (1 + wrap)) ** falloff``: ``wrap = 0``
+    is Lambert's law (black away from the light), ``wrap = 1`` half-Lambert (soft); a ``falloff``
+    above 1 darkens gentle slopes faster. The default light comes from the viewer, so that every
+    slope is darker than the surface facing the viewer whichever way it faces: a groove then reads
+    as a dark line on both of its walls (docs/math.md 5.3).
     A white highlight of strength ``highlight`` marks the convex shape.
 
     Parameters
@@ -30,11 +34,13 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
         Strength of the specular highlight in ``[0, 1]``.
     shininess : float, default: 24.0
         Phong exponent of the highlight.
-    light_direction : sequence of float, default: (-0.55, 0.55, 0.6)
+    light_direction : sequence of float, default: (0.0, 0.0, 1.0)
         Direction towards the light in view space (``+x`` right, ``+y`` up, ``+z``
         towards the viewer).
-    wrap : float, default: 0.25
+    wrap : float, default: 0.0
         How far the light wraps around the sphere, in ``[0, 1]``.
+    falloff : float, default: 3.0
+        Exponent of the tone, ``> 0``.
     size : int, default: 256
         Width and height of the picture in pixels.
 
@@ -58,6 +64,8 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
         raise ValueError(f"highlight must lie in [0, 1], got {highlight!r}")
     if not 0.0 <= float(wrap) <= 1.0:
         raise ValueError(f"wrap must lie in [0, 1], got {wrap!r}")
+    if not float(falloff) > 0.0:
+        raise ValueError(f"falloff must be > 0, got {falloff!r}")
     if int(size) < 8:
         raise ValueError(f"size must be at least 8 pixels, got {size!r}")
     size = int(size)
@@ -76,7 +84,7 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
     normal = np.stack([x, y, z], axis=-1)
 
     cosine = normal @ direction
-    tone = np.clip((cosine + float(wrap)) / (1.0 + float(wrap)), 0.0, 1.0)
+    tone = np.clip((cosine + float(wrap)) / (1.0 + float(wrap)), 0.0, 1.0) ** float(falloff)
     color = dark + tone[..., None] * (light - dark)
     if highlight:
         reflected = 2.0 * cosine[..., None] * normal - direction
@@ -87,18 +95,17 @@ def litsphere(light, dark, *, highlight=0.0, shininess=24.0, light_direction=(-0
 
 @cache
 def _defaults():
-    # Saturated and far apart in tone, so that partial memberships still read;
-    # the light sits fairly low, so that even the centre (a surface facing the
-    # viewer, as a terrain seen from above) has a clear light-to-dark gradient.
+    # Saturated hues, far apart, so that partial memberships still read; lit from the viewer (litsphere's
+    # default), so that the tone tells the slope and the hue the feature.
     return {
         # warm gold with a highlight: bumps and ridges
-        "convex": litsphere((1.0, 0.80, 0.45), (0.55, 0.30, 0.08), highlight=0.5),
-        # neutral, with a strong gradient: the flanks between features
-        "inflection": litsphere((0.80, 0.80, 0.78), (0.18, 0.18, 0.19)),
-        # deep blue: pits and grooves
-        "concave": litsphere((0.16, 0.24, 0.56), (0.0, 0.01, 0.08)),
+        "convex": litsphere((0.95, 0.68, 0.30), (0.45, 0.22, 0.04), highlight=0.35),
+        # neutral: the flanks between features
+        "inflection": litsphere((0.74, 0.74, 0.72), (0.15, 0.15, 0.16)),
+        # blue: pits and grooves
+        "concave": litsphere((0.30, 0.45, 0.90), (0.02, 0.05, 0.20)),
         # light neutral: where no feature was found (alpha = 0)
-        "base": litsphere((0.86, 0.86, 0.84), (0.25, 0.25, 0.25)),
+        "base": litsphere((0.80, 0.80, 0.78), (0.22, 0.22, 0.22)),
     }
 
 
@@ -109,7 +116,7 @@ def default_litspheres() -> dict:
     -------
     dict of numpy.ndarray
         Fresh ``(256, 256, 3)`` float32 arrays (warm gold convex, neutral inflection,
-        deep blue concave, light neutral base).
+        blue concave, light neutral base).
 
     Examples
     --------

@@ -38,7 +38,8 @@ def quantise_litsphere(picture) -> np.ndarray:
 
 
 def litsphere_lookup(picture, normals, *, quantised=False) -> np.ndarray:
-    """``reliefLitSphere``: bilinear, edge-clamped texel at ``0.5 + 0.5 n.xy`` of a picture (row 0 at the top).
+    """``reliefLitSphere``: bilinear, edge-clamped texel at ``0.5 + 0.5 n.xy`` of a picture (row 0 at the top);
+    normals facing away from the viewer (``n.z < 0``) take the rim's texel in the direction of ``n.xy``.
 
     The picture ``(h, w, c)`` is quantised to 8 bits as VTK's texture is
     (pass ``quantised=True`` for one already through :func:`quantise_litsphere`:
@@ -48,6 +49,12 @@ def litsphere_lookup(picture, normals, *, quantised=False) -> np.ndarray:
     texture = picture if quantised else quantise_litsphere(picture)
     h, w, _ = texture.shape
     n = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+    away = n[..., 2] < 0  # facing away from the viewer: the rim's texel (glsl/litsphere.glsl)
+    if away.any():
+        xy = n[away][:, :2]
+        r = np.linalg.norm(xy, axis=-1, keepdims=True)
+        n = n.copy()
+        n[away, :2] = np.where(r > 1e-6, xy / np.maximum(r, 1e-6), np.array([0.0, -1.0], xy.dtype))
     # texel centres sit at (i + 0.5) / w; v runs upwards, picture rows downwards
     x = np.clip((0.5 + 0.5 * n[..., 0]) * w - 0.5, 0, w - 1)
     y = np.clip((h - 1) - ((0.5 + 0.5 * n[..., 1]) * h - 0.5), 0, h - 1)
