@@ -230,6 +230,15 @@ def test_bad_input_gives_one_line_and_exit_2(capsys, tmp_path, groove_npy, argv,
     assert needle in line
 
 
+def test_a_bad_light_is_refused_before_the_analysis(capsys, monkeypatch, groove_npy):
+    def analyze(*args, **kwargs):
+        raise AssertionError("analysed before the light was checked")
+
+    monkeypatch.setattr(pvrelief.workflow, "analyze", analyze)
+    line = _one_line_error(*run(capsys, "render", groove_npy, "--light", "315", "95"))
+    assert "--light" in line and "altitude" in line
+
+
 def test_view_without_the_viewer_is_a_one_line_error(capsys, monkeypatch, groove_npy):
     monkeypatch.setitem(sys.modules, "pvrelief.viewer", None)  # import fails
     monkeypatch.delattr(pvrelief, "viewer", raising=False)  # even when an earlier test imported it
