@@ -172,7 +172,7 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=Non
     window_args = (np.int32(r0), np.int32(c0), np.int32(wx))
 
     fits = np.empty((wy * wx, directions, len(ks), 5), dtype=np.float32)
-    out = ocl.cl.Buffer(queue.context, ocl.cl.mem_flags.WRITE_ONLY | ocl.cl.mem_flags.USE_HOST_PTR, hostbuf=fits)
+    out = ocl.host_output(fits)  # the kernels write the fits in place
     total = interior_cols * interior_rows + 8 * len(general_blocks)
     with reporter(total, "relief analysis", bar=progress_bar, callback=progress) as bar:
         if interior_cols and interior_rows:
@@ -208,7 +208,5 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=Non
                 ),
                 chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
             )  # fmt: skip
-    # USE_HOST_PTR: mapping makes the device's writes visible in ``fits`` without a copy
-    mapped, _ = ocl.cl.enqueue_map_buffer(queue, out, ocl.cl.map_flags.READ, 0, fits.shape, fits.dtype)
-    del mapped
+    ocl.read_back(out, fits)
     return fits
