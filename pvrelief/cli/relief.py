@@ -310,8 +310,6 @@ def _write_line(message):
 
 def _render_one(source, output, args, log):
     dataset = _read_for_relief(source, args, log)
-    if not isinstance(dataset, pv.ImageData):  # a mesh is drawn by VTK: load its plotting while the analysis runs
-        _import_in_background("pvrelief.shading.api")
     if args.products is not None and not isinstance(dataset, pv.ImageData):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
     color_by = getattr(args, "color_by", None) or ""
@@ -320,16 +318,6 @@ def _render_one(source, output, args, log):
     print(f"wrote {output}")
     if args.products is not None:
         _write_products(dataset, args.products, log)
-
-
-def _import_in_background(module):
-    """Import ``module`` in a daemon thread (pyvista's plotting takes about a second, most of it matplotlib's
-    pyplot), so that it overlaps the decomposition and the analysis, which leave the interpreter free for
-    long stretches (sparse solves, OpenCL kernels). The import lock makes a later ``import`` wait for it."""
-    import importlib
-    import threading
-
-    threading.Thread(target=importlib.import_module, args=(module,), name=f"import {module}", daemon=True).start()
 
 
 def _expand_inputs(paths):
