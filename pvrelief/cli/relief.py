@@ -281,6 +281,11 @@ def _render_command(args, log):
     if args.products is not None:
         _check_products_path(args.products, inputs)
     args.background = _check_color(args.background)
+    if args.light is not None:  # before the analysis, not after it
+        try:
+            args.light = params.check_light(args.light)
+        except ValueError as error:
+            raise UsageError(f"--light: {error}") from None
     if not several:
         _render_one(inputs[0], outputs[0], args, log)
         return
