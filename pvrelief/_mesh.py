@@ -10,8 +10,18 @@ import pyvista as pv
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a = points[faces[:, 0]]
-    return cross(points[faces[:, 1]] - a, points[faces[:, 2]] - a)
+    out = np.empty((len(faces), 3), dtype=np.result_type(points.dtype, np.float32))
+    for first in range(0, len(faces), _BLOCK):  # in blocks: the temporaries stay in the cache
+        block = faces[first:first + _BLOCK]
+        a, b, c = (np.take(points, block[:, s], axis=0) for s in range(3))
+        b -= a
+        c -= a
+        out[first:first + _BLOCK] = cross(b, c)
+    return out
+
+
+# Triangles per block of face_normals.
+_BLOCK = 1 << 16
 
 
 def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -28,17 +38,27 @@ def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of consistently wound triangles; (0, 0, 1) where undefined."""
+    return vertex_normals_of([points], faces)[0]
+
+
+def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
+    """:func:`vertex_normals` of several positions of the same points on the same triangles, in one product."""
     import scipy.sparse as sp
 
-    m = len(faces)
+    m, n = len(faces), len(point_sets[0])
     # One product with the triangles' incidence matrix sums each vertex's triangle normals.
-    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, len(points)))
-    normals = incidence.T @ face_normals(points, faces)
-    length = np.linalg.norm(normals, axis=1)
-    bad = length <= 0
-    normals[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    return normals / length[:, None]
+    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, n))
+    summed = incidence.T @ np.hstack([face_normals(points, faces) for points in point_sets])
+    out = []
+    for k in range(len(point_sets)):
+        normals = np.ascontiguousarray(summed[:, 3 * k:3 * k + 3])
+        length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        bad = length <= 0
+        normals[bad] = (0.0, 0.0, 1.0)
+        length[bad] = 1.0
+        normals /= length[:, None]
+        out.append(normals)
+    return out
 
 
 def cell_array(faces: np.ndarray) -> np.ndarray:
@@ -92,9 +112,26 @@ class EdgeTable:
 
 def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
     """The :class:`EdgeTable` of ``(m, 3)`` triangles on ``n_points`` points."""
+    import scipy.sparse as sp
+
     half = half_edges(faces)
-    keys, edge, count = np.unique(edge_keys(half[:, 0], half[:, 1], n_points), return_inverse=True, return_counts=True)
-    return EdgeTable(half=half, edge=edge.ravel(), ends=np.stack(np.divmod(keys, n_points), axis=1), count=count)
+    low, high = np.minimum(half[:, 0], half[:, 1]), np.maximum(half[:, 0], half[:, 1])
+    # The edges are the pattern of the (upper) adjacency matrix: SciPy's COO to CSR conversion is a counting sort
+    # by the lower end plus a sort of each short row, several times faster than sorting 3m packed keys.
+    adjacency = sp.csr_array((np.ones(len(low), dtype=np.int32), (low, high)), shape=(n_points, n_points))
+    count = adjacency.data.astype(np.int64)
+    adjacency.data = np.arange(adjacency.nnz)
+    edge = adjacency[low, high]  # each half-edge's position in the pattern
+    ends = np.stack([np.repeat(np.arange(n_points), np.diff(adjacency.indptr)), adjacency.indices], axis=1)
+    return EdgeTable(half=half, edge=edge, ends=ends, count=count)
+
+
+def upper_graph(ends: np.ndarray, n_points: int):
+    """The CSR graph of edges ``ends`` (``(low, high)`` pairs in ascending order, as in :class:`EdgeTable`), unsorted."""
+    import scipy.sparse as sp
+
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=n_points))])
+    return sp.csr_matrix((np.ones(len(ends), dtype=np.int8), ends[:, 1], indptr), shape=(n_points, n_points))
 
 
 def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None) -> np.ndarray:
@@ -102,7 +139,6 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
 
     ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already.
     """
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
     n = len(points)
@@ -115,9 +151,7 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
     open_face = (table.use == 1).reshape(3, -1).any(axis=0)
 
-    low, high = table.ends[:, 0], table.ends[:, 1]
-    graph = sp.csr_matrix((np.ones(len(low), dtype=np.int8), (low, high)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
+    _, labels = connected_components(upper_graph(table.ends, n), directed=False)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0

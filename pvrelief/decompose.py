@@ -16,7 +16,9 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import params
-from pvrelief._mesh import EdgeTable, cell_array, cross, edge_table, orient_triangles, vertex_normals
+from pvrelief._mesh import (
+    EdgeTable, cell_array, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
+)
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
 from pvrelief._validate import check_cells, check_choice, check_positive_float
@@ -40,10 +42,12 @@ _REACH = 0.75
 # Ridge (in patch widths squared) on the moving least squares' linear terms: it keeps the fit defined about a
 # lone centre, where the centres are collinear and across the surface, and is small against their spread along it.
 _RIDGE = 1e-2
-# Damped Jacobi sweeps of the vertex problem after the patch solve: they take out most of the edge-scale roughness
-# that the patches' overlapping weights leave (on a fine sphere, neighbouring base normals then turn at most about
-# 1.6 times as much as in the vertex solve, against 2.6 times without).
-_SWEEPS = 8
+# Conjugate gradient steps of the vertex problem after the patch solve: they take out most of the edge-scale
+# roughness that the patches' overlapping weights leave (on a fine sphere, neighbouring base normals then turn at
+# most about 1.4 times as much as in the vertex solve; 1.6 times after 8 damped Jacobi sweeps, which cost twice as much).
+_SMOOTHING = 4
+# Vertices (triangles) per block of the patch basis' fits (of the triangles' geometry).
+_BLOCK = 1 << 16
 
 # --------------------------------------------------------------------------- meshes
 
@@ -152,7 +156,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     used = np.zeros(len(points), dtype=bool)
     used[faces] = True
     if scale is None:
-        lo, hi = points[used].min(axis=0), points[used].max(axis=0)
+        corners = points if used.all() else points[used]
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
         scale = params.RELIEF_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
         if scale <= 0:
             raise ValueError("mesh has zero extent: all its polygon points coincide")
@@ -165,18 +170,17 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         # patches: none of them depends on the winding, which orient_triangles changes.
         table = edge_table(faces, len(points))
         flux = _boundary_flux(points, faces, table)
-        stiffness, mass = _cotangent_operator(points, faces, table)
+        stiffness, mass, edge = _cotangent_operator(points, faces, table)
         bar.update()
         bar.set_description("orient")
         faces = orient_triangles(points, faces, table)
         bar.update()
         bar.set_description("solve")
-        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table)
+        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table, edge)
         bar.update()
         bar.set_description("normals")
         base = points + displacement
-        base_normal = vertex_normals(base, faces)
-        detail_normal = vertex_normals(points, faces)
+        base_normal, detail_normal = vertex_normals_of([base, points], faces)
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
@@ -224,31 +228,48 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cotangent_operator(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
-    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite) and lumped mass ``M`` (any winding).
+    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite), lumped mass ``M`` and mean edge length.
 
     ``table`` is the :func:`~pvrelief._mesh.edge_table` of these ``faces``.
     """
     import scipy.sparse as sp
 
-    n = len(points)
-    # Edge vectors e_s = x_(s+1) - x_s; half-edge slot s is opposite the corner s + 2, whose cotangent is
-    # u.v / |u x v| with u = e_(s+2), v = -e_(s+1).
-    edges = [points[faces[:, (s + 1) % 3]] - points[faces[:, s]] for s in range(3)]
-    double_area = np.linalg.norm(cross(edges[0], edges[1]), axis=1)
-    scale = -0.5 / np.maximum(double_area, 1e-300)
-    half_cot = np.concatenate([np.einsum("ij,ij->i", edges[(s + 2) % 3], edges[(s + 1) % 3]) * scale for s in range(3)])
+    n, m = len(points), len(faces)
+    # Per triangle, in blocks (small temporaries that stay in the cache): twice its area, and per half-edge slot s
+    # half the cotangent of the opposite corner and the length.
+    double_area = np.empty(m)
+    half_cot = np.empty((3, m))
+    length = np.empty((3, m))
+    for first in range(0, m, _BLOCK):
+        block = slice(first, min(first + _BLOCK, m))
+        double_area[block], half_cot[:, block], length[:, block] = _triangle_geometry(points, faces[block])
+    half_cot = half_cot.ravel()  # slot by slot, as the table's half-edges
     np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT, out=half_cot)
     weight = np.bincount(table.edge, half_cot, minlength=len(table.count))  # per undirected edge
     low, high = table.ends[:, 0], table.ends[:, 1]
     diagonal = np.bincount(low, weight, minlength=n) + np.bincount(high, weight, minlength=n)
-    everything = np.arange(n)
-    stiffness = sp.csr_matrix(
-        (np.concatenate([-weight, -weight, diagonal]),
-         (np.concatenate([low, high, everything]), np.concatenate([high, low, everything]))),
-        shape=(n, n),
-    )
+    # The table's edges are in (low, high) order: the upper triangle is a CSR matrix as it stands.
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(low, minlength=n))])
+    upper = sp.csr_matrix((-weight, high, indptr), shape=(n, n))
+    stiffness = (upper + upper.T + sp.diags(diagonal)).tocsr()
     mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
-    return stiffness, mass
+    edge = float(np.sum(length.ravel() / table.use) / len(table.count))  # each edge once: over its half-edges
+    return stiffness, mass, edge
+
+
+def _triangle_geometry(points: np.ndarray, faces: np.ndarray):
+    """Twice the area of each triangle, and per half-edge slot half the opposite cotangent and the length.
+
+    Edge vectors e_s = x_(s+1) - x_s; half-edge slot s is opposite the corner s + 2, whose cotangent is
+    u.v / |u x v| with u = e_(s+2), v = -e_(s+1).
+    """
+    corners = [np.take(points, faces[:, s], axis=0) for s in range(3)]
+    edges = [corners[(s + 1) % 3] - corners[s] for s in range(3)]
+    double_area = np.linalg.norm(cross(edges[0], edges[1]), axis=1)
+    scale = -0.5 / np.maximum(double_area, 1e-300)
+    half_cot = [np.einsum("ij,ij->i", edges[(s + 2) % 3], edges[(s + 1) % 3]) * scale for s in range(3)]
+    length = [np.sqrt(np.einsum("ij,ij->i", e, e)) for e in edges]
+    return double_area, half_cot, length
 
 
 def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> np.ndarray:
@@ -282,8 +303,8 @@ def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> n
     return flux
 
 
-def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table) -> np.ndarray:
-    """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve.
+def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table, edge) -> np.ndarray:
+    """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve (``edge``: the mean edge).
 
     With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``. On the
     vertices the unknown is the displacement, so that the right-hand side
@@ -306,8 +327,6 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table)
     points = points - points.mean(axis=0)
     # A floor keeps zero-area fans solvable.
     mass = np.maximum(mass, 1e-12 * mass.mean())
-    low, high = table.ends[:, 0], table.ends[:, 1]
-    edge = float(np.linalg.norm(points[low] - points[high], axis=1).mean())
     if scale > _COARSE_FROM * edge:
         moved = _coarse_displacement(points, stiffness, mass, scale, flux, table)
     else:
@@ -335,9 +354,11 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     The restriction ``P^T`` averages the scan over each patch, so that relief
     finer than a patch does not alias into the base. ``c`` is sought as the
     patches' mean positions plus a displacement, which keeps the single
-    precision solve about the relief, not the positions. A few damped Jacobi
-    sweeps of the vertex problem then smooth what is left at the edge scale.
+    precision solve about the relief, not the positions. A few conjugate
+    gradient steps of the vertex problem then smooth what is left at the edge scale.
     """
+    import scipy.sparse as sp
+
     basis, centre = _patch_basis(points, table, _PATCH * scale)
     s = scale * scale
     start = basis @ centre
@@ -345,27 +366,56 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     transpose = basis.T.tocsr()
     rhs_real = transpose @ (mass[:, None] * (points - start))
     rhs_imag = transpose @ (s * (flux - stiffness @ start))
-    coarse_mass = transpose @ basis.multiply(mass[:, None]).tocsr()
+    weighted = sp.csr_matrix((basis.data * np.repeat(mass, np.diff(basis.indptr)), basis.indices, basis.indptr), basis.shape)
+    coarse_mass = transpose @ weighted  # P^T M P
     coarse_stiffness = transpose @ (stiffness @ basis)
     unit = float(coarse_mass.diagonal().mean())
     system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
     rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
     delta = scale * _cocg(system, rhs, functools.partial(np.multiply, 1.0 / system.diagonal())).real
     displacement = start + basis @ delta - points
-    # Damped Jacobi sweeps of the vertex problem in its real form, (M + s^2 L M^-1 L) d = s^2 L M^-1 (f - L x)
-    # for d = b - x: symmetric positive definite, so that they damp every error component (the complex form's
-    # Jacobi step would slowly amplify the smooth ones); the edge-scale ones go first.
+    # A few Jacobi-preconditioned conjugate gradient steps of the vertex problem in its real form,
+    # A d = (M + s^2 L M^-1 L) d = s^2 L M^-1 (f - L x) for d = b - x (symmetric positive definite), started from
+    # the patch solution: they take out the error components of large eigenvalue first, i.e. the edge-scale
+    # roughness that the patches' overlapping weights leave, and do so faster than damped Jacobi sweeps.
     inverse_mass = 1.0 / mass
-    target = s * s * (stiffness @ (inverse_mass[:, None] * (flux - stiffness @ points)))
-    diagonal = mass + s * s * (stiffness.multiply(stiffness) @ inverse_mass)
-    # Gershgorin's bound on the spectral radius of D^-1 A, from |A| = M + s^2 |L| M^-1 |L|.
-    magnitude = abs(stiffness)
-    row_sums = mass + s * s * (magnitude @ (inverse_mass * (magnitude @ np.ones(len(mass)))))
-    step = 1.0 / (float(np.max(row_sums / diagonal)) * diagonal)
-    for _ in range(_SWEEPS):
-        bilaplacian = stiffness @ (inverse_mass[:, None] * (stiffness @ displacement))
-        displacement += step[:, None] * (target - mass[:, None] * displacement - s * s * bilaplacian)
+    squared = stiffness.copy()
+    squared.data **= 2
+    diagonal = (mass + s * s * (squared @ inverse_mass))[:, None]
+
+    def bilaplacian(v):  # A v, in place where it can be: each (n, 3) temporary is fresh memory to fault in
+        inner = stiffness @ v
+        inner *= inverse_mass[:, None]
+        out = stiffness @ inner
+        out *= s * s
+        out += np.multiply(v, mass[:, None], out=inner)
+        return out
+
+    # The residual target - A d is s^2 L M^-1 (f - L b) - M d, with b = x + d the base so far.
+    inner = stiffness @ (points + displacement)
+    np.subtract(flux, inner, out=inner)
+    inner *= inverse_mass[:, None]
+    residual = stiffness @ inner
+    residual *= s * s
+    residual -= np.multiply(displacement, mass[:, None], out=inner)
+    z = residual / diagonal
+    direction = z.copy()
+    rz = np.einsum("ij,ij->j", residual, z)  # one conjugate gradient per coordinate, side by side
+    for _ in range(_SMOOTHING):
+        q = bilaplacian(direction)
+        alpha = _ratio(rz, np.einsum("ij,ij->j", direction, q))
+        displacement += np.multiply(direction, alpha, out=z)
+        residual -= np.multiply(q, alpha, out=q)
+        np.divide(residual, diagonal, out=z)
+        rz, previous = np.einsum("ij,ij->j", residual, z), rz
+        direction *= _ratio(rz, previous)
+        direction += z
     return displacement
+
+
+def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a / b``, 0 where ``b`` is 0 (a coordinate with nothing left to solve, e.g. across a plane)."""
+    return np.divide(a, b, out=np.zeros_like(a), where=b != 0)
 
 
 def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
@@ -390,8 +440,7 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
     key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
     low, high = table.ends[:, 0], table.ends[:, 1]
     inside = key[low] == key[high]
-    graph = sp.csr_matrix((np.ones(int(inside.sum()), dtype=np.int8), (low[inside], high[inside])), shape=(n, n))
-    count, label = connected_components(graph, directed=False)
+    count, label = connected_components(upper_graph(table.ends[inside], n), directed=False)
     members = np.bincount(label, minlength=count)
     centre = np.stack([np.bincount(label, points[:, a], minlength=count) for a in range(3)], axis=1) / members[:, None]
 
@@ -404,31 +453,54 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
     # Each vertex's candidates: the row of its patch, laid out vertex by vertex (CSR order).
     length = np.diff(near.indptr)[label]
     indptr = np.concatenate([[0], np.cumsum(length)])
-    col = near.indices[np.arange(indptr[-1]) - np.repeat(indptr[:-1] - near.indptr[label], length)]
+    value = np.empty(indptr[-1])
+    col = np.empty(indptr[-1], dtype=near.indices.dtype)
+    # In blocks of vertices: the dozens of passes over the (vertex, candidate) entries then stay in the cache.
+    for first in range(0, n, _BLOCK):
+        block = slice(first, min(first + _BLOCK, n))
+        entries = slice(indptr[block.start], indptr[block.stop])
+        col[entries], value[entries] = _fit_block(points[block], label[block], length[block], near, centre, size)
+    basis = sp.csr_matrix((value, col, indptr), shape=(n, count))
+    basis.eliminate_zeros()  # centres beyond reach: about one entry in eight, and a quarter of the Galerkin products
+    return basis, centre
 
-    offset = (centre[col] - np.repeat(points, length, axis=0)) / size
-    weight = np.maximum(1.0 - np.einsum("ij,ij->i", offset, offset) / (_REACH / _PATCH) ** 2, 0.0) ** 2
+
+def _fit_block(points, label, length, near, centre, size):
+    """The columns and values of ``P``'s rows for these ``points`` (in patches ``label``, with ``length`` candidates)."""
+    n = len(points)
+    indptr = np.concatenate([[0], np.cumsum(length)])
     starts = indptr[:-1]
+    row = np.repeat(np.arange(n), length)
+    col = near.indices[np.arange(indptr[-1]) - np.repeat(starts - near.indptr[label], length)]
+    offset = (centre[col] - points[row]) / size
+    weight = np.maximum(1.0 - np.einsum("ij,ij->i", offset, offset) / (_REACH / _PATCH) ** 2, 0.0) ** 2
     total = np.add.reduceat(weight, starts)
     lonely = total == 0
     if lonely.any():  # no centre within reach (a far corner of an odd patch): its own patch's value
-        weight[np.repeat(lonely, length) & (col == np.repeat(label, length))] = 1.0
+        weight[lonely[row] & (col == label[row])] = 1.0
         total = np.add.reduceat(weight, starts)
     # Moving least squares fit of a + b.offset, in offsets about their weighted mean m: its value at the vertex
     # (offset 0) is sum_j f_j (w_j / W) (1 - (o_j - m).g), with g = (C + ridge)^-1 m and C the weighted covariance
     # of the offsets. The ridge keeps out the direction normal to the surface, along which the centres hardly spread.
-    mean = np.stack([np.add.reduceat(weight * offset[:, a], starts) for a in range(3)], axis=1) / total[:, None]
+    weighted = weight[:, None] * offset
+    mean = np.add.reduceat(weighted, starts) / total[:, None]
     cov = {}
     for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
-        cov[a, b] = np.add.reduceat(weight * offset[:, a] * offset[:, b], starts) / total - mean[:, a] * mean[:, b]
+        cov[a, b] = np.add.reduceat(weighted[:, a] * offset[:, b], starts) / total - mean[:, a] * mean[:, b]
     for a in range(3):
         cov[a, a] = cov[a, a] + _RIDGE
     g = _solve_symmetric3(cov, mean)
     shift = np.einsum("ij,ij->i", g, mean)
-    value = np.repeat(1.0 / total, length) * weight * (
-        1.0 - np.einsum("ij,ij->i", offset, np.repeat(g, length, axis=0)) + np.repeat(shift, length)
-    )
-    return sp.csr_matrix((value, col, indptr), shape=(n, count)), centre
+    value = (weight / total[row]) * (1.0 + shift[row] - np.einsum("ij,ij->i", offset, g[row]))
+    return col, value
+
+
+def _upper_graph(low: np.ndarray, high: np.ndarray, n: int):
+    """The ``n`` by ``n`` CSR graph of edges ``(low, high)`` given in ascending order, without a sort."""
+    import scipy.sparse as sp
+
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(low, minlength=n))])
+    return sp.csr_matrix((np.ones(len(low), dtype=np.int8), high, indptr), shape=(n, n))
 
 
 def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
