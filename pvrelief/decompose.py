@@ -466,41 +466,38 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
 
 
 def _fit_block(points, label, length, near, centre, size):
-    """The columns and values of ``P``'s rows for these ``points`` (in patches ``label``, with ``length`` candidates)."""
-    n = len(points)
+    """The columns and values of ``P``'s rows for these ``points`` (in patches ``label``, ``length`` candidates).
+
+    Everything per (vertex, candidate) entry is a contiguous 1D array, one per coordinate, and per-vertex values
+    are spread to the entries by ``np.repeat``: these passes set the cost.
+    """
     indptr = np.concatenate([[0], np.cumsum(length)])
     starts = indptr[:-1]
-    row = np.repeat(np.arange(n), length)
     col = near.indices[np.arange(indptr[-1]) - np.repeat(starts - near.indptr[label], length)]
-    offset = (centre[col] - points[row]) / size
-    weight = np.maximum(1.0 - np.einsum("ij,ij->i", offset, offset) / (_REACH / _PATCH) ** 2, 0.0) ** 2
+    offset = [(np.take(centre[:, a], col) - np.repeat(points[:, a], length)) / size for a in range(3)]
+    weight = np.maximum(1.0 - (offset[0] ** 2 + offset[1] ** 2 + offset[2] ** 2) / (_REACH / _PATCH) ** 2, 0.0) ** 2
     total = np.add.reduceat(weight, starts)
     lonely = total == 0
     if lonely.any():  # no centre within reach (a far corner of an odd patch): its own patch's value
-        weight[lonely[row] & (col == label[row])] = 1.0
+        weight[np.repeat(lonely, length) & (col == np.repeat(label, length))] = 1.0
         total = np.add.reduceat(weight, starts)
     # Moving least squares fit of a + b.offset, in offsets about their weighted mean m: its value at the vertex
     # (offset 0) is sum_j f_j (w_j / W) (1 - (o_j - m).g), with g = (C + ridge)^-1 m and C the weighted covariance
     # of the offsets. The ridge keeps out the direction normal to the surface, along which the centres hardly spread.
-    weighted = weight[:, None] * offset
-    mean = np.add.reduceat(weighted, starts) / total[:, None]
+    weighted = [weight * o for o in offset]
+    mean = np.stack([np.add.reduceat(w, starts) for w in weighted], axis=1) / total[:, None]
     cov = {}
     for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
-        cov[a, b] = np.add.reduceat(weighted[:, a] * offset[:, b], starts) / total - mean[:, a] * mean[:, b]
+        cov[a, b] = np.add.reduceat(weighted[a] * offset[b], starts) / total - mean[:, a] * mean[:, b]
     for a in range(3):
         cov[a, a] = cov[a, a] + _RIDGE
     g = _solve_symmetric3(cov, mean)
-    shift = np.einsum("ij,ij->i", g, mean)
-    value = (weight / total[row]) * (1.0 + shift[row] - np.einsum("ij,ij->i", offset, g[row]))
-    return col, value
-
-
-def _upper_graph(low: np.ndarray, high: np.ndarray, n: int):
-    """The ``n`` by ``n`` CSR graph of edges ``(low, high)`` given in ascending order, without a sort."""
-    import scipy.sparse as sp
-
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(low, minlength=n))])
-    return sp.csr_matrix((np.ones(len(low), dtype=np.int8), high, indptr), shape=(n, n))
+    fit = np.repeat(1.0 + np.einsum("ij,ij->i", g, mean), length)
+    for a in range(3):
+        fit -= offset[a] * np.repeat(g[:, a], length)
+    fit *= weight
+    fit /= np.repeat(total, length)
+    return col, fit
 
 
 def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
