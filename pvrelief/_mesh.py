@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,10 +67,13 @@ def cell_array(faces: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
 
 
-def half_edges(faces: np.ndarray) -> np.ndarray:
-    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot: row ``s * m + t`` is slot ``s`` of ``t``."""
+def half_edges(faces: np.ndarray, dtype=None) -> np.ndarray:
+    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot.
+
+    Row ``s * m + t`` is slot ``s`` of triangle ``t``; ``dtype`` defaults to that of ``faces``.
+    """
     m = len(faces)
-    out = np.empty((3 * m, 2), dtype=faces.dtype)
+    out = np.empty((3 * m, 2), dtype=dtype or faces.dtype)
     for slot in range(3):
         out[slot * m:(slot + 1) * m, 0] = faces[:, slot]
         out[slot * m:(slot + 1) * m, 1] = faces[:, (slot + 1) % 3]
@@ -96,7 +100,7 @@ class EdgeTable:
     ends: np.ndarray
     count: np.ndarray
 
-    @property
+    @functools.cached_property
     def use(self) -> np.ndarray:
         """Per half-edge, the ``count`` of its edge."""
         return self.count[self.edge]
@@ -114,15 +118,20 @@ def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
     """The :class:`EdgeTable` of ``(m, 3)`` triangles on ``n_points`` points."""
     import scipy.sparse as sp
 
-    half = half_edges(faces)
+    # 32-bit indices where they fit: every (3m,) index array here is fresh memory, whose faulting in costs as
+    # much as the arithmetic.
+    index = np.int32 if max(n_points, 3 * len(faces)) < 2**31 else np.int64
+    half = half_edges(faces, index)
     low, high = np.minimum(half[:, 0], half[:, 1]), np.maximum(half[:, 0], half[:, 1])
     # The edges are the pattern of the (upper) adjacency matrix: SciPy's COO to CSR conversion is a counting sort
     # by the lower end plus a sort of each short row, several times faster than sorting 3m packed keys.
-    adjacency = sp.csr_array((np.ones(len(low), dtype=np.int32), (low, high)), shape=(n_points, n_points))
-    count = adjacency.data.astype(np.int64)
-    adjacency.data = np.arange(adjacency.nnz)
+    adjacency = sp.csr_array((np.ones(len(low), dtype=index), (low, high)), shape=(n_points, n_points))
+    count = adjacency.data
+    adjacency.data = np.arange(adjacency.nnz, dtype=index)
     edge = adjacency[low, high]  # each half-edge's position in the pattern
-    ends = np.stack([np.repeat(np.arange(n_points), np.diff(adjacency.indptr)), adjacency.indices], axis=1)
+    ends = np.empty((adjacency.nnz, 2), dtype=index)
+    ends[:, 0] = np.repeat(np.arange(n_points, dtype=index), np.diff(adjacency.indptr))
+    ends[:, 1] = adjacency.indices
     return EdgeTable(half=half, edge=edge, ends=ends, count=count)
 
 
@@ -157,8 +166,8 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
     doubled = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
-    area = np.linalg.norm(doubled, axis=1)
+    volume = np.bincount(component, np.einsum("ij,ij->i", np.take(centred, oriented[:, 0], axis=0), doubled), minlength=n_comp)
+    area = np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
     kept_area = np.bincount(component, area * kept, minlength=n_comp)
     total_area = np.bincount(component, area, minlength=n_comp)
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
