@@ -136,7 +136,7 @@ def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
 
 
 def upper_graph(ends: np.ndarray, n_points: int):
-    """The CSR graph of edges ``ends`` (``(low, high)`` pairs in ascending order, as in :class:`EdgeTable`), unsorted."""
+    """The CSR graph of the edges ``ends``: ``(low, high)`` pairs in ascending order (as in :class:`EdgeTable`)."""
     import scipy.sparse as sp
 
     indptr = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=n_points))])
@@ -166,7 +166,8 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
     doubled = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", np.take(centred, oriented[:, 0], axis=0), doubled), minlength=n_comp)
+    apex = np.take(centred, oriented[:, 0], axis=0)
+    volume = np.bincount(component, np.einsum("ij,ij->i", apex, doubled), minlength=n_comp)
     area = np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
     kept_area = np.bincount(component, area * kept, minlength=n_comp)
     total_area = np.bincount(component, area, minlength=n_comp)

@@ -44,7 +44,8 @@ _REACH = 0.75
 _RIDGE = 1e-2
 # Conjugate gradient steps of the vertex problem after the patch solve: they take out most of the edge-scale
 # roughness that the patches' overlapping weights leave (on a fine sphere, neighbouring base normals then turn at
-# most about 1.4 times as much as in the vertex solve; 1.6 times after 8 damped Jacobi sweeps, which cost twice as much).
+# most about 1.4 times as much as in the vertex solve; 1.6 times after 8 damped Jacobi sweeps, which cost twice
+# as much).
 _SMOOTHING = 4
 # Vertices (triangles) per block of the patch basis' fits (of the triangles' geometry).
 _BLOCK = 1 << 16
@@ -101,7 +102,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         ``b = P c``, with ``P`` a moving-least-squares interpolation from the
         patches' centres (smooth, reproducing planes) and ``c`` the Galerkin
         solution of the same problem in that space, followed by a few
-        smoothing sweeps on the vertices, so that the cost grows linearly with
+        conjugate gradient steps on the vertices, so that the cost grows linearly with
         the vertex count (on a head scan the heights are within 0.3% RMS of
         the height spread of the vertex solution; more where the base curves
         within a few scales).
@@ -366,8 +367,8 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     transpose = basis.T.tocsr()
     rhs_real = transpose @ (mass[:, None] * (points - start))
     rhs_imag = transpose @ (s * (flux - stiffness @ start))
-    weighted = sp.csr_matrix((basis.data * np.repeat(mass, np.diff(basis.indptr)), basis.indices, basis.indptr), basis.shape)
-    coarse_mass = transpose @ weighted  # P^T M P
+    rows_times_mass = basis.data * np.repeat(mass, np.diff(basis.indptr))
+    coarse_mass = transpose @ sp.csr_matrix((rows_times_mass, basis.indices, basis.indptr), basis.shape)  # P^T M P
     coarse_stiffness = transpose @ (stiffness @ basis)
     unit = float(coarse_mass.diagonal().mean())
     system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
@@ -466,7 +467,7 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
 
 
 def _fit_block(points, label, length, near, centre, size):
-    """The columns and values of ``P``'s rows for these ``points`` (in patches ``label``, ``length`` candidates).
+    """The columns and values of ``P``'s rows for ``points`` (in patches ``label``, with ``length`` candidates).
 
     Everything per (vertex, candidate) entry is a contiguous 1D array, one per coordinate, and per-vertex values
     are spread to the entries by ``np.repeat``: these passes set the cost.
