@@ -17,7 +17,7 @@ import pyvista as pv
 
 from pvrelief import params
 from pvrelief._mesh import (
-    EdgeTable, cell_array, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
+    EdgeTable, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
 )
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
@@ -185,7 +185,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         height = -np.einsum("ij,ij->i", displacement, base_normal)
         bar.update()
 
-    out = pv.PolyData(base.astype(mesh.points.dtype, copy=False), faces=cell_array(faces))
+    out = pv.PolyData.from_regular_faces(base.astype(mesh.points.dtype, copy=False), faces)  # no legacy cell array
     for name in mesh.point_data.keys():
         if name != "Normals" and not name.startswith("relief_"):
             out.point_data[name] = np.array(mesh.point_data[name], copy=True)
@@ -222,7 +222,8 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError("mesh could not be triangulated without changing its points")
     # Drop degenerate triangles that repeat a vertex: they carry no area and no orientation.
     keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
-    faces = faces[keep]
+    if not keep.all():
+        faces = faces[keep]
     if len(faces) == 0:
         raise ValueError("mesh has no non-degenerate triangle")
     return points, faces
