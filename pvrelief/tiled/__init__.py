@@ -12,6 +12,11 @@ to float32 precision whatever the tiles, including tiles smaller than the
 support: there are no seams. Everything is lazy and runs on any dask
 scheduler: threads, or a ``dask.distributed`` cluster.
 
+A height field held in memory can be analysed whole by the same code, without
+Dask: ``relief_job(height, ...).run(height)`` (NumPy products; :func:`shade`
+shades them at once). ``pvrelief render-raster`` does so for rasters of at most
+four tiles.
+
 Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
 (lit-sphere features, accessibility, radiance scaling, ...) on each cell,
 seen from above with one fixed light, into an RGB ``uint8`` raster.
@@ -48,7 +53,7 @@ the default products this is a few hundred MB per worker thread, whatever
 the raster's size (``benchmarks/bench_tiled.py`` measures it).
 """
 
-from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, halo, relief_arrays
+from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
 from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
 from pvrelief.tiled.shading import STYLES, CellShader, shade, shade_cells
 
@@ -58,9 +63,11 @@ __all__ = [
     "STYLES",
     "RasterInfo",
     "ReliefArrays",
+    "ReliefJob",
     "halo",
     "open_raster",
     "relief_arrays",
+    "relief_job",
     "shade",
     "shade_cells",
     "write_geotiff",
