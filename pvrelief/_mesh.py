@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,8 +11,18 @@ import pyvista as pv
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per triangle ``(b - a) x (c - a)``: twice the area times the unit normal."""
-    a = points[faces[:, 0]]
-    return cross(points[faces[:, 1]] - a, points[faces[:, 2]] - a)
+    out = np.empty((len(faces), 3), dtype=np.result_type(points.dtype, np.float32))
+    for first in range(0, len(faces), _BLOCK):  # in blocks: the temporaries stay in the cache
+        block = faces[first:first + _BLOCK]
+        a, b, c = (np.take(points, block[:, s], axis=0) for s in range(3))
+        b -= a
+        c -= a
+        out[first:first + _BLOCK] = cross(b, c)
+    return out
+
+
+# Triangles per block of face_normals.
+_BLOCK = 1 << 16
 
 
 def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -28,17 +39,27 @@ def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of consistently wound triangles; (0, 0, 1) where undefined."""
+    return vertex_normals_of([points], faces)[0]
+
+
+def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
+    """:func:`vertex_normals` of several positions of the same points on the same triangles, in one product."""
     import scipy.sparse as sp
 
-    m = len(faces)
+    m, n = len(faces), len(point_sets[0])
     # One product with the triangles' incidence matrix sums each vertex's triangle normals.
-    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, len(points)))
-    normals = incidence.T @ face_normals(points, faces)
-    length = np.linalg.norm(normals, axis=1)
-    bad = length <= 0
-    normals[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    return normals / length[:, None]
+    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, n))
+    summed = incidence.T @ np.hstack([face_normals(points, faces) for points in point_sets])
+    out = []
+    for k in range(len(point_sets)):
+        normals = np.ascontiguousarray(summed[:, 3 * k:3 * k + 3])
+        length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        bad = length <= 0
+        normals[bad] = (0.0, 0.0, 1.0)
+        length[bad] = 1.0
+        normals /= length[:, None]
+        out.append(normals)
+    return out
 
 
 def cell_array(faces: np.ndarray) -> np.ndarray:
@@ -46,10 +67,13 @@ def cell_array(faces: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
 
 
-def half_edges(faces: np.ndarray) -> np.ndarray:
-    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot: row ``s * m + t`` is slot ``s`` of ``t``."""
+def half_edges(faces: np.ndarray, dtype=None) -> np.ndarray:
+    """The directed edges ``(v_s, v_s+1)`` of ``(m, 3)`` triangles, slot by slot.
+
+    Row ``s * m + t`` is slot ``s`` of triangle ``t``; ``dtype`` defaults to that of ``faces``.
+    """
     m = len(faces)
-    out = np.empty((3 * m, 2), dtype=faces.dtype)
+    out = np.empty((3 * m, 2), dtype=dtype or faces.dtype)
     for slot in range(3):
         out[slot * m:(slot + 1) * m, 0] = faces[:, slot]
         out[slot * m:(slot + 1) * m, 1] = faces[:, (slot + 1) % 3]
@@ -76,7 +100,7 @@ class EdgeTable:
     ends: np.ndarray
     count: np.ndarray
 
-    @property
+    @functools.cached_property
     def use(self) -> np.ndarray:
         """Per half-edge, the ``count`` of its edge."""
         return self.count[self.edge]
@@ -92,9 +116,31 @@ class EdgeTable:
 
 def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
     """The :class:`EdgeTable` of ``(m, 3)`` triangles on ``n_points`` points."""
-    half = half_edges(faces)
-    keys, edge, count = np.unique(edge_keys(half[:, 0], half[:, 1], n_points), return_inverse=True, return_counts=True)
-    return EdgeTable(half=half, edge=edge.ravel(), ends=np.stack(np.divmod(keys, n_points), axis=1), count=count)
+    import scipy.sparse as sp
+
+    # 32-bit indices where they fit: every (3m,) index array here is fresh memory, whose faulting in costs as
+    # much as the arithmetic.
+    index = np.int32 if max(n_points, 3 * len(faces)) < 2**31 else np.int64
+    half = half_edges(faces, index)
+    low, high = np.minimum(half[:, 0], half[:, 1]), np.maximum(half[:, 0], half[:, 1])
+    # The edges are the pattern of the (upper) adjacency matrix: SciPy's COO to CSR conversion is a counting sort
+    # by the lower end plus a sort of each short row, several times faster than sorting 3m packed keys.
+    adjacency = sp.csr_array((np.ones(len(low), dtype=index), (low, high)), shape=(n_points, n_points))
+    count = adjacency.data
+    adjacency.data = np.arange(adjacency.nnz, dtype=index)
+    edge = adjacency[low, high]  # each half-edge's position in the pattern
+    ends = np.empty((adjacency.nnz, 2), dtype=index)
+    ends[:, 0] = np.repeat(np.arange(n_points, dtype=index), np.diff(adjacency.indptr))
+    ends[:, 1] = adjacency.indices
+    return EdgeTable(half=half, edge=edge, ends=ends, count=count)
+
+
+def upper_graph(ends: np.ndarray, n_points: int):
+    """The CSR graph of the edges ``ends``: ``(low, high)`` pairs in ascending order (as in :class:`EdgeTable`)."""
+    import scipy.sparse as sp
+
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=n_points))])
+    return sp.csr_matrix((np.ones(len(ends), dtype=np.int8), ends[:, 1], indptr), shape=(n_points, n_points))
 
 
 def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None) -> np.ndarray:
@@ -102,7 +148,6 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
 
     ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already.
     """
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
     n = len(points)
@@ -115,16 +160,15 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
     open_face = (table.use == 1).reshape(3, -1).any(axis=0)
 
-    low, high = table.ends[:, 0], table.ends[:, 1]
-    graph = sp.csr_matrix((np.ones(len(low), dtype=np.int8), (low, high)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
+    _, labels = connected_components(upper_graph(table.ends, n), directed=False)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
     doubled = face_normals(centred, oriented)
-    volume = np.bincount(component, np.einsum("ij,ij->i", centred[oriented[:, 0]], doubled), minlength=n_comp)
-    area = np.linalg.norm(doubled, axis=1)
+    apex = np.take(centred, oriented[:, 0], axis=0)
+    volume = np.bincount(component, np.einsum("ij,ij->i", apex, doubled), minlength=n_comp)
+    area = np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
     kept_area = np.bincount(component, area * kept, minlength=n_comp)
     total_area = np.bincount(component, area, minlength=n_comp)
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
