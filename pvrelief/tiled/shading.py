@@ -53,7 +53,6 @@ def litsphere_lookup(picture, normals, *, quantised=False) -> np.ndarray:
     if away.any():
         xy = n[away][:, :2]
         r = np.linalg.norm(xy, axis=-1, keepdims=True)
-        n = n.copy()
         n[away, :2] = np.where(r > 1e-6, xy / np.maximum(r, 1e-6), np.array([0.0, -1.0], xy.dtype))
     # texel centres sit at (i + 0.5) / w; v runs upwards, picture rows downwards
     x = np.clip((0.5 + 0.5 * n[..., 0]) * w - 0.5, 0, w - 1)
