@@ -46,6 +46,11 @@ def half_supports(scales, spacing) -> np.ndarray:
     return np.array([(s - 1) // 2 for s in scales], dtype=np.float64) * float(spacing)
 
 
+def support_length(scales, spacing) -> float:
+    """The mean support ``mean((N_j - 1) dt)`` of the scales: the length of radiance scaling (docs/math.md 5)."""
+    return float(np.mean((np.asarray(scales, dtype=np.float64) - 1.0) * float(spacing)))
+
+
 def read_analysis(analysis) -> Analysis:
     """Check ``analysis`` (the result of :func:`pvrelief.analyze`) and gather its arrays."""
     if not isinstance(analysis, pv.DataSet):

@@ -14,6 +14,7 @@ import pyvista as pv
 from pvrelief import arrays, workflow
 from pvrelief._validate import check_point_array
 from pvrelief.analysis.inputs import grid_normals
+from pvrelief.combine.inputs import support_length as mean_support
 from pvrelief.shading.normals import enhanced_shading_normal
 
 # The arrays that ``pvrelief.combine`` adds and the shader reads, with their component counts.
@@ -56,9 +57,8 @@ def support_length(dataset, surface_length: float) -> float:
     """Mean support ``mean((N_j - 1) dt)``, or a twentieth of the size when the analysis is absent."""
     field = dataset.field_data
     if "relief_scales" in field and "relief_spacing" in field:
-        scales = np.asarray(field["relief_scales"], dtype=np.float64).ravel()
-        spacing = float(np.asarray(field["relief_spacing"], dtype=np.float64).ravel()[0])
-        length = float(np.mean((scales - 1.0) * spacing))
+        length = mean_support(np.asarray(field["relief_scales"]).ravel(),
+                              np.asarray(field["relief_spacing"], dtype=np.float64).ravel()[0])
         if np.isfinite(length) and length > 0:
             return length
     return max(surface_length, 1e-12) / 20.0

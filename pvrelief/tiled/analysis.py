@@ -30,7 +30,7 @@ from pvrelief.analysis import opencl as analysis_opencl
 from pvrelief.analysis import reference as analysis_reference
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals
 from pvrelief.combine.api import prepare
-from pvrelief.combine.inputs import Analysis, half_supports
+from pvrelief.combine.inputs import Analysis, half_supports, support_length
 from pvrelief.decompose import check_spacing_pair, fill_nearest
 
 #: The channels (:data:`pvrelief.arrays.TILED`: the combined point arrays and the detailed normal), with
@@ -64,7 +64,7 @@ class ReliefArrays(dict):
         self.scales = tuple(scales)
         self.directions = int(directions)
         self.sample_spacing = float(sample_spacing)
-        self.support_length = float(np.mean((np.asarray(scales) - 1.0) * sample_spacing))
+        self.support_length = support_length(scales, sample_spacing)
 
     def channels_of(self, names):
         """``(channels, {name: slice})``: the tiles' channel array and where ``names`` lie in it, or ``None``.
@@ -97,8 +97,8 @@ class ReliefJob:
 
     @property
     def support_length(self) -> float:
-        """The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses."""
-        return float(np.mean((np.asarray(self.scales) - 1.0) * self.dt))
+        """The length radiance scaling uses (:func:`pvrelief.combine.inputs.support_length`)."""
+        return support_length(self.scales, self.dt)
 
     def run(self, height, valid=None) -> ReliefArrays:
         """The products of a NumPy height field analysed whole, now (no Dask): NumPy arrays, as :func:`relief_arrays`.
