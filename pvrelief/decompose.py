@@ -21,6 +21,7 @@ from pvrelief._mesh import (
 )
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
+from pvrelief._sparse import RowSplit, galerkin, pool
 from pvrelief._validate import check_cells, check_choice, check_positive_float
 
 # SciPy is imported where it is used: `import pvrelief` stays light, and height fields need no sparse solver.
@@ -170,14 +171,16 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         # One edge table of the input's triangles for the border flux, the operator, the winding and the
         # patches: none of them depends on the winding, which orient_triangles changes.
         table = edge_table(faces, len(points))
+        # The winding is needed only by the normals at the end: found on another core meanwhile.
+        oriented = pool().submit(orient_triangles, points, faces, table)
         flux = _boundary_flux(points, faces, table)
         stiffness, mass, edge = _cotangent_operator(points, faces, table)
         bar.update()
-        bar.set_description("orient")
-        faces = orient_triangles(points, faces, table)
-        bar.update()
         bar.set_description("solve")
         displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table, edge)
+        bar.update()
+        bar.set_description("orient")
+        faces = oriented.result()
         bar.update()
         bar.set_description("normals")
         base = points + displacement
@@ -359,18 +362,15 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     precision solve about the relief, not the positions. A few conjugate
     gradient steps of the vertex problem then smooth what is left at the edge scale.
     """
-    import scipy.sparse as sp
-
     basis, centre = _patch_basis(points, table, _PATCH * scale)
     s = scale * scale
+    laplacian = RowSplit(stiffness)  # its products with (n, 3) arrays, on every core
     start = basis @ centre
     # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts.
-    transpose = basis.T.tocsr()
-    rhs_real = transpose @ (mass[:, None] * (points - start))
-    rhs_imag = transpose @ (s * (flux - stiffness @ start))
-    rows_times_mass = basis.data * np.repeat(mass, np.diff(basis.indptr))
-    coarse_mass = transpose @ sp.csr_matrix((rows_times_mass, basis.indices, basis.indptr), basis.shape)  # P^T M P
-    coarse_stiffness = transpose @ (stiffness @ basis)
+    restriction = RowSplit(basis.T)
+    rhs_real = restriction @ (mass[:, None] * (points - start))
+    rhs_imag = restriction @ (s * (flux - laplacian @ start))
+    coarse_mass, coarse_stiffness = galerkin(basis, mass), galerkin(basis, stiffness)
     unit = float(coarse_mass.diagonal().mean())
     system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
     rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
@@ -386,18 +386,18 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     diagonal = (mass + s * s * (squared @ inverse_mass))[:, None]
 
     def bilaplacian(v):  # A v, in place where it can be: each (n, 3) temporary is fresh memory to fault in
-        inner = stiffness @ v
+        inner = laplacian @ v
         inner *= inverse_mass[:, None]
-        out = stiffness @ inner
+        out = laplacian @ inner
         out *= s * s
         out += np.multiply(v, mass[:, None], out=inner)
         return out
 
     # The residual target - A d is s^2 L M^-1 (f - L b) - M d, with b = x + d the base so far.
-    inner = stiffness @ (points + displacement)
+    inner = laplacian @ (points + displacement)
     np.subtract(flux, inner, out=inner)
     inner *= inverse_mass[:, None]
-    residual = stiffness @ inner
+    residual = laplacian @ inner
     residual *= s * s
     residual -= np.multiply(displacement, mass[:, None], out=inner)
     z = residual / diagonal
@@ -457,11 +457,14 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
     indptr = np.concatenate([[0], np.cumsum(length)])
     value = np.empty(indptr[-1])
     col = np.empty(indptr[-1], dtype=near.indices.dtype)
-    # In blocks of vertices: the dozens of passes over the (vertex, candidate) entries then stay in the cache.
-    for first in range(0, n, _BLOCK):
+    # In blocks of vertices: the dozens of passes over the (vertex, candidate) entries then stay in the cache;
+    # NumPy releases the GIL in them, so the blocks are fitted on every core.
+    def fit(first):
         block = slice(first, min(first + _BLOCK, n))
         entries = slice(indptr[block.start], indptr[block.stop])
         col[entries], value[entries] = _fit_block(points[block], label[block], length[block], near, centre, size)
+
+    list(pool().map(fit, range(0, n, _BLOCK)))
     basis = sp.csr_matrix((value, col, indptr), shape=(n, count))
     basis.eliminate_zeros()  # centres beyond reach: about one entry in eight, and a quarter of the Galerkin products
     return basis, centre
@@ -516,45 +519,53 @@ def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
 
 
 def _cocg(system, rhs: np.ndarray, preconditioner) -> np.ndarray:
-    """Preconditioned COCG for a complex symmetric system, one column at a time.
+    """Preconditioned COCG for a complex symmetric system, each column on its own thread.
 
-    Contiguous 1D columns are several times faster than the ``(n, 3)`` block.
-    The products use ``einsum`` (the unconjugated bilinear form that COCG
-    needs) rather than BLAS, whose threads slow down badly on a busy machine.
+    Contiguous 1D columns are several times faster than the ``(n, 3)`` block,
+    and SciPy's products release the GIL: the columns' solves run side by side
+    on the cores (:mod:`pvrelief._sparse`). The inner products use ``einsum``
+    (the unconjugated bilinear form that COCG needs) rather than BLAS, whose
+    threads slow down badly on a busy machine.
     """
-    solution = np.zeros_like(rhs)
-    for column in range(rhs.shape[1]):
-        b = np.ascontiguousarray(rhs[:, column])
-        norm = _norm(b)
-        if norm == 0:
-            continue  # e.g. a coordinate that is constant over a plane: nothing to smooth
-        b /= norm  # a unit right-hand side: nothing under- or overflows in single precision
-        x = np.zeros_like(b)
-        r = b.copy()
+    solved = list(pool().map(lambda column: _cocg_column(system, rhs[:, column], preconditioner), range(rhs.shape[1])))
+    if not all(converged for _, converged in solved):
+        warnings.warn(
+            f"decompose: the smoothing solve did not converge in {_MAX_ITERATIONS} iterations; "
+            "the base may be under-smoothed (is the mesh badly shaped?)",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+    return np.stack([x for x, _ in solved], axis=1)
+
+
+def _cocg_column(system, rhs: np.ndarray, preconditioner):
+    """:func:`_cocg` of one right-hand side: the solution, and whether it converged."""
+    b = np.ascontiguousarray(rhs)  # a copy: the caller's column is strided
+    norm = _norm(b)
+    if norm == 0:
+        return b, True  # e.g. a coordinate that is constant over a plane: nothing to smooth
+    b /= norm  # a unit right-hand side: nothing under- or overflows in single precision
+    x = np.zeros_like(b)
+    r = b
+    z = preconditioner(r)
+    p = z.copy()
+    rz = np.einsum("i,i", r, z)
+    for _ in range(_MAX_ITERATIONS):
+        q = system @ p
+        alpha = rz / np.einsum("i,i", p, q)
+        x += alpha * p
+        r -= alpha * q
+        if _norm(r) < _TOLERANCE:
+            break
         z = preconditioner(r)
-        p = z.copy()
-        rz = np.einsum("i,i", r, z)
-        for _ in range(_MAX_ITERATIONS):
-            q = system @ p
-            alpha = rz / np.einsum("i,i", p, q)
-            x += alpha * p
-            r -= alpha * q
-            if _norm(r) < _TOLERANCE:
-                break
-            z = preconditioner(r)
-            rz_new = np.einsum("i,i", r, z)
-            p *= rz_new / rz
-            p += z
-            rz = rz_new
-        else:
-            warnings.warn(
-                f"decompose: the smoothing solve did not converge in {_MAX_ITERATIONS} iterations; "
-                "the base may be under-smoothed (is the mesh badly shaped?)",
-                RuntimeWarning,
-                stacklevel=4,
-            )
-        solution[:, column] = norm * x
-    return solution
+        rz_new = np.einsum("i,i", r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    else:
+        return norm * x, False
+    x *= norm
+    return x, True
 
 
 def _norm(v: np.ndarray) -> float:

@@ -451,3 +451,26 @@ def test_nan_nodata_marks_nan_cells():
 def test_height_field_bad_input(elevation, kwargs, error, match):
     with pytest.raises(error, match=match):
         pvrelief.height_field(elevation, **kwargs)
+
+
+def test_threaded_products_equal_scipys(monkeypatch):
+    """The row-block products of the solves (pvrelief._sparse) give SciPy's results, on every core."""
+    import scipy.sparse as sp
+
+    from pvrelief import _sparse
+
+    monkeypatch.setattr(_sparse, "workers", lambda: 3)  # three blocks, whatever this machine has
+    monkeypatch.setattr(_sparse, "_MIN_SPLIT", 0)
+    rng = np.random.default_rng(3)
+    matrix = sp.random(500, 500, density=0.02, format="csr", random_state=rng)
+    split = _sparse.RowSplit(matrix)
+    assert len(split._blocks) == 3
+    vectors = rng.normal(size=(500, 3))
+    np.testing.assert_array_equal(split @ vectors, matrix @ vectors)
+    np.testing.assert_array_equal(split.diagonal, matrix.diagonal())
+    basis = sp.random(500, 40, density=0.1, format="csr", random_state=rng)
+    weights = rng.random(500)
+    np.testing.assert_allclose(_sparse.galerkin(basis, matrix).toarray(), (basis.T @ matrix @ basis).toarray(),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(_sparse.galerkin(basis, weights).toarray(),
+                               (basis.T @ sp.diags(weights) @ basis).toarray(), rtol=1e-12, atol=1e-12)

@@ -1,0 +1,103 @@
+"""Sparse products on every core: a CSR matrix cut into row blocks, multiplied in threads.
+
+SciPy's sparse products run on one core but release the GIL, so the blocks of
+one product run side by side. The decomposition's solves are chains of such
+products (hundreds on a scan), which is where a second core pays.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+# Below this many stored entries a product takes well under a millisecond: threads would cost more than they save.
+_MIN_SPLIT = 1 << 17
+_pool = None
+
+
+def workers() -> int:
+    """The cores this process may use (at most 4: the products are memory-bound beyond)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        cores = os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
+def pool() -> ThreadPoolExecutor:
+    """The shared pool of :func:`workers` threads (made on first use)."""
+    global _pool
+    if _pool is None:
+        _pool = ThreadPoolExecutor(workers(), thread_name_prefix="pvrelief-sparse")
+    return _pool
+
+
+class RowSplit:
+    """A CSR matrix whose products ``split @ x`` are computed in row blocks on :func:`workers` threads.
+
+    The result equals ``matrix @ x`` exactly: each row is summed as SciPy sums it.
+    """
+
+    def __init__(self, matrix):
+        matrix = matrix.tocsr()
+        self.shape, self.dtype = matrix.shape, matrix.dtype
+        self.diagonal = matrix.diagonal()
+        parts = workers() if matrix.nnz >= _MIN_SPLIT else 1
+        # Blocks of about equal stored entries, not rows: each thread then has the same work.
+        cuts = np.searchsorted(matrix.indptr, np.linspace(0, matrix.nnz, parts + 1)[1:-1])
+        bounds = [0, *cuts.tolist(), self.shape[0]]
+        self._blocks = [(a, b, _rows(matrix, a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
+
+        def product(block):
+            first, stop, rows = block
+            out[first:stop] = rows @ x
+
+        if len(self._blocks) == 1:
+            product(self._blocks[0])
+        else:
+            for done in [pool().submit(product, block) for block in self._blocks]:
+                done.result()
+        return out
+
+
+def _rows(matrix, first: int, stop: int):
+    """Rows ``first:stop`` of a CSR matrix, sharing its values and column indices (no copy of them)."""
+    import scipy.sparse as sp
+
+    lo, hi = matrix.indptr[first], matrix.indptr[stop]
+    indptr = matrix.indptr[first:stop + 1] - lo
+    return sp.csr_matrix((matrix.data[lo:hi], matrix.indices[lo:hi], indptr), shape=(stop - first, matrix.shape[1]))
+
+
+def galerkin(basis, matrix):
+    """``P^T A P`` for a CSR ``basis`` ``P`` and a CSR or diagonal (1D) ``matrix`` ``A``, in row blocks on the threads.
+
+    It is the sum over row blocks ``k`` of ``P_k^T (A_k P)``: each block's
+    product is independent, and the sum of a few coarse matrices is cheap.
+    """
+    import scipy.sparse as sp
+
+    basis = basis.tocsr()
+    n = basis.shape[0]
+    parts = workers() if basis.nnz >= _MIN_SPLIT else 1
+    bounds = np.linspace(0, n, parts + 1).round().astype(int)
+
+    def term(first, stop):
+        rows = _rows(basis, first, stop)
+        if isinstance(matrix, np.ndarray):  # diagonal: A_k P = A_k P_k, the block's rows scaled
+            scaled = sp.csr_matrix((rows.data * np.repeat(matrix[first:stop], np.diff(rows.indptr)), rows.indices,
+                                    rows.indptr), rows.shape)
+        else:
+            scaled = _rows(matrix, first, stop) @ basis
+        return rows.T.tocsr() @ scaled
+
+    terms = list(pool().map(lambda bound: term(*bound), zip(bounds[:-1], bounds[1:])))
+    total = terms[0]
+    for other in terms[1:]:
+        total = total + other
+    return total.tocsr()
