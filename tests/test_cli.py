@@ -315,6 +315,18 @@ def test_render_of_a_raster_seen_from_above_needs_no_vtk_rendering(tmp_path, gro
     assert (tmp_path / "g.png").is_file()
 
 
+def test_render_of_a_mesh_draws_with_vtk_without_pyvista_plotting(tmp_path, bumpy_ply):
+    # pvrelief.shading.offscreen: PyVista's plotting (and matplotlib with it) is not imported for one picture
+    script = ("import sys; from pvrelief import cli; code = cli.main(sys.argv[1:]); "
+              "print(sorted(m for m in ('pyvista.plotting', 'matplotlib', 'vtkmodules.vtkRenderingOpenGL2') "
+              "if m in sys.modules)); sys.exit(code)")
+    done = subprocess.run([sys.executable, "-c", script, "render", str(bumpy_ply), "-o", str(tmp_path / "b.png"),
+                           *map(str, FAST)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "['vtkmodules.vtkRenderingOpenGL2']"
+    assert read_png(tmp_path / "b.png").std() > 10
+
+
 def test_render_light_background_and_color_by(capsys, tmp_path, groove_npy):
     import skimage.io
 

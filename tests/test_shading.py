@@ -563,3 +563,49 @@ def test_radiance_scaling_does_not_depend_on_the_model_size():
     plotter.close()
     assert np.abs(small_image - plain).max() > 20
     assert np.abs(big_image - small_image).max() <= 2
+
+
+@pytest.fixture(scope="module")
+def bumpy_relief():
+    """A combined relief mesh: a sphere with bumps, decomposed, analysed and combined."""
+    sphere = pv.Sphere(radius=1.0, theta_resolution=48, phi_resolution=48)
+    sphere.points = sphere.points * (1 + 0.03 * np.sin(12 * sphere.points[:, 0]))[:, None]
+    return pvrelief.workflow.relief(sphere, scales=(5, 9), directions=4)
+
+
+@pytest.mark.parametrize("style, light, view", [
+    ("combined", None, "auto"),
+    ("features", None, "iso"),
+    ("accessibility", None, "+x"),  # PyVista's light kit
+    ("plain", (315, 45), "auto"),
+    ("radiance_scaling", (120, 30), "-y"),
+])
+def test_offscreen_picture_has_the_pixels_of_a_pyvista_plotter(bumpy_relief, style, light, view):
+    """pvrelief.shading.offscreen (the picture of ``pvrelief render``) draws what add_relief draws in a Plotter."""
+    from pvrelief.shading.camera import set_camera, set_light
+    from pvrelief.shading.offscreen import relief_picture
+
+    size = (160, 120)
+    plotter = pv.Plotter(off_screen=True, window_size=size)
+    actor = add_relief(plotter, bumpy_relief, style=style, reset_camera=False)
+    set_camera(plotter, actor.relief_surface, view)
+    set_light(plotter, light)
+    expected = plotter.screenshot(return_img=True)
+    plotter.close()
+    picture = relief_picture(bumpy_relief, size=size, style=style, view=view, light=light)
+    assert picture.shape == expected.shape == (120, 160, 3)
+    assert expected.std() > 10
+    np.testing.assert_array_equal(picture, expected)
+
+
+def test_offscreen_picture_of_a_raster_with_holes_is_transparent_there():
+    from pvrelief.shading.offscreen import relief_picture
+
+    grid = sine_relief(n=41)
+    valid = np.ones((41, 41), dtype=np.uint8)
+    valid[15:25, 15:25] = 0
+    grid.point_data["relief_valid"] = valid.ravel()
+    picture = relief_picture(grid, size=(120, 120), view="iso", transparent=True, grid=True)
+    assert picture.shape == (120, 120, 4)
+    alpha = picture[..., 3]
+    assert alpha[60, 60] == 0 and (alpha == 255).mean() > 0.3  # the hole in the middle, the rest drawn

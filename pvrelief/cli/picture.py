@@ -6,7 +6,6 @@ The camera and the light are :mod:`pvrelief.shading.camera`'s, as in
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 
@@ -40,26 +39,33 @@ def render_picture(dataset, path, *, style=params.STYLE, size=None, view="auto",
 
     import pyvista as pv
 
+    grid = isinstance(dataset, pv.ImageData)
+    # cells without data are transparent, not invented
+    holes = grid and "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    if color_by is None:
+        from pvrelief.shading.offscreen import relief_picture
+
+        rgb = (1.0, 1.0, 1.0) if background == "white" else tuple(pv.Color(background).float_rgb)
+        picture = relief_picture(dataset, size=size, style=style, view=view, light=light, background=rgb,
+                                 transparent=bool(holes), grid=grid, **shader_params)
+        save_picture(picture, path)
+        return picture.shape[1], picture.shape[0]
+
     from pvrelief.shading import add_relief
     from pvrelief.shading.surface import relief_surface
-    from pvrelief.shading.camera import frame, set_camera, set_light, view_vectors
+    from pvrelief.shading.camera import picture_size, set_camera, set_light
 
     surface = relief_surface(dataset)
-    if size is None:  # the object's aspect (set_camera warns of a thin strip, once)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            _, size = frame(surface.points, *view_vectors(view, surface, isinstance(dataset, pv.ImageData)))
-    values = None if color_by is None else color_by_values(dataset, color_by)
+    if size is None:
+        size = picture_size(surface.points, *view_vectors(view, surface, grid))
+    values = color_by_values(dataset, color_by)
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         plotter.background_color = background
         actor = add_relief(plotter, dataset, style=style, reset_camera=False, **shader_params)
-        set_camera(plotter, actor.relief_surface, view, grid=isinstance(dataset, pv.ImageData))
+        set_camera(plotter, actor.relief_surface, view, grid=grid)
         set_light(plotter, light)
-        if values is not None:
-            _add_color_map(plotter, actor, values, color_by, background)
-        holes = isinstance(dataset, pv.ImageData) and "relief_valid" in dataset.point_data and \
-            not np.all(dataset.point_data["relief_valid"])
+        _add_color_map(plotter, actor, values, color_by, background)
         picture = plotter.screenshot(None, transparent_background=bool(holes), return_img=True)
     finally:
         plotter.close()

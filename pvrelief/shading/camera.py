@@ -150,6 +150,13 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     plotter.reset_camera_clipping_range()
 
 
+def picture_size(points, side, up) -> tuple:
+    """The (width, height) of a picture of ``points`` seen from ``side`` whose size is not given: the object's aspect."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a thin strip: the camera's framing warns of it, once
+        return frame(points, side, up)[1]
+
+
 #: The light of every picture (:data:`pvrelief.params.LIGHT`), as in cartographic hill shading: azimuth in
 #: degrees clockwise from the picture's up (north for a map seen from above), altitude above its plane.
 LIGHT = params.LIGHT
@@ -172,11 +179,15 @@ def set_light(plotter, light=LIGHT) -> None:
     """
     if light is None:
         return
-    azimuth, altitude = params.check_light(light)
     import pyvista as pv
 
-    az, alt = np.radians(azimuth), np.radians(altitude)
-    # Camera coordinates: x right, y up, z towards the viewer.
-    towards = (np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt))
+    towards = light_direction(light)
     plotter.remove_all_lights()
     plotter.add_light(pv.Light(position=towards, focal_point=(0, 0, 0), light_type="camera light"))
+
+
+def light_direction(light) -> tuple:
+    """The unit vector towards the light ``(azimuth, altitude)``, in camera coordinates (x right, y up, z to the viewer)."""
+    azimuth, altitude = params.check_light(light)
+    az, alt = np.radians(azimuth), np.radians(altitude)
+    return (np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt))

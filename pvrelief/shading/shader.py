@@ -1,0 +1,223 @@
+"""The relief shading of an actor: the shader, uniforms and lit-sphere textures that read the relief arrays.
+
+One shader serves every style. A style only sets uniforms (which effects are
+on); parameters are uniforms or lit-sphere textures. So changing a style or a
+parameter re-renders with the same compiled program: nothing in the mapper,
+the property or the shader property that VTK watches for a rebuild changes.
+
+:class:`ReliefShading` needs only a VTK actor, not PyVista's plotting: it
+serves :class:`pvrelief.shading.ReliefActor` (a ``pyvista.Actor``) and the
+command line's offscreen pictures (:mod:`pvrelief.shading.offscreen`), which
+then do without importing ``pyvista.plotting`` (and Matplotlib with it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
+from vtkmodules.vtkRenderingCore import vtkTexture
+from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
+
+from pvrelief import arrays, params
+from pvrelief._validate import check_choice
+from pvrelief.shading import _glsl
+from pvrelief.shading.surface import relief_surface
+from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
+from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, STYLES, effects
+
+# relief array -> vertex attribute (declared by _glsl from the same table)
+VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
+
+# samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
+TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
+
+
+class ReliefShading:
+    """The relief shading of a VTK actor (a mix-in: the class it is mixed into is a ``vtkActor``).
+
+    Draws a relief dataset's detailed surface with the relief shader. Change
+    its style or parameters with :meth:`set_relief_params`; read them from
+    :attr:`relief_params`.
+    """
+
+    def __init__(self, dataset, *, style=params.STYLE, **relief_params):
+        super().__init__()
+        mapper = vtkOpenGLPolyDataMapper()
+        self.SetMapper(mapper)
+        self._surface = relief_surface(dataset)
+        mapper.SetInputData(self._surface)
+        mapper.ScalarVisibilityOff()
+        for array, attribute in VERTEX_ATTRIBUTES.items():
+            mapper.MapDataArrayToVertexAttribute(
+                attribute, array, vtkDataObject.FIELD_ASSOCIATION_POINTS, -1
+            )
+        self.GetProperty().SetInterpolationToPhong()
+        self._replacement_count = _glsl.inject(self.GetShaderProperty())
+
+        self._textures = []
+        for name in TEXTURE_NAMES:
+            texture = vtkTexture()
+            texture.InterpolateOn()
+            texture.EdgeClampOn()
+            texture.RepeatOff()
+            texture.MipmapOff()
+            self._textures.append(texture)
+            self.GetProperty().SetTexture(name, texture)
+
+        self._params = {"style": params.STYLE, **SHADER_DEFAULTS}
+        self._litspheres = {}
+        # Every uniform and texture must exist before the first render: set them all now.
+        litspheres = default_litspheres()
+        litspheres.update(relief_params.pop("litspheres", None) or {})
+        self.set_relief_params(style=style, litspheres=litspheres, **relief_params)
+
+    @property
+    def relief_params(self) -> dict:
+        """The current style and parameters (a copy; lit-spheres as arrays)."""
+        return {**self._params, "litspheres": {k: v.copy() for k, v in self._litspheres.items()}}
+
+    @property
+    def relief_surface(self):
+        """The drawn surface with the float32 relief arrays (do not resize it)."""
+        return self._surface
+
+    @property
+    def shader_replacement_count(self) -> int:
+        """How many shader replacements the relief shading added."""
+        return self._replacement_count
+
+    def update_relief(self, dataset) -> None:
+        """Draw new relief arrays (e.g. after ``combine`` with other parameters) on the same surface.
+
+        The arrays and points are copied into the buffers of the drawn surface:
+        the next render uploads them, with the same shader program.
+
+        Parameters
+        ----------
+        dataset : pyvista.PolyData or pyvista.ImageData
+            The dataset this actor was made from, or one with the same points
+            and faces (new arrays).
+        """
+        surface = relief_surface(dataset)
+        if surface.n_points != self._surface.n_points or surface.n_cells != self._surface.n_cells:
+            raise ValueError(
+                f"dataset must have the {self._surface.n_points} points and {self._surface.n_cells} faces "
+                f"of the drawn surface, got {surface.n_points} and {surface.n_cells}"
+            )
+        self._surface.points[:] = surface.points
+        for name in ("Normals", *VERTEX_ATTRIBUTES):
+            self._surface.point_data[name][:] = surface.point_data[name]
+        self._surface.field_data["relief_support_length"] = surface.field_data["relief_support_length"]
+        self._surface.Modified()
+        self._update_uniforms()
+
+    def set_relief_params(self, **changes) -> None:
+        """Change the style or parameters; the next render uses them, without a shader rebuild.
+
+        Parameters
+        ----------
+        **changes
+            Any of ``style``, ``litspheres``, ``lambda_``, ``enhancement``,
+            ``base_color``, ``reflectance``, ``normals``
+            (see :func:`pvrelief.add_relief`). Lit-sphere keys not given keep
+            their current picture.
+        """
+        unknown = set(changes) - {"style", "litspheres", *SHADER_DEFAULTS}
+        if unknown:
+            raise TypeError(f"unknown relief parameter(s): {', '.join(sorted(unknown))}")
+        new = dict(self._params)
+        if "style" in changes:
+            new["style"] = check_choice(changes["style"], "style", tuple(STYLES))
+        for name in ("lambda_", "enhancement"):
+            if name in changes:
+                new[name] = params.check_non_negative(changes[name], name)
+        if "base_color" in changes:
+            new["base_color"] = _check_color(changes["base_color"])
+        for name, choices in (("reflectance", REFLECTANCES), ("normals", NORMALS)):
+            if name in changes:
+                if changes[name] is not None:
+                    check_choice(changes[name], name, choices)
+                new[name] = changes[name]
+        pictures = _check_litspheres(changes.get("litspheres"))  # validate all before changing anything
+
+        self._params = new
+        if pictures:
+            self._litspheres.update(pictures)
+            for texture, image in zip(self._textures, _packed_images(self._litspheres)):
+                texture.SetInputData(image)
+        self._update_uniforms()
+
+    def _update_uniforms(self) -> None:
+        p = self._params
+        on = effects(p["style"], lambda_=p["lambda_"], enhancement=p["enhancement"], reflectance=p["reflectance"],
+                     normals=p["normals"])
+        length = float(self._surface.field_data["relief_support_length"][0])
+        shader = self.GetShaderProperty()
+        vertex = shader.GetVertexCustomUniforms()
+        vertex.SetUniformf("reliefEnhancedNormals", 1.0 if on["normals"] == "enhanced" else 0.0)
+        vertex.SetUniformf("reliefLambda", on["lambda_"])
+        vertex.SetUniformf("reliefEnhancement", on["enhancement"])
+        vertex.SetUniformf("reliefSupportLength", length)
+        fragment = shader.GetFragmentCustomUniforms()
+        fragment.SetUniformf("reliefLitSphereWeight", 1.0 if on["litsphere"] else 0.0)
+        fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
+        fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
+        fragment.SetUniform3f("reliefBaseColor", p["base_color"])
+
+def _check_color(color):
+    try:
+        import pyvista as pv  # pv.Color: PyVista's plotting, only for a colour given
+
+        return tuple(float(c) for c in pv.Color(color).float_rgb)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"base_color must be a colour (name, hex or RGB), got {color!r}: {error}") from None
+
+
+def _check_litspheres(litspheres) -> dict:
+    if litspheres is None:
+        return {}
+    if not isinstance(litspheres, dict):
+        raise TypeError(f"litspheres must be a dict keyed by {', '.join(LITSPHERE_KEYS)}, got {type(litspheres).__name__}")
+    unknown = set(litspheres) - set(LITSPHERE_KEYS)
+    if unknown:
+        raise ValueError(f"litspheres keys must be among {', '.join(LITSPHERE_KEYS)}, got {', '.join(map(repr, sorted(unknown)))}")
+    defaults = None
+    pictures = {}
+    for key, source in litspheres.items():
+        if source is None:
+            defaults = defaults or default_litspheres()
+            pictures[key] = defaults[key]
+        else:
+            pictures[key] = load_litsphere(source, f"litspheres[{key!r}]")
+    return pictures
+
+
+def _packed_images(litspheres: dict) -> list:
+    """Three RGBA ``vtkImageData`` holding the four RGB lit-spheres, channel after channel.
+
+    Pictures of different sizes are resampled to the largest one. Rows are
+    flipped: a picture's row 0 is its top, VTK's row 0 is the bottom.
+    """
+    size = max(max(p.shape[:2]) for p in litspheres.values())
+    channels = np.concatenate([_resample(litspheres[key], size) for key in LITSPHERE_KEYS], axis=2)
+    rgba = (np.clip(channels[::-1], 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    images = []
+    for i in range(3):
+        image = vtkImageData()
+        image.SetDimensions(size, size, 1)
+        scalars = numpy_to_vtk(np.ascontiguousarray(rgba[:, :, 4 * i : 4 * i + 4].reshape(-1, 4)), deep=True)
+        scalars.SetName("litspheres")
+        image.GetPointData().SetScalars(scalars)
+        images.append(image)
+    return images
+
+
+def _resample(picture: np.ndarray, size: int) -> np.ndarray:
+    """Bilinear resampling of an ``(h, w, 3)`` picture to ``(size, size, 3)`` (pixel centres aligned)."""
+    if picture.shape[:2] == (size, size):
+        return picture
+    from skimage.transform import resize
+
+    return resize(picture, (size, size, picture.shape[2]), order=1, mode="edge", anti_aliasing=False,
+                  preserve_range=True)
