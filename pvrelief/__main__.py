@@ -1,7 +1,5 @@
 """``python -m pvrelief``: the ``pvrelief`` command."""
 
-import sys
+from pvrelief.cli import run
 
-from pvrelief.cli import main
-
-sys.exit(main())
+run()

@@ -27,10 +27,14 @@ def workers() -> int:
 
 
 def pool() -> ThreadPoolExecutor:
-    """The shared pool of :func:`workers` threads (made on first use)."""
+    """The shared pool (made on first use) of :func:`workers` threads, and at least 3.
+
+    Three: the three coordinates' solves of :func:`pvrelief.decompose` then run
+    side by side even on two cores, rather than two and then one alone.
+    """
     global _pool
     if _pool is None:
-        _pool = ThreadPoolExecutor(workers(), thread_name_prefix="pvrelief-sparse")
+        _pool = ThreadPoolExecutor(max(3, workers()), thread_name_prefix="pvrelief-sparse")
     return _pool
 
 

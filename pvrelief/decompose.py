@@ -8,7 +8,6 @@ Gaussian-smoothed base.
 
 from __future__ import annotations
 
-import functools
 import numbers
 import warnings
 
@@ -341,7 +340,7 @@ def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table,
         unit = float(mass.mean())
         system = ((sp.diags(mass) + 1j * s * stiffness) / unit).astype(np.complex64)
         rhs = (-1j * s / (unit * scale) * (stiffness @ points - flux)).astype(np.complex64)
-        moved = scale * _cocg(system, rhs, functools.partial(np.multiply, 1.0 / system.diagonal())).real
+        moved = scale * _cocg(system, rhs, 1.0 / system.diagonal()).real
     displacement = np.zeros((len(used), 3))
     displacement[index] = moved
     return displacement
@@ -374,7 +373,7 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     unit = float(coarse_mass.diagonal().mean())
     system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
     rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
-    delta = scale * _cocg(system, rhs, functools.partial(np.multiply, 1.0 / system.diagonal())).real
+    delta = scale * _cocg(system, rhs, 1.0 / system.diagonal()).real
     displacement = start + basis @ delta - points
     # A few Jacobi-preconditioned conjugate gradient steps of the vertex problem in its real form,
     # A d = (M + s^2 L M^-1 L) d = s^2 L M^-1 (f - L x) for d = b - x (symmetric positive definite), started from
@@ -518,8 +517,8 @@ def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
     ], axis=1) / det[:, None]
 
 
-def _cocg(system, rhs: np.ndarray, preconditioner) -> np.ndarray:
-    """Preconditioned COCG for a complex symmetric system, each column on its own thread.
+def _cocg(system, rhs: np.ndarray, preconditioner: np.ndarray) -> np.ndarray:
+    """COCG for a complex symmetric system, preconditioned by ``preconditioner`` (the inverse diagonal), each column on its own thread.
 
     Contiguous 1D columns are several times faster than the ``(n, 3)`` block,
     and SciPy's products release the GIL: the columns' solves run side by side
@@ -538,8 +537,12 @@ def _cocg(system, rhs: np.ndarray, preconditioner) -> np.ndarray:
     return np.stack([x for x, _ in solved], axis=1)
 
 
-def _cocg_column(system, rhs: np.ndarray, preconditioner):
-    """:func:`_cocg` of one right-hand side: the solution, and whether it converged."""
+def _cocg_column(system, rhs: np.ndarray, preconditioner: np.ndarray):
+    """:func:`_cocg` of one right-hand side: the solution, and whether it converged.
+
+    In place where it can be: a column is a few hundred kilobytes, so each
+    temporary costs about as much as the arithmetic on it.
+    """
     b = np.ascontiguousarray(rhs)  # a copy: the caller's column is strided
     norm = _norm(b)
     if norm == 0:
@@ -547,17 +550,18 @@ def _cocg_column(system, rhs: np.ndarray, preconditioner):
     b /= norm  # a unit right-hand side: nothing under- or overflows in single precision
     x = np.zeros_like(b)
     r = b
-    z = preconditioner(r)
+    z = r * preconditioner
     p = z.copy()
+    step = np.empty_like(b)
     rz = np.einsum("i,i", r, z)
     for _ in range(_MAX_ITERATIONS):
         q = system @ p
         alpha = rz / np.einsum("i,i", p, q)
-        x += alpha * p
-        r -= alpha * q
+        x += np.multiply(p, alpha, out=step)
+        r -= np.multiply(q, alpha, out=q)
         if _norm(r) < _TOLERANCE:
             break
-        z = preconditioner(r)
+        np.multiply(r, preconditioner, out=z)
         rz_new = np.einsum("i,i", r, z)
         p *= rz_new / rz
         p += z

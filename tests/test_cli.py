@@ -327,6 +327,19 @@ def test_render_of_a_mesh_draws_with_vtk_without_pyvista_plotting(tmp_path, bump
     assert read_png(tmp_path / "b.png").std() > 10
 
 
+def test_the_program_flushes_its_output_and_exit_code_when_it_skips_the_teardown(tmp_path, bumpy_ply):
+    # python -m pvrelief ends a one-shot command with os._exit: what it printed must still arrive, through a pipe
+    out = tmp_path / "b.png"
+    done = subprocess.run([sys.executable, "-m", "pvrelief", "render", str(bumpy_ply), "-o", str(out),
+                           *FAST[:-1]], capture_output=True, text=True, timeout=300)  # not quiet: stderr too
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == f"wrote {out}"
+    assert "render: combined style" in done.stderr and read_png(out).std() > 10
+    failed = subprocess.run([sys.executable, "-m", "pvrelief", "render", str(bumpy_ply), "-o", str(tmp_path / "x.xyz")],
+                            capture_output=True, text=True, timeout=300)
+    assert failed.returncode == 2 and failed.stderr.startswith("pvrelief: error:")
+
+
 def test_render_light_background_and_color_by(capsys, tmp_path, groove_npy):
     import skimage.io
 

@@ -61,6 +61,27 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
     print(f"pvrelief: warning: {message}", file=sys.stderr)
 
 
+# Commands that leave nothing running when they return (no server, no worker processes, no open files).
+_ONE_SHOT = ("demo", "render", "analyze")
+_finished = []  # the one-shot commands that have returned successfully in this process
+
+
+def run() -> None:
+    """The ``pvrelief`` program (its console script and ``python -m pvrelief``): :func:`main`, then exit.
+
+    After a one-shot command the process ends without Python's teardown of its
+    modules and objects, which takes about 0.2 s (PyVista's and VTK's modules
+    mostly; 5% of a scan's ``render``): its files are written and closed by
+    then, and the streams are flushed here. Other commands exit as usual.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if code == 0 and _finished:
+        os._exit(0)
+    sys.exit(code)
+
+
 def main(argv=None) -> int:
     """Run the ``pvrelief`` command with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
     try:
@@ -86,6 +107,8 @@ def _main(argv):
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings
             COMMANDS[args.command](args, log)
+        if args.command in _ONE_SHOT:
+            _finished.append(args.command)
     except (UsageError, ValueError, TypeError, OSError) as error:
         if os.environ.get("PVRELIEF_DEBUG") and not isinstance(error, UsageError):
             raise
@@ -99,4 +122,4 @@ def _main(argv):
     return 0
 
 
-__all__ = ["UsageError", "build_parser", "main"]
+__all__ = ["UsageError", "build_parser", "main", "run"]

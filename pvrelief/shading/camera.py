@@ -41,17 +41,31 @@ def auto_view(surface, grid: bool = False):
     extent = hi - lo
     thin, middle, longest = np.argsort(extent, kind="stable")
     axes = np.eye(3)
-    cells = surface.compute_cell_sizes(length=False, volume=False)
-    area = np.abs(np.asarray(cells["Area"]))
-    centres = np.asarray(surface.cell_centers().points)
+    area, area_normal, area_centre = _area_sums(surface)
     if extent[thin] < FLAT_RATIO * extent[middle]:
-        normals = np.asarray(surface.cell_normals)
-        side = np.sign((area[:, None] * normals).sum(axis=0)[thin]) or 1.0
+        side = np.sign(area_normal[thin]) or 1.0
         return side * axes[thin], axes[middle]
-    centroid = (area[:, None] * centres).sum(axis=0) / max(area.sum(), 1e-300)
+    centroid = area_centre / max(area, 1e-300)
     offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
     side = np.sign(offset) or 1.0
     return side * axes[middle], axes[longest]
+
+
+def _area_sums(surface):
+    """The surface's area, and the sums over its faces of area times unit normal and times centre."""
+    if surface.is_all_triangles:  # NumPy: several times quicker than VTK's cell filters
+        from pvrelief._mesh import face_normals
+
+        points = np.asarray(surface.points, dtype=np.float64)
+        faces = np.asarray(surface.regular_faces)
+        doubled = face_normals(points, faces)  # twice the area times the unit normal
+        area = 0.5 * np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
+        centres = (points[faces[:, 0]] + points[faces[:, 1]] + points[faces[:, 2]]) / 3.0
+        return area.sum(), 0.5 * doubled.sum(axis=0), area @ centres
+    area = np.abs(np.asarray(surface.compute_cell_sizes(length=False, volume=False)["Area"]))
+    normals = np.asarray(surface.cell_normals)
+    centres = np.asarray(surface.cell_centers().points)
+    return area.sum(), area @ normals, area @ centres
 
 
 def view_vectors(view, surface, grid: bool = False):

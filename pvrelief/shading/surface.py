@@ -83,8 +83,7 @@ def relief_surface(dataset) -> pv.PolyData:
         base_normal = np.array([0.0, 0.0, 1.0])  # the relief's heights are along z
     else:
         height = _optional(data, "relief_height", n, 1, 0.0)
-        triangles = dataset.triangulate()
-        faces = triangles.faces
+        faces = (dataset if dataset.is_all_triangles else dataset.triangulate()).faces
         base_points = np.asarray(dataset.points, dtype=np.float64)
         base_normal = _optional(data, "relief_base_normal", n, 3, None)
         if base_normal is None:
