@@ -8,7 +8,7 @@ Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
 
 - ``end to end``: the wall time and peak resident memory of
   ``python -m pvrelief render INPUT -o OUT.png -q`` (best of ``--repeat``
-  fresh processes), what a user waits for;
+  fresh processes, after one untimed run), what a user waits for;
 - the stages, timed inside one more fresh process in the order the command
   runs them: ``import`` (``pvrelief`` and its command line), ``read``,
   ``decompose`` (meshes without heights), ``analyze``, the first ``combine``
@@ -71,10 +71,15 @@ print(json.dumps({"points": dataset.n_points, "times": times}))
 """
 
 
+# The processes keep Python's bytecode caches, as an installed package has them: with PYTHONDONTWRITEBYTECODE
+# set (as on some CI machines) every process would compile pvrelief's modules again (about 0.07 s).
+_ENV = {name: value for name, value in os.environ.items() if name != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _run(command: list[str]) -> tuple[float, float, str]:
     """Wall seconds, peak resident MB and standard output of one process."""
     start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_ENV)
     _, status, usage = os.wait4(process.pid, 0)
     wall = time.perf_counter() - start
     out, err = process.stdout.read(), process.stderr.read()
@@ -97,6 +102,7 @@ def main() -> None:
             command = [sys.executable, "-m", "pvrelief", "render", str(path), "-o", picture, "-q"]
             if args.size != 1200:
                 command += ["--size", str(args.size), str(args.size)]
+            _run(command)  # not timed: writes the bytecode caches and reads the input into the file cache
             runs = [_run(command)[:2] for _ in range(max(1, args.repeat))]
             wall, rss = min(r[0] for r in runs), min(r[1] for r in runs)
             stages = json.loads(_run([sys.executable, "-c", _STAGES, str(path), picture, str(args.size)])[2])

@@ -17,6 +17,16 @@ _MIN_SPLIT = 1 << 17
 _pool = None
 
 
+def _forget_pool() -> None:
+    global _pool
+    _pool = None
+
+
+# A forked child has none of the parent's threads: it makes its own pool, or its products would wait forever.
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def workers() -> int:
     """The cores this process may use (at most 4: the products are memory-bound beyond)."""
     try:

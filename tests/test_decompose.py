@@ -474,3 +474,20 @@ def test_threaded_products_equal_scipys(monkeypatch):
                                rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(_sparse.galerkin(basis, weights).toarray(),
                                (basis.T @ sp.diags(weights) @ basis).toarray(), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_decompose_in_a_forked_child_of_a_process_that_used_its_threads():
+    """The thread pool of the solves is the parent's only: a forked child makes its own (or would hang)."""
+    import multiprocessing
+
+    sphere = pv.Sphere(radius=1.0, theta_resolution=30, phi_resolution=30)
+    expected = pvrelief.decompose(sphere, scale=0.1)["relief_height"]  # the pool exists now
+    with multiprocessing.get_context("fork").Pool(1) as workers:
+        heights = workers.apply_async(_heights_of_sphere).get(timeout=120)
+    np.testing.assert_array_equal(heights, expected)
+
+
+def _heights_of_sphere():
+    sphere = pv.Sphere(radius=1.0, theta_resolution=30, phi_resolution=30)
+    return np.asarray(pvrelief.decompose(sphere, scale=0.1)["relief_height"])
