@@ -124,10 +124,13 @@ def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
 
 
 def _mean_edge_length(points, triangles) -> float:
-    edges = np.concatenate([points[triangles[:, a]] - points[triangles[:, b]] for a, b in ((0, 1), (1, 2), (2, 0))])
-    lengths = np.linalg.norm(edges, axis=1)
-    lengths = lengths[lengths > 0]
-    return float(lengths.mean()) if len(lengths) else 0.0
+    total, count = 0.0, 0
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        edge = np.take(points, triangles[:, a], axis=0) - np.take(points, triangles[:, b], axis=0)
+        length = np.sqrt(np.einsum("ij,ij->i", edge, edge))
+        length = length[length > 0]
+        total, count = total + float(length.sum()), count + len(length)
+    return total / count if count else 0.0
 
 
 def _signed_volume(points, triangles):
