@@ -56,8 +56,8 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
         ocl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)),
         ocl.to_device(_gains([(s - 1) // 2 for s in scales], dt)),
     ]
-    n_fit = n * directions * len(scales) * 5
-    out = ocl.empty_device(4 * n_fit)
+    fits = ocl.aligned_empty(n * directions * len(scales) * 5)
+    out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
     kernel = ocl.cl.Kernel(program, "mesh_fits")
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
         ocl.launch_chunked(
@@ -68,8 +68,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
             local_size=_MESH_LOCAL_SIZE,
             progress=bar,
         )
-    fits = np.empty(n_fit, dtype=np.float32)
-    ocl.cl.enqueue_copy(ocl.get_queue(), fits, out)
+    ocl.read_back(out, fits)
     return fits.reshape(n, directions, len(scales), 5)
 
 
