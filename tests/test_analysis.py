@@ -307,3 +307,22 @@ def test_mixed_winding_is_analysed_as_the_majority_winding():
     result = pvrelief.analyze(mixed, scales=(5, 9), directions=4, backend="numpy")
     assert np.all(result["relief_base_normal"][:, 2] > 0.99)
     np.testing.assert_allclose(result["relief_fits"], expected["relief_fits"], atol=1e-6)
+
+
+def test_the_vertical_scale_of_a_mesh_loads_scipys_tree_alone_and_scipy_spatial_still_imports():
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, numpy as np, pyvista as pv, pvrelief\n"
+        "sphere = pv.Sphere(theta_resolution=40, phi_resolution=40)\n"
+        "sphere.point_data['relief_height'] = 0.01 * np.sin(9 * sphere.points[:, 0])\n"
+        "pvrelief.analyze(sphere, scales=(5, 9), directions=4, vertical_scale='auto')\n"
+        "print('scipy.spatial' in sys.modules)\n"
+        "import scipy.spatial\n"
+        "from pvrelief.analysis.vertical import kd_tree\n"
+        "print(kd_tree() is scipy.spatial.cKDTree, scipy.spatial.cKDTree(np.eye(3)).query([1, 0, 0])[1])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True", "0"]

@@ -111,15 +111,13 @@ def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid
     ``b``, so that a tilted plane has no bend: ``u2 = mean((r - g . d) / t^2)``
     over both sides, ``r`` the rise, ``d`` the offset, ``t`` its part along ``e``.
     """
-    from scipy.spatial import cKDTree
-
     points = np.asarray(points, dtype=np.float64)
     step = max(1, len(points) // _MESH_SAMPLES)
     sample = np.arange(step // 2, len(points), step)
     sample = sample[valid[sample]]
     if not len(sample):
         return 1.0
-    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
+    tree = kd_tree()(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
     b, h0, nb = points[sample], height[sample], base_normal[sample]
     n = detail_normal[sample]
     along = np.einsum("ij,ij->i", n, nb)[:, None]
@@ -151,3 +149,52 @@ def rescaled_normals(normals, base_normal, scale) -> np.ndarray:
     out = along * base_normal + scale * (normals - along * base_normal)
     length = np.linalg.norm(out, axis=1, keepdims=True)
     return np.where(length > 0, out / np.where(length > 0, length, 1.0), base_normal)
+
+
+_KD_TREE_MODULE = "scipy.spatial._ckdtree"
+
+
+def kd_tree():
+    """SciPy's ``cKDTree`` class, without importing all of ``scipy.spatial`` where that can be avoided.
+
+    The tree is the one part of ``scipy.spatial`` the vertical scale needs;
+    importing the package takes 0.1-0.15 s more (its distance functions load
+    ``scipy.special``, its rotations ``scipy.constants``), 3-4% of a scan's
+    ``pvrelief render``. So SciPy's compiled tree module is loaded by itself,
+    under its own name (a later ``import scipy.spatial`` uses it); if that fails
+    in any way, the package is imported as usual.
+    """
+    import sys
+
+    module = sys.modules.get(_KD_TREE_MODULE)
+    if module is None and "scipy.spatial" not in sys.modules:
+        try:
+            module = _load_alone(_KD_TREE_MODULE)
+        except Exception:  # another SciPy layout: the usual import below
+            sys.modules.pop(_KD_TREE_MODULE, None)
+            module = None
+    if module is None or not hasattr(module, "cKDTree"):
+        from scipy.spatial import cKDTree
+
+        return cKDTree
+    return module.cKDTree
+
+
+def _load_alone(name: str):
+    """Load the compiled submodule ``name`` of an imported package's subpackage without importing the subpackage."""
+    import importlib.machinery
+    import importlib.util
+    import os
+    import sys
+
+    package, subpackage, leaf = name.split(".")
+    folder = os.path.join(os.path.dirname(importlib.import_module(package).__file__), subpackage)
+    finder = importlib.machinery.FileFinder(
+        folder, (importlib.machinery.ExtensionFileLoader, importlib.machinery.EXTENSION_SUFFIXES))
+    spec = finder.find_spec(name)
+    if spec is None:
+        raise ImportError(f"no compiled {name}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
