@@ -518,7 +518,7 @@ def _solve_symmetric3(m: dict, rhs: np.ndarray) -> np.ndarray:
 
 
 def _cocg(system, rhs: np.ndarray, preconditioner: np.ndarray) -> np.ndarray:
-    """COCG for a complex symmetric system, preconditioned by ``preconditioner`` (the inverse diagonal), each column on its own thread.
+    """COCG for a complex symmetric system, a thread per column; ``preconditioner`` is the inverse diagonal.
 
     Contiguous 1D columns are several times faster than the ``(n, 3)`` block,
     and SciPy's products release the GIL: the columns' solves run side by side

@@ -165,7 +165,7 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
 
 
 def picture_size(points, side, up) -> tuple:
-    """The (width, height) of a picture of ``points`` seen from ``side`` whose size is not given: the object's aspect."""
+    """The (width, height) of a picture of ``points`` seen from ``side``, its size not given: the object's aspect."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a thin strip: the camera's framing warns of it, once
         return frame(points, side, up)[1]
@@ -201,7 +201,7 @@ def set_light(plotter, light=LIGHT) -> None:
 
 
 def light_direction(light) -> tuple:
-    """The unit vector towards the light ``(azimuth, altitude)``, in camera coordinates (x right, y up, z to the viewer)."""
+    """The unit vector towards the light ``(azimuth, altitude)`` in camera coordinates (x right, y up, z out)."""
     azimuth, altitude = params.check_light(light)
     az, alt = np.radians(azimuth), np.radians(altitude)
     return (np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt))
