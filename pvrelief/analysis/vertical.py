@@ -20,6 +20,8 @@ and the shading normals are never rescaled.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 #: The median bend ``|u2| H`` of the rescaled relief at the analysis scales.
@@ -152,6 +154,7 @@ def rescaled_normals(normals, base_normal, scale) -> np.ndarray:
 
 
 _KD_TREE_MODULE = "scipy.spatial._ckdtree"
+_KD_TREE_LOCK = threading.Lock()
 
 
 def kd_tree():
@@ -166,13 +169,14 @@ def kd_tree():
     """
     import sys
 
-    module = sys.modules.get(_KD_TREE_MODULE)
-    if module is None and "scipy.spatial" not in sys.modules:
-        try:
-            module = _load_alone(_KD_TREE_MODULE)
-        except Exception:  # another SciPy layout: the usual import below
-            sys.modules.pop(_KD_TREE_MODULE, None)
-            module = None
+    with _KD_TREE_LOCK:  # two threads' first calls must not load it twice (a compiled module loads once)
+        module = sys.modules.get(_KD_TREE_MODULE)
+        if module is None and "scipy.spatial" not in sys.modules:
+            try:
+                module = _load_alone(_KD_TREE_MODULE)
+            except Exception:  # another SciPy layout: the usual import below
+                sys.modules.pop(_KD_TREE_MODULE, None)
+                module = None
     if module is None or not hasattr(module, "cKDTree"):
         from scipy.spatial import cKDTree
 
