@@ -244,3 +244,15 @@ def test_bad_options_name_the_option(tmp_path):
         pvrelief.read(mesh_path, base_scale=2.0)
     with pytest.raises(ValueError, match="nodata.*is a mesh"):
         pvrelief.read(mesh_path, nodata=0.0)
+
+
+def test_the_quick_check_for_repeated_points_never_misses_a_copy():
+    from pvrelief.io import _may_repeat
+
+    rng = np.random.default_rng(5)
+    for dtype in (np.float32, np.float64):
+        points = rng.normal(size=(5000, 3)).astype(dtype)
+        assert not _may_repeat(points)
+        for copy in (0, 1234, 4999):
+            assert _may_repeat(np.vstack([points, points[copy:copy + 1]]))
+    assert _may_repeat(np.array([[0.0, 1.0, 2.0], [-0.0, 1.0, 2.0]]))  # equal values, different bits
