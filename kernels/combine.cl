@@ -4,7 +4,9 @@
  *   relief_prepare   once per analysis: the features of every cubic, summed over the
  *                    directions of each scale (the parameter-independent part of eq. 5);
  *   relief_combine   per call: the feature filter (eq. 8), the sum over scales (eqs. 6-7),
- *                    the radiance-scaling exponent gamma and the normal slerp with beta.
+ *                    the radiance-scaling exponent gamma and the normal slerp with beta;
+ * and relief_combine_direct, both at once without the prepared buffer, for the first call
+ * (most analyses are combined once: the command line, a script's one picture).
  * Build options (pvrelief/combine/opencl.py): -DRELIEF_D=<directions> -DRELIEF_S=<scales>,
  * RELIEF_LANES, RELIEF_RADIANCE (the prepared slots below), RELIEF_CONFIDENCE_WEIGHT (c_0 of
  * docs/math.md 6.3), and the output slots of
@@ -32,6 +34,8 @@
 /* slot k of the block b of RELIEF_LANES points, as one vector */
 #define VSLOT(k) (*(__global const relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
 #define WSLOT(k) (*(__global relief_vec *)(prep + ((size_t)b * N_SLOTS + (k)) * RELIEF_LANES))
+/* slot k in the work item's own copy */
+#define PSLOT(k) (slots[k])
 #define FIT_STRIDE (RELIEF_D * RELIEF_S * 5)
 
 /* The rows (of `stride` floats) of the points of a block; the lanes past the last point repeat it. */
@@ -54,19 +58,13 @@ INLINE relief_vec relief_gather(const relief_rows *r, int k)
                         r->row[6][k], r->row[7][k]);
 }
 
-/* One work item prepares a block of RELIEF_LANES points (eq. 5's sums over the directions). */
-__kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) */
-                             __global const float *frame,       /* (n, 3) e1 */
-                             __global const float *base_normal, /* (n, 3) */
-                             __constant float *half_support,    /* (S,) */
-                             __constant float2 *directions,     /* (D,) cos and sin of theta_i = i pi / D */
-                             __global float *prep, const int n,
-                             const float inv_vertical_scale) /* 1 / s: normals and heights as given */
+/* The prepared slots of the block of RELIEF_LANES points from `first` (eq. 5's sums over the directions),
+ * into the work item's own `slots`: relief_prepare stores them, relief_combine_direct combines them at once. */
+INLINE void relief_prepare_slots(__global const float *fits, __global const float *frame,
+                                 __global const float *base_normal, __constant float *half_support,
+                                 __constant float2 *directions, const int first, const int n,
+                                 const float inv_vertical_scale, relief_vec *slots)
 {
-    const int b = get_global_id(0);
-    const int first = b * RELIEF_LANES;
-    if (first >= n)
-        return;
     const relief_vec zero = 0.0f, one = 1.0f;
     /* the padding lanes of the last block: weights 0, finite */
     const relief_ivec pad = (relief_ivec)(0, 1, 2, 3, 4, 5, 6, 7) >= n - first;
@@ -119,8 +117,8 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
             nz += f.w_free * (valid ? normal.z : nb.z);
             etas[i] = valid ? relief_clamp01(eta) : (relief_vec)(NAN);
             const int r = s + RELIEF_RADIANCE + 2 * i;
-            WSLOT(r) = pad ? zero : f.w_feature * f.kappa0;
-            WSLOT(r + 1) = pad ? zero : relief_log_attenuation(f.spread);
+            PSLOT(r) = pad ? zero : f.w_feature * f.kappa0;
+            PSLOT(r + 1) = pad ? zero : relief_log_attenuation(f.spread);
         }
         /* eq. 8: spread of eta over the valid directions times the scale's feature curvature */
         relief_vec mean = zero, count = zero;
@@ -139,26 +137,46 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
         const relief_vec feature = kappa_o / relief_vmax(w_feature, (relief_vec)(RELIEF_D * RELIEF_CONFIDENCE_WEIGHT));
         /* dimensionless: the analysed relief's normalised bend (the curvatures are / s) */
         const relief_vec filter = relief_sqrt(var) * relief_vabs(feature) * H / inv_vertical_scale;
-        WSLOT(s) = pad ? zero : w_free;
-        WSLOT(s + 1) = pad ? zero : w_membership;
-        WSLOT(s + 2) = pad ? zero : w_feature;
-        WSLOT(s + 3) = pad ? zero : w_inflection;
-        WSLOT(s + 4) = pad ? zero : m_cvx;
-        WSLOT(s + 5) = pad ? zero : m_inf;
-        WSLOT(s + 6) = pad ? zero : m_ccv;
-        WSLOT(s + 7) = pad ? zero : kappa0;
-        WSLOT(s + 8) = pad ? zero : kappa_o;
-        WSLOT(s + 9) = pad ? zero : height;
-        WSLOT(s + 10) = pad ? zero : inflection;
-        WSLOT(s + 11) = pad ? zero : visibility;
-        WSLOT(s + 12) = pad ? zero : nx;
-        WSLOT(s + 13) = pad ? zero : ny;
-        WSLOT(s + 14) = pad ? zero : nz;
-        WSLOT(s + 15) = pad ? zero : filter;
+        PSLOT(s) = pad ? zero : w_free;
+        PSLOT(s + 1) = pad ? zero : w_membership;
+        PSLOT(s + 2) = pad ? zero : w_feature;
+        PSLOT(s + 3) = pad ? zero : w_inflection;
+        PSLOT(s + 4) = pad ? zero : m_cvx;
+        PSLOT(s + 5) = pad ? zero : m_inf;
+        PSLOT(s + 6) = pad ? zero : m_ccv;
+        PSLOT(s + 7) = pad ? zero : kappa0;
+        PSLOT(s + 8) = pad ? zero : kappa_o;
+        PSLOT(s + 9) = pad ? zero : height;
+        PSLOT(s + 10) = pad ? zero : inflection;
+        PSLOT(s + 11) = pad ? zero : visibility;
+        PSLOT(s + 12) = pad ? zero : nx;
+        PSLOT(s + 13) = pad ? zero : ny;
+        PSLOT(s + 14) = pad ? zero : nz;
+        PSLOT(s + 15) = pad ? zero : filter;
     }
-    WSLOT(BASE_NORMAL) = pad ? zero : nb.x;
-    WSLOT(BASE_NORMAL + 1) = pad ? zero : nb.y;
-    WSLOT(BASE_NORMAL + 2) = pad ? one : nb.z;
+    PSLOT(BASE_NORMAL) = pad ? zero : nb.x;
+    PSLOT(BASE_NORMAL + 1) = pad ? zero : nb.y;
+    PSLOT(BASE_NORMAL + 2) = pad ? one : nb.z;
+}
+
+
+/* One work item prepares a block of RELIEF_LANES points into the prepared buffer. */
+__kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) */
+                             __global const float *frame,       /* (n, 3) e1 */
+                             __global const float *base_normal, /* (n, 3) */
+                             __constant float *half_support,    /* (S,) */
+                             __constant float2 *directions,     /* (D,) cos and sin of theta_i = i pi / D */
+                             __global float *prep, const int n,
+                             const float inv_vertical_scale) /* 1 / s: normals and heights as given */
+{
+    const int b = get_global_id(0);
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
+        return;
+    relief_vec slots[N_SLOTS];
+    relief_prepare_slots(fits, frame, base_normal, half_support, directions, first, n, inv_vertical_scale, slots);
+    for (int k = 0; k < N_SLOTS; ++k)
+        WSLOT(k) = slots[k];
 }
 
 /* Cubic smoothstep psi between low and high (a step at high when low == high). */
@@ -185,16 +203,12 @@ INLINE void relief_store_lanes(__global float *out, relief_vec v, int first, int
  * Output layout (floats; pvrelief.arrays.output_layout), with n_pad = n rounded up to RELIEF_LANES:
  * RELIEF_N_SCALARS sections of n_pad, scalar array X in section RELIEF_OUT_X; then the vectors
  * (n, c) interleaved, vector array X at RELIEF_OUT_X * n floats after the scalar sections. */
-__kernel void relief_combine(__global const float *prep, __global float *out, const int n,
-                             __constant float *scale_weights, /* (S,) the user's alpha_j */
-                             const float gamma, const float beta, const float low, const float high,
-                             const int use_filter)
+INLINE void relief_combine_slots(const relief_vec *slots, __global float *out, const int first, const int n,
+                                 __constant float *scale_weights, /* (S,) the user's alpha_j */
+                                 const float gamma, const float beta, const float low, const float high,
+                                 const int use_filter)
 {
-    const int b = get_global_id(0);
     const int n_pad = (n + RELIEF_LANES - 1) / RELIEF_LANES * RELIEF_LANES;
-    const int first = b * RELIEF_LANES;
-    if (first >= n)
-        return;
     const relief_vec zero = 0.0f;
     relief_vec alpha[RELIEF_S];
     relief_vec w_free = zero, w_membership = zero, w_feature = zero, w_inflection = zero, alpha_sum = zero;
@@ -204,32 +218,32 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
         const int s = j * PER_SCALE;
         relief_vec a = scale_weights[j];
         if (use_filter)
-            a *= relief_smoothstep(low, high, VSLOT(s + 15));
+            a *= relief_smoothstep(low, high, PSLOT(s + 15));
         alpha[j] = a;
         alpha_sum += a;
-        w_free += a * VSLOT(s);
-        w_membership += a * VSLOT(s + 1);
-        w_feature += a * VSLOT(s + 2);
-        w_inflection += a * VSLOT(s + 3);
-        m_cvx += a * VSLOT(s + 4);
-        m_inf += a * VSLOT(s + 5);
-        m_ccv += a * VSLOT(s + 6);
-        kappa0 += a * VSLOT(s + 7);
-        kappa_o += a * VSLOT(s + 8);
-        height += a * VSLOT(s + 9);
-        inflection += a * VSLOT(s + 10);
-        visibility += a * VSLOT(s + 11);
-        nx += a * VSLOT(s + 12);
-        ny += a * VSLOT(s + 13);
-        nz += a * VSLOT(s + 14);
+        w_free += a * PSLOT(s);
+        w_membership += a * PSLOT(s + 1);
+        w_feature += a * PSLOT(s + 2);
+        w_inflection += a * PSLOT(s + 3);
+        m_cvx += a * PSLOT(s + 4);
+        m_inf += a * PSLOT(s + 5);
+        m_ccv += a * PSLOT(s + 6);
+        kappa0 += a * PSLOT(s + 7);
+        kappa_o += a * PSLOT(s + 8);
+        height += a * PSLOT(s + 9);
+        inflection += a * PSLOT(s + 10);
+        visibility += a * PSLOT(s + 11);
+        nx += a * PSLOT(s + 12);
+        ny += a * PSLOT(s + 13);
+        nz += a * PSLOT(s + 14);
         relief_vec c = zero;
         for (int i = 0; i < RELIEF_D; ++i) {
             const int r = s + RELIEF_RADIANCE + 2 * i;
-            c += VSLOT(r) * relief_exp2_neg(gamma * VSLOT(r + 1));
+            c += PSLOT(r) * relief_exp2_neg(gamma * PSLOT(r + 1));
         }
         radiance += a * c;
     }
-    const relief_vec bx = VSLOT(BASE_NORMAL), by = VSLOT(BASE_NORMAL + 1), bz = VSLOT(BASE_NORMAL + 2);
+    const relief_vec bx = PSLOT(BASE_NORMAL), by = PSLOT(BASE_NORMAL + 1), bz = PSLOT(BASE_NORMAL + 2);
     const relief_vec alpha_bar = alpha_sum * (1.0f / RELIEF_S);
 
     /* eq. 6 faded towards the fall-backs F_B with the confidence c = min(W / (D c_0 sum_j alpha_j), 1):
@@ -289,9 +303,42 @@ __kernel void relief_combine(__global const float *prep, __global float *out, co
     relief_store_lanes(normal, sz, first, n, 3, 2);
     __global float *weights = VECTOR(RELIEF_OUT_SCALE_WEIGHT);
     for (int j = 0; j < RELIEF_S; ++j)
-        relief_store_lanes(weights, alpha[j] * VSLOT(j * PER_SCALE + 1) * membership_norm, first, n, RELIEF_S, j);
+        relief_store_lanes(weights, alpha[j] * PSLOT(j * PER_SCALE + 1) * membership_norm, first, n, RELIEF_S, j);
 #undef SCALAR
 #undef VECTOR
+}
+
+
+/* The combination of the prepared buffer's slots (each call of pvrelief.combine after the first). */
+__kernel void relief_combine(__global const float *prep, __global float *out, const int n,
+                             __constant float *scale_weights, const float gamma, const float beta,
+                             const float low, const float high, const int use_filter)
+{
+    const int b = get_global_id(0);
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
+        return;
+    relief_vec slots[N_SLOTS];
+    for (int k = 0; k < N_SLOTS; ++k)
+        slots[k] = VSLOT(k);
+    relief_combine_slots(slots, out, first, n, scale_weights, gamma, beta, low, high, use_filter);
+}
+
+/* Preparation and combination at once, without the prepared buffer (the first call of pvrelief.combine:
+ * its 4 N_SLOTS bytes a point need not be written, nor the fresh memory they would fill be mapped). */
+__kernel void relief_combine_direct(__global const float *fits, __global const float *frame,
+                                    __global const float *base_normal, __constant float *half_support,
+                                    __constant float2 *directions, const float inv_vertical_scale,
+                                    __global float *out, const int n, __constant float *scale_weights,
+                                    const float gamma, const float beta, const float low, const float high,
+                                    const int use_filter)
+{
+    const int first = get_global_id(0) * RELIEF_LANES;
+    if (first >= n)
+        return;
+    relief_vec slots[N_SLOTS];
+    relief_prepare_slots(fits, frame, base_normal, half_support, directions, first, n, inv_vertical_scale, slots);
+    relief_combine_slots(slots, out, first, n, scale_weights, gamma, beta, low, high, use_filter);
 }
 
 /* Per-cubic features for tests (header against pvrelief.features): 16 floats per cubic. */

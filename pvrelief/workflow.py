@@ -140,10 +140,8 @@ def relief(
 
 
 def _combine_once(analysis, *, backend, **parameters):
-    """``combine`` an analysis of our own whose fits are not kept: they go once prepared, before the outputs come."""
+    """``combine`` an analysis of our own whose fits are not kept: not cached (nothing combines it again)."""
     data = read_analysis(analysis)
     checked = params.combine_parameters(len(data.scales), **parameters)
-    prepared = prepare(data, resolve_backend(backend))  # not cached: nothing combines it again
-    del data
-    analysis.point_data.remove("relief_fits")
-    return combined(analysis, prepared, checked)
+    analysis.point_data.remove("relief_fits")  # read in place through data, dropped with it
+    return combined(analysis, prepare(data, resolve_backend(backend)), checked, data)

@@ -519,3 +519,26 @@ def test_wrong_inputs_are_refused(random_analysis):
     bad.point_data["relief_base_normal"] = np.zeros((bad.n_points, 3), np.float32)
     with pytest.raises(ValueError, match="relief_base_normal"):
         pvrelief.combine(bad, backend="numpy")
+
+
+@pytest.mark.skipif(not opencl.opencl_available(), reason="needs an OpenCL device")
+@pytest.mark.parametrize("kwargs", [{}, dict(gamma=2.5, beta=0.4, scale_weights=(1, 0.2, 0.7)),
+                                    dict(feature_filter=(0.05, 0.5))])
+def test_the_first_combine_without_the_prepared_buffer_equals_the_prepared_one(kwargs):
+    """relief_combine_direct (the first call) gives, bit for bit, what the prepared slots give (the later calls)."""
+    combine_module.clear_cache()
+    analysis = fabricated(n=1003, seed=11)  # not a multiple of the 8 lanes: a padded last block
+    first = pvrelief.combine(analysis, backend="opencl", **kwargs)
+    prepared = list(combine_module._cache.values())[-1]
+    assert prepared.prep is None  # combined without writing the prepared slots
+    second = pvrelief.combine(analysis, backend="opencl", **kwargs)
+    assert prepared.prep is not None and list(combine_module._cache.values())[-1] is prepared
+    for name in ("relief_membership", "relief_curvature", "relief_mean_curvature", "relief_visibility",
+                 "relief_alpha", "relief_normal", "relief_scale_weight", "relief_inflection_distance"):
+        np.testing.assert_array_equal(first[name], second[name], err_msg=name)
+    # and the auto filter on a fresh analysis prepares first, then combines from the slots
+    combine_module.clear_cache()
+    auto = pvrelief.combine(analysis, backend="opencl", feature_filter="auto")
+    assert list(combine_module._cache.values())[-1].prep is not None
+    reference = pvrelief.combine(analysis, backend="numpy", feature_filter="auto")
+    np.testing.assert_allclose(auto["relief_curvature"], reference["relief_curvature"], rtol=1e-4, atol=1e-5)

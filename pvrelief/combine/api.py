@@ -68,7 +68,7 @@ def _prepared_locked(data: Analysis, backend: str):
 
 
 def prepare(data: Analysis, backend: str):
-    """The parameter-independent preparation of an analysis, not cached: ``prepare(...).combine(checked)``.
+    """The parameter-independent preparation of an analysis, not cached: ``prepare(data, ...).combine(checked, data)``.
 
     ``backend`` is ``"opencl"`` or ``"numpy"`` (resolved); ``checked`` comes from
     :func:`pvrelief.params.combine_parameters`. For callers that combine once and
@@ -174,19 +174,20 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     data = read_analysis(analysis)
     checked = params.combine_parameters(len(data.scales), scale_weights=scale_weights, feature_filter=feature_filter,
                                         gamma=gamma, beta=beta)
-    return combined(analysis, _prepared(data, resolve_backend(backend)), checked)
+    return combined(analysis, _prepared(data, resolve_backend(backend)), checked, data)
 
 
-def combined(analysis, prepared, checked):
+def combined(analysis, prepared, checked, data):
     """What :func:`combine` returns: a shallow copy of ``analysis`` with the arrays of ``prepared.combine(checked)``.
 
-    ``prepared`` comes from :func:`prepare` (or the cache) for ``analysis``,
+    ``prepared`` comes from :func:`prepare` (or the cache) for ``analysis``, whose arrays ``data``
+    (:func:`~pvrelief.combine.inputs.read_analysis`) it reads until it has prepared them,
     ``checked`` from :func:`pvrelief.params.combine_parameters`; ``"auto"``
     feature filters are resolved here.
     """
     if checked.feature_filter == "auto":
-        checked = dataclasses.replace(checked, feature_filter=prepared.auto_feature_filter())
-    outputs = prepared.combine(checked)
+        checked = dataclasses.replace(checked, feature_filter=prepared.auto_feature_filter(data))
+    outputs = prepared.combine(checked, data)
 
     result = analysis.copy(deep=False)
     for name, values in outputs.items():

@@ -33,14 +33,28 @@ def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
 
 
 def _padded(n, multiple=64):
-    # a global size with many divisors lets the runtime pick a good work-group size
     return -(-n // multiple) * multiple
 
 
-class OpenCLPrepared:
-    """The prepared slots resident on the device.
+# Work items per group. Each holds its block's slots in its own memory (99 vectors of 8 floats by default), which
+# PoCL keeps for a whole group on a thread's stack: a group size left to the runtime can be thousands (and the
+# stack overflow a crash).
+LOCAL_SIZE = 16
 
-    The kernel's arguments are shared by every call: a lock makes each call's
+
+class OpenCLPrepared:
+    """The combination of one analysis on the device: its first call at once, later ones from prepared slots.
+
+    The first :meth:`combine` runs ``relief_combine_direct``, which prepares
+    and combines each block in the work item's own memory; the second prepares
+    the slots (``relief_prepare``) into a buffer kept on the device, from which
+    every later call combines (``relief_combine``, fast enough for a slider).
+    Most analyses are combined once, and then never write the prepared buffer
+    (4 bytes a slot, 99 slots a point by default) nor map the fresh memory it
+    would fill. Both read the analysis's arrays in place: the caller passes its
+    :class:`~pvrelief.combine.inputs.Analysis` to each call (the cache keeps none).
+
+    The kernels' arguments are shared by every call: a lock makes each call's
     launch one step, so that threads cannot mix results.
     """
 
@@ -49,36 +63,55 @@ class OpenCLPrepared:
 
         self.n = n = data.fits.shape[0]
         self.S = S = len(data.scales)
-        D = data.n_directions
+        self.D = D = data.n_directions
         self.n_pad = _padded(n, LANES)
-        self.D = D
+        self._global_size = (_padded(self.n_pad // LANES, LOCAL_SIZE),)  # a work item per block of LANES points
         self.program = _opencl.build_program("combine.cl", build_options(D, S))
         self.queue = _opencl.get_queue()
         self.per_scale = FIXED_SLOTS + 2 * D
         self.n_slots = S * self.per_scale + 3  # per scale, then the base normal
-        self.prep = _opencl.empty_device(4 * self.n_slots * self.n_pad)
         self.layout = arrays.output_layout(n, self.n_pad, S)
         self.size = arrays.output_size(n, self.n_pad, S)
-        # the analysis's arrays read in place (no copy of the fits, 480 bytes a point by default)
-        fits, frame, base = (_opencl.host_buffer(a) for a in (data.fits, data.frame, data.base_normal))
-        half = _opencl.to_device(data.half_support.astype(np.float32))
-        theta = np.pi * np.arange(D) / D  # as pvrelief.features.slice_directions
-        directions = _opencl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32))
-        prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, (_padded(self.n_pad // LANES, 16),), None, fits, frame, base, half, directions,
-                self.prep, np.int32(n), np.float32(1.0 / data.vertical_scale)).wait()
-        for buffer in (fits, frame, base, half, directions):
-            buffer.release()
+        self.vertical_scale = data.vertical_scale
+        self.prep = None
+        self._combined = False
         self._kernel = cl.Kernel(self.program, "relief_combine")
         self._lock = threading.Lock()
 
-    def auto_feature_filter(self) -> tuple[float, float]:
-        """The thresholds of ``feature_filter="auto"``: the filter's quantity and ``W_feature`` read back once."""
+    def _inputs(self, data: Analysis):
+        """The per-cubic inputs of the preparation: device buffers, the analysis's arrays read in place."""
+        if data is None or data.fits.shape[0] != self.n:
+            raise ValueError("the analysis of this preparation is needed to prepare it")
+        theta = np.pi * np.arange(self.D) / self.D  # as pvrelief.features.slice_directions
+        return (*(_opencl.host_buffer(a) for a in (data.fits, data.frame, data.base_normal)),
+                _opencl.to_device(data.half_support.astype(np.float32)),
+                _opencl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)))
+
+    def _prepare(self, data: Analysis) -> None:
+        """Fill the prepared buffer (once; the caller holds the lock)."""
+        import pyopencl as cl
+
+        if self.prep is not None:
+            return
+        inputs = self._inputs(data)
+        self.prep = _opencl.empty_device(4 * self.n_slots * self.n_pad)
+        prepare = cl.Kernel(self.program, "relief_prepare")
+        prepare(self.queue, self._global_size, (LOCAL_SIZE,), *inputs, self.prep, np.int32(self.n),
+                np.float32(1.0 / self.vertical_scale)).wait()
+        for buffer in inputs:
+            buffer.release()
+
+    def auto_feature_filter(self, data: Analysis = None) -> tuple[float, float]:
+        """The thresholds of ``feature_filter="auto"``: the filter's quantity and ``W_feature`` read back once.
+
+        ``data``: the analysis, needed if the slots are not prepared yet.
+        """
         import pyopencl as cl
 
         if getattr(self, "_auto_filter", None) is None:
             scales = np.arange(self.S) * self.per_scale
             with self._lock:  # mapped, not copied: only two slots per scale are read
+                self._prepare(data)
                 mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
                                                   (self.n_pad // LANES, self.n_slots, LANES), np.float32)
                 # blocked layout: (blocks, slots, lanes) -> (n, S)
@@ -88,7 +121,8 @@ class OpenCLPrepared:
             self._auto_filter = auto_feature_filter(measure, weight, self.D)
         return self._auto_filter
 
-    def combine(self, params: CombineParameters) -> dict:
+    def combine(self, params: CombineParameters, data: Analysis = None) -> dict:
+        """The combined arrays; ``data``, the analysis, is needed until the slots are prepared (the first two calls)."""
         import pyopencl as cl
 
         n, S = self.n, self.S
@@ -96,11 +130,21 @@ class OpenCLPrepared:
         out = _opencl.host_output(host)
         weights = _opencl.to_device(params.scale_weights.astype(np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
+        user = (np.int32(n), weights, np.float32(params.gamma), np.float32(params.beta), np.float32(low),
+                np.float32(high), np.int32(params.feature_filter is not None))
         with self._lock:
-            self._kernel.set_args(self.prep, out, np.int32(n), weights, np.float32(params.gamma),
-                                  np.float32(params.beta), np.float32(low), np.float32(high),
-                                  np.int32(params.feature_filter is not None))
-            cl.enqueue_nd_range_kernel(self.queue, self._kernel, (_padded(self.n_pad // LANES, 16),), None)
+            if self.prep is None and not self._combined:
+                inputs = self._inputs(data)
+                direct = cl.Kernel(self.program, "relief_combine_direct")
+                direct(self.queue, self._global_size, (LOCAL_SIZE,), *inputs,
+                       np.float32(1.0 / self.vertical_scale), out, *user).wait()
+                for buffer in inputs:
+                    buffer.release()
+            else:
+                self._prepare(data)
+                self._kernel.set_args(self.prep, out, *user)
+                cl.enqueue_nd_range_kernel(self.queue, self._kernel, self._global_size, (LOCAL_SIZE,))
+            self._combined = True
             _opencl.read_back(out, host)
         for buffer in (out, weights):
             buffer.release()

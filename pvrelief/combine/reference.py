@@ -101,11 +101,11 @@ class NumpyPrepared:
         log_q = np.where(q > 0, np.log2(np.where(q > 0, q, 1)), -_FLOAT32_MAX)
         self.log_attenuation[rows] = np.moveaxis(log_q, 1, 2)
 
-    def auto_feature_filter(self) -> tuple[float, float]:
+    def auto_feature_filter(self, data=None) -> tuple[float, float]:
         """The thresholds of ``feature_filter="auto"`` for this analysis."""
         return auto_feature_filter(self.sums["filter"], self.sums["w_feature"], self.n_directions)
 
-    def combine(self, params: CombineParameters) -> dict:
+    def combine(self, params: CombineParameters, data=None) -> dict:
         s = self.sums
         S = s["w_free"].shape[1]
         alpha = np.broadcast_to(params.scale_weights, s["w_free"].shape)

@@ -379,7 +379,7 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
     fits = np.asarray(fits.reshape(n, -1), dtype=np.float32)  # as analyze stores them (a no-op on OpenCL)
     data = Analysis(fits, frame, base, job.directions, job.scales, half_supports(job.scales, job.dt),
                     key=None, owners=(), vertical_scale=job.vertical_scale)
-    combined = prepare(data, job.backend).combine(job.combine)
+    combined = prepare(data, job.backend).combine(job.combine, data)
     del fits, data
 
     products = {}
