@@ -12,9 +12,10 @@ Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
 - the stages, timed inside one more fresh process in the order the command
   runs them: ``import`` (``pvrelief`` and its command line), ``read``,
   ``decompose`` (meshes without heights), ``analyze``, the first ``combine``
-  (which prepares the per-cubic features), a second ``combine`` with other
-  parameters (the re-combination of a slider), ``render`` (the picture), and
-  the ratio of the first combination to the analysis.
+  (all the command runs: features and combination at once), a second with other
+  parameters (which prepares the per-cubic features for a slider), a third (the
+  re-combination of a slider), ``render`` (the picture), and the ratio of the
+  first combination to the analysis.
 
 With ``--raster`` (rasters: ``.tif``), also ``pvrelief render-raster INPUT -o
 OUT.tif -q`` (default scheduler and tiles, so one piece up to 4 tiles of 512;
@@ -55,7 +56,8 @@ if "relief_height" not in dataset.point_data:
     dataset = timed("decompose", pvrelief.decompose, dataset)
 analysis = timed("analyze", pvrelief.analyze, dataset, scales=params.SCALES, directions=params.DIRECTIONS)
 combined = timed("combine (first)", pvrelief.combine, analysis)
-timed("combine (again)", pvrelief.combine, analysis, gamma=2.0, beta=0.3)
+timed("combine (second)", pvrelief.combine, analysis, gamma=2.0, beta=0.3)
+timed("combine (slider)", pvrelief.combine, analysis, gamma=1.5, beta=0.6)
 long_side = {"size": None} if size == picture.DEFAULT_LONG_SIDE else {"size": (size, size)}
 timed("render", picture.render_picture, combined, out, style=params.STYLE, **long_side)
 import pyvista as pv
