@@ -9,8 +9,9 @@ without a ``relief_height`` point array (a raw scan) is split into a base and a 
 first with ``pvrelief.decompose`` (default scale). ``--fabricate`` skips the analysis and
 uses random fits of the right shape instead.
 
-Printed: the first call (preparation of the cached per-cubic features) and the median
-and minimum of repeated calls, each with other parameters, for OpenCL and NumPy.
+Printed: the first call (with OpenCL: the features and their combination at once), the
+second (which prepares the cached per-cubic features), and the median and minimum of
+repeated calls, each with other parameters (a slider), for OpenCL and NumPy.
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ def time_combine(analysis, backend: str, repeat: int):
     start = time.perf_counter()
     pvrelief.combine(analysis, backend=backend)
     first = time.perf_counter() - start
+    start = time.perf_counter()
+    pvrelief.combine(analysis, backend=backend, gamma=2.0)
+    second = time.perf_counter() - start
     times = []
     for k in range(repeat):  # a slider: every call has new parameters
         t = k / max(repeat - 1, 1)
@@ -62,7 +66,7 @@ def time_combine(analysis, backend: str, repeat: int):
         start = time.perf_counter()
         pvrelief.combine(analysis, backend=backend, **kwargs)
         times.append(time.perf_counter() - start)
-    return first, float(np.median(times)), float(np.min(times))
+    return first, second, float(np.median(times)), float(np.min(times))
 
 
 def main():
@@ -92,8 +96,8 @@ def main():
     backends = (["opencl"] if opencl_available() else []) + ["numpy"]
     for backend in backends:
         repeat = args.repeat if backend == "opencl" else max(args.repeat // 5, 3)
-        first, median, best = time_combine(analysis, backend, repeat)
-        print(f"combine [{backend:6s}] first call (prepares the cache) {first * 1e3:8.1f} ms; "
+        first, second, median, best = time_combine(analysis, backend, repeat)
+        print(f"combine [{backend:6s}] first call {first * 1e3:8.1f} ms, second {second * 1e3:8.1f} ms; "
               f"then median {median * 1e3:7.1f} ms, min {best * 1e3:7.1f} ms over {repeat} calls")
 
 
