@@ -112,6 +112,7 @@ def check_output(output, inputs=(), *, name="output") -> Path:
         raise ValueError(f"{name} {str(out)!r}: folder {str(parent)!r} does not exist")
     # The writer creates a temporary file beside the output: try that now, not after the work.
     probe = parent / f"{TEMP_MARK}probe-{secrets.token_hex(4)}"
+    _ACTIVE.add(os.fspath(probe))  # a Ctrl-C between its creation and its removal removes it too
     try:
         with open(probe, "xb"):
             pass
@@ -123,6 +124,7 @@ def check_output(output, inputs=(), *, name="output") -> Path:
             os.unlink(probe)
         except OSError:
             pass
+        _ACTIVE.discard(os.fspath(probe))
     if out.exists() and not os.access(out, os.W_OK, follow_symlinks=False) and not out.is_symlink():
         raise ValueError(f"{name} {str(out)!r} exists and is read-only")
     return out
