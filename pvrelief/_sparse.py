@@ -57,12 +57,7 @@ class RowSplit:
     def __init__(self, matrix):
         matrix = matrix.tocsr()
         self.shape, self.dtype = matrix.shape, matrix.dtype
-        self.diagonal = matrix.diagonal()
-        parts = workers() if matrix.nnz >= _MIN_SPLIT else 1
-        # Blocks of about equal stored entries, not rows: each thread then has the same work.
-        cuts = np.searchsorted(matrix.indptr, np.linspace(0, matrix.nnz, parts + 1)[1:-1])
-        bounds = [0, *cuts.tolist(), self.shape[0]]
-        self._blocks = [(a, b, _rows(matrix, a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        self._blocks = [(a, b, _rows(matrix, a, b)) for a, b in _row_blocks(matrix)]
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
@@ -77,6 +72,15 @@ class RowSplit:
             for done in [pool().submit(product, block) for block in self._blocks]:
                 done.result()
         return out
+
+
+def _row_blocks(matrix) -> list:
+    """``(first, stop)`` row ranges of a CSR matrix, one per worker (one when small), of about equal stored entries."""
+    parts = workers() if matrix.nnz >= _MIN_SPLIT else 1
+    # entries, not rows: each thread then has the same work
+    cuts = np.searchsorted(matrix.indptr, np.linspace(0, matrix.nnz, parts + 1)[1:-1])
+    bounds = [0, *cuts.tolist(), matrix.shape[0]]
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
 def _rows(matrix, first: int, stop: int):
@@ -97,9 +101,6 @@ def galerkin(basis, matrix):
     import scipy.sparse as sp
 
     basis = basis.tocsr()
-    n = basis.shape[0]
-    parts = workers() if basis.nnz >= _MIN_SPLIT else 1
-    bounds = np.linspace(0, n, parts + 1).round().astype(int)
 
     def term(first, stop):
         rows = _rows(basis, first, stop)
@@ -110,7 +111,7 @@ def galerkin(basis, matrix):
             scaled = _rows(matrix, first, stop) @ basis
         return rows.T.tocsr() @ scaled
 
-    terms = list(pool().map(lambda bound: term(*bound), zip(bounds[:-1], bounds[1:])))
+    terms = list(pool().map(lambda bound: term(*bound), _row_blocks(basis)))
     total = terms[0]
     for other in terms[1:]:
         total = total + other

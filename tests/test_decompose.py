@@ -467,7 +467,6 @@ def test_threaded_products_equal_scipys(monkeypatch):
     assert len(split._blocks) == 3
     vectors = rng.normal(size=(500, 3))
     np.testing.assert_array_equal(split @ vectors, matrix @ vectors)
-    np.testing.assert_array_equal(split.diagonal, matrix.diagonal())
     basis = sp.random(500, 40, density=0.1, format="csr", random_state=rng)
     weights = rng.random(500)
     np.testing.assert_allclose(_sparse.galerkin(basis, matrix).toarray(), (basis.T @ matrix @ basis).toarray(),

@@ -32,7 +32,7 @@ def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
             *arrays.kernel_options(n_scales))
 
 
-def _padded(n, multiple=64):
+def _padded(n, multiple):
     return -(-n // multiple) * multiple
 
 
