@@ -14,7 +14,7 @@
  *
  * The prepared buffer is blocked: points are grouped by RELIEF_LANES, and a block holds its
  * N_SLOTS slots one after the other, each as RELIEF_LANES consecutive floats (one per point),
- * so relief_combine reads a block contiguously, one float8 per slot. Slots, per scale j,
+ * so relief_combine reads a block contiguously, one relief_vec per slot. Slots, per scale j,
  * from j * PER_SCALE (RELIEF_RADIANCE = 16):
  *   0 W_free   1 W_membership   2 W_feature   3 W_inflection   (sums over i of the weights)
  *   4-6 sum w_membership * (m_cvx, m_inf, m_ccv)
@@ -52,11 +52,8 @@ INLINE relief_rows relief_rows_of(__global const float *values, int stride, int 
 }
 
 /* Float k of every lane's row. */
-INLINE relief_vec relief_gather(const relief_rows *r, int k)
-{
-    return (relief_vec)(r->row[0][k], r->row[1][k], r->row[2][k], r->row[3][k], r->row[4][k], r->row[5][k],
-                        r->row[6][k], r->row[7][k]);
-}
+#define RELIEF_GATHER_LANE(component, index) r->row[index][k]
+INLINE relief_vec relief_gather(const relief_rows *r, int k) { return (relief_vec)(RELIEF_EACH_LANE(RELIEF_GATHER_LANE)); }
 
 /* The prepared slots of the block of RELIEF_LANES points from `first` (eq. 5's sums over the directions),
  * into the work item's own `slots`: relief_prepare stores them, relief_combine_direct combines them at once. */
@@ -67,7 +64,7 @@ INLINE void relief_prepare_slots(__global const float *fits, __global const floa
 {
     const relief_vec zero = 0.0f, one = 1.0f;
     /* the padding lanes of the last block: weights 0, finite */
-    const relief_ivec pad = (relief_ivec)(0, 1, 2, 3, 4, 5, 6, 7) >= n - first;
+    const relief_ivec pad = relief_lane_index() >= n - first;
     const relief_rows fit = relief_rows_of(fits, FIT_STRIDE, first, n);
     const relief_rows frame_rows = relief_rows_of(frame, 3, first, n);
     const relief_rows base_rows = relief_rows_of(base_normal, 3, first, n);
@@ -192,7 +189,7 @@ INLINE relief_vec relief_smoothstep(float low, float high, relief_vec x)
 INLINE void relief_store_lanes(__global float *out, relief_vec v, int first, int n, int stride,
                                       int offset)
 {
-    __attribute__((aligned(32))) float lanes[RELIEF_LANES];
+    __attribute__((aligned(4 * RELIEF_LANES))) float lanes[RELIEF_LANES];
     *(relief_vec *)lanes = v;
     for (int l = 0; l < RELIEF_LANES; ++l)
         if (first + l < n)

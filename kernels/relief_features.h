@@ -18,21 +18,38 @@
 
 #include "relief_math.h"
 
-#ifndef RELIEF_LANES /* given by the host (pvrelief/combine/opencl.py) */
+#ifndef RELIEF_LANES /* given by the host (pvrelief/_opencl.py's kernel variants) */
 #define RELIEF_LANES 8
 #endif
-#if RELIEF_LANES != 8
-#error "relief_vec is a float8: RELIEF_LANES must be 8"
+#define RELIEF_JOIN_(a, b) a##b
+#define RELIEF_JOIN(a, b) RELIEF_JOIN_(a, b)
+/* F(component, index) for every lane: x.s##component is lane index of a vector x */
+#if RELIEF_LANES == 2
+#define RELIEF_EACH_LANE(F) F(0, 0), F(1, 1)
+#elif RELIEF_LANES == 4
+#define RELIEF_EACH_LANE(F) F(0, 0), F(1, 1), F(2, 2), F(3, 3)
+#elif RELIEF_LANES == 8
+#define RELIEF_EACH_LANE(F) F(0, 0), F(1, 1), F(2, 2), F(3, 3), F(4, 4), F(5, 5), F(6, 6), F(7, 7)
+#elif RELIEF_LANES == 16
+#define RELIEF_EACH_LANE(F) F(0, 0), F(1, 1), F(2, 2), F(3, 3), F(4, 4), F(5, 5), F(6, 6), F(7, 7), F(8, 8), \
+        F(9, 9), F(a, 10), F(b, 11), F(c, 12), F(d, 13), F(e, 14), F(f, 15)
+#else
+#error "RELIEF_LANES must be 2, 4, 8 or 16 (the widths of OpenCL's vector types)"
 #endif
-typedef float8 relief_vec;
-typedef int8 relief_ivec;
+typedef RELIEF_JOIN(float, RELIEF_LANES) relief_vec;
+typedef RELIEF_JOIN(int, RELIEF_LANES) relief_ivec;
+#define relief_as_vec(x) RELIEF_JOIN(as_float, RELIEF_LANES)(x)
+#define relief_as_ivec(x) RELIEF_JOIN(as_int, RELIEF_LANES)(x)
 #if defined(__clang__)
 #define relief_to_int(x) __builtin_convertvector((x), relief_ivec) /* truncates, as a C cast */
 #define relief_to_float(x) __builtin_convertvector((x), relief_vec)
 #else
-#define relief_to_int(x) convert_int8_rtz(x)
-#define relief_to_float(x) convert_float8(x)
+#define relief_to_int(x) RELIEF_JOIN(RELIEF_JOIN(convert_int, RELIEF_LANES), _rtz)(x)
+#define relief_to_float(x) RELIEF_JOIN(convert_float, RELIEF_LANES)(x)
 #endif
+/* The lane numbers 0, 1, ... as a vector. */
+#define RELIEF_LANE_INDEX(component, index) index
+#define relief_lane_index() ((relief_ivec)(RELIEF_EACH_LANE(RELIEF_LANE_INDEX)))
 
 /* min and max of lanes that are not NaN; |x|; whether x is finite (not inf, not NaN) */
 INLINE relief_vec relief_vmin(relief_vec a, relief_vec b) { return a < b ? a : b; }
@@ -41,15 +58,12 @@ INLINE relief_vec relief_clamp01(relief_vec x)
 {
     return x < 0.0f ? (relief_vec)(0.0f) : (x > 1.0f ? (relief_vec)(1.0f) : x);
 }
-INLINE relief_vec relief_vabs(relief_vec x) { return as_float8(as_int8(x) & 0x7fffffff); }
-INLINE relief_ivec relief_visfinite(relief_vec x) { return (as_int8(x) & 0x7f800000) != 0x7f800000; }
+INLINE relief_vec relief_vabs(relief_vec x) { return relief_as_vec(relief_as_ivec(x) & 0x7fffffff); }
+INLINE relief_ivec relief_visfinite(relief_vec x) { return (relief_as_ivec(x) & 0x7f800000) != 0x7f800000; }
 /* Correctly rounded square root, lane by lane: the compiler merges the lanes into one vector
  * instruction (the float8 builtin is a library call) */
-INLINE relief_vec relief_sqrt(relief_vec x)
-{
-    return (relief_vec)(sqrt1(x.s0), sqrt1(x.s1), sqrt1(x.s2), sqrt1(x.s3), sqrt1(x.s4), sqrt1(x.s5), sqrt1(x.s6),
-                        sqrt1(x.s7));
-}
+#define RELIEF_SQRT_LANE(component, index) sqrt1(x.s##component)
+INLINE relief_vec relief_sqrt(relief_vec x) { return (relief_vec)(RELIEF_EACH_LANE(RELIEF_SQRT_LANE)); }
 /* sqrt(a^2 + b^2) without overflow or underflow, to 2 ulp */
 INLINE relief_vec relief_hypot(relief_vec a, relief_vec b)
 {
@@ -190,8 +204,8 @@ INLINE relief_vec3 relief_local_normal(relief_vec u1, relief_vec3 t_dir, relief_
  * log2(m) = 2 / ln(2) atanh(r), r = (m - 1) / (m + 1), to r^9 (|r| < 0.172). */
 INLINE relief_vec relief_log2_pos(relief_vec x)
 {
-    const relief_ivec bits = as_int8(x);
-    relief_vec m = as_float8((bits & 0x007fffff) | 0x3f800000); /* in [1, 2) */
+    const relief_ivec bits = relief_as_ivec(x);
+    relief_vec m = relief_as_vec((bits & 0x007fffff) | 0x3f800000); /* in [1, 2) */
     const relief_ivec high = m > 1.41421356f;
     m = high ? 0.5f * m : m;
     const relief_ivec exponent = ((bits >> 23) & 0xff) - 127 - high; /* high is -1 where true */
@@ -226,7 +240,7 @@ INLINE relief_vec relief_exp2_neg(relief_vec x)
     q = q * f + 2.4017160e-1f;
     q = q * f + 6.9314218e-1f;
     q = q * f + 9.9999994e-1f;
-    return x > -126.0f ? q * as_float8((k + 127) << 23) : (relief_vec)(0.0f);
+    return x > -126.0f ? q * relief_as_vec((k + 127) << 23) : (relief_vec)(0.0f);
 }
 
 /* atan(y / x) for y >= 0, x >= 0 (not both 0), absolute error 1.4e-8: r p(r^2) on [0, 1]

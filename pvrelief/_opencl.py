@@ -4,6 +4,12 @@ Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
 does); without it the first CPU or GPU device found is used. Programs are
 built once per (context, file, options) and kept; PoCL also keeps its own
 on-disk cache of compiled kernels.
+
+The kernels' variants (how many points a work item holds in its vectors, the
+work-group sizes) are chosen from what the device reports
+(:func:`device_profile`, :func:`kernel_variant`), never from its name: on a CPU
+the variant PoCL is tuned for, elsewhere one sized by the device's preferred
+vector width and work-group multiple.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import os
 import re
 import threading
 import warnings
+from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
@@ -84,6 +91,104 @@ def resolve_backend(backend: str) -> str:
 def get_context():
     """Return the process-wide ``pyopencl.Context``."""
     return _context_and_queue()[0]
+
+
+@dataclass(frozen=True)
+class DeviceProfile:
+    """What an OpenCL device reports of itself, as far as the kernels' variants depend on it."""
+
+    name: str
+    is_cpu: bool
+    #: ``CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT``: floats the device likes in one vector (1 on most GPUs).
+    float_vector_width: int
+    #: Bytes of local (work-group) memory.
+    local_memory: int
+    max_work_group_size: int
+    compute_units: int
+
+
+def device_profile(device=None) -> DeviceProfile:
+    """The :class:`DeviceProfile` of ``device`` (default: the process context's device)."""
+    if device is None:
+        device = get_context().devices[0]
+    return DeviceProfile(
+        name=device.name.strip(),
+        is_cpu=bool(device.type & cl.device_type.CPU),
+        float_vector_width=int(device.preferred_vector_width_float),
+        local_memory=int(device.local_mem_size),
+        max_work_group_size=int(device.max_work_group_size),
+        compute_units=int(device.max_compute_units),
+    )
+
+
+#: The vector widths the kernels are written for (``RELIEF_LANES`` of ``kernels/relief_features.h``).
+LANE_COUNTS = (2, 4, 8, 16)
+
+
+@dataclass(frozen=True)
+class KernelVariant:
+    """How the kernels are laid out on a device.
+
+    ``lanes``: points per work item of the combination, one per lane of its
+    vectors (``RELIEF_LANES``); ``combine_local_size`` and ``mesh_local_size``:
+    work items per group of the combination and of the mesh walks.
+    """
+
+    lanes: int = 8
+    combine_local_size: int = 16
+    mesh_local_size: int = 8
+
+    def __post_init__(self):
+        if self.lanes not in LANE_COUNTS:
+            raise ValueError(f"lanes must be one of {LANE_COUNTS}, got {self.lanes!r}")
+        for name in ("combine_local_size", "mesh_local_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+#: A CPU's variant (PoCL's): 8 lanes, the width of AVX's vectors; 16 work items a group of the combination,
+#: whose slots PoCL keeps for the whole group on one thread's stack (99 vectors a work item by default: a
+#: group size left to the runtime can be thousands, and the stack overflow a crash); 8 a group of the mesh
+#: walks, which diverge (PoCL's work-group vectoriser gains nothing on them, and eight walks of one vertex's
+#: neighbourhood side by side share the triangles they load).
+CPU_VARIANT = KernelVariant()
+
+# Work items a group on other devices, in multiples of their SIMD width (a warp or wavefront).
+_GPU_GROUP = 64
+
+
+def kernel_variant(profile: DeviceProfile | None = None) -> KernelVariant:
+    """The :class:`KernelVariant` for a device (default: the process context's).
+
+    A CPU gets :data:`CPU_VARIANT`. Another device gets vectors of its
+    preferred float width (at least 2: one point per lane, each work item a
+    few points) and groups of 64 work items, or as many as it takes.
+
+    Examples
+    --------
+    >>> from pvrelief._opencl import DeviceProfile, kernel_variant
+    >>> gpu = DeviceProfile("a GPU", False, 1, 49152, 1024, 132)
+    >>> kernel_variant(gpu)
+    KernelVariant(lanes=2, combine_local_size=64, mesh_local_size=64)
+    """
+    if profile is None:
+        profile = device_profile()
+    if profile.is_cpu:
+        return CPU_VARIANT
+    lanes = min((n for n in LANE_COUNTS if n >= profile.float_vector_width), default=LANE_COUNTS[-1])
+    group = max(1, min(_GPU_GROUP, profile.max_work_group_size))
+    return KernelVariant(lanes=lanes, combine_local_size=group, mesh_local_size=group)
+
+
+@cache
+def _device_variant(context) -> KernelVariant:
+    return kernel_variant(device_profile(context.devices[0]))
+
+
+def device_variant() -> KernelVariant:
+    """The :class:`KernelVariant` of the process context's device (computed once)."""
+    return _device_variant(get_context())
 
 
 _build_lock = threading.Lock()  # two threads' first calls build a program once

@@ -229,12 +229,13 @@ def test_local_normal_is_normal_to_the_slice_curve():
     assert np.all((normal * n_base[:, None, :]).sum(-1) > 0)
 
 
-def test_opencl_header_matches_numpy():
+def check_header_features(lanes):
+    """The features of kernels/relief_features.h, built with ``lanes`` lanes, against pvrelief.features."""
+    import pyopencl as cl
+
     from pvrelief import _opencl as opencl
     from pvrelief.combine.opencl import build_options
 
-    if not opencl.opencl_available():
-        pytest.skip("no OpenCL device")
     rng = np.random.default_rng(9)
     m = 4000
     fits = np.concatenate([random_cubics(m // 2, seed=10), rng.normal(size=(m // 2, 5))])
@@ -244,14 +245,12 @@ def test_opencl_header_matches_numpy():
     fits[::23] = np.nan
     fits = fits.astype(np.float32)
     half = rng.uniform(0.2, 3, m).astype(np.float32)
-    program = opencl.build_program("combine.cl", build_options(1, 1))
+    program = opencl.build_program("combine.cl", build_options(1, 1, lanes))
     out = np.empty((m, 16), np.float32)
     buffer = opencl.empty_device(out.nbytes)
-    program.relief_cubic_features_kernel(
+    cl.Kernel(program, "relief_cubic_features_kernel")(
         opencl.get_queue(), (m,), None, opencl.to_device(fits), opencl.to_device(half), buffer, np.int32(m)
     )
-    import pyopencl as cl
-
     cl.enqueue_copy(opencl.get_queue(), out, buffer)
     f = F.cubic_features(fits.astype(np.float64), half.astype(np.float64))
     assert np.all(np.isfinite(out))
@@ -262,3 +261,11 @@ def test_opencl_header_matches_numpy():
     )
     scale = np.maximum(1, np.abs(expected))
     np.testing.assert_allclose(out[:, 1:] / scale, expected / scale, atol=2e-5)
+
+
+def test_opencl_header_matches_numpy():
+    from pvrelief import _opencl as opencl
+
+    if not opencl.opencl_available():
+        pytest.skip("no OpenCL device")
+    check_header_features(opencl.CPU_VARIANT.lanes)

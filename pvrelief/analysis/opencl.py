@@ -13,9 +13,6 @@ from pvrelief.analysis.topology import max_walk_steps
 # Work items per launch: small enough for the progress bar to move and Ctrl-C to land
 # within a fraction of a second, large enough to keep both cores busy.
 _CHUNK_ITEMS = 1 << 17
-# Small work-groups for the divergent walks: PoCL's work-group vectoriser gains nothing on
-# them, and eight walks of one vertex side by side share the triangles they load.
-_MESH_LOCAL_SIZE = 8
 
 
 def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
@@ -59,13 +56,14 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     fits = ocl.aligned_empty(n * directions * len(scales) * 5)
     out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
     kernel = ocl.cl.Kernel(program, "mesh_fits")
+    local_size = ocl.device_variant().mesh_local_size
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
         ocl.launch_chunked(
             kernel,
             n,
             lambda start, count: (*buffers, np.int32(start), np.int32(n), np.float32(dt), out),
-            chunk=max(_MESH_LOCAL_SIZE, _CHUNK_ITEMS // directions),
-            local_size=_MESH_LOCAL_SIZE,
+            chunk=max(local_size, _CHUNK_ITEMS // directions),
+            local_size=local_size,
             progress=bar,
         )
     ocl.read_back(out, fits)

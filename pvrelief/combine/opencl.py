@@ -16,17 +16,15 @@ from pvrelief.combine.reference import auto_feature_filter
 from pvrelief.features import MAX_COEFFICIENT, STRENGTH_REFERENCE
 from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
-#: Points per work item of ``relief_combine`` (``RELIEF_LANES``: ``relief_vec`` is a float8).
-LANES = 8
 #: Prepared slots per scale before the per-direction pairs (``RELIEF_RADIANCE`` in the kernel).
 FIXED_SLOTS = 16
 # Two of them, as kernels/combine.cl lays them out: W_feature and the filter's measure.
 W_FEATURE_SLOT, FILTER_SLOT = 2, 15
 
 
-def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
-    """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions and ``S`` scales."""
-    return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={LANES}",
+def build_options(n_directions: int, n_scales: int, lanes: int = _opencl.CPU_VARIANT.lanes) -> tuple[str, ...]:
+    """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions, ``S`` scales and ``lanes`` points a work item."""
+    return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={lanes}",
             f"-DRELIEF_RADIANCE={FIXED_SLOTS}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f",
             f"-DRELIEF_MAX_COEFFICIENT={MAX_COEFFICIENT!r}f", f"-DRELIEF_STRENGTH_REFERENCE={STRENGTH_REFERENCE!r}f",
             *arrays.kernel_options(n_scales))
@@ -35,11 +33,6 @@ def build_options(n_directions: int, n_scales: int) -> tuple[str, ...]:
 def _padded(n, multiple):
     return -(-n // multiple) * multiple
 
-
-# Work items per group. Each holds its block's slots in its own memory (99 vectors of 8 floats by default), which
-# PoCL keeps for a whole group on a thread's stack: a group size left to the runtime can be thousands (and the
-# stack overflow a crash).
-LOCAL_SIZE = 16
 
 
 class OpenCLPrepared:
@@ -55,18 +48,23 @@ class OpenCLPrepared:
     :class:`~pvrelief.combine.inputs.Analysis` to each call (the cache keeps none).
 
     The kernels' arguments are shared by every call: a lock makes each call's
-    launch one step, so that threads cannot mix results.
+    launch one step, so that threads cannot mix results. ``variant``: the
+    kernels' layout (:class:`pvrelief._opencl.KernelVariant`; default: the
+    device's).
     """
 
-    def __init__(self, data: Analysis):
+    def __init__(self, data: Analysis, variant: _opencl.KernelVariant | None = None):
         import pyopencl as cl
 
+        self.variant = variant = _opencl.device_variant() if variant is None else variant
+        self.lanes = lanes = variant.lanes
+        self.local_size = variant.combine_local_size
         self.n = n = data.fits.shape[0]
         self.S = S = len(data.scales)
         self.D = D = data.n_directions
-        self.n_pad = _padded(n, LANES)
-        self._global_size = (_padded(self.n_pad // LANES, LOCAL_SIZE),)  # a work item per block of LANES points
-        self.program = _opencl.build_program("combine.cl", build_options(D, S))
+        self.n_pad = _padded(n, lanes)
+        self._global_size = (_padded(self.n_pad // lanes, self.local_size),)  # a work item per block of lanes points
+        self.program = _opencl.build_program("combine.cl", build_options(D, S, lanes))
         self.queue = _opencl.get_queue()
         self.per_scale = FIXED_SLOTS + 2 * D
         self.n_slots = S * self.per_scale + 3  # per scale, then the base normal
@@ -96,7 +94,7 @@ class OpenCLPrepared:
         inputs = self._inputs(data)
         self.prep = _opencl.empty_device(4 * self.n_slots * self.n_pad)
         prepare = cl.Kernel(self.program, "relief_prepare")
-        prepare(self.queue, self._global_size, (LOCAL_SIZE,), *inputs, self.prep, np.int32(self.n),
+        prepare(self.queue, self._global_size, (self.local_size,), *inputs, self.prep, np.int32(self.n),
                 np.float32(1.0 / self.vertical_scale)).wait()
         for buffer in inputs:
             buffer.release()
@@ -113,7 +111,7 @@ class OpenCLPrepared:
             with self._lock:  # mapped, not copied: only two slots per scale are read
                 self._prepare(data)
                 mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
-                                                  (self.n_pad // LANES, self.n_slots, LANES), np.float32)
+                                                  (self.n_pad // self.lanes, self.n_slots, self.lanes), np.float32)
                 # blocked layout: (blocks, slots, lanes) -> (n, S)
                 measure, weight = (mapped[:, scales + slot].transpose(0, 2, 1).reshape(-1, self.S)[: self.n]
                                    for slot in (FILTER_SLOT, W_FEATURE_SLOT))
@@ -136,14 +134,14 @@ class OpenCLPrepared:
             if self.prep is None and not self._combined:
                 inputs = self._inputs(data)
                 direct = cl.Kernel(self.program, "relief_combine_direct")
-                direct(self.queue, self._global_size, (LOCAL_SIZE,), *inputs,
+                direct(self.queue, self._global_size, (self.local_size,), *inputs,
                        np.float32(1.0 / self.vertical_scale), out, *user).wait()
                 for buffer in inputs:
                     buffer.release()
             else:
                 self._prepare(data)
                 self._kernel.set_args(self.prep, out, *user)
-                cl.enqueue_nd_range_kernel(self.queue, self._kernel, self._global_size, (LOCAL_SIZE,))
+                cl.enqueue_nd_range_kernel(self.queue, self._kernel, self._global_size, (self.local_size,))
             self._combined = True
             _opencl.read_back(out, host)
         for buffer in (out, weights):

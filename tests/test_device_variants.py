@@ -1,0 +1,105 @@
+"""Kernel variants: chosen from what the device reports, and every variant gives the NumPy reference's numbers.
+
+PoCL runs each variant on this machine's CPU, so that the variant a GPU gets
+(two lanes, groups of 64) is tested here, not written blind.
+"""
+
+import numpy as np
+import pytest
+
+import pvrelief
+from pvrelief import _opencl as opencl
+from pvrelief import params
+from pvrelief.combine.inputs import read_analysis
+from pvrelief.combine.opencl import OpenCLPrepared
+from pvrelief.combine.reference import NumpyPrepared
+from pvrelief._opencl import CPU_VARIANT, DeviceProfile, KernelVariant, kernel_variant
+
+from conftest import planar_mesh
+from test_combine import fabricated
+
+needs_opencl = pytest.mark.skipif(not opencl.opencl_available(), reason="no OpenCL device")
+# 16 lanes on a CPU without AVX-512: clang's notes on the vectors' calling convention, not errors
+pytestmark = pytest.mark.filterwarnings("ignore::pyopencl.CompilerWarning")
+
+
+def profile(*, cpu=False, width=1, group=1024):
+    return DeviceProfile(name="test device", is_cpu=cpu, float_vector_width=width, local_memory=48 << 10,
+                         max_work_group_size=group, compute_units=16)
+
+
+def test_a_cpu_gets_the_pocl_variant_whatever_its_vector_width():
+    for width in (1, 4, 8, 16):
+        assert kernel_variant(profile(cpu=True, width=width)) == CPU_VARIANT
+    assert CPU_VARIANT == KernelVariant(lanes=8, combine_local_size=16, mesh_local_size=8)
+
+
+@pytest.mark.parametrize("width, lanes", [(1, 2), (2, 2), (3, 4), (4, 4), (8, 8), (16, 16), (32, 16)])
+def test_other_devices_get_vectors_of_their_preferred_width(width, lanes):
+    assert kernel_variant(profile(width=width)).lanes == lanes
+
+
+def test_groups_fit_the_device():
+    assert kernel_variant(profile()).combine_local_size == 64
+    small = kernel_variant(profile(group=32))
+    assert small.combine_local_size == small.mesh_local_size == 32
+
+
+@pytest.mark.parametrize("bad", [{"lanes": 3}, {"lanes": 32}, {"combine_local_size": 0}, {"mesh_local_size": 1.5}])
+def test_a_variant_refuses_layouts_the_kernels_do_not_have(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        KernelVariant(**bad)
+
+
+@needs_opencl
+def test_the_device_profile_is_the_devices_own_report():
+    device = opencl.get_context().devices[0]
+    report = opencl.device_profile()
+    assert report.float_vector_width == device.preferred_vector_width_float
+    assert report.max_work_group_size == device.max_work_group_size
+    assert opencl.device_variant() == kernel_variant(report)
+
+
+VARIANTS = [KernelVariant(lanes=2, combine_local_size=64), KernelVariant(lanes=4, combine_local_size=5),
+            KernelVariant(lanes=16, combine_local_size=8)]
+
+
+@needs_opencl
+@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: f"lanes{v.lanes}-group{v.combine_local_size}")
+def test_every_combination_variant_gives_the_reference_numbers(variant):
+    # 1001 points: the last block of every lane count is partly padding
+    data = read_analysis(fabricated(n=1001, seed=3))
+    checked = params.combine_parameters(3, scale_weights=(1.0, 0.4, 2.0), gamma=1.5, beta=1.2,
+                                        feature_filter=(0.01, 0.3))
+    expected = NumpyPrepared(data).combine(checked, data)
+    default = OpenCLPrepared(data, CPU_VARIANT).combine(checked, data)
+    prepared = OpenCLPrepared(data, variant)
+    for call in ("direct", "preparing", "prepared"):  # the three kernels
+        result = prepared.combine(checked, data)
+        for name, values in expected.items():
+            scale = max(1.0, float(np.abs(values).max()))
+            np.testing.assert_allclose(result[name] / scale, values / scale, atol=1e-4, err_msg=f"{name}, {call}")
+            np.testing.assert_allclose(result[name], default[name], rtol=1e-5, atol=1e-6, err_msg=f"{name}, {call}")
+    np.testing.assert_allclose(prepared.auto_feature_filter(), OpenCLPrepared(data, CPU_VARIANT).auto_feature_filter(data),
+                               rtol=1e-6)
+
+
+@needs_opencl
+@pytest.mark.parametrize("lanes", opencl.LANE_COUNTS)
+def test_the_feature_header_gives_the_numpy_features_at_every_lane_count(lanes):
+    from test_features import check_header_features
+
+    check_header_features(lanes)
+
+
+@needs_opencl
+def test_the_mesh_walks_give_the_same_fits_in_groups_of_a_gpu(monkeypatch):
+    from test_analysis import wavy_relief
+
+    mesh = planar_mesh(24, holes=[(0.4, 0.5, 0.1)], seed=4)
+    mesh.point_data["relief_height"] = wavy_relief(mesh)
+    expected = pvrelief.analyze(mesh, scales=(5, 9), directions=4, backend="opencl")["relief_fits"]
+    monkeypatch.setattr(opencl, "device_variant", lambda: KernelVariant(lanes=2, combine_local_size=64,
+                                                                        mesh_local_size=64))
+    result = pvrelief.analyze(mesh, scales=(5, 9), directions=4, backend="opencl")["relief_fits"]
+    np.testing.assert_array_equal(result, expected)
