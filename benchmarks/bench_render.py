@@ -20,7 +20,7 @@ Per input (a mesh or a height field, e.g. a ``.npy`` DEM or a ``.ply`` scan):
 With ``--raster`` (rasters: ``.tif``), also ``pvrelief render-raster INPUT -o
 OUT.tif -q`` (default scheduler and tiles, so one piece up to 4 tiles of 512;
 best of ``--repeat``) in cells per second, the single-piece ``analyze`` + ``combine`` + per-cell shading
-(:func:`pvrelief.tiled.shade_cells`, the same style) of the stage process, and
+(:func:`pvrelief.shading.cells.shade_cells`, the same style) of the stage process, and
 the ratio of their costs per cell.
 """
 
@@ -63,8 +63,7 @@ timed("render", picture.render_picture, combined, out, style=params.STYLE, **lon
 import pyvista as pv
 if isinstance(combined, pv.ImageData):  # the per-cell shading of render-raster, on the single piece
     from pvrelief.shading.surface import support_length
-    from pvrelief.tiled import shade_cells
-    from pvrelief.tiled.shading import SHADING_INPUTS
+    from pvrelief.shading.cells import SHADING_INPUTS, shade_cells
 
     products = {name: combined.point_data[name] for name in SHADING_INPUTS}
     length = support_length(combined, combined.length)

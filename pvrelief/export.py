@@ -27,7 +27,7 @@ def vertex_colors(dataset, *, style=params.STYLE, view="auto", light=params.LIGH
     """The colour of each vertex of the drawn surface in ``style``, seen from a named view: ``(n, 3)`` uint8.
 
     The shading is that of :func:`pvrelief.add_relief` evaluated per vertex
-    (the formulas of the GLSL, as :func:`pvrelief.tiled.shade_cells`), with
+    (the formulas of the GLSL, as :func:`pvrelief.shading.cells.shade_cells`), with
     normals in the camera's frame of ``view`` (:mod:`pvrelief.shading.camera`)
     and one directional light ``light`` (azimuth clockwise from the picture's
     up, altitude towards the viewer) for the Lambertian styles.
@@ -43,7 +43,7 @@ def _surface_colors(dataset, surface, *, style, view, light, **shader_params) ->
     """:func:`vertex_colors` of ``dataset`` on its drawn ``surface``, already built."""
     from pvrelief.shading.camera import view_vectors
     from pvrelief.shading.surface import is_height_field
-    from pvrelief.tiled.shading import shade_cells
+    from pvrelief.shading.cells import shade_cells
 
     side, up = view_vectors(view, surface, is_height_field(dataset))
     right = np.cross(up, side)

@@ -167,7 +167,7 @@ def check_light(light) -> tuple[float, float]:
     """Return ``light`` as ``(azimuth, altitude)`` in degrees: a finite azimuth, an altitude in :data:`LIGHT_ALTITUDES`.
 
     The one check of the VTK pictures' light (:func:`pvrelief.shading.camera.set_light`)
-    and of the per-cell shading's (:func:`pvrelief.tiled.shade_cells`).
+    and of the per-cell shading's (:func:`pvrelief.shading.cells.shade_cells`).
 
     Examples
     --------

@@ -465,11 +465,11 @@ def write_cog(picture, path, *, georeference) -> None:
 def shade_height_field(dataset, *, style=params.STYLE, light=params.LIGHT, **shader_params) -> np.ndarray:
     """A combined height field shaded cell by cell, seen from above: RGBA ``uint8``, north up, alpha 0 on missing cells.
 
-    ``shader_params`` are the shading parameters of :func:`pvrelief.tiled.shade_cells`
+    ``shader_params`` are the shading parameters of :func:`pvrelief.shading.cells.shade_cells`
     (``lambda_``, ``enhancement``, ...); the formulas are those of the VTK shader.
     """
     from pvrelief.shading.surface import support_length
-    from pvrelief.tiled.shading import SHADING_INPUTS, shade_cells
+    from pvrelief.shading.cells import SHADING_INPUTS, shade_cells
 
     _check_height_field(dataset)
     lacking = [name for name in SHADING_INPUTS if name not in dataset.point_data]

@@ -68,8 +68,8 @@ def test_shader_declares_what_the_actor_maps():
     for array in arrays.SHADED:
         assert re.search(rf"\bin (float|vec\d) {array.attribute};", vertex), array.name
     # the per-cell shading reads the same arrays, plus the detailed normal
-    tiled_shading = pytest.importorskip("pvrelief.tiled.shading")
-    assert set(tiled_shading.SHADING_INPUTS) == {a.name for a in arrays.SHADED} | {"relief_detail_normal"}
+    cells = pytest.importorskip("pvrelief.shading.cells")
+    assert set(cells.SHADING_INPUTS) == {a.name for a in arrays.SHADED} | {"relief_detail_normal"}
 
 
 def test_readme_table_is_generated_from_the_table():

@@ -460,7 +460,7 @@ def test_litsphere_is_lit_from_the_light_direction():
 
 
 def test_litsphere_lookup_of_a_normal_facing_away_is_the_rim():
-    from pvrelief.tiled.shading import litsphere_lookup
+    from pvrelief.shading.cells import litsphere_lookup
 
     picture = litsphere((1, 1, 1), (0, 0, 0), light_direction=(-1, 1, 1), size=64)
     away = np.array([[0.6, 0.0, -0.8], [0.0, -0.3, -0.95], [0.0, 0.0, -1.0]])

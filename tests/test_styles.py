@@ -10,7 +10,7 @@ import pvrelief
 from pvrelief import params
 from pvrelief.shading.styles import STYLES, effects
 
-tiled_shading = pytest.importorskip("pvrelief.tiled.shading")
+cell_shading = pytest.importorskip("pvrelief.shading.cells")
 
 BLOCK = 8  # cells per block: the arrays are constant over each block
 PX = 10  # pixels per cell
@@ -74,7 +74,7 @@ def test_glsl_and_numpy_shading_give_the_same_pixels(style):
     grid, n = flat_relief(values)
     shader = render_blocks(grid, n, style)
     cells = {**values, "relief_detail_normal": np.tile([0.0, 0.0, 1.0], (n, 1))}
-    numpy = tiled_shading.shade_cells(cells, style=style, support_length=4.0, light=LIGHT) * 255.0
+    numpy = cell_shading.shade_cells(cells, style=style, support_length=4.0, light=LIGHT) * 255.0
     # 8-bit pictures and textures: a level or two apart at most
     np.testing.assert_allclose(shader, numpy, atol=3.0, err_msg=style)
     # and the blocks differ where the style reads a varying array: the test can fail
@@ -90,3 +90,34 @@ def test_effects_follow_the_style_table():
         assert on["lambda_"] == (params.LAMBDA if style.accessibility else 0.0)
     assert not effects("combined", lambda_=0.0)["accessibility"]
     assert effects("plain", normals="enhanced")["normals"] == "enhanced"
+
+
+def one_cell():
+    return {"relief_membership": np.array([[0.2, 0.6, 0.2]]), "relief_alpha": np.array([0.5]),
+            "relief_visibility": np.array([0.9]), "relief_curvature": np.array([0.1]),
+            "relief_normal": np.array([[0.0, 0.0, 1.0]]), "relief_detail_normal": np.array([[0.0, 0.0, 1.0]])}
+
+
+def test_one_colour_check_for_the_vtk_and_the_per_cell_pictures():
+    # a colour name, as add_relief takes it, is taken by the per-cell shading too (render-raster, the PLY export)
+    tan = cell_shading.shade_cells(one_cell(), style="plain", support_length=1.0, base_color="tan", light=(0, 90))
+    rgb = cell_shading.shade_cells(one_cell(), style="plain", support_length=1.0, base_color=(210, 180, 140),
+                                   light=(0, 90))
+    np.testing.assert_allclose(tan, rgb)
+    np.testing.assert_allclose(tan[0], np.array([210, 180, 140]) / 255, atol=1e-6)  # overhead light on a flat cell
+    grid = pvrelief.height_field(np.zeros((8, 8)))
+    for shade in (lambda color: cell_shading.CellShader(style="plain", support_length=1.0, base_color=color),
+                  lambda color: pvrelief.add_relief(pv.Plotter(off_screen=True), grid, style="plain",
+                                                    base_color=color)):
+        with pytest.raises(ValueError, match="base_color must be a colour"):
+            shade("no such colour")
+        with pytest.raises(ValueError, match="base_color must be a colour"):
+            shade((1.5, 0, 0))
+
+
+def test_one_style_check_for_every_picture():
+    grid = pvrelief.height_field(np.zeros((8, 8)))
+    for shade in (lambda: cell_shading.shade_cells(one_cell(), style="comic", support_length=1.0),
+                  lambda: pvrelief.add_relief(pv.Plotter(off_screen=True), grid, style="comic")):
+        with pytest.raises(ValueError, match="style must be one of 'combined', 'features'"):
+            shade()

@@ -188,7 +188,7 @@ def test_xarray_input_keeps_coordinates(raster):
 
 
 def test_litsphere_lookup_orientation():
-    from pvrelief.tiled.shading import litsphere_lookup
+    from pvrelief.shading.cells import litsphere_lookup
 
     h, w = 16, 20
     u = (np.arange(w) + 0.5) / w  # texel centres
@@ -203,7 +203,7 @@ def test_litsphere_lookup_orientation():
 
 def test_shading_formulas_on_single_cells():
     from pvrelief.shading.litspheres import default_litspheres
-    from pvrelief.tiled.shading import light_direction, litsphere_lookup, shade_cells
+    from pvrelief.shading.cells import light_direction, litsphere_lookup, shade_cells
 
     up = np.array([[0.0, 0.0, 1.0]])
     tilted = np.array([[0.6, 0.0, 0.8]])
@@ -235,7 +235,7 @@ def test_shading_formulas_on_single_cells():
 
 
 def test_tiled_picture_equals_single_piece_picture(raster):
-    from pvrelief.tiled.shading import shade_cells
+    from pvrelief.shading.cells import shade_cells
 
     out = tiled_arrays(raster, "numpy")
     image = tiled.shade(out, style="combined", enhancement=2.0).compute()

@@ -125,7 +125,8 @@ def render_raster(args, log):
         raise UsageError("render-raster needs dask; install pvrelief with its dask extra")
     from pvrelief.tiled.analysis import relief_job
     from pvrelief.tiled.io import open_raster_source, write_geotiff, write_zarr
-    from pvrelief.tiled.shading import CellShader, shade
+    from pvrelief.shading.cells import CellShader
+    from pvrelief.tiled.shading import shade
 
     out = Path(args.output)
     suffix = out.suffix.lower()

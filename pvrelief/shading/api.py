@@ -5,12 +5,11 @@ from __future__ import annotations
 import pyvista as pv
 
 from pvrelief import params
-from pvrelief._validate import check_choice
 from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor
 from pvrelief.shading.surface import ensure_combined, is_height_field
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
-from pvrelief.shading.styles import STYLES
+from pvrelief.shading.styles import check_style
 
 
 def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=None, **shader_params) -> ReliefActor:
@@ -86,7 +85,7 @@ def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=
     """
     if not isinstance(plotter, pv.BasePlotter):
         raise TypeError(f"plotter must be a pyvista.Plotter, got {type(plotter).__name__}")
-    check_choice(style, "style", tuple(STYLES))
+    check_style(style)
     if style != "plain":
         dataset = ensure_combined(dataset)
     actor = ReliefActor(dataset, style=style, **shader_params)

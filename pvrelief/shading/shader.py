@@ -24,7 +24,7 @@ from pvrelief._validate import check_choice
 from pvrelief.shading import _glsl
 from pvrelief.shading.surface import relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
-from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, STYLES, effects
+from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, check_color, check_style, effects
 
 # relief array -> vertex attribute (declared by _glsl from the same table)
 VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
@@ -128,12 +128,12 @@ class ReliefShading:
             raise TypeError(f"unknown relief parameter(s): {', '.join(sorted(unknown))}")
         new = dict(self._params)
         if "style" in changes:
-            new["style"] = check_choice(changes["style"], "style", tuple(STYLES))
+            new["style"] = check_style(changes["style"])
         for name in ("lambda_", "enhancement"):
             if name in changes:
                 new[name] = params.check_non_negative(changes[name], name)
         if "base_color" in changes:
-            new["base_color"] = _check_color(changes["base_color"])
+            new["base_color"] = check_color(changes["base_color"])
         for name, choices in (("reflectance", REFLECTANCES), ("normals", NORMALS)):
             if name in changes:
                 if changes[name] is not None:
@@ -164,15 +164,6 @@ class ReliefShading:
         fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
         fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
-
-def _check_color(color):
-    try:
-        import pyvista as pv  # pv.Color: PyVista's plotting, only for a colour given
-
-        return tuple(float(c) for c in pv.Color(color).float_rgb)
-    except (ValueError, TypeError) as error:
-        raise ValueError(f"base_color must be a colour (name, hex or RGB), got {color!r}: {error}") from None
-
 
 def _check_litspheres(litspheres) -> dict:
     if litspheres is None:

@@ -1,7 +1,7 @@
 """The shading styles, defined once: name, title, and the effects each switches on.
 
 The VTK shader (:class:`pvrelief.shading.ReliefActor`), the per-cell shading
-of rasters (:func:`pvrelief.tiled.shade_cells`), the CLI's ``--style`` and the
+of rasters (:func:`pvrelief.shading.cells.shade_cells`), the CLI's ``--style`` and the
 viewer's style menu all read :data:`STYLES`. Kept free of VTK so that Dask
 workers shading rasters never load VTK's rendering modules.
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from pvrelief import params
+from pvrelief._validate import check_choice
 
 
 class Style(NamedTuple):
@@ -53,6 +54,42 @@ SHADER_DEFAULTS = {
 }
 REFLECTANCES = ("lambert", "litsphere")
 NORMALS = ("detail", "enhanced")
+
+
+def check_style(style) -> str:
+    """Return ``style`` if it names one of :data:`STYLES`; the one check of every picture's style."""
+    return check_choice(style, "style", tuple(STYLES))
+
+
+def check_color(color, name: str = "base_color") -> tuple[float, float, float]:
+    """Return a colour as an RGB triple of floats in [0, 1]; the one check of ``base_color`` everywhere.
+
+    ``color`` is an RGB triple in [0, 1], or anything :class:`pyvista.Color`
+    takes (a name such as ``"tan"``, ``"#d2b48c"``, 0-255 integers). Each
+    component is rounded to 8 bits, as VTK's pictures draw it, so that the
+    per-cell shading and the VTK shader start from the same colour.
+
+    Examples
+    --------
+    >>> from pvrelief.shading.styles import check_color
+    >>> check_color((1, 0.6, 0))
+    (1.0, 0.6, 0.0)
+    >>> check_color("white")
+    (1.0, 1.0, 1.0)
+    """
+    if not isinstance(color, str):
+        try:
+            values = tuple(float(c) for c in color)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be a colour (a name, hex or RGB), got {color!r}") from None
+        if len(values) == 3 and all(0.0 <= v <= 1.0 for v in values):  # no import of PyVista's plotting
+            return tuple(round(v * 255) / 255 for v in values)
+    try:
+        import pyvista as pv  # its colour names live in PyVista's plotting, loaded only for them
+
+        return tuple(float(c) for c in pv.Color(color).float_rgb)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{name} must be a colour (a name, hex or RGB in [0, 1]), got {color!r}: {error}") from None
 
 
 def effects(style: str, *, lambda_=params.LAMBDA, enhancement=params.ENHANCEMENT, reflectance=None,

@@ -7,7 +7,7 @@ is world space. Each pixel takes the vertex terms of the shader
 radiance-scaling factors, the normal) interpolated linearly over the grid's two
 triangles per cell, as the rasteriser does, and then the fragment shading of
 ``glsl/relief_shade.glsl``: the ``vertex_terms`` and ``fragment`` of
-:class:`pvrelief.tiled.shading.CellShader`, which shades rasters per cell.
+:class:`pvrelief.shading.cells.CellShader`, which shades rasters per cell.
 The lit-sphere styles never read the scene's lights, so this is VTK's picture
 to within rounding, for a fraction of the time of rasterising two triangles
 per cell (the Lambertian styles, lit by VTK's lights, stay with VTK).
@@ -23,7 +23,7 @@ from pvrelief.shading.surface import check_dataset, height_field_heights, height
 from pvrelief.shading.surface import shaded_arrays
 from pvrelief.shading.surface import support_length as _support_length
 from pvrelief.shading.styles import STYLES
-from pvrelief.tiled.shading import CellShader
+from pvrelief.shading.cells import CellShader
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768

@@ -55,7 +55,9 @@ the raster's size (``benchmarks/bench_tiled.py`` measures it).
 
 from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
 from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
-from pvrelief.tiled.shading import STYLES, CellShader, shade, shade_cells
+from pvrelief.shading.cells import CellShader, shade_cells
+from pvrelief.shading.styles import STYLES
+from pvrelief.tiled.shading import shade
 
 __all__ = [
     "CellShader",
