@@ -30,7 +30,8 @@ offscreen_without_display()  # before anything opens a render window: no "bad X 
 
 from pvrelief.analysis import analyze  # noqa: E402
 from pvrelief.combine import combine  # noqa: E402
-from pvrelief.decompose import decompose, height_field  # noqa: E402
+from pvrelief.decompose import decompose  # noqa: E402
+from pvrelief.height_fields import height_field  # noqa: E402
 from pvrelief.io import read  # noqa: E402
 from pvrelief.pipeline import ReliefFilter  # noqa: E402
 

@@ -18,7 +18,7 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief._validate import check_cells
-from pvrelief.decompose import height_field
+from pvrelief.height_fields import height_field
 from pvrelief.ply import read_ply
 from pvrelief.raster import degree_lengths, is_gdal_raster, read_raster
 

@@ -31,7 +31,7 @@ from pvrelief.analysis import reference as analysis_reference
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals
 from pvrelief.combine.api import prepare
 from pvrelief.combine.inputs import Analysis, half_supports, support_length
-from pvrelief.decompose import check_spacing_pair, fill_nearest
+from pvrelief.height_fields import check_spacing_pair, fill_nearest
 
 #: The channels (:data:`pvrelief.arrays.TILED`: the combined point arrays and the detailed normal), with
 #: their component counts; ``relief_scale_weight`` (``None``) has one component per scale.
