@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -198,23 +198,146 @@ def check_non_negative(value, name: str) -> float:
     return check_positive_float(value, name, allow_zero=True)
 
 
+def _checked(instance, **values) -> None:
+    """Store the checked ``values`` on a frozen dataclass ``instance`` (from its ``__post_init__``)."""
+    for name, value in values.items():
+        object.__setattr__(instance, name, value)
+
+
+@dataclass(frozen=True)
+class AnalysisParameters:
+    """The parameters of the analysis (:func:`pvrelief.analyze`) and of the decomposition before it, checked.
+
+    Built once where a value comes in (a Python call, the CLI, the viewer,
+    :class:`pvrelief.ReliefFilter`, the ParaView plugin) and carried whole:
+    the layers below never declare these keywords again nor check them again.
+    Every field is checked when the object is made (``dataclasses.replace``
+    makes a checked copy with other values).
+
+    Attributes
+    ----------
+    scales : tuple of int
+        Sample counts ``N_j`` of the fits, sorted (:func:`check_scales`).
+    directions : int
+        Slicing directions ``D``.
+    spacing : float or None
+        The sample spacing ``dt``; ``None``: the data's own (half the mean
+        edge of a mesh, the smaller cell of a grid).
+    vertical_scale : "auto" or float
+        The factor on the heights for the analysis (docs/math.md 6.1).
+    relief_scale : float or None
+        ``scale`` of :func:`pvrelief.decompose` for a mesh without heights.
+
+    Examples
+    --------
+    >>> from pvrelief.params import AnalysisParameters
+    >>> AnalysisParameters(scales=[21, 9])
+    AnalysisParameters(scales=(9, 21), directions=8, spacing=None, vertical_scale='auto', relief_scale=None)
+    >>> AnalysisParameters(directions=0)
+    Traceback (most recent call last):
+    ...
+    ValueError: directions must be >= 1, got 0
+    """
+
+    scales: tuple = SCALES
+    directions: int = DIRECTIONS
+    spacing: float | None = None
+    vertical_scale: str | float = VERTICAL_SCALE
+    relief_scale: float | None = None
+
+    def __post_init__(self):
+        _checked(
+            self,
+            scales=check_scales(self.scales),
+            directions=check_directions(self.directions),
+            spacing=None if self.spacing is None else check_positive_float(self.spacing, "spacing"),
+            vertical_scale=check_vertical_scale(self.vertical_scale),
+            relief_scale=None if self.relief_scale is None else check_positive_float(self.relief_scale, "relief_scale"),
+        )
+
+
 @dataclass(frozen=True)
 class CombineParameters:
-    """The checked parameters of :func:`pvrelief.combine`."""
+    """The parameters of the combination (:func:`pvrelief.combine`), checked; carried whole as
+    :class:`AnalysisParameters` is.
 
-    scale_weights: np.ndarray  # (S,) float64
-    feature_filter: tuple[float, float] | None
-    gamma: float
-    beta: float
+    Attributes
+    ----------
+    scale_weights : tuple of float or None
+        The user's ``alpha_j``; ``None``: 1 for every scale.
+        :meth:`for_scales` checks their count against an analysis.
+    feature_filter : None, "auto" or (low, high)
+    gamma, beta : float
+
+    Examples
+    --------
+    >>> from pvrelief.params import CombineParameters
+    >>> CombineParameters(gamma=2).for_scales(3)
+    CombineParameters(scale_weights=(1.0, 1.0, 1.0), feature_filter=None, gamma=2.0, beta=1.0)
+    """
+
+    scale_weights: tuple | None = SCALE_WEIGHTS
+    feature_filter: tuple | str | None = FEATURE_FILTER
+    gamma: float = GAMMA
+    beta: float = BETA
+
+    def __post_init__(self):
+        weights = check_scale_weights(self.scale_weights)
+        _checked(
+            self,
+            scale_weights=None if weights is None else tuple(weights.tolist()),
+            feature_filter=check_feature_filter(self.feature_filter),
+            gamma=check_non_negative(self.gamma, "gamma"),
+            beta=check_non_negative(self.beta, "beta"),
+        )
+
+    def for_scales(self, n_scales: int) -> CombineParameters:
+        """These parameters for an analysis of ``n_scales`` scales: one weight per scale (``ValueError`` if not)."""
+        if self.scale_weights is None:
+            return replace(self, scale_weights=(1.0,) * n_scales)
+        check_scale_weights(self.scale_weights, n_scales)
+        return self
 
 
-def combine_parameters(n_scales, *, scale_weights=SCALE_WEIGHTS, feature_filter=FEATURE_FILTER, gamma=GAMMA,
-                       beta=BETA) -> CombineParameters:
-    """Check the parameters of :func:`pvrelief.combine` for an analysis of ``n_scales`` scales."""
-    weights = check_scale_weights(scale_weights, n_scales)
-    return CombineParameters(
-        scale_weights=np.ones(n_scales) if weights is None else weights,
-        feature_filter=check_feature_filter(feature_filter),
-        gamma=check_non_negative(gamma, "gamma"),
-        beta=check_non_negative(beta, "beta"),
-    )
+#: The fields of the two parameter objects, by object: what :func:`parameters` takes as keywords.
+ANALYSIS_FIELDS = tuple(f.name for f in fields(AnalysisParameters))
+COMBINE_FIELDS = tuple(f.name for f in fields(CombineParameters))
+
+
+def parameters(analysis: AnalysisParameters | None = None, combination: CombineParameters | None = None,
+               **options) -> tuple[AnalysisParameters, CombineParameters]:
+    """The two parameter objects, from objects, keywords (fields of either), or both (keywords win).
+
+    For functions that take ``**parameters`` (:func:`pvrelief.workflow.relief`,
+    :func:`pvrelief.tiled.relief_arrays`): one signature, here.
+
+    Examples
+    --------
+    >>> from pvrelief import params
+    >>> analysis, combination = params.parameters(scales=(9, 15), gamma=2.0)
+    >>> analysis.scales, combination.gamma
+    ((9, 15), 2.0)
+    >>> params.parameters(scale=3)
+    Traceback (most recent call last):
+    ...
+    TypeError: unexpected parameter 'scale': expected analysis=, combination= or a field of either: scales, \
+directions, spacing, vertical_scale, relief_scale, scale_weights, feature_filter, gamma, beta
+    """
+    for name in options:
+        if name not in ANALYSIS_FIELDS and name not in COMBINE_FIELDS:
+            raise TypeError(f"unexpected parameter {name!r}: expected analysis=, combination= or a field of either: "
+                            f"{', '.join(ANALYSIS_FIELDS + COMBINE_FIELDS)}")
+    for value, kind, name in ((analysis, AnalysisParameters, "analysis"),
+                              (combination, CombineParameters, "combination")):
+        if value is not None and not isinstance(value, kind):
+            raise TypeError(f"{name} must be a pvrelief.params.{kind.__name__}, got {type(value).__name__}")
+    analysis = analysis or AnalysisParameters()
+    combination = combination or CombineParameters()
+    mine = {k: v for k, v in options.items() if k in ANALYSIS_FIELDS}
+    theirs = {k: v for k, v in options.items() if k in COMBINE_FIELDS}
+    return (replace(analysis, **mine) if mine else analysis, replace(combination, **theirs) if theirs else combination)
+
+
+def combine_parameters(n_scales, **options) -> CombineParameters:
+    """:class:`CombineParameters` from keywords, for an analysis of ``n_scales`` scales."""
+    return CombineParameters(**options).for_scales(n_scales)

@@ -14,6 +14,7 @@ stored fits; changing the input or an analysis parameter re-runs everything.
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 
 import numpy as np
@@ -91,16 +92,9 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         # outputType vtkDataSet: RequestDataObject makes the output of the input's type.
         super().__init__(nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1, outputType="vtkDataSet")
         self._height_array = ""
-        self._relief_scale = None
-        self._scales = params.SCALES
-        self._directions = params.DIRECTIONS
-        self._sample_spacing = None
-        self._vertical_scale = params.VERTICAL_SCALE
         self._backend = params.BACKEND
-        self._scale_weights = params.SCALE_WEIGHTS
-        self._feature_filter = params.FEATURE_FILTER
-        self._gamma = params.GAMMA
-        self._beta = params.BETA
+        self._analysis_parameters = params.AnalysisParameters()
+        self._combine_parameters = params.CombineParameters()
         # (key, dataset) of the last analysis and the last combination.
         self._analysis = None
         self._combined = None
@@ -126,42 +120,66 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     def GetHeightArray(self):
         return self._height_array
 
+    def _analysis_set(self, **value):
+        self._set("_analysis_parameters", dataclasses.replace(self._analysis_parameters, **value))
+
+    def _combine_set(self, **value):
+        self._set("_combine_parameters", dataclasses.replace(self._combine_parameters, **value))
+
+    @property
+    def analysis_parameters(self) -> params.AnalysisParameters:
+        """The analysis's parameters as one object (assigning one sets them all)."""
+        return self._analysis_parameters
+
+    @analysis_parameters.setter
+    def analysis_parameters(self, value):
+        self._set("_analysis_parameters", params.parameters(analysis=value)[0])
+
+    @property
+    def combine_parameters(self) -> params.CombineParameters:
+        """The combination's parameters as one object (assigning one sets them all)."""
+        return self._combine_parameters
+
+    @combine_parameters.setter
+    def combine_parameters(self, value):
+        self._set("_combine_parameters", params.parameters(combination=value)[1])
+
     def SetReliefScale(self, scale):
         """Feature size of the decomposition, in the input's units (None or 0: automatic)."""
-        self._set("_relief_scale", _optional_positive(scale, "relief_scale"))
+        self._analysis_set(relief_scale=_optional_positive(scale, "relief_scale"))
 
     def GetReliefScale(self):
-        return self._relief_scale
+        return self._analysis_parameters.relief_scale
 
     def SetScales(self, *scales):
         """Scales as sample counts: odd integers >= 5, e.g. ``SetScales(35, 55, 75)``."""
         if len(scales) == 1 and not isinstance(scales[0], numbers.Integral):
             scales = tuple(scales[0])  # also accept one sequence
-        self._set("_scales", params.check_scales(scales))
+        self._analysis_set(scales=scales)
 
     def GetScales(self):
-        return self._scales
+        return self._analysis_parameters.scales
 
     def SetDirections(self, directions):
         """Number of slicing directions ``D`` (>= 1)."""
-        self._set("_directions", params.check_directions(directions))
+        self._analysis_set(directions=directions)
 
     def GetDirections(self):
-        return self._directions
+        return self._analysis_parameters.directions
 
     def SetSampleSpacing(self, spacing):
         """Distance ``dt`` between samples along a slice (None or 0: half the mean edge)."""
-        self._set("_sample_spacing", _optional_positive(spacing, "spacing"))
+        self._analysis_set(spacing=_optional_positive(spacing, "spacing"))
 
     def GetSampleSpacing(self):
-        return self._sample_spacing
+        return self._analysis_parameters.spacing
 
     def SetVerticalScale(self, vertical_scale):
         """``"auto"`` or a factor > 0 on the heights for the analysis only (1: the paper; docs/math.md 6.1)."""
-        self._set("_vertical_scale", params.check_vertical_scale(vertical_scale))
+        self._analysis_set(vertical_scale=vertical_scale)
 
     def GetVerticalScale(self):
-        return self._vertical_scale
+        return self._analysis_parameters.vertical_scale
 
     def SetBackend(self, backend):
         """``"auto"``, ``"opencl"`` or ``"numpy"``, for both analyze and combine."""
@@ -174,39 +192,39 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         """The user's per-scale weights ``alpha_j``, one per scale; no argument or None: all 1."""
         if len(weights) == 1 and (weights[0] is None or not isinstance(weights[0], numbers.Real)):
             weights = () if weights[0] is None else tuple(weights[0])
-        values = params.check_scale_weights(weights) if weights else None
-        self._set("_scale_weights", None if values is None else tuple(values.tolist()))
+        self._combine_set(scale_weights=weights or None)
 
     def GetScaleWeights(self):
-        return self._scale_weights
+        return self._combine_parameters.scale_weights
 
     def SetFeatureFilter(self, *thresholds):
-        """Turn on the feature filter (eq. 8) between ``low`` and ``high``; None turns it off."""
+        """Turn on the feature filter (eq. 8) between ``low`` and ``high`` (or ``"auto"``); None turns it off."""
         if len(thresholds) == 1 and not isinstance(thresholds[0], numbers.Real):
-            thresholds = () if thresholds[0] is None else tuple(thresholds[0])
-        if not thresholds:
-            self._set("_feature_filter", None)
+            thresholds = () if thresholds[0] is None else thresholds[0]
+        if isinstance(thresholds, str):
+            self._combine_set(feature_filter=thresholds)
             return
-        if len(thresholds) != 2:  # the setter's arguments
+        thresholds = tuple(thresholds)
+        if thresholds and len(thresholds) != 2:  # the setter's arguments
             raise ValueError(f"feature_filter must be None or a pair (low, high), got {thresholds!r}")
-        self._set("_feature_filter", params.check_feature_filter(thresholds))
+        self._combine_set(feature_filter=thresholds or None)
 
     def GetFeatureFilter(self):
-        return self._feature_filter
+        return self._combine_parameters.feature_filter
 
     def SetGamma(self, gamma):
         """Exponent ``gamma`` of the radiance-scaling curvature (eq. 12), >= 0."""
-        self._set("_gamma", params.check_non_negative(gamma, "gamma"))
+        self._combine_set(gamma=gamma)
 
     def GetGamma(self):
-        return self._gamma
+        return self._combine_parameters.gamma
 
     def SetBeta(self, beta):
         """Normal enhancement ``beta`` (> 1 exaggerates, < 1 attenuates), >= 0."""
-        self._set("_beta", params.check_non_negative(beta, "beta"))
+        self._combine_set(beta=beta)
 
     def GetBeta(self):
-        return self._beta
+        return self._combine_parameters.beta
 
     # Pythonic spellings of the same parameters: ``relief.gamma = 0.5``.
     height_array = property(GetHeightArray, SetHeightArray)
@@ -277,19 +295,18 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         decomposing = self._height_array in ("", "relief_height") and not source.GetPointData().HasArray(
             "relief_height"
         )
+        analysis = self._analysis_parameters
+        if not decomposing:  # the relief scale only matters to a decomposition
+            analysis = dataclasses.replace(analysis, relief_scale=None)
         analysis_key = (
             # The C++ object and its modification time (Python wrappers come and go).
             source.GetAddressAsString("vtkObject"),
             source.GetMTime(),
             self._height_array,
-            self._relief_scale if decomposing else None,
-            self._scales,
-            self._directions,
-            self._sample_spacing,
-            self._vertical_scale,
+            analysis,
             self._backend,
         )
-        combine_key = (analysis_key, self._scale_weights, self._feature_filter, self._gamma, self._beta)
+        combine_key = (analysis_key, self._combine_parameters)
 
         if self._combined is None or self._combined[0] != combine_key:
             if self._analysis is None or self._analysis[0] != analysis_key:
@@ -301,16 +318,9 @@ class ReliefFilter(VTKPythonAlgorithmBase):
                 relief = self._analysis[1]  # carries the fits: only combined again
             combined = workflow.relief(
                 relief,
-                relief_scale=self._relief_scale,
-                scales=self._scales,
-                directions=self._directions,
-                spacing=self._sample_spacing,
-                vertical_scale=self._vertical_scale,
+                analysis=analysis,
+                combination=self._combine_parameters,
                 backend=self._backend,
-                scale_weights=self._scale_weights,
-                feature_filter=self._feature_filter,
-                gamma=self._gamma,
-                beta=self._beta,
                 progress=lambda done, total: self.UpdateProgress(done / total),
             )
             if self._analysis is None:

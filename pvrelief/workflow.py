@@ -18,9 +18,8 @@ from __future__ import annotations
 from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress, staged
-from pvrelief.analysis import analyze
-from pvrelief.combine import combine
-from pvrelief.combine.api import combined, prepare
+from pvrelief.analysis.api import analyze_with
+from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.decompose import decompose
 
@@ -50,40 +49,31 @@ def stages(dataset) -> tuple[str, ...]:
 def relief(
     dataset,
     *,
-    relief_scale=None,
-    scales=params.SCALES,
-    directions=params.DIRECTIONS,
-    spacing=None,
-    vertical_scale=params.VERTICAL_SCALE,
+    analysis: params.AnalysisParameters | None = None,
+    combination: params.CombineParameters | None = None,
     backend=params.BACKEND,
-    scale_weights=params.SCALE_WEIGHTS,
-    feature_filter=params.FEATURE_FILTER,
-    gamma=params.GAMMA,
-    beta=params.BETA,
     progress=None,
     progress_bar=False,
     keep_fits=True,
+    **parameters,
 ):
     """Decompose (a mesh without ``relief_height``), analyze (a dataset without fits) and combine.
 
     A dataset that already carries ``relief_fits`` (a saved analysis, or the
     result of an earlier call) is only combined: its analysis parameters are
-    its own, and ``relief_scale``, ``scales``, ``directions``, ``spacing`` and
-    ``vertical_scale`` are not used. Combining again with other parameters is cheap (the
-    combination caches its preparation).
+    its own, and the analysis parameters given are not used. Combining again
+    with other parameters is cheap (the combination caches its preparation).
 
     Parameters
     ----------
     dataset : pyvista.PolyData or pyvista.ImageData
         A detailed mesh, a relief dataset (``relief_height``), or an analysis.
-    relief_scale : float, optional
-        ``scale`` of :func:`pvrelief.decompose`.
-    scales, directions, spacing, vertical_scale
-        As in :func:`pvrelief.analyze`.
+    analysis : pvrelief.params.AnalysisParameters, optional
+        The decomposition's and the analysis's parameters (default: the defaults).
+    combination : pvrelief.params.CombineParameters, optional
+        The combination's (default: the defaults).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         The backend of the analysis and of the combination.
-    scale_weights, feature_filter, gamma, beta
-        As in :func:`pvrelief.combine`.
     progress : callable, optional
         Called as ``progress(done, total)``, in stages (see the module's docstring).
     progress_bar : bool, default: False
@@ -93,6 +83,9 @@ def relief(
         drops them once combined, and the combination's cached preparation
         with them: what a single picture needs, in less memory (on a
         1000 x 1000 raster with the defaults, about 900 MB less).
+    **parameters
+        Fields of either object, e.g. ``scales=(9, 15)`` or ``gamma=2``
+        (:func:`pvrelief.params.parameters`): they replace the objects' values.
 
     Returns
     -------
@@ -115,33 +108,31 @@ def relief(
     """
     check_progress(progress, progress_bar)
     params.check_backend(backend)
-    params.check_vertical_scale(vertical_scale)
+    analysis, combination = params.parameters(analysis, combination, **parameters)
     todo = stages(dataset)
     if todo != ("combine",):  # bad combination parameters fail before the long stages
-        params.combine_parameters(len(params.check_scales(scales)), scale_weights=scale_weights,
-                                  feature_filter=feature_filter, gamma=gamma, beta=beta)
+        combination.for_scales(len(analysis.scales))
     n = len(todo)
     if "decompose" in todo:
-        dataset = decompose(dataset, scale=relief_scale, progress_bar=progress_bar,
+        dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))
     if "analyze" in todo:
-        dataset = analyze(dataset, scales=scales, directions=directions, spacing=spacing,
-                          vertical_scale=vertical_scale, backend=backend, progress_bar=progress_bar, progress=staged(progress, todo.index("analyze"), n))
-    parameters = {"scale_weights": scale_weights, "feature_filter": feature_filter, "gamma": gamma, "beta": beta}
+        dataset = analyze_with(dataset, analysis, backend=backend, progress_bar=progress_bar,
+                               progress=staged(progress, todo.index("analyze"), n))
     if keep_fits or "analyze" not in todo:
-        result = combine(dataset, backend=backend, **parameters)
+        result = combine_with(dataset, combination, backend=backend)
         if not keep_fits:  # the last reference to them, unless the caller's: the cache forgets them when deleted
             result.point_data.remove("relief_fits")
     else:
-        result = _combine_once(dataset, backend=backend, **parameters)
+        result = _combine_once(dataset, combination, backend=backend)
     if progress is not None:
         progress(float(n), n)
     return result
 
 
-def _combine_once(analysis, *, backend, **parameters):
+def _combine_once(analysis, combination, *, backend):
     """``combine`` an analysis of our own whose fits are not kept: not cached (nothing combines it again)."""
     data = read_analysis(analysis)
-    checked = params.combine_parameters(len(data.scales), **parameters)
+    checked = combination.for_scales(len(data.scales))
     analysis.point_data.remove("relief_fits")  # read in place through data, dropped with it
     return combined(analysis, prepare(data, resolve_backend(backend)), checked, data)

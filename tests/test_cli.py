@@ -234,7 +234,7 @@ def test_a_bad_light_is_refused_before_the_analysis(capsys, monkeypatch, groove_
     def analyze(*args, **kwargs):
         raise AssertionError("analysed before the light was checked")
 
-    monkeypatch.setattr(pvrelief.workflow, "analyze", analyze)
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", analyze)
     line = _one_line_error(*run(capsys, "render", groove_npy, "--light", "315", "95"))
     assert "--light" in line and "altitude" in line
 

@@ -49,21 +49,23 @@ class Recorder:
         base.point_data["relief_height"] = base.points[:, 2].copy()
         return base
 
-    def analyze(self, dataset, *, scales, directions, spacing, backend, vertical_scale="auto", **progress):
+    def analyze_with(self, dataset, parameters, *, backend, **progress):
         self.calls["analyze"].append(
-            {"scales": scales, "directions": directions, "spacing": spacing, "backend": backend,
-             "heights": np.array(dataset["relief_height"])}
+            {"scales": parameters.scales, "directions": parameters.directions, "spacing": parameters.spacing,
+             "backend": backend, "heights": np.array(dataset["relief_height"])}
         )
         out = dataset.copy()
-        out.point_data["relief_fits"] = np.zeros((out.n_points, directions * len(scales) * 5), np.float32)
+        n = parameters.directions * len(parameters.scales) * 5
+        out.point_data["relief_fits"] = np.zeros((out.n_points, n), np.float32)
         return out
 
-    def combine(self, analysis, *, scale_weights, feature_filter, gamma, beta, backend):
+    def combine_with(self, analysis, checked, *, backend):
         self.calls["combine"].append(
-            {"scale_weights": scale_weights, "feature_filter": feature_filter, "gamma": gamma, "beta": beta}
+            {"scale_weights": checked.scale_weights, "feature_filter": checked.feature_filter,
+             "gamma": checked.gamma, "beta": checked.beta}
         )
         out = analysis.copy()
-        out.point_data["relief_curvature"] = (gamma * np.asarray(out["relief_height"])).astype(np.float32)
+        out.point_data["relief_curvature"] = (checked.gamma * np.asarray(out["relief_height"])).astype(np.float32)
         return out
 
     def count(self):
@@ -73,7 +75,7 @@ class Recorder:
 @pytest.fixture
 def recorder(monkeypatch):
     rec = Recorder()
-    for name in ("decompose", "analyze", "combine"):
+    for name in ("decompose", "analyze_with", "combine_with"):
         monkeypatch.setattr(pvrelief.workflow, name, getattr(rec, name))
     return rec
 
@@ -236,10 +238,10 @@ def test_image_without_heights_fails_with_a_clear_message(recorder):
 
 
 def test_errors_of_the_core_functions_are_reported(recorder, monkeypatch):
-    def reject(dataset, **kwargs):
+    def reject(dataset, parameters, **kwargs):
         raise ValueError("scales too large for this mesh")
 
-    monkeypatch.setattr(pvrelief.workflow, "analyze", reject)
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", reject)
     source = wavelet()
     relief = ReliefFilter(height_array="RTData")
     relief.SetInputConnection(source.GetOutputPort())
@@ -292,7 +294,7 @@ def test_unknown_keyword_is_rejected():
 def test_real_analysis_in_a_vtk_pipeline(monkeypatch):
     # Real analyze (a wavelet from a VTK source as the height field), stand-in combine.
     rec = Recorder()
-    monkeypatch.setattr(pvrelief.workflow, "combine", rec.combine)
+    monkeypatch.setattr(pvrelief.workflow, "combine_with", rec.combine_with)
     source = wavelet(12)
     relief = ReliefFilter(height_array="RTData", scales=(5, 9), directions=2, backend="numpy")
     relief.SetInputConnection(source.GetOutputPort())
@@ -306,7 +308,7 @@ def test_real_analysis_in_a_vtk_pipeline(monkeypatch):
     np.testing.assert_array_equal(out.field_data["relief_scales"], [5, 9])
     # The cached fits are reused by a combine parameter.
     fits = np.array(out["relief_fits"])
-    monkeypatch.setattr(pvrelief.workflow, "analyze", lambda *a, **k: pytest.fail("analysis re-ran"))
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", lambda *a, **k: pytest.fail("analysis re-ran"))
     relief.SetGamma(3.0)
     assert relief.Update()
     np.testing.assert_array_equal(pv.wrap(relief.GetOutput())["relief_fits"], fits)
@@ -331,8 +333,8 @@ def test_real_pipeline_matches_the_python_api(monkeypatch):
 
     # A combine parameter re-executes the filter without a new analysis.
     analyses = []
-    real_analyze = pvrelief.analyze
-    monkeypatch.setattr(pvrelief.workflow, "analyze", lambda *a, **k: analyses.append(1) or real_analyze(*a, **k))
+    real_analyze = pvrelief.workflow.analyze_with
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", lambda *a, **k: analyses.append(1) or real_analyze(*a, **k))
     before = np.array(out["relief_curvature"])
     relief.SetGamma(2.0)
     assert relief.Update()

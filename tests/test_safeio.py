@@ -284,7 +284,7 @@ def test_commands_refuse_an_output_that_is_their_input_before_any_work(capsys, t
     def no_work(*args, **kwargs):
         raise AssertionError("the work started")
 
-    monkeypatch.setattr(pvrelief.workflow, "analyze", no_work)  # the names the commands call
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", no_work)  # the names the commands call
     monkeypatch.setattr(cli.relief, "read", no_work)
     code, out, err = run(capsys, *argv, *FAST)
     assert code == 2, err
@@ -299,7 +299,7 @@ def test_an_unwritable_output_folder_fails_at_once_with_one_line(capsys, tmp_pat
         tiled_io = pytest.importorskip("pvrelief.tiled.io")
         monkeypatch.setattr(tiled_io, "open_raster", lambda *a, **k: pytest.fail("the work started"))
     folder = unwritable_folder(tmp_path)
-    monkeypatch.setattr(pvrelief.workflow, "analyze", lambda *a, **k: pytest.fail("the work started"))
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
     monkeypatch.setattr(cli.relief, "read", lambda *a, **k: pytest.fail("the work started"))
     monkeypatch.setattr(pvrelief.datasets, "load_tablet", lambda *a, **k: pytest.fail("the work started"))
     suffix = {"demo": ".png", "render": ".png", "analyze": ".vti", "render-raster": ".tif"}[command]

@@ -365,25 +365,25 @@ def test_height_field_adds_base_height_and_heights():
 def test_missing_combined_arrays_are_computed(monkeypatch):
     calls = []
 
-    def fake_analyze(dataset, **options):
+    def fake_analyze(dataset, parameters, **options):
         calls.append("analyze")
         out = dataset.copy()
         out.point_data["relief_fits"] = np.zeros((dataset.n_points, 5))
         return out
 
-    def fake_combine(analysis, **options):
+    def fake_combine(analysis, checked, **options):
         calls.append("combine")
         assert "relief_fits" in analysis.point_data
         return sine_relief(n=analysis.dimensions[0])
 
-    monkeypatch.setattr(pvrelief.workflow, "analyze", fake_analyze)
-    monkeypatch.setattr(pvrelief.workflow, "combine", fake_combine)
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", fake_analyze)
+    monkeypatch.setattr(pvrelief.workflow, "combine_with", fake_combine)
     bare = pvrelief.height_field(np.zeros((9, 9)))
     plotter = pv.Plotter(off_screen=True)
     add_relief(plotter, bare, style="features")
     assert calls == ["analyze", "combine"]
     assert "relief_membership" not in bare.point_data  # the caller's dataset is untouched
-    fitted = fake_analyze(bare)
+    fitted = fake_analyze(bare, None)
     calls.clear()
     add_relief(plotter, fitted, style="combined")
     assert calls == ["analyze", "combine"][1:]

@@ -8,6 +8,7 @@ browser, on a small analysed height field.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import subprocess
 import sys
@@ -57,21 +58,22 @@ def session(analysis):
 
 
 class Spy:
-    """Wraps a function and counts its calls."""
+    """Wraps a function and counts its calls: their keywords, and the fields of a parameter object passed."""
 
     def __init__(self, function):
         self.function, self.calls = function, []
 
     def __call__(self, *args, **kwargs):
-        self.calls.append(kwargs)
+        checked = [a for a in args if dataclasses.is_dataclass(a)]
+        self.calls.append({**(dataclasses.asdict(checked[0]) if checked else {}), **kwargs})
         return self.function(*args, **kwargs)
 
 
 @pytest.fixture
 def spies(monkeypatch):
-    combine = Spy(pvrelief.workflow.combine)
+    combine = Spy(pvrelief.workflow.combine_with)
     set_params = Spy(pvrelief.set_relief_params)
-    monkeypatch.setattr(pvrelief.workflow, "combine", combine)
+    monkeypatch.setattr(pvrelief.workflow, "combine_with", combine)
     monkeypatch.setattr(pvrelief, "set_relief_params", set_params, raising=False)
     return combine, set_params
 

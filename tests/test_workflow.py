@@ -70,7 +70,7 @@ def test_a_mesh_without_heights_is_decomposed():
 
 
 def test_bad_combination_parameters_fail_before_the_analysis(monkeypatch):
-    monkeypatch.setattr(workflow, "analyze", lambda *a, **k: pytest.fail("analysed before checking"))
+    monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("analysed before checking"))
     with pytest.raises(ValueError, match="one weight per scale"):
         workflow.relief(grid(), scales=(5, 9), scale_weights=(1, 1, 1))
     with pytest.raises(TypeError, match="progress"):

@@ -10,7 +10,6 @@ import numpy as np
 from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress
-from pvrelief._validate import check_positive_float
 from pvrelief.analysis import opencl, reference, vertical
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals, prepare, tangent_frame
 
@@ -79,18 +78,24 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     >>> result.point_data["relief_fits"].shape
     (4096, 40)
     """
-    scales = params.check_scales(scales)
-    directions = params.check_directions(directions)
+    checked = params.AnalysisParameters(scales=scales, directions=directions, spacing=spacing,
+                                        vertical_scale=vertical_scale)
+    return analyze_with(dataset, checked, backend=backend, progress_bar=progress_bar, progress=progress)
+
+
+def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=params.BACKEND, progress_bar=False,
+                 progress=None):
+    """:func:`analyze` with its parameters as one checked object (``relief_scale`` is not used)."""
+    scales, directions, vertical_scale = parameters.scales, parameters.directions, parameters.vertical_scale
     params.check_backend(backend)
-    vertical_scale = params.check_vertical_scale(vertical_scale)
     check_progress(progress, progress_bar)
     relief = prepare(dataset)
-    if spacing is None:
+    if parameters.spacing is None:
         dt = min(relief.dx, relief.dy) if isinstance(relief, ReliefGrid) else relief.mean_edge_length / 2
         if not dt > 0:
             raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
     else:
-        dt = check_positive_float(spacing, "spacing")
+        dt = parameters.spacing
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
     report = {"progress_bar": progress_bar, "progress": progress}
 
@@ -150,4 +155,4 @@ def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:
     warnings.warn(f"only {100 * share:.1f}% of the fits are valid: {reason}", stacklevel=3)
 
 
-__all__ = ["analyze"]
+__all__ = ["analyze", "analyze_with"]

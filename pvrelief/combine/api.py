@@ -70,8 +70,8 @@ def _prepared_locked(data: Analysis, backend: str):
 def prepare(data: Analysis, backend: str):
     """The parameter-independent preparation of an analysis, not cached: ``prepare(data, ...).combine(checked, data)``.
 
-    ``backend`` is ``"opencl"`` or ``"numpy"`` (resolved); ``checked`` comes from
-    :func:`pvrelief.params.combine_parameters`. For callers that combine once and
+    ``backend`` is ``"opencl"`` or ``"numpy"`` (resolved); ``checked`` is a
+    :class:`pvrelief.params.CombineParameters` for its scales. For callers that combine once and
     check the parameters once for many analyses (the tiles of :mod:`pvrelief.tiled`).
     """
     return OpenCLPrepared(data) if backend == "opencl" else NumpyPrepared(data)
@@ -171,9 +171,15 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
     ([[1.0, 0.0, 0.0]], [-1.0])
     """
     params.check_backend(backend)
+    checked = params.CombineParameters(scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma,
+                                       beta=beta)
+    return combine_with(analysis, checked, backend=backend)
+
+
+def combine_with(analysis, checked: params.CombineParameters, *, backend=params.BACKEND):
+    """:func:`combine` with its parameters as one checked object (cached as ``combine`` is)."""
     data = read_analysis(analysis)
-    checked = params.combine_parameters(len(data.scales), scale_weights=scale_weights, feature_filter=feature_filter,
-                                        gamma=gamma, beta=beta)
+    checked = checked.for_scales(len(data.scales))
     return combined(analysis, _prepared(data, resolve_backend(backend)), checked, data)
 
 
@@ -182,7 +188,8 @@ def combined(analysis, prepared, checked, data):
 
     ``prepared`` comes from :func:`prepare` (or the cache) for ``analysis``, whose arrays ``data``
     (:func:`~pvrelief.combine.inputs.read_analysis`) it reads until it has prepared them,
-    ``checked`` from :func:`pvrelief.params.combine_parameters`; ``"auto"``
+    ``checked`` a :class:`pvrelief.params.CombineParameters` for its scales
+    (:meth:`~pvrelief.params.CombineParameters.for_scales`); ``"auto"``
     feature filters are resolved here.
     """
     if checked.feature_filter == "auto":
@@ -192,7 +199,7 @@ def combined(analysis, prepared, checked, data):
     result = analysis.copy(deep=False)
     for name, values in outputs.items():
         result.point_data[name] = values
-    result.field_data["relief_scale_weights"] = checked.scale_weights
+    result.field_data["relief_scale_weights"] = np.asarray(checked.scale_weights)
     result.field_data["relief_gamma"] = np.array([checked.gamma])
     result.field_data["relief_beta"] = np.array([checked.beta])
     if checked.feature_filter is not None:

@@ -126,7 +126,7 @@ class OpenCLPrepared:
         n, S = self.n, self.S
         host = _opencl.aligned_empty(self.size)  # the kernel writes the outputs here, in place
         out = _opencl.host_output(host)
-        weights = _opencl.to_device(params.scale_weights.astype(np.float32))
+        weights = _opencl.to_device(np.asarray(params.scale_weights, np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
         user = (np.int32(n), weights, np.float32(params.gamma), np.float32(params.beta), np.float32(low),
                 np.float32(high), np.int32(params.feature_filter is not None))

@@ -108,7 +108,7 @@ class NumpyPrepared:
     def combine(self, params: CombineParameters, data=None) -> dict:
         s = self.sums
         S = s["w_free"].shape[1]
-        alpha = np.broadcast_to(params.scale_weights, s["w_free"].shape)
+        alpha = np.broadcast_to(np.asarray(params.scale_weights), s["w_free"].shape)
         if params.feature_filter is not None:
             alpha = alpha * _smoothstep(*params.feature_filter, s["filter"])
         alpha_sum = alpha.sum(1)

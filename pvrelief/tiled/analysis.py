@@ -138,15 +138,10 @@ def relief_arrays(
     valid=None,
     nodata=None,
     chunks=None,
-    scales=params.SCALES,
-    directions=params.DIRECTIONS,
-    sample_spacing=None,
-    vertical_scale=params.VERTICAL_SCALE,
     backend=params.BACKEND,
-    scale_weights=params.SCALE_WEIGHTS,
-    feature_filter=params.FEATURE_FILTER,
-    gamma=params.GAMMA,
-    beta=params.BETA,
+    analysis: params.AnalysisParameters | None = None,
+    combination: params.CombineParameters | None = None,
+    **parameters,
 ):
     """Analyse and combine a height field held as a dask array, tile by tile, lazily.
 
@@ -176,17 +171,21 @@ def relief_arrays(
     chunks : int or tuple, optional
         Rechunk ``height`` to these tiles first (a NumPy input defaults to 512).
         Tiles smaller than the halo are grown to it.
-    scales, directions, backend
-        As in :func:`pvrelief.analyze`. The backend runs on each worker
-        (``"opencl"``: one context per worker process).
-    sample_spacing : float, optional
-        ``dt`` (``analyze``'s ``spacing``); default the smaller cell size.
-    vertical_scale : "auto" or float, default: "auto"
-        As in :func:`pvrelief.analyze`, one value for the whole raster:
-        ``"auto"`` reads the same lattice of sample cells as the single-piece
-        analysis (one pass over the rows it touches), so tiles agree with it.
-    scale_weights, feature_filter, gamma, beta
-        As in :func:`pvrelief.combine`.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        As in :func:`pvrelief.analyze`; it runs on each worker (``"opencl"``:
+        one context per worker process).
+    analysis : pvrelief.params.AnalysisParameters, optional
+        The analysis's parameters (``spacing`` there is the sample spacing
+        ``dt``; default the smaller cell size; ``relief_scale`` is not used).
+        The vertical scale is one value for the whole raster: ``"auto"`` reads
+        the same lattice of sample cells as the single-piece analysis (one
+        pass over the rows it touches), so tiles agree with it.
+    combination : pvrelief.params.CombineParameters, optional
+        The combination's; its feature filter cannot be ``"auto"`` (each tile
+        would find thresholds of its own).
+    **parameters
+        Fields of either object (``scales=(9, 17)``, ``gamma=2``), replacing
+        their values (:func:`pvrelief.params.parameters`).
 
     Returns
     -------
@@ -225,9 +224,8 @@ def relief_arrays(
     else:
         # chunks=None: from_array with height's chunks would fail on a wrong shape before the check
         valid = _as_dask(valid, "valid", None)
-    job = relief_job(height, valid=valid, spacing=spacing, nodata=nodata, scales=scales, directions=directions,
-                     sample_spacing=sample_spacing, vertical_scale=vertical_scale, backend=backend,
-                     scale_weights=scale_weights, feature_filter=feature_filter, gamma=gamma, beta=beta)
+    job = relief_job(height, valid=valid, spacing=spacing, nodata=nodata, backend=backend, analysis=analysis,
+                     combination=combination, **parameters)
     valid = valid.rechunk(height.chunks)
     depth = job.depth
     # tiles at least as large as the halo, so that one neighbour on each side is enough
@@ -269,15 +267,10 @@ def relief_job(
     valid=None,
     spacing=1.0,
     nodata=None,
-    scales=params.SCALES,
-    directions=params.DIRECTIONS,
-    sample_spacing=None,
-    vertical_scale=params.VERTICAL_SCALE,
     backend=params.BACKEND,
-    scale_weights=params.SCALE_WEIGHTS,
-    feature_filter=params.FEATURE_FILTER,
-    gamma=params.GAMMA,
-    beta=params.BETA,
+    analysis: params.AnalysisParameters | None = None,
+    combination: params.CombineParameters | None = None,
+    **parameters,
 ) -> ReliefJob:
     """Check the parameters of :func:`relief_arrays` for a height field, and fix its vertical scale.
 
@@ -294,16 +287,15 @@ def relief_job(
     >>> job.run(height)["relief_membership"].shape
     (40, 50, 3)
     """
-    scales = params.check_scales(scales)
-    directions = params.check_directions(directions)
+    analysis, combination = params.parameters(analysis, combination, **parameters)
+    scales, directions, vertical_scale = analysis.scales, analysis.directions, analysis.vertical_scale
     params.check_backend(backend)
     dx, dy = check_spacing_pair(spacing)
-    dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
+    dt = min(dx, dy) if analysis.spacing is None else analysis.spacing
     if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
         raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
     # the combination's own checks, run once here rather than on every worker
-    checked = params.combine_parameters(len(scales), scale_weights=scale_weights, feature_filter=feature_filter,
-                                        gamma=gamma, beta=beta)
+    checked = combination.for_scales(len(scales))
     if checked.feature_filter == "auto":  # each tile would get thresholds of its own
         raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
                          "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
@@ -316,7 +308,6 @@ def relief_job(
     if valid is not None and valid.shape != height.shape:
         raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
 
-    vertical_scale = params.check_vertical_scale(vertical_scale)
     if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
         from pvrelief.analysis.vertical import grid_vertical_scale
 
