@@ -107,14 +107,17 @@ def test_page_and_websocket_need_the_secret_and_the_served_origin(analysis):
         async with running(analysis) as (viewer, http):
             netloc, secret = address(viewer)
             assert len(secret) >= 24 and secret != guard.new_secret()  # a new one per launch
-            # the page: refused without the secret; with it, a cookie for reloads
+            # the page: refused without the secret (the refusal brings a reload back with the one its tab kept)
             async with http.get(f"http://{netloc}/index.html") as response:
-                assert response.status == 403 and "secret" in await response.text()
+                text = await response.text()
+                assert response.status == 403 and "secret" in text and guard.STORAGE_KEY in text
             async with aiohttp.ClientSession(cookie_jar=aiohttp.CookieJar(unsafe=True)) as fresh:  # IP hosts too
                 async with fresh.get(viewer.url) as response:
-                    assert response.status == 200 and "<html" in (await response.text()).lower()
+                    text = await response.text()
+                    assert response.status == 200 and "<html" in text.lower() and guard.STORAGE_KEY in text
+                    assert secret not in text  # the page reads it from its address
                 async with fresh.get(f"http://{netloc}/index.html") as response:
-                    assert response.status == 200, "a reload (cookie, no secret in the address) is refused"
+                    assert response.status == 403, "no cookie stands for the secret (cookies ignore ports)"
             # a page of another site, or another name for this host (DNS rebinding), gets nothing
             for headers in ({"Origin": "http://evil.example"}, {"Origin": "null"},
                             {"Origin": f"http://{netloc}", "Host": "evil.example"}):
