@@ -170,7 +170,9 @@ class Gate:
             scheme = "https" if request.secure else "http"
             if origin is None or origin.rstrip("/").lower() != f"{scheme}://{host}":
                 return WEBSOCKET_MESSAGE
-            if request.headers.get("Upgrade", "").lower() != "websocket":
+            from aiohttp import web
+
+            if not web.WebSocketResponse().can_prepare(request).ok:  # a handshake that would fail (a traceback)
                 return WEBSOCKET_MESSAGE
         return None
 
@@ -238,7 +240,7 @@ class Gate:
         if www is None:  # no page to serve
             raise RuntimeError("pvrelief viewer: trame's page is not served")
         page = (Path(www) / "index.html").read_text(encoding="utf-8")
-        self._page = page.replace("<head>", "<head>" + _KEEP_SECRET, 1)
+        self._page = page.replace("<head>", "<head>" + _KEEP_SECRET, 1) if "<head>" in page else _KEEP_SECRET + page
 
         async def guard_handlers(app):
             # at start-up, not now: trame 3 takes wslink's routes out of the router during on_server_bind

@@ -151,7 +151,9 @@ def test_a_plain_get_of_the_websocket_is_a_quiet_refusal(analysis, caplog):
     async def run():
         async with running(analysis) as (viewer, netloc, secret, http):
             caplog.clear()
-            for headers in ("", f"Origin: http://{netloc}\r\n", "Origin: http://evil.example\r\n"):
+            upgrade = "Upgrade: websocket\r\nConnection: Upgrade\r\n"  # (no key, no version: a bad handshake)
+            for headers in ("", f"Origin: http://{netloc}\r\n", "Origin: http://evil.example\r\n",
+                            f"Origin: http://{netloc}\r\n{upgrade}"):
                 for _ in range(5):
                     status, _ = await raw_get(netloc, "/ws", headers)
                     assert 400 <= status < 500, (headers, status)
