@@ -15,7 +15,9 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from numpy.lib import format as npformat
 import pyvista as pv
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from pvrelief._validate import check_cells
 from pvrelief.decompose import height_field
@@ -181,8 +183,11 @@ def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageD
     file_spacing, file_nodata, georeference = 1.0, None, None
     try:
         if suffix == ".npy":
+            with open(path, "rb") as stream:
+                _check_npy_header(stream, path.stat().st_size, "")
             elevation = np.load(path, allow_pickle=False)
         elif suffix == ".npz":
+            _check_npz_headers(path)
             with np.load(path, allow_pickle=False) as archive:
                 if not archive.files:
                     raise ValueError("the archive holds no array")
@@ -239,13 +244,93 @@ def _read_point_cloud(path: Path, spacing, classes, max_hole, options) -> pv.Ima
                          georeference, options)
 
 
+def _memory_bytes() -> int:
+    """The machine's memory in bytes: no file may claim an array larger than that."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):  # no sysconf (Windows): a bound no machine reaches
+        return 1 << 50
+
+
+def _check_claim(claimed: int, present: int, what: str) -> None:
+    """Refuse an array of ``claimed`` bytes that the ``present`` bytes cannot hold, or the memory cannot."""
+    if claimed > present:
+        raise ValueError(f"{what}, more than the file's data can hold ({present:,} bytes at most; truncated "
+                         "or corrupt file)")
+    if claimed > _memory_bytes():
+        raise ValueError(f"{what}, more than this machine's {_memory_bytes():,} bytes of memory")
+
+
+def _check_npy_header(stream, size: int, member: str) -> None:
+    """Check the header of a ``.npy`` stream of ``size`` bytes against them, before NumPy allocates its array.
+
+    ``member``: the archive member's name, for messages (empty for a ``.npy`` file).
+    """
+    where = f"member {member!r}" if member else "it"
+    try:
+        version = npformat.read_magic(stream)
+    except ValueError:
+        raise ValueError(f"{where} is not a NumPy .npy array (no \\x93NUMPY signature)") from None
+    readers = {(1, 0): npformat.read_array_header_1_0, (2, 0): npformat.read_array_header_2_0}
+    if version not in readers:
+        raise ValueError(f"{where}: unsupported .npy format version {version[0]}.{version[1]}")
+    try:
+        shape, _, dtype = readers[version](stream)
+    except ValueError as error:
+        raise ValueError(f"{where} has a corrupt .npy header ({' '.join(str(error).split())})") from None
+    if dtype.hasobject:
+        raise ValueError(f"{where} holds Python objects (pickled data), not numbers")
+    claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    _check_claim(claimed, size - stream.tell(),
+                 f"{where} claims a {' x '.join(map(str, shape)) or 'scalar'} {dtype} array of {claimed:,} bytes")
+
+
+# The most that deflate expands its input (1032:1, plus a block's overhead).
+_DEFLATE_RATIO = 1032
+
+
+def _check_npz_headers(path: Path) -> None:
+    """Check each array of a ``.npz`` archive against its declared and its possible size, before any is read."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            size = info.file_size  # what zipfile lets a member's reader deliver
+            if info.compress_type == zipfile.ZIP_STORED:
+                size = min(size, info.compress_size)
+            elif info.compress_type == zipfile.ZIP_DEFLATED:
+                size = min(size, _DEFLATE_RATIO * info.compress_size + 1024)
+            with archive.open(info) as stream:
+                _check_npy_header(stream, size, info.filename[:-4])
+
+
+# Channels of each PNG colour type (a palette is expanded to RGBA at most).
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 4, 4: 2, 6: 4}
+
+
 def _read_png(path: Path) -> np.ndarray:
     import skimage.io
 
     with open(path, "rb") as stream:
-        if stream.read(8) != b"\x89PNG\r\n\x1a\n":
-            raise ValueError("not a PNG file (bad signature)")
-    image = skimage.io.imread(path)
+        head = stream.read(29)
+    if head[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG file (bad signature)")
+    if len(head) < 29 or head[12:16] != b"IHDR":
+        raise ValueError("corrupt PNG file (no IHDR header)")
+    width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    depth, colour = head[24], head[25]
+    if colour not in _PNG_CHANNELS or depth not in (1, 2, 4, 8, 16):
+        raise ValueError(f"corrupt PNG file (colour type {colour}, bit depth {depth})")
+    # the image's rows, compressed by deflate into the file (IHDR's own channels, one filter byte per row)
+    raw = height * (1 + (width * {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}[colour] * depth + 7) // 8)
+    _check_claim(raw, _DEFLATE_RATIO * path.stat().st_size + 1024,
+                 f"its header claims a {width} x {height} image of {raw:,} bytes")
+    _check_claim(width * height * _PNG_CHANNELS[colour] * (2 if depth == 16 else 1), _memory_bytes(),
+                 f"its header claims a {width} x {height} image")
+    try:
+        image = skimage.io.imread(path)
+    except Exception as error:  # PIL's errors on a damaged PNG take many forms (SyntaxError, zlib.error, ...)
+        raise ValueError(f"corrupt PNG file ({type(error).__name__}: {' '.join(str(error).split())})") from None
     if image.ndim == 3:
         # Grey stored as RGB(A): equal colour channels carry one height.
         colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1]
@@ -301,6 +386,39 @@ def _may_repeat(points: np.ndarray) -> bool:
     return bool(np.any(hashed[1:] == hashed[:-1]))
 
 
+def _check_connectivity(data, name: str) -> None:
+    """Raise ``ValueError`` unless every cell array of ``data`` (each block of a multi-block) is well formed.
+
+    Well formed: offsets from 0, never decreasing, ending at the connectivity's
+    length, and every point index in ``[0, n_points)``. VTK checks none of it.
+    """
+    if isinstance(data, pv.MultiBlock):
+        for block in data:
+            if block is not None:
+                _check_connectivity(block, name)
+        return
+    if isinstance(data, pv.PolyData):
+        arrays = [("vertex", data.GetVerts()), ("line", data.GetLines()), ("polygon", data.GetPolys()),
+                  ("strip", data.GetStrips())]
+    elif isinstance(data, pv.UnstructuredGrid):
+        faces = data.GetPolyhedronFaces() if hasattr(data, "GetPolyhedronFaces") else None
+        arrays = [("cell", data.GetCells()), ("polyhedron face", faces)]
+    else:  # grids: implicit cells
+        return
+    n = data.n_points
+    for kind, cells in arrays:
+        if cells is None:
+            continue
+        offsets = vtk_to_numpy(cells.GetOffsetsArray())
+        index = vtk_to_numpy(cells.GetConnectivityArray())
+        if len(offsets) and (offsets[0] != 0 or offsets[-1] != len(index) or np.any(np.diff(offsets) < 0)):
+            raise ValueError(f"{name}: its {kind} offsets do not describe its {len(index):,} point indices "
+                             "(corrupt cells)")
+        if index.size and (index.min() < 0 or index.max() >= n):
+            bad = int(index[(index < 0) | (index >= n)][0])
+            raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")
+
+
 def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if suffix not in _mesh_suffixes() and not path.name.lower().endswith(".nii.gz"):
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
@@ -321,6 +439,8 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
         except Exception as exc:  # VTK and meshio readers raise many kinds of error
             raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
     complaint = f": {str(caught[0].message).splitlines()[0]}" if caught else ""
+    # VTK's filters (combine, the surface filter) trust the cells: a bad index crashes them or reads garbage
+    _check_connectivity(data, f"mesh {str(path)!r}")
     if isinstance(data, pv.MultiBlock):
         data = data.combine()
     if data is None or data.n_points == 0:
