@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pvrelief.raster import Georeference, describe, open_gdal, write_geotiff_rows
+from pvrelief.raster import Georeference, describe, open_gdal, read_band, write_geotiff_rows
 from pvrelief.safeio import check_output, commit, discard, partial_path
 
 _ATTRS_KEY = "pvrelief_raster"
@@ -224,8 +224,8 @@ class _GdalWindows:
         wanted = [np.arange(n)[k] for k, n in zip(index, self.shape)]
         spans = [(int(w.min()), int(w.max()) + 1) if w.size else (0, 0) for w in map(np.atleast_1d, wanted)]
         with open_gdal(self.path) as source:
-            window = source.read(1, window=Window(spans[1][0], spans[0][0], spans[1][1] - spans[1][0],
-                                                  spans[0][1] - spans[0][0]))
+            window = read_band(source, self.path, window=Window(spans[1][0], spans[0][0],
+                                                                spans[1][1] - spans[1][0], spans[0][1] - spans[0][0]))
         if all(isinstance(k, slice) and k.step in (None, 1) for k in index):
             return window
         rows, cols = (np.atleast_1d(w) - lo for w, (lo, _) in zip(wanted, spans))
