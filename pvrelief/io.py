@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 from numpy.lib import format as npformat
 import pyvista as pv
-from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkCommonCore import VTK_ID_TYPE
+from vtkmodules.vtkCommonDataModel import vtkCellArray
 
 from pvrelief._validate import check_cells
 from pvrelief.decompose import height_field
@@ -336,7 +338,10 @@ def _read_png(path: Path) -> np.ndarray:
         colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1]
         if not np.all(colour == colour[..., :1]):
             raise ValueError("it is a colour image, not a grey heightmap")
+        transparent = image[..., -1] == 0 if image.shape[2] in (2, 4) else None
         image = colour[..., 0]
+        if transparent is not None and transparent.any():  # holes: missing cells, not heights
+            image = np.where(transparent, np.nan, image.astype(np.float64))
     return image
 
 
@@ -419,6 +424,85 @@ def _check_connectivity(data, name: str) -> None:
             raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")
 
 
+def _check_binary_stl(path: Path) -> None:
+    """Refuse a binary STL whose size is not that of the triangles its header counts (VTK reads garbage)."""
+    with open(path, "rb") as stream:
+        head = stream.read(84)
+    if head[:5].lower() == b"solid" or len(head) < 84:
+        return  # ASCII (or a binary one named so: VTK's reader tells them apart)
+    count, size = int.from_bytes(head[80:84], "little"), path.stat().st_size
+    if size < 84 + 50 * count:
+        raise ValueError(f"binary STL {str(path)!r} counts {count:,} triangles, but its {size:,} bytes hold "
+                         f"{(size - 84) // 50:,} (truncated or corrupt file)")
+
+
+def _check_height_field(grid: pv.ImageData, name: str) -> None:
+    """Refuse a saved height field without a valid cell, or with a georeferencing that cannot be one."""
+    valid = np.asarray(grid.point_data["relief_valid"]) != 0 if "relief_valid" in grid.point_data else True
+    if not np.any(valid):
+        raise ValueError(f"{name} holds no data: relief_valid is 0 at every point")
+    if "relief_height" in grid.point_data:
+        heights = np.asarray(grid.point_data["relief_height"])
+        if not np.issubdtype(heights.dtype, np.number) or not np.all(np.isfinite(heights[valid])):
+            raise ValueError(f"{name}: relief_height must hold finite numbers where relief_valid is 1")
+    if "relief_transform" in grid.field_data:
+        transform = np.asarray(grid.field_data["relief_transform"]).ravel()
+        if transform.size != 6 or not np.issubdtype(transform.dtype, np.number) \
+                or not np.all(np.isfinite(transform)):
+            raise ValueError(f"{name}: relief_transform must hold GDAL's 6 finite affine coefficients, got "
+                             f"{transform.size} values")
+
+
+def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
+    """``mesh`` without the polygons that repeat an earlier one's points (warned), nor the points no cell uses.
+
+    A repeated face counts twice in every sum over faces (normals, areas);
+    unused points widen the bounds that frame the picture.
+    """
+    arrays = [mesh.GetVerts(), mesh.GetLines(), mesh.GetPolys(), mesh.GetStrips()]
+    offsets = [vtk_to_numpy(a.GetOffsetsArray()).astype(np.int64) for a in arrays]
+    index = [vtk_to_numpy(a.GetConnectivityArray()).astype(np.int64) for a in arrays]
+    sizes = np.diff(offsets[2]) if len(offsets[2]) else np.zeros(0, np.int64)
+    keep = np.ones(len(sizes), dtype=bool)
+    for k in np.unique(sizes):
+        rows = np.flatnonzero(sizes == k)
+        corners = np.sort(index[2][offsets[2][rows][:, None] + np.arange(k)], axis=1)
+        if not _may_repeat(corners):
+            continue
+        order = np.lexsort(corners.T[::-1])  # stable: the first of equal faces comes first
+        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
+        keep[rows[order[1:][same]]] = False
+    used = np.zeros(mesh.n_points, dtype=bool)
+    for position, (start, flat) in enumerate(zip(offsets, index)):
+        if position == 2 and not keep.all():
+            flat = np.concatenate([flat[a:b] for a, b in zip(start[:-1][keep], start[1:][keep])] or [flat[:0]])
+            index[2], offsets[2] = flat, np.r_[0, np.cumsum(sizes[keep])]
+        used[flat] = True
+    if keep.all() and used.all():
+        return mesh
+    if not keep.all():
+        warnings.warn(f"{name}: {int((~keep).sum()):,} duplicate faces (the points of an earlier face) removed",
+                      stacklevel=4)
+    number = np.cumsum(used) - 1  # each kept point's new index
+    out = pv.PolyData()  # not PolyData(points): that gives each point a vertex cell
+    out.points = np.asarray(mesh.points)[used]
+    for setter, start, flat in zip((out.SetVerts, out.SetLines, out.SetPolys, out.SetStrips), offsets, index):
+        if len(flat):
+            cells = vtkCellArray()
+            cells.SetData(numpy_to_vtk(start, deep=True, array_type=VTK_ID_TYPE),
+                          numpy_to_vtk(number[flat], deep=True, array_type=VTK_ID_TYPE))
+            setter(cells)
+    for key in mesh.point_data.keys():
+        out.point_data[key] = np.asarray(mesh.point_data[key])[used]
+    counts = [max(len(o) - 1, 0) for o in offsets]
+    kept = np.concatenate([np.ones(counts[0] + counts[1], bool), keep, np.ones(counts[3], bool)])
+    for key in mesh.cell_data.keys():
+        out.cell_data[key] = np.asarray(mesh.cell_data[key])[kept]
+    for key in mesh.field_data.keys():
+        out.field_data[key] = mesh.field_data[key]
+    return out
+
+
 def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if suffix not in _mesh_suffixes() and not path.name.lower().endswith(".nii.gz"):
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
@@ -427,6 +511,8 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
             "or any other GDAL reads), a point cloud (.las, .laz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
+    if suffix == ".stl":
+        _check_binary_stl(path)
     # VTK readers report a corrupt file as a warning and return an empty dataset:
     # hold the warnings back, to put them in the error or let them out on success.
     with warnings.catch_warnings(record=True) as caught:
@@ -446,6 +532,7 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if data is None or data.n_points == 0:
         raise ValueError(f"mesh {str(path)!r} holds no points (empty or corrupt file){complaint}")
     if isinstance(data, pv.ImageData) and data.dimensions[2] == 1:
+        _check_height_field(data, f"height field {str(path)!r}")
         return data
     if not isinstance(data, pv.PolyData):
         from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
@@ -457,7 +544,11 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if data.n_cells == 0:
         raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
     check_cells(data, f"mesh {str(path)!r}")
-    data = merge_coincident_points(data)
+    if not np.all(np.isfinite(data.points)):
+        raise ValueError(f"mesh {str(path)!r} has NaN or infinite point coordinates")
+    data = _without_stray_cells(merge_coincident_points(data), f"mesh {str(path)!r}")
     for warning in caught:
+        if "InformationKey" in str(warning.message):
+            continue  # VTK's XML reader on an array's stored range (a NaN or a huge value): no defect of the data
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     return data

@@ -77,7 +77,12 @@ def read_points(path, *, classes="auto"):
                 zs.append(np.asarray(chunk.z, dtype=np.float64))
                 cs.append(np.asarray(chunk.classification, dtype=np.uint8))
         except (laspy.LaspyException, OSError, ValueError, RuntimeError) as error:
-            raise ValueError(f"could not read point cloud {name!r}: {error}") from None
+            raise ValueError(f"could not read point cloud {name!r}: {error} (truncated or corrupt point "
+                             "records)") from None
+    read = sum(len(a) for a in xs)
+    if read < header.point_count:  # laspy stops at the end of the file
+        raise ValueError(f"point cloud {name!r} holds {read:,} point records, fewer than its header's "
+                         f"{header.point_count:,} (truncated file)")
     x, y, z, cls = (np.concatenate(a) for a in (xs, ys, zs, cs))
     if classes == "auto":
         ground = cls == GROUND

@@ -11,6 +11,7 @@ face index, and raises ``ValueError`` naming the defect.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,7 @@ _TYPES = {
 }  # fmt: skip
 _FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 _FACE_LISTS = ("vertex_indices", "vertex_index")
+_END_HEADER = re.compile(rb"^end_header[ \t]*\r?$", re.MULTILINE)
 
 
 @dataclass
@@ -51,7 +53,8 @@ def _header(data: bytes, path: str):
     """(format, elements, offset of the body) of a PLY file's bytes."""
     if not data.startswith(b"ply"):
         raise ValueError(f"{path!r} is not a PLY file (no 'ply' signature)")
-    end = data.find(b"end_header")
+    found = _END_HEADER.search(data)  # a line of its own: a comment may name it
+    end = found.start() if found else -1
     if end < 0:
         raise ValueError(f"PLY file {path!r} has no 'end_header' line (truncated or corrupt header)")
     body = data.find(b"\n", end) + 1 or len(data)
@@ -67,7 +70,10 @@ def _header(data: bytes, path: str):
                     raise ValueError(f"{where}: unknown format {words[1]!r}")
                 fmt, seen = _FORMATS[words[1]], True
             elif words[0] == "element":
-                count = int(words[2])
+                try:
+                    count = int(words[2])
+                except ValueError:
+                    raise ValueError(f"{where}: element count {words[2]!r} is not a whole number") from None
                 if count < 0:
                     raise ValueError(f"{where}: negative element count {count}")
                 elements.append(_Element(words[1], count))
@@ -137,6 +143,8 @@ def _fixed_lists(data, offset, element, order):
         if position + p.count_dtype.itemsize > len(data):
             return None
         n = int(np.frombuffer(data, p.count_dtype.newbyteorder(order), 1, position)[0])
+        if n < 0:
+            return None  # the record-by-record reader names the defect
         fields.append((p.name + "\0n", p.count_dtype.newbyteorder(order)))
         fields.append((p.name, p.dtype.newbyteorder(order), (n,)))
         position += p.count_dtype.itemsize + n * p.dtype.itemsize
@@ -161,6 +169,8 @@ def _variable_lists(data, offset, element, order, path):
                 if offset + p.count_dtype.itemsize > len(data):
                     raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
                 n = int(np.frombuffer(data, p.count_dtype.newbyteorder(order), 1, offset)[0])
+                if n < 0:
+                    raise ValueError(f"PLY file {path!r}: a {element.name} record has a list of length {n}")
                 offset += p.count_dtype.itemsize
                 size, dtype = n * p.dtype.itemsize, p.dtype
             if offset + size > len(data):
@@ -194,10 +204,14 @@ def _read_ascii(data: bytes, offset: int, elements, path: str) -> dict:
                     out[p.name].append(_numbers(tokens[position : position + 1], path, element.name)[0])
                     position += 1
                     continue
-                n = int(_numbers(tokens[position : position + 1], path, element.name)[0])
+                length = _numbers(tokens[position : position + 1], path, element.name)[0]
+                if not (np.isfinite(length) and length == int(length)):
+                    raise ValueError(f"PLY file {path!r}: a {element.name} record has a list length {length:g}, "
+                                     "not a whole number")
+                n = int(length)
                 if n < 0 or position + 1 + n > len(tokens):
                     raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
-                out[p.name].append(_numbers(tokens[position + 1 : position + 1 + n], path, element.name).astype(np.int64))
+                out[p.name].append(_numbers(tokens[position + 1 : position + 1 + n], path, element.name))
                 position += 1 + n
         values[element.name] = {p.name: (np.array(out[p.name], dtype=p.dtype) if p.count_dtype is None else out[p.name])
                                 for p in props}
@@ -211,10 +225,20 @@ def _numbers(tokens, path, name):
         raise ValueError(f"PLY file {path!r}: a {name} record holds a value that is not a number") from None
 
 
+def _indices(values, path: str) -> np.ndarray:
+    """Face indices as int64: whole numbers only (an ASCII file's are read as floats, to see them)."""
+    values = np.asarray(values)
+    if values.dtype.kind == "f":
+        bad = ~(np.isfinite(values) & (values == np.round(values)))
+        if bad.any():
+            raise ValueError(f"PLY file {path!r}: a face refers to vertex {values[bad][0]:g}, not a whole number")
+    return values.astype(np.int64)
+
+
 def _faces(lists, n_points: int, path: str) -> np.ndarray:
     """VTK's flat cell array of the face lists, every index checked against the vertices."""
     if isinstance(lists, np.ndarray):  # all lists of one length
-        lists = lists.reshape(len(lists), -1).astype(np.int64)
+        lists = _indices(lists.reshape(len(lists), -1), path)
         if lists.size and (lists.min() < 0 or lists.max() >= n_points):
             bad = int(lists[(lists < 0) | (lists >= n_points)][0])
             raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
@@ -222,7 +246,7 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
         return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
     cells = []
     for face in lists:
-        face = np.asarray(face, dtype=np.int64)
+        face = _indices(face, path)
         if len(face) and (face.min() < 0 or face.max() >= n_points):
             bad = int(face[(face < 0) | (face >= n_points)][0])
             raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
@@ -282,7 +306,12 @@ def read_ply(path) -> pv.PolyData:
     points = np.column_stack([np.asarray(vertices[c]) for c in "xyz"])
     points = points.astype(np.float64 if points.dtype == np.float64 else np.float32)
     faces = values.get("face", {})
-    lists = next((faces[name] for name in _FACE_LISTS if name in faces), None)
+    name = next((name for name in _FACE_LISTS if name in faces), None)
+    kind = next((p for e in elements if e.name == "face" for p in e.properties if p.name == name), None)
+    if kind is not None and kind.count_dtype is not None and kind.dtype.kind == "f":
+        raise ValueError(f"PLY file {path!r}: face property {name!r} is a list of {kind.dtype}; expected integer "
+                         "vertex indices")
+    lists = faces[name] if name is not None else None
     cells = _faces(lists, len(points), path) if lists is not None else np.empty(0, np.int64)
     mesh = pv.PolyData(points, faces=cells) if len(cells) else pv.PolyData(points)
     names = set(vertices) - set("xyz")

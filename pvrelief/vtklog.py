@@ -10,6 +10,8 @@ its readers and filters into Python warnings and exceptions through observers.
 
 from __future__ import annotations
 
+import logging
+
 __all__ = ["route_vtk_messages"]
 
 _window = None
@@ -36,3 +38,10 @@ def route_vtk_messages() -> None:
     _window = vtkStringOutputWindow()
     vtkOutputWindow.SetInstance(_window)
     vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    # PyVista's observers log each VTK error on the root logger too, which Python prints when nothing is
+    # configured; the same errors come back as PyVista's warnings and exceptions.
+    logging.getLogger().addFilter(_not_pyvista)
+
+
+def _not_pyvista(record) -> bool:
+    return "pyvista" not in record.pathname
