@@ -123,3 +123,214 @@ def test_real_npy_and_npz_still_read(tmp_path):
     np.savez_compressed(tmp_path / "a.npz", elevation=elevation, dx=2.0, dy=2.0)
     assert pvrelief.read(tmp_path / "a.npy").dimensions == (5, 4, 1)
     assert pvrelief.read(tmp_path / "a.npz").spacing[:2] == (2.0, 2.0)
+
+
+# -- 16: silent wrong results -------------------------------------------------------------------------------
+
+
+def geotiff(path, values, dtype="float32"):
+    import rasterio
+    from affine import Affine
+
+    with rasterio.open(path, "w", driver="GTiff", width=values.shape[1], height=values.shape[0], count=1,
+                       dtype=dtype, crs="EPSG:32633", transform=Affine(10, 0, 500000, 0, -10, 4000030)) as f:
+        f.write(values.astype(dtype), 1)
+    return path
+
+
+def test_a_complex_geotiff_is_refused_not_cut_to_its_real_part(tmp_path):
+    values = np.ones((8, 8)) + 1j * np.arange(64).reshape(8, 8)
+    path = geotiff(tmp_path / "c.tif", values, "complex64")
+    with pytest.raises(ValueError, match=r"c.tif.*complex"):
+        pvrelief.read(path)
+
+
+ASC_HEADER = "ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 1\n"
+
+
+def test_a_malformed_number_in_an_asc_is_named(tmp_path):
+    path = tmp_path / "bad.asc"
+    path.write_text(ASC_HEADER + "1 2 3\n4 1x1.555 6\n7 8 9\n")
+    with pytest.raises(ValueError, match=r"bad.asc.*'1x1.555' on line 7 is not a number"):
+        pvrelief.read(path)
+
+
+@pytest.mark.parametrize("token", ["1.2.3", "1-2", "1e", "--1", "e5", "1e.5"])
+def test_numbers_of_a_wrong_form_in_an_asc_are_named(tmp_path, token):
+    path = tmp_path / "bad.asc"
+    path.write_text(ASC_HEADER + f"1 2 3\n4 5 6\n7 8 {token}\n")
+    with pytest.raises(ValueError, match=f"'{token}' on line 8 is not a number"):
+        pvrelief.read(path)
+
+
+def test_good_asc_numbers_of_every_form_read(tmp_path):
+    path = tmp_path / "good.asc"
+    path.write_text(ASC_HEADER + "NODATA_value -9999\n1 2.5 -3\n+4 .5 6.\r\n1e2 -9999 7.5E-1\n")
+    grid = pvrelief.read(path)
+    assert np.asarray(grid["relief_valid"]).sum() == 8
+    assert 100.0 in np.asarray(grid["relief_height"])
+
+
+def test_the_transparent_holes_of_a_grey_alpha_png_are_missing(tmp_path):
+    import skimage.io
+
+    image = np.zeros((8, 8, 2), np.uint8)
+    image[..., 0], image[..., 1] = np.arange(64).reshape(8, 8), 255
+    image[2:4, 2:4, 1] = 0
+    skimage.io.imsave(tmp_path / "la.png", image, check_contrast=False)
+    assert np.asarray(pvrelief.read(tmp_path / "la.png")["relief_valid"]).sum() == 60
+
+
+PLY_HEAD = ("ply\nformat ascii 1.0\n{comment}element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 2\nproperty list uchar {index} vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n")
+
+
+def ply(path, faces, n=4, index="int", comment=""):
+    path.write_text(PLY_HEAD.format(n=n, index=index, comment=comment) + faces)
+    return path
+
+
+def test_float_face_indices_of_a_ply_are_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"f.ply.*list of float32; expected integer"):
+        pvrelief.read(ply(tmp_path / "f.ply", "3 0 1 2\n3 1 3 2\n", index="float"))
+    with pytest.raises(ValueError, match=r"i.ply.*vertex 2.7, not a whole number"):
+        pvrelief.read(ply(tmp_path / "i.ply", "3 0 1 2.7\n3 1 3 2\n"))
+
+
+def test_a_vti_without_any_valid_cell_is_refused(tmp_path):
+    elevation = np.random.default_rng(0).random((16, 16))
+    grid = pvrelief.height_field(elevation, spacing=1.0, nodata=-1.0)
+    grid.point_data["relief_valid"] = np.zeros(grid.n_points, np.uint8)
+    grid.save(tmp_path / "blank.vti")
+    with pytest.raises(ValueError, match=r"blank.vti.*relief_valid is 0 at every point"):
+        pvrelief.read(tmp_path / "blank.vti")
+
+
+def test_duplicate_faces_are_removed_with_a_warning_that_says_so(tmp_path):
+    sphere = pv.Sphere(theta_resolution=16, phi_resolution=16).triangulate()
+    faces = sphere.regular_faces
+    doubled = pv.PolyData(sphere.points, faces=np.c_[np.full(len(faces) + 5, 3),
+                                                      np.vstack([faces, faces[:5, ::-1]])].ravel())
+    doubled.save(tmp_path / "dup.vtp")
+    with pytest.warns(UserWarning, match="5 duplicate faces"):
+        mesh = pvrelief.read(tmp_path / "dup.vtp")
+    assert mesh.n_cells == len(faces) and mesh.n_points == sphere.n_points
+
+
+def test_unused_vertices_are_dropped_so_that_they_do_not_widen_the_frame(tmp_path):
+    sphere = pv.Sphere(theta_resolution=16, phi_resolution=16).triangulate()
+    stray = np.random.default_rng(1).random((200, 3)) * 100
+    mesh = pv.PolyData(np.vstack([sphere.points, stray]), faces=sphere.faces)
+    mesh.point_data["tag"] = np.arange(mesh.n_points)
+    mesh.save(tmp_path / "stray.vtp")
+    back = pvrelief.read(tmp_path / "stray.vtp")
+    assert back.n_points == sphere.n_points and back.n_cells == sphere.n_cells
+    np.testing.assert_allclose(back.bounds, sphere.bounds, atol=1e-6)
+    np.testing.assert_array_equal(back["tag"], np.arange(sphere.n_points))
+
+
+# -- 18: one line that names the file and the defect --------------------------------------------------------
+
+
+def test_vtk_reader_errors_reach_stderr_only_as_pvrelief_s_line(capsys, tmp_path):
+    obj = tmp_path / "zero.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+    one_line_error(capsys, obj, tmp_path, "corrupt")
+    stl = tmp_path / "bad.stl"
+    stl.write_bytes(b"solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 0\nendsolid\n")
+    one_line_error(capsys, stl, tmp_path, "corrupt")
+
+
+def test_an_infinite_point_is_one_line_naming_the_file(capsys, tmp_path):
+    sphere = pv.Sphere().triangulate()
+    points = sphere.points.copy()
+    points[3] = np.inf
+    path = tmp_path / "inf.vtp"
+    pv.PolyData(points, faces=sphere.faces).save(path)
+    one_line_error(capsys, path, tmp_path, "infinite point coordinates")
+
+
+def test_a_truncated_binary_stl_is_named(tmp_path):
+    path = tmp_path / "cut.stl"
+    path.write_bytes(b"\0" * 80 + (1000).to_bytes(4, "little") + b"\1" * 100)
+    with pytest.raises(ValueError, match=r"cut.stl.*counts 1,000 triangles"):
+        pvrelief.read(path)
+
+
+def vrt(path, source):
+    path.write_text('<VRTDataset rasterXSize="8" rasterYSize="8"><GeoTransform>500000,10,0,4000030,0,-10'
+                    '</GeoTransform><VRTRasterBand dataType="Float32" band="1"><SimpleSource><SourceFilename '
+                    f'relativeToVRT="1">{source}</SourceFilename><SourceBand>1</SourceBand></SimpleSource>'
+                    '</VRTRasterBand></VRTDataset>')
+    return path
+
+
+@pytest.mark.parametrize("case, needle", [("missing", "nothere.tif: No such file"), ("self", "Recursion"),
+                                          ("short", "holds 6 cells, fewer than its header's 3 x 3")])
+def test_a_failed_gdal_read_says_why(tmp_path, case, needle):
+    if case == "short":
+        path = tmp_path / "short.asc"
+        path.write_text(ASC_HEADER + "1 2 3\n4 5 6\n")
+    else:
+        path = vrt(tmp_path / f"{case}.vrt", "nothere.tif" if case == "missing" else f"{case}.vrt")
+    with pytest.raises(ValueError, match=needle) as caught:
+        pvrelief.read(path)
+    assert str(path) in str(caught.value) and "previous exception" not in str(caught.value)
+
+
+def test_a_las_with_its_header_only_is_named(tmp_path):
+    import laspy
+
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales, header.offsets = [0.01] * 3, [0.0] * 3
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = np.arange(10.0), np.arange(10.0), np.arange(10.0)
+    las.write(tmp_path / "ten.las")
+    data = (tmp_path / "ten.las").read_bytes()
+    (tmp_path / "head.las").write_bytes(data[:int.from_bytes(data[96:100], "little")])
+    with pytest.raises(ValueError, match=r"head.las.*holds 0 point records, fewer than its header's 10"):
+        pvrelief.read(tmp_path / "head.las")
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("count", "header line 3: element count '1e3' is not a whole number"),
+    ("nan", "list length nan, not a whole number"),
+])
+def test_ply_header_and_list_defects_are_named(tmp_path, case, needle):
+    if case == "count":
+        path = ply(tmp_path / "c.ply", "3 0 1 2\n3 1 3 2\n", n="1e3")
+    else:
+        path = ply(tmp_path / "c.ply", "nan 0 1 2\n3 1 3 2\n")
+    with pytest.raises(ValueError, match=needle) as caught:
+        pvrelief.read(path)
+    assert str(path) in str(caught.value)
+
+
+def test_a_negative_list_length_in_a_binary_ply_is_named(tmp_path):
+    head = ("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+            "property float z\nelement face 1\nproperty list char int vertex_indices\nend_header\n")
+    path = tmp_path / "neg.ply"
+    path.write_bytes(head.encode() + struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<b3i", -3, 0, 1, 2))
+    with pytest.raises(ValueError, match=r"neg.ply.*list of length -3"):
+        pvrelief.read(path)
+
+
+def test_end_header_inside_a_comment_is_no_end_of_the_header(tmp_path):
+    path = ply(tmp_path / "c.ply", "3 0 1 2\n3 1 3 2\n", comment="comment the end_header line follows\n")
+    assert pvrelief.read(path).n_cells == 2
+
+
+def test_a_vti_transform_of_the_wrong_length_is_named(tmp_path):
+    grid = pvrelief.height_field(np.arange(64.0).reshape(8, 8), spacing=1.0)
+    grid.field_data["relief_transform"] = np.array([1.0, 2.0])
+    grid.save(tmp_path / "aff.vti")
+    with pytest.raises(ValueError, match=r"aff.vti.*relief_transform must hold GDAL's 6"):
+        pvrelief.read(tmp_path / "aff.vti")
+
+
+def test_nan_heights_in_a_vti_are_named(tmp_path):
+    grid = pv.ImageData(dimensions=(8, 8, 1))
+    grid["relief_height"] = np.full(64, np.nan)
+    grid.save(tmp_path / "nan.vti")
+    with pytest.raises(ValueError, match=r"nan.vti.*finite"):
+        pvrelief.read(tmp_path / "nan.vti")
