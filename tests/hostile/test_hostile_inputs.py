@@ -232,10 +232,19 @@ def test_unused_vertices_are_dropped_so_that_they_do_not_widen_the_frame(tmp_pat
 # -- 18: one line that names the file and the defect --------------------------------------------------------
 
 
-def test_vtk_reader_errors_reach_stderr_only_as_pvrelief_s_line(capsys, tmp_path):
-    obj = tmp_path / "zero.obj"
-    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
-    one_line_error(capsys, obj, tmp_path, "corrupt")
+def test_vtk_reader_errors_reach_stderr_only_as_pvrelief_s_line(tmp_path):
+    """PyVista logs VTK's errors on the root logger, which Python prints when nothing is configured (as in the
+    CLI's process, not under pytest's log capture)."""
+    path = tmp_path / "zero.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+    result = subprocess.run([sys.executable, "-m", "pvrelief", "render", str(path), "-o", str(tmp_path / "o.png"),
+                             "-q"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("pvrelief: error: "), result.stderr
+    assert str(path) in result.stderr and "corrupt" in result.stderr
+
+
+def test_a_corrupt_stl_is_one_line(capsys, tmp_path):
     stl = tmp_path / "bad.stl"
     stl.write_bytes(b"solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 0\nendsolid\n")
     one_line_error(capsys, stl, tmp_path, "corrupt")
