@@ -50,7 +50,7 @@ def read(
           else the first; cell size from ``dx``/``dy``, converted from degrees to
           metres when ``xmin``/``xmax``/``ymin``/``ymax`` are longitudes and
           latitudes, as in matplotlib's sample DEM); ``.png`` (8- or 16-bit grey,
-          through scikit-image); every single-band raster GDAL reads (GeoTIFF,
+          through scikit-image; transparent pixels are missing cells); every single-band raster GDAL reads (GeoTIFF,
           COG, ``.asc``, ``.img``, ``.vrt``, ...; see
           :func:`pvrelief.raster.read_raster`), with its CRS, transform, nodata
           value or mask, and heights' unit;
@@ -62,7 +62,9 @@ def read(
           :func:`pvrelief.ply.read_ply`, which checks the file against its
           header first). Points with the same coordinates are merged
           (:func:`merge_coincident_points`: textured OBJ files split them) and
-          cells referring to missing points are refused. A ``.vti`` holding a
+          cells referring to missing points are refused; faces repeating
+          another's points are removed (with a warning), and points no cell
+          uses are dropped. A ``.vti`` holding a
           2D grid (a saved height field) is returned as it is.
     spacing : float or tuple of float, optional
         Raster and point cloud only: the cell size ``(dx, dy)`` in the heights'
