@@ -15,7 +15,11 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from numpy.lib import format as npformat
 import pyvista as pv
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkCommonCore import VTK_ID_TYPE
+from vtkmodules.vtkCommonDataModel import vtkCellArray
 
 from pvrelief._validate import check_cells
 from pvrelief.height_fields import height_field
@@ -46,7 +50,7 @@ def read(
           else the first; cell size from ``dx``/``dy``, converted from degrees to
           metres when ``xmin``/``xmax``/``ymin``/``ymax`` are longitudes and
           latitudes, as in matplotlib's sample DEM); ``.png`` (8- or 16-bit grey,
-          through scikit-image); every single-band raster GDAL reads (GeoTIFF,
+          through scikit-image; transparent pixels are missing cells); every single-band raster GDAL reads (GeoTIFF,
           COG, ``.asc``, ``.img``, ``.vrt``, ...; see
           :func:`pvrelief.raster.read_raster`), with its CRS, transform, nodata
           value or mask, and heights' unit;
@@ -58,7 +62,9 @@ def read(
           :func:`pvrelief.ply.read_ply`, which checks the file against its
           header first). Points with the same coordinates are merged
           (:func:`merge_coincident_points`: textured OBJ files split them) and
-          cells referring to missing points are refused. A ``.vti`` holding a
+          cells referring to missing points are refused; faces repeating
+          another's points are removed (with a warning), and points no cell
+          uses are dropped. A ``.vti`` holding a
           2D grid (a saved height field) is returned as it is.
     spacing : float or tuple of float, optional
         Raster and point cloud only: the cell size ``(dx, dy)`` in the heights'
@@ -181,8 +187,11 @@ def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageD
     file_spacing, file_nodata, georeference = 1.0, None, None
     try:
         if suffix == ".npy":
+            with open(path, "rb") as stream:
+                _check_npy_header(stream, path.stat().st_size, "")
             elevation = np.load(path, allow_pickle=False)
         elif suffix == ".npz":
+            _check_npz_headers(path)
             with np.load(path, allow_pickle=False) as archive:
                 if not archive.files:
                     raise ValueError("the archive holds no array")
@@ -239,19 +248,102 @@ def _read_point_cloud(path: Path, spacing, classes, max_hole, options) -> pv.Ima
                          georeference, options)
 
 
+def _memory_bytes() -> int:
+    """The machine's memory in bytes: no file may claim an array larger than that."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):  # no sysconf (Windows): a bound no machine reaches
+        return 1 << 50
+
+
+def _check_claim(claimed: int, present: int, what: str) -> None:
+    """Refuse an array of ``claimed`` bytes that the ``present`` bytes cannot hold, or the memory cannot."""
+    if claimed > present:
+        raise ValueError(f"{what}, more than the file's data can hold ({present:,} bytes at most; truncated "
+                         "or corrupt file)")
+    if claimed > _memory_bytes():
+        raise ValueError(f"{what}, more than this machine's {_memory_bytes():,} bytes of memory")
+
+
+def _check_npy_header(stream, size: int, member: str) -> None:
+    """Check the header of a ``.npy`` stream of ``size`` bytes against them, before NumPy allocates its array.
+
+    ``member``: the archive member's name, for messages (empty for a ``.npy`` file).
+    """
+    where = f"member {member!r}" if member else "it"
+    try:
+        version = npformat.read_magic(stream)
+    except ValueError:
+        raise ValueError(f"{where} is not a NumPy .npy array (no \\x93NUMPY signature)") from None
+    readers = {(1, 0): npformat.read_array_header_1_0, (2, 0): npformat.read_array_header_2_0}
+    if version not in readers:
+        raise ValueError(f"{where}: unsupported .npy format version {version[0]}.{version[1]}")
+    try:
+        shape, _, dtype = readers[version](stream)
+    except ValueError as error:
+        raise ValueError(f"{where} has a corrupt .npy header ({' '.join(str(error).split())})") from None
+    if dtype.hasobject:
+        raise ValueError(f"{where} holds Python objects (pickled data), not numbers")
+    claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    _check_claim(claimed, size - stream.tell(),
+                 f"{where} claims a {' x '.join(map(str, shape)) or 'scalar'} {dtype} array of {claimed:,} bytes")
+
+
+# The most that deflate expands its input (1032:1, plus a block's overhead).
+_DEFLATE_RATIO = 1032
+
+
+def _check_npz_headers(path: Path) -> None:
+    """Check each array of a ``.npz`` archive against its declared and its possible size, before any is read."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            size = info.file_size  # what zipfile lets a member's reader deliver
+            if info.compress_type == zipfile.ZIP_STORED:
+                size = min(size, info.compress_size)
+            elif info.compress_type == zipfile.ZIP_DEFLATED:
+                size = min(size, _DEFLATE_RATIO * info.compress_size + 1024)
+            with archive.open(info) as stream:
+                _check_npy_header(stream, size, info.filename[:-4])
+
+
+# Channels of each PNG colour type (a palette is expanded to RGBA at most).
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 4, 4: 2, 6: 4}
+
+
 def _read_png(path: Path) -> np.ndarray:
     import skimage.io
 
     with open(path, "rb") as stream:
-        if stream.read(8) != b"\x89PNG\r\n\x1a\n":
-            raise ValueError("not a PNG file (bad signature)")
-    image = skimage.io.imread(path)
+        head = stream.read(29)
+    if head[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG file (bad signature)")
+    if len(head) < 29 or head[12:16] != b"IHDR":
+        raise ValueError("corrupt PNG file (no IHDR header)")
+    width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    depth, colour = head[24], head[25]
+    if colour not in _PNG_CHANNELS or depth not in (1, 2, 4, 8, 16):
+        raise ValueError(f"corrupt PNG file (colour type {colour}, bit depth {depth})")
+    # the image's rows, compressed by deflate into the file (IHDR's own channels, one filter byte per row)
+    raw = height * (1 + (width * {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}[colour] * depth + 7) // 8)
+    _check_claim(raw, _DEFLATE_RATIO * path.stat().st_size + 1024,
+                 f"its header claims a {width} x {height} image of {raw:,} bytes")
+    _check_claim(width * height * _PNG_CHANNELS[colour] * (2 if depth == 16 else 1), _memory_bytes(),
+                 f"its header claims a {width} x {height} image")
+    try:
+        image = skimage.io.imread(path)
+    except Exception as error:  # PIL's errors on a damaged PNG take many forms (SyntaxError, zlib.error, ...)
+        raise ValueError(f"corrupt PNG file ({type(error).__name__}: {' '.join(str(error).split())})") from None
     if image.ndim == 3:
         # Grey stored as RGB(A): equal colour channels carry one height.
         colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1]
         if not np.all(colour == colour[..., :1]):
             raise ValueError("it is a colour image, not a grey heightmap")
+        transparent = image[..., -1] == 0 if image.shape[2] in (2, 4) else None
         image = colour[..., 0]
+        if transparent is not None and transparent.any():  # holes: missing cells, not heights
+            image = np.where(transparent, np.nan, image.astype(np.float64))
     return image
 
 
@@ -301,6 +393,118 @@ def _may_repeat(points: np.ndarray) -> bool:
     return bool(np.any(hashed[1:] == hashed[:-1]))
 
 
+def _check_connectivity(data, name: str) -> None:
+    """Raise ``ValueError`` unless every cell array of ``data`` (each block of a multi-block) is well formed.
+
+    Well formed: offsets from 0, never decreasing, ending at the connectivity's
+    length, and every point index in ``[0, n_points)``. VTK checks none of it.
+    """
+    if isinstance(data, pv.MultiBlock):
+        for block in data:
+            if block is not None:
+                _check_connectivity(block, name)
+        return
+    if isinstance(data, pv.PolyData):
+        arrays = [("vertex", data.GetVerts()), ("line", data.GetLines()), ("polygon", data.GetPolys()),
+                  ("strip", data.GetStrips())]
+    elif isinstance(data, pv.UnstructuredGrid):
+        faces = data.GetPolyhedronFaces() if hasattr(data, "GetPolyhedronFaces") else None
+        arrays = [("cell", data.GetCells()), ("polyhedron face", faces)]
+    else:  # grids: implicit cells
+        return
+    n = data.n_points
+    for kind, cells in arrays:
+        if cells is None:
+            continue
+        offsets = vtk_to_numpy(cells.GetOffsetsArray())
+        index = vtk_to_numpy(cells.GetConnectivityArray())
+        if len(offsets) and (offsets[0] != 0 or offsets[-1] != len(index) or np.any(np.diff(offsets) < 0)):
+            raise ValueError(f"{name}: its {kind} offsets do not describe its {len(index):,} point indices "
+                             "(corrupt cells)")
+        if index.size and (index.min() < 0 or index.max() >= n):
+            bad = int(index[(index < 0) | (index >= n)][0])
+            raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")
+
+
+def _check_binary_stl(path: Path) -> None:
+    """Refuse a binary STL whose size is not that of the triangles its header counts (VTK reads garbage)."""
+    with open(path, "rb") as stream:
+        head = stream.read(84)
+    if head[:5].lower() == b"solid" or len(head) < 84:
+        return  # ASCII (or a binary one named so: VTK's reader tells them apart)
+    count, size = int.from_bytes(head[80:84], "little"), path.stat().st_size
+    if size < 84 + 50 * count:
+        raise ValueError(f"binary STL {str(path)!r} counts {count:,} triangles, but its {size:,} bytes hold "
+                         f"{(size - 84) // 50:,} (truncated or corrupt file)")
+
+
+def _check_height_field(grid: pv.ImageData, name: str) -> None:
+    """Refuse a saved height field without a valid cell, or with a georeferencing that cannot be one."""
+    valid = np.asarray(grid.point_data["relief_valid"]) != 0 if "relief_valid" in grid.point_data else True
+    if not np.any(valid):
+        raise ValueError(f"{name} holds no data: relief_valid is 0 at every point")
+    if "relief_height" in grid.point_data:
+        heights = np.asarray(grid.point_data["relief_height"])
+        if not np.issubdtype(heights.dtype, np.number) or not np.all(np.isfinite(heights[valid])):
+            raise ValueError(f"{name}: relief_height must hold finite numbers where relief_valid is 1")
+    if "relief_transform" in grid.field_data:
+        transform = np.asarray(grid.field_data["relief_transform"]).ravel()
+        if transform.size != 6 or not np.issubdtype(transform.dtype, np.number) \
+                or not np.all(np.isfinite(transform)):
+            raise ValueError(f"{name}: relief_transform must hold GDAL's 6 finite affine coefficients, got "
+                             f"{transform.size} values")
+
+
+def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
+    """``mesh`` without the polygons that repeat an earlier one's points (warned), nor the points no cell uses.
+
+    A repeated face counts twice in every sum over faces (normals, areas);
+    unused points widen the bounds that frame the picture.
+    """
+    arrays = [mesh.GetVerts(), mesh.GetLines(), mesh.GetPolys(), mesh.GetStrips()]
+    offsets = [vtk_to_numpy(a.GetOffsetsArray()).astype(np.int64) for a in arrays]
+    index = [vtk_to_numpy(a.GetConnectivityArray()).astype(np.int64) for a in arrays]
+    sizes = np.diff(offsets[2]) if len(offsets[2]) else np.zeros(0, np.int64)
+    keep = np.ones(len(sizes), dtype=bool)
+    for k in np.unique(sizes):
+        rows = np.flatnonzero(sizes == k)
+        corners = np.sort(index[2][offsets[2][rows][:, None] + np.arange(k)], axis=1)
+        if not _may_repeat(corners):
+            continue
+        order = np.lexsort(corners.T[::-1])  # stable: the first of equal faces comes first
+        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
+        keep[rows[order[1:][same]]] = False
+    used = np.zeros(mesh.n_points, dtype=bool)
+    for position, (start, flat) in enumerate(zip(offsets, index)):
+        if position == 2 and not keep.all():
+            flat = np.concatenate([flat[a:b] for a, b in zip(start[:-1][keep], start[1:][keep])] or [flat[:0]])
+            index[2], offsets[2] = flat, np.r_[0, np.cumsum(sizes[keep])]
+        used[flat] = True
+    if keep.all() and used.all():
+        return mesh
+    if not keep.all():
+        warnings.warn(f"{name}: {int((~keep).sum()):,} duplicate faces (the points of an earlier face) removed",
+                      stacklevel=4)
+    number = np.cumsum(used) - 1  # each kept point's new index
+    out = pv.PolyData()  # not PolyData(points): that gives each point a vertex cell
+    out.points = np.asarray(mesh.points)[used]
+    for setter, start, flat in zip((out.SetVerts, out.SetLines, out.SetPolys, out.SetStrips), offsets, index):
+        if len(flat):
+            cells = vtkCellArray()
+            cells.SetData(numpy_to_vtk(start, deep=True, array_type=VTK_ID_TYPE),
+                          numpy_to_vtk(number[flat], deep=True, array_type=VTK_ID_TYPE))
+            setter(cells)
+    for key in mesh.point_data.keys():
+        out.point_data[key] = np.asarray(mesh.point_data[key])[used]
+    counts = [max(len(o) - 1, 0) for o in offsets]
+    kept = np.concatenate([np.ones(counts[0] + counts[1], bool), keep, np.ones(counts[3], bool)])
+    for key in mesh.cell_data.keys():
+        out.cell_data[key] = np.asarray(mesh.cell_data[key])[kept]
+    for key in mesh.field_data.keys():
+        out.field_data[key] = mesh.field_data[key]
+    return out
+
+
 def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if suffix not in _mesh_suffixes() and not path.name.lower().endswith(".nii.gz"):
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
@@ -309,6 +513,8 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
             "or any other GDAL reads), a point cloud (.las, .laz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
+    if suffix == ".stl":
+        _check_binary_stl(path)
     # VTK readers report a corrupt file as a warning and return an empty dataset:
     # hold the warnings back, to put them in the error or let them out on success.
     with warnings.catch_warnings(record=True) as caught:
@@ -321,11 +527,14 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
         except Exception as exc:  # VTK and meshio readers raise many kinds of error
             raise ValueError(f"could not read mesh {str(path)!r}: {exc}") from exc
     complaint = f": {str(caught[0].message).splitlines()[0]}" if caught else ""
+    # VTK's filters (combine, the surface filter) trust the cells: a bad index crashes them or reads garbage
+    _check_connectivity(data, f"mesh {str(path)!r}")
     if isinstance(data, pv.MultiBlock):
         data = data.combine()
     if data is None or data.n_points == 0:
         raise ValueError(f"mesh {str(path)!r} holds no points (empty or corrupt file){complaint}")
     if isinstance(data, pv.ImageData) and data.dimensions[2] == 1:
+        _check_height_field(data, f"height field {str(path)!r}")
         return data
     if not isinstance(data, pv.PolyData):
         from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
@@ -337,7 +546,11 @@ def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
     if data.n_cells == 0:
         raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
     check_cells(data, f"mesh {str(path)!r}")
-    data = merge_coincident_points(data)
+    if not np.all(np.isfinite(data.points)):
+        raise ValueError(f"mesh {str(path)!r} has NaN or infinite point coordinates")
+    data = _without_stray_cells(merge_coincident_points(data), f"mesh {str(path)!r}")
     for warning in caught:
+        if "InformationKey" in str(warning.message):
+            continue  # VTK's XML reader on an array's stored range (a NaN or a huge value): no defect of the data
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     return data
