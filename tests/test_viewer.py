@@ -84,7 +84,7 @@ def image(session):
 
 
 def test_scales_come_from_the_analysis(analysis):
-    assert ReliefSession(analysis, scales=(35, 55, 75)).scales == SCALES
+    assert ReliefSession(analysis, analysis=params.AnalysisParameters(scales=(35, 55, 75))).scales == SCALES
 
 
 @pytest.mark.parametrize(
@@ -190,7 +190,7 @@ def test_export_vtp_and_png(session, tmp_path):
 
 def test_background_progress_and_plain_preview():
     """Before the analysis the plain surface is drawn; afterwards the progress says ready."""
-    session = ReliefSession(bumpy_grid(), scales=SCALES, directions=4)
+    session = ReliefSession(bumpy_grid(), analysis=params.AnalysisParameters(scales=SCALES, directions=4))
     plotter = pv.Plotter(off_screen=True, window_size=list(SIZE))
     try:
         session.attach(plotter)
@@ -341,7 +341,7 @@ def test_small_surfaces_have_no_coarse_copy(session):
 def test_a_resized_window_is_framed_again_unless_the_camera_was_moved():
     """The browser sizes the render window to its view after the first fit: the whole surface stays in frame."""
     wide = pvrelief.height_field(np.zeros((20, 60)))  # three times wider than tall: its width sets the frame
-    session = ReliefSession(wide, scales=SCALES, directions=4)
+    session = ReliefSession(wide, analysis=params.AnalysisParameters(scales=SCALES, directions=4))
     plotter = pv.Plotter(off_screen=True, window_size=[300, 200])
     try:
         session.attach(plotter)

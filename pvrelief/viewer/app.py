@@ -25,6 +25,7 @@ import pyvista as pv
 from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
 from pvrelief.shading import STYLES
+from pvrelief.shading.styles import check_style
 from pvrelief.viewer.guard import LOOPBACK_NAMES, STOPPED_MESSAGE, Gate, new_secret
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
@@ -75,8 +76,11 @@ class ReliefViewer:
     ----------
     dataset : pyvista.DataSet, str, os.PathLike or None
         What to explore (see :func:`serve`); ``None``: the built-in tablet.
-    scales, directions, vertical_scale, backend
-        Analysis options (see :func:`pvrelief.analyze`).
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        Backend of the analysis and of the combination.
+    analysis, combination, **parameters
+        The analysis's parameters and the combination's first ones, as
+        :func:`pvrelief.workflow.relief` takes them.
     window_size : tuple of int, default: (1000, 700)
         Size of the server's render window; the page scales the picture.
     server : trame server, optional
@@ -87,17 +91,17 @@ class ReliefViewer:
         pictures only.
     """
 
-    def __init__(self, dataset=None, *, scales=params.SCALES, directions=params.DIRECTIONS,
-                 vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND,
-                 window_size=(1000, 700), server=None, preview_ratio=0.5):
+    def __init__(self, dataset=None, *, backend=params.BACKEND, analysis=None, combination=None,
+                 window_size=(1000, 700), server=None, preview_ratio=0.5, **parameters):
         from trame.app import get_server
 
         global _SERVER_COUNT
         _SERVER_COUNT += 1
         self.server = server or get_server(f"pvrelief_viewer_{_SERVER_COUNT}", client_type="vue3")
         self.state, self.ctrl = self.server.state, self.server.controller
-        self.session = ReliefSession(load_input(dataset), scales=scales, directions=directions,
-                                     vertical_scale=vertical_scale, backend=backend)
+        analysis, combination = params.parameters(analysis, combination, **parameters)
+        self.session = ReliefSession(load_input(dataset), analysis=analysis, combination=combination,
+                                     backend=backend)
         self.preview_ratio = check_positive_float(preview_ratio, "preview_ratio")
         if self.preview_ratio > 1:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
@@ -169,7 +173,7 @@ class ReliefViewer:
             checks[key] = self._slider_check(key, SLIDER_LABELS[key])
         checks["filter_on"] = _check_bool
         checks["filter_range"] = _check_range
-        checks["style"] = lambda value: check_choice(value, "style", tuple(STYLES))
+        checks["style"] = check_style
         checks["litspheres"] = lambda value: check_choice(value, "lit-spheres", tuple(LITSPHERE_SETS))
         checks["array"] = lambda value: check_choice(value, "colour by", tuple(self.state.array_items))
         return checks
@@ -516,9 +520,8 @@ def _remote_interactor(render_window):
     return interactor
 
 
-def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=params.SCALES,
-          directions=params.DIRECTIONS, vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND,
-          preview_ratio=0.5):
+def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, backend=params.BACKEND,
+          preview_ratio=0.5, **parameters):
     """Explore a relief dataset in the browser; blocks until interrupted (Ctrl-C).
 
     The viewer serves **one user, one page at a time**: it prints an address
@@ -547,17 +550,15 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
         Port; 0 picks a free one. The URL is printed either way.
     open_browser : bool, default: False
         Open the page in the default browser.
-    scales : sequence of int, default: pvrelief.params.SCALES
-        Scales of the analysis (see :func:`pvrelief.analyze`).
-    directions : int, default: 8
-        Directions of the analysis.
-    vertical_scale : "auto" or float, default: "auto"
-        Factor on the heights for the analysis only (see :func:`pvrelief.analyze`).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     preview_ratio : float, default: 0.5
         Size of the quick pictures sent while a slider moves (see
         :class:`ReliefViewer`); 1 sends full pictures only.
+    **parameters
+        ``analysis=`` / ``combination=`` parameter objects or their fields
+        (``scales=(9, 15)``, ``vertical_scale=1.0``, ``gamma=2``: the
+        sliders' first values), as :func:`pvrelief.workflow.relief` takes them.
 
     Examples
     --------
@@ -566,8 +567,7 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, scales=
     pvrelief viewer: http://127.0.0.1:40213/?secret=...
     """
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
-                          backend=backend, preview_ratio=preview_ratio)
+    viewer = ReliefViewer(dataset, backend=backend, preview_ratio=preview_ratio, **parameters)
     viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {viewer.url}", flush=True))
     try:
         viewer.start(host=host, port=port, open_browser=open_browser)
@@ -602,8 +602,7 @@ class ViewerWidget:
         self.viewer.close()
 
 
-def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SCALES, directions=params.DIRECTIONS,
-         vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND):
+def show(dataset=None, *, height=700, host="127.0.0.1", port=0, backend=params.BACKEND, **parameters):
     """Explore a relief dataset in a Jupyter notebook; returns a widget that displays the page.
 
     The server runs as a task of the notebook's event loop (trame's Jupyter
@@ -616,7 +615,7 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SC
         What to explore (see :func:`serve`).
     height : int, default: 700
         Height of the cell's view in pixels.
-    host, port, scales, directions, vertical_scale, backend
+    host, port, backend, **parameters
         As in :func:`serve`.
 
     Returns
@@ -637,7 +636,6 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, scales=params.SC
             "pvrelief.show needs a running event loop (a Jupyter notebook); use pvrelief.viewer.serve in a script"
         ) from None
     port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, scales=scales, directions=directions, vertical_scale=vertical_scale,
-                          backend=backend)
+    viewer = ReliefViewer(dataset, backend=backend, **parameters)
     viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
     return ViewerWidget(viewer, viewer.url, int(height))

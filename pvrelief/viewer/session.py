@@ -27,10 +27,11 @@ import pyvista as pv
 import pvrelief
 from pvrelief import arrays, params, workflow
 from pvrelief._validate import check_choice
-from pvrelief.shading import STYLES, litsphere, set_camera
+from pvrelief.shading import litsphere, set_camera
 from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
+from pvrelief.shading.styles import check_style
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
@@ -127,29 +128,27 @@ class ReliefSession:
         A relief dataset (``relief_height``; see the README's input contract),
         an analysis (``relief_fits``), or a detailed mesh without ``relief_height``,
         which is split by :func:`pvrelief.decompose` first.
-    scales, directions, vertical_scale
-        As in :func:`pvrelief.analyze` (ignored when the dataset is already analysed).
+    analysis : pvrelief.params.AnalysisParameters, optional
+        The analysis's parameters (not used when the dataset is already analysed).
+    combination : pvrelief.params.CombineParameters, optional
+        The combination's first parameters (the sliders then change them).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         Backend of the analysis and of the combination.
     """
 
-    def __init__(self, dataset, *, scales=params.SCALES, directions=params.DIRECTIONS,
-                 vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND):
+    def __init__(self, dataset, *, analysis=None, combination=None, backend=params.BACKEND):
         if not isinstance(dataset, pv.DataSet):
             raise TypeError(f"dataset must be a pyvista.DataSet, got {type(dataset).__name__}")
         self.dataset = dataset
-        self.backend = backend
-        self.directions = directions
-        self.vertical_scale = params.check_vertical_scale(vertical_scale)
+        self.backend = params.check_backend(backend)
+        self.analysis_parameters, combination = params.parameters(analysis, combination)
         if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
             self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
         else:
-            self.scales = params.check_scales(scales)  # increasing, as analyze orders them and combine weights them
+            self.scales = self.analysis_parameters.scales
+        combination = combination.for_scales(len(self.scales))
         self.params = {
-            "scale_weights": (1.0,) * len(self.scales),
-            "feature_filter": params.FEATURE_FILTER,
-            "gamma": params.GAMMA,
-            "beta": params.BETA,
+            **{name: getattr(combination, name) for name in COMBINE_PARAMS},
             "style": params.STYLE,
             "lambda_": params.LAMBDA,
             "enhancement": params.ENHANCEMENT,
@@ -206,14 +205,9 @@ class ReliefSession:
         start = time.perf_counter()
         combined = workflow.relief(
             self.dataset if self.analysis is None else self.analysis,
-            scales=self.scales,
-            directions=self.directions,
-            vertical_scale=self.vertical_scale,
+            analysis=self.analysis_parameters,
+            combination=params.CombineParameters(**{name: p[name] for name in COMBINE_PARAMS}),
             backend=self.backend,
-            scale_weights=p["scale_weights"],
-            feature_filter=p["feature_filter"],
-            gamma=p["gamma"],
-            beta=p["beta"],
             progress=on_progress,
         )
         self.combine_seconds = time.perf_counter() - start
@@ -331,15 +325,17 @@ class ReliefSession:
 
     def _checked(self, changes):
         out = dict(changes)
-        if "scale_weights" in out:
-            out["scale_weights"] = tuple(params.check_scale_weights(out["scale_weights"], len(self.scales)).tolist())
-        if "feature_filter" in out:
-            out["feature_filter"] = params.check_feature_filter(out["feature_filter"])
-        for name in ("gamma", "beta", "lambda_", "enhancement"):
+        combine = {name: out[name] for name in COMBINE_PARAMS if name in out}
+        if combine:  # the combination's own checks, on the values a page sent
+            checked = params.CombineParameters(**combine)
+            if "scale_weights" in combine:
+                checked.for_scales(len(self.scales))
+            out.update({name: getattr(checked, name) for name in combine})
+        for name in ("lambda_", "enhancement"):
             if name in out:
                 out[name] = params.check_non_negative(out[name], name)
         if "style" in out:
-            check_choice(out["style"], "style", tuple(STYLES))
+            check_style(out["style"])
         if "litspheres" in out:
             check_choice(out["litspheres"], "litspheres", tuple(LITSPHERE_SETS))
         return out
