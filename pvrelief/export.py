@@ -6,6 +6,9 @@ MeshLab, CloudCompare, GigaMesh, Blender and Sketchfab read a PLY's per-vertex
 "scal" as scalar fields (dropping the ``scalar_`` prefix, as it writes its
 own), from its command line or its import dialog; MeshLab reads one scalar,
 ``quality``, which holds :data:`QUALITY`.
+
+:func:`save_vtk` writes the VTK XML files of PyVista and ParaView (``.vtp``,
+``.vti``) so that a failed write (a full disk) is an error, never a truncated file.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 
 from pvrelief import params
 from pvrelief.arrays import component_names
+from pvrelief.safeio import atomic_output
 
 # Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
 _MAX_COMPONENTS = 3
@@ -138,3 +142,102 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
         file.write(("\n".join(header) + "\n").encode("ascii"))
         file.write(vertices.tobytes())
         file.write(faces.tobytes())
+
+
+# VTK writers' error codes: below the first of VTK's own, a system errno.
+_VTK_FIRST_ERROR_CODE = 20000
+_VTK_OUT_OF_DISK_SPACE = 20007
+
+
+def save_vtk(dataset, path) -> None:
+    """Save a mesh as ``.vtp`` or a height field as ``.vti`` (VTK XML, zlib-compressed), complete or not at all.
+
+    The file is written under a hidden name beside ``path``, read back and
+    compared with ``dataset`` (points, cells, arrays), and only then renamed
+    onto ``path`` (:func:`pvrelief.safeio.atomic_output`). The data are
+    appended raw: VTK's inline (base64) mode corrupts memory when the disk
+    fills up, the appended one reports it.
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData or pyvista.ImageData
+    path : str or os.PathLike
+        The file to write.
+
+    Raises
+    ------
+    TypeError
+        If ``dataset`` is neither.
+    OSError
+        Naming ``path``, if the writing fails (``no space left on device``, ...)
+        or the file does not read back whole; an earlier file at ``path`` is kept.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import pyvista as pv
+    >>> from pvrelief.export import save_vtk
+    >>> path = os.path.join(tempfile.mkdtemp(), "sphere.vtp")
+    >>> save_vtk(pv.Sphere(), path)
+    >>> pv.read(path).n_points
+    842
+    """
+    import pyvista as pv
+
+    if not isinstance(dataset, (pv.PolyData, pv.ImageData)):
+        raise TypeError(f"dataset must be a pyvista.PolyData or pyvista.ImageData, got {type(dataset).__name__}")
+    with atomic_output(path) as partial:
+        _write_xml(dataset, partial, path)
+        _check_xml(dataset, partial, path)
+
+
+def _xml_classes(dataset):
+    from vtkmodules.vtkIOXML import (
+        vtkXMLImageDataReader,
+        vtkXMLImageDataWriter,
+        vtkXMLPolyDataReader,
+        vtkXMLPolyDataWriter,
+    )
+
+    import pyvista as pv
+
+    if isinstance(dataset, pv.PolyData):
+        return vtkXMLPolyDataWriter, vtkXMLPolyDataReader
+    return vtkXMLImageDataWriter, vtkXMLImageDataReader
+
+
+def _write_xml(dataset, partial, path) -> None:
+    """Write ``dataset`` to ``partial`` with VTK's XML writer; its failure (which it only returns) raises ``OSError``."""
+    writer = _xml_classes(dataset)[0]()
+    writer.SetFileName(os.fspath(partial))
+    writer.SetInputData(dataset)
+    writer.SetCompressorTypeToZLib()
+    writer.SetDataModeToAppended()
+    writer.EncodeAppendedDataOff()
+    written = writer.Write()
+    code = writer.GetErrorCode()
+    if written != 1 or code:
+        if 0 < code < _VTK_FIRST_ERROR_CODE:
+            reason = os.strerror(code).lower()
+        elif code == _VTK_OUT_OF_DISK_SPACE:
+            reason = "no space left on device"
+        else:
+            reason = f"the VTK writer failed (error code {code})"
+        raise OSError(f"cannot write {os.fspath(path)!r}: {reason}")
+
+
+def _check_xml(dataset, partial, path) -> None:
+    """Read ``partial`` back: its points, cells and arrays must be those of ``dataset``, else ``OSError``."""
+    import pyvista as pv
+
+    reader = _xml_classes(dataset)[1]()
+    reader.SetFileName(os.fspath(partial))
+    reader.Update()
+    back = pv.wrap(reader.GetOutput())
+
+    def layout(data):
+        return (data.n_points, data.n_cells, sorted(data.point_data.keys()), sorted(data.cell_data.keys()),
+                sorted(data.field_data.keys()))
+
+    if reader.GetErrorCode() or back is None or layout(back) != layout(dataset):
+        raise OSError(f"cannot write {os.fspath(path)!r}: the file written does not read back whole")

@@ -1,4 +1,4 @@
-"""Ctrl-C in the ``pvrelief`` program: exit 130 at once, with one line, leaving no partial output.
+"""Ctrl-C and SIGTERM in the ``pvrelief`` program: exit at once, with one line, leaving no partial output.
 
 Raising ``KeyboardInterrupt`` wherever the interrupt lands is not safe in a
 VTK program: landing inside the import of VTK's rendering modules leaves them
@@ -8,11 +8,14 @@ interpreter crashes while finalising them (segmentation fault). So the program
 started) handles SIGINT by removing the partial outputs being written
 (:func:`pvrelief.safeio.discard_partial_outputs`), printing
 ``pvrelief: interrupted`` and ending the process with :func:`os._exit` (no
-unwinding, no finalisation), as soon as the interpreter runs again.
+unwinding, no finalisation), as soon as the interpreter runs again: exit code
+130. SIGTERM (``kill``, ``timeout``, systemd stopping a service) takes the same
+path, with ``pvrelief: terminated`` and exit code 143 (128 + the signal's number).
 
 Commands that own resources to release (a Dask cluster's worker processes) use
 :func:`raising` around that part: there the interrupt raises
-``KeyboardInterrupt`` as usual and the command's ``with`` blocks clean up.
+``KeyboardInterrupt`` as usual (:class:`Terminated`, one of them, for SIGTERM)
+and the command's ``with`` blocks clean up.
 """
 
 from __future__ import annotations
@@ -24,10 +27,22 @@ import threading
 import time
 from contextlib import contextmanager
 
-__all__ = ["finished", "install_for_program", "raising"]
+__all__ = ["Terminated", "finished", "install_for_program", "raising"]
 
 EXIT_CODE = 130
 MESSAGE = b"pvrelief: interrupted\n"
+#: SIGTERM's exit code (128 + 15, the shells' convention) and line.
+TERMINATED_EXIT_CODE = 143
+TERMINATED_MESSAGE = b"pvrelief: terminated\n"
+# The signals handled alike: each one's exit code and line.
+_SIGNALS = {signal.SIGINT: (EXIT_CODE, MESSAGE), signal.SIGTERM: (TERMINATED_EXIT_CODE, TERMINATED_MESSAGE)}
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM inside :func:`raising`: a ``KeyboardInterrupt`` whose exit code is :data:`TERMINATED_EXIT_CODE`."""
+
+    exit_code = TERMINATED_EXIT_CODE
+    message = TERMINATED_MESSAGE.decode().rstrip()
 
 _installed = False
 _exiting = threading.Lock()
@@ -40,11 +55,16 @@ def _exit_now(signum, frame):  # pragma: no cover (runs in the program, tested t
     if not _exiting.acquire(blocking=False):  # the watcher and the handler both got it: one exits
         time.sleep(60)
         return
+    code, message = _SIGNALS.get(signum, _SIGNALS[signal.SIGINT])
     try:
         discard_partial_outputs()
     finally:
-        os.write(2, MESSAGE)
-        os._exit(EXIT_CODE)
+        os.write(2, message)
+        os._exit(code)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
 
 
 def _started_as_program() -> bool:
@@ -56,7 +76,7 @@ def _started_as_program() -> bool:
 
 
 def _watch(fd):  # pragma: no cover (a thread of the program)
-    """Exit on SIGINT while the main thread is inside a long call that released the GIL (VTK's Render)."""
+    """Exit on SIGINT or SIGTERM while the main thread is inside a long call that released the GIL (VTK's Render)."""
     while True:
         try:
             data = os.read(fd, 64)
@@ -64,12 +84,13 @@ def _watch(fd):  # pragma: no cover (a thread of the program)
             return
         if not data:
             return
-        if signal.SIGINT in data and not _raising:
-            _exit_now(signal.SIGINT, None)
+        for signum in _SIGNALS:
+            if signum in data and not _raising:
+                _exit_now(signum, None)
 
 
 def install_for_program() -> bool:
-    """Handle SIGINT as described above if this process is the ``pvrelief`` command; return whether it is.
+    """Handle SIGINT and SIGTERM as described above if this process is the ``pvrelief`` command; return whether it is.
 
     Called first thing when :mod:`pvrelief` is imported, so that an interrupt
     during the imports exits cleanly too. Python runs a signal handler only
@@ -85,7 +106,8 @@ def install_for_program() -> bool:
         import pvrelief.safeio  # noqa: F401
 
         try:
-            signal.signal(signal.SIGINT, _exit_now)
+            for signum in _SIGNALS:
+                signal.signal(signum, _exit_now)
         except ValueError:  # not the main thread
             return False
         read_end, write_end = os.pipe()
@@ -97,18 +119,21 @@ def install_for_program() -> bool:
 
 
 def finished() -> None:
-    """The command's work is done (its outputs complete): a later SIGINT is ignored while Python shuts down.
+    """The command's work is done (its outputs complete): a later SIGINT or SIGTERM is ignored while Python shuts down.
 
     Python restores SIGINT's default action while it finalises, so an interrupt
     then would end the finished program by the signal instead of its exit code.
     """
     if _installed:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for signum in _SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)
 
 
 @contextmanager
 def raising():
-    """Inside the block, SIGINT raises ``KeyboardInterrupt`` (Python's default), so that ``with`` blocks clean up.
+    """Inside the block, SIGINT raises ``KeyboardInterrupt`` (Python's default), SIGTERM :class:`Terminated`.
+
+    So that ``with`` blocks clean up.
 
     Examples
     --------
@@ -121,9 +146,11 @@ def raising():
         yield
         return
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_terminated)
     _raising = True
     try:
         yield
     finally:
         _raising = False
-        signal.signal(signal.SIGINT, _exit_now)
+        for signum in _SIGNALS:
+            signal.signal(signum, _exit_now)

@@ -24,8 +24,12 @@ latitude. Rotated or sheared cells are refused (warp the raster north up first).
 
 from __future__ import annotations
 
+import ctypes
+import logging
 import os
+import shutil
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -399,8 +403,9 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
     Three or four ``uint8`` bands are RGB(A) (the fourth is alpha). With
     ``cog``, GDAL's COG driver then lays the file out as a Cloud-Optimised
     GeoTIFF (512-pixel tiles, internal overviews) from a staging file next to
-    ``path``, removed afterwards. The file appears only once complete
-    (:func:`pvrelief.safeio.atomic_output`).
+    ``path``, removed afterwards. The file appears only once complete and read
+    back whole (:func:`pvrelief.safeio.atomic_output`); a failure (a full disk)
+    raises one ``OSError`` naming ``path`` and leaves an earlier file there as it was.
     """
     import rasterio
     import rasterio.shutil
@@ -431,27 +436,121 @@ def write_geotiff_rows(path, row_bands, *, shape, dtype, georeference, nodata=No
         profile.pop("predictor", None)
     # written under a hidden name, renamed when complete: an interrupted write leaves no file that looks whole
     target = partial_path(path)
+    _quiet_libtiff()
     try:
-        with rasterio.Env(CPL_LOG="/dev/null"), MemoryFile() as memory:
+        with rasterio.Env(CPL_LOG="/dev/null"), _gdal_quiet(), MemoryFile() as memory:
             if in_memory:
                 target = memory.name
-            with rasterio.open(target, "w", **profile) as out:
-                if picture:
-                    out.colorinterp = (ColorInterp.red, ColorInterp.green, ColorInterp.blue, ColorInterp.alpha)[:count]
-                for k, name in enumerate(descriptions or (), start=1):
-                    out.set_band_description(k, name)
-                for first, values in row_bands:
-                    values = np.asarray(values, dtype=dtype)
-                    window = Window(0, first, cols, values.shape[0])
-                    out.write(np.moveaxis(values.reshape(values.shape[:2] + (count,)), 2, 0), window=window)
-            with atomic_output(path) as partial:
+            with _write_failures(path):
+                with rasterio.open(target, "w", **profile) as out:
+                    if picture:
+                        out.colorinterp = (ColorInterp.red, ColorInterp.green, ColorInterp.blue,
+                                           ColorInterp.alpha)[:count]
+                    for k, name in enumerate(descriptions or (), start=1):
+                        out.set_band_description(k, name)
+                    for first, values in row_bands:
+                        values = np.asarray(values, dtype=dtype)
+                        window = Window(0, first, cols, values.shape[0])
+                        out.write(np.moveaxis(values.reshape(values.shape[:2] + (count,)), 2, 0), window=window)
+            # the failure is told while the partial files still take their space (a full disk is seen as one)
+            with atomic_output(path) as partial, _write_failures(path):
                 if cog:
                     rasterio.shutil.copy(target, partial, driver="COG", **COG_OPTIONS)
                 else:
                     os.replace(target, partial)
+                _check_written(partial, path, shape, dtype)
     finally:
         if not in_memory:
             discard(target)
+
+
+# Rows read at once (bytes) when a written GeoTIFF is read back.
+_READ_BACK = 32 * 2**20
+
+
+def _check_written(partial, path, shape, dtype) -> None:
+    """Read the written GeoTIFF ``partial`` back, every level: a write that failed unnoticed raises ``OSError``.
+
+    GDAL may report a write error late or not at all (a full disk leaves a
+    truncated file behind a successful call): only a file read back whole is complete.
+    """
+    import rasterio
+    from rasterio.windows import Window
+
+    rows, cols, count = shape
+    with rasterio.open(partial) as written:
+        if (written.height, written.width, written.count) != (rows, cols) + (count,) or \
+                written.dtypes[0] != np.dtype(dtype).name:
+            raise OSError(f"cannot write {str(path)!r}: the file written does not read back as written")
+        levels = len(written.overviews(1))
+    for level in range(-1, levels):
+        with rasterio.open(partial, **({} if level < 0 else {"overview_level": level})) as written:
+            block = written.block_shapes[0][0]
+            step = max(block, _READ_BACK // max(1, written.width * count * np.dtype(dtype).itemsize) // block * block)
+            for first in range(0, written.height, step):
+                written.read(window=Window(0, first, written.width, min(step, written.height - first)))
+
+
+# Free space (bytes) under which a failed write is put down to a full disk.
+_NEARLY_FULL = 2**20
+
+
+@contextmanager
+def _write_failures(path):
+    """GDAL's failures while writing ``path`` (and its partial files): one ``OSError`` naming ``path``."""
+    from rasterio._err import CPLE_BaseError
+    from rasterio.errors import RasterioError
+
+    try:
+        yield
+    except (RasterioError, CPLE_BaseError, OSError) as error:
+        text = " ".join(str(error).split()) or type(error).__name__
+        if text.startswith(f"cannot write {str(path)!r}"):
+            raise
+        try:
+            free = shutil.disk_usage(os.path.dirname(os.path.abspath(path))).free
+        except OSError:
+            free = None
+        full = getattr(error, "errno", None) == 28 or "no space" in text.lower() or "disk space" in text.lower()
+        if full or (free is not None and free < _NEARLY_FULL):
+            text = "no space left on device"
+        raise OSError(f"cannot write {str(path)!r}: {text}") from None
+
+
+@contextmanager
+def _gdal_quiet():
+    """GDAL's warnings while writing (rasterio logs them, e.g. after a failed write) kept off stderr."""
+    logger = logging.getLogger("rasterio._env")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+_libtiff_quiet = False
+
+
+def _quiet_libtiff() -> None:
+    """Silence libtiff's own messages (Linux): its default handlers print lines such as
+    ``_tiffWriteProc: No space left on device.`` to stderr, past the one-line errors.
+
+    GDAL hears of the failures through its per-file handlers, unchanged.
+    """
+    global _libtiff_quiet
+    if _libtiff_quiet:
+        return
+    _libtiff_quiet = True
+    try:
+        with open("/proc/self/maps") as maps:
+            libraries = {line.split()[-1] for line in maps if "libtiff" in line.rsplit("/", 1)[-1]}
+        for library in libraries:
+            tiff = ctypes.CDLL(library)
+            tiff.TIFFSetErrorHandler(None)
+            tiff.TIFFSetWarningHandler(None)
+    except (OSError, AttributeError, IndexError):  # not Linux, or another libtiff: its messages stay
+        pass
 
 
 def write_cog(picture, path, *, georeference) -> None:

@@ -4,8 +4,11 @@ Every writer of pvrelief (the CLI's pictures and datasets, the tiled GeoTIFF
 and Zarr writers) goes through two steps:
 
 - :func:`check_output` before any work: the output is not one of the inputs
-  (the same path, the same file through a symbolic or hard link, a store inside
-  an input store or holding one), and its folder exists and takes a new file;
+  nor any file they read (:func:`input_files`: a VRT's sources, a multi-block
+  file's pieces, sidecars; the same path, the same file through a symbolic or
+  hard link, a store inside an input store or holding one), no folder but a
+  Zarr store is replaced, and its folder exists and takes a new file;
+  :func:`check_distinct`: the outputs of one command are different files;
 - :func:`atomic_output` around the writing: the writer writes to a hidden
   temporary name beside the output, renamed onto it (``os.replace``) only once
   complete, and removed if the writing fails or is interrupted.
@@ -14,13 +17,17 @@ and Zarr writers) goes through two steps:
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import shutil
 import time
+import warnings
+import xml.etree.ElementTree as ElementTree
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_output", "commit", "discard", "discard_partial_outputs", "partial_path", "same_file"]
+__all__ = ["atomic_output", "check_distinct", "check_output", "commit", "discard", "discard_partial_outputs",
+           "input_files", "partial_path", "same_file"]
 
 # Hidden temporary names carry this mark, so that a killed run's leftovers are recognisable.
 TEMP_MARK = ".pvrelief-partial-"
@@ -65,6 +72,147 @@ def _contains(folder: Path, path: Path) -> bool:
     return False
 
 
+# VTK XML files that only name other files (their pieces), read with them.
+_VTK_COLLECTIONS = (".vtm", ".vtmb", ".pvd", ".pvtp", ".pvtu", ".pvti", ".pvts", ".pvtr")
+# Inputs read without GDAL: no GDAL file list, no GDAL sidecar.
+_NOT_GDAL = (".npy", ".npz", ".png", ".las", ".laz", ".ply", ".obj", ".stl", ".vtp", ".vtk", ".vti", ".vtu",
+             ".vts", ".vtr", ".off", ".g", ".glb", ".gltf", ".zarr") + _VTK_COLLECTIONS
+
+
+def _vtk_pieces(path: Path) -> list:
+    """The files a VTK collection (``.vtm``, ``.pvd``, ``.pvtp``, ...) names, relative to its folder."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError):
+        return []  # the reader reports it
+    names = [element.get("file") or element.get("Source") for element in root.iter()]
+    return [path.parent / name for name in names if name]
+
+
+def _gdal_files(path: Path) -> list:
+    """GDAL's list of the files of the raster ``path`` (its sources, sidecars, ...); none if GDAL does not open it."""
+    try:
+        import rasterio
+    except ImportError:
+        return []
+    try:
+        with warnings.catch_warnings(), rasterio.Env(CPL_LOG="/dev/null"):
+            warnings.simplefilter("ignore")
+            with rasterio.open(path) as dataset:
+                return [Path(name) for name in dataset.files]
+    except Exception:  # not a raster, or a broken one: the reader reports it
+        return []
+
+
+def _sidecars(path: Path) -> list:
+    """The files beside a raster that GDAL reads with it, where they exist (overviews, masks, world files, ...)."""
+    suffix = path.suffix.lower()
+    names = [path.name + ending for ending in (".aux.xml", ".ovr", ".msk", ".aux")]
+    if suffix:
+        world = [".wld", suffix + "w"] + ([suffix[:2] + suffix[-1] + "w"] if len(suffix) > 2 else [])
+        names += [path.stem + ending for ending in [".prj", ".aux", *world]]
+    return [path.parent / name for name in names if (path.parent / name).is_file()]
+
+
+def input_files(path) -> list:
+    """Every file that reading the input ``path`` reads, ``path`` first.
+
+    A raster's files by GDAL (a ``.vrt``'s sources, nested ones included, its
+    ``.aux.xml``, ``.ovr``, world file, ...), the pieces of a VTK multi-block
+    or collection file (``.vtm``, ``.pvd``, ``.pvtp``, ...), and the sidecars
+    GDAL would read beside a raster. A folder (a Zarr store) is itself only.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pvrelief.safeio import input_files
+    >>> folder = tempfile.mkdtemp()
+    >>> vtm = os.path.join(folder, "scan.vtm")
+    >>> with open(vtm, "w") as stream:
+    ...     _ = stream.write('<VTKFile type="vtkMultiBlockDataSet"><vtkMultiBlockDataSet>'
+    ...                      '<DataSet index="0" file="scan/scan_0.vtp"/></vtkMultiBlockDataSet></VTKFile>')
+    >>> [p.name for p in input_files(vtm)]
+    ['scan.vtm', 'scan_0.vtp']
+    """
+    path = Path(os.fspath(path))
+    found, todo, seen = [], [path], set()
+    while todo:
+        current = todo.pop(0)
+        key = os.path.abspath(current)
+        if key in seen:
+            continue
+        seen.add(key)
+        found.append(current)
+        if not current.is_file():
+            continue
+        suffix = current.suffix.lower()
+        if suffix in _VTK_COLLECTIONS:
+            todo += _vtk_pieces(current)
+        elif suffix not in _NOT_GDAL and (current == path or suffix == ".vrt"):
+            listed = _gdal_files(current)
+            todo += [p for p in listed if p.suffix.lower() == ".vrt"]  # a nested VRT's own sources
+            found += [p for p in listed if p.suffix.lower() != ".vrt" and os.path.abspath(p) not in seen]
+            seen.update(os.path.abspath(p) for p in listed if p.suffix.lower() != ".vrt")
+            todo += [p for p in _sidecars(current) if os.path.abspath(p) not in seen]
+    return found
+
+
+# What a Zarr store may hold at its top: metadata files, array or group folders, chunks.
+_ZARR_METADATA = ("zarr.json", ".zgroup", ".zarray", ".zattrs", ".zmetadata")
+_CHUNK_KEY = re.compile(r"^\d+([./]\d+)*$")
+
+
+def _foreign_entry(folder: Path):
+    """Why the existing ``folder`` is no Zarr store that an output may replace (``None`` if it is one)."""
+    try:
+        entries = sorted(os.listdir(folder))
+    except OSError as error:
+        return error.strerror or type(error).__name__
+    if not any(name in entries for name in ("zarr.json", ".zgroup", ".zarray")):
+        return "it is not a Zarr store"
+    for name in entries:
+        entry = folder / name
+        if name in _ZARR_METADATA or _CHUNK_KEY.match(name):
+            continue
+        if entry.is_dir() and not entry.is_symlink() and (
+                name == "c" or any((entry / meta).is_file() for meta in ("zarr.json", ".zarray", ".zgroup"))):
+            continue
+        return f"it holds {name!r}, which is no part of a Zarr store"
+    return None
+
+
+def _check_replaceable_folder(out: Path, name: str) -> None:
+    if out.is_dir() and not out.is_symlink():
+        why = _foreign_entry(out)
+        if why is not None:
+            raise ValueError(f"{name} {str(out)!r} is an existing folder and {why}: refusing to replace it")
+
+
+def check_distinct(outputs, *, name="outputs") -> None:
+    """Check that no two of ``outputs`` are one file (the same path, or through a symbolic or hard link).
+
+    Raises
+    ------
+    ValueError
+        Naming the two outputs.
+
+    Examples
+    --------
+    >>> from pvrelief.safeio import check_distinct
+    >>> check_distinct(["a.png", "b.tif"])
+    >>> check_distinct(["same.tif", "./same.tif"])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: outputs 'same.tif' and './same.tif' are the same file: refusing to write one over the other
+    """
+    outputs = [Path(os.fspath(output)) for output in outputs]
+    for k, first in enumerate(outputs):
+        for second in outputs[k + 1:]:
+            if same_file(first, second):
+                raise ValueError(f"{name} {str(first)!r} and {str(second)!r} are the same file: "
+                                 f"refusing to write one over the other")
+
+
 def check_output(output, inputs=(), *, name="output") -> Path:
     """Check, before any work, that ``output`` may be written; return it as a ``Path``.
 
@@ -73,16 +221,18 @@ def check_output(output, inputs=(), *, name="output") -> Path:
     output : str or os.PathLike
         The file (or store folder) to be written.
     inputs : iterable of str or os.PathLike
-        Files and stores the work reads.
+        Files and stores the work reads; the files they read in turn count too
+        (:func:`input_files`).
     name : str, default: "output"
         How messages call the output.
 
     Raises
     ------
     ValueError
-        If ``output`` is one of ``inputs`` (same path, or the same file through
-        a link), lies inside an input store, or is a folder holding an input;
-        if its folder does not exist or takes no new file.
+        If ``output`` is one of ``inputs`` or of the files they read (same
+        path, or the same file through a link), lies inside an input store, or
+        is a folder holding an input; if it is an existing folder other than a
+        Zarr store; if its folder does not exist or takes no new file.
 
     Examples
     --------
@@ -103,10 +253,15 @@ def check_output(output, inputs=(), *, name="output") -> Path:
         source = Path(os.fspath(source))
         if same_file(out, source):
             raise ValueError(f"{name} {str(out)!r} is the input {str(source)!r}: refusing to overwrite it")
+        for read in input_files(source)[1:]:
+            if same_file(out, read):
+                raise ValueError(f"{name} {str(out)!r} is a file the input {str(source)!r} reads ({str(read)!r}): "
+                                 f"refusing to overwrite it")
         if _contains(source, out):
             raise ValueError(f"{name} {str(out)!r} lies inside the input {str(source)!r}: refusing to write there")
         if _contains(out, source):
             raise ValueError(f"{name} {str(out)!r} holds the input {str(source)!r}: refusing to replace it")
+    _check_replaceable_folder(out, name)
     parent = Path(os.path.abspath(out)).parent
     if not parent.is_dir():
         raise ValueError(f"{name} {str(out)!r}: folder {str(parent)!r} does not exist")
@@ -165,6 +320,9 @@ def commit(partial, output) -> None:
     if not partial.exists():
         raise OSError(f"{str(out)!r} was not written")
     if partial.is_dir() and out.is_dir() and not out.is_symlink():
+        why = _foreign_entry(out)  # a folder that became more than a store since check_output
+        if why is not None:
+            raise OSError(f"{str(out)!r} is an existing folder and {why}: refusing to replace it")
         old = _hidden_name(out)  # the previous output: never discarded by an interrupt
         os.replace(out, old)
         try:
@@ -196,6 +354,26 @@ def discard(partial) -> None:
             os.unlink(partial)
         except OSError:
             pass
+    _discard_companions(partial)
+
+
+def _discard_companions(partial: Path) -> None:
+    """Remove the files a library wrote beside ``partial`` under names of its own (GDAL's ``NAME.ovr.tmp``, ...).
+
+    The partial's name is unique (a random token), so what starts with it is its own.
+    """
+    if TEMP_MARK not in partial.name:
+        return
+    try:
+        names = os.listdir(partial.parent)
+    except OSError:
+        return
+    for name in names:
+        if name.startswith(partial.name + "."):
+            try:
+                os.unlink(partial.parent / name)
+            except OSError:
+                pass
 
 
 @contextmanager

@@ -116,9 +116,9 @@ def _main(argv):
         message = " ".join(str(error).split())
         print(f"pvrelief: error: {message}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(interrupt.MESSAGE.decode().rstrip(), file=sys.stderr)
-        return interrupt.EXIT_CODE
+    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupt.Terminated) inside interrupt.raising()
+        print(getattr(stop, "message", interrupt.MESSAGE.decode().rstrip()), file=sys.stderr)
+        return getattr(stop, "exit_code", interrupt.EXIT_CODE)
     return 0
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pvrelief import interrupt, params
+from pvrelief.safeio import check_distinct
 from pvrelief.cli.options import (
     UsageError,
     add_analysis_options,
@@ -142,6 +143,7 @@ def render_raster(args, log):
     check_output(args.output, [args.input])  # the writers check it again, against what they read
     if args.products and suffix != ".zarr":
         check_output(products_path(out), [args.input])
+        check_distinct([out, products_path(out)])  # a link at one of them may name the other
     start = log.step()
     source = open_raster_source(args.input, **input_options(args))
     info, (rows, cols) = source.info, source.shape

@@ -11,7 +11,7 @@ import pyvista as pv
 
 from pvrelief import datasets, params, workflow
 from pvrelief.io import RASTER_SUFFIXES, read
-from pvrelief.safeio import atomic_output
+from pvrelief.safeio import atomic_output, check_distinct
 from pvrelief.cli.options import (
     Log,
     UsageError,
@@ -280,6 +280,7 @@ def _render_command(args, log):
         _check_picture_path(output, inputs)
     if args.products is not None:
         _check_products_path(args.products, inputs)
+    check_distinct(outputs + ([args.products] if args.products is not None else []))  # none replaces another
     args.background = _check_color(args.background)
     if args.light is not None:  # before the analysis, not after it
         try:
@@ -403,14 +404,15 @@ def _analyze_command(args, log):
         _write_products(dataset, args.output, log)
         return
     start = log.step()
-    with atomic_output(args.output) as partial:
-        if suffix == ".ply":
-            from pvrelief.export import save_ply
+    if suffix == ".ply":
+        from pvrelief.export import save_ply
 
+        with atomic_output(args.output) as partial:
             save_ply(dataset, partial, style=args.style, view=args.view)
-        else:
-            saved = saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan)
-            saved.save(partial, compression="zlib")
+    else:
+        from pvrelief.export import save_vtk
+
+        save_vtk(saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan), args.output)
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
 
