@@ -135,7 +135,7 @@ def input_files(path) -> list:
     ['scan.vtm', 'scan_0.vtp']
     """
     path = Path(os.fspath(path))
-    found, todo, seen = [], [path], set()
+    found, todo, seen, sidecars = [], [path], set(), set()
     while todo:
         current = todo.pop(0)
         key = os.path.abspath(current)
@@ -148,12 +148,12 @@ def input_files(path) -> list:
         suffix = current.suffix.lower()
         if suffix in _VTK_COLLECTIONS:
             todo += _vtk_pieces(current)
-        elif suffix not in _NOT_GDAL and (current == path or suffix == ".vrt"):
-            listed = _gdal_files(current)
-            todo += [p for p in listed if p.suffix.lower() == ".vrt"]  # a nested VRT's own sources
-            found += [p for p in listed if p.suffix.lower() != ".vrt" and os.path.abspath(p) not in seen]
-            seen.update(os.path.abspath(p) for p in listed if p.suffix.lower() != ".vrt")
-            todo += [p for p in _sidecars(current) if os.path.abspath(p) not in seen]
+        elif suffix not in _NOT_GDAL and current.name not in sidecars:
+            if current == path or suffix == ".vrt":  # a VRT's sources may be VRTs: GDAL lists their own files
+                todo += _gdal_files(current)
+            more = _sidecars(current)
+            sidecars.update(p.name for p in more)
+            todo += more
     return found
 
 
@@ -168,6 +168,8 @@ def _foreign_entry(folder: Path):
         entries = sorted(os.listdir(folder))
     except OSError as error:
         return error.strerror or type(error).__name__
+    if not entries:  # nothing in it to lose
+        return None
     if not any(name in entries for name in ("zarr.json", ".zgroup", ".zarray")):
         return "it is not a Zarr store"
     for name in entries:

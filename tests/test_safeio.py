@@ -12,6 +12,7 @@ import pyvista as pv
 from PIL import Image
 
 import pvrelief
+import pvrelief.export
 from pvrelief import cli
 from pvrelief.safeio import TEMP_MARK, atomic_output, check_output, discard, same_file
 
@@ -333,12 +334,12 @@ def test_analyze_failing_while_saving_keeps_the_old_file(capsys, tmp_path, dem, 
     out = tmp_path / "out.vti"
     out.write_bytes(b"the previous analysis")
 
-    def broken_save(self, filename, *args, **kwargs):
-        with open(filename, "wb") as stream:
+    def broken_write(dataset, partial, path):
+        with open(partial, "wb") as stream:
             stream.write(b"<VTKFile")
         raise OSError("disk full")
 
-    monkeypatch.setattr(pv.ImageData, "save", broken_save)
+    monkeypatch.setattr(pvrelief.export, "_write_xml", broken_write)
     code, _, err = run(capsys, "analyze", dem["npy"], "-o", out, *FAST)
     assert code == 2 and "disk full" in err
     assert out.read_bytes() == b"the previous analysis" and leftovers(tmp_path) == []
