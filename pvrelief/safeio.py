@@ -16,6 +16,7 @@ and Zarr writers) goes through two steps:
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import secrets
@@ -91,17 +92,26 @@ def _vtk_pieces(path: Path) -> list:
 
 def _gdal_files(path: Path) -> list:
     """GDAL's list of the files of the raster ``path`` (its sources, sidecars, ...); none if GDAL does not open it."""
+    st = _stat(path)
+    if st is None:
+        return []
+    # each output of a command is checked against every input: each file is opened once while it is unchanged
+    return list(_gdal_file_list(os.path.abspath(path), st.st_ino, st.st_mtime_ns, st.st_size))
+
+
+@functools.lru_cache(maxsize=1024)
+def _gdal_file_list(path, *version) -> tuple:
     try:
         import rasterio
     except ImportError:
-        return []
+        return ()
     try:
         with warnings.catch_warnings(), rasterio.Env(CPL_LOG="/dev/null"):
             warnings.simplefilter("ignore")
             with rasterio.open(path) as dataset:
-                return [Path(name) for name in dataset.files]
+                return tuple(Path(name) for name in dataset.files)
     except Exception:  # not a raster, or a broken one: the reader reports it
-        return []
+        return ()
 
 
 def _sidecars(path: Path) -> list:
@@ -202,10 +212,10 @@ def check_distinct(outputs, *, name="outputs") -> None:
     --------
     >>> from pvrelief.safeio import check_distinct
     >>> check_distinct(["a.png", "b.tif"])
-    >>> check_distinct(["same.tif", "./same.tif"])  # doctest: +ELLIPSIS
+    >>> check_distinct(["same.tif", "other/../same.tif"])  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: outputs 'same.tif' and './same.tif' are the same file: refusing to write one over the other
+    ValueError: outputs 'same.tif' and 'other/../same.tif' are the same file: refusing to write one over the other
     """
     outputs = [Path(os.fspath(output)) for output in outputs]
     for k, first in enumerate(outputs):
@@ -322,9 +332,6 @@ def commit(partial, output) -> None:
     if not partial.exists():
         raise OSError(f"{str(out)!r} was not written")
     if partial.is_dir() and out.is_dir() and not out.is_symlink():
-        why = _foreign_entry(out)  # a folder that became more than a store since check_output
-        if why is not None:
-            raise OSError(f"{str(out)!r} is an existing folder and {why}: refusing to replace it")
         old = _hidden_name(out)  # the previous output: never discarded by an interrupt
         os.replace(out, old)
         try:
