@@ -207,7 +207,7 @@ def _xml_classes(dataset):
 
 
 def _write_xml(dataset, partial, path) -> None:
-    """Write ``dataset`` to ``partial`` with VTK's XML writer; its failure (which it only returns) raises ``OSError``."""
+    """Write ``dataset`` to ``partial`` with VTK's XML writer; a failure (which VTK only returns) raises ``OSError``."""
     writer = _xml_classes(dataset)[0]()
     writer.SetFileName(os.fspath(partial))
     writer.SetInputData(dataset)

@@ -479,7 +479,7 @@ def _check_written(partial, path, shape, dtype) -> None:
 
     rows, cols, count = shape
     with rasterio.open(partial) as written:
-        if (written.height, written.width, written.count) != (rows, cols) + (count,) or \
+        if (written.height, written.width, written.count) != (rows, cols, count) or \
                 written.dtypes[0] != np.dtype(dtype).name:
             raise OSError(f"cannot write {str(path)!r}: the file written does not read back as written")
         levels = len(written.overviews(1))
