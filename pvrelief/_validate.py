@@ -7,6 +7,7 @@ for a value out of range, naming the argument and what was expected.
 from __future__ import annotations
 
 import numbers
+import os
 
 import numpy as np
 
@@ -73,3 +74,37 @@ def check_cells(mesh, name: str) -> None:
         if index.size and (index.min() < 0 or index.max() >= n):
             bad = int(index[(index < 0) | (index >= n)][0])
             raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")
+
+
+def available_memory() -> int | None:
+    """Bytes of memory this process can still allocate without swapping, or ``None`` where unknown.
+
+    Linux's ``MemAvailable`` (``/proc/meminfo``: free memory plus the caches it can drop), else the free
+    physical pages ``os.sysconf`` reports.
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_allocation(nbytes: float, what: str) -> None:
+    """Raise ``ValueError`` naming ``what`` when about ``nbytes`` bytes cannot fit in the available memory.
+
+    Called before large work (a picture, an analysis, a gridding) so that an option that asks for more memory
+    than there is fails at once, in one line, instead of after a while with ``MemoryError`` or an abort.
+    """
+    available = available_memory()
+    if available is not None and nbytes > available:
+        raise ValueError(f"{what} needs about {_gib(nbytes)} of memory, more than the {_gib(available)} available")
+
+
+def _gib(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.3g} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.3g} MiB"

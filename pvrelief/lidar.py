@@ -24,11 +24,15 @@ import numbers
 
 import numpy as np
 
+from pvrelief._validate import check_allocation
+
 #: ASPRS class of ground points.
 GROUND = 2
 #: Default largest hole (cells across) filled by interpolation.
 MAX_HOLE = 4
 _CHUNK = 2_000_000  # points read at a time
+# The gridding's arrays per cell: counts, sums and means (8 bytes each), the hole labels and masks.
+_BYTES_PER_CELL = 40
 
 
 def _check_classes(classes):
@@ -146,6 +150,7 @@ def grid_points(x, y, z, *, cell_size=None, max_hole=MAX_HOLE):
         raise ValueError(f"cell_size {cell:g} leaves fewer than 2 x 2 cells; choose a smaller one")
     if rows * cols > 2**31:
         raise ValueError(f"cell_size {cell:g} gives {rows} x {cols} cells; choose a larger one")
+    check_allocation(rows * cols * _BYTES_PER_CELL, f"cell_size {cell:g}: gridding {cols} x {rows} cells")
     col = np.clip(((x - west) / cell).astype(np.int64), 0, cols - 1)
     row = np.clip(((north - y) / cell).astype(np.int64), 0, rows - 1)
     index = row * cols + col

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvrelief._validate import check_choice, check_positive_float, check_positive_int
+from pvrelief._validate import check_allocation, check_choice, check_positive_float, check_positive_int
 
 # -- decompose ---------------------------------------------------------------------------------
 #: ``scale`` of :func:`pvrelief.decompose` when not given, as a fraction of the bounding-box diagonal.
@@ -40,6 +40,15 @@ BACKENDS = ("auto", "opencl", "numpy")
 BACKEND = "auto"
 #: The factor on the heights for the analysis only (docs/math.md 6.1): "auto" or a number > 0.
 VERTICAL_SCALE = "auto"
+#: The largest sample count of a scale: slices of thousands of samples are far beyond the relief a fit
+#: describes (the paper's scales are tens), and the analysis' buffers grow with the largest one.
+MAX_SCALE = 10001
+#: The range of a cell size or sample spacing: the float32 analysis (OpenCL) raises sample offsets to the
+#: sixth power, which leave float32's range beyond about 1e-13 and 1e13 (features lost); a margin of 1000.
+SPACING_RANGE = (1e-10, 1e10)
+#: The range of a given vertical scale: on a unit relief, 1e12 flattens every feature in float32, and at 1e-300
+#: the rescaled heights are 0 in float32 and the combination fails (a margin of 1000 within what works).
+VERTICAL_SCALE_RANGE = (1e-9, 1e9)
 
 # -- combine -----------------------------------------------------------------------------------
 #: The user's ``alpha_j``: ``None`` is 1 for every scale.
@@ -60,6 +69,11 @@ FEATURE_FILTER_QUANTILES = (0.5, 0.9)
 MAX_SCALE_WEIGHT = 1e6
 
 # -- shading -----------------------------------------------------------------------------------
+#: The largest side of a picture, in pixels (OpenGL's usual largest render buffer).
+MAX_PICTURE_SIDE = 16384
+#: About what a picture costs per pixel while it is drawn: the render buffers (colour and depth), the copies
+#: of the screenshot and of the saved image, or the top-down path's float arrays per pixel.
+PICTURE_BYTES_PER_PIXEL = 64
 #: The shading style of every picture (see :mod:`pvrelief.shading.styles`).
 STYLE = "combined"
 #: Accessibility exponent, as in the paper's Figure 9.
@@ -89,9 +103,54 @@ def check_scales(scales) -> tuple[int, ...]:
             raise TypeError(f"scales must contain integers, got {value!r}")
         if value < 5 or value % 2 == 0:
             raise ValueError(f"scales must be odd integers >= 5 (sample counts), got {value}")
+        if value > MAX_SCALE:
+            raise ValueError(f"scales must be at most {MAX_SCALE} samples, got {value}")
     if len(set(values)) != len(values):
         raise ValueError(f"scales must not repeat a value, got {values}")
     return tuple(sorted(int(v) for v in values))
+
+
+def check_scales_extent(scales, spacing: float, extent: float) -> None:
+    """Raise ``ValueError`` when a scale's half support ``(N - 1) / 2 * spacing`` exceeds ``extent``.
+
+    ``extent`` is the diagonal of the data's bounding box: no slice through any
+    point reaches that far, so such a scale only costs memory and time (its
+    buffers grow with it) for the fits of a smaller one.
+    """
+    largest = max(scales)
+    if (largest - 1) // 2 * spacing > extent:
+        fitting = 2 * int(extent / spacing) + 1
+        raise ValueError(f"scales: {largest} samples of {spacing:g} reach {(largest - 1) // 2 * spacing:g} on "
+                         f"each side, beyond the data's extent ({extent:g} across): give scales of at most "
+                         f"{max(5, fitting - (fitting + 1) % 2)} samples")
+
+
+def check_spacing(spacing, name: str = "spacing") -> float:
+    """Return ``spacing`` (a cell size or a sample spacing) as a float in :data:`SPACING_RANGE`."""
+    value = check_positive_float(spacing, name)
+    low, high = SPACING_RANGE
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be between {low:g} and {high:g} (the float32 analysis), got {value:g}: "
+                         f"give the lengths in another unit")
+    return value
+
+
+def check_picture_size(size, name: str = "size") -> tuple[int, int]:
+    """Return ``size`` as ``(width, height)`` in pixels, each in ``[1, MAX_PICTURE_SIDE]``, that fits in memory."""
+    message = f"{name} must be a pair (width, height) of pixel counts, got {size!r}"
+    if isinstance(size, (str, bytes)):
+        raise TypeError(message)
+    try:
+        values = list(size)
+    except TypeError:
+        raise TypeError(message) from None
+    if len(values) != 2:
+        raise ValueError(message)
+    width, height = (check_positive_int(v, name) for v in values)
+    if max(width, height) > MAX_PICTURE_SIDE:
+        raise ValueError(f"{name} must be at most {MAX_PICTURE_SIDE} pixels a side, got {width} x {height}")
+    check_allocation(width * height * PICTURE_BYTES_PER_PIXEL, f"{name}: a picture of {width} x {height} pixels")
+    return width, height
 
 
 def check_directions(directions) -> int:
@@ -111,6 +170,10 @@ def check_vertical_scale(vertical_scale) -> str | float:
     value = float(vertical_scale)
     if not np.isfinite(value) or value <= 0:
         raise ValueError(message)
+    low, high = VERTICAL_SCALE_RANGE
+    if not low <= value <= high:
+        raise ValueError(f"vertical_scale must be 'auto' or between {low:g} and {high:g} (the float32 analysis), "
+                         f"got {value:g}")
     return value
 
 

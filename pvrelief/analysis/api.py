@@ -10,9 +10,9 @@ import numpy as np
 from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress
-from pvrelief._validate import check_positive_float
+from pvrelief._validate import check_allocation
 from pvrelief.analysis import opencl, reference, vertical
-from pvrelief.analysis.inputs import ReliefGrid, grid_normals, prepare, tangent_frame
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, prepare, tangent_frame
 
 
 def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None,
@@ -85,13 +85,22 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     vertical_scale = params.check_vertical_scale(vertical_scale)
     check_progress(progress, progress_bar)
     relief = prepare(dataset)
+    if isinstance(relief, ReliefGrid):  # float32 holds the analysis of cells within a range of sizes
+        for cell in (relief.dx, relief.dy):
+            params.check_spacing(cell, "dataset: the cell size")
     if spacing is None:
         dt = min(relief.dx, relief.dy) if isinstance(relief, ReliefGrid) else relief.mean_edge_length / 2
         if not dt > 0:
             raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
+        if isinstance(relief, ReliefMesh):
+            dt = params.check_spacing(dt, "spacing (half the mean edge length)")
     else:
-        dt = check_positive_float(spacing, "spacing")
+        dt = params.check_spacing(spacing, "spacing")
+    params.check_scales_extent(scales, dt, _extent(relief))
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
+    check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl),
+                     f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
+                     f"in {directions} directions")
     report = {"progress_bar": progress_bar, "progress": progress}
 
     if isinstance(relief, ReliefGrid):
@@ -130,6 +139,26 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
     return output
+
+
+def _extent(relief) -> float:
+    """The diagonal of the data's bounding box."""
+    if isinstance(relief, ReliefGrid):
+        ny, nx = relief.shape
+        return float(np.hypot((nx - 1) * relief.dx, (ny - 1) * relief.dy))
+    return float(np.linalg.norm(np.ptp(relief.points, axis=0)))
+
+
+def _analysis_bytes(relief, scales, directions, dt, *, float32) -> float:
+    """About the memory the analysis holds at once: its fits and, on a grid, the padded copies (:mod:`.opencl`)."""
+    n = relief.valid.size
+    fits = n * directions * len(scales) * 5 * (4 if float32 else 8 + 4)  # and the float32 output
+    if not isinstance(relief, ReliefGrid):
+        return fits + n * 256.0  # the mesh's arrays and walks
+    margin = (scales[-1] - 1) // 2 * dt + 2 * max(relief.dx, relief.dy)
+    ny, nx = relief.shape
+    padded = (ny + 2 * margin / relief.dy) * (nx + 2 * margin / relief.dx + 8)
+    return fits + padded * 4.0 * (directions + 2) * 2 + n * 128.0  # height, valid, |n . e| per direction; normals
 
 
 def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:

@@ -75,9 +75,28 @@ def vertical_scale(text):
     if text == "auto":
         return text
     try:
-        return positive_float(text)
+        return params.check_vertical_scale(positive_float(text))
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"expected 'auto' or a positive number, got {text!r}") from None
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).replace("vertical_scale must be", "expected")) from None
+
+
+def cell_size(text):
+    try:
+        return params.check_spacing(positive_float(text), "the cell size")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+class PictureSizeAction(argparse.Action):
+    """``--size W H``: two pixel counts of a picture that can be drawn (:func:`pvrelief.params.check_picture_size`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            setattr(namespace, self.dest, params.check_picture_size([positive_int(v) for v in values], "size"))
+        except (argparse.ArgumentTypeError, ValueError) as error:
+            parser.error(f"argument {option_string}: {error}")
 
 
 class FeatureFilterAction(argparse.Action):
@@ -148,7 +167,7 @@ def add_input_options(parser):
     """The reading options of rasters and point clouds (pvrelief.read)."""
     group = parser.add_argument_group("input (rasters and point clouds)")
     group.add_argument(
-        "--cell-size", type=positive_float, default=None, metavar="D",
+        "--cell-size", type=cell_size, default=None, metavar="D",
         help="cell size in the heights' unit: overrides a raster's; for a .las/.laz the grid's (default: "
         "about two points per cell); needed for a raster without georeferencing",
     )

@@ -14,6 +14,7 @@ from pvrelief.io import RASTER_SUFFIXES, read
 from pvrelief.safeio import atomic_output
 from pvrelief.cli.options import (
     Log,
+    PictureSizeAction,
     UsageError,
     add_analysis_options,
     add_backend_option,
@@ -42,7 +43,7 @@ def _resolution(text):
 def _add_picture_options(parser):
     group = add_shading_options(parser)
     group.add_argument(
-        "--size", type=positive_int, nargs=2, default=None, metavar=("W", "H"),
+        "--size", action=PictureSizeAction, nargs=2, default=None, metavar=("W", "H"),
         help=f"picture size in pixels (default: {DEFAULT_LONG_SIDE} on the longer side, the object's aspect)",
     )
     group.add_argument(

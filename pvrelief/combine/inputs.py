@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pyvista as pv
 
+from pvrelief import params
+
 
 @dataclass
 class Analysis:
@@ -60,12 +62,20 @@ def read_analysis(analysis) -> Analysis:
     scales = _field_value(analysis, "relief_scales")
     directions = _field_value(analysis, "relief_directions")
     spacing = _field_value(analysis, "relief_spacing")
-    if scales.size == 0 or not np.all(np.isfinite(scales)) or np.any(scales < 2) or np.any(np.diff(scales) <= 0):
-        raise ValueError(f"field array 'relief_scales' must hold increasing sample counts >= 2, got {scales}")
-    if directions.size != 1 or not np.isfinite(directions[0]) or directions[0] < 1:
-        raise ValueError(f"field array 'relief_directions' must hold one count >= 1, got {directions}")
+    # the checks of pvrelief.analyze's own arguments: a tampered file fails as a bad argument would
+    if scales.size == 0 or not np.all(np.isfinite(scales)) or np.any(scales != np.round(scales)) \
+            or np.any(np.diff(scales) <= 0):
+        raise ValueError(f"field array 'relief_scales' must hold increasing sample counts, got {scales}")
+    try:
+        params.check_scales([int(s) for s in scales])
+    except ValueError as error:
+        raise ValueError(f"field array 'relief_scales': {error}") from None
+    if directions.size != 1 or not np.isfinite(directions[0]) or directions[0] != np.round(directions[0]) \
+            or directions[0] < 1:
+        raise ValueError(f"field array 'relief_directions' must hold one whole count >= 1, got {directions}")
     if spacing.size != 1 or not np.isfinite(spacing[0]) or spacing[0] <= 0:
         raise ValueError(f"field array 'relief_spacing' must hold one positive length, got {spacing}")
+    params.check_spacing(float(spacing[0]), "field array 'relief_spacing'")
     if "relief_vertical_scale" in analysis.field_data:  # analyses saved before it existed: 1
         vertical_scale = _field_value(analysis, "relief_vertical_scale")
         if vertical_scale.size != 1 or not np.isfinite(vertical_scale[0]) or vertical_scale[0] <= 0:

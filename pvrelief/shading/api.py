@@ -139,7 +139,7 @@ def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600)
     style : str, default: "combined"
         The style (see :func:`add_relief`).
     window_size : tuple of int, default: (800, 600)
-        Width and height in pixels.
+        Width and height in pixels, each from 1 to :data:`pvrelief.params.MAX_PICTURE_SIDE`.
     camera : str, list or pyvista.Camera, default: "auto"
         A named view of :data:`pvrelief.shading.camera.VIEWS` (``"auto"``: a
         slab or height field face on, a bust from the front, framed tightly, as
@@ -169,6 +169,7 @@ def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600)
     >>> image.shape
     (48, 64, 3)
     """
+    window_size = params.check_picture_size(window_size, "window_size")
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     try:
         plotter.background_color = background
@@ -198,6 +199,8 @@ def plot(dataset, *, style=params.STYLE, window_size=None, off_screen=None, scre
     >>> grid = pvrelief.height_field(np.zeros((16, 16)))
     >>> _ = grid.relief.plot(style="plain", off_screen=True)
     """
+    if window_size is not None:
+        window_size = list(params.check_picture_size(window_size, "window_size"))
     plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
     actor = add_relief(plotter, dataset, style=style, **shader_params)
     _point_camera(plotter, actor, dataset, cpos)
