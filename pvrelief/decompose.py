@@ -156,14 +156,18 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     check_progress(progress, progress_bar)
     used = np.zeros(len(points), dtype=bool)
     used[faces] = True
+    corners = points if used.all() else points[used]
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    diagonal = float(np.linalg.norm(hi - lo))
     if scale is None:
-        corners = points if used.all() else points[used]
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
-        scale = params.RELIEF_SCALE_FRACTION * float(np.linalg.norm(hi - lo))
+        scale = params.RELIEF_SCALE_FRACTION * diagonal
         if scale <= 0:
             raise ValueError("mesh has zero extent: all its polygon points coincide")
     else:
         scale = check_positive_float(scale, "scale")
+        if scale > diagonal:  # a feature larger than the whole object: the base collapses, all is "relief"
+            raise ValueError(f"scale must be at most the mesh's size (its bounding-box diagonal, {diagonal:.4g}), "
+                             f"got {scale:g}")
 
     with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("operator")

@@ -114,6 +114,19 @@ class FeatureFilterAction(argparse.Action):
             parser.error(f"argument {option_string}: {error}")
 
 
+class Given(argparse.Action):
+    """Store the value, as ``store`` does, and record that the option was given (:func:`given`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        namespace.given_options = getattr(namespace, "given_options", frozenset()) | {self.dest}
+
+
+def given(args, dest) -> bool:
+    """Whether the option of ``dest`` was on the command line (declared with ``action=Given``), not its default."""
+    return dest in getattr(args, "given_options", ())
+
+
 def scale(text):
     value = positive_int(text)
     if value < 5 or value % 2 == 0:
@@ -133,11 +146,11 @@ def add_analysis_options(parser, *, unit=""):
     """``--scales``, ``--directions``, ``--vertical-scale`` and ``--backend`` (pvrelief.analyze); returns the group."""
     group = parser.add_argument_group("analysis")
     group.add_argument(
-        "--scales", type=scale, nargs="+", default=list(params.SCALES), metavar="N",
+        "--scales", action=Given, type=scale, nargs="+", default=list(params.SCALES), metavar="N",
         help=f"sample counts of the fits, odd, >= 5{unit} (default: %s)" % " ".join(map(str, params.SCALES)),
     )
     group.add_argument(
-        "--directions", type=positive_int, default=params.DIRECTIONS, metavar="D",
+        "--directions", action=Given, type=positive_int, default=params.DIRECTIONS, metavar="D",
         help="slicing directions over half a turn (default: %(default)s)",
     )
     add_vertical_scale_option(group)
@@ -148,7 +161,7 @@ def add_analysis_options(parser, *, unit=""):
 def add_vertical_scale_option(group):
     """``--vertical-scale`` (pvrelief.analyze's ``vertical_scale``)."""
     group.add_argument(
-        "--vertical-scale", type=vertical_scale, default=params.VERTICAL_SCALE, metavar="S",
+        "--vertical-scale", action=Given, type=vertical_scale, default=params.VERTICAL_SCALE, metavar="S",
         help="factor on the heights for the analysis only (the features; never the geometry or the shading "
         "normals): auto chooses it from the relief, so that features do not depend on the unit of height; "
         "1 is the paper as published (default: %(default)s)",
@@ -157,7 +170,7 @@ def add_vertical_scale_option(group):
 
 def add_relief_scale_option(group):
     group.add_argument(
-        "--relief-scale", type=positive_float, default=None, metavar="L",
+        "--relief-scale", action=Given, type=positive_float, default=None, metavar="L",
         help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
         "mesh's units (default: 1%% of the bounding-box diagonal)",
     )

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyvista as pv
 
 from pvrelief import datasets, params, workflow
@@ -25,6 +26,7 @@ from pvrelief.cli.options import (
     add_vertical_scale_option,
     check_output,
     check_scale_weights,
+    given,
     input_options,
     positive_int,
     wrap,
@@ -170,10 +172,41 @@ def _read(path, log, options=None):
 
 
 def _read_for_relief(path, args, log):
-    """Read INPUT; options that do not fit the analysis to come fail before the reading."""
+    """Read INPUT; options that do not fit the analysis to come fail before the reading, or before the analysis."""
     if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
         check_scale_weights(args, len(args.scales))
-    return _read(path, log, input_options(args))
+    dataset = _read(path, log, input_options(args))
+    _check_saved_analysis(dataset, path, args)
+    return dataset
+
+
+def _check_saved_analysis(dataset, path, args):
+    """Refuse analysis options given for a saved analysis (``relief_fits``) that differ from it: it cannot change."""
+    if workflow.stages(dataset) != ("combine",):
+        return
+    field = dataset.field_data
+
+    def saved(name, convert):
+        return convert(np.ravel(field[name])) if name in field else None
+
+    what = {  # dest: option, the saved value, how the analysis is described
+        "scales": ("--scales", saved("relief_scales", lambda v: tuple(int(s) for s in v)),
+                   lambda v: f"at scales ({', '.join(map(str, v))}); --scales cannot change them"),
+        "directions": ("--directions", saved("relief_directions", lambda v: int(v[0])),
+                       lambda v: f"in {v} directions; --directions cannot change them"),
+        "vertical_scale": ("--vertical-scale", saved("relief_vertical_scale", lambda v: float(v[0])),
+                           lambda v: f"at vertical scale {v:g}; --vertical-scale cannot change it"),
+        "relief_scale": ("--relief-scale", None, lambda v: "of a relief already split from its base; "
+                         "--relief-scale cannot change it"),
+    }
+    for dest, (option, value, analysis) in what.items():
+        if not given(args, dest):
+            continue
+        asked = tuple(sorted(getattr(args, dest))) if dest == "scales" else getattr(args, dest)
+        if dest == "relief_scale" or value is None or asked != value:
+            described = analysis(value) if value is not None or dest == "relief_scale" else \
+                f"saved; {option} cannot change it"
+            raise UsageError(f"{path} is an analysis {described}: analyse the relief dataset again")
 
 
 def _relief(dataset, args, log, *, keep_fits=False):
