@@ -35,13 +35,14 @@ _raising = False  # inside raising(): the watcher leaves the interrupt to Keyboa
 
 
 def _exit_now(signum, frame):  # pragma: no cover (runs in the program, tested through a subprocess)
-    from pvrelief.safeio import discard_partial_outputs
-
     if not _exiting.acquire(blocking=False):  # the watcher and the handler both got it: one exits
         time.sleep(60)
         return
     try:
-        discard_partial_outputs()
+        # not imported yet (an interrupt while it is): no partial output was registered
+        discard = getattr(sys.modules.get("pvrelief.safeio"), "discard_partial_outputs", None)
+        if discard is not None:
+            discard()
     finally:
         os.write(2, MESSAGE)
         os._exit(EXIT_CODE)
@@ -80,14 +81,14 @@ def install_for_program() -> bool:
     """
     global _installed
     if not _installed and _started_as_program():
+        try:  # first: an interrupt during the imports below exits cleanly too
+            signal.signal(signal.SIGINT, _exit_now)
+        except ValueError:  # not the main thread
+            return False
         # What the exit needs, imported now: importing it from the watcher thread while the main thread is
         # inside an import (pathlib's, say) finds half-initialised modules and fails.
         import pvrelief.safeio  # noqa: F401
 
-        try:
-            signal.signal(signal.SIGINT, _exit_now)
-        except ValueError:  # not the main thread
-            return False
         read_end, write_end = os.pipe()
         os.set_blocking(write_end, False)
         signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)

@@ -7,6 +7,7 @@ import shutil
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 from pvrelief import params
 from pvrelief.shading.styles import STYLES
@@ -248,6 +249,9 @@ def check_output(path, inputs=()):
     """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
     from pvrelief.safeio import check_output as check
 
+    # a folder named like a file (a Zarr store is a folder): refused now, not once the work is done
+    if Path(path).is_dir() and Path(path).suffix.lower() != ".zarr":
+        raise UsageError(f"{path}: is a folder, not a file to write")
     try:
         check(path, inputs)
     except ValueError as error:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 import time
 from pathlib import Path
@@ -481,7 +482,22 @@ def _view_command(args, log):
         from pvrelief import viewer
     except ImportError as error:
         raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
-    viewer.serve(args.input, host=args.host, port=args.port, vertical_scale=args.vertical_scale)
+    port = args.port or _free_port(args.host)
+    viewer.serve(args.input, host=args.host, port=port, vertical_scale=args.vertical_scale)
+    # The server (aiohttp) takes SIGINT and SIGTERM over while it runs and returns when one stops it: the
+    # program ends as an interrupted one, with its line and exit code.
+    raise KeyboardInterrupt
+
+
+def _free_port(host) -> int:
+    """A free port on ``host``, in its address family (an IPv6 address such as ``::1`` too)."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as sock:
+            sock.bind(address)
+            return sock.getsockname()[1]
+    except OSError as error:
+        raise UsageError(f"--host {host}: cannot listen there ({error})") from None
 
 
 COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}
