@@ -67,6 +67,7 @@ def dem(tmp_path):
                        georeference=Georeference(None, (1.0, 0.0, 0.0, 0.0, -1.0, 48.0)))
     store = tmp_path / "dem.zarr"
     group = zarr.open_group(str(store), mode="w")
+    group.attrs["pvrelief_raster"] = {"spacing": [1.0, 1.0]}  # a Zarr raster needs its cell size
     group.create_array("elevation", shape=z.shape, dtype="f4", chunks=(16, 16))[:] = z
     npy = tmp_path / "dem.npy"
     np.save(npy, z)
@@ -210,7 +211,7 @@ def test_tiled_writers_failing_midway_leave_the_old_output_and_no_partial(tmp_pa
         tiled.write_geotiff(good + 1, out, tile=16)
     else:
         tiled.write_zarr(good + 1, out, compute=False).compute()
-    assert float(tiled.open_raster(out)[0][0, 0].compute()) == 2.0
+    assert float(tiled.open_raster(out, spacing=1.0)[0][0, 0].compute()) == 2.0
     assert leftovers(tmp_path) == []
 
 

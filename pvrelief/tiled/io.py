@@ -152,6 +152,9 @@ def open_raster_source(path, *, spacing=None, **point_cloud_options) -> RasterSo
         info = RasterInfo.from_attrs(attrs)
         if spacing is not None:
             info.spacing = tuple(np.broadcast_to(np.asarray(spacing, dtype=float), (2,)).tolist())
+        elif "spacing" not in attrs.get(_ATTRS_KEY, {}):  # as a GDAL raster without georeferencing
+            raise ValueError(f"Zarr store {str(path)!r} has no cell size (no '{_ATTRS_KEY}' spacing attribute); "
+                             f"pass spacing= (the CLI's --cell-size) to take it as a plain grid")
         return RasterSource(node, info)
     with open_gdal(path) as source:
         spacing, geo, flip_rows, flip_cols = describe(source, str(path), spacing)
@@ -364,7 +367,7 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     >>> from pvrelief.tiled import write_zarr, open_raster
     >>> path = os.path.join(tempfile.mkdtemp(), "out.zarr")
     >>> write_zarr({"elevation": da.ones((64, 48), chunks=16)}, path)
-    >>> open_raster(path)[0].shape
+    >>> open_raster(path, spacing=1.0)[0].shape  # no RasterInfo written: the cell size is given
     (64, 48)
     """
     import dask.array as da
@@ -473,7 +476,7 @@ def source_files(*arrays) -> list:
     >>> from pvrelief.tiled.io import source_files
     >>> path = os.path.join(tempfile.mkdtemp(), "dem.zarr")
     >>> write_zarr({"elevation": da.ones((64, 48), chunks=16)}, path)
-    >>> [os.path.basename(p) for p in source_files(open_raster(path)[0] * 2)]
+    >>> [os.path.basename(p) for p in source_files(open_raster(path, spacing=1.0)[0] * 2)]
     ['dem.zarr']
     """
     zarr = sys.modules.get("zarr")  # a graph holds a Zarr array only if zarr is imported
