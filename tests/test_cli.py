@@ -253,7 +253,7 @@ def test_view_calls_the_viewer(capsys, monkeypatch, groove_npy):
     monkeypatch.setitem(sys.modules, "pvrelief.viewer", fake)
     monkeypatch.setattr(pvrelief, "viewer", fake, raising=False)
     code, _, _ = run(capsys, "view", groove_npy, "--host", "0.0.0.0", "--port", 8123, "--vertical-scale", 2)
-    assert code == 0
+    assert code == 130  # serve returns when a signal stops the server: an interrupted program
     assert calls == [(str(groove_npy), {"host": "0.0.0.0", "port": 8123, "vertical_scale": 2.0})]
 
 
