@@ -113,9 +113,9 @@ def check_scales(scales) -> tuple[int, ...]:
 def check_scales_extent(scales, spacing: float, extent: float) -> None:
     """Raise ``ValueError`` when a scale's half support ``(N - 1) / 2 * spacing`` exceeds ``extent``.
 
-    ``extent`` is the diagonal of the data's bounding box: no slice through any
-    point reaches that far, so such a scale only costs memory and time (its
-    buffers grow with it) for the fits of a smaller one.
+    ``extent`` is a height field's diagonal: no slice through any point
+    reaches that far, so such a scale only costs memory and time (its buffers
+    grow with it) for the fits of a smaller one.
     """
     largest = max(scales)
     if (largest - 1) // 2 * spacing > extent:

@@ -96,7 +96,8 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
             dt = params.check_spacing(dt, "spacing (half the mean edge length)")
     else:
         dt = params.check_spacing(spacing, "spacing")
-    params.check_scales_extent(scales, dt, _extent(relief))
+    if isinstance(relief, ReliefGrid):  # a mesh's slices follow its surface, which may be longer than its box
+        params.check_scales_extent(scales, dt, _extent(relief))
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
     check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
@@ -141,12 +142,10 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     return output
 
 
-def _extent(relief) -> float:
-    """The diagonal of the data's bounding box."""
-    if isinstance(relief, ReliefGrid):
-        ny, nx = relief.shape
-        return float(np.hypot((nx - 1) * relief.dx, (ny - 1) * relief.dy))
-    return float(np.linalg.norm(np.ptp(relief.points, axis=0)))
+def _extent(grid) -> float:
+    """The diagonal of a height field: no slice is longer."""
+    ny, nx = grid.shape
+    return float(np.hypot((nx - 1) * grid.dx, (ny - 1) * grid.dy))
 
 
 def _analysis_bytes(relief, scales, directions, dt, *, float32) -> float:
