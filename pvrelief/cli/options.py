@@ -7,6 +7,7 @@ import shutil
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 from pvrelief import params
 from pvrelief.shading.styles import STYLES
@@ -75,9 +76,28 @@ def vertical_scale(text):
     if text == "auto":
         return text
     try:
-        return positive_float(text)
+        return params.check_vertical_scale(positive_float(text))
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"expected 'auto' or a positive number, got {text!r}") from None
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).replace("vertical_scale must be", "expected")) from None
+
+
+def cell_size(text):
+    try:
+        return params.check_spacing(positive_float(text), "the cell size")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+class PictureSizeAction(argparse.Action):
+    """``--size W H``: two pixel counts of a picture that can be drawn (:func:`pvrelief.params.check_picture_size`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            setattr(namespace, self.dest, params.check_picture_size([positive_int(v) for v in values], "size"))
+        except (argparse.ArgumentTypeError, ValueError) as error:
+            parser.error(f"argument {option_string}: {error}")
 
 
 class FeatureFilterAction(argparse.Action):
@@ -93,6 +113,19 @@ class FeatureFilterAction(argparse.Action):
             setattr(namespace, self.dest, [non_negative_float(value) for value in values])
         except argparse.ArgumentTypeError as error:
             parser.error(f"argument {option_string}: {error}")
+
+
+class Given(argparse.Action):
+    """Store the value, as ``store`` does, and record that the option was given (:func:`given`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        namespace.given_options = getattr(namespace, "given_options", frozenset()) | {self.dest}
+
+
+def given(args, dest) -> bool:
+    """Whether the option of ``dest`` was on the command line (declared with ``action=Given``), not its default."""
+    return dest in getattr(args, "given_options", ())
 
 
 def scale(text):
@@ -114,11 +147,11 @@ def add_analysis_options(parser, *, unit=""):
     """``--scales``, ``--directions``, ``--vertical-scale`` and ``--backend`` (pvrelief.analyze); returns the group."""
     group = parser.add_argument_group("analysis")
     group.add_argument(
-        "--scales", type=scale, nargs="+", default=list(params.SCALES), metavar="N",
+        "--scales", action=Given, type=scale, nargs="+", default=list(params.SCALES), metavar="N",
         help=f"sample counts of the fits, odd, >= 5{unit} (default: %s)" % " ".join(map(str, params.SCALES)),
     )
     group.add_argument(
-        "--directions", type=positive_int, default=params.DIRECTIONS, metavar="D",
+        "--directions", action=Given, type=positive_int, default=params.DIRECTIONS, metavar="D",
         help="slicing directions over half a turn (default: %(default)s)",
     )
     add_vertical_scale_option(group)
@@ -129,7 +162,7 @@ def add_analysis_options(parser, *, unit=""):
 def add_vertical_scale_option(group):
     """``--vertical-scale`` (pvrelief.analyze's ``vertical_scale``)."""
     group.add_argument(
-        "--vertical-scale", type=vertical_scale, default=params.VERTICAL_SCALE, metavar="S",
+        "--vertical-scale", action=Given, type=vertical_scale, default=params.VERTICAL_SCALE, metavar="S",
         help="factor on the heights for the analysis only (the features; never the geometry or the shading "
         "normals): auto chooses it from the relief, so that features do not depend on the unit of height; "
         "1 is the paper as published (default: %(default)s)",
@@ -138,7 +171,7 @@ def add_vertical_scale_option(group):
 
 def add_relief_scale_option(group):
     group.add_argument(
-        "--relief-scale", type=positive_float, default=None, metavar="L",
+        "--relief-scale", action=Given, type=positive_float, default=None, metavar="L",
         help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
         "mesh's units (default: 1%% of the bounding-box diagonal)",
     )
@@ -148,7 +181,7 @@ def add_input_options(parser):
     """The reading options of rasters and point clouds (pvrelief.read)."""
     group = parser.add_argument_group("input (rasters and point clouds)")
     group.add_argument(
-        "--cell-size", type=positive_float, default=None, metavar="D",
+        "--cell-size", type=cell_size, default=None, metavar="D",
         help="cell size in the heights' unit: overrides a raster's; for a .las/.laz the grid's (default: "
         "about two points per cell); needed for a raster without georeferencing",
     )
@@ -216,6 +249,9 @@ def check_output(path, inputs=()):
     """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
     from pvrelief.safeio import check_output as check
 
+    # a folder named like a file (a Zarr store is a folder): refused now, not once the work is done
+    if Path(path).is_dir() and Path(path).suffix.lower() != ".zarr":
+        raise UsageError(f"{path}: is a folder, not a file to write")
     try:
         check(path, inputs)
     except ValueError as error:

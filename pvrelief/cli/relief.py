@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyvista as pv
 
 from pvrelief import datasets, params, workflow
@@ -14,6 +16,7 @@ from pvrelief.io import RASTER_SUFFIXES, read
 from pvrelief.safeio import atomic_output, check_distinct
 from pvrelief.cli.options import (
     Log,
+    PictureSizeAction,
     UsageError,
     add_analysis_options,
     add_backend_option,
@@ -24,6 +27,7 @@ from pvrelief.cli.options import (
     add_vertical_scale_option,
     check_output,
     check_scale_weights,
+    given,
     input_options,
     positive_int,
     wrap,
@@ -42,7 +46,7 @@ def _resolution(text):
 def _add_picture_options(parser):
     group = add_shading_options(parser)
     group.add_argument(
-        "--size", type=positive_int, nargs=2, default=None, metavar=("W", "H"),
+        "--size", action=PictureSizeAction, nargs=2, default=None, metavar=("W", "H"),
         help=f"picture size in pixels (default: {DEFAULT_LONG_SIDE} on the longer side, the object's aspect)",
     )
     group.add_argument(
@@ -169,10 +173,41 @@ def _read(path, log, options=None):
 
 
 def _read_for_relief(path, args, log):
-    """Read INPUT; options that do not fit the analysis to come fail before the reading."""
+    """Read INPUT; options that do not fit the analysis to come fail before the reading, or before the analysis."""
     if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
         check_scale_weights(args, len(args.scales))
-    return _read(path, log, input_options(args))
+    dataset = _read(path, log, input_options(args))
+    _check_saved_analysis(dataset, path, args)
+    return dataset
+
+
+def _check_saved_analysis(dataset, path, args):
+    """Refuse analysis options given for a saved analysis (``relief_fits``) that differ from it: it cannot change."""
+    if workflow.stages(dataset) != ("combine",):
+        return
+    field = dataset.field_data
+
+    def saved(name, convert):
+        return convert(np.ravel(field[name])) if name in field else None
+
+    what = {  # dest: option, the saved value, how the analysis is described
+        "scales": ("--scales", saved("relief_scales", lambda v: tuple(int(s) for s in v)),
+                   lambda v: f"at scales ({', '.join(map(str, v))}); --scales cannot change them"),
+        "directions": ("--directions", saved("relief_directions", lambda v: int(v[0])),
+                       lambda v: f"in {v} directions; --directions cannot change them"),
+        "vertical_scale": ("--vertical-scale", saved("relief_vertical_scale", lambda v: float(v[0])),
+                           lambda v: f"at vertical scale {v:g}; --vertical-scale cannot change it"),
+        "relief_scale": ("--relief-scale", None, lambda v: "of a relief already split from its base; "
+                         "--relief-scale cannot change it"),
+    }
+    for dest, (option, value, analysis) in what.items():
+        if not given(args, dest):
+            continue
+        asked = tuple(sorted(getattr(args, dest))) if dest == "scales" else getattr(args, dest)
+        if dest == "relief_scale" or value is None or asked != value:
+            described = analysis(value) if value is not None or dest == "relief_scale" else \
+                f"saved; {option} cannot change it"
+            raise UsageError(f"{path} is an analysis {described}: analyse the relief dataset again")
 
 
 def _relief(dataset, args, log, *, keep_fits=False):
@@ -449,7 +484,22 @@ def _view_command(args, log):
         from pvrelief import viewer
     except ImportError as error:
         raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
-    viewer.serve(args.input, host=args.host, port=args.port, vertical_scale=args.vertical_scale)
+    port = args.port or _free_port(args.host)
+    viewer.serve(args.input, host=args.host, port=port, vertical_scale=args.vertical_scale)
+    # The server (aiohttp) takes SIGINT and SIGTERM over while it runs and returns when one stops it: the
+    # program ends as an interrupted one, with its line and exit code.
+    raise KeyboardInterrupt
+
+
+def _free_port(host) -> int:
+    """A free port on ``host``, in its address family (an IPv6 address such as ``::1`` too)."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as sock:
+            sock.bind(address)
+            return sock.getsockname()[1]
+    except OSError as error:
+        raise UsageError(f"--host {host}: cannot listen there ({error})") from None
 
 
 COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}
