@@ -88,7 +88,7 @@ def no_work(monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("the work started")
 
-    monkeypatch.setattr(pvrelief.workflow, "analyze", fail)
+    monkeypatch.setattr(pvrelief.workflow, "analyze_with", fail)
     monkeypatch.setattr(cli.relief, "read", fail)
 
 
