@@ -41,7 +41,8 @@ start = time.perf_counter()
 import pvrelief
 import pvrelief.cli
 from pvrelief import params
-from pvrelief.cli import picture
+from pvrelief.shading.camera import DEFAULT_LONG_SIDE
+from pvrelief.shading.picture import picture, save_picture
 times = {"import": time.perf_counter() - start}
 path, out, size = sys.argv[1], sys.argv[2], int(sys.argv[3])
 
@@ -58,8 +59,8 @@ analysis = timed("analyze", pvrelief.analyze, dataset, scales=params.SCALES, dir
 combined = timed("combine (first)", pvrelief.combine, analysis)
 timed("combine (second)", pvrelief.combine, analysis, gamma=2.0, beta=0.3)
 timed("combine (slider)", pvrelief.combine, analysis, gamma=1.5, beta=0.6)
-long_side = {"size": None} if size == picture.DEFAULT_LONG_SIDE else {"size": (size, size)}
-timed("render", picture.render_picture, combined, out, style=params.STYLE, **long_side)
+long_side = {"size": None} if size == DEFAULT_LONG_SIDE else {"size": (size, size)}
+timed("render", lambda: save_picture(picture(combined, style=params.STYLE, **long_side), out))
 import pyvista as pv
 if isinstance(combined, pv.ImageData):  # the per-cell shading of render-raster, on the single piece
     from pvrelief.shading.surface import support_length

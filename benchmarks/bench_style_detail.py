@@ -47,14 +47,14 @@ def style_energies(dataset, size=None) -> dict:
     """``{style: detail_energy}`` of a combined relief dataset rendered by ``pvrelief render`` at its defaults."""
     import skimage.io
 
-    from pvrelief.cli.picture import render_picture
+    from pvrelief.shading.picture import picture, save_picture
     from pvrelief.shading.styles import STYLES
 
     energies = {}
     with tempfile.TemporaryDirectory() as folder:
         for style in STYLES:
             path = Path(folder) / f"{style}.png"
-            render_picture(dataset, path, style=style, size=size)
+            save_picture(picture(dataset, style=style, size=size), path)
             energies[style] = detail_energy(skimage.io.imread(path))
     return energies
 

@@ -8,7 +8,8 @@ own), from its command line or its import dialog; MeshLab reads one scalar,
 ``quality``, which holds :data:`QUALITY`.
 
 :func:`save_vtk` writes the VTK XML files of PyVista and ParaView (``.vtp``,
-``.vti``) so that a failed write (a full disk) is an error, never a truncated file.
+``.vti``) so that a failed write (a full disk) is an error, never a truncated file;
+:func:`saved_data` is what ``pvrelief analyze`` saves of a relief.
 """
 
 from __future__ import annotations
@@ -16,10 +17,14 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pyvista as pv
 
 from pvrelief import params
 from pvrelief.arrays import component_names
 from pvrelief.safeio import atomic_output
+from pvrelief.shading.camera import view_vectors
+from pvrelief.shading.cells import shade_cells
+from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
 
 # Arrays of more components than this (the fits, the frames) stay out of a PLY: no viewer reads them.
 _MAX_COMPONENTS = 3
@@ -36,8 +41,6 @@ def vertex_colors(dataset, *, style=params.STYLE, view="auto", light=params.LIGH
     and one directional light ``light`` (azimuth clockwise from the picture's
     up, altitude towards the viewer) for the Lambertian styles.
     """
-    from pvrelief.shading.surface import ensure_combined, relief_surface
-
     if style != "plain":
         dataset = ensure_combined(dataset)
     return _surface_colors(dataset, relief_surface(dataset), style=style, view=view, light=light, **shader_params)
@@ -45,10 +48,6 @@ def vertex_colors(dataset, *, style=params.STYLE, view="auto", light=params.LIGH
 
 def _surface_colors(dataset, surface, *, style, view, light, **shader_params) -> np.ndarray:
     """:func:`vertex_colors` of ``dataset`` on its drawn ``surface``, already built."""
-    from pvrelief.shading.camera import view_vectors
-    from pvrelief.shading.surface import is_height_field
-    from pvrelief.shading.cells import shade_cells
-
     side, up = view_vectors(view, surface, is_height_field(dataset))
     right = np.cross(up, side)
     right /= np.linalg.norm(right)
@@ -104,8 +103,6 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     >>> pv.read(path)["RGB"].shape
     (1024, 3)
     """
-    from pvrelief.shading.surface import ensure_combined, relief_surface
-
     if style != "plain":
         dataset = ensure_combined(dataset)
     surface = relief_surface(dataset)
@@ -182,8 +179,6 @@ def save_vtk(dataset, path) -> None:
     >>> pv.read(path).n_points
     842
     """
-    import pyvista as pv
-
     if not isinstance(dataset, (pv.PolyData, pv.ImageData)):
         raise TypeError(f"dataset must be a pyvista.PolyData or pyvista.ImageData, got {type(dataset).__name__}")
     with atomic_output(path) as partial:
@@ -198,8 +193,6 @@ def _xml_classes(dataset):
         vtkXMLPolyDataReader,
         vtkXMLPolyDataWriter,
     )
-
-    import pyvista as pv
 
     if isinstance(dataset, pv.PolyData):
         return vtkXMLPolyDataWriter, vtkXMLPolyDataReader
@@ -228,8 +221,6 @@ def _write_xml(dataset, partial, path) -> None:
 
 def _check_xml(dataset, partial, path) -> None:
     """Read ``partial`` back: its points, cells and arrays must be those of ``dataset``, else ``OSError``."""
-    import pyvista as pv
-
     reader = _xml_classes(dataset)[1]()
     reader.SetFileName(os.fspath(partial))
     reader.Update()
@@ -241,3 +232,22 @@ def _check_xml(dataset, partial, path) -> None:
 
     if reader.GetErrorCode() or back is None or layout(back) != layout(dataset):
         raise OSError(f"cannot write {os.fspath(path)!r}: the file written does not read back whole")
+
+
+def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
+    """What ``analyze`` saves of a combined relief dataset (a new dataset; ``dataset`` is untouched).
+
+    ``geometry="scan"`` puts a mesh's points on its detailed surface (the points
+    of ``scan``, the mesh that was decomposed, or else ``b + h n_B``) and drops
+    ``relief_height``, which that surface already holds; ``"base"`` keeps the
+    decomposition's base and heights. The fits, only needed to combine again,
+    are kept when ``fits``.
+    """
+    out = dataset.copy(deep=False)
+    if not fits:
+        out.point_data.pop("relief_fits", None)
+    if geometry == "scan" and not isinstance(dataset, pv.ImageData) and "relief_height" in dataset.point_data:
+        same = scan is not None and scan.n_points == dataset.n_points and "relief_height" not in scan.point_data
+        out.points = scan.points if same else relief_surface(dataset).points
+        out.point_data.pop("relief_height")
+    return out

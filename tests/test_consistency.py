@@ -21,6 +21,7 @@ from pvrelief.shading import api
 from pvrelief.shading._actor import ReliefActor
 from pvrelief.shading.camera import set_camera
 from pvrelief.shading.colormap import color_map
+from pvrelief.shading.picture import picture, save_picture
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,7 +54,7 @@ def test_style_and_shader_defaults_are_one_set():
         "screenshot": _default(api.screenshot, "style"),
         "plot": _default(api.plot, "style"),
         "ReliefActor": _default(ReliefActor.__init__, "style"),
-        "render_picture": _default(cli.picture.render_picture, "style"),
+        "picture": _default(picture, "style"),
         "pvrelief render": cli.build_parser().parse_args(["render", "x.ply"]).style,
         "pvrelief demo": cli.build_parser().parse_args(["demo"]).style,
         "pvrelief analyze (.ply colours)": cli.build_parser().parse_args(["analyze", "x", "-o", "y.ply"]).style,
@@ -90,7 +91,7 @@ def test_screenshot_uses_the_render_camera_and_frames_the_object(relief, tmp_pat
     size = (240, 320)
     shot = pvrelief.screenshot(relief, window_size=size)
     # The command's picture of the same dataset at the same size: the same pixels.
-    cli.picture.render_picture(relief, tmp_path / "render.png", size=size)
+    save_picture(picture(relief, size=size), tmp_path / "render.png")
     import skimage.io
 
     rendered = skimage.io.imread(tmp_path / "render.png")[..., :3]
@@ -315,6 +316,6 @@ def test_enhanced_normals_at_beta_0_is_plain(engraved, tmp_path):
 
     flat = pvrelief.combine(engraved, beta=0.0)
     for style in ("plain", "enhanced_normals"):
-        cli.picture.render_picture(flat, tmp_path / f"{style}.png", style=style, size=(200, 120))
+        save_picture(picture(flat, style=style, size=(200, 120)), tmp_path / f"{style}.png")
     plain, enhanced = (skimage.io.imread(tmp_path / f"{s}.png").astype(int) for s in ("plain", "enhanced_normals"))
     assert np.abs(plain - enhanced).max() <= 2

@@ -8,7 +8,7 @@ import pyvista as pv
 from PIL import Image
 
 import pvrelief
-from pvrelief.cli.picture import render_picture
+from pvrelief.shading.picture import picture as render
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
 
@@ -63,11 +63,9 @@ def test_top_down_picture_off_centre_leaves_the_background(relief):
     assert np.abs(a - b).mean() < 2.0
 
 
-def test_render_picture_of_height_field_frames_and_shades_as_vtk(relief, tmp_path):
-    path = tmp_path / "top.png"
-    size = render_picture(relief, path, style="combined", size=(200, 120))
-    assert size == (200, 120)
-    picture = np.asarray(Image.open(path).convert("RGB"))
+def test_the_picture_of_a_height_field_frames_and_shades_as_vtk(relief):
+    picture = render(relief, style="combined", size=(200, 120))
+    assert picture.shape == (120, 200, 3)
     # Framed tightly: the longer relative side (here the 24.5 high y extent against 120 rows) with a 4% margin.
     scale = 0.5 * 1.04 * max(24.5, 34.5 * 120 / 200)
     theirs = _vtk_picture(relief, (200, 120), (17.25, 12.25), scale, "combined")

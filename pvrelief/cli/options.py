@@ -245,6 +245,16 @@ def add_shading_options(parser):
     return group
 
 
+def parameters(args) -> tuple[params.AnalysisParameters, params.CombineParameters]:
+    """The parameter objects of the options a command has (the others keep their defaults), built once."""
+    analysis = {name: getattr(args, name) for name in params.ANALYSIS_FIELDS if getattr(args, name, None) is not None}
+    combination = {name: getattr(args, name) for name in params.COMBINE_FIELDS if hasattr(args, name)}
+    try:
+        return params.parameters(**analysis, **combination)
+    except (TypeError, ValueError) as error:
+        raise UsageError(str(error)) from None
+
+
 def check_output(path, inputs=()):
     """Before any work: the output is no input, and its folder takes files (see pvrelief.safeio)."""
     from pvrelief.safeio import check_output as check

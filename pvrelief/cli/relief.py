@@ -29,11 +29,14 @@ from pvrelief.cli.options import (
     check_scale_weights,
     given,
     input_options,
+    parameters,
     positive_int,
     wrap,
 )
-from pvrelief.cli.picture import DEFAULT_LONG_SIDE, VIEWS, color_by_values, render_picture
-from pvrelief.shading.styles import STYLES
+from pvrelief.export import saved_data
+from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
+from pvrelief.shading.picture import color_by_values, picture, save_picture
+from pvrelief.shading.styles import STYLES, check_color
 
 
 def _resolution(text):
@@ -238,11 +241,9 @@ def _relief(dataset, args, log, *, keep_fits=False):
                 current["start"] = log.step(announce[todo[current["stage"]]])
 
     progress(0, len(todo))
-    return workflow.relief(
-        dataset, relief_scale=args.relief_scale, scales=args.scales, directions=args.directions,
-        vertical_scale=args.vertical_scale, backend=args.backend, scale_weights=args.scale_weights, feature_filter=args.feature_filter,
-        gamma=args.gamma, beta=args.beta, progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits,
-    )
+    analysis, combination = parameters(args)
+    return workflow.relief(dataset, analysis=analysis, combination=combination, backend=args.backend,
+                           progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits)
 
 
 def _render(dataset, output, args, log):
@@ -255,12 +256,17 @@ def _render(dataset, output, args, log):
         log.done(start, "render: %s style, Cloud-Optimised GeoTIFF of %d x %d cells" % (args.style,
                                                                                        *dataset.dimensions[:2]))
         return
-    if getattr(args, "color_by", None) is not None:
-        color_by_values(dataset, args.color_by)  # a missing array fails here, in one line
-    size = render_picture(dataset, output, style=args.style, size=args.size, view=args.view,
-                          light=getattr(args, "light", None), background=getattr(args, "background", "white"),
-                          color_by=getattr(args, "color_by", None), lambda_=args.lambda_, enhancement=args.enhancement)
-    log.done(start, "render: %s style, %d x %d pixels" % (args.style, *size))
+    color_by = getattr(args, "color_by", None)
+    if color_by is not None:
+        try:
+            color_by_values(dataset, color_by)  # a missing array fails here, in one line
+        except ValueError as error:
+            raise UsageError(f"--{error}".replace("--color_by", "--color-by", 1)) from None
+    drawn = picture(dataset, style=args.style, size=args.size, view=args.view, light=getattr(args, "light", None),
+                    background=getattr(args, "background", "white"), color_by=color_by, lambda_=args.lambda_,
+                    enhancement=args.enhancement)
+    save_picture(drawn, output)
+    log.done(start, "render: %s style, %d x %d pixels" % (args.style, drawn.shape[1], drawn.shape[0]))
 
 
 def _check_products_path(path, inputs=()):
@@ -402,10 +408,9 @@ def default_picture_name(source) -> str:
 
 
 def _check_color(text):
+    """``--background``: a colour name, #rrggbb or r,g,b in [0, 1] (pvrelief.shading.styles.check_color)."""
     if text == "white":  # the default: no need to load PyVista's plotting (and matplotlib) to check it
         return text
-    import pyvista as pv
-
     value = text
     if "," in text:
         try:
@@ -413,10 +418,9 @@ def _check_color(text):
         except ValueError:
             raise UsageError(f"--background: expected a colour name, #rrggbb or r,g,b, got {text!r}") from None
     try:
-        pv.Color(value)
-    except (ValueError, TypeError):
-        raise UsageError(f"--background: expected a colour name, #rrggbb or r,g,b in [0, 1], got {text!r}") from None
-    return value
+        return check_color(value, "--background")
+    except (ValueError, TypeError) as error:
+        raise UsageError(str(error)) from None
 
 
 def _analyze_command(args, log):
@@ -450,29 +454,6 @@ def _analyze_command(args, log):
         save_vtk(saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan), args.output)
     log.done(start, f"save {args.output}")
     print(f"wrote {args.output}")
-
-
-def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
-    """What ``analyze`` saves of a combined relief dataset (a new dataset; ``dataset`` is untouched).
-
-    ``geometry="scan"`` puts a mesh's points on its detailed surface (the points
-    of ``scan``, the mesh that was decomposed, or else ``b + h n_B``) and drops
-    ``relief_height``, which that surface already holds; ``"base"`` keeps the
-    decomposition's base and heights. The fits, only needed to combine again,
-    are kept when ``fits``.
-    """
-    import pyvista as pv
-
-    from pvrelief.shading.surface import relief_surface
-
-    out = dataset.copy(deep=False)
-    if not fits:
-        out.point_data.pop("relief_fits", None)
-    if geometry == "scan" and not isinstance(dataset, pv.ImageData) and "relief_height" in dataset.point_data:
-        same = scan is not None and scan.n_points == dataset.n_points and "relief_height" not in scan.point_data
-        out.points = scan.points if same else relief_surface(dataset).points
-        out.point_data.pop("relief_height")
-    return out
 
 
 def _view_command(args, log):

@@ -9,6 +9,7 @@ from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor
 from pvrelief.shading.surface import ensure_combined, is_height_field
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
+from pvrelief.shading.picture import picture, save_picture
 from pvrelief.shading.styles import check_style
 
 
@@ -169,6 +170,12 @@ def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600)
     (48, 64, 3)
     """
     window_size = params.check_picture_size(window_size, "window_size")
+    if isinstance(camera, str) and camera in VIEWS:  # the picture of `pvrelief render`
+        image = picture(dataset, style=style, size=window_size, view=camera, light=light, background=background,
+                        **shader_params)[..., :3]
+        if path is not None:
+            save_picture(image, path)
+        return image
     plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     try:
         plotter.background_color = background

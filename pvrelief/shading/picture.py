@@ -1,0 +1,171 @@
+"""One picture of a relief dataset, drawn the cheapest way that gives it: per cell, by VTK alone, or by a plotter.
+
+:func:`picture` is the one entry of ``pvrelief render``, ``demo`` and
+:func:`pvrelief.screenshot`; it chooses
+
+- the per-cell shading (:mod:`pvrelief.shading.topdown`) for a height field
+  seen from straight above in a lit-sphere style: the same picture, without
+  rasterising two triangles per cell;
+- VTK alone (:mod:`pvrelief.shading.offscreen`) for every other shaded
+  picture: pixel for pixel a ``pyvista.Plotter``'s, without importing PyVista's
+  plotting and Matplotlib;
+- a ``pyvista.Plotter`` for a colour map of an array (``color_by``), which
+  needs its scalar bar.
+
+The camera and the light are :mod:`pvrelief.shading.camera`'s everywhere. A
+height field with missing cells is drawn without them on a transparent
+background, so that cells without data are transparent, not invented.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pvrelief import params
+from pvrelief.safeio import atomic_output
+from pvrelief.shading.camera import frame, picture_size, set_camera, set_light, view_vectors
+from pvrelief.shading.styles import check_style
+from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
+from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
+
+__all__ = ["color_by_values", "picture", "save_picture"]
+
+
+def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, background="white", color_by=None,
+            **shader_params) -> np.ndarray:
+    """The picture of a relief dataset, framed tightly: ``(rows, cols, 3)`` uint8, RGBA where it has holes.
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData or pyvista.ImageData
+        A relief dataset (combined first if it is not: see :func:`pvrelief.add_relief`).
+    style : str, default: "combined"
+        One of :data:`pvrelief.shading.styles.STYLES`.
+    size : tuple of int, optional
+        ``(width, height)`` in pixels; default: the long side
+        :data:`pvrelief.shading.camera.DEFAULT_LONG_SIDE`, the other after the object.
+    view : str, default: "auto"
+        One of :data:`pvrelief.shading.camera.VIEWS`.
+    light : tuple of float, optional
+        ``(azimuth, altitude)`` of one light fixed to the camera; default VTK's light kit.
+    background : color, default: "white"
+    color_by : str, optional
+        A point array, ``NAME`` or ``NAME:COMPONENT``, drawn colour-mapped with a
+        titled scalar bar instead of the shading.
+    **shader_params
+        The shading parameters of :func:`pvrelief.add_relief`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> from pvrelief.shading.picture import picture
+    >>> y, x = np.mgrid[0:32, 0:48] * 0.1
+    >>> grid = pvrelief.height_field(0.05 * np.sin(3 * x), spacing=0.1)
+    >>> picture(grid, style="plain", size=(120, 80)).shape
+    (80, 120, 3)
+    """
+    check_style(style)
+    if size is not None:
+        size = params.check_picture_size(size)
+    if style != "plain":
+        dataset = ensure_combined(dataset)
+    grid = is_height_field(dataset)
+    # cells without data are transparent, not invented
+    holes = grid and "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    if color_by is not None:
+        return _color_mapped(dataset, color_by, size=size, style=style, view=view, light=light,
+                             background=background, grid=grid, holes=holes, **shader_params)
+    # (the lit-sphere styles ignore the light; other backgrounds take VTK's path)
+    if (grid and view in ("auto", "+z") and style in TOP_DOWN_STYLES and background == "white"
+            and set(shader_params) <= {"lambda_", "enhancement"}):
+        return _top_down(dataset, style=style, size=size, holes=holes, **shader_params)
+    from pvrelief.shading.offscreen import relief_picture  # VTK's rendering modules, loaded to draw
+
+    rgb = (1.0, 1.0, 1.0) if background == "white" else _rgb(background)
+    return relief_picture(dataset, size=size, style=style, view=view, light=light, background=rgb,
+                          transparent=bool(holes), grid=grid, **shader_params)
+
+
+def save_picture(picture, path) -> None:
+    """Write an RGB or RGBA uint8 picture (row 0 at the top) to ``path``, whole or not at all."""
+    from PIL import Image
+
+    if Path(path).suffix.lower() in (".jpg", ".jpeg", ".bmp"):
+        picture = picture[..., :3]  # no alpha in these formats: holes show the background
+    with atomic_output(path) as partial:  # no truncated picture if interrupted
+        Image.fromarray(np.asarray(picture)).save(str(partial), compress_level=1)  # (a PNG) fast, a little larger
+
+
+def color_by_values(dataset, entry) -> np.ndarray:
+    """The values of ``entry`` (``NAME`` or ``NAME:COMPONENT``), a point array of ``dataset``, one per point."""
+    name, _, component = entry.partition(":")
+    if name not in dataset.point_data:
+        arrays = ", ".join(sorted(dataset.point_data.keys()))
+        raise ValueError(f"color_by: {name!r} is not a point array of the dataset (it has {arrays})")
+    values = np.asarray(dataset.point_data[name], dtype=np.float64).reshape(dataset.n_points, -1)
+    if component:
+        if not component.isdigit() or int(component) >= values.shape[1]:
+            raise ValueError(f"color_by: {name} has components 0 to {values.shape[1] - 1}, got {component!r}")
+        return values[:, int(component)]
+    if values.shape[1] != 1:
+        raise ValueError(f"color_by: {name} has {values.shape[1]} components: name one, as {name}:0")
+    return values[:, 0]
+
+
+def _rgb(color) -> tuple[float, float, float]:
+    import pyvista as pv  # its colour names
+
+    return tuple(pv.Color(color).float_rgb)
+
+
+def _top_down(dataset, *, style, size, holes, **shader_params) -> np.ndarray:
+    """A height field seen from +z (+y up), framed as VTK's camera would be, shaded per cell."""
+    # seen along z, the heights change neither the framing nor the picture's size
+    x0, x1, y0, y1, _, _ = dataset.bounds
+    corners = np.array(np.meshgrid([x0, x1], [y0, y1], [0.0])).reshape(3, -1).T
+    side, up = view_vectors("+z", None, True)
+    camera, size = frame(corners, side, up, size)
+    return top_down_picture(
+        dataset, size=size, centre=camera["focal_point"][:2], parallel_scale=camera["parallel_scale"], style=style,
+        transparent_background=bool(holes), **shader_params,
+    )
+
+
+def _color_mapped(dataset, entry, *, size, style, view, light, background, grid, holes, **shader_params):
+    """The picture of a ``pyvista.Plotter`` drawing ``entry``'s values colour-mapped, with a titled scalar bar."""
+    import pyvista as pv  # PyVista's plotting and VTK's rendering: loaded only for a colour map
+
+    from pvrelief.shading._actor import ReliefActor
+    from pvrelief.shading.colormap import array_title, color_map
+
+    values = color_by_values(dataset, entry)
+    surface = relief_surface(dataset)
+    if size is None:
+        size = picture_size(surface.points, *view_vectors(view, surface, grid))
+    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    try:
+        plotter.background_color = background
+        actor = ReliefActor(dataset, style=style, **shader_params)
+        plotter.add_actor(actor, reset_camera=False)
+        set_camera(plotter, actor.relief_surface, view, grid=grid)
+        set_light(plotter, light)
+        drawn = actor.relief_surface
+        mesh = pv.PolyData(drawn.points, faces=drawn.faces)
+        mesh.point_data["Normals"] = drawn.point_data["Normals"]
+        mesh.point_data.active_normals_name = "Normals"
+        mesh.point_data["value"] = values
+        name, _, component = entry.partition(":")
+        title = array_title(f"{name} [{component}]" if component else name)
+        cmap, clim = color_map(values)
+        text = "black" if sum(pv.Color(background).float_rgb) > 1.5 else "white"
+        plotter.add_mesh(mesh, scalars="value", cmap=cmap, clim=clim, reset_camera=False, nan_color="grey",
+                         scalar_bar_args={"title": title, "vertical": True, "position_x": 0.86, "position_y": 0.15,
+                                          "height": 0.7, "width": 0.06, "color": text, "fmt": "%.3g",
+                                          "title_font_size": 16, "label_font_size": 13})
+        actor.visibility = False
+        return plotter.screenshot(None, transparent_background=bool(holes), return_img=True)
+    finally:
+        plotter.close()
