@@ -15,11 +15,12 @@ ParaView 5.11, then ``DIR/bin/pvpython`` or ``DIR/bin/paraview``). Then either
   then ``relief = ReliefAnalysis(Input=source, Scales=[35, 55, 75])``.
 
 The proxy's properties map one to one onto :class:`pvrelief.pipeline.ReliefFilter`:
-``HeightArray``, ``ReliefScale`` (0: automatic), ``Scales`` (three sample
-counts), ``Directions``, ``SampleSpacing`` (0: automatic), ``Backend``,
-``ScaleWeights`` (one per scale), ``UseFeatureFilter`` with
-``FeatureThresholds`` (low, high), ``Gamma`` and ``Beta``. As in the filter,
-changing a combine parameter re-runs only the combination.
+``HeightArray``, ``ReliefScale`` (0: automatic), ``Scales`` (any number of
+sample counts), ``Directions``, ``SampleSpacing`` (0: automatic),
+``VerticalScale`` (0: automatic), ``Backend``, ``ScaleWeights`` (one per scale,
+or none: all 1), ``UseFeatureFilter`` with ``FeatureThresholds`` (low, high),
+``Gamma`` and ``Beta``. As in the filter, changing a combine parameter re-runs
+only the combination.
 """
 
 try:
@@ -53,6 +54,7 @@ class ReliefAnalysis(ReliefFilter):
         super().__init__()
         self._use_feature_filter = False
         self._feature_thresholds = (0.0, 1.0)
+        self._scales, self._weights = [], []  # the repeated properties' elements, as ParaView sends them
 
     # ParaView calls each setter with the property's elements as arguments; the
     # number of elements is the number of parameters after ``self``.
@@ -80,10 +82,22 @@ class ReliefAnalysis(ReliefFilter):
     def _apply_feature_filter(self):
         super().SetFeatureFilter(self._feature_thresholds if self._use_feature_filter else None)
 
-    @smproperty.doublevector(name="ScaleWeights", default_values=[1.0] * len(params.SCALES))
+    # Repeated properties: ParaView clears them, then adds their elements one by one.
+    # (no weights by default: all 1, for any number of scales)
+    @smproperty.doublevector(name="ScaleWeights", number_of_elements=0, command="AddScaleWeight",
+                             clean_command="ClearScaleWeights", repeat_command=1, number_of_elements_per_command=1)
     @smdomain.doublerange(min=0.0, max=1.0)
-    def SetScaleWeights(self, small, medium, large):
-        super().SetScaleWeights(small, medium, large)
+    def AddScaleWeight(self, weight):
+        self._weights.append(weight)
+        super().SetScaleWeights(*self._weights)
+
+    def ClearScaleWeights(self):
+        self._weights = []
+        super().SetScaleWeights(None)
+
+    @smproperty.doublevector(name="VerticalScale", default_values=0.0)
+    def SetVerticalScale(self, vertical_scale):
+        super().SetVerticalScale("auto" if vertical_scale == 0 else vertical_scale)
 
     @smproperty.stringvector(name="Backend", default_values=params.BACKEND)
     @smdomain.xml(_BACKENDS)
@@ -99,9 +113,16 @@ class ReliefAnalysis(ReliefFilter):
     def SetDirections(self, directions):
         super().SetDirections(directions)
 
-    @smproperty.intvector(name="Scales", default_values=list(params.SCALES))
-    def SetScales(self, small, medium, large):
-        super().SetScales(small, medium, large)
+    @smproperty.intvector(name="Scales", default_values=list(params.SCALES), number_of_elements=len(params.SCALES),
+                          command="AddScale", clean_command="ClearScales", repeat_command=1,
+                          number_of_elements_per_command=1)
+    def AddScale(self, scale):
+        self._scales.append(scale)
+        if len(set(self._scales)) == len(self._scales):  # a repeated value waits for the next element
+            super().SetScales(*self._scales)
+
+    def ClearScales(self):
+        self._scales = []
 
     @smproperty.doublevector(name="ReliefScale", default_values=0.0)
     def SetReliefScale(self, scale):

@@ -33,9 +33,12 @@ print("print works after loading")
 results = {"pyvista": __import__("pyvista").__version__}
 sphere = simple.Sphere(ThetaResolution=48, PhiResolution=48)
 mesh = ReliefAnalysis(Input=sphere, Scales=[9, 15, 21], Directions=4, Backend=sys.argv[1])
+# what the plugin gained: any number of scales and their weights, the vertical scale
+two = ReliefAnalysis(Input=sphere, Scales=[9, 15], ScaleWeights=[1.0, 0.5], VerticalScale=2.0, Directions=4,
+                     Backend=sys.argv[1])
 wavelet = simple.Wavelet(WholeExtent=[-24, 24, -24, 24, 0, 0])
 grid = ReliefAnalysis(Input=wavelet, HeightArray="RTData", Scales=[9, 15, 21], Directions=4, Backend=sys.argv[1])
-for name, proxy in (("mesh", mesh), ("grid", grid)):
+for name, proxy in (("mesh", mesh), ("grid", grid), ("two", two)):
     data = servermanager.Fetch(proxy)
     points = data.GetPointData()
     arrays = {}
@@ -43,7 +46,11 @@ for name, proxy in (("mesh", mesh), ("grid", grid)):
         array = points.GetArray(i)
         arrays[array.GetName()] = [array.GetNumberOfTuples(), array.GetNumberOfComponents(),
                                    [array.GetRange(c) for c in range(array.GetNumberOfComponents())]]
-    results[name] = {"class": data.GetClassName(), "n_points": data.GetNumberOfPoints(), "arrays": arrays}
+    fields = data.GetFieldData()
+    results[name] = {"class": data.GetClassName(), "n_points": data.GetNumberOfPoints(), "arrays": arrays,
+                     "fields": {fields.GetArray(i).GetName(): [fields.GetArray(i).GetValue(k) for k in
+                                range(fields.GetArray(i).GetNumberOfValues())]
+                                for i in range(fields.GetNumberOfArrays()) if fields.GetArray(i) is not None}}
 sys.stdout.write("RESULT " + json.dumps(results) + "\n")
 """
 
@@ -72,6 +79,10 @@ def test_filter_runs_in_pvpython(tmp_path, backend):
         assert all(-1e-6 <= low <= high <= 1.0 + 1e-6 for low, high in arrays["relief_membership"][2])
         low, high = arrays["relief_visibility"][2][0]
         assert 0.0 <= low < high <= 1.0 + 1e-6
+    two = results["two"]
+    assert two["fields"]["relief_scales"] == [9, 15] and two["fields"]["relief_vertical_scale"] == [2.0]
+    assert two["fields"]["relief_scale_weights"] == [1.0, 0.5]
+    assert two["arrays"]["relief_scale_weight"][:2] == [48 * 46 + 2, 2]
     low, high = results["grid"]["arrays"]["relief_curvature"][2][0]
     assert low < 0.0 < high
     print(sys.version, results["pyvista"])
