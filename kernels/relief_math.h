@@ -3,23 +3,18 @@
  * PoCL's CPU device links OpenCL built-ins such as dot, mix, fma, vload8 and
  * vstore8 from a shared library: each use is a function call that blocks inlining
  * and vectorisation in hot loops. These replacements compile to plain instructions
- * (clang's __builtin_sqrtf and __builtin_fabsf are the hardware instructions).
+ * (clang's __builtin_sqrtf is the hardware instruction).
  */
 #ifndef RELIEF_MATH_H
 #define RELIEF_MATH_H
 
 #define INLINE static inline __attribute__((always_inline))
 
-INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-
 INLINE float3 cross3(float3 a, float3 b)
 {
     return (float3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 
-INLINE float lerp1(float a, float b, float t) { return a + t * (b - a); }
-INLINE float3 lerp3(float3 a, float3 b, float t) { return a + t * (b - a); }
-INLINE float abs1(float x) { return __builtin_fabsf(x); }
 INLINE float sqrt1(float x) { return __builtin_sqrtf(x); }
 INLINE int min1(int a, int b) { return a < b ? a : b; }
 INLINE int max1(int a, int b) { return a > b ? a : b; }

@@ -11,8 +11,6 @@ import os
 
 import numpy as np
 
-BACKENDS = ("auto", "opencl", "numpy")
-
 
 def check_positive_int(value, name: str, minimum: int = 1) -> int:
     """Return ``value`` as an ``int`` >= ``minimum``."""

@@ -1,5 +1,7 @@
 """Per-cubic feature math (pvrelief.features) against closed forms and dense numeric searches."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from numpy.polynomial import polynomial as P
@@ -245,7 +247,10 @@ def check_header_features(lanes):
     fits[::23] = np.nan
     fits = fits.astype(np.float32)
     half = rng.uniform(0.2, 3, m).astype(np.float32)
-    program = opencl.build_program("combine.cl", build_options(1, 1, lanes))
+    # the test kernel (tests/kernels), with the header inlined as the package's kernels have it
+    text = (Path(__file__).parent / "kernels" / "cubic_features.cl").read_text(encoding="utf-8")
+    source = text.replace('#include "relief_features.h"', opencl.kernel_source("relief_features.h"))
+    program = cl.Program(opencl.get_context(), source).build(options=["-cl-mad-enable", *build_options(1, 1, lanes)])
     out = np.empty((m, 16), np.float32)
     buffer = opencl.empty_device(out.nbytes)
     cl.Kernel(program, "relief_cubic_features_kernel")(

@@ -18,6 +18,7 @@ import sys
 import warnings
 
 from pvrelief import interrupt
+from pvrelief._display import has_display
 from pvrelief.cli import raster, relief
 from pvrelief.cli.options import Log, Parser, UsageError, wrap
 
@@ -91,7 +92,7 @@ def main(argv=None) -> int:
 
 
 def _main(argv):
-    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    if not has_display():
         # Headless: VTK would try X first and print a warning before falling back to EGL.
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     from pvrelief.vtklog import route_vtk_messages
