@@ -29,6 +29,7 @@ pytest.importorskip("trame_vtk")
 pytest.importorskip("trame_vuetify")
 
 from pvrelief.viewer import COMBINE_PARAMS, SHADER_PARAMS, ReliefSession, ReliefViewer  # noqa: E402
+from pvrelief.viewer import session as session_module  # noqa: E402
 
 SCALES = (5, 9)
 SIZE = (160, 120)
@@ -72,9 +73,9 @@ class Spy:
 @pytest.fixture
 def spies(monkeypatch):
     combine = Spy(pvrelief.workflow.combine_with)
-    set_params = Spy(pvrelief.set_relief_params)
+    set_params = Spy(session_module.set_relief_params)
     monkeypatch.setattr(pvrelief.workflow, "combine_with", combine)
-    monkeypatch.setattr(pvrelief, "set_relief_params", set_params, raising=False)
+    monkeypatch.setattr(session_module, "set_relief_params", set_params)
     return combine, set_params
 
 

@@ -24,13 +24,15 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-import pvrelief
 from pvrelief import arrays, params, workflow
+from pvrelief.datasets import load_tablet
+from pvrelief.io import read
 from pvrelief._validate import check_choice
 from pvrelief.shading import litsphere, set_camera
 from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
+from pvrelief.shading.api import add_relief, set_relief_params
 from pvrelief.shading.styles import check_style
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
@@ -85,9 +87,9 @@ def litsphere_set(name: str) -> dict:
 def load_input(source) -> pv.DataSet:
     """A dataset from a path (through :func:`pvrelief.read`), a dataset, or ``None`` (the built-in tablet)."""
     if source is None:
-        return pvrelief.datasets.load_tablet()
+        return load_tablet()
     if isinstance(source, (str, os.PathLike)):
-        return pvrelief.read(source)
+        return read(source)
     if isinstance(source, pv.DataSet):
         return source
     raise TypeError(f"dataset must be a pyvista dataset, a path or None, got {type(source).__name__}")
@@ -230,7 +232,7 @@ class ReliefSession:
             self.show_relief()
         else:  # the surface as it is (a scan, a height field) while the analysis runs
             try:
-                self.actor = pvrelief.add_relief(plotter, self.dataset, style="plain", name="relief")
+                self.actor = add_relief(plotter, self.dataset, style="plain", name="relief")
             except (TypeError, ValueError):  # not drawable before decomposition (a point cloud)
                 return
             self.fit_view()
@@ -253,13 +255,13 @@ class ReliefSession:
         """Replace the plain preview by the relief actor (after :meth:`prepare`)."""
         first = self.actor is None
         shader_kwargs = self._shader_kwargs(self.params)  # draws the lit-spheres: once for both actors
-        self.actor = pvrelief.add_relief(
+        self.actor = add_relief(
             self.plotter, self.combined, name="relief", reset_camera=False, **shader_kwargs
         )
         if first:
             self.fit_view()
         if self._coarse is not None:
-            self.coarse_actor = pvrelief.add_relief(
+            self.coarse_actor = add_relief(
                 self.plotter, self._coarse_dataset(), name="relief_coarse", reset_camera=False, **shader_kwargs,
             )
             self.coarse_actor.visibility = False
@@ -317,9 +319,9 @@ class ReliefSession:
         shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
         if shader and self.actor is not None and self.combined is not None:
             kwargs = self._shader_kwargs(shader)
-            pvrelief.set_relief_params(self.actor, **kwargs)
+            set_relief_params(self.actor, **kwargs)
             if self.coarse_actor is not None:
-                pvrelief.set_relief_params(self.coarse_actor, **kwargs)
+                set_relief_params(self.coarse_actor, **kwargs)
             done.add("shader")
         return done
 
