@@ -15,24 +15,22 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from numpy.lib import format as npformat
 import pyvista as pv
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonCore import VTK_ID_TYPE
 from vtkmodules.vtkCommonDataModel import vtkCellArray
 
+from pvrelief import formats
 from pvrelief._validate import check_cells
 from pvrelief.height_fields import height_field
-from pvrelief.ply import read_ply
-from pvrelief.raster import degree_lengths, is_gdal_raster, read_raster
+from pvrelief.meshfiles import mesh_suffixes
 
 #: Rasters GDAL reads, known by their suffix (any other file GDAL opens is read too).
-GDAL_SUFFIXES = (".tif", ".tiff", ".asc", ".img", ".vrt", ".bil", ".hgt", ".dem", ".dt0", ".dt1", ".dt2",
-                 ".flt", ".sdat", ".grd", ".nc", ".jp2", ".ers", ".rst", ".kea", ".gpkg")
+GDAL_SUFFIXES = formats.GDAL.suffixes
 #: LiDAR point clouds.
-POINT_CLOUD_SUFFIXES = (".las", ".laz")
-#: Every input read as a height field.
-RASTER_SUFFIXES = (".npy", ".npz", ".png") + GDAL_SUFFIXES + POINT_CLOUD_SUFFIXES
+POINT_CLOUD_SUFFIXES = formats.suffixes(formats.POINT_CLOUD)
+#: Every input read as a height field (:data:`pvrelief.formats.FORMATS` when this module was loaded).
+RASTER_SUFFIXES = formats.suffixes(formats.RASTER, formats.POINT_CLOUD)
 
 
 def read(
@@ -128,22 +126,22 @@ def read(
     if path.stat().st_size == 0:
         raise ValueError(f"path {str(path)!r} is an empty file")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
-    suffix = path.suffix.lower()
-    cloud = suffix in POINT_CLOUD_SUFFIXES
+    found = formats.format_of(path)
+    cloud = found is not None and found.kind == formats.POINT_CLOUD
     if not cloud:
         given = [name for name, value in [("classes", classes != "auto"), ("max_hole", max_hole is not None)]
                  if value]
         if given:
             raise ValueError(f"{', '.join(given)}: point-cloud options, but {str(path)!r} is not a .las/.laz file")
-    if suffix in RASTER_SUFFIXES or (suffix not in _mesh_suffixes() and is_gdal_raster(path)):
+    if found is not None and found.kind != formats.MESH:
         # Check the options first, with height_field's own messages, before blaming the file.
         probe = np.array([[0.0, 1.0], [0.0, 1.0]])  # two values: one of them is not nodata
         height_field(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **options)
         if cloud:
             if nodata is not None:
                 raise ValueError(f"nodata: a raster option, but {str(path)!r} is a point cloud")
-            return _read_point_cloud(path, spacing, classes, max_hole, options)
-        return _read_raster(path, suffix, spacing, nodata, options)
+            return _read_point_cloud(path, found, spacing, classes, max_hole, options)
+        return _read_raster(path, found, spacing, nodata, options)
     given = [name for name, value in [("spacing", spacing), ("nodata", nodata), ("base_scale", base_scale)]
              if value is not None]
     if vertical_exaggeration != 1.0:
@@ -151,58 +149,18 @@ def read(
     if given:
         names = ", ".join(given)
         raise ValueError(f"{names}: raster options, but {str(path)!r} is a mesh (see decompose(mesh, scale=...))")
-    return _read_mesh(path, suffix)
-
-
-def _npz_spacing(archive):
-    """Cell size of an archive in matplotlib's DEM layout (``dx``, ``dy``, bounds), else 1.
-
-    Bounds that are longitudes and latitudes make ``dx``/``dy`` degrees: they are
-    turned into metres at the mean latitude, so that heights in metres keep their
-    true proportion to the ground.
-    """
-    if not {"dx", "dy"} <= set(archive.files):
-        return 1.0
-    dx, dy = abs(float(archive["dx"])), abs(float(archive["dy"]))
-    bounds = {key: float(archive[key]) for key in ("xmin", "xmax", "ymin", "ymax") if key in archive.files}
-    if len(bounds) == 4 and max(abs(bounds["xmin"]), abs(bounds["xmax"])) <= 180 \
-            and max(abs(bounds["ymin"]), abs(bounds["ymax"])) <= 90 and max(dx, dy) < 0.1:
-        metres_lon, metres_lat = degree_lengths(0.5 * (bounds["ymin"] + bounds["ymax"]))
-        dx, dy = dx * metres_lon, dy * metres_lat
-    return (dx, dy)
+    return _read_mesh(path, found)
 
 
 def readable_suffixes() -> set[str]:
-    """The file suffixes that :func:`read` takes: rasters, point clouds and the meshes VTK reads."""
-    return set(RASTER_SUFFIXES) | {suffix.lower() for suffix in _mesh_suffixes()}
+    """The file suffixes that :func:`read` takes: those of :data:`pvrelief.formats.FORMATS` and the meshes VTK reads."""
+    return set(formats.suffixes(formats.RASTER, formats.POINT_CLOUD, formats.MESH)) | {
+        suffix.lower() for suffix in mesh_suffixes()}
 
 
-def _mesh_suffixes():
-    from pyvista.core.utilities.reader import CLASS_READERS
-
-    return CLASS_READERS
-
-
-def _read_raster(path: Path, suffix: str, spacing, nodata, options) -> pv.ImageData:
-    file_spacing, file_nodata, georeference = 1.0, None, None
+def _read_raster(path: Path, found: formats.Format, spacing, nodata, options) -> pv.ImageData:
     try:
-        if suffix == ".npy":
-            with open(path, "rb") as stream:
-                _check_npy_header(stream, path.stat().st_size, "")
-            elevation = np.load(path, allow_pickle=False)
-        elif suffix == ".npz":
-            _check_npz_headers(path)
-            with np.load(path, allow_pickle=False) as archive:
-                if not archive.files:
-                    raise ValueError("the archive holds no array")
-                name = "elevation" if "elevation" in archive.files else archive.files[0]
-                elevation = archive[name]
-                file_spacing = _npz_spacing(archive)
-        elif suffix == ".png":
-            elevation = _read_png(path)
-        else:
-            elevation, file_spacing, georeference = read_raster(path, spacing=spacing)
-            file_nodata = georeference.nodata
+        elevation, file_spacing, file_nodata, georeference = found.read(path, spacing=spacing)
     except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as exc:
         raise ValueError(f"could not read raster {str(path)!r}: {exc}") from exc
     except ValueError as exc:
@@ -234,117 +192,9 @@ def _height_field(path, elevation, spacing, nodata, georeference, options) -> pv
     return grid
 
 
-def _read_point_cloud(path: Path, spacing, classes, max_hole, options) -> pv.ImageData:
-    from pvrelief import lidar
-
-    if spacing is not None:
-        pair = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
-        if pair[0] != pair[1]:
-            raise ValueError(f"spacing: a point cloud is gridded to square cells, got {spacing!r}")
-        spacing = float(pair[0])
-    elevation, cell, georeference, _ = lidar.read_lidar(
-        path, cell_size=spacing, classes=classes, max_hole=lidar.MAX_HOLE if max_hole is None else max_hole)
-    return _height_field(path, elevation, cell, float("nan") if np.isnan(elevation).any() else None,
-                         georeference, options)
-
-
-def _memory_bytes() -> int:
-    """The machine's memory in bytes: no file may claim an array larger than that."""
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):  # no sysconf (Windows): a bound no machine reaches
-        return 1 << 50
-
-
-def _check_claim(claimed: int, present: int, what: str) -> None:
-    """Refuse an array of ``claimed`` bytes that the ``present`` bytes cannot hold, or the memory cannot."""
-    if claimed > present:
-        raise ValueError(f"{what}, more than the file's data can hold ({present:,} bytes at most; truncated "
-                         "or corrupt file)")
-    if claimed > _memory_bytes():
-        raise ValueError(f"{what}, more than this machine's {_memory_bytes():,} bytes of memory")
-
-
-def _check_npy_header(stream, size: int, member: str) -> None:
-    """Check the header of a ``.npy`` stream of ``size`` bytes against them, before NumPy allocates its array.
-
-    ``member``: the archive member's name, for messages (empty for a ``.npy`` file).
-    """
-    where = f"member {member!r}" if member else "it"
-    try:
-        version = npformat.read_magic(stream)
-    except ValueError:
-        raise ValueError(f"{where} is not a NumPy .npy array (no \\x93NUMPY signature)") from None
-    readers = {(1, 0): npformat.read_array_header_1_0, (2, 0): npformat.read_array_header_2_0}
-    if version not in readers:
-        raise ValueError(f"{where}: unsupported .npy format version {version[0]}.{version[1]}")
-    try:
-        shape, _, dtype = readers[version](stream)
-    except ValueError as error:
-        raise ValueError(f"{where} has a corrupt .npy header ({' '.join(str(error).split())})") from None
-    if dtype.hasobject:
-        raise ValueError(f"{where} holds Python objects (pickled data), not numbers")
-    claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
-    _check_claim(claimed, size - stream.tell(),
-                 f"{where} claims a {' x '.join(map(str, shape)) or 'scalar'} {dtype} array of {claimed:,} bytes")
-
-
-# The most that deflate expands its input (1032:1, plus a block's overhead).
-_DEFLATE_RATIO = 1032
-
-
-def _check_npz_headers(path: Path) -> None:
-    """Check each array of a ``.npz`` archive against its declared and its possible size, before any is read."""
-    with zipfile.ZipFile(path) as archive:
-        for info in archive.infolist():
-            if not info.filename.endswith(".npy"):
-                continue
-            size = info.file_size  # what zipfile lets a member's reader deliver
-            if info.compress_type == zipfile.ZIP_STORED:
-                size = min(size, info.compress_size)
-            elif info.compress_type == zipfile.ZIP_DEFLATED:
-                size = min(size, _DEFLATE_RATIO * info.compress_size + 1024)
-            with archive.open(info) as stream:
-                _check_npy_header(stream, size, info.filename[:-4])
-
-
-# Channels of each PNG colour type (a palette is expanded to RGBA at most).
-_PNG_CHANNELS = {0: 1, 2: 3, 3: 4, 4: 2, 6: 4}
-
-
-def _read_png(path: Path) -> np.ndarray:
-    import skimage.io
-
-    with open(path, "rb") as stream:
-        head = stream.read(29)
-    if head[:8] != b"\x89PNG\r\n\x1a\n":
-        raise ValueError("not a PNG file (bad signature)")
-    if len(head) < 29 or head[12:16] != b"IHDR":
-        raise ValueError("corrupt PNG file (no IHDR header)")
-    width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    depth, colour = head[24], head[25]
-    if colour not in _PNG_CHANNELS or depth not in (1, 2, 4, 8, 16):
-        raise ValueError(f"corrupt PNG file (colour type {colour}, bit depth {depth})")
-    # the image's rows, compressed by deflate into the file (IHDR's own channels, one filter byte per row)
-    raw = height * (1 + (width * {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}[colour] * depth + 7) // 8)
-    _check_claim(raw, _DEFLATE_RATIO * path.stat().st_size + 1024,
-                 f"its header claims a {width} x {height} image of {raw:,} bytes")
-    _check_claim(width * height * _PNG_CHANNELS[colour] * (2 if depth == 16 else 1), _memory_bytes(),
-                 f"its header claims a {width} x {height} image")
-    try:
-        image = skimage.io.imread(path)
-    except Exception as error:  # PIL's errors on a damaged PNG take many forms (SyntaxError, zlib.error, ...)
-        raise ValueError(f"corrupt PNG file ({type(error).__name__}: {' '.join(str(error).split())})") from None
-    if image.ndim == 3:
-        # Grey stored as RGB(A): equal colour channels carry one height.
-        colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1]
-        if not np.all(colour == colour[..., :1]):
-            raise ValueError("it is a colour image, not a grey heightmap")
-        transparent = image[..., -1] == 0 if image.shape[2] in (2, 4) else None
-        image = colour[..., 0]
-        if transparent is not None and transparent.any():  # holes: missing cells, not heights
-            image = np.where(transparent, np.nan, image.astype(np.float64))
-    return image
+def _read_point_cloud(path: Path, found: formats.Format, spacing, classes, max_hole, options) -> pv.ImageData:
+    elevation, cell, nodata, georeference = found.read(path, spacing=spacing, classes=classes, max_hole=max_hole)
+    return _height_field(path, elevation, cell, nodata, georeference, options)
 
 
 def merge_coincident_points(mesh: pv.PolyData) -> pv.PolyData:
@@ -426,18 +276,6 @@ def _check_connectivity(data, name: str) -> None:
             raise ValueError(f"{name}: a {kind} refers to point {bad}, but there are {n:,} points (corrupt cells)")
 
 
-def _check_binary_stl(path: Path) -> None:
-    """Refuse a binary STL whose size is not that of the triangles its header counts (VTK reads garbage)."""
-    with open(path, "rb") as stream:
-        head = stream.read(84)
-    if head[:5].lower() == b"solid" or len(head) < 84:
-        return  # ASCII (or a binary one named so: VTK's reader tells them apart)
-    count, size = int.from_bytes(head[80:84], "little"), path.stat().st_size
-    if size < 84 + 50 * count:
-        raise ValueError(f"binary STL {str(path)!r} counts {count:,} triangles, but its {size:,} bytes hold "
-                         f"{(size - 84) // 50:,} (truncated or corrupt file)")
-
-
 def _check_height_field(grid: pv.ImageData, name: str) -> None:
     """Refuse a saved height field without a valid cell, or with a georeferencing that cannot be one."""
     valid = np.asarray(grid.point_data["relief_valid"]) != 0 if "relief_valid" in grid.point_data else True
@@ -505,23 +343,21 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     return out
 
 
-def _read_mesh(path: Path, suffix: str) -> pv.PolyData | pv.ImageData:
-    if suffix not in _mesh_suffixes() and not path.name.lower().endswith(".nii.gz"):
+def _read_mesh(path: Path, found: formats.Format | None) -> pv.PolyData | pv.ImageData:
+    if found is None:
+        suffix = path.suffix.lower()
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
         raise ValueError(
             f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}, "
             "or any other GDAL reads), a point cloud (.las, .laz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
-    if suffix == ".stl":
-        _check_binary_stl(path)
     # VTK readers report a corrupt file as a warning and return an empty dataset:
     # hold the warnings back, to put them in the error or let them out on success.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            # VTK's PLY reader crashes on damaged files: ours checks them first
-            data = read_ply(path) if suffix == ".ply" else pv.read(path)
+            data = found.read(path)
         except ValueError:
             raise
         except Exception as exc:  # VTK and meshio readers raise many kinds of error

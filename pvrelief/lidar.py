@@ -25,6 +25,7 @@ import numbers
 import numpy as np
 
 from pvrelief._validate import check_allocation
+from pvrelief.raster.georeference import Georeference, RasterInfo
 
 #: ASPRS class of ground points.
 GROUND = 2
@@ -213,8 +214,6 @@ def _harmonic_fill(values, unknown):
 
 def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
     """Grid a LAS/LAZ file: ``(elevation north up with NaN holes, (cell, cell), Georeference, description)``."""
-    from pvrelief.raster import Georeference
-
     x, y, z, crs, what = read_points(path, classes=classes)
     try:
         elevation, transform = grid_points(x, y, z, cell_size=cell_size, max_hole=max_hole)
@@ -223,3 +222,31 @@ def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
     cell = transform[0]
     description = f"{what} gridded to {elevation.shape[1]} x {elevation.shape[0]} cells of {cell:g}"
     return elevation, (cell, cell), Georeference(crs, transform, None, None), description
+
+
+def read_lidar_grid(path, *, spacing=None, classes="auto", max_hole=None):
+    """Grid a LAS/LAZ file as :func:`pvrelief.read` does: ``(elevation, (cell, cell), nodata, Georeference)``.
+
+    ``spacing``, if given, is the cell size: one value, or two equal ones
+    (the grid's cells are square); ``nodata`` is NaN where holes stay.
+    """
+    if spacing is not None:
+        pair = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        if pair[0] != pair[1]:
+            raise ValueError(f"spacing: a point cloud is gridded to square cells, got {spacing!r}")
+        spacing = float(pair[0])
+    elevation, cell, georeference, _ = read_lidar(
+        path, cell_size=spacing, classes=classes, max_hole=MAX_HOLE if max_hole is None else max_hole)
+    return elevation, cell, float("nan") if np.isnan(elevation).any() else None, georeference
+
+
+def open_lidar_cells(path, *, spacing=None, **options):
+    """Grid a LAS/LAZ file in memory for :func:`pvrelief.tiled.open_raster_source`: ``(cells, RasterInfo, flips)``.
+
+    ``spacing``: the cell size (its first value); ``options``: ``classes``,
+    ``max_hole`` of :func:`read_lidar`.
+    """
+    cell = None if spacing is None else float(np.ravel(spacing)[0])
+    elevation, cell, geo, _ = read_lidar(path, cell_size=cell, **options)
+    nodata = float("nan") if np.isnan(elevation).any() else None
+    return elevation, RasterInfo(cell, nodata, geo), (False, False)

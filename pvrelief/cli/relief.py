@@ -12,7 +12,8 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import datasets, params, workflow
-from pvrelief.io import RASTER_SUFFIXES, read
+from pvrelief.formats import reads_height_field
+from pvrelief.io import read
 from pvrelief.safeio import atomic_output, check_distinct
 from pvrelief.cli.options import (
     Log,
@@ -425,7 +426,7 @@ def _analyze_command(args, log):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) or .ply file")
     check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
-    raster = Path(args.input).suffix.lower() in RASTER_SUFFIXES
+    raster = reads_height_field(args.input)
     if raster and suffix == ".vtp":
         raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
     dataset = _read_for_relief(args.input, args, log)

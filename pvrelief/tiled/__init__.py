@@ -54,7 +54,8 @@ the raster's size (``benchmarks/bench_tiled.py`` measures it).
 """
 
 from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
-from pvrelief.tiled.io import RasterInfo, open_raster, write_geotiff, write_zarr
+from pvrelief.tiled.sources import RasterInfo, open_raster
+from pvrelief.tiled.writers import write_geotiff, write_zarr
 from pvrelief.shading.cells import CellShader, shade_cells
 from pvrelief.shading.styles import STYLES
 from pvrelief.tiled.shading import shade
