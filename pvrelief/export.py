@@ -13,6 +13,7 @@ own), from its command line or its import dialog; MeshLab reads one scalar,
 
 from __future__ import annotations
 
+import errno
 import os
 
 import numpy as np
@@ -77,7 +78,9 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
         A relief dataset (a mesh or a height field), combined or not (it is
         analysed and combined with the defaults if needed).
     path : str or os.PathLike
-        The ``.ply`` file to write.
+        The ``.ply`` file to write, complete or not at all: an ``OSError``
+        naming it if the writing fails (``no space left on device``, ...), an
+        earlier file at ``path`` kept.
     style, view, light, **shader_params
         The colours: see :func:`vertex_colors`.
 
@@ -138,10 +141,15 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
               f"{style} style seen from {view}", f"element vertex {n}"]
     header += [f"property {ply_type[kind]} {name}" for name, kind in fields]
     header += [f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
-    with open(os.fspath(path), "wb") as file:
-        file.write(("\n".join(header) + "\n").encode("ascii"))
-        file.write(vertices.tobytes())
-        file.write(faces.tobytes())
+    with atomic_output(path) as partial:  # an earlier file at path is kept if the writing fails
+        try:
+            with open(partial, "wb") as file:
+                file.write(("\n".join(header) + "\n").encode("ascii"))
+                file.write(vertices.tobytes())
+                file.write(faces.tobytes())
+        except OSError as error:
+            reason = "no space left on device" if error.errno == errno.ENOSPC else str(error.strerror or error).lower()
+            raise OSError(f"cannot write {os.fspath(path)!r}: {reason}") from None
 
 
 # VTK writers' error codes: below the first of VTK's own, a system errno.

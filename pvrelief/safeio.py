@@ -410,5 +410,17 @@ def atomic_output(output):
     try:
         yield partial
         commit(partial, output)
+    except OSError as error:  # a writer given the partial names it: name the output asked for instead
+        _name_output(error, partial, output)
+        raise
     finally:
         discard(partial)
+
+
+def _name_output(error: OSError, partial, output) -> None:
+    """Put ``output`` in place of ``partial`` in ``error``'s file name and message (in place)."""
+    hidden, shown = os.fspath(partial), os.fspath(output)
+    if isinstance(error.filename, str) and error.filename == hidden:
+        error.filename = shown
+    if error.errno is None and error.args and isinstance(error.args[0], str):
+        error.args = (error.args[0].replace(hidden, shown), *error.args[1:])

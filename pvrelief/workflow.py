@@ -63,6 +63,8 @@ def relief(
     result of an earlier call) is only combined: its analysis parameters are
     its own, and the analysis parameters given are not used. Combining again
     with other parameters is cheap (the combination caches its preparation).
+    A ``relief_scale`` for a dataset that holds ``relief_height`` already (no
+    decomposition to make) is refused (``ValueError``).
 
     Parameters
     ----------
@@ -110,6 +112,10 @@ def relief(
     params.check_backend(backend)
     analysis, combination = params.parameters(analysis, combination, **parameters)
     todo = stages(dataset)
+    if analysis.relief_scale is not None and todo == ("analyze", "combine"):  # it would be ignored
+        raise ValueError(f"relief_scale {analysis.relief_scale:g}: the dataset is already split into base and relief "
+                         f"(it holds relief_height: a height field or a decomposed mesh); relief_scale only applies "
+                         f"to a mesh that pvrelief.decompose splits")
     if todo != ("combine",):  # bad combination parameters fail before the long stages
         combination.for_scales(len(analysis.scales))
     n = len(todo)

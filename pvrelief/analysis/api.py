@@ -156,14 +156,24 @@ def _extent(grid) -> float:
 
 def _analysis_bytes(relief, scales, directions, dt, *, float32) -> float:
     """About the memory the analysis holds at once: its fits and, on a grid, the padded copies (:mod:`.opencl`)."""
+    if isinstance(relief, ReliefGrid):
+        return grid_analysis_bytes(relief.shape, relief.dx, relief.dy, scales, directions, dt, float32=float32)
     n = relief.valid.size
-    fits = n * directions * len(scales) * 5 * (4 if float32 else 8 + 4)  # and the float32 output
-    if not isinstance(relief, ReliefGrid):
-        return fits + n * 256.0  # the mesh's arrays and walks
-    margin = (scales[-1] - 1) // 2 * dt + 2 * max(relief.dx, relief.dy)
-    ny, nx = relief.shape
-    padded = (ny + 2 * margin / relief.dy) * (nx + 2 * margin / relief.dx + 8)
-    return fits + padded * 4.0 * (directions + 2) * 2 + n * 128.0  # height, valid, |n . e| per direction; normals
+    return _fits_bytes(n, scales, directions, float32) + n * 256.0  # the mesh's arrays and walks
+
+
+def _fits_bytes(n, scales, directions, float32) -> float:
+    return n * directions * len(scales) * 5 * (4 if float32 else 8 + 4)  # and the float32 output
+
+
+def grid_analysis_bytes(shape, dx, dy, scales, directions, dt, *, float32) -> float:
+    """About the memory the analysis of a height field of ``shape`` (rows, cols) holds at once (see above)."""
+    ny, nx = shape
+    fits = _fits_bytes(ny * nx, scales, directions, float32)
+    margin = (scales[-1] - 1) // 2 * dt + 2 * max(dx, dy)
+    padded = (ny + 2 * margin / dy) * (nx + 2 * margin / dx + 8)
+    # height, valid, |n . e| per direction; normals
+    return fits + padded * 4.0 * (directions + 2) * 2 + ny * nx * 128.0
 
 
 def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pvrelief import interrupt, params
-from pvrelief.safeio import check_distinct
+from pvrelief.safeio import atomic_output, check_distinct
 from pvrelief.cli.options import (
     UsageError,
     add_analysis_options,
@@ -196,12 +196,15 @@ def render_raster(args, log):
             if suffix == ".zarr":
                 write_zarr({"image": image, **(products or {})}, out, info=info)
             else:
-                write_geotiff(image, out, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
-                if products is not None:
-                    names = list(products)
-                    stack = xp.stack([products[name] for name in names], axis=2)
-                    write_geotiff(stack, products_path(out), info=info, tile=min(256, args.chunk),
-                                  descriptions=names, nodata=float("nan"))
+                # both files are renamed into place once both are complete: never a new picture beside old products
+                beside = atomic_output(products_path(out)) if products is not None else contextlib.nullcontext()
+                with atomic_output(out) as picture, beside as stack_path:
+                    write_geotiff(image, picture, info=info, tile=min(256, args.chunk), progress=progress, cog=True)
+                    if products is not None:
+                        names = list(products)
+                        stack = xp.stack([products[name] for name in names], axis=2)
+                        write_geotiff(stack, stack_path, info=info, tile=min(256, args.chunk),
+                                      descriptions=names, nodata=float("nan"))
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
     print(f"wrote {args.output}")
     if products is not None and suffix != ".zarr":

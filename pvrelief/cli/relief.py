@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import socket
 import sys
 import time
 from pathlib import Path
@@ -13,7 +12,7 @@ import pyvista as pv
 
 from pvrelief import datasets, params, workflow
 from pvrelief.io import RASTER_SUFFIXES, read
-from pvrelief.safeio import atomic_output, check_distinct
+from pvrelief.safeio import check_distinct
 from pvrelief.cli.options import (
     Log,
     PictureSizeAction,
@@ -442,8 +441,7 @@ def _analyze_command(args, log):
     if suffix == ".ply":
         from pvrelief.export import save_ply
 
-        with atomic_output(args.output) as partial:
-            save_ply(dataset, partial, style=args.style, view=args.view)
+        save_ply(dataset, args.output, style=args.style, view=args.view)
     else:
         from pvrelief.export import save_vtk
 
@@ -484,22 +482,9 @@ def _view_command(args, log):
         from pvrelief import viewer
     except ImportError as error:
         raise UsageError(f"the viewer is not available ({error}); install pvrelief with its viewer extra") from None
-    port = args.port or _free_port(args.host)
-    viewer.serve(args.input, host=args.host, port=port, vertical_scale=args.vertical_scale)
-    # The server (aiohttp) takes SIGINT and SIGTERM over while it runs and returns when one stops it: the
-    # program ends as an interrupted one, with its line and exit code.
+    viewer.serve(args.input, host=args.host, port=args.port, vertical_scale=args.vertical_scale)
+    # SIGINT and SIGTERM end the program in interrupt's handlers; a server stopped otherwise ends it as interrupted
     raise KeyboardInterrupt
-
-
-def _free_port(host) -> int:
-    """A free port on ``host``, in its address family (an IPv6 address such as ``::1`` too)."""
-    try:
-        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
-        with socket.socket(family, kind, proto) as sock:
-            sock.bind(address)
-            return sock.getsockname()[1]
-    except OSError as error:
-        raise UsageError(f"--host {host}: cannot listen there ({error})") from None
 
 
 COMMANDS = {"demo": _demo, "render": _render_command, "analyze": _analyze_command, "view": _view_command}

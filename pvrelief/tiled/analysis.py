@@ -28,6 +28,7 @@ from pvrelief import _validate, arrays, params
 from pvrelief._opencl import resolve_backend
 from pvrelief.analysis import opencl as analysis_opencl
 from pvrelief.analysis import reference as analysis_reference
+from pvrelief.analysis.api import grid_analysis_bytes
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals
 from pvrelief.combine.api import prepare
 from pvrelief.combine.inputs import Analysis, half_supports, support_length
@@ -307,6 +308,19 @@ def relief_job(
         raise TypeError(f"height must hold real numbers, got dtype {height.dtype}")
     if valid is not None and valid.shape != height.shape:
         raise ValueError(f"valid must have the shape of height {height.shape}, got {valid.shape}")
+    # analyze's bounds, before any work: float32 cell sizes, scales within the data, a tile's memory
+    for cell in (dx, dy):
+        params.check_spacing(cell, "spacing: the cell size")
+    rows, cols = height.shape
+    params.check_scales_extent(scales, dt, float(np.hypot((cols - 1) * dx, (rows - 1) * dy)))
+    backend = resolve_backend(backend)
+    depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
+    tile = (rows, cols) if not hasattr(height, "dask") else tuple(
+        min(n, max(max(chunks), d) + 2 * d) for n, chunks, d in zip(height.shape, height.chunks, depth))
+    _validate.check_allocation(
+        grid_analysis_bytes(tile, dx, dy, scales, directions, dt, float32=backend == "opencl"),
+        f"the analysis of a tile of {tile[1]:,} x {tile[0]:,} cells at scales {', '.join(map(str, scales))} "
+        f"in {directions} directions")
 
     if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
         from pvrelief.analysis.vertical import grid_vertical_scale
@@ -318,8 +332,7 @@ def relief_job(
             present &= height != nodata
         vertical_scale = grid_vertical_scale(height, present, dx, dy, scales, dt)
     return ReliefJob(
-        dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=resolve_backend(backend),
-        depth=halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt),
+        dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=backend, depth=depth,
         nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale, combine=checked,
     )  # fmt: skip
 

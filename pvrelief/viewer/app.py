@@ -46,9 +46,14 @@ logger = logging.getLogger(__name__)
 
 
 def _free_port(host: str) -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
+    """A free port on ``host``, in its address family (an IPv6 address such as ``::1`` too)."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as sock:
+            sock.bind(address)
+            return sock.getsockname()[1]
+    except OSError as error:
+        raise ValueError(f"host {host!r}: cannot listen there ({error})") from None
 
 
 @contextlib.contextmanager
@@ -172,7 +177,7 @@ class ReliefViewer:
         for key in ("gamma", "beta", "lambda_", "enhancement"):
             checks[key] = self._slider_check(key, SLIDER_LABELS[key])
         checks["filter_on"] = _check_bool
-        checks["filter_range"] = _check_range
+        checks["filter_range"] = lambda value: _check_range(value, self.state.filter_max)
         checks["style"] = check_style
         checks["litspheres"] = lambda value: check_choice(value, "lit-spheres", tuple(LITSPHERE_SETS))
         checks["array"] = lambda value: check_choice(value, "colour by", tuple(self.state.array_items))
@@ -486,12 +491,18 @@ def _check_bool(value):
     return value
 
 
-def _check_range(value):
-    """The feature filter's range as the page sends it: a list of two numbers, checked as combine's filter."""
+def _check_range(value, maximum):
+    """The feature filter's range as the page sends it: two numbers, checked as combine's filter, within the slider.
+
+    ``maximum`` is the slider's top (``filter_max``); the page's slider never sends more, nor ``low > high``.
+    """
     if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(
             isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
         raise TypeError(f"the feature filter range must be two numbers, got {value!r}")
-    return list(params.check_feature_filter(sorted(value)))
+    low, high = params.check_feature_filter(value)
+    if high > maximum * (1 + 1e-9):  # (the page's float rounding of the top)
+        raise ValueError(f"the feature filter range must be within [0, {maximum:g}], got [{low:g}, {high:g}]")
+    return [low, high]
 
 
 def _encoded_before_reply(still_render):
@@ -570,7 +581,9 @@ def serve(dataset=None, *, host="127.0.0.1", port=0, open_browser=False, backend
     viewer = ReliefViewer(dataset, backend=backend, preview_ratio=preview_ratio, **parameters)
     viewer.ctrl.on_server_ready.add(lambda **_: print(f"pvrelief viewer: {viewer.url}", flush=True))
     try:
-        viewer.start(host=host, port=port, open_browser=open_browser)
+        # thread=True: the web server leaves SIGINT and SIGTERM alone (the pvrelief program's handlers exit
+        # with their own line and code; a library user keeps Python's KeyboardInterrupt)
+        viewer.start(host=host, port=port, open_browser=open_browser, thread=True)
     finally:
         viewer.close()
 

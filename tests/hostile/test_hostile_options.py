@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import types
@@ -177,15 +176,11 @@ def _fake_viewer(monkeypatch):
     return calls
 
 
-def test_view_on_ipv6_without_a_port_picks_a_free_one(capsys, monkeypatch, raster):
-    try:
-        with socket.socket(socket.AF_INET6) as sock:
-            sock.bind(("::1", 0))
-    except OSError:
-        pytest.skip("no IPv6 loopback")
+def test_view_on_ipv6_without_a_port_leaves_the_port_to_the_viewer(capsys, monkeypatch, raster):
     calls = _fake_viewer(monkeypatch)
     run(capsys, "view", raster, "--host", "::1")
-    assert calls and calls[0]["host"] == "::1" and calls[0]["port"] > 0
+    # 0: serve picks a free one, on the host's address family (test_hostile_audit)
+    assert calls and calls[0]["host"] == "::1" and calls[0]["port"] == 0
 
 
 def test_view_stopped_by_an_interrupt_exits_130_with_its_line(capsys, monkeypatch, raster):

@@ -218,6 +218,7 @@ def fill(folder, free_kb):
 @pytest.mark.parametrize("free", [0.0, 0.5])
 @pytest.mark.parametrize("command, output", [
     ("analyze", "x.vti"), ("analyze", "products.tif"), ("render", "picture.tif"), ("render-raster", "big.tif"),
+    ("analyze", "x.ply"),
 ])
 def test_a_full_disk_fails_in_one_line_and_keeps_the_earlier_output(capsys, tmp_path, small_disk, command, output,
                                                                    free):

@@ -1,0 +1,163 @@
+"""Hostile audit (issue 26), the leftovers and a fresh pass: the viewer's bounds and signals, paired outputs, bounds
+of the tiled analysis, options that would be ignored."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pvrelief
+from pvrelief import _validate, cli, workflow
+from pvrelief.safeio import TEMP_MARK
+
+FAST = ["--scales", "5", "9", "--directions", "4", "-q"]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run(capsys, *argv):
+    code = cli.main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(code, out, err):
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pvrelief: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+def leftovers(folder):
+    return [name for name in os.listdir(folder) if name.startswith(TEMP_MARK)]
+
+
+def write_tif(path, size=48):
+    import rasterio
+    from affine import Affine
+
+    y, x = np.mgrid[0:size, 0:size]
+    z = (np.sin(x / 4.0) + np.cos(y / 6.0)).astype(np.float32)
+    with rasterio.open(path, "w", driver="GTiff", width=size, height=size, count=1, dtype="float32",
+                       crs="EPSG:32633", transform=Affine(10, 0, 500000, 0, -10, 4000000 + 10 * size)) as f:
+        f.write(z, 1)
+    return path
+
+
+@pytest.fixture
+def raster(tmp_path):
+    path = tmp_path / "dem.npy"
+    np.save(path, np.random.default_rng(0).normal(size=(32, 32)))
+    return path
+
+
+# -- the viewer --------------------------------------------------------------------------------
+
+
+def test_the_viewer_refuses_a_filter_range_beyond_its_slider():
+    pytest.importorskip("trame")
+    from pvrelief.viewer.app import ReliefViewer
+
+    viewer = ReliefViewer(pvrelief.height_field(np.zeros((16, 16))), window_size=(64, 64))
+    try:
+        check = viewer._client_checks()["filter_range"]
+        top = viewer.state.filter_max
+        assert check([0.0, top]) == [0.0, top] and check([0.25 * top, 0.5 * top]) == [0.25 * top, 0.5 * top]
+        for bad in ([1e308, 1e308], [0.0, 2 * top], [0.5 * top, 0.25 * top]):
+            with pytest.raises(ValueError):
+                check(bad)
+    finally:
+        viewer.close()
+
+
+def test_the_viewer_finds_a_free_port_on_an_ipv6_host_and_names_a_bad_host():
+    from pvrelief.viewer.app import _free_port
+
+    try:
+        with socket.socket(socket.AF_INET6) as sock:
+            sock.bind(("::1", 0))
+    except OSError:
+        pytest.skip("no IPv6 loopback")
+    port = _free_port("::1")
+    with socket.socket(socket.AF_INET6) as sock:
+        sock.bind(("::1", port))
+    with pytest.raises(ValueError, match="host 'no-such-host.invalid'"):
+        _free_port("no-such-host.invalid")
+
+
+@pytest.mark.parametrize("signum, code, line", [(signal.SIGTERM, 143, "pvrelief: terminated"),
+                                                (signal.SIGINT, 130, "pvrelief: interrupted")])
+def test_view_stopped_by_a_signal_exits_with_that_signal_s_code_and_line(raster, signum, code, line):
+    pytest.importorskip("trame")
+    command = [sys.executable, "-m", "pvrelief", "view", str(raster)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert "pvrelief viewer: http://127.0.0.1:" in process.stdout.readline()
+        process.send_signal(signum)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+        process.wait()
+    # (the analysis running meanwhile may have warned first)
+    assert process.returncode == code and err.splitlines()[-1] == line and "Traceback" not in err, err
+
+
+# -- render-raster's two outputs ------------------------------------------------------------------
+
+
+def test_render_raster_products_that_fail_leave_the_earlier_picture(capsys, tmp_path, monkeypatch):
+    tiled_io = pytest.importorskip("pvrelief.tiled.io")
+    dem = write_tif(tmp_path / "dem.tif")
+    out = tmp_path / "pic.tif"
+    assert run(capsys, "render-raster", dem, "-o", out, *FAST)[0] == 0
+    before = out.read_bytes()
+    write_geotiff = tiled_io.write_geotiff
+
+    def failing_products(array, path, **kwargs):
+        if kwargs.get("descriptions"):  # the products' file
+            raise OSError(f"cannot write {str(path)!r}: no space left on device")
+        return write_geotiff(array, path, **kwargs)
+
+    monkeypatch.setattr(tiled_io, "write_geotiff", failing_products)
+    code, _, err = run(capsys, "render-raster", dem, "-o", out, "--products", "--gamma", "2", *FAST)
+    line = one_line_error(code, "", err)
+    assert "pic-products.tif" in line and TEMP_MARK not in line
+    assert out.read_bytes() == before  # the picture still matches no newer products
+    assert not (tmp_path / "pic-products.tif").exists() and leftovers(tmp_path) == []
+
+
+# -- the tiled analysis's bounds ----------------------------------------------------------------
+
+
+def test_the_tiled_analysis_checks_cell_sizes_scales_and_memory_before_the_work(capsys, tmp_path, monkeypatch):
+    tiled = pytest.importorskip("pvrelief.tiled.analysis")
+    height = np.zeros((40, 40))
+    with pytest.raises(ValueError, match="cell size"):
+        tiled.relief_job(height, spacing=1e-300, scales=(5,), directions=4, backend="numpy")
+    with pytest.raises(ValueError, match="extent"):
+        tiled.relief_job(height, scales=(5, 201), directions=4, backend="numpy")
+    monkeypatch.setattr(_validate, "available_memory", lambda: 2**20)
+    with pytest.raises(ValueError, match="tile of 40 x 40 cells .* memory"):
+        tiled.relief_job(height, scales=(5, 9), directions=4, backend="numpy")
+    monkeypatch.undo()
+    dem = write_tif(tmp_path / "dem.tif")
+    line = one_line_error(*run(capsys, "render-raster", dem, "-o", tmp_path / "pic.tif", "--scales", 5, 201, "-q"))
+    assert "extent" in line and not (tmp_path / "pic.tif").exists()
+
+
+# -- options that would be ignored --------------------------------------------------------------
+
+
+def test_a_relief_scale_for_a_dataset_with_heights_is_refused(capsys, raster, tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="relief_scale 3: .* already split"):
+        workflow.relief(pvrelief.height_field(np.zeros((16, 16))), relief_scale=3, scales=(5,), directions=4)
+    monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
+    line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "a.png", "--relief-scale", 3, *FAST))
+    assert "relief_scale 3" in line
