@@ -387,15 +387,20 @@ def test_plugin_structure():
                     # with that many arguments.
                     assert node.args.vararg is None or "number_of_elements" in kwargs, node.name
                     count = kwargs.get("number_of_elements", len(node.args.args) - 1)
-                    assert count == (len(default) if isinstance(default, list) else 1), node.name
-    # Every property is set through a method of the same name ...
+                    if default is not None:
+                        assert count == (len(default) if isinstance(default, list) else 1), node.name
+                    if kwargs.get("repeat_command"):  # a list: cleared, then one element per call
+                        assert kwargs["number_of_elements_per_command"] == len(node.args.args) - 1 == 1
+                        assert kwargs["command"] == node.name and kwargs["clean_command"] in cls_methods(cls)
+                        properties[kwargs["name"]] = ("Set" + kwargs["name"], default)
+    # Every property is set through a method of the same name (a list through its Add and Clear methods) ...
     assert all(method == "Set" + name for name, (method, _) in properties.items())
     # ... that is a ReliefFilter setter, except the feature filter, split in two for the GUI.
     filter_setters = {name for name in dir(ReliefFilter) if name.startswith("Set")}
     own = {"SetUseFeatureFilter", "SetFeatureThresholds"}
     assert {method for method, _ in properties.values()} - own <= filter_setters
     wanted = ("Scales", "Directions", "ReliefScale", "ScaleWeights", "Gamma", "Beta", "Backend", "SampleSpacing",
-              "HeightArray")
+              "HeightArray", "VerticalScale")
     assert {"Set" + p for p in wanted} <= {m for m, _ in properties.values()}
     # The GUI defaults are the filter's defaults.
     relief = ReliefFilter()
@@ -403,7 +408,12 @@ def test_plugin_structure():
     assert properties["Directions"][1] == relief.GetDirections()
     assert properties["Gamma"][1] == relief.GetGamma() and properties["Beta"][1] == relief.GetBeta()
     assert properties["Backend"][1] == relief.GetBackend()
-    assert len(properties["ScaleWeights"][1]) == len(relief.GetScales())
+    assert properties["ScaleWeights"][1] is None and relief.GetScaleWeights() is None  # all 1, for any scales
+    assert properties["VerticalScale"][1] == 0.0 and relief.GetVerticalScale() == "auto"  # 0: automatic
+
+
+def cls_methods(cls):
+    return {node.name for node in cls.body if isinstance(node, ast.FunctionDef)}
 
 
 def test_plugin_is_not_importable_outside_paraview():
