@@ -50,6 +50,12 @@ SPACING_RANGE = (1e-10, 1e10)
 #: the rescaled heights are 0 in float32 and the combination fails (a margin of 1000 within what works).
 VERTICAL_SCALE_RANGE = (1e-9, 1e9)
 
+# -- tiles -----------------------------------------------------------------------------------
+#: On an in-process scheduler, a raster of at most this many tiles bound for a GeoTIFF is analysed in one piece,
+#: in memory (:func:`pvrelief.tiled.render.render_raster`): about what the threads hold at once on a few cores,
+#: without the halos and Dask's start-up.
+IN_ONE_PIECE_TILES = 4
+
 # -- combine -----------------------------------------------------------------------------------
 #: The user's ``alpha_j``: ``None`` is 1 for every scale.
 SCALE_WEIGHTS = None

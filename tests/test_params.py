@@ -25,13 +25,13 @@ EXPECTED = {
 
 
 def entry_points():
-    from pvrelief import raster
+    from pvrelief.shading import georeferenced
     from pvrelief.shading import api as shading
     from pvrelief.viewer import app, session
 
     out = [pvrelief.analyze, pvrelief.combine, pvrelief.workflow.relief, shading.add_relief, shading.screenshot,
-           shading.plot, session.ReliefSession.__init__, app.serve, app.show, raster.shade_height_field,
-           raster.write_picture]
+           shading.plot, session.ReliefSession.__init__, app.serve, app.show, georeferenced.shade_height_field,
+           georeferenced.write_picture]
     try:
         import pvrelief.tiled as tiled
     except ImportError:  # the dask extra

@@ -8,7 +8,8 @@ import rasterio.shutil  # noqa: E402
 
 import pvrelief  # noqa: E402
 from affine import Affine  # noqa: E402
-from pvrelief.raster import Georeference, write_cog, write_picture, write_products  # noqa: E402
+from pvrelief.raster import Georeference, write_cog, write_products  # noqa: E402
+from pvrelief.shading.georeferenced import write_picture  # noqa: E402
 
 TRANSFORM = Affine(2.0, 0.0, 500000.0, 0.0, -3.0, 4000000.0)  # non-square cells, 2 m east, 3 m north
 

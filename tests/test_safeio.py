@@ -298,8 +298,8 @@ def test_commands_refuse_an_output_that_is_their_input_before_any_work(capsys, t
 @pytest.mark.parametrize("command", ["demo", "render", "analyze", "render-raster"])
 def test_an_unwritable_output_folder_fails_at_once_with_one_line(capsys, tmp_path, dem, monkeypatch, command):
     if command == "render-raster":
-        tiled_io = pytest.importorskip("pvrelief.tiled.io")
-        monkeypatch.setattr(tiled_io, "open_raster", lambda *a, **k: pytest.fail("the work started"))
+        render = pytest.importorskip("pvrelief.tiled.render")
+        monkeypatch.setattr(render, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
     folder = unwritable_folder(tmp_path)
     monkeypatch.setattr(pvrelief.workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
     monkeypatch.setattr(cli.relief, "read", lambda *a, **k: pytest.fail("the work started"))

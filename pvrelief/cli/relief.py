@@ -249,7 +249,7 @@ def _relief(dataset, args, log, *, keep_fits=False):
 def _render(dataset, output, args, log):
     start = log.step()
     if isinstance(dataset, pv.ImageData) and Path(output).suffix.lower() in (".tif", ".tiff"):
-        from pvrelief.raster import write_picture
+        from pvrelief.shading.georeferenced import write_picture
 
         write_picture(dataset, output, style=args.style, light=tuple(getattr(args, "light", None) or params.LIGHT),
                       lambda_=args.lambda_, enhancement=args.enhancement)

@@ -61,12 +61,21 @@ def product_bands(dataset, arrays=None):
             raise ValueError("dataset has no relief products: pass the result of pvrelief.combine()")
     elif isinstance(arrays, str):
         arrays = [arrays]
-    missing = missing_cells(dataset)
-    bands = []
     for name in arrays:
         if name not in dataset.point_data:
             raise ValueError(f"arrays: dataset has no point array {name!r}")
-        values = north_up(np.asarray(dataset.point_data[name], dtype=np.float32), dataset)
+    values = {name: north_up(np.asarray(dataset.point_data[name], dtype=np.float32), dataset) for name in arrays}
+    return bands_of(values, missing_cells(dataset))
+
+
+def bands_of(products, missing) -> list:
+    """``(name, band)`` of each array of ``products`` (``(rows, cols)`` or ``(rows, cols, c)``), NaN on ``missing``.
+
+    A multi-component array gives one band per component. NumPy or dask
+    arrays alike (the tiles' products): nothing is computed here.
+    """
+    bands = []
+    for name, values in products.items():
         if values.ndim == 2:
             bands.append((name, np.where(missing, np.float32(np.nan), values)))
             continue
@@ -115,15 +124,17 @@ def write_products(dataset, path, *, arrays=None):
                        nodata=float("nan"), descriptions=[name for name, _ in bands])
 
 
-def rgba(rgb, missing) -> np.ndarray:
-    """RGBA ``uint8`` from an RGB picture in ``[0, 1]`` (float) or ``uint8``: alpha 0 on ``missing``."""
-    rgb = np.asarray(rgb)
+def rgba(rgb, missing):
+    """RGBA ``uint8`` from an RGB picture in ``[0, 1]`` (float) or ``uint8``: alpha 0 on ``missing``.
+
+    NumPy or dask arrays alike (a dask picture stays lazy).
+    """
+    if not hasattr(rgb, "dtype"):
+        rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8:
         rgb = np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
-    out = np.empty(rgb.shape[:2] + (4,), dtype=np.uint8)
-    out[..., :3] = np.where(missing[..., None], 0, rgb)
-    out[..., 3] = np.where(missing, 0, 255)
-    return out
+    return np.concatenate([np.where(missing[..., None], np.uint8(0), rgb),
+                           np.where(missing, np.uint8(0), np.uint8(255))[..., None]], axis=2)
 
 
 COG_OPTIONS = {"compress": "deflate", "overview_resampling": "average", "blocksize": 512, "BIGTIFF": "IF_SAFER"}

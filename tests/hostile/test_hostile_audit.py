@@ -113,7 +113,7 @@ def test_view_stopped_by_a_signal_exits_with_that_signal_s_code_and_line(raster,
 
 
 def test_render_raster_products_that_fail_leave_the_earlier_picture(capsys, tmp_path, monkeypatch):
-    tiled_io = pytest.importorskip("pvrelief.tiled.io")
+    tiled_io = pytest.importorskip("pvrelief.tiled.render")  # the writers as render_raster calls them
     dem = write_tif(tmp_path / "dem.tif")
     out = tmp_path / "pic.tif"
     assert run(capsys, "render-raster", dem, "-o", out, *FAST)[0] == 0

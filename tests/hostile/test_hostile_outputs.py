@@ -103,8 +103,8 @@ def no_work(monkeypatch):
 ])
 def test_an_output_that_a_vrt_reads_is_refused_before_any_work(capsys, dem, monkeypatch, argv):
     if argv[0] == "render-raster":
-        tiled_io = pytest.importorskip("pvrelief.tiled.io")
-        monkeypatch.setattr(tiled_io, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
+        render = pytest.importorskip("pvrelief.tiled.render")
+        monkeypatch.setattr(render, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
     no_work(monkeypatch)
     before = snapshot(dem["tif"])
     code, out, err = run(capsys, *[a.format(**dem) for a in argv], *FAST)
@@ -177,8 +177,8 @@ def test_the_picture_and_the_products_on_one_file_are_refused(capsys, dem, tmp_p
 
 
 def test_render_raster_refuses_products_linked_to_its_picture(capsys, dem, tmp_path, monkeypatch):
-    tiled_io = pytest.importorskip("pvrelief.tiled.io")
-    monkeypatch.setattr(tiled_io, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
+    render = pytest.importorskip("pvrelief.tiled.render")
+    monkeypatch.setattr(render, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
     (tmp_path / "pic-products.tif").symlink_to(tmp_path / "pic.tif")
     code, _, err = run(capsys, "render-raster", dem["tif"], "-o", tmp_path / "pic.tif", "--products", *FAST)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "same file" in err

@@ -42,7 +42,7 @@ def write_picture(dataset, path, *, style=params.STYLE, light=params.LIGHT, **sh
     --------
     >>> import os, tempfile
     >>> import numpy as np, rasterio, pvrelief
-    >>> from pvrelief.raster import write_picture
+    >>> from pvrelief.shading.georeferenced import write_picture
     >>> z = np.add.outer(np.sin(np.arange(40) / 3), np.cos(np.arange(50) / 4))
     >>> relief = pvrelief.combine(pvrelief.analyze(pvrelief.height_field(z), scales=(5, 9), directions=4))
     >>> path = os.path.join(tempfile.mkdtemp(), "picture.tif")

@@ -1,0 +1,411 @@
+"""A raster of any size rendered to a picture file: read, analysed, combined, shaded and written tile by tile.
+
+:func:`render_raster` is ``pvrelief render-raster`` for Python users: it decides
+whether a raster is analysed in one piece or tile by tile on Dask, runs it on
+the scheduler asked for (threads, a ``LocalCluster``, or a ``dask.distributed``
+cluster, :class:`Scheduler`), and watches the cluster's workers
+(:class:`WorkerFailure` when they are lost for good). Every output is complete
+or not written (:mod:`pvrelief.safeio`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from pvrelief import interrupt, params
+from pvrelief.arrays import PRODUCTS
+from pvrelief.raster.writing import bands_of, rgba
+from pvrelief.safeio import atomic_output, check_distinct, check_output
+from pvrelief.shading.cells import CellShader
+from pvrelief.tiled.analysis import relief_arrays, relief_job
+from pvrelief.tiled.shading import shade
+from pvrelief.tiled.sources import open_raster_source
+from pvrelief.tiled.writers import write_geotiff, write_zarr
+
+__all__ = ["IN_ONE_PIECE_TILES", "IN_PROCESS", "Scheduler", "WorkerFailure", "check_scheduler", "products_path",
+           "render_raster", "warn_if_mostly_missing"]
+
+#: The schedulers that run in this process.
+IN_PROCESS = ("threads", "synchronous")
+IN_ONE_PIECE_TILES = params.IN_ONE_PIECE_TILES
+#: Picture suffixes :func:`render_raster` writes.
+SUFFIXES = (".tif", ".tiff", ".zarr")
+
+#: How long tasks of a LocalCluster wait for a worker before they fail (its nanny restarts killed workers
+#: in seconds); dask's own ``distributed.scheduler.no-workers-timeout``, when set, wins.
+NO_WORKERS_TIMEOUT = "60s"
+#: Once a worker of a LocalCluster has died, how long its scheduler may go without a task changing state
+#: before the run is given up (dask can lose track of tasks when workers die mid-task, and then waits forever).
+STALL_SECONDS = 60.0
+
+
+class WorkerFailure(ConnectionError):
+    """The Dask workers died and the run could not go on: reported as one line, nothing written."""
+
+
+
+
+class _Silent:
+    """The step log of a call without one: :func:`render_raster`'s ``log`` protocol, saying nothing."""
+
+    quiet = True
+
+    def step(self, message=None):
+        return time.perf_counter()
+
+    def done(self, start, message):
+        pass
+
+
+def render_raster(path, output, *, products=False, analysis=None, combination=None, backend=params.BACKEND,
+                  chunk=512, scheduler="threads", workers=2, memory_limit="2GB", read_options=None, log=None,
+                  progress=None, **shading) -> list:
+    """Render the elevation raster ``path`` to the picture ``output``: a RGBA Cloud-Optimised GeoTIFF or Zarr.
+
+    The raster (anything :func:`pvrelief.tiled.open_raster_source` opens) is
+    flipped to the analysis' row order, analysed and combined tile by tile
+    (:func:`pvrelief.tiled.relief_arrays`), shaded per cell
+    (:func:`pvrelief.tiled.shade`), flipped back north up and written band by
+    band to a COG (alpha 0 where the input has no data) or chunk by chunk to
+    Zarr (array ``image``), on ``scheduler``. A raster of at most
+    :data:`IN_ONE_PIECE_TILES` tiles bound for a GeoTIFF, on an in-process
+    scheduler, is read whole and analysed in one piece instead
+    (:meth:`pvrelief.tiled.ReliefJob.run`: the same products).
+
+    Parameters
+    ----------
+    path, output : str or os.PathLike
+        The raster, and the picture (``.tif``, ``.tiff`` or ``.zarr``); the
+        output is checked against every file the input reads before any work.
+    products : bool, default: False
+        Also write the ``relief_*`` products (north up, float32, NaN where there
+        is no data): into a Zarr output, or beside a GeoTIFF one as
+        :func:`products_path` (both renamed into place once both are complete).
+    analysis, combination : pvrelief.params.AnalysisParameters, CombineParameters, optional
+        As :func:`pvrelief.tiled.relief_arrays` takes them (no ``"auto"`` feature filter).
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+    chunk : int, default: 512
+        The tile size, a multiple of 16.
+    scheduler : str, default: "threads"
+        ``"threads"``, ``"synchronous"``, ``"local"`` (a ``LocalCluster`` of
+        ``workers`` processes of ``memory_limit`` each) or the address of a
+        ``dask.distributed`` scheduler.
+    read_options : dict, optional
+        Options of :func:`pvrelief.tiled.open_raster_source` (``spacing``, point-cloud options).
+    log : object, optional
+        A step log: ``log.step(message)`` returns a start time, ``log.done(start, message)`` reports a step.
+    progress : callable, optional
+        ``progress(rows_written, rows)`` while the picture is written.
+    **shading
+        The parameters of :class:`pvrelief.shading.cells.CellShader` (``style``, ``light``, ``lambda_``, ...).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    WorkerFailure
+        If the cluster's workers are lost for good; nothing is written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np, rasterio
+    >>> from rasterio.transform import from_origin
+    >>> from pvrelief.tiled.render import render_raster
+    >>> folder = tempfile.mkdtemp()
+    >>> dem = os.path.join(folder, "dem.tif")
+    >>> z = np.add.outer(np.sin(np.arange(48) / 3), np.cos(np.arange(64) / 4)).astype("float32")
+    >>> with rasterio.open(dem, "w", driver="GTiff", width=64, height=48, count=1, dtype="float32",
+    ...                    crs="EPSG:32633", transform=from_origin(0, 48, 1, 1)) as f:
+    ...     f.write(z, 1)
+    >>> [p.name for p in render_raster(dem, os.path.join(folder, "relief.tif"), scales=(5, 9), directions=4,
+    ...                                 backend="numpy", style="features")]
+    ['relief.tif']
+    """
+    log = log or _Silent()
+    analysis, combination = params.parameters(analysis, combination, **{
+        name: shading.pop(name) for name in list(shading) if name in params.ANALYSIS_FIELDS + params.COMBINE_FIELDS})
+    out = Path(output)
+    suffix = out.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise ValueError(f"{output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 16 or chunk % 16:
+        raise ValueError(f"chunk must be a positive multiple of 16, got {chunk!r}")
+    if combination.feature_filter == "auto":
+        raise ValueError("feature_filter 'auto' needs the whole raster at once: give two thresholds (low, high)")
+    check_scheduler(scheduler, memory_limit)
+    combination.for_scales(len(analysis.scales))
+    if not Path(path).exists():
+        raise ValueError(f"{path}: no such file")
+    check_output(out, [path])  # the writers check it again, against what they read
+    if products and suffix != ".zarr":
+        check_output(products_path(out), [path])
+        check_distinct([out, products_path(out)])  # a link at one of them may name the other
+    start = log.step()
+    source = open_raster_source(path, **(read_options or {}))
+    info, (rows, cols) = source.info, source.shape
+    whole = scheduler in IN_PROCESS and suffix != ".zarr" and rows * cols <= IN_ONE_PIECE_TILES * chunk**2
+    options = dict(spacing=info.spacing, nodata=info.nodata, backend=backend, analysis=analysis,
+                   combination=combination)
+    # files are north up (row 0 north); the analysis wants row 0 at the smallest y
+    if whole:
+        height = source.read()[::-1]
+        job = relief_job(height, **options)
+        CellShader(support_length=job.support_length, **shading)  # its checks, before any work
+    else:
+        import dask
+
+        height = source.lazy(chunk)[::-1]
+        # the vertical scale's samples are read here, by threads (a scheduler's name imports dask.distributed)
+        with dask.config.set(scheduler=dask.threaded.get):
+            relief = relief_arrays(height, **options)
+        rgb = shade(relief, **shading)
+    missing = ~np.isfinite(height) if info.nodata is None else (height == info.nodata) | ~np.isfinite(height)
+    warn_if_mostly_missing(missing, path)
+    # reported once every option is known to be good: a bad one gives just the error line
+    log.done(start, f"open {path}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
+                    + ("in one piece" if whole else f"tiles of {chunk}"))
+
+    written = [out]
+    with interrupt.raising(), Scheduler(scheduler, workers=workers, memory_limit=memory_limit) as where:
+        # (Ctrl-C: the cluster's workers are closed)
+        start = log.step(f"render-raster: {shading.get('style', params.STYLE)} style, scales "
+                         f"{' '.join(map(str, analysis.scales))}, {analysis.directions} directions, "
+                         + ("in memory" if whole else f"on {where}"))
+        done = [0]
+
+        def rows_written(n):
+            done[0] += n
+            if progress is not None:
+                progress(done[0], rows)
+
+        # the writers leave nothing behind when a task fails (they write to a temporary name)
+        import dask
+
+        tiles = contextlib.nullcontext() if whole else dask.config.set(scheduler=where.scheduler)
+        with tiles, where.failures():
+            if whole:
+                relief = job.run(height)
+                rgb = shade(relief, **shading)
+            image = rgba(rgb, missing)[::-1]
+            bands = dict(bands_of({array.name: relief[array.name][::-1] for array in PRODUCTS}, missing[::-1])) \
+                if products else None
+            if suffix == ".zarr":
+                write_zarr({"image": image, **(bands or {})}, out, info=info)
+            else:
+                # both files are renamed into place once both are complete: never a new picture beside old products
+                beside = atomic_output(products_path(out)) if bands is not None else contextlib.nullcontext()
+                with atomic_output(out) as picture, beside as stack_path:
+                    write_geotiff(image, picture, info=info, tile=min(256, chunk), progress=rows_written, cog=True)
+                    if bands is not None:
+                        names = list(bands)
+                        stack = np.stack([bands[name] for name in names], axis=2)
+                        write_geotiff(stack, stack_path, info=info, tile=min(256, chunk), descriptions=names,
+                                      nodata=float("nan"))
+                        written.append(products_path(out))
+        log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+    return written
+
+
+def products_path(out) -> Path:
+    """Where :func:`render_raster` puts the products of a GeoTIFF picture: ``NAME-products.tif``."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}-products{out.suffix}")
+
+
+#: render-raster warns when fewer of the cells it samples than this hold data.
+MOSTLY_MISSING = 0.1
+# Tiles read (along each axis) to tell whether a raster is nearly empty: a bounded cost whatever its size.
+_SAMPLED_TILES = 8
+
+
+def warn_if_mostly_missing(missing, name) -> None:
+    """Warn when (nearly) every cell is missing: count at most 8 x 8 tiles of a lazy mask, or all of a NumPy one."""
+    if isinstance(missing, np.ndarray):
+        counts = [(np.count_nonzero(missing), missing.size)]
+    else:
+        import dask
+
+        rows, cols = (np.unique(np.linspace(0, n - 1, min(n, _SAMPLED_TILES)).round().astype(int))
+                      for n in missing.numblocks)
+        tiles = [missing.blocks[i, j] for i in rows for j in cols]
+        counts = dask.compute(*[(tile.sum(), tile.size) for tile in tiles], scheduler=dask.threaded.get)
+    share = 1.0 - sum(int(n) for n, _ in counts) / max(1, sum(size for _, size in counts))
+    if share == 0.0:
+        warnings.warn(f"{name}: no cell of the sampled tiles holds data (all nodata): the picture will be "
+                      f"transparent", stacklevel=2)
+    elif share < MOSTLY_MISSING:
+        warnings.warn(f"{name}: only {100 * share:.1f}% of the sampled cells hold data (the rest is nodata): "
+                      f"the picture will be mostly transparent", stacklevel=2)
+
+
+def check_scheduler(address, memory_limit="2GB", *, names=("scheduler", "memory_limit")) -> None:
+    """Raise ``ValueError`` unless ``address`` is a scheduler :class:`Scheduler` can use (``names``: how to call them)."""
+    scheduler, limit = names
+    if address in IN_PROCESS:
+        return
+    try:
+        import distributed  # noqa: F401
+    except ImportError as error:
+        raise ValueError(f"{scheduler} {address} needs dask.distributed ({error})") from None
+    if address == "local":
+        from dask.utils import parse_bytes
+
+        try:
+            parse_bytes(memory_limit)
+        except (ValueError, TypeError):
+            raise ValueError(f"{limit} must be a size such as 2GB, got {memory_limit!r}") from None
+    elif not isinstance(address, str) or ("://" not in address and ":" not in address):
+        raise ValueError(f"{scheduler} must be threads, synchronous, local or an address such as "
+                         f"tcp://host:8786, got {address!r}")
+
+
+class Scheduler:
+    """Context manager of the scheduler ``address`` names (see :func:`render_raster`); closes what it started.
+
+    ``scheduler`` is what ``dask.config.set(scheduler=...)`` takes: a name (a
+    function for the in-process schedulers), never the ``Client`` itself. A
+    nanny hands the global configuration to the worker it restarts, and a
+    ``Client`` in it cannot be pickled: the nanny then fails ("cannot pickle
+    '_asyncio.Future'") and the computation waits forever.
+    """
+
+    def __init__(self, address="threads", *, workers=2, memory_limit="2GB"):
+        check_scheduler(address, memory_limit)
+        self.address, self.workers, self.memory_limit = address, workers, memory_limit
+        self.client = self.cluster = None
+        self._name = address
+        self._asyncio_level = None
+
+    def __enter__(self):
+        if self.address in IN_PROCESS:
+            return self
+        import dask
+        from dask.distributed import Client, LocalCluster
+
+        if self.address == "local":
+            # Tasks that no worker can run fail after a while (the default is to wait forever).
+            timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
+            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}):
+                # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                            memory_limit=self.memory_limit, dashboard_address=":0",
+                                            silence_logs=logging.CRITICAL)  # restarts and shutdowns are noise
+            # the scheduler's failures after a worker died come through asyncio's handler: one line, ours, says it
+            asyncio_logger = logging.getLogger("asyncio")
+            self._asyncio_level = asyncio_logger.level
+            asyncio_logger.setLevel(logging.CRITICAL)
+            self.client = Client(self.cluster)
+        else:
+            self.client = Client(self.address, timeout="10s")
+        self._name = "dask.distributed"  # the client, which is the default one
+        return self
+
+    @property
+    def scheduler(self):
+        """What ``dask.config.set(scheduler=...)`` takes: the client's name, or the in-process scheduler's function.
+
+        A function rather than ``"threads"``: with a name, dask imports
+        dask.distributed (a second or so) to look for a client first.
+        """
+        if self._name == "threads":
+            import dask.threaded
+
+            return dask.threaded.get
+        if self._name == "synchronous":
+            import dask.local
+
+            return dask.local.get_sync
+        return self._name
+
+    @contextlib.contextmanager
+    def failures(self):
+        """Turn the cluster losing its workers into one :class:`WorkerFailure`, within a bounded time.
+
+        dask restarts killed workers and reruns their tasks; when that cannot
+        work (a task's workers died too often, no worker came back, a failure
+        after a worker died, or, on a LocalCluster, no progress for
+        :data:`STALL_SECONDS` after a worker died) the run stops: the client
+        is closed, which cancels what is still computing, and the writers
+        remove their partial outputs.
+        """
+        if self.client is None:
+            yield
+            return
+        import dask
+        from distributed.scheduler import KilledWorker, NoValidWorkerError
+
+        watchdog = _Watchdog(self.cluster.scheduler, self.client) if self.cluster is not None else None
+        try:
+            yield
+        except KilledWorker as error:
+            raise WorkerFailure(f"render-raster: the Dask workers running a task died "
+                                f"{error.allowed_failures + 1} times (distributed.scheduler.allowed-failures); "
+                                f"nothing was written") from None
+        except NoValidWorkerError:
+            timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
+            raise WorkerFailure(f"render-raster: the Dask workers died and none came back within {timeout}; "
+                                f"nothing was written") from None
+        except Exception as error:
+            if watchdog is None or not watchdog.lost:
+                raise
+            what = ("its scheduler made no progress for "
+                    f"{STALL_SECONDS:g} s" if watchdog.stalled else f"{type(error).__name__}: {error}")
+            raise WorkerFailure(f"render-raster: {watchdog.lost} Dask worker(s) died and the run could not "
+                                f"go on ({what}); nothing was written") from None
+        finally:
+            if watchdog is not None:
+                watchdog.stop()
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        if self._asyncio_level is not None:
+            logging.getLogger("asyncio").setLevel(self._asyncio_level)
+
+    def __str__(self):
+        if self.cluster is not None:
+            return f"a LocalCluster of {self.workers} workers"
+        if self.client is not None:
+            return f"the cluster at {self.address}"
+        return f"the {self.address} scheduler"
+
+
+class _Watchdog(threading.Thread):
+    """Watch a LocalCluster's scheduler (in this process): count lost workers; close the client on a stall."""
+
+    def __init__(self, scheduler, client, period=1.0):
+        super().__init__(daemon=True, name="pvrelief-dask-watchdog")
+        self.scheduler, self.client, self.period = scheduler, client, period
+        self.lost, self.stalled = 0, False
+        self._done = threading.Event()
+        self.start()
+
+    def run(self):
+        workers = set(self.scheduler.workers)
+        counter, since = self.scheduler.transition_counter, time.monotonic()
+        while not self._done.wait(self.period):
+            now = set(self.scheduler.workers)
+            self.lost += len(workers - now)  # a restarted worker has a new address
+            workers = now
+            if self.scheduler.transition_counter != counter:
+                counter, since = self.scheduler.transition_counter, time.monotonic()
+            elif self.lost and time.monotonic() - since > STALL_SECONDS:
+                self.stalled = True
+                self.client.close(timeout=10)  # cancels the computations: the writers stop and clean up
+                return
+
+    def stop(self):
+        self._done.set()
