@@ -190,8 +190,6 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
                 progress(done[0], rows)
 
         # the writers leave nothing behind when a task fails (they write to a temporary name)
-        import dask
-
         tiles = contextlib.nullcontext() if whole else dask.config.set(scheduler=where.scheduler)
         with tiles, where.failures():
             if whole:
