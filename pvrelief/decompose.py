@@ -157,6 +157,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     corners = points if used.all() else points[used]
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     diagonal = float(np.linalg.norm(hi - lo))
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    if not np.linalg.norm(np.cross(b - a, c - a), axis=1).any():  # no area for the operator's mass to hold
+        raise ValueError("mesh has zero area: all its polygons are degenerate (their points collinear or coincident)")
     if scale is None:
         scale = params.RELIEF_SCALE_FRACTION * diagonal
         if scale <= 0:

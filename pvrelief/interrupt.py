@@ -27,7 +27,7 @@ import threading
 import time
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "finished", "install_for_program", "raising"]
+__all__ = ["Terminated", "deferred", "finished", "install_for_program", "raising"]
 
 EXIT_CODE = 130
 MESSAGE = b"pvrelief: interrupted\n"
@@ -155,3 +155,31 @@ def raising():
         _raising = False
         for signum in _SIGNALS:
             signal.signal(signum, _exit_now)
+
+
+@contextmanager
+def deferred():
+    """Inside :func:`raising`, hold SIGINT and SIGTERM back until the block is done, then act on them.
+
+    For a step that cannot be left half done: a Dask ``LocalCluster`` interrupted
+    while it starts cannot be closed (it has no name yet, and its workers are
+    starting); once started, the interrupt closes it. Elsewhere nothing changes.
+
+    Examples
+    --------
+    >>> from pvrelief.interrupt import deferred
+    >>> with deferred():
+    ...     pass
+    """
+    if not (_installed and _raising):
+        yield
+        return
+    held = []
+    saved = {signum: signal.signal(signum, lambda signum, frame: held.append(signum)) for signum in _SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+        if held:
+            saved[held[0]](held[0], None)

@@ -43,6 +43,9 @@ VERTICAL_SCALE = "auto"
 #: The largest sample count of a scale: slices of thousands of samples are far beyond the relief a fit
 #: describes (the paper's scales are tens), and the analysis' buffers grow with the largest one.
 MAX_SCALE = 10001
+#: The most slicing directions: 0.5 degree apart over half a turn, far finer than a fit's slice resolves,
+#: while the analysis' time and memory grow with their count.
+MAX_DIRECTIONS = 360
 #: The range of a cell size or sample spacing: the float32 analysis (OpenCL) raises sample offsets to the
 #: sixth power, which leave float32's range beyond about 1e-13 and 1e13 (features lost); a margin of 1000.
 SPACING_RANGE = (1e-10, 1e10)
@@ -154,8 +157,11 @@ def check_picture_size(size, name: str = "size") -> tuple[int, int]:
 
 
 def check_directions(directions) -> int:
-    """Return ``directions`` as an ``int`` >= 1."""
-    return check_positive_int(directions, "directions")
+    """Return ``directions`` as an ``int`` in ``[1, MAX_DIRECTIONS]``."""
+    value = check_positive_int(directions, "directions")
+    if value > MAX_DIRECTIONS:
+        raise ValueError(f"directions must be at most {MAX_DIRECTIONS}, got {value}")
+    return value
 
 
 def check_vertical_scale(vertical_scale) -> str | float:

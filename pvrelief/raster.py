@@ -38,6 +38,7 @@ import numpy as np
 
 from pvrelief import arrays as _arrays
 from pvrelief import params
+from pvrelief._validate import check_allocation
 
 #: The field arrays that carry a height field's georeferencing (absent ones are unknown).
 GEOREFERENCE_ARRAYS = ("relief_crs", "relief_transform", "relief_nodata", "relief_height_unit")
@@ -177,6 +178,10 @@ def read_raster(path, *, spacing=None):
     """
     with open_gdal(path) as source:
         spacing, georeference, flip_rows, flip_cols = describe(source, str(path), spacing)
+        # the band, its float64 copy and its mask, before GDAL allocates them (a header may claim any size)
+        check_allocation(source.width * source.height * (np.dtype(source.dtypes[0]).itemsize + 9),
+                         f"raster {str(path)!r}: reading its {source.width:,} x {source.height:,} cells whole "
+                         f"(pvrelief render-raster and pvrelief.tiled work tile by tile)")
         values = read_band(source, str(path))
         values = values.astype(np.float64)
         values[read_band(source, str(path), masks=True) == 0] = np.nan

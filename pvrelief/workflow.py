@@ -15,6 +15,8 @@ each listen.
 
 from __future__ import annotations
 
+import pyvista as pv
+
 from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress, staged
@@ -112,6 +114,10 @@ def relief(
     params.check_backend(backend)
     analysis, combination = params.parameters(analysis, combination, **parameters)
     todo = stages(dataset)
+    if "decompose" in todo and isinstance(dataset, pv.ImageData):  # decompose splits surfaces only
+        raise ValueError(f"an image ({dataset.dimensions[0]} x {dataset.dimensions[1]} x {dataset.dimensions[2]} "
+                         f"points) without a relief_height point array: a height field needs one "
+                         f"(pvrelief.height_field(array) makes it)")
     if analysis.relief_scale is not None and todo == ("analyze", "combine"):  # it would be ignored
         raise ValueError(f"relief_scale {analysis.relief_scale:g}: the dataset is already split into base and relief "
                          f"(it holds relief_height: a height field or a decomposed mesh); relief_scale only applies "

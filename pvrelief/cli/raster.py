@@ -297,6 +297,13 @@ class _scheduler:
         self._asyncio_level = None
 
     def __enter__(self):
+        try:
+            return self._start()
+        except BaseException:  # an interrupt once the cluster started: close it
+            self.__exit__(*sys.exc_info())
+            raise
+
+    def _start(self):
         args = self.args  # checked by _check_scheduler
         if args.scheduler in IN_PROCESS:
             return self
@@ -306,7 +313,8 @@ class _scheduler:
         if args.scheduler == "local":
             # Tasks that no worker can run fail after a while (the default is to wait forever).
             timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
-            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}):
+            # interrupted while it starts, a LocalCluster is left half made (closed at exit with a traceback)
+            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}), interrupt.deferred():
                 # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
                 self.cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1,
                                             memory_limit=args.memory_limit, dashboard_address=":0",

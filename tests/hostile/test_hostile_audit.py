@@ -161,3 +161,68 @@ def test_a_relief_scale_for_a_dataset_with_heights_is_refused(capsys, raster, tm
     monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
     line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "a.png", "--relief-scale", 3, *FAST))
     assert "relief_scale 3" in line
+
+
+# -- the fresh audit ------------------------------------------------------------------------------
+
+
+def test_a_raster_whose_header_claims_more_cells_than_memory_holds_is_refused_before_reading(capsys, tmp_path):
+    import rasterio
+
+    path = tmp_path / "claim.tif"  # 200000 x 200000 cells claimed, none written (a few hundred bytes)
+    with rasterio.open(path, "w", driver="GTiff", width=200000, height=200000, count=1, dtype="float32", tiled=True,
+                       sparse_ok=True, BIGTIFF="YES", crs="EPSG:32633",
+                       transform=rasterio.Affine(1, 0, 0, 0, -1, 200000)):
+        pass
+    line = one_line_error(*run(capsys, "render", path, "-o", tmp_path / "a.png", *FAST))
+    assert "claim.tif" in line and "200,000 x 200,000 cells" in line and "memory" in line
+
+
+def test_a_mesh_of_zero_area_is_refused_in_one_line(capsys, tmp_path):
+    import pyvista as pv
+
+    flat = pv.PolyData(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]], float), faces=[3, 0, 1, 2, 3, 1, 2, 3])
+    with pytest.raises(ValueError, match="zero area"):
+        pvrelief.decompose(flat)
+    flat.save(tmp_path / "flat.ply")
+    assert "zero area" in one_line_error(*run(capsys, "render", tmp_path / "flat.ply", "-o", tmp_path / "a.png",
+                                              *FAST))
+
+
+def test_directions_are_bounded(capsys, raster, tmp_path, monkeypatch):
+    monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
+    line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "a.png", "--scales", 5, "--directions",
+                               100000, "-q"))
+    assert "directions must be at most 360" in line
+    assert pvrelief.params.check_directions(360) == 360
+
+
+def test_an_image_without_heights_is_refused_as_such(capsys, tmp_path):
+    import pyvista as pv
+
+    image = pv.ImageData(dimensions=(16, 16, 1))
+    image.point_data["elevation"] = np.zeros(256)
+    image.save(tmp_path / "dem.vti")
+    line = one_line_error(*run(capsys, "render", tmp_path / "dem.vti", "-o", tmp_path / "a.png", *FAST))
+    assert "without a relief_height point array" in line and "mesh must be" not in line
+
+
+def test_an_interrupt_while_a_step_cannot_stop_waits_for_its_end():
+    # what render-raster's LocalCluster start is held in: a cluster interrupted half made cannot be closed
+    script = (
+        "import os, signal, sys\n"
+        "sys.argv = ['pvrelief']\n"
+        "from pvrelief import interrupt\n"
+        "done = []\n"
+        "try:\n"
+        "    with interrupt.raising():\n"
+        "        with interrupt.deferred():\n"
+        "            os.kill(os.getpid(), signal.SIGTERM)\n"
+        "            sum(range(100000))\n"
+        "            done.append('the step')\n"
+        "except KeyboardInterrupt as stop:\n"
+        "    print(done, type(stop).__name__)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.stdout.strip() == "['the step'] Terminated", (done.stdout, done.stderr)
