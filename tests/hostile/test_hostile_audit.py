@@ -210,7 +210,7 @@ def test_an_image_without_heights_is_refused_as_such(capsys, tmp_path):
 def test_an_interrupt_while_a_step_cannot_stop_waits_for_its_end():
     # what render-raster's LocalCluster start is held in: a cluster interrupted half made cannot be closed
     script = (
-        "import os, signal, sys\n"
+        "import os, signal, sys, time\n"
         "sys.argv = ['pvrelief']\n"
         "from pvrelief import interrupt\n"
         "done = []\n"
@@ -218,7 +218,7 @@ def test_an_interrupt_while_a_step_cannot_stop_waits_for_its_end():
         "    with interrupt.raising():\n"
         "        with interrupt.deferred():\n"
         "            os.kill(os.getpid(), signal.SIGTERM)\n"
-        "            sum(range(100000))\n"
+        "            time.sleep(0.3)\n"
         "            done.append('the step')\n"
         "except KeyboardInterrupt as stop:\n"
         "    print(done, type(stop).__name__)\n"
