@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 
+from pvrelief._validate import check_allocation
 from pvrelief.raster.ascii_grid import check_ascii_grid
 from pvrelief.raster.georeference import Georeference, RasterInfo, ground_spacing
 
@@ -73,6 +74,10 @@ def read_raster(path, *, spacing=None):
     """
     with open_gdal(path) as source:
         spacing, georeference, flip_rows, flip_cols = describe(source, str(path), spacing)
+        # the band, its float64 copy and its mask, before GDAL allocates them (a header may claim any size)
+        check_allocation(source.width * source.height * (np.dtype(source.dtypes[0]).itemsize + 9),
+                         f"raster {str(path)!r}: reading its {source.width:,} x {source.height:,} cells whole "
+                         f"(pvrelief render-raster and pvrelief.tiled work tile by tile)")
         values = read_band(source, str(path))
         values = values.astype(np.float64)
         values[read_band(source, str(path), masks=True) == 0] = np.nan

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import sys
 import threading
 import time
 import warnings
@@ -286,6 +287,13 @@ class Scheduler:
         self._asyncio_level = None
 
     def __enter__(self):
+        try:
+            return self._start()
+        except BaseException:  # an interrupt once the cluster started: close it
+            self.__exit__(*sys.exc_info())
+            raise
+
+    def _start(self):
         if self.address in IN_PROCESS:
             return self
         import dask
@@ -294,7 +302,8 @@ class Scheduler:
         if self.address == "local":
             # Tasks that no worker can run fail after a while (the default is to wait forever).
             timeout = dask.config.get("distributed.scheduler.no-workers-timeout", None) or NO_WORKERS_TIMEOUT
-            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}):
+            # interrupted while it starts, a LocalCluster is left half made (closed at exit with a traceback)
+            with dask.config.set({"distributed.scheduler.no-workers-timeout": timeout}), interrupt.deferred():
                 # ":0": a free port for the scheduler's HTTP server, which starts even without a dashboard
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                             memory_limit=self.memory_limit, dashboard_address=":0",
