@@ -60,7 +60,8 @@ def make_bench_pictures(out: Path, folder: Path) -> list[Path]:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="Make the README's pictures.")
     parser.add_argument("output", nargs="?", type=Path, default=Path(__file__).resolve().parent / "images")
-    parser.add_argument("--bench-data", type=Path, default=None, help="folder of igea.ply, nefertiti.obj, TM1_564_146.npy")
+    parser.add_argument("--bench-data", type=Path, default=None,
+                        help="folder of igea.ply, nefertiti.obj, TM1_564_146.npy")
     args = parser.parse_args()
     pictures = make_pictures(args.output)
     if args.bench_data is not None:

@@ -28,15 +28,18 @@ from pvrelief._display import offscreen_without_display  # noqa: E402
 
 offscreen_without_display()  # before anything opens a render window: no "bad X server connection"
 
+from pvrelief import (  # noqa: E402
+    _accessor,  # noqa: F401, E402  (registers dataset.relief)
+    arrays,
+    params,
+    workflow,
+)
 from pvrelief.analysis import analyze  # noqa: E402
 from pvrelief.combine import combine  # noqa: E402
 from pvrelief.decompose import decompose  # noqa: E402
 from pvrelief.height_fields import height_field  # noqa: E402
 from pvrelief.io import read  # noqa: E402
 from pvrelief.pipeline import ReliefFilter  # noqa: E402
-
-from pvrelief import _accessor  # noqa: F401, E402  (registers dataset.relief)
-from pvrelief import arrays, params, workflow  # noqa: E402
 
 # Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
 __getattr__, __dir__, _ = lazy.attach(

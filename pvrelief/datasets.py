@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-
 # The tablet, in centimetres: a 60 x 30 cm slab whose front face is bent
 # about the vertical axis (sagitta 3 cm), like a stele cut from a drum.
 TABLET_WIDTH = 60.0

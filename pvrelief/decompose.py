@@ -13,9 +13,7 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import params
-from pvrelief._mesh import (
-    EdgeTable, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
-)
+from pvrelief._mesh import EdgeTable, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
 from pvrelief._sparse import RowSplit, galerkin, pool

@@ -218,7 +218,8 @@ def check_scale_weights(scale_weights, n_scales: int | None = None) -> np.ndarra
 
 
 def check_feature_filter(feature_filter) -> tuple[float, float] | str | None:
-    """Return ``feature_filter`` as ``None``, ``"auto"`` or a pair ``(low, high)`` of finite numbers, ``0 <= low <= high``."""
+    """Return ``feature_filter`` as ``None``, ``"auto"`` or a pair ``(low, high)`` of finite numbers, ``0 <= low``
+    and ``low <= high``."""
     if feature_filter is None or feature_filter == "auto":
         return feature_filter
     message = f"feature_filter must be None, 'auto' or a pair (low, high), got {feature_filter!r}"

@@ -241,7 +241,8 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
         lists = _indices(lists.reshape(len(lists), -1), path)
         if lists.size and (lists.min() < 0 or lists.max() >= n_points):
             bad = int(lists[(lists < 0) | (lists >= n_points)][0])
-            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
+            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has "
+                             f"{n_points:,} vertices")
         keep = lists if lists.shape[1] >= 3 else lists[:0]
         return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
     cells = []
@@ -249,7 +250,8 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
         face = _indices(face, path)
         if len(face) and (face.min() < 0 or face.max() >= n_points):
             bad = int(face[(face < 0) | (face >= n_points)][0])
-            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has {n_points:,} vertices")
+            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has "
+                             f"{n_points:,} vertices")
         if len(face) >= 3:
             cells.append(np.r_[len(face), face])
     return np.concatenate(cells) if cells else np.empty(0, np.int64)

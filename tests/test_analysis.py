@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import pyvista as pv
+from conftest import fits_of, normalised, planar_mesh
 
 import pvrelief
 import pvrelief._opencl
-from conftest import fits_of, normalised, planar_mesh
 
 # a bivariate cubic: every straight slice of it is a cubic in arc length
 CUBIC = {(0, 0): 0.3, (1, 0): 0.2, (0, 1): -0.1, (2, 0): 0.15, (1, 1): -0.2, (0, 2): 0.1,
@@ -166,8 +166,9 @@ def test_grid_and_its_triangulation_agree(backend):
     grid = pvrelief.height_field(z, spacing=dx)
     mesh = grid_triangulation(grid)
     scales = (7, 13)
-    a = normalised(fits_of(pvrelief.analyze(grid, scales=scales, directions=8, vertical_scale=1.0, backend=backend)), scales, dx)
-    b = normalised(fits_of(pvrelief.analyze(mesh, scales=scales, directions=8, spacing=dx, vertical_scale=1.0, backend=backend)), scales, dx)
+    options = dict(scales=scales, directions=8, vertical_scale=1.0, backend=backend)
+    a = normalised(fits_of(pvrelief.analyze(grid, **options)), scales, dx)
+    b = normalised(fits_of(pvrelief.analyze(mesh, spacing=dx, **options)), scales, dx)
     rows, cols = np.divmod(np.arange(n * n), n)
     inner = (rows >= 7) & (rows < n - 7) & (cols >= 7) & (cols < n - 7)
     assert not np.isnan(a[inner]).any() and not np.isnan(b[inner]).any()

@@ -11,9 +11,9 @@ import pytest
 import pvrelief
 from pvrelief import arrays
 from pvrelief._resources import read_resource
+from pvrelief.combine.inputs import read_analysis
 from pvrelief.combine.opencl import build_options
 from pvrelief.combine.reference import NumpyPrepared
-from pvrelief.combine.inputs import read_analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,8 +11,8 @@ import pytest
 import pyvista as pv
 
 import pvrelief
-from pvrelief.shading.camera import auto_view, frame
 from pvrelief import cli
+from pvrelief.shading.camera import auto_view, frame
 
 # Small and quick: few scales and directions (the defaults are for real scans).
 FAST = ["--scales", "7", "11", "--directions", "4", "-q"]

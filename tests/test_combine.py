@@ -9,9 +9,9 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+from pvrelief import _opencl as opencl
 from pvrelief import features as F
 from pvrelief import params
-from pvrelief import _opencl as opencl
 
 # the module (the package attribute pvrelief.combine is the function)
 combine_module = importlib.import_module("pvrelief.combine.api")

@@ -6,17 +6,16 @@ PoCL runs each variant on this machine's CPU, so that the variant a GPU gets
 
 import numpy as np
 import pytest
+from conftest import planar_mesh
+from test_combine import fabricated
 
 import pvrelief
 from pvrelief import _opencl as opencl
 from pvrelief import params
+from pvrelief._opencl import CPU_VARIANT, DeviceProfile, KernelVariant, kernel_variant
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.combine.opencl import OpenCLPrepared
 from pvrelief.combine.reference import NumpyPrepared
-from pvrelief._opencl import CPU_VARIANT, DeviceProfile, KernelVariant, kernel_variant
-
-from conftest import planar_mesh
-from test_combine import fabricated
 
 needs_opencl = pytest.mark.skipif(not opencl.opencl_available(), reason="no OpenCL device")
 # 16 lanes on a CPU without AVX-512: clang's notes on the vectors' calling convention, not errors
@@ -80,8 +79,8 @@ def test_every_combination_variant_gives_the_reference_numbers(variant):
             scale = max(1.0, float(np.abs(values).max()))
             np.testing.assert_allclose(result[name] / scale, values / scale, atol=1e-4, err_msg=f"{name}, {call}")
             np.testing.assert_allclose(result[name], default[name], rtol=1e-5, atol=1e-6, err_msg=f"{name}, {call}")
-    np.testing.assert_allclose(prepared.auto_feature_filter(), OpenCLPrepared(data, CPU_VARIANT).auto_feature_filter(data),
-                               rtol=1e-6)
+    default_filter = OpenCLPrepared(data, CPU_VARIANT).auto_feature_filter(data)
+    np.testing.assert_allclose(prepared.auto_feature_filter(), default_filter, rtol=1e-6)
 
 
 @needs_opencl

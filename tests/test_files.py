@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 import pyvista as pv
+from conftest import BACKENDS
 
 import pvrelief
-from conftest import BACKENDS
 from pvrelief import cli
 from pvrelief.ply import read_ply
 

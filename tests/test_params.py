@@ -25,8 +25,8 @@ EXPECTED = {
 
 
 def entry_points():
-    from pvrelief.shading import georeferenced
     from pvrelief.shading import api as shading
+    from pvrelief.shading import georeferenced
     from pvrelief.viewer import app, session
 
     out = [pvrelief.analyze, pvrelief.combine, pvrelief.workflow.relief, shading.add_relief, shading.screenshot,
@@ -134,6 +134,7 @@ def test_light_range_ends_are_taken_by_both():
     low, high = params.LIGHT_ALTITUDES
     for altitude, flat in ((low, 0.0), (high, 1.0)):  # raking light leaves flat ground dark; overhead lights it whole
         assert params.check_light((315, altitude)) == (315.0, altitude)
-        assert pvrelief.screenshot(grid, style="plain", window_size=(32, 24), light=(315, altitude)).shape == (24, 32, 3)
+        shot = pvrelief.screenshot(grid, style="plain", window_size=(32, 24), light=(315, altitude))
+        assert shot.shape == (24, 32, 3)
         np.testing.assert_allclose(tiled.shade_cells(cell, style="plain", support_length=1.0, base_color=(1, 1, 1),
                                                      light=(315, altitude)), flat, atol=1e-12)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 rasterio = pytest.importorskip("rasterio")
-import rasterio.shutil  # noqa: E402
+import rasterio.shutil  # noqa: E402, F811  (the submodule, after the skip)
+from affine import Affine  # noqa: E402
 
 import pvrelief  # noqa: E402
-from affine import Affine  # noqa: E402
 from pvrelief.raster import Georeference, write_cog, write_products  # noqa: E402
 from pvrelief.shading.georeferenced import write_picture  # noqa: E402
 

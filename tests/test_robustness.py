@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import pyvista as pv
+from conftest import BACKENDS, fits_of
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pvrelief
-from conftest import BACKENDS, fits_of
 
 
 @st.composite
@@ -21,7 +21,8 @@ def awkward_meshes(draw):
     if draw(st.booleans()):  # duplicate points
         points[rng.integers(0, n_points, 3)] = points[0]
     mesh = pv.PolyData(points).delaunay_2d() if draw(st.booleans()) else pv.PolyData(points)
-    triangles = np.asarray(mesh.regular_faces).reshape(-1, 3) if mesh.n_cells and mesh.is_all_triangles else np.empty((0, 3), int)
+    triangles = (np.asarray(mesh.regular_faces).reshape(-1, 3) if mesh.n_cells and mesh.is_all_triangles
+                 else np.empty((0, 3), int))
     extra = rng.integers(0, n_points, size=(draw(st.integers(1, 12)), 3))  # random, often non-manifold
     if draw(st.booleans()):
         extra[0] = [0, 0, 1]  # a degenerate triangle

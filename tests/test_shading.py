@@ -61,7 +61,8 @@ def solid(color):
 
 def render(dataset, *, style, lights=None, plotter=None, **params):
     """Render from above (+z, x to the right); return the image, the plotter and the actor."""
-    plotter = plotter or pv.Plotter(off_screen=True, window_size=SIZE, lighting="light kit" if lights is None else "none")
+    lighting = "light kit" if lights is None else "none"
+    plotter = plotter or pv.Plotter(off_screen=True, window_size=SIZE, lighting=lighting)
     for light in lights or ():
         plotter.add_light(light)
     actor = add_relief(plotter, dataset, style=style, **params)
@@ -101,7 +102,8 @@ class ProgramWatch:
     def rebuild_times(self):
         # VTK rebuilds the shader source when one of these is newer than the last build.
         actor = self.actor
-        return (actor.GetMapper().GetMTime(), actor.GetProperty().GetMTime(), actor.GetShaderProperty().GetShaderMTime())
+        return (actor.GetMapper().GetMTime(), actor.GetProperty().GetMTime(),
+                actor.GetShaderProperty().GetShaderMTime())
 
 
 # ------------------------------------------------------------------ features
@@ -148,7 +150,8 @@ def test_litsphere_lookup_follows_the_view_space_normal():
     sphere.point_data["relief_curvature"] = np.zeros(n)
     sphere.point_data["relief_normal"] = sphere.point_normals
     image, plotter, _ = render(sphere, style="features", litspheres={"convex": picture})
-    expected = {(-0.5, 0.5): (255, 0, 0), (0.5, 0.5): (0, 255, 0), (-0.5, -0.5): (0, 0, 255), (0.5, -0.5): (255, 255, 0)}
+    expected = {(-0.5, 0.5): (255, 0, 0), (0.5, 0.5): (0, 255, 0), (-0.5, -0.5): (0, 0, 255),
+                (0.5, -0.5): (255, 255, 0)}
     for (x, y), color in expected.items():
         r, c = pixel(plotter, (x, y, 0.7))
         np.testing.assert_allclose(image[r, c], color, atol=20)
@@ -284,8 +287,8 @@ def test_parameter_changes_change_pixels_without_a_shader_rebuild():
         {"normals": "enhanced"},
         {"reflectance": "litsphere"},
     ]
-    for params in changes:
-        pvrelief.set_relief_params(actor, **params)
+    for change in changes:
+        pvrelief.set_relief_params(actor, **change)
         plotter.render()
         new = plotter.screenshot(return_img=True).astype(float)
         assert np.abs(new - image).max() > 10, f"{params} did not change the picture"

@@ -202,8 +202,8 @@ def test_litsphere_lookup_orientation():
 
 
 def test_shading_formulas_on_single_cells():
-    from pvrelief.shading.litspheres import default_litspheres
     from pvrelief.shading.cells import light_direction, litsphere_lookup, shade_cells
+    from pvrelief.shading.litspheres import default_litspheres
 
     up = np.array([[0.0, 0.0, 1.0]])
     tilted = np.array([[0.6, 0.0, 0.8]])

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import pyvista as pv
-from PIL import Image
 
 import pvrelief
 from pvrelief.shading.picture import picture as render

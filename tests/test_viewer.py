@@ -225,7 +225,8 @@ def test_app_state_changes_dispatch(analysis, monkeypatch):
         calls.clear()
         with viewer.state:
             viewer.state.lambda_ = 2.0
-        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": params.ENHANCEMENT, "litspheres": "warm and cool"}]
+        assert calls == [{"style": "combined", "lambda_": 2.0, "enhancement": params.ENHANCEMENT,
+                          "litspheres": "warm and cool"}]
         calls.clear()
         with viewer.state:
             viewer.state.filter_on, viewer.state.filter_range = True, [0.1, 0.4]

@@ -28,7 +28,8 @@ def sample_taps(theta: float, kmax: int, dt: float, dx: float, dy: float):
     i0, j0 = np.floor(cx), np.floor(cy)
     fx, fy = cx - i0, cy - j0
     offsets = np.stack(
-        [np.stack([i0, j0], -1), np.stack([i0 + 1, j0], -1), np.stack([i0, j0 + 1], -1), np.stack([i0 + 1, j0 + 1], -1)],
+        [np.stack([i0, j0], -1), np.stack([i0 + 1, j0], -1), np.stack([i0, j0 + 1], -1),
+         np.stack([i0 + 1, j0 + 1], -1)],
         axis=1,
     ).astype(np.int64)
     weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)

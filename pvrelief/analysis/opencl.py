@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pvrelief._progress import progress as reporter
 from pvrelief import _opencl as ocl
+from pvrelief._progress import progress as reporter
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps, support_margin
 from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, grid_window
 from pvrelief.analysis.topology import max_walk_steps
@@ -16,7 +16,7 @@ _CHUNK_ITEMS = 1 << 17
 
 
 def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
-    """``-DRELIEF_D``, ``-DRELIEF_S`` (the names of combine.cl), the half-supports ``RELIEF_SCALE_K`` and their largest."""
+    """``-DRELIEF_D``, ``-DRELIEF_S`` (combine.cl's names), the half-supports ``RELIEF_SCALE_K`` and their largest."""
     ks = [(n - 1) // 2 for n in scales]
     options = [f"-DRELIEF_D={directions}", f"-DRELIEF_S={len(ks)}", f"-DRELIEF_SCALE_K={','.join(map(str, ks))}",
                f"-DRELIEF_KMAX={ks[-1]}"]
@@ -24,7 +24,8 @@ def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
     return tuple(options)
 
 
-def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
+def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False,
+             progress=None):
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
     n = len(mesh.points)
     topo = mesh.topology

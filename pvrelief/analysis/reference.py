@@ -130,7 +130,8 @@ def _start_exits(topo, points, valid, vertex, q, t):
     return start_tri, start_slot
 
 
-def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False, progress=None):
+def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False,
+             progress=None):
     """Return the ``(n, D, S, 5)`` fits of ``mesh`` (float64), mirroring ``kernels/mesh_walk.cl``."""
     n = len(mesh.points)
     ks = np.array([(s - 1) // 2 for s in scales])

@@ -108,7 +108,8 @@ class FeatureFilterAction(argparse.Action):
             setattr(namespace, self.dest, "auto")
             return
         if len(values) != 2:
-            parser.error(f"argument {option_string}: expected 'auto' or two thresholds LOW HIGH, got {' '.join(values)}")
+            parser.error(f"argument {option_string}: expected 'auto' or two thresholds LOW HIGH, "
+                         f"got {' '.join(values)}")
         try:
             setattr(namespace, self.dest, [non_negative_float(value) for value in values])
         except argparse.ArgumentTypeError as error:

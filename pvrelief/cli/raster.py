@@ -24,10 +24,10 @@ from pvrelief.cli.options import (
     check_scale_weights,
     input_options,
     parameters,
-    positive_float,
     positive_int,
     wrap,
 )
+
 
 def add_command(commands, common):
     """Add ``render-raster`` to the subparsers ``commands``."""
@@ -66,7 +66,8 @@ def add_command(commands, common):
     tiles = raster.add_argument_group("tiles and scheduler")
     tiles.add_argument("--chunk", type=positive_int, default=512, metavar="CELLS",
                        help="tile size, a multiple of 16 (default: %(default)s); on the threads or synchronous "
-                       f"scheduler, a raster of at most {params.IN_ONE_PIECE_TILES} tiles bound for a GeoTIFF is analysed "
+                       f"scheduler, a raster of at most {params.IN_ONE_PIECE_TILES} tiles bound for a GeoTIFF is "
+                       "analysed "
                        "in one piece, in memory")
     tiles.add_argument("--scheduler", default="threads", metavar="ADDRESS",
                        help="threads, synchronous, local (a LocalCluster of --workers processes) or the "
@@ -81,7 +82,8 @@ def render_raster(args, log):
     """Run ``render-raster`` with the parsed ``args`` of :func:`pvrelief.cli.build_parser`; print what it wrote."""
     if importlib.util.find_spec("dask") is None:
         raise UsageError("render-raster needs dask; install pvrelief with its dask extra")
-    from pvrelief.tiled.render import SUFFIXES, check_scheduler, render_raster as render
+    from pvrelief.tiled.render import SUFFIXES, check_scheduler
+    from pvrelief.tiled.render import render_raster as render
 
     if Path(args.output).suffix.lower() not in SUFFIXES:
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")

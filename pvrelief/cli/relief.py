@@ -11,9 +11,6 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import datasets, params, workflow
-from pvrelief.formats import reads_height_field
-from pvrelief.io import read
-from pvrelief.safeio import check_distinct
 from pvrelief.cli.options import (
     Log,
     PictureSizeAction,
@@ -34,6 +31,9 @@ from pvrelief.cli.options import (
     wrap,
 )
 from pvrelief.export import saved_data
+from pvrelief.formats import reads_height_field
+from pvrelief.io import read
+from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
 from pvrelief.shading.picture import color_by_values, picture, save_picture
 from pvrelief.shading.styles import STYLES, check_color

@@ -23,7 +23,7 @@ W_FEATURE_SLOT, FILTER_SLOT = 2, 15
 
 
 def build_options(n_directions: int, n_scales: int, lanes: int = _opencl.CPU_VARIANT.lanes) -> tuple[str, ...]:
-    """The ``-D`` options of ``kernels/combine.cl`` for ``D`` directions, ``S`` scales and ``lanes`` points a work item."""
+    """The ``-D`` options of ``kernels/combine.cl``: ``D`` directions, ``S`` scales, ``lanes`` points a work item."""
     return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={lanes}",
             f"-DRELIEF_RADIANCE={FIXED_SLOTS}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f",
             f"-DRELIEF_MAX_COEFFICIENT={MAX_COEFFICIENT!r}f", f"-DRELIEF_STRENGTH_REFERENCE={STRENGTH_REFERENCE!r}f",

@@ -13,8 +13,17 @@ A height field's shaded picture as a COG over the input is :func:`pvrelief.shadi
 from pvrelief.raster.ascii_grid import check_ascii_grid
 from pvrelief.raster.georeference import GEOREFERENCE_ARRAYS, Georeference, RasterInfo, degree_lengths
 from pvrelief.raster.reading import describe, gdal_reason, is_gdal_raster, open_gdal, read_band, read_raster
-from pvrelief.raster.writing import (COG_OPTIONS, DEFAULT_PRODUCTS, STAGED_IN_MEMORY, bands_of, product_bands, rgba,
-                                     write_cog, write_geotiff_rows, write_products)
+from pvrelief.raster.writing import (
+                                     COG_OPTIONS,
+                                     DEFAULT_PRODUCTS,
+                                     STAGED_IN_MEMORY,
+                                     bands_of,
+                                     product_bands,
+                                     rgba,
+                                     write_cog,
+                                     write_geotiff_rows,
+                                     write_products,
+)
 
 __all__ = ["COG_OPTIONS", "DEFAULT_PRODUCTS", "GEOREFERENCE_ARRAYS", "STAGED_IN_MEMORY", "Georeference",
            "RasterInfo", "check_ascii_grid", "degree_lengths", "describe", "gdal_reason", "is_gdal_raster",

@@ -1,4 +1,4 @@
-"""Elevation rasters read through GDAL (rasterio): whole (:func:`read_raster`) or window by window (:class:`GdalWindows`).
+"""Elevation rasters read through GDAL (rasterio): whole (:func:`read_raster`) or by windows (:class:`GdalWindows`).
 
 Any single-band raster GDAL opens (GeoTIFF, COG, ESRI ASCII ``.asc``, Erdas
 ``.img``, ``.vrt``, ...) is read north up with its georeferencing

@@ -7,10 +7,10 @@ import pyvista as pv
 from pvrelief import params
 from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor
-from pvrelief.shading.surface import ensure_combined, is_height_field
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
 from pvrelief.shading.picture import picture, save_picture
 from pvrelief.shading.styles import check_style
+from pvrelief.shading.surface import ensure_combined, is_height_field
 
 
 def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=None, **shader_params) -> ReliefActor:

@@ -16,7 +16,7 @@ import numpy as np
 
 from pvrelief import arrays, params
 from pvrelief.shading.normals import enhanced_shading_normal
-from pvrelief.shading.styles import STYLES, check_color, check_style, effects  # the same styles as the VTK shader
+from pvrelief.shading.styles import check_color, check_style, effects  # the same styles as the VTK shader
 
 #: The ``relief_*`` arrays that shading reads: the shader's, and the detailed normal.
 SHADING_INPUTS = (*(array.name for array in arrays.SHADED), "relief_detail_normal")

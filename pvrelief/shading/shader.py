@@ -22,9 +22,9 @@ from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
 from pvrelief import arrays, params
 from pvrelief._validate import check_choice
 from pvrelief.shading import _glsl
-from pvrelief.shading.surface import relief_surface
 from pvrelief.shading.litspheres import LITSPHERE_KEYS, default_litspheres, load_litsphere
 from pvrelief.shading.styles import NORMALS, REFLECTANCES, SHADER_DEFAULTS, check_color, check_style, effects
+from pvrelief.shading.surface import relief_surface
 
 # relief array -> vertex attribute (declared by _glsl from the same table)
 VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
@@ -169,10 +169,12 @@ def _check_litspheres(litspheres) -> dict:
     if litspheres is None:
         return {}
     if not isinstance(litspheres, dict):
-        raise TypeError(f"litspheres must be a dict keyed by {', '.join(LITSPHERE_KEYS)}, got {type(litspheres).__name__}")
+        raise TypeError(f"litspheres must be a dict keyed by {', '.join(LITSPHERE_KEYS)}, "
+                        f"got {type(litspheres).__name__}")
     unknown = set(litspheres) - set(LITSPHERE_KEYS)
     if unknown:
-        raise ValueError(f"litspheres keys must be among {', '.join(LITSPHERE_KEYS)}, got {', '.join(map(repr, sorted(unknown)))}")
+        raise ValueError(f"litspheres keys must be among {', '.join(LITSPHERE_KEYS)}, "
+                         f"got {', '.join(map(repr, sorted(unknown)))}")
     defaults = None
     pictures = {}
     for key, source in litspheres.items():

@@ -31,10 +31,12 @@ def check_dataset(dataset) -> None:
     if is_height_field(dataset):
         nx, ny, _ = dataset.dimensions
         if nx < 2 or ny < 2:
-            raise ValueError(f"dataset: a height field needs at least 2 x 2 points, got dimensions {dataset.dimensions}")
+            raise ValueError(f"dataset: a height field needs at least 2 x 2 points, "
+                             f"got dimensions {dataset.dimensions}")
         return
     if isinstance(dataset, pv.ImageData):
-        raise ValueError(f"dataset: an ImageData must be a height field of dimensions (nx, ny, 1), got {dataset.dimensions}")
+        raise ValueError(f"dataset: an ImageData must be a height field of dimensions (nx, ny, 1), "
+                         f"got {dataset.dimensions}")
     if not isinstance(dataset, pv.PolyData):
         raise TypeError(f"dataset must be a pyvista.PolyData or a 2D pyvista.ImageData, got {type(dataset).__name__}")
     if dataset.GetNumberOfPolys() + dataset.GetNumberOfStrips() == 0:
@@ -117,14 +119,17 @@ def height_field_surface(dataset) -> tuple[np.ndarray, np.ndarray]:
 
 
 def height_field_heights(dataset) -> np.ndarray:
-    """The ``z`` of a height field's detailed surface per point: the grid's plus ``relief_height`` plus ``relief_base_height``."""
+    """The ``z`` of a height field's detailed surface per point: the grid's plus ``relief_height`` and
+    ``relief_base_height``."""
     n = dataset.n_points
     data = dataset.point_data
-    return dataset.origin[2] + (_optional(data, "relief_height", n, 1, 0.0) + _optional(data, "relief_base_height", n, 1, 0.0))
+    return dataset.origin[2] + (_optional(data, "relief_height", n, 1, 0.0)
+                                + _optional(data, "relief_base_height", n, 1, 0.0))
 
 
 def height_field_normals(dataset, heights) -> np.ndarray:
-    """Unit detail normals ``(n, 3)`` of a height field: ``relief_detail_normal``, or else the gradient normals of ``heights``."""
+    """Unit detail normals ``(n, 3)`` of a height field: ``relief_detail_normal``, or else the gradient normals
+    of ``heights``."""
     detail = _optional(dataset.point_data, "relief_detail_normal", dataset.n_points, 3, None)
     if detail is None:
         nx, ny, _ = dataset.dimensions

@@ -19,11 +19,16 @@ import numpy as np
 
 from pvrelief import params
 from pvrelief._validate import check_choice
-from pvrelief.shading.surface import check_dataset, height_field_heights, height_field_normals, is_height_field
-from pvrelief.shading.surface import shaded_arrays
-from pvrelief.shading.surface import support_length as _support_length
-from pvrelief.shading.styles import STYLES
 from pvrelief.shading.cells import CellShader
+from pvrelief.shading.styles import STYLES
+from pvrelief.shading.surface import (
+    check_dataset,
+    height_field_heights,
+    height_field_normals,
+    is_height_field,
+    shaded_arrays,
+)
+from pvrelief.shading.surface import support_length as _support_length
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768

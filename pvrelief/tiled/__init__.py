@@ -53,12 +53,12 @@ the default products this is a few hundred MB per worker thread, whatever
 the raster's size (``benchmarks/bench_tiled.py`` measures it).
 """
 
-from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
-from pvrelief.tiled.sources import RasterInfo, open_raster
-from pvrelief.tiled.writers import write_geotiff, write_zarr
 from pvrelief.shading.cells import CellShader, shade_cells
 from pvrelief.shading.styles import STYLES
+from pvrelief.tiled.analysis import PRODUCTS, ReliefArrays, ReliefJob, halo, relief_arrays, relief_job
 from pvrelief.tiled.shading import shade
+from pvrelief.tiled.sources import RasterInfo, open_raster
+from pvrelief.tiled.writers import write_geotiff, write_zarr
 
 __all__ = [
     "CellShader",

@@ -249,7 +249,7 @@ def warn_if_mostly_missing(missing, name) -> None:
 
 
 def check_scheduler(address, memory_limit="2GB", *, names=("scheduler", "memory_limit")) -> None:
-    """Raise ``ValueError`` unless ``address`` is a scheduler :class:`Scheduler` can use (``names``: how to call them)."""
+    """Raise ``ValueError`` unless :class:`Scheduler` can use ``address`` (``names``: how messages call the two)."""
     scheduler, limit = names
     if address in IN_PROCESS:
         return

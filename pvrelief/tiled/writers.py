@@ -151,10 +151,9 @@ def write_zarr(arrays, path, *, info=None, compute=True):
     >>> open_raster(path, spacing=1.0)[0].shape  # no RasterInfo written: the cell size is given
     (64, 48)
     """
+    import dask
     import dask.array as da
     import zarr
-
-    import dask
 
     if isinstance(arrays, da.Array):
         arrays = {"image": arrays}

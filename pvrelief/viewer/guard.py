@@ -224,7 +224,6 @@ class Gate:
     def bind(self, wslink_server) -> None:
         """Install the checks on wslink's aiohttp server (trame's ``on_server_bind``), before it starts."""
         from aiohttp import web
-
         from wslink.protocol import WslinkHandler
 
         @web.middleware

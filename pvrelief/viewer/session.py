@@ -25,15 +25,15 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import arrays, params, workflow
+from pvrelief._validate import check_choice
 from pvrelief.datasets import load_tablet
 from pvrelief.io import read
-from pvrelief._validate import check_choice
 from pvrelief.shading import litsphere, set_camera
-from pvrelief.shading.colormap import array_title, color_map
-from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
-from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading.api import add_relief, set_relief_params
+from pvrelief.shading.colormap import array_title, color_map
+from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading.styles import check_style
+from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
