@@ -7,7 +7,7 @@ the same actor shading (:class:`~pvrelief.shading.shader.ReliefShading`), the
 same camera and light, PyVista's defaults for the rest (8 samples of
 multisampling, its light kit when no light is given, the front buffer read
 back). Without PyVista's plotting, a command that draws one picture does not
-import it and Matplotlib (0.6-0.9 s of a scan's ``render``, which now takes about 3.5 s).
+import it and Matplotlib (0.6-0.9 s of a one-shot command).
 """
 
 from __future__ import annotations

@@ -13,7 +13,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import numbers
 import socket
 import sys
 import time
@@ -24,24 +23,19 @@ import pyvista as pv
 
 from pvrelief import params
 from pvrelief._validate import check_choice, check_positive_float
-from pvrelief.shading import STYLES
 from pvrelief.shading.styles import check_style
+from pvrelief.viewer.checks import SLIDER_LABELS, check_bool, check_range, slider_check
 from pvrelief.viewer.guard import LOOPBACK_NAMES, STOPPED_MESSAGE, Gate, new_secret
+from pvrelief.viewer.layout import STILL_QUALITY, build_ui
 from pvrelief.viewer.session import LITSPHERE_SETS, SHADING, ReliefSession, load_input
 
 _SERVER_COUNT = 0
-# JPEG quality of the full picture and of the quick pictures sent while a slider moves.
-STILL_QUALITY = 92
+# JPEG quality of the quick pictures sent while a slider moves (the full picture's: layout.STILL_QUALITY).
 PREVIEW_QUALITY = 80
 # Rest after the last change before the full picture is sent.
 REFINE_SECONDS = 0.3
 # How long a reply waits for the JPEG encoder before leaving it to trame-vtk's re-check.
 ENCODER_WAIT_SECONDS = 2.0
-#: The range of each slider; a value a client sends outside it is refused (the last good one is kept).
-SLIDER_RANGES = {"weight": (0.0, 2.0), "gamma": (0.0, 4.0), "beta": (0.0, 3.0), "lambda_": (0.0, 16.0),
-                 "enhancement": (0.0, 5.0)}
-SLIDER_LABELS = {"gamma": "γ", "beta": "β", "lambda_": "λ", "enhancement": "enhancement"}
-
 logger = logging.getLogger(__name__)
 
 
@@ -127,7 +121,9 @@ class ReliefViewer:
 
         self.weight_keys = [f"weight_{j}" for j in range(len(self.session.scales))]
         self._init_state()
-        self._build_ui()
+        self._view = build_ui(self.server, self.plotter.render_window, scales=self.session.scales,
+                              weight_keys=self.weight_keys, on_reset=self._reset_camera)
+        self.ctrl.view_update = self._update_view
         self.state.change(*self.weight_keys, "filter_on", "filter_range", "gamma", "beta")(self._on_combine)
         self.state.change("style", "lambda_", "enhancement", "litspheres")(self._on_shader)
         self.state.change("array")(self._on_array)
@@ -172,28 +168,16 @@ class ReliefViewer:
 
     def _client_checks(self):
         """The state keys a browser may set, each with the check of its value (raises TypeError/ValueError)."""
-        checks = {key: self._slider_check("weight", f"weight of scale {j + 1}")
+        checks = {key: slider_check("weight", f"weight of scale {j + 1}")
                   for j, key in enumerate(self.weight_keys)}
         for key in ("gamma", "beta", "lambda_", "enhancement"):
-            checks[key] = self._slider_check(key, SLIDER_LABELS[key])
-        checks["filter_on"] = _check_bool
-        checks["filter_range"] = lambda value: _check_range(value, self.state.filter_max)
+            checks[key] = slider_check(key, SLIDER_LABELS[key])
+        checks["filter_on"] = check_bool
+        checks["filter_range"] = lambda value: check_range(value, self.state.filter_max)
         checks["style"] = check_style
         checks["litspheres"] = lambda value: check_choice(value, "lit-spheres", tuple(LITSPHERE_SETS))
         checks["array"] = lambda value: check_choice(value, "colour by", tuple(self.state.array_items))
         return checks
-
-    @staticmethod
-    def _slider_check(kind, label):
-        low, high = SLIDER_RANGES[kind]
-
-        def check(value):
-            value = params.check_non_negative(value, label)
-            if not low <= value <= high:
-                raise ValueError(f"{label} must be in [{low:g}, {high:g}], got {value:g}")
-            return value
-
-        return check
 
     def _check_changes(self, changes):
         """What trame applies of a browser's state changes: known keys with good values (see :class:`Gate`)."""
@@ -331,96 +315,7 @@ class ReliefViewer:
     def _export_vtp(self):
         return self.server.protocol.addAttachment(self.session.export_vtp())
 
-    # ------------------------------------------------------------------ page
-
-    def _build_ui(self):
-        from trame.ui.vuetify3 import SinglePageWithDrawerLayout
-        from trame.widgets import html
-        from trame.widgets import vtk as vtk_widgets
-        from trame.widgets import vuetify3 as v
-
-        with SinglePageWithDrawerLayout(self.server, full_height=True) as layout:
-            layout.title.set_text("pvrelief: relief explorer")
-            with layout.toolbar:
-                v.VSpacer()
-                html.Div("{{ progress_text }}", v_show="!ready", classes="text-body-2 mr-4",
-                         id="progress-text", style="white-space: nowrap;")
-                v.VProgressLinear(v_show="!ready", model_value=("progress_value ?? 0",),
-                                  indeterminate=("progress_value === null",), color="primary",
-                                  style="max-width: 240px;", classes="mr-4", height=6, rounded=True)
-                html.Div("{{ error }}", v_show="error", classes="text-error text-body-2 mr-4")
-                html.Div("{{ message }}", v_show="message", classes="text-warning text-body-2 mr-4",
-                         id="message", style="max-width: 40em;")
-                v.VBtn("Reset view", click=self._reset_camera, variant="text", id="reset-camera")
-                v.VBtn("PNG", id="export-png", variant="text", disabled=("!ready",),
-                       click="utils.download('relief.png', trigger('export_png'), 'image/png')")
-                v.VBtn("VTP", id="export-vtp", variant="text", disabled=("!ready",),
-                       click="utils.download('relief.vtp', trigger('export_vtp'), 'application/octet-stream')")
-
-            with layout.drawer as drawer:
-                drawer.width = 340
-                with v.VContainer(classes="pa-3", fluid=True):
-                    self._shading_controls(v, html)
-                    v.VDivider(classes="my-3")
-                    self._combine_controls(v, html)
-
-            with layout.content:
-                with v.VContainer(fluid=True, classes="pa-0 fill-height"):
-                    view = vtk_widgets.VtkRemoteView(
-                        self.plotter.render_window, ref="view", id="relief-view",
-                        interactive_ratio=1, interactive_quality=80, still_quality=STILL_QUALITY,
-                        style="width: 100%; height: 100%;",
-                    )
-                    self._view = view
-                    self.ctrl.view_update = self._update_view
-
-    def _shading_controls(self, v, html):
-        html.Div("Shading (instant)", classes="text-subtitle-2 mb-2")
-        v.VSelect(label="Style", v_model=("style",), id="style-select", density="compact", hide_details=True,
-                  items=("styles", [{"title": style.title, "value": name} for name, style in STYLES.items()]),
-                  classes="mb-3", disabled=("!ready",))
-        v.VSelect(label="Lit-spheres", v_model=("litspheres",), items=("litsphere_items", list(LITSPHERE_SETS)),
-                  density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        v.VSelect(label="Colour by", v_model=("array",), items=("array_items",), id="array-select",
-                  density="compact", hide_details=True, classes="mb-3", disabled=("!ready",))
-        self._slider(v, "lambda_", "λ: accessibility exponent", *SLIDER_RANGES["lambda_"], 0.1,
-                     "Used by the accessibility and combined styles")
-        self._slider(v, "enhancement", "Radiance-scaling enhancement", *SLIDER_RANGES["enhancement"], 0.05,
-                     "Used by the radiance scaling and combined styles")
-
-    def _combine_controls(self, v, html):
-        html.Div("Combination (re-runs combine)", classes="text-subtitle-2 mb-2")
-        for j, (key, scale) in enumerate(zip(self.weight_keys, self.session.scales)):
-            self._slider(v, key, f"Weight of scale {j + 1} ({scale} samples)", *SLIDER_RANGES["weight"], 0.05,
-                         "The contribution of this scale; 0 removes it")
-        self._slider(v, "gamma", "γ: curvature attenuation", *SLIDER_RANGES["gamma"], 0.05,
-                     "Exponent of the radiance-scaling attenuation (radiance scaling, combined)")
-        self._slider(v, "beta", "β: normal enhancement", *SLIDER_RANGES["beta"], 0.05,
-                     "0 gives the base normal, 1 the fitted one (enhanced normals style)")
-        v.VSwitch(label="Feature filter", v_model=("filter_on",), density="compact", hide_details=True,
-                  color="primary", disabled=("!ready",), id="filter-switch",
-                  title="Fade out features whose strength std(η)·|F(κ)| is below the range (eq. 8)")
-        with html.Div(v_show="filter_on"):
-            with html.Div(classes="d-flex text-caption"):
-                html.Span("strength std(η)·|F(κ)|, 1 / length")
-                v.VSpacer()
-                html.Span("{{ Number(filter_range[0]).toPrecision(3) }} – "
-                          "{{ Number(filter_range[1]).toPrecision(3) }}", classes="font-weight-medium")
-            v.VRangeSlider(v_model=("filter_range",), min=0, max=("filter_max",), step=("filter_max / 200",),
-                           disabled=("!ready",), density="compact", hide_details=True, id="filter-range",
-                           color="primary", classes="mb-2")
-        html.Div("last combine: {{ combine_ms }} ms (runs: {{ combine_count }})", v_show="ready",
-                 classes="text-caption text-medium-emphasis", id="combine-timing")
-
-    def _slider(self, v, key, label, low, high, step, hint):
-        from trame.widgets import html
-
-        with html.Div(classes="d-flex text-caption", title=hint or ""):
-            html.Span(label)
-            v.VSpacer()
-            html.Span(f"{{{{ Number({key}).toFixed(2) }}}}", classes="font-weight-medium")
-        v.VSlider(v_model=(key,), min=low, max=high, step=step, density="compact", hide_details=True,
-                  disabled=("!ready",), id=f"slider-{key}", color="primary", classes="mb-1")
+    # ------------------------------------------------------------------ page (pvrelief.viewer.layout)
 
     def _update_view(self):
         """Send a quick picture of a change now and the full picture once the parameters rest.
@@ -483,26 +378,6 @@ class ReliefViewer:
         """Release the render window and the worker."""
         self._executor.shutdown(wait=False, cancel_futures=True)
         self.plotter.close()
-
-
-def _check_bool(value):
-    if not isinstance(value, bool):
-        raise TypeError(f"the feature filter switch must be true or false, got {value!r}")
-    return value
-
-
-def _check_range(value, maximum):
-    """The feature filter's range as the page sends it: two numbers, checked as combine's filter, within the slider.
-
-    ``maximum`` is the slider's top (``filter_max``); the page's slider never sends more, nor ``low > high``.
-    """
-    if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
-        raise TypeError(f"the feature filter range must be two numbers, got {value!r}")
-    low, high = params.check_feature_filter(value)
-    if high > maximum * (1 + 1e-9):  # (the page's float rounding of the top)
-        raise ValueError(f"the feature filter range must be within [0, {maximum:g}], got [{low:g}, {high:g}]")
-    return [low, high]
 
 
 def _encoded_before_reply(still_render):
