@@ -6,57 +6,17 @@ Usage::
 
 INPUT: meshes or rasters (default: the built-in tablet). Each is decomposed if
 needed, analysed and combined with the defaults and rendered in every style by
-``pvrelief render``'s picture function (auto camera, defaults). The measure,
-:func:`detail_energy`, is the mean over the object of ``|grad DoG(Y)|^2 / mean(Y)^2``:
-``Y`` the picture's luminance, ``DoG`` the difference of Gaussians of 1 and 6
-pixels (the band of engraved strokes and terrain texture at this picture size)
-and the division by the mean luminance squared making it a (Weber) contrast, so
-that a style that darkens the whole picture (accessibility) is not counted as
-showing less. Prints the measure per style and its ratio to ``plain``.
+``pvrelief render``'s picture function (auto camera, defaults), and measured by
+:func:`pvrelief.shading.detail.detail_energy` (band-limited Weber contrast energy).
+Prints the measure per style and its ratio to ``plain``.
 """
 
 from __future__ import annotations
 
 import argparse
-import tempfile
 from pathlib import Path
 
-import numpy as np
-
-#: The band of the measure: Gaussian widths in pixels.
-BAND = (1.0, 6.0)
-
-
-def detail_energy(image, background=255, band=BAND) -> float:
-    """Band-limited Weber contrast energy of an RGB uint8 picture over its object (not the background)."""
-    from scipy import ndimage
-
-    rgb = np.asarray(image, dtype=np.float64)[..., :3]
-    luminance = (rgb / 255.0) @ np.array([0.2126, 0.7152, 0.0722])
-    inside = np.any(np.abs(rgb - background) > 2, axis=-1)
-    # Away from the outline, whose step would dominate any style.
-    inside = ndimage.binary_erosion(inside, iterations=int(3 * band[1]))
-    if not inside.any():
-        raise ValueError("the object covers too little of the picture to measure")
-    dog = ndimage.gaussian_filter(luminance, band[0]) - ndimage.gaussian_filter(luminance, band[1])
-    gy, gx = np.gradient(dog)
-    return float(np.mean((gx * gx + gy * gy)[inside]) / np.mean(luminance[inside]) ** 2)
-
-
-def style_energies(dataset, size=None) -> dict:
-    """``{style: detail_energy}`` of a combined relief dataset rendered by ``pvrelief render`` at its defaults."""
-    import skimage.io
-
-    from pvrelief.shading.picture import picture, save_picture
-    from pvrelief.shading.styles import STYLES
-
-    energies = {}
-    with tempfile.TemporaryDirectory() as folder:
-        for style in STYLES:
-            path = Path(folder) / f"{style}.png"
-            save_picture(picture(dataset, style=style, size=size), path)
-            energies[style] = detail_energy(skimage.io.imread(path))
-    return energies
+from pvrelief.shading.detail import style_energies
 
 
 def main():

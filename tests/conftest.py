@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import pyvista as pv
 
+import pvrelief
 from pvrelief._opencl import opencl_available
 
 pv.OFF_SCREEN = True
@@ -47,3 +50,28 @@ def fits_of(result):
     D = int(result.field_data["relief_directions"][0])
     S = len(result.field_data["relief_scales"])
     return np.asarray(result.point_data["relief_fits"]).reshape(result.n_points, D, S, 5)
+
+
+def bust():
+    """A tall lumpy box (a bust): up z, its face (more surface) on -y."""
+    box = pv.Box(bounds=(-1, 1, -1.5, 1.5, -3, 3), level=30).triangulate()
+    x, y, z = box.points.T
+    front = y < -1.499
+    y[front] += 0.15 * (1 + np.sin(10 * x[front]) * np.sin(10 * z[front]))
+    box.points = np.c_[x, y, z]
+    return box
+
+
+@pytest.fixture(scope="module")
+def bust_relief():
+    mesh = pvrelief.decompose(bust(), scale=0.3)
+    return pvrelief.combine(pvrelief.analyze(mesh, scales=(7, 11), directions=4, backend="numpy"))
+
+
+def headless_env(env=None):
+    """The environment of a subprocess without a display (and with ``env`` added)."""
+    env = {**os.environ, **(env or {})}
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    env.pop("VTK_DEFAULT_OPENGL_WINDOW", None)
+    return env
