@@ -12,42 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hostile_helpers import FAST, leftovers, one_line_error, run, write_tif
 
 import pvrelief
-from pvrelief import _validate, cli, workflow
+from pvrelief import _validate, workflow
 from pvrelief.safeio import TEMP_MARK
 
-FAST = ["--scales", "5", "9", "--directions", "4", "-q"]
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def run(capsys, *argv):
-    code = cli.main(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, out, err):
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("pvrelief: error: ") and "Traceback" not in err, err
-    return lines[0]
-
-
-def leftovers(folder):
-    return [name for name in os.listdir(folder) if name.startswith(TEMP_MARK)]
-
-
-def write_tif(path, size=48):
-    import rasterio
-    from affine import Affine
-
-    y, x = np.mgrid[0:size, 0:size]
-    z = (np.sin(x / 4.0) + np.cos(y / 6.0)).astype(np.float32)
-    with rasterio.open(path, "w", driver="GTiff", width=size, height=size, count=1, dtype="float32",
-                       crs="EPSG:32633", transform=Affine(10, 0, 500000, 0, -10, 4000000 + 10 * size)) as f:
-        f.write(z, 1)
-    return path
 
 
 @pytest.fixture

@@ -12,19 +12,13 @@ import zlib
 import numpy as np
 import pytest
 import pyvista as pv
+from hostile_helpers import run
 from numpy.lib import format as npformat
 
 import pvrelief
-from pvrelief import cli
 
 FAST = ["--scales", "7", "11", "--directions", "4", "-q"]
 SQUARE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=float)
-
-
-def run(capsys, *argv):
-    code = cli.main(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def one_line_error(capsys, path, tmp_path, needle, command="render"):

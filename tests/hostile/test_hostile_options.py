@@ -11,25 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import pyvista as pv
+from hostile_helpers import one_line_error, run
 
 import pvrelief
-from pvrelief import _validate, cli, workflow
+from pvrelief import _validate, workflow
 
 FAST = ["--scales", "7", "11", "--directions", "4", "-q"]
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def run(capsys, *argv):
-    code = cli.main(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, out, err):
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("pvrelief: error: ") and "Traceback" not in err, err
-    return lines[0]
 
 
 @pytest.fixture

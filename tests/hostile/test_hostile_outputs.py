@@ -12,43 +12,13 @@ import time
 import numpy as np
 import pytest
 import pyvista as pv
+from hostile_helpers import FAST, leftovers, run, snapshot, write_tif
 
 import pvrelief
 from pvrelief import cli
-from pvrelief.safeio import TEMP_MARK, check_output, discard_partial_outputs, input_files, partial_path
+from pvrelief.safeio import check_output, discard_partial_outputs, input_files, partial_path
 
-FAST = ["--scales", "5", "9", "--directions", "4", "-q"]
 TASKS = "/proc/{pid}/task"  # a process's threads (Linux)
-
-
-def run(capsys, *argv):
-    code = cli.main(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def snapshot(path):
-    """Every file under ``path`` (a file or a folder) with its bytes."""
-    if os.path.isfile(path):
-        return {"": open(path, "rb").read()}
-    return {os.path.relpath(os.path.join(root, f), path): open(os.path.join(root, f), "rb").read()
-            for root, _, files in os.walk(path) for f in files}
-
-
-def leftovers(folder):
-    return [name for name in os.listdir(folder) if name.startswith(TEMP_MARK)]
-
-
-def write_tif(path, size=48):
-    import rasterio
-    from affine import Affine
-
-    y, x = np.mgrid[0:size, 0:size]
-    z = (np.sin(x / 4.0) + np.cos(y / 6.0)).astype(np.float32)
-    with rasterio.open(path, "w", driver="GTiff", width=size, height=size, count=1, dtype="float32",
-                       crs="EPSG:32633", transform=Affine(10, 0, 500000, 0, -10, 4000000 + 10 * size)) as f:
-        f.write(z, 1)
-    return path
 
 
 def write_vrt(path, source, size=48):
