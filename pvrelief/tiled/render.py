@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import shutil
 import sys
 import threading
 import time
@@ -155,6 +156,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     start = log.step()
     source = open_raster_source(path, **(read_options or {}))
     info, (rows, cols) = source.info, source.shape
+    check_disk(out, rows * cols * (4 + (4 * _n_bands(len(analysis.scales)) if products else 0)))
     whole = scheduler in IN_PROCESS and suffix != ".zarr" and rows * cols <= IN_ONE_PIECE_TILES * chunk**2
     options = dict(spacing=info.spacing, nodata=info.nodata, backend=backend, analysis=analysis,
                    combination=combination)
@@ -214,6 +216,29 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
                         written.append(products_path(out))
         log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
     return written
+
+
+#: The best deflate ratio the outputs are counted on before their room on disk is checked (a relief picture
+#: deflates by about 2; a constant raster by far more, and is refused only when it could not fit at this ratio).
+BEST_COMPRESSION = 8
+
+
+def check_disk(output, nbytes) -> None:
+    """Raise ``ValueError`` when outputs of ``nbytes`` uncompressed bytes could not fit beside ``output``.
+
+    Counted at :data:`BEST_COMPRESSION`, so that only outputs that cannot fit are refused, before the work
+    (a raster's header may claim any size: 200000 x 200000 cells are a 160 GB picture).
+    """
+    folder = Path(output).resolve().parent
+    free = shutil.disk_usage(folder).free
+    if nbytes / BEST_COMPRESSION > free:
+        raise ValueError(f"{output}: the outputs take up to {nbytes / 2**30:,.1f} GiB uncompressed, at least "
+                         f"{nbytes / BEST_COMPRESSION / 2**30:,.1f} GiB deflated, and {folder} has "
+                         f"{free / 2**30:,.1f} GiB free")
+
+
+def _n_bands(n_scales) -> int:
+    return sum(array.n_components(n_scales) for array in PRODUCTS)
 
 
 def products_path(out) -> Path:

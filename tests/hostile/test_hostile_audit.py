@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+from collections import namedtuple
 from pathlib import Path
 
 import numpy as np
@@ -197,3 +198,18 @@ def test_an_interrupt_while_a_step_cannot_stop_waits_for_its_end():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.stdout.strip() == "['the step'] Terminated", (done.stdout, done.stderr)
+
+
+shutil_usage = namedtuple("usage", "total used free")  # what shutil.disk_usage returns
+
+
+def test_render_raster_refuses_outputs_that_cannot_fit_on_the_disk_before_the_work(capsys, tmp_path, monkeypatch):
+    render = pytest.importorskip("pvrelief.tiled.render")
+    dem = write_tif(tmp_path / "dem.tif")
+    out = tmp_path / "pic.tif"
+    out.write_bytes(b"an earlier picture")
+    monkeypatch.setattr(render.shutil, "disk_usage", lambda path: shutil_usage(total=10**9, used=10**9, free=1000))
+    monkeypatch.setattr(render, "relief_job", lambda *a, **k: pytest.fail("the work started"))
+    line = one_line_error(*run(capsys, "render-raster", dem, "-o", out, *FAST))
+    assert "GiB free" in line and "pic.tif" in line
+    assert out.read_bytes() == b"an earlier picture" and leftovers(tmp_path) == []
