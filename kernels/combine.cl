@@ -96,7 +96,7 @@ INLINE void relief_prepare_slots(__global const float *fits, __global const floa
             const relief_ivec valid = f.kind != RELIEF_INVALID;
             const float2 cs = directions[i];
             const relief_vec3 t_dir = {cs.x * e1.x + cs.y * e2.x, cs.x * e1.y + cs.y * e2.y, cs.x * e1.z + cs.y * e2.z};
-            const relief_vec3 normal = relief_local_normal(u1 * inv_vertical_scale, t_dir, nb);
+            const relief_vec3 normal = relief_local_normal(f.slope, t_dir, nb);
             w_free += f.w_free;
             w_membership += f.w_membership;
             w_feature += f.w_feature;
@@ -106,7 +106,7 @@ INLINE void relief_prepare_slots(__global const float *fits, __global const floa
             m_ccv += f.w_membership * f.m_concave;
             kappa0 += f.w_free * f.kappa0;
             kappa_o += f.w_feature * f.kappa_feature;
-            height += valid ? f.w_free * u0 * inv_vertical_scale : zero;
+            height += f.w_free * f.height;
             inflection += f.w_inflection * (1.0f - f.d_inflection);
             visibility += f.w_free * f.visibility;
             nx += f.w_free * (valid ? normal.x : nb.x);

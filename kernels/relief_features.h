@@ -86,6 +86,7 @@ typedef struct {
     relief_vec spread;                                       /* clamp(|t_o| / Delta) */
     relief_vec kappa0, kappa_feature;                        /* kappa(0), m_o kappa(t_o), world units */
     relief_vec visibility;                                   /* v of eq. 10 */
+    relief_vec height, slope;                                /* h(0), h'(0) of the relief as given */
     relief_vec w_free, w_membership, w_feature, w_inflection;
 } relief_cubic;
 
@@ -106,7 +107,8 @@ INLINE relief_vec relief_far_distance(relief_vec far, relief_vec b3, relief_vec 
 }
 
 /* u0..u3 in world units, eta the normal deviation, H = s_j / 2; inv_scale = 1 / s (the fits
- * are those of s h): curvatures and visibility are those of the relief as given (docs/math.md 6.1).
+ * are those of s h): curvatures, visibility, height and slope are those of the relief as given
+ * (docs/math.md 6.1); the one place where the kernels undo the vertical scale.
  * Invalid lanes get the fall-back values (every weight 0). */
 INLINE relief_cubic relief_cubic_features(relief_vec u0, relief_vec u1, relief_vec u2, relief_vec u3,
                                                  relief_vec eta, relief_vec H, float inv_scale)
@@ -176,6 +178,8 @@ INLINE relief_cubic relief_cubic_features(relief_vec u0, relief_vec u1, relief_v
     f.kappa0 = valid ? kappa0 : zero;
     f.kappa_feature = valid ? kappa_feature : zero;
     f.visibility = valid ? visibility : one;
+    f.height = valid ? u0 * inv_scale : zero;
+    f.slope = valid ? u1 * inv_scale : zero;
     f.w_free = valid ? w_free : zero;
     f.w_membership = valid ? w * (1.0f - relief_vmin(d_near, d_inflection)) : zero;
     f.w_feature = valid ? w * (1.0f - d_near) : zero;

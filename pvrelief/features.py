@@ -134,6 +134,8 @@ class CubicFeatures:
     kappa0: np.ndarray  #: ``kappa(0)``
     kappa_feature: np.ndarray  #: ``m_o kappa(t_o)``: the nearer feature's curvature times its membership
     visibility: np.ndarray  #: ``v`` of eq. 10, in ``[0, 1]``
+    height: np.ndarray  #: ``h(0)`` of the relief as given (0 if invalid)
+    slope: np.ndarray  #: ``h'(0)`` of the relief as given (NaN if invalid): the local normal's (eq. 9)
     strength: np.ndarray  #: ``A^2 / (A^2 + A_0^2)``: 0 on a line, towards 1 for marked bends
     w_free: np.ndarray  #: ``1 - eta`` (0 if invalid): weight of height, mean curvature, normal, visibility
     w_membership: np.ndarray  #: ``(1 - eta) strength (1 - min(d_cvx, d_inf, d_ccv))``
@@ -213,9 +215,10 @@ def cubic_features(coeffs, half_support, *, vertical_scale=1.0) -> CubicFeatures
         ``s_j / 2`` per cubic, broadcast against ``coeffs[..., 0]``.
     vertical_scale : float, default: 1.0
         ``s`` of the analysis (the cubics fit ``s h``): the features are those
-        of the cubics as given, the curvatures are divided by ``s`` and the
-        visibility is that of the cubic divided by ``s`` (the relief as given,
-        as drawn; docs/math.md 6.1).
+        of the cubics as given; the curvatures, the visibility, the height and
+        the slope are those of the cubic divided by ``s`` (the relief as given,
+        as drawn; docs/math.md 6.1). The one place where the vertical scale is
+        undone (the kernels' is ``relief_cubic_features``).
 
     Returns
     -------
@@ -305,6 +308,8 @@ def cubic_features(coeffs, half_support, *, vertical_scale=1.0) -> CubicFeatures
         kappa0=kappa0,
         kappa_feature=kappa_o,
         visibility=visibility,
+        height=np.where(valid, u[..., 0] / vertical_scale, 0.0),
+        slope=np.where(valid, u[..., 1] / vertical_scale, np.nan),
         strength=strength,
         w_free=w_free,
         w_membership=w_strong * (1 - np.minimum(d_near, d_inf)),

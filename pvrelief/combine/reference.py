@@ -69,8 +69,7 @@ class NumpyPrepared:
         valid = f.kind != INVALID
         nb = self.base_normal[rows]
         t_dir = slice_directions(data.frame[rows], nb, D)
-        # the shading normal and the height are those of the relief as given: slope u1 / s, height u0 / s
-        normals = local_normal(u[..., 1] / data.vertical_scale, t_dir[:, :, None, :], nb[:, None, None, :])
+        normals = local_normal(f.slope, t_dir[:, :, None, :], nb[:, None, None, :])
         wf, wm, wo, wi = f.w_free, f.w_membership, f.w_feature, f.w_inflection
         s = self.sums
         s["w_free"][rows] = wf.sum(1)
@@ -79,7 +78,7 @@ class NumpyPrepared:
         s["w_inflection"][rows] = wi.sum(1)
         s["kappa0"][rows] = (wf * f.kappa0).sum(1)
         s["kappa_feature"][rows] = (wo * f.kappa_feature).sum(1)
-        s["height"][rows] = np.where(valid, wf * np.nan_to_num(u[..., 0]), 0.0).sum(1) / data.vertical_scale
+        s["height"][rows] = (wf * f.height).sum(1)
         s["inflection"][rows] = (wi * (1 - f.d_inflection)).sum(1)
         s["visibility"][rows] = (wf * f.visibility).sum(1)
         self.membership[rows] = (wm[..., None] * f.membership).sum(1)
