@@ -202,7 +202,10 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_earlier_output(capsys, tmp_
     fill(small_disk, int(free * out.stat().st_size) // 1024)
     code, stdout, err = run(capsys, command, tif, "-o", out, *FAST)
     assert code == 2, err
-    assert stdout == "" and err.strip() == f"pvrelief: error: cannot write {str(out)!r}: no space left on device"
+    # (render-raster may refuse before the work: outputs that cannot fit even deflated)
+    refused = command == "render-raster" and err.startswith(f"pvrelief: error: {out}: the outputs take up to")
+    assert stdout == "" and len(err.strip().splitlines()) == 1
+    assert refused or err.strip() == f"pvrelief: error: cannot write {str(out)!r}: no space left on device"
     assert snapshot(out) == before and leftovers(small_disk) == []
 
 
