@@ -178,17 +178,14 @@ def scan_camera(case):
 def _scan_plotter(case, background="white"):
     import pyvista as pv
 
+    from pvrelief.shading.camera import apply_camera
+
     camera, size = scan_camera(case)
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     plotter.background_color = background
 
     def aim():
-        plotter.enable_parallel_projection()
-        plotter.camera.position = camera["position"]
-        plotter.camera.focal_point = camera["focal_point"]
-        plotter.camera.up = camera["up"]
-        plotter.camera.parallel_scale = camera["parallel_scale"]
-        plotter.reset_camera_clipping_range()
+        apply_camera(plotter, camera)
 
     return plotter, aim
 

@@ -155,7 +155,11 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     x0, y0, x1, y1 = plotter.renderer.GetViewport()
     width, height = plotter.window_size
     size = (max(1, round(width * (x1 - x0))), max(1, round(height * (y1 - y0))))
-    camera, _ = frame(surface.points, side, up, size)
+    apply_camera(plotter, frame(surface.points, side, up, size)[0])
+
+
+def apply_camera(plotter, camera) -> None:
+    """Point ``plotter``'s camera as :func:`frame` says (``position``, ``focal_point``, ``up``, ``parallel_scale``)."""
     plotter.enable_parallel_projection()
     plotter.camera.position = camera["position"]
     plotter.camera.focal_point = camera["focal_point"]
