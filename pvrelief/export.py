@@ -68,6 +68,27 @@ def _surface_colors(dataset, surface, *, style, view, light, **shader_params) ->
     return np.round(rgb * 255.0).astype(np.uint8)
 
 
+def exported_surface(dataset, *, style=params.STYLE, view="auto", light=params.LIGHT, **shader_params):
+    """What the exports write: the drawn surface, its vertex colours and the ``relief_*`` arrays that fit.
+
+    Returns ``(surface, colors, arrays)``: the detailed surface (``b + h n`` of a
+    scan, the warped height field) with its ``Normals``, the ``(n, 3)`` uint8
+    colours of ``style`` seen from ``view`` (:func:`vertex_colors`), and each
+    ``relief_*`` point array of up to three components as ``(n, c)`` float32.
+    """
+    if style != "plain":
+        dataset = ensure_combined(dataset)
+    surface = relief_surface(dataset)
+    colors = _surface_colors(dataset, surface, style=style, view=view, light=light, **shader_params)
+    arrays = {}
+    for name in dataset.point_data.keys():
+        if name.startswith("relief_"):
+            values = np.asarray(dataset.point_data[name], dtype=np.float32).reshape(surface.n_points, -1)
+            if values.shape[1] <= _MAX_COMPONENTS:
+                arrays[name] = values
+    return surface, colors, arrays
+
+
 def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIGHT, **shader_params) -> None:
     """Write the detailed surface as a binary PLY: vertex colours of ``style`` and the ``relief_*`` arrays.
 
@@ -106,26 +127,18 @@ def save_ply(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     >>> pv.read(path)["RGB"].shape
     (1024, 3)
     """
-    if style != "plain":
-        dataset = ensure_combined(dataset)
-    surface = relief_surface(dataset)
-    colors = _surface_colors(dataset, surface, style=style, view=view, light=light, **shader_params)
+    surface, colors, arrays = exported_surface(dataset, style=style, view=view, light=light, **shader_params)
     n = surface.n_points
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"),
               ("red", "u1"), ("green", "u1"), ("blue", "u1")]
     columns = [*np.asarray(surface.points, np.float32).T, *np.asarray(surface.point_data["Normals"], np.float32).T,
                *colors.T]
-    for name in dataset.point_data.keys():
-        if not name.startswith("relief_"):
-            continue
-        values = np.asarray(dataset.point_data[name], dtype=np.float32).reshape(n, -1)
-        if values.shape[1] > _MAX_COMPONENTS:
-            continue
+    for name, values in arrays.items():
         fields += [(f"scalar_{field}", "<f4") for field in component_names(name, values.shape[1])]
         columns += list(values.T)
-    if QUALITY in dataset.point_data:
+    if QUALITY in arrays:
         fields.append(("quality", "<f4"))
-        columns.append(np.asarray(dataset.point_data[QUALITY], dtype=np.float32).ravel())
+        columns.append(arrays[QUALITY].ravel())
     vertices = np.empty(n, dtype=fields)
     for (name, _), column in zip(fields, columns):
         vertices[name] = column

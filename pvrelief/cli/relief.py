@@ -129,11 +129,12 @@ def add_commands(commands, common):
         "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2",
     )
     analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
-    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif|OUT.ply",
+    analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif|OUT.ply|OUT.glb",
                          help="file to write: .vtp for a mesh, .vti (compressed VTK XML) or .tif (GeoTIFF "
-                         "products) for a raster, or .ply (either: the detailed surface with vertex colours of "
-                         "--style and the relief_* arrays as vertex properties, for MeshLab, CloudCompare, "
-                         "Blender or Sketchfab)")
+                         "products) for a raster, or, for either, the detailed surface with vertex colours of "
+                         "--style and the relief_* arrays: .ply (vertex properties, for MeshLab, CloudCompare, "
+                         "Blender or Sketchfab) or .glb (binary glTF, attributes _RELIEF_..., for three.js, "
+                         "model-viewer and Blender)")
     saved = analyze.add_argument_group("saved data")
     saved.add_argument("--geometry", choices=("scan", "base"), default="scan",
                        help="a mesh's points: the scan's own surface, or the smooth base of the decomposition "
@@ -142,9 +143,9 @@ def add_commands(commands, common):
                        help="keep relief_fits (large: 5 floats per scale, direction and point), needed to "
                        "combine again with other parameters later")
     saved.add_argument("--style", choices=STYLES, default=params.STYLE,
-                       help="with .ply: the style of the vertex colours (default: %(default)s)")
+                       help="with .ply and .glb: the style of the vertex colours (default: %(default)s)")
     saved.add_argument("--view", choices=VIEWS, default="auto",
-                       help="with .ply: the side the colours are seen from (default: %(default)s)")
+                       help="with .ply and .glb: the side the colours are seen from (default: %(default)s)")
     add_input_options(analyze)
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
@@ -425,8 +426,9 @@ def _check_color(text):
 
 def _analyze_command(args, log):
     suffix = Path(args.output).suffix.lower()
-    if suffix not in (".vtp", ".vti", ".tif", ".tiff", ".ply"):
-        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field) or .ply file")
+    if suffix not in (".vtp", ".vti", ".tif", ".tiff", ".ply", ".glb"):
+        raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field), .ply or "
+                         f".glb file")
     check_output(args.output, [args.input])
     # A raster is known by its suffix: complain before reading it.
     raster = reads_height_field(args.input)
@@ -434,7 +436,7 @@ def _analyze_command(args, log):
         raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
     dataset = _read_for_relief(args.input, args, log)
     grid = isinstance(dataset, pv.ImageData)
-    if suffix != ".ply" and grid == (suffix == ".vtp"):
+    if suffix not in (".ply", ".glb") and grid == (suffix == ".vtp"):
         kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
         raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
     scan = dataset
@@ -447,6 +449,10 @@ def _analyze_command(args, log):
         from pvrelief.export import save_ply
 
         save_ply(dataset, args.output, style=args.style, view=args.view)
+    elif suffix == ".glb":
+        from pvrelief.gltf import save_glb
+
+        save_glb(dataset, args.output, style=args.style, view=args.view)
     else:
         from pvrelief.export import save_vtk
 
