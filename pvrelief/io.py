@@ -293,6 +293,23 @@ def _check_height_field(grid: pv.ImageData, name: str) -> None:
                              f"{transform.size} values")
 
 
+def _repeated_rows(corners: np.ndarray, n_points: int) -> np.ndarray:
+    """The rows of ``corners`` (point indices, sorted per row) equal to an earlier row."""
+    bits = max(int(n_points - 1).bit_length(), 1)
+    if corners.shape[1] * bits <= 64:  # a row packed in one exact integer key (a triangle of up to 2M points)
+        key = np.zeros(len(corners), dtype=np.uint64)
+        for column in corners.T:
+            key = (key << np.uint64(bits)) | column.astype(np.uint64)
+        order = np.argsort(key, kind="stable")  # stable: the first of equal rows comes first
+        same = key[order[1:]] == key[order[:-1]]
+    else:
+        if not _may_repeat(corners):
+            return np.zeros(0, dtype=np.int64)
+        order = np.lexsort(corners.T[::-1])
+        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
+    return order[1:][same]
+
+
 def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     """``mesh`` without the polygons that repeat an earlier one's points (warned), nor the points no cell uses.
 
@@ -307,11 +324,7 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     for k in np.unique(sizes):
         rows = np.flatnonzero(sizes == k)
         corners = np.sort(index[2][offsets[2][rows][:, None] + np.arange(k)], axis=1)
-        if not _may_repeat(corners):
-            continue
-        order = np.lexsort(corners.T[::-1])  # stable: the first of equal faces comes first
-        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
-        keep[rows[order[1:][same]]] = False
+        keep[rows[_repeated_rows(corners, mesh.n_points)]] = False
     used = np.zeros(mesh.n_points, dtype=bool)
     for position, (start, flat) in enumerate(zip(offsets, index)):
         if position == 2 and not keep.all():

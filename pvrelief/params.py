@@ -412,8 +412,3 @@ directions, spacing, vertical_scale, relief_scale, scale_weights, feature_filter
     mine = {k: v for k, v in options.items() if k in ANALYSIS_FIELDS}
     theirs = {k: v for k, v in options.items() if k in COMBINE_FIELDS}
     return (replace(analysis, **mine) if mine else analysis, replace(combination, **theirs) if theirs else combination)
-
-
-def combine_parameters(n_scales, **options) -> CombineParameters:
-    """:class:`CombineParameters` from keywords, for an analysis of ``n_scales`` scales."""
-    return CombineParameters(**options).for_scales(n_scales)

@@ -68,8 +68,8 @@ VARIANTS = [KernelVariant(lanes=2, combine_local_size=64), KernelVariant(lanes=4
 def test_every_combination_variant_gives_the_reference_numbers(variant):
     # 1001 points: the last block of every lane count is partly padding
     data = read_analysis(fabricated(n=1001, seed=3))
-    checked = params.combine_parameters(3, scale_weights=(1.0, 0.4, 2.0), gamma=1.5, beta=1.2,
-                                        feature_filter=(0.01, 0.3))
+    checked = params.CombineParameters(scale_weights=(1.0, 0.4, 2.0), gamma=1.5, beta=1.2,
+                                        feature_filter=(0.01, 0.3)).for_scales(3)
     expected = NumpyPrepared(data).combine(checked, data)
     default = OpenCLPrepared(data, CPU_VARIANT).combine(checked, data)
     prepared = OpenCLPrepared(data, variant)

@@ -262,6 +262,16 @@ def relief_arrays(
     return result
 
 
+def tiled_combination(combination: params.CombineParameters, n_scales: int) -> params.CombineParameters:
+    """``combination`` for ``n_scales`` scales, as tiles can combine it: its feature filter not ``"auto"``."""
+    checked = combination.for_scales(n_scales)
+    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
+        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
+                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
+                         "array relief_feature_filter)")
+    return checked
+
+
 def relief_job(
     height,
     *,
@@ -296,11 +306,7 @@ def relief_job(
     if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
         raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
     # the combination's own checks, run once here rather than on every worker
-    checked = combination.for_scales(len(scales))
-    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
-        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
-                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
-                         "array relief_feature_filter)")
+    checked = tiled_combination(combination, len(scales))
     height, valid = (a if a is None or hasattr(a, "dask") else np.asarray(a) for a in (height, valid))
     if height.ndim != 2 or min(height.shape) < 2:
         raise ValueError(f"height must be a 2D array of at least 2 x 2, got shape {height.shape}")

@@ -26,7 +26,7 @@ from pvrelief.arrays import PRODUCTS
 from pvrelief.raster.writing import bands_of, rgba
 from pvrelief.safeio import atomic_output, check_distinct, check_output
 from pvrelief.shading.cells import CellShader
-from pvrelief.tiled.analysis import relief_arrays, relief_job
+from pvrelief.tiled.analysis import relief_arrays, relief_job, tiled_combination
 from pvrelief.tiled.shading import shade
 from pvrelief.tiled.sources import open_raster_source
 from pvrelief.tiled.writers import write_geotiff, write_zarr
@@ -135,18 +135,16 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     ['relief.tif']
     """
     log = log or _Silent()
-    analysis, combination = params.parameters(analysis, combination, **{
-        name: shading.pop(name) for name in list(shading) if name in params.ANALYSIS_FIELDS + params.COMBINE_FIELDS})
+    fields = {name: shading.pop(name) for name in params.ANALYSIS_FIELDS + params.COMBINE_FIELDS if name in shading}
+    analysis, combination = params.parameters(analysis, combination, **fields)
     out = Path(output)
     suffix = out.suffix.lower()
     if suffix not in SUFFIXES:
         raise ValueError(f"{output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 16 or chunk % 16:
         raise ValueError(f"chunk must be a positive multiple of 16, got {chunk!r}")
-    if combination.feature_filter == "auto":
-        raise ValueError("feature_filter 'auto' needs the whole raster at once: give two thresholds (low, high)")
+    tiled_combination(combination, len(analysis.scales))
     check_scheduler(scheduler, memory_limit)
-    combination.for_scales(len(analysis.scales))
     if not Path(path).exists():
         raise ValueError(f"{path}: no such file")
     check_output(out, [path])  # the writers check it again, against what they read
