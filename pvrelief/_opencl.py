@@ -52,13 +52,35 @@ def _create_context_and_queue():
         if os.environ.get("PYOPENCL_CTX"):
             context = cl.create_some_context(interactive=False)
         else:
-            devices = [d for p in cl.get_platforms() for d in p.get_devices()]
-            if not devices:
-                raise OpenCLUnavailable("no OpenCL device found")
-            context = cl.Context([devices[0]])
+            context = _first_working_context([d for p in cl.get_platforms() for d in p.get_devices()])
     except cl.Error as exc:
         raise OpenCLUnavailable(f"no usable OpenCL device: {exc}") from exc
     return context, cl.CommandQueue(context)
+
+
+_PROBE = "__kernel void probe(__global float *a) { a[get_global_id(0)] = sqrt((float)get_global_id(0)); }"
+
+
+def _first_working_context(devices):
+    """A context on the first device that builds a kernel: a PoCL whose LLVM predates the CPU lists it,
+    then fails every build ("unknown target CPU 'generic'"), and another platform may hold one that works."""
+    if not devices:
+        raise OpenCLUnavailable("no OpenCL device found")
+    failures = []
+    for device in devices:
+        context = cl.Context([device])
+        try:
+            cl.Program(context, _PROBE).build()
+        except cl.Error as exc:
+            log = str(exc).strip().splitlines()
+            failures.append(f"{device.name}: {next((line for line in log if 'error' in line.lower()), log[0])}")
+            continue
+        return context
+    hint = ""
+    if any("unknown target CPU" in failure for failure in failures):
+        hint = (" (this PoCL's compiler does not know the CPU: install a newer PoCL, e.g. the distribution's "
+                "pocl-opencl-icd, or set PYOPENCL_CTX)")
+    raise OpenCLUnavailable("no OpenCL device builds kernels: " + "; ".join(failures) + hint)
 
 
 def get_queue():

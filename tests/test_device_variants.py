@@ -102,3 +102,37 @@ def test_the_mesh_walks_give_the_same_fits_in_groups_of_a_gpu(monkeypatch):
                                                                         mesh_local_size=64))
     result = pvrelief.analyze(mesh, scales=(5, 9), directions=4, backend="opencl")["relief_fits"]
     np.testing.assert_array_equal(result, expected)
+
+
+class _Device:
+    def __init__(self, name):
+        self.name = name
+
+
+def test_the_first_device_that_builds_kernels_is_chosen(monkeypatch):
+    """A PoCL whose LLVM does not know the CPU fails every build: the next device is used instead."""
+    built_on = []
+
+    class Context:
+        def __init__(self, devices):
+            self.devices = devices
+
+    class Program:
+        def __init__(self, context, source):
+            self.context = context
+
+        def build(self):
+            name = self.context.devices[0].name
+            built_on.append(name)
+            if name == "old pocl":
+                raise opencl.cl.RuntimeError("clBuildProgram failed:\nerror: unknown target CPU 'generic'")
+            return self
+
+    monkeypatch.setattr(opencl.cl, "Context", Context)
+    monkeypatch.setattr(opencl.cl, "Program", Program)
+    chosen = opencl._first_working_context([_Device("old pocl"), _Device("new pocl")])
+    assert chosen.devices[0].name == "new pocl" and built_on == ["old pocl", "new pocl"]
+    with pytest.raises(opencl.OpenCLUnavailable, match="unknown target CPU.*pocl-opencl-icd"):
+        opencl._first_working_context([_Device("old pocl")])
+    with pytest.raises(opencl.OpenCLUnavailable, match="no OpenCL device found"):
+        opencl._first_working_context([])
