@@ -10,8 +10,8 @@ range, naming the argument and what was expected.
 Examples
 --------
 >>> from pvrelief import params
->>> params.SCALES, params.STYLE, params.LAMBDA, params.ENHANCEMENT
-((35, 55, 75), 'combined', 8.0, 1.0)
+>>> params.SCALE_LENGTHS, params.STYLE, params.LAMBDA, params.ENHANCEMENT
+('auto', 'combined', 8.0, 1.0)
 >>> params.check_scales([9, 5])
 (5, 9)
 """
@@ -31,8 +31,23 @@ from pvrelief._validate import check_allocation, check_choice, check_positive_fl
 RELIEF_SCALE_FRACTION = 0.01
 
 # -- analyze -----------------------------------------------------------------------------------
-#: Sample counts ``N_j`` of the fits.
-SCALES = (35, 55, 75)
+#: The scales as lengths (``scale_lengths``): ``"auto"`` chooses them from the data
+#: (:mod:`pvrelief.analysis.scales`): multiples of a height field's detail length, fractions of a mesh's
+#: bounding-box diagonal.
+SCALE_LENGTHS = "auto"
+#: Sample counts ``N_j`` of the fits: ``None`` derives them from :data:`SCALE_LENGTHS` and the spacing.
+SCALES = None
+#: The automatic scale lengths of a height field, in detail lengths (the narrowest relief it carries).
+GRID_SCALE_MULTIPLES = (10.0, 17.0, 24.0)
+#: The automatic scale lengths of a mesh, as fractions of its bounding-box diagonal.
+MESH_SCALE_FRACTIONS = (0.012, 0.021, 0.03)
+#: The most samples the largest automatic scale takes: beyond it the sample spacing widens (finer samples
+#: only cost time; a cubic fitted to so many is smooth).
+MAX_AUTO_SAMPLES = 81
+#: A height field's landform (``relief_scale="auto"``): its heights smoothed over this many times the
+#: largest scale length (docs/math.md 6.6), taken out before the fits.
+LANDFORM_FACTOR = 2.0
+assert len(GRID_SCALE_MULTIPLES) == len(MESH_SCALE_FRACTIONS)  # n_scales of "auto" holds for both
 #: Slicing directions ``D`` over half a turn.
 DIRECTIONS = 8
 #: Where the analysis and the combination run.
@@ -62,8 +77,10 @@ IN_ONE_PIECE_TILES = 4
 # -- combine -----------------------------------------------------------------------------------
 #: The user's ``alpha_j``: ``None`` is 1 for every scale.
 SCALE_WEIGHTS = None
-#: ``None``: no feature filter.
-FEATURE_FILTER = None
+#: The feature filter (eq. 8) between two thresholds of its quantity std(eta) |F|; ``"auto"`` (the default):
+#: thresholds from the data (:data:`FEATURE_FILTER_QUANTILES`), so that colour marks the features that stand out
+#: and not every small hollow (docs/math.md 6.6); ``None``: no filter.
+FEATURE_FILTER = "auto"
 #: Exponent of the radiance-scaling attenuation (eq. 12).
 GAMMA = 1.0
 #: Normal enhancement of the slerp.
@@ -96,6 +113,38 @@ BASE_COLOR = (0.86, 0.86, 0.84)
 LIGHT = (315.0, 45.0)
 #: A light's altitude in degrees, from raking light (along the ground or the picture) to overhead.
 LIGHT_ALTITUDES = (0.0, 90.0)
+
+
+def check_scale_lengths(scale_lengths) -> tuple[float, ...] | str:
+    """Return ``"auto"`` or ``scale_lengths`` as a sorted tuple of distinct finite lengths > 0.
+
+    Examples
+    --------
+    >>> from pvrelief import params
+    >>> params.check_scale_lengths([20, 5.5])
+    (5.5, 20.0)
+    """
+    if isinstance(scale_lengths, str):
+        if scale_lengths == "auto":
+            return scale_lengths
+        raise ValueError(f"scale_lengths must be 'auto' or a sequence of lengths > 0, got {scale_lengths!r}")
+    if isinstance(scale_lengths, numbers.Real) and not isinstance(scale_lengths, bool):
+        scale_lengths = (scale_lengths,)
+    if not isinstance(scale_lengths, Iterable) or isinstance(scale_lengths, bytes):
+        raise TypeError(f"scale_lengths must be 'auto' or a sequence of lengths > 0, got {scale_lengths!r}")
+    values = [check_spacing(value, "scale_lengths") for value in scale_lengths]
+    if not values:
+        raise ValueError("scale_lengths must contain at least one length")
+    if len(set(values)) != len(values):
+        raise ValueError(f"scale_lengths must not repeat a value, got {values}")
+    return tuple(sorted(values))
+
+
+def check_relief_scale(relief_scale) -> float | None:
+    """Return ``relief_scale`` as ``None`` (automatic) or a finite length >= 0 (0: no landform taken out)."""
+    if relief_scale is None:
+        return None
+    return check_positive_float(relief_scale, "relief_scale", allow_zero=True)
 
 
 def check_scales(scales) -> tuple[int, ...]:
@@ -292,30 +341,44 @@ class AnalysisParameters:
 
     Attributes
     ----------
-    scales : tuple of int
-        Sample counts ``N_j`` of the fits, sorted (:func:`check_scales`).
+    scale_lengths : "auto" or tuple of float
+        The scales as lengths in the data's unit, the full length of a fit's
+        slice, sorted (:func:`check_scale_lengths`); ``"auto"`` chooses them
+        from the data (:mod:`pvrelief.analysis.scales`).
+    scales : tuple of int or None
+        Sample counts ``N_j`` of the fits, sorted (:func:`check_scales`), for
+        whoever wants them fixed whatever the sampling; ``None`` (the default)
+        derives them from ``scale_lengths``. Not both.
     directions : int
         Slicing directions ``D``.
     spacing : float or None
         The sample spacing ``dt``; ``None``: the data's own (half the mean
-        edge of a mesh, the smaller cell of a grid).
+        edge of a mesh, the smaller cell of a grid), wider where the largest
+        scale would take more than :data:`MAX_AUTO_SAMPLES` samples.
     vertical_scale : "auto" or float
         The factor on the heights for the analysis (docs/math.md 6.1).
     relief_scale : float or None
-        ``scale`` of :func:`pvrelief.decompose` for a mesh without heights.
+        The largest feature that counts as relief: ``scale`` of
+        :func:`pvrelief.decompose` for a mesh without heights (``None``: 1% of
+        its bounding-box diagonal); for a height field, the landform smoothed
+        over it is taken out before the fits (``None``: :data:`LANDFORM_FACTOR`
+        times the largest scale length; 0: the heights are relief as given).
 
     Examples
     --------
     >>> from pvrelief.params import AnalysisParameters
-    >>> AnalysisParameters(scales=[21, 9])
-    AnalysisParameters(scales=(9, 21), directions=8, spacing=None, vertical_scale='auto', relief_scale=None)
+    >>> AnalysisParameters(scale_lengths=[4.0, 1.5]).n_scales
+    2
+    >>> AnalysisParameters(scales=[21, 9]).scales
+    (9, 21)
     >>> AnalysisParameters(directions=0)
     Traceback (most recent call last):
     ...
     ValueError: directions must be >= 1, got 0
     """
 
-    scales: tuple = SCALES
+    scale_lengths: tuple | str = SCALE_LENGTHS
+    scales: tuple | None = SCALES
     directions: int = DIRECTIONS
     spacing: float | None = None
     vertical_scale: str | float = VERTICAL_SCALE
@@ -324,12 +387,25 @@ class AnalysisParameters:
     def __post_init__(self):
         _checked(
             self,
-            scales=check_scales(self.scales),
+            scale_lengths=check_scale_lengths(self.scale_lengths),
+            scales=None if self.scales is None else check_scales(self.scales),
             directions=check_directions(self.directions),
             spacing=None if self.spacing is None else check_spacing(self.spacing, "spacing"),
             vertical_scale=check_vertical_scale(self.vertical_scale),
-            relief_scale=None if self.relief_scale is None else check_positive_float(self.relief_scale, "relief_scale"),
+            relief_scale=check_relief_scale(self.relief_scale),
         )
+        if self.scales is not None and self.scale_lengths != "auto":
+            raise ValueError(f"give scales (sample counts) or scale_lengths (lengths), not both: got scales="
+                             f"{self.scales} and scale_lengths={self.scale_lengths}")
+
+    @property
+    def n_scales(self) -> int:
+        """How many scales the analysis has."""
+        if self.scales is not None:
+            return len(self.scales)
+        if self.scale_lengths != "auto":
+            return len(self.scale_lengths)
+        return len(GRID_SCALE_MULTIPLES)
 
 
 @dataclass(frozen=True)
@@ -349,7 +425,7 @@ class CombineParameters:
     --------
     >>> from pvrelief.params import CombineParameters
     >>> CombineParameters(gamma=2).for_scales(3)
-    CombineParameters(scale_weights=(1.0, 1.0, 1.0), feature_filter=None, gamma=2.0, beta=1.0)
+    CombineParameters(scale_weights=(1.0, 1.0, 1.0), feature_filter='auto', gamma=2.0, beta=1.0)
     """
 
     scale_weights: tuple | None = SCALE_WEIGHTS
@@ -396,8 +472,8 @@ def parameters(analysis: AnalysisParameters | None = None, combination: CombineP
     >>> params.parameters(scale=3)
     Traceback (most recent call last):
     ...
-    TypeError: unexpected parameter 'scale': expected analysis=, combination= or a field of either: scales, \
-directions, spacing, vertical_scale, relief_scale, scale_weights, feature_filter, gamma, beta
+    TypeError: unexpected parameter 'scale': expected analysis=, combination= or a field of either: \
+scale_lengths, scales, directions, spacing, vertical_scale, relief_scale, scale_weights, feature_filter, gamma, beta
     """
     for name in options:
         if name not in ANALYSIS_FIELDS and name not in COMBINE_FIELDS:
@@ -410,5 +486,10 @@ directions, spacing, vertical_scale, relief_scale, scale_weights, feature_filter
     analysis = analysis or AnalysisParameters()
     combination = combination or CombineParameters()
     mine = {k: v for k, v in options.items() if k in ANALYSIS_FIELDS}
+    # the scales as counts or as lengths: the one given replaces the other
+    if "scales" in mine and mine["scales"] is not None:
+        mine.setdefault("scale_lengths", SCALE_LENGTHS)
+    if "scale_lengths" in mine and mine["scale_lengths"] != SCALE_LENGTHS:
+        mine.setdefault("scales", None)
     theirs = {k: v for k, v in options.items() if k in COMBINE_FIELDS}
     return (replace(analysis, **mine) if mine else analysis, replace(combination, **theirs) if theirs else combination)

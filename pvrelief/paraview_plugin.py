@@ -52,9 +52,10 @@ class ReliefAnalysis(ReliefFilter):
 
     def __init__(self):
         super().__init__()
-        self._use_feature_filter = False
-        self._feature_thresholds = (0.0, 1.0)
-        self._scales, self._weights = [], []  # the repeated properties' elements, as ParaView sends them
+        self._use_feature_filter = True
+        self._feature_thresholds = (0.0, 0.0)  # (0, 0): automatic thresholds
+        # the repeated properties' elements, as ParaView sends them
+        self._lengths, self._scales, self._weights = [], [], []
 
     # ParaView calls each setter with the property's elements as arguments; the
     # number of elements is the number of parameters after ``self``.
@@ -68,19 +69,22 @@ class ReliefAnalysis(ReliefFilter):
     def SetGamma(self, gamma):
         super().SetGamma(gamma)
 
-    @smproperty.doublevector(name="FeatureThresholds", default_values=[0.0, 1.0])
+    # Thresholds of the feature filter's strength std(eta) |F|; 0 0: chosen from the data ("auto", the default)
+    @smproperty.doublevector(name="FeatureThresholds", default_values=[0.0, 0.0])
     def SetFeatureThresholds(self, low, high):
         self._feature_thresholds = (low, high)
         self._apply_feature_filter()
 
-    @smproperty.intvector(name="UseFeatureFilter", default_values=0)
+    @smproperty.intvector(name="UseFeatureFilter", default_values=1)
     @smdomain.xml('<BooleanDomain name="bool"/>')
     def SetUseFeatureFilter(self, enabled):
         self._use_feature_filter = bool(enabled)
         self._apply_feature_filter()
 
     def _apply_feature_filter(self):
-        super().SetFeatureFilter(self._feature_thresholds if self._use_feature_filter else None)
+        automatic = self._feature_thresholds == (0.0, 0.0)
+        super().SetFeatureFilter(("auto" if automatic else self._feature_thresholds) if self._use_feature_filter
+                                 else None)
 
     # Repeated properties: ParaView clears them, then adds their elements one by one.
     # (no weights by default: all 1, for any number of scales)
@@ -113,9 +117,22 @@ class ReliefAnalysis(ReliefFilter):
     def SetDirections(self, directions):
         super().SetDirections(directions)
 
-    @smproperty.intvector(name="Scales", default_values=list(params.SCALES), number_of_elements=len(params.SCALES),
-                          command="AddScale", clean_command="ClearScales", repeat_command=1,
-                          number_of_elements_per_command=1)
+    # The scales as lengths in the data's unit (none: chosen from the data), or as sample counts (they replace
+    # the lengths while they are given).
+    @smproperty.doublevector(name="ScaleLengths", number_of_elements=0, command="AddScaleLength",
+                             clean_command="ClearScaleLengths", repeat_command=1, number_of_elements_per_command=1)
+    def AddScaleLength(self, length):
+        self._lengths.append(length)
+        if len(set(self._lengths)) == len(self._lengths):  # a repeated value waits for the next element
+            super().SetScaleLengths(*self._lengths)
+
+    def ClearScaleLengths(self):
+        self._lengths = []
+        if self.GetScales() is None:
+            super().SetScaleLengths(None)
+
+    @smproperty.intvector(name="Scales", number_of_elements=0, command="AddScale", clean_command="ClearScales",
+                          repeat_command=1, number_of_elements_per_command=1)
     def AddScale(self, scale):
         self._scales.append(scale)
         if len(set(self._scales)) == len(self._scales):  # a repeated value waits for the next element
@@ -123,6 +140,7 @@ class ReliefAnalysis(ReliefFilter):
 
     def ClearScales(self):
         self._scales = []
+        super().SetScales(None)
 
     @smproperty.doublevector(name="ReliefScale", default_values=0.0)
     def SetReliefScale(self, scale):

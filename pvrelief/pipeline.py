@@ -121,7 +121,8 @@ class ReliefFilter(VTKPythonAlgorithmBase):
         return self._height_array
 
     def _analysis_set(self, **value):
-        self._set("_analysis_parameters", dataclasses.replace(self._analysis_parameters, **value))
+        # through params.parameters: scales given as counts replace lengths, and lengths replace counts
+        self._set("_analysis_parameters", params.parameters(self._analysis_parameters, **value)[0])
 
     def _combine_set(self, **value):
         self._set("_combine_parameters", dataclasses.replace(self._combine_parameters, **value))
@@ -151,11 +152,24 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     def GetReliefScale(self):
         return self._analysis_parameters.relief_scale
 
+    def SetScaleLengths(self, *lengths):
+        """Scales as lengths in the data's unit, e.g. ``SetScaleLengths(2.0, 4.0, 8.0)``; ``"auto"``, None or no
+        argument: chosen from the data (:func:`pvrelief.analyze`)."""
+        if len(lengths) == 1 and (lengths[0] is None or isinstance(lengths[0], str)):
+            lengths = params.SCALE_LENGTHS if lengths[0] is None else lengths[0]
+        elif len(lengths) == 1 and not isinstance(lengths[0], numbers.Real):
+            lengths = tuple(lengths[0])  # also accept one sequence
+        self._analysis_set(scale_lengths=lengths or params.SCALE_LENGTHS)
+
+    def GetScaleLengths(self):
+        return self._analysis_parameters.scale_lengths
+
     def SetScales(self, *scales):
-        """Scales as sample counts: odd integers >= 5, e.g. ``SetScales(35, 55, 75)``."""
-        if len(scales) == 1 and not isinstance(scales[0], numbers.Integral):
-            scales = tuple(scales[0])  # also accept one sequence
-        self._analysis_set(scales=scales)
+        """Scales as sample counts: odd integers >= 5, e.g. ``SetScales(35, 55, 75)`` (they replace the lengths);
+        None or no argument: the lengths decide."""
+        if len(scales) == 1 and (scales[0] is None or not isinstance(scales[0], numbers.Integral)):
+            scales = None if scales[0] is None else tuple(scales[0])  # also accept one sequence
+        self._analysis_set(scales=scales or None)
 
     def GetScales(self):
         return self._analysis_parameters.scales
@@ -229,6 +243,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
     # Pythonic spellings of the same parameters: ``relief.gamma = 0.5``.
     height_array = property(GetHeightArray, SetHeightArray)
     relief_scale = property(GetReliefScale, SetReliefScale)
+    scale_lengths = property(GetScaleLengths, SetScaleLengths)
     scales = property(GetScales, SetScales)
     directions = property(GetDirections, SetDirections)
     sample_spacing = property(GetSampleSpacing, SetSampleSpacing)
@@ -296,7 +311,7 @@ class ReliefFilter(VTKPythonAlgorithmBase):
             "relief_height"
         )
         analysis = self._analysis_parameters
-        if not decomposing:  # the relief scale only matters to a decomposition
+        if not decomposing and not isinstance(source, vtkImageData):  # a decomposition's, or a height field's
             analysis = dataclasses.replace(analysis, relief_scale=None)
         analysis_key = (
             # The C++ object and its modification time (Python wrappers come and go).

@@ -65,8 +65,9 @@ def relief(
     result of an earlier call) is only combined: its analysis parameters are
     its own, and the analysis parameters given are not used. Combining again
     with other parameters is cheap (the combination caches its preparation).
-    A ``relief_scale`` for a dataset that holds ``relief_height`` already (no
-    decomposition to make) is refused (``ValueError``).
+    A ``relief_scale`` for a mesh that holds ``relief_height`` already (no
+    decomposition to make) is refused (``ValueError``); for a height field it is
+    the scale of the landform taken out (:func:`pvrelief.analyze`).
 
     Parameters
     ----------
@@ -118,12 +119,12 @@ def relief(
         raise ValueError(f"an image ({dataset.dimensions[0]} x {dataset.dimensions[1]} x {dataset.dimensions[2]} "
                          f"points) without a relief_height point array: a height field needs one "
                          f"(pvrelief.height_field(array) makes it)")
-    if analysis.relief_scale is not None and todo == ("analyze", "combine"):  # it would be ignored
+    if analysis.relief_scale is not None and todo == ("analyze", "combine") and not isinstance(dataset, pv.ImageData):
         raise ValueError(f"relief_scale {analysis.relief_scale:g}: the dataset is already split into base and relief "
-                         f"(it holds relief_height: a height field or a decomposed mesh); relief_scale only applies "
-                         f"to a mesh that pvrelief.decompose splits")
+                         f"(it holds relief_height: a decomposed mesh); relief_scale only applies to a mesh that "
+                         f"pvrelief.decompose splits and to a height field (its landform)")
     if todo != ("combine",):  # bad combination parameters fail before the long stages
-        combination.for_scales(len(analysis.scales))
+        combination.for_scales(analysis.n_scales)
     n = len(todo)
     if "decompose" in todo:
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,

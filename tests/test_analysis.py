@@ -39,7 +39,7 @@ SCALES = (5, 9, 15)
 def test_cubic_height_field_fitted_exactly_along_grid_axes(backend):
     grid, x, y = cubic_grid()
     dx = 0.05
-    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, backend=backend)
+    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, relief_scale=0.0, backend=backend)
     fits = normalised(fits_of(result), SCALES, dx)
     rows, cols = np.divmod(np.arange(len(x)), 41)
     for i, across in ((0, cols), (2, rows)):  # theta = 0 and pi / 2: samples fall on grid nodes
@@ -58,7 +58,7 @@ def test_cubic_height_field_fitted_exactly_along_grid_axes(backend):
 def test_cubic_height_field_within_interpolation_error_on_diagonals(backend):
     grid, x, y = cubic_grid()
     dx = 0.05
-    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, backend=backend)
+    result = pvrelief.analyze(grid, scales=SCALES, directions=4, vertical_scale=1.0, relief_scale=0.0, backend=backend)
     fits = normalised(fits_of(result), SCALES, dx)
     # bilinear interpolation of a cubic errs by at most dx^2 / 8 (|P_xx| + |P_yy|) ~ 6e-4 here;
     # pixels whose slices are whole (the truncated ones near the border extrapolate more)
@@ -167,7 +167,7 @@ def test_grid_and_its_triangulation_agree(backend):
     mesh = grid_triangulation(grid)
     scales = (7, 13)
     options = dict(scales=scales, directions=8, vertical_scale=1.0, backend=backend)
-    a = normalised(fits_of(pvrelief.analyze(grid, **options)), scales, dx)
+    a = normalised(fits_of(pvrelief.analyze(grid, relief_scale=0.0, **options)), scales, dx)
     b = normalised(fits_of(pvrelief.analyze(mesh, spacing=dx, **options)), scales, dx)
     rows, cols = np.divmod(np.arange(n * n), n)
     inner = (rows >= 7) & (rows < n - 7) & (cols >= 7) & (cols < n - 7)
@@ -192,7 +192,8 @@ def test_eta_is_zero_on_flat_relief_and_grows_with_cross_slope(backend):
     etas = []
     for slope in (0.0, 0.2, 0.6):
         grid = pvrelief.height_field(slope * y, spacing=0.1)
-        fits = fits_of(pvrelief.analyze(grid, scales=(5,), directions=4, vertical_scale=1.0, backend=backend))
+        fits = fits_of(pvrelief.analyze(grid, scales=(5,), directions=4, vertical_scale=1.0, relief_scale=0.0,
+                                        backend=backend))
         along_x, along_y = fits[:, 0, 0, 4], fits[:, 2, 0, 4]
         along_x, along_y = along_x[~np.isnan(along_x)], along_y[~np.isnan(along_y)]
         np.testing.assert_allclose(along_y, 0.0, atol=1e-6)  # slope along the slice: normal in its plane

@@ -32,7 +32,7 @@ def tiny_analysis(n=5, directions=2, scales=(5, 9)):
 
 def test_numpy_reference_returns_the_table_s_arrays():
     prepared = NumpyPrepared(read_analysis(tiny_analysis()))
-    outputs = prepared.combine(pvrelief.params.CombineParameters().for_scales(2))
+    outputs = prepared.combine(pvrelief.params.CombineParameters(feature_filter=None).for_scales(2))
     assert list(outputs) == [a.name for a in arrays.COMBINED]
     for array in arrays.COMBINED:
         assert outputs[array.name].dtype == np.dtype(array.dtype)

@@ -209,7 +209,7 @@ def _one_line_error(code, out, err):
         (["render", "{raster}", "--scales", "4"], "odd"),
         (["render", "{raster}", "--size", "0", "10"], "positive integer"),
         (["render", "{raster}", "--style", "sketchy"], "invalid choice"),
-        (["render", "{raster}", "--relief-scale", "-1"], "positive number"),
+        (["render", "{raster}", "--relief-scale", "-1"], "number >= 0"),
         (["render", "{raster}", "--beta", "-1"], "number >= 0"),
         (["render", "{raster}", "--scale-weights", "1"], "--scale-weights"),
         (["render", "{raster}", "--feature-filter", "0.5"], "--feature-filter"),
@@ -390,3 +390,16 @@ def test_render_several_inputs_one_picture_each_never_the_same_file(capsys, tmp_
     np.save(tmp_path / "b" / "other.npy", heights)
     code, _, err = run(capsys, "render", folder / "other.npy", tmp_path / "b" / "other.npy", "-o", out, *FAST)
     assert code == 2 and "would both write" in err
+
+
+def test_auto_view_looks_at_the_detail_not_at_the_widest_side():
+    """A gargoyle's wings: a smooth bulge on the back adds more surface than the carved face on the front."""
+    statue = pv.Box(bounds=(-1, 1, -1.5, 1.5, -3, 3), level=40).triangulate()
+    x, y, z = statue.points.T
+    front, back = y < -1.499, y > 1.499
+    y[front] += 0.05 * (1 + np.sin(15 * x[front]) * np.sin(15 * z[front]))  # carved: fine relief, little area
+    y[back] += 1.2 * (1 - (x[back] / 1.0) ** 2) * (1 - (z[back] / 3.0) ** 2)  # a wide smooth wing
+    statue.points = np.c_[x, y, z]
+    side, up = auto_view(statue, grid=False)
+    np.testing.assert_allclose(side, [0, -1, 0])
+    np.testing.assert_allclose(up, [0, 0, 1])

@@ -1,5 +1,6 @@
 """combine(): known answers on analytic reliefs, fall-backs, parameters, backends, validation."""
 
+import functools
 import gc
 import importlib
 import threading
@@ -18,6 +19,10 @@ combine_module = importlib.import_module("pvrelief.combine.api")
 HAS_OPENCL = opencl.opencl_available()
 BACKENDS = ["numpy"] + (["opencl"] if HAS_OPENCL else [])
 needs_opencl = pytest.mark.skipif(not HAS_OPENCL, reason="no OpenCL device")
+
+# The paper's combination: its formulas are checked without the feature filter that pvrelief turns on by
+# default (feature_filter="auto"; a test that wants a filter gives it).
+paper_combine = functools.partial(pvrelief.combine, feature_filter=None)
 
 
 def fabricated(n=1500, D=8, scales=(9, 13, 17), dt=0.05, seed=0, nan_fraction=0.05):
@@ -70,7 +75,7 @@ def grid_row(values, shape):
 def test_sine_relief_memberships(backend):
     lam = 24.0  # supports of 12 and 18 samples: between half and one wavelength
     y, x = np.mgrid[0:24, 0:72].astype(float)
-    result = pvrelief.combine(analysed(0.5 * np.sin(2 * np.pi * x / lam), scales=(13, 19)), backend=backend)
+    result = paper_combine(analysed(0.5 * np.sin(2 * np.pi * x / lam), scales=(13, 19)), backend=backend)
     membership = grid_row(result["relief_membership"], x.shape)[12]
     crests, troughs, zeros = [30, 54], [18, 42], [24, 36, 48]  # sin(2 pi x / 24): 1, -1, 0
     assert np.all(membership[crests, 0] > 0.98)
@@ -86,7 +91,7 @@ def test_sine_relief_memberships(backend):
 def test_sine_mean_curvature_tends_to_half_the_principal_curvature():
     lam, amplitude = 96.0, 0.5  # supports of 8 and 12: small against the wavelength
     y, x = np.mgrid[0:24, 0:150].astype(float)
-    result = pvrelief.combine(analysed(amplitude * np.sin(2 * np.pi * x / lam)), backend="numpy")
+    result = paper_combine(analysed(amplitude * np.sin(2 * np.pi * x / lam)), backend="numpy")
     crest = grid_row(result["relief_mean_curvature"], x.shape)[12, 120]  # sin(2 pi 120 / 96) = 1
     np.testing.assert_allclose(crest, -(amplitude / 2) * (2 * np.pi / lam) ** 2, rtol=1e-2)
 
@@ -99,7 +104,7 @@ def test_paraboloid_apex_curvature_is_one_over_r(backend):
     # along the grid axes the samples are exact, so is the fit
     fits = analysis["relief_fits"][apex].reshape(8, 2, 5)
     np.testing.assert_allclose(F.cubic_features(fits[[0, 4]], 4.0).kappa0, 1 / R, rtol=1e-5)
-    result = pvrelief.combine(analysis, backend=backend)
+    result = paper_combine(analysis, backend=backend)
     # the diagonals see bilinear interpolation of the paraboloid (0.5 % here)
     for name in ("relief_mean_curvature", "relief_feature_curvature", "relief_curvature"):
         np.testing.assert_allclose(result[name][apex], 1 / R, rtol=1e-2)
@@ -115,20 +120,20 @@ def test_exact_paraboloid_fits_give_one_over_r_in_every_direction():
     fits = np.tile([0.0, 0.0, 1 / (2 * R), 0.0, 0.0], (n, 8, 2, 1))
     dataset = with_fits(pv.PolyData(np.zeros((n, 3))), fits, [[1.0, 0, 0]], [[0, 0, 1.0]], (9, 13), 0.1)
     for backend in BACKENDS:
-        result = pvrelief.combine(dataset, backend=backend)
+        result = paper_combine(dataset, backend=backend)
         np.testing.assert_allclose(result["relief_mean_curvature"], 1 / R, rtol=1e-6)
 
 
 def test_visibility_is_one_on_flat_ground_and_falls_as_a_pit_deepens(backend):
     y, x = (np.mgrid[0:33, 0:33] - 16).astype(float)
     centre = 16 * 33 + 16
-    flat = pvrelief.combine(analysed(np.zeros_like(x)), backend=backend)
+    flat = paper_combine(analysed(np.zeros_like(x)), backend=backend)
     np.testing.assert_array_equal(flat["relief_visibility"], 1)
     np.testing.assert_allclose(flat["relief_normal"], np.tile([0, 0, 1], (x.size, 1)), atol=1e-7)
     np.testing.assert_array_equal(flat["relief_curvature"], 0)
     visibility = []
     for depth in (0.5, 1, 2, 4, 8):
-        result = pvrelief.combine(analysed(-depth * np.exp(-(x**2 + y**2) / 16)), backend=backend)
+        result = paper_combine(analysed(-depth * np.exp(-(x**2 + y**2) / 16)), backend=backend)
         v = result["relief_visibility"]
         assert np.all((v >= 0) & (v <= 1))
         visibility.append(v[centre])
@@ -160,15 +165,15 @@ def expected_fitted_normal(analysis):
 
 def test_beta_zero_gives_the_base_normal_and_one_the_fitted_normal(backend, random_analysis):
     fitted, nb = expected_fitted_normal(random_analysis)
-    zero = pvrelief.combine(random_analysis, beta=0.0, backend=backend)["relief_normal"]
+    zero = paper_combine(random_analysis, beta=0.0, backend=backend)["relief_normal"]
     np.testing.assert_allclose(zero, nb, atol=1e-6)
-    one = pvrelief.combine(random_analysis, beta=1.0, backend=backend)["relief_normal"]
+    one = paper_combine(random_analysis, beta=1.0, backend=backend)["relief_normal"]
     np.testing.assert_allclose(one, fitted, atol=2e-6)
-    half = pvrelief.combine(random_analysis, beta=0.5, backend=backend)["relief_normal"]
+    half = paper_combine(random_analysis, beta=0.5, backend=backend)["relief_normal"]
     angle = np.arccos(np.clip((fitted * nb).sum(1), -1, 1))
     np.testing.assert_allclose(np.arccos(np.clip((half * nb).sum(1), -1, 1)), angle / 2, atol=1e-3)
     # beta > 1 exaggerates: further from n_B than the fitted normal
-    more = pvrelief.combine(random_analysis, beta=1.5, backend=backend)["relief_normal"]
+    more = paper_combine(random_analysis, beta=1.5, backend=backend)["relief_normal"]
     np.testing.assert_allclose(np.linalg.norm(more, axis=1), 1, atol=1e-6)
     tilted = angle > 1e-3
     assert np.all((more * nb).sum(1)[tilted] < (fitted * nb).sum(1)[tilted])
@@ -182,13 +187,13 @@ def test_zero_scale_weight_removes_the_scale(backend):
     fits[:, :, 1] = other[:, :, 1]  # replace the middle scale by unrelated fits
     b.point_data["relief_fits"] = fits.reshape(a.n_points, -1)
     weights = (1.0, 0.0, 0.7)
-    ra = pvrelief.combine(a, scale_weights=weights, gamma=1.5, backend=backend)
-    rb = pvrelief.combine(b, scale_weights=weights, gamma=1.5, backend=backend)
+    ra = paper_combine(a, scale_weights=weights, gamma=1.5, backend=backend)
+    rb = paper_combine(b, scale_weights=weights, gamma=1.5, backend=backend)
     for name in combine_module.OUTPUT_ARRAYS:
         np.testing.assert_array_equal(ra[name], rb[name], err_msg=name)
     np.testing.assert_array_equal(ra["relief_scale_weight"][:, 1], 0)
     # with the scale back in, the results differ
-    rc = pvrelief.combine(b, scale_weights=(1.0, 1.0, 0.7), backend=backend)
+    rc = paper_combine(b, scale_weights=(1.0, 1.0, 0.7), backend=backend)
     assert not np.allclose(rc["relief_mean_curvature"], ra["relief_mean_curvature"])
 
 
@@ -204,20 +209,20 @@ def assert_fallbacks(result, nb):
 
 def test_all_zero_weights_give_the_fallbacks(backend, random_analysis):
     nb = random_analysis["relief_base_normal"]
-    assert_fallbacks(pvrelief.combine(random_analysis, scale_weights=[0, 0, 0], backend=backend), nb)
+    assert_fallbacks(paper_combine(random_analysis, scale_weights=[0, 0, 0], backend=backend), nb)
     invalid = fabricated(n=50, nan_fraction=1.0)
-    assert_fallbacks(pvrelief.combine(invalid, backend=backend), invalid["relief_base_normal"])
+    assert_fallbacks(paper_combine(invalid, backend=backend), invalid["relief_base_normal"])
     # a feature filter that nothing passes
-    assert_fallbacks(pvrelief.combine(random_analysis, feature_filter=(1e6, 2e6), backend=backend), nb)
+    assert_fallbacks(paper_combine(random_analysis, feature_filter=(1e6, 2e6), backend=backend), nb)
 
 
 def test_feature_filter(backend, random_analysis):
-    plain = pvrelief.combine(random_analysis, backend=backend)
+    plain = paper_combine(random_analysis, backend=backend)
     # a step at 0 lets everything through (the measure is >= 0)
-    step = pvrelief.combine(random_analysis, feature_filter=(0.0, 0.0), backend=backend)
+    step = paper_combine(random_analysis, feature_filter=(0.0, 0.0), backend=backend)
     for name in combine_module.OUTPUT_ARRAYS:
         np.testing.assert_allclose(step[name], plain[name], atol=1e-6, err_msg=name)
-    alphas = [pvrelief.combine(random_analysis, feature_filter=(t, 2 * t + 0.1), backend=backend)["relief_alpha"]
+    alphas = [paper_combine(random_analysis, feature_filter=(t, 2 * t + 0.1), backend=backend)["relief_alpha"]
               for t in (0.0, 0.05, 0.2, 1.0)]
     assert np.all(np.diff(np.stack(alphas), axis=0) <= 1e-7)  # higher thresholds filter more
     assert 0 < np.mean(alphas[1]) < np.mean(plain["relief_alpha"])
@@ -228,7 +233,7 @@ def test_gamma_attenuates_radiance_curvature_away_from_features(backend):
     # slopes near 1: the cubics' curvature extrema sit inside the supports (see relief-math notes)
     analysis = analysed(4.0 * np.sin(2 * np.pi * x / 24.0), scales=(13, 19))
     row = np.arange(72) + 12 * 72
-    curvature = [pvrelief.combine(analysis, gamma=g, backend=backend)["relief_curvature"][row] for g in (0.0, 1.0, 3.0)]
+    curvature = [paper_combine(analysis, gamma=g, backend=backend)["relief_curvature"][row] for g in (0.0, 1.0, 3.0)]
     # gamma = 0: eq. 6 on kappa(0) with the feature weights
     fits = np.asarray(analysis["relief_fits"][row], np.float64).reshape(72, 8, 2, 5)
     w = F.cubic_features(fits, np.array([6.0, 9.0]))
@@ -248,7 +253,7 @@ def test_combination_follows_eqs_5_to_7(backend, random_analysis):
     """Each quantity averaged over directions and scales with its own weight (section 5)."""
     alpha = np.array([1.0, 0.5, 2.0])
     gamma = 1.5
-    result = pvrelief.combine(random_analysis, scale_weights=alpha, gamma=gamma, backend=backend)
+    result = paper_combine(random_analysis, scale_weights=alpha, gamma=gamma, backend=backend)
     n = random_analysis.n_points
     fits = np.asarray(random_analysis["relief_fits"], np.float64).reshape(n, 8, 3, 5)
     f = F.cubic_features(fits, np.array([4, 6, 8]) * 0.05)
@@ -289,8 +294,8 @@ def test_combination_follows_eqs_5_to_7(backend, random_analysis):
 
 
 def test_scale_weights_scale_alpha_and_exaggerate_shading(random_analysis):
-    one = pvrelief.combine(random_analysis, backend="numpy")
-    two = pvrelief.combine(random_analysis, scale_weights=(2, 2, 2), backend="numpy")
+    one = paper_combine(random_analysis, backend="numpy")
+    two = paper_combine(random_analysis, scale_weights=(2, 2, 2), backend="numpy")
     valid = one["relief_alpha"] > 0
     np.testing.assert_allclose(two["relief_alpha"][valid], 2 * one["relief_alpha"][valid], rtol=1e-6)
     # eq. 6 is a normalised average: uniform weights leave the features unchanged
@@ -309,7 +314,7 @@ def test_partition_of_unity_and_finite_everywhere(backend):
     fits[::5] *= rng.choice([1e-12, 1e6, 1e12], size=fits[::5].shape).astype(np.float32)  # extreme fits
     analysis.point_data["relief_fits"] = fits
     for kwargs in ({}, {"gamma": 0.0, "beta": 4.0, "scale_weights": (0, 1e6, 1)}, {"feature_filter": (0.0, 0.3)}):
-        result = pvrelief.combine(analysis, backend=backend, **kwargs)
+        result = paper_combine(analysis, backend=backend, **kwargs)
         for name in combine_module.OUTPUT_ARRAYS:
             assert result[name].dtype == np.float32
             assert np.all(np.isfinite(result[name])), name
@@ -329,8 +334,8 @@ def test_partition_of_unity_and_finite_everywhere(backend):
     [{}, {"scale_weights": (1.0, 0.3, 2.0), "gamma": 2.5, "beta": 1.7}, {"feature_filter": (0.01, 0.4), "gamma": 0.5}],
 )
 def test_opencl_equals_numpy(random_analysis, kwargs):
-    a = pvrelief.combine(random_analysis, backend="numpy", **kwargs)
-    b = pvrelief.combine(random_analysis, backend="opencl", **kwargs)
+    a = paper_combine(random_analysis, backend="numpy", **kwargs)
+    b = paper_combine(random_analysis, backend="opencl", **kwargs)
     for name in combine_module.OUTPUT_ARRAYS:
         scale = max(1.0, float(np.abs(a[name]).max()))
         np.testing.assert_allclose(b[name] / scale, a[name] / scale, atol=1e-4, err_msg=name)
@@ -341,8 +346,8 @@ def test_opencl_equals_numpy(random_analysis, kwargs):
 def test_opencl_equals_numpy_on_a_real_analysis():
     y, x = np.mgrid[0:32, 0:32].astype(float)
     analysis = analysed(np.sin(x / 3) * np.cos(y / 4) + 0.1 * x)
-    a = pvrelief.combine(analysis, backend="numpy", gamma=2.0)
-    b = pvrelief.combine(analysis, backend="opencl", gamma=2.0)
+    a = paper_combine(analysis, backend="numpy", gamma=2.0)
+    b = paper_combine(analysis, backend="opencl", gamma=2.0)
     for name in combine_module.OUTPUT_ARRAYS:
         scale = max(1.0, float(np.abs(a[name]).max()))
         np.testing.assert_allclose(b[name] / scale, a[name] / scale, atol=1e-4, err_msg=name)
@@ -368,8 +373,8 @@ def assert_unchanged(dataset, before):
 def test_returns_a_new_dataset_with_parameters_and_keeps_the_input(backend):
     analysis = fabricated(n=300, seed=5)
     before = snapshot(analysis)
-    result = pvrelief.combine(analysis, scale_weights=(1, 0.5, 0), feature_filter=(0.1, 0.2), gamma=2,
-                              beta=0.5, backend=backend)
+    result = paper_combine(analysis, scale_weights=(1, 0.5, 0), feature_filter=(0.1, 0.2), gamma=2,
+                           beta=0.5, backend=backend)
     assert result is not analysis and type(result) is type(analysis)
     assert_unchanged(analysis, before)
     assert result["relief_membership"].shape == (300, 3) and result["relief_normal"].shape == (300, 3)
@@ -378,7 +383,7 @@ def test_returns_a_new_dataset_with_parameters_and_keeps_the_input(backend):
     np.testing.assert_array_equal(result.field_data["relief_feature_filter"], [0.1, 0.2])
     assert result.field_data["relief_gamma"][0] == 2 and result.field_data["relief_beta"][0] == 0.5
     # combining the result again replaces the arrays (and drops the filter it no longer uses)
-    again = pvrelief.combine(result, backend=backend)
+    again = paper_combine(result, backend=backend)
     assert "relief_feature_filter" not in again.field_data
     assert "relief_feature_filter" in result.field_data
     assert not np.allclose(again["relief_alpha"], result["relief_alpha"])
@@ -390,7 +395,7 @@ def test_returns_a_new_dataset_with_parameters_and_keeps_the_input(backend):
 
 def test_image_data_and_saved_files(tmp_path):
     y, x = np.mgrid[0:16, 0:20].astype(float)
-    result = pvrelief.combine(analysed(np.sin(x / 2)), backend="numpy")
+    result = paper_combine(analysed(np.sin(x / 2)), backend="numpy")
     assert isinstance(result, pv.ImageData)
     path = tmp_path / "combined.vti"
     result.save(path)
@@ -403,28 +408,28 @@ def test_image_data_and_saved_files(tmp_path):
 def test_cache_reuses_the_preparation_and_sees_new_fits(backend):
     combine_module.clear_cache()
     analysis = fabricated(n=200, seed=6)
-    first = pvrelief.combine(analysis, backend=backend)
+    first = paper_combine(analysis, backend=backend)
     prepared = list(combine_module._cache.values())[-1]
-    second = pvrelief.combine(analysis, gamma=3.0, backend=backend)
+    second = paper_combine(analysis, gamma=3.0, backend=backend)
     assert list(combine_module._cache.values())[-1] is prepared and len(combine_module._cache) == 1
     assert not np.array_equal(first["relief_curvature"], second["relief_curvature"])
     # a new fits array is a new analysis
     analysis.point_data["relief_fits"] = fabricated(n=200, seed=7)["relief_fits"]
-    third = pvrelief.combine(analysis, backend=backend)
+    third = paper_combine(analysis, backend=backend)
     assert not np.allclose(third["relief_mean_curvature"], first["relief_mean_curvature"])
-    expected = pvrelief.combine(fabricated(n=200, seed=7), backend=backend)
+    expected = paper_combine(fabricated(n=200, seed=7), backend=backend)
     np.testing.assert_array_equal(third["relief_mean_curvature"], expected["relief_mean_curvature"])
 
 
 def test_cache_forgets_deleted_analyses():
     combine_module.clear_cache()
     analysis = fabricated(n=100, seed=8)
-    result = pvrelief.combine(analysis, backend="numpy")
+    result = paper_combine(analysis, backend="numpy")
     assert len(combine_module._cache) == 1
     del analysis
     gc.collect()
     assert len(combine_module._cache) == 1  # the result still shares the fits
-    again = pvrelief.combine(result, gamma=2.0, backend="numpy")
+    again = paper_combine(result, gamma=2.0, backend="numpy")
     assert len(combine_module._cache) == 1
     del result, again
     gc.collect()
@@ -446,7 +451,7 @@ def test_two_threads_with_different_parameters_get_their_own_results(backend):
         try:
             barrier.wait()  # the first calls prepare the cache at the same time
             for _ in range(calls):
-                out = pvrelief.combine(analysis, backend=backend, **params[i])
+                out = paper_combine(analysis, backend=backend, **params[i])
                 results[i].append({name: np.array(out[name]) for name in combine_module.OUTPUT_ARRAYS})
         except Exception as exc:  # reported below, not lost in the thread
             errors.append(exc)
@@ -459,7 +464,7 @@ def test_two_threads_with_different_parameters_get_their_own_results(backend):
     assert not errors
     assert len(combine_module._cache) == 1  # prepared once
     for i in range(2):
-        expected = pvrelief.combine(analysis, backend=backend, **params[i])
+        expected = paper_combine(analysis, backend=backend, **params[i])
         wrong = sum(not all(np.array_equal(r[name], expected[name], equal_nan=True) for name in r)
                     for r in results[i])
         assert wrong == 0, f"{wrong} of {len(results[i])} results of thread {i} differ from its own"
@@ -494,7 +499,7 @@ def without(dataset, name):
 def test_bad_parameters_raise_and_leave_the_input_alone(random_analysis, kwargs, error, match):
     before = snapshot(random_analysis)
     with pytest.raises(error, match=match):
-        pvrelief.combine(random_analysis, **kwargs)
+        paper_combine(random_analysis, **kwargs)
     assert_unchanged(random_analysis, before)
 
 
@@ -503,22 +508,22 @@ def test_bad_parameters_raise_and_leave_the_input_alone(random_analysis, kwargs,
 def test_dataset_without_analysis_arrays_is_refused(random_analysis, name):
     broken = without(random_analysis, name)
     with pytest.raises(ValueError, match=name):
-        pvrelief.combine(broken, backend="numpy")
+        paper_combine(broken, backend="numpy")
 
 
 def test_wrong_inputs_are_refused(random_analysis):
     with pytest.raises(TypeError, match="pyvista.DataSet"):
-        pvrelief.combine(np.zeros((3, 3)))
+        paper_combine(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="relief_fits"):
-        pvrelief.combine(pv.Sphere(), backend="numpy")
+        paper_combine(pv.Sphere(), backend="numpy")
     bad = random_analysis.copy()
     bad.field_data["relief_directions"] = np.array([4], np.int32)  # fits no longer match D * S * 5
     with pytest.raises(ValueError, match="relief_fits"):
-        pvrelief.combine(bad, backend="numpy")
+        paper_combine(bad, backend="numpy")
     bad = random_analysis.copy()
     bad.point_data["relief_base_normal"] = np.zeros((bad.n_points, 3), np.float32)
     with pytest.raises(ValueError, match="relief_base_normal"):
-        pvrelief.combine(bad, backend="numpy")
+        paper_combine(bad, backend="numpy")
 
 
 @pytest.mark.skipif(not opencl.opencl_available(), reason="needs an OpenCL device")
@@ -528,17 +533,17 @@ def test_the_first_combine_without_the_prepared_buffer_equals_the_prepared_one(k
     """relief_combine_direct (the first call) gives, bit for bit, what the prepared slots give (the later calls)."""
     combine_module.clear_cache()
     analysis = fabricated(n=1003, seed=11)  # not a multiple of the 8 lanes: a padded last block
-    first = pvrelief.combine(analysis, backend="opencl", **kwargs)
+    first = paper_combine(analysis, backend="opencl", **kwargs)
     prepared = list(combine_module._cache.values())[-1]
     assert prepared.prep is None  # combined without writing the prepared slots
-    second = pvrelief.combine(analysis, backend="opencl", **kwargs)
+    second = paper_combine(analysis, backend="opencl", **kwargs)
     assert prepared.prep is not None and list(combine_module._cache.values())[-1] is prepared
     for name in ("relief_membership", "relief_curvature", "relief_mean_curvature", "relief_visibility",
                  "relief_alpha", "relief_normal", "relief_scale_weight", "relief_inflection_distance"):
         np.testing.assert_array_equal(first[name], second[name], err_msg=name)
     # and the auto filter on a fresh analysis prepares first, then combines from the slots
     combine_module.clear_cache()
-    auto = pvrelief.combine(analysis, backend="opencl", feature_filter="auto")
+    auto = paper_combine(analysis, backend="opencl", feature_filter="auto")
     assert list(combine_module._cache.values())[-1].prep is not None
-    reference = pvrelief.combine(analysis, backend="numpy", feature_filter="auto")
+    reference = paper_combine(analysis, backend="numpy", feature_filter="auto")
     np.testing.assert_allclose(auto["relief_curvature"], reference["relief_curvature"], rtol=1e-4, atol=1e-5)

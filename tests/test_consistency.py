@@ -53,7 +53,8 @@ def test_style_and_shader_defaults_are_one_set():
     relief_filter = ReliefFilter()
     for name in ("gamma", "beta"):
         assert getattr(args, name) == combine[name].default == getattr(relief_filter, name)
-    assert tuple(args.scales) == tuple(relief_filter.scales) == tuple(session.scales)
+    assert args.scales is None and relief_filter.scales is None and args.scale_lengths == "auto"
+    assert relief_filter.scale_lengths == session.analysis_parameters.scale_lengths == "auto"
     # The camera: every picture-making entry point starts from the same named view.
     assert _default(api.screenshot, "camera") == _default(api.plot, "cpos") == "auto"
     assert cli.build_parser().parse_args(["render", "x.ply"]).view == "auto"

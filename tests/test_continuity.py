@@ -152,7 +152,8 @@ def test_vertical_scale_fits_the_rescaled_relief_and_keeps_the_shading_normal():
                               vertical_scale=1.0, backend="numpy")
     np.testing.assert_allclose(scaled["relief_fits"], triple["relief_fits"], rtol=1e-5, atol=1e-5)
     np.testing.assert_array_equal(scaled["relief_detail_normal"], plain["relief_detail_normal"])
-    a, b, c = (pvrelief.combine(x, backend="numpy")["relief_normal"] for x in (plain, scaled, triple))
+    a, b, c = (pvrelief.combine(x, feature_filter=None, backend="numpy")["relief_normal"]
+               for x in (plain, scaled, triple))
 
     def angles(p, q):
         return np.degrees(np.arccos(np.clip(np.sum(p * q, axis=1), -1, 1)))

@@ -34,7 +34,7 @@ def analysis():
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_auto_filter_keeps_grooves_and_drops_pits(analysis, backend):
     data, grooves, pits = analysis
-    plain = pvrelief.combine(data, backend=backend)
+    plain = pvrelief.combine(data, feature_filter=None, backend=backend)
     filtered = pvrelief.combine(data, feature_filter="auto", backend=backend)
     low, high = filtered.field_data["relief_feature_filter"]
     assert 0 < low < high
@@ -64,12 +64,21 @@ def test_the_filter_quantity_does_not_depend_on_the_unit_of_height_or_length():
     np.testing.assert_allclose(alphas[2], alphas[0], atol=1e-4)
 
 
-def test_tiles_refuse_the_automatic_filter():
-    pytest.importorskip("dask")
+def test_tiles_share_the_automatic_filter_of_a_sample():
+    """Every tile gets the thresholds of the raster's central window: on a raster no larger than the window,
+    those of the whole raster, as combine gives them."""
+    da = pytest.importorskip("dask.array")
     from pvrelief.tiled import relief_arrays
 
-    with pytest.raises(ValueError, match="feature_filter='auto'"):
-        relief_arrays(np.zeros((64, 64)), scales=(9,), directions=2, feature_filter="auto", backend="numpy")
+    rng = np.random.default_rng(2)
+    z = np.cumsum(rng.normal(size=(96, 96)), axis=0) * 0.05
+    single = pvrelief.combine(pvrelief.analyze(pvrelief.height_field(z), scales=(9,), directions=4, backend="numpy"),
+                              feature_filter="auto", backend="numpy")
+    tiled = relief_arrays(da.from_array(z, chunks=48), scales=(9,), directions=4, feature_filter="auto",
+                          backend="numpy")
+    assert tiled["relief_alpha"].numblocks == (2, 2)
+    np.testing.assert_allclose(tiled["relief_alpha"].compute(), np.asarray(single["relief_alpha"]).reshape(z.shape),
+                               atol=1e-9)
 
 
 @pytest.mark.parametrize("value, error", [("big", TypeError), ((1.0,), TypeError), ((2.0, 1.0), ValueError),

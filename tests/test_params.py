@@ -72,7 +72,7 @@ def test_cli_defaults_are_the_params():
         for name in ("directions", "backend", "gamma", "beta", "style", "lambda_", "enhancement",
                      "scale_weights", "feature_filter"):
             assert getattr(args, name) == EXPECTED[name], (argv[0], name)
-        assert tuple(args.scales) == params.SCALES
+        assert args.scales is params.SCALES is None and args.scale_lengths == params.SCALE_LENGTHS
 
 
 @pytest.mark.parametrize(

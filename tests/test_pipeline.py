@@ -55,7 +55,7 @@ class Recorder:
              "backend": backend, "heights": np.array(dataset["relief_height"])}
         )
         out = dataset.copy()
-        n = parameters.directions * len(parameters.scales) * 5
+        n = parameters.directions * parameters.n_scales * 5
         out.point_data["relief_fits"] = np.zeros((out.n_points, n), np.float32)
         return out
 
@@ -161,9 +161,10 @@ def test_analysis_parameter_or_input_reruns_analysis(recorder, change):
 def test_setting_the_same_value_does_not_modify(recorder):
     relief = ReliefFilter()
     before = relief.GetMTime()
-    relief.SetScales(35, 55, 75)
+    relief.SetScaleLengths("auto")
+    relief.SetScales(None)
     relief.SetGamma(1.0)
-    relief.SetFeatureFilter(None)
+    relief.SetFeatureFilter("auto")
     relief.SetScaleWeights()
     relief.sample_spacing = 0  # 0 is "automatic", the default
     assert relief.GetMTime() == before
@@ -399,12 +400,14 @@ def test_plugin_structure():
     filter_setters = {name for name in dir(ReliefFilter) if name.startswith("Set")}
     own = {"SetUseFeatureFilter", "SetFeatureThresholds"}
     assert {method for method, _ in properties.values()} - own <= filter_setters
-    wanted = ("Scales", "Directions", "ReliefScale", "ScaleWeights", "Gamma", "Beta", "Backend", "SampleSpacing",
-              "HeightArray", "VerticalScale")
+    wanted = ("ScaleLengths", "Scales", "Directions", "ReliefScale", "ScaleWeights", "Gamma", "Beta", "Backend",
+              "SampleSpacing", "HeightArray", "VerticalScale")
     assert {"Set" + p for p in wanted} <= {m for m, _ in properties.values()}
     # The GUI defaults are the filter's defaults.
     relief = ReliefFilter()
-    assert tuple(properties["Scales"][1]) == relief.GetScales()
+    assert properties["Scales"][1] is None and relief.GetScales() is None  # the lengths decide ...
+    assert properties["ScaleLengths"][1] is None and relief.GetScaleLengths() == "auto"  # ... chosen from the data
+    assert properties["UseFeatureFilter"][1] == 1 and properties["FeatureThresholds"][1] == [0.0, 0.0]
     assert properties["Directions"][1] == relief.GetDirections()
     assert properties["Gamma"][1] == relief.GetGamma() and properties["Beta"][1] == relief.GetBeta()
     assert properties["Backend"][1] == relief.GetBackend()
@@ -457,6 +460,8 @@ def test_plugin_class_drives_the_filter(monkeypatch, recorder):
     relief.SetHeightArray("RTData")
     relief.SetScales(9, 15, 21)
     relief.SetScaleWeights(1.0, 0.5, 0.0)
+    assert relief.GetFeatureFilter() == "auto"  # the checkbox on, thresholds 0 0: automatic
+    relief.SetUseFeatureFilter(0)
     relief.SetFeatureThresholds(0.1, 0.6)
     assert relief.GetFeatureFilter() is None  # not until the checkbox is on
     relief.SetUseFeatureFilter(1)

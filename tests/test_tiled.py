@@ -18,6 +18,8 @@ tiled = pytest.importorskip("pvrelief.tiled")
 SCALES, DIRECTIONS, SPACING = (9, 25), 4, (1.0, 1.25)
 SUPPORT = SCALES[-1] - 1  # cells along x: tiles below are smaller than this
 CHUNKS = (14, 19)
+# the fits and the combination tile by tile; the landform's own tiles are tested on their own (its halo is wide)
+ANALYSIS = {"scales": SCALES, "directions": DIRECTIONS, "relief_scale": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +43,7 @@ def single_piece(raster, backend, **combine_params):
         z, valid = raster
         grid = pvrelief.height_field(z, spacing=SPACING)
         grid.point_data["relief_valid"] = valid.ravel()
-        analysis = pvrelief.analyze(grid, scales=SCALES, directions=DIRECTIONS, backend=backend)
+        analysis = pvrelief.analyze(grid, **ANALYSIS, backend=backend)
         result = pvrelief.combine(analysis, backend=backend, **combine_params)
         out = {}
         for name, _ in tiled.PRODUCTS:
@@ -55,7 +57,7 @@ def tiled_arrays(raster, backend, **params):
     z, valid = raster
     return tiled.relief_arrays(
         da.from_array(z, chunks=CHUNKS), valid=da.from_array(valid, chunks=CHUNKS), spacing=SPACING,
-        scales=SCALES, directions=DIRECTIONS, backend=backend, **params,
+        **ANALYSIS, backend=backend, **params,
     )  # fmt: skip
 
 
@@ -104,7 +106,7 @@ def test_local_cluster_equals_single_piece(raster):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_job_run_in_one_piece_equals_single_piece(raster, backend):
     z, valid = raster
-    job = tiled.relief_job(z, valid=valid, spacing=SPACING, scales=SCALES, directions=DIRECTIONS, backend=backend)
+    job = tiled.relief_job(z, valid=valid, spacing=SPACING, **ANALYSIS, backend=backend)
     result = job.run(z, valid)  # NumPy in, NumPy out: no dask array
     assert all(type(values) is np.ndarray for values in result.values())
     # the vertical scale of the same lattice of samples as the tiles'
@@ -140,20 +142,41 @@ def test_bands_of_a_picture_share_no_key_with_two_tasks(tmp_path, caplog):
 
 def test_tiles_grown_to_the_halo_still_agree(raster):
     z, valid = raster
-    out = tiled.relief_arrays(da.from_array(z, chunks=5), valid=valid, spacing=SPACING, scales=SCALES,
-                              directions=DIRECTIONS, backend="numpy")
+    out = tiled.relief_arrays(da.from_array(z, chunks=5), valid=valid, spacing=SPACING, **ANALYSIS,
+                              backend="numpy")
     assert min(out["relief_alpha"].chunks[1][:-1]) >= tiled.halo(scales=SCALES, directions=DIRECTIONS,
                                                                   spacing=SPACING)[1]
     reference = single_piece(raster, "numpy")["relief_visibility"]
     np.testing.assert_array_equal(out["relief_visibility"].compute(), reference)
 
 
+def test_the_landform_is_taken_out_tile_by_tile_without_seams():
+    """The landform's filter reaches far: tiles extended by its reach give the single-piece relief, as do the
+    vertical scale and the thresholds of the automatic feature filter, chosen once for the whole raster."""
+    rng = np.random.default_rng(5)
+    y, x = np.mgrid[0:96, 0:120]
+    z = 30 * np.sin(x / 40.0) * np.cos(y / 30.0) + rng.normal(size=x.shape).cumsum(0) * 0.05
+    chosen = {"scales": (5, 9), "directions": 4, "relief_scale": 4.0}
+    grid = pvrelief.height_field(z, spacing=1.0)
+    single = pvrelief.combine(pvrelief.analyze(grid, **chosen, backend="numpy"), backend="numpy")
+    out = tiled.relief_arrays(da.from_array(z, chunks=48), spacing=1.0, **chosen, backend="numpy")
+    assert out["relief_visibility"].numblocks == (2, 3) and out.landform_scale == 4.0
+    assert out.vertical_scale == pytest.approx(float(single.field_data["relief_vertical_scale"][0]), rel=1e-12)
+    for name in ("relief_visibility", "relief_curvature", "relief_membership"):
+        expected = np.asarray(single.point_data[name]).reshape(out[name].shape)
+        np.testing.assert_allclose(out[name].compute(), expected, atol=1e-9, err_msg=name)
+    # without the landform, the hills' bends colour the slopes: the relief's curvature is another
+    flat = tiled.relief_arrays(da.from_array(z, chunks=48), spacing=1.0, scales=(5, 9), directions=4,
+                               relief_scale=0.0, backend="numpy")
+    assert np.abs(flat["relief_curvature"].compute() - out["relief_curvature"].compute()).mean() > 1e-3
+
+
 def test_missing_cells_as_nan_fall_back(raster):
     z, _ = raster
     holed = z.copy()
     holed[:3, :4] = np.nan  # at the corner: nothing to fill from inside the tile but the tile itself
-    out = tiled.relief_arrays(da.from_array(holed, chunks=CHUNKS), spacing=SPACING, scales=SCALES,
-                              directions=DIRECTIONS, backend="numpy")
+    out = tiled.relief_arrays(da.from_array(holed, chunks=CHUNKS), spacing=SPACING, **ANALYSIS,
+                              feature_filter=None, backend="numpy")
     (result,) = dask.compute(dict(out))
     for name, values in result.items():
         assert np.all(np.isfinite(values)), name
@@ -178,7 +201,7 @@ def test_xarray_input_keeps_coordinates(raster):
     z, _ = raster
     field = xr.DataArray(da.from_array(z, chunks=CHUNKS), dims=("y", "x"),
                          coords={"y": np.arange(z.shape[0]) * SPACING[1], "x": np.arange(z.shape[1]) * SPACING[0]})
-    ds = tiled.relief_arrays(field, spacing=SPACING, scales=SCALES, directions=DIRECTIONS, backend="numpy")
+    ds = tiled.relief_arrays(field, spacing=SPACING, **ANALYSIS, backend="numpy")
     assert ds["relief_membership"].dims == ("y", "x", "relief_membership_component")
     np.testing.assert_array_equal(ds["x"].values, field["x"].values)
     assert ds.attrs["relief_directions"] == DIRECTIONS
@@ -324,7 +347,8 @@ def dem_tif(tmp_path_factory, raster):
     return path, north_up[::-1]
 
 
-FAST_RASTER = ["--chunk", "16", "--scales", *map(str, SCALES), "--directions", str(DIRECTIONS), "--backend", "numpy"]
+FAST_RASTER = ["--chunk", "16", "--scales", *map(str, SCALES), "--directions", str(DIRECTIONS), "--backend", "numpy",
+               "--relief-scale", "0"]
 
 
 def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_path, dem_tif):
@@ -342,8 +366,8 @@ def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_p
         assert f.profile["tiled"] and f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         assert tuple(f.transform)[:6] == _georeference(SPACING).transform and f.crs.to_epsg() == 27700
     # the file's picture is north up: the API's picture of the flipped field, flipped back, opaque
-    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
-                                 directions=DIRECTIONS, backend="numpy")
+    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, **ANALYSIS,
+                                 backend="numpy")
     np.testing.assert_array_equal(image[..., :3], tiled.shade(relief, style="features").compute()[::-1])
     assert np.all(image[..., 3] == 255)
     with rasterio.open(tmp_path / "out-products.tif") as f:
@@ -374,8 +398,8 @@ def test_render_raster_cli_analyses_a_small_raster_in_one_piece_without_dask(tmp
                          capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     assert "in one piece" in run.stderr and run.stdout.splitlines()[-1] == "[]"
-    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
-                                 directions=DIRECTIONS, backend="numpy")
+    relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, **ANALYSIS,
+                                 backend="numpy")
     with rasterio.open(out) as f:
         assert f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         np.testing.assert_array_equal(np.moveaxis(f.read(), 0, 2)[..., :3],
@@ -413,8 +437,8 @@ def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif)
     assert code == 0, err
     assert err == ""  # -q
     group = zarr.open_group(str(out), mode="r")
-    reference = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, scales=SCALES,
-                                    directions=DIRECTIONS, backend="numpy")
+    reference = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, **ANALYSIS,
+                                    backend="numpy")
     # the products are stored north up, as the picture, and are those of the API
     np.testing.assert_array_equal(group["relief_visibility"][:][::-1], reference["relief_visibility"].compute())
     np.testing.assert_array_equal(group["image"][:][::-1, :, :3],

@@ -85,7 +85,13 @@ def image(session):
 
 
 def test_scales_come_from_the_analysis(analysis):
-    assert ReliefSession(analysis, analysis=params.AnalysisParameters(scales=(35, 55, 75))).scales == SCALES
+    # the analysis's lengths, not those asked for (an analysed dataset is not analysed again)
+    lengths = [(n - 1) * float(analysis.field_data["relief_spacing"][0]) for n in SCALES]
+    labels = ReliefSession(analysis, analysis=params.AnalysisParameters(scales=(35, 55, 75))).scale_labels
+    assert labels == [f"{length:.3g} long" for length in lengths]
+    assert ReliefSession(bumpy_grid(), analysis=params.AnalysisParameters(scales=(7, 11))).scale_labels == [
+        "7 samples", "11 samples"]
+    assert ReliefSession(bumpy_grid()).scale_labels == ["", "", ""]  # lengths chosen by the analysis, later
 
 
 @pytest.mark.parametrize(

@@ -11,12 +11,14 @@ from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress
 from pvrelief._validate import check_allocation
-from pvrelief.analysis import opencl, reference, vertical
+from pvrelief.analysis import landform, opencl, reference, vertical
+from pvrelief.analysis import scales as scales_of
 from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, prepare, tangent_frame
 
 
-def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spacing=None,
-            vertical_scale=params.VERTICAL_SCALE, backend=params.BACKEND, progress_bar=False, progress=None):
+def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES, directions=params.DIRECTIONS,
+            spacing=None, vertical_scale=params.VERTICAL_SCALE, relief_scale=None, backend=params.BACKEND,
+            progress_bar=False, progress=None):
     """Fit cubics to the relief along slices in several directions and at several scales.
 
     Around every point, the relief is sliced by ``directions`` planes through the
@@ -32,14 +34,28 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     dataset : pyvista.PolyData or pyvista.ImageData
         A triangle mesh (the base surface) or a flat height field carrying the
         point array ``relief_height``; see the README's input contract.
-    scales : sequence of int, default: (35, 55, 75)
-        Sample counts ``N_j`` (odd, >= 5). Scale ``j`` covers an arc length of
-        ``(N_j - 1) * spacing`` centred on each point.
+    scale_lengths : "auto" or sequence of float, default: "auto"
+        The scales as lengths, in the data's unit: scale ``j`` fits the relief
+        along slices of length ``L_j`` centred on each point, with
+        ``N_j = L_j / spacing + 1`` samples (rounded to odd), so that the same
+        surface sampled more densely is analysed at the same lengths.
+        ``"auto"``: for a height field, 10, 17 and 24 times its detail length
+        (the narrowest relief it carries, measured from its content:
+        :func:`pvrelief.analysis.scales.detail_length`); for a mesh, 1.2%,
+        2.1% and 3% of its bounding-box diagonal (docs/math.md 6.6). A height
+        field analysed at lengths is seen through a Gaussian of one detail
+        length (its relief, not its cells: :mod:`pvrelief.analysis.landform`).
+    scales : sequence of int, optional
+        Sample counts ``N_j`` (odd, >= 5) instead of lengths: scale ``j``
+        covers ``(N_j - 1) * spacing``, which changes with the sampling, and a
+        height field is fitted cell by cell (the paper). Not with
+        ``scale_lengths``.
     directions : int, default: 8
         Number of slicing directions ``D`` over half a turn.
     spacing : float, optional
         Distance ``dt`` between samples. Default: half the mean edge length of a
-        mesh, the (smaller) cell size of a grid.
+        mesh, the (smaller) cell size of a grid, wider where the largest
+        scale length would take more than 81 samples.
     vertical_scale : "auto" or float, default: "auto"
         The factor ``s`` applied to ``relief_height`` (and to the slopes of the
         detailed normals that ``eta`` measures) before fitting, so that the
@@ -48,6 +64,13 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         ``|h(p + H e) - 2 h(p) + h(p - H e)| / (2H)`` at the half supports
         ``H`` becomes ``0.3``. ``1.0`` fits the heights as they are (the paper).
         The geometry and the shading normals are never rescaled.
+    relief_scale : float, optional
+        A height field only: its landform, the heights smoothed over this
+        length (:mod:`pvrelief.analysis.landform`), is taken out before the
+        fits, so that the features are those of the relief, not of the hills.
+        Default: twice the largest scale length when the scales are lengths,
+        none with ``scales`` (sample counts: the paper); 0 fits the heights
+        as they are (relief over a flat base).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
         ``"auto"`` uses OpenCL when a device is available (``PYOPENCL_CTX`` picks
         it) and falls back to the NumPy reference with a warning.
@@ -65,9 +88,12 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
         fewer than 4 samples, a singular system, or a slice cut by a border or
         hole so that its nearer side reaches less than half as far as the other),
         ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` (of the
-        relief as given) and the field data ``relief_scales``,
-        ``relief_directions``, ``relief_spacing`` and ``relief_vertical_scale``
-        (``s``: the fits are those of ``s * relief_height``).
+        relief as given) and the field data ``relief_scale_lengths`` (the
+        lengths ``(N_j - 1) dt``), ``relief_scales`` (the sample counts),
+        ``relief_directions``, ``relief_spacing``, ``relief_vertical_scale``
+        (``s``: the fits are those of ``s`` times the relief) and, for a height
+        field, ``relief_landform_scale`` (0: none taken out) and
+        ``relief_detail_length`` (the smoothing; 0: none).
 
     Examples
     --------
@@ -75,33 +101,40 @@ def analyze(dataset, *, scales=params.SCALES, directions=params.DIRECTIONS, spac
     >>> import pvrelief
     >>> y, x = np.mgrid[0:64, 0:64] * 0.1
     >>> grid = pvrelief.height_field(0.2 * np.sin(x), spacing=0.1)
-    >>> result = pvrelief.analyze(grid, scales=(9, 15), directions=4)
+    >>> result = pvrelief.analyze(grid, scale_lengths=(0.8, 1.4), directions=4)
     >>> result.point_data["relief_fits"].shape
     (4096, 40)
+    >>> result.field_data["relief_scales"]
+    pyvista_ndarray([ 9, 15], dtype=int32)
     """
-    checked = params.AnalysisParameters(scales=scales, directions=directions, spacing=spacing,
-                                        vertical_scale=vertical_scale)
+    checked = params.AnalysisParameters(scale_lengths=scale_lengths, scales=scales, directions=directions,
+                                        spacing=spacing, vertical_scale=vertical_scale, relief_scale=relief_scale)
     return analyze_with(dataset, checked, backend=backend, progress_bar=progress_bar, progress=progress)
 
 
 def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=params.BACKEND, progress_bar=False,
                  progress=None):
-    """:func:`analyze` with its parameters as one checked object (``relief_scale`` is not used)."""
-    scales, directions, vertical_scale = parameters.scales, parameters.directions, parameters.vertical_scale
+    """:func:`analyze` with its parameters as one checked object (a mesh's ``relief_scale`` is decompose's)."""
+    directions, vertical_scale = parameters.directions, parameters.vertical_scale
     params.check_backend(backend)
     check_progress(progress, progress_bar)
     relief = prepare(dataset)
+    detail = 0.0  # a height field's detail length, when its scales are lengths
     if isinstance(relief, ReliefGrid):  # float32 holds the analysis of cells within a range of sizes
         for cell in (relief.dx, relief.dy):
             params.check_spacing(cell, "dataset: the cell size")
-    if parameters.spacing is None:
-        dt = min(relief.dx, relief.dy) if isinstance(relief, ReliefGrid) else relief.mean_edge_length / 2
-        if not dt > 0:
-            raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
-        if isinstance(relief, ReliefMesh):
-            dt = params.check_spacing(dt, "spacing (half the mean edge length)")
+        own_spacing = min(relief.dx, relief.dy)
+        if parameters.scales is None:
+            detail = scales_of.detail_length(relief.height, relief.valid, relief.dx, relief.dy)
+        measured = {"detail": detail, "extent": _extent(relief)}
     else:
-        dt = parameters.spacing
+        own_spacing = relief.mean_edge_length / 2
+        if not own_spacing > 0 and parameters.spacing is None:
+            raise ValueError("spacing cannot be derived from a mesh whose edges all have zero length; pass spacing=")
+        measured = {"diagonal": scales_of.mesh_reference(relief.points)}
+    scales, dt, lengths = scales_of.resolve(parameters, data_spacing=own_spacing, **measured)
+    if isinstance(relief, ReliefMesh) and parameters.spacing is None:
+        dt = params.check_spacing(dt, "spacing (half the mean edge length)")
     if isinstance(relief, ReliefGrid):  # a mesh's slices follow its surface, which may be longer than its box
         params.check_scales_extent(scales, dt, _extent(relief))
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
@@ -115,6 +148,9 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
         base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
         frame = np.tile([1.0, 0.0, 0.0], (n, 1))
         detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
+        landform_scale = landform_scale_of(parameters, lengths)
+        relief = dataclasses.replace(relief, height=landform.fitted_heights(
+            relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale, detail=detail))
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
@@ -141,11 +177,24 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
     output.point_data["relief_frame"] = frame.astype(np.float32)
     output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
     output.point_data["relief_detail_normal"] = detail_normal.astype(np.float32)
+    output.field_data["relief_scale_lengths"] = np.asarray([(n - 1) * dt for n in scales], dtype=np.float64)
     output.field_data["relief_scales"] = np.asarray(scales, dtype=np.int32)
     output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
     output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
     output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
+    if isinstance(relief, ReliefGrid):
+        output.field_data["relief_landform_scale"] = np.asarray([landform_scale], dtype=np.float64)
+        output.field_data["relief_detail_length"] = np.asarray([detail], dtype=np.float64)
     return output
+
+
+def landform_scale_of(parameters: params.AnalysisParameters, lengths) -> float:
+    """The relief scale of a height field's landform: given, or :data:`pvrelief.params.LANDFORM_FACTOR` times
+    the largest scale length when the scales are lengths (as sample counts, the heights are fitted as they
+    are: the paper)."""
+    if parameters.relief_scale is not None:
+        return parameters.relief_scale
+    return params.LANDFORM_FACTOR * max(lengths) if parameters.scales is None else 0.0
 
 
 def _extent(grid) -> float:

@@ -101,17 +101,31 @@ class PictureSizeAction(argparse.Action):
 
 
 class FeatureFilterAction(argparse.Action):
-    """``--feature-filter auto`` or ``--feature-filter LOW HIGH`` (two numbers >= 0)."""
+    """``--feature-filter auto``, ``off`` or ``--feature-filter LOW HIGH`` (two numbers >= 0)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        if values == ["auto"]:
-            setattr(namespace, self.dest, "auto")
+        if values in (["auto"], ["off"]):
+            setattr(namespace, self.dest, "auto" if values == ["auto"] else None)
             return
         if len(values) != 2:
-            parser.error(f"argument {option_string}: expected 'auto' or two thresholds LOW HIGH, "
+            parser.error(f"argument {option_string}: expected 'auto', 'off' or two thresholds LOW HIGH, "
                          f"got {' '.join(values)}")
         try:
             setattr(namespace, self.dest, [non_negative_float(value) for value in values])
+        except argparse.ArgumentTypeError as error:
+            parser.error(f"argument {option_string}: {error}")
+
+
+class ScaleLengthsAction(argparse.Action):
+    """``--scale-lengths auto`` or ``--scale-lengths L [L ...]`` (lengths > 0)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        namespace.given_options = getattr(namespace, "given_options", frozenset()) | {self.dest}
+        if values == ["auto"]:
+            setattr(namespace, self.dest, "auto")
+            return
+        try:
+            setattr(namespace, self.dest, [positive_float(value) for value in values])
         except argparse.ArgumentTypeError as error:
             parser.error(f"argument {option_string}: {error}")
 
@@ -145,11 +159,19 @@ def add_backend_option(group, help="OpenCL or the NumPy reference (default: %(de
 
 
 def add_analysis_options(parser, *, unit=""):
-    """``--scales``, ``--directions``, ``--vertical-scale`` and ``--backend`` (pvrelief.analyze); returns the group."""
+    """``--scale-lengths``, ``--scales``, ``--directions``, ``--vertical-scale`` and ``--backend`` (pvrelief.analyze);
+    returns the group."""
     group = parser.add_argument_group("analysis")
     group.add_argument(
-        "--scales", action=Given, type=scale, nargs="+", default=list(params.SCALES), metavar="N",
-        help=f"sample counts of the fits, odd, >= 5{unit} (default: %s)" % " ".join(map(str, params.SCALES)),
+        "--scale-lengths", action=ScaleLengthsAction, nargs="+", default=params.SCALE_LENGTHS, metavar="L",
+        help=f"the scales as lengths in the data's unit{unit}, the full length of a fit's slice: the same relief "
+        "whatever the sampling; auto: 10, 18 and 30 times a raster's detail length (the narrowest relief it "
+        "carries), 1.2%%, 2.2%% and 4%% of a mesh's bounding-box diagonal (default: %(default)s)",
+    )
+    group.add_argument(
+        "--scales", action=Given, type=scale, nargs="+", default=None, metavar="N",
+        help="the scales as sample counts instead (odd, >= 5), which change with the sampling (default: from "
+        "--scale-lengths)",
     )
     group.add_argument(
         "--directions", action=Given, type=positive_int, default=params.DIRECTIONS, metavar="D",
@@ -172,9 +194,11 @@ def add_vertical_scale_option(group):
 
 def add_relief_scale_option(group):
     group.add_argument(
-        "--relief-scale", action=Given, type=positive_float, default=None, metavar="L",
-        help="for a mesh without relief_height: the largest feature size that counts as relief, in the "
-        "mesh's units (default: 1%% of the bounding-box diagonal)",
+        "--relief-scale", action=Given, type=non_negative_float, default=None, metavar="L",
+        help="the largest feature size that counts as relief, in the data's unit: for a mesh without "
+        "relief_height, its split into base and relief (default: 1%% of the bounding-box diagonal); for a raster, "
+        "its landform smoothed over L is taken out before the fits (default: twice the largest scale length; 0: "
+        "none)",
     )
 
 
@@ -225,8 +249,9 @@ def add_combine_options(parser):
     )
     group.add_argument(
         "--feature-filter", action=FeatureFilterAction, nargs="+", default=params.FEATURE_FILTER, metavar="T",
-        help="keep the anisotropic features only: 'auto', or two dimensionless thresholds LOW HIGH of the "
-        "filter's quantity (docs/math.md 6.4; default: off)",
+        help="colour the features that stand out only, by the strength std(eta) |F| of their fits: 'auto' "
+        "(thresholds from the data: its median and 90th percentile over the features), two thresholds LOW HIGH "
+        "(docs/math.md 6.4), or 'off' (default: %(default)s)",
     )
     group.add_argument("--gamma", type=non_negative_float, default=params.GAMMA,
                        help="sharpness of the radiance-scaling curvature (default: %(default)s)")
@@ -267,6 +292,11 @@ def check_output(path, inputs=()):
         check(path, inputs)
     except ValueError as error:
         raise UsageError(str(error)) from None
+
+
+def scale_lengths_text(lengths) -> str:
+    """``--scale-lengths`` as the log shows it."""
+    return lengths if isinstance(lengths, str) else " ".join(f"{length:g}" for length in lengths)
 
 
 def check_scale_weights(args, n_scales):

@@ -19,6 +19,7 @@ from pvrelief.cli.options import (
     add_analysis_options,
     add_combine_options,
     add_input_options,
+    add_relief_scale_option,
     add_shading_options,
     check_output,
     check_scale_weights,
@@ -54,7 +55,8 @@ def add_command(commands, common):
     raster.add_argument("-o", "--output", required=True, metavar="OUT",
                         help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
     add_input_options(raster)
-    add_analysis_options(raster, unit=", in cells")  # --vertical-scale: one value for the whole raster
+    # --scale-lengths, --vertical-scale and --relief-scale: one value for the whole raster
+    add_relief_scale_option(add_analysis_options(raster))
     add_combine_options(raster)
     picture = add_shading_options(raster)
     picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
@@ -89,13 +91,11 @@ def render_raster(args, log):
         raise UsageError(f"{args.output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
     if args.chunk < 16 or args.chunk % 16:
         raise UsageError(f"--chunk must be a positive multiple of 16, got {args.chunk}")
-    if args.feature_filter == "auto":
-        raise UsageError("--feature-filter auto needs the whole raster at once: give two thresholds LOW HIGH")
     try:
         check_scheduler(args.scheduler, args.memory_limit, names=("--scheduler", "--memory-limit"))
     except ValueError as error:
         raise UsageError(str(error)) from None
-    check_scale_weights(args, len(args.scales))
+    check_scale_weights(args, parameters(args)[0].n_scales)
     if not Path(args.input).exists():
         raise UsageError(f"{args.input}: no such file")
     check_output(args.output, [args.input])  # (render checks the products' path and what the input reads)

@@ -28,6 +28,7 @@ from pvrelief.cli.options import (
     input_options,
     parameters,
     positive_int,
+    scale_lengths_text,
     wrap,
 )
 from pvrelief.export import saved_data
@@ -179,7 +180,7 @@ def _read(path, log, options=None):
 def _read_for_relief(path, args, log):
     """Read INPUT; options that do not fit the analysis to come fail before the reading, or before the analysis."""
     if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
-        check_scale_weights(args, len(args.scales))
+        check_scale_weights(args, parameters(args)[0].n_scales)
     dataset = _read(path, log, input_options(args))
     _check_saved_analysis(dataset, path, args)
     return dataset
@@ -197,6 +198,9 @@ def _check_saved_analysis(dataset, path, args):
     what = {  # dest: option, the saved value, how the analysis is described
         "scales": ("--scales", saved("relief_scales", lambda v: tuple(int(s) for s in v)),
                    lambda v: f"at scales ({', '.join(map(str, v))}); --scales cannot change them"),
+        "scale_lengths": ("--scale-lengths", saved("relief_scale_lengths", lambda v: tuple(float(s) for s in v)),
+                          lambda v: f"at scale lengths ({', '.join(f'{s:.4g}' for s in v)}); --scale-lengths cannot "
+                          f"change them"),
         "directions": ("--directions", saved("relief_directions", lambda v: int(v[0])),
                        lambda v: f"in {v} directions; --directions cannot change them"),
         "vertical_scale": ("--vertical-scale", saved("relief_vertical_scale", lambda v: float(v[0])),
@@ -207,8 +211,12 @@ def _check_saved_analysis(dataset, path, args):
     for dest, (option, value, analysis) in what.items():
         if not given(args, dest):
             continue
-        asked = tuple(sorted(getattr(args, dest))) if dest == "scales" else getattr(args, dest)
-        if dest == "relief_scale" or value is None or asked != value:
+        asked = getattr(args, dest)
+        if dest in ("scales", "scale_lengths") and asked != "auto":
+            asked = tuple(sorted(asked))
+        same = asked == value if dest != "scale_lengths" else (
+            asked == "auto" or (value is not None and len(asked) == len(value) and np.allclose(asked, value)))
+        if dest == "relief_scale" or value is None or not same:
             described = analysis(value) if value is not None or dest == "relief_scale" else \
                 f"saved; {option} cannot change it"
             raise UsageError(f"{path} is an analysis {described}: analyse the relief dataset again")
@@ -220,13 +228,14 @@ def _relief(dataset, args, log, *, keep_fits=False):
     The fits are dropped once combined unless ``keep_fits``: the pictures and products do without them.
     """
     saved = "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data
-    check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else len(args.scales))
+    check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else parameters(args)[0].n_scales)
     todo = workflow.stages(dataset)
     scale = "default" if args.relief_scale is None else f"{args.relief_scale:g}"
     announce = {
         "decompose": f"decompose: base and relief, relief scale {scale}",
         "analyze": f"analyze: {dataset.n_points:,} points, {args.directions} directions, "
-                   f"scales {' '.join(map(str, args.scales))}",
+                   + (f"scales of {' '.join(map(str, args.scales))} samples" if args.scales else
+                      f"scale lengths {scale_lengths_text(args.scale_lengths)}"),
         "combine": None,
     }
     current = {"stage": -1, "start": 0.0}
@@ -305,7 +314,8 @@ def _demo(args, log):
     except ValueError as error:
         raise UsageError(f"--resolution: {error}") from None
     log.done(start, f"sample tablet: {tablet.n_points:,} points")
-    args.scales, args.directions, args.relief_scale = list(params.SCALES), params.DIRECTIONS, None
+    args.scales, args.directions, args.relief_scale = params.SCALES, params.DIRECTIONS, None
+    args.scale_lengths = params.SCALE_LENGTHS
     args.vertical_scale = params.VERTICAL_SCALE
     tablet = _relief(tablet, args, log)
     _render(tablet, args.output, args, log)

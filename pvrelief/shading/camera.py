@@ -30,10 +30,10 @@ def auto_view(surface, grid: bool = False):
 
     A height field, or a mesh much thinner along one axis than the others, is
     seen face on, from the side its normals point to, with the longer side
-    across the picture. A bulky mesh (a bust) stands on its longest axis and is
-    seen along the middle one, from the side its surface centroid leans to:
-    the front of a bust (face, ears, ornaments) carries more surface than its
-    back, which is often smooth or cut flat.
+    across the picture. A bulky mesh (a bust, a statue) stands on its longest
+    axis and is seen along the middle one, from the side that carries the
+    more relief detail (:func:`_detail_towards`): the face of a bust or a
+    gargoyle rather than its smooth back or its wide wings.
     """
     if grid:
         return np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
@@ -41,14 +41,36 @@ def auto_view(surface, grid: bool = False):
     extent = hi - lo
     thin, middle, longest = np.argsort(extent, kind="stable")
     axes = np.eye(3)
-    area, area_normal, area_centre = _area_sums(surface)
     if extent[thin] < FLAT_RATIO * extent[middle]:
+        _, area_normal, _ = _area_sums(surface)
         side = np.sign(area_normal[thin]) or 1.0
         return side * axes[thin], axes[middle]
-    centroid = area_centre / max(area, 1e-300)
-    offset = centroid[middle] - 0.5 * (lo[middle] + hi[middle])
-    side = np.sign(offset) or 1.0
-    return side * axes[middle], axes[longest]
+    sides = [-axes[middle], axes[middle]]  # a statue's front and back (its sides are narrower)
+    detail = _detail_towards(surface, sides)
+    return sides[int(np.argmax(detail))], axes[longest]
+
+
+def _detail_towards(surface, sides) -> np.ndarray:
+    """How much relief detail faces each of ``sides``: the sum over the faces of their area, times how far their
+    normal departs from their corners' vertex normals (a fold, a groove, a curl: 0 on a smooth surface,
+    whatever its size), times how squarely they face that side."""
+    mesh = surface if surface.is_all_triangles else surface.triangulate()
+    from pvrelief._mesh import face_normals
+
+    points = np.asarray(mesh.points, dtype=np.float64)
+    faces = np.asarray(mesh.regular_faces)
+    if not len(faces):
+        return np.zeros(len(sides))
+    doubled = face_normals(points, faces)
+    area = 0.5 * np.linalg.norm(doubled, axis=1)
+    unit = doubled / np.maximum(2 * area, 1e-300)[:, None]
+    vertex = np.zeros_like(points)
+    for k in range(3):
+        np.add.at(vertex, faces[:, k], doubled)
+    vertex /= np.maximum(np.linalg.norm(vertex, axis=1), 1e-300)[:, None]
+    bend = sum(np.linalg.norm(unit - vertex[faces[:, k]], axis=1) for k in range(3)) / 3
+    weight = area * bend
+    return np.array([weight @ np.clip(unit @ side, 0.0, None) for side in sides])
 
 
 def _area_sums(surface):

@@ -20,7 +20,7 @@ preparation and combination of :func:`pvrelief.combine`. Why this is exact:
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,8 +28,12 @@ from pvrelief import _validate, arrays, params
 from pvrelief._opencl import resolve_backend
 from pvrelief.analysis import opencl as analysis_opencl
 from pvrelief.analysis import reference as analysis_reference
-from pvrelief.analysis.api import grid_analysis_bytes
+from pvrelief.analysis.api import grid_analysis_bytes, landform_scale_of
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals
+from pvrelief.analysis.landform import fitted_heights
+from pvrelief.analysis.landform import reach as landform_reach
+from pvrelief.analysis.scales import detail_length
+from pvrelief.analysis.scales import resolve as resolve_scales
 from pvrelief.combine.api import prepare
 from pvrelief.combine.inputs import Analysis, half_supports, support_length
 from pvrelief.height_fields import check_spacing_pair, fill_nearest
@@ -54,14 +58,20 @@ class ReliefArrays(dict):
         The mean support ``mean((N_j - 1) dt)``: the length radiance scaling uses.
     vertical_scale : float
         The factor ``s`` on the heights of the analysis (one for the whole raster).
+    landform_scale : float
+        The relief scale of the landform taken out before the fits (0: none).
+    detail_length : float
+        The detail length the heights were seen at (0: as they are; scales given as sample counts).
     """
 
     def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0, channels=None,
-                 channel_slices=None):
+                 channel_slices=None, landform_scale=0.0, detail=0.0):
         super().__init__(arrays)
         # every product of a tile side by side, as the tiles make them: the arrays are its slices
         self._channels, self._made, self._slices = channels, dict(arrays), dict(channel_slices or {})
         self.vertical_scale = float(vertical_scale)
+        self.landform_scale = float(landform_scale)
+        self.detail_length = float(detail)
         self.scales = tuple(scales)
         self.directions = int(directions)
         self.sample_spacing = float(sample_spacing)
@@ -95,6 +105,8 @@ class ReliefJob:
     nodata: float | None
     vertical_scale: float
     combine: params.CombineParameters
+    landform_scale: float = 0.0  # the relief scale of the landform taken out (0: none)
+    detail: float = 0.0  # the detail length the heights are seen at (0: as they are)
 
     @property
     def support_length(self) -> float:
@@ -110,11 +122,14 @@ class ReliefJob:
         valid = np.ones(height.shape, np.uint8) if valid is None else np.asarray(valid)
         products = _relief_core(height, valid, self, 0, height.shape[0], 0, height.shape[1])
         return ReliefArrays(products, scales=self.scales, directions=self.directions, sample_spacing=self.dt,
-                            vertical_scale=self.vertical_scale)
+                            vertical_scale=self.vertical_scale, landform_scale=self.landform_scale,
+                            detail=self.detail)
 
 
-def halo(*, scales=params.SCALES, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None) -> tuple[int, int]:
-    """Halo ``(rows, cols)`` of cells a tile needs around it: the largest tap offset plus one.
+def halo(*, scales, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None, landform_scale=0.0,
+         detail=0.0) -> tuple[int, int]:
+    """Halo ``(rows, cols)`` of cells a tile needs around it: the largest tap offset plus one, plus the reach
+    of the landform's and the detail's filters (:func:`pvrelief.analysis.landform.reach`).
 
     Examples
     --------
@@ -129,7 +144,8 @@ def halo(*, scales=params.SCALES, directions=params.DIRECTIONS, spacing=1.0, sam
     dx, dy = check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     mx, my = support_margin(directions, (scales[-1] - 1) // 2, dt, dx, dy)
-    return my + 1, mx + 1
+    ry, rx = landform_reach(landform_scale, detail, dx, dy)
+    return my + 1 + ry, mx + 1 + rx
 
 
 def relief_arrays(
@@ -256,20 +272,17 @@ def relief_arrays(
         products[array.name] = stacked[:, :, start] if array.components == 1 else stacked[:, :, start : start + c]
         where[array.name], start = slice(start, start + c), start + c
     result = ReliefArrays(products, scales=job.scales, directions=job.directions, sample_spacing=job.dt,
-                          vertical_scale=job.vertical_scale, channels=stacked, channel_slices=where)
+                          vertical_scale=job.vertical_scale, channels=stacked, channel_slices=where,
+                          landform_scale=job.landform_scale, detail=job.detail)
     if xr_input is not None:
         return _to_dataset(result, xr_input)
     return result
 
 
 def tiled_combination(combination: params.CombineParameters, n_scales: int) -> params.CombineParameters:
-    """``combination`` for ``n_scales`` scales, as tiles can combine it: its feature filter not ``"auto"``."""
-    checked = combination.for_scales(n_scales)
-    if checked.feature_filter == "auto":  # each tile would get thresholds of its own
-        raise ValueError("feature_filter='auto' needs the whole dataset at once: give the tiles two thresholds "
-                         "(pvrelief.combine(..., feature_filter='auto') on a part records its own in the field "
-                         "array relief_feature_filter)")
-    return checked
+    """``combination`` for ``n_scales`` scales, checked (``"auto"`` feature filters are resolved by
+    :func:`relief_job`, once for the whole raster)."""
+    return combination.for_scales(n_scales)
 
 
 def relief_job(
@@ -299,14 +312,13 @@ def relief_job(
     (40, 50, 3)
     """
     analysis, combination = params.parameters(analysis, combination, **parameters)
-    scales, directions, vertical_scale = analysis.scales, analysis.directions, analysis.vertical_scale
+    directions, vertical_scale = analysis.directions, analysis.vertical_scale
     params.check_backend(backend)
     dx, dy = check_spacing_pair(spacing)
-    dt = min(dx, dy) if analysis.spacing is None else analysis.spacing
     if nodata is not None and (isinstance(nodata, bool) or not isinstance(nodata, (int, float, np.number))):
         raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
     # the combination's own checks, run once here rather than on every worker
-    checked = tiled_combination(combination, len(scales))
+    checked = tiled_combination(combination, analysis.n_scales)
     height, valid = (a if a is None or hasattr(a, "dask") else np.asarray(a) for a in (height, valid))
     if height.ndim != 2 or min(height.shape) < 2:
         raise ValueError(f"height must be a 2D array of at least 2 x 2, got shape {height.shape}")
@@ -317,10 +329,25 @@ def relief_job(
     # analyze's bounds, before any work: float32 cell sizes, scales within the data, a tile's memory
     for cell in (dx, dy):
         params.check_spacing(cell, "spacing: the cell size")
+    present = np.isfinite(height)  # the cells analyze would read (lazy on a dask array)
+    if valid is not None:
+        present &= valid != 0
+    if nodata is not None:
+        present &= height != nodata
+    # one setting for the whole raster: its detail length and its landform's scale, as analyze chooses them
+    detail = 0.0  # as analyze: measured whenever the scales are lengths
+    if analysis.scales is None:
+        detail = detail_length(height, present, dx, dy)
     rows, cols = height.shape
-    params.check_scales_extent(scales, dt, float(np.hypot((cols - 1) * dx, (rows - 1) * dy)))
+    extent = float(np.hypot((cols - 1) * dx, (rows - 1) * dy))
+    scales, dt, lengths = resolve_scales(analysis, data_spacing=min(dx, dy), detail=detail, extent=extent)
+    landform_scale = landform_scale_of(analysis, lengths)
+    params.check_scales_extent(scales, dt, extent)
     backend = resolve_backend(backend)
-    depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt)
+    depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt,
+                 landform_scale=landform_scale, detail=detail)
+    # no halo beyond the raster: a raster narrower than its halo is one tile across
+    depth = tuple(min(d, n - 1) for d, n in zip(depth, height.shape))
     tile = (rows, cols) if not hasattr(height, "dask") else tuple(
         min(n, max(max(chunks), d) + 2 * d) for n, chunks, d in zip(height.shape, height.chunks, depth))
     _validate.check_allocation(
@@ -331,16 +358,62 @@ def relief_job(
     if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
         from pvrelief.analysis.vertical import grid_vertical_scale
 
-        present = np.isfinite(height)
-        if valid is not None:
-            present &= valid != 0
-        if nodata is not None:
-            present &= height != nodata
-        vertical_scale = grid_vertical_scale(height, present, dx, dy, scales, dt)
-    return ReliefJob(
+        if landform_scale > 0 or detail > 0:  # of the heights the tiles fit
+            relief = _raster_relief(height, present, dx, dy, landform_scale, detail, depth)
+        else:
+            relief = height
+        vertical_scale = grid_vertical_scale(relief, present, dx, dy, scales, dt)
+    job = ReliefJob(
         dx=dx, dy=dy, dt=dt, scales=scales, directions=directions, backend=backend, depth=depth,
         nodata=None if nodata is None else float(nodata), vertical_scale=vertical_scale, combine=checked,
+        landform_scale=landform_scale, detail=detail,
     )  # fmt: skip
+    if checked.feature_filter == "auto":  # one pair of thresholds for every tile: those of a sample of the raster
+        job = replace(job, combine=replace(checked, feature_filter=_sampled_feature_filter(job, height, valid)))
+    return job
+
+
+#: The side of the window, in cells, whose analysis gives the thresholds of an "auto" feature filter in tiles.
+_FILTER_SAMPLE = 512
+
+
+def _sampled_feature_filter(job: ReliefJob, height, valid) -> tuple[float, float]:
+    """The thresholds ``feature_filter="auto"`` gives the raster's central window (at most 512 x 512 cells
+    and its halo): :func:`pvrelief.combine`'s quantiles, read on a sample so that all tiles share them."""
+    bounds = []
+    for n, depth in zip(height.shape, job.depth):
+        side = min(n, _FILTER_SAMPLE)
+        start = (n - side) // 2
+        bounds.append((max(start - depth, 0), start, start + side, min(start + side + depth, n)))
+    (r0, top, bottom, r1), (c0, left, right, c1) = bounds
+    window = [np.asarray(a[r0:r1, c0:c1]) if a is not None else None for a in (height, valid)]
+    if any(hasattr(a, "dask") for a in window if a is not None):
+        import dask
+
+        window = list(dask.compute(*window))
+    h, v = window
+    v = np.ones(h.shape, np.uint8) if v is None else v
+    data = _core_analysis(h, v, job, top - r0, bottom - r0, left - c0, right - c0)[0]
+    return prepare(data, job.backend).auto_feature_filter(data)
+
+
+def _raster_relief(height, present, dx, dy, landform_scale, detail, depth):
+    """The heights the fits see (:func:`pvrelief.analysis.landform.fitted_heights`), for the whole raster:
+    NumPy now, or dask (lazy, tile by tile)."""
+    def relief(h, p):
+        h = np.asarray(h, dtype=np.float64)
+        p = np.asarray(p, dtype=bool)
+        filled = fill_nearest(h, ~p) if p.any() and not p.all() else np.where(p, h, 0.0)
+        return fitted_heights(filled, p, dx, dy, landform_scale=landform_scale, detail=detail)
+
+    if not hasattr(height, "dask"):
+        return relief(np.asarray(height), np.asarray(present))
+    import dask.array as da
+    from dask.array.overlap import ensure_minimum_chunksize
+
+    grown = tuple(ensure_minimum_chunksize(d, c) for d, c in zip(depth, height.chunks))
+    height, present = height.rechunk(grown), present.rechunk(grown)
+    return da.map_overlap(relief, height, present, depth=depth, boundary="none", dtype=np.float64)
 
 
 def _n_channels(n_scales):
@@ -372,25 +445,10 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
     combination are made for the core's cells alone, straight from arrays (no
     dataset, nothing cached between tiles).
     """
-    h = np.asarray(height, dtype=np.float64)
-    present = np.isfinite(h)
-    if job.nodata is not None:
-        present &= h != job.nodata
-    if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
-        h = fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
-    present &= np.asarray(valid) != 0
+    data, h, present = _core_analysis(height, valid, job, top, bottom, left, right)
     S, shape = len(job.scales), (bottom - top, right - left)
-    n = shape[0] * shape[1]
-    fit_grid = (analysis_opencl if job.backend == "opencl" else analysis_reference).fit_grid
-    fits = fit_grid(ReliefGrid(h * job.vertical_scale, present, job.dx, job.dy), job.scales, job.directions,
-                    job.dt, window=(slice(top, bottom), slice(left, right)))
-    frame, base = np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32)
-    frame[:, 0] = base[:, 2] = 1.0  # a height field's frame and base normal, as analyze gives them
-    fits = np.asarray(fits.reshape(n, -1), dtype=np.float32)  # as analyze stores them (a no-op on OpenCL)
-    data = Analysis(fits, frame, base, job.directions, job.scales, half_supports(job.scales, job.dt),
-                    key=None, owners=(), vertical_scale=job.vertical_scale)
     combined = prepare(data, job.backend).combine(job.combine, data)
-    del fits, data
+    del data
 
     products = {}
     for array in arrays.TILED:
@@ -401,6 +459,30 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
         c = array.n_components(S)
         products[array.name] = np.asarray(values, dtype=np.float32).reshape(shape if c == 1 else (*shape, c))
     return products
+
+
+def _core_analysis(height, valid, job: ReliefJob, top, bottom, left, right):
+    """The fits of the core of a field as an :class:`~pvrelief.combine.inputs.Analysis` (of its heights less
+    their landform), with the field's heights (filled: the detailed normals are theirs) and its cells with data."""
+    h = np.asarray(height, dtype=np.float64)
+    present = np.isfinite(h)
+    if job.nodata is not None:
+        present &= h != job.nodata
+    if not present.all():  # heights of masked cells are kept: they enter the normals, as in analyze
+        h = fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
+    present &= np.asarray(valid) != 0
+    # the halo holds the filters' reach: the values of the whole raster
+    relief = fitted_heights(h, present, job.dx, job.dy, landform_scale=job.landform_scale, detail=job.detail)
+    n = (bottom - top) * (right - left)
+    fit_grid = (analysis_opencl if job.backend == "opencl" else analysis_reference).fit_grid
+    fits = fit_grid(ReliefGrid(relief * job.vertical_scale, present, job.dx, job.dy), job.scales, job.directions,
+                    job.dt, window=(slice(top, bottom), slice(left, right)))
+    frame, base = np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32)
+    frame[:, 0] = base[:, 2] = 1.0  # a height field's frame and base normal, as analyze gives them
+    fits = np.asarray(fits.reshape(n, -1), dtype=np.float32)  # as analyze stores them (a no-op on OpenCL)
+    data = Analysis(fits, frame, base, job.directions, job.scales, half_supports(job.scales, job.dt),
+                    key=None, owners=(), vertical_scale=job.vertical_scale)
+    return data, h, present
 
 
 def _core_normals(h, present, job, top, bottom, left, right):
@@ -441,7 +523,10 @@ def _to_dataset(result: ReliefArrays, template):
         dims = (y, x) if values.ndim == 2 else (y, x, f"{name}_component")
         variables[name] = (dims, values)
     attrs = {
+        "relief_scale_lengths": [(n - 1) * result.sample_spacing for n in result.scales],
         "relief_scales": list(result.scales),
+        "relief_landform_scale": result.landform_scale,
+        "relief_detail_length": result.detail_length,
         "relief_directions": result.directions,
         "relief_spacing": result.sample_spacing,
         "relief_support_length": result.support_length,

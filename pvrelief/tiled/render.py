@@ -143,7 +143,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
         raise ValueError(f"{output}: the output must be a .tif, .tiff (GeoTIFF) or .zarr store")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 16 or chunk % 16:
         raise ValueError(f"chunk must be a positive multiple of 16, got {chunk!r}")
-    tiled_combination(combination, len(analysis.scales))
+    tiled_combination(combination, analysis.n_scales)
     check_scheduler(scheduler, memory_limit)
     if not Path(path).exists():
         raise ValueError(f"{path}: no such file")
@@ -154,7 +154,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     start = log.step()
     source = open_raster_source(path, **(read_options or {}))
     info, (rows, cols) = source.info, source.shape
-    check_disk(out, rows * cols * (4 + (4 * _n_bands(len(analysis.scales)) if products else 0)))
+    check_disk(out, rows * cols * (4 + (4 * _n_bands(analysis.n_scales) if products else 0)))
     whole = scheduler in IN_PROCESS and suffix != ".zarr" and rows * cols <= IN_ONE_PIECE_TILES * chunk**2
     options = dict(spacing=info.spacing, nodata=info.nodata, backend=backend, analysis=analysis,
                    combination=combination)
@@ -180,8 +180,10 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     written = [out]
     with interrupt.raising(), Scheduler(scheduler, workers=workers, memory_limit=memory_limit) as where:
         # (Ctrl-C: the cluster's workers are closed)
+        scales = job.scales if whole else relief.scales
         start = log.step(f"render-raster: {shading.get('style', params.STYLE)} style, scales "
-                         f"{' '.join(map(str, analysis.scales))}, {analysis.directions} directions, "
+                         f"{' '.join(f'{(n - 1) * (job.dt if whole else relief.sample_spacing):.4g}' for n in scales)} "
+                         f"({' '.join(map(str, scales))} samples), {analysis.directions} directions, "
                          + ("in memory" if whole else f"on {where}"))
         done = [0]
 

@@ -119,9 +119,9 @@ class ReliefViewer:
         self._interactor = _remote_interactor(self.plotter.render_window)
         self.session.attach(self.plotter)
 
-        self.weight_keys = [f"weight_{j}" for j in range(len(self.session.scales))]
+        self.weight_keys = [f"weight_{j}" for j in range(len(self.session.scale_labels))]
         self._init_state()
-        self._view = build_ui(self.server, self.plotter.render_window, scales=self.session.scales,
+        self._view = build_ui(self.server, self.plotter.render_window, scales=self.session.scale_labels,
                               weight_keys=self.weight_keys, on_reset=self._reset_camera)
         self.ctrl.view_update = self._update_view
         self.state.change(*self.weight_keys, "filter_on", "filter_range", "gamma", "beta")(self._on_combine)

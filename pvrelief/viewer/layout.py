@@ -17,8 +17,8 @@ STILL_QUALITY = 92
 def build_ui(server, render_window, *, scales, weight_keys, on_reset):
     """Lay out the page of ``server``: a toolbar, a drawer of controls and the view of ``render_window`` (returned).
 
-    ``scales`` are the analysis's, ``weight_keys`` the state keys of their weights, ``on_reset`` what
-    *Reset view* calls.
+    ``scales`` are the labels of the analysis's scales, ``weight_keys`` the state keys of their weights,
+    ``on_reset`` what *Reset view* calls.
     """
     from trame.ui.vuetify3 import SinglePageWithDrawerLayout
     from trame.widgets import html
@@ -75,7 +75,7 @@ def _shading_controls(v, html):
 def _combine_controls(v, html, scales, weight_keys):
     html.Div("Combination (re-runs combine)", classes="text-subtitle-2 mb-2")
     for j, (key, scale) in enumerate(zip(weight_keys, scales)):
-        _slider(v, key, f"Weight of scale {j + 1} ({scale} samples)", *SLIDER_RANGES["weight"], 0.05,
+        _slider(v, key, f"Weight of scale {j + 1}" + (f" ({scale})" if scale else ""), *SLIDER_RANGES["weight"], 0.05,
                      "The contribution of this scale; 0 removes it")
     _slider(v, "gamma", "γ: curvature attenuation", *SLIDER_RANGES["gamma"], 0.05,
                  "Exponent of the radiance-scaling attenuation (radiance scaling, combined)")

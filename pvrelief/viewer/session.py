@@ -144,11 +144,8 @@ class ReliefSession:
         self.dataset = dataset
         self.backend = params.check_backend(backend)
         self.analysis_parameters, combination = params.parameters(analysis, combination)
-        if "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data:
-            self.scales = tuple(int(s) for s in np.asarray(dataset.field_data["relief_scales"]).ravel())
-        else:
-            self.scales = self.analysis_parameters.scales
-        combination = combination.for_scales(len(self.scales))
+        self.scale_labels = _scale_labels(dataset, self.analysis_parameters)
+        combination = combination.for_scales(len(self.scale_labels))
         self.params = {
             **{name: getattr(combination, name) for name in COMBINE_PARAMS},
             "style": params.STYLE,
@@ -178,7 +175,8 @@ class ReliefSession:
         todo = workflow.stages(self.dataset)
         label = {
             "decompose": "splitting the surface into base and relief (decompose)",
-            "analyze": f"analysing {self.dataset.n_points:,} points at scales {', '.join(map(str, self.scales))}",
+            "analyze": f"analysing {self.dataset.n_points:,} points at scales "
+                       f"{', '.join(self.scale_labels) if all(self.scale_labels) else 'of automatic lengths'}",
             "combine": "combining scales",
         }
 
@@ -331,7 +329,7 @@ class ReliefSession:
         if combine:  # the combination's own checks, on the values a page sent
             checked = params.CombineParameters(**combine)
             if "scale_weights" in combine:
-                checked.for_scales(len(self.scales))
+                checked.for_scales(len(self.scale_labels))
             out.update({name: getattr(checked, name) for name in combine})
         for name in ("lambda_", "enhancement"):
             if name in out:
@@ -481,3 +479,21 @@ def _same(a, b) -> bool:
     if isinstance(a, str) or isinstance(b, str):
         return a == b
     return bool(np.array_equal(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)))
+
+
+def _scale_labels(dataset, analysis: params.AnalysisParameters) -> list[str]:
+    """What the page says of each scale: its length (an analysis's, or given), its sample count, or nothing yet
+    (lengths chosen by the analysis)."""
+    field = dataset.field_data
+    if "relief_fits" in dataset.point_data and "relief_scales" in field:
+        counts = np.asarray(field["relief_scales"]).ravel()
+        if "relief_scale_lengths" in field:
+            lengths = np.asarray(field["relief_scale_lengths"]).ravel()
+        else:
+            lengths = (counts - 1) * float(np.asarray(field.get("relief_spacing", [np.nan])).ravel()[0])
+        return [f"{length:.3g} long" for length in lengths]
+    if analysis.scales is not None:
+        return [f"{n} samples" for n in analysis.scales]
+    if analysis.scale_lengths != "auto":
+        return [f"{length:g} long" for length in analysis.scale_lengths]
+    return [""] * analysis.n_scales

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import pyvista as pv
 from hostile_helpers import FAST, leftovers, one_line_error, run, write_tif
 
 import pvrelief
@@ -127,12 +128,21 @@ def test_the_tiled_analysis_checks_cell_sizes_scales_and_memory_before_the_work(
 # -- options that would be ignored --------------------------------------------------------------
 
 
-def test_a_relief_scale_for_a_dataset_with_heights_is_refused(capsys, raster, tmp_path, monkeypatch):
+def test_a_relief_scale_for_a_split_mesh_is_refused(capsys, raster, tmp_path, monkeypatch):
+    split = pv.Plane(i_resolution=15, j_resolution=15).triangulate()
+    split.point_data["relief_height"] = np.zeros(split.n_points)
     with pytest.raises(ValueError, match="relief_scale 3: .* already split"):
-        workflow.relief(pvrelief.height_field(np.zeros((16, 16))), relief_scale=3, scales=(5,), directions=4)
+        workflow.relief(split, relief_scale=3, scales=(5,), directions=4)
+    split.save(tmp_path / "split.vtp")
     monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
-    line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "a.png", "--relief-scale", 3, *FAST))
+    line = one_line_error(*run(capsys, "render", tmp_path / "split.vtp", "-o", tmp_path / "a.png", "--relief-scale",
+                               3, *FAST))
     assert "relief_scale 3" in line
+    # a height field's relief scale is its landform's: taken
+    monkeypatch.undo()
+    grid = workflow.relief(pvrelief.height_field(np.random.default_rng(0).normal(size=(32, 32))), relief_scale=3,
+                           scales=(5,), directions=4, backend="numpy")
+    assert grid.field_data["relief_landform_scale"][0] == 3
 
 
 # -- the fresh audit ------------------------------------------------------------------------------

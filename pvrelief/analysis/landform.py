@@ -1,0 +1,110 @@
+"""What the fits see of a height field: its relief at its detail length, less its landform.
+
+A height field's heights are the relief over a flat base; a DEM's also carry
+the hills and valleys, whose bends colour whole slopes at the fits' scales.
+As :func:`pvrelief.decompose` splits a scan into a smooth base and the relief
+on it, the landform here is the heights filtered by a Gaussian whose transfer
+is one half where decompose's is (a wave of wavelength ``2 pi scale``); the
+fits see the heights less the landform (docs/math.md 6.6).
+
+Analysed at lengths, a height field is also seen through a Gaussian of one
+detail length (:func:`pvrelief.analysis.scales.detail_length`): the fits and
+the normals that weigh them (``eta``) then read its relief, not its cells, and
+the same surface sampled twice as densely gives the same numbers (central
+differences of a coarse grid miss part of the slope its detail carries).
+
+Both filters are normalised convolutions (cells without data weigh nothing,
+and the grid's outside is no data), so a tile extended by :func:`reach` cells
+gets the values of the whole raster on its core.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import fft
+
+#: The Gaussian's sigma, in relief scales: exp(-(sigma k)^2 / 2) = 1/2 at k = 1 / scale, where
+#: decompose's filter 1 / (1 + (scale k)^4) is one half.
+SIGMA_PER_SCALE = float(np.sqrt(2.0 * np.log(2.0)))
+#: The kernel's reach, in sigmas (the weight left beyond it is 3e-4 of the peak's).
+_TRUNCATE = 4.0
+
+
+def reach(landform_scale: float, detail: float, dx: float, dy: float) -> tuple[int, int]:
+    """How far, in cells ``(rows, cols)``, :func:`fitted_heights` reads around a cell: a tile extends so far."""
+    sigma = max(SIGMA_PER_SCALE * landform_scale, detail)
+    return int(np.ceil(_TRUNCATE * sigma / dy)), int(np.ceil(_TRUNCATE * sigma / dx))
+
+
+def fitted_heights(height, valid, dx, dy, *, landform_scale: float, detail: float) -> np.ndarray:
+    """The heights the fits see: ``height`` through a Gaussian of ``detail`` (0: as they are), less the
+    landform at ``landform_scale`` (0: none)."""
+    fitted = smoothed(height, valid, dx, dy, detail) if detail > 0 else height
+    if landform_scale > 0:
+        fitted = fitted - landform(height, valid, dx, dy, landform_scale)
+    return fitted
+
+
+def smoothed(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, sigma: float) -> np.ndarray:
+    """``height`` through a normalised Gaussian of standard deviation ``sigma`` (a length); cells with no data
+    in reach keep their heights."""
+    from scipy.ndimage import gaussian_filter
+
+    sigmas = (sigma / dy, sigma / dx)
+    weight = gaussian_filter(valid.astype(np.float64), sigmas, mode="constant", truncate=_TRUNCATE)
+    total = gaussian_filter(np.where(valid, height, 0.0).astype(np.float64), sigmas, mode="constant",
+                            truncate=_TRUNCATE)
+    held = weight > 1e-6
+    return np.where(held, total / np.where(held, weight, 1.0), height)
+
+
+def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale: float) -> np.ndarray:
+    """The landform ``(ny, nx)`` of ``height`` at the relief ``scale`` (a length; see the module).
+
+    At each cell, the value at that cell of the plane fitted to the heights
+    around it with the Gaussian's weights (a first-order normalised
+    convolution): inside the data it is the Gaussian mean of the heights; at a
+    border or a hole it follows the slope instead of bending towards the
+    side that has data, so the relief has no rim there. ``valid`` marks the
+    cells with data; where the cells in reach hold too little to fit a plane,
+    the weighted mean; where they hold none, the heights.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pvrelief.analysis.landform import landform
+    >>> x = np.arange(400.0)
+    >>> hills = np.tile(np.sin(2 * np.pi * x / 400), (8, 1))  # 400 cells long: landform at scale 10
+    >>> ripples = np.tile(0.1 * np.sin(2 * np.pi * x / 8), (8, 1))  # 8 cells: relief
+    >>> base = landform(hills + ripples, np.ones(hills.shape, bool), 1.0, 1.0, 10.0)
+    >>> bool(np.abs(base - hills).max() < 0.03)
+    True
+    """
+    ry, rx = reach(scale, 0.0, dx, dy)
+    sigma = SIGMA_PER_SCALE * scale
+    # offsets q - p of the kernel's cells, in units of sigma (well scaled moments)
+    oy = (np.arange(-ry, ry + 1) * dy / sigma)[:, None]
+    ox = (np.arange(-rx, rx + 1) * dx / sigma)[None, :]
+    kernel = np.exp(-0.5 * (oy**2 + ox**2))
+    weight = valid.astype(np.float64)
+    z = np.where(valid, height, 0.0).astype(np.float64)
+    # correlation with k(q - p) (q - p)^a: convolution with the flipped kernel, i.e. the odd moments' sign turned
+    shape = [n + 2 * r for n, r in zip(height.shape, (ry, rx))]
+    size = [fft.next_fast_len(n, real=True) for n in shape]
+    w_f, z_f = fft.rfft2(weight, size), fft.rfft2(z, size)
+
+    def correlate(spectrum, k):
+        full = fft.irfft2(spectrum * fft.rfft2(k[::-1, ::-1], size), size)
+        return full[ry : ry + height.shape[0], rx : rx + height.shape[1]]
+
+    m00, m10, m01 = (correlate(w_f, kernel * f) for f in (1.0, ox, oy))
+    m20, m11, m02 = (correlate(w_f, kernel * f) for f in (ox * ox, ox * oy, oy * oy))
+    z0, zx, zy = (correlate(z_f, kernel * f) for f in (1.0, ox, oy))
+    # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
+    det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
+    numerator = z0 * (m20 * m02 - m11 * m11) - m10 * (zx * m02 - m11 * zy) + m01 * (zx * m11 - m20 * zy)
+    held = m00 > 1e-6 * kernel.sum()
+    mean = np.where(held, z0 / np.where(held, m00, 1.0), height)
+    # a plane needs spread in both directions: the determinant against its value on a full disc of the same weight
+    planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))
+    return np.where(planar, numerator / np.where(planar, det, 1.0), mean)

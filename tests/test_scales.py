@@ -1,0 +1,121 @@
+"""Scales as lengths: chosen from the data, realised by sample counts, the same relief at any sampling."""
+
+import numpy as np
+import pytest
+import pyvista as pv
+from scipy import ndimage
+
+import pvrelief
+from pvrelief import params
+from pvrelief.analysis.scales import detail_length, resolve, sample_counts
+
+
+def rough_terrain(n, seed=0):
+    """Hills with detail down to the cells (as a LiDAR DEM has): 1 m cells."""
+    rng = np.random.default_rng(seed)
+    return (ndimage.gaussian_filter(rng.normal(size=(n, n)), 20.0) * 400.0
+            + ndimage.gaussian_filter(rng.normal(size=(n, n)), 1.0) * 0.5)
+
+
+def denser(z, k=2):
+    """``z`` resampled by a cubic spline to ``k`` times the density, corner to corner: every ``k``-th sample is
+    an original one."""
+    n = z.shape[0]
+    return ndimage.zoom(z, (k * (n - 1) + 1) / n, order=3, grid_mode=False)
+
+
+def test_lengths_become_odd_increasing_sample_counts():
+    assert sample_counts((2.0, 4.0, 8.0), 0.25) == (9, 17, 33)
+    assert sample_counts((0.1, 0.11), 1.0) == (5, 7)  # never fewer than 5 samples, two scales stay two
+    lengths = params.AnalysisParameters(scale_lengths=(10.0, 20.0))
+    assert resolve(lengths, data_spacing=0.5) == ((21, 41), 0.5, (10.0, 20.0))
+    assert resolve(lengths, data_spacing=0.3)[2] == pytest.approx((10.2, 19.8))  # the lengths realised
+    # very dense data: the largest scale takes at most MAX_AUTO_SAMPLES, the spacing widens
+    scales, dt, _ = resolve(lengths, data_spacing=0.01)
+    assert scales[-1] == params.MAX_AUTO_SAMPLES and dt == pytest.approx(20.0 / (params.MAX_AUTO_SAMPLES - 1))
+    counts = params.AnalysisParameters(scales=(9, 15))
+    assert resolve(counts, data_spacing=2.0) == ((9, 15), 2.0, (16.0, 28.0))
+
+
+def test_counts_and_lengths_are_exclusive_and_checked():
+    with pytest.raises(ValueError, match="not both"):
+        params.AnalysisParameters(scales=(9,), scale_lengths=(3.0,))
+    with pytest.raises(ValueError, match="scale_lengths"):
+        params.AnalysisParameters(scale_lengths=(-1.0,))
+    with pytest.raises(TypeError, match="scale_lengths"):
+        params.AnalysisParameters(scale_lengths=b"auto")
+    # a keyword replaces the other form
+    analysis, _ = params.parameters(params.AnalysisParameters(scales=(9,)), scale_lengths=(2.0, 3.0))
+    assert analysis.scales is None and analysis.scale_lengths == (2.0, 3.0)
+
+
+def test_the_detail_length_does_not_change_with_the_sampling():
+    z = rough_terrain(300)
+    native = detail_length(z, None, 1.0, 1.0)
+    assert 0.6 < native < 1.5  # detail at the cells: about a cell
+    for k in (2, 4):
+        dense = denser(z[: 300 // k + 1, : 300 // k + 1] if k == 4 else z, k)
+        spacing = 1.0 / k
+        assert detail_length(dense, None, spacing, spacing) == pytest.approx(native, rel=0.12)
+    # a smooth surface carries no detail at its cells: its detail length is longer
+    assert detail_length(ndimage.gaussian_filter(z, 4.0), None, 1.0, 1.0) > 3 * native
+
+
+def test_a_dem_at_twice_the_density_gives_the_same_memberships():
+    z = rough_terrain(161)
+    options = {"directions": 8, "feature_filter": None}
+    coarse = pvrelief.workflow.relief(pvrelief.height_field(z, spacing=1.0), **options)
+    fine = pvrelief.workflow.relief(pvrelief.height_field(denser(z), spacing=0.5), **options)
+    lengths = np.asarray(coarse.field_data["relief_scale_lengths"])
+    np.testing.assert_allclose(np.asarray(fine.field_data["relief_scale_lengths"]), lengths, rtol=0.1)
+    assert tuple(fine.field_data["relief_scales"]) != tuple(coarse.field_data["relief_scales"])  # more samples
+    n, m = z.shape[0], 2 * z.shape[0] - 1
+    a = np.asarray(coarse.point_data["relief_membership"]).reshape(n, n, 3)
+    b = np.asarray(fine.point_data["relief_membership"]).reshape(m, m, 3)[::2, ::2]
+    assert np.abs(a - b).mean() < 0.02
+    # as sample counts, the same surface is analysed at half the lengths: another relief
+    counts = pvrelief.workflow.relief(pvrelief.height_field(denser(z), spacing=0.5),
+                                      scales=tuple(coarse.field_data["relief_scales"]), **options)
+    c = np.asarray(counts.point_data["relief_membership"]).reshape(m, m, 3)[::2, ::2]
+    assert np.abs(a - c).mean() > 2 * np.abs(a - b).mean()
+
+
+def bumpy_panel(n, seed=1):
+    """A relief panel: 40 bumps on a gentle swell, ``n`` x ``n`` squares of two triangles."""
+    panel = pv.Plane(i_size=1, j_size=1, i_resolution=n, j_resolution=n).triangulate()
+    points = np.asarray(panel.points, dtype=np.float64)
+    centres = np.random.default_rng(seed).uniform(-0.45, 0.45, size=(40, 2))
+    points[:, 2] = 0.05 * np.sin(3 * points[:, 0]) + sum(
+        0.01 * np.exp(-np.sum((points[:, :2] - c) ** 2, axis=1) / (2 * 0.02**2)) for c in centres)
+    panel.points = points
+    return panel
+
+
+def test_a_mesh_loop_subdivided_gives_the_same_memberships():
+    """At the defaults (the automatic feature filter too), away from the panel's border."""
+    from scipy.spatial import cKDTree
+
+    mesh = bumpy_panel(200)
+    coarse = pvrelief.workflow.relief(mesh)
+    fine = pvrelief.workflow.relief(mesh.subdivide(1, subfilter="loop"))
+    np.testing.assert_allclose(np.asarray(fine.field_data["relief_scale_lengths"]),
+                               np.asarray(coarse.field_data["relief_scale_lengths"]), rtol=0.1)
+    _, nearest = cKDTree(fine.points).query(coarse.points)
+    inside = np.all(np.abs(np.asarray(coarse.points)[:, :2]) < 0.4, axis=1)
+    a = np.asarray(coarse.point_data["relief_membership"])[inside]
+    b = np.asarray(fine.point_data["relief_membership"])[nearest][inside]
+    assert np.abs(a - b).mean() < 0.02
+
+
+def test_the_choice_is_recorded_and_survives_a_file(tmp_path):
+    z = rough_terrain(64)
+    result = pvrelief.analyze(pvrelief.height_field(z, spacing=2.0), directions=2, backend="numpy")
+    path = tmp_path / "analysis.vti"
+    result.save(path)
+    back = pv.read(path)
+    for name in ("relief_scale_lengths", "relief_scales", "relief_spacing", "relief_landform_scale"):
+        np.testing.assert_array_equal(np.asarray(back.field_data[name]), np.asarray(result.field_data[name]))
+    lengths = np.asarray(back.field_data["relief_scale_lengths"])
+    counts = np.asarray(back.field_data["relief_scales"])
+    np.testing.assert_allclose(lengths, (counts - 1) * float(back.field_data["relief_spacing"][0]))
+    assert float(back.field_data["relief_landform_scale"][0]) == pytest.approx(params.LANDFORM_FACTOR * lengths[-1])
