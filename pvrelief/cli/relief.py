@@ -32,6 +32,7 @@ from pvrelief.cli.options import (
 )
 from pvrelief.export import saved_data
 from pvrelief.formats import reads_height_field
+from pvrelief.gltf import ENCODINGS
 from pvrelief.io import read
 from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
@@ -146,6 +147,12 @@ def add_commands(commands, common):
                        help="with .ply and .glb: the style of the vertex colours (default: %(default)s)")
     saved.add_argument("--view", choices=VIEWS, default="auto",
                        help="with .ply and .glb: the side the colours are seen from (default: %(default)s)")
+    saved.add_argument("--encoding", choices=ENCODINGS, default="quantized",
+                       help="with .glb: quantized (KHR_mesh_quantization: int16 positions, int8 normals, small for "
+                       "the web) or float (float32, no extension required) (default: %(default)s)")
+    saved.add_argument("--arrays", nargs="+", metavar="ARRAY",
+                       help="with .glb: the relief_* arrays written as attributes, or 'none' (default: every array "
+                       "of up to three components)")
     add_input_options(analyze)
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
@@ -452,7 +459,11 @@ def _analyze_command(args, log):
     elif suffix == ".glb":
         from pvrelief.gltf import save_glb
 
-        save_glb(dataset, args.output, style=args.style, view=args.view)
+        arrays = None if args.arrays is None else [] if args.arrays == ["none"] else args.arrays
+        try:
+            save_glb(dataset, args.output, style=args.style, view=args.view, encoding=args.encoding, arrays=arrays)
+        except ValueError as error:
+            raise UsageError(f"--{error}") from None
     else:
         from pvrelief.export import save_vtk
 
