@@ -45,6 +45,8 @@ import numpy as np
 from pvrelief import params
 from pvrelief.export import exported_surface
 from pvrelief.safeio import atomic_output
+from pvrelief.shading.camera import frame, view_vectors
+from pvrelief.shading.surface import is_height_field
 
 __all__ = ["ENCODINGS", "attribute_name", "linear_from_srgb", "save_glb", "srgb_from_linear"]
 
@@ -145,6 +147,27 @@ def quantized_positions(points):
     return np.clip(q, -_INT16_MAX, _INT16_MAX).astype(np.int16), translation, scale
 
 
+def view_camera(surface, view, grid):
+    """The glTF camera node (and camera) of ``view``: the parallel camera of ``pvrelief render``, framed as it is.
+
+    A viewer that takes the file's camera (three.js, Blender) shows the
+    surface from the side its colours were shaded for.
+    """
+    from scipy.spatial.transform import Rotation
+
+    side, up = view_vectors(view, surface, grid)
+    camera, size = frame(surface.points, side, up)
+    right = np.cross(camera["up"], side)
+    rotation = np.stack([right / np.linalg.norm(right), camera["up"], side], axis=1)  # looks along -side
+    depth = float(np.linalg.norm(camera["position"] - camera["focal_point"]))
+    ymag = float(camera["parallel_scale"])
+    node = {"name": f"view {view}", "camera": 0, "translation": np.asarray(camera["position"], float).tolist(),
+            "rotation": Rotation.from_matrix(rotation).as_quat().tolist()}  # x, y, z, w, as glTF
+    return node, {"name": f"view {view}", "type": "orthographic",
+                  "orthographic": {"xmag": ymag * size[0] / size[1], "ymag": ymag, "znear": depth / 100,
+                                   "zfar": depth * 2}}
+
+
 def _check_arrays(arrays, available):
     if arrays is None:
         return list(available)
@@ -196,6 +219,7 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     names = _check_arrays(arrays, available)
     normals = np.asarray(surface.point_data["Normals"], np.float64)
     triangles = np.asarray(surface.faces).reshape(-1, 4)[:, 1:]
+    camera_node, camera = view_camera(surface, view, is_height_field(dataset))
     binary = _Binary()
     node = {"mesh": 0, "name": "relief"}
     if encoding == "quantized":
@@ -225,8 +249,9 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
                   "extras": {"pvrelief": {"style": style, "view": view, "encoding": encoding}}},
         "extensionsUsed": [UNLIT] + ([QUANTIZATION] if encoding == "quantized" else []),
         "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [node],
+        "scenes": [{"nodes": [0, 1]}],
+        "nodes": [node, camera_node],
+        "cameras": [camera],
         "materials": [{"name": f"relief ({style})", "extensions": {UNLIT: {}},
                        "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0,
                                                 "roughnessFactor": 1}}],
