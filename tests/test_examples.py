@@ -70,23 +70,11 @@ def test_dem(small, monkeypatch):
     assert image[:, :300].std() > 10 and image[:, 300:].std() > 10
 
 
-def test_notebook_is_nbformat4_and_runs(small):
+def test_notebook_is_nbformat4_and_kept_without_outputs():
+    """The notebook's format; tests/test_jupyter.py runs it in a kernel."""
     notebook = json.loads((EXAMPLES / "relief_tablet.ipynb").read_text())
     assert notebook["nbformat"] == 4 and isinstance(notebook["cells"], list)
     for cell in notebook["cells"]:
         assert cell["cell_type"] in ("markdown", "code") and isinstance(cell["source"], list)
         if cell["cell_type"] == "code":
             assert cell["outputs"] == [] and "execution_count" in cell
-    import matplotlib
-
-    matplotlib.use("Agg")
-    namespace = {}
-    for cell in notebook["cells"]:
-        if cell["cell_type"] == "code":
-            exec(compile("".join(cell["source"]), "relief_tablet.ipynb", "exec"), namespace)
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-    membership, letters = namespace["membership"], namespace["letters"]
-    assert membership[letters, 2].mean() > membership[~letters, 2].mean() + 0.1
-    assert (small / "tablet_relief.vtp").is_file()
