@@ -21,15 +21,25 @@ Encodings (``encoding=``):
     component). The uniform scale leaves the normals as they are.
 ``"float"``
     Plain glTF 2.0 without extensions: float32 positions and normals.
+``"draco"``
+    ``KHR_draco_mesh_compression`` (a required extension; three.js and
+    model-viewer decode it with Google's Draco decoder, Blender too), written
+    with DracoPy (``pip install DracoPy``): the triangles and the geometry
+    compressed, positions on 16 bits of the largest extent (as ``"quantized"``)
+    and normals on 10 bits, the colours and the ``relief_*`` arrays kept
+    exactly. Draco orders the vertices its own way: the file's vertex ``i`` is
+    not the dataset's point ``i``. pygltflib and trimesh do not decode it.
 
-Either way the colours are exact and the ``relief_*`` attributes are exact
+Each way the colours are exact and the ``relief_*`` attributes are exact
 float32. ``COLOR_0`` is linear by glTF's rule (a viewer converts it to sRGB
 for the screen), so the sRGB colours of the style are stored linearised,
 as normalized uint16 (``"quantized"``) or float32 (``"float"``): back in sRGB
 and rounded to 8 bits they are the style's colours exactly
 (:func:`srgb_from_linear`). The mesh has an unlit material
 (``KHR_materials_unlit``, optional: a viewer without it lights the colours
-with its own lights), since the colours already hold the shading.
+with its own lights), since the colours already hold the shading, and the
+scene has an orthographic camera, the view the colours were shaded for, framed
+as ``pvrelief render`` frames it (:func:`view_camera`).
 """
 
 from __future__ import annotations
@@ -48,10 +58,11 @@ from pvrelief.safeio import atomic_output
 from pvrelief.shading.camera import frame, view_vectors
 from pvrelief.shading.surface import is_height_field
 
-__all__ = ["ENCODINGS", "attribute_name", "linear_from_srgb", "save_glb", "srgb_from_linear"]
+__all__ = ["ENCODINGS", "attribute_name", "linear_from_srgb", "quantized_positions", "save_glb", "srgb_from_linear",
+           "view_camera"]
 
 #: The encodings of :func:`save_glb`.
-ENCODINGS = ("quantized", "float")
+ENCODINGS = ("quantized", "float", "draco")
 
 # glTF's constants: component types, buffer-view targets, the triangle mode, the GLB chunk types.
 _BYTE, _UNSIGNED_BYTE, _SHORT, _UNSIGNED_SHORT, _UNSIGNED_INT, _FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
@@ -62,7 +73,9 @@ _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _TRIANGLES = 4
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
-QUANTIZATION, UNLIT = "KHR_mesh_quantization", "KHR_materials_unlit"
+QUANTIZATION, UNLIT, DRACO = "KHR_mesh_quantization", "KHR_materials_unlit", "KHR_draco_mesh_compression"
+#: Draco's quantisation: bits of a position (on the largest extent, as the int16 of "quantized") and of a normal.
+DRACO_POSITION_BITS, DRACO_NORMAL_BITS = 16, 10
 _INT16_MAX, _INT8_MAX, _UINT16_MAX = 32767, 127, 65535
 
 
@@ -193,10 +206,11 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
         The ``.glb`` file, complete or not at all (an earlier file is kept if the writing fails).
     style, view, light, **shader_params
         The colours: see :func:`pvrelief.export.vertex_colors`.
-    encoding : {"quantized", "float"}, default: "quantized"
+    encoding : {"quantized", "float", "draco"}, default: "quantized"
         ``"quantized"``: ``KHR_mesh_quantization`` (int16 positions, int8
         normals), small for the web; ``"float"``: float32 positions and
-        normals, no extension required. See the module's notes.
+        normals, no extension required; ``"draco"``: Draco compression
+        (needs DracoPy), the smallest. See the module's notes.
     arrays : sequence of str, optional
         The ``relief_*`` arrays written as attributes (float32, exact); by
         default every one of up to three components; ``()`` for none (the
@@ -222,7 +236,10 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     camera_node, camera = view_camera(surface, view, is_height_field(dataset))
     binary = _Binary()
     node = {"mesh": 0, "name": "relief"}
-    if encoding == "quantized":
+    if encoding == "draco":
+        attributes, indices, draco = _draco_primitive(binary, surface, normals, colors,
+                                                      {name: available[name] for name in names})
+    elif encoding == "quantized":
         positions, translation, scale = quantized_positions(surface.points)
         node.update(translation=translation.tolist(), scale=[scale] * 3)
         attributes = {
@@ -237,17 +254,17 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
             "NORMAL": binary.add(normals.astype(np.float32), _ARRAY_BUFFER),
             "COLOR_0": binary.add(linear_from_srgb(colors).astype(np.float32), _ARRAY_BUFFER),
         }
-    for name in names:
-        values = available[name]
-        attributes[attribute_name(name)] = binary.add(values[:, 0] if values.shape[1] == 1 else values,
-                                                      _ARRAY_BUFFER, name=name)
-    index_type = np.uint16 if surface.n_points <= np.iinfo(np.uint16).max else np.uint32  # 65535: restart value
-    indices = binary.add(triangles.ravel().astype(index_type), _ELEMENT_ARRAY_BUFFER)
+    if encoding != "draco":
+        for name in names:
+            values = available[name]
+            attributes[attribute_name(name)] = binary.add(values[:, 0] if values.shape[1] == 1 else values,
+                                                          _ARRAY_BUFFER, name=name)
+        indices = binary.add(triangles.ravel().astype(_index_type(surface.n_points)), _ELEMENT_ARRAY_BUFFER)
     binary.blob.extend(b"\0" * (-len(binary.blob) % 4))
     document = {
         "asset": {"version": "2.0", "generator": f"pvrelief ({style} style seen from {view})",
                   "extras": {"pvrelief": {"style": style, "view": view, "encoding": encoding}}},
-        "extensionsUsed": [UNLIT] + ([QUANTIZATION] if encoding == "quantized" else []),
+        "extensionsUsed": [UNLIT] + {"quantized": [QUANTIZATION], "draco": [DRACO]}.get(encoding, []),
         "scene": 0,
         "scenes": [{"nodes": [0, 1]}],
         "nodes": [node, camera_node],
@@ -263,7 +280,60 @@ def save_glb(dataset, path, *, style=params.STYLE, view="auto", light=params.LIG
     }
     if encoding == "quantized":
         document["extensionsRequired"] = [QUANTIZATION]
+    elif encoding == "draco":
+        document["extensionsRequired"] = [DRACO]
+        document["meshes"][0]["primitives"][0]["extensions"] = {DRACO: draco}
     _write(path, document, binary.blob)
+
+
+def _index_type(n_points):
+    return np.uint16 if n_points <= np.iinfo(np.uint16).max else np.uint32  # 65535 is the restart value
+
+
+def _draco_primitive(binary, surface, normals, colors, arrays):
+    """The Draco buffer of the surface as a buffer view; the accessors it decodes to and the primitive's extension.
+
+    The accessors have no buffer view (the decoder fills them); their counts,
+    and the bounds of ``POSITION``, are those of the decoded mesh, read back
+    from the buffer with DracoPy.
+    """
+    try:
+        import DracoPy
+    except ImportError:
+        raise ImportError("encoding='draco' needs DracoPy: pip install DracoPy") from None
+    first = 10  # the arrays' unique ids; DracoPy numbers positions and normals after them
+    generic = {first: np.round(linear_from_srgb(colors) * _UINT16_MAX).astype(np.uint16)}
+    for index, values in enumerate(arrays.values(), start=first + 1):
+        generic[index] = np.asarray(values, np.float32)
+    faces = np.asarray(surface.faces).reshape(-1, 4)[:, 1:].astype(np.uint32)
+    data = DracoPy.encode(np.asarray(surface.points, np.float64), faces, quantization_bits=DRACO_POSITION_BITS,
+                          compression_level=7, normals=np.asarray(normals, np.float64),
+                          normal_quantization_bits=DRACO_NORMAL_BITS, generic_attributes=generic)
+    decoded = DracoPy.decode(data)
+    ids = {attribute["attribute_type"]: attribute["unique_id"] for attribute in decoded.attributes
+           if attribute["attribute_type"] in (0, 1)}  # Draco's POSITION and NORMAL
+    binary.views.append({"buffer": 0, "byteOffset": len(binary.blob), "byteLength": len(data)})
+    binary.blob.extend(data)
+    count = len(decoded.points)
+
+    def accessor(component, components, **more):
+        binary.accessors.append({"componentType": component, "count": count, "type": _TYPES[components], **more})
+        return len(binary.accessors) - 1
+
+    points = np.asarray(decoded.points, np.float32)
+    attributes = {
+        "POSITION": accessor(_FLOAT, 3, min=points.min(axis=0).tolist(), max=points.max(axis=0).tolist()),
+        "NORMAL": accessor(_FLOAT, 3),
+        "COLOR_0": accessor(_UNSIGNED_SHORT, 3, normalized=True),
+    }
+    draco = {"bufferView": len(binary.views) - 1, "attributes": {"POSITION": ids[0], "NORMAL": ids[1],
+                                                                 "COLOR_0": first}}
+    for index, (name, values) in enumerate(arrays.items(), start=first + 1):
+        attributes[attribute_name(name)] = accessor(_FLOAT, values.shape[1], name=name)
+        draco["attributes"][attribute_name(name)] = index
+    count = 3 * len(decoded.faces)
+    indices = accessor(_COMPONENT_TYPES[np.dtype(_index_type(len(points)))], 1)
+    return attributes, indices, draco
 
 
 def _write(path, document, blob):

@@ -1,4 +1,4 @@
-"""The binary glTF export, in both encodings, checked by the Khronos glTF validator and read back by two readers.
+"""The binary glTF export, in each encoding, checked by the Khronos glTF validator and read back by two readers.
 
 The validator (``gltf-validator`` from npm, installed in ``examples/web`` by
 ``npm ci``, which ``.ci/run`` does) checks the file against glTF 2.0 and its
@@ -124,14 +124,22 @@ def test_the_file_follows_the_glb_layout(saved):
     assert document["materials"][primitive["material"]]["extensions"] == {"KHR_materials_unlit": {}}
 
 
-@pytest.mark.skipif(not (shutil.which("node") and (NODE_MODULES / "gltf-validator").is_dir()),
-                    reason="no node or no gltf-validator (cd examples/web && npm ci)")
-def test_the_khronos_validator_finds_no_issue(saved):
-    encoding, path = saved
+needs_validator = pytest.mark.skipif(not (shutil.which("node") and (NODE_MODULES / "gltf-validator").is_dir()),
+                                     reason="no node or no gltf-validator (cd examples/web && npm install)")
+
+
+def validate(path):
+    """The Khronos glTF validator's report on a file."""
     run = subprocess.run(["node", "-e", VALIDATE, str(path)], capture_output=True, text=True, timeout=120,
                          env={**os.environ, "NODE_PATH": str(NODE_MODULES)})
     assert run.returncode == 0, run.stderr
-    report = json.loads(run.stdout)
+    return json.loads(run.stdout)
+
+
+@needs_validator
+def test_the_khronos_validator_finds_no_issue(saved):
+    encoding, path = saved
+    report = validate(path)
     assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]
     assert report["issues"]["numInfos"] == 0 and report["issues"]["numHints"] == 0, report["issues"]
     assert report["info"]["totalVertexCount"] == 5768 and report["info"]["totalTriangleCount"] == 11532
@@ -188,6 +196,25 @@ def test_trimesh_reads_the_same_surface_colours_and_arrays(saved, expected):
                                       array)
 
 
+def test_the_camera_is_the_view_the_colours_were_shaded_for(saved, expected):
+    from scipy.spatial.transform import Rotation
+
+    from pvrelief.shading.camera import frame, view_vectors
+
+    gltf = pygltflib.GLTF2().load(str(saved[1]))
+    (node,) = [node for node in gltf.nodes if node.camera is not None]
+    surface = expected[0]
+    side, up = view_vectors("auto", surface, False)
+    camera, size = frame(surface.points, side, up)
+    rotation = Rotation.from_quat(node.rotation).as_matrix()  # glTF's x, y, z, w
+    np.testing.assert_allclose(rotation[:, 2], side, atol=1e-9)  # a glTF camera looks along its -z
+    np.testing.assert_allclose(rotation[:, 1], camera["up"], atol=1e-9)
+    np.testing.assert_allclose(node.translation, camera["position"])
+    orthographic = gltf.cameras[node.camera].orthographic
+    assert orthographic.ymag == pytest.approx(camera["parallel_scale"])
+    assert orthographic.xmag / orthographic.ymag == pytest.approx(size[0] / size[1])
+
+
 def test_colours_survive_the_linear_storage_exactly():
     every = np.arange(256, dtype=np.uint8)
     assert (srgb_from_linear(np.round(linear_from_srgb(every) * 65535) / 65535) == every).all()
@@ -207,8 +234,8 @@ def test_arrays_chooses_the_attributes_and_refuses_unknown_names(tmp_path, bust_
         save_glb(bust_relief, tmp_path / "x.glb", arrays=["relief_nothing"])
     with pytest.raises(TypeError, match="arrays: expected"):
         save_glb(bust_relief, tmp_path / "x.glb", arrays="relief_curvature")
-    with pytest.raises(ValueError, match="encoding: expected one of quantized, float"):
-        save_glb(bust_relief, tmp_path / "x.glb", encoding="draco")
+    with pytest.raises(ValueError, match="encoding: expected one of quantized, float, draco"):
+        save_glb(bust_relief, tmp_path / "x.glb", encoding="meshopt")
     assert not (tmp_path / "x.glb").exists()
 
 
@@ -238,3 +265,76 @@ def test_a_glb_export_never_leaves_a_partial_file_and_keeps_an_earlier_one(tmp_p
     with pytest.raises(OSError, match="no space left on device"):
         save_glb(grid, out, style="plain")
     assert out.read_bytes() == b"earlier" and [p.name for p in tmp_path.iterdir()] == ["x.glb"]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Draco: the validator checks the file around the extension (it does not decode Draco); DracoPy decodes it
+
+@pytest.fixture(scope="module")
+def draco_saved(tmp_path_factory, bust_relief):
+    pytest.importorskip("DracoPy")
+    path = tmp_path_factory.mktemp("glb") / "relief-draco.glb"
+    save_glb(bust_relief, path, style="combined", view="auto", encoding="draco")
+    return path
+
+
+def test_a_draco_file_holds_the_extension_and_accessors_without_views(draco_saved, expected):
+    document = pygltflib.GLTF2().load(str(draco_saved))
+    assert document.extensionsRequired == ["KHR_draco_mesh_compression"]
+    primitive = document.meshes[0].primitives[0]
+    draco = primitive.extensions["KHR_draco_mesh_compression"]
+    view = document.bufferViews[draco["bufferView"]]
+    assert view.target is None and view.byteStride is None and view.byteOffset % 4 == 0
+    attributes = {name: index for name, index in vars(primitive.attributes).items() if index is not None}
+    assert set(draco["attributes"]) == set(attributes) and len(set(draco["attributes"].values())) == len(attributes)
+    surface, colors, arrays = expected
+    for name, index in attributes.items():
+        accessor = document.accessors[index]
+        assert accessor.bufferView is None and accessor.count == surface.n_points, name
+    assert document.accessors[primitive.indices].count == 3 * surface.n_cells
+    assert {attribute_name(name) for name in arrays} | {"POSITION", "NORMAL", "COLOR_0"} == set(attributes)
+
+
+@needs_validator
+def test_the_khronos_validator_finds_no_issue_around_the_draco_extension(draco_saved):
+    report = validate(draco_saved)
+    assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]
+    # what it says: it does not decode Draco, so the extension's buffer view looks unused to it
+    assert {message["code"] for message in report["issues"]["messages"]} <= {"UNSUPPORTED_EXTENSION",
+                                                                             "UNUSED_OBJECT"}
+    assert report["info"]["extensionsRequired"] == ["KHR_draco_mesh_compression"]
+
+
+def test_dracopy_decodes_the_surface_colours_and_arrays(draco_saved, expected):
+    import DracoPy
+    from scipy.spatial import cKDTree
+
+    document = pygltflib.GLTF2().load(str(draco_saved))
+    primitive = document.meshes[0].primitives[0]
+    draco = primitive.extensions["KHR_draco_mesh_compression"]
+    view = document.bufferViews[draco["bufferView"]]
+    mesh = DracoPy.decode(document.binary_blob()[view.byteOffset: view.byteOffset + view.byteLength])
+    surface, colors, arrays = expected
+    points = np.asarray(surface.points, np.float64)
+    # Draco orders the vertices its own way: match each decoded one to the nearest point of the surface
+    distance, order = cKDTree(points).query(np.asarray(mesh.points, np.float64))
+    step = np.ptp(points, axis=0).max() / (2**16 - 1)
+    assert distance.max() <= np.sqrt(3) * step / 2 * 1.01 and len(set(order)) == surface.n_points
+    bounds = document.accessors[primitive.attributes.POSITION]
+    assert bounds.min == np.asarray(mesh.points, np.float32).min(axis=0).tolist()
+
+    def decoded(name):
+        return np.asarray(mesh.get_attribute_by_unique_id(draco["attributes"][name])["data"])
+
+    np.testing.assert_array_equal(srgb_from_linear(decoded("COLOR_0") / 65535), colors[order])
+    for name, array in arrays.items():
+        np.testing.assert_array_equal(decoded(attribute_name(name)).reshape(len(array), -1), array[order])
+    cosines = (decoded("NORMAL") * surface.point_data["Normals"][order]).sum(axis=1)
+    assert np.degrees(np.arccos(np.clip(cosines, -1, 1))).max() < 0.5  # 10 bits a normal
+
+    # the same triangles, each turning the same way
+    def canonical(triangles):
+        turned = np.array([np.roll(t, -int(np.argmin(t))) for t in triangles])
+        return sorted(map(tuple, turned))
+
+    assert canonical(order[np.asarray(mesh.faces)]) == canonical(np.asarray(surface.faces).reshape(-1, 4)[:, 1:])

@@ -57,6 +57,10 @@ def site(tmp_path_factory, bust_relief):
     shutil.copy(WEB / "index.html", root / "index.html")
     (root / "node_modules").symlink_to(NODE_MODULES, target_is_directory=True)
     save_glb(bust_relief, root / "bust.glb", style="combined")
+    try:
+        save_glb(bust_relief, root / "bust-draco.glb", style="combined", encoding="draco")
+    except ImportError:  # no DracoPy: its test skips
+        pass
     server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(QuietHandler, directory=str(root)))
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -154,3 +158,25 @@ def test_a_relief_attribute_as_colours_changes_the_picture(page, site):
     page.select_option("#colours", "")
     np.testing.assert_array_equal(canvas_picture(page), before)
     assert page.errors == []
+
+
+def test_a_draco_file_shows_the_same_picture(page, site):
+    """three.js decodes the Draco file with the decoder it ships (from the same local folder)."""
+    url, root = site
+    if not (root / "bust-draco.glb").exists():
+        pytest.skip("DracoPy is not installed")
+    quantized = canvas_picture(page)
+    other = page.context.browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        errors = []
+        other.on("pageerror", lambda e: errors.append(str(e)))
+        other.goto(url + "?model=bust-draco.glb")
+        other.wait_for_function("() => window.pvrelief && (window.pvrelief.ready || window.pvrelief.error)")
+        assert other.evaluate("() => window.pvrelief.error") is None and errors == []
+        draco = canvas_picture(other)
+        Image.fromarray(draco.astype(np.uint8)).save(root / "page-draco.png")
+    finally:
+        other.close()
+    # the same surface and colours; only the normals' bits and the order of the vertices differ
+    assert (mask(draco) == mask(quantized)).mean() > 0.995
+    assert np.abs(draco - quantized).mean() < 1.0, np.abs(draco - quantized).mean()

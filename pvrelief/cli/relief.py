@@ -149,7 +149,8 @@ def add_commands(commands, common):
                        help="with .ply and .glb: the side the colours are seen from (default: %(default)s)")
     saved.add_argument("--encoding", choices=ENCODINGS, default="quantized",
                        help="with .glb: quantized (KHR_mesh_quantization: int16 positions, int8 normals, small for "
-                       "the web) or float (float32, no extension required) (default: %(default)s)")
+                       "the web), float (float32, no extension required) or draco (KHR_draco_mesh_compression, the "
+                       "smallest; needs DracoPy) (default: %(default)s)")
     saved.add_argument("--arrays", nargs="+", metavar="ARRAY",
                        help="with .glb: the relief_* arrays written as attributes, or 'none' (default: every array "
                        "of up to three components)")
@@ -464,6 +465,8 @@ def _analyze_command(args, log):
             save_glb(dataset, args.output, style=args.style, view=args.view, encoding=args.encoding, arrays=arrays)
         except ValueError as error:
             raise UsageError(f"--{error}") from None
+        except ImportError as error:
+            raise UsageError(f"--encoding draco: {error}") from None
     else:
         from pvrelief.export import save_vtk
 
