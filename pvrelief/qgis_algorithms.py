@@ -54,9 +54,10 @@ def _parser(algorithm) -> argparse.ArgumentParser:
     if algorithm == "render":
         picture = cli.add_shading_options(parser)
         # render's --light, with the default it has for a .tif picture
-        picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZIMUTH", "ALTITUDE"),
+        light = " ".join(f"{v:g}" for v in params.LIGHT)
+        picture.add_argument("--light", type=float, nargs=2, default=list(params.LIGHT), metavar=("AZ", "ALT"),
                              help="one directional light for the Lambertian styles, degrees: azimuth clockwise from "
-                             "north, altitude above the ground (default: %s)" % " ".join(f"{v:g}" for v in params.LIGHT))
+                             f"north, altitude above the ground (default: {light})")
     return parser
 
 
@@ -165,7 +166,7 @@ def options(algorithm) -> tuple[Option, ...]:
 
 
 def arguments(algorithm, values: dict) -> argparse.Namespace:
-    """The command's parsed options from ``values``, a parameter value (or ``None``: the default) by :class:`Option` name.
+    """The command's parsed options from ``values``: a value (``None``: the default) by :class:`Option` name.
 
     An enum's value is its choice (or the choice's index); several values are
     given as text, separated by spaces or commas (``"35 55 75"``). The values
@@ -275,7 +276,9 @@ def run(algorithm, source, output, args, *, arrays=None, progress=None, canceled
         if progress is not None:
             progress(min(max(fraction, 0.0), 1.0))
 
-    # the steps' shares of the progress: reading, the relief (analysis and combination), writing
+    def share(done):  # of the relief's stages: after the reading's 5 %, before the writing's
+        return 0.05 + 0.9 * done
+
     report(0.0)
     dataset = read(source, **cli.input_options(args))
     if not isinstance(dataset, pv.ImageData):
@@ -285,8 +288,8 @@ def run(algorithm, source, output, args, *, arrays=None, progress=None, canceled
     say(f"analyze: {dataset.n_points:,} points, {analysis.directions} directions, "
         f"scales {' '.join(map(str, analysis.scales))}")
     relief = workflow.relief(dataset, analysis=analysis, combination=combination, backend=args.backend,
-                             progress=lambda done, total: report(0.05 + 0.9 * done / total), keep_fits=False)
-    report(0.95)
+                             progress=lambda done, total: report(share(done / total)), keep_fits=False)
+    report(share(1.0))
     if algorithm == "render":
         from pvrelief.shading.georeferenced import write_picture
 

@@ -238,7 +238,7 @@ def _parameter(option):
 
 
 class ReliefProvider(QgsProcessingProvider):
-    """The ``pvrelief`` provider of QGIS's Processing toolbox: :class:`RenderAlgorithm` and :class:`ProductsAlgorithm`."""
+    """The ``pvrelief`` provider of the Processing toolbox: :class:`RenderAlgorithm` and :class:`ProductsAlgorithm`."""
 
     def id(self):
         return "pvrelief"
@@ -255,6 +255,9 @@ class ReliefProvider(QgsProcessingProvider):
     def loadAlgorithms(self):
         self.addAlgorithm(RenderAlgorithm())
         self.addAlgorithm(ProductsAlgorithm())
+
+    def supportsNonFileBasedOutput(self):
+        return False
 
     def supportedOutputRasterLayerExtensions(self):
         return ["tif"]

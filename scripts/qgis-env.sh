@@ -75,15 +75,28 @@ def classFactory(iface):
     return factory(iface)
 PY
 # Launcher: QGIS's qgis_process, offscreen without a display (with the GRASS libraries, as Debian's wrapper).
+# QGIS's Python finds its home through the first python3 on PATH: the environment's (another one, say an
+# activated virtual environment's, would give it a foreign standard library and crash it).
 grass=$(ls -d /usr/lib/grass*/lib 2>/dev/null | head -n 1 || true)
 cat > "$dir/bin/qgis_process" <<SH
 #!/bin/sh
 # QGIS's qgis_process, without Debian's QGIS_OPTS (made by pvrelief's scripts/qgis-env.sh)
 ${grass:+export LD_LIBRARY_PATH="\${LD_LIBRARY_PATH:+\$LD_LIBRARY_PATH:}$grass"}
+export PATH="$dir/bin:\$PATH"
 if [ -z "\${DISPLAY:-}\${WAYLAND_DISPLAY:-}" ]; then export QT_QPA_PLATFORM="\${QT_QPA_PLATFORM:-offscreen}"; fi
 exec "$real" "\$@"
 SH
 chmod +x "$dir/bin/qgis_process"
+gui=$(command -v qgis || true)
+if [ -n "$gui" ]; then
+    cat > "$dir/bin/qgis" <<SH
+#!/bin/sh
+# QGIS (the GUI), from a shell whose python3 may be another one (made by pvrelief's scripts/qgis-env.sh)
+export PATH="$dir/bin:\$PATH"
+exec "$gui" "\$@"
+SH
+    chmod +x "$dir/bin/qgis"
+fi
 
 # Into QGIS's profile, enabled there.
 root=${QGIS_CUSTOM_CONFIG_PATH:-${XDG_DATA_HOME:-$HOME/.local/share}/QGIS/QGIS3}
