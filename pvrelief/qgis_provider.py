@@ -72,7 +72,6 @@ class ReliefAlgorithm(QgsProcessingAlgorithm):
     def __init__(self):
         super().__init__()
         self._options = qgis_algorithms.options(self.algorithm)
-        self._styler = None
 
     def createInstance(self):
         return type(self)()
@@ -196,8 +195,12 @@ class ProductsAlgorithm(ReliefAlgorithm):
     def _style(self, output, context):
         # The products open as a grey band (the first), stretched to its range, not as an RGB composite.
         if context.willLoadLayerOnCompletion(output):
-            self._styler = _FirstBandGrey()
-            context.layerToLoadOnCompletionDetails(output).setPostProcessor(self._styler)
+            # QGIS holds the post-processor by a pointer and calls it once this algorithm (a copy) is gone: keep it
+            styler = _STYLERS[output] = _FirstBandGrey()
+            context.layerToLoadOnCompletionDetails(output).setPostProcessor(styler)
+
+
+_STYLERS = {}  # by output path: the post-processors of the layers QGIS loads when an algorithm is done
 
 
 class _FirstBandGrey(QgsProcessingLayerPostProcessorInterface):

@@ -132,6 +132,16 @@ def test_run_writes_the_commands_picture_and_stops_when_asked(dem, tmp_path):
     assert reports == [0.0, 0.05] and sorted(os.listdir(tmp_path)) == before
 
 
+def test_provider_says_where_it_belongs_outside_qgis():
+    import importlib.util
+    import sys
+
+    if "qgis" in sys.modules or importlib.util.find_spec("qgis") is not None:
+        pytest.skip("QGIS's Python modules are importable here")
+    with pytest.raises(ImportError, match="QGIS plugin's provider: install it with scripts/qgis-env.sh"):
+        importlib.import_module("pvrelief.qgis_provider")
+
+
 # -- in QGIS ------------------------------------------------------------------------------------
 
 
@@ -252,17 +262,23 @@ def test_bad_parameters_refused_in_qgis_process(qgis, dem, laz, tmp_path):
 
 
 # Runs in QGIS's Python with the plugin loaded as QGIS loads it: cancelled after the first progress report
-# past the reading, then complete, each output opened as a QGIS layer.
+# past the reading, then complete, the output opened as a QGIS layer; then the products as the GUI runs them
+# (processing.runAndLoadResults), loaded into the project.
 API_SCRIPT = r"""
 import json, os, sys
 from qgis.core import QgsApplication, QgsProcessingContext, QgsProcessingFeedback, QgsProject, QgsRasterLayer
 app = QgsApplication([], False)
 app.initQgis()
+sys.path.append(os.path.join(QgsApplication.pkgDataPath(), "python", "plugins"))  # QGIS's processing plugin
+from processing.core.Processing import Processing
+Processing.initialize()
+import processing
 sys.path.insert(0, os.environ["PVRELIEF_QGIS_PLUGINS"])
 import pvrelief_processing
 plugin = pvrelief_processing.classFactory(None)
 plugin.initProcessing()
 dem, folder = sys.argv[1:3]
+options = {"INPUT": dem, "SCALES": "5 9", "DIRECTIONS": 8, "BACKEND": "numpy"}
 
 
 class Feedback(QgsProcessingFeedback):
@@ -280,25 +296,30 @@ class Feedback(QgsProcessingFeedback):
         self.errors.append(error)
 
 
+def layer_facts(layer):
+    provider = layer.dataProvider()
+    return dict(valid=layer.isValid(), crs=layer.crs().authid(), bands=layer.bandCount(),
+                size=[layer.width(), layer.height()], has_nodata=provider.sourceHasNoDataValue(1),
+                nodata=str(provider.sourceNoDataValue(1)), renderer=type(layer.renderer()).__name__)
+
+
 results = {}
-for name, algorithm, cancel in (("cancelled", "render", True), ("render", "render", False),
-                                ("analyze", "analyze", False)):
+render = QgsApplication.processingRegistry().algorithmById("pvrelief:render")
+for name, cancel in (("cancelled", True), ("render", False)):
     context = QgsProcessingContext()
     context.setProject(QgsProject.instance())
     feedback = Feedback(cancel)
     output = os.path.join(folder, name + ".tif")
-    found = QgsApplication.processingRegistry().algorithmById("pvrelief:" + algorithm)
-    got, ok = found.run({"INPUT": dem, "OUTPUT": output, "SCALES": "5 9", "DIRECTIONS": 8, "BACKEND": "numpy"},
-                        context, feedback)
-    result = {"ok": ok, "results": got, "seen": feedback.seen, "errors": feedback.errors,
-              "files": sorted(os.listdir(folder))}
+    got, ok = render.run({**options, "OUTPUT": output}, context, feedback)
+    results[name] = {"ok": ok, "results": got, "seen": feedback.seen, "errors": feedback.errors,
+                     "files": sorted(os.listdir(folder))}
     if ok:
-        layer = QgsRasterLayer(output, name)
-        provider = layer.dataProvider()
-        result.update(valid=layer.isValid(), crs=layer.crs().authid(), bands=layer.bandCount(),
-                      size=[layer.width(), layer.height()], has_nodata=provider.sourceHasNoDataValue(1),
-                      nodata=str(provider.sourceNoDataValue(1)))
-    results[name] = result
+        results[name].update(layer_facts(QgsRasterLayer(output, name)))
+feedback = Feedback(False)
+got = processing.runAndLoadResults("pvrelief:analyze", {**options, "OUTPUT": os.path.join(folder, "products.tif")},
+                                   feedback=feedback)
+loaded = [layer for layer in QgsProject.instance().mapLayers().values() if layer.source() == got["OUTPUT"]]
+results["analyze"] = {"seen": feedback.seen, "loaded": [layer.name() for layer in loaded], **layer_facts(loaded[0])}
 print(json.dumps(results))
 """
 
@@ -314,6 +335,8 @@ def test_cancel_and_layers_through_qgis_api(qgis, dem, tmp_path):
     render, analyze = results["render"], results["analyze"]
     assert render["ok"] and render["seen"][-1] == 100 and render["files"] == ["render.tif"]
     assert render["valid"] and render["crs"] == "EPSG:32633" and render["bands"] == 4 and render["size"] == [70, 60]
-    assert analyze["ok"] and analyze["valid"] and analyze["crs"] == "EPSG:32633" and analyze["size"] == [70, 60]
+    # the products loaded into the project in their CRS, NaN their nodata, drawn as one grey band
+    assert analyze["loaded"] == ["Relief products"] and analyze["seen"][-1] == 100
+    assert analyze["valid"] and analyze["crs"] == "EPSG:32633" and analyze["size"] == [70, 60]
     assert analyze["bands"] == sum(len(bands) for _, bands in qgis_algorithms.product_arrays())
-    assert analyze["has_nodata"] and analyze["nodata"] == "nan"
+    assert analyze["has_nodata"] and analyze["nodata"] == "nan" and analyze["renderer"] == "QgsSingleBandGrayRenderer"
