@@ -26,7 +26,6 @@ try:
     from qgis.core import (
         NULL,
         QgsApplication,
-        QgsContrastEnhancement,
         QgsProcessingAlgorithm,
         QgsProcessingException,
         QgsProcessingLayerPostProcessorInterface,
@@ -40,7 +39,6 @@ try:
         QgsProcessingParameterString,
         QgsProcessingProvider,
         QgsProviderRegistry,
-        QgsRasterBandStats,
         QgsSingleBandGrayRenderer,
     )
 except ImportError as error:  # plain Python: say what this file is for
@@ -193,7 +191,7 @@ class ProductsAlgorithm(ReliefAlgorithm):
         return [name for name in order if name in chosen] or None
 
     def _style(self, output, context):
-        # The products open as a grey band (the first), stretched to its range, not as an RGB composite.
+        # The products open as a grey band (the first), not as an RGB composite of the first three.
         if context.willLoadLayerOnCompletion(output):
             # QGIS holds the post-processor by a pointer and calls it once this algorithm (a copy) is gone: keep it
             styler = _STYLERS[output] = _FirstBandGrey()
@@ -205,15 +203,8 @@ _STYLERS = {}  # by output path: the post-processors of the layers QGIS loads wh
 
 class _FirstBandGrey(QgsProcessingLayerPostProcessorInterface):
     def postProcessLayer(self, layer, context, feedback):
-        provider = layer.dataProvider()
-        stats = provider.bandStatistics(1, QgsRasterBandStats.Min | QgsRasterBandStats.Max)
-        renderer = QgsSingleBandGrayRenderer(provider, 1)
-        stretch = QgsContrastEnhancement(provider.dataType(1))
-        stretch.setContrastEnhancementAlgorithm(QgsContrastEnhancement.StretchToMinimumMaximum)
-        stretch.setMinimumValue(stats.minimumValue)
-        stretch.setMaximumValue(stats.maximumValue)
-        renderer.setContrastEnhancement(stretch)
-        layer.setRenderer(renderer)
+        layer.setRenderer(QgsSingleBandGrayRenderer(layer.dataProvider(), 1))
+        layer.setDefaultContrastEnhancement()  # QGIS's stretch of a grey band (a cumulative cut, 2 to 98 %)
         layer.triggerRepaint()
 
 
