@@ -49,7 +49,7 @@ def _parser(algorithm) -> argparse.ArgumentParser:
         raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     parser = _Parser(prog=f"pvrelief:{algorithm}", add_help=False)
     cli.add_input_options(parser)
-    cli.add_analysis_options(parser)
+    cli.add_relief_scale_option(cli.add_analysis_options(parser))  # a raster's landform
     cli.add_combine_options(parser)
     if algorithm == "render":
         picture = cli.add_shading_options(parser)

@@ -28,6 +28,8 @@ site=$("$dir/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['pure
 # ParaView links the system's OpenCL loader, which finds pyopencl's PoCL only by an absolute path.
 mkdir -p "$dir/etc/OpenCL/vendors"
 ls "$site"/pyopencl/.libs/libpocl-*.so > "$dir/etc/OpenCL/vendors/pvrelief-pocl.icd"
+# and the system's (a distribution's PoCL builds kernels on CPUs the wheel's LLVM does not know: README)
+for icd in /etc/OpenCL/vendors/*.icd; do [ -e "$icd" ] && cp "$icd" "$dir/etc/OpenCL/vendors/"; done
 cat > "$site/sitecustomize.py" <<PY
 """Written by pvrelief's scripts/paraview-env.sh for ParaView's Python (pvpython, the GUI)."""
 import inspect

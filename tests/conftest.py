@@ -65,7 +65,8 @@ def bust():
 @pytest.fixture(scope="module")
 def bust_relief():
     mesh = pvrelief.decompose(bust(), scale=0.3)
-    return pvrelief.combine(pvrelief.analyze(mesh, scales=(7, 11), directions=4, backend="numpy"))
+    # without the feature filter: every bump's curvature is there to be shown (the exports' and pages' checks)
+    return pvrelief.combine(pvrelief.analyze(mesh, scales=(7, 11), directions=4, backend="numpy"), feature_filter=None)
 
 
 def headless_env(env=None):

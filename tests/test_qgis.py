@@ -80,8 +80,8 @@ def test_parameters_are_the_commands_options():
     # what render and analyze take on the command line for a raster, but their outputs' and a mesh's
     parser = cli.build_parser()
     subparsers = next(a for a in parser._actions if a.dest == "command").choices
-    left_out = {"relief_scale", "size", "view", "background", "color_by", "products", "output", "geometry", "fits",
-                "quiet", "help"}
+    left_out = {"size", "view", "background", "color_by", "products", "output", "geometry", "fits", "quiet", "help",
+                "encoding", "arrays"}  # (the last two: a .glb's)
     for algorithm in qgis_algorithms.ALGORITHMS:
         expected = {a.dest: a for a in subparsers[algorithm]._actions if a.option_strings and a.dest not in left_out}
         if algorithm == "analyze":
