@@ -39,16 +39,14 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         along slices of length ``L_j`` centred on each point, with
         ``N_j = L_j / spacing + 1`` samples (rounded to odd), so that the same
         surface sampled more densely is analysed at the same lengths.
-        ``"auto"``: for a height field, 10, 17 and 24 times its detail length
+        ``"auto"``: for a height field, 8, 14 and 20 times its detail length
         (the narrowest relief it carries, measured from its content:
         :func:`pvrelief.analysis.scales.detail_length`); for a mesh, 1.2%,
-        2.1% and 3% of its bounding-box diagonal (docs/math.md 6.6). A height
-        field analysed at lengths is seen through a Gaussian of one detail
-        length (its relief, not its cells: :mod:`pvrelief.analysis.landform`).
+        2.1% and 3% of its bounding-box diagonal (docs/math.md 6.6).
     scales : sequence of int, optional
         Sample counts ``N_j`` (odd, >= 5) instead of lengths: scale ``j``
         covers ``(N_j - 1) * spacing``, which changes with the sampling, and a
-        height field is fitted cell by cell (the paper). Not with
+        height field's heights are fitted as they are (the paper). Not with
         ``scale_lengths``.
     directions : int, default: 8
         Number of slicing directions ``D`` over half a turn.
@@ -93,7 +91,7 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         ``relief_directions``, ``relief_spacing``, ``relief_vertical_scale``
         (``s``: the fits are those of ``s`` times the relief) and, for a height
         field, ``relief_landform_scale`` (0: none taken out) and
-        ``relief_detail_length`` (the smoothing; 0: none).
+        ``relief_detail_length`` (measured for automatic lengths; 0: not).
 
     Examples
     --------
@@ -119,12 +117,12 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
     params.check_backend(backend)
     check_progress(progress, progress_bar)
     relief = prepare(dataset)
-    detail = 0.0  # a height field's detail length, when its scales are lengths
+    detail = 0.0  # a height field's detail length, when its scale lengths are automatic
     if isinstance(relief, ReliefGrid):  # float32 holds the analysis of cells within a range of sizes
         for cell in (relief.dx, relief.dy):
             params.check_spacing(cell, "dataset: the cell size")
         own_spacing = min(relief.dx, relief.dy)
-        if parameters.scales is None:
+        if parameters.scales is None and parameters.scale_lengths == "auto":
             detail = scales_of.detail_length(relief.height, relief.valid, relief.dx, relief.dy)
         measured = {"detail": detail, "extent": _extent(relief)}
     else:
@@ -150,7 +148,7 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
         detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         landform_scale = landform_scale_of(parameters, lengths)
         relief = dataclasses.replace(relief, height=landform.fitted_heights(
-            relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale, detail=detail))
+            relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale))
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)

@@ -1,4 +1,4 @@
-"""What the fits see of a height field: its relief at its detail length, less its landform.
+"""The landform of a height field: its heights smoothed over the relief scale, taken out before the fits.
 
 A height field's heights are the relief over a flat base; a DEM's also carry
 the hills and valleys, whose bends colour whole slopes at the fits' scales.
@@ -7,15 +7,9 @@ on it, the landform here is the heights filtered by a Gaussian whose transfer
 is one half where decompose's is (a wave of wavelength ``2 pi scale``); the
 fits see the heights less the landform (docs/math.md 6.6).
 
-Analysed at lengths, a height field is also seen through a Gaussian of one
-detail length (:func:`pvrelief.analysis.scales.detail_length`): the fits and
-the normals that weigh them (``eta``) then read its relief, not its cells, and
-the same surface sampled twice as densely gives the same numbers (central
-differences of a coarse grid miss part of the slope its detail carries).
-
-Both filters are normalised convolutions (cells without data weigh nothing,
+The filter is a normalised convolution (cells without data weigh nothing,
 and the grid's outside is no data), so a tile extended by :func:`reach` cells
-gets the values of the whole raster on its core.
+gets the landform of the whole raster on its core.
 """
 
 from __future__ import annotations
@@ -30,32 +24,17 @@ SIGMA_PER_SCALE = float(np.sqrt(2.0 * np.log(2.0)))
 _TRUNCATE = 4.0
 
 
-def reach(landform_scale: float, detail: float, dx: float, dy: float) -> tuple[int, int]:
-    """How far, in cells ``(rows, cols)``, :func:`fitted_heights` reads around a cell: a tile extends so far."""
-    sigma = max(SIGMA_PER_SCALE * landform_scale, detail)
+def reach(scale: float, dx: float, dy: float) -> tuple[int, int]:
+    """How far, in cells ``(rows, cols)``, the landform at ``scale`` reads around a cell: a tile extends so far."""
+    sigma = SIGMA_PER_SCALE * scale
     return int(np.ceil(_TRUNCATE * sigma / dy)), int(np.ceil(_TRUNCATE * sigma / dx))
 
 
-def fitted_heights(height, valid, dx, dy, *, landform_scale: float, detail: float) -> np.ndarray:
-    """The heights the fits see: ``height`` through a Gaussian of ``detail`` (0: as they are), less the
-    landform at ``landform_scale`` (0: none)."""
-    fitted = smoothed(height, valid, dx, dy, detail) if detail > 0 else height
+def fitted_heights(height, valid, dx, dy, *, landform_scale: float) -> np.ndarray:
+    """The heights the fits see: ``height`` less its landform at ``landform_scale`` (0: as they are)."""
     if landform_scale > 0:
-        fitted = fitted - landform(height, valid, dx, dy, landform_scale)
-    return fitted
-
-
-def smoothed(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, sigma: float) -> np.ndarray:
-    """``height`` through a normalised Gaussian of standard deviation ``sigma`` (a length); cells with no data
-    in reach keep their heights."""
-    from scipy.ndimage import gaussian_filter
-
-    sigmas = (sigma / dy, sigma / dx)
-    weight = gaussian_filter(valid.astype(np.float64), sigmas, mode="constant", truncate=_TRUNCATE)
-    total = gaussian_filter(np.where(valid, height, 0.0).astype(np.float64), sigmas, mode="constant",
-                            truncate=_TRUNCATE)
-    held = weight > 1e-6
-    return np.where(held, total / np.where(held, weight, 1.0), height)
+        return height - landform(height, valid, dx, dy, landform_scale)
+    return height
 
 
 def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale: float) -> np.ndarray:
@@ -80,7 +59,7 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     >>> bool(np.abs(base - hills).max() < 0.03)
     True
     """
-    ry, rx = reach(scale, 0.0, dx, dy)
+    ry, rx = reach(scale, dx, dy)
     sigma = SIGMA_PER_SCALE * scale
     # offsets q - p of the kernel's cells, in units of sigma (well scaled moments)
     oy = (np.arange(-ry, ry + 1) * dy / sigma)[:, None]

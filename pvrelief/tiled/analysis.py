@@ -61,7 +61,7 @@ class ReliefArrays(dict):
     landform_scale : float
         The relief scale of the landform taken out before the fits (0: none).
     detail_length : float
-        The detail length the heights were seen at (0: as they are; scales given as sample counts).
+        The raster's detail length (0: not measured, the lengths given).
     """
 
     def __init__(self, arrays, *, scales, directions, sample_spacing, vertical_scale=1.0, channels=None,
@@ -106,7 +106,7 @@ class ReliefJob:
     vertical_scale: float
     combine: params.CombineParameters
     landform_scale: float = 0.0  # the relief scale of the landform taken out (0: none)
-    detail: float = 0.0  # the detail length the heights are seen at (0: as they are)
+    detail: float = 0.0  # the raster's detail length (0: not measured, the lengths given)
 
     @property
     def support_length(self) -> float:
@@ -126,10 +126,10 @@ class ReliefJob:
                             detail=self.detail)
 
 
-def halo(*, scales, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None, landform_scale=0.0,
-         detail=0.0) -> tuple[int, int]:
+def halo(*, scales, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=None,
+         landform_scale=0.0) -> tuple[int, int]:
     """Halo ``(rows, cols)`` of cells a tile needs around it: the largest tap offset plus one, plus the reach
-    of the landform's and the detail's filters (:func:`pvrelief.analysis.landform.reach`).
+    of the landform's filter (:func:`pvrelief.analysis.landform.reach`) when one is taken out.
 
     Examples
     --------
@@ -144,7 +144,7 @@ def halo(*, scales, directions=params.DIRECTIONS, spacing=1.0, sample_spacing=No
     dx, dy = check_spacing_pair(spacing)
     dt = min(dx, dy) if sample_spacing is None else _validate.check_positive_float(sample_spacing, "sample_spacing")
     mx, my = support_margin(directions, (scales[-1] - 1) // 2, dt, dx, dy)
-    ry, rx = landform_reach(landform_scale, detail, dx, dy)
+    ry, rx = landform_reach(landform_scale, dx, dy) if landform_scale > 0 else (0, 0)
     return my + 1 + ry, mx + 1 + rx
 
 
@@ -335,8 +335,8 @@ def relief_job(
     if nodata is not None:
         present &= height != nodata
     # one setting for the whole raster: its detail length and its landform's scale, as analyze chooses them
-    detail = 0.0  # as analyze: measured whenever the scales are lengths
-    if analysis.scales is None:
+    detail = 0.0  # as analyze: measured for automatic lengths
+    if analysis.scales is None and analysis.scale_lengths == "auto":
         detail = detail_length(height, present, dx, dy)
     rows, cols = height.shape
     extent = float(np.hypot((cols - 1) * dx, (rows - 1) * dy))
@@ -345,7 +345,7 @@ def relief_job(
     params.check_scales_extent(scales, dt, extent)
     backend = resolve_backend(backend)
     depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt,
-                 landform_scale=landform_scale, detail=detail)
+                 landform_scale=landform_scale)
     # no halo beyond the raster: a raster narrower than its halo is one tile across
     depth = tuple(min(d, n - 1) for d, n in zip(depth, height.shape))
     tile = (rows, cols) if not hasattr(height, "dask") else tuple(
@@ -358,8 +358,8 @@ def relief_job(
     if vertical_scale == "auto":  # one value for the whole raster, from the cells analyze would read
         from pvrelief.analysis.vertical import grid_vertical_scale
 
-        if landform_scale > 0 or detail > 0:  # of the heights the tiles fit
-            relief = _raster_relief(height, present, dx, dy, landform_scale, detail, depth)
+        if landform_scale > 0:  # of the heights the tiles fit: the raster's less its landform
+            relief = _raster_relief(height, present, dx, dy, landform_scale, depth)
         else:
             relief = height
         vertical_scale = grid_vertical_scale(relief, present, dx, dy, scales, dt)
@@ -397,14 +397,14 @@ def _sampled_feature_filter(job: ReliefJob, height, valid) -> tuple[float, float
     return prepare(data, job.backend).auto_feature_filter(data)
 
 
-def _raster_relief(height, present, dx, dy, landform_scale, detail, depth):
+def _raster_relief(height, present, dx, dy, landform_scale, depth):
     """The heights the fits see (:func:`pvrelief.analysis.landform.fitted_heights`), for the whole raster:
     NumPy now, or dask (lazy, tile by tile)."""
     def relief(h, p):
         h = np.asarray(h, dtype=np.float64)
         p = np.asarray(p, dtype=bool)
         filled = fill_nearest(h, ~p) if p.any() and not p.all() else np.where(p, h, 0.0)
-        return fitted_heights(filled, p, dx, dy, landform_scale=landform_scale, detail=detail)
+        return fitted_heights(filled, p, dx, dy, landform_scale=landform_scale)
 
     if not hasattr(height, "dask"):
         return relief(np.asarray(height), np.asarray(present))
@@ -472,7 +472,7 @@ def _core_analysis(height, valid, job: ReliefJob, top, bottom, left, right):
         h = fill_nearest(h, ~present) if present.any() else np.zeros_like(h)
     present &= np.asarray(valid) != 0
     # the halo holds the filters' reach: the values of the whole raster
-    relief = fitted_heights(h, present, job.dx, job.dy, landform_scale=job.landform_scale, detail=job.detail)
+    relief = fitted_heights(h, present, job.dx, job.dy, landform_scale=job.landform_scale)
     n = (bottom - top) * (right - left)
     fit_grid = (analysis_opencl if job.backend == "opencl" else analysis_reference).fit_grid
     fits = fit_grid(ReliefGrid(relief * job.vertical_scale, present, job.dx, job.dy), job.scales, job.directions,
