@@ -37,6 +37,7 @@ from pvrelief import (  # noqa: E402
 from pvrelief.analysis import analyze  # noqa: E402
 from pvrelief.combine import combine  # noqa: E402
 from pvrelief.decompose import decompose  # noqa: E402
+from pvrelief.deform import deform  # noqa: E402
 from pvrelief.height_fields import height_field  # noqa: E402
 from pvrelief.io import read  # noqa: E402
 from pvrelief.pipeline import ReliefFilter  # noqa: E402
@@ -56,6 +57,7 @@ __all__ = [
     "combine",
     "datasets",
     "decompose",
+    "deform",
     "height_field",
     "params",
     "read",

@@ -33,6 +33,12 @@ class ReliefAccessor:
 
         return decompose(self._dataset, **kwargs)
 
+    def deform(self, points):
+        """Re-express the relief on moved base points, without a new analysis; see :func:`pvrelief.deform`."""
+        from pvrelief.deform import deform
+
+        return deform(self._dataset, points)
+
     def plot(self, **kwargs):
         """Show the dataset with illustrative relief shading; see :func:`pvrelief.add_relief`."""
         from pvrelief.shading.api import plot

@@ -14,6 +14,7 @@ then do without importing ``pyvista.plotting`` (and Matplotlib with it).
 from __future__ import annotations
 
 import numpy as np
+import pyvista as pv
 from vtkmodules.util.numpy_support import numpy_to_vtk
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkRenderingCore import vtkTexture
@@ -46,6 +47,8 @@ class ReliefShading:
         mapper = vtkOpenGLPolyDataMapper()
         self.SetMapper(mapper)
         self._surface = relief_surface(dataset)
+        self._source = dataset  # what deform() moves
+        self._deformation = None
         mapper.SetInputData(self._surface)
         mapper.ScalarVisibilityOff()
         for array, attribute in VERTEX_ATTRIBUTES.items():
@@ -112,6 +115,43 @@ class ReliefShading:
         self._surface.Modified()
         self._update_uniforms()
 
+    def deform(self, points) -> None:
+        """Move the base of the drawn relief to ``points``, in place, without a new analysis.
+
+        The drawn surface's points, detailed normals and enhanced normals are
+        rewritten in their buffers, carried as :func:`pvrelief.deform` carries
+        them (what does not depend on the points is computed at the first
+        call); the next render uploads them with the same shader program. Call
+        it once per frame of an animation, then ``plotter.render()``.
+
+        Parameters
+        ----------
+        points : array_like, shape (n_points, 3)
+            New positions of the base points of the dataset this actor was made
+            from (a relief mesh: the same points, moved).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import pyvista as pv
+        >>> import pvrelief
+        >>> tablet = pvrelief.datasets.load_tablet(resolution=48)
+        >>> relief = pvrelief.workflow.relief(tablet, scales=(9, 15), directions=4)
+        >>> plotter = pv.Plotter(off_screen=True, window_size=(160, 120))
+        >>> actor = pvrelief.add_relief(plotter, relief)
+        >>> x, y, z = relief.points.T
+        >>> for step in range(1, 4):                       # roll it up a little more each frame
+        ...     radius = 300.0 / step
+        ...     actor.deform(np.c_[(radius + z) * np.sin(x / radius), y, (radius + z) * np.cos(x / radius)])
+        ...     image = plotter.screenshot(return_img=True)
+        """
+        if self._deformation is None:
+            if not isinstance(self._source, pv.PolyData):
+                raise TypeError(f"deform moves the base of a relief mesh; this actor draws a "
+                                f"{type(self._source).__name__} (a height field's base is the plane of its grid)")
+            self._deformation = _DrawnDeformation(self._source, self._surface)
+        self._deformation.move(self._surface, points)
+
     def set_relief_params(self, **changes) -> None:
         """Change the style or parameters; the next render uses them, without a shader rebuild.
 
@@ -164,6 +204,32 @@ class ReliefShading:
         fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
         fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
+
+class _DrawnDeformation:
+    """The drawn surface's vectors, carried by a :class:`pvrelief.deform.Deformation` of its dataset."""
+
+    _BASE, _DETAIL, _ENHANCED = "relief_base_normal", "drawn Normals", "drawn relief_normal"
+
+    def __init__(self, dataset, surface):
+        from pvrelief.deform import Deformation
+
+        if "relief_base_normal" in dataset.point_data:
+            base = dataset.point_data["relief_base_normal"]
+        else:  # the normals relief_surface drew the detailed surface along
+            base = pv.PolyData(np.asarray(dataset.points, np.float64), faces=surface.faces).point_normals
+        vectors = {self._BASE: base, self._DETAIL: surface.point_data["Normals"],
+                   self._ENHANCED: surface.point_data["relief_normal"]}
+        self.deformation = Deformation(dataset, vectors=vectors)
+
+    def move(self, surface, points) -> None:
+        deformation = self.deformation
+        frames = deformation.frames(points)
+        carried = deformation.carry(frames, names=(self._BASE, self._DETAIL, self._ENHANCED))
+        surface.points[:] = deformation.detailed_points(frames, carried[self._BASE])
+        surface.point_data["Normals"][:] = carried[self._DETAIL]
+        surface.point_data["relief_normal"][:] = carried[self._ENHANCED]
+        surface.Modified()
+
 
 def _check_litspheres(litspheres) -> dict:
     if litspheres is None:
