@@ -78,3 +78,16 @@ def test_notebook_is_nbformat4_and_kept_without_outputs():
         assert cell["cell_type"] in ("markdown", "code") and isinstance(cell["source"], list)
         if cell["cell_type"] == "code":
             assert cell["outputs"] == [] and "execution_count" in cell
+
+
+def test_animate_deformation(small, monkeypatch):
+    from PIL import Image
+
+    run_script("animate_deformation.py", monkeypatch, "--frames", "5", "--png-folder", "frames")
+    with Image.open(small / "deformation.gif") as gif:
+        assert gif.n_frames == 5
+    frames = [read_png(small / "frames" / f"frame-{k:03d}.png").astype(np.int16) for k in range(5)]
+    assert frames[0].shape == (240, 320, 3) and frames[0].std() > 10
+    # flat, rolled up half a turn, flat again: the last frame is the first, the middle one is not
+    assert np.abs(frames[4] - frames[0]).max(axis=2).mean() < 0.5
+    assert np.abs(frames[2] - frames[0]).max(axis=2).mean() > 10
