@@ -134,6 +134,8 @@ class Deformation:
             self._coordinates[name] = _unit(reference.coordinates(_check_vectors(values, name, n)), _UP)
         if "relief_base_normal" not in self._coordinates:
             self._coordinates["relief_base_normal"] = reference.coordinates(normal)
+        # The vectors that are the base's own normals to float32 rounding (decompose's): the new ones, uncarried.
+        self._normal = {name for name, c in self._coordinates.items() if np.all(c[:, 2] > 1.0 - 1e-6)}
         self._fallback = reference.t
 
     @property
@@ -153,7 +155,7 @@ class Deformation:
     def carry(self, frames: Frames, names=None) -> dict:
         """The vectors, by name (default: all of :attr:`names`), carried into ``frames``; ``(n, 3)`` float64 each."""
         names = self.names if names is None else names
-        return {name: frames.carry(self._coordinates[name]) for name in names}
+        return {name: frames.n if name in self._normal else frames.carry(self._coordinates[name]) for name in names}
 
     def apply(self, dataset, points) -> pv.PolyData:
         """A copy of ``dataset`` (the one this was made from) on base ``points``, with its vectors carried."""
