@@ -16,7 +16,11 @@ A format's ``kind`` says what its ``read`` returns:
   ``None``; :func:`pvrelief.read` makes the height field. A point cloud's
   ``options`` are ``classes`` and ``max_hole``.
 - :data:`MESH`: ``read(path)`` returns the dataset as read;
-  :func:`pvrelief.read` checks and cleans it.
+  :func:`pvrelief.read` checks and cleans it (one with points but no faces,
+  a PLY without faces for instance, is a point cloud: meshed as ``POINTS``).
+- :data:`POINTS`: a scan as points: ``read(path)`` returns a
+  :class:`pvrelief.points.Cloud`; :func:`pvrelief.read` meshes it
+  (:func:`pvrelief.points.mesh_from_points`).
 
 A raster's ``open(path, *, spacing=None, **options)`` opens it without
 reading its cells: ``(cells, RasterInfo, (flip_rows, flip_cols))``, with
@@ -38,13 +42,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pvrelief import gridfiles, lidar, meshfiles
+from pvrelief import gridfiles, lidar, meshfiles, points
 from pvrelief.ply import read_ply
 from pvrelief.raster.reading import is_gdal_raster, open_gdal_cells, read_raster_grid
 from pvrelief.raster.zarrstore import open_zarr_cells
 
-#: The kinds of input: a raster and a point cloud are read as height fields, a mesh as a mesh.
-RASTER, POINT_CLOUD, MESH = "raster", "point cloud", "mesh"
+#: The kinds of input: a raster and a (LiDAR) point cloud are read as height fields, a mesh as a mesh, the
+#: points of a scan as the mesh made of them.
+RASTER, POINT_CLOUD, MESH, POINTS = "raster", "point cloud", "mesh", "scan points"
 
 
 @dataclass(frozen=True)
@@ -58,7 +63,7 @@ class Format:
     suffixes : tuple of str
         Its file suffixes, lower case with the dot.
     kind : str
-        :data:`RASTER`, :data:`POINT_CLOUD` or :data:`MESH` (what ``read`` returns).
+        :data:`RASTER`, :data:`POINT_CLOUD`, :data:`MESH` or :data:`POINTS` (what ``read`` returns).
     read : callable or None
         Its reader for :func:`pvrelief.read` (see the module); ``None``: the
         format is opened lazily only.
@@ -94,6 +99,8 @@ FORMATS = (
     # VTK's PLY reader crashes on damaged files: ours checks them against their header first
     Format("PLY mesh", (".ply",), MESH, read_ply),
     Format("STL mesh", (".stl",), MESH, meshfiles.read_stl),
+    Format("XYZ point cloud", (".xyz", ".xyzn"), POINTS, points.read_xyz),
+    Format("E57 point cloud", (".e57",), POINTS, points.read_e57),
 )
 
 

@@ -20,8 +20,8 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonCore import VTK_ID_TYPE
 from vtkmodules.vtkCommonDataModel import vtkCellArray
 
-from pvrelief import formats
-from pvrelief._validate import check_cells
+from pvrelief import formats, points
+from pvrelief._validate import check_cells, check_choice
 from pvrelief.height_fields import height_field
 from pvrelief.meshfiles import mesh_suffixes
 
@@ -35,7 +35,7 @@ RASTER_SUFFIXES = formats.suffixes(formats.RASTER, formats.POINT_CLOUD)
 
 def read(
     path, *, spacing=None, nodata=None, base_scale=None, vertical_exaggeration=1.0, classes="auto",
-    max_hole=None,
+    max_hole=None, mesh_from_points=None,
 ) -> pv.PolyData | pv.ImageData:
     """Read a mesh or an elevation raster.
 
@@ -52,9 +52,15 @@ def read(
           COG, ``.asc``, ``.img``, ``.vrt``, ...; see
           :func:`pvrelief.raster.read_raster`), with its CRS, transform, nodata
           value or mask, and heights' unit;
-        - point clouds: ``.las``, ``.laz``, gridded as
+        - LiDAR point clouds: ``.las``, ``.laz``, gridded as
           :mod:`pvrelief.lidar` documents (ground points, mean per cell, small
           holes interpolated), with their CRS;
+        - scans as points: ``.e57`` (every scan, in the file's world frame,
+          through pye57), ``.xyz`` / ``.xyzn`` (``x y z`` or ``x y z nx ny nz``
+          per line), and any mesh file with points but no faces (a ``.ply``
+          without faces, with its ``nx ny nz`` when it has them, a Leica
+          ``.pts``), meshed by :func:`pvrelief.points.mesh_from_points` (the
+          surface the points support, nothing more) and returned as a mesh;
         - meshes: every other format :func:`pyvista.read` knows, for instance
           ``.obj``, ``.stl``, ``.vtp``, ``.vtk``, and ``.ply`` (through
           :func:`pvrelief.ply.read_ply`, which checks the file against its
@@ -80,6 +86,10 @@ def read(
     max_hole : int, optional
         Point cloud only: the widest hole, in cells, filled by interpolation
         (default :data:`pvrelief.lidar.MAX_HOLE`).
+    mesh_from_points : {"ball-pivoting", "poisson"}, optional
+        Scans as points only: how they are meshed (default
+        :data:`pvrelief.points.METHOD`; see :mod:`pvrelief.points`). Not
+        used for a file that holds faces; refused for a raster or a LAS/LAZ file.
 
     Returns
     -------
@@ -126,6 +136,9 @@ def read(
     if path.stat().st_size == 0:
         raise ValueError(f"path {str(path)!r} is an empty file")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
+    if mesh_from_points is not None:
+        check_choice(mesh_from_points, "mesh_from_points", points.METHODS)
+    method = points.METHOD if mesh_from_points is None else mesh_from_points
     found = formats.format_of(path)
     cloud = found is not None and found.kind == formats.POINT_CLOUD
     if not cloud:
@@ -133,7 +146,14 @@ def read(
                  if value]
         if given:
             raise ValueError(f"{', '.join(given)}: point-cloud options, but {str(path)!r} is not a .las/.laz file")
+    if found is not None and found.kind == formats.POINTS:
+        _refuse_options(path, spacing=spacing, nodata=nodata, base_scale=base_scale,
+                        vertical_exaggeration=vertical_exaggeration, what="a point cloud meshed as a surface")
+        return _read_points(path, found, method)
     if found is not None and found.kind != formats.MESH:
+        if mesh_from_points is not None:
+            raise ValueError(f"mesh_from_points: an option for scans as points (a PLY without faces, .e57, .xyz), "
+                             f"but {str(path)!r} is read as a height field")
         # Check the options first, with height_field's own messages, before blaming the file.
         probe = np.array([[0.0, 1.0], [0.0, 1.0]])  # two values: one of them is not nodata
         height_field(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **options)
@@ -142,14 +162,35 @@ def read(
                 raise ValueError(f"nodata: a raster option, but {str(path)!r} is a point cloud")
             return _read_point_cloud(path, found, spacing, classes, max_hole, options)
         return _read_raster(path, found, spacing, nodata, options)
+    _refuse_options(path, spacing=spacing, nodata=nodata, base_scale=base_scale,
+                    vertical_exaggeration=vertical_exaggeration, what="a mesh (see decompose(mesh, scale=...))")
+    return _read_mesh(path, found, method)
+
+
+def _refuse_options(path, *, spacing, nodata, base_scale, vertical_exaggeration, what) -> None:
+    """Raise ``ValueError`` naming the raster options given for a file that is not a raster."""
     given = [name for name, value in [("spacing", spacing), ("nodata", nodata), ("base_scale", base_scale)]
              if value is not None]
     if vertical_exaggeration != 1.0:
         given.append("vertical_exaggeration")
     if given:
-        names = ", ".join(given)
-        raise ValueError(f"{names}: raster options, but {str(path)!r} is a mesh (see decompose(mesh, scale=...))")
-    return _read_mesh(path, found)
+        raise ValueError(f"{', '.join(given)}: raster options, but {str(path)!r} is {what}")
+
+
+def _read_points(path: Path, found: formats.Format, method) -> pv.PolyData:
+    """A scan given as points (:data:`pvrelief.formats.POINTS`), meshed."""
+    try:
+        cloud = found.read(path)
+    except ValueError:
+        raise
+    except (OSError, UnicodeError) as exc:
+        raise ValueError(f"could not read point cloud {str(path)!r}: {exc}") from exc
+    return _mesh_cloud(path, cloud, method)
+
+
+def _mesh_cloud(path: Path, cloud, method) -> pv.PolyData:
+    return points.mesh_from_points(cloud.points, cloud.normals, viewpoints=cloud.viewpoints, method=method,
+                                   name=repr(str(path)))
 
 
 def readable_suffixes() -> set[str]:
@@ -356,13 +397,13 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     return out
 
 
-def _read_mesh(path: Path, found: formats.Format | None) -> pv.PolyData | pv.ImageData:
+def _read_mesh(path: Path, found: formats.Format | None, method=None) -> pv.PolyData | pv.ImageData:
     if found is None:
         suffix = path.suffix.lower()
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
         raise ValueError(
             f"path {str(path)!r}: unknown format {suffix or '(no suffix)'!r}; expected a raster ({raster}, "
-            "or any other GDAL reads), a point cloud (.las, .laz) "
+            "or any other GDAL reads), a point cloud (.las, .laz, .e57, .xyz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
     # VTK readers report a corrupt file as a warning and return an empty dataset:
@@ -392,6 +433,13 @@ def _read_mesh(path: Path, found: formats.Format | None) -> pv.PolyData | pv.Ima
         surface.SetInputData(data)
         surface.Update()
         data = pv.wrap(surface.GetOutput())
+    if isinstance(data, pv.PolyData) and not (data.GetNumberOfPolys() or data.GetNumberOfStrips()
+                                              or data.GetNumberOfLines()):
+        # points and no faces: a scan as points
+        if not np.all(np.isfinite(data.points)):
+            raise ValueError(f"point cloud {str(path)!r} has NaN or infinite point coordinates")
+        normals = data.point_data["Normals"] if "Normals" in data.point_data else None
+        return _mesh_cloud(path, points.Cloud(np.asarray(data.points), normals), method or points.METHOD)
     if data.n_cells == 0:
         raise ValueError(f"mesh {str(path)!r} holds no cells (empty or corrupt file){complaint}")
     check_cells(data, f"mesh {str(path)!r}")

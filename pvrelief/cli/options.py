@@ -203,7 +203,7 @@ def add_relief_scale_option(group):
 
 
 def add_input_options(parser):
-    """The reading options of rasters and point clouds (pvrelief.read)."""
+    """The reading options of rasters and point clouds (pvrelief.read); returns the group."""
     group = parser.add_argument_group("input (rasters and point clouds)")
     group.add_argument(
         "--cell-size", type=cell_size, default=None, metavar="D",
@@ -217,6 +217,19 @@ def add_input_options(parser):
     group.add_argument(
         "--max-hole", type=non_negative_int, default=None, metavar="CELLS",
         help=".las/.laz: widest hole filled by interpolation; wider ones stay nodata (default: 4)",
+    )
+    return group
+
+
+def add_mesh_from_points_option(group):
+    """``--mesh-from-points`` (pvrelief.read's ``mesh_from_points``: scans given as points)."""
+    from pvrelief.points import METHOD, METHODS
+
+    group.add_argument(
+        "--mesh-from-points", choices=METHODS, default=None, metavar="|".join(METHODS),
+        help="a scan as points (a .ply without faces, .e57, .xyz, .pts): how it is meshed; ball-pivoting "
+        "joins the measured points themselves (small gaps closed), poisson fits a smooth surface, trimmed to "
+        f"where points are (default: {METHOD})",
     )
 
 
@@ -237,6 +250,8 @@ def input_options(args) -> dict:
                     from None
     if getattr(args, "max_hole", None) is not None:
         options["max_hole"] = args.max_hole
+    if getattr(args, "mesh_from_points", None) is not None:
+        options["mesh_from_points"] = args.mesh_from_points
     return options
 
 

@@ -19,6 +19,7 @@ from pvrelief.cli.options import (
     add_backend_option,
     add_combine_options,
     add_input_options,
+    add_mesh_from_points_option,
     add_relief_scale_option,
     add_shading_options,
     add_vertical_scale_option,
@@ -115,7 +116,7 @@ def add_commands(commands, common):
                         help="draw the point array ARRAY (NAME or NAME:COMPONENT, e.g. relief_curvature, "
                         "relief_membership:2) colour-mapped with a titled scalar bar, diverging and centred on 0 "
                         "for signed values, instead of the shading")
-    add_input_options(render)
+    add_mesh_from_points_option(add_input_options(render))
     add_relief_scale_option(add_analysis_options(render))
     add_combine_options(render)
     _add_picture_options(render)
@@ -155,7 +156,7 @@ def add_commands(commands, common):
     saved.add_argument("--arrays", nargs="+", metavar="ARRAY",
                        help="with .glb: the relief_* arrays written as attributes, or 'none' (default: every array "
                        "of up to three components)")
-    add_input_options(analyze)
+    add_mesh_from_points_option(add_input_options(analyze))
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
 

@@ -1,0 +1,97 @@
+"""Mesh scans sampled as point clouds and compare their relief with the mesh's: quality, time and memory.
+
+Usage::
+
+    python benchmarks/bench_points.py MESH [MESH ...] [--methods ball-pivoting poisson] [--seed 0]
+
+For each mesh (e.g. igea.ply, nefertiti.obj) and method, the mesh is sampled
+as a scanner would measure it: as many points as it has vertices, uniformly
+over its area, with the mesh's normals interpolated ("file") or none
+("estimated"). :func:`pvrelief.points.mesh_from_points` meshes the cloud;
+both the mesh and the meshed cloud are analysed with the defaults (at the
+mesh's own sample spacing, so that both see features of the same lengths),
+and the memberships of the meshed cloud, interpolated at the closest points
+of its surface to the mesh's vertices, are compared with the mesh's. Prints,
+per case, the meshing time, the growth of the process's peak memory during
+the meshing, the vertex and triangle counts, and the mean absolute
+difference of the memberships.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+import warnings
+
+import numpy as np
+
+import pvrelief
+from pvrelief.points import METHODS, mesh_from_points
+
+
+def sample(mesh, normals, seed):
+    """As many points as ``mesh`` has vertices, uniform over its area, with interpolated unit ``normals``."""
+    rng = np.random.default_rng(seed)
+    points, faces = np.asarray(mesh.points, np.float64), np.asarray(mesh.regular_faces)
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    n = mesh.n_points
+    f = rng.choice(len(faces), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    w = np.c_[1 - s, s * (1 - r2), s * r2]
+    cloud = w[:, :1] * a[f] + w[:, 1:2] * b[f] + w[:, 2:] * c[f]
+    normal = sum(w[:, k:k + 1] * normals[faces[f, k]] for k in range(3))
+    return cloud, normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def at(dataset, points, name):
+    """``dataset[name]`` interpolated at the closest points of its surface to ``points``."""
+    cell, closest = dataset.find_closest_cell(points, return_closest_point=True)
+    corners = np.asarray(dataset.regular_faces)[cell]
+    a, b, c = (np.asarray(dataset.points)[corners[:, k]] for k in range(3))
+    v0, v1, v2 = b - a, c - a, closest - a
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
+    den = d00 * d11 - d01 * d01
+    v, w = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
+    values = dataset[name]
+    return (1 - v - w)[:, None] * values[corners[:, 0]] + v[:, None] * values[corners[:, 1]] \
+        + w[:, None] * values[corners[:, 2]]
+
+
+def peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("meshes", nargs="+")
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    for path in args.meshes:
+        mesh = pvrelief.read(path)
+        reference = pvrelief.workflow.relief(mesh, keep_fits=False)
+        spacing = float(reference.field_data["relief_spacing"][0])
+        cloud, normals = sample(mesh, reference["relief_detail_normal"].astype(np.float64), args.seed)
+        for method in args.methods:
+            for given in (True, False):
+                before = peak_mb()
+                start = time.perf_counter()
+                meshed = mesh_from_points(cloud, normals if given else None, method=method)
+                seconds = time.perf_counter() - start
+                grown = peak_mb() - before
+                relief = pvrelief.workflow.relief(meshed, spacing=spacing, keep_fits=False)
+                difference = np.abs(at(relief, np.asarray(mesh.points), "relief_membership")
+                                    - reference["relief_membership"]).mean()
+                print(f"{path}: {len(cloud):,} points, {method}, normals {'file' if given else 'estimated'}: "
+                      f"{seconds:.2f} s, peak memory +{grown:.0f} MB (process {peak_mb():.0f} MB), "
+                      f"{meshed.n_points:,} vertices, {meshed.n_cells:,} triangles; memberships vs the mesh: "
+                      f"{difference:.4f} mean absolute", flush=True)
+
+
+if __name__ == "__main__":
+    main()
