@@ -113,13 +113,9 @@ class Deformation:
         if "relief_frame" in given:
             tangent = _check_array(given, "relief_frame", n, 3)
         elif "relief_base_normal" in given:
-            from pvrelief.analysis.inputs import tangent_frame
-
-            tangent = tangent_frame(_unit(_check_array(given, "relief_base_normal", n, 3), normal))
+            tangent = _tangent_frame(_unit(_check_array(given, "relief_base_normal", n, 3), normal))
         else:
-            from pvrelief.analysis.inputs import tangent_frame
-
-            tangent = tangent_frame(normal)
+            tangent = _tangent_frame(normal)
         tangent = _tangent(tangent, normal, normal)
         self._gradient = _tangent_operator(points, faces, tangent)
         # The reference frame is the one frames() finds for the points as they are: the same points give back the
@@ -335,14 +331,21 @@ def _tangent(vectors, normal, fallback) -> np.ndarray:
         f_length = np.linalg.norm(f, axis=1)
         still = ~(f_length > 1e-9)
         if still.any():
-            from pvrelief.analysis.inputs import tangent_frame
-
-            f[still] = tangent_frame(normal[bad][still])
+            f[still] = _tangent_frame(normal[bad][still])
             f_length[still] = 1.0
         t[bad] = f
         length[bad] = f_length
     t /= length[:, None]
     return t
+
+
+def _tangent_frame(normals) -> np.ndarray:
+    """Unit tangents orthogonal to unit ``normals``: the world axis least aligned with each, projected (as the
+    analysis chooses ``e1``)."""
+    axis = np.zeros_like(normals)
+    axis[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
+    e1 = axis - np.einsum("ij,ij->i", axis, normals)[:, None] * normals
+    return e1 / np.linalg.norm(e1, axis=1, keepdims=True)
 
 
 def _unit(vectors, fallback) -> np.ndarray:

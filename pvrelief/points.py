@@ -285,14 +285,14 @@ def _poisson(o3d, cloud, tree, points, spacing):
 
 def _largest_pieces(vertices, triangles, name) -> pv.PolyData:
     """The mesh of ``triangles`` without its islands of fewer than :data:`STRAY` of the vertices."""
+    import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
-
-    from pvrelief._mesh import edge_table, upper_graph
 
     triangles = np.asarray(triangles, dtype=np.int64)
     n = len(vertices)
-    table = edge_table(triangles, n)
-    _, label = connected_components(upper_graph(table.ends, n), directed=False)
+    rows, cols = triangles.ravel(), np.roll(triangles, 1, axis=1).ravel()
+    _, label = connected_components(sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n)),
+                                    directed=False)
     used = np.zeros(n, bool)
     used[triangles] = True
     sizes = np.bincount(label[used], minlength=label.max() + 1)
@@ -301,8 +301,7 @@ def _largest_pieces(vertices, triangles, name) -> pv.PolyData:
     used = np.zeros(n, bool)
     used[triangles] = True
     index = np.cumsum(used) - 1
-    mesh = pv.PolyData.from_regular_faces(np.asarray(vertices, dtype=np.float64)[used], index[triangles])
-    return mesh
+    return pv.PolyData.from_regular_faces(np.asarray(vertices, dtype=np.float64)[used], index[triangles])
 
 
 # --------------------------------------------------------------------------- readers
