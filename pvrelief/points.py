@@ -167,7 +167,8 @@ def _check_cloud(points, normals, viewpoints, name):
     points, first = np.unique(points, axis=0, return_index=True)
     checked = {label: values[first] for label, values in checked.items()}
     if len(points) < MIN_POINTS:
-        raise ValueError(f"point cloud {name}: {len(points):,} distinct finite points, too few to mesh "
+        raise ValueError(f"point cloud {name}: {len(points):,} distinct finite point{'s' * (len(points) != 1)}, "
+                         f"too few to mesh "
                          f"(at least {MIN_POINTS:,})")
     centred = points - points.mean(axis=0)
     spread = np.linalg.svd(centred[:: max(1, len(centred) // 100000)], compute_uv=False)

@@ -204,9 +204,12 @@ def test_raster_of_wrong_shape(tmp_path):
 def test_missing_unknown_and_not_a_path(tmp_path):
     with pytest.raises(ValueError, match="nowhere.ply.*no such file"):
         pvrelief.read(tmp_path / "nowhere.ply")
-    path = tmp_path / "points.xyz"
+    path = tmp_path / "points.qqq"
     path.write_text("1 2 3\n")
     with pytest.raises(ValueError, match="unknown format"):
+        pvrelief.read(path)
+    path = path.rename(tmp_path / "points.xyz")  # a point cloud now: one point is too few to mesh
+    with pytest.raises(ValueError, match="1 distinct finite point, too few"):
         pvrelief.read(path)
     with pytest.raises(ValueError, match="not a file"):
         pvrelief.read(tmp_path)

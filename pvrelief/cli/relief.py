@@ -84,7 +84,8 @@ def add_commands(commands, common):
         help="analyse a mesh or raster and write a shaded picture",
         description=wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
         "(.tif, .asc, .img, .vrt and whatever else GDAL reads, .npy, .npz, .png) or a LiDAR point cloud "
-        "(.las, .laz, gridded), split a mesh without relief_height into base and relief "
+        "(.las, .laz, gridded) or a scan as points (a .ply without faces, .e57, .xyz: meshed), split a mesh "
+        "without relief_height into base and relief "
         "(pvrelief.decompose), analyse, combine and write a shaded picture. For a raster or a point "
         "cloud, a .tif picture is a Cloud-Optimised GeoTIFF over the input (one pixel per cell, seen from "
         "above, RGBA: cells without data are transparent)."),
