@@ -86,7 +86,7 @@ def read(
     max_hole : int, optional
         Point cloud only: the widest hole, in cells, filled by interpolation
         (default :data:`pvrelief.lidar.MAX_HOLE`).
-    mesh_from_points : {"ball-pivoting", "poisson"}, optional
+    mesh_from_points : {"poisson", "ball-pivoting"}, optional
         Scans as points only: how they are meshed (default
         :data:`pvrelief.points.METHOD`; see :mod:`pvrelief.points`). Not
         used for a file that holds faces; refused for a raster or a LAS/LAZ file.

@@ -16,16 +16,22 @@ returns a scanned mesh: then it is decomposed and analysed as any scan.
   nearest neighbours (a plane fit), oriented consistently over the cloud
   (Open3D's tangent-plane propagation) and then towards the scanner where the
   file knows where it stood (an E57 scan's pose), else away from the centroid;
-- ``"ball-pivoting"`` (the default): Bernardini et al.'s ball pivoting with
-  balls of 1.5, 3 and 6 times the mean point spacing. Its vertices are the
-  measured points and its triangles join neighbouring points only: nothing
-  is added where no point was measured, holes larger than the balls stay
-  open. ``"poisson"``: screened Poisson reconstruction, at the octree depth
-  whose cells are about the point spacing, then trimmed to the surface that
-  points support (vertices farther than :data:`POISSON_REACH` spacings from
-  every point go, with their triangles: no closing of an open scan, no blobs).
-  The README gives the measurements this choice rests on.
+- ``"poisson"`` (the default): screened Poisson reconstruction (Kazhdan and
+  Hoppe 2013), at the octree depth whose cells are about the point spacing,
+  then trimmed to the surface that points support: vertices farther than
+  :data:`POISSON_REACH` spacings from every point go, with their triangles
+  (no closing of an open scan, no blobs where nothing was measured), and so do
+  those over :data:`POISSON_EDGE` spacings from every point whose nearest
+  points lie on one side of them (their centroid over :data:`POISSON_OFFSET`
+  spacings away along the surface: past the border of an open scan); holes
+  within :data:`HOLE_RADIUS` spacings are closed.
+- ``"ball-pivoting"``: Bernardini et al.'s ball pivoting with balls of 1.5, 3
+  and 6 times the mean point spacing, its gaps within :data:`HOLE_RADIUS`
+  spacings closed. Its vertices are the measured points and its triangles
+  join neighbouring points only; 3 to 5 times faster, but it leaves holes and
+  folds where small features (eyes, lips) are sampled by few points.
 
+The README gives the measurements this choice rests on.
 The mesh keeps its largest connected pieces (triangle islands of under
 :data:`STRAY` of the vertices are dropped).
 """
@@ -40,7 +46,7 @@ import numpy as np
 import pyvista as pv
 
 #: The meshing methods, the default first.
-METHODS = ("ball-pivoting", "poisson")
+METHODS = ("poisson", "ball-pivoting")
 #: The default method.
 METHOD = METHODS[0]
 #: The fewest points a cloud may have to be meshed.
@@ -53,10 +59,15 @@ GAP = 6.0
 STRAY = 0.02
 #: The radii of ball pivoting, in mean point spacings.
 BALL_RADII = (1.5, 3.0, 6.0)
-#: Ball pivoting: holes within a circle of this many mean point spacings in radius are closed.
+#: Holes of the mesh within a circle of this many mean point spacings in radius are closed.
 HOLE_RADIUS = 4.0
 #: Poisson: vertices farther than this many mean point spacings from every point are trimmed.
 POISSON_REACH = 4.0
+#: Poisson: ... and those farther than ``POISSON_EDGE`` spacings from every point whose nearest points (as many
+#: as this) have their centroid over ``POISSON_OFFSET`` spacings away: beyond the border of an open scan.
+POISSON_NEIGHBOURS = 10
+POISSON_EDGE = 2.0
+POISSON_OFFSET = 2.0
 
 
 @dataclass
@@ -82,7 +93,7 @@ def mesh_from_points(points, normals=None, *, method=METHOD, viewpoints=None, na
     normals : array_like, shape (n, 3), optional
         Normals per point (any length but 0, any consistent orientation).
         Default: estimated from each point's neighbours.
-    method : {"ball-pivoting", "poisson"}, default: "ball-pivoting"
+    method : {"poisson", "ball-pivoting"}, default: "poisson"
         The reconstruction (see :mod:`pvrelief.points`).
     viewpoints : array_like, shape (n, 3), optional
         Per point, where the scanner stood: estimated normals are turned to face it.
@@ -111,8 +122,8 @@ def mesh_from_points(points, normals=None, *, method=METHOD, viewpoints=None, na
     >>> sphere = rng.normal(size=(4000, 3))
     >>> sphere /= np.linalg.norm(sphere, axis=1, keepdims=True)
     >>> mesh = mesh_from_points(sphere)
-    >>> bool(mesh.n_points > 3900 and abs(mesh.area - 4 * np.pi) < 0.2)
-    True
+    >>> bool(abs(mesh.area - 4 * np.pi) < 0.2), mesh.n_open_edges
+    (True, 0)
     """
     from pvrelief._validate import check_choice
 
@@ -143,8 +154,8 @@ def mesh_from_points(points, normals=None, *, method=METHOD, viewpoints=None, na
     if len(triangles) == 0:
         raise ValueError(f"point cloud {name}: no surface could be meshed through its {len(points):,} points")
     mesh = _largest_pieces(vertices, triangles, name)
-    if method == "ball-pivoting":  # the gaps the balls fell through, between measured points all round
-        mesh = mesh.fill_holes(HOLE_RADIUS * spacing).triangulate().clean()
+    # the gaps the balls fell through, or the trimming opened, with measured points all round
+    mesh = mesh.fill_holes(HOLE_RADIUS * spacing).triangulate().clean()
     return mesh
 
 
@@ -279,8 +290,19 @@ def _poisson(o3d, cloud, tree, points, spacing):
     depth = int(np.clip(np.round(np.log2(1.1 * extent / spacing)), 5, 12))  # cells about a point spacing
     mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth, scale=1.1)
     vertices, triangles = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
-    reach, _ = tree.query(vertices, distance_upper_bound=POISSON_REACH * spacing)
-    supported = np.isfinite(reach)
+    reach, near = tree.query(vertices, k=POISSON_NEIGHBOURS, distance_upper_bound=POISSON_REACH * spacing)
+    # supported: a point within reach (no blob far from the points), and the nearest points all round it, not on
+    # one side (no fringe past an open scan's border: there their centroid lies inwards)
+    found = np.isfinite(reach)
+    count = found.sum(axis=1)
+    padded = np.vstack([points, np.zeros((1, 3))])[np.where(found, near, len(points))]
+    centroid = padded.sum(axis=1) / np.maximum(count, 1)[:, None]
+    mesh.compute_vertex_normals()
+    normal = np.asarray(mesh.vertex_normals)
+    offset = centroid - vertices  # along the surface only: in a crease the points of both sides pull across it
+    offset -= np.einsum("ij,ij->i", offset, normal)[:, None] * normal
+    offset = np.linalg.norm(offset, axis=1)
+    supported = (count > 0) & ((reach[:, 0] <= POISSON_EDGE * spacing) | (offset <= POISSON_OFFSET * spacing))
     return vertices, triangles[supported[triangles].all(axis=1)]
 
 

@@ -227,9 +227,9 @@ def add_mesh_from_points_option(group):
 
     group.add_argument(
         "--mesh-from-points", choices=METHODS, default=None, metavar="|".join(METHODS),
-        help="a scan as points (a .ply without faces, .e57, .xyz, .pts): how it is meshed; ball-pivoting "
-        "joins the measured points themselves (small gaps closed), poisson fits a smooth surface, trimmed to "
-        f"where points are (default: {METHOD})",
+        help="a scan as points (a .ply without faces, .e57, .xyz, .pts): how it is meshed; poisson fits a "
+        "surface, trimmed to where points are; ball-pivoting joins the measured points themselves (faster; "
+        f"holes where few points sample small features) (default: {METHOD})",
     )
 
 
