@@ -40,7 +40,7 @@ from pvrelief.decompose import decompose  # noqa: E402
 from pvrelief.deform import deform  # noqa: E402
 from pvrelief.height_fields import height_field  # noqa: E402
 from pvrelief.io import read  # noqa: E402
-from pvrelief.pipeline import ReliefFilter  # noqa: E402
+from pvrelief.pipeline import ReliefDeformFilter, ReliefFilter  # noqa: E402
 
 # Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
 __getattr__, __dir__, _ = lazy.attach(
@@ -50,6 +50,7 @@ __getattr__, __dir__, _ = lazy.attach(
 )
 
 __all__ = [
+    "ReliefDeformFilter",
     "ReliefFilter",
     "add_relief",
     "analyze",

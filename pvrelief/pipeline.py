@@ -367,3 +367,82 @@ class ReliefFilter(VTKPythonAlgorithmBase):
                 "or SetHeightArray(name) naming its heights"
             )
         return data
+
+
+class ReliefDeformFilter(VTKPythonAlgorithmBase):
+    """A relief re-expressed on a moved base, as a VTK algorithm (two inputs, one output): no re-analysis.
+
+    Input 0 is the relief (``vtkPolyData``: the output of :class:`ReliefFilter`,
+    a saved analysis, anything with ``relief_height``), input 1 its base moved
+    (any ``vtkPointSet`` with the same points in the same order: the relief
+    through a ``vtkTransformFilter``, a ``vtkWarpVector``, a simulation's
+    step). The output is :func:`pvrelief.deform` of input 0 on the points of
+    input 1. What does not depend on the points
+    (:class:`pvrelief.deform.Deformation`) is made once per relief: a new pose
+    on input 1 costs new normals and frames only.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pyvista as pv
+    >>> import pvrelief
+    >>> from vtkmodules.vtkCommonTransforms import vtkTransform
+    >>> from vtkmodules.vtkFiltersGeneral import vtkTransformFilter
+    >>> relief = pvrelief.datasets.load_tablet(resolution=48)
+    >>> turn = vtkTransform()
+    >>> turn.RotateZ(90)
+    >>> moved = vtkTransformFilter()
+    >>> moved.SetInputData(relief)
+    >>> moved.SetTransform(turn)
+    >>> deform = pvrelief.ReliefDeformFilter()
+    >>> deform.SetInputDataObject(0, relief)
+    >>> deform.SetInputConnection(1, moved.GetOutputPort())
+    >>> _ = deform.Update()
+    >>> normal = pv.wrap(deform.GetOutput())["relief_base_normal"][0]
+    >>> bool(np.allclose(normal, relief["relief_base_normal"][0] @ [[0, 1, 0], [-1, 0, 0], [0, 0, 1]], atol=1e-5))
+    True
+    """
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkPointSet", nOutputPorts=1, outputType="vtkPolyData")
+        self._deformation = None  # (the relief's key, its Deformation)
+        self._last_error = ""
+
+    def GetOutput(self):
+        """The output ``vtkPolyData``."""
+        return self.GetOutputDataObject(0)
+
+    def GetLastError(self):
+        """The message of the last failed execution ("" after a success)."""
+        return self._last_error
+
+    @property
+    def deformation(self):
+        """The :class:`pvrelief.deform.Deformation` of the current relief (``None`` before the first update)."""
+        return None if self._deformation is None else self._deformation[1]
+
+    def FillInputPortInformation(self, port, info):
+        info.Set(vtkAlgorithm.INPUT_REQUIRED_DATA_TYPE(), "vtkPolyData" if port == 0 else "vtkPointSet")
+        return 1
+
+    def RequestData(self, request, inInfo, outInfo):
+        import pyvista as pv
+
+        from pvrelief.deform import Deformation
+
+        self._last_error = ""
+        try:
+            relief = vtkDataObject.GetData(inInfo[0], 0)
+            moved = vtkDataObject.GetData(inInfo[1], 0)
+            key = (relief.GetAddressAsString("vtkObject"), relief.GetMTime())
+            wrapped = pv.wrap(relief)
+            if self._deformation is None or self._deformation[0] != key:
+                self._deformation = None
+                self._deformation = (key, Deformation(wrapped))
+            result = self._deformation[1].apply(wrapped, pv.wrap(moved).points)
+        except (ValueError, TypeError) as error:
+            self._last_error = f"{type(error).__name__}: {error}"
+            vtkOutputWindow.GetInstance().DisplayErrorText(f"ReliefDeformFilter: {self._last_error}\n")
+            return 0
+        vtkDataObject.GetData(outInfo, 0).ShallowCopy(result)
+        return 1

@@ -193,3 +193,30 @@ def test_a_deformation_made_once_serves_many_poses(flat):
         direct = pvrelief.deform(relief, bend(relief.points, radius))
         for name, values in carried.items():
             np.testing.assert_allclose(values, direct[name], atol=1e-6, err_msg=name)
+
+
+def test_the_vtk_filter_deforms_as_the_function_and_keeps_its_set_up(flat):
+    from vtkmodules.vtkCommonDataModel import vtkPolyData
+    from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
+
+    relief = flat[2]
+    pose = vtkTrivialProducer()
+    deform = pvrelief.ReliefDeformFilter()
+    deform.SetInputDataObject(0, relief)
+    deform.SetInputConnection(1, pose.GetOutputPort())
+    made = None
+    for radius in (60.0, LENGTH / np.pi):
+        moved = vtkPolyData()
+        moved.ShallowCopy(pv.PolyData(bend(relief.points, radius)))
+        pose.SetOutput(moved)
+        deform.Update()
+        out = pv.wrap(deform.GetOutput())
+        expected = pvrelief.deform(relief, bend(relief.points, radius))
+        for name in ("relief_base_normal", "relief_frame", "relief_detail_normal", "relief_normal"):
+            np.testing.assert_allclose(out[name], expected[name], atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(out.points, expected.points)
+        made = made or deform.deformation
+        assert deform.deformation is made  # a new pose: no new set-up
+    pose.SetOutput(pv.PolyData(relief.points[:10]))
+    deform.Update()
+    assert "points must have shape" in deform.GetLastError()
