@@ -69,8 +69,8 @@ else:
     pose = roll
 
 # The analysis, once: decompose (a scan), analyse and combine.
-scales = (9, 15, 21) if SMALL else pvrelief.params.SCALES
-relief = pvrelief.workflow.relief(scan, scales=scales, progress_bar=not SMALL, keep_fits=False)
+quick = {"scales": (9, 15, 21)} if SMALL else {}  # the defaults otherwise
+relief = pvrelief.workflow.relief(scan, progress_bar=not SMALL, keep_fits=False, **quick)
 
 size = (320, 240) if SMALL else (800, 600)
 plotter = pv.Plotter(off_screen=True, window_size=size)
