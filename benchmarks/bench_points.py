@@ -11,10 +11,12 @@ over its area, with the mesh's normals interpolated ("file") or none
 both the mesh and the meshed cloud are analysed with the defaults (at the
 mesh's own sample spacing, so that both see features of the same lengths),
 and the memberships of the meshed cloud, interpolated at the closest points
-of its surface to the mesh's vertices, are compared with the mesh's. Prints,
-per case, the meshing time, the growth of the process's peak memory during
-the meshing, the vertex and triangle counts, and the mean absolute
-difference of the memberships.
+of its surface to the mesh's vertices, are compared with the mesh's: once with
+the meshed cloud's own automatic vertical scale and feature filter, once with
+the mesh's (the same analysis of another surface). Prints, per case, the
+meshing time, the growth of the process's peak memory during the meshing, the
+vertex count and open edges, and the mean absolute differences of the
+memberships.
 """
 
 from __future__ import annotations
@@ -76,6 +78,10 @@ def main() -> None:
         mesh = pvrelief.read(path)
         reference = pvrelief.workflow.relief(mesh, keep_fits=False)
         spacing = float(reference.field_data["relief_spacing"][0])
+        field = reference.field_data
+        same = {"vertical_scale": float(field["relief_vertical_scale"][0])}
+        if "relief_feature_filter" in field:
+            same["feature_filter"] = tuple(float(v) for v in np.ravel(field["relief_feature_filter"]))
         cloud, normals = sample(mesh, reference["relief_detail_normal"].astype(np.float64), args.seed)
         for method in args.methods:
             for given in (True, False):
@@ -84,13 +90,16 @@ def main() -> None:
                 meshed = mesh_from_points(cloud, normals if given else None, method=method)
                 seconds = time.perf_counter() - start
                 grown = peak_mb() - before
-                relief = pvrelief.workflow.relief(meshed, spacing=spacing, keep_fits=False)
-                difference = np.abs(at(relief, np.asarray(mesh.points), "relief_membership")
-                                    - reference["relief_membership"]).mean()
+                differences = []
+                for options in ({}, same):
+                    relief = pvrelief.workflow.relief(meshed, spacing=spacing, keep_fits=False, **options)
+                    differences.append(np.abs(at(relief, np.asarray(mesh.points), "relief_membership")
+                                              - reference["relief_membership"]).mean())
                 print(f"{path}: {len(cloud):,} points, {method}, normals {'file' if given else 'estimated'}: "
                       f"{seconds:.2f} s, peak memory +{grown:.0f} MB (process {peak_mb():.0f} MB), "
-                      f"{meshed.n_points:,} vertices, {meshed.n_cells:,} triangles; memberships vs the mesh: "
-                      f"{difference:.4f} mean absolute", flush=True)
+                      f"{meshed.n_points:,} vertices, open edges {meshed.n_open_edges:,}; "
+                      f"memberships vs the mesh, mean absolute: {differences[0]:.4f} (its own automatic vertical "
+                      f"scale and feature filter), {differences[1]:.4f} (the mesh's)", flush=True)
 
 
 if __name__ == "__main__":
