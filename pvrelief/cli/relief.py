@@ -19,6 +19,7 @@ from pvrelief.cli.options import (
     add_backend_option,
     add_combine_options,
     add_input_options,
+    add_mesh_from_points_option,
     add_relief_scale_option,
     add_shading_options,
     add_vertical_scale_option,
@@ -83,7 +84,8 @@ def add_commands(commands, common):
         help="analyse a mesh or raster and write a shaded picture",
         description=wrap("Read a mesh (.ply, .obj, .stl, .vtp, ...) or an elevation raster "
         "(.tif, .asc, .img, .vrt and whatever else GDAL reads, .npy, .npz, .png) or a LiDAR point cloud "
-        "(.las, .laz, gridded), split a mesh without relief_height into base and relief "
+        "(.las, .laz, gridded) or a scan as points (a .ply without faces, .e57, .xyz: meshed), split a mesh "
+        "without relief_height into base and relief "
         "(pvrelief.decompose), analyse, combine and write a shaded picture. For a raster or a point "
         "cloud, a .tif picture is a Cloud-Optimised GeoTIFF over the input (one pixel per cell, seen from "
         "above, RGBA: cells without data are transparent)."),
@@ -115,7 +117,7 @@ def add_commands(commands, common):
                         help="draw the point array ARRAY (NAME or NAME:COMPONENT, e.g. relief_curvature, "
                         "relief_membership:2) colour-mapped with a titled scalar bar, diverging and centred on 0 "
                         "for signed values, instead of the shading")
-    add_input_options(render)
+    add_mesh_from_points_option(add_input_options(render))
     add_relief_scale_option(add_analysis_options(render))
     add_combine_options(render)
     _add_picture_options(render)
@@ -155,7 +157,7 @@ def add_commands(commands, common):
     saved.add_argument("--arrays", nargs="+", metavar="ARRAY",
                        help="with .glb: the relief_* arrays written as attributes, or 'none' (default: every array "
                        "of up to three components)")
-    add_input_options(analyze)
+    add_mesh_from_points_option(add_input_options(analyze))
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
 
