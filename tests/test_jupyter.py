@@ -156,7 +156,8 @@ def run_first_cell(page, timeout=TIMEOUT_S):
     deadline = time.monotonic() + timeout
     prompt = page.locator(".jp-Notebook .jp-Cell .jp-InputPrompt").first
     while True:
-        page.locator(".jp-Notebook .jp-Cell .cm-content").first.click()
+        # focus, not a click: a notification JupyterLab pops up on a slow start may lie over the cell
+        page.locator(".jp-Notebook .jp-Cell .cm-content").first.focus()
         page.keyboard.press("Control+Enter")
         try:
             page.wait_for_function("(element) => /\\[(\\*|\\d+)\\]/.test(element.textContent)",
