@@ -6,7 +6,7 @@ import pyvista as pv
 
 from pvrelief import params
 from pvrelief.safeio import atomic_output
-from pvrelief.shading._actor import ReliefActor
+from pvrelief.shading._actor import ReliefActor, TexturedReliefActor, relief_actor
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
 from pvrelief.shading.picture import picture, save_picture
 from pvrelief.shading.styles import check_style
@@ -89,7 +89,7 @@ def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=
     check_style(style)
     if style != "plain":
         dataset = ensure_combined(dataset)
-    actor = ReliefActor(dataset, style=style, **shader_params)
+    actor = relief_actor(dataset, style=style, **shader_params)
     plotter.add_actor(actor, name=name, reset_camera=bool(reset_camera) if reset_camera is not None else False)
     if reset_camera is None and not plotter.camera_set:
         plotter.reset_camera(render=False)
@@ -120,7 +120,7 @@ def set_relief_params(actor, **changes) -> None:
     >>> actor = pvrelief.add_relief(plotter, grid, style="plain")
     >>> pvrelief.set_relief_params(actor, base_color="white")
     """
-    if not isinstance(actor, ReliefActor):
+    if not isinstance(actor, (ReliefActor, TexturedReliefActor)):
         raise TypeError(f"actor must be an actor made by pvrelief.add_relief, got {type(actor).__name__}")
     actor.set_relief_params(**changes)
 

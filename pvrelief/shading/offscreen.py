@@ -20,6 +20,8 @@ from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLActor
 from pvrelief import params
 from pvrelief.shading.camera import frame, light_direction, picture_size, view_vectors
 from pvrelief.shading.shader import ReliefShading
+from pvrelief.shading.texels import is_textured
+from pvrelief.shading.textured import TexturedShading
 
 # PyVista's default (its theme's multi_samples): the edges are smoothed alike.
 MULTI_SAMPLES = 8
@@ -27,6 +29,10 @@ MULTI_SAMPLES = 8
 
 class _ReliefActor(ReliefShading, vtkOpenGLActor):
     """The relief shading on a plain VTK actor."""
+
+
+class _TexturedActor(TexturedShading, vtkOpenGLActor):
+    """The per-pixel relief shading of a textured relief on a plain VTK actor."""
 
 
 def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None, background=(1.0, 1.0, 1.0),
@@ -40,7 +46,7 @@ def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None
     view looks down, north up); ``shader_params`` are those of
     :func:`pvrelief.add_relief`.
     """
-    actor = _ReliefActor(dataset, style=style, **shader_params)
+    actor = (_TexturedActor if is_textured(dataset) else _ReliefActor)(dataset, style=style, **shader_params)
     points = actor.relief_surface.points
     side, up = view_vectors(view, actor.relief_surface, grid)
     if size is None:

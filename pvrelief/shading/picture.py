@@ -28,6 +28,7 @@ from pvrelief.safeio import atomic_output
 from pvrelief.shading.camera import frame, picture_size, set_camera, set_light, view_vectors
 from pvrelief.shading.styles import check_style
 from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
+from pvrelief.shading.texels import is_textured
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
 __all__ = ["color_by_values", "picture", "save_picture"]
@@ -75,6 +76,9 @@ def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, 
     grid = is_height_field(dataset)
     # cells without data are transparent, not invented
     holes = grid and "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    if color_by is not None and is_textured(dataset):
+        raise ValueError("color_by: a textured relief holds its arrays as texture maps, not point arrays; write them "
+                         "as images with pvrelief.displacement.save_texture_maps")
     if color_by is not None:
         return _color_mapped(dataset, color_by, size=size, style=style, view=view, light=light,
                              background=background, grid=grid, holes=holes, **shader_params)

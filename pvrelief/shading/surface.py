@@ -16,6 +16,7 @@ from pvrelief._validate import check_point_array
 from pvrelief.analysis.inputs import grid_normals
 from pvrelief.combine.inputs import support_length as mean_support
 from pvrelief.shading.normals import enhanced_shading_normal
+from pvrelief.shading.texels import is_textured
 
 # The arrays that ``pvrelief.combine`` adds and the shader reads, with their component counts.
 COMBINED_ARRAYS = {array.name: array.components for array in arrays.SHADED}
@@ -49,8 +50,11 @@ def missing_combined(dataset) -> list[str]:
 
 
 def ensure_combined(dataset):
-    """Return ``dataset`` with the combined arrays, analysing and combining with defaults if needed."""
-    if not missing_combined(dataset):
+    """Return ``dataset`` with the combined arrays, analysing and combining with defaults if needed.
+
+    A textured relief (:mod:`pvrelief.shading.textured`) holds them as texture maps: it is returned as it is.
+    """
+    if not missing_combined(dataset) or is_textured(dataset):
         return dataset
     return workflow.relief(dataset)
 
