@@ -397,7 +397,31 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     return out
 
 
-def _read_mesh(path: Path, found: formats.Format | None, method=None) -> pv.PolyData | pv.ImageData:
+def read_textured_mesh(path) -> pv.PolyData:
+    """Read a mesh file as :func:`read` does, keeping its points split where texture coordinates differ.
+
+    :func:`read` merges the points that share a position (a texture seam
+    keeps one side's coordinates); a base mesh for a displacement map
+    (:func:`pvrelief.displacement.analyze_texels`) needs both sides, so its
+    points stay as the reader gives them (every face corner its own point with
+    VTK's OBJ reader). ``ValueError`` as :func:`read`, and for a raster.
+    """
+    try:
+        path = Path(os.fspath(path))
+    except TypeError:
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}") from None
+    if not path.is_file():
+        raise ValueError(f"path {str(path)!r}: no such file")
+    found = formats.format_of(path)
+    if found is not None and found.kind != formats.MESH:
+        raise ValueError(f"path {str(path)!r} is a {found.name}, not a mesh with texture coordinates")
+    data = _read_mesh(path, found, merge=False)
+    if not isinstance(data, pv.PolyData):
+        raise ValueError(f"path {str(path)!r} holds a grid, not a mesh with texture coordinates")
+    return data
+
+
+def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=True) -> pv.PolyData | pv.ImageData:
     if found is None:
         suffix = path.suffix.lower()
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])
@@ -445,7 +469,7 @@ def _read_mesh(path: Path, found: formats.Format | None, method=None) -> pv.Poly
     check_cells(data, f"mesh {str(path)!r}")
     if not np.all(np.isfinite(data.points)):
         raise ValueError(f"mesh {str(path)!r} has NaN or infinite point coordinates")
-    data = _without_stray_cells(merge_coincident_points(data), f"mesh {str(path)!r}")
+    data = _without_stray_cells(merge_coincident_points(data) if merge else data, f"mesh {str(path)!r}")
     for warning in caught:
         if "InformationKey" in str(warning.message):
             continue  # VTK's XML reader on an array's stored range (a NaN or a huge value): no defect of the data

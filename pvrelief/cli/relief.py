@@ -11,6 +11,7 @@ import numpy as np
 import pyvista as pv
 
 from pvrelief import datasets, params, workflow
+from pvrelief.cli import displaced
 from pvrelief.cli.options import (
     Log,
     PictureSizeAction,
@@ -95,7 +96,8 @@ def add_commands(commands, common):
         "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
         "  pvrelief render dem.tif -o dem-relief.tif --products dem-products.tif   (COG + float32 products)\n"
         "  pvrelief render tile.laz --cell-size 0.5 -o tile.png\n"
-        "  pvrelief render analysed.vtp      (reuses saved relief_fits)",
+        "  pvrelief render analysed.vtp      (reuses saved relief_fits)\n"
+        "  pvrelief render base.obj --displacement disp.png --strength 0.1   (per texel, shaded per pixel)",
     )
     render.add_argument("input", metavar="INPUT", nargs="+",
                         help="mesh or raster files, or folders of them: one picture each")
@@ -121,6 +123,7 @@ def add_commands(commands, common):
     add_relief_scale_option(add_analysis_options(render))
     add_combine_options(render)
     _add_picture_options(render)
+    displaced.add_displacement_options(render)
 
     analyze = commands.add_parser(
         "analyze", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -160,6 +163,7 @@ def add_commands(commands, common):
     add_mesh_from_points_option(add_input_options(analyze))
     add_relief_scale_option(add_analysis_options(analyze))
     add_combine_options(analyze)
+    displaced.add_displacement_options(analyze)
 
     view = commands.add_parser(
         "view", parents=[common], formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -372,6 +376,9 @@ def _write_line(message):
 
 
 def _render_one(source, output, args, log):
+    if args.displacement is not None:  # a base mesh and its displacement map, shaded per pixel
+        displaced.render_one(source, output, args, log)
+        return
     dataset = _read_for_relief(source, args, log)
     if args.products is not None and not isinstance(dataset, pv.ImageData):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
@@ -445,6 +452,9 @@ def _check_color(text):
 
 
 def _analyze_command(args, log):
+    if args.displacement is not None:  # a base mesh and its displacement map: texture maps
+        displaced.analyze(args, log)
+        return
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".vtp", ".vti", ".tif", ".tiff", ".ply", ".glb"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field), .ply or "

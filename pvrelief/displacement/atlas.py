@@ -257,13 +257,22 @@ def texel_map(atlas: Atlas, shape, *, padding: int = 8, name: str = "base") -> T
         raise ValueError(f"{name}: its UV charts overlap ({overlapping:,} texels lie inside two triangles: mirrored "
                          f"or stacked UVs); per-texel results need each texel at one place of the surface")
     if padding > 0 and not inside.all():
-        _fill_gutter(triangle, bary, inside, corners, (rows, cols), padding)
+        _fill_gutter(triangle, bary, inside, corners, (rows, cols), padding, atlas)
     return TexelMap(triangle=triangle.reshape(rows, cols), bary=bary.reshape(rows, cols, 3),
                     inside=inside.reshape(rows, cols))
 
 
-def _fill_gutter(triangle, bary, inside, corners, shape, padding) -> None:
-    """Give each texel within ``padding`` of a chart the nearest covered texel's triangle, at its clamped position."""
+def _fill_gutter(triangle, bary, inside, corners, shape, padding, atlas) -> None:
+    """Give each texel within ``padding`` of a chart a place on the surface: beyond its chart's edge, across the seam.
+
+    The texel takes the triangle of the nearest covered texel; its position,
+    extended beyond that triangle's edge, is unfolded into the triangle on the
+    other side of the edge on the surface (the neighbouring chart's): so the
+    gutter holds the surface as it goes on past the seam, and a filtered
+    lookup at the border of either chart reads the same values. Where there is
+    no triangle beyond (the surface's own border) or the texel lies beyond
+    that one too, the position is clamped into the triangle.
+    """
     from scipy.ndimage import distance_transform_edt
 
     rows, cols = shape
@@ -274,8 +283,93 @@ def _fill_gutter(triangle, bary, inside, corners, shape, padding) -> None:
     source = near_row.ravel()[gutter] * cols + near_col.ravel()[gutter]
     tri = triangle[source]
     point = np.stack([gutter % cols, gutter // cols], axis=1).astype(np.float64)
-    triangle[gutter] = tri
-    bary[gutter] = clamped_barycentric(point, corners[tri])
+    own = _barycentric_2d(point, corners[tri])
+    # the edge it lies beyond (opposite the most negative coordinate) and the triangle across it on the surface
+    corner = np.argmin(own, axis=1)
+    across = _neighbours(atlas)[tri, corner]
+    done = np.zeros(len(gutter), dtype=bool)
+    has = np.flatnonzero(across >= 0)
+    if len(has):
+        unfolded = _unfold(atlas, tri[has], corner[has], own[has], across[has])
+        fits = unfolded.min(axis=1) >= -0.25  # within a quarter of the far triangle beyond it: clamp there
+        take = has[fits]
+        triangle[gutter[take]] = across[take]
+        bary[gutter[take]] = _clamp(unfolded[fits])
+        done[take] = True
+    rest = ~done
+    triangle[gutter[rest]] = tri[rest]
+    bary[gutter[rest]] = clamped_barycentric(point[rest], corners[tri[rest]])
+
+
+def _barycentric_2d(point, corners):
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    e1, e2 = b - a, c - a
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    d = point - a
+    safe = np.where(np.abs(det) > 1e-30, det, 1.0)
+    l1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / safe
+    l2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / safe
+    return np.stack([1 - l1 - l2, l1, l2], axis=1)
+
+
+def _clamp(bary):
+    """Barycentric coordinates pulled into their triangle (negative ones to 0, the rest rescaled)."""
+    clipped = np.maximum(bary, 0.0)
+    return clipped / np.maximum(clipped.sum(axis=1, keepdims=True), 1e-30)
+
+
+def _neighbours(atlas) -> np.ndarray:
+    """``(m, 3)``: the drawn triangle across the surface edge opposite each corner (-1 on a border or where more
+    than two triangles share the edge)."""
+    corners = atlas.surface_triangles
+    m, n = len(corners), len(atlas.surface_points)
+    a = np.concatenate([corners[:, 1], corners[:, 2], corners[:, 0]])  # the edge opposite corner 0, 1, 2
+    b = np.concatenate([corners[:, 2], corners[:, 0], corners[:, 1]])
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    same = sorted_key[1:] == sorted_key[:-1]
+    pair = np.flatnonzero(same & np.r_[True, ~same[:-1]] & np.r_[~same[1:], True])  # exactly two share it
+    out = np.full(3 * m, -1, dtype=np.int64)
+    first, second = order[pair], order[pair + 1]
+    out[first] = second % m
+    out[second] = first % m
+    return out.reshape(3, m).T
+
+
+def _unfold(atlas, tri, corner, bary, across):
+    """Barycentric coordinates in triangle ``across`` of points at ``bary`` (beyond the edge opposite ``corner``)
+    of triangle ``tri``, the two triangles unfolded flat about their shared edge."""
+    points = atlas.points[atlas.triangles]  # (m, 3, 3) in 3D
+    rows = np.arange(len(tri))
+    own = points[tri]
+    p = np.einsum("tc,tcd->td", bary, own)
+    i, j = (corner + 1) % 3, (corner + 2) % 3
+    a, b, c = own[rows, i], own[rows, j], own[rows, corner]
+    edge = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-30)
+    s = np.einsum("ij,ij->i", p - a, edge) / length2
+    foot = a + s[:, None] * edge
+    inward = c - (a + (np.einsum("ij,ij->i", c - a, edge) / length2)[:, None] * edge)  # towards c, in tri's plane
+    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-30)
+    depth = np.einsum("ij,ij->i", p - foot, -inward)  # how far beyond the edge
+    other = points[across]
+    surface_other = atlas.surface_id[atlas.triangles[across]]
+    far = np.argmax((surface_other != atlas.surface_id[atlas.triangles[tri, i]][:, None])
+                    & (surface_other != atlas.surface_id[atlas.triangles[tri, j]][:, None]), axis=1)
+    d = other[rows, far]
+    into = d - (a + (np.einsum("ij,ij->i", d - a, edge) / length2)[:, None] * edge)
+    into /= np.maximum(np.linalg.norm(into, axis=1, keepdims=True), 1e-30)
+    q = foot + depth[:, None] * into
+    # barycentric coordinates of q in the other triangle (it lies in its plane)
+    o0, o1, o2 = other[:, 0], other[:, 1], other[:, 2]
+    v0, v1, v2 = o1 - o0, o2 - o0, q - o0
+    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((v0, v0), (v0, v1), (v1, v1)))
+    d20, d21 = np.einsum("ij,ij->i", v2, v0), np.einsum("ij,ij->i", v2, v1)
+    det = np.where(np.abs(d00 * d11 - d01 * d01) > 1e-30, d00 * d11 - d01 * d01, 1.0)
+    l1 = (d11 * d20 - d01 * d21) / det
+    l2 = (d00 * d21 - d01 * d20) / det
+    return np.stack([1 - l1 - l2, l1, l2], axis=1)
 
 
 def clamped_barycentric(point, corners) -> np.ndarray:
