@@ -45,7 +45,7 @@ from pvrelief.pipeline import ReliefDeformFilter, ReliefFilter  # noqa: E402
 # Imported on first use (lazy_loader, as scikit-image does): analysis pipelines never load VTK's rendering.
 __getattr__, __dir__, _ = lazy.attach(
     __name__,
-    submodules=["datasets"],
+    submodules=["datasets", "displacement"],
     submod_attrs={"shading": ["add_relief", "screenshot", "set_camera", "set_relief_params"], "viewer.app": ["show"]},
 )
 
@@ -59,6 +59,7 @@ __all__ = [
     "datasets",
     "decompose",
     "deform",
+    "displacement",
     "height_field",
     "params",
     "read",

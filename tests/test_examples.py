@@ -91,3 +91,17 @@ def test_animate_deformation(small, monkeypatch):
     # flat, rolled up half a turn, flat again: the last frame is the first, the middle one is not
     assert np.abs(frames[4] - frames[0]).max(axis=2).mean() < 0.5
     assert np.abs(frames[2] - frames[0]).max(axis=2).mean() > 10
+
+
+def test_displacement(small, monkeypatch, capsys):
+    """The inscribed column: a coarse base and its displacement map, analysed per texel, pictures and files."""
+    run_script("displacement.py", monkeypatch)
+    out = capsys.readouterr().out
+    assert "base triangles" in out
+    whole, closeup = read_png(small / "column-relief.png"), read_png(small / "column-closeup.png")
+    assert whole.shape == (300, 450, 3) and whole.std() > 20
+    assert closeup.shape == (300, 600, 3) and closeup[:, 300:].std() > 10
+    maps = json.loads((small / "column-maps" / "column-textures.json").read_text())
+    assert set(maps["maps"]) >= {"color", "membership", "normal", "visibility", "curvature"}
+    assert (small / "column.glb").read_bytes()[:4] == b"glTF"
+    assert "map_Kd column-color.png" in (small / "column.mtl").read_text()

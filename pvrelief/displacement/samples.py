@@ -114,3 +114,41 @@ def load_textured_plane(*, size=1.0, quads=3):
     out.point_data["TCoords"] = (np.asarray(plane.points)[:, :2] / size).astype(np.float64)
     out.point_data.active_texture_coordinates_name = "TCoords"
     return out
+
+
+def load_inscribed_column(*, texels_per_cm=6.4, segments=32, rings=4):
+    """A column (a drum 120 cm round and 40 cm high) with the built-in tablet's inscription carved into its front.
+
+    The base is a coarse cylinder of ``segments`` x ``rings`` quads with
+    texture coordinates ``u`` around (a seam at the back, where ``u`` is 0 and
+    1) and ``v`` up; the displacement map holds the relief of
+    :func:`pvrelief.datasets.load_tablet` (``"SPQR"``, in centimetres) in the
+    middle half of ``u``, flat stone elsewhere: a float map to read with
+    ``midlevel=0`` and ``strength=1`` (its values are the heights, in cm).
+    Returns ``(base, values)``, ``values`` of ``40 * texels_per_cm`` rows.
+    """
+    from pvrelief.datasets import TABLET_HEIGHT, TABLET_WIDTH, load_tablet
+
+    circumference, height = 2 * TABLET_WIDTH, 40.0
+    cols, rows = int(round(circumference * texels_per_cm)), int(round(height * texels_per_cm))
+    nx, ny = int(round(TABLET_WIDTH * texels_per_cm)), int(round(TABLET_HEIGHT * texels_per_cm))
+    tablet = load_tablet(resolution=(nx, ny))
+    relief = np.asarray(tablet["relief_height"]).reshape(ny, nx)[::-1]  # row 0 at the top
+    values = np.zeros((rows, cols))
+    top, left = (rows - ny) // 2, (cols - nx) // 2
+    values[top:top + ny, left:left + nx] = relief
+    radius = circumference / (2 * np.pi)
+    u = np.linspace(0.0, 1.0, segments + 1)
+    v = np.linspace(0.0, 1.0, rings + 1)
+    uu, vv = np.meshgrid(u, v)
+    angle = 2 * np.pi * (uu - 0.5)  # u = 0.5 faces +z, the seam at the back
+    points = np.stack([radius * np.sin(angle), height * (vv - 0.5), radius * np.cos(angle)], axis=-1)
+    points[:, -1] = points[:, 0]  # the seam: both sides at exactly the same positions
+    index = np.arange((rings + 1) * (segments + 1)).reshape(rings + 1, segments + 1)
+    q00, q10, q01, q11 = index[:-1, :-1], index[:-1, 1:], index[1:, :-1], index[1:, 1:]
+    faces = np.concatenate([np.stack([q00.ravel(), q10.ravel(), q11.ravel()], 1),
+                            np.stack([q00.ravel(), q11.ravel(), q01.ravel()], 1)])
+    base = pv.PolyData.from_regular_faces(points.reshape(-1, 3), faces)
+    base.point_data["TCoords"] = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    base.point_data.active_texture_coordinates_name = "TCoords"
+    return base, values
