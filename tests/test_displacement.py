@@ -48,15 +48,22 @@ def sphere():
     return base, values, analyze_texels(base, values, strength=0.04)
 
 
-def test_plane_gives_the_height_field_arrays():
-    """A plane with a displacement map: the arrays of the height-field path on the same heights, at each texel."""
+@pytest.mark.parametrize("aspect", [1.0, 2.0])
+def test_plane_gives_the_height_field_arrays(aspect):
+    """A plane with a displacement map: the arrays of the height-field path on the same heights, at each texel.
+
+    With ``aspect`` 2 the plane is twice as long as the picture is wide: its texels are twice as long as they are
+    tall on the surface, and the slices, measured on the surface, still give the height field's arrays (which
+    has cells of that shape)."""
     n, spacing = 64, 1.0 / 64
-    heights = plane_heights(n, n)
+    heights = plane_heights(n, n, size=1.0)
     scales = (9, 17, 25)
     common = {"directions": 8, "vertical_scale": 1.0, "feature_filter": None}
-    textured = analyze_texels(load_textured_plane(quads=3), heights / 0.1 + 0.5, strength=0.1, midlevel=0.5,
+    plane = load_textured_plane(quads=3).scale((aspect, 1.0, 1.0))
+    textured = analyze_texels(plane, heights / 0.1 + 0.5, strength=0.1, midlevel=0.5,
                               scale_lengths=tuple((s - 1) * spacing for s in scales), **common)
-    grid = pvrelief.workflow.relief(pvrelief.height_field(heights[::-1], spacing=spacing), scales=scales, **common)
+    grid = pvrelief.workflow.relief(pvrelief.height_field(heights[::-1], spacing=(aspect * spacing, spacing)),
+                                    scales=scales, **common)
     maps = texel_maps(textured)
     inner = (slice(13, n - 13), slice(13, n - 13))  # a support away from the borders
     for name, tolerance in (("membership", 0.03), ("visibility", 0.01), ("detail_normal", 0.02), ("normal", 0.01)):

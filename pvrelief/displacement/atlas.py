@@ -255,7 +255,9 @@ def texel_map(atlas: Atlas, shape, *, padding: int = 8, name: str = "base") -> T
     overlapping = int(np.count_nonzero(overlap > 1))
     if overlapping > OVERLAP_SHARE * int(inside.sum()):
         raise ValueError(f"{name}: its UV charts overlap ({overlapping:,} texels lie inside two triangles: mirrored "
-                         f"or stacked UVs); per-texel results need each texel at one place of the surface")
+                         f"or stacked UVs, or seams merged as pvrelief.read merges them: read the base with "
+                         f"pvrelief.io.read_textured_mesh); per-texel results need each texel at one place of the "
+                         f"surface")
     if padding > 0 and not inside.all():
         _fill_gutter(triangle, bary, inside, corners, (rows, cols), padding, atlas)
     return TexelMap(triangle=triangle.reshape(rows, cols), bary=bary.reshape(rows, cols, 3),
