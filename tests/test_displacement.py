@@ -260,6 +260,8 @@ def test_styles_change_without_rebuild(sphere):
         second = plotter.screenshot(return_img=True)
         assert np.abs(first.astype(int) - second.astype(int)).mean() > 5
         assert actor.shader_replacement_count == 5
+        with pytest.raises(TypeError, match="analyse the moved base again"):
+            actor.deform(np.asarray(textured.points) * 2)
     finally:
         plotter.close()
 

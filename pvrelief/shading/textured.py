@@ -121,6 +121,7 @@ class TexturedShading(ReliefShading):
         mapper = vtkOpenGLPolyDataMapper()
         self.SetMapper(mapper)
         self._surface = textured_surface(dataset)
+        self._source, self._deformation = dataset, None
         mapper.SetInputData(self._surface)
         mapper.ScalarVisibilityOff()
         self.GetProperty().SetInterpolationToPhong()
@@ -156,6 +157,12 @@ class TexturedShading(ReliefShading):
         """The texture maps' ``(rows, cols)``."""
         dims = self._texel_textures[0].GetInput().GetDimensions()
         return dims[1], dims[0]
+
+    def deform(self, points) -> None:
+        """Not for a textured relief: its normals are texture maps in the base's own coordinates."""
+        raise TypeError("deform moves the base of a relief mesh drawn per vertex; a textured relief's normals are "
+                        "texture maps in the coordinates of the base it was analysed on: analyse the moved base "
+                        "again (pvrelief.displacement.analyze_texels)")
 
     def update_relief(self, dataset) -> None:
         """Draw new texture maps (e.g. combined with other parameters) of the same base and texture size."""
