@@ -113,10 +113,10 @@ def atlas_of(mesh, name: str = "base") -> Atlas:
     if not np.all(np.isfinite(points)):
         raise ValueError(f"{name}: its points hold NaN or infinite coordinates")
     surface = mesh if mesh.is_all_triangles and not (mesh.n_lines or mesh.n_verts) else mesh.triangulate()
-    if surface is not mesh:  # triangulate keeps the point arrays; drop lines and vertices
-        surface = pv.PolyData(surface.points, faces=surface.faces)
-        uv = texture_coordinates_after(mesh, surface, uv)
-    triangles = np.asarray(surface.regular_faces, dtype=np.int64).reshape(-1, 3)
+    if surface.n_points != mesh.n_points:  # (triangulate keeps the points, in their order)
+        raise ValueError(f"{name}: triangulating its faces changed its points")
+    faces = pv.PolyData(surface.points, faces=surface.faces) if surface is not mesh else surface  # no lines
+    triangles = np.asarray(faces.regular_faces, dtype=np.int64).reshape(-1, 3)
     # one drawn point per (position, uv); one surface point per position
     key = np.hstack([points, uv])
     _, drawn_first, drawn_of = np.unique(key, axis=0, return_index=True, return_inverse=True)
@@ -135,13 +135,6 @@ def atlas_of(mesh, name: str = "base") -> Atlas:
     normals = vertex_normals(surface_points, surface_id[tris])
     return Atlas(points=points[drawn_first], uv=uv[drawn_first], triangles=tris, surface_id=surface_id,
                  surface_points=surface_points, normals=normals)
-
-
-def texture_coordinates_after(mesh, triangulated, uv):
-    """The texture coordinates of a triangulated copy (``triangulate`` keeps the points and their order)."""
-    if triangulated.n_points != mesh.n_points:
-        raise ValueError("base: triangulating the faces changed the points")
-    return uv
 
 
 def wound_consistently(surface_points, surface_id, triangles) -> np.ndarray:
