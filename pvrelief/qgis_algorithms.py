@@ -15,7 +15,7 @@ Examples
 --------
 >>> from pvrelief import qgis_algorithms
 >>> [option.name for option in qgis_algorithms.options("render")][:4]
-['CELL_SIZE', 'CLASSES', 'MAX_HOLE', 'SCALES']
+['CELL_SIZE', 'CLASSES', 'MAX_HOLE', 'SCALE_LENGTHS']
 >>> args = qgis_algorithms.arguments("render", {"SCALES": "9 15", "STYLE": "features"})
 >>> args.scales, args.style, args.directions
 ([9, 15], 'features', 8)
