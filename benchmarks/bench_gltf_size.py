@@ -40,12 +40,14 @@ def row(label, size, gz, seconds=None):
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("scan")
-    parser.add_argument("--scales", type=int, nargs="+", default=[35, 55, 75])
+    parser.add_argument("--scales", type=int, nargs="+", default=None,
+                        help="sample counts (default: the automatic scale lengths)")
     parser.add_argument("--out", help="folder for the files (default: a temporary one)")
     args = parser.parse_args()
     out = Path(args.out or tempfile.mkdtemp())
+    out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    relief = pvrelief.workflow.relief(pvrelief.read(args.scan), scales=tuple(args.scales))
+    relief = pvrelief.workflow.relief(pvrelief.read(args.scan), scales=args.scales and tuple(args.scales))
     print(f"{args.scan}: {relief.n_points} points, {relief.n_cells} triangles "
           f"(analysed in {time.perf_counter() - start:.0f} s)")
     row("input", *sizes(args.scan))
