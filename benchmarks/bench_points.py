@@ -29,38 +29,7 @@ import warnings
 import numpy as np
 
 import pvrelief
-from pvrelief.points import METHODS, mesh_from_points
-
-
-def sample(mesh, normals, seed):
-    """As many points as ``mesh`` has vertices, uniform over its area, with interpolated unit ``normals``."""
-    rng = np.random.default_rng(seed)
-    points, faces = np.asarray(mesh.points, np.float64), np.asarray(mesh.regular_faces)
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    n = mesh.n_points
-    f = rng.choice(len(faces), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    w = np.c_[1 - s, s * (1 - r2), s * r2]
-    cloud = w[:, :1] * a[f] + w[:, 1:2] * b[f] + w[:, 2:] * c[f]
-    normal = sum(w[:, k:k + 1] * normals[faces[f, k]] for k in range(3))
-    return cloud, normal / np.linalg.norm(normal, axis=1, keepdims=True)
-
-
-def at(dataset, points, name):
-    """``dataset[name]`` interpolated at the closest points of its surface to ``points``."""
-    cell, closest = dataset.find_closest_cell(points, return_closest_point=True)
-    corners = np.asarray(dataset.regular_faces)[cell]
-    a, b, c = (np.asarray(dataset.points)[corners[:, k]] for k in range(3))
-    v0, v1, v2 = b - a, c - a, closest - a
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    den = d00 * d11 - d01 * d01
-    v, w = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
-    values = dataset[name]
-    return (1 - v - w)[:, None] * values[corners[:, 0]] + v[:, None] * values[corners[:, 1]] \
-        + w[:, None] * values[corners[:, 2]]
+from pvrelief.points import METHODS, mesh_from_points, sample_surface, values_at
 
 
 def peak_mb() -> float:
@@ -82,7 +51,7 @@ def main() -> None:
         same = {"vertical_scale": float(field["relief_vertical_scale"][0])}
         if "relief_feature_filter" in field:
             same["feature_filter"] = tuple(float(v) for v in np.ravel(field["relief_feature_filter"]))
-        cloud, normals = sample(mesh, reference["relief_detail_normal"].astype(np.float64), args.seed)
+        cloud, normals = sample_surface(mesh, mesh.n_points, reference["relief_detail_normal"], seed=args.seed)
         for method in args.methods:
             for given in (True, False):
                 before = peak_mb()
@@ -93,7 +62,7 @@ def main() -> None:
                 differences = []
                 for options in ({}, same):
                     relief = pvrelief.workflow.relief(meshed, spacing=spacing, keep_fits=False, **options)
-                    differences.append(np.abs(at(relief, np.asarray(mesh.points), "relief_membership")
+                    differences.append(np.abs(values_at(relief, np.asarray(mesh.points), "relief_membership")
                                               - reference["relief_membership"]).mean())
                 print(f"{path}: {len(cloud):,} points, {method}, normals {'file' if given else 'estimated'}: "
                       f"{seconds:.2f} s, peak memory +{grown:.0f} MB (process {peak_mb():.0f} MB), "

@@ -416,3 +416,48 @@ def _e57_scan(raw, header, path, scan):
         normals = np.column_stack([np.asarray(raw[f"nor:normal{axis}"], np.float64) for axis in "XYZ"])[valid]
         normals = normals @ rotation.T
     return points, normals, np.broadcast_to(translation, points.shape)
+
+
+def sample_surface(mesh, n, normals, *, seed=0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points drawn uniformly over the area of a triangle ``mesh``, with ``normals`` (per vertex)
+    interpolated there and made unit: a scanner's cloud of a known surface (tests, benchmarks).
+
+    Examples
+    --------
+    >>> import numpy as np, pyvista as pv
+    >>> from pvrelief.points import sample_surface
+    >>> sphere = pv.Icosphere(nsub=3)
+    >>> cloud, normals = sample_surface(sphere, 500, np.asarray(sphere.points))
+    >>> bool(np.allclose(np.linalg.norm(cloud, axis=1), 1.0, atol=0.02))
+    True
+    """
+    rng = np.random.default_rng(seed)
+    points, faces = np.asarray(mesh.points, np.float64), np.asarray(mesh.regular_faces)
+    normals = np.asarray(normals, np.float64)
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    f = rng.choice(len(faces), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    w = np.c_[1 - s, s * (1 - r2), s * r2]  # uniform over each triangle
+    cloud = w[:, :1] * a[f] + w[:, 1:2] * b[f] + w[:, 2:] * c[f]
+    normal = sum(w[:, k:k + 1] * normals[faces[f, k]] for k in range(3))
+    return cloud, normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def values_at(dataset, points, name) -> np.ndarray:
+    """The point array ``name`` of a triangle mesh interpolated (barycentric) at its closest points to ``points``:
+    how a mesh made from a cloud is compared with the mesh the cloud came from."""
+    cell, closest = dataset.find_closest_cell(points, return_closest_point=True)
+    corners = np.asarray(dataset.regular_faces)[cell]
+    a, b, c = (np.asarray(dataset.points)[corners[:, k]] for k in range(3))
+    v0, v1, v2 = b - a, c - a, closest - a
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
+    den = d00 * d11 - d01 * d01
+    v, w = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
+    values = np.asarray(dataset[name])
+    u = 1 - v - w
+    if values.ndim == 2:
+        u, v, w = u[:, None], v[:, None], w[:, None]
+    return u * values[corners[:, 0]] + v * values[corners[:, 1]] + w * values[corners[:, 2]]

@@ -10,7 +10,7 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import cli
-from pvrelief.points import MIN_POINTS, mesh_from_points
+from pvrelief.points import MIN_POINTS, mesh_from_points, sample_surface, values_at
 
 pytest.importorskip("open3d", reason="the points extra (pip install 'pvrelief[points]') is not installed")
 
@@ -26,41 +26,11 @@ def bumpy_sphere(nsub=5):
     return sphere
 
 
-def sample(mesh, normals, n, seed=1):
-    """``n`` points uniformly over ``mesh``'s area (as a scanner would measure it), with interpolated normals."""
-    rng = np.random.default_rng(seed)
-    points, faces = np.asarray(mesh.points), np.asarray(mesh.regular_faces)
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    f = rng.choice(len(faces), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    w = np.c_[1 - s, s * (1 - r2), s * r2]
-    cloud = w[:, :1] * a[f] + w[:, 1:2] * b[f] + w[:, 2:] * c[f]
-    normal = sum(w[:, k:k + 1] * normals[faces[f, k]] for k in range(3))
-    return cloud, normal / np.linalg.norm(normal, axis=1, keepdims=True)
-
-
-def at(dataset, points, name):
-    """``dataset[name]`` interpolated at the closest points of its surface to ``points``."""
-    cell, closest = dataset.find_closest_cell(points, return_closest_point=True)
-    corners = np.asarray(dataset.regular_faces)[cell]
-    a, b, c = (np.asarray(dataset.points)[corners[:, k]] for k in range(3))
-    v0, v1, v2 = b - a, c - a, closest - a
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    den = d00 * d11 - d01 * d01
-    v, w = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
-    values = dataset[name]
-    return (1 - v - w)[:, None] * values[corners[:, 0]] + v[:, None] * values[corners[:, 1]] \
-        + w[:, None] * values[corners[:, 2]]
-
-
 @pytest.fixture(scope="module")
 def sphere():
     scan = bumpy_sphere()
     reference = pvrelief.workflow.relief(scan, **ANALYSIS)
-    cloud, normals = sample(scan, reference["relief_detail_normal"].astype(float), scan.n_points)
+    cloud, normals = sample_surface(scan, scan.n_points, reference["relief_detail_normal"], seed=1)
     return scan, reference, cloud, normals
 
 
@@ -73,7 +43,7 @@ def test_a_meshed_cloud_has_the_memberships_of_the_mesh(sphere, method, with_nor
     assert abs(mesh.area - scan.area) < 0.02 * scan.area  # the whole surface, and no more
     spacing = float(reference.field_data["relief_spacing"][0])  # the same lengths: the same features
     relief = pvrelief.workflow.relief(mesh, spacing=spacing, **ANALYSIS)
-    found = at(relief, np.asarray(scan.points), "relief_membership")
+    found = values_at(relief, np.asarray(scan.points), "relief_membership")
     expected = reference["relief_membership"]
     assert np.abs(found - expected).mean() < 0.1
     # what the comparison tells apart: the relief found is not the flat answer everywhere
