@@ -41,8 +41,8 @@ def read(
 
     Parameters
     ----------
-    path : str or os.PathLike
-        The file. The format follows its suffix (case-insensitive):
+    path : str, os.PathLike, or list of them
+        The file (a folder or a list: point-cloud tiles). The format follows its suffix (case-insensitive):
 
         - rasters: ``.npy``; ``.npz`` (the array named ``elevation`` if present,
           else the first; cell size from ``dx``/``dy``, converted from degrees to
@@ -52,9 +52,14 @@ def read(
           COG, ``.asc``, ``.img``, ``.vrt``, ...; see
           :func:`pvrelief.raster.read_raster`), with its CRS, transform, nodata
           value or mask, and heights' unit;
-        - LiDAR point clouds: ``.las``, ``.laz``, gridded as
+        - LiDAR point clouds: ``.las``, ``.laz`` (COPC included), gridded as
           :mod:`pvrelief.lidar` documents (ground points, mean per cell, small
-          holes interpolated), with their CRS;
+          holes interpolated), with their CRS; a folder of ``.las``/``.laz``
+          tiles, or a list of such files, is gridded as one mosaic of all
+          their points (:mod:`pvrelief.lidar_stream`: no seam at the tiles'
+          borders, and the points streamed, never held in memory, as are
+          those of a file of more than
+          :data:`pvrelief.lidar.STREAM_POINTS` points);
         - scans as points: ``.e57`` (every scan, in the file's world frame,
           through pye57), ``.xyz`` / ``.xyzn`` (``x y z`` or ``x y z nx ny nz``
           per line), and any mesh file with points but no faces (a ``.ply``
@@ -125,14 +130,18 @@ def read(
     >>> pvrelief.read(path, spacing=(30.0, 20.0)).spacing
     (30.0, 20.0, 1.0)
     """
+    if isinstance(path, (list, tuple)):
+        return _read_mosaic(path, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration)
     try:
         path = Path(os.fspath(path))
     except TypeError:
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}") from None
     if not path.exists():
         raise ValueError(f"path {str(path)!r}: no such file")
+    if path.is_dir() and _holds_point_clouds(path):
+        return _read_mosaic(path, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration)
     if not path.is_file():
-        raise ValueError(f"path {str(path)!r} is not a file")
+        raise ValueError(f"path {str(path)!r} is not a file (nor a folder of .las/.laz tiles)")
     if path.stat().st_size == 0:
         raise ValueError(f"path {str(path)!r} is an empty file")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
@@ -233,9 +242,32 @@ def _height_field(path, elevation, spacing, nodata, georeference, options) -> pv
     return grid
 
 
-def _read_point_cloud(path: Path, found: formats.Format, spacing, classes, max_hole, options) -> pv.ImageData:
+def _holds_point_clouds(folder: Path) -> bool:
+    from pvrelief import lidar_stream
+
+    return lidar_stream.is_mosaic(folder) and any(
+        p.suffix.lower() in POINT_CLOUD_SUFFIXES for p in folder.iterdir() if not p.name.startswith("."))
+
+
+def _read_mosaic(paths, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration) -> pv.ImageData:
+    """Point clouds (a folder of tiles, a list of files) gridded as one mosaic (:mod:`pvrelief.lidar_stream`)."""
+    from pvrelief import lidar_stream
+
+    options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
+    height_field(np.array([[0.0, 1.0], [0.0, 1.0]]), spacing=1.0 if spacing is None else spacing, **options)
+    if nodata is not None:
+        raise ValueError("nodata: a raster option, but the inputs are point clouds")
+    files = lidar_stream.point_cloud_files(paths)
+    found = formats.format_of(files[0])
+    name = str(paths) if isinstance(paths, (str, os.PathLike)) else f"{len(files)} point clouds"
+    return _read_point_cloud(paths if not isinstance(paths, tuple) else list(paths), found, spacing, classes,
+                             max_hole, options, name=name)
+
+
+def _read_point_cloud(path, found: formats.Format, spacing, classes, max_hole, options, *,
+                      name=None) -> pv.ImageData:
     elevation, cell, nodata, georeference = found.read(path, spacing=spacing, classes=classes, max_hole=max_hole)
-    return _height_field(path, elevation, cell, nodata, georeference, options)
+    return _height_field(path if name is None else name, elevation, cell, nodata, georeference, options)
 
 
 def merge_coincident_points(mesh: pv.PolyData) -> pv.PolyData:

@@ -21,6 +21,7 @@ unit of the coordinates, as LAS files store them.
 from __future__ import annotations
 
 import numbers
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -114,10 +115,15 @@ def read_points(path, *, classes="auto"):
 
 def default_cell_size(x, y) -> float:
     """``sqrt(2 / density)`` to two significant digits: about two points per cell."""
-    area = float(np.ptp(x)) * float(np.ptp(y))
+    return density_cell_size(len(x), float(x.min()), float(x.max()), float(y.min()), float(y.max()))
+
+
+def density_cell_size(n, xmin, xmax, ymin, ymax) -> float:
+    """:func:`default_cell_size` of ``n`` points within these bounds."""
+    area = float(xmax - xmin) * float(ymax - ymin)
     if not area > 0:
         raise ValueError("the points lie on a line or a point: no area to grid")
-    cell = np.sqrt(2.0 * area / len(x))
+    cell = np.sqrt(2.0 * area / n)
     return float(f"{cell:.2g}")
 
 
@@ -141,41 +147,114 @@ def grid_points(x, y, z, *, cell_size=None, max_hole=MAX_HOLE):
     >>> elevation.shape, transform
     ((20, 20), (0.5, 0.0, 0.0, 0.0, -0.5, 10.0))
     """
-    from scipy import ndimage
+    max_hole = check_max_hole(max_hole)
+    if cell_size is None:
+        cell_size = default_cell_size(x, y)
+    frame = grid_frame(float(x.min()), float(x.max()), float(y.min()), float(y.max()), cell_size)
+    check_allocation(frame.rows * frame.cols * _BYTES_PER_CELL,
+                     f"cell_size {frame.cell:g}: gridding {frame.cols} x {frame.rows} cells")
+    row, col = frame.indices(x, y)
+    index = row * frame.cols + col
+    count = np.bincount(index, minlength=frame.rows * frame.cols)
+    total = np.bincount(index, weights=z, minlength=frame.rows * frame.cols)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        elevation = (total / count).reshape(frame.rows, frame.cols)
+    return fill_holes(elevation, max_hole), frame.transform
 
-    cell = default_cell_size(x, y) if cell_size is None else float(cell_size)
-    if not (np.isfinite(cell) and cell > 0):
-        raise ValueError(f"cell_size must be positive and finite, got {cell_size!r}")
+
+def check_max_hole(max_hole) -> int:
+    """``max_hole`` as an ``int`` >= 0, else ``ValueError``."""
     if isinstance(max_hole, bool) or not isinstance(max_hole, numbers.Integral) or max_hole < 0:
         raise ValueError(f"max_hole must be an integer >= 0, got {max_hole!r}")
-    west = np.floor(x.min() / cell) * cell
-    north = (np.floor(y.max() / cell) + 1) * cell
-    cols = int(np.floor((x.max() - west) / cell)) + 1
-    rows = int(np.floor((north - y.min()) / cell)) + 1
+    return int(max_hole)
+
+
+#: The most cells a grid held in memory may have.
+MAX_CELLS = 2**31
+
+
+@dataclass(frozen=True)
+class GridFrame:
+    """Where the cells of a gridding lie: square cells of ``cell``, aligned to its multiples, row 0 the north.
+
+    The cell of a point is given by :meth:`indices`, the one formula of every gridding (in memory and by
+    tiles), so that a point falls in the same cell whichever way the grid is made.
+    """
+
+    cell: float
+    west: float
+    north: float
+    rows: int
+    cols: int
+
+    @property
+    def transform(self) -> tuple:
+        """GDAL's affine ``(cell, 0, west, 0, -cell, north)``."""
+        return (self.cell, 0.0, self.west, 0.0, -self.cell, self.north)
+
+    def indices(self, x, y):
+        """``(row, col)`` (int64 arrays) of the cells of the points ``(x, y)``."""
+        col = np.clip(((x - self.west) / self.cell).astype(np.int64), 0, self.cols - 1)
+        row = np.clip(((self.north - y) / self.cell).astype(np.int64), 0, self.rows - 1)
+        return row, col
+
+
+def grid_frame(xmin, xmax, ymin, ymax, cell_size, *, max_cells=MAX_CELLS) -> GridFrame:
+    """The :class:`GridFrame` of points within these bounds, with cells of ``cell_size``; checked.
+
+    Examples
+    --------
+    >>> from pvrelief.lidar import grid_frame
+    >>> grid_frame(0.2, 9.9, 0.1, 9.7, 0.5)
+    GridFrame(cell=0.5, west=0.0, north=10.0, rows=20, cols=20)
+    """
+    cell = float(cell_size)
+    if not (np.isfinite(cell) and cell > 0):
+        raise ValueError(f"cell_size must be positive and finite, got {cell_size!r}")
+    west = float(np.floor(xmin / cell) * cell)
+    north = float((np.floor(ymax / cell) + 1) * cell)
+    cols = int(np.floor((xmax - west) / cell)) + 1
+    rows = int(np.floor((north - ymin) / cell)) + 1
     if rows < 2 or cols < 2:
         raise ValueError(f"cell_size {cell:g} leaves fewer than 2 x 2 cells; choose a smaller one")
-    if rows * cols > 2**31:
+    if rows * cols > max_cells:
         raise ValueError(f"cell_size {cell:g} gives {rows} x {cols} cells; choose a larger one")
-    check_allocation(rows * cols * _BYTES_PER_CELL, f"cell_size {cell:g}: gridding {cols} x {rows} cells")
-    col = np.clip(((x - west) / cell).astype(np.int64), 0, cols - 1)
-    row = np.clip(((north - y) / cell).astype(np.int64), 0, rows - 1)
-    index = row * cols + col
-    count = np.bincount(index, minlength=rows * cols)
-    total = np.bincount(index, weights=z, minlength=rows * cols)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        elevation = (total / count).reshape(rows, cols)
-    empty = count.reshape(rows, cols) == 0
-    if empty.any() and max_hole > 0:
-        labels, n = ndimage.label(empty)
-        # a hole is wider than max_hole where some cell lies more than max_hole / 2 cells from data
-        reach = int(np.ceil(max_hole / 2))
-        far = ndimage.binary_erosion(empty, structure=np.ones((3, 3), bool), iterations=reach, border_value=1)
-        large = np.zeros(n + 1, dtype=bool)
-        large[np.unique(labels[far])] = True
-        small = empty & ~large[labels]
-        if small.any():
-            elevation = _harmonic_fill(elevation, small)
-    return elevation, (cell, 0.0, float(west), 0.0, -cell, float(north))
+    return GridFrame(cell, west, north, rows, cols)
+
+
+def hole_reach(max_hole) -> int:
+    """How far (cells) a cell of a small hole may lie from data: a hole is wider than ``max_hole`` beyond it."""
+    return int(np.ceil(max_hole / 2))
+
+
+def far_cells(empty, max_hole):
+    """The empty cells farther than :func:`hole_reach` from data (beyond the grid counts as empty)."""
+    from scipy import ndimage
+
+    return ndimage.binary_erosion(empty, structure=np.ones((3, 3), bool), iterations=hole_reach(max_hole),
+                                  border_value=1)
+
+
+def fill_holes(elevation, max_hole=MAX_HOLE):
+    """``elevation`` (NaN on empty cells) with its holes of at most ``max_hole`` cells across filled.
+
+    A hole is a 4-connected set of empty cells; it is wider than ``max_hole``
+    (and stays NaN) where some cell of it lies more than ``max_hole / 2``
+    cells from data. The others are filled by harmonic interpolation.
+    """
+    from scipy import ndimage
+
+    empty = np.isnan(elevation)
+    if not empty.any() or max_hole == 0:
+        return elevation
+    labels, n = ndimage.label(empty)
+    far = far_cells(empty, max_hole)
+    large = np.zeros(n + 1, dtype=bool)
+    large[np.unique(labels[far])] = True
+    small = empty & ~large[labels]
+    if small.any():
+        elevation = _harmonic_fill(elevation, small)
+    return elevation
 
 
 def _harmonic_fill(values, unknown):
@@ -212,8 +291,27 @@ def _harmonic_fill(values, unknown):
     return filled.reshape(rows, cols)
 
 
+#: Files of more points than this are gridded by streaming (:mod:`pvrelief.lidar_stream`), not held in memory.
+STREAM_POINTS = 4_000_000
+
+
 def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
-    """Grid a LAS/LAZ file: ``(elevation north up with NaN holes, (cell, cell), Georeference, description)``."""
+    """Grid a LAS/LAZ file: ``(elevation north up with NaN holes, (cell, cell), Georeference, description)``.
+
+    ``path`` may also be a folder of tiles or a list of files, gridded as one
+    mosaic (:func:`pvrelief.lidar_stream.grid_to_array`), as is a file of more
+    than :data:`STREAM_POINTS` points: their points are streamed into the
+    grid, never held in memory.
+    """
+    from pvrelief import lidar_stream
+
+    if lidar_stream.is_mosaic(path) or _point_count(path) > STREAM_POINTS:
+        check_cell_size(cell_size)
+        elevation, gridded = lidar_stream.grid_to_array(path, cell_size=cell_size, classes=classes,
+                                                        max_hole=max_hole)
+        cell = gridded.frame.cell
+        return (elevation, (cell, cell), Georeference(gridded.crs, gridded.frame.transform, None, None),
+                gridded.description)
     x, y, z, crs, what = read_points(path, classes=classes)
     try:
         elevation, transform = grid_points(x, y, z, cell_size=cell_size, max_hole=max_hole)
@@ -222,6 +320,30 @@ def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
     cell = transform[0]
     description = f"{what} gridded to {elevation.shape[1]} x {elevation.shape[0]} cells of {cell:g}"
     return elevation, (cell, cell), Georeference(crs, transform, None, None), description
+
+
+def check_cell_size(cell_size):
+    """``cell_size`` (``None``: from the density) checked: positive and finite, else ``ValueError``."""
+    if cell_size is None:
+        return None
+    try:
+        cell = float(cell_size)
+    except (TypeError, ValueError):
+        raise ValueError(f"cell_size must be positive and finite, got {cell_size!r}") from None
+    if not (np.isfinite(cell) and cell > 0):
+        raise ValueError(f"cell_size must be positive and finite, got {cell_size!r}")
+    return cell
+
+
+def _point_count(path) -> int:
+    """The points a LAS/LAZ header counts (0 if it cannot be read: :func:`read_points` says why)."""
+    import laspy
+
+    try:
+        with laspy.open(path) as reader:
+            return int(reader.header.point_count)
+    except Exception:  # noqa: BLE001 - read_points reports the file's trouble in its own words
+        return 0
 
 
 def read_lidar_grid(path, *, spacing=None, classes="auto", max_hole=None):

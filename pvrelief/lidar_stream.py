@@ -1,0 +1,917 @@
+"""LiDAR beyond memory: point clouds of any size, and mosaics of tiles, streamed into the grid tile by tile.
+
+The gridding of :mod:`pvrelief.lidar` (the same ground selection, cell size,
+mean per cell and hole filling) for a LAS/LAZ file larger than memory (a COPC
+file is a LAZ 1.4 and is read as one), a folder of tiles or a list of them,
+gridded as one mosaic of all their points: a cell on the border of two tiles
+takes the mean of the points of both, so there is no seam. Memory is bounded
+by the chunk of points read at a time and by the grid's tiles, not by the
+number of points:
+
+1. **survey**: every file's header (points, bounds, CRS: one CRS for all),
+   before any point is read;
+2. **sort**, the one pass over the points (laspy's chunked reading, in parts
+   of at most :data:`POINTS_PER_PART` points): each part keeps the points of
+   the classes that may be gridded, as their integer coordinates, sorted by
+   spatial block into one scratch file, and counts them and their bounds per
+   class (ground, or not);
+3. **grid**: the cell size and the grid's corner follow from those counts and
+   bounds as in :func:`pvrelief.lidar.grid_points`; each tile of the grid
+   reads the blocks over it and takes the mean height of its cells' points,
+   every point placed by the one formula of :meth:`pvrelief.lidar.GridFrame.indices`;
+4. **holes**: the empty cells of each tile are labelled (4-connected) and the
+   labels joined across tile edges, so that a hole is small or large as a
+   whole, as on the whole grid; a tile's small holes are filled by the
+   harmonic interpolant over the tile and a halo of :func:`fill_halo` cells
+   (across a hole at most ``max_hole`` cells wide, the pull of cells beyond
+   the halo is below float64 rounding).
+
+The steps run as tasks: in this process (:func:`grid_to_array`, the grid held
+in memory, for ``pvrelief.read``, ``render`` and ``analyze``), or on threads
+or the current Dask scheduler (:func:`grid_to_zarr`, the DEM written tile by
+tile to a Zarr store, for ``render-raster``): on a ``dask.distributed``
+cluster each worker sorts its parts and grids its own tiles. The scratch files
+(12 bytes per point, and 12 bytes per cell) lie in a temporary folder, beside
+the DEM for :func:`grid_to_zarr` (the workers must see it), and are removed at
+the end.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pvrelief import lidar
+
+__all__ = ["POINTS_PER_PART", "Survey", "fill_halo", "grid_to_array", "grid_to_zarr", "point_cloud_files",
+           "survey"]
+
+#: Suffixes of the point clouds of a mosaic.
+SUFFIXES = (".las", ".laz")
+#: Points read and sorted by one task at most (a part of a file).
+POINTS_PER_PART = 4_000_000
+#: Points read at a time (laspy's chunks).
+CHUNK_POINTS = 1_000_000
+#: Tile size of the grid held in memory (:func:`grid_to_array`).
+MEMORY_TILE = 1024
+# The blocks the points are sorted into: about a quarter of a tile's side (a tile reads about 1.6 times its points).
+_BLOCKS_PER_TILE = 4
+_MAX_BLOCKS = 1 << 22
+# A point's integer coordinates, as the file stores them.
+_XYZ = np.dtype([("X", "<i4"), ("Y", "<i4"), ("Z", "<i4")])
+# The groups of classes the points are sorted into, by the ``classes`` asked for.
+_STREAMS = {"auto": ("ground", "other"), "all": ("all",)}
+# The most cells of a grid written to disk.
+MAX_FILE_CELLS = 2**40
+
+
+def fill_halo(max_hole) -> int:
+    """Cells around a tile whose holes are filled with the tile's: ``12 (max_hole + 1)``.
+
+    A small hole is at most ``max_hole`` cells across; along it, the harmonic
+    interpolant forgets what lies ``d`` cells away about as ``0.55**d`` (4
+    cells across; slower for wider holes, whence the factor): beyond the halo
+    its pull is below float64 rounding.
+    """
+    return 12 * (int(max_hole) + 1)
+
+
+# -- the files --------------------------------------------------------------------------------
+
+
+def _is_zarr_store(path: Path) -> bool:
+    return path.suffix.lower() == ".zarr" or any((path / name).exists() for name in ("zarr.json", ".zgroup",
+                                                                                      ".zarray"))
+
+
+def is_mosaic(inputs) -> bool:
+    """Whether ``inputs`` name several point clouds: a list or tuple of paths, or a folder that is no Zarr store."""
+    if isinstance(inputs, (list, tuple)):
+        return True
+    try:
+        path = Path(os.fspath(inputs))
+    except TypeError:
+        return False
+    return path.is_dir() and not _is_zarr_store(path)
+
+
+def point_cloud_files(inputs) -> list[Path]:
+    """The point clouds that ``inputs`` name: a path, a folder of ``.las``/``.laz`` tiles, or a list of either.
+
+    A folder's ``.las`` and ``.laz`` files are taken (sorted; hidden files and
+    files of suffixes pvrelief does not read, such as ``.lax`` indexes or
+    ``.prj`` and ``.txt`` notes, are left alone). ``ValueError`` for a missing
+    path, an empty list, a folder without point clouds or holding other inputs
+    (rasters, meshes), a file that is not ``.las``/``.laz``, or a file named twice.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from pvrelief.lidar_stream import point_cloud_files
+    >>> folder = tempfile.mkdtemp()
+    >>> for name in ("b.laz", "a.las", "a.lax", "notes.txt"):
+    ...     open(os.path.join(folder, name), "wb").close()
+    >>> [p.name for p in point_cloud_files(folder)]
+    ['a.las', 'b.laz']
+    """
+    from pvrelief.io import readable_suffixes
+
+    items = list(inputs) if isinstance(inputs, (list, tuple)) else [inputs]
+    if not items:
+        raise ValueError("no point cloud given: expected .las/.laz files or folders of them")
+    files = []
+    for item in items:
+        try:
+            path = Path(os.fspath(item))
+        except TypeError:
+            raise TypeError(f"point clouds must be paths (str or os.PathLike), got {type(item).__name__}") from None
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.is_file() and not p.name.startswith("."))
+            clouds = [p for p in found if p.suffix.lower() in SUFFIXES]
+            others = [p.name for p in found if p.suffix.lower() not in SUFFIXES
+                      and p.suffix.lower() in readable_suffixes()]
+            if not clouds:
+                held = f"it holds {_names(p.name for p in found)}" if found else "it is empty"
+                raise ValueError(f"folder {str(path)!r} holds no .las/.laz point cloud ({held})")
+            if others:
+                raise ValueError(f"folder {str(path)!r} holds other inputs than point clouds ({_names(others)}): "
+                                 "a mosaic is made of .las/.laz tiles only")
+            files += clouds
+        elif not path.exists():
+            raise ValueError(f"point cloud {str(path)!r}: no such file or folder")
+        elif path.suffix.lower() not in SUFFIXES:
+            raise ValueError(f"{str(path)!r} is not a .las/.laz point cloud: a mosaic is made of .las/.laz tiles "
+                             "only")
+        else:
+            files.append(path)
+    seen = {}
+    for path in files:
+        key = path.resolve()
+        if key in seen:
+            raise ValueError(f"point cloud {str(path)!r} is given twice (as {str(seen[key])!r}): its points would "
+                             "count twice")
+        seen[key] = path
+    return files
+
+
+def _names(names, most=4) -> str:
+    names = list(names)
+    shown = ", ".join(names[:most])
+    return shown + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+@dataclass(frozen=True)
+class CloudFile:
+    """What the header of a point cloud says: its points, bounds, scales and offsets."""
+
+    path: str
+    points: int
+    mins: tuple
+    maxs: tuple
+    scales: tuple
+    offsets: tuple
+
+
+@dataclass(frozen=True)
+class Survey:
+    """The point clouds of a gridding, their headers read (:func:`survey`).
+
+    Attributes
+    ----------
+    files : tuple of CloudFile
+        The files holding points, in order.
+    crs : str or None
+        Their CRS, as WKT (one for all).
+    classes : "auto", "all" or tuple of int
+        The classes asked for (checked).
+    name : str
+        What messages call them: the path, or ``"N point clouds (first, ...)"``.
+    """
+
+    files: tuple
+    crs: str | None
+    classes: object
+    name: str
+
+    @property
+    def points(self) -> int:
+        """The points of every file, as their headers count them."""
+        return sum(f.points for f in self.files)
+
+    @property
+    def streams(self) -> tuple:
+        return _STREAMS.get(self.classes, ("kept",)) if isinstance(self.classes, str) else ("kept",)
+
+
+def survey(inputs, *, classes="auto") -> Survey:
+    """Read the headers of the point clouds ``inputs`` names (:func:`point_cloud_files`); check them.
+
+    ``ValueError`` naming the file for a file laspy cannot open, a single
+    file without points, a CRS that is unknown, geographic (degrees) or not
+    that of the other files (a mosaic is in one CRS). A file of a mosaic
+    without points is left out with a warning.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import laspy, numpy as np
+    >>> from pvrelief.lidar_stream import survey
+    >>> path = os.path.join(tempfile.mkdtemp(), "tile.las")
+    >>> cloud = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    >>> cloud.x, cloud.y, cloud.z = np.arange(10.0), np.arange(10.0), np.zeros(10)
+    >>> cloud.write(path)
+    >>> found = survey(path)
+    >>> found.points, found.crs is None, found.streams
+    (10, True, ('ground', 'other'))
+    """
+    import laspy
+
+    classes = lidar._check_classes(classes)
+    paths = point_cloud_files(inputs)
+    mosaic = is_mosaic(inputs) or len(paths) > 1
+    files, crs_of = [], []
+    for path in paths:
+        name = str(path)
+        try:
+            with laspy.open(path) as reader:
+                header = reader.header
+        except (laspy.LaspyException, OSError, ValueError, RuntimeError) as error:
+            raise ValueError(f"could not read point cloud {name!r}: {' '.join(str(error).split())}") from None
+        if header.point_count == 0:
+            if not mosaic:
+                raise ValueError(f"point cloud {name!r} holds no points")
+            warnings.warn(f"point cloud {name!r} holds no points: left out of the mosaic", stacklevel=2)
+            continue
+        try:
+            crs = header.parse_crs()
+        except Exception as error:  # pyproj's and laspy's errors on a bad CRS record vary
+            raise ValueError(f"point cloud {name!r}: unknown CRS ({' '.join(str(error).split())})") from None
+        if crs is not None and crs.is_geographic:
+            raise ValueError(f"point cloud {name!r} is in degrees ({crs.name}); reproject it to a projected CRS "
+                             "(metres or feet) first")
+        numbers = np.concatenate([header.scales, header.offsets])
+        if not np.all(np.isfinite(numbers)) or not np.all(np.asarray(header.scales) != 0):
+            raise ValueError(f"point cloud {name!r} has non-finite coordinates (scales {list(header.scales)}, "
+                             f"offsets {list(header.offsets)})")
+        files.append(CloudFile(name, int(header.point_count), tuple(map(float, header.mins)),
+                               tuple(map(float, header.maxs)), tuple(header.scales), tuple(header.offsets)))
+        crs_of.append((name, crs))
+    if not files:
+        raise ValueError(f"the point clouds {_names(str(p) for p in paths)} hold no points")
+    first_name, first = crs_of[0]
+    for name, crs in crs_of[1:]:
+        same = (crs is None) == (first is None) and (crs is None or crs.equals(first, ignore_axis_order=True))
+        if not same:
+            raise ValueError(f"mixed CRS: {first_name!r} is in {_crs_name(first)}, {name!r} in {_crs_name(crs)}; "
+                             "the tiles of a mosaic share one CRS (reproject them first)")
+    label = files[0].path if len(paths) == 1 else f"{len(files)} point clouds ({_names([files[0].path], 1)}, ...)"
+    return Survey(tuple(files), None if first is None else first.to_wkt(), classes, label)
+
+
+def _crs_name(crs) -> str:
+    if crs is None:
+        return "no CRS"
+    epsg = crs.to_epsg()
+    return f"{crs.name} (EPSG:{epsg})" if epsg else crs.name
+
+
+# -- the blocks the points are sorted into ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Blocks:
+    """Square blocks of ``side`` from ``(x0, y0)``, ``nx`` by ``ny`` (points beyond go to the edge blocks)."""
+
+    x0: float
+    y0: float
+    side: float
+    nx: int
+    ny: int
+
+    @property
+    def count(self) -> int:
+        return self.nx * self.ny
+
+    def of(self, x, y):
+        """The block number of each point."""
+        bx = np.clip(np.floor((x - self.x0) / self.side), 0, self.nx - 1).astype(np.int64)
+        by = np.clip(np.floor((y - self.y0) / self.side), 0, self.ny - 1).astype(np.int64)
+        return by * self.nx + bx
+
+    def span(self, lo, hi, origin, n, first, last):
+        """The block numbers ``(i0, i1)`` along an axis over ``[lo, hi]`` (to the grid's end on its edges)."""
+        slack = 1e-12 * (abs(lo) + abs(hi)) + 1e-9 * self.side  # the rounding of a point's coordinates
+        i0 = 0 if first else int(np.clip(np.floor((lo - slack - origin) / self.side), 0, n - 1))
+        i1 = n - 1 if last else int(np.clip(np.floor((hi + slack - origin) / self.side), 0, n - 1))
+        return i0, i1
+
+
+def _blocks(found: Survey, cell_size, tile) -> Blocks:
+    mins = np.min([f.mins[:2] for f in found.files], axis=0)
+    maxs = np.max([f.maxs[:2] for f in found.files], axis=0)
+    extent = max(float(np.max(maxs - mins)), 1e-9)
+    if cell_size is None:  # the smallest the cell may be: every point kept (the headers' bounds)
+        area = sum(max(f.maxs[0] - f.mins[0], 0.0) * max(f.maxs[1] - f.mins[1], 0.0) for f in found.files)
+        cell_size = math.sqrt(2.0 * area / found.points) if area > 0 else extent / 64
+    side = max(float(cell_size) * tile / _BLOCKS_PER_TILE, extent / 4096, 1e-9)
+    nx, ny = (max(1, math.ceil(float(maxs[k] - mins[k]) / side)) for k in (0, 1))
+    while nx * ny > _MAX_BLOCKS:
+        side *= 2
+        nx, ny = (max(1, math.ceil(float(maxs[k] - mins[k]) / side)) for k in (0, 1))
+    return Blocks(float(mins[0]), float(mins[1]), side, nx, ny)
+
+
+# -- step 2: the points sorted by block, one part of a file per task ---------------------------------
+
+
+@dataclass(frozen=True)
+class _PartJob:
+    path: str
+    start: int
+    count: int
+    out: str
+    classes: object
+    streams: tuple
+    blocks: Blocks
+
+
+@dataclass
+class _Part:
+    """A sorted part: its scratch file, the runs of each key (stream, block), and per stream the points' bounds."""
+
+    out: str
+    scales: np.ndarray
+    offsets: np.ndarray
+    keys: np.ndarray
+    starts: np.ndarray
+    counts: np.ndarray
+    stats: np.ndarray  # (streams, 5): count, xmin, xmax, ymin, ymax
+
+
+def _sort_part(job: _PartJob) -> _Part:
+    import laspy
+
+    name = job.path
+    n_streams = len(job.streams)
+    stats = np.zeros((n_streams, 5))
+    stats[:, 1::2], stats[:, 2::2] = np.inf, -np.inf
+    keys, points = [], []
+    read = 0
+    try:
+        with laspy.open(job.path) as reader:
+            scales, offsets = np.asarray(reader.header.scales), np.asarray(reader.header.offsets)
+            if job.start:
+                reader.seek(job.start)
+            while read < job.count:
+                chunk = reader.read_points(min(CHUNK_POINTS, job.count - read))
+                if len(chunk) == 0:
+                    break
+                read += len(chunk)
+                record = chunk.array
+                # x, y as laspy scales them (chunk.x): (X * scale) + offset
+                x = (record["X"] * scales[0]) + offsets[0]
+                y = (record["Y"] * scales[1]) + offsets[1]
+                z = (record["Z"] * scales[2]) + offsets[2]
+                if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(z).all()):
+                    raise ValueError(f"point cloud {name!r} has non-finite coordinates")
+                cls = np.asarray(chunk.classification, dtype=np.uint8)
+                for s, stream in enumerate(job.streams):
+                    keep = _stream_mask(stream, cls, job.classes)
+                    xs, ys = (x, y) if keep is None else (x[keep], y[keep])
+                    if not len(xs):
+                        continue
+                    stats[s] += (len(xs), 0, 0, 0, 0)
+                    stats[s, 1], stats[s, 2] = min(stats[s, 1], xs.min()), max(stats[s, 2], xs.max())
+                    stats[s, 3], stats[s, 4] = min(stats[s, 3], ys.min()), max(stats[s, 4], ys.max())
+                    keys.append((job.blocks.of(xs, ys) + s * job.blocks.count).astype(np.int64))
+                    xyz = np.empty(len(xs), _XYZ)
+                    for axis in "XYZ":
+                        xyz[axis] = record[axis] if keep is None else record[axis][keep]
+                    points.append(xyz)
+                del chunk, record, x, y, z, cls
+    except (laspy.LaspyException, OSError, RuntimeError) as error:
+        raise ValueError(f"could not read point cloud {name!r}: {' '.join(str(error).split())} (truncated or "
+                         "corrupt point records)") from None
+    if read < job.count:
+        raise ValueError(f"point cloud {name!r} holds fewer point records than its header's "
+                         f"{job.start + job.count:,} (truncated file: {job.start + read:,} read)")
+    key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
+    order = np.argsort(key, kind="stable")  # within a block, the points keep the file's order
+    key = key[order]
+    sorted_points = np.concatenate(points)[order] if points else np.zeros(0, _XYZ)
+    del points, order
+    sorted_points.tofile(job.out)
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
+    counts = np.diff(np.r_[starts, len(key)])
+    return _Part(job.out, scales, offsets, key[starts], starts.astype(np.int64), counts.astype(np.int64), stats)
+
+
+def _stream_mask(stream, cls, classes):
+    """The points of a stream (``None``: all of them)."""
+    if stream == "all":
+        return None
+    if stream == "ground":
+        return cls == lidar.GROUND
+    if stream == "other":
+        return cls != lidar.GROUND
+    return np.isin(cls, classes)
+
+
+def _parts(found: Survey, scratch: Path, blocks: Blocks) -> list[_PartJob]:
+    jobs = []
+    for f in found.files:
+        n_parts = max(1, math.ceil(f.points / POINTS_PER_PART))
+        bounds = np.linspace(0, f.points, n_parts + 1).round().astype(np.int64)
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            out = scratch / f"part{len(jobs):05d}.xyz"
+            jobs.append(_PartJob(f.path, int(start), int(stop - start), str(out), found.classes, found.streams,
+                                 blocks))
+    return jobs
+
+
+# -- step 3: the frame, and the mean per cell of each tile -------------------------------------------
+
+
+def _selection(found: Survey, parts, cell_size):
+    """The streams gridded, the :class:`~pvrelief.lidar.GridFrame` and what was kept (for messages)."""
+    stats = np.stack([p.stats for p in parts])  # (parts, streams, 5)
+    counts = stats[:, :, 0].sum(axis=0).astype(np.int64)
+    total = int(counts.sum())
+    in_files = f" in {len(found.files)} files" if len(found.files) > 1 else ""
+    if found.classes == "auto":
+        if counts[0] > 0:
+            chosen, what = [0], f"{counts[0]:,} ground points (class 2) of {total:,}{in_files}"
+        else:
+            chosen, what = [1], f"all {total:,} points{in_files} (none classified ground)"
+    elif found.classes == "all":
+        chosen, what = [0], f"all {total:,} points{in_files}"
+    else:
+        listed = ", ".join(map(str, found.classes))
+        if counts[0] == 0:
+            raise ValueError(f"point cloud {found.name!r} has no point of class {listed}")
+        chosen = [0]
+        read = sum(f.points for f in found.files)
+        what = f"{counts[0]:,} points of class {listed} of {read:,}{in_files}"
+    kept = stats[:, chosen]
+    n = int(kept[:, :, 0].sum())
+    live = kept[kept[:, :, 0] > 0]
+    xmin, xmax = float(live[:, 1].min()), float(live[:, 2].max())
+    ymin, ymax = float(live[:, 3].min()), float(live[:, 4].max())
+    try:
+        cell = lidar.density_cell_size(n, xmin, xmax, ymin, ymax) if cell_size is None else cell_size
+        frame = lidar.grid_frame(xmin, xmax, ymin, ymax, cell, max_cells=MAX_FILE_CELLS)
+    except ValueError as error:
+        raise ValueError(f"point cloud {found.name!r}: {error}") from None
+    return chosen, frame, what
+
+
+@dataclass(frozen=True)
+class _Window:
+    """A tile of the grid: rows ``r0:r1`` (from the north), columns ``c0:c1``."""
+
+    r0: int
+    r1: int
+    c0: int
+    c1: int
+
+    @property
+    def shape(self):
+        return (self.r1 - self.r0, self.c1 - self.c0)
+
+    def grown(self, depth, rows, cols) -> _Window:
+        return _Window(max(0, self.r0 - depth), min(rows, self.r1 + depth), max(0, self.c0 - depth),
+                       min(cols, self.c1 + depth))
+
+    def within(self, outer: _Window):
+        """This window's slices in the array of ``outer``."""
+        return (slice(self.r0 - outer.r0, self.r1 - outer.r0), slice(self.c0 - outer.c0, self.c1 - outer.c0))
+
+
+def _windows(frame, tile):
+    return [[_Window(r, min(r + tile, frame.rows), c, min(c + tile, frame.cols))
+             for c in range(0, frame.cols, tile)] for r in range(0, frame.rows, tile)]
+
+
+@dataclass(frozen=True)
+class _TileJob:
+    frame: lidar.GridFrame
+    window: _Window
+    runs: tuple  # (file, scales, offsets, ((start, count), ...)) of each part
+    out: str | None  # the Zarr array written, or None: the tile is returned
+
+
+def _tile_runs(parts, chosen, blocks: Blocks, frame, window: _Window):
+    """The runs of sorted points of each part that may fall in the tile ``window``."""
+    x_lo, x_hi = frame.west + window.c0 * frame.cell, frame.west + window.c1 * frame.cell
+    y_lo, y_hi = frame.north - window.r1 * frame.cell, frame.north - window.r0 * frame.cell
+    bx0, bx1 = blocks.span(x_lo, x_hi, blocks.x0, blocks.nx, window.c0 == 0, window.c1 == frame.cols)
+    by0, by1 = blocks.span(y_lo, y_hi, blocks.y0, blocks.ny, window.r1 == frame.rows, window.r0 == 0)
+    lows = np.array([s * blocks.count + by * blocks.nx + bx0 for s in chosen for by in range(by0, by1 + 1)])
+    highs = lows + (bx1 - bx0)
+    runs = []
+    for part in parts:
+        i0 = np.searchsorted(part.keys, lows, "left")
+        i1 = np.searchsorted(part.keys, highs, "right")
+        some = i1 > i0
+        if not some.any():
+            continue
+        starts = part.starts[i0[some]]
+        stops = part.starts[i1[some] - 1] + part.counts[i1[some] - 1]
+        runs.append((part.out, tuple(part.scales), tuple(part.offsets),
+                     tuple(zip(starts.tolist(), (stops - starts).tolist()))))
+    return tuple(runs)
+
+
+def _grid_tile(job: _TileJob):
+    frame, window = job.frame, job.window
+    height, width = window.shape
+    sums = np.zeros(height * width)
+    counts = np.zeros(height * width, np.int64)
+    for path, scales, offsets, runs in job.runs:
+        for start, count in runs:
+            for at in range(start, start + count, CHUNK_POINTS):
+                n = min(CHUNK_POINTS, start + count - at)
+                xyz = np.fromfile(path, dtype=_XYZ, count=n, offset=at * _XYZ.itemsize)
+                x = (xyz["X"] * np.float64(scales[0])) + np.float64(offsets[0])
+                y = (xyz["Y"] * np.float64(scales[1])) + np.float64(offsets[1])
+                row, col = frame.indices(x, y)
+                inside = (row >= window.r0) & (row < window.r1) & (col >= window.c0) & (col < window.c1)
+                if not inside.any():
+                    continue
+                z = (xyz["Z"][inside] * np.float64(scales[2])) + np.float64(offsets[2])
+                local = (row[inside] - window.r0) * width + (col[inside] - window.c0)
+                sums += np.bincount(local, weights=z, minlength=height * width)
+                counts += np.bincount(local, minlength=height * width)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (sums / counts).reshape(height, width)
+    if job.out is None:
+        return mean
+    _zarr_array(job.out)[window.r0 : window.r1, window.c0 : window.c1] = mean
+    return bool(np.isnan(mean).any())
+
+
+# -- step 4: the holes, tile by tile ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _LabelJob:
+    mean: str
+    labels: str
+    window: _Window
+    rows: int
+    cols: int
+    max_hole: int
+
+
+def _label_tile(job: _LabelJob):
+    """Label the tile's empty cells (negative: a hole with a cell far from data); return its edges' labels."""
+    from scipy import ndimage
+
+    outer = job.window.grown(lidar.hole_reach(job.max_hole), job.rows, job.cols)
+    o = outer
+    empty = np.isnan(_zarr_array(job.mean)[o.r0 : o.r1, o.c0 : o.c1])
+    core = job.window.within(outer)
+    # beyond the grid counts as empty (border_value 1), as on the whole grid; a tile's own edges lie
+    # hole_reach cells inside the outer window, so that the erosion sees all it needs
+    far = lidar.far_cells(empty, job.max_hole)[core]
+    labels, n = ndimage.label(empty[core])
+    has_far = np.zeros(n + 1, dtype=bool)
+    has_far[labels[far]] = True
+    signed = np.where(has_far[labels], -labels, labels).astype(np.int32)
+    _zarr_array(job.labels)[job.window.r0 : job.window.r1, job.window.c0 : job.window.c1] = signed
+    edges = (signed[0].copy(), signed[-1].copy(), signed[:, 0].copy(), signed[:, -1].copy())
+    return edges, bool(has_far.any())
+
+
+def _large_labels(edges):
+    """Per tile, its positive labels on edges whose hole (joined across tiles) has a cell far from data.
+
+    ``edges[i][j]`` = (top, bottom, left, right) labels of tile ``(i, j)``.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    n_rows, n_cols = len(edges), len(edges[0])
+    uniques, bases, total = {}, {}, 0
+    far_nodes = []
+    for i in range(n_rows):
+        for j in range(n_cols):
+            values = np.concatenate(edges[i][j])
+            values = values[values != 0]
+            u = np.unique(np.abs(values))
+            uniques[i, j], bases[i, j] = u, total
+            far = np.unique(-values[values < 0])
+            far_nodes.append(total + np.searchsorted(u, far))
+            total += len(u)
+    if total == 0:
+        return {key: np.zeros(0, np.int32) for key in uniques}
+
+    def nodes(key, labels):
+        return bases[key] + np.searchsorted(uniques[key], np.abs(labels))
+
+    a_s, b_s = [], []
+    for i in range(n_rows):
+        for j in range(n_cols):
+            for di, dj, mine, theirs in ((0, 1, 3, 2), (1, 0, 1, 0)):  # right with left, bottom with top
+                if i + di >= n_rows or j + dj >= n_cols:
+                    continue
+                a, b = edges[i][j][mine], edges[i + di][j + dj][theirs]
+                both = (a != 0) & (b != 0)
+                a_s.append(nodes((i, j), a[both]))
+                b_s.append(nodes((i + di, j + dj), b[both]))
+    a = np.concatenate(a_s) if a_s else np.zeros(0, np.int64)
+    b = np.concatenate(b_s) if b_s else np.zeros(0, np.int64)
+    graph = sp.coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(total, total)).tocsr()
+    _, component = connected_components(graph, directed=False)
+    far = np.concatenate(far_nodes)
+    large_component = np.zeros(component.max() + 1, dtype=bool)
+    large_component[component[far]] = True
+    large = large_component[component]
+    return {key: u[large[bases[key] : bases[key] + len(u)]].astype(np.int32) for key, u in uniques.items()}
+
+
+@dataclass(frozen=True)
+class _FillJob:
+    mean: str
+    labels: str
+    window: _Window
+    rows: int
+    cols: int
+    tile: int
+    halo: int
+    large: dict  # (i, j) -> the tile's large positive labels, for the tiles the halo reaches
+    out: str | None
+
+
+def _fill_tile(job: _FillJob):
+    """The tile's elevations, its small holes filled from the tile and its halo; written to ``out`` or returned."""
+    from scipy import ndimage
+
+    outer = job.window.grown(job.halo, job.rows, job.cols)
+    o = outer
+    values = _zarr_array(job.mean)[o.r0 : o.r1, o.c0 : o.c1]
+    labels = _zarr_array(job.labels)[o.r0 : o.r1, o.c0 : o.c1]
+    small = np.zeros(labels.shape, dtype=bool)
+    for i in range(o.r0 // job.tile, (o.r1 - 1) // job.tile + 1):
+        for j in range(o.c0 // job.tile, (o.c1 - 1) // job.tile + 1):
+            part = _Window(i * job.tile, min((i + 1) * job.tile, job.rows), j * job.tile,
+                           min((j + 1) * job.tile, job.cols))
+            overlap = _Window(max(part.r0, o.r0), min(part.r1, o.r1), max(part.c0, o.c0), min(part.c1, o.c1))
+            where = overlap.within(outer)
+            piece = labels[where]
+            small[where] = (piece > 0) & ~np.isin(piece, job.large[i, j])
+    core = job.window.within(outer)
+    if small[core].any():
+        # only the pieces of small holes that reach the tile are solved (each has data beside it, within the halo)
+        pieces, _ = ndimage.label(small)
+        reaching = np.unique(pieces[core])
+        unknown = np.isin(pieces, reaching[reaching > 0])
+        values = lidar._harmonic_fill(values, unknown)
+    result = np.ascontiguousarray(values[core])
+    if job.out is None:
+        return result
+    _zarr_array(job.out)[job.window.r0 : job.window.r1, job.window.c0 : job.window.c1] = result
+    return None
+
+
+# -- running the tasks -------------------------------------------------------------------------------
+
+
+def run_sequentially(function, jobs) -> list:
+    """Run ``function`` on each job here, one after the other."""
+    return [function(job) for job in jobs]
+
+
+def run_on_threads(threads=None):
+    """A runner of the jobs on ``threads`` threads of this process (default: the CPU count)."""
+
+    def run(function, jobs):
+        jobs = list(jobs)
+        if len(jobs) <= 1:
+            return run_sequentially(function, jobs)
+        with ThreadPoolExecutor(threads or os.cpu_count() or 1) as pool:
+            return list(pool.map(function, jobs))
+
+    return run
+
+
+def run_on_dask(function, jobs) -> list:
+    """Run ``function`` on each job as a task of the current Dask scheduler (a cluster's workers, threads, ...)."""
+    import dask
+
+    return list(dask.compute(*[dask.delayed(function, pure=False)(job) for job in jobs]))
+
+
+def _zarr_array(path):
+    import zarr
+
+    return zarr.open_array(path, mode="r+")
+
+
+def _check_room(folder, nbytes, what):
+    free = shutil.disk_usage(folder).free
+    if nbytes > free:
+        raise ValueError(f"{what} needs about {nbytes / 2**30:,.2f} GiB of scratch space in {folder}, which has "
+                         f"{free / 2**30:,.2f} GiB free")
+
+
+@dataclass
+class Gridded:
+    """The result of a gridding: where it lies, and what was gridded."""
+
+    frame: lidar.GridFrame
+    crs: str | None
+    nodata: float | None
+    description: str
+    points: int
+
+
+def _sorted_parts(found, scratch, cell_size, tile, run):
+    _check_room(scratch, found.points * _XYZ.itemsize, f"gridding {found.points:,} points")
+    blocks = _blocks(found, cell_size, tile)
+    parts = run(_sort_part, _parts(found, scratch, blocks))
+    return blocks, parts
+
+
+def _describe(frame, what):
+    return f"{what} gridded to {frame.cols} x {frame.rows} cells of {frame.cell:g}"
+
+
+def grid_to_array(inputs, *, cell_size=None, classes="auto", max_hole=lidar.MAX_HOLE, scratch=None,
+                  run=run_sequentially, found=None):
+    """Grid point clouds of any number of points (a file, a folder of tiles, a list) to a grid held in memory.
+
+    The same grid as :func:`pvrelief.lidar.grid_points` of all their points
+    (the means to float64 rounding: their points are summed in another order),
+    without holding the points: they are sorted into scratch files in
+    ``scratch`` (default: a temporary folder of the system's), 12 bytes a point.
+
+    Returns
+    -------
+    elevation : numpy.ndarray
+        ``(rows, cols)`` float64, row 0 the north, NaN on the cells left without data.
+    gridded : Gridded
+        Its frame (``gridded.frame.transform``), CRS, nodata and description.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import laspy, numpy as np
+    >>> from pvrelief.lidar_stream import grid_to_array
+    >>> folder = tempfile.mkdtemp()
+    >>> rng = np.random.default_rng(0)
+    >>> for k in range(2):  # two tiles side by side
+    ...     cloud = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    ...     x, y = rng.uniform(10 * k + 0.1, 10 * k + 9.9, 2000), rng.uniform(0.1, 9.9, 2000)
+    ...     cloud.x, cloud.y, cloud.z = x, y, 0.5 * x
+    ...     cloud.write(os.path.join(folder, f"tile{k}.las"))
+    >>> elevation, gridded = grid_to_array(folder, cell_size=0.5)
+    >>> elevation.shape, gridded.frame.transform
+    ((20, 40), (0.5, 0.0, 0.0, 0.0, -0.5, 10.0))
+    """
+    max_hole = lidar.check_max_hole(max_hole)
+    found = found or survey(inputs, classes=classes)
+    with _scratch_folder(scratch) as folder:
+        blocks, parts = _sorted_parts(found, folder, cell_size, MEMORY_TILE, run)
+        chosen, frame, what = _selection(found, parts, cell_size)
+        lidar.check_allocation(frame.rows * frame.cols * lidar._BYTES_PER_CELL,
+                               f"gridding {frame.cols} x {frame.rows} cells of {frame.cell:g}")
+        windows = [w for row in _windows(frame, MEMORY_TILE) for w in row]
+        tiles = run(_grid_tile, [_TileJob(frame, w, _tile_runs(parts, chosen, blocks, frame, w), None)
+                                 for w in windows])
+    elevation = np.empty((frame.rows, frame.cols))
+    for window, tile in zip(windows, tiles):
+        elevation[window.r0 : window.r1, window.c0 : window.c1] = tile
+    del tiles
+    elevation = lidar.fill_holes(elevation, max_hole)
+    nodata = float("nan") if np.isnan(elevation).any() else None
+    return elevation, Gridded(frame, found.crs, nodata, _describe(frame, what), found.points)
+
+
+def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar.MAX_HOLE, chunk=512,
+                 scratch=None, run=None, found=None, log=None):
+    """Grid point clouds of any number of points to a DEM in the Zarr store ``path``, tile by tile.
+
+    The store is a group holding ``elevation`` (float64, north up, chunks of
+    ``chunk`` cells, NaN where holes stay) and the
+    :class:`~pvrelief.raster.georeference.RasterInfo` in its attributes, as
+    :func:`pvrelief.tiled.open_raster` reads it. It is written to a hidden
+    partial store and renamed when complete. The tasks run with ``run``
+    (default: on the current Dask scheduler, :func:`run_on_dask`); the scratch
+    files lie in a temporary folder of ``scratch`` (default: beside ``path``).
+
+    Returns
+    -------
+    Gridded
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import laspy, numpy as np
+    >>> from pvrelief.lidar_stream import grid_to_zarr
+    >>> from pvrelief.tiled import open_raster
+    >>> folder = tempfile.mkdtemp()
+    >>> cloud = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    >>> x, y = np.random.default_rng(0).uniform(0.1, 39.9, (2, 20000))
+    >>> cloud.x, cloud.y, cloud.z = x, y, 0.5 * x
+    >>> cloud.write(os.path.join(folder, "tile.las"))
+    >>> gridded = grid_to_zarr(os.path.join(folder, "tile.las"), os.path.join(folder, "dem.zarr"), chunk=32)
+    >>> dem, info = open_raster(os.path.join(folder, "dem.zarr"))
+    >>> dem.shape, info.spacing
+    ((100, 100), (0.4, 0.4))
+    """
+    import zarr
+
+    from pvrelief.raster.georeference import ATTRS_KEY, Georeference, RasterInfo
+    from pvrelief.safeio import commit, discard, partial_path
+
+    max_hole = lidar.check_max_hole(max_hole)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 16:
+        raise ValueError(f"chunk must be an integer >= 16, got {chunk!r}")
+    run = run or run_on_dask
+    found = found or survey(inputs, classes=classes)
+    path = Path(path)
+    step = log.step if log is not None else (lambda message=None: None)
+    done = log.done if log is not None else (lambda start, message: None)
+    partial = partial_path(path)
+    with _scratch_folder(scratch or path.resolve().parent, hidden=True) as folder:
+        start = step(f"grid: sort {found.points:,} points of {found.name} by place")
+        blocks, parts = _sorted_parts(found, folder, cell_size, chunk, run)
+        chosen, frame, what = _selection(found, parts, cell_size)
+        done(start, f"grid: {found.points:,} points sorted")
+        _check_room(folder, frame.rows * frame.cols * 20, f"gridding {frame.cols} x {frame.rows} cells")
+        shape, chunks = (frame.rows, frame.cols), (chunk, chunk)
+        start = step(f"grid: mean height per cell, {frame.cols} x {frame.rows} cells of {frame.cell:g}")
+        discard(partial)
+        try:
+            group = zarr.open_group(str(partial), mode="w")
+            group.create_array("elevation", shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan)
+            elevation = str(partial / "elevation")
+            mean = elevation if max_hole == 0 else str(folder / "mean.zarr")
+            if max_hole:
+                zarr.create_array(mean, shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan)
+            windows = _windows(frame, chunk)
+            flat = [w for row in windows for w in row]
+            empty = run(_grid_tile, [_TileJob(frame, w, _tile_runs(parts, chosen, blocks, frame, w), mean)
+                                     for w in flat])
+            done(start, f"grid: {len(flat)} tiles of {chunk} cells")
+            nodata = float("nan") if any(empty) else None
+            if max_hole and any(empty):
+                start = step(f"grid: holes up to {max_hole} cells across filled")
+                labels = str(folder / "labels.zarr")
+                zarr.create_array(labels, shape=shape, chunks=chunks, dtype="i4", fill_value=0)
+                labelled = run(_label_tile, [_LabelJob(mean, labels, w, frame.rows, frame.cols, max_hole)
+                                             for w in flat])
+                n_cols = len(windows[0])
+                large = _large_labels([[labelled[i * n_cols + j][0] for j in range(n_cols)]
+                                       for i in range(len(windows))])
+                nodata = float("nan") if any(far for _, far in labelled) else None
+                halo = fill_halo(max_hole)
+                reach = -(-halo // chunk)
+                jobs = []
+                for i, row in enumerate(windows):
+                    for j, w in enumerate(row):
+                        near = {(a, b): large[a, b]
+                                for a in range(max(0, i - reach), min(len(windows), i + reach + 1))
+                                for b in range(max(0, j - reach), min(n_cols, j + reach + 1))}
+                        jobs.append(_FillJob(mean, labels, w, frame.rows, frame.cols, chunk, halo, near, elevation))
+                run(_fill_tile, jobs)
+                done(start, "grid: holes filled")
+            elif max_hole:  # no hole: the means are the DEM
+                _copy_tiles(zarr.open_array(mean, mode="r"), zarr.open_array(elevation, mode="r+"), flat)
+            info = RasterInfo((frame.cell, frame.cell), nodata, Georeference(found.crs, frame.transform, None, None))
+            group.attrs[ATTRS_KEY] = info.to_attrs()
+            commit(partial, path)
+        finally:
+            discard(partial)
+    return Gridded(frame, found.crs, nodata, _describe(frame, what), found.points)
+
+
+def _copy_tiles(source, target, windows):
+    for w in windows:
+        target[w.r0 : w.r1, w.c0 : w.c1] = source[w.r0 : w.r1, w.c0 : w.c1]
+
+
+class _scratch_folder:
+    """A temporary folder in ``parent`` (the system's by default), removed with what it holds."""
+
+    def __init__(self, parent=None, *, hidden=False):
+        self.parent, self.hidden = parent, hidden
+
+    def __enter__(self) -> Path:
+        if self.parent is not None:
+            Path(self.parent).mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=".pvrelief-grid-" if self.hidden else "pvrelief-grid-",
+                                          dir=self.parent))
+        return self.path
+
+    def __exit__(self, *exc):
+        shutil.rmtree(self.path, ignore_errors=True)
