@@ -39,22 +39,30 @@ def add_command(commands, common):
         "and shade it tile by tile with Dask (each tile with a halo of half the largest support, so that the "
         "tiles do not show), seen from above with a fixed light, and write the picture band by band as an "
         "RGBA Cloud-Optimised GeoTIFF with the input's CRS and transform (cells without data transparent), "
-        "or chunk by chunk to Zarr. The raster is never held whole (a .las/.laz is gridded in memory "
-        "first). Needs the dask extra."),
+        "or chunk by chunk to Zarr. The raster is never held whole. LiDAR point clouds (a .las/.laz of any "
+        "size, COPC included, a folder of tiles or several files: one mosaic, without seams) are first gridded "
+        "tile by tile on the same scheduler, their points streamed in chunks, to a DEM (--dem keeps it). Needs "
+        "the dask extra."),
         epilog="examples:\n"
         "  pvrelief render-raster dem.tif -o dem-relief.tif\n"
         "  pvrelief render-raster dem.tif -o dem-relief.tif --style features --scales 9 17 25\n"
         "  pvrelief render-raster big.zarr -o big-relief.zarr --products\n"
         "  pvrelief render-raster dem.asc -o dem-relief.tif --products   (also dem-relief-products.tif)\n"
         "  pvrelief render-raster tile.laz -o tile-relief.tif --cell-size 0.5\n"
+        "  pvrelief render-raster tiles/ -o mosaic.tif --dem mosaic-dem.zarr   (a folder of .laz tiles)\n"
+        "  pvrelief render-raster a.laz b.laz c.copc.laz -o mosaic.tif --scheduler local\n"
         "  pvrelief render-raster big.tif -o big-relief.tif --scheduler local --workers 2 --memory-limit 1GB\n"
         "  pvrelief render-raster big.tif -o big-relief.tif --scheduler tcp://10.0.0.5:8786",
     )
-    raster.add_argument("input", metavar="IN", help="elevation raster: any single-band raster GDAL reads "
-                        "(.tif, .asc, .img, .vrt, ...), a .zarr store, or a .las/.laz point cloud")
+    raster.add_argument("input", metavar="IN", nargs="+", help="elevation raster: any single-band raster GDAL "
+                        "reads (.tif, .asc, .img, .vrt, ...), a .zarr store; or LiDAR: a .las/.laz point cloud, "
+                        "a folder of them, or several of them (one mosaic)")
     raster.add_argument("-o", "--output", required=True, metavar="OUT",
                         help="picture to write: .tif/.tiff (RGBA Cloud-Optimised GeoTIFF) or .zarr (array 'image')")
-    add_input_options(raster)
+    group = add_input_options(raster)
+    group.add_argument("--dem", default=None, metavar="DEM.zarr|DEM.tif",
+                       help=".las/.laz: also keep the gridded DEM (float64, NaN where holes stay) as a Zarr store "
+                       "(array 'elevation') or a GeoTIFF")
     # --scale-lengths, --vertical-scale and --relief-scale: one value for the whole raster
     add_relief_scale_option(add_analysis_options(raster))
     add_combine_options(raster)
@@ -96,18 +104,24 @@ def render_raster(args, log):
     except ValueError as error:
         raise UsageError(str(error)) from None
     check_scale_weights(args, parameters(args)[0].n_scales)
-    if not Path(args.input).exists():
-        raise UsageError(f"{args.input}: no such file")
-    check_output(args.output, [args.input])  # (render checks the products' path and what the input reads)
+    for path in args.input:
+        if not Path(path).exists():
+            raise UsageError(f"{path}: no such file")
+    source = args.input[0] if len(args.input) == 1 else list(args.input)
+    if args.dem is not None:
+        check_output(args.dem, args.input)
+    check_output(args.output, args.input)  # (render checks the products' path and what the input reads)
     analysis, combination = parameters(args)
 
     def progress(done, rows):
         if not log.quiet:
             print(f"\r  {done}/{rows} rows", end="\n" if done >= rows else "", file=sys.stderr, flush=True)
 
-    written = render(args.input, args.output, products=args.products, analysis=analysis, combination=combination,
-                     backend=args.backend, chunk=args.chunk, scheduler=args.scheduler, workers=args.workers,
+    written = render(source, args.output, products=args.products, dem=args.dem, analysis=analysis,
+                     combination=combination, backend=args.backend, chunk=args.chunk, scheduler=args.scheduler,
+                     workers=args.workers,
                      memory_limit=args.memory_limit, read_options=input_options(args), log=log, progress=progress,
                      style=args.style, light=tuple(args.light), lambda_=args.lambda_, enhancement=args.enhancement)
+    named = {Path(args.output): args.output, **({Path(args.dem): args.dem} if args.dem is not None else {})}
     for path in written:
-        print(f"wrote {path if path.name != Path(args.output).name else args.output}")
+        print(f"wrote {named.get(path, path)}")

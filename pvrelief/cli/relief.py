@@ -96,11 +96,16 @@ def add_commands(commands, common):
         "  pvrelief render dem.tif --scales 9 15 25 --size 1600 1200\n"
         "  pvrelief render dem.tif -o dem-relief.tif --products dem-products.tif   (COG + float32 products)\n"
         "  pvrelief render tile.laz --cell-size 0.5 -o tile.png\n"
+        "  pvrelief render tiles/ --mosaic -o tiles.tif   (a folder of .laz tiles, one picture)\n"
         "  pvrelief render analysed.vtp      (reuses saved relief_fits)\n"
         "  pvrelief render base.obj --displacement disp.png --strength 0.1   (per texel, shaded per pixel)",
     )
     render.add_argument("input", metavar="INPUT", nargs="+",
-                        help="mesh or raster files, or folders of them: one picture each")
+                        help="mesh or raster files, or folders of them: one picture each (with --mosaic: LiDAR "
+                        "tiles, one picture of them all)")
+    render.add_argument("--mosaic", action="store_true",
+                        help="grid the .las/.laz point clouds given (files, or folders of them) as one mosaic of "
+                        "all their points, without seams at the tiles' borders, and render it as one picture")
     render.add_argument("-o", "--output", default=None, metavar="OUT.png|FOLDER",
                         help="picture to write; with several inputs, the folder to write them to (default: "
                         "INPUT's name + '-relief.png' in the current folder, with its suffix too, as "
@@ -133,9 +138,12 @@ def add_commands(commands, common):
         "(open it with pyvista.read or in ParaView), or .tif for a height field: the products as one "
         "float32 GeoTIFF over the input, a band each, NaN (nodata) where the input has no data."),
         epilog="examples:\n  pvrelief analyze scan.ply -o scan.vtp\n  pvrelief analyze dem.tif -o dem.vti\n"
-        "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2",
+        "  pvrelief analyze dem.asc -o dem-products.tif\n  pvrelief analyze tile.laz -o tile.vti --classes 2\n"
+        "  pvrelief analyze tiles/ -o mosaic-products.tif   (a folder of .laz tiles: one mosaic)",
     )
-    analyze.add_argument("input", metavar="INPUT", help="mesh or raster file")
+    analyze.add_argument("input", metavar="INPUT", nargs="+",
+                         help="mesh or raster file; or LiDAR: a .las/.laz point cloud (of any size), a folder of "
+                         "them or several of them, gridded as one mosaic")
     analyze.add_argument("-o", "--output", required=True, metavar="OUT.vtp|OUT.vti|OUT.tif|OUT.ply|OUT.glb",
                          help="file to write: .vtp for a mesh, .vti (compressed VTK XML) or .tif (GeoTIFF "
                          "products) for a raster, or, for either, the detailed surface with vertex colours of "
@@ -182,18 +190,35 @@ def add_commands(commands, common):
 
 
 def _read(path, log, options=None):
-    if not Path(path).exists():
-        raise UsageError(f"{path}: no such file")
+    """Read INPUT: a file, or point clouds (a folder, a list) as one mosaic."""
+    paths = path if isinstance(path, list) else [path]
+    for each in paths:
+        if not Path(each).exists():
+            raise UsageError(f"{each}: no such file")
     start = log.step()
     dataset = read(path, **(options or {}))
     kind = "height field %d x %d" % dataset.dimensions[:2] if isinstance(dataset, pv.ImageData) else "mesh"
-    log.done(start, f"read {path}: {kind}, {dataset.n_points:,} points")
+    name = path if not isinstance(path, list) else f"{len(path)} inputs ({path[0]}, ...)"
+    log.done(start, f"read {name}: {kind}, {dataset.n_points:,} points")
     return dataset
+
+
+def _one_input(inputs):
+    """The INPUT arguments as :func:`pvrelief.read` takes them: a path, or a list of point clouds (a mosaic)."""
+    if len(inputs) == 1:
+        return inputs[0]
+    from pvrelief.lidar_stream import SUFFIXES
+
+    for path in inputs:
+        if Path(path).is_file() and Path(path).suffix.lower() not in SUFFIXES:
+            raise UsageError(f"{path}: several inputs are gridded as one mosaic of point clouds, and this is "
+                             "no .las/.laz file")
+    return list(inputs)
 
 
 def _read_for_relief(path, args, log):
     """Read INPUT; options that do not fit the analysis to come fail before the reading, or before the analysis."""
-    if Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits: the --scales apply
+    if isinstance(path, list) or Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits
         check_scale_weights(args, parameters(args)[0].n_scales)
     dataset = _read(path, log, input_options(args))
     _check_saved_analysis(dataset, path, args)
@@ -337,15 +362,23 @@ def _demo(args, log):
 
 
 def _render_command(args, log):
-    inputs = _expand_inputs(args.input)
-    several = len(args.input) > 1 or Path(args.input[0]).is_dir()
-    if several and args.products is not None:
-        raise UsageError("--products: one input at a time")
-    outputs = _picture_outputs(inputs, args.output, several)
+    if args.mosaic:  # the point clouds given, one mosaic: one input
+        for path in args.input:
+            if not Path(path).exists():
+                raise UsageError(f"{path}: no such file")
+        inputs, several = [args.input[0] if len(args.input) == 1 else list(args.input)], False
+        outputs = [args.output or mosaic_picture_name(args.input)]
+        files = list(args.input)
+    else:
+        inputs = files = _expand_inputs(args.input)
+        several = len(args.input) > 1 or Path(args.input[0]).is_dir()
+        if several and args.products is not None:
+            raise UsageError("--products: one input at a time")
+        outputs = _picture_outputs(inputs, args.output, several)
     for source, output in zip(inputs, outputs):
-        _check_picture_path(output, inputs)
+        _check_picture_path(output, files)
     if args.products is not None:
-        _check_products_path(args.products, inputs)
+        _check_products_path(args.products, files)
     check_distinct(outputs + ([args.products] if args.products is not None else []))  # none replaces another
     args.background = _check_color(args.background)
     if args.light is not None:  # before the analysis, not after it
@@ -425,6 +458,14 @@ def _picture_outputs(inputs, output, several):
     return outputs
 
 
+def mosaic_picture_name(inputs) -> str:
+    """``tiles-relief.png`` for a folder ``tiles``; ``first-mosaic-relief.png`` for files ``first.laz ...``."""
+    first = Path(inputs[0])
+    if len(inputs) == 1:
+        return f"{first.name if first.is_dir() else first.stem}-relief.png"
+    return f"{first.stem}-mosaic-relief.png"
+
+
 def default_picture_name(source) -> str:
     """``scan-relief.png`` for ``scan.ply``; ``scan-tif-relief.png`` when a ``scan.npy`` (any other
     readable file of the same name) lies beside it, so that the two never overwrite each other."""
@@ -459,16 +500,18 @@ def _analyze_command(args, log):
     if suffix not in (".vtp", ".vti", ".tif", ".tiff", ".ply", ".glb"):
         raise UsageError(f"{args.output}: the output must be a .vtp (mesh), .vti or .tif (height field), .ply or "
                          f".glb file")
-    check_output(args.output, [args.input])
+    check_output(args.output, args.input)
+    source = _one_input(args.input)
+    name = " ".join(args.input)
     # A raster is known by its suffix: complain before reading it.
-    raster = reads_height_field(args.input)
+    raster = isinstance(source, list) or Path(source).is_dir() or reads_height_field(source)
     if raster and suffix == ".vtp":
-        raise UsageError(f"{args.output}: {args.input} is a raster (a height field), save it as .vti or .tif")
-    dataset = _read_for_relief(args.input, args, log)
+        raise UsageError(f"{args.output}: {name} is a raster (a height field), save it as .vti or .tif")
+    dataset = _read_for_relief(source, args, log)
     grid = isinstance(dataset, pv.ImageData)
     if suffix not in (".ply", ".glb") and grid == (suffix == ".vtp"):
         kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
-        raise UsageError(f"{args.output}: {args.input} is {kind}, save it as {expected}")
+        raise UsageError(f"{args.output}: {name} is {kind}, save it as {expected}")
     scan = dataset
     dataset = _relief(dataset, args, log, keep_fits=args.fits)
     if suffix in (".tif", ".tiff"):

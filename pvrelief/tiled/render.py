@@ -14,6 +14,7 @@ import contextlib
 import logging
 import shutil
 import sys
+import tempfile
 import threading
 import time
 import warnings
@@ -67,8 +68,8 @@ class _Silent:
 
 
 def render_raster(path, output, *, products=False, analysis=None, combination=None, backend=params.BACKEND,
-                  chunk=512, scheduler="threads", workers=2, memory_limit="2GB", read_options=None, log=None,
-                  progress=None, **shading) -> list:
+                  chunk=512, scheduler="threads", workers=2, memory_limit="2GB", read_options=None, dem=None,
+                  log=None, progress=None, **shading) -> list:
     """Render the elevation raster ``path`` to the picture ``output``: a RGBA Cloud-Optimised GeoTIFF or Zarr.
 
     The raster (anything :func:`pvrelief.tiled.open_raster_source` opens) is
@@ -81,11 +82,20 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     scheduler, is read whole and analysed in one piece instead
     (:meth:`pvrelief.tiled.ReliefJob.run`: the same products).
 
+    Point clouds (a ``.las``/``.laz`` file of any size, COPC included, a
+    folder of tiles or a list of files: one mosaic) are first gridded tile by
+    tile on ``scheduler`` (:func:`pvrelief.lidar_stream.grid_to_zarr`: the
+    points streamed, each worker sorting its parts of the files and gridding
+    its own tiles) to a DEM, ``dem`` or a temporary one beside ``output``,
+    which is then rendered as a raster.
+
     Parameters
     ----------
-    path, output : str or os.PathLike
-        The raster, and the picture (``.tif``, ``.tiff`` or ``.zarr``); the
-        output is checked against every file the input reads before any work.
+    path : str, os.PathLike or list of them
+        The raster, or point clouds.
+    output : str or os.PathLike
+        The picture (``.tif``, ``.tiff`` or ``.zarr``); it is checked against
+        every file the input reads before any work.
     products : bool, default: False
         Also write the ``relief_*`` products (north up, float32, NaN where there
         is no data): into a Zarr output, or beside a GeoTIFF one as
@@ -100,7 +110,11 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
         ``workers`` processes of ``memory_limit`` each) or the address of a
         ``dask.distributed`` scheduler.
     read_options : dict, optional
-        Options of :func:`pvrelief.tiled.open_raster_source` (``spacing``, point-cloud options).
+        Options of :func:`pvrelief.tiled.open_raster_source` (``spacing``, point-cloud options: ``classes``,
+        ``max_hole``; a point cloud's ``spacing`` is its cell size).
+    dem : str or os.PathLike, optional
+        Point clouds only: keep the gridded DEM there, a Zarr store (``.zarr``, array ``elevation``, float64)
+        or a GeoTIFF (``.tif``, float64, NaN nodata).
     log : object, optional
         A step log: ``log.step(message)`` returns a start time, ``log.done(start, message)`` reports a step.
     progress : callable, optional
@@ -111,7 +125,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
     Returns
     -------
     list of pathlib.Path
-        The files written.
+        The files written: the picture, the products, the DEM.
 
     Raises
     ------
@@ -145,77 +159,170 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
         raise ValueError(f"chunk must be a positive multiple of 16, got {chunk!r}")
     tiled_combination(combination, analysis.n_scales)
     check_scheduler(scheduler, memory_limit)
-    if not Path(path).exists():
-        raise ValueError(f"{path}: no such file")
-    check_output(out, [path])  # the writers check it again, against what they read
-    if products and suffix != ".zarr":
-        check_output(products_path(out), [path])
-        check_distinct([out, products_path(out)])  # a link at one of them may name the other
-    start = log.step()
-    source = open_raster_source(path, **(read_options or {}))
-    info, (rows, cols) = source.info, source.shape
-    check_disk(out, rows * cols * (4 + (4 * _n_bands(analysis.n_scales) if products else 0)))
-    whole = scheduler in IN_PROCESS and suffix != ".zarr" and rows * cols <= IN_ONE_PIECE_TILES * chunk**2
-    options = dict(spacing=info.spacing, nodata=info.nodata, backend=backend, analysis=analysis,
-                   combination=combination)
-    # files are north up (row 0 north); the analysis wants row 0 at the smallest y
-    if whole:
-        height = source.read()[::-1]
-        job = relief_job(height, **options)
-        CellShader(support_length=job.support_length, **shading)  # its checks, before any work
-    else:
-        import dask
+    read_options = dict(read_options or {})
+    clouds = is_point_cloud_input(path)
+    if clouds:  # the headers are read and checked now, the points once the scheduler runs
+        from pvrelief import lidar_stream
 
-        height = source.lazy(chunk)[::-1]
-        # the vertical scale's samples are read here, by threads (a scheduler's name imports dask.distributed)
-        with dask.config.set(scheduler=dask.threaded.get):
-            relief = relief_arrays(height, **options)
-        rgb = shade(relief, **shading)
-    missing = ~np.isfinite(height) if info.nodata is None else (height == info.nodata) | ~np.isfinite(height)
-    warn_if_mostly_missing(missing, path)
-    # reported once every option is known to be good: a bad one gives just the error line
-    log.done(start, f"open {path}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
-                    + ("in one piece" if whole else f"tiles of {chunk}"))
+        cloud_options = _cloud_options(read_options)
+        found = lidar_stream.survey(path, classes=cloud_options.pop("classes"))
+        inputs = [f.path for f in found.files]
+    else:
+        if dem is not None:
+            raise ValueError(f"dem: only point clouds are gridded to a DEM, but {path} is a raster")
+        if not Path(path).exists():
+            raise ValueError(f"{path}: no such file")
+        inputs = [path]
+    check_output(out, inputs)  # the writers check it again, against what they read
+    outputs = [out]
+    if products and suffix != ".zarr":
+        check_output(products_path(out), inputs)
+        outputs.append(products_path(out))
+    if dem is not None:
+        if Path(dem).suffix.lower() not in SUFFIXES:
+            raise ValueError(f"{dem}: the DEM must be a .tif, .tiff (GeoTIFF) or .zarr store")
+        check_output(Path(dem), inputs)
+        outputs.append(Path(dem))
+    check_distinct(outputs)  # a link at one of them may name another
+    if not clouds:
+        start = log.step()
+        work = _Work(open_raster_source(path, **read_options), path, out, products, chunk, scheduler, analysis,
+                     combination, backend, shading, log, start)
 
     written = [out]
-    with interrupt.raising(), Scheduler(scheduler, workers=workers, memory_limit=memory_limit) as where:
-        # (Ctrl-C: the cluster's workers are closed)
-        scales = job.scales if whole else relief.scales
-        start = log.step(f"render-raster: {shading.get('style', params.STYLE)} style, scales "
-                         f"{' '.join(f'{(n - 1) * (job.dt if whole else relief.sample_spacing):.4g}' for n in scales)} "
-                         f"({' '.join(map(str, scales))} samples), {analysis.directions} directions, "
-                         + ("in memory" if whole else f"on {where}"))
-        done = [0]
+    scratch = None
+    try:
+        with interrupt.raising(), Scheduler(scheduler, workers=workers, memory_limit=memory_limit) as where:
+            # (Ctrl-C: the cluster's workers are closed)
+            if clouds:
+                import dask
 
-        def rows_written(n):
-            done[0] += n
-            if progress is not None:
-                progress(done[0], rows)
-
-        # the writers leave nothing behind when a task fails (they write to a temporary name)
-        tiles = contextlib.nullcontext() if whole else dask.config.set(scheduler=where.scheduler)
-        with tiles, where.failures():
-            if whole:
-                relief = job.run(height)
-                rgb = shade(relief, **shading)
-            image = rgba(rgb, missing)[::-1]
-            bands = dict(bands_of({array.name: relief[array.name][::-1] for array in PRODUCTS}, missing[::-1])) \
-                if products else None
-            if suffix == ".zarr":
-                write_zarr({"image": image, **(bands or {})}, out, info=info)
-            else:
-                # both files are renamed into place once both are complete: never a new picture beside old products
-                beside = atomic_output(products_path(out)) if bands is not None else contextlib.nullcontext()
-                with atomic_output(out) as picture, beside as stack_path:
-                    write_geotiff(image, picture, info=info, tile=min(256, chunk), progress=rows_written, cog=True)
-                    if bands is not None:
-                        names = list(bands)
-                        stack = np.stack([bands[name] for name in names], axis=2)
-                        write_geotiff(stack, stack_path, info=info, tile=min(256, chunk), descriptions=names,
+                dem_store = Path(dem) if dem is not None and Path(dem).suffix.lower() == ".zarr" else None
+                if dem_store is None:  # a DEM of the run's own, beside the picture, removed at the end
+                    scratch = Path(tempfile.mkdtemp(prefix=".pvrelief-dem-", dir=out.resolve().parent))
+                    dem_store = scratch / "dem.zarr"
+                with dask.config.set(scheduler=where.scheduler), where.failures():
+                    start = log.step(f"grid {found.name}: {found.points:,} points, on {where}")
+                    gridded = lidar_stream.grid_to_zarr(path, dem_store, chunk=chunk, found=found, log=log,
+                                                        run=lidar_stream.run_on_dask, **cloud_options)
+                    log.done(start, f"grid: {gridded.description}, "
+                                    f"{gridded.points / max(time.perf_counter() - start, 1e-9):,.0f} points/s")
+                    source = open_raster_source(dem_store)
+                    if dem is not None and dem_store != Path(dem):
+                        write_geotiff(source.lazy(chunk), dem, info=source.info, tile=min(256, chunk),
                                       nodata=float("nan"))
-                        written.append(products_path(out))
-        log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+                if dem is not None:
+                    written.append(Path(dem))
+                start = log.step()
+                work = _Work(source, found.name, out, products, chunk, scheduler, analysis, combination, backend,
+                             shading, log, start)
+            whole, relief, rgb, height, missing, info = (work.whole, work.relief, work.rgb, work.height,
+                                                         work.missing, work.info)
+            rows, cols = work.shape
+            scales, dt = (work.job.scales, work.job.dt) if whole else (relief.scales, relief.sample_spacing)
+            start = log.step(f"render-raster: {shading.get('style', params.STYLE)} style, scales "
+                             f"{' '.join(f'{(n - 1) * dt:.4g}' for n in scales)} "
+                             f"({' '.join(map(str, scales))} samples), {analysis.directions} directions, "
+                             + ("in memory" if whole else f"on {where}"))
+            done = [0]
+
+            def rows_written(n):
+                done[0] += n
+                if progress is not None:
+                    progress(done[0], rows)
+
+            # the writers leave nothing behind when a task fails (they write to a temporary name)
+            if not whole:
+                import dask
+            tiles = contextlib.nullcontext() if whole else dask.config.set(scheduler=where.scheduler)
+            with tiles, where.failures():
+                if whole:
+                    relief = work.job.run(height)
+                    rgb = shade(relief, **shading)
+                image = rgba(rgb, missing)[::-1]
+                bands = dict(bands_of({array.name: relief[array.name][::-1] for array in PRODUCTS}, missing[::-1])) \
+                    if products else None
+                if suffix == ".zarr":
+                    write_zarr({"image": image, **(bands or {})}, out, info=info)
+                else:
+                    # both files are renamed into place once both are complete: never a new picture beside old
+                    # products
+                    beside = atomic_output(products_path(out)) if bands is not None else contextlib.nullcontext()
+                    with atomic_output(out) as picture, beside as stack_path:
+                        write_geotiff(image, picture, info=info, tile=min(256, chunk), progress=rows_written,
+                                      cog=True)
+                        if bands is not None:
+                            names = list(bands)
+                            stack = np.stack([bands[name] for name in names], axis=2)
+                            write_geotiff(stack, stack_path, info=info, tile=min(256, chunk), descriptions=names,
+                                          nodata=float("nan"))
+                            written.insert(1, products_path(out))
+            log.done(start, f"render-raster: {cols * rows / max(time.perf_counter() - start, 1e-9):,.0f} cells/s")
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
     return written
+
+
+def is_point_cloud_input(path) -> bool:
+    """Whether :func:`render_raster` grids ``path``: a ``.las``/``.laz``, a folder of them, or a list of files."""
+    from pvrelief import lidar_stream
+
+    if isinstance(path, (list, tuple)):
+        return True
+    return Path(path).suffix.lower() in lidar_stream.SUFFIXES or lidar_stream.is_mosaic(path)
+
+
+def _cloud_options(read_options) -> dict:
+    """The options of :func:`pvrelief.lidar_stream.grid_to_zarr` in ``read_options`` (those of ``pvrelief.read``)."""
+    from pvrelief import lidar
+
+    options = dict(read_options)
+    spacing = options.pop("spacing", None)
+    if spacing is not None:
+        pair = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,))
+        if pair[0] != pair[1]:
+            raise ValueError(f"spacing: a point cloud is gridded to square cells, got {spacing!r}")
+        spacing = lidar.check_cell_size(float(pair[0]))
+    max_hole = options.pop("max_hole", None)
+    classes = options.pop("classes", "auto")
+    if options:
+        raise ValueError(f"{', '.join(options)}: not options of a point cloud")
+    return {"cell_size": spacing, "classes": classes,
+            "max_hole": lidar.check_max_hole(lidar.MAX_HOLE if max_hole is None else max_hole)}
+
+
+class _Work:
+    """The raster opened and its analysis prepared, in one piece or lazily by tiles; options checked."""
+
+    def __init__(self, source, name, out, products, chunk, scheduler, analysis, combination, backend, shading, log,
+                 start):
+        self.info, self.shape = info, (rows, cols) = source.info, source.shape
+        check_disk(out, rows * cols * (4 + (4 * _n_bands(analysis.n_scales) if products else 0)))
+        self.whole = whole = scheduler in IN_PROCESS and out.suffix.lower() != ".zarr" \
+            and rows * cols <= IN_ONE_PIECE_TILES * chunk**2
+        options = dict(spacing=info.spacing, nodata=info.nodata, backend=backend, analysis=analysis,
+                       combination=combination)
+        self.job = self.relief = self.rgb = None
+        # files are north up (row 0 north); the analysis wants row 0 at the smallest y
+        if whole:
+            self.height = source.read()[::-1]
+            self.job = relief_job(self.height, **options)
+            CellShader(support_length=self.job.support_length, **shading)  # its checks, before any work
+        else:
+            import dask
+
+            self.height = source.lazy(chunk)[::-1]
+            # the vertical scale's samples are read here, by threads (a scheduler's name imports dask.distributed)
+            with dask.config.set(scheduler=dask.threaded.get):
+                self.relief = relief_arrays(self.height, **options)
+            self.rgb = shade(self.relief, **shading)
+        height = self.height
+        self.missing = ~np.isfinite(height) if info.nodata is None else (height == info.nodata) | ~np.isfinite(height)
+        warn_if_mostly_missing(self.missing, name)
+        # reported once every option is known to be good: a bad one gives just the error line
+        log.done(start, f"open {name}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
+                        + ("in one piece" if whole else f"tiles of {chunk}"))
 
 
 #: The best deflate ratio the outputs are counted on before their room on disk is checked (a relief picture
