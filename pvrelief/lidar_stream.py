@@ -65,8 +65,8 @@ MEMORY_TILE = 1024
 # The blocks the points are sorted into: about a quarter of a tile's side (a tile reads about 1.6 times its points).
 _BLOCKS_PER_TILE = 4
 _MAX_BLOCKS = 1 << 22
-# A point's integer coordinates, as the file stores them.
-_XYZ = np.dtype([("X", "<i4"), ("Y", "<i4"), ("Z", "<i4")])
+# A point's integer coordinates, as the file stores them: X, Y, Z, int32.
+_POINT_BYTES = 12
 # The groups of classes the points are sorted into, by the ``classes`` asked for.
 _STREAMS = {"auto": ("ground", "other"), "all": ("all",)}
 # The most cells of a grid written to disk.
@@ -302,9 +302,14 @@ class Blocks:
 
     def of(self, x, y):
         """The block number of each point."""
-        bx = np.clip(np.floor((x - self.x0) / self.side), 0, self.nx - 1).astype(np.int64)
-        by = np.clip(np.floor((y - self.y0) / self.side), 0, self.ny - 1).astype(np.int64)
+        bx, by = self.columns_rows(x, y)
         return by * self.nx + bx
+
+    def columns_rows(self, x, y):
+        """The block column and row of each point (int32)."""
+        bx = np.clip(np.floor((x - self.x0) / self.side), 0, self.nx - 1).astype(np.int32)
+        by = np.clip(np.floor((y - self.y0) / self.side), 0, self.ny - 1).astype(np.int32)
+        return bx, by
 
     def span(self, lo, hi, origin, n, first, last):
         """The block numbers ``(i0, i1)`` along an axis over ``[lo, hi]`` (to the grid's end on its edges)."""
@@ -341,6 +346,7 @@ class _PartJob:
     classes: object
     streams: tuple
     blocks: Blocks
+    local: tuple  # (bx0, bx1, by0, by1): the blocks under the file's header bounds
 
 
 @dataclass
@@ -356,14 +362,31 @@ class _Part:
     stats: np.ndarray  # (streams, 5): count, xmin, xmax, ymin, ymax
 
 
+def _raw_xyz(record) -> np.ndarray:
+    """The ``(n, 3)`` int32 coordinates X, Y, Z as stored (the first 12 bytes of every LAS point record), a view."""
+    fields = record.dtype.fields
+    if [fields[axis][1] for axis in "XYZ"] != [0, 4, 8] or not record.flags.c_contiguous:
+        return np.stack([record[axis] for axis in "XYZ"], axis=1).astype("<i4")
+    return np.ndarray((len(record), 3), dtype="<i4", buffer=record, strides=(record.itemsize, 4))
+
+
+def _bounds(x, y):
+    return (len(x), x.min(), x.max(), y.min(), y.max()) if len(x) else (0, np.inf, -np.inf, np.inf, -np.inf)
+
+
+def _merge(stats, new):
+    n, x0, x1, y0, y1 = new
+    stats += (n, 0, 0, 0, 0)
+    stats[1:] = min(stats[1], x0), max(stats[2], x1), min(stats[3], y0), max(stats[4], y1)
+
+
 def _sort_part(job: _PartJob) -> _Part:
     import laspy
 
-    name = job.path
-    n_streams = len(job.streams)
-    stats = np.zeros((n_streams, 5))
+    name, blocks = job.path, job.blocks
+    stats = np.zeros((len(job.streams), 5))
     stats[:, 1::2], stats[:, 2::2] = np.inf, -np.inf
-    keys, points = [], []
+    keys, points = _Keys(blocks, job.local), []
     read = 0
     try:
         with laspy.open(job.path) as reader:
@@ -375,54 +398,98 @@ def _sort_part(job: _PartJob) -> _Part:
                 if len(chunk) == 0:
                     break
                 read += len(chunk)
-                record = chunk.array
-                # x, y as laspy scales them (chunk.x): (X * scale) + offset
-                x = (record["X"] * scales[0]) + offsets[0]
-                y = (record["Y"] * scales[1]) + offsets[1]
-                z = (record["Z"] * scales[2]) + offsets[2]
-                if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(z).all()):
-                    raise ValueError(f"point cloud {name!r} has non-finite coordinates")
+                raw = _raw_xyz(chunk.array)
                 cls = np.asarray(chunk.classification, dtype=np.uint8)
-                for s, stream in enumerate(job.streams):
-                    keep = _stream_mask(stream, cls, job.classes)
-                    xs, ys = (x, y) if keep is None else (x[keep], y[keep])
-                    if not len(xs):
-                        continue
-                    stats[s] += (len(xs), 0, 0, 0, 0)
-                    stats[s, 1], stats[s, 2] = min(stats[s, 1], xs.min()), max(stats[s, 2], xs.max())
-                    stats[s, 3], stats[s, 4] = min(stats[s, 3], ys.min()), max(stats[s, 4], ys.max())
-                    keys.append((job.blocks.of(xs, ys) + s * job.blocks.count).astype(np.int64))
-                    xyz = np.empty(len(xs), _XYZ)
-                    for axis in "XYZ":
-                        xyz[axis] = record[axis] if keep is None else record[axis][keep]
-                    points.append(xyz)
-                del chunk, record, x, y, z, cls
+                if job.streams == ("kept",):
+                    keep = np.isin(cls, job.classes)
+                    raw = raw[keep]
+                else:
+                    raw = np.ascontiguousarray(raw)
+                del chunk
+                # x, y as laspy scales them (chunk.x): (X * scale) + offset
+                x = (raw[:, 0] * scales[0]) + offsets[0]
+                y = (raw[:, 1] * scales[1]) + offsets[1]
+                if not (np.isfinite(x).all() and np.isfinite(y).all()):
+                    raise ValueError(f"point cloud {name!r} has non-finite coordinates")
+                bx, by = blocks.columns_rows(x, y)
+                stream = None
+                if job.streams == ("ground", "other"):
+                    ground = cls == lidar.GROUND
+                    _merge(stats[0], _bounds(x[ground], y[ground]))
+                    # the others count; their bounds are those of all the points (they are used only when no
+                    # file holds ground points, and then the others are all the points)
+                    _merge(stats[1], _bounds(x, y))
+                    stats[1, 0] -= np.count_nonzero(ground)
+                    stream = (~ground).astype(np.int32)
+                else:
+                    _merge(stats[0], _bounds(x, y))
+                keys.key(stream, bx, by)
+                points.append(raw)
+                del x, y, cls
     except (laspy.LaspyException, OSError, RuntimeError) as error:
         raise ValueError(f"could not read point cloud {name!r}: {' '.join(str(error).split())} (truncated or "
                          "corrupt point records)") from None
     if read < job.count:
         raise ValueError(f"point cloud {name!r} holds fewer point records than its header's "
                          f"{job.start + job.count:,} (truncated file: {job.start + read:,} read)")
-    key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
-    order = np.argsort(key, kind="stable")  # within a block, the points keep the file's order
-    key = key[order]
-    sorted_points = np.concatenate(points)[order] if points else np.zeros(0, _XYZ)
+    key, order = keys.sorted()
+    sorted_points = np.concatenate(points)[order] if points else np.zeros((0, 3), "<i4")
     del points, order
     sorted_points.tofile(job.out)
+    del sorted_points
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
     counts = np.diff(np.r_[starts, len(key)])
-    return _Part(job.out, scales, offsets, key[starts], starts.astype(np.int64), counts.astype(np.int64), stats)
+    return _Part(job.out, scales, offsets, keys.global_keys(key[starts]), starts.astype(np.int64),
+                 counts.astype(np.int64), stats)
 
 
-def _stream_mask(stream, cls, classes):
-    """The points of a stream (``None``: all of them)."""
-    if stream == "all":
-        return None
-    if stream == "ground":
-        return cls == lidar.GROUND
-    if stream == "other":
-        return cls != lidar.GROUND
-    return np.isin(cls, classes)
+class _Keys:
+    """The keys (stream, block) of a part's points, chunk by chunk, and the order that sorts them.
+
+    Short keys (16 bits) number the blocks under the file's header bounds: a radix sort orders them six times
+    quicker than 32-bit keys. A point beyond those bounds (a header that understates them) turns the part to
+    keys over every block.
+    """
+
+    def __init__(self, blocks: Blocks, local):
+        self.blocks = blocks
+        self.bx0, self.bx1, self.by0, self.by1 = local
+        self.width = self.bx1 - self.bx0 + 1
+        self.cells = self.width * (self.by1 - self.by0 + 1)
+        self.short = 2 * self.cells <= 1 << 16
+        self.chunks = []
+
+    def key(self, stream, bx, by):
+        if self.short and not (bx.min(initial=self.bx0) >= self.bx0 and bx.max(initial=self.bx1) <= self.bx1
+                               and by.min(initial=self.by0) >= self.by0 and by.max(initial=self.by1) <= self.by1):
+            self.chunks = [self.global_keys(k).astype(np.int32) for k in self.chunks]
+            self.short = False
+        if self.short:
+            key = ((by - self.by0) * self.width + (bx - self.bx0)).astype(np.uint16)
+            if stream is not None:
+                key += (stream * self.cells).astype(np.uint16)
+        else:
+            key = by * np.int32(self.blocks.nx) + bx
+            if stream is not None:
+                key += stream * np.int32(self.blocks.count)
+        self.chunks.append(key)
+        return key
+
+    def sorted(self):
+        """The keys in order, and the order (stable: within a block, the file's order)."""
+        key = np.concatenate(self.chunks) if self.chunks else np.zeros(0, np.uint16)
+        self.chunks = []
+        order = np.argsort(key, kind="stable")
+        return key[order], order
+
+    def global_keys(self, key):
+        """The keys over every block (int64) of keys of this part."""
+        key = np.asarray(key, dtype=np.int64)
+        if not self.short:
+            return key
+        stream, local = np.divmod(key, self.cells)
+        row, col = np.divmod(local, self.width)
+        return stream * self.blocks.count + (row + self.by0) * self.blocks.nx + (col + self.bx0)
 
 
 def _parts(found: Survey, scratch: Path, blocks: Blocks) -> list[_PartJob]:
@@ -430,10 +497,12 @@ def _parts(found: Survey, scratch: Path, blocks: Blocks) -> list[_PartJob]:
     for f in found.files:
         n_parts = max(1, math.ceil(f.points / POINTS_PER_PART))
         bounds = np.linspace(0, f.points, n_parts + 1).round().astype(np.int64)
+        corners = blocks.of(np.array([f.mins[0], f.maxs[0]]), np.array([f.mins[1], f.maxs[1]]))
+        (by0, by1), (bx0, bx1) = np.divmod(corners, blocks.nx)
         for start, stop in zip(bounds[:-1], bounds[1:]):
             out = scratch / f"part{len(jobs):05d}.xyz"
             jobs.append(_PartJob(f.path, int(start), int(stop - start), str(out), found.classes, found.streams,
-                                 blocks))
+                                 blocks, (int(bx0), int(bx1), int(by0), int(by1))))
     return jobs
 
 
@@ -539,14 +608,14 @@ def _grid_tile(job: _TileJob):
         for start, count in runs:
             for at in range(start, start + count, CHUNK_POINTS):
                 n = min(CHUNK_POINTS, start + count - at)
-                xyz = np.fromfile(path, dtype=_XYZ, count=n, offset=at * _XYZ.itemsize)
-                x = (xyz["X"] * np.float64(scales[0])) + np.float64(offsets[0])
-                y = (xyz["Y"] * np.float64(scales[1])) + np.float64(offsets[1])
+                xyz = np.fromfile(path, dtype="<i4", count=3 * n, offset=at * _POINT_BYTES).reshape(n, 3)
+                x = (xyz[:, 0] * np.float64(scales[0])) + np.float64(offsets[0])
+                y = (xyz[:, 1] * np.float64(scales[1])) + np.float64(offsets[1])
                 row, col = frame.indices(x, y)
                 inside = (row >= window.r0) & (row < window.r1) & (col >= window.c0) & (col < window.c1)
                 if not inside.any():
                     continue
-                z = (xyz["Z"][inside] * np.float64(scales[2])) + np.float64(offsets[2])
+                z = (xyz[inside, 2] * np.float64(scales[2])) + np.float64(offsets[2])
                 local = (row[inside] - window.r0) * width + (col[inside] - window.c0)
                 sums += np.bincount(local, weights=z, minlength=height * width)
                 counts += np.bincount(local, minlength=height * width)
@@ -735,7 +804,7 @@ class Gridded:
 
 
 def _sorted_parts(found, scratch, cell_size, tile, run):
-    _check_room(scratch, found.points * _XYZ.itemsize, f"gridding {found.points:,} points")
+    _check_room(scratch, found.points * _POINT_BYTES, f"gridding {found.points:,} points")
     blocks = _blocks(found, cell_size, tile)
     parts = run(_sort_part, _parts(found, scratch, blocks))
     return blocks, parts

@@ -206,6 +206,25 @@ def test_holes_are_told_small_or_large_across_tiles_and_filled_as_on_the_whole_g
     assert_same_grid(dem, expected_transform, expected, expected_transform)
 
 
+def test_a_header_that_understates_the_bounds_of_its_points(tiles, tmp_path):
+    """The blocks follow the headers' bounds; points beyond them still fall in their cells."""
+    dask = pytest.importorskip("dask")
+    files = sorted(tiles.glob("*.laz"))[:2]
+    short = tmp_path / "short.laz"
+    data = bytearray(files[1].read_bytes())
+    max_x, min_x, max_y = struct.unpack_from("<3d", data, 179)  # LAS 1.4: max x, min x, max y, min y, ...
+    struct.pack_into("<3d", data, 179, max_x - 30.0, min_x + 10.0, max_y - 20.0)
+    short.write_bytes(bytes(data))
+    assert laspy.open(str(short)).header.maxs[0] == max_x - 30.0
+    expected, expected_transform = reference(files, cell_size=1.0)
+    with dask.config.set(scheduler="threads"):
+        lidar_stream.grid_to_zarr([files[0], short], tmp_path / "dem.zarr", chunk=16, cell_size=1.0)
+    import zarr
+
+    dem = zarr.open_group(str(tmp_path / "dem.zarr"), mode="r")["elevation"][:]
+    assert_same_grid(dem, expected_transform, expected, expected_transform)
+
+
 def test_all_classes_explicit_classes_and_an_unclassified_mosaic(tiles, tmp_path):
     files = sorted(tiles.glob("*.laz"))[:2]
     elevation, gridded = lidar_stream.grid_to_array(files, cell_size=1.0, classes="all")
