@@ -101,9 +101,14 @@ def write_geotiff(array, path, *, info=None, tile=256, prefetch=2, progress=None
 
 
 def _bands(array, band, prefetch):
-    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead."""
+    """Yield ``(start, values)`` of consecutive row bands, computing up to ``prefetch`` ahead.
+
+    On the threaded scheduler the bands share one pool of its threads: each
+    calling thread would get a pool of its own, running ``prefetch`` times as
+    many tiles at once as there are cores, with their memory.
+    """
     starts = list(range(0, array.shape[0], band))
-    with ThreadPoolExecutor(max(1, prefetch)) as pool:
+    with _one_pool(), ThreadPoolExecutor(max(1, prefetch)) as pool:
         pending = [(s, pool.submit(_compute, array[s : s + band])) for s in starts[: prefetch + 1]]
         following = iter(starts[prefetch + 1 :])
         while pending:
@@ -117,6 +122,22 @@ def _bands(array, band, prefetch):
 
 def _compute(array):
     return np.asarray(array.compute())
+
+
+@contextlib.contextmanager
+def _one_pool():
+    """On the threaded scheduler, one pool of its threads for every computation started here."""
+    import dask
+    import dask.threaded
+    from dask.base import get_scheduler
+    from dask.system import CPU_COUNT
+
+    if get_scheduler() is not dask.threaded.get or dask.config.get("pool", None) is not None:
+        yield
+        return
+    with ThreadPoolExecutor(dask.config.get("num_workers", None) or CPU_COUNT) as shared, \
+            dask.config.set(pool=shared):
+        yield
 
 
 def write_zarr(arrays, path, *, info=None, compute=True):
