@@ -386,10 +386,13 @@ def _sort_part(job: _PartJob) -> _Part:
     name, blocks = job.path, job.blocks
     stats = np.zeros((len(job.streams), 5))
     stats[:, 1::2], stats[:, 2::2] = np.inf, -np.inf
-    keys, points = _Keys(blocks, job.local), []
+    keys = _Keys(blocks, job.local)
     read = 0
     try:
-        with laspy.open(job.path) as reader:
+        # LAZ 1.4 (point formats 6 to 10, COPC's) is decompressed layer by layer: only the layers used here
+        selection = laspy.DecompressionSelection
+        with laspy.open(job.path, decompression_selection=selection.xy_returns_channel() | selection.Z
+                        | selection.CLASSIFICATION) as reader:
             scales, offsets = np.asarray(reader.header.scales), np.asarray(reader.header.offsets)
             if job.start:
                 reader.seek(job.start)
@@ -423,32 +426,29 @@ def _sort_part(job: _PartJob) -> _Part:
                     stream = (~ground).astype(np.int32)
                 else:
                     _merge(stats[0], _bounds(x, y))
-                keys.key(stream, bx, by)
-                points.append(raw)
-                del x, y, cls
+                keys.add(stream, bx, by, raw)
+                del x, y, cls, raw
     except (laspy.LaspyException, OSError, RuntimeError) as error:
         raise ValueError(f"could not read point cloud {name!r}: {' '.join(str(error).split())} (truncated or "
                          "corrupt point records)") from None
     if read < job.count:
         raise ValueError(f"point cloud {name!r} holds fewer point records than its header's "
                          f"{job.start + job.count:,} (truncated file: {job.start + read:,} read)")
-    key, order = keys.sorted()
-    sorted_points = np.concatenate(points)[order] if points else np.zeros((0, 3), "<i4")
-    del points, order
-    sorted_points.tofile(job.out)
-    del sorted_points
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
-    counts = np.diff(np.r_[starts, len(key)])
-    return _Part(job.out, scales, offsets, keys.global_keys(key[starts]), starts.astype(np.int64),
-                 counts.astype(np.int64), stats)
+    run_keys, starts, counts = keys.write(job.out)
+    return _Part(job.out, scales, offsets, run_keys, starts, counts, stats)
 
 
 class _Keys:
-    """The keys (stream, block) of a part's points, chunk by chunk, and the order that sorts them.
+    """The points of a part sorted by key (stream, block), chunk by chunk, and written block after block.
 
-    Short keys (16 bits) number the blocks under the file's header bounds: a radix sort orders them six times
-    quicker than 32-bit keys. A point beyond those bounds (a header that understates them) turns the part to
-    keys over every block.
+    Each chunk is sorted on its own (a stable sort: within a block, the
+    file's order) and kept as runs of keys; :meth:`write` writes, key after
+    key, that key's run of every chunk: the part's points sorted by key,
+    never gathered in one array. Short keys (16 bits) number the blocks
+    under the file's header bounds: a radix sort orders them six times
+    quicker than 32-bit keys. A point beyond those bounds (a header that
+    understates them) turns the part to keys over every block (the same
+    order: both follow stream, block row, block column).
     """
 
     def __init__(self, blocks: Blocks, local):
@@ -457,30 +457,49 @@ class _Keys:
         self.width = self.bx1 - self.bx0 + 1
         self.cells = self.width * (self.by1 - self.by0 + 1)
         self.short = 2 * self.cells <= 1 << 16
-        self.chunks = []
+        self.chunks = []  # (keys of the runs, starts, counts, points sorted)
 
-    def key(self, stream, bx, by):
-        if self.short and not (bx.min(initial=self.bx0) >= self.bx0 and bx.max(initial=self.bx1) <= self.bx1
-                               and by.min(initial=self.by0) >= self.by0 and by.max(initial=self.by1) <= self.by1):
-            self.chunks = [self.global_keys(k).astype(np.int32) for k in self.chunks]
+    def add(self, stream, bx, by, points):
+        """Sort the chunk of ``points`` by key (``stream``: None for one stream) and keep it."""
+        if self.short and len(bx) and not (bx.min() >= self.bx0 and bx.max() <= self.bx1 and by.min() >= self.by0
+                                           and by.max() <= self.by1):
+            self.chunks = [(self.global_keys(k), s, c, p) for k, s, c, p in self.chunks]
             self.short = False
         if self.short:
             key = ((by - self.by0) * self.width + (bx - self.bx0)).astype(np.uint16)
             if stream is not None:
                 key += (stream * self.cells).astype(np.uint16)
         else:
-            key = by * np.int32(self.blocks.nx) + bx
+            key = by.astype(np.int64) * self.blocks.nx + bx
             if stream is not None:
-                key += stream * np.int32(self.blocks.count)
-        self.chunks.append(key)
-        return key
-
-    def sorted(self):
-        """The keys in order, and the order (stable: within a block, the file's order)."""
-        key = np.concatenate(self.chunks) if self.chunks else np.zeros(0, np.uint16)
-        self.chunks = []
+                key += stream.astype(np.int64) * self.blocks.count
         order = np.argsort(key, kind="stable")
-        return key[order], order
+        key = key[order]
+        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
+        counts = np.diff(np.r_[starts, len(key)])
+        self.chunks.append((key[starts].astype(np.int64), starts, counts, np.take(points, order, axis=0)))
+
+    def write(self, path):
+        """Write the points sorted by key to ``path``: the keys, the runs' starts and counts (in points)."""
+        if not self.chunks:
+            open(path, "wb").close()
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        keys = np.unique(np.concatenate([k for k, _, _, _ in self.chunks]))
+        per_chunk = []
+        for k, s, c, _ in self.chunks:
+            at = np.searchsorted(keys, k)
+            starts, counts = np.zeros(len(keys), np.int64), np.zeros(len(keys), np.int64)
+            starts[at], counts[at] = s, c
+            per_chunk.append((starts, counts))
+        totals = sum(counts for _, counts in per_chunk)
+        with open(path, "wb") as f:
+            for i in range(len(keys)):
+                for (starts, counts), (_, _, _, points) in zip(per_chunk, self.chunks):
+                    if counts[i]:
+                        f.write(memoryview(points[starts[i] : starts[i] + counts[i]]))
+        self.chunks = []
+        starts = np.r_[0, np.cumsum(totals)[:-1]]
+        return self.global_keys(keys), starts.astype(np.int64), totals.astype(np.int64)
 
     def global_keys(self, key):
         """The keys over every block (int64) of keys of this part."""
@@ -574,7 +593,7 @@ class _TileJob:
     frame: lidar.GridFrame
     window: _Window
     runs: tuple  # (file, scales, offsets, ((start, count), ...)) of each part
-    out: str | None  # the Zarr array written, or None: the tile is returned
+    out: object  # where the tile is written (a _Tiles, a _ZarrTiles), or None: it is returned
 
 
 def _tile_runs(parts, chosen, blocks: Blocks, frame, window: _Window):
@@ -623,7 +642,7 @@ def _grid_tile(job: _TileJob):
         mean = (sums / counts).reshape(height, width)
     if job.out is None:
         return mean
-    _zarr_array(job.out)[window.r0 : window.r1, window.c0 : window.c1] = mean
+    job.out.write(window, mean)
     return bool(np.isnan(mean).any())
 
 
@@ -632,8 +651,8 @@ def _grid_tile(job: _TileJob):
 
 @dataclass(frozen=True)
 class _LabelJob:
-    mean: str
-    labels: str
+    mean: _Tiles
+    labels: _Tiles
     window: _Window
     rows: int
     cols: int
@@ -646,7 +665,7 @@ def _label_tile(job: _LabelJob):
 
     outer = job.window.grown(lidar.hole_reach(job.max_hole), job.rows, job.cols)
     o = outer
-    empty = np.isnan(_zarr_array(job.mean)[o.r0 : o.r1, o.c0 : o.c1])
+    empty = np.isnan(job.mean.read(o))
     core = job.window.within(outer)
     # beyond the grid counts as empty (border_value 1), as on the whole grid; a tile's own edges lie
     # hole_reach cells inside the outer window, so that the erosion sees all it needs
@@ -655,7 +674,7 @@ def _label_tile(job: _LabelJob):
     has_far = np.zeros(n + 1, dtype=bool)
     has_far[labels[far]] = True
     signed = np.where(has_far[labels], -labels, labels).astype(np.int32)
-    _zarr_array(job.labels)[job.window.r0 : job.window.r1, job.window.c0 : job.window.c1] = signed
+    job.labels.write(job.window, signed)
     edges = (signed[0].copy(), signed[-1].copy(), signed[:, 0].copy(), signed[:, -1].copy())
     return edges, bool(has_far.any())
 
@@ -709,15 +728,15 @@ def _large_labels(edges):
 
 @dataclass(frozen=True)
 class _FillJob:
-    mean: str
-    labels: str
+    mean: _Tiles
+    labels: _Tiles
     window: _Window
     rows: int
     cols: int
     tile: int
     halo: int
     large: dict  # (i, j) -> the tile's large positive labels, for the tiles the halo reaches
-    out: str | None
+    out: object  # where the tile is written (a _ZarrTiles), or None: it is returned
 
 
 def _fill_tile(job: _FillJob):
@@ -726,8 +745,8 @@ def _fill_tile(job: _FillJob):
 
     outer = job.window.grown(job.halo, job.rows, job.cols)
     o = outer
-    values = _zarr_array(job.mean)[o.r0 : o.r1, o.c0 : o.c1]
-    labels = _zarr_array(job.labels)[o.r0 : o.r1, o.c0 : o.c1]
+    values = job.mean.read(o)
+    labels = job.labels.read(o)
     small = np.zeros(labels.shape, dtype=bool)
     for i in range(o.r0 // job.tile, (o.r1 - 1) // job.tile + 1):
         for j in range(o.c0 // job.tile, (o.c1 - 1) // job.tile + 1):
@@ -747,7 +766,7 @@ def _fill_tile(job: _FillJob):
     result = np.ascontiguousarray(values[core])
     if job.out is None:
         return result
-    _zarr_array(job.out)[job.window.r0 : job.window.r1, job.window.c0 : job.window.c1] = result
+    job.out.write(job.window, result)
     return None
 
 
@@ -779,10 +798,51 @@ def run_on_dask(function, jobs) -> list:
     return list(dask.compute(*[dask.delayed(function, pure=False)(job) for job in jobs]))
 
 
-def _zarr_array(path):
-    import zarr
+@dataclass(frozen=True)
+class _Tiles:
+    """A scratch raster of ``tile`` x ``tile`` tiles, a ``.npy`` file each; windows are read through memory maps."""
 
-    return zarr.open_array(path, mode="r+")
+    folder: str
+    name: str
+    tile: int
+    rows: int
+    cols: int
+    dtype: str
+    fill: float
+
+    def _path(self, i, j):
+        return os.path.join(self.folder, f"{self.name}-{i}-{j}.npy")
+
+    def write(self, window: _Window, values):
+        np.save(self._path(window.r0 // self.tile, window.c0 // self.tile), values)
+
+    def read(self, window: _Window):
+        out = np.full(window.shape, self.fill, dtype=self.dtype)
+        t = self.tile
+        for i in range(window.r0 // t, (window.r1 - 1) // t + 1):
+            for j in range(window.c0 // t, (window.c1 - 1) // t + 1):
+                path = self._path(i, j)
+                if not os.path.exists(path):
+                    continue
+                part = _Window(max(i * t, window.r0), min((i + 1) * t, window.r1), max(j * t, window.c0),
+                               min((j + 1) * t, window.c1))
+                values = np.load(path, mmap_mode="r")
+                out[part.within(window)] = values[part.within(_Window(i * t, i * t + values.shape[0], j * t,
+                                                                      j * t + values.shape[1]))]
+                del values
+        return out
+
+
+@dataclass(frozen=True)
+class _ZarrTiles:
+    """The 2D array ``path`` of a Zarr store, written tile by tile."""
+
+    path: str
+
+    def write(self, window: _Window, values):
+        import zarr
+
+        zarr.open_array(self.path, mode="r+")[window.r0 : window.r1, window.c0 : window.c1] = values
 
 
 def _check_room(folder, nbytes, what):
@@ -923,10 +983,8 @@ def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar
         try:
             group = zarr.open_group(str(partial), mode="w")
             group.create_array("elevation", shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan)
-            elevation = str(partial / "elevation")
-            mean = elevation if max_hole == 0 else str(folder / "mean.zarr")
-            if max_hole:
-                zarr.create_array(mean, shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan)
+            elevation = _ZarrTiles(str(partial / "elevation"))
+            mean = elevation if max_hole == 0 else _Tiles(str(folder), "mean", chunk, *shape, "f8", np.nan)
             windows = _windows(frame, chunk)
             flat = [w for row in windows for w in row]
             empty = run(_grid_tile, [_TileJob(frame, w, _tile_runs(parts, chosen, blocks, frame, w), mean)
@@ -935,8 +993,7 @@ def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar
             nodata = float("nan") if any(empty) else None
             if max_hole and any(empty):
                 start = step(f"grid: holes up to {max_hole} cells across filled")
-                labels = str(folder / "labels.zarr")
-                zarr.create_array(labels, shape=shape, chunks=chunks, dtype="i4", fill_value=0)
+                labels = _Tiles(str(folder), "labels", chunk, *shape, "i4", 0)
                 labelled = run(_label_tile, [_LabelJob(mean, labels, w, frame.rows, frame.cols, max_hole)
                                              for w in flat])
                 n_cols = len(windows[0])
@@ -955,18 +1012,14 @@ def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar
                 run(_fill_tile, jobs)
                 done(start, "grid: holes filled")
             elif max_hole:  # no hole: the means are the DEM
-                _copy_tiles(zarr.open_array(mean, mode="r"), zarr.open_array(elevation, mode="r+"), flat)
+                for w in flat:
+                    elevation.write(w, mean.read(w))
             info = RasterInfo((frame.cell, frame.cell), nodata, Georeference(found.crs, frame.transform, None, None))
             group.attrs[ATTRS_KEY] = info.to_attrs()
             commit(partial, path)
         finally:
             discard(partial)
     return Gridded(frame, found.crs, nodata, _describe(frame, what), found.points)
-
-
-def _copy_tiles(source, target, windows):
-    for w in windows:
-        target[w.r0 : w.r1, w.c0 : w.c1] = source[w.r0 : w.r1, w.c0 : w.c1]
 
 
 class _scratch_folder:
