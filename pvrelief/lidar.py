@@ -16,6 +16,10 @@ The gridding is the usual one of DEM production from classified point clouds:
 
 The file's CRS (its WKT or GeoTIFF-keys VLR) is kept. Heights are taken in the
 unit of the coordinates, as LAS files store them.
+
+Files of more than :data:`STREAM_POINTS` points, folders of tiles and lists
+of files (one mosaic) are gridded the same way without holding their points
+(:mod:`pvrelief.lidar_stream`).
 """
 
 from __future__ import annotations
@@ -283,11 +287,20 @@ def _harmonic_fill(values, unknown):
         known = inside & (other < 0)
         rhs[known] += flat[neighbour[known]]
     i, j = np.concatenate(i_s), np.concatenate(j_s)
-    matrix = sp.csr_matrix((np.concatenate([diag, -np.ones(len(i))]),
-                            (np.concatenate([np.arange(len(where)), i]), np.concatenate([np.arange(len(where)), j]))),
-                           shape=(len(where), len(where)))
     filled = flat.copy()
-    filled[where] = spsolve(matrix, rhs)
+    # a cell with no unknown neighbour (most holes of a sparse cloud are single cells) is the mean of its
+    # neighbours: its equation alone; the others are solved together
+    linked = np.zeros(len(where), dtype=bool)
+    linked[i] = True
+    filled[where[~linked]] = rhs[~linked] / diag[~linked]
+    if linked.any():
+        sub = np.flatnonzero(linked)
+        renumber = np.full(len(where), -1, dtype=np.int64)
+        renumber[sub] = np.arange(len(sub))
+        i, j, n = renumber[i], renumber[j], len(sub)
+        matrix = sp.csr_matrix((np.concatenate([diag[sub], -np.ones(len(i))]),
+                                (np.concatenate([np.arange(n), i]), np.concatenate([np.arange(n), j]))), shape=(n, n))
+        filled[where[sub]] = spsolve(matrix, rhs[sub])
     return filled.reshape(rows, cols)
 
 
@@ -308,7 +321,7 @@ def read_lidar(path, *, cell_size=None, classes="auto", max_hole=MAX_HOLE):
     if lidar_stream.is_mosaic(path) or _point_count(path) > STREAM_POINTS:
         check_cell_size(cell_size)
         elevation, gridded = lidar_stream.grid_to_array(path, cell_size=cell_size, classes=classes,
-                                                        max_hole=max_hole)
+                                                        max_hole=max_hole, run=lidar_stream.run_on_threads())
         cell = gridded.frame.cell
         return (elevation, (cell, cell), Georeference(gridded.crs, gridded.frame.transform, None, None),
                 gridded.description)

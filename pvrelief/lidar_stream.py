@@ -623,27 +623,48 @@ def _grid_tile(job: _TileJob):
     height, width = window.shape
     sums = np.zeros(height * width)
     counts = np.zeros(height * width, np.int64)
-    for path, scales, offsets, runs in job.runs:
-        for start, count in runs:
-            for at in range(start, start + count, CHUNK_POINTS):
-                n = min(CHUNK_POINTS, start + count - at)
-                xyz = np.fromfile(path, dtype="<i4", count=3 * n, offset=at * _POINT_BYTES).reshape(n, 3)
-                x = (xyz[:, 0] * np.float64(scales[0])) + np.float64(offsets[0])
-                y = (xyz[:, 1] * np.float64(scales[1])) + np.float64(offsets[1])
-                row, col = frame.indices(x, y)
-                inside = (row >= window.r0) & (row < window.r1) & (col >= window.c0) & (col < window.c1)
-                if not inside.any():
-                    continue
-                z = (xyz[inside, 2] * np.float64(scales[2])) + np.float64(offsets[2])
-                local = (row[inside] - window.r0) * width + (col[inside] - window.c0)
-                sums += np.bincount(local, weights=z, minlength=height * width)
-                counts += np.bincount(local, minlength=height * width)
+    for xyz, scales, offsets in _batches(job.runs):
+        x = (xyz[:, 0] * np.float64(scales[0])) + np.float64(offsets[0])
+        y = (xyz[:, 1] * np.float64(scales[1])) + np.float64(offsets[1])
+        row, col = frame.indices(x, y)
+        del x, y
+        inside = (row >= window.r0) & (row < window.r1) & (col >= window.c0) & (col < window.c1)
+        z = (xyz[inside, 2] * np.float64(scales[2])) + np.float64(offsets[2])
+        local = (row[inside] - window.r0) * width + (col[inside] - window.c0)
+        sums += np.bincount(local, weights=z, minlength=height * width)
+        counts += np.bincount(local, minlength=height * width)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = (sums / counts).reshape(height, width)
     if job.out is None:
         return mean
     job.out.write(window, mean)
     return bool(np.isnan(mean).any())
+
+
+def _batches(runs):
+    """The points of the runs ``(file, scales, offsets, ((start, count), ...))``, in batches of one file's scales.
+
+    A batch gathers runs up to :data:`CHUNK_POINTS` points (a run is split if longer): few large arrays, so that
+    NumPy works outside the interpreter's lock and threads run side by side.
+    """
+    pending, n, key = [], 0, None
+    for path, scales, offsets, spans in runs:
+        if key is not None and key != (scales, offsets) and pending:
+            yield np.concatenate(pending), *key
+            pending, n = [], 0
+        key = (scales, offsets)
+        with open(path, "rb") as f:
+            for start, count in spans:
+                for at in range(start, start + count, CHUNK_POINTS):
+                    m = min(CHUNK_POINTS, start + count - at)
+                    f.seek(at * _POINT_BYTES)
+                    pending.append(np.fromfile(f, dtype="<i4", count=3 * m).reshape(m, 3))
+                    n += m
+                    if n >= CHUNK_POINTS:
+                        yield np.concatenate(pending), *key
+                        pending, n = [], 0
+    if pending:
+        yield np.concatenate(pending), *key
 
 
 # -- step 4: the holes, tile by tile ------------------------------------------------------------------
@@ -926,7 +947,7 @@ def grid_to_array(inputs, *, cell_size=None, classes="auto", max_hole=lidar.MAX_
 
 
 def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar.MAX_HOLE, chunk=512,
-                 scratch=None, run=None, found=None, log=None):
+                 scratch=None, run=None, found=None, log=None, compress=True):
     """Grid point clouds of any number of points to a DEM in the Zarr store ``path``, tile by tile.
 
     The store is a group holding ``elevation`` (float64, north up, chunks of
@@ -936,6 +957,8 @@ def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar
     partial store and renamed when complete. The tasks run with ``run``
     (default: on the current Dask scheduler, :func:`run_on_dask`); the scratch
     files lie in a temporary folder of ``scratch`` (default: beside ``path``).
+    ``compress=False`` stores the DEM uncompressed (quicker, for a DEM of a
+    run's own); ``log`` is a step log (``log.step(message)``, ``log.done(start, message)``).
 
     Returns
     -------
@@ -982,7 +1005,8 @@ def grid_to_zarr(inputs, path, *, cell_size=None, classes="auto", max_hole=lidar
         discard(partial)
         try:
             group = zarr.open_group(str(partial), mode="w")
-            group.create_array("elevation", shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan)
+            group.create_array("elevation", shape=shape, chunks=chunks, dtype="f8", fill_value=np.nan,
+                               **({} if compress else {"compressors": None}))
             elevation = _ZarrTiles(str(partial / "elevation"))
             mean = elevation if max_hole == 0 else _Tiles(str(folder), "mean", chunk, *shape, "f8", np.nan)
             windows = _windows(frame, chunk)

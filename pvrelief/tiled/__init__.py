@@ -22,7 +22,9 @@ Shading needs no VTK: :func:`shade` evaluates the formulas of the shader
 seen from above with one fixed light, into an RGB ``uint8`` raster.
 
 Rasters are read lazily from anything GDAL reads (window by window) or Zarr
-(:func:`open_raster`; a LAS/LAZ is gridded in memory first) and written band
+(:func:`open_raster`; a LAS/LAZ is gridded in memory first, its points
+streamed; :func:`pvrelief.tiled.render.render_raster` grids point clouds of
+any size and mosaics of tiles tile by tile, :mod:`pvrelief.lidar_stream`) and written band
 by band to a tiled GeoTIFF or Cloud-Optimised GeoTIFF (:func:`write_geotiff`,
 with the input's CRS and transform) or chunk by chunk to Zarr
 (:func:`write_zarr`): the raster is never held whole, so a worker's memory is

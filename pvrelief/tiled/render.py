@@ -204,7 +204,8 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
                 with dask.config.set(scheduler=where.scheduler), where.failures():
                     start = log.step(f"grid {found.name}: {found.points:,} points, on {where}")
                     gridded = lidar_stream.grid_to_zarr(path, dem_store, chunk=chunk, found=found, log=log,
-                                                        run=lidar_stream.run_on_dask, **cloud_options)
+                                                        run=lidar_stream.run_on_dask, compress=dem is not None,
+                                                        **cloud_options)
                     log.done(start, f"grid: {gridded.description}, "
                                     f"{gridded.points / max(time.perf_counter() - start, 1e-9):,.0f} points/s")
                     source = open_raster_source(dem_store)
