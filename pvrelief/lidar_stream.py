@@ -776,13 +776,16 @@ def _fill_tile(job: _FillJob):
             overlap = _Window(max(part.r0, o.r0), min(part.r1, o.r1), max(part.c0, o.c0), min(part.c1, o.c1))
             where = overlap.within(outer)
             piece = labels[where]
-            small[where] = (piece > 0) & ~np.isin(piece, job.large[i, j])
+            large = np.zeros(max(int(piece.max(initial=0)), int(job.large[i, j].max(initial=0))) + 1, dtype=bool)
+            large[job.large[i, j]] = True
+            small[where] = (piece > 0) & ~large[np.maximum(piece, 0)]
     core = job.window.within(outer)
     if small[core].any():
         # only the pieces of small holes that reach the tile are solved (each has data beside it, within the halo)
-        pieces, _ = ndimage.label(small)
-        reaching = np.unique(pieces[core])
-        unknown = np.isin(pieces, reaching[reaching > 0])
+        pieces, n = ndimage.label(small)
+        reaching = np.bincount(pieces[core].ravel(), minlength=n + 1) > 0
+        reaching[0] = False
+        unknown = reaching[pieces]
         values = lidar._harmonic_fill(values, unknown)
     result = np.ascontiguousarray(values[core])
     if job.out is None:
