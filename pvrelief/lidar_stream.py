@@ -62,8 +62,8 @@ POINTS_PER_PART = 4_000_000
 CHUNK_POINTS = 1_000_000
 #: Tile size of the grid held in memory (:func:`grid_to_array`).
 MEMORY_TILE = 1024
-# The blocks the points are sorted into: about a quarter of a tile's side (a tile reads about 1.6 times its points).
-_BLOCKS_PER_TILE = 4
+# The blocks the points are sorted into: about an eighth of a tile's side (a tile reads about 1.3 times its points).
+_BLOCKS_PER_TILE = 8
 _MAX_BLOCKS = 1 << 22
 # A point's integer coordinates, as the file stores them: X, Y, Z, int32.
 _POINT_BYTES = 12
@@ -406,9 +406,6 @@ def _sort_part(job: _PartJob) -> _Part:
                 if job.streams == ("kept",):
                     keep = np.isin(cls, job.classes)
                     raw = raw[keep]
-                else:
-                    raw = np.ascontiguousarray(raw)
-                del chunk
                 # x, y as laspy scales them (chunk.x): (X * scale) + offset
                 x = (raw[:, 0] * scales[0]) + offsets[0]
                 y = (raw[:, 1] * scales[1]) + offsets[1]
@@ -426,8 +423,8 @@ def _sort_part(job: _PartJob) -> _Part:
                     stream = (~ground).astype(np.int32)
                 else:
                     _merge(stats[0], _bounds(x, y))
-                keys.add(stream, bx, by, raw)
-                del x, y, cls, raw
+                keys.add(stream, bx, by, raw)  # (raw may be a view of the chunk's records: sorted into a copy)
+                del x, y, cls, raw, chunk
     except (laspy.LaspyException, OSError, RuntimeError) as error:
         raise ValueError(f"could not read point cloud {name!r}: {' '.join(str(error).split())} (truncated or "
                          "corrupt point records)") from None
@@ -492,12 +489,11 @@ class _Keys:
             starts[at], counts[at] = s, c
             per_chunk.append((starts, counts))
         totals = sum(counts for _, counts in per_chunk)
-        with open(path, "wb") as f:
-            for i in range(len(keys)):
-                for (starts, counts), (_, _, _, points) in zip(per_chunk, self.chunks):
-                    if counts[i]:
-                        f.write(memoryview(points[starts[i] : starts[i] + counts[i]]))
+        runs = [points[starts[i] : starts[i] + counts[i]] for i in range(len(keys))
+                for (starts, counts), (_, _, _, points) in zip(per_chunk, self.chunks) if counts[i]]
         self.chunks = []
+        (np.concatenate(runs) if runs else np.zeros((0, 3), "<i4")).tofile(path)
+        del runs
         starts = np.r_[0, np.cumsum(totals)[:-1]]
         return self.global_keys(keys), starts.astype(np.int64), totals.astype(np.int64)
 
