@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/bench_lidar.py [--points 10000000] [--tiles K] [--density 10] [--scales 35 55 75]
-        [--directions 8] [--chunk 512] [--scheduler threads|local] [--workers 2] [--in-memory]
+        [--directions 8] [--chunk 512] [--scheduler threads|local] [--workers 2] [--in-memory] [--grid-only]
         [--keep DIR] [--input PATH ...]
 
 The data are made here (laspy + lazrs), chunk by chunk: a synthetic terrain
@@ -16,7 +16,8 @@ side (K a square: 4, 9, 16, ...), over one continuous terrain. Then, and timed:
 1. (``--in-memory``, one file) reading the LAZ whole and gridding its ground
    points in this process, as ``pvrelief.lidar.grid_points`` does in memory
    (the reference the streaming gridding equals);
-2. ``pvrelief render-raster INPUT -o OUT.tif``, the whole command in a fresh
+2. ``pvrelief render-raster INPUT -o OUT.tif`` (``--grid-only``: the gridding
+   alone, to a DEM in Zarr, with its CPU time), the whole command in a fresh
    process: the points streamed into the grid tile by tile (sorted by place,
    a mean per cell, holes joined across tiles and filled), the DEM written to
    Zarr as it goes, then analysed, combined and shaded tile by tile on
@@ -153,6 +154,7 @@ def main():
     parser.add_argument("--workers", type=int, default=2, help="workers of --scheduler local")
     parser.add_argument("--memory-limit", default="2GB", help="memory limit of each worker of --scheduler local")
     parser.add_argument("--in-memory", action="store_true", help="also read and grid the file in memory")
+    parser.add_argument("--grid-only", action="store_true", help="time the gridding alone (to Zarr), not the render")
     parser.add_argument("--keep", default=None, metavar="DIR", help="write the data and the picture here")
     parser.add_argument("--input", default=None, nargs="+", metavar="PATH", help="use these point clouds")
     args = parser.parse_args()
@@ -193,10 +195,15 @@ def main():
               f"{elevation.shape[0]} cells of {transform[0]:g} m), peak RSS {peak_rss_mb():,.0f} MB")
         del x, y, z, elevation
 
+    if args.grid_only:
+        grid_alone(inputs, folder, n_points, args)
+        return
     out = os.path.join(folder, "relief.tif")
     command = [sys.executable, "-m", "pvrelief", "render-raster", *inputs, "-o", out, "--scales",
                *map(str, args.scales), "--directions", str(args.directions), "--chunk", str(args.chunk),
                "--scheduler", args.scheduler, "--workers", str(args.workers), "--memory-limit", args.memory_limit]
+    load = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     memory = TreeMemory(process.pid)
@@ -206,6 +213,8 @@ def main():
     memory.join()
     if process.returncode != 0:
         sys.exit(f"render-raster failed: {stderr.strip()}")
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     steps = [line.strip() for line in stderr.splitlines() if line.strip() and "rows" not in line]
     print(f"2. pvrelief render-raster of {n_points:,} points ({', '.join(inputs)}), --scheduler {args.scheduler}"
           + (f" --workers {args.workers}" if args.scheduler == "local" else "") + f": {t_total:.1f} s in all")
@@ -220,8 +229,58 @@ def main():
           f"(getrusage): {peak_rss_mb(resource.RUSAGE_CHILDREN):,.0f} MB; of all at once: {memory.total:,.0f} MB")
     for rss, what in peaks[1:4]:
         print(f"     also {rss:,.0f} MB ({what.strip()[:60]})")
+    print(f"   CPU time of the command and its processes: {cpu:.0f} s ({cpu / t_total:.2f} cores busy on average, "
+          f"of {os.cpu_count()}); load average {load:.1f} before, {os.getloadavg()[0]:.1f} after (other jobs count)")
     print(f"total end to end: {t_total:.1f} s for {n_points:,} points; picture "
           f"{os.path.getsize(out) / 2**20:.1f} MB at {out}")
+
+
+GRID_SCRIPT = """
+import sys, time, dask
+from pvrelief import lidar_stream
+from pvrelief.cli.options import Log
+from pvrelief.tiled.render import Scheduler
+inputs, out, scheduler, workers, limit = sys.argv[1:-4], sys.argv[-4], sys.argv[-3], int(sys.argv[-2]), sys.argv[-1]
+with Scheduler(scheduler, workers=workers, memory_limit=limit) as where, dask.config.set(scheduler=where.scheduler):
+    start = time.perf_counter()
+    gridded = lidar_stream.grid_to_zarr(inputs if len(inputs) > 1 else inputs[0], out, log=Log(False),
+                                        compress=False)
+    print(f"{time.perf_counter() - start:.2f} {gridded.description}")
+"""
+
+
+def grid_alone(inputs, folder, n_points, args):
+    """The gridding alone (to a DEM in Zarr), in a fresh process: its time, its CPU time, its memory."""
+    import shutil
+
+    out = os.path.join(folder, "dem.zarr")
+    shutil.rmtree(out, ignore_errors=True)
+    load = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    process = subprocess.Popen([sys.executable, "-c", GRID_SCRIPT, *inputs, out, args.scheduler, str(args.workers),
+                                args.memory_limit], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    memory = TreeMemory(process.pid)
+    stdout, stderr = process.communicate()
+    t_total = time.perf_counter() - start
+    memory.done.set()
+    memory.join()
+    if process.returncode != 0:
+        sys.exit(f"gridding failed: {stderr.strip()}")
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    t_grid, description = stdout.strip().splitlines()[-1].split(" ", 1)
+    t_grid = float(t_grid)
+    print(f"gridding alone ({', '.join(inputs)}), --scheduler {args.scheduler}: {description}")
+    for line in stderr.splitlines():
+        if line.strip():
+            print(f"     {line.strip()}")
+    print(f"   {t_grid:.1f} s: {n_points / t_grid / 1e6:.2f} M points/s; the process {t_total:.1f} s with its start, "
+          f"CPU time {cpu:.0f} s ({n_points / cpu / 1e6:.2f} M points per CPU second: "
+          f"{2 * n_points / cpu / 1e6:.2f} M points/s on 2 free cores)")
+    print(f"   peak RSS of any process {max(m for m, _ in memory.peaks.values()):,.0f} MB, of all at once "
+          f"{memory.total:,.0f} MB; load average {load:.1f} before, {os.getloadavg()[0]:.1f} after")
+    shutil.rmtree(out, ignore_errors=True)
 
 
 def _points(path):
