@@ -130,8 +130,9 @@ def read(
     >>> pvrelief.read(path, spacing=(30.0, 20.0)).spacing
     (30.0, 20.0, 1.0)
     """
+    mosaic = (spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration, mesh_from_points)
     if isinstance(path, (list, tuple)):
-        return _read_mosaic(path, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration)
+        return _read_mosaic(path, *mosaic)
     try:
         path = Path(os.fspath(path))
     except TypeError:
@@ -139,7 +140,7 @@ def read(
     if not path.exists():
         raise ValueError(f"path {str(path)!r}: no such file")
     if path.is_dir() and _holds_point_clouds(path):
-        return _read_mosaic(path, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration)
+        return _read_mosaic(path, *mosaic)
     if not path.is_file():
         raise ValueError(f"path {str(path)!r} is not a file (nor a folder of .las/.laz tiles)")
     if path.stat().st_size == 0:
@@ -249,10 +250,14 @@ def _holds_point_clouds(folder: Path) -> bool:
         p.suffix.lower() in POINT_CLOUD_SUFFIXES for p in folder.iterdir() if not p.name.startswith("."))
 
 
-def _read_mosaic(paths, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration) -> pv.ImageData:
+def _read_mosaic(paths, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration,
+                 mesh_from_points) -> pv.ImageData:
     """Point clouds (a folder of tiles, a list of files) gridded as one mosaic (:mod:`pvrelief.lidar_stream`)."""
     from pvrelief import lidar_stream
 
+    if mesh_from_points is not None:
+        raise ValueError("mesh_from_points: an option for scans as points (a PLY without faces, .e57, .xyz), but "
+                         "the inputs are LiDAR tiles, read as a height field")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
     height_field(np.array([[0.0, 1.0], [0.0, 1.0]]), spacing=1.0 if spacing is None else spacing, **options)
     if nodata is not None:

@@ -81,7 +81,8 @@ def test_parameters_are_the_commands_options():
     parser = cli.build_parser()
     subparsers = next(a for a in parser._actions if a.dest == "command").choices
     left_out = {"size", "view", "background", "color_by", "products", "output", "geometry", "fits", "quiet", "help",
-                "encoding", "arrays", "mesh_from_points", "displacement", "strength", "midlevel"}  # a .glb's, a scan's
+                "encoding", "arrays", "mesh_from_points", "displacement", "strength", "midlevel",  # a .glb's, a scan's
+                "mosaic"}  # several LiDAR tiles as one: a layer is one input
     for algorithm in qgis_algorithms.ALGORITHMS:
         expected = {a.dest: a for a in subparsers[algorithm]._actions if a.option_strings and a.dest not in left_out}
         if algorithm == "analyze":

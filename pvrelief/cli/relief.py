@@ -494,6 +494,9 @@ def _check_color(text):
 
 def _analyze_command(args, log):
     if args.displacement is not None:  # a base mesh and its displacement map: texture maps
+        if len(args.input) != 1:
+            raise UsageError("--displacement: one base mesh at a time")
+        args.input = args.input[0]
         displaced.analyze(args, log)
         return
     suffix = Path(args.output).suffix.lower()
