@@ -383,6 +383,7 @@ def test_bad_inputs_are_refused_with_a_clear_message(tiles, tmp_path):
         (["render-raster", "{a}", "{utm34}", "-o", "{tmp}/out.tif"], "mixed CRS"),
         (["render-raster", "{a}", "{tmp}/notes.txt", "-o", "{tmp}/out.tif"], "not a .las/.laz point cloud"),
         (["render-raster", "{a}", "-o", "{tmp}/out.tif", "--dem", "{tmp}/dem.png"], "the DEM must be"),
+        (["render-raster", "{tmp}/dem.npy", "-o", "{tmp}/out.tif", "--dem", "{tmp}/dem.zarr"], "only point clouds"),
         (["analyze", "{empty}", "-o", "{tmp}/out.vti"], "not a file"),
         (["analyze", "{a}", "{utm34}", "-o", "{tmp}/out.vti"], "mixed CRS"),
         (["render", "{a}", "{tmp}/notes.txt", "--mosaic", "-o", "{tmp}/out.png"], "not a .las/.laz point cloud"),
@@ -391,6 +392,7 @@ def test_bad_inputs_are_refused_with_a_clear_message(tiles, tmp_path):
 def test_cli_bad_mosaics_give_one_line_and_exit_2(tiles, tmp_path, capsys, command, needle):
     (tmp_path / "empty").mkdir()
     (tmp_path / "notes.txt").write_text("nothing")
+    np.save(tmp_path / "dem.npy", np.add.outer(np.arange(40.0), np.arange(50.0)))
     rng = np.random.default_rng(2)
     x, y = rng.uniform(500000, 500050, 500), rng.uniform(4000000, 4000050, 500)
     write_cloud(tmp_path / "utm34.laz", x, y, surface(x, y), np.full(500, 2, np.uint8), epsg=32634)
