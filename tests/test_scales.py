@@ -119,3 +119,22 @@ def test_the_choice_is_recorded_and_survives_a_file(tmp_path):
     counts = np.asarray(back.field_data["relief_scales"])
     np.testing.assert_allclose(lengths, (counts - 1) * float(back.field_data["relief_spacing"][0]))
     assert float(back.field_data["relief_landform_scale"][0]) == pytest.approx(params.LANDFORM_FACTOR * lengths[-1])
+
+
+def test_the_landform_of_a_slope_leaves_no_rim_at_borders_and_holes():
+    """A first-order regression follows a slope up to a border or a hole, where a Gaussian mean would bend
+    towards the side with data (a rim of false relief as wide as the filter)."""
+    from pvrelief.analysis.landform import landform
+
+    y, x = np.mgrid[0:120, 0:150] * 1.0
+    slope = 0.3 * x - 0.2 * y + 7.0
+    valid = np.ones(slope.shape, bool)
+    valid[40:70, 60:100] = False
+    relief = (slope - landform(slope, valid, 1.0, 1.0, 8.0))[valid]
+    assert np.abs(relief).max() < 1e-6
+    # and a bump narrower than the scale stays relief; a hill much wider goes into the landform (all but its
+    # bend times sigma^2 / 2, a gentle offset: 2% of its height)
+    bump = np.exp(-((x - 30) ** 2 + (y - 30) ** 2) / (2 * 3.0**2))
+    hill = 20 * np.exp(-((x - 75) ** 2 + (y - 60) ** 2) / (2 * 60.0**2))
+    out = (bump + hill) - landform(bump + hill, np.ones(slope.shape, bool), 1.0, 1.0, 8.0)
+    assert out[30, 30] > 0.8 and np.abs(out - bump)[60:, 100:].max() < 0.025 * 20
