@@ -1,8 +1,8 @@
 /* Multi-direction, multi-scale cubic fits on a triangle mesh (docs/math.md sections 2-3).
  *
- * One work item per vertex. Its 2 * RELIEF_D walks (both sides of every slicing plane)
- * run in the 16 lanes of vector registers, in lockstep: each iteration crosses one
- * triangle in every live walk. Each walk follows the intersection of its plane with
+ * One work item per vertex (all of them, a block of them, or those of a list). Its 2 * RELIEF_D walks
+ * (both sides of every slicing plane) run in the 16 lanes of vector registers, in lockstep: each
+ * iteration crosses one triangle in every live walk. Each walk follows the intersection of its plane with
  * the base mesh, samples height and normal deviation every dt of arc length, and
  * closes the scales one after another as it passes their half-supports, so the cost
  * follows the largest scale only. Walk w of a vertex is direction w / 2, side w % 2
@@ -97,14 +97,17 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
                         __global const int *ring_tri,
                         __global const float2 *dir_cs,  /* (cos, sin) of each direction */
                         __global const float *gain,     /* RELIEF_S x 8: inverted normal equations of whole slices */
-                        const int first_vertex,
-                        const int n_vertices,
+                        __global const int *vertex_list, /* the vertex of each item, or NULL: item i is vertex i */
+                        const int first_item,
+                        const int n_items,
+                        const int out_first,            /* the item whose fits are the first of `fits` */
                         const float dt,
-                        __global float *fits)           /* (n_vertices, RELIEF_D, RELIEF_S, 5) */
+                        __global float *fits)           /* (items from out_first, RELIEF_D, RELIEF_S, 5) */
 {
-    int v = first_vertex + get_global_id(0);
-    if (v >= n_vertices)
+    const int item = first_item + get_global_id(0);
+    if (item >= n_items)
         return;
+    const int v = vertex_list ? vertex_list[item] : item;
     const float bxs = vdata[8 * v], bys = vdata[8 * v + 1], bzs = vdata[8 * v + 2];
     const float h0 = vdata[8 * v + 3], centre_valid = vdata[8 * v + 7];
     const float3 nb = base_normal[v].xyz, e1 = frame_e1[v].xyz, e2 = cross3(nb, e1);
@@ -247,7 +250,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             int d = (LANES * group + l) >> 1;
             if (d >= RELIEF_D)
                 break;
-            __global float *out = fits + ((size_t)v * RELIEF_D + d) * RELIEF_S * 5;
+            __global float *out = fits + ((size_t)(item - out_first) * RELIEF_D + d) * RELIEF_S * 5;
             for (int jj = 0; jj < RELIEF_S; ++jj) {
                 int kj = scale_k[jj];
                 int a = min1((int)reach.s[l + 1], kj), b = min1((int)reach.s[l], kj);

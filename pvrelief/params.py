@@ -91,6 +91,11 @@ CONFIDENCE_WEIGHT = 0.4
 #: ``feature_filter="auto"``: the thresholds are these quantiles of the filter's quantity over the (point, scale)
 #: pairs that hold a feature (feature confidence >= 1/2; docs/math.md 6.4).
 FEATURE_FILTER_QUANTILES = (0.5, 0.9)
+#: ``feature_filter="auto"`` on more points than this: the quantiles are those of a fixed random sample of this many
+#: points (the same for every analysis of as many points), so that a mesh combined block by block
+#: (:mod:`pvrelief.blocks`) gets the thresholds of its combination whole; as many cells as the window whose
+#: thresholds the tiles of :mod:`pvrelief.tiled` share.
+FEATURE_FILTER_SAMPLE = 512 * 512
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 

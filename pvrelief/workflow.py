@@ -21,6 +21,7 @@ from pvrelief import params
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis.api import analyze_with
+from pvrelief.blocks import relief_blocks
 from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.decompose import decompose
@@ -72,7 +73,9 @@ def relief(
     Parameters
     ----------
     dataset : pyvista.PolyData or pyvista.ImageData
-        A detailed mesh, a relief dataset (``relief_height``), or an analysis.
+        A detailed mesh, a relief dataset (``relief_height``), or an analysis;
+        or a list holding it, which is emptied: when the list held the only
+        reference, a large scan is freed as soon as it is decomposed.
     analysis : pvrelief.params.AnalysisParameters, optional
         The decomposition's and the analysis's parameters (default: the defaults).
     combination : pvrelief.params.CombineParameters, optional
@@ -87,7 +90,9 @@ def relief(
         Keep ``relief_fits`` in the result, to combine it again. ``False``
         drops them once combined, and the combination's cached preparation
         with them: what a single picture needs, in less memory (on a
-        1000 x 1000 raster with the defaults, about 900 MB less).
+        1000 x 1000 raster with the defaults, about 900 MB less). A mesh is
+        then analysed and combined block by block (:mod:`pvrelief.blocks`):
+        its fits are never whole in memory.
     **parameters
         Fields of either object, e.g. ``scales=(9, 15)`` or ``gamma=2``
         (:func:`pvrelief.params.parameters`): they replace the objects' values.
@@ -111,6 +116,10 @@ def relief(
     >>> seen[-1], "relief_membership" in out.point_data
     ((2.0, 2), True)
     """
+    if isinstance(dataset, list):
+        if len(dataset) != 1:
+            raise TypeError(f"dataset must be a dataset or a list holding one, got a list of {len(dataset)}")
+        dataset = dataset.pop()
     check_progress(progress, progress_bar)
     params.check_backend(backend)
     analysis, combination = params.parameters(analysis, combination, **parameters)
@@ -129,6 +138,12 @@ def relief(
     if "decompose" in todo:
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))
+    if "analyze" in todo and not keep_fits and isinstance(dataset, pv.PolyData):  # a block of fits at a time
+        result = relief_blocks(dataset, analysis, combination, backend=backend, progress_bar=progress_bar,
+                               progress=staged(progress, todo.index("analyze"), n), own="decompose" in todo)
+        if progress is not None:
+            progress(float(n), n)
+        return result
     if "analyze" in todo:
         dataset = analyze_with(dataset, analysis, backend=backend, progress_bar=progress_bar,
                                progress=staged(progress, todo.index("analyze"), n))

@@ -115,9 +115,81 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
 def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=params.BACKEND, progress_bar=False,
                  progress=None):
     """:func:`analyze` with its parameters as one checked object (a mesh's ``relief_scale`` is decompose's)."""
-    directions, vertical_scale = parameters.directions, parameters.vertical_scale
     params.check_backend(backend)
     check_progress(progress, progress_bar)
+    plan = plan_analysis(dataset, parameters, backend=backend)
+    report = {"progress_bar": progress_bar, "progress": progress}
+    if plan.grid:
+        fits = plan.fits_of.fit_grid(plan.relief, plan.scales, plan.directions, plan.dt, **report)
+    else:
+        fits = plan.fits_of.fit_mesh(plan.relief, plan.frame, plan.scales, plan.directions, plan.dt, **report)
+    warn_if_mostly_invalid(fits, plan.relief, plan.scales, plan.dt)
+    output = plan.output(dataset)
+    output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
+    del fits
+    plan.record(output)
+    return output
+
+
+@dataclasses.dataclass
+class AnalysisPlan:
+    """All that :func:`analyze` settles before the fits: the relief to fit (its heights times the vertical
+    scale), its frame and normals, the scales and the sample spacing.
+
+    :func:`analyze_with` fits it whole; :mod:`pvrelief.blocks` fits a large mesh block by block
+    (``fits_of.MeshWalks``) and combines each block before the next.
+    """
+
+    relief: ReliefMesh | ReliefGrid  # to fit: s * relief_height (and, on a mesh, the normals of s h)
+    frame: np.ndarray  # (n, 3) e1
+    base_normal: np.ndarray  # (n, 3)
+    detail_normal: np.ndarray  # (n, 3), of the relief as given
+    scales: tuple
+    directions: int
+    dt: float
+    vertical_scale: float
+    fits_of: object  # the module of the backend: opencl or reference
+    landform_scale: float = 0.0  # height fields
+    detail: float = 0.0  # height fields
+
+    @property
+    def grid(self) -> bool:
+        return isinstance(self.relief, ReliefGrid)
+
+    def output(self, dataset, *, deep=True):
+        """The dataset the arrays go into: a copy of ``dataset`` (triangulated if it had other cells).
+
+        ``deep=False`` shares the points and cells of ``dataset`` (one the caller made and never changes).
+        """
+        if not self.grid and (not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts):
+            output = self.relief.surface.copy(deep=deep)
+            output.point_data.update(dataset.point_data)
+            return output
+        return dataset.copy(deep=deep)
+
+    def record(self, output) -> None:
+        """Put the analysis's point arrays (all but the fits) and its field arrays into ``output``."""
+        scales, dt = self.scales, self.dt
+        output.point_data["relief_frame"] = np.asarray(self.frame, dtype=np.float32)
+        output.point_data["relief_base_normal"] = np.asarray(self.base_normal, dtype=np.float32)
+        output.point_data["relief_detail_normal"] = np.asarray(self.detail_normal, dtype=np.float32)
+        output.field_data["relief_scale_lengths"] = np.asarray([(n - 1) * dt for n in scales], dtype=np.float64)
+        output.field_data["relief_scales"] = np.asarray(scales, dtype=np.int32)
+        output.field_data["relief_directions"] = np.asarray([self.directions], dtype=np.int32)
+        output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
+        output.field_data["relief_vertical_scale"] = np.asarray([self.vertical_scale], dtype=np.float64)
+        if self.grid:
+            output.field_data["relief_landform_scale"] = np.asarray([self.landform_scale], dtype=np.float64)
+            output.field_data["relief_detail_length"] = np.asarray([self.detail], dtype=np.float64)
+
+
+def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=params.BACKEND,
+                  whole=True) -> AnalysisPlan:
+    """Check ``dataset`` and settle its analysis (:class:`AnalysisPlan`); ``backend`` resolved here.
+
+    ``whole``: the fits will be held whole (the memory check counts them); ``False``: block by block.
+    """
+    directions, vertical_scale = parameters.directions, parameters.vertical_scale
     relief = prepare(dataset)
     detail = 0.0  # a height field's detail length, when its scales are lengths
     if isinstance(relief, ReliefGrid):  # float32 holds the analysis of cells within a range of sizes
@@ -138,10 +210,9 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
     if isinstance(relief, ReliefGrid):  # a mesh's slices follow its surface, which may be longer than its box
         params.check_scales_extent(scales, dt, _extent(relief))
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
-    check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl),
+    check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl, whole=whole),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
                      f"in {directions} directions")
-    report = {"progress_bar": progress_bar, "progress": progress}
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size
@@ -154,38 +225,18 @@ def analyze_with(dataset, parameters: params.AnalysisParameters, *, backend=para
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
-        fits = fits_of.fit_grid(rescaled, scales, directions, dt, **report)
-        output = dataset.copy(deep=True)
-    else:
-        base_normal, detail_normal = relief.base_normal, relief.detail_normal
-        frame = tangent_frame(base_normal)
-        if vertical_scale == "auto":
-            vertical_scale = vertical.mesh_vertical_scale(
-                relief.points, base_normal, frame, relief.height, detail_normal, relief.valid, scales, dt
-            )
-        # the normals of s h: their tangential part times s (exact for the vertex normals of a flat base)
-        detail = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
-        rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=detail)
-        fits = fits_of.fit_mesh(rescaled, frame, scales, directions, dt, **report)
-        if not dataset.is_all_triangles or dataset.n_lines or dataset.n_verts:
-            output = relief.surface.copy()
-            output.point_data.update(dataset.point_data)
-        else:
-            output = dataset.copy(deep=True)
-    warn_if_mostly_invalid(fits, relief, scales, dt)
-    output.point_data["relief_fits"] = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)
-    output.point_data["relief_frame"] = frame.astype(np.float32)
-    output.point_data["relief_base_normal"] = base_normal.astype(np.float32)
-    output.point_data["relief_detail_normal"] = detail_normal.astype(np.float32)
-    output.field_data["relief_scale_lengths"] = np.asarray([(n - 1) * dt for n in scales], dtype=np.float64)
-    output.field_data["relief_scales"] = np.asarray(scales, dtype=np.int32)
-    output.field_data["relief_directions"] = np.asarray([directions], dtype=np.int32)
-    output.field_data["relief_spacing"] = np.asarray([dt], dtype=np.float64)
-    output.field_data["relief_vertical_scale"] = np.asarray([vertical_scale], dtype=np.float64)
-    if isinstance(relief, ReliefGrid):
-        output.field_data["relief_landform_scale"] = np.asarray([landform_scale], dtype=np.float64)
-        output.field_data["relief_detail_length"] = np.asarray([detail], dtype=np.float64)
-    return output
+        return AnalysisPlan(rescaled, frame, base_normal, detail_normal, scales, directions, dt, vertical_scale,
+                            fits_of, landform_scale=landform_scale, detail=detail)
+    base_normal, detail_normal = relief.base_normal, relief.detail_normal
+    frame = tangent_frame(base_normal)
+    if vertical_scale == "auto":
+        vertical_scale = vertical.mesh_vertical_scale(
+            relief.points, base_normal, frame, relief.height, detail_normal, relief.valid, scales, dt
+        )
+    # the normals of s h: their tangential part times s (exact for the vertex normals of a flat base)
+    rescaled_normals = vertical.rescaled_normals(detail_normal, base_normal, vertical_scale)
+    rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale, detail_normal=rescaled_normals)
+    return AnalysisPlan(rescaled, frame, base_normal, detail_normal, scales, directions, dt, vertical_scale, fits_of)
 
 
 def landform_scale_of(parameters: params.AnalysisParameters, lengths) -> float:
@@ -203,12 +254,18 @@ def _extent(grid) -> float:
     return float(np.hypot((nx - 1) * grid.dx, (ny - 1) * grid.dy))
 
 
-def _analysis_bytes(relief, scales, directions, dt, *, float32) -> float:
-    """About the memory the analysis holds at once: its fits and, on a grid, the padded copies (:mod:`.opencl`)."""
+def _analysis_bytes(relief, scales, directions, dt, *, float32, whole=True) -> float:
+    """About the memory the analysis holds at once: its fits (whole, or else a block's) and, on a grid, the
+    padded copies (:mod:`.opencl`)."""
     if isinstance(relief, ReliefGrid):
         return grid_analysis_bytes(relief.shape, relief.dx, relief.dy, scales, directions, dt, float32=float32)
     n = relief.valid.size
-    return _fits_bytes(n, scales, directions, float32) + n * 256.0  # the mesh's arrays and walks
+    fitted = n if whole else min(n, MESH_BLOCK)
+    return _fits_bytes(fitted, scales, directions, float32) + n * 256.0  # the mesh's arrays and walks
+
+
+#: Vertices per block of a mesh analysed and combined block by block (:mod:`pvrelief.blocks`).
+MESH_BLOCK = 1 << 18
 
 
 def _fits_bytes(n, scales, directions, float32) -> float:
@@ -225,9 +282,19 @@ def grid_analysis_bytes(shape, dx, dy, scales, directions, dt, *, float32) -> fl
     return fits + padded * 4.0 * (directions + 2) * 2 + ny * nx * 128.0
 
 
-def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:
-    """Warn, with the likely reason, when fewer than half of the fits are valid (the picture shows little relief)."""
-    share = float(np.isfinite(fits[..., 4]).mean()) if fits.size else 0.0
+def valid_fits(fits) -> tuple[int, int]:
+    """How many of ``fits`` (``(..., 5)``) are valid, and how many there are."""
+    valid = np.isfinite(fits[..., 4])
+    return int(np.count_nonzero(valid)), int(valid.size)
+
+
+def warn_if_mostly_invalid(fits, relief, scales, dt, *, counted=None) -> None:
+    """Warn, with the likely reason, when fewer than half of the fits are valid (the picture shows little relief).
+
+    ``counted``: the :func:`valid_fits` of fits made block by block, instead of ``fits``.
+    """
+    valid, total = valid_fits(fits) if counted is None else counted
+    share = valid / total if total else 0.0
     if share >= 0.5:
         return
     n, holding = relief.valid.size, int(np.count_nonzero(relief.valid))
@@ -243,4 +310,4 @@ def warn_if_mostly_invalid(fits, relief, scales, dt) -> None:
     warnings.warn(f"only {100 * share:.1f}% of the fits are valid: {reason}", stacklevel=3)
 
 
-__all__ = ["analyze", "analyze_with"]
+__all__ = ["AnalysisPlan", "analyze", "analyze_with", "plan_analysis"]

@@ -21,7 +21,7 @@ from pvrelief.analysis.topology import MeshTopology, build_topology
 class ReliefMesh:
     """A triangulated base surface with per-vertex relief (float64 arrays)."""
 
-    surface: pv.PolyData  # triangulated copy of the input
+    surface: pv.PolyData  # the input, or its triangulated copy (read only)
     points: np.ndarray  # (n, 3) base positions b
     topology: MeshTopology  # non-degenerate triangles, consistently oriented, and their adjacency
     height: np.ndarray  # (n,)
@@ -205,10 +205,11 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
     points = np.asarray(mesh.points, dtype=np.float64)
     if not np.all(np.isfinite(points)):
         raise ValueError("dataset points contain NaN or infinite coordinates")
-    surface = mesh.copy(deep=True)  # never touch the caller's mesh
-    surface.clear_data()
-    if surface.n_lines or surface.n_verts or not surface.is_all_triangles:
-        triangulated = surface.triangulate()
+    surface = mesh  # read only: never touched
+    if mesh.n_lines or mesh.n_verts or not mesh.is_all_triangles:
+        copy = mesh.copy(deep=True)  # never touch the caller's mesh
+        copy.clear_data()
+        triangulated = copy.triangulate()
         surface = pv.PolyData(triangulated.points, faces=triangulated.faces)  # drop lines and vertices
     topology = _oriented_topology(surface)
     triangles = topology.triangles

@@ -28,47 +28,91 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
              progress=None):
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
     n = len(mesh.points)
-    topo = mesh.topology
-    kmax = (scales[-1] - 1) // 2
-    program = ocl.build_program("mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
-
-    vdata = np.zeros((n, 8), dtype=np.float32)
-    # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
-    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
-    vdata[:, 0:3] = mesh.points - 0.5 * (lo + hi)
-    vdata[:, 3] = mesh.height
-    vdata[:, 4:7] = mesh.detail_normal
-    vdata[:, 7] = mesh.valid
-    pad4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a))].astype(np.float32))  # noqa: E731
-    pad_int4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a), dtype=a.dtype)].astype(np.int32))  # noqa: E731
-
-    theta = np.pi * np.arange(directions) / directions
-    buffers = [
-        ocl.to_device(vdata),
-        ocl.to_device(pad4(mesh.base_normal)),
-        ocl.to_device(pad4(frame)),
-        ocl.to_device(pad_int4(topo.triangles).ravel()),
-        ocl.to_device(pad_int4(topo.neighbours).ravel()),
-        ocl.to_device(topo.ring_start),
-        ocl.to_device(topo.ring_triangles),
-        ocl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)),
-        ocl.to_device(_gains([(s - 1) // 2 for s in scales], dt)),
-    ]
-    fits = ocl.aligned_empty(n * directions * len(scales) * 5)
-    out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
-    kernel = ocl.cl.Kernel(program, "mesh_fits")
-    local_size = ocl.device_variant().mesh_local_size
+    walks = MeshWalks(mesh, frame, scales, directions, dt)
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
-        ocl.launch_chunked(
-            kernel,
-            n,
-            lambda start, count: (*buffers, np.int32(start), np.int32(n), np.float32(dt), out),
-            chunk=max(local_size, _CHUNK_ITEMS // directions),
-            local_size=local_size,
-            progress=bar,
-        )
-    ocl.read_back(out, fits)
-    return fits.reshape(n, directions, len(scales), 5)
+        return walks.fit(range(n), progress=bar)
+
+
+def _padded4(values, dtype) -> np.ndarray:
+    """``(k, 3)`` values as ``(k, 4)`` of ``dtype``, the fourth column 0 (the kernels' aligned rows)."""
+    out = np.zeros((len(values), 4), dtype=dtype)
+    out[:, :3] = values
+    return out
+
+
+class MeshWalks:
+    """The walks of ``kernels/mesh_walk.cl`` over one mesh: its arrays on the device, fitted vertex set by set.
+
+    :meth:`fit` fits all the vertices, a block of them (a ``range``) or those
+    of a list, so that a large mesh can be analysed and combined block by
+    block (:mod:`pvrelief.blocks`) with its fits never whole in memory. The
+    buffers are made once; on a CPU device they are the host arrays
+    themselves.
+    """
+
+    def __init__(self, mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float):
+        n = len(mesh.points)
+        topo = mesh.topology
+        self.n, self.directions, self.n_scales, self.dt = n, directions, len(scales), float(dt)
+        kmax = (scales[-1] - 1) // 2
+        self.program = ocl.build_program("mesh_walk.cl",
+                                         _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
+        vdata = np.empty((n, 8), dtype=np.float32)
+        # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
+        lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        for first in range(0, n, _CHUNK_ITEMS):  # in blocks: no (n, 3) float64 temporary
+            rows = slice(first, first + _CHUNK_ITEMS)
+            vdata[rows, 0:3] = mesh.points[rows] - centre
+        vdata[:, 3] = mesh.height
+        vdata[:, 4:7] = mesh.detail_normal
+        vdata[:, 7] = mesh.valid
+        theta = np.pi * np.arange(directions) / directions
+        self._arrays = [  # kept alive: the buffers may be these very arrays
+            vdata,
+            _padded4(mesh.base_normal, np.float32),
+            _padded4(frame, np.float32),
+            _padded4(topo.triangles, np.int32).ravel(),
+            _padded4(topo.neighbours, np.int32).ravel(),
+            np.ascontiguousarray(topo.ring_start, dtype=np.int32),
+            np.ascontiguousarray(topo.ring_triangles, dtype=np.int32),
+            np.c_[np.cos(theta), np.sin(theta)].astype(np.float32),
+            _gains([(s - 1) // 2 for s in scales], dt),
+        ]
+        self._buffers = [ocl.host_buffer(a, dtype=a.dtype) for a in self._arrays]
+        self._kernel = ocl.cl.Kernel(self.program, "mesh_fits")
+        self._local_size = ocl.device_variant().mesh_local_size
+
+    def fit(self, vertices, *, progress=None) -> np.ndarray:
+        """The ``(len(vertices), D, S, 5)`` float32 fits of ``vertices``: a ``range`` of step 1 or indices.
+
+        ``progress``: an object with ``update(count)`` (a bar), told the vertices fitted chunk by chunk.
+        """
+        if isinstance(vertices, range):
+            if vertices.step != 1 or not 0 <= vertices.start <= vertices.stop <= self.n:
+                raise ValueError(f"vertices must be a range of step 1 within 0..{self.n}, got {vertices!r}")
+            listed, first, count = None, vertices.start, len(vertices)
+        else:
+            indices = np.ascontiguousarray(vertices, dtype=np.int32)
+            if indices.size and (indices.min() < 0 or indices.max() >= self.n):
+                raise ValueError(f"vertices must be indices within 0..{self.n - 1}")
+            listed, first, count = ocl.to_device(indices), 0, len(indices)
+        fits = ocl.aligned_empty(max(count, 1) * self.directions * self.n_scales * 5)
+        if count:
+            out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
+            local_size = self._local_size
+            ocl.launch_chunked(
+                self._kernel,
+                count,
+                lambda start, _: (*self._buffers, listed, np.int32(first + start), np.int32(first + count),
+                                  np.int32(first), np.float32(self.dt), out),
+                chunk=max(local_size, _CHUNK_ITEMS // self.directions),
+                local_size=local_size,
+                progress=progress,
+            )
+            ocl.read_back(out, fits)
+            out.release()
+        return fits[: count * self.directions * self.n_scales * 5].reshape(count, self.directions, self.n_scales, 5)
 
 
 class _ScaledProgress:

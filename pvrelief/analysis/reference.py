@@ -98,21 +98,24 @@ class _Ends:
         return clone
 
 
-def _start_exits(topo, points, valid, vertex, q, t):
-    """For every walk (vertex, direction): start triangle and slot of each side, -1 when none."""
-    n_walks = len(vertex)
+def _start_exits(topo, points, valid, centres, directions, q, t):
+    """For every walk (vertex of ``centres``, direction): start triangle and slot of each side, -1 when none."""
+    n_walks = len(centres) * directions
     start_tri = np.full((n_walks, 2), -1, dtype=np.int64)
     start_slot = np.zeros((n_walks, 2), dtype=np.int64)
-    ring_len = np.diff(topo.ring_start)
-    ring_vertex = np.repeat(np.arange(len(ring_len)), ring_len)
-    tv = topo.triangles[topo.ring_triangles].astype(np.int64)
+    ring_len = np.diff(topo.ring_start)[centres]
+    ring_position = np.repeat(np.arange(len(centres)), ring_len)  # the walks' vertex, by its place in centres
+    ring_vertex = centres[ring_position]
+    ring = (np.arange(int(ring_len.sum())) - np.repeat(np.cumsum(ring_len) - ring_len, ring_len)
+            + np.repeat(topo.ring_start[centres], ring_len))  # the ring entries of the centres, in ring order
+    ring_triangles = topo.ring_triangles[ring]
+    tv = topo.triangles[ring_triangles].astype(np.int64)
     corner = np.argmax(tv == ring_vertex[:, None], axis=1)
     slot = (corner + 1) % 3
     rows = np.arange(len(tv))
     ia, ic = tv[rows, slot], tv[rows, (slot + 1) % 3]
-    directions = len(vertex) // len(ring_len) if len(ring_len) else 1
     for i in range(directions):
-        w = ring_vertex * directions + i
+        w = ring_position * directions + i
         b = points[ring_vertex]
         da = np.einsum("ij,ij->i", q[w], points[ia] - b)
         dc = np.einsum("ij,ij->i", q[w], points[ic] - b)
@@ -125,22 +128,26 @@ def _start_exits(topo, points, valid, vertex, q, t):
         keep = np.flatnonzero(crosses & (score > 0))
         # the kernel keeps the first strictly largest score in ring order
         order = keep[np.lexsort((-keep, score[keep]))]
-        start_tri[w[order], side[order]] = topo.ring_triangles[order]
+        start_tri[w[order], side[order]] = ring_triangles[order]
         start_slot[w[order], side[order]] = slot[order]
     return start_tri, start_slot
 
 
-def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False,
-             progress=None):
-    """Return the ``(n, D, S, 5)`` fits of ``mesh`` (float64), mirroring ``kernels/mesh_walk.cl``."""
-    n = len(mesh.points)
+def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, vertices=None,
+             progress_bar=False, progress=None):
+    """Return the ``(n, D, S, 5)`` fits of ``mesh`` (float64), mirroring ``kernels/mesh_walk.cl``.
+
+    ``vertices``: the vertices to fit (a ``range`` or indices), in this order; default all.
+    """
+    centres = np.arange(len(mesh.points)) if vertices is None else np.asarray(vertices, dtype=np.int64).ravel()
+    n = len(centres)
     ks = np.array([(s - 1) // 2 for s in scales])
     kmax = int(ks[-1])
     n_scales = len(ks)
     topo = mesh.topology
     points, height, normal = mesh.points, mesh.height, mesh.detail_normal
     vertex_data = (points, height, normal)
-    vertex = np.repeat(np.arange(n), directions)
+    vertex = np.repeat(centres, directions)
     theta = np.pi * np.tile(np.arange(directions), n) / directions
     nb, e1 = mesh.base_normal[vertex], frame[vertex]
     e2 = np.cross(nb, e1)
@@ -150,7 +157,7 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     h0 = height[vertex]
     nq0 = np.einsum("ij,ij->i", normal[vertex], q)
     n_walks = len(vertex)
-    start_tri, start_slot = _start_exits(topo, points, mesh.valid, vertex, q, t)
+    start_tri, start_slot = _start_exits(topo, points, mesh.valid, centres, directions, q, t)
 
     acc = np.zeros((n_walks, n_scales, 5))
     acc[:, :, 4] = np.abs(nq0)[:, None]
@@ -234,6 +241,20 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
         bb = np.minimum(reach[:, 0], kj)
         fits[:, jj] = solve_fits(contiguous_moments(a, bb), acc[:, jj, :4], acc[:, jj, 4], a, bb, h0, dt)
     return fits.reshape(n, directions, n_scales, 5)
+
+
+class MeshWalks:
+    """:class:`pvrelief.analysis.opencl.MeshWalks` in NumPy: the fits of a mesh, vertex set by set (float64)."""
+
+    def __init__(self, mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float):
+        self.mesh, self.frame, self.scales, self.directions, self.dt = mesh, frame, scales, directions, dt
+
+    def fit(self, vertices, *, progress=None) -> np.ndarray:
+        """The ``(len(vertices), D, S, 5)`` fits of ``vertices`` (a ``range`` or indices)."""
+        fits = fit_mesh(self.mesh, self.frame, self.scales, self.directions, self.dt, vertices=vertices)
+        if progress is not None:
+            progress.update(len(fits))
+        return fits
 
 
 # ----------------------------------------------------------------------------- grids

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvrelief._mesh import edge_keys
+from pvrelief._mesh import edge_table
 
 
 @dataclass
@@ -45,37 +45,50 @@ def max_walk_steps(kmax: int) -> int:
 
 
 def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
-    """Return the adjacency of ``triangles`` (an ``(m, 3)`` integer array)."""
-    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    """Return the adjacency of ``triangles`` (an ``(m, 3)`` integer array).
+
+    In 32-bit indices and in blocks of half-edges, without sorting them: the
+    edges are :func:`pvrelief._mesh.edge_table`'s, the partner of a half-edge
+    on a manifold edge is the other half-edge of its edge (their numbers'
+    sum less its own), and the triangles around each vertex come from the
+    transposed incidence matrix (a counting sort), in increasing order.
+    """
+    import scipy.sparse as sp
+
+    tris = np.asarray(triangles).reshape(-1, 3)
     distinct = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 2] != tris[:, 0])
-    tris = tris[distinct]
+    tris = np.ascontiguousarray(tris if distinct.all() else tris[distinct], dtype=np.int32)
     m = len(tris)
-
-    # every half-edge: its triangle, slot and the undirected edge key
-    a = tris.ravel()
-    b = np.roll(tris, -1, axis=1).ravel()
-    key = edge_keys(a, b, n_points)
-    half = np.arange(3 * m)
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    starts = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
-    counts = np.diff(np.r_[starts, len(sorted_key)])
-    pairs = starts[counts == 2]  # manifold interior edges only
-    first, second = order[pairs], order[pairs + 1]
-    consistent = bool(np.all(a[first] == b[second]))
-    neighbours = np.full(3 * m, -1, dtype=np.int64)
-    neighbours[first] = 4 * (half[second] // 3) + half[second] % 3
-    neighbours[second] = 4 * (half[first] // 3) + half[first] % 3
-
-    corner_vertex = tris.ravel()
-    ring_order = np.argsort(corner_vertex, kind="stable")
-    ring_start = np.zeros(n_points + 1, dtype=np.int64)
-    np.cumsum(np.bincount(corner_vertex, minlength=n_points), out=ring_start[1:])
+    table = edge_table(tris, n_points)  # half-edge k = s * m + t is slot s of triangle t
+    n_half = 3 * m
+    total = np.zeros(len(table.count))  # per edge, the sum of its half-edges' numbers (exact in float64)
+    for first in range(0, n_half, _BLOCK):
+        stop = min(first + _BLOCK, n_half)
+        total += np.bincount(table.edge[first:stop], np.arange(first, stop, dtype=np.float64),
+                             minlength=len(total))
+    neighbours = np.full((m, 3), -1, dtype=np.int32)
+    consistent = True
+    for first in range(0, n_half, _BLOCK):
+        half = np.arange(first, min(first + _BLOCK, n_half))
+        edge = table.edge[half]
+        half = half[table.count[edge] == 2]  # manifold interior edges only
+        partner = total[table.edge[half]].astype(np.int64) - half
+        neighbours[half % m, half // m] = 4 * (partner % m) + partner // m
+        consistent &= bool(np.all(table.half[half, 0] == table.half[partner, 1]))  # walked in opposite directions
+    closed = bool(np.all(table.count == 2)) and m > 0
+    del table, total
+    incidence = sp.csr_matrix((np.ones(n_half, dtype=np.int8), tris.ravel(), np.arange(0, n_half + 1, 3)),
+                              shape=(m, n_points))
+    around = incidence.tocsc()  # column v: the triangles at vertex v, increasing
     return MeshTopology(
-        triangles=tris.astype(np.int32),
-        neighbours=neighbours.reshape(m, 3).astype(np.int32),
-        ring_start=ring_start.astype(np.int32),
-        ring_triangles=(ring_order // 3).astype(np.int32),
+        triangles=tris,
+        neighbours=neighbours,
+        ring_start=around.indptr.astype(np.int32),
+        ring_triangles=around.indices.astype(np.int32),
         consistent=consistent,
-        closed=bool(np.all(counts == 2)) and m > 0,
+        closed=closed,
     )
+
+
+# Half-edges per block of build_topology (bounds its temporaries).
+_BLOCK = 1 << 21

@@ -234,7 +234,11 @@ def _relief(dataset, args, log, *, keep_fits=False):
     """Decompose (a mesh without heights), analyse and combine (pvrelief.workflow.relief), reusing saved arrays.
 
     The fits are dropped once combined unless ``keep_fits``: the pictures and products do without them.
+    ``dataset`` may be a list holding the dataset, which is emptied: the caller then keeps no reference to it,
+    and a scan goes once decomposed.
     """
+    if isinstance(dataset, list):
+        dataset = dataset.pop()
     saved = "relief_fits" in dataset.point_data and "relief_scales" in dataset.field_data
     check_scale_weights(args, len(dataset.field_data["relief_scales"]) if saved else parameters(args)[0].n_scales)
     todo = workflow.stages(dataset)
@@ -260,7 +264,9 @@ def _relief(dataset, args, log, *, keep_fits=False):
 
     progress(0, len(todo))
     analysis, combination = parameters(args)
-    return workflow.relief(dataset, analysis=analysis, combination=combination, backend=args.backend,
+    holder = [dataset]
+    del dataset  # the list holds the only reference: workflow.relief lets the scan go once decomposed
+    return workflow.relief(holder, analysis=analysis, combination=combination, backend=args.backend,
                            progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits)
 
 
@@ -370,8 +376,8 @@ def _write_line(message):
 
 
 def _render_one(source, output, args, log):
-    dataset = _read_for_relief(source, args, log)
-    if args.products is not None and not isinstance(dataset, pv.ImageData):
+    dataset = [_read_for_relief(source, args, log)]  # held in a list, which _relief empties: the scan can go
+    if args.products is not None and not isinstance(dataset[0], pv.ImageData):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
     color_by = getattr(args, "color_by", None) or ""
     dataset = _relief(dataset, args, log, keep_fits=color_by.partition(":")[0] == "relief_fits")

@@ -195,8 +195,14 @@ def combined(analysis, prepared, checked, data):
     if checked.feature_filter == "auto":
         checked = dataclasses.replace(checked, feature_filter=prepared.auto_feature_filter(data))
     outputs = prepared.combine(checked, data)
-
     result = analysis.copy(deep=False)
+    record_combination(result, outputs, checked)
+    return result
+
+
+def record_combination(result, outputs: dict, checked: params.CombineParameters) -> None:
+    """Put a combination's point arrays ``outputs`` and its parameters ``checked`` (thresholds resolved)
+    into the dataset ``result``, as :func:`combine` returns them."""
     for name, values in outputs.items():
         result.point_data[name] = values
     result.field_data["relief_scale_weights"] = np.asarray(checked.scale_weights)
@@ -206,4 +212,3 @@ def combined(analysis, prepared, checked, data):
         result.field_data["relief_feature_filter"] = np.array(checked.feature_filter)
     elif "relief_feature_filter" in result.field_data:
         result.field_data.remove("relief_feature_filter")
-    return result

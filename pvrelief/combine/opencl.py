@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
-from pvrelief.combine.reference import auto_feature_filter
+from pvrelief.combine.reference import auto_feature_filter, filter_sample
 from pvrelief.features import MAX_COEFFICIENT, STRENGTH_REFERENCE
 from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
@@ -112,8 +112,10 @@ class OpenCLPrepared:
                 self._prepare(data)
                 mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
                                                   (self.n_pad // self.lanes, self.n_slots, self.lanes), np.float32)
-                # blocked layout: (blocks, slots, lanes) -> (n, S)
-                measure, weight = (mapped[:, scales + slot].transpose(0, 2, 1).reshape(-1, self.S)[: self.n]
+                # blocked layout: (blocks, slots, lanes) -> (n, S), of the sample's points
+                rows = filter_sample(self.n)
+                blocks, lanes = np.divmod(rows, self.lanes)
+                measure, weight = (mapped[blocks[:, None], scales + slot, lanes[:, None]]
                                    for slot in (FILTER_SLOT, W_FEATURE_SLOT))
                 del mapped
             self._auto_filter = auto_feature_filter(measure, weight, self.D)

@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, FEATURE_FILTER_SAMPLE, CombineParameters
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
@@ -25,11 +25,35 @@ def _smoothstep(low, high, x):
     return s * s * (3 - 2 * s)
 
 
+def filter_sample(n: int) -> np.ndarray:
+    """The points whose filter quantities give the thresholds of ``feature_filter="auto"``, sorted.
+
+    All ``n`` of them up to :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`, else that many drawn at
+    random, one in each of as many equal runs of point numbers (a stratified sample), the same ones for
+    every analysis of ``n`` points.
+
+    Examples
+    --------
+    >>> from pvrelief.combine.reference import filter_sample
+    >>> len(filter_sample(1000)), len(filter_sample(10**6)), bool((filter_sample(10**6) == filter_sample(10**6)).all())
+    (1000, 262144, True)
+    """
+    if n <= FEATURE_FILTER_SAMPLE:
+        return np.arange(n)
+    edges = np.arange(FEATURE_FILTER_SAMPLE + 1, dtype=np.int64) * n // FEATURE_FILTER_SAMPLE
+    offsets = np.random.default_rng(_SAMPLE_SEED).random(FEATURE_FILTER_SAMPLE) * np.diff(edges)
+    return edges[:-1] + offsets.astype(np.int64)
+
+
+_SAMPLE_SEED = 20120704  # any fixed seed: the sample must be the same in every process
+
+
 def auto_feature_filter(measure, feature_weight, n_directions) -> tuple[float, float]:
     """The thresholds of ``feature_filter="auto"`` (docs/math.md 6.4).
 
     ``measure`` and ``feature_weight`` are ``(n, S)``: the filter's quantity and
-    the total feature weight ``W_j`` of every point and scale. The thresholds
+    the total feature weight ``W_j`` of the points of :func:`filter_sample`
+    and each scale. The thresholds
     are the :data:`pvrelief.params.FEATURE_FILTER_QUANTILES` of the quantity
     over the pairs whose feature confidence ``W_j / (D c_0)`` is at least 1/2
     (the points that hold a feature at that scale); ``(0, 0)`` (keep all) when
@@ -102,7 +126,8 @@ class NumpyPrepared:
 
     def auto_feature_filter(self, data=None) -> tuple[float, float]:
         """The thresholds of ``feature_filter="auto"`` for this analysis."""
-        return auto_feature_filter(self.sums["filter"], self.sums["w_feature"], self.n_directions)
+        rows = filter_sample(len(self.base_normal))
+        return auto_feature_filter(self.sums["filter"][rows], self.sums["w_feature"][rows], self.n_directions)
 
     def combine(self, params: CombineParameters, data=None) -> dict:
         s = self.sums

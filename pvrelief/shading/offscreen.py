@@ -20,6 +20,7 @@ from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLActor
 from pvrelief import params
 from pvrelief.shading.camera import frame, light_direction, picture_size, view_vectors
 from pvrelief.shading.shader import ReliefShading
+from pvrelief.shading.surface import detailed_outline, piece_ranges
 
 # PyVista's default (its theme's multi_samples): the edges are smoothed alike.
 MULTI_SAMPLES = 8
@@ -40,9 +41,15 @@ def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None
     view looks down, north up); ``shader_params`` are those of
     :func:`pvrelief.add_relief`.
     """
-    actor = _ReliefActor(dataset, style=style, **shader_params)
-    points = actor.relief_surface.points
-    side, up = view_vectors(view, actor.relief_surface, grid)
+    pieces = piece_ranges(dataset)
+    if pieces is None:
+        actor = _ReliefActor(dataset, style=style, **shader_params)
+        outline = actor.relief_surface
+    else:  # a large mesh: framed whole, drawn a piece at a time into the same picture
+        actor = None
+        outline = detailed_outline(dataset)
+    points = outline.points
+    side, up = view_vectors(view, outline, grid)
     if size is None:
         size = picture_size(points, side, up)
     window = vtkRenderWindow()
@@ -53,7 +60,8 @@ def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None
         renderer = vtkRenderer()
         renderer.SetBackground(*background)
         window.AddRenderer(renderer)
-        renderer.AddActor(actor)
+        if actor is not None:
+            renderer.AddActor(actor)
         if light is None:
             _add_light_kit(renderer)
         else:
@@ -69,8 +77,11 @@ def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None
         camera.SetFocalPoint(framing["focal_point"])
         camera.SetViewUp(framing["up"])
         camera.SetParallelScale(framing["parallel_scale"])
-        renderer.ResetCameraClippingRange()
-        window.Render()
+        if actor is not None:
+            renderer.ResetCameraClippingRange()
+            window.Render()
+        else:
+            _render_pieces(window, renderer, dataset, pieces, outline, style=style, **shader_params)
         grab = vtkWindowToImageFilter()
         grab.SetInput(window)
         grab.FixBoundaryOn()
@@ -87,6 +98,32 @@ def relief_picture(dataset, *, size, style=params.STYLE, view="auto", light=None
         return pixels.reshape(height, width, -1)[::-1].copy()
     finally:
         window.Finalize()
+
+
+def _render_pieces(window, renderer, dataset, pieces, outline, **shader_params) -> None:
+    """Draw ``dataset`` piece by piece (:func:`~pvrelief.shading.surface.piece_ranges`) into one picture.
+
+    The camera's depth range is the whole surface's, and every piece after the
+    first is drawn over the picture so far (the renderer does not erase): its
+    depth test against the pieces before gives, sample for sample, the picture
+    of the whole surface drawn at once, while the buffers of one piece only are
+    held at a time.
+    """
+    renderer.ResetCameraClippingRange(outline.bounds)
+    near_far = renderer.GetActiveCamera().GetClippingRange()
+    length = outline.length
+    try:
+        for k, triangles in enumerate(pieces):
+            actor = _ReliefActor(dataset, triangles=triangles, length=length, **shader_params)
+            renderer.AddActor(actor)
+            renderer.GetActiveCamera().SetClippingRange(near_far)
+            renderer.SetErase(k == 0)
+            window.Render()
+            renderer.RemoveActor(actor)
+            actor.ReleaseGraphicsResources(window)
+            del actor
+    finally:
+        renderer.SetErase(True)
 
 
 def _add_light_kit(renderer) -> None:

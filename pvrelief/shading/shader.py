@@ -41,11 +41,12 @@ class ReliefShading:
     :attr:`relief_params`.
     """
 
-    def __init__(self, dataset, *, style=params.STYLE, **relief_params):
+    def __init__(self, dataset, *, style=params.STYLE, triangles=None, length=None, **relief_params):
         super().__init__()
         mapper = vtkOpenGLPolyDataMapper()
         self.SetMapper(mapper)
-        self._surface = relief_surface(dataset)
+        # a piece of a large mesh (triangles, length: see relief_surface) or the whole surface
+        self._surface = relief_surface(dataset, triangles=triangles, length=length)
         mapper.SetInputData(self._surface)
         mapper.ScalarVisibilityOff()
         for array, attribute in VERTEX_ATTRIBUTES.items():

@@ -66,7 +66,7 @@ def support_length(dataset, surface_length: float) -> float:
     return max(surface_length, 1e-12) / 20.0
 
 
-def relief_surface(dataset) -> pv.PolyData:
+def relief_surface(dataset, *, triangles=None, length=None) -> pv.PolyData:
     """Build the triangles to draw, with normals and every relief array the shader reads.
 
     Arrays the dataset lacks take the fall-back values of the combination
@@ -75,33 +75,122 @@ def relief_surface(dataset) -> pv.PolyData:
     drawn ``relief_normal`` is the enhanced style's shading normal
     (:func:`pvrelief.shading.normals.enhanced_shading_normal`).
     The field array ``relief_support_length`` holds the length of radiance scaling.
+
+    ``triangles``, a mesh only (one that holds ``relief_detail_normal`` and,
+    with ``relief_height``, ``relief_base_normal``): a slice of its
+    triangles, drawn alone with the points they use, every value as in the
+    whole surface's (:func:`piece_ranges`); ``length``: the diagonal of the whole
+    detailed surface's bounds, whose twentieth is the length of radiance
+    scaling when the dataset has no analysis (default: this surface's).
     """
     check_dataset(dataset)
     n = dataset.n_points
     data = dataset.point_data
     if is_height_field(dataset):
+        if triangles is not None:
+            raise ValueError("triangles: a height field is drawn whole")
         points, detail = height_field_surface(dataset)
         faces = _grid_faces(dataset, _optional(data, "relief_valid", n, 1, 1.0) != 0)
         base_normal = np.array([0.0, 0.0, 1.0])  # the relief's heights are along z
+        surface = pv.PolyData(points, faces=faces)
+        rows = slice(None)
     else:
-        height = _optional(data, "relief_height", n, 1, 0.0)
-        faces = (dataset if dataset.is_all_triangles else dataset.triangulate()).faces
-        base_points = np.asarray(dataset.points, dtype=np.float64)
-        base_normal = _optional(data, "relief_base_normal", n, 3, None)
+        mesh = dataset if dataset.is_all_triangles else dataset.triangulate()
+        rows, cells = slice(None), mesh.GetPolys()
+        if triangles is not None:
+            if "relief_detail_normal" not in data or ("relief_height" in data and "relief_base_normal" not in data):
+                raise ValueError("triangles: a piece is drawn from the dataset's own normals, which it lacks")
+            rows, local = _piece(np.asarray(mesh.regular_faces)[triangles], n)
+            cells = _triangle_cells(local)
+        height = _optional(data, "relief_height", n, 1, 0.0, rows)
+        base_points = np.asarray(dataset.points, dtype=np.float64)[rows]
+        base_normal = _optional(data, "relief_base_normal", n, 3, None, rows)
         if base_normal is None:
-            base_normal = pv.PolyData(base_points, faces=faces).point_normals
+            base_normal = _with_cells(base_points, cells).point_normals
         points = base_points + height[:, None] * base_normal
-        detail = _optional(data, "relief_detail_normal", n, 3, None)
+        detail = _optional(data, "relief_detail_normal", n, 3, None, rows)
+        surface = _with_cells(points, cells)
         if detail is None:
-            detail = pv.PolyData(points, faces=faces).point_normals
+            detail = surface.point_normals
         detail = _unit(detail)
 
-    surface = pv.PolyData(points, faces=faces)
     surface.point_data["Normals"] = detail.astype(np.float32)
     surface.point_data.active_normals_name = "Normals"
-    for name, values in shaded_arrays(dataset, detail, base_normal).items():
+    for name, values in shaded_arrays(dataset, detail, base_normal, rows=rows).items():
         surface.point_data[name] = values
-    surface.field_data["relief_support_length"] = np.array([support_length(dataset, surface.length)])
+    whole = surface.length if length is None else float(length)
+    surface.field_data["relief_support_length"] = np.array([support_length(dataset, whole)])
+    return surface
+
+
+def detailed_outline(dataset) -> pv.PolyData:
+    """The detailed surface of a mesh, its points and triangles only (sharing the dataset's cells): what the
+    camera frames, without the shading arrays."""
+    mesh = dataset if dataset.is_all_triangles else dataset.triangulate()
+    n = dataset.n_points
+    points = np.array(dataset.points, dtype=np.float64)
+    if "relief_height" in dataset.point_data:
+        height = _optional(dataset.point_data, "relief_height", n, 1, 0.0)
+        base_normal = _optional(dataset.point_data, "relief_base_normal", n, 3, None)
+        points += height[:, None] * base_normal
+    return _with_cells(points, mesh.GetPolys())
+
+
+#: Triangles drawn at once, at most, by :func:`pvrelief.shading.offscreen.relief_picture`: a larger mesh is
+#: drawn in pieces of its triangles (:func:`piece_ranges`) into one picture.
+PIECE_TRIANGLES = 1 << 21
+
+
+def piece_ranges(dataset, size=None) -> list | None:
+    """The slices of a large mesh's triangles drawn one after another, or ``None`` (draw it whole).
+
+    A mesh of more than ``size`` triangles that holds its own normals
+    (``relief_detail_normal``, and ``relief_base_normal`` with heights)
+    is cut into consecutive runs of at most ``size`` (default :data:`PIECE_TRIANGLES`) triangles.
+    """
+    size = PIECE_TRIANGLES if size is None else size
+    if is_height_field(dataset) or not isinstance(dataset, pv.PolyData):
+        return None
+    data = dataset.point_data
+    if "relief_detail_normal" not in data or ("relief_height" in data and "relief_base_normal" not in data):
+        return None
+    if dataset.n_lines or dataset.n_verts or dataset.n_strips or not dataset.is_all_triangles:
+        return None
+    m = dataset.n_cells
+    if m <= size:
+        return None
+    count = -(-m // size)
+    cuts = np.linspace(0, m, count + 1).astype(np.int64)
+    return [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:])]
+
+
+def _piece(tris, n):
+    """The points ``tris`` uses (sorted) and ``tris`` in their numbering."""
+    used = np.zeros(n, dtype=bool)
+    used[tris] = True
+    rows = np.flatnonzero(used)
+    number = np.cumsum(used, dtype=np.int64) - 1
+    return rows, number[tris]
+
+
+def _triangle_cells(tris):
+    """A VTK cell array of ``(m, 3)`` triangles, without the legacy padded copy."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonCore import VTK_ID_TYPE
+    from vtkmodules.vtkCommonDataModel import vtkCellArray
+
+    cells = vtkCellArray()
+    offsets = np.arange(0, 3 * len(tris) + 1, 3, dtype=np.int64)
+    cells.SetData(numpy_to_vtk(offsets, deep=True, array_type=VTK_ID_TYPE),
+                  numpy_to_vtk(np.ascontiguousarray(tris, dtype=np.int64).ravel(), deep=True, array_type=VTK_ID_TYPE))
+    return cells
+
+
+def _with_cells(points, cells) -> pv.PolyData:
+    """A PolyData of ``points`` and the triangles of the VTK cell array ``cells`` (shared, not copied)."""
+    surface = pv.PolyData()
+    surface.points = points
+    surface.SetPolys(cells)
     return surface
 
 
@@ -138,20 +227,21 @@ def height_field_normals(dataset, heights) -> np.ndarray:
     return _unit(detail)
 
 
-def shaded_arrays(dataset, detail, base_normal=(0.0, 0.0, 1.0), names=None) -> dict:
+def shaded_arrays(dataset, detail, base_normal=(0.0, 0.0, 1.0), names=None, rows=slice(None)) -> dict:
     """The combined arrays the shader reads, float32 per point, with their fall-backs (see :func:`relief_surface`).
 
     ``detail`` holds the unit detail normals, the fall-back of the normal arrays;
     ``relief_normal`` becomes the enhanced style's shading normal
     (:func:`pvrelief.shading.normals.enhanced_shading_normal`, with ``base_normal``).
-    ``names``: only these arrays (default: all of :data:`pvrelief.arrays.SHADED`).
+    ``names``: only these arrays (default: all of :data:`pvrelief.arrays.SHADED`); ``rows``: of these
+    points only (``detail`` and ``base_normal`` are theirs).
     """
     n = dataset.n_points
     out = {}
     for array in arrays.SHADED:
         if names is not None and array.name not in names:
             continue
-        values = _optional(dataset.point_data, array.name, n, array.components, array.fallback)
+        values = _optional(dataset.point_data, array.name, n, array.components, array.fallback, rows)
         if array.name == "relief_normal":  # what the enhanced_normals style shades with
             values = detail if values is None else enhanced_shading_normal(detail, _unit(values), base_normal)
         elif array.fallback is None:  # a normal: the detailed one where absent
@@ -160,12 +250,19 @@ def shaded_arrays(dataset, detail, base_normal=(0.0, 0.0, 1.0), names=None) -> d
     return out
 
 
-def _optional(data, name, n, components, default):
+def _optional(data, name, n, components, default, rows=slice(None)):
+    """A point array's values at ``rows`` (all, or indices; float64, checked), its fall-back ``default`` where
+    it is absent."""
+    whole = isinstance(rows, slice)
     if name in data:
-        return check_point_array(data[name], name, n, components)
+        values = data[name]
+        if whole or len(values) != n:  # (the wrong length raises)
+            return check_point_array(values, name, n, components)[rows]
+        return check_point_array(np.asarray(values)[rows], name, len(rows), components)
     if default is None:
         return None
-    shape = (n,) if components == 1 else (n, components)
+    count = n if whole else len(rows)
+    shape = (count,) if components == 1 else (count, components)
     return np.broadcast_to(np.asarray(default, dtype=np.float64), shape).copy()
 
 

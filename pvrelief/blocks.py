@@ -1,0 +1,139 @@
+"""A mesh analysed and combined block by block, its fits never whole in memory.
+
+``pvrelief render`` and ``pvrelief analyze`` without ``--fits`` need the
+combined arrays, not the fits (``D * S * 5`` floats a point, 480 bytes with the
+defaults: 4 GB for a scan of 8.6 million vertices). :func:`relief_blocks` fits
+the vertices a block at a time (:data:`pvrelief.analysis.api.MESH_BLOCK`) and
+combines each block before the next, so that the fits held at once are a
+block's, whatever the size of the scan.
+
+The combination is the same, point for point, as that of the whole analysis
+(:func:`pvrelief.combine`): it is a function of each point's fits, but for the
+thresholds of the automatic feature filter, which are quantiles over the
+points of :func:`pvrelief.combine.reference.filter_sample` (all of them up to
+:data:`pvrelief.params.FEATURE_FILTER_SAMPLE`, else a fixed sample). Those
+points are fitted first, their thresholds found, and their fits kept for their
+blocks: no vertex is fitted twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from pvrelief import params
+from pvrelief._progress import progress as reporter
+from pvrelief.analysis import opencl
+from pvrelief.analysis.api import MESH_BLOCK, plan_analysis, valid_fits, warn_if_mostly_invalid
+from pvrelief.combine.api import prepare, record_combination
+from pvrelief.combine.inputs import Analysis, half_supports
+from pvrelief.combine.reference import filter_sample
+
+__all__ = ["relief_blocks"]
+
+
+def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: params.CombineParameters, *,
+                  backend=params.BACKEND, progress_bar=False, progress=None, own=False, block=MESH_BLOCK):
+    """Analyse and combine a relief mesh block by block: the combined dataset, without ``relief_fits``.
+
+    The result is :func:`pvrelief.combine` of :func:`pvrelief.analyze` of
+    ``dataset`` (the same arrays, point for point), less the fits.
+
+    Parameters
+    ----------
+    dataset : pyvista.PolyData
+        A relief mesh (``relief_height``; see the README's input contract).
+    analysis, combination : pvrelief.params.AnalysisParameters, pvrelief.params.CombineParameters
+        The parameters of the analysis and of the combination.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+    progress_bar : bool, default: False
+        Show a progress bar over the vertices.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the vertices are fitted.
+    own : bool, default: False
+        ``dataset`` is the caller's own intermediate (a decomposition made for
+        this call): the result shares its points and cells instead of copying them.
+    block : int
+        Vertices per block.
+
+    Returns
+    -------
+    pyvista.PolyData
+
+    Examples
+    --------
+    >>> import pyvista as pv
+    >>> import pvrelief
+    >>> from pvrelief.blocks import relief_blocks
+    >>> from pvrelief.params import AnalysisParameters, CombineParameters
+    >>> relief = pvrelief.decompose(pv.Sphere(theta_resolution=40, phi_resolution=40), scale=0.1)
+    >>> out = relief_blocks(relief, AnalysisParameters(scales=(9, 15), directions=4), CombineParameters(),
+    ...                     block=500)
+    >>> "relief_membership" in out.point_data, "relief_fits" in out.point_data
+    (True, False)
+    """
+    plan = plan_analysis(dataset, analysis, backend=backend, whole=False)
+    if plan.grid:
+        raise TypeError("relief_blocks analyses meshes; a height field goes through pvrelief.analyze")
+    backend = "opencl" if plan.fits_of is opencl else "numpy"
+    checked = combination.for_scales(len(plan.scales))
+    n = len(plan.relief.valid)
+    walks = plan.fits_of.MeshWalks(plan.relief, plan.frame, plan.scales, plan.directions, plan.dt)
+    frame = np.asarray(plan.frame, dtype=np.float32)  # what the combination reads, and the output arrays
+    base_normal = np.asarray(plan.base_normal, dtype=np.float32)
+    relief = plan.relief
+    if plan.fits_of is opencl:  # the walks hold what they need in their own arrays: the rest can go
+        relief = dataclasses.replace(relief, points=None, topology=None, height=None, base_normal=None,
+                                     detail_normal=None)
+    plan = dataclasses.replace(plan, relief=relief, frame=frame, base_normal=base_normal,
+                               detail_normal=np.asarray(plan.detail_normal, dtype=np.float32))
+    del relief
+    half = half_supports(plan.scales, plan.dt)
+    block = max(int(block), 1)
+
+    def analysis_of(fits, rows):
+        fits = np.ascontiguousarray(fits.reshape(len(fits), -1), dtype=np.float32)  # as relief_fits holds them
+        return Analysis(fits, frame[rows], base_normal[rows], plan.directions, tuple(plan.scales), half, key=None,
+                        owners=(), vertical_scale=plan.vertical_scale)
+
+    outputs = {}
+    counted = [0, 0]
+    with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
+        sample, sample_fits = np.zeros(0, dtype=np.int64), None
+        if checked.feature_filter == "auto":  # its thresholds first, from the points they are read on
+            sample = filter_sample(n)
+            sample_fits = walks.fit(sample, progress=bar)
+            data = analysis_of(sample_fits, sample)
+            checked = dataclasses.replace(checked, feature_filter=prepare(data, backend).auto_feature_filter(data))
+            del data
+        for start in range(0, n, block):
+            stop = min(start + block, n)
+            first, last = np.searchsorted(sample, (start, stop))
+            if last > first:  # the sample's fits in this block are made already
+                fits = np.empty((stop - start, *sample_fits.shape[1:]), dtype=sample_fits.dtype)
+                fits[sample[first:last] - start] = sample_fits[first:last]
+                others = np.ones(stop - start, dtype=bool)
+                others[sample[first:last] - start] = False
+                if others.any():
+                    rest = np.flatnonzero(others)
+                    fits[rest] = walks.fit(rest + start, progress=bar)
+            else:
+                fits = walks.fit(range(start, stop), progress=bar)
+            done, total = valid_fits(fits)
+            counted[0] += done
+            counted[1] += total
+            data = analysis_of(fits, slice(start, stop))
+            del fits
+            combined = prepare(data, backend).combine(checked, data)
+            del data
+            for name, values in combined.items():
+                if name not in outputs:
+                    outputs[name] = np.empty((n, *values.shape[1:]), dtype=values.dtype)
+                outputs[name][start:stop] = values
+        del sample_fits, walks
+    warn_if_mostly_invalid(None, plan.relief, plan.scales, plan.dt, counted=tuple(counted))
+    output = plan.output(dataset, deep=not own)
+    plan.record(output)
+    record_combination(output, outputs, checked)
+    return output
