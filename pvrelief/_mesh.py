@@ -43,22 +43,39 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
-    """:func:`vertex_normals` of several positions of the same points on the same triangles, in one product."""
+    """:func:`vertex_normals` of several positions of the same points on the same triangles, in one pass.
+
+    Each vertex sums the normals of its triangles in their order, a block of
+    vertices at a time (the triangles around each from the transposed
+    incidence matrix), so that no per-triangle array is held whole.
+    """
     import scipy.sparse as sp
 
     m, n = len(faces), len(point_sets[0])
-    # One product with the triangles' incidence matrix sums each vertex's triangle normals.
-    incidence = sp.csr_matrix((np.ones(3 * m), faces.ravel(), np.arange(0, 3 * m + 1, 3)), shape=(m, n))
-    summed = incidence.T @ np.hstack([face_normals(points, faces) for points in point_sets])
-    out = []
-    for k in range(len(point_sets)):
-        normals = np.ascontiguousarray(summed[:, 3 * k:3 * k + 3])
+    incidence = sp.csr_matrix((np.ones(3 * m, dtype=np.int8), faces.ravel(), np.arange(0, 3 * m + 1, 3)),
+                              shape=(m, n))
+    around = incidence.tocsc()  # column v: the triangles at vertex v, increasing
+    del incidence
+    out = [np.zeros((n, 3), dtype=np.result_type(points.dtype, np.float32)) for points in point_sets]
+    ring_start, ring = around.indptr, around.indices
+    for first in range(0, n, _BLOCK):
+        stop = min(first + _BLOCK, n)
+        lo, hi = ring_start[first], ring_start[stop]
+        if hi == lo:
+            continue
+        triangles = faces[ring[lo:hi]]
+        starts = np.minimum(ring_start[first:stop] - lo, hi - lo - 1)
+        empty = ring_start[first + 1:stop + 1] == ring_start[first:stop]
+        for points, normals in zip(point_sets, out):
+            summed = np.add.reduceat(face_normals(points, triangles), starts, axis=0)
+            summed[empty] = 0.0
+            normals[first:stop] = summed
+    for normals in out:
         length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
         bad = length <= 0
         normals[bad] = (0.0, 0.0, 1.0)
         length[bad] = 1.0
         normals /= length[:, None]
-        out.append(normals)
     return out
 
 
@@ -143,37 +160,47 @@ def upper_graph(ends: np.ndarray, n_points: int):
     return sp.csr_matrix((np.ones(len(ends), dtype=np.int8), ends[:, 1], indptr), shape=(n_points, n_points))
 
 
-def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None) -> np.ndarray:
+def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None, *,
+                     summary: tuple | None = None) -> np.ndarray:
     """Wind the triangles consistently; closed components outward, open ones by majority.
 
-    ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already.
+    ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already; or instead its
+    ``summary``, :func:`orientation_summary` of it, all that is needed of it.
     """
     from scipy.sparse.csgraph import connected_components
 
     n = len(points)
-    if table is None:
-        table = edge_table(faces, n)
-    if table.consistent:
+    if summary is None:
+        summary = orientation_summary(edge_table(faces, n) if table is None else table)
+    ends, open_face, consistent = summary
+    if consistent:
         oriented, kept = faces.copy(), np.ones(len(faces), dtype=bool)  # only whole components may turn
     else:
         oriented, kept = _propagate_winding(points, faces)
-    # Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.
-    open_face = (table.use == 1).reshape(3, -1).any(axis=0)
-
-    _, labels = connected_components(upper_graph(table.ends, n), directed=False)
+    # (Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.)
+    _, labels = connected_components(upper_graph(ends, n), directed=False)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0
     centred = points - points.mean(axis=0)
-    doubled = face_normals(centred, oriented)
-    apex = np.take(centred, oriented[:, 0], axis=0)
-    volume = np.bincount(component, np.einsum("ij,ij->i", apex, doubled), minlength=n_comp)
-    area = np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
-    kept_area = np.bincount(component, area * kept, minlength=n_comp)
-    total_area = np.bincount(component, area, minlength=n_comp)
+    volume, kept_area, total_area = np.zeros(n_comp), np.zeros(n_comp), np.zeros(n_comp)
+    for first in range(0, len(oriented), _BLOCK):  # per component, in blocks of triangles
+        block = slice(first, first + _BLOCK)
+        doubled = face_normals(centred, oriented[block])
+        apex = np.take(centred, oriented[block, 0], axis=0)
+        volume += np.bincount(component[block], np.einsum("ij,ij->i", apex, doubled), minlength=n_comp)
+        area = np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
+        kept_area += np.bincount(component[block], area * kept[block], minlength=n_comp)
+        total_area += np.bincount(component[block], area, minlength=n_comp)
     flip = np.where(is_open, kept_area < 0.5 * total_area, volume < 0)
     oriented[flip[component]] = oriented[flip[component]][:, [0, 2, 1]]
     return oriented
+
+
+def orientation_summary(table: EdgeTable) -> tuple:
+    """What :func:`orient_triangles` needs of an edge table: its edges, which triangles touch a border, and
+    whether the winding is consistent (a few bytes a triangle, against the table's dozens)."""
+    return table.ends, (table.use == 1).reshape(3, -1).any(axis=0), table.consistent
 
 
 def _propagate_winding(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

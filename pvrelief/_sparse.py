@@ -60,7 +60,12 @@ class RowSplit:
         self._blocks = [(a, b, _rows(matrix, a, b)) for a, b in _row_blocks(matrix)]
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
-        out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
+        return self.product(x)
+
+    def product(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``matrix @ x``, into ``out`` when given (of the product's shape and dtype: no fresh memory)."""
+        if out is None:
+            out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
 
         def product(block):
             first, stop, rows = block
@@ -96,7 +101,9 @@ def galerkin(basis, matrix):
     """``P^T A P`` for a CSR ``basis`` ``P`` and a CSR or diagonal (1D) ``matrix`` ``A``, in row blocks on the threads.
 
     It is the sum over row blocks ``k`` of ``P_k^T (A_k P)``: each block's
-    product is independent, and the sum of a few coarse matrices is cheap.
+    product is independent, and the sum of coarse matrices is cheap. The
+    blocks are of at most :data:`GALERKIN_ROWS` rows, so that the products
+    ``A_k P`` held at once stay small whatever the number of rows.
     """
     import scipy.sparse as sp
 
@@ -111,8 +118,14 @@ def galerkin(basis, matrix):
             scaled = _rows(matrix, first, stop) @ basis
         return rows.T.tocsr() @ scaled
 
-    terms = list(pool().map(lambda bound: term(*bound), _row_blocks(basis)))
+    blocks = [(first, min(first + GALERKIN_ROWS, stop)) for first0, stop in _row_blocks(basis)
+              for first in range(first0, stop, GALERKIN_ROWS)]
+    terms = list(pool().map(lambda bound: term(*bound), blocks))
     total = terms[0]
     for other in terms[1:]:
         total = total + other
     return total.tocsr()
+
+
+#: Rows per block of :func:`galerkin`.
+GALERKIN_ROWS = 1 << 17

@@ -8,12 +8,23 @@ base surface and the height of the scan above it. Height fields (rasters) are
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pyvista as pv
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from pvrelief import params
-from pvrelief._mesh import EdgeTable, cross, edge_table, orient_triangles, upper_graph, vertex_normals_of
+from pvrelief._mesh import (
+    EdgeTable,
+    cross,
+    edge_table,
+    face_normals,
+    orient_triangles,
+    orientation_summary,
+    upper_graph,
+    vertex_normals_of,
+)
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
 from pvrelief._sparse import RowSplit, galerkin, pool
@@ -43,8 +54,10 @@ _RIDGE = 1e-2
 # most about 1.4 times as much as in the vertex solve; 1.6 times after 8 damped Jacobi sweeps, which cost twice
 # as much).
 _SMOOTHING = 4
-# Vertices (triangles) per block of the patch basis' fits (of the triangles' geometry).
+# Triangles per block of their geometry's sums.
 _BLOCK = 1 << 16
+# Vertices per block of the patch basis' fits (a dozen arrays of their candidates each, on each core).
+_FIT_BLOCK = 1 << 14
 
 # --------------------------------------------------------------------------- meshes
 
@@ -154,9 +167,9 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     used[faces] = True
     corners = points if used.all() else points[used]
     lo, hi = corners.min(axis=0), corners.max(axis=0)
+    del corners  # (a copy of the used points: not kept through the solve)
     diagonal = float(np.linalg.norm(hi - lo))
-    a, b, c = (points[faces[:, k]] for k in range(3))
-    if not np.linalg.norm(np.cross(b - a, c - a), axis=1).any():  # no area for the operator's mass to hold
+    if not _has_area(points, faces):  # no area for the operator's mass to hold
         raise ValueError("mesh has zero area: all its polygons are degenerate (their points collinear or coincident)")
     if scale is None:
         scale = params.RELIEF_SCALE_FRACTION * diagonal
@@ -171,23 +184,36 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("operator")
         # One edge table of the input's triangles for the border flux, the operator, the winding and the
-        # patches: none of them depends on the winding, which orient_triangles changes.
+        # patches: none of them depends on the winding, which orient_triangles changes. Each step keeps only what
+        # the next ones need: of the table, its edges (the patches') and a summary (the winding's).
         table = edge_table(faces, len(points))
-        # The winding is needed only by the normals at the end: found on another core meanwhile.
-        oriented = pool().submit(orient_triangles, points, faces, table)
         flux = _boundary_flux(points, faces, table)
-        stiffness, mass, edge = _cotangent_operator(points, faces, table)
+        summary = orientation_summary(table)
+        weight, mass, edge = _cotangent_weights(points, faces, table)
+        ends = table.ends
+        del table
+        stiffness = _symmetric_csr(ends, np.negative(weight, out=weight), len(points))
+        del weight
+        bar.update()
+        # The winding, needed by the normals at the end (one step after another: their temporaries never meet).
+        bar.set_description("orient")
+        faces = orient_triangles(points, faces, summary=summary)
+        del summary
         bar.update()
         bar.set_description("solve")
-        displacement = _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table, edge)
-        bar.update()
-        bar.set_description("orient")
-        faces = oriented.result()
+        # The solve takes the only references to these, and lets each go once done with it.
+        system = _System(points=points, stiffness=stiffness, mass=mass, flux=flux, ends=ends,
+                         source=lambda: np.asarray(mesh.points, dtype=np.float64))
+        del points, stiffness, mass, flux, ends
+        displacement = _bilaplacian_displacement(system, used, scale, edge)
         bar.update()
         bar.set_description("normals")
+        points = np.asarray(mesh.points, dtype=np.float64)  # the scan again: the solve let its copy go
         base = points + displacement
         base_normal, detail_normal = vertex_normals_of([base, points], faces)
+        del points
         height = -np.einsum("ij,ij->i", displacement, base_normal)
+        del displacement
         bar.update()
 
     out = pv.PolyData.from_regular_faces(base.astype(mesh.points.dtype, copy=False), faces)  # no legacy cell array
@@ -200,8 +226,16 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     return out
 
 
+def _has_area(points, faces) -> bool:
+    """Whether a triangle has an area (block by block: the first block almost always answers)."""
+    for first in range(0, len(faces), _BLOCK):
+        if np.any(face_normals(points, faces[first:first + _BLOCK])):
+            return True
+    return False
+
+
 def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """Return float64 points and an (m, 3) int64 triangle array of a PolyData's polygons."""
+    """Return float64 points and an (m, 3) triangle array (int32 below 2**31 points) of a PolyData's polygons."""
     if not isinstance(mesh, pv.PolyData):
         hint = " (for a height field, pass base_scale to height_field)" if isinstance(mesh, pv.ImageData) else ""
         raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}{hint}")
@@ -213,16 +247,17 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     if mesh.GetNumberOfPolys() == 0 and mesh.GetNumberOfStrips() == 0:
         raise ValueError("mesh has no polygons (points or lines only): decompose needs a surface")
     check_cells(mesh, "mesh")
-    cells = np.asarray(mesh.faces)
-    if mesh.GetNumberOfStrips() == 0 and len(cells) == 4 * mesh.GetNumberOfPolys() and np.all(cells[::4] == 3):
-        faces = cells.reshape(-1, 4)[:, 1:].astype(np.int64)  # triangles already: no copy through VTK
+    index = np.int32 if mesh.n_points < 2**31 else np.int64  # every (m, 3) array of indices is 4m bytes less
+    polys = mesh.GetPolys()
+    if mesh.GetNumberOfStrips() == 0 and polys.IsHomogeneous() == 3:  # triangles already: no copy through VTK
+        faces = vtk_to_numpy(polys.GetConnectivityArray()).reshape(-1, 3).astype(index)
     else:
         surface = pv.PolyData(mesh.points.copy())
         surface.faces = mesh.faces.copy()
         if mesh.GetNumberOfStrips():
             surface.strips = mesh.strips.copy()
         tri = surface.triangulate()
-        faces = np.asarray(tri.regular_faces, dtype=np.int64).reshape(-1, 3)
+        faces = np.asarray(tri.regular_faces).reshape(-1, 3).astype(index)
         if tri.n_points != mesh.n_points:
             raise ValueError("mesh could not be triangulated without changing its points")
     # Drop degenerate triangles that repeat a vertex: they carry no area and no orientation.
@@ -234,34 +269,65 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     return points, faces
 
 
-def _cotangent_operator(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
-    """Cotangent stiffness matrix ``L`` (CSR, positive semi-definite), lumped mass ``M`` and mean edge length.
-
-    ``table`` is the :func:`~pvrelief._mesh.edge_table` of these ``faces``.
-    """
-    import scipy.sparse as sp
+def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
+    """The cotangent weight of each edge of ``table`` (half the sum of the opposite corners' cotangents, clamped),
+    the lumped mass ``M`` and the mean edge length: the stiffness matrix ``L`` is :func:`_symmetric_csr` of the
+    weights negated (CSR, positive semi-definite). ``table`` is the :func:`~pvrelief._mesh.edge_table` of these
+    ``faces``."""
 
     n, m = len(points), len(faces)
-    # Per triangle, in blocks (small temporaries that stay in the cache): twice its area, and per half-edge slot s
-    # half the cotangent of the opposite corner and the length.
-    double_area = np.empty(m)
+    # Per triangle, in blocks (small temporaries that stay in the cache): twice its area (into the mass), and per
+    # half-edge slot s half the cotangent of the opposite corner, and the length (into the mean edge).
     half_cot = np.empty((3, m))
-    length = np.empty((3, m))
+    mass = np.zeros(n)
+    length_sum = 0.0
+    use = table.use.reshape(3, m)
     for first in range(0, m, _BLOCK):
         block = slice(first, min(first + _BLOCK, m))
-        double_area[block], half_cot[:, block], length[:, block] = _triangle_geometry(points, faces[block])
+        double_area, half_cot[:, block], length = _triangle_geometry(points, faces[block])
+        mass += np.bincount(faces[block].ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
+        length_sum += float(np.sum(np.asarray(length) / use[:, block]))  # each edge once: over its half-edges
     half_cot = half_cot.ravel()  # slot by slot, as the table's half-edges
     np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT, out=half_cot)
     weight = np.bincount(table.edge, half_cot, minlength=len(table.count))  # per undirected edge
-    low, high = table.ends[:, 0], table.ends[:, 1]
-    diagonal = np.bincount(low, weight, minlength=n) + np.bincount(high, weight, minlength=n)
-    # The table's edges are in (low, high) order: the upper triangle is a CSR matrix as it stands.
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(low, minlength=n))])
-    upper = sp.csr_matrix((-weight, high, indptr), shape=(n, n))
-    stiffness = (upper + upper.T + sp.diags(diagonal)).tocsr()
-    mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
-    edge = float(np.sum(length.ravel() / table.use) / len(table.count))  # each edge once: over its half-edges
-    return stiffness, mass, edge
+    return weight, mass, length_sum / len(table.count)
+
+
+def _symmetric_csr(ends, values, n):
+    """The symmetric CSR matrix whose entries ``(low, high)`` and ``(high, low)`` of each edge are ``values`` and
+    whose diagonal makes every row sum to 0: ``L`` of the cotangent weights ``-values``, built in place.
+
+    ``ends`` are the edges ``(low, high)`` in ascending order (:class:`~pvrelief._mesh.EdgeTable`): the upper
+    triangle is a CSR matrix as it stands, its transpose (a counting sort) the lower one, and each row is
+    the lower part, the diagonal and the upper part, in ascending columns (canonical CSR, zeros left out).
+    """
+    import scipy.sparse as sp
+
+    low, high = ends[:, 0], ends[:, 1]
+    index = ends.dtype
+    upper_indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(low, minlength=n), out=upper_indptr[1:])
+    upper = sp.csr_matrix((values, high, upper_indptr), shape=(n, n))
+    lower = upper.tocsc()  # column j of the upper triangle is row j of the lower one
+    diagonal = -(np.bincount(low, values, minlength=n) + np.bincount(high, values, minlength=n))
+    below, above = np.diff(lower.indptr), np.diff(upper_indptr)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(below + above + 1, out=indptr[1:])
+    data = np.empty(indptr[-1])
+    columns = np.empty(indptr[-1], dtype=index)
+    for part, rows, start in ((lower, below, indptr[:-1] - lower.indptr[:-1]),
+                              (upper, above, indptr[:-1] + below + 1 - upper_indptr[:-1])):
+        where = np.repeat(start, rows) + np.arange(len(part.data))
+        data[where] = part.data
+        columns[where] = part.indices
+        del where
+    where = indptr[:-1] + below
+    data[where] = diagonal
+    columns[where] = np.arange(n, dtype=index)
+    matrix = sp.csr_matrix((data, columns, indptr), shape=(n, n))
+    matrix.has_canonical_format = True
+    matrix.eliminate_zeros()
+    return matrix
 
 
 def _triangle_geometry(points: np.ndarray, faces: np.ndarray):
@@ -279,7 +345,7 @@ def _triangle_geometry(points: np.ndarray, faces: np.ndarray):
     return double_area, half_cot, length
 
 
-def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> np.ndarray:
+def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> tuple:
     """The boundary term of ``L x``: per boundary vertex, half its boundary edges' length times their conormal.
 
     For the cotangent Laplacian, ``(L x)_i`` is ``-(Delta x)_i`` integrated over
@@ -287,13 +353,13 @@ def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> n
     the outward conormal ``nu``. Taking that flux out of the right-hand side
     keeps the boundary of an open scan from being drawn inwards (a flat patch
     is then kept exactly, border included). ``table`` is the
-    :func:`~pvrelief._mesh.edge_table` of ``faces`` (any winding).
+    :func:`~pvrelief._mesh.edge_table` of ``faces`` (any winding). Returned
+    sparse, as the boundary vertices and their ``(k, 3)`` values (none on a
+    closed surface): :func:`_minus_flux` applies it.
     """
-    n = len(points)
-    flux = np.zeros_like(points)
     boundary = table.use == 1
     if not boundary.any():
-        return flux
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 3))
     third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
     a, b, c = table.half[boundary, 0], table.half[boundary, 1], third[boundary]
     edge = points[b] - points[a]
@@ -303,53 +369,97 @@ def _boundary_flux(points: np.ndarray, faces: np.ndarray, table: EdgeTable) -> n
     conormal = cross(edge, normal)  # |edge| long, in the face's plane, perpendicular to the edge
     side = np.einsum("ij,ij->i", conormal, points[c] - points[a])
     conormal[side > 0] *= -1.0  # pointing away from the triangle
+    rows = np.unique(np.concatenate([a, b]))
+    flux = np.zeros((len(rows), 3))
+    ia, ib = np.searchsorted(rows, a), np.searchsorted(rows, b)
     for axis in range(3):
         flux[:, axis] = 0.5 * (
-            np.bincount(a, conormal[:, axis], minlength=n) + np.bincount(b, conormal[:, axis], minlength=n)
+            np.bincount(ia, conormal[:, axis], minlength=len(rows))
+            + np.bincount(ib, conormal[:, axis], minlength=len(rows))
         )
-    return flux
+    return rows, flux
 
 
-def _bilaplacian_displacement(points, stiffness, mass, used, scale, flux, table, edge) -> np.ndarray:
+def _minus_flux(values: np.ndarray, flux) -> np.ndarray:
+    """``f - values`` in place of ``values`` (``(n, 3)``), for the sparse boundary flux ``f`` of
+    :func:`_boundary_flux`."""
+    np.negative(values, out=values)
+    rows, flux_values = flux
+    values[rows] += flux_values
+    return values
+
+
+def _restricted_flux(flux, where) -> tuple:
+    """The sparse flux on the used points only, ``where`` their new numbers (-1: unused)."""
+    rows, values = flux
+    return where[rows], values
+
+
+@dataclass
+class _System:
+    """The vertex problem of the decomposition, handed to the solve, which drops each part once done with it."""
+
+    points: np.ndarray | None  # x, float64
+    stiffness: object  # L
+    mass: np.ndarray | None  # M
+    flux: tuple | None  # the border flux, sparse (_boundary_flux)
+    ends: np.ndarray | None  # the edges (low, high), in ascending order (EdgeTable.ends)
+    source: object = None  # source() gives x again (the scan's points, float64), when x was let go
+
+
+def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
     """``b - x`` for ``b = (M + scale^4 L M^-1 L)^-1 M x``, via one complex shifted solve (``edge``: the mean edge).
 
     With ``B = M^-1 L``, ``Re (I + i s B)^-1 = (I + s^2 B^2)^-1``. On the
     vertices the unknown is the displacement, so that the right-hand side
     ``-i s L x`` is free of the absolute position and translating the mesh
     changes nothing. When the scale spans many edges the base is solved on
-    patches instead (:func:`_coarse_displacement`).
+    patches instead (:func:`_coarse_displacement`). ``system`` holds ``x``,
+    ``L``, ``M``, the border flux and the edges; it is emptied.
     """
     import scipy.sparse as sp
 
+    points, stiffness, mass, flux, ends = system.points, system.stiffness, system.mass, system.flux, system.ends
+    source = system.source
+    system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
+    n = len(points)
     # Unused points: displacement 0. Everything below works on the used ones (all of them, almost always).
-    index = np.flatnonzero(used)
-    if len(index) < len(points):
-        where = np.full(len(points), -1)
+    index = slice(None) if used.all() else np.flatnonzero(used)
+    if not isinstance(index, slice):
+        where = np.full(n, -1, dtype=ends.dtype)
         where[index] = np.arange(len(index))
-        ends = where[table.ends]
-        table = EdgeTable(half=where[table.half], edge=table.edge, ends=ends, count=table.count)
+        ends = where[ends]  # (no edge has an unused end)
         stiffness = stiffness[index][:, index].tocsr()
-        points, mass, flux = points[index], mass[index], flux[index]
+        points, mass, flux = points[index], mass[index], _restricted_flux(flux, where)
     # Relative to the centroid: the patch solve's sums of positions then lose nothing to a far-away origin.
-    points = points - points.mean(axis=0)
+    mean = points.mean(axis=0)
+    points = points - mean
     # A floor keeps zero-area fans solvable.
     mass = np.maximum(mass, 1e-12 * mass.mean())
     if scale > _COARSE_FROM * edge:
-        moved = _coarse_displacement(points, stiffness, mass, scale, flux, table)
+        again = None if source is None else (lambda: source()[index] - mean)  # the same x, made again
+        coarse = _System(points, stiffness, mass, flux, ends, again)
+        del points, stiffness, mass, flux, ends  # the coarse solve lets each go once done with it
+        moved = _coarse_displacement(coarse, scale)
     else:
+        del ends
         s = scale * scale
         # Single precision: the solve stops at a relative residual of 1e-4, far above its rounding, and moves
         # half the bytes. Made unit-free first (the displacement in units of scale), so that it cannot overflow.
         unit = float(mass.mean())
+        rhs = (1j * s / (unit * scale) * _minus_flux(stiffness @ points, flux)).astype(np.complex64)
+        del points, flux
         system = ((sp.diags(mass) + 1j * s * stiffness) / unit).astype(np.complex64)
-        rhs = (-1j * s / (unit * scale) * (stiffness @ points - flux)).astype(np.complex64)
+        del stiffness
         moved = scale * _cocg(system, rhs, 1.0 / system.diagonal()).real
-    displacement = np.zeros((len(used), 3))
+    if isinstance(index, slice):
+        return moved
+    displacement = np.zeros((n, 3))
     displacement[index] = moved
     return displacement
 
 
-def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndarray:
+def _coarse_displacement(system: _System, scale) -> np.ndarray:
     """``b - x`` with the base sought in a smooth space of functions on patches half a scale wide.
 
     The base is smooth at the scale by construction (its filter passes 1% of a
@@ -363,58 +473,91 @@ def _coarse_displacement(points, stiffness, mass, scale, flux, table) -> np.ndar
     patches' mean positions plus a displacement, which keeps the single
     precision solve about the relief, not the positions. A few conjugate
     gradient steps of the vertex problem then smooth what is left at the edge scale.
+    Each part of ``system`` (emptied) is let go once done with, and ``x`` made
+    again (``system.source``) when it is needed again, so that the vertex
+    arrays held at once stay few.
     """
-    basis, centre = _patch_basis(points, table, _PATCH * scale)
+    points, stiffness, mass, flux, again = system.points, system.stiffness, system.mass, system.flux, system.source
+    basis, centre = _patch_basis(points, system.ends, _PATCH * scale)
+    system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
     s = scale * scale
     laplacian = RowSplit(stiffness)  # its products with (n, 3) arrays, on every core
     start = basis @ centre
-    # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts.
-    restriction = RowSplit(basis.T)
-    rhs_real = restriction @ (mass[:, None] * (points - start))
-    rhs_imag = restriction @ (s * (flux - laplacian @ start))
+    # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts (P^T: the transpose's CSC view).
+    rhs_real = basis.T @ (mass[:, None] * (points - start))
+    if again is not None:
+        del points  # made again below
+    rhs_imag = basis.T @ (s * _minus_flux(laplacian @ start, flux))
+    del start
     coarse_mass, coarse_stiffness = galerkin(basis, mass), galerkin(basis, stiffness)
     unit = float(coarse_mass.diagonal().mean())
-    system = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
+    coarse = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
+    del coarse_mass, coarse_stiffness
     rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
-    delta = scale * _cocg(system, rhs, 1.0 / system.diagonal()).real
-    displacement = start + basis @ delta - points
+    delta = scale * _cocg(coarse, rhs, 1.0 / coarse.diagonal()).real
+    del coarse, rhs
+    displacement = basis @ delta
+    displacement += basis @ centre
+    del basis
+    if again is not None:
+        points = again()
+    displacement -= points
     # A few Jacobi-preconditioned conjugate gradient steps of the vertex problem in its real form,
     # A d = (M + s^2 L M^-1 L) d = s^2 L M^-1 (f - L x) for d = b - x (symmetric positive definite), started from
     # the patch solution: they take out the error components of large eigenvalue first, i.e. the edge-scale
     # roughness that the patches' overlapping weights leave, and do so faster than damped Jacobi sweeps.
     inverse_mass = 1.0 / mass
-    squared = stiffness.copy()
-    squared.data **= 2
-    diagonal = (mass + s * s * (squared @ inverse_mass))[:, None]
+    diagonal = (mass + s * s * _squared_product(stiffness, inverse_mass))[:, None]
+    scratch = np.empty_like(displacement)
 
-    def bilaplacian(v):  # A v, in place where it can be: each (n, 3) temporary is fresh memory to fault in
-        inner = laplacian @ v
-        inner *= inverse_mass[:, None]
-        out = laplacian @ inner
+    def bilaplacian(v, out):  # A v into out, through scratch: no fresh (n, 3) memory to fault in
+        laplacian.product(v, out=scratch)
+        np.multiply(scratch, inverse_mass[:, None], out=scratch)
+        laplacian.product(scratch, out=out)
         out *= s * s
-        out += np.multiply(v, mass[:, None], out=inner)
+        out += np.multiply(v, mass[:, None], out=scratch)
         return out
 
     # The residual target - A d is s^2 L M^-1 (f - L b) - M d, with b = x + d the base so far.
-    inner = laplacian @ (points + displacement)
-    np.subtract(flux, inner, out=inner)
-    inner *= inverse_mass[:, None]
-    residual = laplacian @ inner
+    np.add(points, displacement, out=scratch)
+    del points
+    residual = _minus_flux(laplacian @ scratch, flux)
+    del flux
+    np.multiply(residual, inverse_mass[:, None], out=scratch)
+    laplacian.product(scratch, out=residual)
     residual *= s * s
-    residual -= np.multiply(displacement, mass[:, None], out=inner)
-    z = residual / diagonal
-    direction = z.copy()
-    rz = np.einsum("ij,ij->j", residual, z)  # one conjugate gradient per coordinate, side by side
+    residual -= np.multiply(displacement, mass[:, None], out=scratch)
+    direction = residual / diagonal
+    rz = np.einsum("ij,ij->j", residual, direction)  # one conjugate gradient per coordinate, side by side
+    q = np.empty_like(displacement)
     for _ in range(_SMOOTHING):
-        q = bilaplacian(direction)
+        bilaplacian(direction, q)
         alpha = _ratio(rz, np.einsum("ij,ij->j", direction, q))
-        displacement += np.multiply(direction, alpha, out=z)
+        displacement += np.multiply(direction, alpha, out=scratch)
         residual -= np.multiply(q, alpha, out=q)
-        np.divide(residual, diagonal, out=z)
+        z = np.divide(residual, diagonal, out=scratch)
         rz, previous = np.einsum("ij,ij->j", residual, z), rz
         direction *= _ratio(rz, previous)
         direction += z
     return displacement
+
+
+def _squared_product(matrix, vector) -> np.ndarray:
+    """``(A o A) v``, the entries of the CSR matrix ``A`` squared, without a squared copy of ``A``."""
+    out = np.empty(matrix.shape[0])
+    rows = matrix.shape[0]
+    for first in range(0, rows, _BLOCK):
+        stop = min(first + _BLOCK, rows)
+        lo, hi = matrix.indptr[first], matrix.indptr[stop]
+        if hi == lo:
+            out[first:stop] = 0.0
+            continue
+        values = np.square(matrix.data[lo:hi])
+        values *= vector[matrix.indices[lo:hi]]
+        starts = matrix.indptr[first:stop] - lo
+        out[first:stop] = np.add.reduceat(values, np.minimum(starts, hi - lo - 1))
+        out[first:stop][matrix.indptr[first + 1:stop + 1] == matrix.indptr[first:stop]] = 0.0  # empty rows
+    return out
 
 
 def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -422,7 +565,7 @@ def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.divide(a, b, out=np.zeros_like(a), where=b != 0)
 
 
-def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
+def _patch_basis(points: np.ndarray, ends: np.ndarray, size: float):
     """Patches about ``size`` wide and a smooth interpolation ``P`` from their centres to the vertices.
 
     The patches are the mesh's connected pieces within grid cells of side
@@ -432,19 +575,23 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
     1.5 ``size``), corrected by a moving least squares fit so that ``P``
     reproduces constants exactly and linear functions nearly so (up to a small
     ridge): ``P c`` is then a smooth surface near the centres, with no
-    facets and no flat spots around them. Returns ``P`` (CSR, ``n`` by the
+    facets and no flat spots around them. ``ends`` are the mesh's edges
+    (:attr:`~pvrelief._mesh.EdgeTable.ends`). Returns ``P`` (CSR, ``n`` by the
     number of patches) and the centres (the patches' mean positions).
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
     n = len(points)
-    cell = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
-    span = cell.max(axis=0) + 1
-    key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
-    low, high = table.ends[:, 0], table.ends[:, 1]
+    key = np.zeros(n, dtype=np.int64)
+    for axis in range(3):  # the grid cell's number, a coordinate at a time
+        cell = np.floor((points[:, axis] - points[:, axis].min()) / size).astype(np.int64)
+        key *= cell.max() + 1
+        key += cell
+    del cell
+    low, high = ends[:, 0], ends[:, 1]
     inside = key[low] == key[high]
-    count, label = connected_components(upper_graph(table.ends[inside], n), directed=False)
+    count, label = connected_components(upper_graph(ends[inside], n), directed=False)
     members = np.bincount(label, minlength=count)
     centre = np.stack([np.bincount(label, points[:, a], minlength=count) for a in range(3)], axis=1) / members[:, None]
 
@@ -462,12 +609,13 @@ def _patch_basis(points: np.ndarray, table: EdgeTable, size: float):
     # In blocks of vertices: the dozens of passes over the (vertex, candidate) entries then stay in the cache;
     # NumPy releases the GIL in them, so the blocks are fitted on every core.
     def fit(first):
-        block = slice(first, min(first + _BLOCK, n))
+        block = slice(first, min(first + _FIT_BLOCK, n))
         entries = slice(indptr[block.start], indptr[block.stop])
         col[entries], value[entries] = _fit_block(points[block], label[block], length[block], near, centre, size)
 
-    list(pool().map(fit, range(0, n, _BLOCK)))
+    list(pool().map(fit, range(0, n, _FIT_BLOCK)))
     basis = sp.csr_matrix((value, col, indptr), shape=(n, count))
+    del value, col, indptr
     basis.eliminate_zeros()  # centres beyond reach: about one entry in eight, and a quarter of the Galerkin products
     return basis, centre
 

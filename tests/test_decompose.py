@@ -168,7 +168,7 @@ def test_patch_basis_is_a_partition_of_unity_that_keeps_planes():
     points = np.asarray(plane.points, dtype=np.float64)
     faces = plane.regular_faces.astype(np.int64)
     table = dec.edge_table(faces, len(points))
-    basis, centre = dec._patch_basis(points, table, 0.05)
+    basis, centre = dec._patch_basis(points, table.ends, 0.05)
     assert basis.shape == (len(points), len(centre)) and len(centre) < len(points) / 4
     np.testing.assert_allclose(np.asarray(basis.sum(axis=1)).ravel(), 1.0, atol=1e-12)
     np.testing.assert_allclose(basis @ centre[:, 2], 0.0, atol=1e-15)  # stays in the plane
