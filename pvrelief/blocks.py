@@ -79,16 +79,21 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
     backend = "opencl" if plan.fits_of is opencl else "numpy"
     checked = combination.for_scales(len(plan.scales))
     n = len(plan.relief.valid)
-    walks = plan.fits_of.MeshWalks(plan.relief, plan.frame, plan.scales, plan.directions, plan.dt)
-    frame = np.asarray(plan.frame, dtype=np.float32)  # what the combination reads, and the output arrays
+    # what the combination reads, and the output arrays
+    frame = np.asarray(plan.frame, dtype=np.float32)
     base_normal = np.asarray(plan.base_normal, dtype=np.float32)
-    relief = plan.relief
-    if plan.fits_of is opencl:  # the walks hold what they need in their own arrays: the rest can go
-        relief = dataclasses.replace(relief, points=None, topology=None, height=None, base_normal=None,
-                                     detail_normal=None)
-    plan = dataclasses.replace(plan, relief=relief, frame=frame, base_normal=base_normal,
+    relief, frame64 = plan.relief, plan.frame
+    light = dataclasses.replace(relief, points=None, topology=None, height=None, base_normal=None, detail_normal=None)
+    plan = dataclasses.replace(plan, relief=light, frame=frame, base_normal=base_normal,
                                detail_normal=np.asarray(plan.detail_normal, dtype=np.float32))
-    del relief
+    if plan.fits_of is opencl:  # the walks copy what they need, letting the float64 arrays go one after another
+        holder = [frame64]
+        del frame64
+        walks = opencl.MeshWalks(relief, holder, plan.scales, plan.directions, plan.dt, consume=True)
+    else:
+        walks = plan.fits_of.MeshWalks(relief, frame64, plan.scales, plan.directions, plan.dt)
+        del frame64
+    del relief, light
     half = half_supports(plan.scales, plan.dt)
     block = max(int(block), 1)
 

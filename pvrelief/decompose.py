@@ -615,7 +615,6 @@ def _patch_basis(points: np.ndarray, ends: np.ndarray, size: float):
 
     list(pool().map(fit, range(0, n, _FIT_BLOCK)))
     basis = sp.csr_matrix((value, col, indptr), shape=(n, count))
-    del value, col, indptr
     basis.eliminate_zeros()  # centres beyond reach: about one entry in eight, and a quarter of the Galerkin products
     return basis, centre
 

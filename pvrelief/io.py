@@ -302,12 +302,27 @@ def _repeated_rows(corners: np.ndarray, n_points: int) -> np.ndarray:
             key = (key << np.uint64(bits)) | column.astype(np.uint64)
         order = np.argsort(key, kind="stable")  # stable: the first of equal rows comes first
         same = key[order[1:]] == key[order[:-1]]
-    else:
-        if not _may_repeat(corners):
-            return np.zeros(0, dtype=np.int64)
-        order = np.lexsort(corners.T[::-1])
-        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
-    return order[1:][same]
+        return order[1:][same]
+    # a hash of each row: rows whose hash no other row has are repeats of none (almost all of them)
+    hashed = _row_hash(corners)
+    hashed.sort()
+    shared = hashed[1:][hashed[1:] == hashed[:-1]]
+    if not len(shared):
+        return np.zeros(0, dtype=np.int64)
+    candidates = np.flatnonzero(np.isin(_row_hash(corners), shared))
+    subset = corners[candidates]
+    order = np.lexsort(subset.T[::-1])  # (stable: equal rows in their order)
+    same = np.all(subset[order[1:]] == subset[order[:-1]], axis=1)
+    return np.sort(candidates[order[1:][same]])
+
+
+def _row_hash(rows: np.ndarray) -> np.ndarray:
+    """A 64-bit hash of each row of an integer array: equal rows, equal hashes."""
+    hashed = np.zeros(len(rows), dtype=np.uint64)
+    for column, factor in zip(rows.T, (0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0x27D4EB2F165667C5)):
+        hashed ^= column.astype(np.uint64) * np.uint64(factor)
+        hashed = (hashed << np.uint64(29)) | (hashed >> np.uint64(35))  # rotated: the columns' order counts
+    return hashed
 
 
 def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
@@ -316,6 +331,15 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     A repeated face counts twice in every sum over faces (normals, areas);
     unused points widen the bounds that frame the picture.
     """
+    if not (mesh.GetNumberOfVerts() or mesh.GetNumberOfLines() or mesh.GetNumberOfStrips()) \
+            and mesh.GetPolys().IsHomogeneous() > 0:  # faces of one size (triangles): checked in place
+        corners = np.asarray(mesh.regular_faces)
+        used = np.zeros(mesh.n_points, dtype=bool)
+        used[corners] = True
+        ordered = np.sort(corners, axis=1) if corners.shape[1] > 3 else _sorted3(corners)
+        if used.all() and not len(_repeated_rows(ordered, mesh.n_points)):
+            return mesh
+        del ordered, used
     arrays = [mesh.GetVerts(), mesh.GetLines(), mesh.GetPolys(), mesh.GetStrips()]
     offsets = [vtk_to_numpy(a.GetOffsetsArray()).astype(np.int64) for a in arrays]
     index = [vtk_to_numpy(a.GetConnectivityArray()).astype(np.int64) for a in arrays]
@@ -353,6 +377,17 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
         out.cell_data[key] = np.asarray(mesh.cell_data[key])[kept]
     for key in mesh.field_data.keys():
         out.field_data[key] = mesh.field_data[key]
+    return out
+
+
+def _sorted3(corners: np.ndarray) -> np.ndarray:
+    """The rows of an ``(m, 3)`` integer array sorted (without the general sort's copies)."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    out = np.empty_like(corners)
+    np.minimum(low, c, out=out[:, 0])
+    np.maximum(high, c, out=out[:, 2])
+    out[:, 1] = np.maximum(low, np.minimum(high, c))
     return out
 
 

@@ -235,15 +235,23 @@ def _indices(values, path: str) -> np.ndarray:
     return values.astype(np.int64)
 
 
+def _regular_faces(lists, n_points: int, path: str) -> np.ndarray:
+    """Face lists of one length as an ``(m, k)`` array of indices (int32 below 2**31 vertices), checked."""
+    values = np.asarray(lists).reshape(len(lists), -1)
+    if values.dtype.kind == "f":
+        values = _indices(values, path)
+    if values.size and (values.min() < 0 or values.max() >= n_points):
+        bad = int(values[(values < 0) | (values >= n_points)][0])
+        raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has "
+                         f"{n_points:,} vertices")
+    return np.ascontiguousarray(values, dtype=np.int32 if n_points < 2**31 else np.int64)
+
+
 def _faces(lists, n_points: int, path: str) -> np.ndarray:
     """VTK's flat cell array of the face lists, every index checked against the vertices."""
     if isinstance(lists, np.ndarray):  # all lists of one length
-        lists = _indices(lists.reshape(len(lists), -1), path)
-        if lists.size and (lists.min() < 0 or lists.max() >= n_points):
-            bad = int(lists[(lists < 0) | (lists >= n_points)][0])
-            raise ValueError(f"PLY file {path!r}: a face refers to vertex {bad}, but the file has "
-                             f"{n_points:,} vertices")
-        keep = lists if lists.shape[1] >= 3 else lists[:0]
+        keep = _regular_faces(lists, n_points, path)
+        keep = keep if keep.shape[1] >= 3 else keep[:0]
         return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
     cells = []
     for face in lists:
@@ -314,8 +322,14 @@ def read_ply(path) -> pv.PolyData:
         raise ValueError(f"PLY file {path!r}: face property {name!r} is a list of {kind.dtype}; expected integer "
                          "vertex indices")
     lists = faces[name] if name is not None else None
-    cells = _faces(lists, len(points), path) if lists is not None else np.empty(0, np.int64)
-    mesh = pv.PolyData(points, faces=cells) if len(cells) else pv.PolyData(points)
+    del values, faces
+    if isinstance(lists, np.ndarray) and len(lists) and np.asarray(lists).reshape(len(lists), -1).shape[1] >= 3:
+        # one length (triangles): the connectivity as it is, without offsets (VTK's fixed-size cells)
+        mesh = pv.PolyData.from_regular_faces(points, _regular_faces(lists, len(points), path))
+    else:
+        cells = _faces(lists, len(points), path) if lists is not None else np.empty(0, np.int64)
+        mesh = pv.PolyData(points, faces=cells) if len(cells) else pv.PolyData(points)
+    del lists, data
     names = set(vertices) - set("xyz")
     if {"nx", "ny", "nz"} <= names:
         mesh.point_data["Normals"] = np.column_stack([vertices[c] for c in ("nx", "ny", "nz")]).astype(np.float32)

@@ -97,11 +97,19 @@ def _slope(height, valid, axis, step):
 
 def tangent_frame(normals: np.ndarray) -> np.ndarray:
     """Unit tangents ``e1`` orthogonal to ``normals``: the world axis least aligned with n, projected."""
-    axis = np.argmin(np.abs(normals), axis=1)
-    a = np.zeros_like(normals)
-    a[np.arange(len(normals)), axis] = 1.0
-    e1 = a - np.sum(a * normals, axis=1, keepdims=True) * normals
-    return e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    out = np.empty_like(normals)
+    for first in range(0, len(normals), _ROWS):  # in blocks: small temporaries
+        n = normals[first:first + _ROWS]
+        axis = np.argmin(np.abs(n), axis=1)
+        a = np.zeros_like(n)
+        a[np.arange(len(n)), axis] = 1.0
+        e1 = a - np.sum(a * n, axis=1, keepdims=True) * n
+        out[first:first + _ROWS] = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    return out
+
+
+# Points per block of the per-point computations.
+_ROWS = 1 << 16
 
 
 def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
@@ -112,30 +120,41 @@ def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
     as :func:`pvrelief.decompose` winds it: closed components outward, open ones
     as most of their area was.
     """
-    points = np.asarray(surface.points, dtype=np.float64)
-    triangles = np.asarray(surface.regular_faces, dtype=np.int64).reshape(-1, 3)
+    points = surface.points  # read in blocks below, as float64
+    triangles = np.asarray(surface.regular_faces).reshape(-1, 3)
     topology = build_topology(triangles, len(points))
+    del triangles
     if not topology.consistent:
-        oriented = orient_triangles(points, topology.triangles.astype(np.int64))
+        oriented = orient_triangles(np.asarray(points, dtype=np.float64), topology.triangles.astype(np.int64))
         return build_topology(oriented, len(points))
     if topology.closed and _signed_volume(points, topology.triangles) < 0:
         topology = topology.flipped()
     return topology
 
 
+# Triangles per block of the sums over triangles (their temporaries stay small).
+_BLOCK = 1 << 16
+
+
 def _mean_edge_length(points, triangles) -> float:
     total, count = 0.0, 0
-    for a, b in ((0, 1), (1, 2), (2, 0)):
-        edge = np.take(points, triangles[:, a], axis=0) - np.take(points, triangles[:, b], axis=0)
-        length = np.sqrt(np.einsum("ij,ij->i", edge, edge))
-        length = length[length > 0]
-        total, count = total + float(length.sum()), count + len(length)
+    for first in range(0, len(triangles), _BLOCK):
+        block = triangles[first:first + _BLOCK]
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edge = np.take(points, block[:, a], axis=0).astype(np.float64) - np.take(points, block[:, b], axis=0)
+            length = np.sqrt(np.einsum("ij,ij->i", edge, edge))
+            length = length[length > 0]
+            total, count = total + float(length.sum()), count + len(length)
     return total / count if count else 0.0
 
 
 def _signed_volume(points, triangles):
-    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
-    return float(np.sum(p0 * np.cross(p1, p2))) / 6.0
+    total = 0.0
+    for first in range(0, len(triangles), _BLOCK):
+        p0, p1, p2 = (np.take(points, triangles[first:first + _BLOCK, k], axis=0).astype(np.float64)
+                      for k in range(3))
+        total += float(np.sum(p0 * np.cross(p1, p2)))
+    return total / 6.0
 
 
 def _get_valid(dataset, n_points: int) -> np.ndarray:
@@ -202,8 +221,7 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
     height = _require_height(mesh, mesh.n_points)
     valid = _get_valid(mesh, mesh.n_points)
     _check_height_range(height, valid)
-    points = np.asarray(mesh.points, dtype=np.float64)
-    if not np.all(np.isfinite(points)):
+    if not np.all(np.isfinite(mesh.points)):
         raise ValueError("dataset points contain NaN or infinite coordinates")
     surface = mesh  # read only: never touched
     if mesh.n_lines or mesh.n_verts or not mesh.is_all_triangles:
@@ -211,7 +229,9 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
         copy.clear_data()
         triangulated = copy.triangulate()
         surface = pv.PolyData(triangulated.points, faces=triangulated.faces)  # drop lines and vertices
-    topology = _oriented_topology(surface)
+    topology = _oriented_topology(surface)  # first: its temporaries meet none of the float64 arrays below
+    mean_edge = _mean_edge_length(surface.points, np.asarray(surface.regular_faces).reshape(-1, 3))
+    points = np.asarray(mesh.points, dtype=np.float64)
     triangles = topology.triangles
     if "relief_base_normal" in mesh.point_data:
         base_normal = check_point_array(mesh.point_data["relief_base_normal"], "relief_base_normal", mesh.n_points, 3)
@@ -227,7 +247,7 @@ def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
         surface=surface,
         points=points,
         topology=topology,
-        mean_edge_length=_mean_edge_length(points, np.asarray(surface.regular_faces).reshape(-1, 3)),
+        mean_edge_length=mean_edge,
         height=height,
         base_normal=base_normal,
         detail_normal=detail_normal,

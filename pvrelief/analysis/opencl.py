@@ -50,8 +50,12 @@ class MeshWalks:
     themselves.
     """
 
-    def __init__(self, mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float):
-        n = len(mesh.points)
+    def __init__(self, mesh: ReliefMesh, frame, scales, directions: int, dt: float, *, consume=False):
+        """``consume``: ``mesh`` is given up (its arrays are let go, set to ``None``, as they are copied) and
+        ``frame`` is a list holding the frame, emptied: the caller's float64 arrays never all meet the walks'."""
+        if consume:
+            frame = frame.pop()
+        n = len(mesh.valid)
         topo = mesh.topology
         self.n, self.directions, self.n_scales, self.dt = n, directions, len(scales), float(dt)
         kmax = (scales[-1] - 1) // 2
@@ -67,15 +71,22 @@ class MeshWalks:
         vdata[:, 3] = mesh.height
         vdata[:, 4:7] = mesh.detail_normal
         vdata[:, 7] = mesh.valid
+        if consume:
+            mesh.points = mesh.height = mesh.detail_normal = None
+        base_normal = _padded4(mesh.base_normal, np.float32)
+        if consume:
+            mesh.base_normal = None
+        frame = _padded4(frame, np.float32)
+        triangles = _padded4(topo.triangles, np.int32).ravel()
+        neighbours = _padded4(topo.neighbours, np.int32).ravel()
+        ring_start = np.ascontiguousarray(topo.ring_start, dtype=np.int32)
+        ring_triangles = np.ascontiguousarray(topo.ring_triangles, dtype=np.int32)
+        if consume:
+            mesh.topology = None
+        del topo
         theta = np.pi * np.arange(directions) / directions
         self._arrays = [  # kept alive: the buffers may be these very arrays
-            vdata,
-            _padded4(mesh.base_normal, np.float32),
-            _padded4(frame, np.float32),
-            _padded4(topo.triangles, np.int32).ravel(),
-            _padded4(topo.neighbours, np.int32).ravel(),
-            np.ascontiguousarray(topo.ring_start, dtype=np.int32),
-            np.ascontiguousarray(topo.ring_triangles, dtype=np.int32),
+            vdata, base_normal, frame, triangles, neighbours, ring_start, ring_triangles,
             np.c_[np.cos(theta), np.sin(theta)].astype(np.float32),
             _gains([(s - 1) // 2 for s in scales], dt),
         ]

@@ -147,10 +147,19 @@ def rescaled_normals(normals, base_normal, scale) -> np.ndarray:
 
     For ``n ~ n_B - grad h`` this is the normal of ``scale * h``.
     """
-    along = np.einsum("ij,ij->i", normals, base_normal)[:, None]
-    out = along * base_normal + scale * (normals - along * base_normal)
-    length = np.linalg.norm(out, axis=1, keepdims=True)
-    return np.where(length > 0, out / np.where(length > 0, length, 1.0), base_normal)
+    result = np.empty(np.broadcast_shapes(np.shape(normals), np.shape(base_normal)))
+    for first in range(0, len(result), _ROWS):  # in blocks: small temporaries
+        rows = slice(first, first + _ROWS)
+        n, b = normals[rows], base_normal[rows]
+        along = np.einsum("ij,ij->i", n, b)[:, None]
+        out = along * b + scale * (n - along * b)
+        length = np.linalg.norm(out, axis=1, keepdims=True)
+        result[rows] = np.where(length > 0, out / np.where(length > 0, length, 1.0), b)
+    return result
+
+
+# Points per block of rescaled_normals.
+_ROWS = 1 << 16
 
 
 _KD_TREE_MODULE = "scipy.spatial._ckdtree"
