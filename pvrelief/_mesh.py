@@ -42,6 +42,11 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return vertex_normals_of([points], faces)[0]
 
 
+def vertex_sums(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per vertex, the sum of its triangles' ``(b - a) x (c - a)`` (twice the area times the unit normal)."""
+    return _vertex_sums([points], faces)[0]
+
+
 def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
     """:func:`vertex_normals` of several positions of the same points on the same triangles, in one pass.
 
@@ -49,6 +54,18 @@ def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
     vertices at a time (the triangles around each from the transposed
     incidence matrix), so that no per-triangle array is held whole.
     """
+    out = _vertex_sums(point_sets, faces)
+    for normals in out:
+        length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        bad = length <= 0
+        normals[bad] = (0.0, 0.0, 1.0)
+        length[bad] = 1.0
+        normals /= length[:, None]
+    return out
+
+
+def _vertex_sums(point_sets, faces: np.ndarray) -> list:
+    """:func:`vertex_sums` of several positions of the same points, a block of vertices at a time."""
     import scipy.sparse as sp
 
     m, n = len(faces), len(point_sets[0])
@@ -70,12 +87,6 @@ def vertex_normals_of(point_sets, faces: np.ndarray) -> list:
             summed = np.add.reduceat(face_normals(points, triangles), starts, axis=0)
             summed[empty] = 0.0
             normals[first:stop] = summed
-    for normals in out:
-        length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-        bad = length <= 0
-        normals[bad] = (0.0, 0.0, 1.0)
-        length[bad] = 1.0
-        normals /= length[:, None]
     return out
 
 

@@ -334,6 +334,21 @@ def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkey
         assert not np.allclose(after, before)
         np.testing.assert_array_equal(after, full.relief_surface.point_data["relief_curvature"][tree_index])
 
+        # a quick picture: the coarse copy alone is combined now, the surface once the parameters rest
+        count, surface_before = session.combine_count, np.array(full.relief_surface.point_data["relief_curvature"])
+        session.set_params(quick=True, gamma=0.5)
+        quick = np.array(coarse.relief_surface.point_data["relief_curvature"])
+        assert session.combine_count == count + 1 and not np.allclose(quick, after)
+        np.testing.assert_array_equal(full.relief_surface.point_data["relief_curvature"], surface_before)
+        assert session.refresh() and session.combine_count == count + 2 and not session.refresh()
+        # the copy's quick values were the surface's own at its points
+        np.testing.assert_allclose(full.relief_surface.point_data["relief_curvature"][tree_index], quick, rtol=1e-6,
+                                   atol=1e-6 * np.abs(quick).max())
+        session.set_params(quick=True, beta=0.2)
+        assert not session.set_coarse(False) and session.combine_count == count + 4  # the full picture: combined
+        np.testing.assert_allclose(full.relief_surface.point_data["relief_normal"][tree_index],
+                                   coarse.relief_surface.point_data["relief_normal"], atol=1e-5)
+
         session.export_png()  # exports the surface, never the coarse copy
         assert full.visibility and not coarse.visibility
         session.set_array("relief_curvature")  # a colour map always draws the surface

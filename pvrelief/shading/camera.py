@@ -55,22 +55,28 @@ def _detail_towards(surface, sides) -> np.ndarray:
     normal departs from their corners' vertex normals (a fold, a groove, a curl: 0 on a smooth surface,
     whatever its size), times how squarely they face that side."""
     mesh = surface if surface.is_all_triangles else surface.triangulate()
-    from pvrelief._mesh import face_normals
+    from pvrelief._mesh import face_normals, vertex_sums
 
-    points = np.asarray(mesh.points, dtype=np.float64)
+    points = np.asarray(mesh.points)
     faces = np.asarray(mesh.regular_faces)
     if not len(faces):
         return np.zeros(len(sides))
-    doubled = face_normals(points, faces)
-    area = 0.5 * np.linalg.norm(doubled, axis=1)
-    unit = doubled / np.maximum(2 * area, 1e-300)[:, None]
-    vertex = np.zeros_like(points)
-    for k in range(3):
-        np.add.at(vertex, faces[:, k], doubled)
+    vertex = vertex_sums(points, faces)  # the area-weighted vertex normals, unnormalised
     vertex /= np.maximum(np.linalg.norm(vertex, axis=1), 1e-300)[:, None]
-    bend = sum(np.linalg.norm(unit - vertex[faces[:, k]], axis=1) for k in range(3)) / 3
-    weight = area * bend
-    return np.array([weight @ np.clip(unit @ side, 0.0, None) for side in sides])
+    detail = np.zeros(len(sides))
+    for first in range(0, len(faces), _BLOCK):  # in blocks of faces: small temporaries
+        block = faces[first:first + _BLOCK]
+        doubled = face_normals(points, block)
+        area = 0.5 * np.linalg.norm(doubled, axis=1)
+        unit = doubled / np.maximum(2 * area, 1e-300)[:, None]
+        bend = sum(np.linalg.norm(unit - vertex[block[:, k]], axis=1) for k in range(3)) / 3
+        weight = area * bend
+        detail += [weight @ np.clip(unit @ side, 0.0, None) for side in sides]
+    return detail
+
+
+# Faces per block of the sums over faces.
+_BLOCK = 1 << 18
 
 
 def _area_sums(surface):
@@ -78,12 +84,17 @@ def _area_sums(surface):
     if surface.is_all_triangles:  # NumPy: several times quicker than VTK's cell filters
         from pvrelief._mesh import face_normals
 
-        points = np.asarray(surface.points, dtype=np.float64)
+        points = np.asarray(surface.points)
         faces = np.asarray(surface.regular_faces)
-        doubled = face_normals(points, faces)  # twice the area times the unit normal
-        area = 0.5 * np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
-        centres = (points[faces[:, 0]] + points[faces[:, 1]] + points[faces[:, 2]]) / 3.0
-        return area.sum(), 0.5 * doubled.sum(axis=0), area @ centres
+        total, normal, centre = 0.0, np.zeros(3), np.zeros(3)
+        for first in range(0, len(faces), _BLOCK):  # in blocks of faces: small temporaries
+            block = faces[first:first + _BLOCK]
+            doubled = face_normals(points, block)  # twice the area times the unit normal
+            area = 0.5 * np.sqrt(np.einsum("ij,ij->i", doubled, doubled))
+            centres = (np.take(points, block[:, 0], axis=0).astype(np.float64) + points[block[:, 1]]
+                       + points[block[:, 2]]) / 3.0
+            total, normal, centre = total + area.sum(), normal + 0.5 * doubled.sum(axis=0), centre + area @ centres
+        return total, normal, centre
     area = np.abs(np.asarray(surface.compute_cell_sizes(length=False, volume=False)["Area"]))
     normals = np.asarray(surface.cell_normals)
     centres = np.asarray(surface.cell_centers().points)

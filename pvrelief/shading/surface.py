@@ -136,15 +136,17 @@ def detailed_outline(dataset) -> pv.PolyData:
     return _with_cells(points, mesh.GetPolys())
 
 
-#: Triangles drawn at once, at most, by :func:`pvrelief.shading.offscreen.relief_picture`: a larger mesh is
-#: drawn in pieces of its triangles (:func:`piece_ranges`) into one picture.
-PIECE_TRIANGLES = 1 << 21
+#: A mesh of more triangles than this is drawn by :func:`pvrelief.shading.offscreen.relief_picture` in pieces of
+#: :data:`PIECE_TRIANGLES` (:func:`piece_ranges`) into one picture: a software renderer (llvmpipe) holds about
+#: 200 bytes a triangle of what it draws at once, besides the buffers of its points.
+PIECE_FROM = 1 << 20
+PIECE_TRIANGLES = 1 << 18
 
 
 def piece_ranges(dataset, size=None) -> list | None:
     """The slices of a large mesh's triangles drawn one after another, or ``None`` (draw it whole).
 
-    A mesh of more than ``size`` triangles that holds its own normals
+    A mesh of more than :data:`PIECE_FROM` triangles that holds its own normals
     (``relief_detail_normal``, and ``relief_base_normal`` with heights)
     is cut into consecutive runs of at most ``size`` (default :data:`PIECE_TRIANGLES`) triangles.
     """
@@ -157,7 +159,7 @@ def piece_ranges(dataset, size=None) -> list | None:
     if dataset.n_lines or dataset.n_verts or dataset.n_strips or not dataset.is_all_triangles:
         return None
     m = dataset.n_cells
-    if m <= size:
+    if m <= max(size, PIECE_FROM):
         return None
     count = -(-m // size)
     cuts = np.linspace(0, m, count + 1).astype(np.int64)

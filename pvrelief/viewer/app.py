@@ -223,8 +223,10 @@ class ReliefViewer:
 
     def _set_params(self, changes):
         """Apply checked parameters; should the session still refuse them, say so and show its values again."""
+        # with quick pictures, a large surface is combined once the parameters rest (_refine_view)
+        quick = {"quick": True} if self.preview_ratio < 1 and self.server.protocol is not None else {}
         try:
-            return self.session.set_params(**changes)
+            return self.session.set_params(**quick, **changes)
         except (TypeError, ValueError) as error:
             self.state.message = f"{error} (kept the last good value)"
             self._show_params()

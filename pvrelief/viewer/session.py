@@ -33,7 +33,7 @@ from pvrelief.shading.api import add_relief, set_relief_params
 from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading.styles import check_style
-from pvrelief.shading.surface import COMBINED_ARRAYS, is_height_field, relief_surface
+from pvrelief.shading.surface import COMBINED_ARRAYS, detailed_outline, is_height_field, shaded_arrays
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
@@ -65,8 +65,13 @@ LITSPHERE_SETS = {
 
 #: Surfaces with at least this many points get a coarse copy for quick pictures.
 COARSE_MIN_POINTS = 50_000
-#: Fraction of the triangles the coarse copy keeps.
+#: Fraction of the triangles the coarse copy keeps ...
 COARSE_FRACTION = 0.25
+#: ... and the most it keeps: a quick picture of a scan of millions of points costs what one of igea does. Above
+#: :data:`CLUSTER_FROM` triangles the copy is made by clustering the points on a grid (vtkQuadricClustering: one
+#: pass), not by collapsing edges one at a time (quadric decimation: minutes and gigabytes there).
+COARSE_MAX_TRIANGLES = 200_000
+CLUSTER_FROM = 2_000_000
 
 #: What the viewer's "colour by" picker shows instead of the shading.
 SHADING = "shading"
@@ -164,6 +169,8 @@ class ReliefSession:
         self._colour_actor = None
         self._coarse = None  # (coarse surface, index of its points' nearest drawn points)
         self.coarse_actor = None
+        self._coarse_analysis = None  # the analysis at the coarse copy's points: quick combinations
+        self._stale = False  # the surface's combination waits for the parameters (the coarse copy has them)
         self.combine_count = 0  # how often combine ran (the page shows it, tests read it)
         self.combine_seconds = 0.0
 
@@ -190,7 +197,8 @@ class ReliefSession:
             self.analysis = self.combined  # it carries the fits: later combinations start from it
             if self.combined.n_points >= COARSE_MIN_POINTS:
                 progress.set("simplifying a copy for quick pictures", None)
-                self._coarse = _coarse_copy(relief_surface(self.combined))
+                self._coarse = _coarse_copy(_drawn(self.combined))
+                self._coarse_analysis = _subset(self.analysis, self._coarse[1])
             progress.set("ready", 1.0)
         except Exception as error:  # shown in the page; the server keeps running
             progress.error = f"{type(error).__name__}: {error}"
@@ -199,20 +207,44 @@ class ReliefSession:
         finally:
             progress.done = True
 
-    def _combine(self, p=None, on_progress=None):
-        """The workflow on the analysis (the dataset before the first combination) with the parameters ``p``."""
+    def _combine(self, p=None, on_progress=None, of=None):
+        """The workflow on the analysis (the dataset before the first combination) with the parameters ``p``.
+
+        ``of``: another analysis (the coarse copy's), combined with the surface's thresholds of an automatic
+        feature filter, so that its points get the values of the surface's.
+        """
         p = self.params if p is None else p
         start = time.perf_counter()
+        combination = {name: p[name] for name in COMBINE_PARAMS}
+        if of is not None and combination["feature_filter"] == "auto" and self.combined is not None:
+            field = self.combined.field_data
+            if "relief_feature_filter" in field:
+                combination["feature_filter"] = tuple(float(v) for v in np.ravel(field["relief_feature_filter"]))
         combined = workflow.relief(
-            self.dataset if self.analysis is None else self.analysis,
+            of if of is not None else self.dataset if self.analysis is None else self.analysis,
             analysis=self.analysis_parameters,
-            combination=params.CombineParameters(**{name: p[name] for name in COMBINE_PARAMS}),
+            combination=params.CombineParameters(**combination),
             backend=self.backend,
             progress=on_progress,
         )
         self.combine_seconds = time.perf_counter() - start
         self.combine_count += 1
         return combined
+
+    def refresh(self) -> bool:
+        """Combine the surface with the current parameters if only its coarse copy has them; return whether it ran.
+
+        While a slider moves, a large surface's combination is left for when it
+        rests: the quick pictures draw the coarse copy, combined alone
+        (:meth:`set_params`). Everything that reads the surface's arrays calls
+        this first.
+        """
+        if not self._stale:
+            return False
+        self.combined = self._combine(self.params)
+        self._stale = False
+        self._update_arrays()
+        return True
 
     @property
     def ready(self) -> bool:
@@ -263,6 +295,9 @@ class ReliefSession:
                 self.plotter, self._coarse_dataset(), name="relief_coarse", reset_camera=False, **shader_kwargs,
             )
             self.coarse_actor.visibility = False
+            coarse, drawn = self.coarse_actor.relief_surface, self.actor.relief_surface
+            for name in COMBINED_ARRAYS:  # the surface's drawn values at its points (shaded once, not twice)
+                coarse.point_data[name] = np.asarray(drawn.point_data[name])[self._coarse[1]]
         if self.array != SHADING:
             self._show_array()
 
@@ -272,6 +307,8 @@ class ReliefSession:
         Only the shading has a coarse copy: a colour map always draws the surface.
         """
         coarse = bool(coarse) and self.coarse_actor is not None and self.array == SHADING
+        if not coarse:
+            self.refresh()
         if self.coarse_actor is not None:
             self.coarse_actor.visibility = coarse
             if self.array == SHADING:
@@ -291,11 +328,15 @@ class ReliefSession:
                 out.field_data[name] = self.combined.field_data[name]
         return out
 
-    def set_params(self, **changes) -> set:
+    def set_params(self, *, quick=False, **changes) -> set:
         """Apply parameter changes; return what was redone (``{"combine", "shader"}`` or a part of it).
 
         Parameters
         ----------
+        quick : bool, default: False
+            A quick picture (the coarse copy) follows: a large surface's
+            combination waits for :meth:`refresh`, its coarse copy alone is
+            combined now.
         **changes
             Any of :data:`COMBINE_PARAMS` and :data:`SHADER_PARAMS`.
             ``feature_filter`` is ``None`` or ``(low, high)``; ``litspheres``
@@ -310,8 +351,14 @@ class ReliefSession:
             return done
         params = {**self.params, **changes}
         if self.analysis is not None and any(k in COMBINE_PARAMS for k in changes):
-            self.combined = self._combine(params)  # may raise: the parameters change only once it succeeded
-            self._update_arrays()
+            if quick and self.coarse_actor is not None and self.array == SHADING:  # a quick picture: the copy alone
+                coarse = self._combine(params, of=self._coarse_analysis)  # may raise: then nothing changes
+                self._show_coarse_combination(coarse)
+                self._stale = True
+            else:
+                self.combined = self._combine(params)  # may raise: the parameters change only once it succeeded
+                self._stale = False
+                self._update_arrays()
             done.add("combine")
         self.params = params
         shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
@@ -347,6 +394,15 @@ class ReliefSession:
             kwargs["litspheres"] = litsphere_set(kwargs["litspheres"])
         return kwargs
 
+    def _show_coarse_combination(self, combined) -> None:
+        """Draw a combination of the coarse analysis on the coarse copy (its points are the surface's, at index)."""
+        index, coarse = self._coarse[1], self.coarse_actor.relief_surface
+        detail = np.asarray(coarse.point_data["Normals"], dtype=np.float64)
+        base = np.asarray(self.combined.point_data["relief_base_normal"], dtype=np.float64)[index] \
+            if "relief_base_normal" in self.combined.point_data else np.array([0.0, 0.0, 1.0])
+        for name, values in shaded_arrays(combined, detail, base, names=COMBINED_ARRAYS).items():
+            coarse.point_data[name] = values
+
     def _update_arrays(self) -> None:
         """Write the new combination into the drawn surface (same size: no new actor, no new shader)."""
         if self.actor is None or self.combined is None:
@@ -365,6 +421,7 @@ class ReliefSession:
 
     def arrays(self) -> list[str]:
         """The ``relief_*`` point arrays that can be colour-mapped, one entry per component."""
+        self.refresh()
         data = self.combined if self.combined is not None else self.dataset
         names = []
         for name in sorted(data.point_data.keys()):
@@ -382,6 +439,7 @@ class ReliefSession:
         return names
 
     def _values(self, entry):
+        self.refresh()
         data = self.combined if self.combined is not None else self.dataset
         name, _, label = entry.partition(" [")
         values = np.asarray(data.point_data[name], dtype=np.float64)
@@ -442,6 +500,7 @@ class ReliefSession:
 
     def export_surface(self) -> pv.PolyData:
         """The drawn surface with the current point and field arrays (all but ``relief_fits``)."""
+        self.refresh()
         data = self.combined if self.combined is not None else self.dataset
         surface = self.actor.relief_surface if self.actor is not None else None
         if surface is None:
@@ -465,12 +524,70 @@ class ReliefSession:
 
 
 def _coarse_copy(surface):
-    """A simplified copy of a drawn surface and, for each of its points, the nearest point of the surface."""
+    """A simplified copy of a drawn surface and, for each of its points, the nearest point of the surface.
+
+    :data:`COARSE_FRACTION` of its triangles, at most :data:`COARSE_MAX_TRIANGLES`.
+    """
     from scipy.spatial import cKDTree
 
-    coarse = pv.PolyData(np.asarray(surface.points), faces=surface.faces).decimate(1.0 - COARSE_FRACTION)
+    triangles = surface.n_cells
+    target = min(COARSE_FRACTION * triangles, COARSE_MAX_TRIANGLES)
+    shape = pv.PolyData()
+    shape.points = surface.points
+    shape.SetPolys(surface.GetPolys())  # shared, not copied
+    if triangles < CLUSTER_FROM:
+        coarse = shape.decimate(1.0 - target / max(triangles, 1))
+    else:
+        coarse = _clustered(shape, target)
     index = cKDTree(np.asarray(surface.points)).query(np.asarray(coarse.points))[1]
     return coarse, index
+
+
+def _clustered(surface, triangles):
+    """About ``triangles`` triangles of ``surface`` by clustering its points on a grid (vtkQuadricClustering).
+
+    A surface of area ``A`` crosses about ``A / s^2`` cells of side ``s``, each
+    giving about two triangles: ``s = sqrt(2 A / triangles)``.
+    """
+    from vtkmodules.vtkFiltersCore import vtkQuadricClustering
+
+    from pvrelief._mesh import face_normals
+
+    points = np.asarray(surface.points)
+    faces = np.asarray(surface.regular_faces)
+    area = 0.0
+    for first in range(0, len(faces), 1 << 20):
+        doubled = face_normals(points, faces[first:first + (1 << 20)])
+        area += 0.5 * float(np.sum(np.sqrt(np.einsum("ij,ij->i", doubled, doubled))))
+    side = np.sqrt(2.0 * area / max(triangles, 1))
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    divisions = np.maximum(np.ceil((hi - lo) / max(side, 1e-300)), 1).astype(int)
+    clustering = vtkQuadricClustering()
+    clustering.SetInputData(surface)
+    clustering.SetNumberOfDivisions(*(int(d) for d in divisions))
+    clustering.AutoAdjustNumberOfDivisionsOff()
+    clustering.UseInputPointsOn()  # its points are points of the surface
+    clustering.Update()
+    return pv.wrap(clustering.GetOutput())
+
+
+def _subset(analysis, index) -> pv.PolyData:
+    """The analysis (its fits, frame, base normals and field arrays) at the points ``index`` alone."""
+    out = pv.PolyData(np.asarray(analysis.points)[index])
+    for name in ("relief_fits", "relief_frame", "relief_base_normal"):
+        out.point_data[name] = np.asarray(analysis.point_data[name])[index]
+    for name in analysis.field_data.keys():
+        out.field_data[name] = analysis.field_data[name]
+    return out
+
+
+def _drawn(dataset) -> pv.PolyData:
+    """The points and triangles of a dataset's drawn (detailed) surface, without the shading arrays."""
+    if is_height_field(dataset):
+        from pvrelief.shading.surface import relief_surface
+
+        return relief_surface(dataset)
+    return detailed_outline(dataset)
 
 
 def _same(a, b) -> bool:
