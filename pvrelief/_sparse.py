@@ -93,8 +93,12 @@ def _rows(matrix, first: int, stop: int):
     import scipy.sparse as sp
 
     lo, hi = matrix.indptr[first], matrix.indptr[stop]
-    indptr = matrix.indptr[first:stop + 1] - lo
-    return sp.csr_matrix((matrix.data[lo:hi], matrix.indices[lo:hi], indptr), shape=(stop - first, matrix.shape[1]))
+    rows = sp.csr_matrix((stop - first, matrix.shape[1]), dtype=matrix.dtype)
+    # set directly: SciPy's constructor would copy views of less than half their array ("pruning" them)
+    rows.indptr = matrix.indptr[first:stop + 1] - lo
+    rows.indices, rows.data = matrix.indices[lo:hi], matrix.data[lo:hi]
+    rows.has_sorted_indices = matrix.has_sorted_indices
+    return rows
 
 
 def galerkin(basis, matrix):

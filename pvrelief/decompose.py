@@ -15,6 +15,7 @@ import pyvista as pv
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from pvrelief import params
+from pvrelief._memory import release
 from pvrelief._mesh import (
     EdgeTable,
     cross,
@@ -189,6 +190,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         table = edge_table(faces, len(points))
         flux = _boundary_flux(points, faces, table)
         summary = orientation_summary(table)
+        table = EdgeTable(half=None, edge=table.edge, ends=table.ends, count=table.count)  # not needed again
         weight, mass, edge = _cotangent_weights(points, faces, table)
         ends = table.ends
         del table
@@ -480,16 +482,24 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     points, stiffness, mass, flux, again = system.points, system.stiffness, system.mass, system.flux, system.source
     basis, centre = _patch_basis(points, system.ends, _PATCH * scale)
     system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
+    release()  # what the fits' threads freed
     s = scale * scale
     laplacian = RowSplit(stiffness)  # its products with (n, 3) arrays, on every core
     start = basis @ centre
     # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts (P^T: the transpose's CSC view).
-    rhs_real = basis.T @ (mass[:, None] * (points - start))
-    if again is not None:
-        del points  # made again below
-    rhs_imag = basis.T @ (s * _minus_flux(laplacian @ start, flux))
+    if again is None:
+        rhs_real = basis.T @ (mass[:, None] * (points - start))
+    else:  # x is made again below: its memory holds M (x - P centre) meanwhile
+        points -= start
+        points *= mass[:, None]
+        rhs_real = basis.T @ points
+        del points
+    rhs_imag = _minus_flux(laplacian @ start, flux)
     del start
+    rhs_imag *= s
+    rhs_imag = basis.T @ rhs_imag
     coarse_mass, coarse_stiffness = galerkin(basis, mass), galerkin(basis, stiffness)
+    release()  # the products' blocks
     unit = float(coarse_mass.diagonal().mean())
     coarse = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
     del coarse_mass, coarse_stiffness

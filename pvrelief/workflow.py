@@ -18,6 +18,7 @@ from __future__ import annotations
 import pyvista as pv
 
 from pvrelief import params
+from pvrelief._memory import release
 from pvrelief._opencl import resolve_backend
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis.api import analyze_with
@@ -138,9 +139,11 @@ def relief(
     if "decompose" in todo:
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))
+        release()  # the decomposition's temporaries, before the analysis's
     if "analyze" in todo and not keep_fits and isinstance(dataset, pv.PolyData):  # a block of fits at a time
         result = relief_blocks(dataset, analysis, combination, backend=backend, progress_bar=progress_bar,
                                progress=staged(progress, todo.index("analyze"), n), own="decompose" in todo)
+        release()
         if progress is not None:
             progress(float(n), n)
         return result
