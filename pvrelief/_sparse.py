@@ -133,3 +133,64 @@ def galerkin(basis, matrix):
 
 #: Rows per block of :func:`galerkin`.
 GALERKIN_ROWS = 1 << 17
+
+
+class SymmetricSplit:
+    """A symmetric matrix ``A = U + U^T + diag(d)`` held as its strict upper triangle ``U`` (CSR) and diagonal.
+
+    Half the memory of the whole matrix; its products ``A @ x`` are ``U x``
+    (:class:`RowSplit`, on every core), ``U^T x`` (the transpose's CSC view)
+    and ``d x``. :meth:`galerkin` and :meth:`squared_product` are those of
+    ``A``.
+    """
+
+    def __init__(self, upper, diagonal: np.ndarray):
+        self.upper = upper.tocsr()
+        self.diagonal = np.asarray(diagonal, dtype=np.float64)
+        self.shape = self.upper.shape
+        self._split = RowSplit(self.upper)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.product(x)
+
+    def product(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``A @ x`` (``(n,)`` or ``(n, k)``), into ``out`` when given."""
+        out = self._split.product(x, out=out)
+        out += self.upper.T @ x
+        out += (self.diagonal if x.ndim == 1 else self.diagonal[:, None]) * x
+        return out
+
+    def galerkin(self, basis):
+        """``P^T A P`` (:func:`galerkin`): ``G + G^T`` plus the diagonal's, ``G = P^T U P``."""
+        part = galerkin(basis, self.upper)
+        return (part + part.T + galerkin(basis, self.diagonal)).tocsr()
+
+    def squared_product(self, vector: np.ndarray) -> np.ndarray:
+        """``(A o A) v``: the entries of ``A`` squared, times ``v``."""
+        upper = self.upper
+        rows = self.shape[0]
+        out = np.square(self.diagonal) * vector
+        for first in range(0, rows, _SQUARED_ROWS):  # U's rows and U's columns (U^T's rows), a block at a time
+            stop = min(first + _SQUARED_ROWS, rows)
+            lo, hi = upper.indptr[first], upper.indptr[stop]
+            values = np.square(upper.data[lo:hi])
+            row = np.repeat(np.arange(first, stop), np.diff(upper.indptr[first:stop + 1]))
+            out[first:stop] += np.bincount(row - first, values * vector[upper.indices[lo:hi]], minlength=stop - first)
+            out += np.bincount(upper.indices[lo:hi], values * vector[row], minlength=rows)
+        return out
+
+    def full(self):
+        """``A`` as one CSR matrix (canonical: sorted columns, no explicit zeros)."""
+        import scipy.sparse as sp
+
+        matrix = (self.upper + self.upper.T + sp.diags(self.diagonal)).tocsr()
+        matrix.eliminate_zeros()
+        return matrix
+
+    def restricted(self, index: np.ndarray):
+        """The matrix on the rows and columns ``index`` (increasing) alone."""
+        return SymmetricSplit(self.upper[index][:, index], self.diagonal[index])
+
+
+# Rows per block of SymmetricSplit.squared_product.
+_SQUARED_ROWS = 1 << 20

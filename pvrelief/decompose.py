@@ -28,7 +28,7 @@ from pvrelief._mesh import (
 )
 from pvrelief._progress import check_progress
 from pvrelief._progress import progress as reporter
-from pvrelief._sparse import RowSplit, galerkin, pool
+from pvrelief._sparse import SymmetricSplit, galerkin, pool
 from pvrelief._validate import check_cells, check_choice, check_positive_float
 
 # SciPy is imported where it is used: `import pvrelief` stays light.
@@ -194,7 +194,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         weight, mass, edge = _cotangent_weights(points, faces, table)
         ends = table.ends
         del table
-        stiffness = _symmetric_csr(ends, np.negative(weight, out=weight), len(points))
+        stiffness = _stiffness(ends, weight, len(points))
         del weight
         bar.update()
         # The winding, needed by the normals at the end (one step after another: their temporaries never meet).
@@ -273,8 +273,8 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
 
 def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
     """The cotangent weight of each edge of ``table`` (half the sum of the opposite corners' cotangents, clamped),
-    the lumped mass ``M`` and the mean edge length: the stiffness matrix ``L`` is :func:`_symmetric_csr` of the
-    weights negated (CSR, positive semi-definite). ``table`` is the :func:`~pvrelief._mesh.edge_table` of these
+    the lumped mass ``M`` and the mean edge length: the stiffness matrix ``L`` (positive semi-definite) is
+    :func:`_stiffness` of the weights. ``table`` is the :func:`~pvrelief._mesh.edge_table` of these
     ``faces``."""
 
     n, m = len(points), len(faces)
@@ -295,41 +295,23 @@ def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
     return weight, mass, length_sum / len(table.count)
 
 
-def _symmetric_csr(ends, values, n):
-    """The symmetric CSR matrix whose entries ``(low, high)`` and ``(high, low)`` of each edge are ``values`` and
-    whose diagonal makes every row sum to 0: ``L`` of the cotangent weights ``-values``, built in place.
-
-    ``ends`` are the edges ``(low, high)`` in ascending order (:class:`~pvrelief._mesh.EdgeTable`): the upper
-    triangle is a CSR matrix as it stands, its transpose (a counting sort) the lower one, and each row is
-    the lower part, the diagonal and the upper part, in ascending columns (canonical CSR, zeros left out).
+def _stiffness(ends, weight, n) -> SymmetricSplit:
+    """The cotangent stiffness matrix ``L`` of the edges ``ends`` (``(low, high)`` in ascending order, as in
+    :class:`~pvrelief._mesh.EdgeTable`) and their weights: ``-weight`` off the diagonal, the rows' sums of the
+    weights on it. Held as its strict upper triangle (the edges as they stand are its CSR matrix) and its
+    diagonal: half the memory of the whole matrix (:class:`~pvrelief._sparse.SymmetricSplit`). ``weight``
+    is negated in place.
     """
     import scipy.sparse as sp
 
     low, high = ends[:, 0], ends[:, 1]
-    index = ends.dtype
-    upper_indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(low, minlength=n), out=upper_indptr[1:])
-    upper = sp.csr_matrix((values, high, upper_indptr), shape=(n, n))
-    lower = upper.tocsc()  # column j of the upper triangle is row j of the lower one
-    diagonal = -(np.bincount(low, values, minlength=n) + np.bincount(high, values, minlength=n))
-    below, above = np.diff(lower.indptr), np.diff(upper_indptr)
+    diagonal = np.bincount(low, weight, minlength=n) + np.bincount(high, weight, minlength=n)
     indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(below + above + 1, out=indptr[1:])
-    data = np.empty(indptr[-1])
-    columns = np.empty(indptr[-1], dtype=index)
-    for part, rows, start in ((lower, below, indptr[:-1] - lower.indptr[:-1]),
-                              (upper, above, indptr[:-1] + below + 1 - upper_indptr[:-1])):
-        where = np.repeat(start, rows) + np.arange(len(part.data))
-        data[where] = part.data
-        columns[where] = part.indices
-        del where
-    where = indptr[:-1] + below
-    data[where] = diagonal
-    columns[where] = np.arange(n, dtype=index)
-    matrix = sp.csr_matrix((data, columns, indptr), shape=(n, n))
-    matrix.has_canonical_format = True
-    matrix.eliminate_zeros()
-    return matrix
+    np.cumsum(np.bincount(low, minlength=n), out=indptr[1:])
+    # (a copy of the columns: SciPy would keep the strided view, and leaving out the zeros would write into ends)
+    upper = sp.csr_matrix((np.negative(weight, out=weight), np.ascontiguousarray(high), indptr), shape=(n, n))
+    upper.eliminate_zeros()
+    return SymmetricSplit(upper, diagonal)
 
 
 def _triangle_geometry(points: np.ndarray, faces: np.ndarray):
@@ -402,7 +384,7 @@ class _System:
     """The vertex problem of the decomposition, handed to the solve, which drops each part once done with it."""
 
     points: np.ndarray | None  # x, float64
-    stiffness: object  # L
+    stiffness: SymmetricSplit | None  # L
     mass: np.ndarray | None  # M
     flux: tuple | None  # the border flux, sparse (_boundary_flux)
     ends: np.ndarray | None  # the edges (low, high), in ascending order (EdgeTable.ends)
@@ -431,7 +413,7 @@ def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
         where = np.full(n, -1, dtype=ends.dtype)
         where[index] = np.arange(len(index))
         ends = where[ends]  # (no edge has an unused end)
-        stiffness = stiffness[index][:, index].tocsr()
+        stiffness = stiffness.restricted(index)
         points, mass, flux = points[index], mass[index], _restricted_flux(flux, where)
     # Relative to the centroid: the patch solve's sums of positions then lose nothing to a far-away origin.
     mean = points.mean(axis=0)
@@ -449,6 +431,7 @@ def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
         # Single precision: the solve stops at a relative residual of 1e-4, far above its rounding, and moves
         # half the bytes. Made unit-free first (the displacement in units of scale), so that it cannot overflow.
         unit = float(mass.mean())
+        stiffness = stiffness.full()
         rhs = (1j * s / (unit * scale) * _minus_flux(stiffness @ points, flux)).astype(np.complex64)
         del points, flux
         system = ((sp.diags(mass) + 1j * s * stiffness) / unit).astype(np.complex64)
@@ -484,7 +467,7 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
     release()  # what the fits' threads freed
     s = scale * scale
-    laplacian = RowSplit(stiffness)  # its products with (n, 3) arrays, on every core
+    laplacian = stiffness  # its products with (n, 3) arrays, on every core
     start = basis @ centre
     # P^T (M x + i s f) - P^T (M + i s L) P centre, real and imaginary parts (P^T: the transpose's CSC view).
     if again is None:
@@ -498,7 +481,7 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     del start
     rhs_imag *= s
     rhs_imag = basis.T @ rhs_imag
-    coarse_mass, coarse_stiffness = galerkin(basis, mass), galerkin(basis, stiffness)
+    coarse_mass, coarse_stiffness = galerkin(basis, mass), stiffness.galerkin(basis)
     release()  # the products' blocks
     unit = float(coarse_mass.diagonal().mean())
     coarse = ((coarse_mass + 1j * s * coarse_stiffness).tocsr() / unit).astype(np.complex64)
@@ -517,7 +500,7 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     # the patch solution: they take out the error components of large eigenvalue first, i.e. the edge-scale
     # roughness that the patches' overlapping weights leave, and do so faster than damped Jacobi sweeps.
     inverse_mass = 1.0 / mass
-    diagonal = (mass + s * s * _squared_product(stiffness, inverse_mass))[:, None]
+    diagonal = (mass + s * s * stiffness.squared_product(inverse_mass))[:, None]
     scratch = np.empty_like(displacement)
 
     def bilaplacian(v, out):  # A v into out, through scratch: no fresh (n, 3) memory to fault in
@@ -550,24 +533,6 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
         direction *= _ratio(rz, previous)
         direction += z
     return displacement
-
-
-def _squared_product(matrix, vector) -> np.ndarray:
-    """``(A o A) v``, the entries of the CSR matrix ``A`` squared, without a squared copy of ``A``."""
-    out = np.empty(matrix.shape[0])
-    rows = matrix.shape[0]
-    for first in range(0, rows, _BLOCK):
-        stop = min(first + _BLOCK, rows)
-        lo, hi = matrix.indptr[first], matrix.indptr[stop]
-        if hi == lo:
-            out[first:stop] = 0.0
-            continue
-        values = np.square(matrix.data[lo:hi])
-        values *= vector[matrix.indices[lo:hi]]
-        starts = matrix.indptr[first:stop] - lo
-        out[first:stop] = np.add.reduceat(values, np.minimum(starts, hi - lo - 1))
-        out[first:stop][matrix.indptr[first + 1:stop + 1] == matrix.indptr[first:stop]] = 0.0  # empty rows
-    return out
 
 
 def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
