@@ -104,38 +104,40 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
 
     outputs = {}
     counted = [0, 0]
+    order = getattr(walks, "order", None)  # the walks' own order: near vertices together (OpenCL)
+    order = np.arange(n) if order is None else order
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
-        sample, sample_fits = np.zeros(0, dtype=np.int64), None
+        place = np.full(n, -1, dtype=np.int32)  # each vertex's place in the sample, -1 outside it
+        sample_fits = None
         if checked.feature_filter == "auto":  # its thresholds first, from the points they are read on
             sample = filter_sample(n)
+            place[sample] = np.arange(len(sample), dtype=np.int32)
             sample_fits = walks.fit(sample, progress=bar)
             data = analysis_of(sample_fits, sample)
             checked = dataclasses.replace(checked, feature_filter=prepare(data, backend).auto_feature_filter(data))
-            del data
+            del data, sample
         for start in range(0, n, block):
-            stop = min(start + block, n)
-            first, last = np.searchsorted(sample, (start, stop))
-            if last > first:  # the sample's fits in this block are made already
-                fits = np.empty((stop - start, *sample_fits.shape[1:]), dtype=sample_fits.dtype)
-                fits[sample[first:last] - start] = sample_fits[first:last]
-                others = np.ones(stop - start, dtype=bool)
-                others[sample[first:last] - start] = False
-                if others.any():
-                    rest = np.flatnonzero(others)
-                    fits[rest] = walks.fit(rest + start, progress=bar)
+            vertices = order[start:start + block]
+            known = place[vertices]
+            fitted = known >= 0
+            if fitted.any():  # the sample's fits in this block are made already
+                fits = np.empty((len(vertices), *sample_fits.shape[1:]), dtype=sample_fits.dtype)
+                fits[fitted] = sample_fits[known[fitted]]
+                if not fitted.all():
+                    fits[~fitted] = walks.fit(vertices[~fitted], progress=bar)
             else:
-                fits = walks.fit(range(start, stop), progress=bar)
+                fits = walks.fit(vertices, progress=bar)
             done, total = valid_fits(fits)
             counted[0] += done
             counted[1] += total
-            data = analysis_of(fits, slice(start, stop))
+            data = analysis_of(fits, vertices)
             del fits
             combined = prepare(data, backend).combine(checked, data)
             del data
             for name, values in combined.items():
                 if name not in outputs:
                     outputs[name] = np.empty((n, *values.shape[1:]), dtype=values.dtype)
-                outputs[name][start:stop] = values
+                outputs[name][vertices] = values
         del sample_fits, walks
     warn_if_mostly_invalid(None, plan.relief, plan.scales, plan.dt, counted=tuple(counted))
     output = plan.output(dataset, deep=not own)

@@ -29,8 +29,13 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
     n = len(mesh.points)
     walks = MeshWalks(mesh, frame, scales, directions, dt)
+    fits = np.empty((n, directions, len(scales), 5), dtype=np.float32)
+    block = max(1, _CHUNK_ITEMS * 8 // directions)
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
-        return walks.fit(range(n), progress=bar)
+        for first in range(0, n, block):  # in the walks' order (near vertices together), a block at a time
+            vertices = walks.order[first:first + block]
+            fits[vertices] = walks.fit(vertices, progress=bar)
+    return fits
 
 
 def _padded4(values, dtype) -> np.ndarray:
@@ -40,14 +45,44 @@ def _padded4(values, dtype) -> np.ndarray:
     return out
 
 
+def spatial_order(points: np.ndarray) -> np.ndarray:
+    """The points' numbers along a Z-order (Morton) curve through their bounding box: near points, near numbers.
+
+    The walks of nearby vertices cross the same triangles; in this order they
+    read the same memory, while a scan's (or a subdivision's) own numbering
+    may scatter a neighbourhood over the whole array. A grid of 1024 cells a
+    side is fine enough (the order within a cell is the sort's).
+    """
+    points = np.asarray(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    code = np.zeros(len(points), dtype=np.uint32)
+    for axis in range(3):
+        cells = np.minimum((points[:, axis] - lo[axis]) / span[axis] * 1024, 1023).astype(np.uint32)
+        code |= _spread_bits(cells) << np.uint32(axis)
+    return np.argsort(code)
+
+
+def _spread_bits(x: np.ndarray) -> np.ndarray:
+    """The 10 low bits of ``x`` (uint32) spread out to every third bit."""
+    x = x & np.uint32(0x3FF)
+    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
+        x = (x | (x << np.uint32(shift))) & np.uint32(mask)
+    return x
+
+
 class MeshWalks:
     """The walks of ``kernels/mesh_walk.cl`` over one mesh: its arrays on the device, fitted vertex set by set.
 
-    :meth:`fit` fits all the vertices, a block of them (a ``range``) or those
-    of a list, so that a large mesh can be analysed and combined block by
-    block (:mod:`pvrelief.blocks`) with its fits never whole in memory. The
-    buffers are made once; on a CPU device they are the host arrays
-    themselves.
+    :meth:`fit` fits any set of vertices, so that a large mesh can be analysed
+    and combined block by block (:mod:`pvrelief.blocks`) with its fits never
+    whole in memory. The device holds the mesh renumbered along
+    :func:`spatial_order` (vertices, and triangles after their first corner):
+    a block of :attr:`order` is a run of neighbouring vertices, whose walks
+    share the memory they read. The renumbering keeps every walk's triangles
+    and their order around each vertex, so the fits are those of the mesh as
+    numbered. The buffers are made once; on a CPU device they are the host
+    arrays themselves.
     """
 
     def __init__(self, mesh: ReliefMesh, frame, scales, directions: int, dt: float, *, consume=False):
@@ -56,34 +91,34 @@ class MeshWalks:
         if consume:
             frame = frame.pop()
         n = len(mesh.valid)
-        topo = mesh.topology
         self.n, self.directions, self.n_scales, self.dt = n, directions, len(scales), float(dt)
         kmax = (scales[-1] - 1) // 2
         self.program = ocl.build_program("mesh_walk.cl",
                                          _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
+        #: The vertices in the walks' order: ``order[k]`` is the vertex fitted k-th (near vertices together).
+        self.order = order = spatial_order(mesh.points).astype(np.int32)
+        self._rank = rank = np.empty(n, dtype=np.int32)  # the walks' number of each vertex
+        rank[order] = np.arange(n, dtype=np.int32)
         vdata = np.empty((n, 8), dtype=np.float32)
         # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
         lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
         centre = 0.5 * (lo + hi)
         for first in range(0, n, _CHUNK_ITEMS):  # in blocks: no (n, 3) float64 temporary
-            rows = slice(first, first + _CHUNK_ITEMS)
-            vdata[rows, 0:3] = mesh.points[rows] - centre
-        vdata[:, 3] = mesh.height
-        vdata[:, 4:7] = mesh.detail_normal
-        vdata[:, 7] = mesh.valid
+            rows = order[first:first + _CHUNK_ITEMS]
+            block = vdata[first:first + _CHUNK_ITEMS]
+            block[:, 0:3] = mesh.points[rows] - centre
+            block[:, 3] = mesh.height[rows]
+            block[:, 4:7] = mesh.detail_normal[rows]
+            block[:, 7] = mesh.valid[rows]
         if consume:
             mesh.points = mesh.height = mesh.detail_normal = None
-        base_normal = _padded4(mesh.base_normal, np.float32)
+        base_normal = _padded4(mesh.base_normal[order], np.float32)
         if consume:
             mesh.base_normal = None
-        frame = _padded4(frame, np.float32)
-        triangles = _padded4(topo.triangles, np.int32).ravel()
-        neighbours = _padded4(topo.neighbours, np.int32).ravel()
-        ring_start = np.ascontiguousarray(topo.ring_start, dtype=np.int32)
-        ring_triangles = np.ascontiguousarray(topo.ring_triangles, dtype=np.int32)
+        frame = _padded4(np.asarray(frame)[order], np.float32)
+        triangles, neighbours, ring_start, ring_triangles = _renumbered(mesh.topology, order, rank)
         if consume:
             mesh.topology = None
-        del topo
         theta = np.pi * np.arange(directions) / directions
         self._arrays = [  # kept alive: the buffers may be these very arrays
             vdata, base_normal, frame, triangles, neighbours, ring_start, ring_triangles,
@@ -95,19 +130,21 @@ class MeshWalks:
         self._local_size = ocl.device_variant().mesh_local_size
 
     def fit(self, vertices, *, progress=None) -> np.ndarray:
-        """The ``(len(vertices), D, S, 5)`` float32 fits of ``vertices``: a ``range`` of step 1 or indices.
+        """The ``(len(vertices), D, S, 5)`` float32 fits of ``vertices`` (a ``range`` or indices), in their order.
 
-        ``progress``: an object with ``update(count)`` (a bar), told the vertices fitted chunk by chunk.
+        ``progress``: an object with ``update(count)`` (a bar), told the vertices fitted chunk by chunk. A
+        block of :attr:`order` is fitted as the run it is on the device; any other set, through its list.
         """
-        if isinstance(vertices, range):
-            if vertices.step != 1 or not 0 <= vertices.start <= vertices.stop <= self.n:
-                raise ValueError(f"vertices must be a range of step 1 within 0..{self.n}, got {vertices!r}")
-            listed, first, count = None, vertices.start, len(vertices)
+        indices = np.arange(vertices.start, vertices.stop, vertices.step) if isinstance(vertices, range) \
+            else np.asarray(vertices)
+        if indices.size and (indices.min() < 0 or indices.max() >= self.n):
+            raise ValueError(f"vertices must be indices within 0..{self.n - 1}")
+        walked = self._rank[indices]
+        count = len(walked)
+        if count and walked[-1] - walked[0] == count - 1 and np.all(np.diff(walked) == 1):
+            listed, first = None, int(walked[0])  # a run of the walks' order
         else:
-            indices = np.ascontiguousarray(vertices, dtype=np.int32)
-            if indices.size and (indices.min() < 0 or indices.max() >= self.n):
-                raise ValueError(f"vertices must be indices within 0..{self.n - 1}")
-            listed, first, count = ocl.to_device(indices), 0, len(indices)
+            listed, first = (ocl.to_device(np.ascontiguousarray(walked, dtype=np.int32)) if count else None), 0
         fits = ocl.aligned_empty(max(count, 1) * self.directions * self.n_scales * 5)
         if count:
             out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
@@ -124,6 +161,33 @@ class MeshWalks:
             ocl.read_back(out, fits)
             out.release()
         return fits[: count * self.directions * self.n_scales * 5].reshape(count, self.directions, self.n_scales, 5)
+
+
+def _renumbered(topology, order, rank):
+    """The walks' triangles, neighbours and rings: vertices numbered by ``rank`` (``order`` its inverse), the
+    triangles sorted by their first corner's new number, each ring kept in its triangles' order."""
+    import scipy.sparse as sp
+
+    tris = topology.triangles
+    m = len(tris)
+    # the triangles' order: by their first corner's new number (a counting sort: the transposed incidence)
+    by_corner = sp.csr_matrix((np.arange(m, dtype=np.int32), rank[tris[:, 0]], np.arange(m + 1, dtype=np.int64)),
+                              shape=(m, len(order))).tocsc().data
+    new_triangle = np.empty(len(tris), dtype=np.int64)
+    new_triangle[by_corner] = np.arange(len(tris))
+    triangles = np.zeros((len(tris), 4), dtype=np.int32)
+    triangles[:, :3] = rank[tris[by_corner]]
+    neighbours = np.full((len(tris), 4), -1, dtype=np.int32)
+    old = topology.neighbours[by_corner]
+    across = old >= 0
+    neighbours[:, :3] = np.where(across, 4 * new_triangle[np.where(across, old, 0) >> 2] + (old & 3), -1)
+    counts = np.diff(topology.ring_start)[order]
+    ring_start = np.zeros(len(order) + 1, dtype=np.int32)
+    np.cumsum(counts, out=ring_start[1:])
+    entries = (np.arange(int(ring_start[-1]), dtype=np.int64) - np.repeat(ring_start[:-1].astype(np.int64), counts)
+               + np.repeat(topology.ring_start[order].astype(np.int64), counts))
+    ring_triangles = new_triangle[topology.ring_triangles[entries]].astype(np.int32)
+    return triangles.ravel(), neighbours.ravel(), ring_start, ring_triangles
 
 
 class _ScaledProgress:
