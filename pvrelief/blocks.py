@@ -104,8 +104,7 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
 
     outputs = {}
     counted = [0, 0]
-    order = getattr(walks, "order", None)  # the walks' own order: near vertices together (OpenCL)
-    order = np.arange(n) if order is None else order
+    order = walks.order  # the walks' own order: near vertices together (OpenCL)
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
         place = np.full(n, -1, dtype=np.int32)  # each vertex's place in the sample, -1 outside it
         sample_fits = None

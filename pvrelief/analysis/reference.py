@@ -248,10 +248,14 @@ class MeshWalks:
 
     def __init__(self, mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float):
         self.mesh, self.frame, self.scales, self.directions, self.dt = mesh, frame, scales, directions, dt
+        self.order = np.arange(len(mesh.points))  # the mesh's own: the vectorised walks care for no order
 
     def fit(self, vertices, *, progress=None) -> np.ndarray:
         """The ``(len(vertices), D, S, 5)`` fits of ``vertices`` (a ``range`` or indices)."""
-        fits = fit_mesh(self.mesh, self.frame, self.scales, self.directions, self.dt, vertices=vertices)
+        indices = np.asarray(vertices if not isinstance(vertices, range) else np.arange(vertices.start, vertices.stop))
+        if indices.size and (indices.min() < 0 or indices.max() >= len(self.mesh.points)):
+            raise ValueError(f"vertices must be indices within 0..{len(self.mesh.points) - 1}")
+        fits = fit_mesh(self.mesh, self.frame, self.scales, self.directions, self.dt, vertices=indices)
         if progress is not None:
             progress.update(len(fits))
         return fits
