@@ -38,10 +38,13 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
     return fits
 
 
-def _padded4(values, dtype) -> np.ndarray:
-    """``(k, 3)`` values as ``(k, 4)`` of ``dtype``, the fourth column 0 (the kernels' aligned rows)."""
+def _padded4(values, dtype, order=None) -> np.ndarray:
+    """``(k, 3)`` values (in ``order``: its rows) as ``(k, 4)`` of ``dtype``, the fourth column 0 (the kernels'
+    aligned rows), in blocks of rows."""
     out = np.zeros((len(values), 4), dtype=dtype)
-    out[:, :3] = values
+    for first in range(0, len(values), _CHUNK_ITEMS):
+        rows = slice(first, first + _CHUNK_ITEMS)
+        out[rows, :3] = values[rows] if order is None else values[order[rows]]
     return out
 
 
@@ -112,10 +115,10 @@ class MeshWalks:
             block[:, 7] = mesh.valid[rows]
         if consume:
             mesh.points = mesh.height = mesh.detail_normal = None
-        base_normal = _padded4(mesh.base_normal[order], np.float32)
+        base_normal = _padded4(mesh.base_normal, np.float32, order)
         if consume:
             mesh.base_normal = None
-        frame = _padded4(np.asarray(frame)[order], np.float32)
+        frame = _padded4(frame, np.float32, order)
         triangles, neighbours, ring_start, ring_triangles = _renumbered(mesh.topology, order, rank)
         if consume:
             mesh.topology = None
@@ -165,28 +168,37 @@ class MeshWalks:
 
 def _renumbered(topology, order, rank):
     """The walks' triangles, neighbours and rings: vertices numbered by ``rank`` (``order`` its inverse), the
-    triangles sorted by their first corner's new number, each ring kept in its triangles' order."""
+    triangles sorted by their first corner's new number, each ring kept in its triangles' order. In 32-bit
+    indices and in blocks: no temporary of the mesh's size but the triangles' order."""
     import scipy.sparse as sp
 
     tris = topology.triangles
-    m = len(tris)
+    m, n = len(tris), len(order)
     # the triangles' order: by their first corner's new number (a counting sort: the transposed incidence)
-    by_corner = sp.csr_matrix((np.arange(m, dtype=np.int32), rank[tris[:, 0]], np.arange(m + 1, dtype=np.int64)),
-                              shape=(m, len(order))).tocsc().data
-    new_triangle = np.empty(len(tris), dtype=np.int64)
-    new_triangle[by_corner] = np.arange(len(tris))
-    triangles = np.zeros((len(tris), 4), dtype=np.int32)
-    triangles[:, :3] = rank[tris[by_corner]]
-    neighbours = np.full((len(tris), 4), -1, dtype=np.int32)
-    old = topology.neighbours[by_corner]
-    across = old >= 0
-    neighbours[:, :3] = np.where(across, 4 * new_triangle[np.where(across, old, 0) >> 2] + (old & 3), -1)
+    by_corner = sp.csr_matrix((np.arange(m, dtype=np.int32), rank[tris[:, 0]], np.arange(m + 1, dtype=np.int32)),
+                              shape=(m, n)).tocsc().data
+    new_triangle = np.empty(m, dtype=np.int32)
+    new_triangle[by_corner] = np.arange(m, dtype=np.int32)
+    triangles = np.zeros((m, 4), dtype=np.int32)
+    neighbours = np.full((m, 4), -1, dtype=np.int32)
+    for first in range(0, m, _CHUNK_ITEMS):
+        rows = by_corner[first:first + _CHUNK_ITEMS]
+        triangles[first:first + _CHUNK_ITEMS, :3] = rank[tris[rows]]
+        old = topology.neighbours[rows]
+        across = old >= 0
+        neighbours[first:first + _CHUNK_ITEMS, :3] = np.where(
+            across, 4 * new_triangle[np.where(across, old, 0) >> 2] + (old & 3), -1)
+    del by_corner
     counts = np.diff(topology.ring_start)[order]
-    ring_start = np.zeros(len(order) + 1, dtype=np.int32)
+    ring_start = np.zeros(n + 1, dtype=np.int32)
     np.cumsum(counts, out=ring_start[1:])
-    entries = (np.arange(int(ring_start[-1]), dtype=np.int64) - np.repeat(ring_start[:-1].astype(np.int64), counts)
-               + np.repeat(topology.ring_start[order].astype(np.int64), counts))
-    ring_triangles = new_triangle[topology.ring_triangles[entries]].astype(np.int32)
+    ring_triangles = np.empty(int(ring_start[-1]), dtype=np.int32)
+    for first in range(0, n, _CHUNK_ITEMS):  # each new vertex's ring: its old ring, renumbered
+        stop = min(first + _CHUNK_ITEMS, n)
+        lo, hi = ring_start[first], ring_start[stop]
+        entries = (np.arange(lo, hi, dtype=np.int64) - np.repeat(ring_start[first:stop], counts[first:stop])
+                   + np.repeat(topology.ring_start[order[first:stop]], counts[first:stop]))
+        ring_triangles[lo:hi] = new_triangle[topology.ring_triangles[entries]]
     return triangles.ravel(), neighbours.ravel(), ring_start, ring_triangles
 
 
