@@ -138,11 +138,8 @@ class EdgeTable:
         """Manifold, and every interior edge walked in opposite directions by its two triangles."""
         if np.any(self.count > 2):
             return False
-        forward = np.zeros(len(self.count), dtype=np.int32)  # per edge, its half-edges from low to high
-        for first in range(0, len(self.edge), _BLOCK * 16):  # in blocks: no per-half-edge temporary
-            rows = slice(first, first + _BLOCK * 16)
-            forward += np.bincount(self.edge[rows][self.half[rows, 0] < self.half[rows, 1]],
-                                   minlength=len(self.count)).astype(np.int32)
+        # per edge, how many of its half-edges run from its low end to its high one
+        forward = np.bincount(self.edge[self.half[:, 0] < self.half[:, 1]], minlength=len(self.count))
         return bool(np.all(forward[self.count == 2] == 1))
 
 

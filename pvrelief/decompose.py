@@ -281,14 +281,15 @@ def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
     # Per triangle, in blocks (small temporaries that stay in the cache): twice its area (into the mass), and per
     # half-edge slot s half the cotangent of the opposite corner, and the length (into the mean edge).
     half_cot = np.empty((3, m))
-    mass = np.zeros(n)
+    double_area = np.empty(m)
     length_sum = 0.0
     use = table.use.reshape(3, m)
     for first in range(0, m, _BLOCK):
         block = slice(first, min(first + _BLOCK, m))
-        double_area, half_cot[:, block], length = _triangle_geometry(points, faces[block])
-        mass += np.bincount(faces[block].ravel(), np.repeat(double_area / 6.0, 3), minlength=n)
+        double_area[block], half_cot[:, block], length = _triangle_geometry(points, faces[block])
         length_sum += float(np.sum(np.asarray(length) / use[:, block]))  # each edge once: over its half-edges
+    mass = np.bincount(faces.ravel(), np.repeat(double_area / 6.0, 3), minlength=n)  # (one pass: O(m))
+    del double_area
     half_cot = half_cot.ravel()  # slot by slot, as the table's half-edges
     np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT, out=half_cot)
     weight = np.bincount(table.edge, half_cot, minlength=len(table.count))  # per undirected edge

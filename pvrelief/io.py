@@ -336,10 +336,9 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
         corners = np.asarray(mesh.regular_faces)
         used = np.zeros(mesh.n_points, dtype=bool)
         used[corners] = True
-        ordered = np.sort(corners, axis=1) if corners.shape[1] > 3 else _sorted3(corners)
-        if used.all() and not len(_repeated_rows(ordered, mesh.n_points)):
+        if used.all() and not _may_repeat_rows(corners, mesh.n_points):
             return mesh
-        del ordered, used
+        del used
     arrays = [mesh.GetVerts(), mesh.GetLines(), mesh.GetPolys(), mesh.GetStrips()]
     offsets = [vtk_to_numpy(a.GetOffsetsArray()).astype(np.int64) for a in arrays]
     index = [vtk_to_numpy(a.GetConnectivityArray()).astype(np.int64) for a in arrays]
@@ -380,15 +379,21 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     return out
 
 
-def _sorted3(corners: np.ndarray) -> np.ndarray:
-    """The rows of an ``(m, 3)`` integer array sorted (without the general sort's copies)."""
-    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
-    low, high = np.minimum(a, b), np.maximum(a, b)
-    out = np.empty_like(corners)
-    np.minimum(low, c, out=out[:, 0])
-    np.maximum(high, c, out=out[:, 2])
-    out[:, 1] = np.maximum(low, np.minimum(high, c))
-    return out
+def _may_repeat_rows(corners: np.ndarray, n_points: int) -> bool:
+    """False only if no two rows of ``corners`` hold the same points in any order: an order-free hash of each
+    row, sorted (no row is sorted first); a repeated hash (a repeat, or rarely a collision) is checked exactly."""
+    hashed = np.zeros(len(corners), dtype=np.uint64)
+    for column in corners.T:  # a sum of mixed indices: the same for the same points in any order
+        mixed = column.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        mixed ^= mixed >> np.uint64(31)
+        mixed *= np.uint64(0xBF58476D1CE4E5B9)
+        hashed += mixed
+    ordered = np.sort(hashed)
+    shared = ordered[1:][ordered[1:] == ordered[:-1]]
+    if not len(shared):
+        return False
+    candidates = corners[np.isin(hashed, shared)]
+    return bool(len(_repeated_rows(np.sort(candidates, axis=1), n_points)))
 
 
 def _read_mesh(path: Path, found: formats.Format | None) -> pv.PolyData | pv.ImageData:

@@ -250,7 +250,8 @@ def test_ply_triangles_are_read_as_they_are_and_repeats_found_by_hash(tmp_path):
     corners = np.r_[corners, corners[[7, 99, 7]], corners[:2]]
     assert np.array_equal(np.sort(io._repeated_rows(corners, 10**7)), [5000, 5001, 5002, 5003, 5004])
     assert len(io._repeated_rows(corners[:5000], 10**7)) == 0
-    assert np.array_equal(io._sorted3(corners[:, ::-1]), corners)
+    shuffled = np.take_along_axis(corners, np.argsort(rng.random(corners.shape), axis=1), axis=1)  # any order
+    assert io._may_repeat_rows(shuffled, 10**7) and not io._may_repeat_rows(shuffled[:5000], 10**7)
 
 
 def test_combined_arrays_of_blocks_are_float32_and_complete(lumpy):

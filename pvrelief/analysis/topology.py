@@ -61,11 +61,8 @@ def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
     m = len(tris)
     table = edge_table(tris, n_points)  # half-edge k = s * m + t is slot s of triangle t
     n_half = 3 * m
-    total = np.zeros(len(table.count))  # per edge, the sum of its half-edges' numbers (exact in float64)
-    for first in range(0, n_half, _BLOCK):
-        stop = min(first + _BLOCK, n_half)
-        total += np.bincount(table.edge[first:stop], np.arange(first, stop, dtype=np.float64),
-                             minlength=len(total))
+    # per edge, the sum of its half-edges' numbers (exact in float64)
+    total = np.bincount(table.edge, np.arange(n_half, dtype=np.float64), minlength=len(table.count))
     neighbours = np.full((m, 3), -1, dtype=np.int32)
     consistent = True
     for first in range(0, n_half, _BLOCK):
