@@ -55,6 +55,9 @@ _RIDGE = 1e-2
 # most about 1.4 times as much as in the vertex solve; 1.6 times after 8 damped Jacobi sweeps, which cost twice
 # as much).
 _SMOOTHING = 4
+# The progress steps of a decomposition: the operator, the winding, the solve's (the patches, the solve on them,
+# one per smoothing step) and the normals.
+_STEPS = 5 + _SMOOTHING
 # Triangles per block of their geometry's sums.
 _BLOCK = 1 << 16
 # Vertices per block of the patch basis' fits (a dozen arrays of their candidates each, on each core).
@@ -182,7 +185,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
             raise ValueError(f"scale must be at most the mesh's size (its bounding-box diagonal, {diagonal:.4g}), "
                              f"got {scale:g}")
 
-    with reporter(4, "decompose", bar=progress_bar, callback=progress) as bar:
+    with reporter(_STEPS, "decompose", bar=progress_bar, callback=progress) as bar:
         bar.set_description("operator")
         # One edge table of the input's triangles for the border flux, the operator, the winding and the
         # patches: none of them depends on the winding, which orient_triangles changes. Each step keeps only what
@@ -205,10 +208,11 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         bar.set_description("solve")
         # The solve takes the only references to these, and lets each go once done with it.
         system = _System(points=points, stiffness=stiffness, mass=mass, flux=flux, ends=ends,
-                         source=lambda: np.asarray(mesh.points, dtype=np.float64))
+                         source=lambda: np.asarray(mesh.points, dtype=np.float64), bar=bar)
         del points, stiffness, mass, flux, ends
         displacement = _bilaplacian_displacement(system, used, scale, edge)
-        bar.update()
+        if bar.done < _STEPS - 1:  # the solve's steps it did not report (the vertex solve reports none)
+            bar.update(_STEPS - 1 - bar.done)
         bar.set_description("normals")
         points = np.asarray(mesh.points, dtype=np.float64)  # the scan again: the solve let its copy go
         base = points + displacement
@@ -390,6 +394,7 @@ class _System:
     flux: tuple | None  # the border flux, sparse (_boundary_flux)
     ends: np.ndarray | None  # the edges (low, high), in ascending order (EdgeTable.ends)
     source: object = None  # source() gives x again (the scan's points, float64), when x was let go
+    bar: object = None  # the progress: bar.update() as the solve's steps end (_SOLVE_STEPS of them)
 
 
 def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
@@ -405,7 +410,7 @@ def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
     import scipy.sparse as sp
 
     points, stiffness, mass, flux, ends = system.points, system.stiffness, system.mass, system.flux, system.ends
-    source = system.source
+    source, bar = system.source, system.bar
     system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
     n = len(points)
     # Unused points: displacement 0. Everything below works on the used ones (all of them, almost always).
@@ -423,7 +428,7 @@ def _bilaplacian_displacement(system: _System, used, scale, edge) -> np.ndarray:
     mass = np.maximum(mass, 1e-12 * mass.mean())
     if scale > _COARSE_FROM * edge:
         again = None if source is None else (lambda: source()[index] - mean)  # the same x, made again
-        coarse = _System(points, stiffness, mass, flux, ends, again)
+        coarse = _System(points, stiffness, mass, flux, ends, again, bar)
         del points, stiffness, mass, flux, ends  # the coarse solve lets each go once done with it
         moved = _coarse_displacement(coarse, scale)
     else:
@@ -464,9 +469,13 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     arrays held at once stay few.
     """
     points, stiffness, mass, flux, again = system.points, system.stiffness, system.mass, system.flux, system.source
+    bar = system.bar if system.bar is not None else _NoBar()
+    bar.set_description("solve: patches")
     basis, centre = _patch_basis(points, system.ends, _PATCH * scale)
     system.points = system.stiffness = system.mass = system.flux = system.ends = system.source = None
     release()  # what the fits' threads freed
+    bar.update()
+    bar.set_description("solve: on the patches")
     s = scale * scale
     laplacian = stiffness  # its products with (n, 3) arrays, on every core
     start = basis @ centre
@@ -490,6 +499,8 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     rhs = ((rhs_real + 1j * rhs_imag) / (unit * scale)).astype(np.complex64)
     delta = scale * _cocg(coarse, rhs, 1.0 / coarse.diagonal()).real
     del coarse, rhs
+    bar.update()
+    bar.set_description("solve: smoothing")
     displacement = basis @ delta
     displacement += basis @ centre
     del basis
@@ -525,6 +536,7 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
     rz = np.einsum("ij,ij->j", residual, direction)  # one conjugate gradient per coordinate, side by side
     q = np.empty_like(displacement)
     for _ in range(_SMOOTHING):
+        bar.update()
         bilaplacian(direction, q)
         alpha = _ratio(rz, np.einsum("ij,ij->j", direction, q))
         displacement += np.multiply(direction, alpha, out=scratch)
@@ -534,6 +546,14 @@ def _coarse_displacement(system: _System, scale) -> np.ndarray:
         direction *= _ratio(rz, previous)
         direction += z
     return displacement
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def set_description(self, text):
+        pass
 
 
 def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -259,3 +259,20 @@ def test_combined_arrays_of_blocks_are_float32_and_complete(lumpy):
     for array in arrays.COMBINED:
         values = out.point_data[array.name]
         assert values.dtype == np.float32 and len(values) == lumpy.n_points and np.all(np.isfinite(values))
+
+
+def test_the_decomposition_reports_each_step_of_its_solve(monkeypatch):
+    """The progress of a large scan's decomposition moves through its solve (the patches, their solve, each
+    smoothing step), not only at its ends."""
+    decompose_module = sys.modules["pvrelief.decompose"]
+    monkeypatch.setattr(decompose_module, "_COARSE_FROM", 0.0)  # the patch solve, as on a fine scan
+    seen = []
+    pvrelief.decompose(pv.Sphere(theta_resolution=40, phi_resolution=40), scale=0.2,
+                       progress=lambda done, total: seen.append((done, total)))
+    total = seen[-1][1]
+    assert [done for done, _ in seen] == list(range(1, total + 1)) and total >= 8
+    seen.clear()
+    monkeypatch.setattr(decompose_module, "_COARSE_FROM", np.inf)  # the vertex solve: its steps at once
+    pvrelief.decompose(pv.Sphere(theta_resolution=40, phi_resolution=40), scale=0.2,
+                       progress=lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (total, total) and all(b > a for (a, _), (b, _) in zip(seen, seen[1:]))
