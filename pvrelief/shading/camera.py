@@ -159,7 +159,7 @@ def frame(points, side, up, size=None):
     return camera, tuple(int(s) for s in size)
 
 
-def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
+def set_camera(plotter, surface, view="auto", *, grid: bool = False, vectors=None) -> None:
     """Point ``plotter``'s camera at ``surface`` from a named view, framed tightly (parallel projection).
 
     Parameters
@@ -172,6 +172,9 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
         One of :data:`VIEWS`.
     grid : bool, default: False
         ``surface`` is a height field: ``auto`` looks down onto it, north up.
+    vectors : tuple, optional
+        ``(side, up)``, :func:`view_vectors` of ``view`` and ``surface`` found
+        before (the ``auto`` view of a large scan weighs its every face).
 
     Examples
     --------
@@ -183,7 +186,7 @@ def set_camera(plotter, surface, view="auto", *, grid: bool = False) -> None:
     >>> round(plotter.camera.parallel_scale, 2)
     0.52
     """
-    side, up = view_vectors(view, surface, grid)
+    side, up = view_vectors(view, surface, grid) if vectors is None else vectors
     # The active renderer's share of the window (a subplot is a part of it).
     x0, y0, x1, y1 = plotter.renderer.GetViewport()
     width, height = plotter.window_size

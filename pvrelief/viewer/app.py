@@ -331,8 +331,8 @@ class ReliefViewer:
         if self.preview_ratio >= 1 or self.server.protocol is None:
             self._view.update()
             return
+        self.session.set_coarse(True)  # first: anything drawn from now on is the coarse copy
         self._set_image_quality(PREVIEW_QUALITY, self.preview_ratio)
-        self.session.set_coarse(True)
         self._view.update()
         if self._refine is not None:
             self._refine.cancel()
@@ -340,8 +340,8 @@ class ReliefViewer:
 
     def _refine_view(self):
         self._refine = None
+        self.session.set_coarse(False)  # (a large surface is combined now, with the parameters at rest)
         self._set_image_quality(STILL_QUALITY, 1)
-        self.session.set_coarse(False)
         self._view.update()
 
     def _set_image_quality(self, quality, ratio):

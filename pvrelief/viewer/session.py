@@ -30,6 +30,7 @@ from pvrelief.datasets import load_tablet
 from pvrelief.io import read
 from pvrelief.shading import litsphere, set_camera
 from pvrelief.shading.api import add_relief, set_relief_params
+from pvrelief.shading.camera import view_vectors
 from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading.styles import check_style
@@ -165,6 +166,8 @@ class ReliefSession:
         self.plotter = None
         self.actor = None
         self._fitted_camera = None  # the camera fit_view set, while the user has not moved it
+        self._fitted_aspect = None  # the view's width / height it was set for
+        self._view_vectors = None  # (drawn surface, its auto view's side and up): found once per surface
         self._colour_mesh = None
         self._colour_actor = None
         self._coarse = None  # (coarse surface, index of its points' nearest drawn points)
@@ -270,15 +273,29 @@ class ReliefSession:
     def fit_view(self) -> None:
         """Frame the whole surface with the camera of every picture (``pvrelief render``'s ``auto``)."""
         if self.plotter is not None and self.actor is not None:
-            set_camera(self.plotter, self.actor.relief_surface, "auto", grid=is_height_field(self.dataset))
-            self._fitted_camera = self._camera()
+            surface, grid = self.actor.relief_surface, is_height_field(self.dataset)
+            if self._view_vectors is None or self._view_vectors[0] is not surface:
+                self._view_vectors = (surface, view_vectors("auto", surface, grid))
+            set_camera(self.plotter, surface, "auto", grid=grid, vectors=self._view_vectors[1])
+            self._fitted_camera, self._fitted_aspect = self._camera(), self._aspect()
 
     def _camera(self):
         camera = self.plotter.camera
         return (*camera.position, *camera.focal_point, *camera.up, camera.parallel_scale)
 
+    def _aspect(self) -> float:
+        width, height = self.plotter.window_size
+        return width / max(height, 1)
+
     def _refit_on_resize(self, *_):
-        if self._fitted_camera is not None and self._camera() == self._fitted_camera:
+        """Frame the surface again for a window of another shape, unless the camera was moved.
+
+        The quick pictures shrink the window to a part of its size and back:
+        the same shape, the same framing (to a pixel's rounding), nothing to redo.
+        """
+        if self._fitted_camera is None or self._camera() != self._fitted_camera:
+            return
+        if abs(self._aspect() / self._fitted_aspect - 1) > 0.01:
             self.fit_view()
 
     def show_relief(self) -> None:
