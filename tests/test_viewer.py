@@ -23,6 +23,7 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import params
+from pvrelief.shading.surface import relief_surface
 
 pytest.importorskip("trame")
 pytest.importorskip("trame_vtk")
@@ -107,10 +108,13 @@ def test_combine_parameter_reruns_combine_only(session, spies, change):
     assert len(combine.calls) == 1 and not set_params.calls
     (name, value), = change.items()
     assert combine.calls[0][name] == value
-    # the drawn surface now holds the new combination
+    # the drawn surface now holds the new combination, as relief_surface draws it (the enhanced style's normal)
     drawn = session.actor.relief_surface.point_data
     assert any(not np.allclose(before[k], drawn[k]) for k in before)
+    redrawn = relief_surface(session.combined).point_data
     for k in before:
+        np.testing.assert_allclose(drawn[k], redrawn[k], rtol=1e-6, atol=1e-7)
+    for k in ("relief_membership", "relief_alpha", "relief_curvature"):  # (drawn as combined)
         np.testing.assert_allclose(drawn[k], session.combined.point_data[k], rtol=1e-6)
 
 
@@ -347,7 +351,11 @@ def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkey
         session.set_params(quick=True, beta=0.2)
         assert not session.set_coarse(False) and session.combine_count == count + 4  # the full picture: combined
         np.testing.assert_allclose(full.relief_surface.point_data["relief_normal"][tree_index],
-                                   coarse.relief_surface.point_data["relief_normal"], atol=1e-5)
+                                   coarse.relief_surface.point_data["relief_normal"], atol=1e-6)
+        # the surface draws what relief_surface draws of the new combination (the enhanced style's normal)
+        redrawn = relief_surface(session.combined)
+        for name in ("relief_normal", "relief_membership", "relief_curvature"):
+            np.testing.assert_allclose(full.relief_surface.point_data[name], redrawn.point_data[name], atol=1e-6)
 
         session.export_png()  # exports the surface, never the coarse copy
         assert full.visibility and not coarse.visibility

@@ -123,6 +123,25 @@ def relief_surface(dataset, *, triangles=None, length=None) -> pv.PolyData:
     return surface
 
 
+def drawn_arrays(dataset, rows) -> dict:
+    """What :func:`relief_surface` draws at the points ``rows`` (indices) of a dataset: its ``Normals`` and shading
+    arrays, float32, the same values, without the geometry. ``None`` when the dataset lacks the normals it would
+    compute from the whole surface (``relief_detail_normal``; on a mesh with heights, ``relief_base_normal``)."""
+    data, n = dataset.point_data, dataset.n_points
+    if is_height_field(dataset):
+        if "relief_detail_normal" not in data:
+            return None
+        detail, base_normal = _unit(_optional(data, "relief_detail_normal", n, 3, None, rows)), np.array([0.0, 0, 1])
+    else:
+        if "relief_detail_normal" not in data or ("relief_height" in data and "relief_base_normal" not in data):
+            return None
+        detail = _unit(_optional(data, "relief_detail_normal", n, 3, None, rows))
+        base_normal = _optional(data, "relief_base_normal", n, 3, (0.0, 0.0, 1.0), rows)
+    out = {"Normals": detail.astype(np.float32)}
+    out.update(shaded_arrays(dataset, detail, base_normal, rows=rows))
+    return out
+
+
 def detailed_outline(dataset) -> pv.PolyData:
     """The detailed surface of a mesh, its points and triangles only (sharing the dataset's cells): what the
     camera frames, without the shading arrays."""

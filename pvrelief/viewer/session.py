@@ -34,7 +34,14 @@ from pvrelief.shading.camera import view_vectors
 from pvrelief.shading.colormap import array_title, color_map
 from pvrelief.shading.litspheres import LITSPHERE_KEYS
 from pvrelief.shading.styles import check_style
-from pvrelief.shading.surface import COMBINED_ARRAYS, detailed_outline, is_height_field, shaded_arrays
+from pvrelief.shading.surface import (
+    COMBINED_ARRAYS,
+    detailed_outline,
+    drawn_arrays,
+    is_height_field,
+    relief_surface,
+    shaded_arrays,
+)
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
 COMBINE_PARAMS = ("scale_weights", "feature_filter", "gamma", "beta")
@@ -414,19 +421,37 @@ class ReliefSession:
     def _show_coarse_combination(self, combined) -> None:
         """Draw a combination of the coarse analysis on the coarse copy (its points are the surface's, at index)."""
         index, coarse = self._coarse[1], self.coarse_actor.relief_surface
-        detail = np.asarray(coarse.point_data["Normals"], dtype=np.float64)
-        base = np.asarray(self.combined.point_data["relief_base_normal"], dtype=np.float64)[index] \
-            if "relief_base_normal" in self.combined.point_data else np.array([0.0, 0.0, 1.0])
-        for name, values in shaded_arrays(combined, detail, base, names=COMBINED_ARRAYS).items():
-            coarse.point_data[name] = values
+        at = pv.PolyData(np.asarray(self.combined.points)[index])  # the surface's normals there, the new arrays
+        for name in ("relief_detail_normal", "relief_base_normal", "relief_height"):
+            if name in self.combined.point_data:
+                at.point_data[name] = np.asarray(self.combined.point_data[name])[index]
+        for name in COMBINED_ARRAYS:
+            at.point_data[name] = combined.point_data[name]
+        values = drawn_arrays(at, np.arange(len(index)))
+        if values is None:  # without the surface's normals: those of the coarse copy as drawn
+            detail = np.asarray(coarse.point_data["Normals"], dtype=np.float64)
+            values = shaded_arrays(combined, detail, np.array([0.0, 0.0, 1.0]), names=COMBINED_ARRAYS)
+        for name in COMBINED_ARRAYS:
+            coarse.point_data[name] = values[name]
 
     def _update_arrays(self) -> None:
         """Write the new combination into the drawn surface (same size: no new actor, no new shader)."""
         if self.actor is None or self.combined is None:
             return
         surface = self.actor.relief_surface
+        n = surface.n_points
+        # what relief_surface draws (the enhanced style's normal, not the combined one), a block of points at a time
+        drawn = {name: np.empty_like(np.asarray(surface.point_data[name])) for name in COMBINED_ARRAYS}
+        for first in range(0, n, 1 << 20):
+            rows = np.arange(first, min(first + (1 << 20), n))
+            values = drawn_arrays(self.combined, rows) if surface.n_points == self.combined.n_points else None
+            if values is None:  # (a dataset without its normals, or a height field with holes: drawn whole)
+                drawn = {name: relief_surface(self.combined).point_data[name] for name in COMBINED_ARRAYS}
+                break
+            for name in COMBINED_ARRAYS:
+                drawn[name][first:first + len(rows)] = values[name]
         for name in COMBINED_ARRAYS:
-            surface.point_data[name] = np.ascontiguousarray(self.combined.point_data[name], dtype=np.float32)
+            surface.point_data[name] = np.ascontiguousarray(drawn[name], dtype=np.float32)
         if self.coarse_actor is not None:
             index, coarse = self._coarse[1], self.coarse_actor.relief_surface
             for name in COMBINED_ARRAYS:
@@ -601,8 +626,6 @@ def _subset(analysis, index) -> pv.PolyData:
 def _drawn(dataset) -> pv.PolyData:
     """The points and triangles of a dataset's drawn (detailed) surface, without the shading arrays."""
     if is_height_field(dataset):
-        from pvrelief.shading.surface import relief_surface
-
         return relief_surface(dataset)
     return detailed_outline(dataset)
 
