@@ -82,28 +82,43 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     """
     ry, rx = reach(scale, 0.0, dx, dy)
     sigma = SIGMA_PER_SCALE * scale
-    # offsets q - p of the kernel's cells, in units of sigma (well scaled moments)
-    oy = (np.arange(-ry, ry + 1) * dy / sigma)[:, None]
-    ox = (np.arange(-rx, rx + 1) * dx / sigma)[None, :]
-    kernel = np.exp(-0.5 * (oy**2 + ox**2))
-    weight = valid.astype(np.float64)
+    # offsets q - p of the kernel's cells, in units of sigma (well scaled moments); the kernel is separable:
+    # k(q - p) (q - p)^a = gx(ox) ox^ax gy(oy) oy^ay
+    oy = np.arange(-ry, ry + 1) * dy / sigma
+    ox = np.arange(-rx, rx + 1) * dx / sigma
+    gy, gx = np.exp(-0.5 * oy**2), np.exp(-0.5 * ox**2)
     z = np.where(valid, height, 0.0).astype(np.float64)
     # correlation with k(q - p) (q - p)^a: convolution with the flipped kernel, i.e. the odd moments' sign turned
     shape = [n + 2 * r for n, r in zip(height.shape, (ry, rx))]
     size = [fft.next_fast_len(n, real=True) for n in shape]
-    w_f, z_f = fft.rfft2(weight, size), fft.rfft2(z, size)
+    ny, nx = height.shape
 
-    def correlate(spectrum, k):
-        full = fft.irfft2(spectrum * fft.rfft2(k[::-1, ::-1], size), size)
-        return full[ry : ry + height.shape[0], rx : rx + height.shape[1]]
+    def spectrum(ay, ax):  # of the flipped kernel: the outer product of its factors' (no 2D transform)
+        return np.outer(fft.fft((gy * oy**ay)[::-1], size[0]), fft.rfft((gx * ox**ax)[::-1], size[1]))
 
-    m00, m10, m01 = (correlate(w_f, kernel * f) for f in (1.0, ox, oy))
-    m20, m11, m02 = (correlate(w_f, kernel * f) for f in (ox * ox, ox * oy, oy * oy))
-    z0, zx, zy = (correlate(z_f, kernel * f) for f in (1.0, ox, oy))
+    def correlate(data_spectrum, ay, ax):
+        full = fft.irfft2(data_spectrum * spectrum(ay, ax), size)
+        return full[ry : ry + ny, rx : rx + nx]
+
+    if np.all(valid):  # the weights' moments are products of their rows' and columns' (the outside has none)
+        def along(g, o, n, r, a):
+            return np.convolve(np.ones(n), (g * o**a)[::-1])[r : r + n]
+
+        wy = [along(gy, oy, ny, ry, a) for a in range(3)]
+        wx = [along(gx, ox, nx, rx, a) for a in range(3)]
+        m00, m10, m01 = np.outer(wy[0], wx[0]), np.outer(wy[0], wx[1]), np.outer(wy[1], wx[0])
+        m20, m11, m02 = np.outer(wy[0], wx[2]), np.outer(wy[1], wx[1]), np.outer(wy[2], wx[0])
+    else:
+        w_f = fft.rfft2(valid.astype(np.float64), size)
+        m00, m10, m01 = (correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
+        m20, m11, m02 = (correlate(w_f, ay, ax) for ay, ax in ((0, 2), (1, 1), (2, 0)))
+        del w_f
+    z_f = fft.rfft2(z, size)
+    z0, zx, zy = (correlate(z_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
     # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
     det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
     numerator = z0 * (m20 * m02 - m11 * m11) - m10 * (zx * m02 - m11 * zy) + m01 * (zx * m11 - m20 * zy)
-    held = m00 > 1e-6 * kernel.sum()
+    held = m00 > 1e-6 * (gy.sum() * gx.sum())
     mean = np.where(held, z0 / np.where(held, m00, 1.0), height)
     # a plane needs spread in both directions: the determinant against its value on a full disc of the same weight
     planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))

@@ -6,6 +6,7 @@ come from :mod:`pvrelief.arrays`, the prepared buffer's from the constants below
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -106,6 +107,13 @@ class OpenCLPrepared:
         """
         import pyopencl as cl
 
+        rows = filter_sample(self.n)
+        unprepared = self.prep is None and data is not None
+        if getattr(self, "_auto_filter", None) is None and unprepared and len(rows) < self.n:
+            # not prepared yet: the sample's points alone are prepared, and the analysis is combined in one pass
+            sample = dataclasses.replace(data, fits=data.fits[rows], frame=data.frame[rows],
+                                         base_normal=data.base_normal[rows], key=None, owners=())
+            self._auto_filter = OpenCLPrepared(sample, self.variant).auto_feature_filter(sample)
         if getattr(self, "_auto_filter", None) is None:
             scales = np.arange(self.S) * self.per_scale
             with self._lock:  # mapped, not copied: only two slots per scale are read
@@ -113,7 +121,6 @@ class OpenCLPrepared:
                 mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
                                                   (self.n_pad // self.lanes, self.n_slots, self.lanes), np.float32)
                 # blocked layout: (blocks, slots, lanes) -> (n, S), of the sample's points
-                rows = filter_sample(self.n)
                 blocks, lanes = np.divmod(rows, self.lanes)
                 measure, weight = (mapped[blocks[:, None], scales + slot, lanes[:, None]]
                                    for slot in (FILTER_SLOT, W_FEATURE_SLOT))
