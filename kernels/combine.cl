@@ -176,6 +176,27 @@ __kernel void relief_prepare(__global const float *fits,        /* (n, D, S, 5) 
         WSLOT(k) = slots[k];
 }
 
+/* What the automatic feature filter reads of the prepared slots, alone: per scale j the filter's measure
+ * (slot 15) and W_feature (slot 2), into filter[(b * 2 * RELIEF_S + 2 j + k) * RELIEF_LANES + lane] (k = 0:
+ * the measure, 1: W_feature): 2 RELIEF_S floats a point instead of N_SLOTS. */
+__kernel void relief_filter_slots(__global const float *fits, __global const float *frame,
+                                  __global const float *base_normal, __constant float *half_support,
+                                  __constant float2 *directions, __global float *filter, const int n,
+                                  const float inv_vertical_scale)
+{
+    const int b = get_global_id(0);
+    const int first = b * RELIEF_LANES;
+    if (first >= n)
+        return;
+    relief_vec slots[N_SLOTS];
+    relief_prepare_slots(fits, frame, base_normal, half_support, directions, first, n, inv_vertical_scale, slots);
+    __global relief_vec *out = (__global relief_vec *)(filter + (size_t)b * 2 * RELIEF_S * RELIEF_LANES);
+    for (int j = 0; j < RELIEF_S; ++j) {
+        out[2 * j] = PSLOT(j * PER_SCALE + 15);
+        out[2 * j + 1] = PSLOT(j * PER_SCALE + 2);
+    }
+}
+
 /* Cubic smoothstep psi between low and high (a step at high when low == high). */
 INLINE relief_vec relief_smoothstep(float low, float high, relief_vec x)
 {

@@ -21,7 +21,6 @@ gets the values of the whole raster on its core.
 from __future__ import annotations
 
 import numpy as np
-from scipy import fft
 
 #: The Gaussian's sigma, in relief scales: exp(-(sigma k)^2 / 2) = 1/2 at k = 1 / scale, where
 #: decompose's filter 1 / (1 + (scale k)^4) is one half.
@@ -48,14 +47,30 @@ def fitted_heights(height, valid, dx, dy, *, landform_scale: float, detail: floa
 def smoothed(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, sigma: float) -> np.ndarray:
     """``height`` through a normalised Gaussian of standard deviation ``sigma`` (a length); cells with no data
     in reach keep their heights."""
-    from scipy.ndimage import gaussian_filter
-
     sigmas = (sigma / dy, sigma / dx)
-    weight = gaussian_filter(valid.astype(np.float64), sigmas, mode="constant", truncate=_TRUNCATE)
-    total = gaussian_filter(np.where(valid, height, 0.0).astype(np.float64), sigmas, mode="constant",
-                            truncate=_TRUNCATE)
+    weight = _gaussian(valid.astype(np.float64), sigmas)
+    total = _gaussian(np.where(valid, height, 0.0).astype(np.float64), sigmas)
     held = weight > 1e-6
     return np.where(held, total / np.where(held, weight, 1.0), height)
+
+
+def _gaussian(values: np.ndarray, sigmas) -> np.ndarray:
+    """A 2D array through a separable Gaussian of ``sigmas`` (rows, cols) in cells, zeros outside, cut at
+    :data:`_TRUNCATE` sigmas: ``scipy.ndimage.gaussian_filter(values, sigmas, mode="constant", truncate=4)``,
+    in shifted sums (the kernel is a few cells wide: a detail length)."""
+    out = values
+    for axis, sigma in enumerate(sigmas):
+        radius = int(_TRUNCATE * sigma + 0.5)
+        taps = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+        taps /= taps.sum()
+        moved = np.moveaxis(out, axis, 0)
+        padded = np.zeros((moved.shape[0] + 2 * radius, *moved.shape[1:]))
+        padded[radius : radius + moved.shape[0]] = moved
+        total = np.zeros(moved.shape)
+        for k, tap in enumerate(taps):
+            total += tap * padded[k : k + moved.shape[0]]
+        out = np.moveaxis(total, 0, axis)
+    return np.ascontiguousarray(out)
 
 
 def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale: float) -> np.ndarray:
@@ -80,6 +95,8 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     >>> bool(np.abs(base - hills).max() < 0.03)
     True
     """
+    from scipy import fft  # (here: a mesh's command need not wait for it)
+
     ry, rx = reach(scale, 0.0, dx, dy)
     sigma = SIGMA_PER_SCALE * scale
     # offsets q - p of the kernel's cells, in units of sigma (well scaled moments); the kernel is separable:
@@ -97,7 +114,7 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
         return np.outer(fft.fft((gy * oy**ay)[::-1], size[0]), fft.rfft((gx * ox**ax)[::-1], size[1]))
 
     def correlate(data_spectrum, ay, ax):
-        full = fft.irfft2(data_spectrum * spectrum(ay, ax), size)
+        full = fft.irfft2(data_spectrum * spectrum(ay, ax), size, workers=-1)
         return full[ry : ry + ny, rx : rx + nx]
 
     if np.all(valid):  # the weights' moments are products of their rows' and columns' (the outside has none)
@@ -109,11 +126,11 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
         m00, m10, m01 = np.outer(wy[0], wx[0]), np.outer(wy[0], wx[1]), np.outer(wy[1], wx[0])
         m20, m11, m02 = np.outer(wy[0], wx[2]), np.outer(wy[1], wx[1]), np.outer(wy[2], wx[0])
     else:
-        w_f = fft.rfft2(valid.astype(np.float64), size)
+        w_f = fft.rfft2(valid.astype(np.float64), size, workers=-1)
         m00, m10, m01 = (correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
         m20, m11, m02 = (correlate(w_f, ay, ax) for ay, ax in ((0, 2), (1, 1), (2, 0)))
         del w_f
-    z_f = fft.rfft2(z, size)
+    z_f = fft.rfft2(z, size, workers=-1)
     z0, zx, zy = (correlate(z_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
     # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
     det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
@@ -123,3 +140,4 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     # a plane needs spread in both directions: the determinant against its value on a full disc of the same weight
     planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))
     return np.where(planar, numerator / np.where(planar, det, 1.0), mean)
+

@@ -6,7 +6,6 @@ come from :mod:`pvrelief.arrays`, the prepared buffer's from the constants below
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 
 import numpy as np
@@ -108,12 +107,24 @@ class OpenCLPrepared:
         import pyopencl as cl
 
         rows = filter_sample(self.n)
-        unprepared = self.prep is None and data is not None
-        if getattr(self, "_auto_filter", None) is None and unprepared and len(rows) < self.n:
-            # not prepared yet: the sample's points alone are prepared, and the analysis is combined in one pass
-            sample = dataclasses.replace(data, fits=data.fits[rows], frame=data.frame[rows],
-                                         base_normal=data.base_normal[rows], key=None, owners=())
-            self._auto_filter = OpenCLPrepared(sample, self.variant).auto_feature_filter(sample)
+        if getattr(self, "_auto_filter", None) is None and self.prep is None and data is not None:
+            # not prepared yet: only the two slots it reads are written (the analysis is then combined in one pass,
+            # without the prepared buffer's 4 N_SLOTS bytes a point)
+            inputs = self._inputs(data)
+            blocks = self.n_pad // self.lanes
+            host = _opencl.aligned_empty(blocks * 2 * self.S * self.lanes)
+            out = _opencl.host_output(host)
+            with self._lock:
+                cl.Kernel(self.program, "relief_filter_slots")(
+                    self.queue, self._global_size, (self.local_size,), *inputs, out, np.int32(self.n),
+                    np.float32(1.0 / self.vertical_scale)).wait()
+                _opencl.read_back(out, host)
+            for buffer in (*inputs, out):
+                buffer.release()
+            slots = host.reshape(blocks, self.S, 2, self.lanes)
+            block, lane = np.divmod(rows, self.lanes)
+            measure, weight = (slots[block, :, k, lane] for k in (0, 1))
+            self._auto_filter = auto_feature_filter(measure, weight, self.D)
         if getattr(self, "_auto_filter", None) is None:
             scales = np.arange(self.S) * self.per_scale
             with self._lock:  # mapped, not copied: only two slots per scale are read
