@@ -541,9 +541,14 @@ def test_the_first_combine_without_the_prepared_buffer_equals_the_prepared_one(k
     for name in ("relief_membership", "relief_curvature", "relief_mean_curvature", "relief_visibility",
                  "relief_alpha", "relief_normal", "relief_scale_weight", "relief_inflection_distance"):
         np.testing.assert_array_equal(first[name], second[name], err_msg=name)
-    # and the auto filter on a fresh analysis prepares first, then combines from the slots
+    # and the auto filter on a fresh analysis writes only the two slots it reads, then combines in one pass
     combine_module.clear_cache()
     auto = paper_combine(analysis, backend="opencl", feature_filter="auto")
-    assert list(combine_module._cache.values())[-1].prep is not None
+    assert list(combine_module._cache.values())[-1].prep is None
     reference = paper_combine(analysis, backend="numpy", feature_filter="auto")
     np.testing.assert_allclose(auto["relief_curvature"], reference["relief_curvature"], rtol=1e-4, atol=1e-5)
+    again = paper_combine(analysis, backend="opencl", feature_filter="auto")  # from the prepared slots now
+    assert list(combine_module._cache.values())[-1].prep is not None
+    np.testing.assert_array_equal(again.field_data["relief_feature_filter"], auto.field_data["relief_feature_filter"])
+    for name in ("relief_membership", "relief_curvature", "relief_normal"):
+        np.testing.assert_array_equal(again[name], auto[name], err_msg=name)
