@@ -59,6 +59,10 @@ def build_topology(triangles: np.ndarray, n_points: int) -> MeshTopology:
     distinct = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 2] != tris[:, 0])
     tris = np.ascontiguousarray(tris if distinct.all() else tris[distinct], dtype=np.int32)
     m = len(tris)
+    if m == 0:  # no triangle: no walk starts anywhere
+        return MeshTopology(triangles=tris, neighbours=np.zeros((0, 3), dtype=np.int32),
+                            ring_start=np.zeros(n_points + 1, dtype=np.int32),
+                            ring_triangles=np.zeros(0, dtype=np.int32), consistent=True, closed=False)
     table = edge_table(tris, n_points)  # half-edge k = s * m + t is slot s of triangle t
     n_half = 3 * m
     # per edge, the sum of its half-edges' numbers (exact in float64)
