@@ -60,7 +60,12 @@ class RowSplit:
         self._blocks = [(a, b, _rows(matrix, a, b)) for a, b in _row_blocks(matrix)]
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
-        out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
+        return self.product(x)
+
+    def product(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``matrix @ x``, into ``out`` when given (of the product's shape and dtype: no fresh memory)."""
+        if out is None:
+            out = np.empty((self.shape[0], *x.shape[1:]), dtype=np.result_type(self.dtype, x.dtype))
 
         def product(block):
             first, stop, rows = block
@@ -88,15 +93,21 @@ def _rows(matrix, first: int, stop: int):
     import scipy.sparse as sp
 
     lo, hi = matrix.indptr[first], matrix.indptr[stop]
-    indptr = matrix.indptr[first:stop + 1] - lo
-    return sp.csr_matrix((matrix.data[lo:hi], matrix.indices[lo:hi], indptr), shape=(stop - first, matrix.shape[1]))
+    rows = sp.csr_matrix((stop - first, matrix.shape[1]), dtype=matrix.dtype)
+    # set directly: SciPy's constructor would copy views of less than half their array ("pruning" them)
+    rows.indptr = matrix.indptr[first:stop + 1] - lo
+    rows.indices, rows.data = matrix.indices[lo:hi], matrix.data[lo:hi]
+    rows.has_sorted_indices = matrix.has_sorted_indices
+    return rows
 
 
 def galerkin(basis, matrix):
     """``P^T A P`` for a CSR ``basis`` ``P`` and a CSR or diagonal (1D) ``matrix`` ``A``, in row blocks on the threads.
 
     It is the sum over row blocks ``k`` of ``P_k^T (A_k P)``: each block's
-    product is independent, and the sum of a few coarse matrices is cheap.
+    product is independent, and the sum of coarse matrices is cheap. The
+    blocks are of at most :data:`GALERKIN_ROWS` rows, so that the products
+    ``A_k P`` held at once stay small whatever the number of rows.
     """
     import scipy.sparse as sp
 
@@ -111,8 +122,75 @@ def galerkin(basis, matrix):
             scaled = _rows(matrix, first, stop) @ basis
         return rows.T.tocsr() @ scaled
 
-    terms = list(pool().map(lambda bound: term(*bound), _row_blocks(basis)))
+    blocks = [(first, min(first + GALERKIN_ROWS, stop)) for first0, stop in _row_blocks(basis)
+              for first in range(first0, stop, GALERKIN_ROWS)]
+    terms = list(pool().map(lambda bound: term(*bound), blocks))
     total = terms[0]
     for other in terms[1:]:
         total = total + other
     return total.tocsr()
+
+
+#: Rows per block of :func:`galerkin`.
+GALERKIN_ROWS = 1 << 17
+
+
+class SymmetricSplit:
+    """A symmetric matrix ``A = U + U^T + diag(d)`` held as its strict upper triangle ``U`` (CSR) and diagonal.
+
+    Half the memory of the whole matrix; its products ``A @ x`` are ``U x``
+    (:class:`RowSplit`, on every core), ``U^T x`` (the transpose's CSC view)
+    and ``d x``. :meth:`galerkin` and :meth:`squared_product` are those of
+    ``A``.
+    """
+
+    def __init__(self, upper, diagonal: np.ndarray):
+        self.upper = upper.tocsr()
+        self.diagonal = np.asarray(diagonal, dtype=np.float64)
+        self.shape = self.upper.shape
+        self._split = RowSplit(self.upper)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.product(x)
+
+    def product(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``A @ x`` (``(n,)`` or ``(n, k)``), into ``out`` when given."""
+        out = self._split.product(x, out=out)
+        out += self.upper.T @ x
+        out += (self.diagonal if x.ndim == 1 else self.diagonal[:, None]) * x
+        return out
+
+    def galerkin(self, basis):
+        """``P^T A P`` (:func:`galerkin`): ``G + G^T`` plus the diagonal's, ``G = P^T U P``."""
+        part = galerkin(basis, self.upper)
+        return (part + part.T + galerkin(basis, self.diagonal)).tocsr()
+
+    def squared_product(self, vector: np.ndarray) -> np.ndarray:
+        """``(A o A) v``: the entries of ``A`` squared, times ``v``."""
+        upper = self.upper
+        rows = self.shape[0]
+        out = np.square(self.diagonal) * vector
+        for first in range(0, rows, _SQUARED_ROWS):  # U's rows and U's columns (U^T's rows), a block at a time
+            stop = min(first + _SQUARED_ROWS, rows)
+            lo, hi = upper.indptr[first], upper.indptr[stop]
+            values = np.square(upper.data[lo:hi])
+            row = np.repeat(np.arange(first, stop), np.diff(upper.indptr[first:stop + 1]))
+            out[first:stop] += np.bincount(row - first, values * vector[upper.indices[lo:hi]], minlength=stop - first)
+            out += np.bincount(upper.indices[lo:hi], values * vector[row], minlength=rows)
+        return out
+
+    def full(self):
+        """``A`` as one CSR matrix (canonical: sorted columns, no explicit zeros)."""
+        import scipy.sparse as sp
+
+        matrix = (self.upper + self.upper.T + sp.diags(self.diagonal)).tocsr()
+        matrix.eliminate_zeros()
+        return matrix
+
+    def restricted(self, index: np.ndarray):
+        """The matrix on the rows and columns ``index`` (increasing) alone."""
+        return SymmetricSplit(self.upper[index][:, index], self.diagonal[index])
+
+
+# Rows per block of SymmetricSplit.squared_product.
+_SQUARED_ROWS = 1 << 20

@@ -380,12 +380,27 @@ def _repeated_rows(corners: np.ndarray, n_points: int) -> np.ndarray:
             key = (key << np.uint64(bits)) | column.astype(np.uint64)
         order = np.argsort(key, kind="stable")  # stable: the first of equal rows comes first
         same = key[order[1:]] == key[order[:-1]]
-    else:
-        if not _may_repeat(corners):
-            return np.zeros(0, dtype=np.int64)
-        order = np.lexsort(corners.T[::-1])
-        same = np.all(corners[order[1:]] == corners[order[:-1]], axis=1)
-    return order[1:][same]
+        return order[1:][same]
+    # a hash of each row: rows whose hash no other row has are repeats of none (almost all of them)
+    hashed = _row_hash(corners)
+    hashed.sort()
+    shared = hashed[1:][hashed[1:] == hashed[:-1]]
+    if not len(shared):
+        return np.zeros(0, dtype=np.int64)
+    candidates = np.flatnonzero(np.isin(_row_hash(corners), shared))
+    subset = corners[candidates]
+    order = np.lexsort(subset.T[::-1])  # (stable: equal rows in their order)
+    same = np.all(subset[order[1:]] == subset[order[:-1]], axis=1)
+    return np.sort(candidates[order[1:][same]])
+
+
+def _row_hash(rows: np.ndarray) -> np.ndarray:
+    """A 64-bit hash of each row of an integer array: equal rows, equal hashes."""
+    hashed = np.zeros(len(rows), dtype=np.uint64)
+    for column, factor in zip(rows.T, (0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0x27D4EB2F165667C5)):
+        hashed ^= column.astype(np.uint64) * np.uint64(factor)
+        hashed = (hashed << np.uint64(29)) | (hashed >> np.uint64(35))  # rotated: the columns' order counts
+    return hashed
 
 
 def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
@@ -394,6 +409,14 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     A repeated face counts twice in every sum over faces (normals, areas);
     unused points widen the bounds that frame the picture.
     """
+    if not (mesh.GetNumberOfVerts() or mesh.GetNumberOfLines() or mesh.GetNumberOfStrips()) \
+            and mesh.GetPolys().IsHomogeneous() > 0:  # faces of one size (triangles): checked in place
+        corners = np.asarray(mesh.regular_faces)
+        used = np.zeros(mesh.n_points, dtype=bool)
+        used[corners] = True
+        if used.all() and not _may_repeat_rows(corners, mesh.n_points):
+            return mesh
+        del used
     arrays = [mesh.GetVerts(), mesh.GetLines(), mesh.GetPolys(), mesh.GetStrips()]
     offsets = [vtk_to_numpy(a.GetOffsetsArray()).astype(np.int64) for a in arrays]
     index = [vtk_to_numpy(a.GetConnectivityArray()).astype(np.int64) for a in arrays]
@@ -456,6 +479,23 @@ def read_textured_mesh(path) -> pv.PolyData:
     if not isinstance(data, pv.PolyData):
         raise ValueError(f"path {str(path)!r} holds a grid, not a mesh with texture coordinates")
     return data
+
+
+def _may_repeat_rows(corners: np.ndarray, n_points: int) -> bool:
+    """False only if no two rows of ``corners`` hold the same points in any order: an order-free hash of each
+    row, sorted (no row is sorted first); a repeated hash (a repeat, or rarely a collision) is checked exactly."""
+    hashed = np.zeros(len(corners), dtype=np.uint64)
+    for column in corners.T:  # a sum of mixed indices: the same for the same points in any order
+        mixed = column.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        mixed ^= mixed >> np.uint64(31)
+        mixed *= np.uint64(0xBF58476D1CE4E5B9)
+        hashed += mixed
+    ordered = np.sort(hashed)
+    shared = ordered[1:][ordered[1:] == ordered[:-1]]
+    if not len(shared):
+        return False
+    candidates = corners[np.isin(hashed, shared)]
+    return bool(len(_repeated_rows(np.sort(candidates, axis=1), n_points)))
 
 
 def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=True) -> pv.PolyData | pv.ImageData:

@@ -23,6 +23,7 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import params
+from pvrelief.shading.surface import relief_surface
 
 pytest.importorskip("trame")
 pytest.importorskip("trame_vtk")
@@ -107,10 +108,13 @@ def test_combine_parameter_reruns_combine_only(session, spies, change):
     assert len(combine.calls) == 1 and not set_params.calls
     (name, value), = change.items()
     assert combine.calls[0][name] == value
-    # the drawn surface now holds the new combination
+    # the drawn surface now holds the new combination, as relief_surface draws it (the enhanced style's normal)
     drawn = session.actor.relief_surface.point_data
     assert any(not np.allclose(before[k], drawn[k]) for k in before)
+    redrawn = relief_surface(session.combined).point_data
     for k in before:
+        np.testing.assert_allclose(drawn[k], redrawn[k], rtol=1e-6, atol=1e-7)
+    for k in ("relief_membership", "relief_alpha", "relief_curvature"):  # (drawn as combined)
         np.testing.assert_allclose(drawn[k], session.combined.point_data[k], rtol=1e-6)
 
 
@@ -333,6 +337,25 @@ def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkey
         after = np.asarray(coarse.relief_surface.point_data["relief_curvature"])
         assert not np.allclose(after, before)
         np.testing.assert_array_equal(after, full.relief_surface.point_data["relief_curvature"][tree_index])
+
+        # a quick picture: the coarse copy alone is combined now, the surface once the parameters rest
+        count, surface_before = session.combine_count, np.array(full.relief_surface.point_data["relief_curvature"])
+        session.set_params(quick=True, gamma=0.5)
+        quick = np.array(coarse.relief_surface.point_data["relief_curvature"])
+        assert session.combine_count == count + 1 and not np.allclose(quick, after)
+        np.testing.assert_array_equal(full.relief_surface.point_data["relief_curvature"], surface_before)
+        assert session.refresh() and session.combine_count == count + 2 and not session.refresh()
+        # the copy's quick values were the surface's own at its points
+        np.testing.assert_allclose(full.relief_surface.point_data["relief_curvature"][tree_index], quick, rtol=1e-6,
+                                   atol=1e-6 * np.abs(quick).max())
+        session.set_params(quick=True, beta=0.2)
+        assert not session.set_coarse(False) and session.combine_count == count + 4  # the full picture: combined
+        np.testing.assert_allclose(full.relief_surface.point_data["relief_normal"][tree_index],
+                                   coarse.relief_surface.point_data["relief_normal"], atol=1e-6)
+        # the surface draws what relief_surface draws of the new combination (the enhanced style's normal)
+        redrawn = relief_surface(session.combined)
+        for name in ("relief_normal", "relief_membership", "relief_curvature"):
+            np.testing.assert_allclose(full.relief_surface.point_data[name], redrawn.point_data[name], atol=1e-6)
 
         session.export_png()  # exports the surface, never the coarse copy
         assert full.visibility and not coarse.visibility

@@ -28,47 +28,178 @@ def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: f
              progress=None):
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
     n = len(mesh.points)
-    topo = mesh.topology
-    kmax = (scales[-1] - 1) // 2
-    program = ocl.build_program("mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
-
-    vdata = np.zeros((n, 8), dtype=np.float32)
-    # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
-    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
-    vdata[:, 0:3] = mesh.points - 0.5 * (lo + hi)
-    vdata[:, 3] = mesh.height
-    vdata[:, 4:7] = mesh.detail_normal
-    vdata[:, 7] = mesh.valid
-    pad4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a))].astype(np.float32))  # noqa: E731
-    pad_int4 = lambda a: np.ascontiguousarray(np.c_[a, np.zeros(len(a), dtype=a.dtype)].astype(np.int32))  # noqa: E731
-
-    theta = np.pi * np.arange(directions) / directions
-    buffers = [
-        ocl.to_device(vdata),
-        ocl.to_device(pad4(mesh.base_normal)),
-        ocl.to_device(pad4(frame)),
-        ocl.to_device(pad_int4(topo.triangles).ravel()),
-        ocl.to_device(pad_int4(topo.neighbours).ravel()),
-        ocl.to_device(topo.ring_start),
-        ocl.to_device(topo.ring_triangles),
-        ocl.to_device(np.c_[np.cos(theta), np.sin(theta)].astype(np.float32)),
-        ocl.to_device(_gains([(s - 1) // 2 for s in scales], dt)),
-    ]
-    fits = ocl.aligned_empty(n * directions * len(scales) * 5)
-    out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
-    kernel = ocl.cl.Kernel(program, "mesh_fits")
-    local_size = ocl.device_variant().mesh_local_size
+    walks = MeshWalks(mesh, frame, scales, directions, dt)
+    fits = np.empty((n, directions, len(scales), 5), dtype=np.float32)
+    block = max(1, _CHUNK_ITEMS * 8 // directions)
     with reporter(n, "relief analysis", bar=progress_bar, callback=progress) as bar:
-        ocl.launch_chunked(
-            kernel,
-            n,
-            lambda start, count: (*buffers, np.int32(start), np.int32(n), np.float32(dt), out),
-            chunk=max(local_size, _CHUNK_ITEMS // directions),
-            local_size=local_size,
-            progress=bar,
-        )
-    ocl.read_back(out, fits)
-    return fits.reshape(n, directions, len(scales), 5)
+        for first in range(0, n, block):  # in the walks' order (near vertices together), a block at a time
+            vertices = walks.order[first:first + block]
+            fits[vertices] = walks.fit(vertices, progress=bar)
+    return fits
+
+
+def _padded4(values, dtype, order=None) -> np.ndarray:
+    """``(k, 3)`` values (in ``order``: its rows) as ``(k, 4)`` of ``dtype``, the fourth column 0 (the kernels'
+    aligned rows), in blocks of rows."""
+    out = np.zeros((len(values), 4), dtype=dtype)
+    for first in range(0, len(values), _CHUNK_ITEMS):
+        rows = slice(first, first + _CHUNK_ITEMS)
+        out[rows, :3] = values[rows] if order is None else values[order[rows]]
+    return out
+
+
+def spatial_order(points: np.ndarray) -> np.ndarray:
+    """The points' numbers along a Z-order (Morton) curve through their bounding box: near points, near numbers.
+
+    The walks of nearby vertices cross the same triangles; in this order they
+    read the same memory, while a scan's (or a subdivision's) own numbering
+    may scatter a neighbourhood over the whole array. A grid of 1024 cells a
+    side is fine enough (the order within a cell is the sort's).
+    """
+    points = np.asarray(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    code = np.zeros(len(points), dtype=np.uint32)
+    for axis in range(3):
+        cells = np.minimum((points[:, axis] - lo[axis]) / span[axis] * 1024, 1023).astype(np.uint32)
+        code |= _spread_bits(cells) << np.uint32(axis)
+    return np.argsort(code)
+
+
+def _spread_bits(x: np.ndarray) -> np.ndarray:
+    """The 10 low bits of ``x`` (uint32) spread out to every third bit."""
+    x = x & np.uint32(0x3FF)
+    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
+        x = (x | (x << np.uint32(shift))) & np.uint32(mask)
+    return x
+
+
+class MeshWalks:
+    """The walks of ``kernels/mesh_walk.cl`` over one mesh: its arrays on the device, fitted vertex set by set.
+
+    :meth:`fit` fits any set of vertices, so that a large mesh can be analysed
+    and combined block by block (:mod:`pvrelief.blocks`) with its fits never
+    whole in memory. The device holds the mesh renumbered along
+    :func:`spatial_order` (vertices, and triangles after their first corner):
+    a block of :attr:`order` is a run of neighbouring vertices, whose walks
+    share the memory they read. The renumbering keeps every walk's triangles
+    and their order around each vertex, so the fits are those of the mesh as
+    numbered. The buffers are made once; on a CPU device they are the host
+    arrays themselves.
+    """
+
+    def __init__(self, mesh: ReliefMesh, frame, scales, directions: int, dt: float, *, consume=False):
+        """``consume``: ``mesh`` is given up (its arrays are let go, set to ``None``, as they are copied) and
+        ``frame`` is a list holding the frame, emptied: the caller's float64 arrays never all meet the walks'."""
+        if consume:
+            frame = frame.pop()
+        n = len(mesh.valid)
+        self.n, self.directions, self.n_scales, self.dt = n, directions, len(scales), float(dt)
+        kmax = (scales[-1] - 1) // 2
+        self.program = ocl.build_program("mesh_walk.cl",
+                                         _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
+        #: The vertices in the walks' order: ``order[k]`` is the vertex fitted k-th (near vertices together).
+        self.order = order = spatial_order(mesh.points).astype(np.int32)
+        self._rank = rank = np.empty(n, dtype=np.int32)  # the walks' number of each vertex
+        rank[order] = np.arange(n, dtype=np.int32)
+        vdata = np.empty((n, 8), dtype=np.float32)
+        # relative to the centre: float32 keeps mm-scale edges of georeferenced scans (5e5, 4e6 m)
+        lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        for first in range(0, n, _CHUNK_ITEMS):  # in blocks: no (n, 3) float64 temporary
+            rows = order[first:first + _CHUNK_ITEMS]
+            block = vdata[first:first + _CHUNK_ITEMS]
+            block[:, 0:3] = mesh.points[rows] - centre
+            block[:, 3] = mesh.height[rows]
+            block[:, 4:7] = mesh.detail_normal[rows]
+            block[:, 7] = mesh.valid[rows]
+        if consume:
+            mesh.points = mesh.height = mesh.detail_normal = None
+        base_normal = _padded4(mesh.base_normal, np.float32, order)
+        if consume:
+            mesh.base_normal = None
+        frame = _padded4(frame, np.float32, order)
+        triangles, neighbours, ring_start, ring_triangles = _renumbered(mesh.topology, order, rank)
+        if consume:
+            mesh.topology = None
+        theta = np.pi * np.arange(directions) / directions
+        self._arrays = [  # kept alive: the buffers may be these very arrays
+            vdata, base_normal, frame, triangles, neighbours, ring_start, ring_triangles,
+            np.c_[np.cos(theta), np.sin(theta)].astype(np.float32),
+            _gains([(s - 1) // 2 for s in scales], dt),
+        ]
+        self._buffers = [ocl.host_buffer(a, dtype=a.dtype) for a in self._arrays]
+        self._kernel = ocl.cl.Kernel(self.program, "mesh_fits")
+        self._local_size = ocl.device_variant().mesh_local_size
+
+    def fit(self, vertices, *, progress=None) -> np.ndarray:
+        """The ``(len(vertices), D, S, 5)`` float32 fits of ``vertices`` (a ``range`` or indices), in their order.
+
+        ``progress``: an object with ``update(count)`` (a bar), told the vertices fitted chunk by chunk. A
+        block of :attr:`order` is fitted as the run it is on the device; any other set, through its list.
+        """
+        indices = np.arange(vertices.start, vertices.stop, vertices.step) if isinstance(vertices, range) \
+            else np.asarray(vertices)
+        if indices.size and (indices.min() < 0 or indices.max() >= self.n):
+            raise ValueError(f"vertices must be indices within 0..{self.n - 1}")
+        walked = self._rank[indices]
+        count = len(walked)
+        if count and walked[-1] - walked[0] == count - 1 and np.all(np.diff(walked) == 1):
+            listed, first = None, int(walked[0])  # a run of the walks' order
+        else:
+            listed, first = (ocl.to_device(np.ascontiguousarray(walked, dtype=np.int32)) if count else None), 0
+        fits = ocl.aligned_empty(max(count, 1) * self.directions * self.n_scales * 5)
+        if count:
+            out = ocl.host_output(fits)  # the kernel writes the fits in place: no copy back
+            local_size = self._local_size
+            ocl.launch_chunked(
+                self._kernel,
+                count,
+                lambda start, _: (*self._buffers, listed, np.int32(first + start), np.int32(first + count),
+                                  np.int32(first), np.float32(self.dt), out),
+                chunk=max(local_size, _CHUNK_ITEMS // self.directions),
+                local_size=local_size,
+                progress=progress,
+            )
+            ocl.read_back(out, fits)
+            out.release()
+        return fits[: count * self.directions * self.n_scales * 5].reshape(count, self.directions, self.n_scales, 5)
+
+
+def _renumbered(topology, order, rank):
+    """The walks' triangles, neighbours and rings: vertices numbered by ``rank`` (``order`` its inverse), the
+    triangles sorted by their first corner's new number, each ring kept in its triangles' order. In 32-bit
+    indices and in blocks: no temporary of the mesh's size but the triangles' order."""
+    import scipy.sparse as sp
+
+    tris = topology.triangles
+    m, n = len(tris), len(order)
+    # the triangles' order: by their first corner's new number (a counting sort: the transposed incidence)
+    by_corner = sp.csr_matrix((np.arange(m, dtype=np.int32), rank[tris[:, 0]], np.arange(m + 1, dtype=np.int32)),
+                              shape=(m, n)).tocsc().data
+    new_triangle = np.empty(m, dtype=np.int32)
+    new_triangle[by_corner] = np.arange(m, dtype=np.int32)
+    triangles = np.zeros((m, 4), dtype=np.int32)
+    neighbours = np.full((m, 4), -1, dtype=np.int32)
+    for first in range(0, m, _CHUNK_ITEMS):
+        rows = by_corner[first:first + _CHUNK_ITEMS]
+        triangles[first:first + _CHUNK_ITEMS, :3] = rank[tris[rows]]
+        old = topology.neighbours[rows]
+        across = old >= 0
+        neighbours[first:first + _CHUNK_ITEMS, :3] = np.where(
+            across, 4 * new_triangle[np.where(across, old, 0) >> 2] + (old & 3), -1)
+    del by_corner
+    counts = np.diff(topology.ring_start)[order]
+    ring_start = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(counts, out=ring_start[1:])
+    ring_triangles = np.empty(int(ring_start[-1]), dtype=np.int32)
+    for first in range(0, n, _CHUNK_ITEMS):  # each new vertex's ring: its old ring, renumbered
+        stop = min(first + _CHUNK_ITEMS, n)
+        lo, hi = ring_start[first], ring_start[stop]
+        entries = (np.arange(lo, hi, dtype=np.int64) - np.repeat(ring_start[first:stop], counts[first:stop])
+                   + np.repeat(topology.ring_start[order[first:stop]], counts[first:stop]))
+        ring_triangles[lo:hi] = new_triangle[topology.ring_triangles[entries]]
+    return triangles.ravel(), neighbours.ravel(), ring_start, ring_triangles
 
 
 class _ScaledProgress:

@@ -12,7 +12,7 @@ import numpy as np
 
 from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
-from pvrelief.combine.reference import auto_feature_filter
+from pvrelief.combine.reference import auto_feature_filter, filter_sample
 from pvrelief.features import MAX_COEFFICIENT, STRENGTH_REFERENCE
 from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
 
@@ -106,14 +106,34 @@ class OpenCLPrepared:
         """
         import pyopencl as cl
 
+        rows = filter_sample(self.n)
+        if getattr(self, "_auto_filter", None) is None and self.prep is None and data is not None:
+            # not prepared yet: only the two slots it reads are written (the analysis is then combined in one pass,
+            # without the prepared buffer's 4 N_SLOTS bytes a point)
+            inputs = self._inputs(data)
+            blocks = self.n_pad // self.lanes
+            host = _opencl.aligned_empty(blocks * 2 * self.S * self.lanes)
+            out = _opencl.host_output(host)
+            with self._lock:
+                cl.Kernel(self.program, "relief_filter_slots")(
+                    self.queue, self._global_size, (self.local_size,), *inputs, out, np.int32(self.n),
+                    np.float32(1.0 / self.vertical_scale)).wait()
+                _opencl.read_back(out, host)
+            for buffer in (*inputs, out):
+                buffer.release()
+            slots = host.reshape(blocks, self.S, 2, self.lanes)
+            block, lane = np.divmod(rows, self.lanes)
+            measure, weight = (slots[block, :, k, lane] for k in (0, 1))
+            self._auto_filter = auto_feature_filter(measure, weight, self.D)
         if getattr(self, "_auto_filter", None) is None:
             scales = np.arange(self.S) * self.per_scale
             with self._lock:  # mapped, not copied: only two slots per scale are read
                 self._prepare(data)
                 mapped, _ = cl.enqueue_map_buffer(self.queue, self.prep, cl.map_flags.READ, 0,
                                                   (self.n_pad // self.lanes, self.n_slots, self.lanes), np.float32)
-                # blocked layout: (blocks, slots, lanes) -> (n, S)
-                measure, weight = (mapped[:, scales + slot].transpose(0, 2, 1).reshape(-1, self.S)[: self.n]
+                # blocked layout: (blocks, slots, lanes) -> (n, S), of the sample's points
+                blocks, lanes = np.divmod(rows, self.lanes)
+                measure, weight = (mapped[blocks[:, None], scales + slot, lanes[:, None]]
                                    for slot in (FILTER_SLOT, W_FEATURE_SLOT))
                 del mapped
             self._auto_filter = auto_feature_filter(measure, weight, self.D)

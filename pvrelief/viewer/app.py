@@ -223,8 +223,10 @@ class ReliefViewer:
 
     def _set_params(self, changes):
         """Apply checked parameters; should the session still refuse them, say so and show its values again."""
+        # with quick pictures, a large surface is combined once the parameters rest (_refine_view)
+        quick = {"quick": True} if self.preview_ratio < 1 and self.server.protocol is not None else {}
         try:
-            return self.session.set_params(**changes)
+            return self.session.set_params(**quick, **changes)
         except (TypeError, ValueError) as error:
             self.state.message = f"{error} (kept the last good value)"
             self._show_params()
@@ -329,8 +331,8 @@ class ReliefViewer:
         if self.preview_ratio >= 1 or self.server.protocol is None:
             self._view.update()
             return
+        self.session.set_coarse(True)  # first: anything drawn from now on is the coarse copy
         self._set_image_quality(PREVIEW_QUALITY, self.preview_ratio)
-        self.session.set_coarse(True)
         self._view.update()
         if self._refine is not None:
             self._refine.cancel()
@@ -338,8 +340,8 @@ class ReliefViewer:
 
     def _refine_view(self):
         self._refine = None
+        self.session.set_coarse(False)  # (a large surface is combined now, with the parameters at rest)
         self._set_image_quality(STILL_QUALITY, 1)
-        self.session.set_coarse(False)
         self._view.update()
 
     def _set_image_quality(self, quality, ratio):
