@@ -126,6 +126,8 @@ def _read_binary(data: bytes, offset: int, elements, order: str, path: str) -> d
             continue
         # lists: first assume every list has the first record's length (triangles), then check
         fixed = _fixed_lists(data, offset, element, order)
+        if fixed is None and sum(p.count_dtype is not None for p in props) == 1:
+            fixed = _list_runs(data, offset, element, order, path)
         if fixed is not None:
             values[element.name], offset = fixed
         else:
@@ -157,6 +159,61 @@ def _fixed_lists(data, offset, element, order):
         if p.count_dtype is not None and not np.all(records[p.name + "\0n"] == records[p.name].shape[-1]):
             return None
     return {p.name: records[p.name] for p in element.properties}, end
+
+
+@dataclass
+class _ListRuns:
+    """A list property read as runs of records of one list length, in file order: ``(length, values)`` pairs,
+    ``values`` of shape ``(records, length)``."""
+
+    runs: list
+
+
+def _list_runs(data, offset, element, order, path):
+    """Read the records of an element with one list property, a run of records of one list length at a time.
+
+    A mesh's faces come in long runs of one length (triangles, a few quads where
+    a scan was cut): each run is a strided view of the file's bytes, found by
+    reading the lengths its records would have, so that 50 million faces are not
+    read one by one (nor held as 50 million small arrays).
+    """
+    props = element.properties
+    at = next(i for i, p in enumerate(props) if p.count_dtype is not None)
+    listed = props[at]
+    before = sum(p.dtype.itemsize for p in props[:at])
+    head = before + listed.count_dtype.itemsize
+    after = sum(p.dtype.itemsize for p in props[at + 1 :])
+    length_type, item = listed.count_dtype.newbyteorder(order), listed.dtype.newbyteorder(order)
+    runs, columns = [], {p.name: [] for p in props if p is not listed}
+    done, window = 0, 256
+    while done < element.count:
+        if offset + head > len(data):
+            raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+        n = int(np.frombuffer(data, length_type, 1, offset + before)[0])
+        if n < 0:
+            raise ValueError(f"PLY file {path!r}: a {element.name} record has a list of length {n}")
+        size = head + n * item.itemsize + after
+        todo = min(window, element.count - done, (len(data) - offset) // size)
+        if todo == 0:
+            raise ValueError(f"PLY file {path!r} is truncated or corrupt in its {element.name} records")
+        lengths = np.ndarray((todo,), length_type, buffer=data, offset=offset + before, strides=(size,))
+        same = lengths == n
+        run = todo if same.all() else int(np.argmin(same))
+        runs.append((n, np.ndarray((run, n), item, buffer=data, offset=offset + head, strides=(size, item.itemsize))))
+        position = offset
+        for p in props:  # the other properties' columns of the run
+            if p is listed:
+                position += head - before + n * item.itemsize
+                continue
+            dtype = p.dtype.newbyteorder(order)
+            columns[p.name].append(np.ndarray((run,), dtype, buffer=data, offset=position, strides=(size,)))
+            position += dtype.itemsize
+        offset += run * size
+        done += run
+        window = min(2 * window, 1 << 20) if run == todo else 256  # long runs read in growing windows
+    out = {name: np.concatenate(parts) for name, parts in columns.items()}
+    out[listed.name] = _ListRuns(runs)
+    return out, offset
 
 
 def _variable_lists(data, offset, element, order, path):
@@ -253,6 +310,16 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
         keep = _regular_faces(lists, n_points, path)
         keep = keep if keep.shape[1] >= 3 else keep[:0]
         return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
+    if isinstance(lists, _ListRuns):  # runs of one length each, in order
+        runs = [(n, _regular_faces(values, n_points, path)) for n, values in lists.runs if values.size]
+        runs = [(n, faces) for n, faces in runs if n >= 3]
+        cells = np.empty(sum(len(faces) * (n + 1) for n, faces in runs), np.int64)
+        start = 0
+        for n, faces in runs:
+            block = cells[start : start + len(faces) * (n + 1)].reshape(len(faces), n + 1)
+            block[:, 0], block[:, 1:] = n, faces
+            start += block.size
+        return cells
     cells = []
     for face in lists:
         face = _indices(face, path)

@@ -266,3 +266,43 @@ def test_a_picture_with_little_to_show_says_why(capsys, tmp_path, case, needle):
     code, out, err = run(capsys, "render", path, "-o", tmp_path / "o.png", "--size", 200, 100, *cell, *FAST)
     assert code == 0, err
     assert "pvrelief: warning: " in err and needle in err
+
+
+def mixed_ply(path, faces, *, flags=False):
+    """A binary PLY of a 4 x 4 grid of points and ``faces`` (lists of any length), each face with a flag byte
+    before and after its list when ``flags``."""
+    points = np.array([(i, j, 0.0) for j in range(4) for i in range(4)], "<f4")
+    face_props = ("property uchar before\nproperty list uchar int vertex_indices\nproperty uchar after\n"
+                  if flags else "property list uchar int vertex_indices\n")
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex 16\nproperty float x\nproperty float y\n"
+            f"property float z\nelement face {len(faces)}\n{face_props}end_header\n")
+    body = bytearray(points.tobytes())
+    for k, face in enumerate(faces):
+        record = bytes([len(face)]) + np.asarray(face, "<i4").tobytes()
+        body += bytes([k % 251]) + record + bytes([7]) if flags else record
+    path.write_bytes(head.encode() + bytes(body))
+    return path
+
+
+@pytest.mark.parametrize("flags", [False, True])
+def test_faces_of_several_lengths_are_read_in_runs_as_vtk_reads_them(tmp_path, flags):
+    """Runs of triangles and quads (a cut scan), lone ones between, and a line that is not a face."""
+    quad, tri = [0, 1, 5, 4], [1, 2, 6]
+    faces = [tri] * 300 + [quad] * 2 + [tri] + [quad] + [[2, 3]] + [tri] * 700 + [[5, 6, 10, 9, 4]] + [quad] * 40
+    path = mixed_ply(tmp_path / "mixed.ply", faces, flags=flags)
+    ours = read_ply(path)
+    expected = [x for face in faces if len(face) >= 3 for x in (len(face), *face)]
+    np.testing.assert_array_equal(ours.faces, expected)
+    if not flags:  # VTK's reader (which keeps the line as a polygon) agrees on the faces
+        faces = [face for face in faces if len(face) >= 3]
+        np.testing.assert_array_equal(read_ply(mixed_ply(path, faces)).faces, pv.read(path).faces)
+
+
+def test_faces_in_runs_out_of_range_or_cut_short_are_named(tmp_path):
+    faces = [[0, 1, 5]] * 10 + [[0, 1, 5, 99]] + [[0, 1, 5]] * 10
+    with pytest.raises(ValueError, match="refers to vertex 99"):
+        read_ply(mixed_ply(tmp_path / "range.ply", faces))
+    path = mixed_ply(tmp_path / "short.ply", [[0, 1, 5]] * 10 + [[0, 1, 5, 4]] * 10)
+    path.write_bytes(path.read_bytes()[:-6])
+    with pytest.raises(ValueError, match="short.ply.*truncated or corrupt"):
+        read_ply(path)
