@@ -365,6 +365,39 @@ def test_coarse_copy_for_quick_pictures_follows_every_parameter(analysis, monkey
         plotter.close()
 
 
+def test_a_combination_made_at_rest_in_a_worker_is_drawn_only_if_the_parameters_held(analysis, monkeypatch):
+    """The full combination of a large surface runs in the viewer's worker; a slider moved meanwhile drops it."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from pvrelief.viewer import session as session_module
+
+    monkeypatch.setattr(session_module, "COARSE_MIN_POINTS", 100)
+    session = ReliefSession(analysis)
+    session.prepare()
+    plotter = pv.Plotter(off_screen=True, window_size=list(SIZE))
+    try:
+        session.attach(plotter)
+        full = session.actor.relief_surface
+        before = np.array(full.point_data["relief_curvature"])
+        session.set_params(quick=True, gamma=0.5)
+        assert session.stale
+        with ThreadPoolExecutor(1) as worker:
+            made = worker.submit(session.combine_at_rest).result()
+        np.testing.assert_array_equal(full.point_data["relief_curvature"], before)  # the worker draws nothing
+        session.set_params(quick=True, gamma=0.7)  # the slider moved on
+        assert not session.take_combination(made) and session.stale
+        np.testing.assert_array_equal(full.point_data["relief_curvature"], before)
+        with ThreadPoolExecutor(1) as worker:
+            made = worker.submit(session.combine_at_rest).result()
+        assert session.take_combination(made) and not session.stale and not session.refresh()
+        redrawn = relief_surface(session.combined)
+        assert not np.allclose(full.point_data["relief_curvature"], before)
+        for name in ("relief_normal", "relief_membership", "relief_curvature"):
+            np.testing.assert_allclose(full.point_data[name], redrawn.point_data[name], atol=1e-6)
+    finally:
+        plotter.close()
+
+
 def test_small_surfaces_have_no_coarse_copy(session):
     assert session.coarse_actor is None and not session.set_coarse(True) and session.actor.visibility
 

@@ -105,6 +105,7 @@ class ReliefViewer:
         if self.preview_ratio > 1:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
         self._refine = None
+        self._refining = None  # the worker's combination of the parameters at rest, while it runs
         self.secret = new_secret()
         self.gate = Gate(self.secret, self._check_changes, self._notify_closed, loopback=True)
         self.url = None  # set by start(): the address to open, with the secret
@@ -336,11 +337,33 @@ class ReliefViewer:
         self._view.update()
         if self._refine is not None:
             self._refine.cancel()
+        self._refining = None  # a combination under way in the worker has older parameters
         self._refine = asyncio.get_running_loop().call_later(REFINE_SECONDS, self._refine_view)
 
     def _refine_view(self):
         self._refine = None
-        self.session.set_coarse(False)  # (a large surface is combined now, with the parameters at rest)
+        if self.session.stale:  # a large surface, combined in the worker: the next slider move gets its quick picture
+            future = asyncio.get_running_loop().run_in_executor(self._executor, self.session.combine_at_rest)
+            self._refining = future
+            future.add_done_callback(self._refined)
+            return
+        self._show_full()
+
+    def _refined(self, future):
+        if future is not self._refining or future.cancelled():
+            return  # the parameters moved on: their own refinement follows
+        self._refining = None
+        try:
+            made = future.result()
+        except (TypeError, ValueError) as error:
+            with self.state:
+                self.state.message = str(error)
+            return
+        if self.session.take_combination(made):
+            self._show_full()
+
+    def _show_full(self):
+        self.session.set_coarse(False)  # (the surface with the parameters at rest)
         self._set_image_quality(STILL_QUALITY, 1)
         self._view.update()
 

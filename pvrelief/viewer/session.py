@@ -257,6 +257,30 @@ class ReliefSession:
         return True
 
     @property
+    def stale(self) -> bool:
+        """Whether only the coarse copy has the current combine parameters (see :meth:`refresh`)."""
+        return self._stale
+
+    def combine_at_rest(self):
+        """The surface's combination with the current parameters and its drawn values, for :meth:`take_combination`.
+
+        NumPy and OpenCL only, no VTK: a worker thread runs it while the page
+        still gets quick pictures of the next slider moves.
+        """
+        p = dict(self.params)
+        combined = self._combine(p)
+        return p, combined, _drawn_values(combined, self.actor.relief_surface.n_points)
+
+    def take_combination(self, made) -> bool:
+        """Draw a combination of :meth:`combine_at_rest` unless the parameters changed since; return whether drawn."""
+        p, combined, drawn = made
+        if not self._stale or any(not _same(p[name], self.params[name]) for name in COMBINE_PARAMS):
+            return False
+        self.combined, self._stale = combined, False
+        self._write_arrays(drawn)
+        return True
+
+    @property
     def ready(self) -> bool:
         """Whether the analysis and the first combination are done."""
         return self.combined is not None
@@ -438,24 +462,17 @@ class ReliefSession:
         """Write the new combination into the drawn surface (same size: no new actor, no new shader)."""
         if self.actor is None or self.combined is None:
             return
+        self._write_arrays(_drawn_values(self.combined, self.actor.relief_surface.n_points))
+
+    def _write_arrays(self, drawn) -> None:
+        """Put :func:`_drawn_values` into the drawn surface and its coarse copy (the VTK side: the main thread)."""
         surface = self.actor.relief_surface
-        n = surface.n_points
-        # what relief_surface draws (the enhanced style's normal, not the combined one), a block of points at a time
-        drawn = {name: np.empty_like(np.asarray(surface.point_data[name])) for name in COMBINED_ARRAYS}
-        for first in range(0, n, 1 << 20):
-            rows = np.arange(first, min(first + (1 << 20), n))
-            values = drawn_arrays(self.combined, rows) if surface.n_points == self.combined.n_points else None
-            if values is None:  # (a dataset without its normals, or a height field with holes: drawn whole)
-                drawn = {name: relief_surface(self.combined).point_data[name] for name in COMBINED_ARRAYS}
-                break
-            for name in COMBINED_ARRAYS:
-                drawn[name][first:first + len(rows)] = values[name]
         for name in COMBINED_ARRAYS:
-            surface.point_data[name] = np.ascontiguousarray(drawn[name], dtype=np.float32)
+            surface.point_data[name] = drawn[name]
         if self.coarse_actor is not None:
             index, coarse = self._coarse[1], self.coarse_actor.relief_surface
             for name in COMBINED_ARRAYS:
-                coarse.point_data[name] = np.asarray(surface.point_data[name])[index]
+                coarse.point_data[name] = drawn[name][index]
         if self.array != SHADING:
             self._show_array()
 
@@ -563,6 +580,23 @@ class ReliefSession:
             path = Path(folder) / "relief.vtp"
             self.export_surface().save(str(path))
             return path.read_bytes()
+
+
+def _drawn_values(combined, n: int) -> dict:
+    """What the drawn surface of ``n`` points shows of ``combined`` (the enhanced style's normal, not the combined
+    one; see :func:`~pvrelief.shading.surface.relief_surface`), float32, computed a block of points at a time."""
+    drawn = {}
+    for first in range(0, n, 1 << 20):
+        rows = np.arange(first, min(first + (1 << 20), n))
+        values = drawn_arrays(combined, rows) if n == combined.n_points else None
+        if values is None:  # (a dataset without its normals, or a height field with holes: drawn whole)
+            surface = relief_surface(combined)
+            return {name: np.ascontiguousarray(surface.point_data[name], dtype=np.float32) for name in COMBINED_ARRAYS}
+        for name in COMBINED_ARRAYS:
+            if name not in drawn:
+                drawn[name] = np.empty((n, *np.shape(values[name])[1:]), dtype=np.float32)
+            drawn[name][first : first + len(rows)] = values[name]
+    return drawn
 
 
 def _coarse_copy(surface):
