@@ -584,19 +584,28 @@ class ReliefSession:
 
 def _drawn_values(combined, n: int) -> dict:
     """What the drawn surface of ``n`` points shows of ``combined`` (the enhanced style's normal, not the combined
-    one; see :func:`~pvrelief.shading.surface.relief_surface`), float32, computed a block of points at a time."""
-    drawn = {}
-    for first in range(0, n, 1 << 20):
-        rows = np.arange(first, min(first + (1 << 20), n))
-        values = drawn_arrays(combined, rows) if n == combined.n_points else None
-        if values is None:  # (a dataset without its normals, or a height field with holes: drawn whole)
-            surface = relief_surface(combined)
-            return {name: np.ascontiguousarray(surface.point_data[name], dtype=np.float32) for name in COMBINED_ARRAYS}
+    one; see :func:`~pvrelief.shading.surface.relief_surface`), float32, in blocks of points on every core."""
+    from pvrelief._sparse import pool
+
+    if n != combined.n_points or not n or drawn_arrays(combined, np.arange(1)) is None:
+        # (a dataset without its normals, or a height field with holes: drawn whole)
+        surface = relief_surface(combined)
+        return {name: np.ascontiguousarray(surface.point_data[name], dtype=np.float32) for name in COMBINED_ARRAYS}
+    drawn = {name: np.empty((n, components) if components > 1 else (n,), dtype=np.float32)
+             for name, components in COMBINED_ARRAYS.items()}
+
+    def block(first):  # (NumPy lets go of the GIL in its loops: the blocks run side by side)
+        rows = np.arange(first, min(first + _DRAWN_BLOCK, n))
+        values = drawn_arrays(combined, rows)
         for name in COMBINED_ARRAYS:
-            if name not in drawn:
-                drawn[name] = np.empty((n, *np.shape(values[name])[1:]), dtype=np.float32)
-            drawn[name][first : first + len(rows)] = values[name]
+            drawn[name][rows[0] : rows[-1] + 1] = values[name]
+
+    list(pool().map(block, range(0, n, _DRAWN_BLOCK)))
     return drawn
+
+
+# Points per block of _drawn_values.
+_DRAWN_BLOCK = 1 << 18
 
 
 def _coarse_copy(surface):
