@@ -83,6 +83,8 @@ class ReliefShading:
     @property
     def relief_surface(self):
         """The drawn surface with the float32 relief arrays (do not resize it)."""
+        if self._deformation is not None:
+            self._deformation.carry_enhanced(self._surface)  # relief_normal of the last pose, when it was left out
         return self._surface
 
     @property
@@ -113,6 +115,8 @@ class ReliefShading:
             self._surface.point_data[name][:] = surface.point_data[name]
         self._surface.field_data["relief_support_length"] = surface.field_data["relief_support_length"]
         self._surface.Modified()
+        if self._deformation is not None:
+            self._deformation.pending = None  # the surface is the dataset's again: no pose to catch up with
         self._update_uniforms()
 
     def deform(self, points) -> None:
@@ -122,7 +126,10 @@ class ReliefShading:
         rewritten in their buffers, carried as :func:`pvrelief.deform` carries
         them (what does not depend on the points is computed at the first
         call); the next render uploads them with the same shader program. Call
-        it once per frame of an animation, then ``plotter.render()``.
+        it once per frame of an animation, then ``plotter.render()``. While the
+        style shades with the detailed normals, the enhanced ones are carried
+        only when a style that uses them is chosen or :attr:`relief_surface`
+        is read.
 
         Parameters
         ----------
@@ -150,7 +157,7 @@ class ReliefShading:
                 raise TypeError(f"deform moves the base of a relief mesh; this actor draws a "
                                 f"{type(self._source).__name__} (a height field's base is the plane of its grid)")
             self._deformation = _DrawnDeformation(self._source, self._surface)
-        self._deformation.move(self._surface, points)
+        self._deformation.move(self._surface, points, enhanced=self._enhanced)
 
     def set_relief_params(self, **changes) -> None:
         """Change the style or parameters; the next render uses them, without a shader rebuild.
@@ -192,6 +199,9 @@ class ReliefShading:
         p = self._params
         on = effects(p["style"], lambda_=p["lambda_"], enhancement=p["enhancement"], reflectance=p["reflectance"],
                      normals=p["normals"])
+        self._enhanced = on["normals"] == "enhanced"
+        if self._enhanced and self._deformation is not None:
+            self._deformation.carry_enhanced(self._surface)
         length = float(self._surface.field_data["relief_support_length"][0])
         shader = self.GetShaderProperty()
         vertex = shader.GetVertexCustomUniforms()
@@ -204,6 +214,7 @@ class ReliefShading:
         fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
         fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
+
 
 class _DrawnDeformation:
     """The drawn surface's vectors, carried by a :class:`pvrelief.deform.Deformation` of its dataset."""
@@ -220,14 +231,28 @@ class _DrawnDeformation:
         vectors = {self._BASE: base, self._DETAIL: surface.point_data["Normals"],
                    self._ENHANCED: surface.point_data["relief_normal"]}
         self.deformation = Deformation(dataset, vectors=vectors)
+        self.pending = None  # the frames whose enhanced normals are not drawn yet
 
-    def move(self, surface, points) -> None:
+    def move(self, surface, points, *, enhanced=True) -> None:
+        """Draw the relief on base ``points``; the enhanced normals only if ``enhanced`` (else kept for later)."""
         deformation = self.deformation
         frames = deformation.frames(points)
-        carried = deformation.carry(frames, names=(self._BASE, self._DETAIL, self._ENHANCED))
+        carried = deformation.carry(frames, names=(self._BASE, self._DETAIL))
         surface.points[:] = deformation.detailed_points(frames, carried[self._BASE])
         surface.point_data["Normals"][:] = carried[self._DETAIL]
-        surface.point_data["relief_normal"][:] = carried[self._ENHANCED]
+        # Left out, relief_normal is neither carried nor uploaded again (its array is not modified); the shader
+        # mixes it in with a weight of 0, which gives the detailed normal whatever it holds.
+        self.pending = frames
+        if enhanced:
+            self.carry_enhanced(surface)
+        surface.Modified()
+
+    def carry_enhanced(self, surface) -> None:
+        """Bring ``relief_normal`` to the pose of the last :meth:`move`, if it was left out."""
+        if self.pending is None:
+            return
+        frames, self.pending = self.pending, None
+        surface.point_data["relief_normal"][:] = self.deformation.carry(frames, names=(self._ENHANCED,))[self._ENHANCED]
         surface.Modified()
 
 
