@@ -17,7 +17,7 @@ def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
         a, b, c = (np.take(points, block[:, s], axis=0) for s in range(3))
         b -= a
         c -= a
-        out[first:first + _BLOCK] = cross(b, c)
+        cross(b, c, out=out[first:first + _BLOCK], scratch=a if a.dtype == out.dtype else None)
     return out
 
 
@@ -25,15 +25,20 @@ def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 _BLOCK = 1 << 16
 
 
-def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of two ``(m, 3)`` arrays (several times faster than ``np.cross`` on large arrays)."""
-    out = np.empty(np.broadcast_shapes(u.shape, v.shape), dtype=np.result_type(u, v))
-    np.multiply(u[:, 1], v[:, 2], out=out[:, 0])
-    out[:, 0] -= u[:, 2] * v[:, 1]
-    np.multiply(u[:, 2], v[:, 0], out=out[:, 1])
-    out[:, 1] -= u[:, 0] * v[:, 2]
-    np.multiply(u[:, 0], v[:, 1], out=out[:, 2])
-    out[:, 2] -= u[:, 1] * v[:, 0]
+def cross(u: np.ndarray, v: np.ndarray, *, out=None, scratch=None) -> np.ndarray:
+    """Row-wise cross product of two ``(m, 3)`` arrays (several times faster than ``np.cross`` on large arrays).
+
+    ``out`` receives it and ``scratch``, an ``(m, 3)`` array free to overwrite, holds the second products
+    (neither may be ``u`` or ``v``): no temporaries.
+    """
+    if out is None:
+        out = np.empty(np.broadcast_shapes(u.shape, v.shape), dtype=np.result_type(u, v))
+    if scratch is None:
+        scratch = np.empty_like(out)
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(u[:, i], v[:, j], out=out[:, k])
+        np.multiply(u[:, j], v[:, i], out=scratch[:, k])
+    out -= scratch
     return out
 
 

@@ -54,13 +54,19 @@ class Frames:
     n: np.ndarray
     points: np.ndarray
 
-    def carry(self, coordinates: np.ndarray) -> np.ndarray:
-        """The vectors of frame ``coordinates`` ``(n, 3)`` (along ``t``, ``b``, ``n``) in world space."""
-        out = np.multiply(coordinates[:, 0:1], self.t)
+    def carry(self, coordinates: np.ndarray, out=None) -> np.ndarray:
+        """The vectors of frame ``coordinates`` ``(n, 3)`` (along ``t``, ``b``, ``n``) in world space.
+
+        ``out``: an ``(n, 3)`` array (float32, say) to write them to, rounded once from float64.
+        """
+        total = np.multiply(coordinates[:, 0:1], self.t)
         scratch = np.multiply(coordinates[:, 1:2], self.b)
-        out += scratch
-        out += np.multiply(coordinates[:, 2:3], self.n, out=scratch)
-        return out
+        total += scratch
+        np.multiply(coordinates[:, 2:3], self.n, out=scratch)
+        if out is None:
+            total += scratch
+            return total
+        return np.add(total, scratch, out=out)
 
     def coordinates(self, vectors) -> np.ndarray:
         """The coordinates ``(n, 3)`` of world ``vectors`` ``(n, 3)`` in this frame."""
@@ -144,14 +150,26 @@ class Deformation:
         points = _check_points(points, self.n_points)
         return self._frames(points, self._normals(points), fallback=self._fallback)
 
-    def detailed_points(self, frames: Frames, base_normal=None) -> np.ndarray:
-        """The detailed surface ``b + h n_B`` on the base of ``frames`` (``base_normal`` default: ``frames.n``)."""
-        return frames.points + self.height[:, None] * (frames.n if base_normal is None else base_normal)
+    def detailed_points(self, frames: Frames, base_normal=None, out=None) -> np.ndarray:
+        """The detailed surface ``b + h n_B`` on the base of ``frames`` (``base_normal`` default: ``frames.n``);
+        written to ``out`` if given."""
+        out = np.multiply(self.height[:, None], frames.n if base_normal is None else base_normal, out=out)
+        out += frames.points
+        return out
 
     def carry(self, frames: Frames, names=None) -> dict:
         """The vectors, by name (default: all of :attr:`names`), carried into ``frames``; ``(n, 3)`` float64 each."""
         names = self.names if names is None else names
-        return {name: frames.n if name in self._normal else frames.carry(self._coordinates[name]) for name in names}
+        return {name: self.vector(frames, name) for name in names}
+
+    def vector(self, frames: Frames, name: str, out=None) -> np.ndarray:
+        """The vector ``name`` carried into ``frames``: ``(n, 3)`` float64, or written to ``out`` (rounded once)."""
+        if name not in self._normal:
+            return frames.carry(self._coordinates[name], out=out)
+        if out is None:
+            return frames.n
+        out[:] = frames.n
+        return out
 
     def apply(self, dataset, points) -> pv.PolyData:
         """A copy of ``dataset`` (the one this was made from) on base ``points``, with its vectors carried."""
@@ -167,10 +185,10 @@ class Deformation:
     # -- helpers
 
     def _normals(self, points) -> np.ndarray:
-        return _unit(self._incidence @ face_normals(points, self.faces), _UP)
+        return _unit(self._incidence @ face_normals(points, self.faces), _UP, overwrite=True)
 
     def _frames(self, points, normal, *, fallback) -> Frames:
-        tangent = _tangent(self._gradient @ points, normal, fallback)
+        tangent = _tangent(self._gradient @ points, normal, fallback, overwrite=True)
         return Frames(tangent, cross(normal, tangent), normal, points)
 
 
@@ -320,12 +338,18 @@ def _tangent_operator(points, faces, tangent):
     return sp.csr_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
 
-def _tangent(vectors, normal, fallback) -> np.ndarray:
-    """``vectors`` projected onto the planes of unit ``normal`` and made unit; ``fallback`` projected where none."""
-    t = vectors - np.einsum("ij,ij->i", vectors, normal)[:, None] * normal
-    length = np.sqrt(np.einsum("ij,ij->i", t, t))
-    scale = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    bad = ~(length > 1e-9 * np.maximum(scale, 1e-300))
+def _tangent(vectors, normal, fallback, *, overwrite=False) -> np.ndarray:
+    """``vectors`` projected onto the planes of unit ``normal`` and made unit; ``fallback`` projected where none.
+
+    ``overwrite``: ``vectors`` (a temporary) holds the result.
+    """
+    along = np.einsum("ij,ij->i", vectors, normal)
+    t = vectors if overwrite else vectors.copy()
+    t -= along[:, None] * normal
+    length = np.einsum("ij,ij->i", t, t)
+    # Too short against the vector (|v|^2 = along^2 + |t|^2), compared in squares: no square root of |v|.
+    bad = ~(length > 1e-18 * (along * along + length))
+    np.sqrt(length, out=length)
     if bad.any():
         f = fallback[bad] - np.einsum("ij,ij->i", fallback[bad], normal[bad])[:, None] * normal[bad]
         f_length = np.linalg.norm(f, axis=1)
@@ -348,11 +372,17 @@ def _tangent_frame(normals) -> np.ndarray:
     return e1 / np.linalg.norm(e1, axis=1, keepdims=True)
 
 
-def _unit(vectors, fallback) -> np.ndarray:
-    """Rows of ``vectors`` made unit; ``fallback`` (a vector, or rows) where a row has no length."""
+def _unit(vectors, fallback, *, overwrite=False) -> np.ndarray:
+    """Rows of ``vectors`` made unit; ``fallback`` (a vector, or rows) where a row has no length.
+
+    A new array unless ``overwrite`` (``vectors`` is a temporary: it holds the result).
+    """
     length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
     bad = ~(length > 0)
-    out = vectors / np.where(bad, 1.0, length)[:, None]  # a new array: vectors may be the caller's
-    if bad.any():
+    any_bad = bad.any()
+    if any_bad:
+        length[bad] = 1.0
+    out = np.divide(vectors, length[:, None], out=vectors if overwrite else None)
+    if any_bad:
         out[bad] = np.broadcast_to(fallback, vectors.shape)[bad]
     return out

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkRenderingCore import vtkTexture
 from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
@@ -237,9 +237,11 @@ class _DrawnDeformation:
         """Draw the relief on base ``points``; the enhanced normals only if ``enhanced`` (else kept for later)."""
         deformation = self.deformation
         frames = deformation.frames(points)
-        carried = deformation.carry(frames, names=(self._BASE, self._DETAIL))
-        surface.points[:] = deformation.detailed_points(frames, carried[self._BASE])
-        surface.point_data["Normals"][:] = carried[self._DETAIL]
+        # Written straight into the drawn arrays (no temporaries, one rounding to float32), then marked modified:
+        # only the modified arrays are uploaded again.
+        base = deformation.vector(frames, self._BASE)
+        deformation.detailed_points(frames, base, out=_values(surface.GetPoints().GetData()))
+        deformation.vector(frames, self._DETAIL, out=_values(surface.GetPointData().GetArray("Normals")))
         # Left out, relief_normal is neither carried nor uploaded again (its array is not modified); the shader
         # mixes it in with a weight of 0, which gives the detailed normal whatever it holds.
         self.pending = frames
@@ -252,8 +254,14 @@ class _DrawnDeformation:
         if self.pending is None:
             return
         frames, self.pending = self.pending, None
-        surface.point_data["relief_normal"][:] = self.deformation.carry(frames, names=(self._ENHANCED,))[self._ENHANCED]
+        self.deformation.vector(frames, self._ENHANCED, out=_values(surface.GetPointData().GetArray("relief_normal")))
         surface.Modified()
+
+
+def _values(array):
+    """The NumPy view of a VTK data array, marked modified for what is about to be written to it."""
+    array.Modified()
+    return vtk_to_numpy(array)
 
 
 def _check_litspheres(litspheres) -> dict:
