@@ -176,6 +176,28 @@ def test_the_plotted_relief_moves_in_place_as_a_deformed_one_drawn_afresh(flat):
     assert np.abs(after - reference).max(axis=2).mean() < 0.5  # to where the deformed dataset is drawn
 
 
+def test_the_enhanced_normals_left_out_by_a_style_follow_the_pose_when_needed(flat):
+    relief = flat[2]
+    bent = bend(relief.points)
+    camera = [(0.0, -40.0, 25.0), (0.0, 5.0, 5.0), (0.0, 0.0, 1.0)]
+    animated = pv.Plotter(off_screen=True, window_size=(240, 180))
+    actor = pvrelief.add_relief(animated, relief)  # combined: shaded with the detailed normals
+    animated.camera_position = camera
+    actor.deform(bent)
+    drawn = actor.relief_surface.point_data["relief_normal"]  # reading the surface brings them to the pose
+    np.testing.assert_allclose(drawn, relief_surface(pvrelief.deform(relief, bent))["relief_normal"], atol=1e-6)
+    actor.deform(bend(relief.points, radius=30.0))
+    actor.set_relief_params(style="enhanced_normals")  # a style that shades with them carries them
+    after = _picture(animated)
+    fresh = pv.Plotter(off_screen=True, window_size=(240, 180))
+    pvrelief.add_relief(fresh, pvrelief.deform(relief, bend(relief.points, radius=30.0)), style="enhanced_normals")
+    fresh.camera_position = camera
+    reference = _picture(fresh)
+    animated.close()
+    fresh.close()
+    assert np.abs(after - reference).max(axis=2).mean() < 0.5
+
+
 def test_a_plotted_height_field_cannot_be_deformed():
     plotter = pv.Plotter(off_screen=True)
     actor = pvrelief.add_relief(plotter, pvrelief.height_field(np.zeros((8, 8))), style="plain")
