@@ -153,8 +153,11 @@ class Deformation:
     def detailed_points(self, frames: Frames, base_normal=None, out=None) -> np.ndarray:
         """The detailed surface ``b + h n_B`` on the base of ``frames`` (``base_normal`` default: ``frames.n``);
         written to ``out`` if given."""
+        points = frames.points
+        if out is not None and np.may_share_memory(out, points):
+            points = points.copy()  # read before out is written
         out = np.multiply(self.height[:, None], frames.n if base_normal is None else base_normal, out=out)
-        out += frames.points
+        out += points
         return out
 
     def carry(self, frames: Frames, names=None) -> dict:
