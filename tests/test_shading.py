@@ -265,6 +265,46 @@ def test_plain_style_gives_the_pixels_of_vtk_own_shading():
     assert np.array_equal(mine, reference)
 
 
+def test_null_specular_terms_are_left_out_and_come_back_with_specular():
+    grid = sine_relief()
+    programs = []
+
+    def vanilla_picture(specular):
+        plotter = pv.Plotter(off_screen=True, window_size=SIZE)
+        mapper = vtk.vtkOpenGLPolyDataMapper()
+        mapper.SetInputData(surface)
+        mapper.ScalarVisibilityOff()
+        vanilla = pv.Actor(mapper=mapper)
+        vanilla.prop.interpolation = "phong"
+        vanilla.prop.color = (0.7, 0.6, 0.5)
+        vanilla.GetProperty().SetSpecularColor(actor.GetProperty().GetSpecularColor())  # its colour is a uniform
+        vanilla.prop.specular = specular
+        plotter.add_actor(vanilla)
+        plotter.camera_position = "xy"
+        plotter.camera.parallel_projection = True
+        plotter.render()
+        image = plotter.screenshot(return_img=True).astype(float)
+        plotter.close()
+        return image
+
+    mine, plotter, actor = render(grid, style="plain", base_color=(0.7, 0.6, 0.5))
+    actor.GetMapper().AddObserver(
+        vtk.vtkCommand.UpdateShaderEvent,
+        vtk.calldata_type(vtk.VTK_OBJECT)(lambda caller, event, program: programs.append(program)),
+    )
+    surface = actor.relief_surface
+    plotter.render()
+    assert "specularPower)" not in programs[-1].GetFragmentShader().GetSource()  # the light kit's pow terms
+    actor.prop.specular = 0.6
+    plotter.render()
+    shiny = plotter.screenshot(return_img=True).astype(float)
+    assert "specularPower)" in programs[-1].GetFragmentShader().GetSource()
+    plotter.close()
+    assert np.array_equal(mine, vanilla_picture(0.0))
+    assert np.array_equal(shiny, vanilla_picture(0.6))
+    assert np.abs(shiny - mine).max() > 10  # the specular highlights are drawn
+
+
 # ------------------------------------------------------------------ parameters are uniforms
 
 

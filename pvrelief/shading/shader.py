@@ -13,12 +13,14 @@ then do without importing ``pyvista.plotting`` (and Matplotlib with it).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pyvista as pv
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkRenderingCore import vtkTexture
-from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
+from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper, vtkShader
 
 from pvrelief import arrays, params
 from pvrelief._validate import check_choice
@@ -32,6 +34,11 @@ VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
 
 # samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
 TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
+
+# The specular term of light i in VTK's lighting code for a light kit or directional lights (VTK 9.4 and later).
+SPECULAR_TERM = ("  sf = sign(df)*pow(max(1e-5, dot( reflect(lightDirectionVC{i}, normalVCVSOutput), "
+                 "normalize(-vertexVC.xyz))), specularPower);\n  specular += (sf * lightColor{i});\n")
+MAX_LIGHTS = 16  # the lights whose specular terms may be left out (those after them keep theirs)
 
 
 class ReliefShading:
@@ -57,6 +64,7 @@ class ReliefShading:
             )
         self.GetProperty().SetInterpolationToPhong()
         self._replacement_count = _glsl.inject(self.GetShaderProperty())
+        leave_out_null_specular(self)
 
         self._textures = []
         for name in TEXTURE_NAMES:
@@ -262,6 +270,43 @@ def _values(array):
     """The NumPy view of a VTK data array, marked modified for what is about to be written to it."""
     array.Modified()
     return vtk_to_numpy(array)
+
+
+def leave_out_null_specular(actor) -> None:
+    """Leave VTK's specular terms out of ``actor``'s program while its properties have no specular.
+
+    Without specular (VTK's default and pvrelief's) each light's term, a
+    ``pow`` per light and fragment, is multiplied by 0 and adds exactly 0: the
+    pixels are the same without it, and a CPU renderer (llvmpipe) draws a
+    frame faster. Checked before each render (the mapper's ``StartEvent``), so
+    that giving the actor specular brings the terms back; a change of a
+    property makes VTK rebuild the program anyway.
+    """
+    check = _NullSpecular(actor)
+    check()
+    actor.GetMapper().AddObserver("StartEvent", check)
+
+
+class _NullSpecular:
+    def __init__(self, actor):
+        self._actor = weakref.ref(actor)  # the mapper holds this observer: no cycle through the actor
+        self.left_out = False
+
+    def __call__(self, *_):
+        actor = self._actor()
+        if actor is None:
+            return
+        back = actor.GetBackfaceProperty()
+        leave_out = actor.GetProperty().GetSpecular() == 0 and (back is None or back.GetSpecular() == 0)
+        if leave_out == self.left_out:
+            return
+        shader = actor.GetShaderProperty()
+        for i in range(MAX_LIGHTS):
+            if leave_out:  # after VTK's own substitution (replaceFirst False): VTK's code is there to edit
+                shader.AddShaderReplacement(vtkShader.Fragment, SPECULAR_TERM.format(i=i), False, "", False)
+            else:
+                shader.ClearShaderReplacement(vtkShader.Fragment, SPECULAR_TERM.format(i=i), False)
+        self.left_out = leave_out
 
 
 def _check_litspheres(litspheres) -> dict:
