@@ -35,7 +35,8 @@ VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
 # samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
 TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
 
-# The specular term of light i in VTK's lighting code for a light kit or directional lights (VTK 9.4 and later).
+# The specular term of light i in VTK's lighting code for a light kit or directional lights, as VTK 9.7 writes it
+# (a VTK that writes it otherwise keeps it: the same pixels, only slower).
 SPECULAR_TERM = ("  sf = sign(df)*pow(max(1e-5, dot( reflect(lightDirectionVC{i}, normalVCVSOutput), "
                  "normalize(-vertexVC.xyz))), specularPower);\n  specular += (sf * lightColor{i});\n")
 MAX_LIGHTS = 16  # the lights whose specular terms may be left out (those after them keep theirs)
