@@ -13,12 +13,14 @@ then do without importing ``pyvista.plotting`` (and Matplotlib with it).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pyvista as pv
-from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
 from vtkmodules.vtkRenderingCore import vtkTexture
-from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper
+from vtkmodules.vtkRenderingOpenGL2 import vtkOpenGLPolyDataMapper, vtkShader
 
 from pvrelief import arrays, params
 from pvrelief._validate import check_choice
@@ -32,6 +34,12 @@ VERTEX_ATTRIBUTES = {array.name: array.attribute for array in arrays.SHADED}
 
 # samplers of glsl/features.glsl: the four RGB lit-spheres packed into three RGBA textures
 TEXTURE_NAMES = ("reliefLitSpheresA", "reliefLitSpheresB", "reliefLitSpheresC")
+
+# The specular term of light i in VTK's lighting code for a light kit or directional lights, as VTK 9.7 writes it
+# (a VTK that writes it otherwise keeps it: the same pixels, only slower).
+SPECULAR_TERM = ("  sf = sign(df)*pow(max(1e-5, dot( reflect(lightDirectionVC{i}, normalVCVSOutput), "
+                 "normalize(-vertexVC.xyz))), specularPower);\n  specular += (sf * lightColor{i});\n")
+MAX_LIGHTS = 16  # the lights whose specular terms may be left out (those after them keep theirs)
 
 
 class ReliefShading:
@@ -58,6 +66,7 @@ class ReliefShading:
             )
         self.GetProperty().SetInterpolationToPhong()
         self._replacement_count = _glsl.inject(self.GetShaderProperty())
+        leave_out_null_specular(self)
 
         self._textures = []
         for name in TEXTURE_NAMES:
@@ -84,6 +93,8 @@ class ReliefShading:
     @property
     def relief_surface(self):
         """The drawn surface with the float32 relief arrays (do not resize it)."""
+        if self._deformation is not None:
+            self._deformation.carry_enhanced(self._surface)  # relief_normal of the last pose, when it was left out
         return self._surface
 
     @property
@@ -114,6 +125,8 @@ class ReliefShading:
             self._surface.point_data[name][:] = surface.point_data[name]
         self._surface.field_data["relief_support_length"] = surface.field_data["relief_support_length"]
         self._surface.Modified()
+        if self._deformation is not None:
+            self._deformation.pending = None  # the surface is the dataset's again: no pose to catch up with
         self._update_uniforms()
 
     def deform(self, points) -> None:
@@ -123,7 +136,10 @@ class ReliefShading:
         rewritten in their buffers, carried as :func:`pvrelief.deform` carries
         them (what does not depend on the points is computed at the first
         call); the next render uploads them with the same shader program. Call
-        it once per frame of an animation, then ``plotter.render()``.
+        it once per frame of an animation, then ``plotter.render()``. While the
+        style shades with the detailed normals, the enhanced ones are carried
+        only when a style that uses them is chosen or :attr:`relief_surface`
+        is read.
 
         Parameters
         ----------
@@ -151,7 +167,7 @@ class ReliefShading:
                 raise TypeError(f"deform moves the base of a relief mesh; this actor draws a "
                                 f"{type(self._source).__name__} (a height field's base is the plane of its grid)")
             self._deformation = _DrawnDeformation(self._source, self._surface)
-        self._deformation.move(self._surface, points)
+        self._deformation.move(self._surface, points, enhanced=self._enhanced)
 
     def set_relief_params(self, **changes) -> None:
         """Change the style or parameters; the next render uses them, without a shader rebuild.
@@ -193,6 +209,9 @@ class ReliefShading:
         p = self._params
         on = effects(p["style"], lambda_=p["lambda_"], enhancement=p["enhancement"], reflectance=p["reflectance"],
                      normals=p["normals"])
+        self._enhanced = on["normals"] == "enhanced"
+        if self._enhanced and self._deformation is not None:
+            self._deformation.carry_enhanced(self._surface)
         length = float(self._surface.field_data["relief_support_length"][0])
         shader = self.GetShaderProperty()
         vertex = shader.GetVertexCustomUniforms()
@@ -205,6 +224,7 @@ class ReliefShading:
         fragment.SetUniformf("reliefAccessibilityOn", 1.0 if on["accessibility"] else 0.0)
         fragment.SetUniformf("reliefRadianceScalingOn", 1.0 if on["radiance"] else 0.0)
         fragment.SetUniform3f("reliefBaseColor", p["base_color"])
+
 
 class _DrawnDeformation:
     """The drawn surface's vectors, carried by a :class:`pvrelief.deform.Deformation` of its dataset."""
@@ -221,15 +241,74 @@ class _DrawnDeformation:
         vectors = {self._BASE: base, self._DETAIL: surface.point_data["Normals"],
                    self._ENHANCED: surface.point_data["relief_normal"]}
         self.deformation = Deformation(dataset, vectors=vectors)
+        self.pending = None  # the frames whose enhanced normals are not drawn yet
 
-    def move(self, surface, points) -> None:
+    def move(self, surface, points, *, enhanced=True) -> None:
+        """Draw the relief on base ``points``; the enhanced normals only if ``enhanced`` (else kept for later)."""
         deformation = self.deformation
         frames = deformation.frames(points)
-        carried = deformation.carry(frames, names=(self._BASE, self._DETAIL, self._ENHANCED))
-        surface.points[:] = deformation.detailed_points(frames, carried[self._BASE])
-        surface.point_data["Normals"][:] = carried[self._DETAIL]
-        surface.point_data["relief_normal"][:] = carried[self._ENHANCED]
+        # Written straight into the drawn arrays (no temporaries, one rounding to float32), then marked modified:
+        # only the modified arrays are uploaded again.
+        base = deformation.vector(frames, self._BASE)
+        deformation.detailed_points(frames, base, out=_values(surface.GetPoints().GetData()))
+        deformation.vector(frames, self._DETAIL, out=_values(surface.GetPointData().GetArray("Normals")))
+        # Left out, relief_normal is neither carried nor uploaded again (its array is not modified); the shader
+        # mixes it in with a weight of 0, which gives the detailed normal whatever it holds.
+        self.pending = frames
+        if enhanced:
+            self.carry_enhanced(surface)
         surface.Modified()
+
+    def carry_enhanced(self, surface) -> None:
+        """Bring ``relief_normal`` to the pose of the last :meth:`move`, if it was left out."""
+        if self.pending is None:
+            return
+        frames, self.pending = self.pending, None
+        self.deformation.vector(frames, self._ENHANCED, out=_values(surface.GetPointData().GetArray("relief_normal")))
+        surface.Modified()
+
+
+def _values(array):
+    """The NumPy view of a VTK data array, marked modified for what is about to be written to it."""
+    array.Modified()
+    return vtk_to_numpy(array)
+
+
+def leave_out_null_specular(actor) -> None:
+    """Leave VTK's specular terms out of ``actor``'s program while its properties have no specular.
+
+    Without specular (VTK's default and pvrelief's) each light's term, a
+    ``pow`` per light and fragment, is multiplied by 0 and adds exactly 0: the
+    pixels are the same without it, and a CPU renderer (llvmpipe) draws a
+    frame faster. Checked before each render (the mapper's ``StartEvent``), so
+    that giving the actor specular brings the terms back; a change of a
+    property makes VTK rebuild the program anyway.
+    """
+    check = _NullSpecular(actor)
+    check()
+    actor.GetMapper().AddObserver("StartEvent", check)
+
+
+class _NullSpecular:
+    def __init__(self, actor):
+        self._actor = weakref.ref(actor)  # the mapper holds this observer: no cycle through the actor
+        self.left_out = False
+
+    def __call__(self, *_):
+        actor = self._actor()
+        if actor is None:
+            return
+        back = actor.GetBackfaceProperty()
+        leave_out = actor.GetProperty().GetSpecular() == 0 and (back is None or back.GetSpecular() == 0)
+        if leave_out == self.left_out:
+            return
+        shader = actor.GetShaderProperty()
+        for i in range(MAX_LIGHTS):
+            if leave_out:  # after VTK's own substitution (replaceFirst False): VTK's code is there to edit
+                shader.AddShaderReplacement(vtkShader.Fragment, SPECULAR_TERM.format(i=i), False, "", False)
+            else:
+                shader.ClearShaderReplacement(vtkShader.Fragment, SPECULAR_TERM.format(i=i), False)
+        self.left_out = leave_out
 
 
 def _check_litspheres(litspheres) -> dict:
