@@ -288,7 +288,8 @@ def _consistent_flips(normals, neighbour) -> np.ndarray:
 def _poisson(o3d, cloud, tree, points, spacing):
     extent = float(np.max(np.ptp(points, axis=0)))
     depth = int(np.clip(np.round(np.log2(1.1 * extent / spacing)), 5, 12))  # cells about a point spacing
-    mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth, scale=1.1)
+    # one thread: Open3D's threads give another surface at each run; one gives the same surface every time
+    mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth, scale=1.1, n_threads=1)
     vertices, triangles = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
     reach, near = tree.query(vertices, k=POISSON_NEIGHBOURS, distance_upper_bound=POISSON_REACH * spacing)
     # supported: a point within reach (no blob far from the points), and the nearest points all round it, not on

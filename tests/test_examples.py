@@ -105,3 +105,19 @@ def test_displacement(small, monkeypatch, capsys):
     assert set(maps["maps"]) >= {"color", "membership", "normal", "visibility", "curvature"}
     assert (small / "column.glb").read_bytes()[:4] == b"glTF"
     assert "map_Kd column-color.png" in (small / "column.mtl").read_text()
+
+
+def test_point_cloud(small, monkeypatch, capsys):
+    """The tablet sampled as points without normals, meshed on reading: its picture and memberships are the mesh's."""
+    pytest.importorskip("open3d", reason="the points extra (pip install 'pvrelief[points]') is not installed")
+    run_script("point_cloud.py", monkeypatch)
+    out = capsys.readouterr().out
+    difference = float(out.split("memberships ")[1].split()[0])
+    assert difference < 0.1  # issue 25's bound for scans sampled as points
+    assert (small / "tablet-points.xyz").stat().st_size > 0
+    image = read_png(small / "point_cloud.png").astype(np.float64)
+    assert image.shape == (300, 800, 3)
+    mesh, points = image[:, :400], image[:, 400:]
+    assert mesh.std() > 10 and points.std() > 10
+    # the same tablet, framed alike: the two pictures differ far less than either differs from a blank one
+    assert np.abs(mesh - points).mean() < 0.5 * np.abs(mesh - 255).mean()

@@ -50,6 +50,14 @@ def test_a_meshed_cloud_has_the_memberships_of_the_mesh(sphere, method, with_nor
     assert np.abs(expected - (0.0, 1.0, 0.0)).mean() > 0.15
 
 
+def test_poisson_gives_the_same_mesh_at_every_run(sphere):
+    """The same cloud, the same surface (Open3D's threads would each time give another): reproducible pictures."""
+    _, _, cloud, _ = sphere
+    first, second = mesh_from_points(cloud), mesh_from_points(cloud)
+    np.testing.assert_array_equal(first.points, second.points)
+    np.testing.assert_array_equal(first.regular_faces, second.regular_faces)
+
+
 def test_estimated_normals_face_outward_on_a_closed_cloud(sphere):
     scan, _, cloud, _ = sphere
     mesh = mesh_from_points(cloud)
