@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import threading
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
 
@@ -58,6 +60,22 @@ def _create_context_and_queue():
     return context, cl.CommandQueue(context)
 
 
+@contextmanager
+def _compiling():
+    """SIGINT and SIGTERM held off this thread while PoCL's compiler runs in it (restored, and any pending one
+    delivered, after): a signal in the middle of the compiler fails one of its system calls and it prints
+    "1 error generated." before the program's one line; held here, it reaches the program's watcher thread
+    (:mod:`pvrelief.interrupt`), which exits at once."""
+    if not hasattr(signal, "pthread_sigmask"):  # (Windows)
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
 _PROBE = "__kernel void probe(__global float *a) { a[get_global_id(0)] = sqrt((float)get_global_id(0)); }"
 
 
@@ -70,7 +88,8 @@ def _first_working_context(devices):
     for device in devices:
         context = cl.Context([device])
         try:
-            cl.Program(context, _PROBE).build()
+            with _compiling():
+                cl.Program(context, _PROBE).build()
         except cl.Error as exc:
             log = str(exc).strip().splitlines()
             failures.append(f"{device.name}: {next((line for line in log if 'error' in line.lower()), log[0])}")
@@ -231,7 +250,8 @@ def build_program(filename: str, options: tuple[str, ...] = ()):
 def _built_program(context, filename, options):
     build_options = ["-cl-mad-enable", *options]
     try:
-        return cl.Program(context, kernel_source(filename)).build(options=build_options)
+        with _compiling():
+            return cl.Program(context, kernel_source(filename)).build(options=build_options)
     except cl.RuntimeError as exc:
         raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
 
