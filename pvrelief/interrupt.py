@@ -105,9 +105,6 @@ def install_for_program() -> bool:
         try:  # first: an interrupt during the imports below exits cleanly too
             for signum in _SIGNALS:
                 signal.signal(signum, _exit_now)
-                # system calls of C libraries restart instead of failing: PoCL's compiler, interrupted reading
-                # a file, would print "1 error generated." before the one line of the exit
-                signal.siginterrupt(signum, False)
         except ValueError:  # not the main thread
             return False
         # What the exit needs, imported now: importing it from the watcher thread while the main thread is

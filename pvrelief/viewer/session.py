@@ -249,12 +249,7 @@ class ReliefSession:
         (:meth:`set_params`). Everything that reads the surface's arrays calls
         this first.
         """
-        if not self._stale:
-            return False
-        self.combined = self._combine(self.params)
-        self._stale = False
-        self._update_arrays()
-        return True
+        return self._stale and self.take_combination(self.combine_at_rest())
 
     @property
     def stale(self) -> bool:
