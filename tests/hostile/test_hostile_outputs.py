@@ -289,4 +289,7 @@ def test_sigterm_exits_143_with_one_line_and_no_partial_output(tmp_path):
             continue
         assert process.returncode == 143, (share, process.returncode, err)
         assert err.strip() == "pvrelief: terminated"
-        assert not out.exists() and leftovers(tmp_path) == []
+        assert leftovers(tmp_path) == []
+        if out.exists():  # terminated after the output was renamed into place: it is whole
+            assert "relief_fits" in pv.read(out).point_data
+            out.unlink()
