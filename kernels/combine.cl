@@ -230,13 +230,13 @@ INLINE void relief_combine_slots(const relief_vec *slots, __global float *out, c
     const relief_vec zero = 0.0f;
     relief_vec alpha[RELIEF_S];
     relief_vec w_free = zero, w_membership = zero, w_feature = zero, w_inflection = zero, alpha_sum = zero;
+    relief_vec kept = zero; /* sum_j alpha_j psi(q_j): the share the feature filter keeps (eq. 8) */
     relief_vec m_cvx = zero, m_inf = zero, m_ccv = zero, kappa0 = zero, kappa_o = zero, height = zero;
     relief_vec inflection = zero, visibility = zero, radiance = zero, nx = zero, ny = zero, nz = zero;
     for (int j = 0; j < RELIEF_S; ++j) {
         const int s = j * PER_SCALE;
-        relief_vec a = scale_weights[j];
-        if (use_filter)
-            a *= relief_smoothstep(low, high, PSLOT(s + 15));
+        const relief_vec a = scale_weights[j];
+        kept += use_filter ? a * relief_smoothstep(low, high, PSLOT(s + 15)) : a;
         alpha[j] = a;
         alpha_sum += a;
         w_free += a * PSLOT(s);
@@ -273,9 +273,13 @@ INLINE void relief_combine_slots(const relief_vec *slots, __global float *out, c
     const relief_vec feature_norm = any ? 1.0f / relief_vmax(w_feature, full) : zero;
     const relief_vec inflection_norm = any ? 1.0f / relief_vmax(w_inflection, full) : zero;
     const relief_vec c_free = w_free * free_norm;
-    const relief_vec alpha_eff = alpha_bar * c_free;
+    /* The filter fades what the picture draws, not the combination (docs/math.md 6.4): the colours
+     * (relief_alpha) wholly, the tone's quantities (visibility, radiance-scaling curvature, the normal's
+     * turn) down to RELIEF_TONE_FLOOR of their strength. */
+    const relief_vec kept_bar = kept * (1.0f / RELIEF_S);
+    const relief_vec tone_bar = RELIEF_TONE_FLOOR * alpha_bar + (1.0f - RELIEF_TONE_FLOOR) * kept_bar;
 
-    /* N_alpha = slerp(n_B, N, beta alpha_bar c): n_B turned towards N by beta alpha_bar c times
+    /* N_alpha = slerp(n_B, N, beta alpha c): n_B turned towards N by beta alpha c times
      * their angle, at most a quarter turn (never past the base's tangent plane). Every local
      * normal leans to the n_B side, so dot(n_B, N) > 0. */
     const relief_vec length = relief_sqrt(nx * nx + ny * ny + nz * nz);
@@ -287,7 +291,7 @@ INLINE void relief_combine_slots(const relief_vec *slots, __global float *out, c
     const relief_vec cos_angle = relief_vmax(bx * fx + by * fy + bz * fz, zero);
     const relief_vec px = fx - cos_angle * bx, py = fy - cos_angle * by, pz = fz - cos_angle * bz;
     const relief_vec sin_angle = relief_sqrt(px * px + py * py + pz * pz);
-    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * alpha_eff), (relief_vec)(M_PI_2_F));
+    const relief_vec angle = relief_vmin(relief_atan2_pos(sin_angle, cos_angle) * (beta * tone_bar * c_free), (relief_vec)(M_PI_2_F));
     relief_vec sine, cosine;
     relief_sincos_quarter(angle, &sine, &cosine);
     const relief_ivec turned = sin_angle > 0.0f;
@@ -304,13 +308,13 @@ INLINE void relief_combine_slots(const relief_vec *slots, __global float *out, c
     const int section = n_pad / RELIEF_LANES; /* in vectors */
 #define SCALAR(name) scalars[(name) * section]
 #define VECTOR(name) (out + (size_t)RELIEF_N_SCALARS * n_pad + (size_t)(name) * n)
-    SCALAR(RELIEF_OUT_CURVATURE) = alpha_bar * radiance * feature_norm;
+    SCALAR(RELIEF_OUT_CURVATURE) = tone_bar * radiance * feature_norm;
     SCALAR(RELIEF_OUT_MEAN_CURVATURE) = kappa0 * free_norm;
     SCALAR(RELIEF_OUT_FEATURE_CURVATURE) = kappa_o * feature_norm;
-    SCALAR(RELIEF_OUT_VISIBILITY) = relief_clamp01(1.0f + alpha_bar * (visibility * free_norm - c_free));
+    SCALAR(RELIEF_OUT_VISIBILITY) = relief_clamp01(1.0f + tone_bar * (visibility * free_norm - c_free));
     SCALAR(RELIEF_OUT_HEIGHT_FIT) = height * free_norm;
     SCALAR(RELIEF_OUT_INFLECTION_DISTANCE) = inflection * inflection_norm;
-    SCALAR(RELIEF_OUT_ALPHA) = alpha_eff;
+    SCALAR(RELIEF_OUT_ALPHA) = kept_bar * c_free;
     __global float *membership = VECTOR(RELIEF_OUT_MEMBERSHIP);
     relief_store_lanes(membership, m_cvx * membership_norm, first, n, 3, 0);
     relief_store_lanes(membership, m_inf * membership_norm + (1.0f - w_membership * membership_norm), first, n, 3, 1);

@@ -126,8 +126,9 @@ _TABLE = (
     ),
     ReliefArray(
         "relief_alpha", 1, "combine",
-        "`alpha_bar c`, the weight of the relief against the base, faded with the fits' weight `c` towards "
-        "borders and holes (docs/math.md 6.3)",
+        "`mean_j(alpha_j psi_j) c`, the weight of the features' colours against the base: the scale weights "
+        "times the feature filter `psi_j` (1 without one, docs/math.md 6.4), faded with the fits' weight `c` "
+        "towards borders and holes (6.3)",
         attribute="reliefAlpha", fallback=0.0, tiled=True,
     ),
     ReliefArray(

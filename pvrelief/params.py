@@ -81,6 +81,10 @@ SCALE_WEIGHTS = None
 #: thresholds from the data (:data:`FEATURE_FILTER_QUANTILES`), so that colour marks the features that stand out
 #: and not every small hollow (docs/math.md 6.6); ``None``: no filter.
 FEATURE_FILTER = "auto"
+#: Where the feature filter drops a point, the share of their strength the tone's quantities keep (visibility,
+#: radiance-scaling curvature, the normal's turn), so that the tone still marks the shape faintly; the colours
+#: (``relief_alpha``) are filtered wholly (docs/math.md 6.4).
+FILTER_TONE_FLOOR = 0.1
 #: Exponent of the radiance-scaling attenuation (eq. 12).
 GAMMA = 1.0
 #: Normal enhancement of the slerp.
@@ -90,7 +94,7 @@ BETA = 1.0
 CONFIDENCE_WEIGHT = 0.4
 #: ``feature_filter="auto"``: the thresholds are these quantiles of the filter's quantity over the (point, scale)
 #: pairs that hold a feature (feature confidence >= 1/2; docs/math.md 6.4).
-FEATURE_FILTER_QUANTILES = (0.5, 0.9)
+FEATURE_FILTER_QUANTILES = (0.4, 0.8)
 #: ``feature_filter="auto"`` on more points than this: the quantiles are those of a fixed random sample of this many
 #: points (the same for every analysis of as many points), so that a mesh combined block by block
 #: (:mod:`pvrelief.blocks`) gets the thresholds of its combination whole; as many cells as the window whose

@@ -106,7 +106,7 @@ def test_the_automatic_thresholds_are_read_on_the_sample(lumpy, monkeypatch):
     assert prepared.auto_feature_filter() == expected
     everything = auto_feature_filter(prepared.sums["filter"], prepared.sums["w_feature"], 4)
     assert expected != everything and np.allclose(expected, everything, rtol=0.2)  # a sample, close to the whole
-    assert FEATURE_FILTER_QUANTILES == (0.5, 0.9)
+    assert FEATURE_FILTER_QUANTILES == (0.4, 0.8)
     if opencl_available():
         from pvrelief.combine.opencl import OpenCLPrepared
 

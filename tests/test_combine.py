@@ -212,8 +212,25 @@ def test_all_zero_weights_give_the_fallbacks(backend, random_analysis):
     assert_fallbacks(paper_combine(random_analysis, scale_weights=[0, 0, 0], backend=backend), nb)
     invalid = fabricated(n=50, nan_fraction=1.0)
     assert_fallbacks(paper_combine(invalid, backend=backend), invalid["relief_base_normal"])
-    # a feature filter that nothing passes
-    assert_fallbacks(paper_combine(random_analysis, feature_filter=(1e6, 2e6), backend=backend), nb)
+
+
+def test_a_filter_fades_the_drawn_quantities_not_the_combination(backend, random_analysis):
+    """A filter that nothing passes: no colour, the tone at its floor, the features as unfiltered."""
+    plain = paper_combine(random_analysis, backend=backend)
+    dropped = paper_combine(random_analysis, feature_filter=(1e6, 2e6), backend=backend)
+    for name in ("relief_membership", "relief_mean_curvature", "relief_feature_curvature", "relief_height_fit",
+                 "relief_inflection_distance", "relief_scale_weight"):
+        np.testing.assert_allclose(dropped[name], plain[name], atol=1e-6, err_msg=name)
+    np.testing.assert_array_equal(dropped["relief_alpha"], 0)
+    floor = params.FILTER_TONE_FLOOR
+    np.testing.assert_allclose(dropped["relief_curvature"], floor * plain["relief_curvature"], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(dropped["relief_visibility"] - 1, floor * (plain["relief_visibility"] - 1), atol=1e-6)
+    nb = np.asarray(random_analysis["relief_base_normal"], np.float64)
+    nb /= np.linalg.norm(nb, axis=1, keepdims=True)
+    turned = [np.degrees(np.arccos(np.clip((r["relief_normal"] * nb).sum(1), -1, 1))) for r in (plain, dropped)]
+    moved = turned[0] > 1.0
+    assert moved.mean() > 0.5
+    np.testing.assert_allclose(turned[1][moved], floor * turned[0][moved], rtol=0.02, atol=0.02)
 
 
 def test_feature_filter(backend, random_analysis):

@@ -62,8 +62,9 @@ def test_the_detail_length_does_not_change_with_the_sampling():
 
 
 def test_a_dem_at_twice_the_density_gives_the_same_memberships():
+    """At the defaults (the filter fades the picture's colours, not the memberships)."""
     z = rough_terrain(161)
-    options = {"directions": 8, "feature_filter": None}
+    options = {"directions": 8}
     coarse = pvrelief.workflow.relief(pvrelief.height_field(z, spacing=1.0), **options)
     fine = pvrelief.workflow.relief(pvrelief.height_field(denser(z), spacing=0.5), **options)
     lengths = np.asarray(coarse.field_data["relief_scale_lengths"])

@@ -7,12 +7,13 @@ therefore fits ``s * relief_height`` (and measures ``eta`` on the normals of tha
 relief), with ``s`` chosen from the relief itself so that its typical bend at
 the analysis scales is a fixed dimensionless number:
 
-``s = TARGET_BEND / median |h(p + H e) - 2 h(p) + h(p - H e)| / (2 H)``
+``s = TARGET_BEND / median |u2| H``
 
 (the median of the values above ``1e-6`` of the largest) over a regular sample
-of points ``p``, two tangent directions ``e`` and the
-half supports ``H`` of the scales (for a parabola ``u2 t^2`` the quantity is
-``|u2| H``, the normalised coefficient ``|b2|`` of docs/math.md). It is
+of points ``p``, two tangent directions ``e`` and the half supports ``H`` of the
+scales, ``u2`` the coefficient of the least-squares parabola of the heights at
+``p + t e``, nine values of ``t`` spread over ``[-H, H]`` (``|u2| H`` is the normalised
+coefficient ``|b2|`` of docs/math.md). It is
 homogeneous of degree -1 in the heights, so multiplying ``relief_height`` by any
 ``k`` gives the same rescaled relief and the same features. The drawn geometry
 and the shading normals are never rescaled.
@@ -30,6 +31,11 @@ TARGET_BEND = 0.3
 _GRID_SAMPLES = 256
 #: Sample vertices of a mesh (at most).
 _MESH_SAMPLES = 1024
+#: Samples on each side of a slice: the bend is that of their least-squares parabola (three points, the
+#: second difference, weighed the finest detail, which a resampling changes, most).
+_SLICE_HALF = 4
+#: Vertices around each sample of a mesh's slice, whose plane gives the height there.
+_END_NEIGHBOURS = 8
 #: Bounds of an automatic scale (a flat or broken relief gets 1).
 _LIMITS = (1e-6, 1e6)
 
@@ -46,15 +52,22 @@ def _scale_from_bends(bends) -> float:
     return float(np.clip(TARGET_BEND / median, *_LIMITS))
 
 
-def _bend(rise_plus, rise_minus, t_plus, t_minus):
-    """``|u2|`` of the parabola through ``(-t_minus, rise_minus)``, ``(0, 0)``, ``(t_plus, rise_plus)``:
-    ``|rise_plus / t_plus + rise_minus / t_minus| / (t_plus + t_minus)``.
+def _parabola_bend(heights, t, level):
+    """``|u2|`` of the least-squares parabola ``u0 + u1 t + u2 t^2`` of ``heights[..., k]`` at the offsets ``t[k]``.
 
-    0 where it is round-off (below 1e-6 of the rises, float32 data): a tilted plane has no bend.
+    ``u2 = sum_k (t_k^2 - mean t^2) h_k / sum_k (t_k^2 - mean t^2)^2`` for offsets symmetric about 0 (a line
+    adds nothing). 0 where it is round-off, below 1e-6 of the heights' ``level`` (their largest deviation)
+    over ``max t^2``: float32 data, a tilted plane has no bend.
     """
-    second = rise_plus / t_plus + rise_minus / t_minus
-    first = np.maximum(np.abs(rise_plus / t_plus), np.abs(rise_minus / t_minus))
-    return np.where(np.abs(second) > 1e-6 * first, np.abs(second) / (t_plus + t_minus), 0.0)
+    q = t**2 - np.mean(t**2)
+    u2 = np.abs(heights @ q) / np.sum(q * q)
+    return np.where(u2 > 1e-6 * level / np.max(t**2), u2, 0.0)
+
+
+def _level(heights) -> float:
+    heights = np.asarray(heights, dtype=np.float64)
+    heights = heights[np.isfinite(heights)]
+    return float(np.abs(heights - np.mean(heights)).max()) if heights.size else 0.0
 
 
 def _half_supports(scales, spacing):
@@ -70,18 +83,19 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
     same shape (or ``None``); NaN heights count as missing.
     """
     ny, nx = height.shape
-    lattices = []  # per (scale, axis): the three (rows, cols) index sets p - H e, p, p + H e
+    lattices = []  # per (scale, axis): the offsets t along the axis and their (rows, cols) index sets p + t e
     for H in _half_supports(scales, spacing):
         for axis, cell, length in ((1, dx, nx), (0, dy, ny)):
             o = max(1, int(round(H / cell)))
             if length <= 2 * o:
                 continue
+            shifts = np.unique(np.round(np.linspace(-o, o, 2 * _SLICE_HALF + 1)).astype(int))
             centres = np.arange(o, length - o, max(1, (length - 2 * o) // _GRID_SAMPLES))
             other = np.arange(0, (ny, nx)[1 - axis], max(1, (ny, nx)[1 - axis] // _GRID_SAMPLES))
-            sets = [(other, centres + shift) if axis == 1 else (centres + shift, other) for shift in (-o, 0, o)]
-            lattices.append((o * cell, sets))
+            sets = [(other, centres + shift) if axis == 1 else (centres + shift, other) for shift in shifts]
+            lattices.append((shifts * cell, o * cell, sets))
     # every sample at once: the rows and the columns any lattice touches (one pass over a dask array's tiles)
-    index_sets = [index for _, sets in lattices for pair in sets for index in pair]
+    index_sets = [index for *_, sets in lattices for pair in sets for index in pair]
     rows, cols = (np.unique(np.concatenate(index_sets[k::2])) if index_sets else np.empty(0, int) for k in (0, 1))
     grids = [array[rows][:, cols] for array in (height, valid) if array is not None]
     if any(hasattr(v, "dask") for v in grids):
@@ -89,57 +103,71 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
 
         grids = dask.compute(*grids)
     grids = [np.asarray(grid) for grid in grids]
-    values = iter([grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))]
-                   for _, sets in lattices for r, c in sets for grid in grids])
+    level = _level(grids[0][grids[1].astype(bool)] if valid is not None else grids[0])
     bends = []
-    for H, _ in lattices:
-        samples = []
-        for _ in range(3):
-            h = np.asarray(next(values), dtype=np.float64)
-            ok = np.isfinite(h) & (np.asarray(next(values)).astype(bool) if valid is not None else True)
-            samples.append((np.where(ok, h, 0.0), ok))
-        (h_minus, a), (h0, b), (h_plus, c) = samples
-        bends.append(np.where(a & b & c, _bend(h_plus - h0, h_minus - h0, H, H) * H, np.nan))
+    for t, H, sets in lattices:
+        heights, ok = [], True
+        for r, c in sets:
+            values = [grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))] for grid in grids]
+            h = np.asarray(values[0], dtype=np.float64)
+            good = np.isfinite(h) & (values[1].astype(bool) if valid is not None else True)
+            heights.append(np.where(good, h, 0.0))
+            ok = ok & good
+        bends.append(np.where(ok, _parabola_bend(np.stack(heights, axis=-1), t, level) * H, np.nan))
     return _scale_from_bends(bends)
 
 
 def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid, scales, spacing) -> float:
     """The automatic vertical scale of a relief mesh (base points, unit base normals, tangents ``e1``).
 
-    Each sample vertex ``b`` is compared with the vertices near ``b +- H e``
-    (``e`` = ``e1`` and ``n_B x e1``), whose offsets along ``e`` must reach at
-    least ``H / 2`` on both sides (a border or hole drops the sample). Their
-    offsets across ``e`` are taken out with the slope of the detailed normal at
-    ``b``, so that a tilted plane has no bend: ``u2 = mean((r - g . d) / t^2)``
-    over both sides, ``r`` the rise, ``d`` the offset, ``t`` its part along ``e``.
+    Each sample vertex ``b`` is the centre of slices along ``e`` = ``e1`` and
+    ``n_B x e1``, sampled at ``2 * _SLICE_HALF + 1`` points ``b + t e``, ``|t| <= H``,
+    each height read from the plane of the vertices around it (:func:`_height_at`;
+    a border or hole drops the slice). ``detail_normal`` is not used: the
+    samples sit on the slice whatever the mesh's resolution.
     """
     points = np.asarray(points, dtype=np.float64)
     step = max(1, len(points) // _MESH_SAMPLES)
     sample = np.arange(step // 2, len(points), step)
     sample = sample[valid[sample]]
-    if not len(sample):
+    if not len(sample) or len(points) < 3:  # no plane through fewer points
         return 1.0
     tree = kd_tree()(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
     b, h0, nb = points[sample], height[sample], base_normal[sample]
-    n = detail_normal[sample]
-    along = np.einsum("ij,ij->i", n, nb)[:, None]
-    slope = -(n - along * nb) / np.where(np.abs(along) > 1e-6, along, 1e-6)  # grad h, tangential
+    level = _level(height[valid])
     bends = []
     for e in (frame[sample], np.cross(nb, frame[sample])):
+        across = np.cross(nb, e)
         for H in _half_supports(scales, spacing):
-            # a vertex within 1.5 times the nearest one's distance is as good a sample (and much quicker)
-            ends = [tree.query(b + side * H * e, eps=0.5)[1] for side in (1.0, -1.0)]
-            offsets = [points[i] - b for i in ends]
-            t = [np.einsum("ij,ij->i", d, e) for d in offsets]
-            ok = (t[0] >= H / 2) & (t[1] <= -H / 2) & valid[ends[0]] & valid[ends[1]]
-            rises = [height[i] - h0 for i in ends]
-            curved = [r - np.einsum("ij,ij->i", slope, d) for r, d in zip(rises, offsets)]
-            safe = [np.where(ok, tt * tt, 1.0) for tt in t]
-            u2 = 0.5 * (curved[0] / safe[0] + curved[1] / safe[1])
-            scale_of_rises = np.maximum(np.abs(rises[0]), np.abs(rises[1])) / H**2
-            u2 = np.where(np.abs(u2) > 1e-6 * scale_of_rises, np.abs(u2), 0.0)  # round-off: no bend
-            bends.append(np.where(ok, u2 * H, np.nan))
+            t = H * np.linspace(-1.0, 1.0, 2 * _SLICE_HALF + 1)
+            read = [_height_at(tree, points, height, valid, b + tk * e, e, across) for tk in t[t != 0]]
+            read.insert(_SLICE_HALF, (h0, np.ones(len(b), bool)))  # t = 0: the sample itself
+            heights, ok = np.stack([h for h, _ in read], axis=1), np.all([k for _, k in read], axis=0)
+            bends.append(np.where(ok, _parabola_bend(heights, t, level) * H, np.nan))
     return _scale_from_bends(bends)
+
+
+def _height_at(tree, points, height, valid, targets, e, across):
+    """The relief height at ``targets`` (near the surface): the plane through the nearest vertices, at the target.
+
+    A plane of :data:`_END_NEIGHBOURS` vertices, in the tangent coordinates
+    ``e``, ``across`` of the sample, so that the slice's points sit on it
+    whatever the sampling (the nearest vertex alone is up to an edge off).
+    ``ok`` is False where the neighbours do not surround the target (a border
+    or hole) or one is not valid.
+    """
+    distance, index = tree.query(targets, k=min(_END_NEIGHBOURS, len(points)))
+    offsets = points[index] - targets[:, None, :]
+    unit = np.maximum(distance.mean(1, keepdims=True), 1e-300)  # coordinates in the neighbours' spread
+    x, y = np.einsum("ikj,ij->ik", offsets, e) / unit, np.einsum("ikj,ij->ik", offsets, across) / unit
+    design = np.stack([np.ones_like(x), x, y], axis=-1)
+    normal_matrix = np.einsum("ikp,ikq->ipq", design, design)
+    rhs = np.einsum("ikp,ik->ip", design, height[index])
+    ok = np.linalg.det(normal_matrix) > 1e-6 * index.shape[1] ** 3
+    ok &= valid[index].all(1)
+    ok &= np.hypot(x.mean(1), y.mean(1)) <= 0.5  # surrounded: their centroid near the target
+    normal_matrix[~ok] = np.eye(3)
+    return np.linalg.solve(normal_matrix, rhs[..., None])[:, 0, 0], ok
 
 
 def rescaled_normals(normals, base_normal, scale) -> np.ndarray:

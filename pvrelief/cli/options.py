@@ -265,7 +265,7 @@ def add_combine_options(parser):
     group.add_argument(
         "--feature-filter", action=FeatureFilterAction, nargs="+", default=params.FEATURE_FILTER, metavar="T",
         help="colour the features that stand out only, by the strength std(eta) |F| of their fits: 'auto' "
-        "(thresholds from the data: its median and 90th percentile over the features), two thresholds LOW HIGH "
+        "(thresholds from the data: its 40th and 80th percentiles over the features), two thresholds LOW HIGH "
         "(docs/math.md 6.4), or 'off' (default: %(default)s)",
     )
     group.add_argument("--gamma", type=non_negative_float, default=params.GAMMA,

@@ -111,13 +111,18 @@ def combine(analysis, *, scale_weights=params.SCALE_WEIGHTS, feature_filter=para
         ``[0, 1e6]`` (``pvrelief.params.MAX_SCALE_WEIGHT``); default all 1. A zero weight removes that scale; weights
         above 1 exaggerate the shading quantities (``relief_alpha > 1``).
     feature_filter : "auto" or tuple of float, optional
-        ``(low, high)``, ``0 <= low <= high``: multiply each ``alpha_j`` by a cubic
-        smoothstep, from 0 at ``low`` to 1 at ``high``, of the dimensionless
+        ``(low, high)``, ``0 <= low <= high``: a cubic smoothstep ``psi_j``, from 0 at
+        ``low`` to 1 at ``high``, of the dimensionless
         ``std_i(eta_ij) |F_j(m_o kappa(t_o))| H_j`` (eq. 8 times the half support:
-        the anisotropy times the normalised bend of the nearest feature;
-        docs/math.md 6.4). ``"auto"``: the median and the 90th percentile of that
-        quantity over the points and scales that hold a feature (the thresholds
-        used are recorded in ``relief_feature_filter``). Default: no filter.
+        the anisotropy times the normalised bend of the nearest feature), which
+        fades what the picture draws, not the combination (docs/math.md 6.4):
+        ``relief_alpha`` (the colours) is the mean of ``alpha_j psi_j``, and the
+        tone's arrays (visibility, ``relief_curvature``, the normal's turn) keep
+        :data:`pvrelief.params.FILTER_TONE_FLOOR` of their strength where
+        ``psi`` is 0. ``"auto"`` (the default): the 40th and 80th percentiles of
+        that quantity over the points and scales that hold a feature (the
+        thresholds used are recorded in ``relief_feature_filter``). ``None``: no
+        filter (the paper's combination).
     gamma : float, default: 1.0
         Exponent ``>= 0`` of the radiance-scaling attenuation (eq. 12).
     beta : float, default: 1.0

@@ -14,7 +14,7 @@ from pvrelief import _opencl, arrays
 from pvrelief.combine.inputs import Analysis
 from pvrelief.combine.reference import auto_feature_filter, filter_sample
 from pvrelief.features import MAX_COEFFICIENT, STRENGTH_REFERENCE
-from pvrelief.params import CONFIDENCE_WEIGHT, CombineParameters
+from pvrelief.params import CONFIDENCE_WEIGHT, FILTER_TONE_FLOOR, CombineParameters
 
 #: Prepared slots per scale before the per-direction pairs (``RELIEF_RADIANCE`` in the kernel).
 FIXED_SLOTS = 16
@@ -26,6 +26,7 @@ def build_options(n_directions: int, n_scales: int, lanes: int = _opencl.CPU_VAR
     """The ``-D`` options of ``kernels/combine.cl``: ``D`` directions, ``S`` scales, ``lanes`` points a work item."""
     return (f"-DRELIEF_D={n_directions}", f"-DRELIEF_S={n_scales}", f"-DRELIEF_LANES={lanes}",
             f"-DRELIEF_RADIANCE={FIXED_SLOTS}", f"-DRELIEF_CONFIDENCE_WEIGHT={CONFIDENCE_WEIGHT!r}f",
+            f"-DRELIEF_TONE_FLOOR={FILTER_TONE_FLOOR!r}f",
             f"-DRELIEF_MAX_COEFFICIENT={MAX_COEFFICIENT!r}f", f"-DRELIEF_STRENGTH_REFERENCE={STRENGTH_REFERENCE!r}f",
             *arrays.kernel_options(n_scales))
 

@@ -12,7 +12,8 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, FEATURE_FILTER_SAMPLE, CombineParameters
+from pvrelief.params import (CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, FEATURE_FILTER_SAMPLE, FILTER_TONE_FLOOR,
+                             CombineParameters)
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
@@ -133,8 +134,8 @@ class NumpyPrepared:
         s = self.sums
         S = s["w_free"].shape[1]
         alpha = np.broadcast_to(np.asarray(params.scale_weights), s["w_free"].shape)
-        if params.feature_filter is not None:
-            alpha = alpha * _smoothstep(*params.feature_filter, s["filter"])
+        # the filter fades what the picture draws, not the combination (docs/math.md 6.4)
+        kept = alpha if params.feature_filter is None else alpha * _smoothstep(*params.feature_filter, s["filter"])
         alpha_sum = alpha.sum(1)
         # per direction and per unit of alpha, so that the confidence is that of a mean fit
         per_fit = self.n_directions * np.where(alpha_sum > 0, alpha_sum, 1.0) * CONFIDENCE_WEIGHT
@@ -154,11 +155,13 @@ class NumpyPrepared:
         c_free, c_membership = confidence(w_free), confidence(w_membership)
         c_feature, c_inflection = confidence(w_feature), confidence(w_inflection)
         alpha_bar = alpha_sum / S
+        kept_bar = kept.sum(1) / S
+        tone_bar = FILTER_TONE_FLOOR * alpha_bar + (1 - FILTER_TONE_FLOOR) * kept_bar
         radiance = total((self.radiance_weight * np.exp2(params.gamma * self.log_attenuation)).sum(2))
         inflection = np.array([0.0, 1.0, 0.0])
         membership = inflection + c_membership[:, None] * (ratio(total(self.membership), w_membership) - inflection)
         visibility = ratio(total(s["visibility"]), w_free)
-        turn = params.beta * alpha_bar * c_free
+        turn = params.beta * tone_bar * c_free
 
         nb = self.base_normal
         normal_sum = total(self.normal)
@@ -178,13 +181,13 @@ class NumpyPrepared:
         outputs = {
             "relief_membership": membership,
             "relief_normal": shading,
-            "relief_curvature": alpha_bar * c_feature * ratio(radiance, w_feature),
+            "relief_curvature": tone_bar * c_feature * ratio(radiance, w_feature),
             "relief_mean_curvature": c_free * ratio(total(s["kappa0"]), w_free),
             "relief_feature_curvature": c_feature * ratio(total(s["kappa_feature"]), w_feature),
-            "relief_visibility": np.clip(1 + alpha_bar * c_free * (visibility - 1), 0, 1),
+            "relief_visibility": np.clip(1 + tone_bar * c_free * (visibility - 1), 0, 1),
             "relief_height_fit": c_free * ratio(total(s["height"]), w_free),
             "relief_inflection_distance": c_inflection * ratio(total(s["inflection"]), w_inflection),
-            "relief_alpha": alpha_bar * c_free,
+            "relief_alpha": kept_bar * c_free,
             "relief_scale_weight": scale_weight,
         }
         return {name: np.ascontiguousarray(value, dtype=np.float32) for name, value in outputs.items()}
