@@ -12,8 +12,13 @@ import numpy as np
 
 from pvrelief.combine.inputs import Analysis
 from pvrelief.features import INVALID, cubic_features, local_normal, slice_directions
-from pvrelief.params import (CONFIDENCE_WEIGHT, FEATURE_FILTER_QUANTILES, FEATURE_FILTER_SAMPLE, FILTER_TONE_FLOOR,
-                             CombineParameters)
+from pvrelief.params import (
+    CONFIDENCE_WEIGHT,
+    FEATURE_FILTER_QUANTILES,
+    FEATURE_FILTER_SAMPLE,
+    FILTER_TONE_FLOOR,
+    CombineParameters,
+)
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _CHUNK = 8192  # points per preparation chunk (bounds its temporaries)
