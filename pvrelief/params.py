@@ -45,8 +45,9 @@ MESH_SCALE_FRACTIONS = (0.012, 0.021, 0.03)
 #: only cost time; a cubic fitted to so many is smooth).
 MAX_AUTO_SAMPLES = 81
 #: A height field's landform (``relief_scale="auto"``): its heights smoothed over this many times the
-#: largest scale length (docs/math.md 6.6), taken out before the fits.
-LANDFORM_FACTOR = 2.0
+#: largest scale length (docs/math.md 6.6), taken out before the fits (chosen on the legibility suite's
+#: tune half).
+LANDFORM_FACTOR = 0.5
 assert len(GRID_SCALE_MULTIPLES) == len(MESH_SCALE_FRACTIONS)  # n_scales of "auto" holds for both
 #: Slicing directions ``D`` over half a turn.
 DIRECTIONS = 8

@@ -66,7 +66,7 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         A height field only: its landform, the heights smoothed over this
         length (:mod:`pvrelief.analysis.landform`), is taken out before the
         fits, so that the features are those of the relief, not of the hills.
-        Default: twice the largest scale length when the scales are lengths,
+        Default: half the largest scale length when the scales are lengths,
         none with ``scales`` (sample counts: the paper); 0 fits the heights
         as they are (relief over a flat base).
     backend : {"auto", "opencl", "numpy"}, default: "auto"
