@@ -12,7 +12,7 @@ the analysis scales is a fixed dimensionless number:
 (the median of the values above ``1e-6`` of the largest) over a regular sample
 of points ``p``, two tangent directions ``e`` and the half supports ``H`` of the
 scales, ``u2`` the coefficient of the least-squares parabola of the heights at
-``p + t e``, nine values of ``t`` spread over ``[-H, H]`` (``|u2| H`` is the normalised
+``p + t e``, seven values of ``t`` spread over ``[-H, H]`` (``|u2| H`` is the normalised
 coefficient ``|b2|`` of docs/math.md). It is
 homogeneous of degree -1 in the heights, so multiplying ``relief_height`` by any
 ``k`` gives the same rescaled relief and the same features. The drawn geometry
@@ -33,7 +33,7 @@ _GRID_SAMPLES = 256
 _MESH_SAMPLES = 1024
 #: Samples on each side of a slice: the bend is that of their least-squares parabola (three points, the
 #: second difference, weighed the finest detail, which a resampling changes, most).
-_SLICE_HALF = 4
+_SLICE_HALF = 3  # 2: igea against igea subdivided 0.0203 apart, 3 and 4: 0.0193
 #: Vertices around each sample of a mesh's slice, whose plane gives the height there.
 _END_NEIGHBOURS = 8
 #: Bounds of an automatic scale (a flat or broken relief gets 1).
@@ -135,15 +135,21 @@ def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid
     tree = kd_tree()(points, balanced_tree=False, compact_nodes=False)  # built for a few thousand queries
     b, h0, nb = points[sample], height[sample], base_normal[sample]
     level = _level(height[valid])
-    bends = []
-    for e in (frame[sample], np.cross(nb, frame[sample])):
-        across = np.cross(nb, e)
-        for H in _half_supports(scales, spacing):
-            t = H * np.linspace(-1.0, 1.0, 2 * _SLICE_HALF + 1)
-            read = [_height_at(tree, points, height, valid, b + tk * e, e, across) for tk in t[t != 0]]
-            read.insert(_SLICE_HALF, (h0, np.ones(len(b), bool)))  # t = 0: the sample itself
-            heights, ok = np.stack([h for h, _ in read], axis=1), np.all([k for _, k in read], axis=0)
-            bends.append(np.where(ok, _parabola_bend(heights, t, level) * H, np.nan))
+    # every slice's points at once: (direction, scale, offset, sample), t = 0 being the sample itself
+    halves = np.asarray(_half_supports(scales, spacing))
+    unit_t = np.linspace(-1.0, 1.0, 2 * _SLICE_HALF + 1)[np.arange(2 * _SLICE_HALF + 1) != _SLICE_HALF]
+    tangents = np.stack([frame[sample], np.cross(nb, frame[sample])])
+    offsets = halves[:, None] * unit_t  # (scale, offset)
+    targets = b + offsets[None, :, :, None, None] * tangents[:, None, None]
+    across = np.broadcast_to(np.cross(nb, tangents)[:, None, None], targets.shape)
+    read, ok = _height_at(tree, points, height, valid, targets.reshape(-1, 3),
+                          np.broadcast_to(tangents[:, None, None], targets.shape).reshape(-1, 3),
+                          across.reshape(-1, 3))
+    read, ok = read.reshape(targets.shape[:-1]), ok.reshape(targets.shape[:-1])
+    heights = np.insert(read, _SLICE_HALF, h0, axis=2)  # (direction, scale, 9, sample)
+    ok = ok.all(axis=2)
+    bends = [np.where(ok[d, j], _parabola_bend(heights[d, j].T, np.insert(offsets[j], _SLICE_HALF, 0.0), level)
+                      * halves[j], np.nan) for d in range(2) for j in range(len(halves))]
     return _scale_from_bends(bends)
 
 
