@@ -58,8 +58,7 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     >>> bool(np.abs(base - hills).max() < 0.03)
     True
     """
-    from scipy import fft  # (here: a mesh's command need not wait for it)
-
+    # NumPy's FFT, not SciPy's: importing scipy.fft (it loads scipy.special) takes longer than these transforms
     ry, rx = reach(scale, dx, dy)
     sigma = SIGMA_PER_SCALE * scale
     # offsets q - p of the kernel's cells, in units of sigma (well scaled moments); the kernel is separable:
@@ -70,14 +69,14 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     z = np.where(valid, height, 0.0).astype(np.float64)
     # correlation with k(q - p) (q - p)^a: convolution with the flipped kernel, i.e. the odd moments' sign turned
     shape = [n + 2 * r for n, r in zip(height.shape, (ry, rx))]
-    size = [fft.next_fast_len(n, real=True) for n in shape]
+    size = [_fast_length(n) for n in shape]
     ny, nx = height.shape
 
     def spectrum(ay, ax):  # of the flipped kernel: the outer product of its factors' (no 2D transform)
-        return np.outer(fft.fft((gy * oy**ay)[::-1], size[0]), fft.rfft((gx * ox**ax)[::-1], size[1]))
+        return np.outer(np.fft.fft((gy * oy**ay)[::-1], size[0]), np.fft.rfft((gx * ox**ax)[::-1], size[1]))
 
     def correlate(data_spectrum, ay, ax):
-        full = fft.irfft2(data_spectrum * spectrum(ay, ax), size, workers=-1)
+        full = np.fft.irfft2(data_spectrum * spectrum(ay, ax), size)
         return full[ry : ry + ny, rx : rx + nx]
 
     if np.all(valid):  # the weights' moments are products of their rows' and columns' (the outside has none)
@@ -89,11 +88,11 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
         m00, m10, m01 = np.outer(wy[0], wx[0]), np.outer(wy[0], wx[1]), np.outer(wy[1], wx[0])
         m20, m11, m02 = np.outer(wy[0], wx[2]), np.outer(wy[1], wx[1]), np.outer(wy[2], wx[0])
     else:
-        w_f = fft.rfft2(valid.astype(np.float64), size, workers=-1)
+        w_f = np.fft.rfft2(valid.astype(np.float64), size)
         m00, m10, m01 = (correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
         m20, m11, m02 = (correlate(w_f, ay, ax) for ay, ax in ((0, 2), (1, 1), (2, 0)))
         del w_f
-    z_f = fft.rfft2(z, size, workers=-1)
+    z_f = np.fft.rfft2(z, size)
     z0, zx, zy = (correlate(z_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
     # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
     det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
@@ -104,3 +103,14 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))
     return np.where(planar, numerator / np.where(planar, det, 1.0), mean)
 
+
+def _fast_length(n: int) -> int:
+    """The least length ``>= n`` whose only prime factors are 2, 3 and 5 (``scipy.fft.next_fast_len(n, real=True)``)."""
+    while True:
+        m = n
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        if m == 1:
+            return n
+        n += 1
