@@ -256,6 +256,30 @@ def _built_program(context, filename, options):
         raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
 
 
+def warm_up(programs=None) -> None:
+    """Make the context and build ``programs()`` (``(filename, options)`` pairs) on a thread of their own.
+
+    For a caller that needs them after some host work: the device is found and
+    the programs built (or read from PoCL's cache) meanwhile, on another core
+    (PoCL's compiler releases the GIL); :func:`build_program` then finds them
+    built, or waits for the build under way. ``programs`` is called once the
+    context exists (the options may depend on the device). Failures are left
+    for the caller's own calls to report.
+    """
+    if cl is None:
+        return
+
+    def run():
+        try:
+            _context_and_queue()
+            for filename, options in programs() if programs is not None else ():
+                build_program(filename, options)
+        except Exception:  # reported by the caller's own calls, in its thread
+            pass
+
+    threading.Thread(target=run, name="pvrelief-opencl", daemon=True).start()
+
+
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$', re.MULTILINE)
 
 

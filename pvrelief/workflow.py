@@ -19,12 +19,13 @@ import pyvista as pv
 
 from pvrelief import params
 from pvrelief._memory import release
-from pvrelief._opencl import resolve_backend
+from pvrelief._opencl import device_variant, resolve_backend, warm_up
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis.api import analyze_with
 from pvrelief.blocks import relief_blocks
 from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
+from pvrelief.combine.opencl import build_options as combine_options
 from pvrelief.decompose import decompose
 
 #: The stages of :func:`relief`, in order.
@@ -136,6 +137,9 @@ def relief(
     if todo != ("combine",):  # bad combination parameters fail before the long stages
         combination.for_scales(analysis.n_scales)
     n = len(todo)
+    if "analyze" in todo and backend != "numpy":  # the device and the combination's kernels, found meanwhile
+        warm_up(lambda: [("combine.cl", combine_options(analysis.directions, analysis.n_scales,
+                                                        device_variant().lanes))])
     if "decompose" in todo:
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))

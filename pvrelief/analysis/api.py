@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from pvrelief import params
-from pvrelief._opencl import resolve_backend
+from pvrelief._opencl import resolve_backend, warm_up
 from pvrelief._progress import check_progress
 from pvrelief._validate import check_allocation
 from pvrelief.analysis import landform, opencl, reference, vertical
@@ -211,6 +211,9 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
     check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl, whole=whole),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
                      f"in {directions} directions")
+    if fits_of is opencl:  # the kernels built while the host prepares their inputs
+        program = opencl.fits_program(isinstance(relief, ReliefGrid), scales, directions)
+        warm_up(lambda: [program])
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size

@@ -24,6 +24,14 @@ def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
     return tuple(options)
 
 
+def fits_program(grid: bool, scales, directions: int) -> tuple[str, tuple[str, ...]]:
+    """The kernel file and build options of the fits of a grid or of a mesh (:func:`pvrelief._opencl.build_program`)."""
+    if grid:
+        return "grid_fits.cl", _scale_options(scales, directions)
+    kmax = (scales[-1] - 1) // 2
+    return "mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax))
+
+
 def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False,
              progress=None):
     """Return the ``(n, D, S, 5)`` float32 fits of ``mesh`` computed with OpenCL."""
@@ -95,9 +103,7 @@ class MeshWalks:
             frame = frame.pop()
         n = len(mesh.valid)
         self.n, self.directions, self.n_scales, self.dt = n, directions, len(scales), float(dt)
-        kmax = (scales[-1] - 1) // 2
-        self.program = ocl.build_program("mesh_walk.cl",
-                                         _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax)))
+        self.program = ocl.build_program(*fits_program(False, scales, directions))
         #: The vertices in the walks' order: ``order[k]`` is the vertex fitted k-th (near vertices together).
         self.order = order = spatial_order(mesh.points).astype(np.int32)
         self._rank = rank = np.empty(n, dtype=np.int32)  # the walks' number of each vertex
@@ -258,7 +264,7 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=Non
     wy, wx = r1 - r0, c1 - c0
     ks = [(s - 1) // 2 for s in scales]
     kmax = ks[-1]
-    program = ocl.build_program("grid_fits.cl", _scale_options(scales, directions))
+    program = ocl.build_program(*fits_program(True, scales, directions))
     fast_kernel = ocl.cl.Kernel(program, "grid_fast")
     general_kernel = ocl.cl.Kernel(program, "grid_general")
     queue = ocl.get_queue()
