@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import params
+from pvrelief._sparse import pool
 from pvrelief._validate import check_choice
 from pvrelief.shading.cells import CellShader
 from pvrelief.shading.styles import STYLES
@@ -131,9 +132,11 @@ def top_down_picture(
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)[None, :]
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
-    # A few rows at a time: the temporaries stay in the cache.
+    # A few rows at a time: the temporaries stay in the cache. The blocks are shaded on every core (NumPy releases
+    # the GIL in their passes), each into its own rows.
     block = max(1, _BLOCK_PIXELS // len(i0))
-    for first in range(0, len(j0), block):
+
+    def shade(first):
         lower_left = j0[first : first + block, None] * nx + i0[None, :]  # a: the cell's lower left corner
         s = (fy[first : first + block] - j0[first : first + block]).astype(np.float32)[:, None]
         # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, b and d its lower right and
@@ -155,4 +158,7 @@ def top_down_picture(
         window[first : first + block, :, :3] = rgb
         if transparent_background:
             window[first : first + block, :, 3] = 255 if not holes else np.where(drawn, 255, 0)
+
+    shader.textures()  # made once, before the threads share the shader
+    list(pool().map(shade, range(0, len(j0), block)))
     return picture
