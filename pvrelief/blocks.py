@@ -1,4 +1,4 @@
-"""A mesh analysed and combined block by block, its fits never whole in memory.
+"""A mesh analysed and combined block by block, a height field band by band: their fits never whole in memory.
 
 ``pvrelief render`` and ``pvrelief analyze`` without ``--fits`` need the
 combined arrays, not the fits (``D * S * 5`` floats a point, 480 bytes with the
@@ -14,6 +14,11 @@ points of :func:`pvrelief.combine.reference.filter_sample` (all of them up to
 :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`, else a fixed sample). Those
 points are fitted first, their thresholds found, and their fits kept for their
 blocks: no vertex is fitted twice.
+
+:func:`relief_bands` does the same for a height field on OpenCL, a band of
+rows at a time (:data:`GRID_BAND` cells). Its sample spreads over every band,
+so with the automatic filter the bands are fitted twice: once for the
+thresholds, once to combine (the fits of 1000 x 1000 cells are 480 MB whole).
 """
 
 from __future__ import annotations
@@ -28,9 +33,12 @@ from pvrelief.analysis import opencl
 from pvrelief.analysis.api import MESH_BLOCK, plan_analysis, valid_fits, warn_if_mostly_invalid
 from pvrelief.combine.api import prepare, record_combination
 from pvrelief.combine.inputs import Analysis, half_supports
-from pvrelief.combine.reference import filter_sample
+from pvrelief.combine.reference import auto_feature_filter, filter_sample
 
-__all__ = ["relief_blocks"]
+__all__ = ["relief_bands", "relief_blocks"]
+
+#: Cells per band of a height field analysed and combined band by band (:func:`relief_bands`), about: whole rows.
+GRID_BAND = 1 << 16
 
 
 def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: params.CombineParameters, *,
@@ -140,6 +148,106 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
         del sample_fits, walks
     warn_if_mostly_invalid(None, plan.relief, plan.scales, plan.dt, counted=tuple(counted))
     output = plan.output(dataset, deep=not own)
+    plan.record(output)
+    record_combination(output, outputs, checked)
+    return output
+
+
+def relief_bands(dataset, analysis: params.AnalysisParameters, combination: params.CombineParameters, *,
+                 progress_bar=False, progress=None, band=GRID_BAND):
+    """Analyse and combine a height field a band of rows at a time, with OpenCL: the combined dataset, without
+    ``relief_fits``.
+
+    The result is :func:`pvrelief.combine` of :func:`pvrelief.analyze` of
+    ``dataset`` (the same arrays, cell for cell: every cell is fitted by the
+    same kernel whatever its band), less the fits, which are held a band at a
+    time (480 bytes a cell with the defaults: 480 MB for 1000 x 1000 cells
+    whole). The thresholds of an ``"auto"`` feature filter are quantiles over
+    the cells of :func:`pvrelief.combine.reference.filter_sample`, spread over
+    the whole raster: a first pass over the bands reads them, and the second
+    fits the bands again to combine them (fitting twice costs less than
+    writing and reading the whole raster's fits).
+
+    Parameters
+    ----------
+    dataset : pyvista.ImageData
+        A height field (``relief_height``).
+    analysis, combination : pvrelief.params.AnalysisParameters, pvrelief.params.CombineParameters
+        The parameters of the analysis and of the combination.
+    progress_bar : bool, default: False
+        Show a progress bar over the cells.
+    progress : callable, optional
+        Called as ``progress(done, total)`` as the bands are fitted.
+    band : int
+        Cells per band, about (whole rows, at least one).
+
+    Returns
+    -------
+    pyvista.ImageData
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pvrelief
+    >>> from pvrelief.blocks import relief_bands
+    >>> from pvrelief.params import AnalysisParameters, CombineParameters
+    >>> y, x = np.mgrid[0:48, 0:48] * 0.1
+    >>> grid = pvrelief.height_field(0.2 * np.sin(3 * x) * np.cos(2 * y), spacing=0.1)
+    >>> out = relief_bands(grid, AnalysisParameters(scales=(9, 15), directions=4),
+    ...                    CombineParameters(feature_filter="auto"), band=500)
+    >>> "relief_membership" in out.point_data, "relief_fits" in out.point_data
+    (True, False)
+    """
+    plan = plan_analysis(dataset, analysis, backend="opencl", whole=False)
+    if not plan.grid:
+        raise TypeError("relief_bands analyses height fields; a mesh goes through relief_blocks")
+    checked = combination.for_scales(len(plan.scales))
+    ny, nx = plan.relief.shape
+    n = ny * nx
+    frame = np.asarray(plan.frame, dtype=np.float32)
+    base_normal = np.asarray(plan.base_normal, dtype=np.float32)
+    fitter = opencl.GridFits(plan.relief, plan.scales, plan.directions, plan.dt)
+    half = half_supports(plan.scales, plan.dt)
+    rows_per_band = max(1, int(band) // nx)
+    bands = [(first, min(first + rows_per_band, ny)) for first in range(0, ny, rows_per_band)]
+    buffer = np.empty(min(rows_per_band, ny) * nx * plan.directions * len(plan.scales) * 5, dtype=np.float32)
+
+    def fitted(rows):  # a band's fits and the combination's view of them (as relief_fits holds them)
+        cells = slice(rows[0] * nx, rows[1] * nx)
+        fits = fitter.fit((slice(*rows), slice(0, nx)), out=buffer)
+        data = Analysis(fits.reshape(len(fits), -1), frame[cells], base_normal[cells], plan.directions,
+                        tuple(plan.scales), half, key=None, owners=(), vertical_scale=plan.vertical_scale)
+        return fits, data, cells
+
+    outputs = {}
+    counted = [0, 0]
+    auto = checked.feature_filter == "auto"
+    with reporter(n * (2 if auto else 1), "relief analysis", bar=progress_bar, callback=progress) as bar:
+        if auto:  # its thresholds first, from the cells they are read on, band by band
+            sample = filter_sample(n)
+            measures, weights = [], []
+            for rows in bands:
+                _, data, cells = fitted(rows)
+                lo, hi = np.searchsorted(sample, [cells.start, cells.stop])
+                measure, weight = prepare(data, "opencl").filter_measures(data, sample[lo:hi] - cells.start)
+                measures.append(measure)
+                weights.append(weight)
+                bar.update(cells.stop - cells.start)
+            thresholds = auto_feature_filter(np.concatenate(measures), np.concatenate(weights), plan.directions)
+            checked = dataclasses.replace(checked, feature_filter=thresholds)
+            del measures, weights, sample
+        for rows in bands:
+            fits, data, cells = fitted(rows)
+            done, total = valid_fits(fits)
+            counted[0] += done
+            counted[1] += total
+            for name, values in prepare(data, "opencl").combine(checked, data).items():
+                if name not in outputs:
+                    outputs[name] = np.empty((n, *values.shape[1:]), dtype=values.dtype)
+                outputs[name][cells] = values
+            bar.update(cells.stop - cells.start)
+    warn_if_mostly_invalid(None, plan.relief, plan.scales, plan.dt, counted=tuple(counted))
+    output = plan.output(dataset)
     plan.record(output)
     record_combination(output, outputs, checked)
     return output

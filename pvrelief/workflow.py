@@ -19,10 +19,10 @@ import pyvista as pv
 
 from pvrelief import params
 from pvrelief._memory import release
-from pvrelief._opencl import device_variant, resolve_backend, warm_up
+from pvrelief._opencl import device_variant, opencl_available, resolve_backend, warm_up
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis.api import analyze_with
-from pvrelief.blocks import relief_blocks
+from pvrelief.blocks import relief_bands, relief_blocks
 from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.combine.opencl import build_options as combine_options
@@ -93,8 +93,9 @@ def relief(
         drops them once combined, and the combination's cached preparation
         with them: what a single picture needs, in less memory (on a
         1000 x 1000 raster with the defaults, about 900 MB less). A mesh is
-        then analysed and combined block by block (:mod:`pvrelief.blocks`):
-        its fits are never whole in memory.
+        then analysed and combined block by block, a height field band by
+        band on OpenCL (:mod:`pvrelief.blocks`): their fits are never whole
+        in memory.
     **parameters
         Fields of either object, e.g. ``scales=(9, 15)`` or ``gamma=2``
         (:func:`pvrelief.params.parameters`): they replace the objects' values.
@@ -148,6 +149,13 @@ def relief(
         result = relief_blocks(dataset, analysis, combination, backend=backend, progress_bar=progress_bar,
                                progress=staged(progress, todo.index("analyze"), n), own="decompose" in todo)
         release()
+        if progress is not None:
+            progress(float(n), n)
+        return result
+    if "analyze" in todo and not keep_fits and (backend == "opencl" or (backend == "auto" and opencl_available())):
+        # a height field on OpenCL: a band of rows at a time, its fits never whole in memory
+        result = relief_bands(dataset, analysis, combination, progress_bar=progress_bar,
+                              progress=staged(progress, todo.index("analyze"), n))
         if progress is not None:
             progress(float(n), n)
         return result

@@ -17,7 +17,7 @@ from pvrelief._opencl import opencl_available
 from pvrelief.analysis import opencl, reference
 from pvrelief.analysis.inputs import prepare, tangent_frame
 from pvrelief.analysis.topology import build_topology
-from pvrelief.blocks import relief_blocks
+from pvrelief.blocks import relief_bands, relief_blocks
 from pvrelief.combine.reference import filter_sample
 from pvrelief.params import FEATURE_FILTER_SAMPLE, AnalysisParameters, CombineParameters
 
@@ -51,6 +51,49 @@ def test_blocks_give_the_combination_of_the_whole_analysis_point_for_point(lumpy
         np.testing.assert_array_equal(blocks.field_data[name], whole.field_data[name], err_msg=name)
     assert blocks.n_points == whole.n_points and np.array_equal(blocks.regular_faces, whole.regular_faces)
     assert "relief_fits" not in lumpy.point_data and "relief_membership" not in lumpy.point_data  # untouched
+
+
+@pytest.fixture(scope="module")
+def hills():
+    """A height field with a hole and a lopsided edge: every kernel of the grid fits, about 6,000 cells."""
+    y, x = np.mgrid[0:70, 0:90] * 0.1
+    height = 0.3 * np.sin(2 * x) * np.cos(3 * y) + 0.05 * np.sin(11 * x + 7 * y)
+    height[30:36, 40:47] = np.nan  # nodata
+    return pvrelief.height_field(height, spacing=(0.1, 0.1), nodata=np.nan)
+
+
+@needs_opencl
+@pytest.mark.parametrize("feature_filter", ["auto", None, (0.01, 0.05)])
+def test_bands_give_the_combination_of_the_whole_analysis_cell_for_cell(hills, feature_filter, monkeypatch):
+    # a sample smaller than the grid, bands smaller than both, the last one shorter: every path of relief_bands
+    monkeypatch.setattr(combine_reference, "FEATURE_FILTER_SAMPLE", 1500)
+    analysis = AnalysisParameters(scales=(9, 15), directions=4)
+    combination = CombineParameters(feature_filter=feature_filter)
+    whole = workflow.relief(hills, analysis=analysis, combination=combination, backend="opencl", keep_fits=True)
+    bands = relief_bands(hills, analysis, combination, band=1000)
+    assert "relief_fits" not in bands.point_data
+    assert list(bands.point_data.keys()) == [name for name in whole.point_data.keys() if name != "relief_fits"]
+    for name in bands.point_data.keys():
+        np.testing.assert_array_equal(bands.point_data[name], whole.point_data[name], err_msg=name)
+    for name in whole.field_data.keys():
+        np.testing.assert_array_equal(bands.field_data[name], whole.field_data[name], err_msg=name)
+    assert "relief_membership" not in hills.point_data  # untouched
+
+
+@needs_opencl
+def test_a_raster_picture_without_fits_goes_band_by_band(hills, monkeypatch):
+    import pvrelief.blocks
+
+    calls = []
+    original = pvrelief.blocks.relief_bands
+    monkeypatch.setattr(workflow, "relief_bands", lambda *a, **k: calls.append(1) or original(*a, **k))
+    seen = []
+    out = workflow.relief(hills, scales=(9, 15), directions=4, keep_fits=False,
+                          progress=lambda done, total: seen.append((done, total)))
+    assert calls == [1] and "relief_fits" not in out.point_data and "relief_membership" in out.point_data
+    assert seen[-1] == (2.0, 2) and all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
+    numpy = workflow.relief(hills, scales=(9, 15), directions=4, keep_fits=False, backend="numpy")
+    assert calls == [1] and "relief_membership" in numpy.point_data  # the NumPy reference: the whole analysis
 
 
 def test_a_picture_without_fits_goes_block_by_block(lumpy, monkeypatch):

@@ -217,8 +217,8 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size
-        base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
-        frame = np.tile([1.0, 0.0, 0.0], (n, 1))
+        base_normal, frame = np.zeros((n, 3), dtype=np.float32), np.zeros((n, 3), dtype=np.float32)
+        base_normal[:, 2] = frame[:, 0] = 1.0  # +z and +x, exact in float32: what the kernels read
         detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         landform_scale = landform_scale_of(parameters, lengths)
         relief = dataclasses.replace(relief, height=landform.fitted_heights(

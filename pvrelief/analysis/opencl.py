@@ -259,89 +259,124 @@ def fit_grid(grid: ReliefGrid, scales, directions: int, dt: float, *, window=Non
     ``window`` (``(rows, cols)``, two slices of step 1) picks the cells to fit,
     row by row; the others are only sampled (the halo of a tile). Default: all.
     """
-    ny, nx = grid.shape
-    (r0, r1), (c0, c1) = grid_window(grid.shape, window)
-    wy, wx = r1 - r0, c1 - c0
-    ks = [(s - 1) // 2 for s in scales]
-    kmax = ks[-1]
-    program = ocl.build_program(*fits_program(True, scales, directions))
-    fast_kernel = ocl.cl.Kernel(program, "grid_fast")
-    general_kernel = ocl.cl.Kernel(program, "grid_general")
-    queue = ocl.get_queue()
-    reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
-    normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
+    return GridFits(grid, scales, directions, dt).fit(window, progress_bar=progress_bar, progress=progress)
 
-    # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
-    mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
-    pitch = nx + 2 * mx + 8
-    padded_shape = (ny + 2 * my, pitch)
-    grid_size = padded_shape[0] * pitch
 
-    def padded(values):
-        out = np.zeros(padded_shape, dtype=np.float32)
-        out[my : my + ny, mx : mx + nx] = values
-        return out
+class GridFits:
+    """The kernels of ``kernels/grid_fits.cl`` over one height field: its grids on the device, fitted window by window.
 
-    h_buf = ocl.to_device(padded(grid.height - reference))  # float32 keeps the relief, not the altitude
-    valid_buf = ocl.to_device(padded(grid.valid))
-    thetas = np.pi * np.arange(directions) / directions
-    a_buf = ocl.to_device(np.stack([padded(abs_normal_dot(normals, th)) for th in thetas]))
-    taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
+    :meth:`fit` fits any window of cells, so that a raster can be analysed and
+    combined a band of rows at a time (:func:`pvrelief.blocks.relief_bands`),
+    its fits never whole in memory. The padded grids, the normals' terms and
+    the taps are made once.
+    """
 
-    # window pixels for the general kernel: near the grid's edge, or whose slices touch nodata
-    fast_rows = (max(r0, my), min(r1, ny - my))
-    fast_cols = (max(c0, mx), min(c1, nx - mx))
-    general = np.ones((wy, wx), dtype=bool)
-    if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
-        general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
-    if not grid.valid.all():
-        from scipy import ndimage  # only here: a complete grid does without (and its import time)
+    def __init__(self, grid: ReliefGrid, scales, directions: int, dt: float):
+        ny, nx = grid.shape
+        self.grid, self.directions, self.dt = grid, directions, float(dt)
+        self.ks = ks = [(s - 1) // 2 for s in scales]
+        kmax = ks[-1]
+        program = ocl.build_program(*fits_program(True, scales, directions))
+        self._fast_kernel = ocl.cl.Kernel(program, "grid_fast")
+        self._general_kernel = ocl.cl.Kernel(program, "grid_general")
+        self.reference = reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
+        normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
 
-        near = ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant", cval=0)
-        general |= near[r0:r1, c0:c1]
-    per_row = (wx + 7) // 8
-    padded_general = np.zeros((wy, per_row * 8), dtype=bool)
-    padded_general[:, :wx] = general
-    general_blocks = np.flatnonzero(padded_general.reshape(wy, per_row, 8).any(axis=2)).astype(np.int32)
-    interior_cols, interior_rows = max(0, fast_cols[1] - fast_cols[0]), max(0, fast_rows[1] - fast_rows[0])
-    window_args = (np.int32(r0), np.int32(c0), np.int32(wx))
+        # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
+        self.mx, self.my = mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
+        self.pitch = pitch = nx + 2 * mx + 8
+        padded_shape = (ny + 2 * my, pitch)
+        self.grid_size = padded_shape[0] * pitch
 
-    fits = np.empty((wy * wx, directions, len(ks), 5), dtype=np.float32)
-    out = ocl.host_output(fits)  # the kernels write the fits in place
-    total = interior_cols * interior_rows + 8 * len(general_blocks)
-    with reporter(total, "relief analysis", bar=progress_bar, callback=progress) as bar:
-        if interior_cols and interior_rows:
-            ring = [_ring_taps(offsets, weights, ks, pitch) for offsets, weights in taps]
-            tap_off = np.concatenate([r[0] for r in ring])
-            tap_w = np.concatenate([r[1] for r in ring])
-            ring_end = np.concatenate([r[2] + sum(len(q[0]) for q in ring[:i]) for i, r in enumerate(ring)])
-            fixed = (ocl.to_device(tap_off), ocl.to_device(tap_w), ocl.to_device(ring_end.astype(np.int32)))
-            gain_buf = ocl.to_device(_gains(ks, dt))
-            blocks = (interior_cols + 7) // 8
-            rows_per_launch = max(1, (1 << 14) // blocks)
-            for row0 in range(fast_rows[0], fast_rows[1], rows_per_launch):
-                rows = min(rows_per_launch, fast_rows[1] - row0)
-                fast_kernel(
-                    queue, (blocks, rows), None,
-                    h_buf, a_buf, np.int32(grid_size), *fixed, gain_buf,
-                    np.int32(pitch), np.int32(mx), np.int32(my),
-                    np.int32(fast_cols[0]), np.int32(fast_cols[1]), np.int32(row0), np.float32(reference),
-                    *window_args, out,
-                ).wait()  # fmt: skip
-                bar.update(rows * interior_cols)
-        if len(general_blocks):
-            offsets = np.stack([(o[..., 1] * pitch + o[..., 0]) for o, _ in taps]).astype(np.int32)
-            weights = np.stack([w for _, w in taps]).astype(np.float32)
-            fixed = (ocl.to_device(offsets.reshape(-1, 4)), ocl.to_device(weights.reshape(-1, 4)))
-            ocl.launch_chunked(
-                general_kernel, len(general_blocks),
-                lambda start, count: (
-                    h_buf, a_buf, valid_buf, np.int32(grid_size), *fixed,
-                    ocl.to_device(general_blocks[start : start + count]), np.int32(count),
-                    np.int32(pitch), np.int32(mx), np.int32(my), *window_args,
-                    np.float32(dt), np.float32(reference), out,
-                ),
-                chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
-            )  # fmt: skip
-    ocl.read_back(out, fits)
-    return fits
+        def padded(values):
+            out = np.zeros(padded_shape, dtype=np.float32)
+            out[my : my + ny, mx : mx + nx] = values
+            return out
+
+        # float32 keeps the relief, not the altitude; on a CPU device the buffers are these arrays themselves
+        self._h_buf = ocl.host_buffer(padded(grid.height - reference))
+        self._valid_buf = ocl.host_buffer(padded(grid.valid))
+        thetas = np.pi * np.arange(directions) / directions
+        absnq = np.empty((directions, *padded_shape), dtype=np.float32)
+        for k, theta in enumerate(thetas):
+            absnq[k] = padded(abs_normal_dot(normals, theta))
+        self._a_buf = ocl.host_buffer(absnq)
+        del normals
+        self._taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
+        self._near = None  # cells whose slices may touch nodata: made when first needed
+        self._fast_fixed = self._general_fixed = None
+
+    def fit(self, window=None, *, out=None, progress_bar=False, progress=None) -> np.ndarray:
+        """The ``(cells, D, S, 5)`` float32 fits of ``window`` (``(rows, cols)``, as :func:`fit_grid`'s), row by row.
+
+        ``out``: a float32 array of at least that size to write them into (its start, reshaped, is returned).
+        """
+        grid, directions, ks, pitch, mx, my = self.grid, self.directions, self.ks, self.pitch, self.mx, self.my
+        ny, nx = grid.shape
+        (r0, r1), (c0, c1) = grid_window(grid.shape, window)
+        wy, wx = r1 - r0, c1 - c0
+        queue = ocl.get_queue()
+        # window pixels for the general kernel: near the grid's edge, or whose slices touch nodata
+        fast_rows = (max(r0, my), min(r1, ny - my))
+        fast_cols = (max(c0, mx), min(c1, nx - mx))
+        general = np.ones((wy, wx), dtype=bool)
+        if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
+            general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
+        if not grid.valid.all():
+            if self._near is None:
+                from scipy import ndimage  # only here: a complete grid does without (and its import time)
+
+                self._near = ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant",
+                                                    cval=0)
+            general |= self._near[r0:r1, c0:c1]
+        per_row = (wx + 7) // 8
+        padded_general = np.zeros((wy, per_row * 8), dtype=bool)
+        padded_general[:, :wx] = general
+        general_blocks = np.flatnonzero(padded_general.reshape(wy, per_row, 8).any(axis=2)).astype(np.int32)
+        interior_cols, interior_rows = max(0, fast_cols[1] - fast_cols[0]), max(0, fast_rows[1] - fast_rows[0])
+        window_args = (np.int32(r0), np.int32(c0), np.int32(wx))
+
+        size = wy * wx * directions * len(ks) * 5
+        fits = np.empty(size, dtype=np.float32) if out is None else out.reshape(-1)[:size]
+        fits = fits.reshape(wy * wx, directions, len(ks), 5)
+        device_out = ocl.host_output(fits)  # the kernels write the fits in place
+        total = interior_cols * interior_rows + 8 * len(general_blocks)
+        with reporter(total, "relief analysis", bar=progress_bar, callback=progress) as bar:
+            if interior_cols and interior_rows:
+                if self._fast_fixed is None:
+                    ring = [_ring_taps(offsets, weights, ks, pitch) for offsets, weights in self._taps]
+                    tap_off = np.concatenate([r[0] for r in ring])
+                    tap_w = np.concatenate([r[1] for r in ring])
+                    ring_end = np.concatenate([r[2] + sum(len(q[0]) for q in ring[:i]) for i, r in enumerate(ring)])
+                    self._fast_fixed = (ocl.to_device(tap_off), ocl.to_device(tap_w),
+                                        ocl.to_device(ring_end.astype(np.int32)), ocl.to_device(_gains(ks, self.dt)))
+                blocks = (interior_cols + 7) // 8
+                rows_per_launch = max(1, (1 << 14) // blocks)
+                for row0 in range(fast_rows[0], fast_rows[1], rows_per_launch):
+                    rows = min(rows_per_launch, fast_rows[1] - row0)
+                    self._fast_kernel(
+                        queue, (blocks, rows), None,
+                        self._h_buf, self._a_buf, np.int32(self.grid_size), *self._fast_fixed,
+                        np.int32(pitch), np.int32(mx), np.int32(my),
+                        np.int32(fast_cols[0]), np.int32(fast_cols[1]), np.int32(row0), np.float32(self.reference),
+                        *window_args, device_out,
+                    ).wait()  # fmt: skip
+                    bar.update(rows * interior_cols)
+            if len(general_blocks):
+                if self._general_fixed is None:
+                    offsets = np.stack([(o[..., 1] * pitch + o[..., 0]) for o, _ in self._taps]).astype(np.int32)
+                    weights = np.stack([w for _, w in self._taps]).astype(np.float32)
+                    self._general_fixed = (ocl.to_device(offsets.reshape(-1, 4)), ocl.to_device(weights.reshape(-1, 4)))
+                ocl.launch_chunked(
+                    self._general_kernel, len(general_blocks),
+                    lambda start, count: (
+                        self._h_buf, self._a_buf, self._valid_buf, np.int32(self.grid_size), *self._general_fixed,
+                        ocl.to_device(general_blocks[start : start + count]), np.int32(count),
+                        np.int32(pitch), np.int32(mx), np.int32(my), *window_args,
+                        np.float32(self.dt), np.float32(self.reference), device_out,
+                    ),
+                    chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
+                )  # fmt: skip
+        ocl.read_back(device_out, fits)
+        device_out.release()
+        return fits

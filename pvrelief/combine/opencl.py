@@ -110,21 +110,7 @@ class OpenCLPrepared:
         if getattr(self, "_auto_filter", None) is None and self.prep is None and data is not None:
             # not prepared yet: only the two slots it reads are written (the analysis is then combined in one pass,
             # without the prepared buffer's 4 N_SLOTS bytes a point)
-            inputs = self._inputs(data)
-            blocks = self.n_pad // self.lanes
-            host = _opencl.aligned_empty(blocks * 2 * self.S * self.lanes)
-            out = _opencl.host_output(host)
-            with self._lock:
-                cl.Kernel(self.program, "relief_filter_slots")(
-                    self.queue, self._global_size, (self.local_size,), *inputs, out, np.int32(self.n),
-                    np.float32(1.0 / self.vertical_scale)).wait()
-                _opencl.read_back(out, host)
-            for buffer in (*inputs, out):
-                buffer.release()
-            slots = host.reshape(blocks, self.S, 2, self.lanes)
-            block, lane = np.divmod(rows, self.lanes)
-            measure, weight = (slots[block, :, k, lane] for k in (0, 1))
-            self._auto_filter = auto_feature_filter(measure, weight, self.D)
+            self._auto_filter = auto_feature_filter(*self.filter_measures(data, rows), self.D)
         if getattr(self, "_auto_filter", None) is None:
             scales = np.arange(self.S) * self.per_scale
             with self._lock:  # mapped, not copied: only two slots per scale are read
@@ -138,6 +124,26 @@ class OpenCLPrepared:
                 del mapped
             self._auto_filter = auto_feature_filter(measure, weight, self.D)
         return self._auto_filter
+
+    def filter_measures(self, data: Analysis, rows) -> tuple[np.ndarray, np.ndarray]:
+        """The feature filter's measure and ``W_feature`` of the points ``rows``, ``(len(rows), S)`` each, read from
+        the two slots that ``relief_filter_slots`` writes for every point of ``data``, the analysis."""
+        import pyopencl as cl
+
+        inputs = self._inputs(data)
+        blocks = self.n_pad // self.lanes
+        host = _opencl.aligned_empty(blocks * 2 * self.S * self.lanes)
+        out = _opencl.host_output(host)
+        with self._lock:
+            cl.Kernel(self.program, "relief_filter_slots")(
+                self.queue, self._global_size, (self.local_size,), *inputs, out, np.int32(self.n),
+                np.float32(1.0 / self.vertical_scale)).wait()
+            _opencl.read_back(out, host)
+        for buffer in (*inputs, out):
+            buffer.release()
+        slots = host.reshape(blocks, self.S, 2, self.lanes)
+        block, lane = np.divmod(rows, self.lanes)
+        return slots[block, :, 0, lane], slots[block, :, 1, lane]
 
     def combine(self, params: CombineParameters, data: Analysis = None) -> dict:
         """The combined arrays; ``data``, the analysis, is needed until the slots are prepared (the first two calls)."""
