@@ -17,8 +17,9 @@ blocks: no vertex is fitted twice.
 
 :func:`relief_bands` does the same for a height field on OpenCL, a band of
 rows at a time (:data:`GRID_BAND` cells). Its sample spreads over every band,
-so with the automatic filter the bands are fitted twice: once for the
-thresholds, once to combine (the fits of 1000 x 1000 cells are 480 MB whole).
+so with the automatic filter the bands are fitted twice (but the last): once
+for the thresholds, once to combine (the fits of 1000 x 1000 cells are 480 MB
+whole).
 """
 
 from __future__ import annotations
@@ -222,12 +223,14 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     outputs = {}
     counted = [0, 0]
     auto = checked.feature_filter == "auto"
+    last = None  # the first pass's last band, still in the buffer: the second pass starts with it
     with reporter(n * (2 if auto else 1), "relief analysis", bar=progress_bar, callback=progress) as bar:
         if auto:  # its thresholds first, from the cells they are read on, band by band
             sample = filter_sample(n)
             measures, weights = [], []
             for rows in bands:
-                _, data, cells = fitted(rows)
+                last = fitted(rows)
+                _, data, cells = last
                 lo, hi = np.searchsorted(sample, [cells.start, cells.stop])
                 measure, weight = prepare(data, "opencl").filter_measures(data, sample[lo:hi] - cells.start)
                 measures.append(measure)
@@ -236,8 +239,9 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
             thresholds = auto_feature_filter(np.concatenate(measures), np.concatenate(weights), plan.directions)
             checked = dataclasses.replace(checked, feature_filter=thresholds)
             del measures, weights, sample
-        for rows in bands:
-            fits, data, cells = fitted(rows)
+        for rows in reversed(bands):
+            fits, data, cells = last if last is not None else fitted(rows)
+            last = None
             done, total = valid_fits(fits)
             counted[0] += done
             counted[1] += total
