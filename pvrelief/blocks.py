@@ -119,6 +119,8 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
         sample_fits = None
         if checked.feature_filter == "auto":  # its thresholds first, from the points they are read on
             sample = filter_sample(n)
+            if len(sample) == n:  # every point (quantiles care for no order): in the blocks' order, whose fits
+                sample = order  # are then runs of the sample's
             place[sample] = np.arange(len(sample), dtype=np.int32)
             sample_fits = walks.fit(sample, progress=bar)
             data = analysis_of(sample_fits, sample)
@@ -128,7 +130,9 @@ def relief_blocks(dataset, analysis: params.AnalysisParameters, combination: par
             vertices = order[start:start + block]
             known = place[vertices]
             fitted = known >= 0
-            if fitted.any():  # the sample's fits in this block are made already
+            if len(known) and known[0] >= 0 and np.array_equal(known, np.arange(known[0], known[0] + len(known))):
+                fits = sample_fits[known[0]:known[0] + len(known)]  # a run of the sample's fits: no copy
+            elif fitted.any():  # the sample's fits in this block are made already
                 fits = np.empty((len(vertices), *sample_fits.shape[1:]), dtype=sample_fits.dtype)
                 fits[fitted] = sample_fits[known[fitted]]
                 if not fitted.all():
