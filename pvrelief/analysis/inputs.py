@@ -74,8 +74,17 @@ def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | N
         gy, gx = np.gradient(height, dy, dx)
     else:
         gx, gy = _slope(height, valid, 1, dx), _slope(height, valid, 0, dy)
-    normals = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    # (-gx, -gy, 1) / |(-gx, -gy, 1)|, written into the result: no (ny, nx, 3) temporaries (the same sums and quotients)
+    length = gx * gx
+    length += gy * gy
+    length += 1.0
+    np.sqrt(length, out=length)
+    normals = np.empty((*gx.shape, 3), dtype=gx.dtype)
+    np.divide(gx, length, out=normals[..., 0])
+    np.divide(gy, length, out=normals[..., 1])
+    normals[..., :2] *= -1.0
+    np.divide(1.0, length, out=normals[..., 2])
+    return normals
 
 
 def _slope(height, valid, axis, step):
@@ -193,9 +202,10 @@ def _require_height(dataset, n_points: int) -> np.ndarray:
 
 def _check_height_range(height: np.ndarray, valid: np.ndarray) -> None:
     """Refuse heights the float32 analysis cannot hold, the same for both backends."""
-    values = height[valid] if valid.any() else height
+    values = height if valid.all() or not valid.any() else height[valid]
     reference = float(np.mean(values)) if values.size else 0.0
-    spread = float(np.max(np.abs(values - reference))) if values.size else 0.0
+    # max |v - reference| is at the largest or the smallest value (the subtraction is monotonic): no temporary
+    spread = float(np.max([np.max(values) - reference, reference - np.min(values)])) if values.size else 0.0
     if not spread <= MAX_HEIGHT:
         raise ValueError(f"point array 'relief_height' spans {spread:.3g} about its mean, beyond the "
                          f"{MAX_HEIGHT:.0e} the analysis holds (float32): rescale the heights")
