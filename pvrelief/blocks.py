@@ -217,12 +217,14 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     bands = [(first, min(first + rows_per_band, ny)) for first in range(0, ny, rows_per_band)]
     buffer = np.empty(min(rows_per_band, ny) * nx * plan.directions * len(plan.scales) * 5, dtype=np.float32)
 
-    def fitted(rows):  # a band's fits and the combination's view of them (as relief_fits holds them)
+    def analysis_of(fits, cells):  # the combination's view of fits (as relief_fits holds them) of some cells
+        return Analysis(fits, frame[cells], base_normal[cells], plan.directions, tuple(plan.scales), half, key=None,
+                        owners=(), vertical_scale=plan.vertical_scale)
+
+    def fitted(rows):  # a band's fits and the combination's view of them
         cells = slice(rows[0] * nx, rows[1] * nx)
         fits = fitter.fit((slice(*rows), slice(0, nx)), out=buffer)
-        data = Analysis(fits.reshape(len(fits), -1), frame[cells], base_normal[cells], plan.directions,
-                        tuple(plan.scales), half, key=None, owners=(), vertical_scale=plan.vertical_scale)
-        return fits, data, cells
+        return fits, analysis_of(fits.reshape(len(fits), -1), cells), cells
 
     outputs = {}
     counted = [0, 0]
@@ -234,9 +236,11 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
             measures, weights = [], []
             for rows in bands:
                 last = fitted(rows)
-                _, data, cells = last
+                fits, _, cells = last
                 lo, hi = np.searchsorted(sample, [cells.start, cells.stop])
-                measure, weight = prepare(data, "opencl").filter_measures(data, sample[lo:hi] - cells.start)
+                # the band's sampled cells only (a quarter of 1000 x 1000 cells): their measures are theirs alone
+                data = analysis_of(fits.reshape(len(fits), -1)[sample[lo:hi] - cells.start], sample[lo:hi])
+                measure, weight = prepare(data, "opencl").filter_measures(data, np.arange(hi - lo))
                 measures.append(measure)
                 weights.append(weight)
                 bar.update(cells.stop - cells.start)
