@@ -21,6 +21,8 @@ import numpy as np
 SIGMA_PER_SCALE = float(np.sqrt(2.0 * np.log(2.0)))
 #: The kernel's reach, in sigmas (the weight left beyond it is 3e-4 of the peak's).
 _TRUNCATE = 4.0
+# Cells per block of the plane solve.
+_BLOCK_CELLS = 1 << 15
 
 
 def reach(scale: float, dx: float, dy: float) -> tuple[int, int]:
@@ -79,29 +81,42 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
         full = np.fft.irfft2(data_spectrum * spectrum(ay, ax), size)
         return full[ry : ry + ny, rx : rx + nx]
 
-    if np.all(valid):  # the weights' moments are products of their rows' and columns' (the outside has none)
+    complete = bool(np.all(valid))
+    if complete:  # the weights' moments are products of their rows' and columns' (the outside has none)
         def along(g, o, n, r, a):
             return np.convolve(np.ones(n), (g * o**a)[::-1])[r : r + n]
 
         wy = [along(gy, oy, ny, ry, a) for a in range(3)]
         wx = [along(gx, ox, nx, rx, a) for a in range(3)]
-        m00, m10, m01 = np.outer(wy[0], wx[0]), np.outer(wy[0], wx[1]), np.outer(wy[1], wx[0])
-        m20, m11, m02 = np.outer(wy[0], wx[2]), np.outer(wy[1], wx[1]), np.outer(wy[2], wx[0])
     else:
         w_f = np.fft.rfft2(valid.astype(np.float64), size)
-        m00, m10, m01 = (correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
-        m20, m11, m02 = (correlate(w_f, ay, ax) for ay, ax in ((0, 2), (1, 1), (2, 0)))
+        moments = [correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0), (0, 2), (1, 1), (2, 0))]
         del w_f
     z_f = np.fft.rfft2(z, size)
     z0, zx, zy = (correlate(z_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
-    # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
-    det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
-    numerator = z0 * (m20 * m02 - m11 * m11) - m10 * (zx * m02 - m11 * zy) + m01 * (zx * m11 - m20 * zy)
-    held = m00 > 1e-6 * (gy.sum() * gx.sum())
-    mean = np.where(held, z0 / np.where(held, m00, 1.0), height)
-    # a plane needs spread in both directions: the determinant against its value on a full disc of the same weight
-    planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))
-    return np.where(planar, numerator / np.where(planar, det, 1.0), mean)
+    del z_f
+    floor = 1e-6 * (gy.sum() * gx.sum())
+    out = np.empty((ny, nx))
+    # A few rows at a time: the dozen temporaries of the solve stay in the cache, never whole (ny, nx) arrays.
+    step = max(1, _BLOCK_CELLS // nx)
+    for first in range(0, ny, step):
+        rows = slice(first, first + step)
+        if complete:
+            m00, m10, m01 = np.outer(wy[0][rows], wx[0]), np.outer(wy[0][rows], wx[1]), np.outer(wy[1][rows], wx[0])
+            m20, m11, m02 = np.outer(wy[0][rows], wx[2]), np.outer(wy[1][rows], wx[1]), np.outer(wy[2][rows], wx[0])
+        else:
+            m00, m10, m01, m20, m11, m02 = (m[rows] for m in moments)
+        z0r, zxr, zyr = z0[rows], zx[rows], zy[rows]
+        # the plane's value at p: Cramer's rule on the 3 x 3 weighted normal equations
+        det = m00 * (m20 * m02 - m11 * m11) - m10 * (m10 * m02 - m11 * m01) + m01 * (m10 * m11 - m20 * m01)
+        numerator = z0r * (m20 * m02 - m11 * m11) - m10 * (zxr * m02 - m11 * zyr) + m01 * (zxr * m11 - m20 * zyr)
+        held = m00 > floor
+        mean = np.where(held, z0r / np.where(held, m00, 1.0), height[rows])
+        # a plane needs spread in both directions: the determinant against its value on a full disc of the same
+        # weight
+        planar = held & (det > 1e-3 * m00 * np.maximum(m20 * m02, 1e-300))
+        out[rows] = np.where(planar, numerator / np.where(planar, det, 1.0), mean)
+    return out
 
 
 def _fast_length(n: int) -> int:
