@@ -292,8 +292,16 @@ def _optional(data, name, n, components, default, rows=slice(None)):
 
 
 def _unit(vectors):
-    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
-    return np.where(norm > 0, vectors / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
+    """``vectors`` (n, 3) over their lengths, ``+z`` where they have none; float64. The length's sum is
+    ``np.linalg.norm``'s, ((x^2 + y^2) + z^2), without its (n, 3) temporaries."""
+    norm = vectors[:, 0] * vectors[:, 0]
+    norm += vectors[:, 1] * vectors[:, 1]
+    norm += vectors[:, 2] * vectors[:, 2]
+    np.sqrt(norm, out=norm)
+    good = norm > 0
+    out = (vectors / np.where(good, norm, 1.0)[:, None]).astype(np.float64, copy=False)
+    out[~good] = (0.0, 0.0, 1.0)
+    return out
 
 
 def _grid_faces(grid, valid):
