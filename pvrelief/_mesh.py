@@ -78,26 +78,21 @@ def _vertex_sums(point_sets, faces: np.ndarray) -> list:
                               shape=(m, n))
     around = incidence.tocsc()  # column v: the triangles at vertex v, increasing
     del incidence
+    out = [np.zeros((n, 3), dtype=np.result_type(points.dtype, np.float32)) for points in point_sets]
     ring_start, ring = around.indptr, around.indices
-
-    def sums(points):
-        normals = np.zeros((n, 3), dtype=np.result_type(points.dtype, np.float32))
-        for first in range(0, n, _BLOCK):
-            stop = min(first + _BLOCK, n)
-            lo, hi = ring_start[first], ring_start[stop]
-            if hi == lo:
-                continue
-            starts = np.minimum(ring_start[first:stop] - lo, hi - lo - 1)
-            summed = np.add.reduceat(face_normals(points, faces[ring[lo:hi]]), starts, axis=0)
-            summed[ring_start[first + 1:stop + 1] == ring_start[first:stop]] = 0.0  # vertices of no triangle
+    for first in range(0, n, _BLOCK):
+        stop = min(first + _BLOCK, n)
+        lo, hi = ring_start[first], ring_start[stop]
+        if hi == lo:
+            continue
+        triangles = faces[ring[lo:hi]]
+        starts = np.minimum(ring_start[first:stop] - lo, hi - lo - 1)
+        empty = ring_start[first + 1:stop + 1] == ring_start[first:stop]
+        for points, normals in zip(point_sets, out):
+            summed = np.add.reduceat(face_normals(points, triangles), starts, axis=0)
+            summed[empty] = 0.0
             normals[first:stop] = summed
-        return normals
-
-    if len(point_sets) == 1:
-        return [sums(point_sets[0])]
-    from pvrelief._sparse import pool
-
-    return list(pool().map(sums, point_sets))  # a point set on each core (NumPy releases the GIL in its passes)
+    return out
 
 
 def cell_array(faces: np.ndarray) -> np.ndarray:
