@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import params
-from pvrelief._sparse import pool
+from pvrelief._sparse import pool, workers
 from pvrelief._validate import check_choice
 from pvrelief.shading.cells import CellShader
 from pvrelief.shading.styles import STYLES
@@ -160,5 +160,7 @@ def top_down_picture(
             window[first : first + block, :, 3] = 255 if not holes else np.where(drawn, 255, 0)
 
     shader.textures()  # made once, before the threads share the shader
-    list(pool().map(shade, range(0, len(j0), block)))
+    starts = range(0, len(j0), block)
+    parts = workers()  # one run of blocks per core: each thread's temporaries reused block after block
+    list(pool().map(lambda k: [shade(first) for first in starts[k::parts]], range(parts)))
     return picture
