@@ -23,6 +23,9 @@ def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 # Triangles per block of face_normals.
 _BLOCK = 1 << 16
+# Vertices per block of the vertex sums (their rings' triangles: about six times as many; the block's dozen
+# (entries, 3) temporaries then stay in the cache, and faster).
+_VERTEX_BLOCK = 1 << 13
 
 
 def cross(u: np.ndarray, v: np.ndarray, *, out=None, scratch=None) -> np.ndarray:
@@ -80,8 +83,8 @@ def _vertex_sums(point_sets, faces: np.ndarray) -> list:
     del incidence
     out = [np.zeros((n, 3), dtype=np.result_type(points.dtype, np.float32)) for points in point_sets]
     ring_start, ring = around.indptr, around.indices
-    for first in range(0, n, _BLOCK):
-        stop = min(first + _BLOCK, n)
+    for first in range(0, n, _VERTEX_BLOCK):
+        stop = min(first + _VERTEX_BLOCK, n)
         lo, hi = ring_start[first], ring_start[stop]
         if hi == lo:
             continue
