@@ -169,9 +169,9 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     time (480 bytes a cell with the defaults: 480 MB for 1000 x 1000 cells
     whole). The thresholds of an ``"auto"`` feature filter are quantiles over
     the cells of :func:`pvrelief.combine.reference.filter_sample`, spread over
-    the whole raster: a first pass over the bands reads them, and the second
-    fits the bands again to combine them (fitting twice costs less than
-    writing and reading the whole raster's fits).
+    the whole raster: a first pass over the bands reads them (on those cells'
+    fits only), and the second fits the bands again to combine them: twice
+    the fitting, for a band's memory instead of the raster's.
 
     Parameters
     ----------
