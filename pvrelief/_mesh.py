@@ -172,12 +172,33 @@ def edge_table(faces: np.ndarray, n_points: int) -> EdgeTable:
     return EdgeTable(half=half, edge=edge, ends=ends, count=count)
 
 
-def upper_graph(ends: np.ndarray, n_points: int):
-    """The CSR graph of the edges ``ends``: ``(low, high)`` pairs in ascending order (as in :class:`EdgeTable`)."""
-    import scipy.sparse as sp
+def connected_components(ends: np.ndarray, n_points: int) -> tuple[int, np.ndarray]:
+    """The connected components of the graph of edges ``ends`` (pairs of points) on ``n_points`` points: their
+    count and each point's, numbered as ``scipy.sparse.csgraph.connected_components`` numbers them (by their
+    smallest point).
 
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=n_points))])
-    return sp.csr_matrix((np.ones(len(ends), dtype=np.int8), ends[:, 1], indptr), shape=(n_points, n_points))
+    Each round hooks the root of every edge's larger end under the smaller root, then points every point at
+    its root: a root either joins a smaller one or takes in its neighbours', so that the roots halve round
+    after round. In NumPy: importing SciPy's graphs (and, with them, its linear algebra) takes longer.
+    """
+    parent = np.arange(n_points, dtype=np.int64 if n_points >= 2**31 else np.int32)
+    low_end, high_end = ends[:, 0], ends[:, 1]
+    while len(low_end):
+        a, b = parent[low_end], parent[high_end]
+        low, high = np.minimum(a, b), np.maximum(a, b)
+        apart = low != high
+        if not apart.any():
+            break
+        np.minimum.at(parent, high[apart], low[apart])
+        while True:  # every point at its root (each root is the smallest point of its tree)
+            grand = parent[parent]
+            if np.array_equal(grand, parent):
+                break
+            parent = grand
+        low_end, high_end = low_end[apart], high_end[apart]  # the others are joined for good
+    root = parent == np.arange(n_points)
+    number = np.cumsum(root) - 1  # roots in increasing order, as SciPy's search from point 0 finds them
+    return int(root.sum()), number[parent].astype(np.int32)
 
 
 def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | None = None, *,
@@ -187,8 +208,6 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     ``table`` is the :func:`edge_table` of ``faces`` when the caller has it already; or instead its
     ``summary``, :func:`orientation_summary` of it, all that is needed of it.
     """
-    from scipy.sparse.csgraph import connected_components
-
     n = len(points)
     if summary is None:
         summary = orientation_summary(edge_table(faces, n) if table is None else table)
@@ -198,7 +217,7 @@ def orient_triangles(points: np.ndarray, faces: np.ndarray, table: EdgeTable | N
     else:
         oriented, kept = _propagate_winding(points, faces)
     # (Rewinding a triangle keeps its sides: the input's edge use holds for the oriented triangles.)
-    _, labels = connected_components(upper_graph(ends, n), directed=False)
+    _, labels = connected_components(ends, n)
     component = labels[oriented[:, 0]]
     n_comp = labels.max() + 1
     is_open = np.bincount(component, open_face, minlength=n_comp) > 0

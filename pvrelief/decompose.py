@@ -18,12 +18,12 @@ from pvrelief import params
 from pvrelief._memory import release
 from pvrelief._mesh import (
     EdgeTable,
+    connected_components,
     cross,
     edge_table,
     face_normals,
     orient_triangles,
     orientation_summary,
-    upper_graph,
     vertex_normals_of,
 )
 from pvrelief._progress import check_progress
@@ -576,7 +576,6 @@ def _patch_basis(points: np.ndarray, ends: np.ndarray, size: float):
     number of patches) and the centres (the patches' mean positions).
     """
     import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
 
     n = len(points)
     key = np.zeros(n, dtype=np.int64)
@@ -587,7 +586,7 @@ def _patch_basis(points: np.ndarray, ends: np.ndarray, size: float):
     del cell
     low, high = ends[:, 0], ends[:, 1]
     inside = key[low] == key[high]
-    count, label = connected_components(upper_graph(ends[inside], n), directed=False)
+    count, label = connected_components(ends[inside], n)
     members = np.bincount(label, minlength=count)
     centre = np.stack([np.bincount(label, points[:, a], minlength=count) for a in range(3)], axis=1) / members[:, None]
 
