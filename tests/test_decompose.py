@@ -490,3 +490,23 @@ def test_decompose_in_a_forked_child_of_a_process_that_used_its_threads():
 def _heights_of_sphere():
     sphere = pv.Sphere(radius=1.0, theta_resolution=30, phi_resolution=30)
     return np.asarray(pvrelief.decompose(sphere, scale=0.1)["relief_height"])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_connected_components_are_scipys_numbered_alike(seed):
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components as scipys
+
+    from pvrelief._mesh import connected_components
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    ends = rng.integers(0, n, (int(rng.integers(0, 4000)), 2))
+    ends = np.sort(ends[ends[:, 0] != ends[:, 1]], axis=1).astype(np.int32)
+    path = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)[::-1].astype(np.int32)  # one long chain
+    for edges in (ends, path, ends[:0]):
+        graph = sp.csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        count, labels = connected_components(edges, n)
+        expected_count, expected = scipys(graph, directed=False)
+        assert count == expected_count
+        np.testing.assert_array_equal(labels, expected)
