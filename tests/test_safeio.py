@@ -13,6 +13,7 @@ from PIL import Image
 
 import pvrelief
 import pvrelief.export
+import pvrelief.shading.picture
 from pvrelief import cli
 from pvrelief.safeio import TEMP_MARK, atomic_output, check_output, discard, same_file
 
@@ -320,11 +321,15 @@ def test_render_interrupted_while_writing_the_picture_leaves_no_picture(capsys, 
             stream.write(b"\x89PNG\r\n\x1a\n half")  # a truncated picture
         raise KeyboardInterrupt
 
-    def interrupted_save(self, fp, *args, **kwargs):  # the writer of height fields seen from above
+    def interrupted_save(self, fp, *args, **kwargs):  # Pillow's writer (pictures other than PNG)
         interrupted_screenshot(None, fp)
+
+    def interrupted_png(picture, path):  # the writer of PNG pictures, the height field's seen from above among them
+        interrupted_screenshot(None, path)
 
     monkeypatch.setattr(pv.Plotter, "screenshot", interrupted_screenshot)
     monkeypatch.setattr(Image.Image, "save", interrupted_save)
+    monkeypatch.setattr(pvrelief.shading.picture, "_write_png", interrupted_png)
     code, out_text, err = run(capsys, "render", dem["npy"], "-o", out, *FAST)
     assert code == 130
     assert err.strip() == "pvrelief: interrupted"

@@ -101,17 +101,17 @@ def save_picture(picture, path) -> None:
         picture = picture[..., :3]  # no alpha in these formats: holes show the background
     with atomic_output(path) as partial:  # no truncated picture if interrupted
         if suffix == ".png" and picture.dtype == np.uint8 and picture.ndim == 3 and picture.shape[2] in (3, 4):
-            Path(partial).write_bytes(_png(picture))
+            _write_png(picture, partial)
         else:
             from PIL import Image
 
             Image.fromarray(picture).save(str(partial), compress_level=1)  # (a PNG) fast, a little larger
 
 
-def _png(picture: np.ndarray) -> bytes:
-    """The PNG file of an RGB or RGBA uint8 picture: every row but the first filtered by its difference to the one
-    above ("Up"), deflated at level 1. Twice as fast as Pillow's adaptive filters at its level 1 (a tenth of a
-    second for 1200 x 1200 pixels), and 1-3% larger."""
+def _write_png(picture: np.ndarray, path) -> None:
+    """Write the PNG file of an RGB or RGBA uint8 picture: every row but the first filtered by its difference to
+    the one above ("Up"), deflated at level 1. Twice as fast as Pillow's adaptive filters at its level 1 (a tenth
+    of a second for 1200 x 1200 pixels), and 1-3% larger."""
     import struct
     import zlib
 
@@ -127,8 +127,9 @@ def _png(picture: np.ndarray) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
     header = struct.pack(">IIBBBBB", width, height, 8, 6 if channels == 4 else 2, 0, 0, 0)  # 8 bits, RGB(A)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(filtered.data, 1))
-            + chunk(b"IEND", b""))
+    with open(path, "wb") as stream:
+        stream.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(filtered.data, 1))
+                     + chunk(b"IEND", b""))
 
 
 def color_by_values(dataset, entry) -> np.ndarray:
