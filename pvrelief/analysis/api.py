@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from pvrelief import params
-from pvrelief._opencl import resolve_backend
+from pvrelief._opencl import resolve_backend, warm_up
 from pvrelief._progress import check_progress
 from pvrelief._validate import check_allocation
 from pvrelief.analysis import landform, opencl, reference, vertical
@@ -211,11 +211,14 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
     check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl, whole=whole),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
                      f"in {directions} directions")
+    if fits_of is opencl:  # the kernels built while the host prepares their inputs
+        program = opencl.fits_program(isinstance(relief, ReliefGrid), scales, directions)
+        warm_up(lambda: [program])
 
     if isinstance(relief, ReliefGrid):
         n = relief.height.size
-        base_normal = np.tile([0.0, 0.0, 1.0], (n, 1))
-        frame = np.tile([1.0, 0.0, 0.0], (n, 1))
+        base_normal, frame = np.zeros((n, 3), dtype=np.float32), np.zeros((n, 3), dtype=np.float32)
+        base_normal[:, 2] = frame[:, 0] = 1.0  # +z and +x, exact in float32: what the kernels read
         detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         landform_scale = landform_scale_of(parameters, lengths)
         relief = dataclasses.replace(relief, height=landform.fitted_heights(
