@@ -47,15 +47,17 @@ class ReliefShading:
 
     Draws a relief dataset's detailed surface with the relief shader. Change
     its style or parameters with :meth:`set_relief_params`; read them from
-    :attr:`relief_params`.
+    :attr:`relief_params`. ``surface``: what :func:`~pvrelief.shading.surface.relief_surface`
+    made of the dataset (or a piece of it), drawn as it is.
     """
 
-    def __init__(self, dataset, *, style=params.STYLE, triangles=None, length=None, **relief_params):
+    def __init__(self, dataset, *, style=params.STYLE, triangles=None, length=None, surface=None, **relief_params):
         super().__init__()
         mapper = vtkOpenGLPolyDataMapper()
         self.SetMapper(mapper)
-        # a piece of a large mesh (triangles, length: see relief_surface) or the whole surface
-        self._surface = relief_surface(dataset, triangles=triangles, length=length)
+        # a piece of a large mesh (triangles, length: see relief_surface), a surface already made from the dataset
+        # (surface: e.g. a piece of another actor's, pvrelief.shading.surface.shared_pieces) or the whole surface
+        self._surface = relief_surface(dataset, triangles=triangles, length=length) if surface is None else surface
         self._source = dataset  # what deform() moves
         self._deformation = None
         mapper.SetInputData(self._surface)

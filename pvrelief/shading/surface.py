@@ -189,6 +189,31 @@ def piece_ranges(dataset, size=None) -> list | None:
     return [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:])]
 
 
+def shared_pieces(surface, size) -> list:
+    """A drawn surface cut into consecutive runs of at most ``size`` of its triangles, each sharing its arrays.
+
+    Every piece holds the points, point arrays and field arrays of ``surface``
+    (the same VTK arrays, not copies) and its own run of triangles. VTK keeps
+    one vertex buffer per array for all the mappers of a render window, so the
+    pieces of one surface hold its buffers once, and an array they all draw is
+    uploaded once, by the first that renders. Drawn one after another over the
+    same picture, with the whole surface's depth range, they give its picture
+    pixel for pixel (``tests/test_viewer.py``). Write new values into the
+    arrays of ``surface`` in place: the pieces draw them.
+    """
+    faces = np.asarray(surface.regular_faces)
+    cuts = np.linspace(0, len(faces), -(-len(faces) // size) + 1).astype(np.int64)
+    pieces = []
+    for first, end in zip(cuts[:-1], cuts[1:]):
+        piece = pv.PolyData()
+        piece.SetPoints(surface.GetPoints())
+        piece.GetPointData().ShallowCopy(surface.GetPointData())
+        piece.GetFieldData().ShallowCopy(surface.GetFieldData())
+        piece.SetPolys(_triangle_cells(faces[first:end]))
+        pieces.append(piece)
+    return pieces
+
+
 def _piece(tris, n):
     """The points ``tris`` uses (sorted) and ``tris`` in their numbering."""
     used = np.zeros(n, dtype=bool)
@@ -199,15 +224,18 @@ def _piece(tris, n):
 
 
 def _triangle_cells(tris):
-    """A VTK cell array of ``(m, 3)`` triangles, without the legacy padded copy."""
+    """A VTK cell array of ``(m, 3)`` triangles, without the legacy padded copy; 32-bit when the indices fit (half the
+    memory of VTK's 64-bit ids)."""
     from vtkmodules.util.numpy_support import numpy_to_vtk
-    from vtkmodules.vtkCommonCore import VTK_ID_TYPE
+    from vtkmodules.vtkCommonCore import VTK_ID_TYPE, VTK_INT
     from vtkmodules.vtkCommonDataModel import vtkCellArray
 
+    small = 3 * len(tris) < 2**31 and (len(tris) == 0 or int(np.max(tris)) < 2**31)
+    dtype, kind = (np.int32, VTK_INT) if small else (np.int64, VTK_ID_TYPE)
     cells = vtkCellArray()
-    offsets = np.arange(0, 3 * len(tris) + 1, 3, dtype=np.int64)
-    cells.SetData(numpy_to_vtk(offsets, deep=True, array_type=VTK_ID_TYPE),
-                  numpy_to_vtk(np.ascontiguousarray(tris, dtype=np.int64).ravel(), deep=True, array_type=VTK_ID_TYPE))
+    offsets = np.arange(0, 3 * len(tris) + 1, 3, dtype=dtype)
+    cells.SetData(numpy_to_vtk(offsets, deep=True, array_type=kind),
+                  numpy_to_vtk(np.ascontiguousarray(tris, dtype=dtype).ravel(), deep=True, array_type=kind))
     return cells
 
 
