@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import io
 import json
 import subprocess
 import sys
@@ -423,3 +424,194 @@ def test_a_resized_window_is_framed_again_unless_the_camera_was_moved():
         assert plotter.camera.parallel_scale == pytest.approx(0.5 * 59 * 1.04, rel=1e-6)
     finally:
         plotter.close()
+
+
+@pytest.fixture(scope="module")
+def lumpy_analysis():
+    """A closed lumpy sphere, decomposed and analysed: about 10,000 vertices, each side hiding the other."""
+    sphere = pv.Sphere(theta_resolution=50, phi_resolution=50).subdivide(1)
+    x, y, z = sphere.points.T
+    sphere.points = sphere.points * (1 + 0.03 * np.sin(12 * x) * np.cos(9 * y))[:, None]
+    return pvrelief.analyze(pvrelief.decompose(sphere, scale=0.08), scales=SCALES, directions=4)
+
+
+def window_picture(window):
+    """What trame-vtk sends of a window: its back buffer as rendered last (no new render)."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkRenderingCore import vtkWindowToImageFilter
+
+    grab = vtkWindowToImageFilter()
+    grab.SetInput(window)
+    grab.ReadFrontBufferOff()
+    grab.ShouldRerenderOff()
+    grab.FixBoundaryOn()
+    grab.Update()
+    image = grab.GetOutput()
+    width, height, _ = image.GetDimensions()
+    return vtk_to_numpy(image.GetPointData().GetScalars()).reshape(height, width, -1).copy()
+
+
+def whole_picture(session):
+    """The picture of the surface drawn whole by its one actor (as before it was drawn in pieces)."""
+    for piece in session.pieces:
+        piece.visibility = False
+    session.actor.visibility = True
+    try:
+        session.plotter.render_window.Render()
+        return window_picture(session.plotter.render_window)
+    finally:
+        session.actor.visibility = False
+        for piece in session.pieces:
+            piece.visibility = True
+
+
+def test_a_large_surface_drawn_piece_by_piece_gives_its_whole_picture_pixel_for_pixel(lumpy_analysis, monkeypatch):
+    monkeypatch.setattr(session_module, "PIECE_TRIANGLES", 4000)
+    session = ReliefSession(lumpy_analysis)
+    session.prepare()
+    plotter = pv.Plotter(off_screen=True, window_size=[240, 200])
+    plotter.render_window.SetMultiSamples(0)  # as the viewer's
+    try:
+        session.attach(plotter)
+        surface, window = session.actor.relief_surface, plotter.render_window
+        assert len(session.pieces) == -(-surface.n_cells // 4000) >= 4 and session.piecewise
+        assert not session.actor.visibility and all(piece.visibility for piece in session.pieces)
+        # the pieces share the surface's arrays, which a combination writes (in place)
+        before = np.array(surface.point_data["relief_curvature"])
+        session.set_params(gamma=2.5)
+        assert not np.array_equal(surface.point_data["relief_curvature"], before)
+        for piece in session.pieces:
+            for name in ("relief_curvature", "Normals"):
+                assert piece.relief_surface.GetPointData().GetArray(name) is surface.GetPointData().GetArray(name)
+        for azimuth in (0, 150):  # two sides of the sphere: pieces of its far side are drawn over the near one
+            plotter.camera.azimuth = azimuth
+            plotter.renderer.ResetCameraClippingRange()
+            whole = whole_picture(session)
+            window.Render()  # the pieces all at once: the same triangles in the same order
+            np.testing.assert_array_equal(window_picture(window), whole)
+            pictures = []
+            for k in range(len(session.pieces)):
+                with session.piece_alone(k):
+                    window.Render()
+                pictures.append(window_picture(window))
+            assert (pictures[0] != whole).any() and (pictures[0] != 255).any()  # a part, then the whole
+            np.testing.assert_array_equal(pictures[-1], whole)
+            assert session.plotter.renderer.GetErase() and all(piece.visibility for piece in session.pieces)
+    finally:
+        plotter.close()
+
+
+class FakeView:
+    """The remote view: each update renders the window and keeps what trame-vtk would send (and what was drawn)."""
+
+    def __init__(self, viewer):
+        self.viewer, self.sent = viewer, []
+
+    def update(self):
+        window = self.viewer.plotter.render_window
+        window.Render()
+        self.sent.append({"quick": self.viewer.session.coarse_actor.visibility, "picture": window_picture(window),
+                          "gamma": self.viewer.session.params["gamma"]})
+
+
+@pytest.fixture
+def piecewise_viewer(lumpy_analysis, monkeypatch):
+    """A viewer of a surface drawn in pieces, with a coarse copy, as if a page were connected (a fake remote view).
+
+    ``viewer.renders``: how many times its window was rendered so far.
+    """
+    monkeypatch.setattr(session_module, "PIECE_TRIANGLES", 4000)
+    monkeypatch.setattr(session_module, "COARSE_MIN_POINTS", 100)
+    viewer = ReliefViewer(lumpy_analysis, window_size=[240, 200])
+    viewer.session.prepare()
+    viewer.session.show_relief()
+    viewer.state.ready()
+    monkeypatch.setattr(viewer, "_view", FakeView(viewer))
+    monkeypatch.setattr(viewer, "_quick_pictures", lambda: True)
+    monkeypatch.setattr(viewer, "_set_image_quality", lambda quality, ratio: None)
+    viewer.renders = 0
+
+    def count(*_):
+        viewer.renders += 1
+
+    viewer.plotter.render_window.AddObserver("StartEvent", count)
+    yield viewer
+    viewer.close()
+
+
+async def _until(condition, what, seconds=60):
+    """Wait (turning the loop) until ``condition()``; fail after ``seconds`` (a generous bound, not a timing)."""
+    for _ in range(int(seconds * 100)):
+        if condition():
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError(f"waited {seconds} s for {what}")
+
+
+def test_a_slider_moved_while_the_full_picture_is_drawn_gets_its_quick_picture_and_drops_it(piecewise_viewer):
+    viewer, view = piecewise_viewer, piecewise_viewer._view
+    session = viewer.session
+    pieces = len(session.pieces)
+    assert pieces >= 4 and session.coarse_actor is not None
+
+    async def run():
+        viewer.state.gamma = 0.5
+        viewer._on_combine()  # a slider moved: its quick picture now, the full one once it rests
+        assert [sent["quick"] for sent in view.sent] == [True]
+        start = viewer.renders
+        await _until(lambda: viewer._drawing is not None and viewer.renders > start, "the full picture to begin")
+        drawing, drawn = viewer._drawing, viewer.renders - start
+        assert not drawing.done() and drawn < pieces - 1  # the full picture is under way
+        viewer.state.gamma = 0.7
+        viewer._on_combine()  # the slider moved again, mid-way
+        assert [sent["quick"] for sent in view.sent] == [True, True]  # its quick picture at once
+        assert view.sent[-1]["gamma"] == 0.7
+        with pytest.raises(asyncio.CancelledError):
+            await drawing  # the full picture of gamma 0.5 is dropped, never sent
+        await _until(lambda: len(view.sent) == 3, "the full picture once the slider rests")
+        await asyncio.sleep(0.1)
+
+    asyncio.run(run())
+    full = view.sent[-1]
+    assert not full["quick"] and full["gamma"] == 0.7 and viewer._drawing is None
+    assert not session.stale and float(session.combined.field_data["relief_gamma"][0]) == 0.7
+    np.testing.assert_array_equal(full["picture"], whole_picture(session))  # the whole surface, pixel for pixel
+    assert len(view.sent) == 3  # nothing else was sent
+
+
+def camera_moved(viewer):
+    viewer.plotter.camera.azimuth += 120  # (the view's own interaction renders too: exported covers that)
+
+
+def exported(viewer):
+    """Something else renders the window (with the same camera): the whole surface, and the export is of it."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(viewer.session.export_png())) as png:
+        viewer.exported = np.asarray(png)[::-1, :, :3]
+
+
+def resized(viewer):
+    viewer.plotter.render_window.SetSize(300, 220)  # (the browser's view asks it; trame-vtk renders at it next)
+
+
+@pytest.mark.parametrize("disturb", [camera_moved, exported, resized])
+def test_a_full_picture_drawn_while_the_camera_moves_or_the_window_is_drawn_or_resized(piecewise_viewer, disturb):
+    """Between two pieces, anything may move the camera, render or resize the window: the picture sent is still the
+    whole surface's (drawn again from its first piece when what was drawn before does not fit)."""
+    viewer, view = piecewise_viewer, piecewise_viewer._view
+
+    async def run():
+        viewer._show_full()
+        await _until(lambda: viewer.renders > 0, "a piece")
+        assert viewer._drawing is not None
+        disturb(viewer)
+        await _until(lambda: viewer._drawing is None and view.sent, "the full picture")
+
+    asyncio.run(run())
+    assert [sent["quick"] for sent in view.sent] == [False]
+    whole = whole_picture(viewer.session)
+    assert whole.shape[:2] == tuple(viewer.plotter.render_window.GetSize())[::-1]
+    np.testing.assert_array_equal(view.sent[-1]["picture"], whole)
+    if disturb is exported:
+        np.testing.assert_array_equal(viewer.exported, whole)

@@ -238,3 +238,64 @@ def test_rpc_errors_reach_the_client_without_the_server_traceback(analysis):
             await client.close()
 
     asyncio.run(run())
+
+
+def _window_picture(window):
+    """The window's back buffer as rendered last (what trame-vtk encodes), without a new render."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkRenderingCore import vtkWindowToImageFilter
+
+    grab = vtkWindowToImageFilter()
+    grab.SetInput(window)
+    grab.ReadFrontBufferOff()
+    grab.ShouldRerenderOff()
+    grab.Update()
+    image = grab.GetOutput()
+    width, height, _ = image.GetDimensions()
+    return vtk_to_numpy(image.GetPointData().GetScalars()).reshape(height, width, -1).copy()
+
+
+def test_a_large_surface_drawn_in_pieces_reaches_the_page_whole(analysis, monkeypatch):
+    """Through trame-vtk's own image delivery: a quick picture of a change, then the full one, drawn a piece at a
+    time (trame-vtk's render draws the last), pixel for pixel the surface drawn whole."""
+    from trame_vtk.modules.vtk.protocols import vtkWebPublishImageDelivery
+
+    from pvrelief.viewer import session as session_module
+
+    monkeypatch.setattr(session_module, "PIECE_TRIANGLES", 500)  # the 31 x 31 x 2 triangles: 4 pieces
+    monkeypatch.setattr(session_module, "COARSE_MIN_POINTS", 100)
+
+    async def run():
+        async with running(analysis) as (viewer, http):
+            session, window = viewer.session, viewer.plotter.render_window
+            assert len(session.pieces) == 4 and session.coarse_actor is not None
+            sent = []  # (quick, picture) of each picture trame-vtk rendered and encoded
+            for protocol in viewer.server.protocol.getLinkProtocols():
+                if isinstance(protocol, vtkWebPublishImageDelivery):
+                    still_render = protocol.still_render
+
+                    def recorded(options, still_render=still_render):
+                        reply = still_render(options)
+                        sent.append((session.coarse_actor.visibility, _window_picture(window)))
+                        return reply
+
+                    protocol.still_render = recorded
+            client = await Client.connect(viewer, http)
+            await client.call("viewport.image.push.observer.add", viewer.state["viewId"])
+            sent.clear()
+            await client.set(gamma=2.0)
+            for _ in range(TIMEOUT * 10):
+                if sent and not sent[-1][0] and session.pieces[-1].visibility:
+                    break
+                await asyncio.sleep(0.1)
+            assert sent[0][0], "the change's first picture is the quick one"
+            assert not sent[-1][0] and viewer._drawing is None, "no full picture was sent"
+            for piece in session.pieces:  # the surface drawn whole, as before it was drawn in pieces
+                piece.visibility = False
+            session.actor.visibility = True
+            window.Render()
+            np.testing.assert_array_equal(sent[-1][1], _window_picture(window))
+            assert (sent[-1][1] != 255).any()
+            await client.close()
+
+    asyncio.run(run())

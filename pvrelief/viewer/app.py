@@ -36,6 +36,9 @@ PREVIEW_QUALITY = 80
 REFINE_SECONDS = 0.3
 # How long a reply waits for the JPEG encoder before leaving it to trame-vtk's re-check.
 ENCODER_WAIT_SECONDS = 2.0
+# The loop's turn between two pieces of a full picture: long enough for a slider's message to reach its handler
+# (a few turns of the loop), short beside a piece (~0.1 s).
+PIECE_PAUSE_SECONDS = 0.005
 logger = logging.getLogger(__name__)
 
 
@@ -106,6 +109,7 @@ class ReliefViewer:
             raise ValueError(f"preview_ratio must be in (0, 1], got {preview_ratio}")
         self._refine = None
         self._refining = None  # the worker's combination of the parameters at rest, while it runs
+        self._drawing = None  # the task drawing a full picture in pieces, while it runs
         self.secret = new_secret()
         self.gate = Gate(self.secret, self._check_changes, self._notify_closed, loopback=True)
         self.url = None  # set by start(): the address to open, with the secret
@@ -225,7 +229,7 @@ class ReliefViewer:
     def _set_params(self, changes):
         """Apply checked parameters; should the session still refuse them, say so and show its values again."""
         # with quick pictures, a large surface is combined once the parameters rest (_refine_view)
-        quick = {"quick": True} if self.preview_ratio < 1 and self.server.protocol is not None else {}
+        quick = {"quick": True} if self._quick_pictures() else {}
         try:
             return self.session.set_params(**quick, **changes)
         except (TypeError, ValueError) as error:
@@ -329,7 +333,10 @@ class ReliefViewer:
         large surface, and the full picture follows :data:`REFINE_SECONDS`
         after the last change.
         """
-        if self.preview_ratio >= 1 or self.server.protocol is None:
+        if self._drawing is not None:
+            self._drawing.cancel()  # a full picture being drawn (_draw_in_pieces) is of older parameters: dropped
+            self._drawing = None
+        if not self._quick_pictures():
             self._view.update()
             return
         self.session.set_coarse(True)  # first: anything drawn from now on is the coarse copy
@@ -339,6 +346,10 @@ class ReliefViewer:
             self._refine.cancel()
         self._refining = None  # a combination under way in the worker has older parameters
         self._refine = asyncio.get_running_loop().call_later(REFINE_SECONDS, self._refine_view)
+
+    def _quick_pictures(self) -> bool:
+        """Whether a change gets a quick picture first (a page is connected, and ``preview_ratio`` asks for them)."""
+        return self.preview_ratio < 1 and self.server.protocol is not None
 
     def _refine_view(self):
         self._refine = None
@@ -365,7 +376,40 @@ class ReliefViewer:
     def _show_full(self):
         self.session.set_coarse(False)  # (the surface with the parameters at rest)
         self._set_image_quality(STILL_QUALITY, 1)
-        self._view.update()
+        if self.session.piecewise:
+            self._drawing = asyncio.ensure_future(self._draw_in_pieces())
+        else:
+            self._view.update()
+
+    async def _draw_in_pieces(self):
+        """Draw the full picture a piece of the surface at a time, the loop serving the page between pieces.
+
+        A render of millions of triangles would hold the loop for seconds, and
+        a slider moved meanwhile would get its quick picture only after it:
+        :meth:`_update_view` cancels this task instead (the picture is redone
+        once the parameters rest again). Only the finished picture is sent.
+        """
+        while not await self._pieces_but_last():
+            pass  # the camera moved or the window was resized meanwhile: the pieces so far do not fit, start over
+        self._drawing = None
+        with self.session.piece_alone(len(self.session.pieces) - 1):
+            self._view.update()  # trame-vtk's render draws the last piece, then the picture is encoded and sent
+
+    async def _pieces_but_last(self) -> bool:
+        """Draw every piece but the last, pausing after each; return whether the camera and the window's size held.
+
+        Anything else that renders meanwhile (an export, trame-vtk's re-check)
+        draws the whole surface with them: the pieces drawn over it still give
+        its picture.
+        """
+        window, camera = self.plotter.render_window, self.plotter.renderer.GetActiveCamera()
+        held = (camera.GetMTime(), tuple(window.GetSize()))
+        for k in range(len(self.session.pieces) - 1):
+            with self.session.piece_alone(k):
+                window.Render()
+            await asyncio.sleep(PIECE_PAUSE_SECONDS)  # a slider's move may come now (and cancel this task)
+        self._set_image_quality(STILL_QUALITY, 1)  # the size the browser asks for now (a new one: start over)
+        return (camera.GetMTime(), tuple(window.GetSize())) == held
 
     def _set_image_quality(self, quality, ratio):
         self.server.protocol_call("viewport.image.push.quality", self.state["viewId"], quality, ratio)
@@ -401,6 +445,8 @@ class ReliefViewer:
 
     def close(self):
         """Release the render window and the worker."""
+        if self._drawing is not None:
+            self._drawing.cancel()
         self._executor.shutdown(wait=False, cancel_futures=True)
         self.plotter.close()
 

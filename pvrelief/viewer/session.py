@@ -6,7 +6,10 @@ parameter re-runs :func:`pvrelief.combine` on the cached analysis and writes the
 new arrays into the drawn surface; a change of a shader parameter only calls
 :func:`pvrelief.set_relief_params`; neither rebuilds the shader. A large
 surface also gets a coarse copy, drawn instead of it for the quick pictures
-sent while a slider moves (:meth:`ReliefSession.set_coarse`).
+sent while a slider moves (:meth:`ReliefSession.set_coarse`), and a surface of
+millions of triangles is drawn as pieces of it (:attr:`ReliefSession.pieces`),
+so that its full picture can be drawn one piece at a time
+(:meth:`ReliefSession.piece_alone`) while the page is still served between pieces.
 
 Threads: :meth:`ReliefSession.prepare` (decompose, analyse, first combine, coarse copy) does
 no rendering and may run in a worker thread; everything that touches the
@@ -15,6 +18,7 @@ plotter runs in the thread that renders.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import threading
@@ -28,7 +32,7 @@ from pvrelief import arrays, params, workflow
 from pvrelief._validate import check_choice
 from pvrelief.datasets import load_tablet
 from pvrelief.io import read
-from pvrelief.shading import litsphere, set_camera
+from pvrelief.shading import ReliefActor, litsphere, set_camera
 from pvrelief.shading.api import add_relief, set_relief_params
 from pvrelief.shading.camera import view_vectors
 from pvrelief.shading.colormap import array_title, color_map
@@ -41,6 +45,7 @@ from pvrelief.shading.surface import (
     is_height_field,
     relief_surface,
     shaded_arrays,
+    shared_pieces,
 )
 
 #: Parameters of :func:`pvrelief.combine`: changing one re-runs the combination.
@@ -80,6 +85,9 @@ COARSE_FRACTION = 0.25
 #: pass), not by collapsing edges one at a time (quadric decimation: minutes and gigabytes there).
 COARSE_MAX_TRIANGLES = 200_000
 CLUSTER_FROM = 2_000_000
+#: A drawn surface of more triangles than this is drawn as pieces of at most this many (:attr:`ReliefSession.pieces`):
+#: about 0.1 s each in llvmpipe at 1000 x 800 pixels, the longest a slider's move waits while its full picture is drawn.
+PIECE_TRIANGLES = 1 << 20
 
 #: What the viewer's "colour by" picker shows instead of the shading.
 SHADING = "shading"
@@ -179,6 +187,7 @@ class ReliefSession:
         self._colour_actor = None
         self._coarse = None  # (coarse surface, index of its points' nearest drawn points)
         self.coarse_actor = None
+        self.pieces = []  # the actors that draw a large surface's pieces, in order (then the actor is never drawn)
         self._coarse_analysis = None  # the analysis at the coarse copy's points: quick combinations
         self._stale = False  # the surface's combination waits for the parameters (the coarse copy has them)
         self.combine_count = 0  # how often combine ran (the page shows it, tests read it)
@@ -341,6 +350,16 @@ class ReliefSession:
             coarse, drawn = self.coarse_actor.relief_surface, self.actor.relief_surface
             for name in COMBINED_ARRAYS:  # the surface's drawn values at its points (shaded once, not twice)
                 coarse.point_data[name] = np.asarray(drawn.point_data[name])[self._coarse[1]]
+        for piece in self.pieces:
+            self.plotter.remove_actor(piece, render=False)
+        self.pieces = []
+        surface = self.actor.relief_surface
+        if isinstance(self.actor, ReliefActor) and surface.n_cells > PIECE_TRIANGLES:
+            # Drawn as its pieces from now on; the actor is not drawn, its surface holds the arrays they share.
+            for k, piece in enumerate(shared_pieces(surface, PIECE_TRIANGLES)):
+                self.pieces.append(ReliefActor(self.combined, surface=piece, **shader_kwargs))
+                self.plotter.add_actor(self.pieces[-1], name=f"relief_piece_{k}", reset_camera=False)
+            self.actor.visibility = False
         if self.array != SHADING:
             self._show_array()
 
@@ -355,8 +374,42 @@ class ReliefSession:
         if self.coarse_actor is not None:
             self.coarse_actor.visibility = coarse
             if self.array == SHADING:
-                self.actor.visibility = not coarse
+                self._show_surface(not coarse)
         return coarse
+
+    def _show_surface(self, visible: bool) -> None:
+        """Show or hide the surface: its pieces, when it has some."""
+        for actor in self.pieces or [self.actor]:
+            actor.visibility = visible
+
+    @property
+    def piecewise(self) -> bool:
+        """Whether the full picture is drawn a piece at a time (:meth:`piece_alone`): a large surface, shaded."""
+        return bool(self.pieces) and self.array == SHADING
+
+    @contextlib.contextmanager
+    def piece_alone(self, k: int):
+        """Within: a render draws piece ``k`` of the surface alone, over the picture so far unless ``k`` is 0.
+
+        One render within for each of :attr:`pieces` in order, with the same
+        camera and window size, leaves the picture of the whole surface in the
+        window, pixel for pixel: a piece's depth test against those before it
+        is the test the whole surface's triangles pass in one render. Outside,
+        a render draws the whole surface (as its pieces), erasing first.
+
+        Parameters
+        ----------
+        k : int
+            Which of :attr:`pieces`; the full picture (``set_coarse(False)``) is expected.
+        """
+        for j, piece in enumerate(self.pieces):
+            piece.visibility = j == k
+        self.plotter.renderer.SetErase(k == 0)
+        try:
+            yield
+        finally:
+            self.plotter.renderer.SetErase(True)
+            self._show_surface(True)
 
     def _coarse_dataset(self) -> pv.PolyData:
         """The coarse surface with the drawn surface's shading arrays at its points (nearest drawn point)."""
@@ -407,9 +460,9 @@ class ReliefSession:
         shader = {k: v for k, v in changes.items() if k in SHADER_PARAMS}
         if shader and self.actor is not None and self.combined is not None:
             kwargs = self._shader_kwargs(shader)
-            set_relief_params(self.actor, **kwargs)
-            if self.coarse_actor is not None:
-                set_relief_params(self.coarse_actor, **kwargs)
+            for actor in (self.actor, self.coarse_actor, *self.pieces):
+                if actor is not None:
+                    set_relief_params(actor, **kwargs)
             done.add("shader")
         return done
 
@@ -463,7 +516,9 @@ class ReliefSession:
         """Put :func:`_drawn_values` into the drawn surface and its coarse copy (the VTK side: the main thread)."""
         surface = self.actor.relief_surface
         for name in COMBINED_ARRAYS:
-            surface.point_data[name] = drawn[name]
+            # In place: the pieces draw these very arrays (a new one would be shared again, and a piece not drawn
+            # since would keep the old one's vertex buffer, of hundreds of MB on a large surface, alive).
+            surface.point_data[name][:] = drawn[name]
         if self.coarse_actor is not None:
             index, coarse = self._coarse[1], self.coarse_actor.relief_surface
             for name in COMBINED_ARRAYS:
@@ -510,7 +565,7 @@ class ReliefSession:
         if self.plotter is None or self.actor is None:
             return
         if entry == SHADING:
-            self.actor.visibility = True
+            self._show_surface(True)
             if self._colour_actor is not None:
                 self._colour_actor.visibility = False
             if len(self.plotter.scalar_bars):
@@ -539,7 +594,7 @@ class ReliefSession:
                                     position_x=0.88, position_y=0.2, height=0.6, width=0.06,
                                     color="black", title_font_size=14, label_font_size=12, n_labels=5, fmt="%.3g")
         self._colour_actor.visibility = True
-        self.actor.visibility = False
+        self._show_surface(False)
 
     # ------------------------------------------------------------------ export
 
