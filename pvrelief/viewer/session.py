@@ -86,7 +86,8 @@ COARSE_FRACTION = 0.25
 COARSE_MAX_TRIANGLES = 200_000
 CLUSTER_FROM = 2_000_000
 #: A drawn surface of more triangles than this is drawn as pieces of at most this many (:attr:`ReliefSession.pieces`):
-#: about 0.1 s each in llvmpipe at 1000 x 800 pixels, the longest a slider's move waits while its full picture is drawn.
+#: 0.1-0.2 s each in llvmpipe at 1060 x 816 pixels, the longest a slider's move waits while a full picture is drawn
+#: (half as many triangles: 0.09 s, but the whole picture 1.4 times as long, each render's own cost counting twice).
 PIECE_TRIANGLES = 1 << 20
 
 #: What the viewer's "colour by" picker shows instead of the shading.
