@@ -84,7 +84,8 @@ class ReliefArray:
 
 
 _TABLE = (
-    ReliefArray("relief_detail_normal", 3, "analyze", "unit normal of the detailed surface", tiled=True),
+    ReliefArray("relief_detail_normal", 3, "analyze", "unit normal of the detailed surface (a height field's: "
+                "of its heights less the landform)", tiled=True),
     ReliefArray(
         "relief_membership", 3, "combine",
         "convexity, inflection, concavity memberships at the vertex; they sum to 1 (drives the feature lit-spheres)",

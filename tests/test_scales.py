@@ -122,6 +122,29 @@ def test_the_choice_is_recorded_and_survives_a_file(tmp_path):
     assert float(back.field_data["relief_landform_scale"][0]) == pytest.approx(params.LANDFORM_FACTOR * lengths[-1])
 
 
+def test_a_height_fields_detail_normal_is_that_of_its_relief_less_the_landform():
+    """The shading normal of a height field is the relief's: a slope carrying ripples shades as the ripples alone
+    (the landform of a plane is the plane), and with no landform taken out (``relief_scale=0``) as the heights."""
+    from pvrelief.analysis.inputs import grid_normals
+    from pvrelief.analysis.landform import landform
+
+    y, x = np.mgrid[0:64, 0:80] * 1.0
+    ripples = 0.3 * np.sin(2 * np.pi * x / 6.0)
+    z = 0.25 * x + ripples
+    chosen = {"scale_lengths": (4.0, 8.0), "directions": 4, "backend": "numpy"}
+    analysed = pvrelief.analyze(pvrelief.height_field(z), **chosen)
+    normal = np.asarray(analysed.point_data["relief_detail_normal"])
+    scale = float(analysed.field_data["relief_landform_scale"][0])
+    assert scale == pytest.approx(params.LANDFORM_FACTOR * 8.0)
+    expected = grid_normals(z - landform(z, np.ones(z.shape, bool), 1.0, 1.0, scale), 1.0, 1.0)
+    np.testing.assert_allclose(normal, expected.reshape(-1, 3), atol=1e-6)
+    tilt = normal.reshape(64, 80, 3)[8:-8, 8:-8, 0].mean()
+    assert abs(tilt) < 0.02  # the slope's tilt (-0.24) is gone; the ripples' slopes average out
+    as_given = pvrelief.analyze(pvrelief.height_field(z), relief_scale=0.0, **chosen)
+    own = np.asarray(as_given.point_data["relief_detail_normal"]).reshape(64, 80, 3)[8:-8, 8:-8, 0].mean()
+    assert own == pytest.approx(-0.25 / np.sqrt(1 + 0.25**2), abs=0.02)
+
+
 def test_the_landform_of_a_slope_leaves_no_rim_at_borders_and_holes():
     """A first-order regression follows a slope up to a border or a hole, where a Gaussian mean would bend
     towards the side with data (a rim of false relief as wide as the filter)."""

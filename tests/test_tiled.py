@@ -165,6 +165,9 @@ def test_the_landform_is_taken_out_tile_by_tile_without_seams():
     for name in ("relief_visibility", "relief_curvature", "relief_membership"):
         expected = np.asarray(single.point_data[name]).reshape(out[name].shape)
         np.testing.assert_allclose(out[name].compute(), expected, atol=1e-9, err_msg=name)
+    # the shading normals too, of the relief less the landform (float32, as analyze stores them)
+    expected = np.asarray(single.point_data["relief_detail_normal"]).reshape(out["relief_detail_normal"].shape)
+    np.testing.assert_allclose(out["relief_detail_normal"].compute(), expected, atol=1e-6)
     # without the landform, the hills' bends colour the slopes: the relief's curvature is another
     flat = tiled.relief_arrays(da.from_array(z, chunks=48), spacing=1.0, scales=(5, 9), directions=4,
                                relief_scale=0.0, backend="numpy")

@@ -337,7 +337,9 @@ def main(argv=None):
                 best = {row["method"]: row for row in rows}
                 titles = {m: f"{m}: {r['score']['all']:.3f}" + (f"\n{r['setting']}" if r["setting"] not in
                                                                    ("", "defaults") else "") for m, r in best.items()}
-                shown = case.height if case.height is not None else best["VTK plain"]["picture"]
+                # the sheet's backdrop: the heights, or a scan's plain picture (pvrelief's when --methods drops it)
+                plain = best.get("VTK plain", best["pvrelief default"])
+                shown = case.height if case.height is not None else plain["picture"]
                 bench.save_pictures(work, {m: _shown(r["picture"]) for m, r in best.items()}, titles, shown, mask)
     earthworks = any(case.convex is not None for case, _ in table)
     print(f"\n{'case':<22} {'split':<8} {'method':<24} {'AUC':>6}" + ("  convex concave" if earthworks else "")

@@ -86,7 +86,7 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         fewer than 4 samples, a singular system, or a slice cut by a border or
         hole so that its nearer side reaches less than half as far as the other),
         ``relief_frame``, ``relief_base_normal``, ``relief_detail_normal`` (of the
-        relief as given) and the field data ``relief_scale_lengths`` (the
+        relief as given; a height field's, less its landform) and the field data ``relief_scale_lengths`` (the
         lengths ``(N_j - 1) dt``), ``relief_scales`` (the sample counts),
         ``relief_directions``, ``relief_spacing``, ``relief_vertical_scale``
         (``s``: the fits are those of ``s`` times the relief) and, for a height
@@ -141,7 +141,7 @@ class AnalysisPlan:
     relief: ReliefMesh | ReliefGrid  # to fit: s * relief_height (and, on a mesh, the normals of s h)
     frame: np.ndarray  # (n, 3) e1
     base_normal: np.ndarray  # (n, 3)
-    detail_normal: np.ndarray  # (n, 3), of the relief as given
+    detail_normal: np.ndarray  # (n, 3), of the relief as given (a height field's: less its landform)
     scales: tuple
     directions: int
     dt: float
@@ -219,10 +219,11 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
         n = relief.height.size
         base_normal, frame = np.zeros((n, 3), dtype=np.float32), np.zeros((n, 3), dtype=np.float32)
         base_normal[:, 2] = frame[:, 0] = 1.0  # +z and +x, exact in float32: what the kernels read
-        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         landform_scale = landform_scale_of(parameters, lengths)
         relief = dataclasses.replace(relief, height=landform.fitted_heights(
             relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale))
+        # the relief's normals, the landform taken out (docs/math.md 6.6): the hills no longer shade whole slopes
+        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)

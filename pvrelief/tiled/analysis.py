@@ -445,7 +445,7 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
     combination are made for the core's cells alone, straight from arrays (no
     dataset, nothing cached between tiles).
     """
-    data, h, present = _core_analysis(height, valid, job, top, bottom, left, right)
+    data, relief, present = _core_analysis(height, valid, job, top, bottom, left, right)
     S, shape = len(job.scales), (bottom - top, right - left)
     combined = prepare(data, job.backend).combine(job.combine, data)
     del data
@@ -453,7 +453,7 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
     products = {}
     for array in arrays.TILED:
         if array.name == "relief_detail_normal":
-            values = _core_normals(h, present, job, top, bottom, left, right)
+            values = _core_normals(relief, present, job, top, bottom, left, right)
         else:
             values = combined[array.name]
         c = array.n_components(S)
@@ -462,8 +462,8 @@ def _relief_core(height, valid, job: ReliefJob, top, bottom, left, right) -> dic
 
 
 def _core_analysis(height, valid, job: ReliefJob, top, bottom, left, right):
-    """The fits of the core of a field as an :class:`~pvrelief.combine.inputs.Analysis` (of its heights less
-    their landform), with the field's heights (filled: the detailed normals are theirs) and its cells with data."""
+    """The fits of the core of a field as an :class:`~pvrelief.combine.inputs.Analysis`, with the heights they
+    fit (the field's, filled, less their landform: the detailed normals are theirs) and its cells with data."""
     h = np.asarray(height, dtype=np.float64)
     present = np.isfinite(h)
     if job.nodata is not None:
@@ -482,13 +482,15 @@ def _core_analysis(height, valid, job: ReliefJob, top, bottom, left, right):
     fits = np.asarray(fits.reshape(n, -1), dtype=np.float32)  # as analyze stores them (a no-op on OpenCL)
     data = Analysis(fits, frame, base, job.directions, job.scales, half_supports(job.scales, job.dt),
                     key=None, owners=(), vertical_scale=job.vertical_scale)
-    return data, h, present
+    return data, relief, present
 
 
-def _core_normals(h, present, job, top, bottom, left, right):
-    """The detailed normals of the core ``[top, bottom) x [left, right)``, from it and one cell more where there is."""
+def _core_normals(relief, present, job, top, bottom, left, right):
+    """The detailed normals of the core ``[top, bottom) x [left, right)`` of the relief (the heights less their
+    landform), from it and one cell more where there is."""
     r0, c0 = max(top - 1, 0), max(left - 1, 0)
-    normals = grid_normals(h[r0 : bottom + 1, c0 : right + 1], job.dx, job.dy, present[r0 : bottom + 1, c0 : right + 1])
+    rows, cols = slice(r0, bottom + 1), slice(c0, right + 1)
+    normals = grid_normals(relief[rows, cols], job.dx, job.dy, present[rows, cols])
     return normals[top - r0 : top - r0 + bottom - top, left - c0 : left - c0 + right - left]
 
 
