@@ -37,8 +37,9 @@ METHODS = ("bilaplacian",)
 
 # Cotangent weights are clamped so that sliver triangles cannot dominate the operator.
 _MAX_COT = 100.0
-# Relative residual at which the iterative solve stops (about 1e-3 relative error on the heights).
-_TOLERANCE = 1e-4
+# Relative residual at which the iterative solve stops: on igea the heights then differ from those of a solve to
+# 1e-4 (a third more iterations) by 0.03% of their spread (RMS), 0.2% at most; nefertiti 0.08%.
+_TOLERANCE = 1e-3
 _MAX_ITERATIONS = 1000
 # Scale, in mean edge lengths, above which the base is solved on patches (see _coarse_displacement) rather than
 # on the vertices: the vertex solve needs about 27 scale / edge iterations, the patch solve about 40 on a number
