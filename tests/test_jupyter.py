@@ -167,16 +167,6 @@ def run_first_cell(page, timeout=TIMEOUT_S):
             assert time.monotonic() < deadline, f"the cell was not run within {timeout} s"
 
 
-def relaunched_viewer(page, old_src):
-    """The cell run again: the frame of the new viewer, once its iframe (another address than ``old_src``) shows."""
-    page.locator(".jp-Notebook .jp-Cell .cm-content").first.focus()
-    page.keyboard.press("Control+Enter")
-    selector = ".jp-OutputArea-output iframe.trame-iframe"
-    page.wait_for_function(f"(old) => {{ const f = document.querySelector({selector!r}); "
-                           "return f !== null && f.getAttribute('src') !== old; }", arg=old_src)
-    return page.query_selector(selector).content_frame()
-
-
 def test_explore_shows_the_relief_in_jupyterlab_and_a_slider_changes_it(jupyter_lab):
     pytest.importorskip("trame")
     Image = pytest.importorskip("PIL.Image")
@@ -205,14 +195,13 @@ def test_explore_shows_the_relief_in_jupyterlab_and_a_slider_changes_it(jupyter_
             # the launch's address (the page then drops the secret from its own)
             assert frame_element.get_attribute("src").startswith("http://127.0.0.1:")
             assert "secret=" in frame_element.get_attribute("src")
+            # The iframe asks for the page as soon as the output shows, maybe before the kernel's loop has run
+            # the server's task: the address listens already (show()), the first request waits, never refused.
             try:
                 browser_test.wait_ready(frame)
             except browser_test.sync_api.TimeoutError:
-                # Rare in full clean-clone runs (2 in 8), never alone: the viewer launched but never ready. Seen
-                # once more, with a screenshot, the cell is run again and a new viewer must come up and work.
                 page.screenshot(path=str(folder / "jupyterlab-not-ready.png"))
-                frame = relaunched_viewer(page, frame_element.get_attribute("src"))
-                browser_test.wait_ready(frame)
+                raise AssertionError(f"the viewer never became ready; its frame is at {frame.url}") from None
             before = browser_test.wait_for_full_picture(frame, lambda picture: picture.std() > 5, "shows a surface")
             page.screenshot(path=str(folder / "jupyterlab.png"))
             frame.locator("#slider-weight_0 ~ .v-slider-thumb").focus()

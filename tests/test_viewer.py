@@ -11,6 +11,7 @@ import asyncio
 import dataclasses
 import io
 import json
+import socket
 import subprocess
 import sys
 import urllib.error
@@ -297,6 +298,38 @@ def test_show_in_a_running_loop_serves_the_page(analysis):
             html = await asyncio.to_thread(lambda: urllib.request.urlopen(widget.url, timeout=10).read())
             assert b"<html" in html.lower()
             assert widget.url in widget._repr_html_() and "height: 300px" in widget._repr_html_()
+        finally:
+            await widget.stop()
+
+    asyncio.run(run())
+
+
+def test_show_returns_with_its_port_listening(analysis):
+    """A notebook loads the page as soon as the cell's output arrives, before the kernel's loop has run the
+    server's task (it may be busy with the rest of the cell, its history, another task): the port listens
+    from the moment show() returns, and a request sent then is answered once the loop runs the server."""
+
+    async def run():
+        widget = pvrelief.show(analysis, height=300)
+        try:
+            parts = urllib.parse.urlsplit(widget.url)
+            # before the loop's next turn (nothing of the server's task has run): connected, not refused
+            browser = socket.create_connection((parts.hostname, parts.port), timeout=5)
+            with browser:
+                browser.sendall(f"GET /?{parts.query} HTTP/1.1\r\nHost: {parts.netloc}\r\n"
+                                "Connection: close\r\n\r\n".encode())
+
+                def answer():
+                    chunks = []
+                    while chunk := browser.recv(65536):
+                        chunks.append(chunk)
+                    return b"".join(chunks)
+
+                reply = await asyncio.wait_for(asyncio.to_thread(answer), 30)
+            assert reply.startswith(b"HTTP/1.1 200") and b"<html" in reply.lower()
+            await widget.viewer.server.ready
+            html = await asyncio.to_thread(lambda: urllib.request.urlopen(widget.url, timeout=10).read())
+            assert b"<html" in html.lower()
         finally:
             await widget.stop()
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
 import socket
 import sys
 import time
@@ -40,6 +41,66 @@ ENCODER_WAIT_SECONDS = 2.0
 # (a few turns of the loop), short beside a piece (~0.1 s).
 PIECE_PAUSE_SECONDS = 0.005
 logger = logging.getLogger(__name__)
+
+
+def _listening_socket(host: str, port: int = 0) -> socket.socket:
+    """A socket bound to ``port`` of ``host`` (0: a free one, in the address family of ``host``) and listening.
+
+    :func:`show` hands it to the server (:func:`_serve_on`): the address accepts connections from the
+    moment the cell's output (the iframe) exists, before the server's task has run, and no other program can
+    take the port in between. A name is bound at its first address (``localhost``: 127.0.0.1, the one shown).
+    """
+    host = "127.0.0.1" if host == "localhost" else host
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+        sock = socket.socket(family, kind, proto)
+        try:
+            if port and os.name != "nt":  # a given port, as a restarted server binds it: not held by TIME_WAIT
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind(address)
+            sock.listen(128)
+        except BaseException:
+            sock.close()
+            raise
+    except OSError as error:
+        raise ValueError(f"host {host!r}{f', port {port}' if port else ''}: cannot listen there ({error})") from None
+    return sock
+
+
+def _serve_on(wslink_server, sock: socket.socket) -> None:
+    """Make wslink's aiohttp server serve on ``sock`` (bound and listening) instead of binding its host and port.
+
+    In a notebook the server starts as a task of the kernel's loop, which runs it only once the cell and the
+    kernel's own work after it are done, while the cell's output, the iframe, reaches the browser at once: a
+    port bound by that task would refuse the page's first request if the browser were first (under load), and
+    a browser does not ask again (the viewer never shows). A socket listening already holds the request in
+    its backlog until the server accepts it. A wslink without the attributes used here binds as before.
+    """
+    from aiohttp import web
+
+    needed = ("app", "handle_signals", "ssl_context", "completion", "shutdown_schedule")
+    if not all(hasattr(wslink_server, name) for name in needed):
+        logger.warning("pvrelief viewer: this wslink's server cannot take a listening socket; it binds its port")
+        sock.close()
+        return
+
+    async def start(port_callback=None):
+        # as wslink's aiohttp WebAppServer.start, with a SockSite on our socket for its TCPSite
+        routes = getattr(wslink_server, "_default_routes", None)
+        if routes:  # (wslink adds its static routes last, so that those added before them come first)
+            wslink_server.app.add_routes(routes)
+            wslink_server._default_routes = []
+        runner = web.AppRunner(wslink_server.app, handle_signals=wslink_server.handle_signals)
+        wslink_server._runner = runner
+        await runner.setup()
+        wslink_server._site = web.SockSite(runner, sock, ssl_context=wslink_server.ssl_context)
+        await wslink_server._site.start()
+        if port_callback is not None:
+            port_callback(sock.getsockname()[1])
+        wslink_server.shutdown_schedule()
+        await wslink_server.completion
+
+    wslink_server.start = start
 
 
 def _free_port(host: str) -> int:
@@ -113,6 +174,7 @@ class ReliefViewer:
         self.secret = new_secret()
         self.gate = Gate(self.secret, self._check_changes, self._notify_closed, loopback=True)
         self.url = None  # set by start(): the address to open, with the secret
+        self._socket = None  # the listening socket start() was given, if any
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pvrelief-analysis")
         self._analysis_task = None
 
@@ -420,11 +482,17 @@ class ReliefViewer:
 
     # ------------------------------------------------------------------ running
 
-    def start(self, *, host="127.0.0.1", port=0, open_browser=False, exec_mode="main", **kwargs):
+    def start(self, *, host="127.0.0.1", port=0, open_browser=False, exec_mode="main", sock=None, **kwargs):
         """Start the server (blocking with ``exec_mode="main"``); return what trame's ``start`` returns.
 
-        :attr:`url`, the address to open (with the launch's secret), is set once the server is ready.
+        :attr:`url`, the address to open (with the launch's secret), is set once the server is ready, or at
+        once with a ``port`` or a ``sock``: a socket bound to ``host`` and listening (see
+        :func:`_listening_socket`), which the server then serves on (its port is the server's).
         """
+        if sock is not None:
+            port = sock.getsockname()[1]
+            self._socket = sock
+            self.ctrl.on_server_bind.add(lambda wslink_server: _serve_on(wslink_server, sock))
         self.gate.loopback = host in (*LOOPBACK_NAMES, "::1")
         shown = "127.0.0.1" if host == "localhost" else f"[{host}]" if ":" in host else host
 
@@ -448,6 +516,8 @@ class ReliefViewer:
         if self._drawing is not None:
             self._drawing.cancel()
         self._executor.shutdown(wait=False, cancel_futures=True)
+        if self._socket is not None:  # (closed already by a server that served on it)
+            self._socket.close()
         self.plotter.close()
 
 
@@ -566,7 +636,9 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, backend=params.B
 
     The server runs as a task of the notebook's event loop (trame's Jupyter
     mode), so the cell returns at once and the page fills in as the
-    analysis runs. See :func:`serve` for the page and the parameters.
+    analysis runs; its address listens from the moment this returns (the
+    page's first request waits for the task). See :func:`serve` for the
+    page and the parameters.
 
     Parameters
     ----------
@@ -594,7 +666,12 @@ def show(dataset=None, *, height=700, host="127.0.0.1", port=0, backend=params.B
         raise RuntimeError(
             "pvrelief.show needs a running event loop (a Jupyter notebook); use pvrelief.viewer.serve in a script"
         ) from None
-    port = int(port) if port else _free_port(host)
-    viewer = ReliefViewer(dataset, backend=backend, **parameters)
-    viewer.start(host=host, port=port, open_browser=False, exec_mode="task")
+    # Listening before the cell's output (the iframe) exists: the server's task runs only after the cell.
+    sock = _listening_socket(host, int(port) if port else 0)
+    try:
+        viewer = ReliefViewer(dataset, backend=backend, **parameters)
+    except BaseException:
+        sock.close()
+        raise
+    viewer.start(host=host, open_browser=False, exec_mode="task", sock=sock)
     return ViewerWidget(viewer, viewer.url, int(height))
