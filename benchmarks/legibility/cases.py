@@ -210,6 +210,26 @@ def earthworks_tm1_b(seed=0, size=256, bench_data=None):
                            f"earthworks in another window of TM1 (its south-east), {size} x {size} cells of 1 m")
 
 
+def _coarser(terrain):
+    """The mean of each 2 x 2 block of cells: the same ground as a DEM of cells twice as large."""
+    rows, cols = (n // 2 * 2 for n in terrain.shape)
+    return terrain[:rows, :cols].reshape(rows // 2, 2, cols // 2, 2).mean(axis=(1, 3))
+
+
+def earthworks_rolling_2m(seed=0, size=256, **_):
+    rng = np.random.default_rng(seed + 1004)
+    terrain = rolling_terrain(rng, (size, size), 2.0)
+    return _earthwork_case("earthworks-rolling-2m", "tune", terrain, 2.0, seed + 4,
+                           f"earthworks on a synthetic rolling terrain, {size} x {size} cells of 2 m")
+
+
+def earthworks_tm1_2m(seed=0, size=256, bench_data=None):
+    terrain = _coarser(_tm1(bench_data, 0, 0, min(2 * size, 1000)))
+    return _earthwork_case("earthworks-tm1-2m", "held-out", terrain, 2.0, seed + 5,
+                           f"earthworks in TM1 averaged to 2 m cells (its north-west), {len(terrain)} x "
+                           f"{terrain.shape[1]}")
+
+
 # Jacksboro's cells, 3 arc-seconds: about 74 m east-west, 93 m north-south.
 JACKSBORO_CELL = (93.0, 74.0)
 # ... shrunk, heights and lengths alike, to a terrain of this many metres per original east-west cell.
@@ -424,6 +444,8 @@ CASES = {
     "earthworks-tm1-b": ("earthworks", "tune", True, earthworks_tm1_b),
     "earthworks-tm1": ("earthworks", "held-out", True, earthworks_tm1),
     "earthworks-jacksboro": ("earthworks", "held-out", True, earthworks_jacksboro),
+    "earthworks-rolling-2m": ("earthworks", "tune", False, earthworks_rolling_2m),
+    "earthworks-tm1-2m": ("earthworks", "held-out", True, earthworks_tm1_2m),
     "stone": ("inscription", "tune", False, stone),
     "inscription-1to10": ("inscription", "tune", False, inscription_1to10),
     "inscription-1to3": ("inscription", "held-out", False, inscription_1to3),
