@@ -38,7 +38,7 @@ SCALE_LENGTHS = "auto"
 #: Sample counts ``N_j`` of the fits: ``None`` derives them from :data:`SCALE_LENGTHS` and the spacing.
 SCALES = None
 #: The automatic scale lengths of a height field, in detail lengths (the narrowest relief it carries).
-GRID_SCALE_MULTIPLES = (8.0, 14.0, 20.0)
+GRID_SCALE_MULTIPLES = (7.5, 13.0, 19.0)
 #: The automatic scale lengths of a mesh, as fractions of its bounding-box diagonal.
 MESH_SCALE_FRACTIONS = (0.012, 0.021, 0.03)
 #: The most samples the largest automatic scale takes: beyond it the sample spacing widens (finer samples

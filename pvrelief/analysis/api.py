@@ -39,7 +39,7 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         along slices of length ``L_j`` centred on each point, with
         ``N_j = L_j / spacing + 1`` samples (rounded to odd), so that the same
         surface sampled more densely is analysed at the same lengths.
-        ``"auto"``: for a height field, 8, 14 and 20 times its detail length
+        ``"auto"``: for a height field, 7.5, 13 and 19 times its detail length
         (the narrowest relief it carries, measured from its content:
         :func:`pvrelief.analysis.scales.detail_length`); for a mesh, 1.2%,
         2.1% and 3% of its bounding-box diagonal (docs/math.md 6.6).
