@@ -146,7 +146,7 @@ def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid
                           np.broadcast_to(tangents[:, None, None], targets.shape).reshape(-1, 3),
                           across.reshape(-1, 3))
     read, ok = read.reshape(targets.shape[:-1]), ok.reshape(targets.shape[:-1])
-    heights = np.insert(read, _SLICE_HALF, h0, axis=2)  # (direction, scale, 9, sample)
+    heights = np.insert(read, _SLICE_HALF, h0, axis=2)  # (direction, scale, 2 _SLICE_HALF + 1, sample)
     ok = ok.all(axis=2)
     bends = [np.where(ok[d, j], _parabola_bend(heights[d, j].T, np.insert(offsets[j], _SLICE_HALF, 0.0), level)
                       * halves[j], np.nan) for d in range(2) for j in range(len(halves))]

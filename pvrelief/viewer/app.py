@@ -105,13 +105,8 @@ def _serve_on(wslink_server, sock: socket.socket) -> None:
 
 def _free_port(host: str) -> int:
     """A free port on ``host``, in its address family (an IPv6 address such as ``::1`` too)."""
-    try:
-        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
-        with socket.socket(family, kind, proto) as sock:
-            sock.bind(address)
-            return sock.getsockname()[1]
-    except OSError as error:
-        raise ValueError(f"host {host!r}: cannot listen there ({error})") from None
+    with _listening_socket(host) as sock:
+        return sock.getsockname()[1]
 
 
 @contextlib.contextmanager
