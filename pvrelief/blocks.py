@@ -16,10 +16,10 @@ points are fitted first, their thresholds found, and their fits kept for their
 blocks: no vertex is fitted twice.
 
 :func:`relief_bands` does the same for a height field on OpenCL, a band of
-rows at a time (:data:`GRID_BAND` cells). Its sample spreads over every band,
-so with the automatic filter the bands are fitted twice (but the last): once
-for the thresholds, once to combine (the fits of 1000 x 1000 cells are 480 MB
-whole).
+rows at a time (:data:`GRID_BAND` cells). Its sample is whole rows
+(:func:`pvrelief.combine.reference.filter_strips`): those are fitted first,
+for the thresholds, then every band once (the fits of 1000 x 1000 cells are
+480 MB whole).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from pvrelief.analysis import opencl
 from pvrelief.analysis.api import MESH_BLOCK, plan_analysis, valid_fits, warn_if_mostly_invalid
 from pvrelief.combine.api import prepare, record_combination
 from pvrelief.combine.inputs import Analysis, half_supports
-from pvrelief.combine.reference import auto_feature_filter, filter_sample
+from pvrelief.combine.reference import auto_feature_filter, filter_sample, filter_strips
 
 __all__ = ["relief_bands", "relief_blocks"]
 
@@ -168,10 +168,11 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     same kernel whatever its band), less the fits, which are held a band at a
     time (480 bytes a cell with the defaults: 480 MB for 1000 x 1000 cells
     whole). The thresholds of an ``"auto"`` feature filter are quantiles over
-    the cells of :func:`pvrelief.combine.reference.filter_sample`, spread over
-    the whole raster: a first pass over the bands reads them (on those cells'
-    fits only), and the second fits the bands again to combine them: twice
-    the fitting, for a band's memory instead of the raster's.
+    the cells of :func:`pvrelief.combine.reference.filter_sample`, whole rows
+    spread over the raster: a first pass fits those rows alone and reads them,
+    and the second fits every band once to combine it. A raster of at most
+    :data:`pvrelief.params.FEATURE_FILTER_SAMPLE` cells, whose sample is every
+    cell, is fitted once, in one band.
 
     Parameters
     ----------
@@ -213,9 +214,22 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     base_normal = np.asarray(plan.base_normal, dtype=np.float32)
     fitter = opencl.GridFits(plan.relief, plan.scales, plan.directions, plan.dt)
     half = half_supports(plan.scales, plan.dt)
-    rows_per_band = max(1, int(band) // nx)
+    auto = checked.feature_filter == "auto"
+    sampled = auto and len(filter_sample(n, nx)) < n  # else its sample is every cell: one band, fitted once
+    rows_per_band = max(1, int(band) // nx) if sampled or not auto else ny
     bands = [(first, min(first + rows_per_band, ny)) for first in range(0, ny, rows_per_band)]
-    buffer = np.empty(min(rows_per_band, ny) * nx * plan.directions * len(plan.scales) * 5, dtype=np.float32)
+    per_cell = plan.directions * len(plan.scales) * 5
+    buffer = np.empty(min(rows_per_band, ny) * nx * per_cell, dtype=np.float32)
+    # the sample's strips of rows, in pieces of a band at most, packed into buffers of a band
+    groups, held = [], rows_per_band
+    for first, stop in filter_strips(ny, nx) if sampled else []:
+        for piece in range(first, stop, rows_per_band):
+            rows = (piece, min(piece + rows_per_band, stop))
+            if held + rows[1] - rows[0] > rows_per_band:
+                groups.append([])
+                held = 0
+            groups[-1].append(rows)
+            held += rows[1] - rows[0]
 
     def analysis_of(fits, cells):  # the combination's view of fits (as relief_fits holds them) of some cells
         return Analysis(fits, frame[cells], base_normal[cells], plan.directions, tuple(plan.scales), half, key=None,
@@ -226,30 +240,31 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
         fits = fitter.fit((slice(*rows), slice(0, nx)), out=buffer)
         return fits, analysis_of(fits.reshape(len(fits), -1), cells), cells
 
+    def measures(group):  # the filter's measures of a group of strips, fitted one after another into the buffer
+        cells = np.concatenate([np.arange(first * nx, stop * nx) for first, stop in group])
+        for (first, stop), start in zip(group, np.cumsum([0] + [stop - first for first, stop in group])):
+            fitter.fit((slice(first, stop), slice(0, nx)), out=buffer[start * nx * per_cell :])
+            bar.update((stop - first) * nx)
+        data = analysis_of(buffer[: len(cells) * per_cell].reshape(len(cells), -1), cells)
+        return prepare(data, "opencl").filter_measures(data, np.arange(len(cells)))
+
     outputs = {}
     counted = [0, 0]
-    auto = checked.feature_filter == "auto"
-    last = None  # the first pass's last band, still in the buffer: the second pass starts with it
-    with reporter(n * (2 if auto else 1), "relief analysis", bar=progress_bar, callback=progress) as bar:
-        if auto:  # its thresholds first, from the cells they are read on, band by band
-            sample = filter_sample(n)
-            measures, weights = [], []
-            for rows in bands:
-                last = fitted(rows)
-                fits, _, cells = last
-                lo, hi = np.searchsorted(sample, [cells.start, cells.stop])
-                # the band's sampled cells only (a quarter of 1000 x 1000 cells): their measures are theirs alone
-                data = analysis_of(fits.reshape(len(fits), -1)[sample[lo:hi] - cells.start], sample[lo:hi])
-                measure, weight = prepare(data, "opencl").filter_measures(data, np.arange(hi - lo))
-                measures.append(measure)
-                weights.append(weight)
-                bar.update(cells.stop - cells.start)
-            thresholds = auto_feature_filter(np.concatenate(measures), np.concatenate(weights), plan.directions)
+    kept = None  # a raster fitted whole for its thresholds: those fits, combined at once
+    sample_cells = n if auto and not sampled else nx * sum(stop - first for group in groups for first, stop in group)
+    with reporter(n + sample_cells, "relief analysis", bar=progress_bar, callback=progress) as bar:
+        if auto:  # its thresholds first, from the rows of its sample (filter_sample) alone
+            if sampled:
+                measure, weight = (np.concatenate(parts) for parts in zip(*map(measures, groups)))
+            else:
+                kept = fitted(bands[0])
+                measure, weight = prepare(kept[1], "opencl").filter_measures(kept[1], np.arange(n))
+                bar.update(n)
+            thresholds = auto_feature_filter(measure, weight, plan.directions)
             checked = dataclasses.replace(checked, feature_filter=thresholds)
-            del measures, weights, sample
-        for rows in reversed(bands):
-            fits, data, cells = last if last is not None else fitted(rows)
-            last = None
+            del measure, weight
+        for rows in bands:
+            fits, data, cells = kept if kept is not None else fitted(rows)
             done, total = valid_fits(fits)
             counted[0] += done
             counted[1] += total

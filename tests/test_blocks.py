@@ -133,6 +133,48 @@ def test_the_filter_sample_is_fixed_stratified_and_everything_when_small():
     assert np.all((sample >= runs[:-1]) & (sample < runs[1:]))
 
 
+def test_a_height_fields_filter_sample_is_strips_of_whole_rows_one_in_each_run_of_rows():
+    from pvrelief.combine.reference import FILTER_STRIPS, filter_strips
+
+    ny, nx = 1000, 1000
+    strips = filter_strips(ny, nx)
+    assert strips == filter_strips(ny, nx) and len(strips) == FILTER_STRIPS
+    heights = {stop - first for first, stop in strips}
+    assert heights == {FEATURE_FILTER_SAMPLE // nx // FILTER_STRIPS}  # 8 rows each
+    runs = np.arange(FILTER_STRIPS + 1) * ny // FILTER_STRIPS
+    firsts, stops = np.array(strips).T
+    assert np.all((firsts >= runs[:-1]) & (stops <= runs[1:]))
+    sample = filter_sample(ny * nx, nx)
+    rows = np.unique(sample // nx)
+    assert len(sample) == len(rows) * nx == sum(stop - first for first, stop in strips) * nx  # whole rows
+    assert FEATURE_FILTER_SAMPLE - FILTER_STRIPS * nx < len(sample) <= FEATURE_FILTER_SAMPLE
+    assert np.array_equal(filter_sample(300 * 500, 500), np.arange(300 * 500))  # small: every cell
+    long_rows = filter_strips(10, 10 * FEATURE_FILTER_SAMPLE)  # a row longer than the sample: one row
+    assert len(long_rows) == 1 and long_rows[0][1] - long_rows[0][0] == 1
+
+
+@needs_opencl
+@pytest.mark.parametrize("sample", [1500, 10**6])
+def test_bands_fit_every_cell_once_and_the_samples_rows_once_more(hills, sample, monkeypatch):
+    from pvrelief.analysis import opencl as analysis_opencl
+    from pvrelief.combine.reference import filter_strips
+
+    monkeypatch.setattr(combine_reference, "FEATURE_FILTER_SAMPLE", sample)
+    fitted = []
+    original = analysis_opencl.GridFits.fit
+
+    def counted(self, window=None, **kwargs):
+        fitted.append((window[0].stop - window[0].start) * (window[1].stop - window[1].start))
+        return original(self, window, **kwargs)
+
+    monkeypatch.setattr(analysis_opencl.GridFits, "fit", counted)
+    relief_bands(hills, AnalysisParameters(scales=(9, 15), directions=4), CombineParameters(feature_filter="auto"),
+                 band=1000)
+    ny, nx = 70, 90
+    rows = sum(stop - first for first, stop in filter_strips(ny, nx)) if sample < ny * nx else 0
+    assert sum(fitted) == ny * nx + rows * nx  # a raster within the sample: fitted once, in one band
+
+
 def test_the_automatic_thresholds_are_read_on_the_sample(lumpy, monkeypatch):
     """Above the sample size the thresholds are the quantiles of the sample's points, the same on both backends."""
     monkeypatch.setattr(combine_reference, "FEATURE_FILTER_SAMPLE", 2000)

@@ -7,6 +7,7 @@ import pytest
 import pyvista as pv
 
 import pvrelief
+from pvrelief._opencl import opencl_available
 from pvrelief.shading.picture import picture as render
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
@@ -100,3 +101,25 @@ def test_top_down_picture_rejects_what_it_cannot_draw(relief):
         top_down_picture(relief, size=(10, 10), centre=(0, 0), parallel_scale=1.0, style="plain")
     with pytest.raises(TypeError, match="height field"):
         top_down_picture(pv.Sphere(), size=(10, 10), centre=(0, 0), parallel_scale=1.0)
+
+
+@pytest.mark.skipif(not opencl_available(), reason="no OpenCL")
+@pytest.mark.parametrize("style", TOP_DOWN_STYLES)
+@pytest.mark.parametrize("params", [{}, {"lambda_": 3.0, "enhancement": 2.0}, {"lambda_": 0.0, "enhancement": 0.0}])
+def test_the_opencl_pixels_are_the_numpy_ones(relief, style, params):
+    holed = relief.copy()
+    valid = np.ones((50, 70), dtype=np.uint8)
+    valid[20:30, 30:45] = 0
+    holed.point_data["relief_valid"] = valid.ravel()
+    for dataset, transparent in ((relief, False), (holed, True)):
+        # off-centre: the window of drawn pixels is not the picture, and the background shows
+        frame = dict(size=(190, 140), centre=(20.0, 10.0), parallel_scale=15.0, style=style,
+                     transparent_background=transparent, **params)
+        numpy = top_down_picture(dataset, backend="numpy", **frame)
+        device = top_down_picture(dataset, backend="opencl", **frame)
+        assert numpy.shape == device.shape == (140, 190, 4 if transparent else 3)
+        assert numpy.std() > 15 and (numpy[..., :3] == 255).all(-1).mean() > 0.1  # shaded, and with background
+        difference = np.abs(numpy.astype(int) - device.astype(int))
+        assert difference.max() <= 1 and (difference > 0).mean() < 1e-3  # float32 against float64 rounding
+    with pytest.raises(ValueError, match="backend"):
+        top_down_picture(relief, size=(10, 10), centre=(0, 0), parallel_scale=1.0, backend="cuda")

@@ -23,6 +23,7 @@ class Analysis:
     key: tuple
     owners: tuple  # the VTK arrays behind the key
     vertical_scale: float = 1.0  # s: the fits are those of s * relief_height (docs/math.md 6.1)
+    row_length: int | None = None  # a height field's columns (its filter sample is whole rows); None: a mesh
 
 
 def _field_value(dataset, name):
@@ -100,4 +101,6 @@ def read_analysis(analysis) -> Analysis:
         float(spacing[0]),
         vertical_scale,
     )
-    return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners, vertical_scale)
+    row_length = int(analysis.dimensions[0]) if isinstance(analysis, pv.ImageData) else None
+    return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners, vertical_scale,
+                    row_length)

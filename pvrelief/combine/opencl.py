@@ -72,6 +72,7 @@ class OpenCLPrepared:
         self.layout = arrays.output_layout(n, self.n_pad, S)
         self.size = arrays.output_size(n, self.n_pad, S)
         self.vertical_scale = data.vertical_scale
+        self.row_length = data.row_length
         self.prep = None
         self._combined = False
         self._kernel = cl.Kernel(self.program, "relief_combine")
@@ -107,7 +108,7 @@ class OpenCLPrepared:
         """
         import pyopencl as cl
 
-        rows = filter_sample(self.n)
+        rows = filter_sample(self.n, self.row_length)
         if getattr(self, "_auto_filter", None) is None and self.prep is None and data is not None:
             # not prepared yet: only the two slots it reads are written (the analysis is then combined in one pass,
             # without the prepared buffer's 4 N_SLOTS bytes a point)

@@ -31,24 +31,48 @@ def _smoothstep(low, high, x):
     return s * s * (3 - 2 * s)
 
 
-def filter_sample(n: int) -> np.ndarray:
+def filter_sample(n: int, row_length: int | None = None) -> np.ndarray:
     """The points whose filter quantities give the thresholds of ``feature_filter="auto"``, sorted.
 
-    All ``n`` of them up to :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`, else that many drawn at
-    random, one in each of as many equal runs of point numbers (a stratified sample), the same ones for
-    every analysis of ``n`` points.
+    All ``n`` of them up to :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`, else about that many: on a mesh,
+    drawn at random, one in each of as many equal runs of point numbers (a stratified sample); on a height
+    field (``row_length``: its columns), the cells of the whole rows of :func:`filter_strips`, so that a
+    raster fitted a band at a time fits those rows alone for its thresholds. The same ones for every analysis
+    of as many points (and columns).
 
     Examples
     --------
     >>> from pvrelief.combine.reference import filter_sample
     >>> len(filter_sample(1000)), len(filter_sample(10**6)), bool((filter_sample(10**6) == filter_sample(10**6)).all())
     (1000, 262144, True)
+    >>> len(filter_sample(10**6, row_length=1000))  # 32 strips of 8 rows
+    256000
     """
     if n <= FEATURE_FILTER_SAMPLE:
         return np.arange(n)
+    if row_length is not None:
+        rows = np.concatenate([np.arange(first, stop) for first, stop in filter_strips(n // row_length, row_length)])
+        return (rows[:, None] * row_length + np.arange(row_length)).ravel()
     edges = np.arange(FEATURE_FILTER_SAMPLE + 1, dtype=np.int64) * n // FEATURE_FILTER_SAMPLE
     offsets = np.random.default_rng(_SAMPLE_SEED).random(FEATURE_FILTER_SAMPLE) * np.diff(edges)
     return edges[:-1] + offsets.astype(np.int64)
+
+
+#: A height field's filter sample is made of this many strips of rows (fewer if its rows are long).
+FILTER_STRIPS = 32
+
+
+def filter_strips(n_rows: int, row_length: int) -> list[tuple[int, int]]:
+    """The strips ``(first, stop)`` of whole rows of a height field's :func:`filter_sample` (more cells than
+    :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`): equal strips, one at a random place in each of as many
+    equal runs of rows, about ``FEATURE_FILTER_SAMPLE`` cells in all (at least a row)."""
+    wanted = min(max(1, FEATURE_FILTER_SAMPLE // row_length), n_rows)
+    height = max(1, wanted // FILTER_STRIPS)
+    count = wanted // height
+    edges = np.arange(count + 1, dtype=np.int64) * n_rows // count  # every run holds a strip: n_rows >= wanted
+    firsts = edges[:-1] + (np.random.default_rng(_SAMPLE_SEED).random(count) * (np.diff(edges) - height + 1)).astype(
+        np.int64)
+    return [(int(first), int(first) + height) for first in firsts]
 
 
 _SAMPLE_SEED = 20120704  # any fixed seed: the sample must be the same in every process
@@ -87,6 +111,7 @@ class NumpyPrepared:
         self.radiance_weight = np.empty((n, S, D))
         self.log_attenuation = np.empty((n, S, D))
         self.n_directions = D
+        self.row_length = data.row_length
         base = np.asarray(data.base_normal, dtype=np.float64)
         self.base_normal = base / np.linalg.norm(base, axis=1, keepdims=True)
         for start in range(0, n, _CHUNK):
@@ -132,7 +157,7 @@ class NumpyPrepared:
 
     def auto_feature_filter(self, data=None) -> tuple[float, float]:
         """The thresholds of ``feature_filter="auto"`` for this analysis."""
-        rows = filter_sample(len(self.base_normal))
+        rows = filter_sample(len(self.base_normal), self.row_length)
         return auto_feature_filter(self.sums["filter"][rows], self.sums["w_feature"][rows], self.n_directions)
 
     def combine(self, params: CombineParameters, data=None) -> dict:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import params
+from pvrelief._opencl import opencl_available
 from pvrelief._sparse import pool, workers
 from pvrelief._validate import check_choice
 from pvrelief.shading.cells import CellShader
@@ -49,6 +50,7 @@ def top_down_picture(
     enhancement=params.ENHANCEMENT,
     background=(1.0, 1.0, 1.0),
     transparent_background=False,
+    backend=params.BACKEND,
 ) -> np.ndarray:
     """Draw a combined height field seen from ``+z`` (``+y`` up, parallel projection): an RGB uint8 picture.
 
@@ -74,6 +76,9 @@ def top_down_picture(
         touching them).
     transparent_background : bool, default: False
         Add an alpha channel, 0 where nothing is drawn.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        Where the pixels are shaded (``kernels/top_down.cl``, or NumPy on
+        every core): the same picture, to a level of rounding.
 
     Returns
     -------
@@ -130,19 +135,30 @@ def top_down_picture(
     fx, fy = cols[inside_col], rows[inside_row]
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
-    t = (fx - i0).astype(np.float32)[None, :]
+    t = (fx - i0).astype(np.float32)
+    s = (fy - j0).astype(np.float32)
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
+    shader.textures()  # made once, before the threads share the shader
+    check_choice(backend, "backend", params.BACKENDS)
+    on_device = backend == "opencl" or backend == "auto" and opencl_available()  # (auto: the analysis warned)
+    if on_device and len(shader.textures()) == 1:
+        channel = {name: sum(widths[: names.index(name)]) if name in names else -1
+                   for name in ("exp_minus_sigma", "access")}
+        window[:] = _opencl_pixels(terms, nx, (i0, t), (j0, s), shader.textures()[0], back, channel, holes,
+                                   transparent_background)
+        return picture
     # A few rows at a time: the temporaries stay in the cache. The blocks are shaded on every core (NumPy releases
     # the GIL in their passes), each into its own rows.
     block = max(1, _BLOCK_PIXELS // len(i0))
+    t = t[None, :]
 
     def shade(first):
         lower_left = j0[first : first + block, None] * nx + i0[None, :]  # a: the cell's lower left corner
-        s = (fy[first : first + block] - j0[first : first + block]).astype(np.float32)[:, None]
+        s_rows = s[first : first + block, None]
         # The cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s, b and d its lower right and
         # upper left corners: either is a + u (p - a) + v (c - p), with p, u, v = b, t, s or d, s, t.
-        lower = t >= s
-        u, v = np.where(lower, t, s)[..., None], np.where(lower, s, t)[..., None]
+        lower = t >= s_rows
+        u, v = np.where(lower, t, s_rows)[..., None], np.where(lower, s_rows, t)[..., None]
         a = terms.take(lower_left, axis=0)
         p = terms.take(np.where(lower, lower_left + 1, lower_left + nx), axis=0)
         c = terms.take(lower_left + (nx + 1), axis=0)
@@ -159,8 +175,35 @@ def top_down_picture(
         if transparent_background:
             window[first : first + block, :, 3] = 255 if not holes else np.where(drawn, 255, 0)
 
-    shader.textures()  # made once, before the threads share the shader
     starts = range(0, len(j0), block)
     parts = workers()  # one run of blocks per core: each thread's temporaries reused block after block
     list(pool().map(lambda k: [shade(first) for first in starts[k::parts]], range(parts)))
     return picture
+
+
+def _opencl_pixels(terms, nx, columns, rows, texture, back, channel, holes, alpha) -> np.ndarray:
+    """The pixels of the picture's window on OpenCL (``kernels/top_down.cl``): ``(rows, cols, 3 or 4)`` uint8.
+
+    ``terms``: the vertex terms, normals and weights first (as :func:`top_down_picture` stacks them);
+    ``columns`` and ``rows``: each pixel's cell and place in it; ``channel``: the columns of the optional terms.
+    """
+    from pvrelief import _opencl as ocl
+
+    (i0, t), (j0, s) = columns, rows
+    options = (f"-DRELIEF_CHANNELS={terms.shape[1]}", f"-DRELIEF_EXP={channel['exp_minus_sigma']}",
+               f"-DRELIEF_ACCESS={channel['access']}", f"-DRELIEF_VALID={terms.shape[1] - 1 if holes else -1}")
+    kernel = ocl.cl.Kernel(ocl.build_program("top_down.cl", options), "top_down")
+    depth = 4 if alpha else 3
+    pixels = np.empty((len(j0), len(i0), depth), dtype=np.uint8)
+    out = ocl.host_output(pixels)
+    inputs = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32))]
+    inputs += [ocl.to_device(np.asarray(a, dtype=dtype)) for a, dtype in
+               ((i0, np.int32), (t, np.float32), (j0, np.int32), (s, np.float32))]
+    h, w, _ = texture.shape
+    inputs.append(ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32)))
+    kernel(ocl.get_queue(), (len(i0), len(j0)), None, inputs[0], np.int32(nx), *inputs[1:5], inputs[5],
+           np.int32(w), np.int32(h), *(np.uint8(b) for b in back), np.int32(depth), out).wait()
+    ocl.read_back(out, pixels)
+    for buffer in (*inputs, out):
+        buffer.release()
+    return pixels

@@ -1,0 +1,92 @@
+/* A height field seen from above, shaded per pixel (pvrelief/shading/topdown.py, its NumPy reference).
+ *
+ * Each pixel interpolates the vertex terms of glsl/relief_vs_impl.glsl linearly over the grid cell's triangle
+ * that holds it, as the rasteriser does, then shades them as glsl/relief_shade.glsl does for the lit-sphere
+ * styles: the four lit-spheres, stacked in one 12-channel texture and looked up bilinearly, blended by the
+ * weighted memberships, then radiance scaling and accessibility where the style has them.
+ *
+ * Terms: (points, RELIEF_CHANNELS) float32, the normal in 0-2 and the weights in 3-5; RELIEF_EXP, RELIEF_ACCESS
+ * and RELIEF_VALID are the channels of exp(-sigma), of the accessibility factor and of the valid flag, or -1.
+ */
+
+__kernel void top_down(__global const float *terms,
+                       const int nx,                    /* grid columns */
+                       __global const int *col_cell,    /* per pixel column: the cell's first grid column */
+                       __global const float *col_frac,  /* and the place in it, [0, 1] */
+                       __global const int *row_cell,    /* per pixel row: the cell's first grid row */
+                       __global const float *row_frac,
+                       __global const float *texture,   /* (tex_h, tex_w, 12), quantised */
+                       const int tex_w, const int tex_h,
+                       const uchar back_r, const uchar back_g, const uchar back_b,
+                       const int channels,              /* 3, or 4 with an alpha channel */
+                       __global uchar *picture)         /* (rows, cols, channels) */
+{
+    const int col = get_global_id(0), row = get_global_id(1);
+    const int cols = get_global_size(0);
+    const float t = col_frac[col], s = row_frac[row];
+    const int a = row_cell[row] * nx + col_cell[col];
+    /* the cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s: a + u (p - a) + v (c - p) */
+    const int lower = t >= s;
+    const float u = lower ? t : s, v = lower ? s : t;
+    const int p = lower ? a + 1 : a + nx, c = a + nx + 1;
+    float value[RELIEF_CHANNELS];
+    for (int k = 0; k < RELIEF_CHANNELS; ++k) {
+        const float ta = terms[(size_t)a * RELIEF_CHANNELS + k];
+        const float tp = terms[(size_t)p * RELIEF_CHANNELS + k];
+        const float tc = terms[(size_t)c * RELIEF_CHANNELS + k];
+        value[k] = ta + u * (tp - ta) + v * (tc - tp);
+    }
+    __global uchar *out = picture + ((size_t)row * cols + col) * channels;
+#if RELIEF_VALID >= 0
+    const float drawn = fmin(fmin(terms[(size_t)a * RELIEF_CHANNELS + RELIEF_VALID],
+                                  terms[(size_t)p * RELIEF_CHANNELS + RELIEF_VALID]),
+                             terms[(size_t)c * RELIEF_CHANNELS + RELIEF_VALID]);
+    if (!(drawn > 0.0f)) {
+        out[0] = back_r; out[1] = back_g; out[2] = back_b;
+        if (channels == 4)
+            out[3] = 0;
+        return;
+    }
+#endif
+    /* reliefLitSphere: the texel at 0.5 + 0.5 n.xy, the rim's in the direction of n.xy for normals facing away */
+    float3 n = (float3)(value[0], value[1], value[2]);
+    n = n / fmax(length(n), 1e-30f);
+    if (n.z < 0.0f) {
+        const float r = length(n.xy);
+        n.xy = r > 1e-6f ? n.xy / fmax(r, 1e-6f) : (float2)(0.0f, -1.0f);
+    }
+    const float x = clamp((0.5f + 0.5f * n.x) * tex_w - 0.5f, 0.0f, (float)(tex_w - 1));
+    const float y = clamp((tex_h - 1) - ((0.5f + 0.5f * n.y) * tex_h - 0.5f), 0.0f, (float)(tex_h - 1));
+    const int x0 = min((int)floor(x), tex_w - 2), y0 = min((int)floor(y), tex_h - 2);
+    const float fx = x - x0, fy = y - y0;
+    __global const float *t00 = texture + ((size_t)y0 * tex_w + x0) * 12;
+    __global const float *t01 = t00 + 12, *t10 = t00 + (size_t)tex_w * 12, *t11 = t10 + 12;
+    float texel[12];
+    for (int k = 0; k < 12; ++k) {
+        const float top = t00[k] * (1.0f - fx) + t01[k] * fx;
+        const float bottom = t10[k] * (1.0f - fx) + t11[k] * fx;
+        texel[k] = top * (1.0f - fy) + bottom * fy;
+    }
+    const float rest = 1.0f - (value[3] + value[4] + value[5]);
+    float3 color = rest * (float3)(texel[9], texel[10], texel[11]);
+    for (int k = 0; k < 3; ++k)
+        color += value[3 + k] * (float3)(texel[3 * k], texel[3 * k + 1], texel[3 * k + 2]);
+#if RELIEF_EXP >= 0
+    { /* reliefRadianceScaling: the warp of Vergne et al. 2010 on the luminance */
+        const float e = value[RELIEF_EXP], alpha = 0.1f;
+        const float intensity = clamp(dot(color, (float3)(0.2126f, 0.7152f, 0.0722f)), 0.0f, 1.0f);
+        const float scale = (alpha * e + intensity * (1.0f - alpha - alpha * e))
+                            / (alpha + intensity * (e - alpha - alpha * e));
+        color = clamp(color * scale, 0.0f, 1.0f);
+    }
+#endif
+#if RELIEF_ACCESS >= 0
+    color = fmax(color - (1.0f - value[RELIEF_ACCESS]) * color, 0.0f); /* reliefOcclude, the lit-spheres' ambient */
+#endif
+    color = clamp(color, 0.0f, 1.0f);
+    out[0] = (uchar)rint(color.x * 255.0f);
+    out[1] = (uchar)rint(color.y * 255.0f);
+    out[2] = (uchar)rint(color.z * 255.0f);
+    if (channels == 4)
+        out[3] = 255;
+}
