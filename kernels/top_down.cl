@@ -5,13 +5,14 @@
  * styles: the four lit-spheres, stacked in one 12-channel texture and looked up bilinearly, blended by the
  * weighted memberships, then radiance scaling and accessibility where the style has them.
  *
+ * One work item per pixel of the picture, the background beyond the grid and in holes.
  * Terms: (points, RELIEF_CHANNELS) float32, the normal in 0-2 and the weights in 3-5; RELIEF_EXP, RELIEF_ACCESS
  * and RELIEF_VALID are the channels of exp(-sigma), of the accessibility factor and of the valid flag, or -1.
  */
 
 __kernel void top_down(__global const float *terms,
                        const int nx,                    /* grid columns */
-                       __global const int *col_cell,    /* per pixel column: the cell's first grid column */
+                       __global const int *col_cell,    /* per pixel column: the cell's first grid column, -1 beyond */
                        __global const float *col_frac,  /* and the place in it, [0, 1] */
                        __global const int *row_cell,    /* per pixel row: the cell's first grid row */
                        __global const float *row_frac,
@@ -23,6 +24,13 @@ __kernel void top_down(__global const float *terms,
 {
     const int col = get_global_id(0), row = get_global_id(1);
     const int cols = get_global_size(0);
+    __global uchar *out = picture + ((size_t)row * cols + col) * channels;
+    if (col_cell[col] < 0 || row_cell[row] < 0) { /* beyond the grid: the background */
+        out[0] = back_r; out[1] = back_g; out[2] = back_b;
+        if (channels == 4)
+            out[3] = 0;
+        return;
+    }
     const float t = col_frac[col], s = row_frac[row];
     const int a = row_cell[row] * nx + col_cell[col];
     /* the cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s: a + u (p - a) + v (c - p) */
@@ -36,7 +44,6 @@ __kernel void top_down(__global const float *terms,
         const float tc = terms[(size_t)c * RELIEF_CHANNELS + k];
         value[k] = ta + u * (tp - ta) + v * (tc - tp);
     }
-    __global uchar *out = picture + ((size_t)row * cols + col) * channels;
 #if RELIEF_VALID >= 0
     const float drawn = fmin(fmin(terms[(size_t)a * RELIEF_CHANNELS + RELIEF_VALID],
                                   terms[(size_t)p * RELIEF_CHANNELS + RELIEF_VALID]),

@@ -98,6 +98,7 @@ def top_down_picture(
     if not is_height_field(dataset):
         raise TypeError(f"dataset must be a height field (a 2D pyvista.ImageData), got {type(dataset).__name__}")
     check_choice(style, "style", TOP_DOWN_STYLES)
+    check_choice(backend, "backend", params.BACKENDS)
     width, height = (int(s) for s in size)
 
     # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
@@ -128,25 +129,28 @@ def top_down_picture(
     inside_col = np.flatnonzero((cols >= 0) & (cols <= nx - 1))
     inside_row = np.flatnonzero((rows >= 0) & (rows <= ny - 1))
     back = np.round(np.clip(np.asarray(background, dtype=np.float64), 0, 1) * 255.0).astype(np.uint8)
-    picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
-    picture[..., :3] = back
-    if len(inside_col) == 0 or len(inside_row) == 0:
-        return picture
     fx, fy = cols[inside_col], rows[inside_row]
     i0 = np.minimum(np.floor(fx).astype(np.int64), nx - 2)
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)
     s = (fy - j0).astype(np.float32)
-    window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     shader.textures()  # made once, before the threads share the shader
-    check_choice(backend, "backend", params.BACKENDS)
     on_device = backend == "opencl" or backend == "auto" and opencl_available()  # (auto: the analysis warned)
     if on_device and len(shader.textures()) == 1:
         channel = {name: sum(widths[: names.index(name)]) if name in names else -1
                    for name in ("exp_minus_sigma", "access")}
-        window[:] = _opencl_pixels(terms, nx, (i0, t), (j0, s), shader.textures()[0], back, channel, holes,
-                                   transparent_background)
+        pixel_cells = []
+        for inside, count, cell, place in ((inside_col, width, i0, t), (inside_row, height, j0, s)):
+            cells, places = np.full(count, -1, np.int32), np.zeros(count, np.float32)  # -1: beyond the grid
+            cells[inside], places[inside] = cell, place
+            pixel_cells.append((cells, places))
+        return _opencl_picture(terms, nx, *pixel_cells, shader.textures()[0], back, channel, holes,
+                               transparent_background)
+    picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
+    picture[..., :3] = back
+    if len(inside_col) == 0 or len(inside_row) == 0:
         return picture
+    window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     # A few rows at a time: the temporaries stay in the cache. The blocks are shaded on every core (NumPy releases
     # the GIL in their passes), each into its own rows.
     block = max(1, _BLOCK_PIXELS // len(i0))
@@ -181,11 +185,12 @@ def top_down_picture(
     return picture
 
 
-def _opencl_pixels(terms, nx, columns, rows, texture, back, channel, holes, alpha) -> np.ndarray:
-    """The pixels of the picture's window on OpenCL (``kernels/top_down.cl``): ``(rows, cols, 3 or 4)`` uint8.
+def _opencl_picture(terms, nx, columns, rows, texture, back, channel, holes, alpha) -> np.ndarray:
+    """The picture shaded on OpenCL (``kernels/top_down.cl``): ``(rows, cols, 3 or 4)`` uint8.
 
     ``terms``: the vertex terms, normals and weights first (as :func:`top_down_picture` stacks them);
-    ``columns`` and ``rows``: each pixel's cell and place in it; ``channel``: the columns of the optional terms.
+    ``columns`` and ``rows``: each pixel column's (row's) cell, -1 beyond the grid, and place in it;
+    ``channel``: the columns of the optional terms.
     """
     from pvrelief import _opencl as ocl
 
