@@ -6,11 +6,16 @@
  * weighted memberships, then radiance scaling and accessibility where the style has them.
  *
  * One work item per pixel of the picture, the background beyond the grid and in holes.
- * Terms: (points, RELIEF_CHANNELS) float32, the normal in 0-2 and the weights in 3-5; RELIEF_EXP, RELIEF_ACCESS
- * and RELIEF_VALID are the channels of exp(-sigma), of the accessibility factor and of the valid flag, or -1.
+ * Terms: (points, n_terms) float32, the normal in 0-2 and the weights in 3-5, then where the style and the data
+ * have them exp(-sigma), the accessibility factor and the valid flag: their channels, or -1. No build options:
+ * one program for every style, built while the analysis runs.
  */
 
+#define MAX_TERMS 9
+
 __kernel void top_down(__global const float *terms,
+                       const int n_terms,               /* channels of terms, at most MAX_TERMS */
+                       const int exp_channel, const int access_channel, const int valid_channel,
                        const int nx,                    /* grid columns */
                        __global const int *col_cell,    /* per pixel column: the cell's first grid column, -1 beyond */
                        __global const float *col_frac,  /* and the place in it, [0, 1] */
@@ -32,29 +37,21 @@ __kernel void top_down(__global const float *terms,
         return;
     }
     const float t = col_frac[col], s = row_frac[row];
-    const int a = row_cell[row] * nx + col_cell[col];
+    const size_t a = (size_t)row_cell[row] * nx + col_cell[col];
     /* the cell's triangles (a, b, c) where t >= s and (a, c, d) where t < s: a + u (p - a) + v (c - p) */
     const int lower = t >= s;
     const float u = lower ? t : s, v = lower ? s : t;
-    const int p = lower ? a + 1 : a + nx, c = a + nx + 1;
-    float value[RELIEF_CHANNELS];
-    for (int k = 0; k < RELIEF_CHANNELS; ++k) {
-        const float ta = terms[(size_t)a * RELIEF_CHANNELS + k];
-        const float tp = terms[(size_t)p * RELIEF_CHANNELS + k];
-        const float tc = terms[(size_t)c * RELIEF_CHANNELS + k];
-        value[k] = ta + u * (tp - ta) + v * (tc - tp);
-    }
-#if RELIEF_VALID >= 0
-    const float drawn = fmin(fmin(terms[(size_t)a * RELIEF_CHANNELS + RELIEF_VALID],
-                                  terms[(size_t)p * RELIEF_CHANNELS + RELIEF_VALID]),
-                             terms[(size_t)c * RELIEF_CHANNELS + RELIEF_VALID]);
-    if (!(drawn > 0.0f)) {
-        out[0] = back_r; out[1] = back_g; out[2] = back_b;
+    const size_t p = lower ? a + 1 : a + nx, c = a + nx + 1;
+    __global const float *ta = terms + a * n_terms, *tp = terms + p * n_terms, *tc = terms + c * n_terms;
+    if (valid_channel >= 0 && !(fmin(fmin(ta[valid_channel], tp[valid_channel]), tc[valid_channel]) > 0.0f)) {
+        out[0] = back_r; out[1] = back_g; out[2] = back_b; /* a hole: a corner without data */
         if (channels == 4)
             out[3] = 0;
         return;
     }
-#endif
+    float value[MAX_TERMS];
+    for (int k = 0; k < n_terms && k < MAX_TERMS; ++k)
+        value[k] = ta[k] + u * (tp[k] - ta[k]) + v * (tc[k] - tp[k]);
     /* reliefLitSphere: the texel at 0.5 + 0.5 n.xy, the rim's in the direction of n.xy for normals facing away */
     float3 n = (float3)(value[0], value[1], value[2]);
     n = n / fmax(length(n), 1e-30f);
@@ -78,18 +75,15 @@ __kernel void top_down(__global const float *terms,
     float3 color = rest * (float3)(texel[9], texel[10], texel[11]);
     for (int k = 0; k < 3; ++k)
         color += value[3 + k] * (float3)(texel[3 * k], texel[3 * k + 1], texel[3 * k + 2]);
-#if RELIEF_EXP >= 0
-    { /* reliefRadianceScaling: the warp of Vergne et al. 2010 on the luminance */
-        const float e = value[RELIEF_EXP], alpha = 0.1f;
+    if (exp_channel >= 0) { /* reliefRadianceScaling: the warp of Vergne et al. 2010 on the luminance */
+        const float e = value[exp_channel], alpha = 0.1f;
         const float intensity = clamp(dot(color, (float3)(0.2126f, 0.7152f, 0.0722f)), 0.0f, 1.0f);
         const float scale = (alpha * e + intensity * (1.0f - alpha - alpha * e))
                             / (alpha + intensity * (e - alpha - alpha * e));
         color = clamp(color * scale, 0.0f, 1.0f);
     }
-#endif
-#if RELIEF_ACCESS >= 0
-    color = fmax(color - (1.0f - value[RELIEF_ACCESS]) * color, 0.0f); /* reliefOcclude, the lit-spheres' ambient */
-#endif
+    if (access_channel >= 0) /* reliefOcclude, the lit-spheres' colour its ambient */
+        color = fmax(color - (1.0f - value[access_channel]) * color, 0.0f);
     color = clamp(color, 0.0f, 1.0f);
     out[0] = (uchar)rint(color.x * 255.0f);
     out[1] = (uchar)rint(color.y * 255.0f);

@@ -220,16 +220,14 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     bands = [(first, min(first + rows_per_band, ny)) for first in range(0, ny, rows_per_band)]
     per_cell = plan.directions * len(plan.scales) * 5
     buffer = np.empty(min(rows_per_band, ny) * nx * per_cell, dtype=np.float32)
-    # the sample's strips of rows, in pieces of a band at most, packed into buffers of a band
-    groups, held = [], rows_per_band
-    for first, stop in filter_strips(ny, nx) if sampled else []:
-        for piece in range(first, stop, rows_per_band):
-            rows = (piece, min(piece + rows_per_band, stop))
-            if held + rows[1] - rows[0] > rows_per_band:
-                groups.append([])
-                held = 0
-            groups[-1].append(rows)
-            held += rows[1] - rows[0]
+    # the sample's strips of rows, in pieces of at most a band, packed into groups that a band's buffer holds
+    pieces = [(first, min(first + rows_per_band, stop)) for start, stop in (filter_strips(ny, nx) if sampled else [])
+              for first in range(start, stop, rows_per_band)]
+    groups = []
+    for first, stop in pieces:
+        if not groups or sum(b - a for a, b in groups[-1]) + stop - first > rows_per_band:
+            groups.append([])
+        groups[-1].append((first, stop))
 
     def analysis_of(fits, cells):  # the combination's view of fits (as relief_fits holds them) of some cells
         return Analysis(fits, frame[cells], base_normal[cells], plan.directions, tuple(plan.scales), half, key=None,
@@ -251,7 +249,7 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     outputs = {}
     counted = [0, 0]
     kept = None  # a raster fitted whole for its thresholds: those fits, combined at once
-    sample_cells = n if auto and not sampled else nx * sum(stop - first for group in groups for first, stop in group)
+    sample_cells = n if auto and not sampled else nx * sum(stop - first for first, stop in pieces)
     with reporter(n + sample_cells, "relief analysis", bar=progress_bar, callback=progress) as bar:
         if auto:  # its thresholds first, from the rows of its sample (filter_sample) alone
             if sampled:

@@ -35,6 +35,10 @@ from pvrelief.shading.surface import support_length as _support_length
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
 
+#: The OpenCL program of the pixels (``(filename, options)``): one for every style, so that it can be built early.
+TOP_DOWN_PROGRAM = ("top_down.cl", ())
+_MAX_TERMS = 9  # MAX_TERMS of the kernel: the normal, the weights and the three optional terms
+
 #: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
 TOP_DOWN_STYLES = tuple(name for name, style in STYLES.items() if style.reflectance == "litsphere")
 
@@ -136,16 +140,16 @@ def top_down_picture(
     s = (fy - j0).astype(np.float32)
     shader.textures()  # made once, before the threads share the shader
     on_device = backend == "opencl" or backend == "auto" and opencl_available()  # (auto: the analysis warned)
-    if on_device and len(shader.textures()) == 1:
-        channel = {name: sum(widths[: names.index(name)]) if name in names else -1
-                   for name in ("exp_minus_sigma", "access")}
+    if on_device and len(shader.textures()) == 1 and terms.shape[1] <= _MAX_TERMS:
+        # the channels of the optional terms, -1 where the style or the data has none
+        optional = [sum(widths[: names.index(name)]) if name in names else -1 for name in ("exp_minus_sigma", "access")]
+        optional.append(terms.shape[1] - 1 if holes else -1)
         pixel_cells = []
         for inside, count, cell, place in ((inside_col, width, i0, t), (inside_row, height, j0, s)):
             cells, places = np.full(count, -1, np.int32), np.zeros(count, np.float32)  # -1: beyond the grid
             cells[inside], places[inside] = cell, place
             pixel_cells.append((cells, places))
-        return _opencl_picture(terms, nx, *pixel_cells, shader.textures()[0], back, channel, holes,
-                               transparent_background)
+        return _opencl_picture(terms, optional, nx, *pixel_cells, shader.textures()[0], back, transparent_background)
     picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
     picture[..., :3] = back
     if len(inside_col) == 0 or len(inside_row) == 0:
@@ -185,19 +189,17 @@ def top_down_picture(
     return picture
 
 
-def _opencl_picture(terms, nx, columns, rows, texture, back, channel, holes, alpha) -> np.ndarray:
+def _opencl_picture(terms, optional, nx, columns, rows, texture, back, alpha) -> np.ndarray:
     """The picture shaded on OpenCL (``kernels/top_down.cl``): ``(rows, cols, 3 or 4)`` uint8.
 
     ``terms``: the vertex terms, normals and weights first (as :func:`top_down_picture` stacks them);
-    ``columns`` and ``rows``: each pixel column's (row's) cell, -1 beyond the grid, and place in it;
-    ``channel``: the columns of the optional terms.
+    ``optional``: the channels of ``exp_minus_sigma``, ``access`` and the valid flag, -1 for none;
+    ``columns`` and ``rows``: each pixel column's (row's) cell, -1 beyond the grid, and place in it.
     """
     from pvrelief import _opencl as ocl
 
     (i0, t), (j0, s) = columns, rows
-    options = (f"-DRELIEF_CHANNELS={terms.shape[1]}", f"-DRELIEF_EXP={channel['exp_minus_sigma']}",
-               f"-DRELIEF_ACCESS={channel['access']}", f"-DRELIEF_VALID={terms.shape[1] - 1 if holes else -1}")
-    kernel = ocl.cl.Kernel(ocl.build_program("top_down.cl", options), "top_down")
+    kernel = ocl.cl.Kernel(ocl.build_program(*TOP_DOWN_PROGRAM), "top_down")
     depth = 4 if alpha else 3
     pixels = np.empty((len(j0), len(i0), depth), dtype=np.uint8)
     out = ocl.host_output(pixels)
@@ -206,7 +208,8 @@ def _opencl_picture(terms, nx, columns, rows, texture, back, channel, holes, alp
                ((i0, np.int32), (t, np.float32), (j0, np.int32), (s, np.float32))]
     h, w, _ = texture.shape
     inputs.append(ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32)))
-    kernel(ocl.get_queue(), (len(i0), len(j0)), None, inputs[0], np.int32(nx), *inputs[1:5], inputs[5],
+    kernel(ocl.get_queue(), (len(i0), len(j0)), None, inputs[0], np.int32(terms.shape[1]),
+           *(np.int32(k) for k in optional), np.int32(nx), *inputs[1:5], inputs[5],
            np.int32(w), np.int32(h), *(np.uint8(b) for b in back), np.int32(depth), out).wait()
     ocl.read_back(out, pixels)
     for buffer in (*inputs, out):
