@@ -259,3 +259,19 @@ def test_the_quick_check_for_repeated_points_never_misses_a_copy():
         for copy in (0, 1234, 4999):
             assert _may_repeat(np.vstack([points, points[copy:copy + 1]]))
     assert _may_repeat(np.array([[0.0, 1.0, 2.0], [-0.0, 1.0, 2.0]]))  # equal values, different bits
+
+
+# the last two are deflated in two pieces (over a megabyte), the others in one
+@pytest.mark.parametrize("shape", [(1, 1, 3), (7, 5, 4), (700, 900, 3), (640, 480, 4)])
+def test_a_picture_written_as_png_reads_back_pixel_for_pixel(tmp_path, shape):
+    from PIL import Image
+
+    from pvrelief.shading.picture import save_picture
+
+    rng = np.random.default_rng(7)
+    picture = rng.integers(0, 256, shape, dtype=np.uint8)
+    picture[: shape[0] // 2] //= 16  # runs that deflate well, and noise that does not
+    save_picture(picture, tmp_path / "p.png")
+    with Image.open(tmp_path / "p.png") as image:
+        assert image.mode == ("RGBA" if shape[2] == 4 else "RGB")
+        np.testing.assert_array_equal(np.asarray(image), picture)

@@ -110,8 +110,8 @@ def save_picture(picture, path) -> None:
 
 def _write_png(picture: np.ndarray, path) -> None:
     """Write the PNG file of an RGB or RGBA uint8 picture: every row but the first filtered by its difference to
-    the one above ("Up"), deflated at level 1. Twice as fast as Pillow's adaptive filters at its level 1 (a tenth
-    of a second for 1200 x 1200 pixels), and 1-3% larger."""
+    the one above ("Up"), deflated at level 1 (:func:`_deflate`). Twice as fast as Pillow's adaptive filters at its
+    level 1 (a tenth of a second for 1200 x 1200 pixels on one core), and 1-3% larger."""
     import struct
     import zlib
 
@@ -128,8 +128,37 @@ def _write_png(picture: np.ndarray, path) -> None:
 
     header = struct.pack(">IIBBBBB", width, height, 8, 6 if channels == 4 else 2, 0, 0, 0)  # 8 bits, RGB(A)
     with open(path, "wb") as stream:
-        stream.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(filtered.data, 1))
+        stream.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", _deflate(filtered.data))
                      + chunk(b"IEND", b""))
+
+
+# Data above this many bytes is deflated in two pieces at once.
+_TWO_PIECES = 1 << 20
+
+
+def _deflate(data) -> bytes:
+    """The zlib stream of ``data`` (bytes-like) at level 1; above a megabyte its two halves are deflated on two
+    threads (zlib releases the GIL), each a run of raw deflate blocks, the first ended by a sync flush (byte-aligned,
+    not final) so that the second follows it in one stream (the second cannot refer back into the first: a few bytes
+    more)."""
+    import struct
+    import zlib
+
+    from pvrelief._sparse import pool, workers
+
+    data = memoryview(data).cast("B")
+    if len(data) <= _TWO_PIECES or workers() < 2:
+        return zlib.compress(data, 1)
+
+    def raw(piece, last):
+        deflater = zlib.compressobj(1, zlib.DEFLATED, -15)  # -15: raw deflate, no header of its own
+        return deflater.compress(piece) + deflater.flush(zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH)
+
+    half = len(data) // 2
+    first = pool().submit(raw, data[:half], False)
+    second = raw(data[half:], True)
+    # zlib's header for level 1 (deflate, 32 KB window, "fastest"), then the Adler-32 of the whole data
+    return b"\x78\x01" + first.result() + second + struct.pack(">I", zlib.adler32(data) & 0xFFFFFFFF)
 
 
 def color_by_values(dataset, entry) -> np.ndarray:
