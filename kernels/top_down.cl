@@ -61,7 +61,8 @@ __kernel void top_down(__global const float *terms,
     }
     const float x = clamp((0.5f + 0.5f * n.x) * tex_w - 0.5f, 0.0f, (float)(tex_w - 1));
     const float y = clamp((tex_h - 1) - ((0.5f + 0.5f * n.y) * tex_h - 0.5f), 0.0f, (float)(tex_h - 1));
-    const int x0 = min((int)floor(x), tex_w - 2), y0 = min((int)floor(y), tex_h - 2);
+    /* clamped as integers too: a NaN term (no data) reads the texture's corner, never beyond it */
+    const int x0 = clamp((int)floor(x), 0, tex_w - 2), y0 = clamp((int)floor(y), 0, tex_h - 2);
     const float fx = x - x0, fy = y - y0;
     __global const float *t00 = texture + ((size_t)y0 * tex_w + x0) * 12;
     __global const float *t01 = t00 + 12, *t10 = t00 + (size_t)tex_w * 12, *t11 = t10 + 12;
