@@ -55,6 +55,36 @@ def test_top_down_picture_is_vtk_picture(relief, style, params):
     assert np.percentile(difference, 99) <= 20  # a quarter-pixel shift gives a mean of 5, a 99th percentile of 36
 
 
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("opencl", marks=pytest.mark.skipif(
+    not opencl_available(), reason="no OpenCL"))])
+def test_a_picture_coarser_than_its_grid_shades_the_nodes_under_its_pixels(relief, backend):
+    # pixels of 3 cells, their centres on every third node: each pixel is that node's shading (one column and
+    # row in three is touched by no pixel's cell, and their terms are not made)
+    from pvrelief.shading.cells import SHADING_INPUTS, shade_cells
+    from pvrelief.shading.surface import support_length
+
+    pixel, (width, height) = 1.5, (24, 17)  # the nodes of columns 0, 3, ..., 69 and rows 0, 3, ..., 48
+    centre = ((width / 2 - 0.5) * pixel, (height / 2 - 0.5) * pixel)
+    ours = top_down_picture(relief, size=(width, height), centre=centre, parallel_scale=height * pixel / 2,
+                            backend=backend)
+    nodes = (3 * np.arange(height)[::-1, None]) * 70 + 3 * np.arange(width)[None, :]  # picture rows run down
+    products = {name: np.asarray(relief.point_data[name])[nodes] for name in SHADING_INPUTS
+                if name in relief.point_data}
+    x0, x1, y0, y1, _, _ = relief.bounds
+    z = np.asarray(relief.point_data["relief_height"])
+    length = support_length(relief, float(np.linalg.norm([x1 - x0, y1 - y0, np.ptp(z)])))
+    expected = np.round(shade_cells(products, support_length=length) * 255).astype(int)
+    assert expected.std() > 15
+    difference = np.abs(ours.astype(int) - expected)  # float32 terms against float64 ones
+    assert difference.max() <= 2 and difference.mean() < 0.1
+
+
+def test_a_grid_beyond_the_picture_leaves_only_the_background(relief):
+    out = top_down_picture(relief, size=(30, 20), centre=(500.0, 500.0), parallel_scale=5.0,
+                           transparent_background=True)
+    assert (out[..., :3] == 255).all() and (out[..., 3] == 0).all()
+
+
 def test_top_down_picture_off_centre_leaves_the_background(relief):
     ours = top_down_picture(relief, size=(100, 100), centre=(34.5, 24.5), parallel_scale=10.0, style="features")
     theirs = _vtk_picture(relief, (100, 100), (34.5, 24.5), 10.0, "features")

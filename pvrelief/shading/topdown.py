@@ -105,26 +105,7 @@ def top_down_picture(
     check_choice(backend, "backend", params.BACKENDS)
     width, height = (int(s) for s in size)
 
-    # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
-    # detail normals, so relief_normal is not read), in float32 as the GPU does.
-    heights = height_field_heights(dataset)
-    detail = height_field_normals(dataset, heights)
-    arrays = shaded_arrays(dataset, detail, names=("relief_membership", "relief_alpha", "relief_visibility",
-                                                   "relief_curvature"))
-    (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
-    length = _support_length(dataset, float(np.linalg.norm([x1 - x0, y1 - y0, z[1] - z[0]])))
-    shader = CellShader(style=style, support_length=length, lambda_=lambda_, enhancement=enhancement)
-    terms = shader.vertex_terms({**arrays, "relief_detail_normal": detail.astype(np.float32)})
-    names = list(terms)
-    widths = [1 if terms[name].ndim == 1 else terms[name].shape[1] for name in names]
-    columns = [terms[name].reshape(len(detail), -1) for name in names]
-    holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
-    if holes:  # a pixel is drawn where its triangle's three corners are valid
-        columns.append((np.asarray(dataset.point_data["relief_valid"]).ravel() != 0).astype(np.float32)[:, None])
     nx, ny, _ = dataset.dimensions
-    terms = np.concatenate(columns, axis=1)  # (ny * nx, channels), row after row of the grid
-    del columns
-
     # Pixel centres in grid coordinates; VTK maps the view height 2 * parallel_scale onto the picture's rows.
     pixel = 2.0 * float(parallel_scale) / height
     (ox, oy, _), (dx, dy, _) = dataset.origin, dataset.spacing
@@ -138,6 +119,38 @@ def top_down_picture(
     j0 = np.minimum(np.floor(fy).astype(np.int64), ny - 2)
     t = (fx - i0).astype(np.float32)
     s = (fy - j0).astype(np.float32)
+    if len(inside_col) == 0 or len(inside_row) == 0:  # the grid is out of the picture
+        picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
+        picture[..., :3] = back
+        return picture
+    # The grid's columns and rows that the pixels' cells touch (every one, unless the picture is coarser than
+    # the grid): only their points' terms are made. A cell's next column and row stay next to it among them.
+    used_cols, used_rows = (np.unique(np.concatenate([k, k + 1])) for k in (i0, j0))
+    i0, j0 = np.searchsorted(used_cols, i0), np.searchsorted(used_rows, j0)
+    points = (used_rows[:, None] * nx + used_cols[None, :]).ravel()
+    if len(points) == nx * ny:
+        points = slice(None)
+    nx = len(used_cols)
+
+    # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
+    # detail normals, so relief_normal is not read), in float32 as the GPU does.
+    heights = height_field_heights(dataset)
+    detail = height_field_normals(dataset, heights)[points]
+    arrays = shaded_arrays(dataset, detail, names=("relief_membership", "relief_alpha", "relief_visibility",
+                                                   "relief_curvature"), rows=points)
+    (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
+    length = _support_length(dataset, float(np.linalg.norm([x1 - x0, y1 - y0, z[1] - z[0]])))
+    shader = CellShader(style=style, support_length=length, lambda_=lambda_, enhancement=enhancement)
+    terms = shader.vertex_terms({**arrays, "relief_detail_normal": detail.astype(np.float32)})
+    names = list(terms)
+    widths = [1 if terms[name].ndim == 1 else terms[name].shape[1] for name in names]
+    columns = [terms[name].reshape(len(detail), -1) for name in names]
+    holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
+    if holes:  # a pixel is drawn where its triangle's three corners are valid
+        valid = np.asarray(dataset.point_data["relief_valid"]).ravel()[points]
+        columns.append((valid != 0).astype(np.float32)[:, None])
+    terms = np.concatenate(columns, axis=1)  # (used points, channels), row after row of the grid
+    del columns
     shader.textures()  # made once, before the threads share the shader
     on_device = backend == "opencl" or backend == "auto" and opencl_available()  # (auto: the analysis warned)
     if on_device and len(shader.textures()) == 1 and terms.shape[1] <= _MAX_TERMS:
@@ -152,8 +165,6 @@ def top_down_picture(
         return _opencl_picture(terms, optional, nx, *pixel_cells, shader.textures()[0], back, transparent_background)
     picture = np.zeros((height, width, 4 if transparent_background else 3), dtype=np.uint8)
     picture[..., :3] = back
-    if len(inside_col) == 0 or len(inside_row) == 0:
-        return picture
     window = picture[inside_row[0] : inside_row[-1] + 1, inside_col[0] : inside_col[-1] + 1]
     # A few rows at a time: the temporaries stay in the cache. The blocks are shaded on every core (NumPy releases
     # the GIL in their passes), each into its own rows.
