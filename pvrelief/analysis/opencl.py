@@ -280,7 +280,8 @@ class GridFits:
         self._fast_kernel = ocl.cl.Kernel(program, "grid_fast")
         self._general_kernel = ocl.cl.Kernel(program, "grid_general")
         self.reference = reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
-        normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
+        # in float32, as the kernels read them: the relief is small, its differences lose nothing that matters
+        normals = grid_normals(np.asarray(grid.height, dtype=np.float32), grid.dx, grid.dy, grid.valid)
 
         # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
         self.mx, self.my = mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
@@ -297,9 +298,9 @@ class GridFits:
         self._h_buf = ocl.host_buffer(padded(grid.height - reference))
         self._valid_buf = ocl.host_buffer(padded(grid.valid))
         thetas = np.pi * np.arange(directions) / directions
-        absnq = np.empty((directions, *padded_shape), dtype=np.float32)
+        absnq = np.zeros((directions, *padded_shape), dtype=np.float32)
         for k, theta in enumerate(thetas):
-            absnq[k] = padded(abs_normal_dot(normals, theta))
+            absnq[k, my : my + ny, mx : mx + nx] = abs_normal_dot(normals, theta)
         self._a_buf = ocl.host_buffer(absnq)
         del normals
         self._taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
