@@ -29,6 +29,7 @@ import dataclasses
 import numpy as np
 
 from pvrelief import params
+from pvrelief._opencl import aligned_empty
 from pvrelief._progress import progress as reporter
 from pvrelief.analysis import opencl
 from pvrelief.analysis.api import MESH_BLOCK, plan_analysis, valid_fits, warn_if_mostly_invalid
@@ -261,12 +262,16 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
             thresholds = auto_feature_filter(measure, weight, plan.directions)
             checked = dataclasses.replace(checked, feature_filter=thresholds)
             del measure, weight
+        combined = None  # the combination's output buffer, reused band after band
         for rows in bands:
             fits, data, cells = kept if kept is not None else fitted(rows)
             done, total = valid_fits(fits)
             counted[0] += done
             counted[1] += total
-            for name, values in prepare(data, "opencl").combine(checked, data).items():
+            prepared = prepare(data, "opencl")
+            if combined is None:  # the first band is the largest
+                combined = aligned_empty(prepared.size)
+            for name, values in prepared.combine(checked, data, out=combined).items():
                 if name not in outputs:
                     outputs[name] = np.empty((n, *values.shape[1:]), dtype=values.dtype)
                 outputs[name][cells] = values

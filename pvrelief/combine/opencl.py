@@ -147,12 +147,18 @@ class OpenCLPrepared:
         block, lane = np.divmod(rows, self.lanes)
         return slots[block, :, 0, lane], slots[block, :, 1, lane]
 
-    def combine(self, params: CombineParameters, data: Analysis = None) -> dict:
-        """The combined arrays; ``data``, the analysis, is needed until the slots are prepared (the first two calls)."""
+    def combine(self, params: CombineParameters, data: Analysis = None, *, out=None) -> dict:
+        """The combined arrays; ``data``, the analysis, is needed until the slots are prepared (the first two calls).
+
+        ``out``: a page-aligned float32 buffer of at least :attr:`size` values (:func:`pvrelief._opencl.aligned_empty`)
+        that the arrays are written into and are views of, for a caller that combines block after block and
+        copies them out (fresh memory for each block would be mapped, page by page, each time).
+        """
         import pyopencl as cl
 
         n, S = self.n, self.S
-        host = _opencl.aligned_empty(self.size)  # the kernel writes the outputs here, in place
+        # the kernel writes the outputs here, in place
+        host = _opencl.aligned_empty(self.size) if out is None else out[: self.size]
         out = _opencl.host_output(host)
         weights = _opencl.to_device(np.asarray(params.scale_weights, np.float32))
         low, high = params.feature_filter if params.feature_filter is not None else (0.0, 0.0)
