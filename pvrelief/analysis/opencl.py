@@ -280,8 +280,7 @@ class GridFits:
         self._fast_kernel = ocl.cl.Kernel(program, "grid_fast")
         self._general_kernel = ocl.cl.Kernel(program, "grid_general")
         self.reference = reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
-        # in float32, as the kernels read them: the relief is small, its differences lose nothing that matters
-        normals = grid_normals(np.asarray(grid.height, dtype=np.float32), grid.dx, grid.dy, grid.valid)
+        normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
 
         # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
         self.mx, self.my = mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
