@@ -11,6 +11,11 @@ triangles per cell, as the rasteriser does, and then the fragment shading of
 The lit-sphere styles never read the scene's lights, so this is VTK's picture
 to within rounding, for a fraction of the time of rasterising two triangles
 per cell (the Lambertian styles, lit by VTK's lights, stay with VTK).
+
+The vertex terms are made in NumPy for the grid points under the pixels'
+cells only (a picture coarser than its grid skips the rest); the pixels are
+shaded on OpenCL (``kernels/top_down.cl``), or in NumPy on every core, its
+reference, where OpenCL is missing: the same picture to one level.
 """
 
 from __future__ import annotations
