@@ -264,13 +264,25 @@ def test_tiled_picture_equals_single_piece_picture(raster):
     from pvrelief.shading.cells import shade_cells
 
     out = tiled_arrays(raster, "numpy")
-    image = tiled.shade(out, style="combined", enhancement=2.0).compute()
+    image = tiled.shade(out, style="combined", enhancement=2.0, backend="numpy").compute()
     reference = single_piece(raster, "numpy")
     expected = np.round(shade_cells(reference, style="combined", support_length=out.support_length,
                                     enhancement=2.0) * 255).astype(np.uint8)
     assert image.dtype == np.uint8 and image.shape == raster[0].shape + (3,)
     np.testing.assert_array_equal(image, expected)
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50  # a picture, not a flat colour
+
+
+@pytest.mark.skipif(not opencl_available(), reason="no OpenCL")
+@pytest.mark.parametrize("style, params", [("combined", {}), ("combined", {"lambda_": 0.0, "enhancement": 3.0}),
+                                           ("features", {}), ("plain", {})])
+def test_cells_shaded_on_opencl_are_the_numpy_ones(raster, style, params):
+    out = tiled_arrays(raster, "numpy")
+    numpy = tiled.shade(out, style=style, backend="numpy", **params).compute()
+    device = tiled.shade(out, style=style, backend="opencl", **params).compute()  # plain: NumPy, a lambert style
+    assert numpy.std() > 10
+    difference = np.abs(numpy.astype(int) - device.astype(int))
+    assert difference.max() <= 1 and (difference > 0).mean() < 1e-3  # float32 against float64 rounding
 
 
 # ----------------------------------------------------------------------------- I/O and CLI
@@ -371,7 +383,8 @@ def test_render_raster_cli_writes_a_georeferenced_north_up_picture(capsys, tmp_p
     # the file's picture is north up: the API's picture of the flipped field, flipped back, opaque
     relief = tiled.relief_arrays(da.from_array(height, chunks=16), spacing=SPACING, **ANALYSIS,
                                  backend="numpy")
-    np.testing.assert_array_equal(image[..., :3], tiled.shade(relief, style="features").compute()[::-1])
+    picture = tiled.shade(relief, style="features", backend="numpy").compute()  # the command's --backend
+    np.testing.assert_array_equal(image[..., :3], picture[::-1])
     assert np.all(image[..., 3] == 255)
     with rasterio.open(tmp_path / "out-products.tif") as f:
         band = f.descriptions.index("relief_visibility") + 1
@@ -406,7 +419,7 @@ def test_render_raster_cli_analyses_a_small_raster_in_one_piece_without_dask(tmp
     with rasterio.open(out) as f:
         assert f.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         np.testing.assert_array_equal(np.moveaxis(f.read(), 0, 2)[..., :3],
-                                      tiled.shade(relief, style="features").compute()[::-1])
+                                      tiled.shade(relief, style="features", backend="numpy").compute()[::-1])
     with rasterio.open(tmp_path / "out-products.tif") as f:
         band = f.descriptions.index("relief_visibility") + 1
         np.testing.assert_array_equal(f.read(band)[::-1], relief["relief_visibility"].compute())
@@ -445,7 +458,7 @@ def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif)
     # the products are stored north up, as the picture, and are those of the API
     np.testing.assert_array_equal(group["relief_visibility"][:][::-1], reference["relief_visibility"].compute())
     np.testing.assert_array_equal(group["image"][:][::-1, :, :3],
-                                  tiled.shade(reference, style="combined").compute())
+                                  tiled.shade(reference, style="combined", backend="numpy").compute())
     assert group["image"].shape == height.shape + (4,)
     back = tiled.open_raster(out)[1]
     assert back.georeference.transform == _georeference(SPACING).transform and back.spacing == SPACING

@@ -40,9 +40,10 @@ from pvrelief.gltf import ENCODINGS
 from pvrelief.io import read
 from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
+from pvrelief.shading.cells import LITSPHERE_PROGRAM
 from pvrelief.shading.picture import color_by_values, picture, save_picture
 from pvrelief.shading.styles import STYLES, check_color
-from pvrelief.shading.topdown import TOP_DOWN_PROGRAM, TOP_DOWN_STYLES
+from pvrelief.shading.topdown import TOP_DOWN_STYLES
 
 
 def _resolution(text):
@@ -425,7 +426,7 @@ def _render_one(source, output, args, log):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
     color_by = getattr(args, "color_by", None) or ""
     if isinstance(dataset[0], pv.ImageData) and args.style in TOP_DOWN_STYLES and args.backend != "numpy":
-        warm_up(lambda: [TOP_DOWN_PROGRAM])  # the picture's kernel, built while the analysis runs
+        warm_up(lambda: [LITSPHERE_PROGRAM])  # the picture's kernel, built while the analysis runs
     dataset = _relief(dataset, args, log, keep_fits=color_by.partition(":")[0] == "relief_fits")
     _render(dataset, output, args, log)
     print(f"wrote {output}")

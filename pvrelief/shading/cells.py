@@ -6,6 +6,8 @@ looks down ``-z``, so view space is world space (``+x`` east/right, ``+y``
 north/up). VTK's scene lights are replaced by one fixed directional light
 (azimuth and altitude, as in cartographic hill shading) for the Lambertian
 styles. Each tile is shaded independently, so tiles can be produced on workers.
+:meth:`CellShader.picture` shades the lit-sphere styles on OpenCL where it is
+there (``kernels/litsphere_shade.cl``, the same picture to one level).
 """
 
 from __future__ import annotations
@@ -20,8 +22,13 @@ from pvrelief.shading.styles import check_color, check_style, effects  # the sam
 
 #: The ``relief_*`` arrays that shading reads: the shader's, and the detailed normal.
 SHADING_INPUTS = (*(array.name for array in arrays.SHADED), "relief_detail_normal")
-# Cells shaded at once by a tile's shading.
+# Cells shaded at once by a tile's shading, in NumPy and on OpenCL.
 _SHADE_CELLS = 16384
+_DEVICE_CELLS = 1 << 18
+#: The OpenCL program of the lit-sphere styles (``(filename, options)``), per pixel of a height field seen from
+#: above and per cell: one for every style, so that it can be built early.
+LITSPHERE_PROGRAM = ("litsphere_shade.cl", ())
+_MAX_TERMS = 9  # MAX_TERMS of the kernels: the normal, the weights and three optional terms
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -163,19 +170,29 @@ class CellShader:
         return self.fragment(self.vertex_terms({name: np.asarray(value, dtype=np.float64)
                                                 for name, value in products.items()}))
 
-    def picture(self, products) -> np.ndarray:
+    def picture(self, products, *, backend=params.BACKEND) -> np.ndarray:
         """The RGB ``uint8`` picture ``(rows, cols, 3)`` of NumPy products ``(rows, cols[, c])``, a few rows at a time.
 
         ``products`` as for :meth:`__call__` (the result of :meth:`ReliefJob.run
         <pvrelief.tiled.ReliefJob.run>`, for one); the rows are shaded in blocks
-        of about 16k cells, whose temporaries stay in the cache.
+        of about 16k cells, whose temporaries stay in the cache. ``backend``:
+        the lit-sphere styles are shaded on OpenCL (``kernels/litsphere_shade.cl``)
+        where it is there, in float32, the same picture to one level; the others,
+        and ``"numpy"``, as :meth:`__call__` (float64).
         """
         rows, cols = next(iter(products.values())).shape[:2]
         out = np.empty((rows, cols, 3), dtype=np.uint8)
-        step = max(1, _SHADE_CELLS // max(1, cols))
+        on_device = self.on["litsphere"] and len(self.textures()) == 1 and on_opencl(backend)
+        # on the device, larger blocks: each launch has its cost
+        step = max(1, (_DEVICE_CELLS if on_device else _SHADE_CELLS) // max(1, cols))
         for first in range(0, rows, step):
-            rgb = self({name: values[first : first + step] for name, values in products.items()})
-            out[first : first + step] = np.round(rgb * 255.0).astype(np.uint8)
+            block = {name: values[first : first + step] for name, values in products.items()}
+            if on_device:  # the vertex terms in NumPy (float64, then float32 as the kernel reads them)
+                terms, optional = stacked_terms(self.vertex_terms(
+                    {name: np.asarray(value, dtype=np.float64) for name, value in block.items()}))
+                out[first : first + step] = opencl_cells(terms, optional, self.textures()[0]).reshape(-1, cols, 3)
+            else:
+                out[first : first + step] = np.round(self(block) * 255.0).astype(np.uint8)
         return out
 
     def vertex_terms(self, products) -> dict:
@@ -223,6 +240,53 @@ class CellShader:
         if on["accessibility"]:
             color = accessibility(color, terms["access"], color if on["litsphere"] else self.base_color)
         return np.clip(color, 0.0, 1.0)
+
+
+def on_opencl(backend) -> bool:
+    """Whether ``backend`` (one of :data:`pvrelief.params.BACKENDS`) shades on OpenCL: ``"opencl"``, or ``"auto"``
+    where OpenCL is there (without it, silently: the analysis has warned)."""
+    from pvrelief._opencl import opencl_available
+    from pvrelief._validate import check_choice
+
+    check_choice(backend, "backend", params.BACKENDS)
+    return backend == "opencl" or backend == "auto" and opencl_available()
+
+
+def stacked_terms(terms) -> tuple[np.ndarray, list[int]]:
+    """The terms of :meth:`CellShader.vertex_terms` of ``n`` points as the kernels read them: ``(n, channels)``
+    float32, the normal and the weights first, and the channels of ``exp_minus_sigma`` and ``access`` (-1 where
+    the style has none)."""
+    n = len(terms["normals"].reshape(-1, 3))
+    columns, optional, start = [], [], 0
+    for name in ("normals", "weights", "exp_minus_sigma", "access"):
+        if name in terms:
+            column = np.asarray(terms[name], dtype=np.float32).reshape(n, -1)
+            columns.append(column)
+            start += column.shape[1]
+        if name in ("exp_minus_sigma", "access"):
+            optional.append(start - 1 if name in terms else -1)
+    return np.concatenate(columns, axis=1), optional
+
+
+def opencl_cells(terms, optional, texture) -> np.ndarray:
+    """``(n, 3)`` uint8: the lit-sphere shading of each of ``n`` points' :func:`stacked_terms` on OpenCL."""
+    from pvrelief import _opencl as ocl
+
+    n = len(terms)
+    rgb = np.empty((n, 3), dtype=np.uint8)
+    if n == 0:
+        return rgb
+    kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), "cells")  # one per call: threads share none
+    out = ocl.host_output(rgb)
+    inputs = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32)),
+              ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32))]
+    h, w, _ = texture.shape
+    kernel(ocl.get_queue(), (n,), None, inputs[0], np.int32(terms.shape[1]), *(np.int32(k) for k in optional),
+           np.int32(n), inputs[1], np.int32(w), np.int32(h), out).wait()
+    ocl.read_back(out, rgb)
+    for buffer in (*inputs, out):
+        buffer.release()
+    return rgb
 
 
 @functools.cache

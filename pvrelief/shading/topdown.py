@@ -14,7 +14,7 @@ per cell (the Lambertian styles, lit by VTK's lights, stay with VTK).
 
 The vertex terms are made in NumPy for the grid points under the pixels'
 cells only (a picture coarser than its grid skips the rest); the pixels are
-shaded on OpenCL (``kernels/top_down.cl``), or in NumPy on every core, its
+shaded on OpenCL (``kernels/litsphere_shade.cl``), or in NumPy on every core, its
 reference, where OpenCL is missing: the same picture to one level.
 """
 
@@ -23,10 +23,9 @@ from __future__ import annotations
 import numpy as np
 
 from pvrelief import params
-from pvrelief._opencl import opencl_available
 from pvrelief._sparse import pool, workers
 from pvrelief._validate import check_choice
-from pvrelief.shading.cells import CellShader
+from pvrelief.shading.cells import _MAX_TERMS, LITSPHERE_PROGRAM, CellShader, on_opencl, stacked_terms
 from pvrelief.shading.styles import STYLES
 from pvrelief.shading.surface import (
     check_dataset,
@@ -39,10 +38,6 @@ from pvrelief.shading.surface import support_length as _support_length
 
 # Pixels shaded at once.
 _BLOCK_PIXELS = 32768
-
-#: The OpenCL program of the pixels (``(filename, options)``): one for every style, so that it can be built early.
-TOP_DOWN_PROGRAM = ("top_down.cl", ())
-_MAX_TERMS = 9  # MAX_TERMS of the kernel: the normal, the weights and the three optional terms
 
 #: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
 TOP_DOWN_STYLES = tuple(name for name, style in STYLES.items() if style.reflectance == "litsphere")
@@ -86,7 +81,7 @@ def top_down_picture(
     transparent_background : bool, default: False
         Add an alpha channel, 0 where nothing is drawn.
     backend : {"auto", "opencl", "numpy"}, default: "auto"
-        Where the pixels are shaded (``kernels/top_down.cl``, or NumPy on
+        Where the pixels are shaded (``kernels/litsphere_shade.cl``, or NumPy on
         every core): the same picture, to a level of rounding.
 
     Returns
@@ -146,22 +141,15 @@ def top_down_picture(
     (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
     length = _support_length(dataset, float(np.linalg.norm([x1 - x0, y1 - y0, z[1] - z[0]])))
     shader = CellShader(style=style, support_length=length, lambda_=lambda_, enhancement=enhancement)
-    terms = shader.vertex_terms({**arrays, "relief_detail_normal": detail.astype(np.float32)})
-    names = list(terms)
-    widths = [1 if terms[name].ndim == 1 else terms[name].shape[1] for name in names]
-    columns = [terms[name].reshape(len(detail), -1) for name in names]
+    # (used points, channels), row after row of the grid; the channels of the optional terms (-1: none)
+    terms, optional = stacked_terms(shader.vertex_terms({**arrays, "relief_detail_normal": detail.astype(np.float32)}))
     holes = "relief_valid" in dataset.point_data and not np.all(dataset.point_data["relief_valid"])
     if holes:  # a pixel is drawn where its triangle's three corners are valid
         valid = np.asarray(dataset.point_data["relief_valid"]).ravel()[points]
-        columns.append((valid != 0).astype(np.float32)[:, None])
-    terms = np.concatenate(columns, axis=1)  # (used points, channels), row after row of the grid
-    del columns
+        terms = np.concatenate([terms, (valid != 0).astype(np.float32)[:, None]], axis=1)
+    optional.append(terms.shape[1] - 1 if holes else -1)
     shader.textures()  # made once, before the threads share the shader
-    on_device = backend == "opencl" or backend == "auto" and opencl_available()  # (auto: the analysis warned)
-    if on_device and len(shader.textures()) == 1 and terms.shape[1] <= _MAX_TERMS:
-        # the channels of the optional terms, -1 where the style or the data has none
-        optional = [sum(widths[: names.index(name)]) if name in names else -1 for name in ("exp_minus_sigma", "access")]
-        optional.append(terms.shape[1] - 1 if holes else -1)
+    if on_opencl(backend) and len(shader.textures()) == 1 and terms.shape[1] <= _MAX_TERMS:
         pixel_cells = []
         for inside, count, cell, place in ((inside_col, width, i0, t), (inside_row, height, j0, s)):
             cells, places = np.full(count, -1, np.int32), np.zeros(count, np.float32)  # -1: beyond the grid
@@ -187,10 +175,10 @@ def top_down_picture(
         p = terms.take(np.where(lower, lower_left + 1, lower_left + nx), axis=0)
         c = terms.take(lower_left + (nx + 1), axis=0)
         value = a + u * (p - a) + v * (c - p)
-        fragments, start = {}, 0
-        for name, w in zip(names, widths):
-            fragments[name] = value[..., start] if w == 1 else value[..., start : start + w]
-            start += w
+        fragments = {"normals": value[..., 0:3], "weights": value[..., 3:6]}
+        for name, channel in zip(("exp_minus_sigma", "access"), optional):
+            if channel >= 0:
+                fragments[name] = value[..., channel]
         rgb = np.round(shader.fragment(fragments) * 255.0).astype(np.uint8)
         if holes:
             drawn = np.minimum(np.minimum(a[..., -1], p[..., -1]), c[..., -1]) > 0
@@ -206,16 +194,17 @@ def top_down_picture(
 
 
 def _opencl_picture(terms, optional, nx, columns, rows, texture, back, alpha) -> np.ndarray:
-    """The picture shaded on OpenCL (``kernels/top_down.cl``): ``(rows, cols, 3 or 4)`` uint8.
+    """The picture shaded on OpenCL (``kernels/litsphere_shade.cl``): ``(rows, cols, 3 or 4)`` uint8.
 
-    ``terms``: the vertex terms, normals and weights first (as :func:`top_down_picture` stacks them);
+    ``terms``: the vertex terms (:func:`~pvrelief.shading.cells.stacked_terms`), then the valid flag if there are
+    holes;
     ``optional``: the channels of ``exp_minus_sigma``, ``access`` and the valid flag, -1 for none;
     ``columns`` and ``rows``: each pixel column's (row's) cell, -1 beyond the grid, and place in it.
     """
     from pvrelief import _opencl as ocl
 
     (i0, t), (j0, s) = columns, rows
-    kernel = ocl.cl.Kernel(ocl.build_program(*TOP_DOWN_PROGRAM), "top_down")
+    kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), "top_down")
     depth = 4 if alpha else 3
     pixels = np.empty((len(j0), len(i0), depth), dtype=np.uint8)
     out = ocl.host_output(pixels)

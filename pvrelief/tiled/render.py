@@ -23,10 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from pvrelief import interrupt, params
+from pvrelief._opencl import warm_up
 from pvrelief.arrays import PRODUCTS
 from pvrelief.raster.writing import bands_of, rgba
 from pvrelief.safeio import atomic_output, check_distinct, check_output
-from pvrelief.shading.cells import CellShader
+from pvrelief.shading.cells import LITSPHERE_PROGRAM, CellShader
 from pvrelief.tiled.analysis import relief_arrays, relief_job, tiled_combination
 from pvrelief.tiled.shading import shade
 from pvrelief.tiled.sources import open_raster_source
@@ -184,6 +185,8 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
         check_output(Path(dem), inputs)
         outputs.append(Path(dem))
     check_distinct(outputs)  # a link at one of them may name another
+    if backend != "numpy":
+        warm_up(lambda: [LITSPHERE_PROGRAM])  # the shading's kernels, built while the raster is analysed
     if not clouds:
         start = log.step()
         work = _Work(open_raster_source(path, **read_options), path, out, products, chunk, scheduler, analysis,
@@ -239,7 +242,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
             with tiles, where.failures():
                 if whole:
                     relief = work.job.run(height)
-                    rgb = shade(relief, **shading)
+                    rgb = shade(relief, backend=work.job.backend, **shading)
                 image = rgba(rgb, missing)[::-1]
                 bands = dict(bands_of({array.name: relief[array.name][::-1] for array in PRODUCTS}, missing[::-1])) \
                     if products else None
@@ -317,7 +320,7 @@ class _Work:
             # the vertical scale's samples are read here, by threads (a scheduler's name imports dask.distributed)
             with dask.config.set(scheduler=dask.threaded.get):
                 self.relief = relief_arrays(self.height, **options)
-            self.rgb = shade(self.relief, **shading)
+            self.rgb = shade(self.relief, backend=backend, **shading)
         height = self.height
         self.missing = ~np.isfinite(height) if info.nodata is None else (height == info.nodata) | ~np.isfinite(height)
         warn_if_mostly_missing(self.missing, name)

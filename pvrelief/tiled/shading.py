@@ -14,7 +14,7 @@ from pvrelief.shading.styles import check_style
 from pvrelief.tiled.analysis import ReliefArrays
 
 
-def shade(products, *, style=params.STYLE, support_length=None, **shader_params):
+def shade(products, *, style=params.STYLE, support_length=None, backend=params.BACKEND, **shader_params):
     """Shade the ``relief_*`` dask arrays of :func:`pvrelief.tiled.relief_arrays`: a lazy RGB uint8 raster.
 
     NumPy products (:meth:`pvrelief.tiled.ReliefJob.run`) are shaded at once, into a NumPy picture.
@@ -27,6 +27,9 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
         See :func:`shade_cells`.
     support_length : float, optional
         Default: ``products.support_length``.
+    backend : {"auto", "opencl", "numpy"}, default: "auto"
+        Where the lit-sphere styles are shaded (see :meth:`pvrelief.shading.cells.CellShader.picture`): on
+        OpenCL the same picture to one level, in float32.
     **shader_params
         ``lambda_``, ``enhancement``, ``base_color``, ``litspheres``, ``light`` (see :func:`shade_cells`).
 
@@ -47,6 +50,7 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
     ((48, 64, 3), 'uint8')
     """
     check_style(style)
+    _validate.check_choice(backend, "backend", params.BACKENDS)
     if support_length is None:
         support_length = getattr(products, "support_length", None)
         if support_length is None:
@@ -63,7 +67,7 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
     # every parameter checked here, once, rather than on the workers
     shader = CellShader(style=style, support_length=support_length, **shader_params)
     if not any(hasattr(products[name], "dask") for name in SHADING_INPUTS):  # in memory: shaded now
-        return shader.picture({name: np.asarray(products[name]) for name in SHADING_INPUTS})
+        return shader.picture({name: np.asarray(products[name]) for name in SHADING_INPUTS}, backend=backend)
     import dask.array as da
 
     found = products.channels_of(SHADING_INPUTS) if isinstance(products, ReliefArrays) else None
@@ -80,9 +84,9 @@ def shade(products, *, style=params.STYLE, support_length=None, **shader_params)
                 for name in SHADING_INPUTS}
     return stacked.map_blocks(
         _shade_block, dtype=np.uint8, chunks=stacked.chunks[:2] + ((3,),),
-        meta=np.empty((0, 0, 0), np.uint8), shader=shader, channels=channels,
+        meta=np.empty((0, 0, 0), np.uint8), shader=shader, channels=channels, backend=backend,
     )  # fmt: skip
 
 
-def _shade_block(block, *, shader, channels):
-    return shader.picture({name: block[..., channel] for name, channel in channels.items()})
+def _shade_block(block, *, shader, channels, backend):
+    return shader.picture({name: block[..., channel] for name, channel in channels.items()}, backend=backend)
