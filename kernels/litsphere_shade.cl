@@ -6,8 +6,9 @@
  * blended by the weighted memberships, then radiance scaling and accessibility where the style has them.
  *
  * Terms: (points, n_terms) float32, the normal in 0-2 and the weights in 3-5, then where the style and the data
- * have them exp(-sigma), the accessibility factor and the valid flag: their channels, or -1. No build options:
- * one program for every style, built while the analysis runs.
+ * have them exp(-sigma), the accessibility factor and the valid flag: their channels, or -1. Both kernels take
+ * the terms, their channels and the texture first (pvrelief.shading.cells.run_litsphere_kernel). No build
+ * options: one program for every style, built while the analysis runs.
  */
 
 #define MAX_TERMS 9
@@ -65,13 +66,13 @@ static void put_rgb(__global uchar *out, const float3 color)
 __kernel void top_down(__global const float *terms,
                        const int n_terms,               /* channels of terms, at most MAX_TERMS */
                        const int exp_channel, const int access_channel, const int valid_channel,
+                       __global const float *texture,   /* (tex_h, tex_w, 12), quantised */
+                       const int tex_w, const int tex_h,
                        const int nx,                    /* grid columns */
                        __global const int *col_cell,    /* per pixel column: the cell's first grid column, -1 beyond */
                        __global const float *col_frac,  /* and the place in it, [0, 1] */
                        __global const int *row_cell,    /* per pixel row: the cell's first grid row */
                        __global const float *row_frac,
-                       __global const float *texture,   /* (tex_h, tex_w, 12), quantised */
-                       const int tex_w, const int tex_h,
                        const uchar back_r, const uchar back_g, const uchar back_b,
                        const int channels,              /* 3, or 4 with an alpha channel */
                        __global uchar *picture)         /* (rows, cols, channels) */
@@ -110,9 +111,9 @@ __kernel void top_down(__global const float *terms,
 __kernel void cells(__global const float *terms,
                     const int n_terms,
                     const int exp_channel, const int access_channel,
-                    const int n,                        /* cells */
                     __global const float *texture,
                     const int tex_w, const int tex_h,
+                    const int n,                        /* cells */
                     __global uchar *rgb)                /* (cells, 3) */
 {
     const size_t cell = get_global_id(0);

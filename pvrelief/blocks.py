@@ -35,7 +35,7 @@ from pvrelief.analysis import opencl
 from pvrelief.analysis.api import MESH_BLOCK, plan_analysis, valid_fits, warn_if_mostly_invalid
 from pvrelief.combine.api import prepare, record_combination
 from pvrelief.combine.inputs import Analysis, half_supports
-from pvrelief.combine.reference import auto_feature_filter, filter_sample, filter_strips
+from pvrelief.combine.reference import auto_feature_filter, filter_sample, filter_strips, samples_every_point
 
 __all__ = ["relief_bands", "relief_blocks"]
 
@@ -216,7 +216,7 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
     fitter = opencl.GridFits(plan.relief, plan.scales, plan.directions, plan.dt)
     half = half_supports(plan.scales, plan.dt)
     auto = checked.feature_filter == "auto"
-    sampled = auto and len(filter_sample(n, nx)) < n  # else its sample is every cell: one band, fitted once
+    sampled = auto and not samples_every_point(n)  # else its sample is every cell: one band, fitted once
     rows_per_band = max(1, int(band) // nx) if sampled or not auto else ny
     bands = [(first, min(first + rows_per_band, ny)) for first in range(0, ny, rows_per_band)]
     per_cell = plan.directions * len(plan.scales) * 5

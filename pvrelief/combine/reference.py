@@ -48,7 +48,7 @@ def filter_sample(n: int, row_length: int | None = None) -> np.ndarray:
     >>> len(filter_sample(10**6, row_length=1000))  # 32 strips of 8 rows
     256000
     """
-    if n <= FEATURE_FILTER_SAMPLE:
+    if samples_every_point(n):
         return np.arange(n)
     if row_length is not None:
         rows = np.concatenate([np.arange(first, stop) for first, stop in filter_strips(n // row_length, row_length)])
@@ -56,6 +56,11 @@ def filter_sample(n: int, row_length: int | None = None) -> np.ndarray:
     edges = np.arange(FEATURE_FILTER_SAMPLE + 1, dtype=np.int64) * n // FEATURE_FILTER_SAMPLE
     offsets = np.random.default_rng(_SAMPLE_SEED).random(FEATURE_FILTER_SAMPLE) * np.diff(edges)
     return edges[:-1] + offsets.astype(np.int64)
+
+
+def samples_every_point(n: int) -> bool:
+    """Whether :func:`filter_sample` of ``n`` points is all of them."""
+    return n <= FEATURE_FILTER_SAMPLE
 
 
 #: A height field's filter sample is made of this many strips of rows (fewer if its rows are long).

@@ -167,8 +167,11 @@ class CellShader:
 
     def __call__(self, products) -> np.ndarray:
         """Shade cells from their ``relief_*`` values (see :func:`shade_cells`): ``(..., 3)`` float64 in ``[0, 1]``."""
-        return self.fragment(self.vertex_terms({name: np.asarray(value, dtype=np.float64)
-                                                for name, value in products.items()}))
+        return self.fragment(self._terms64(products))
+
+    def _terms64(self, products) -> dict:
+        """:meth:`vertex_terms` of the products in float64."""
+        return self.vertex_terms({name: np.asarray(value, dtype=np.float64) for name, value in products.items()})
 
     def picture(self, products, *, backend=params.BACKEND) -> np.ndarray:
         """The RGB ``uint8`` picture ``(rows, cols, 3)`` of NumPy products ``(rows, cols[, c])``, a few rows at a time.
@@ -188,8 +191,7 @@ class CellShader:
         for first in range(0, rows, step):
             block = {name: values[first : first + step] for name, values in products.items()}
             if on_device:  # the vertex terms in NumPy (float64, then float32 as the kernel reads them)
-                terms, optional = stacked_terms(self.vertex_terms(
-                    {name: np.asarray(value, dtype=np.float64) for name, value in block.items()}))
+                terms, optional = stacked_terms(self._terms64(block))
                 out[first : first + step] = opencl_cells(terms, optional, self.textures()[0]).reshape(-1, cols, 3)
             else:
                 out[first : first + step] = np.round(self(block) * 255.0).astype(np.uint8)
@@ -270,23 +272,31 @@ def stacked_terms(terms) -> tuple[np.ndarray, list[int]]:
 
 def opencl_cells(terms, optional, texture) -> np.ndarray:
     """``(n, 3)`` uint8: the lit-sphere shading of each of ``n`` points' :func:`stacked_terms` on OpenCL."""
+    rgb = np.empty((len(terms), 3), dtype=np.uint8)
+    if len(terms):
+        run_litsphere_kernel("cells", (len(terms),), terms, optional, texture, [np.int32(len(terms))], rgb)
+    return rgb
+
+
+def run_litsphere_kernel(name, global_size, terms, optional, texture, extra, out) -> None:
+    """Run kernel ``name`` of :data:`LITSPHERE_PROGRAM` over ``global_size`` into the uint8 array ``out``.
+
+    Its arguments: ``terms`` (:func:`stacked_terms`), their channel count, the ``optional`` channels, the
+    quantised lit-sphere ``texture`` and its size, then ``extra`` (arrays go to the device), then ``out``.
+    """
     from pvrelief import _opencl as ocl
 
-    n = len(terms)
-    rgb = np.empty((n, 3), dtype=np.uint8)
-    if n == 0:
-        return rgb
-    kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), "cells")  # one per call: threads share none
-    out = ocl.host_output(rgb)
-    inputs = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32)),
-              ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32))]
+    kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), name)  # one per call: threads share none
+    device_out = ocl.host_output(out)
+    buffers = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32)),
+               ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32))]
+    extra = [ocl.to_device(value) if isinstance(value, np.ndarray) else value for value in extra]
     h, w, _ = texture.shape
-    kernel(ocl.get_queue(), (n,), None, inputs[0], np.int32(terms.shape[1]), *(np.int32(k) for k in optional),
-           np.int32(n), inputs[1], np.int32(w), np.int32(h), out).wait()
-    ocl.read_back(out, rgb)
-    for buffer in (*inputs, out):
+    kernel(ocl.get_queue(), global_size, None, buffers[0], np.int32(terms.shape[1]),
+           *(np.int32(k) for k in optional), buffers[1], np.int32(w), np.int32(h), *extra, device_out).wait()
+    ocl.read_back(device_out, out)
+    for buffer in (*buffers, *(value for value in extra if isinstance(value, ocl.cl.Buffer)), device_out):
         buffer.release()
-    return rgb
 
 
 @functools.cache

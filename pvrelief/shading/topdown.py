@@ -25,7 +25,7 @@ import numpy as np
 from pvrelief import params
 from pvrelief._sparse import pool, workers
 from pvrelief._validate import check_choice
-from pvrelief.shading.cells import _MAX_TERMS, LITSPHERE_PROGRAM, CellShader, on_opencl, stacked_terms
+from pvrelief.shading.cells import _MAX_TERMS, CellShader, on_opencl, run_litsphere_kernel, stacked_terms
 from pvrelief.shading.styles import STYLES
 from pvrelief.shading.surface import (
     check_dataset,
@@ -201,22 +201,8 @@ def _opencl_picture(terms, optional, nx, columns, rows, texture, back, alpha) ->
     ``optional``: the channels of ``exp_minus_sigma``, ``access`` and the valid flag, -1 for none;
     ``columns`` and ``rows``: each pixel column's (row's) cell, -1 beyond the grid, and place in it.
     """
-    from pvrelief import _opencl as ocl
-
     (i0, t), (j0, s) = columns, rows
-    kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), "top_down")
-    depth = 4 if alpha else 3
-    pixels = np.empty((len(j0), len(i0), depth), dtype=np.uint8)
-    out = ocl.host_output(pixels)
-    inputs = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32))]
-    inputs += [ocl.to_device(np.asarray(a, dtype=dtype)) for a, dtype in
-               ((i0, np.int32), (t, np.float32), (j0, np.int32), (s, np.float32))]
-    h, w, _ = texture.shape
-    inputs.append(ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32)))
-    kernel(ocl.get_queue(), (len(i0), len(j0)), None, inputs[0], np.int32(terms.shape[1]),
-           *(np.int32(k) for k in optional), np.int32(nx), *inputs[1:5], inputs[5],
-           np.int32(w), np.int32(h), *(np.uint8(b) for b in back), np.int32(depth), out).wait()
-    ocl.read_back(out, pixels)
-    for buffer in (*inputs, out):
-        buffer.release()
+    pixels = np.empty((len(j0), len(i0), 4 if alpha else 3), dtype=np.uint8)
+    run_litsphere_kernel("top_down", (len(i0), len(j0)), terms, optional, texture,
+                         [np.int32(nx), i0, t, j0, s, *(np.uint8(b) for b in back), np.int32(pixels.shape[2])], pixels)
     return pixels
