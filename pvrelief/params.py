@@ -38,7 +38,10 @@ SCALE_LENGTHS = "auto"
 #: Sample counts ``N_j`` of the fits: ``None`` derives them from :data:`SCALE_LENGTHS` and the spacing.
 SCALES = None
 #: The automatic scale lengths of a height field, in detail lengths (the narrowest relief it carries).
-GRID_SCALE_MULTIPLES = (7.5, 13.0, 19.0)
+GRID_SCALE_MULTIPLES = (7.5, 12.5, 20.0)
+#: A height field's sample spacing with automatic lengths, in detail lengths (never below its cell): the same
+#: surface at any sampling is fitted with the same samples (7, 11 and 17 of them with the multiples above).
+GRID_SPACING_PER_DETAIL = 1.25
 #: The automatic scale lengths of a mesh, as fractions of its bounding-box diagonal.
 MESH_SCALE_FRACTIONS = (0.012, 0.021, 0.03)
 #: The most samples the largest automatic scale takes: beyond it the sample spacing widens (finer samples
@@ -363,8 +366,10 @@ class AnalysisParameters:
         Slicing directions ``D``.
     spacing : float or None
         The sample spacing ``dt``; ``None``: the data's own (half the mean
-        edge of a mesh, the smaller cell of a grid), wider where the largest
-        scale would take more than :data:`MAX_AUTO_SAMPLES` samples.
+        edge of a mesh, the smaller cell of a grid; with automatic lengths,
+        :data:`GRID_SPACING_PER_DETAIL` detail lengths where that is more),
+        wider where the largest scale would take more than
+        :data:`MAX_AUTO_SAMPLES` samples.
     vertical_scale : "auto" or float
         The factor on the heights for the analysis (docs/math.md 6.1).
     relief_scale : float or None

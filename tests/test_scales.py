@@ -37,6 +37,23 @@ def test_lengths_become_odd_increasing_sample_counts():
     assert resolve(counts, data_spacing=2.0) == ((9, 15), 2.0, (16.0, 28.0))
 
 
+def test_automatic_lengths_sample_a_share_of_the_detail_length_never_closer_than_the_cells():
+    auto = params.AnalysisParameters()
+    per_detail = params.GRID_SPACING_PER_DETAIL
+    scales, dt, lengths = resolve(auto, data_spacing=0.5, detail=2.0)  # detail wider than the cells
+    assert dt == pytest.approx(per_detail * 2.0)
+    assert resolve(auto, data_spacing=0.25, detail=2.0)[:2] == (scales, dt)  # resampled finer: the same samples
+    assert lengths == pytest.approx(tuple((n - 1) * dt for n in scales))
+    # a raster smaller than the lengths: lengths and spacing shrunk alike, the same samples
+    small_scales, small_dt, small_lengths = resolve(auto, data_spacing=0.05, detail=2.0, extent=10.0)
+    assert small_scales == scales and small_lengths[-1] == pytest.approx(10.0) and small_dt < dt
+    # detail finer than the cells allow: the cells' spacing
+    assert resolve(auto, data_spacing=1.0, detail=0.5 / per_detail)[1] == 1.0
+    # given lengths, counts or a spacing keep the data's spacing or the one given
+    assert resolve(params.AnalysisParameters(scale_lengths=(8.0, 16.0)), data_spacing=0.5, detail=2.0)[1] == 0.5
+    assert resolve(params.AnalysisParameters(spacing=0.3), data_spacing=0.5, detail=2.0)[1] == 0.3
+
+
 def test_counts_and_lengths_are_exclusive_and_checked():
     with pytest.raises(ValueError, match="not both"):
         params.AnalysisParameters(scales=(9,), scale_lengths=(3.0,))
@@ -68,8 +85,11 @@ def test_a_dem_at_twice_the_density_gives_the_same_memberships():
     coarse = pvrelief.workflow.relief(pvrelief.height_field(z, spacing=1.0), **options)
     fine = pvrelief.workflow.relief(pvrelief.height_field(denser(z), spacing=0.5), **options)
     lengths = np.asarray(coarse.field_data["relief_scale_lengths"])
-    np.testing.assert_allclose(np.asarray(fine.field_data["relief_scale_lengths"]), lengths, rtol=0.1)
-    assert tuple(fine.field_data["relief_scales"]) != tuple(coarse.field_data["relief_scales"])  # more samples
+    np.testing.assert_allclose(np.asarray(fine.field_data["relief_scale_lengths"]), lengths, rtol=0.02)
+    # the same samples: a spacing of GRID_SPACING_PER_DETAIL detail lengths, wider than either grid's cell
+    assert tuple(fine.field_data["relief_scales"]) == tuple(coarse.field_data["relief_scales"])
+    detail = float(coarse.field_data["relief_detail_length"][0])
+    assert float(coarse.field_data["relief_spacing"][0]) == pytest.approx(params.GRID_SPACING_PER_DETAIL * detail)
     n, m = z.shape[0], 2 * z.shape[0] - 1
     a = np.asarray(coarse.point_data["relief_membership"]).reshape(n, n, 3)
     b = np.asarray(fine.point_data["relief_membership"]).reshape(m, m, 3)[::2, ::2]

@@ -39,9 +39,10 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         along slices of length ``L_j`` centred on each point, with
         ``N_j = L_j / spacing + 1`` samples (rounded to odd), so that the same
         surface sampled more densely is analysed at the same lengths.
-        ``"auto"``: for a height field, 7.5, 13 and 19 times its detail length
+        ``"auto"``: for a height field, 7.5, 12.5 and 20 times its detail length
         (the narrowest relief it carries, measured from its content:
-        :func:`pvrelief.analysis.scales.detail_length`); for a mesh, 1.2%,
+        :func:`pvrelief.analysis.scales.detail_length`), sampled every 1.25
+        detail lengths (at least a cell); for a mesh, 1.2%,
         2.1% and 3% of its bounding-box diagonal (docs/math.md 6.6).
     scales : sequence of int, optional
         Sample counts ``N_j`` (odd, >= 5) instead of lengths: scale ``j``
@@ -52,8 +53,9 @@ def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES
         Number of slicing directions ``D`` over half a turn.
     spacing : float, optional
         Distance ``dt`` between samples. Default: half the mean edge length of a
-        mesh, the (smaller) cell size of a grid, wider where the largest
-        scale length would take more than 81 samples.
+        mesh, the (smaller) cell size of a grid (with automatic lengths, 1.25
+        detail lengths where that is more), wider where the largest scale
+        length would take more than 81 samples.
     vertical_scale : "auto" or float, default: "auto"
         The factor ``s`` applied to ``relief_height`` (and to the slopes of the
         detailed normals that ``eta`` measures) before fitting, so that the

@@ -4,7 +4,8 @@ A scale is a length along the surface, the full length ``L`` of a slice: the
 fits at that scale take ``N = L / dt + 1`` samples, ``dt`` apart. Given as
 lengths, the scales mean the same relief whatever the sampling: the same
 surface at twice the density is fitted over the same lengths with twice the
-samples (docs/math.md 6.6).
+samples; with the automatic lengths of a height field, with the same samples,
+as its spacing is a share of the detail length too (docs/math.md 6.6).
 
 The automatic lengths (``scale_lengths="auto"``) come from something the
 sampling does not change:
@@ -114,11 +115,17 @@ def resolve(parameters: params.AnalysisParameters, *, data_spacing: float, detai
 
     ``data_spacing`` is the data's own spacing (a grid's smaller cell, half a
     mesh's mean edge): the sample spacing unless ``parameters.spacing`` is
-    given. Sample counts given as ``parameters.scales`` are kept (their lengths
-    follow); lengths (given, or automatic from ``detail`` or ``diagonal``) get
-    the counts that realise them, the spacing widened where the largest would
-    need more than :data:`pvrelief.params.MAX_AUTO_SAMPLES` samples (finer
-    samples than that only cost time: a fit of so many samples is smooth).
+    given, or unless the lengths are automatic from a height field's
+    ``detail``: its samples are then
+    :data:`pvrelief.params.GRID_SPACING_PER_DETAIL` detail lengths apart
+    where that is wider than a cell, so that the raster resampled finer is
+    fitted with the same samples, not only over the same lengths (a raster
+    smaller than those lengths gets both shrunk alike, never below a cell).
+    Sample counts given as ``parameters.scales`` are kept (their lengths
+    follow); lengths (given, or automatic) get the counts that realise them,
+    the spacing widened where the largest would need more than
+    :data:`pvrelief.params.MAX_AUTO_SAMPLES` samples (finer samples than that
+    only cost time: a fit of so many samples is smooth).
     """
     dt = data_spacing if parameters.spacing is None else parameters.spacing
     if parameters.scales is not None:
@@ -127,8 +134,12 @@ def resolve(parameters: params.AnalysisParameters, *, data_spacing: float, detai
     lengths = parameters.scale_lengths
     if lengths == "auto":
         lengths = auto_lengths(detail=detail, diagonal=diagonal)
+        # a height field's samples a share of its detail length apart: the same counts at any sampling
+        per_detail = params.GRID_SPACING_PER_DETAIL * detail if detail and parameters.spacing is None else 0.0
         if extent is not None and lengths[-1] > extent:  # a small or smooth raster: no slice beyond its size
+            per_detail *= extent / lengths[-1]
             lengths = tuple(length * extent / lengths[-1] for length in lengths)
+        dt = max(dt, per_detail)
     if parameters.spacing is None:
         dt = max(dt, lengths[-1] / (params.MAX_AUTO_SAMPLES - 1))
     scales = params.check_scales(sample_counts(lengths, dt))

@@ -165,8 +165,9 @@ def add_analysis_options(parser, *, unit=""):
     group.add_argument(
         "--scale-lengths", action=ScaleLengthsAction, nargs="+", default=params.SCALE_LENGTHS, metavar="L",
         help=f"the scales as lengths in the data's unit{unit}, the full length of a fit's slice: the same relief "
-        "whatever the sampling; auto: 7.5, 13 and 19 times a raster's detail length (the narrowest relief it "
-        "carries), 1.2%%, 2.1%% and 3%% of a mesh's bounding-box diagonal (default: %(default)s)",
+        "whatever the sampling; auto: 7.5, 12.5 and 20 times a raster's detail length (the narrowest relief it "
+        "carries), sampled every 1.25 of it; 1.2%%, 2.1%% and 3%% of a mesh's bounding-box diagonal "
+        "(default: %(default)s)",
     )
     group.add_argument(
         "--scales", action=Given, type=scale, nargs="+", default=None, metavar="N",
