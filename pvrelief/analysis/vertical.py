@@ -98,23 +98,35 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
     index_sets = [index for *_, sets in lattices for pair in sets for index in pair]
     rows, cols = (np.unique(np.concatenate(index_sets[k::2])) if index_sets else np.empty(0, int) for k in (0, 1))
     grids = [array[rows][:, cols] for array in (height, valid) if array is not None]
-    if any(hasattr(v, "dask") for v in grids):
+    lazy = any(hasattr(v, "dask") for v in grids)
+    if lazy:
         import dask
 
         grids = dask.compute(*grids)
     grids = [np.asarray(grid) for grid in grids]
     level = _level(grids[0][grids[1].astype(bool)] if valid is not None else grids[0])
+    # NumPy arrays are read in place, each set (two progressions of indices) as a strided view: no gathers
+    sources = [array for array in (height, valid) if array is not None] if not lazy else None
     bends = []
     for t, H, sets in lattices:
         heights, ok = [], True
         for r, c in sets:
-            values = [grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))] for grid in grids]
+            if sources is not None:
+                values = [array[_as_slice(r), _as_slice(c)] for array in sources]
+            else:
+                values = [grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))] for grid in grids]
             h = np.asarray(values[0], dtype=np.float64)
             good = np.isfinite(h) & (values[1].astype(bool) if valid is not None else True)
             heights.append(np.where(good, h, 0.0))
             ok = ok & good
         bends.append(np.where(ok, _parabola_bend(np.stack(heights, axis=-1), t, level) * H, np.nan))
     return _scale_from_bends(bends)
+
+
+def _as_slice(index) -> slice:
+    """The slice of an increasing progression of indices (``np.arange``'s)."""
+    step = int(index[1] - index[0]) if len(index) > 1 else 1
+    return slice(int(index[0]), int(index[-1]) + 1, step)
 
 
 def mesh_vertical_scale(points, base_normal, frame, height, detail_normal, valid, scales, spacing) -> float:
