@@ -202,6 +202,19 @@ def test_eta_is_zero_on_flat_relief_and_grows_with_cross_slope(backend):
     assert etas[0] == pytest.approx(0.0, abs=1e-7) and etas[0] < etas[1] < etas[2]
 
 
+def test_abs_normal_dot_written_in_blocks_of_rows_is_the_whole_grids():
+    """The grid kernels' ``|n . q|`` grids, filled a block of rows at a time into a padded float32 array, hold the
+    values computed over the whole grid at once."""
+    from pvrelief.analysis import grid_taps
+
+    normals = np.random.default_rng(3).normal(size=(3 * grid_taps._BLOCK_CELLS // 40 + 7, 40, 3))
+    for theta in np.pi * np.arange(4) / 4:
+        padded = np.zeros((len(normals) + 4, 46), dtype=np.float32)
+        grid_taps.abs_normal_dot(normals, theta, out=padded[2:-2, 3:-3])
+        np.testing.assert_array_equal(padded[2:-2, 3:-3], grid_taps.abs_normal_dot(normals, theta).astype(np.float32))
+        assert not padded[:2].any() and not padded[:, :3].any()  # nothing written beyond the window
+
+
 @pytest.mark.parametrize("suffix", [".vtp", ".vti"])
 def test_save_and_read_round_trip(tmp_path, suffix):
     if suffix == ".vti":

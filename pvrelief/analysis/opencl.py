@@ -299,7 +299,7 @@ class GridFits:
         thetas = np.pi * np.arange(directions) / directions
         absnq = np.zeros((directions, *padded_shape), dtype=np.float32)
         for k, theta in enumerate(thetas):
-            absnq[k, my : my + ny, mx : mx + nx] = abs_normal_dot(normals, theta)
+            abs_normal_dot(normals, theta, out=absnq[k, my : my + ny, mx : mx + nx])
         self._a_buf = ocl.host_buffer(absnq)
         del normals
         self._taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
