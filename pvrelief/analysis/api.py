@@ -225,7 +225,9 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
         relief = dataclasses.replace(relief, height=landform.fitted_heights(
             relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale))
         # the relief's normals, the landform taken out (docs/math.md 6.6): the hills no longer shade whole slopes
-        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3)
+        # in float32, as the output holds it: half the memory while the fits run
+        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3).astype(
+            np.float32)
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)
