@@ -202,6 +202,28 @@ def test_eta_is_zero_on_flat_relief_and_grows_with_cross_slope(backend):
     assert etas[0] == pytest.approx(0.0, abs=1e-7) and etas[0] < etas[1] < etas[2]
 
 
+@pytest.mark.parametrize("holes", ["none", "many", "one"])
+def test_grid_normals_by_rows_are_the_whole_grids(monkeypatch, holes):
+    """Blocks of rows, each read with a row more on either side, give the normals of the whole grid bit for bit
+    (at its edges, at the blocks' seams, next to missing cells; a block without any takes the arithmetic of the
+    incomplete grid it is part of)."""
+    from pvrelief.analysis import inputs
+
+    monkeypatch.setattr(inputs, "_ROWS", 1000)  # blocks of 17 rows, the last of 5
+    rng = np.random.default_rng(5)
+    height = rng.normal(size=(56, 57)).cumsum(axis=0)
+    valid = {"none": None, "many": rng.random(height.shape) > 0.2, "one": np.arange(height.size) != 30}[holes]
+    valid = valid if valid is None else valid.reshape(height.shape)
+    whole = inputs.grid_normals(height, 0.7, 1.3, valid)
+    parts = np.full_like(whole, np.nan)
+    blocks = 0
+    for rows, normals in inputs.grid_normals_by_rows(height, 0.7, 1.3, valid):
+        parts[rows] = normals
+        blocks += 1
+    assert blocks == 4
+    np.testing.assert_array_equal(parts, whole)
+
+
 def test_abs_normal_dot_written_in_blocks_of_rows_is_the_whole_grids():
     """The grid kernels' ``|n . q|`` grids, filled a block of rows at a time into a padded float32 array, hold the
     values computed over the whole grid at once."""

@@ -13,7 +13,7 @@ from pvrelief._progress import check_progress
 from pvrelief._validate import check_allocation
 from pvrelief.analysis import landform, opencl, reference, vertical
 from pvrelief.analysis import scales as scales_of
-from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, prepare, tangent_frame
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals_by_rows, prepare, tangent_frame
 
 
 def analyze(dataset, *, scale_lengths=params.SCALE_LENGTHS, scales=params.SCALES, directions=params.DIRECTIONS,
@@ -225,9 +225,11 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
         relief = dataclasses.replace(relief, height=landform.fitted_heights(
             relief.height, relief.valid, relief.dx, relief.dy, landform_scale=landform_scale))
         # the relief's normals, the landform taken out (docs/math.md 6.6): the hills no longer shade whole slopes
-        # in float32, as the output holds it: half the memory while the fits run
-        detail_normal = grid_normals(relief.height, relief.dx, relief.dy, relief.valid).reshape(-1, 3).astype(
-            np.float32)
+        # in float32, as the output holds it, a block of rows at a time: no arrays of the grid's size in float64
+        detail_normal = np.empty((*relief.shape, 3), dtype=np.float32)
+        for rows, normals in grid_normals_by_rows(relief.height, relief.dx, relief.dy, relief.valid):
+            detail_normal[rows] = normals
+        detail_normal = detail_normal.reshape(-1, 3)
         if vertical_scale == "auto":
             vertical_scale = vertical.grid_vertical_scale(relief.height, relief.valid, relief.dx, relief.dy, scales, dt)
         rescaled = dataclasses.replace(relief, height=relief.height * vertical_scale)

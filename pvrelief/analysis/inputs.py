@@ -63,14 +63,19 @@ def grid_window(shape, window=None) -> tuple[tuple[int, int], tuple[int, int]]:
     return tuple(bounds)
 
 
-def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | None = None) -> np.ndarray:
+def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | None = None, *,
+                 complete: bool | None = None) -> np.ndarray:
     """Unit normals ``(ny, nx, 3)`` of a height field ``(ny, nx)`` of cell size ``(dx, dy)``.
 
     Central differences; one-sided ones at the grid's edge and next to a missing
     cell (``valid`` False), whose height is a fill, not data; 0 along an axis
-    where neither neighbour is there.
+    where neither neighbour is there. ``complete``: whether the whole grid has
+    data, when ``height`` is a part of it (default: whether ``valid`` is all
+    True), so that a part gets the whole grid's arithmetic.
     """
-    if valid is None or valid.all():
+    if complete is None:
+        complete = valid is None or bool(valid.all())
+    if complete:
         gy, gx = np.gradient(height, dy, dx)
     else:
         gx, gy = _slope(height, valid, 1, dx), _slope(height, valid, 0, dy)
@@ -85,6 +90,20 @@ def grid_normals(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | N
     normals[..., :2] *= -1.0
     np.divide(1.0, length, out=normals[..., 2])
     return normals
+
+
+def grid_normals_by_rows(height: np.ndarray, dx: float, dy: float, valid: np.ndarray | None = None):
+    """:func:`grid_normals` a block of rows at a time: ``(rows, normals of those rows)`` pairs, the same values,
+    without the arrays of the whole grid (each block read with a row more on either side)."""
+    ny, nx = height.shape
+    complete = valid is None or bool(valid.all())
+    step = max(1, _ROWS // max(1, nx))
+    for first in range(0, ny, step):
+        last = min(first + step, ny)
+        low, high = max(first - 1, 0), min(last + 1, ny)
+        normals = grid_normals(height[low:high], dx, dy, None if valid is None else valid[low:high],
+                               complete=complete)
+        yield slice(first, last), normals[first - low : last - low]
 
 
 def _slope(height, valid, axis, step):

@@ -7,7 +7,7 @@ import numpy as np
 from pvrelief import _opencl as ocl
 from pvrelief._progress import progress as reporter
 from pvrelief.analysis.grid_taps import abs_normal_dot, sample_taps, support_margin
-from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals, grid_window
+from pvrelief.analysis.inputs import ReliefGrid, ReliefMesh, grid_normals_by_rows, grid_window
 from pvrelief.analysis.topology import max_walk_steps
 
 # Work items per launch: small enough for the progress bar to move and Ctrl-C to land
@@ -280,7 +280,6 @@ class GridFits:
         self._fast_kernel = ocl.cl.Kernel(program, "grid_fast")
         self._general_kernel = ocl.cl.Kernel(program, "grid_general")
         self.reference = reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
-        normals = grid_normals(grid.height, grid.dx, grid.dy, grid.valid)
 
         # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
         self.mx, self.my = mx, my = support_margin(directions, kmax, dt, grid.dx, grid.dy)
@@ -298,10 +297,10 @@ class GridFits:
         self._valid_buf = ocl.host_buffer(padded(grid.valid))
         thetas = np.pi * np.arange(directions) / directions
         absnq = np.zeros((directions, *padded_shape), dtype=np.float32)
-        for k, theta in enumerate(thetas):
-            abs_normal_dot(normals, theta, out=absnq[k, my : my + ny, mx : mx + nx])
+        for rows, normals in grid_normals_by_rows(grid.height, grid.dx, grid.dy, grid.valid):
+            for k, theta in enumerate(thetas):
+                abs_normal_dot(normals, theta, out=absnq[k, my + rows.start : my + rows.stop, mx : mx + nx])
         self._a_buf = ocl.host_buffer(absnq)
-        del normals
         self._taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
         self._near = None  # cells whose slices may touch nodata: made when first needed
         self._fast_fixed = self._general_fixed = None
