@@ -224,12 +224,11 @@ def test_grid_normals_by_rows_are_the_whole_grids(monkeypatch, holes):
     np.testing.assert_array_equal(parts, whole)
 
 
-def test_abs_normal_dot_written_in_blocks_of_rows_is_the_whole_grids():
-    """The grid kernels' ``|n . q|`` grids, filled a block of rows at a time into a padded float32 array, hold the
-    values computed over the whole grid at once."""
+def test_abs_normal_dot_written_into_a_padded_float32_window_is_the_grids():
+    """GridFits writes the kernels' ``|n . q|`` grids straight into the windows of their padded float32 arrays."""
     from pvrelief.analysis import grid_taps
 
-    normals = np.random.default_rng(3).normal(size=(3 * grid_taps._BLOCK_CELLS // 40 + 7, 40, 3))
+    normals = np.random.default_rng(3).normal(size=(50, 40, 3))
     for theta in np.pi * np.arange(4) / 4:
         padded = np.zeros((len(normals) + 4, 46), dtype=np.float32)
         grid_taps.abs_normal_dot(normals, theta, out=padded[2:-2, 3:-3])

@@ -12,8 +12,6 @@ import numpy as np
 
 # Bilinear weights below this are dropped, so that samples on grid nodes use one tap.
 _NEGLIGIBLE = 1e-9
-# Cells per block of rows of abs_normal_dot's ``out``.
-_BLOCK_CELLS = 1 << 16
 
 
 def sample_taps(theta: float, kmax: int, dt: float, dx: float, dy: float):
@@ -52,18 +50,10 @@ def support_margin(directions: int, kmax: int, dt: float, dx: float, dy: float) 
 
 
 def abs_normal_dot(normals: np.ndarray, theta: float, out: np.ndarray | None = None) -> np.ndarray:
-    """``|n . q|`` per pixel for the slice normal ``q = t x z = (sin theta, -cos theta, 0)``.
+    """``|n . q|`` per pixel for the slice normal ``q = t x z = (sin theta, -cos theta, 0)``, into ``out`` if given
+    (of the grid's shape, any float type: a window of a padded float32 grid).
 
     The grid analysis interpolates this per-pixel value (rather than taking the
     absolute value of an interpolated dot product), which keeps eta a linear filter.
-    ``out`` (of the grid's shape, any float type) is written a block of rows at a
-    time, without temporaries the size of the grid (fresh memory, slow to fault in).
     """
-    sin, cos = np.sin(theta), np.cos(theta)
-    if out is None:
-        return np.abs(normals[..., 0] * sin - normals[..., 1] * cos)
-    rows = max(1, _BLOCK_CELLS // max(1, out[0].size))
-    for first in range(0, len(out), rows):
-        block = normals[first : first + rows]
-        np.abs(block[..., 0] * sin - block[..., 1] * cos, out=out[first : first + rows])
-    return out
+    return np.abs(normals[..., 0] * np.sin(theta) - normals[..., 1] * np.cos(theta), out=out)
