@@ -269,14 +269,14 @@ def height_field_heights(dataset) -> np.ndarray:
                                 + _optional(data, "relief_base_height", n, 1, 0.0))
 
 
-def height_field_normals(dataset, heights) -> np.ndarray:
+def height_field_normals(dataset, heights, rows=slice(None)) -> np.ndarray:
     """Unit detail normals ``(n, 3)`` of a height field: ``relief_detail_normal``, or else the gradient normals
-    of ``heights``."""
-    detail = _optional(dataset.point_data, "relief_detail_normal", dataset.n_points, 3, None)
+    of ``heights``; ``rows``: of these points only (all, or indices)."""
+    detail = _optional(dataset.point_data, "relief_detail_normal", dataset.n_points, 3, None, rows)
     if detail is None:
         nx, ny, _ = dataset.dimensions
         dx, dy, _ = dataset.spacing
-        detail = grid_normals(np.asarray(heights).reshape(ny, nx), dx, dy).reshape(-1, 3)
+        detail = grid_normals(np.asarray(heights).reshape(ny, nx), dx, dy).reshape(-1, 3)[rows]
     return _unit(detail)
 
 

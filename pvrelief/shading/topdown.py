@@ -135,7 +135,7 @@ def top_down_picture(
     # The vertex terms, as relief_vs_impl.glsl computes them per point (the lit-sphere styles shade with the
     # detail normals, so relief_normal is not read), in float32 as the GPU does.
     heights = height_field_heights(dataset)
-    detail = height_field_normals(dataset, heights)[points]
+    detail = height_field_normals(dataset, heights, rows=points)
     arrays = shaded_arrays(dataset, detail, names=("relief_membership", "relief_alpha", "relief_visibility",
                                                    "relief_curvature"), rows=points)
     (x0, x1, y0, y1, _, _), z = dataset.bounds, (heights.min(), heights.max())
