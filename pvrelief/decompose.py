@@ -37,6 +37,10 @@ METHODS = ("bilaplacian",)
 
 # Cotangent weights are clamped so that sliver triangles cannot dominate the operator.
 _MAX_COT = 100.0
+# An edge weighing less than this (a corner across it within about 3 degrees of flat, a cap triangle, as meshes
+# made from points have them) makes the operator indefinite enough that the solve stalls, or leaves a spike of
+# height at its ends: it weighs nothing. The cotangent of a corner so close to flat means nothing anyway.
+_MIN_EDGE_WEIGHT = -10.0
 # Relative residual at which the iterative solve stops: on igea the heights then differ from those of a solve to
 # 1e-4 (a third more iterations) by 0.03% of their spread (RMS), 0.2% at most; nefertiti 0.08%.
 _TOLERANCE = 1e-3
@@ -277,7 +281,8 @@ def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
-    """The cotangent weight of each edge of ``table`` (half the sum of the opposite corners' cotangents, clamped),
+    """The cotangent weight of each edge of ``table`` (half the sum of the opposite corners' cotangents, clamped;
+    0 below :data:`_MIN_EDGE_WEIGHT`),
     the lumped mass ``M`` and the mean edge length: the stiffness matrix ``L`` (positive semi-definite) is
     :func:`_stiffness` of the weights. ``table`` is the :func:`~pvrelief._mesh.edge_table` of these
     ``faces``."""
@@ -298,6 +303,7 @@ def _cotangent_weights(points: np.ndarray, faces: np.ndarray, table: EdgeTable):
     half_cot = half_cot.ravel()  # slot by slot, as the table's half-edges
     np.clip(half_cot, -0.5 * _MAX_COT, 0.5 * _MAX_COT, out=half_cot)
     weight = np.bincount(table.edge, half_cot, minlength=len(table.count))  # per undirected edge
+    weight[weight < _MIN_EDGE_WEIGHT] = 0.0
     return weight, mass, length_sum / len(table.count)
 
 

@@ -1,6 +1,7 @@
 """decompose() and height_field(): analytic bases and reliefs, invariances, missing data, errors."""
 
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -330,6 +331,47 @@ def test_flat_plane_has_zero_relief():
     relief = pvrelief.decompose(plane, scale=0.2)
     np.testing.assert_allclose(relief["relief_height"], 0.0, atol=1e-12)
     np.testing.assert_allclose(relief["relief_base_normal"][:, 2], 1.0)
+
+
+def _capped_patch(relief, n=40, caps=60, seed=0):
+    """A patch of ``n`` x ``n`` points on the height ``relief(x, y)``, ``caps`` of its triangles split at a point
+    just off an edge (the cap triangles of meshes made from points): the patch and the (point, a, b) triples."""
+    u = np.linspace(0.0, 1.0, n)
+    x, y = np.meshgrid(u, u)
+    points = list(np.column_stack([x.ravel(), y.ravel(), relief(x, y).ravel()]))
+    quads = [(r * n + c, r * n + c + 1, (r + 1) * n + c, (r + 1) * n + c + 1)
+             for r in range(n - 1) for c in range(n - 1)]
+    faces = [f for a, b, c, d in quads for f in ((a, b, d), (a, d, c))]
+    interior = [k for k in range(0, len(faces), 2) if 0 < k // (2 * (n - 1)) < n - 2 and 0 < (k // 2) % (n - 1) < n - 2]
+    split = set(np.random.default_rng(seed).choice(interior, caps, replace=False).tolist())
+    kept, inserted = [], []
+    for k, (a, b, c) in enumerate(faces):
+        if k not in split:
+            kept.append((a, b, c))
+            continue
+        middle = 0.5 * (points[a] + points[b])
+        point = middle + 1e-4 * (points[c] - middle)  # its corner in the cap (a, b, m) is 179.99 degrees
+        point[2] = relief(point[0], point[1])
+        points.append(point)
+        m = len(points) - 1
+        inserted.append((m, a, b))
+        kept += [(a, b, m), (b, c, m), (c, a, m)]
+    return pv.PolyData.from_regular_faces(np.array(points), np.array(kept)), np.array(inserted)
+
+
+def test_cap_triangles_neither_stall_the_solve_nor_spike_the_heights():
+    # A point on an edge's midpoint has the mean height of the edge's ends, give or take the relief's bend there.
+    bumps = lambda x, y: 0.03 * np.sin(9 * x) * np.cos(7 * y) + 0.004 * np.sin(40 * x + 3 * y)  # noqa: E731
+    mesh, inserted = _capped_patch(bumps)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the solve converges
+        height = np.asarray(pvrelief.decompose(mesh, scale=0.05)["relief_height"], dtype=np.float64)
+    m, a, b = inserted.T
+    spread = np.percentile(height, 98) - np.percentile(height, 2)
+    # 0.31 of the spread when the caps' edges kept their cotangent weight (down to -50); the bend alone, 0.05
+    assert np.abs(height[m] - 0.5 * (height[a] + height[b])).max() < 0.1 * spread
+    flat, _ = _capped_patch(lambda x, y: 0.0 * x)
+    np.testing.assert_allclose(pvrelief.decompose(flat, scale=0.05)["relief_height"], 0.0, atol=1e-9)
 
 
 @pytest.mark.parametrize(
