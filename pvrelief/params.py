@@ -181,19 +181,32 @@ def check_scales(scales) -> tuple[int, ...]:
     return tuple(sorted(int(v) for v in values))
 
 
-def check_scales_extent(scales, spacing: float, extent: float) -> None:
+def check_scales_extent(scales, spacing: float, extent: float, *, given: str = "scales") -> None:
     """Raise ``ValueError`` when a scale's half support ``(N - 1) / 2 * spacing`` exceeds ``extent``.
 
     ``extent`` is a height field's diagonal: no slice through any point
     reaches that far, so such a scale only costs memory and time (its buffers
-    grow with it) for the fits of a smaller one.
+    grow with it) for the fits of a smaller one. ``given`` says what set the
+    scales, for the message: ``"scales"`` (counts), ``"scale_lengths"`` or
+    ``"auto"`` (the automatic lengths).
     """
     largest = max(scales)
-    if (largest - 1) // 2 * spacing > extent:
-        fitting = 2 * int(extent / spacing) + 1
-        raise ValueError(f"scales: {largest} samples of {spacing:g} reach {(largest - 1) // 2 * spacing:g} on "
-                         f"each side, beyond the data's extent ({extent:g} across): give scales of at most "
-                         f"{max(5, fitting - (fitting + 1) % 2)} samples")
+    reach = (largest - 1) // 2 * spacing
+    if reach <= extent:
+        return
+    fitting = 2 * int(extent / spacing) + 1  # the most samples (odd) whose slice stays within the extent
+    if fitting < 5:
+        raise ValueError(f"dataset: the height field is {extent:g} across (its diagonal), too small to analyse: "
+                         f"the shortest slice, 5 samples of {spacing:g}, reaches {2 * spacing:g} on each side")
+    slice_ = f"{largest} samples of {spacing:g} reach {reach:g} on each side"
+    beyond = f"beyond the data's extent ({extent:g} across)"
+    if given == "auto":
+        raise ValueError(f"dataset: the height field is too small for the automatic scales, whose longest slice "
+                         f"({slice_}) goes {beyond}: give scales= of at most {fitting} samples")
+    if given == "scale_lengths":
+        raise ValueError(f"scale_lengths: the longest, {(largest - 1) * spacing:g} ({slice_}), goes {beyond}: give "
+                         f"shorter lengths, or scales= of at most {fitting} samples")
+    raise ValueError(f"scales: {slice_}, {beyond}: give scales of at most {fitting} samples")
 
 
 def check_spacing(spacing, name: str = "spacing") -> float:
@@ -421,6 +434,13 @@ class AnalysisParameters:
         if self.scale_lengths != "auto":
             return len(self.scale_lengths)
         return len(GRID_SCALE_MULTIPLES)
+
+    @property
+    def scales_given_as(self) -> str:
+        """What sets the scales: ``"scales"`` (sample counts), ``"scale_lengths"`` or ``"auto"``."""
+        if self.scales is not None:
+            return "scales"
+        return "auto" if self.scale_lengths == "auto" else "scale_lengths"
 
 
 @dataclass(frozen=True)

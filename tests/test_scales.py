@@ -66,6 +66,24 @@ def test_counts_and_lengths_are_exclusive_and_checked():
     assert analysis.scales is None and analysis.scale_lengths == (2.0, 3.0)
 
 
+@pytest.mark.parametrize("backend", ["numpy", "opencl"])
+def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them(backend):
+    if backend == "opencl":
+        pytest.importorskip("pyopencl")
+    heights = np.random.default_rng(0).random((3, 3))  # 2.83 cells across: slices of 5 samples reach 2
+    grid = pvrelief.height_field(heights, spacing=1.0)
+    for options, match in [
+        ({}, r"^dataset: the height field is too small for the automatic scales.*scales= of at most 5 samples"),
+        ({"scales": (5, 9)}, r"^scales: 9 samples of 1 reach 4 .*at most 5 samples"),
+        ({"scale_lengths": (2.0, 8.0)}, r"^scale_lengths: the longest, 8 .*shorter lengths, or scales= of at most 5"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            pvrelief.analyze(grid, backend=backend, **options)
+    with pytest.raises(ValueError, match=r"^dataset: the height field is 1.41421 across .*too small to analyse"):
+        pvrelief.analyze(pvrelief.height_field(heights[:2, :2], spacing=1.0), backend=backend)
+    assert np.array_equal(grid.point_data["relief_height"], heights.ravel())  # the caller's grid untouched
+
+
 def test_the_detail_length_does_not_change_with_the_sampling():
     z = rough_terrain(300)
     native = detail_length(z, None, 1.0, 1.0)

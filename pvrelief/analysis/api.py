@@ -208,7 +208,7 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
     if isinstance(relief, ReliefMesh) and parameters.spacing is None:
         dt = params.check_spacing(dt, "spacing (half the mean edge length)")
     if isinstance(relief, ReliefGrid):  # a mesh's slices follow its surface, which may be longer than its box
-        params.check_scales_extent(scales, dt, _extent(relief))
+        params.check_scales_extent(scales, dt, _extent(relief), given=parameters.scales_given_as)
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
     check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl, whole=whole),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "

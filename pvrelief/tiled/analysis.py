@@ -342,7 +342,7 @@ def relief_job(
     extent = float(np.hypot((cols - 1) * dx, (rows - 1) * dy))
     scales, dt, lengths = resolve_scales(analysis, data_spacing=min(dx, dy), detail=detail, extent=extent)
     landform_scale = landform_scale_of(analysis, lengths)
-    params.check_scales_extent(scales, dt, extent)
+    params.check_scales_extent(scales, dt, extent, given=analysis.scales_given_as)
     backend = resolve_backend(backend)
     depth = halo(scales=scales, directions=directions, spacing=(dx, dy), sample_spacing=dt,
                  landform_scale=landform_scale)
