@@ -403,7 +403,7 @@ def cut_grooves(mesh, side, up, box, half_width, depth, seed=0, letters_per_line
     return surface
 
 
-def _scan_case(name, split, path, view, box, seed, edges_wide, depth_over_width, description, size):
+def _scan_case(name, split, path, view, box, seed, edges_wide, depth_over_width, description, size, subdivide=0):
     import pyvista as pv
 
     from pvrelief.shading.camera import picture_size, view_vectors
@@ -411,6 +411,8 @@ def _scan_case(name, split, path, view, box, seed, edges_wide, depth_over_width,
     if not Path(path).exists():
         raise FileNotFoundError(f"{path} (pass --bench-data)")
     mesh = pv.read(path)
+    if subdivide:  # a denser mesh of the same shape: grooves of so many edges are then finer on the object
+        mesh = mesh.triangulate().clean().subdivide(subdivide, "loop")
     side, up = view_vectors(view, mesh)
     edges = mesh.extract_all_edges()
     ends = np.asarray(edges.lines).reshape(-1, 3)[:, 1:]
@@ -438,6 +440,18 @@ def scan_nefertiti(seed=0, size=256, bench_data=None):
                       "nefertiti, grooves on the crown, seen from the front (-y)", size)
 
 
+def scan_igea_subdivided(seed=0, size=256, bench_data=None):
+    return _scan_case("scan-igea-subdivided", "tune", Path(bench_data or ".") / "igea.ply", "+z", (0.2, 0.8, 0.3, 0.7),
+                      seed + 23, 5, 0.25, "igea Loop-subdivided once (537k vertices), grooves over the face, seen "
+                      "from the front (+z)", size, subdivide=1)
+
+
+def scan_nefertiti_subdivided(seed=0, size=256, bench_data=None):
+    return _scan_case("scan-nefertiti-subdivided", "held-out", Path(bench_data or ".") / "nefertiti.obj", "-y",
+                      (0.3, 0.7, 0.62, 0.86), seed + 24, 5, 0.25, "nefertiti Loop-subdivided once (200k vertices), "
+                      "grooves on the crown, seen from the front (-y)", size, subdivide=1)
+
+
 #: name -> (family, split, needs bench data, generator(seed=, size=, bench_data=))
 CASES = {
     "earthworks-rolling": ("earthworks", "tune", False, earthworks_rolling),
@@ -452,6 +466,8 @@ CASES = {
     "inscription-1to25": ("inscription", "held-out", False, inscription_1to25),
     "scan-igea": ("scan", "tune", True, scan_igea),
     "scan-nefertiti": ("scan", "held-out", True, scan_nefertiti),
+    "scan-igea-subdivided": ("scan", "tune", True, scan_igea_subdivided),
+    "scan-nefertiti-subdivided": ("scan", "held-out", True, scan_nefertiti_subdivided),
 }
 
 
