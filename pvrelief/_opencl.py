@@ -264,7 +264,11 @@ def warm_up(programs=None) -> None:
     (PoCL's compiler releases the GIL); :func:`build_program` then finds them
     built, or waits for the build under way. ``programs`` is called once the
     context exists (the options may depend on the device). Failures are left
-    for the caller's own calls to report.
+    for the caller's own calls to report. The thread is not a daemon: the
+    interpreter's exit waits for a build under way (a fraction of a second),
+    where a daemon thread still inside PoCL's compiler made the process abort
+    ("terminate called without an active exception") when a command failed
+    early, about one time in two.
     """
     if cl is None:
         return
@@ -277,7 +281,7 @@ def warm_up(programs=None) -> None:
         except Exception:  # reported by the caller's own calls, in its thread
             pass
 
-    threading.Thread(target=run, name="pvrelief-opencl", daemon=True).start()
+    threading.Thread(target=run, name="pvrelief-opencl", daemon=False).start()
 
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$', re.MULTILINE)

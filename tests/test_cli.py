@@ -303,6 +303,21 @@ def test_python_m_pvrelief():
     assert done.stderr.strip().splitlines() == ["pvrelief: error: no-such-file.ply: no such file"]
 
 
+def test_a_command_that_fails_while_the_kernels_build_exits_with_its_error(tmp_path):
+    # the kernels are built on a thread while the raster is read and planned; a raster too small for the scales
+    # fails then: the exit waits for the build (a daemon thread inside PoCL's compiler aborted it, half the time)
+    tiny = tmp_path / "tiny.npy"
+    np.save(tiny, np.random.default_rng(0).random((3, 3)))
+    for _ in range(4):
+        done = subprocess.run([sys.executable, "-m", "pvrelief", "render", str(tiny), "-q"], capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.strip().splitlines() == [
+            "pvrelief: error: dataset: the height field is too small for the automatic scales, whose longest slice "
+            "(9 samples of 1 reach 4 on each side) goes beyond the data's extent (2.82843 across): give scales= of "
+            "at most 5 samples"]
+
+
 def test_render_of_a_raster_seen_from_above_needs_no_vtk_rendering(tmp_path, groove_npy):
     # drawn per pixel (pvrelief.shading.topdown): neither VTK's rendering nor PyVista's plotting (matplotlib) load
     script = ("import sys; from pvrelief import cli; code = cli.main(sys.argv[1:]); "

@@ -66,10 +66,7 @@ def test_counts_and_lengths_are_exclusive_and_checked():
     assert analysis.scales is None and analysis.scale_lengths == (2.0, 3.0)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "opencl"])
-def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them(backend):
-    if backend == "opencl":
-        pytest.importorskip("pyopencl")
+def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them():
     heights = np.random.default_rng(0).random((3, 3))  # 2.83 cells across: slices of 5 samples reach 2
     grid = pvrelief.height_field(heights, spacing=1.0)
     for options, match in [
@@ -78,9 +75,9 @@ def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them(backe
         ({"scale_lengths": (2.0, 8.0)}, r"^scale_lengths: the longest, 8 .*shorter lengths, or scales= of at most 5"),
     ]:
         with pytest.raises(ValueError, match=match):
-            pvrelief.analyze(grid, backend=backend, **options)
+            pvrelief.analyze(grid, backend="numpy", **options)
     with pytest.raises(ValueError, match=r"^dataset: the height field is 1.41421 across .*too small to analyse"):
-        pvrelief.analyze(pvrelief.height_field(heights[:2, :2], spacing=1.0), backend=backend)
+        pvrelief.analyze(pvrelief.height_field(heights[:2, :2], spacing=1.0), backend="numpy")
     assert np.array_equal(grid.point_data["relief_height"], heights.ravel())  # the caller's grid untouched
 
 
