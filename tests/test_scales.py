@@ -81,6 +81,14 @@ def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them():
     assert np.array_equal(grid.point_data["relief_height"], heights.ravel())  # the caller's grid untouched
 
 
+def test_a_raster_whose_slices_reach_past_its_borders_is_warned_about_with_their_lengths():
+    x = np.linspace(0.0, 2.0, 41)
+    smooth = pvrelief.height_field(np.tile(0.05 * np.sin(6 * x), (41, 1)), spacing=0.05)  # lengths up to its size
+    with pytest.warns(UserWarning, match=r"fits are valid: the height field is 41 x 41 cells of 0\.05: its slices, "
+                                         r"[0-9.]+ to 2\.83 long, reach past its borders"):
+        pvrelief.analyze(smooth, backend="numpy")
+
+
 def test_the_detail_length_does_not_change_with_the_sampling():
     z = rough_terrain(300)
     native = detail_length(z, None, 1.0, 1.0)

@@ -309,8 +309,9 @@ def warn_if_mostly_invalid(fits, relief, scales, dt, *, counted=None) -> None:
     if holding < 0.5 * n:
         reason = f"only {holding:,} of {n:,} points hold data (the rest is nodata or marked invalid)"
     elif isinstance(relief, ReliefGrid):
-        reason = (f"the height field is {relief.shape[0]} x {relief.shape[1]} cells: slices of "
-                  f"{scales[0]} samples do not fit across it")
+        reason = (f"the height field is {relief.shape[0]} x {relief.shape[1]} cells of {relief.dx:g}: its slices, "
+                  f"{(scales[0] - 1) * dt:.3g} to {(scales[-1] - 1) * dt:.3g} long, reach past its borders from "
+                  f"most points (give shorter scale_lengths)")
     else:
         reason = (f"the surface may be split into islands (coincident points not merged: "
                   f"pvrelief.io.merge_coincident_points) or be narrower than the slices "
