@@ -43,6 +43,8 @@ STYLES = {
         Style("plain", "Plain (no relief shading)", "lambert", False, False, "detail"),
     )
 }
+#: The styles shaded by lit-spheres (the others by a light): those whose pictures need the lit-sphere kernels.
+LITSPHERE_STYLES = tuple(name for name, style in STYLES.items() if style.reflectance == "litsphere")
 
 #: The shader's parameters and their defaults (``None``: the style's choice).
 SHADER_DEFAULTS = {

@@ -26,7 +26,7 @@ from pvrelief import params
 from pvrelief._sparse import pool, workers
 from pvrelief._validate import check_choice
 from pvrelief.shading.cells import _MAX_TERMS, CellShader, on_opencl, run_litsphere_kernel, stacked_terms
-from pvrelief.shading.styles import STYLES
+from pvrelief.shading.styles import LITSPHERE_STYLES
 from pvrelief.shading.surface import (
     check_dataset,
     height_field_heights,
@@ -40,7 +40,7 @@ from pvrelief.shading.surface import support_length as _support_length
 _BLOCK_PIXELS = 32768
 
 #: The styles that :func:`top_down_picture` draws: those whose colour comes from lit-spheres.
-TOP_DOWN_STYLES = tuple(name for name, style in STYLES.items() if style.reflectance == "litsphere")
+TOP_DOWN_STYLES = LITSPHERE_STYLES
 
 
 def top_down_picture(

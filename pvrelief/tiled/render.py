@@ -28,7 +28,7 @@ from pvrelief.arrays import PRODUCTS
 from pvrelief.raster.writing import bands_of, rgba
 from pvrelief.safeio import atomic_output, check_distinct, check_output
 from pvrelief.shading.cells import LITSPHERE_PROGRAM, CellShader
-from pvrelief.shading.styles import STYLES
+from pvrelief.shading.styles import LITSPHERE_STYLES
 from pvrelief.tiled.analysis import relief_arrays, relief_job, tiled_combination
 from pvrelief.tiled.shading import shade
 from pvrelief.tiled.sources import open_raster_source
@@ -186,8 +186,7 @@ def render_raster(path, output, *, products=False, analysis=None, combination=No
         check_output(Path(dem), inputs)
         outputs.append(Path(dem))
     check_distinct(outputs)  # a link at one of them may name another
-    style = STYLES.get(shading.get("style", params.STYLE))
-    if backend != "numpy" and style is not None and style.reflectance == "litsphere":
+    if backend != "numpy" and shading.get("style", params.STYLE) in LITSPHERE_STYLES:
         warm_up(lambda: [LITSPHERE_PROGRAM])  # the shading's kernels, built while the raster is analysed
     if not clouds:
         start = log.step()
