@@ -7,7 +7,9 @@ Usage::
 Prints, for 8 directions and scales {35}, {75} and {35, 55, 75}: the analysis time
 (best of ``--repeat`` runs, after one warm-up that also builds the kernels), vertices
 per second and samples per second (walks x samples per walk), then the NumPy
-reference on a subset of the input for the OpenCL/NumPy ratio.
+reference on a subset of the input for the OpenCL/NumPy ratio. A height field is also
+timed with voids (5% of its cells in square holes of nodata, 5-20 cells wide, seeded),
+whose cells near a void take the slower general kernel.
 A mesh without ``relief_height`` is decomposed first (not timed). Run the mesh and
 the grid in separate processes to read each one's peak memory.
 """
@@ -62,6 +64,12 @@ def report(name, dataset, repeat, numpy_points):
               f"{samples / seconds / 1e6:8.1f} M samples/s")
     ratio = timings[(35, 55, 75)] / timings[(75,)]
     print(f"  cost of {{35, 55, 75}} / cost of {{75}}: {ratio:.2f}")
+    if isinstance(dataset, pv.ImageData):
+        voided = with_voids(dataset)
+        seconds = best_time(lambda: pvrelief.analyze(voided, scales=(35, 55, 75), directions=8, backend="opencl"),
+                            repeat)
+        print(f"  with 5% of voids, scales=(35, 55, 75) {seconds:7.3f} s  "
+              f"{seconds / timings[(35, 55, 75)]:.2f}x the complete grid's time")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  peak resident memory of the process so far: {peak:.0f} MB")
     subset = subset_of(dataset, numpy_points)
@@ -70,6 +78,18 @@ def report(name, dataset, repeat, numpy_points):
     t_cl = best_time(lambda: pvrelief.analyze(subset, scales=scales, directions=8, backend="opencl"), repeat)
     print(f"  subset of {subset.n_points} points, scales={scales}: numpy {t_np:.2f} s, opencl {t_cl:.3f} s, "
           f"ratio {t_np / t_cl:.0f}x")
+
+
+def with_voids(grid, fraction=0.05, seed=0):
+    """``grid`` with about ``fraction`` of its cells in square voids of nodata, 5-20 cells wide."""
+    nx, ny, _ = grid.dimensions
+    z = grid.point_data["relief_height"].reshape(ny, nx).astype(np.float64)
+    rng = np.random.default_rng(seed)
+    void = np.zeros(z.shape, dtype=bool)
+    while void.mean() < fraction:
+        row, col, size = rng.integers(0, ny), rng.integers(0, nx), rng.integers(5, 21)
+        void[row : row + size, col : col + size] = True
+    return pvrelief.height_field(np.where(void, -9999.0, z), spacing=grid.spacing[:2], nodata=-9999.0)
 
 
 def subset_of(dataset, n_points):

@@ -146,23 +146,20 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                     far_neg = present * -k1 + (1.0f - present) * far_neg;
             }
             if (step == scale_k[j]) {
-                lanes8 mm[7], rr[4], ee, fp, fn;
-                mm[0].v = m0; mm[1].v = m1; mm[2].v = m2; mm[3].v = m3; mm[4].v = m4; mm[5].v = m5; mm[6].v = m6;
-                rr[0].v = r0; rr[1].v = r1; rr[2].v = r2; rr[3].v = r3;
-                ee.v = e; fp.v = far_pos; fn.v = far_neg;
+                float8 mm[7] = {m0, m1, m2, m3, m4, m5, m6}, rr[4] = {r0, r1, r2, r3};
+                lanes8 u[5];
+                float8 uv[5];
+                lanes8 ok;
+                ok.v = as_float8(fit8(mm, rr, e, far_neg, far_pos, h0 + height_offset, dt, uv)
+                                 & (centre_valid.v != 0.0f));
+                for (int p = 0; p < 5; ++p)
+                    u[p].v = uv[p];
                 for (int lane = 0; lane < 8 && win_col + lane < win_nx; ++lane) {
                     size_t cell = (size_t)win_row * win_nx + win_col + lane;
                     __global float *out = fits + (cell * RELIEF_D + dir) * RELIEF_S * 5 + j * 5;
-                    float ml[7], rl[4];
-                    for (int i = 0; i < 7; ++i)
-                        ml[i] = mm[i].s[lane];
-                    for (int i = 0; i < 4; ++i)
-                        rl[i] = rr[i].s[lane];
-                    if (centre_valid.s[lane] != 0.0f)
-                        write_fit(ml, rl, ee.s[lane], (int)fn.s[lane], (int)fp.s[lane], centre_h.s[lane] + height_offset, dt, out);
-                    else
-                        for (int p = 0; p < 5; ++p)
-                            out[p] = NAN;
+                    int valid_fit = as_int(ok.s[lane]) != 0;
+                    for (int p = 0; p < 5; ++p)
+                        out[p] = valid_fit ? u[p].s[lane] : NAN;
                 }
                 ++j;
             }

@@ -101,4 +101,71 @@ INLINE void write_fit(const float mk[7], const float rk[4], float eta_sum, int a
         out[p] = NAN;
 }
 
+
+/* solve_normal4 for 8 systems at once (the lanes of a block of grid cells): the same operations in the same
+ * order, lane by lane, so each lane's c is what solve_normal4 gives it. Returns the lanes that solved (-1);
+ * the others' c is undefined. */
+INLINE int8 solve_normal4_8(const float8 m[7], const float8 r[4], float8 c[4])
+{
+    float8 L[4][4];
+    int8 ok = (int8)(-1);
+    for (int i = 0; i < 4; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            float8 s = m[i + j];
+            for (int k = 0; k < j; ++k)
+                s -= L[i][k] * L[j][k];
+            if (i == j) {
+                ok &= s > 1e-6f * m[2 * i];
+                lanes8 root;
+                root.v = s > 0.0f ? s : (float8)(1.0f); /* a failed lane: anything finite */
+                for (int lane = 0; lane < 8; ++lane)
+                    root.s[lane] = sqrt1(root.s[lane]);
+                L[i][i] = root.v;
+            } else {
+                L[i][j] = s / L[j][j];
+            }
+        }
+    }
+    float8 y[4];
+    for (int i = 0; i < 4; ++i) {
+        float8 s = r[i];
+        for (int k = 0; k < i; ++k)
+            s -= L[i][k] * y[k];
+        y[i] = s / L[i][i];
+    }
+    for (int i = 3; i >= 0; --i) {
+        float8 s = y[i];
+        for (int k = i + 1; k < 4; ++k)
+            s -= L[k][i] * c[k];
+        c[i] = s / L[i][i];
+    }
+    return ok;
+}
+
+/* write_fit's u0..u3 and eta for 8 slices at once: u[5] and the lanes whose fit is valid (-1). a and b are
+ * the furthest samples present (whole numbers, as floats). */
+INLINE int8 fit8(const float8 mk[7], const float8 rk[4], float8 eta_sum, float8 a, float8 b, float8 h0,
+                 float dt, float8 u[5])
+{
+    float8 near = a < b ? a : b, far = a < b ? b : a; /* not fmin / fmax: library calls on PoCL */
+    int8 ok = (a >= 1.0f) & (b >= 1.0f) & (2.0f * near >= far) & (mk[0] + 0.5f >= 4.0f);
+    float8 kn = ok ? far : (float8)(1.0f), inv = 1.0f / kn;
+    float8 m[7], r[4], scale = 1.0f;
+    for (int p = 0; p < 7; ++p) {
+        m[p] = mk[p] * scale;
+        if (p < 4)
+            r[p] = rk[p] * scale;
+        scale *= inv;
+    }
+    float8 c[4];
+    ok &= solve_normal4_8(m, r, c);
+    float8 len = 1.0f / (kn * dt), f = 1.0f;
+    for (int p = 0; p < 4; ++p) {
+        u[p] = c[p] * f + (p == 0 ? h0 : (float8)(0.0f));
+        f *= len;
+    }
+    u[4] = eta_sum / mk[0];
+    return ok;
+}
+
 #endif
