@@ -25,6 +25,8 @@ import threading
 
 import numpy as np
 
+from pvrelief._sparse import workers
+
 #: The median bend ``|u2| H`` of the rescaled relief at the analysis scales.
 TARGET_BEND = 0.3
 #: Sample points per axis of a height field (at most this squared are used).
@@ -174,7 +176,8 @@ def _height_at(tree, points, height, valid, targets, e, across):
     ``ok`` is False where the neighbours do not surround the target (a border
     or hole) or one is not valid.
     """
-    distance, index = tree.query(targets, k=min(_END_NEIGHBOURS, len(points)))
+    # the queries on every core: they are most of the vertical scale's time (0.1 s of igea's)
+    distance, index = tree.query(targets, k=min(_END_NEIGHBOURS, len(points)), workers=workers())
     offsets = points[index] - targets[:, None, :]
     unit = np.maximum(distance.mean(1, keepdims=True), 1e-300)  # coordinates in the neighbours' spread
     x, y = np.einsum("ikj,ij->ik", offsets, e) / unit, np.einsum("ikj,ij->ik", offsets, across) / unit
