@@ -98,10 +98,9 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
     int win_row = blocks[item] / per_row, win_col = 8 * (blocks[item] % per_row);
     int row = win_row0 + win_row, col = win_col0 + win_col;
     int base = (row + pad_y) * pitch + col + pad_x;
-    lanes8 centre_h, centre_valid;
+    float8 centre_valid;
     float8 h0 = LOAD8(height + base);
-    centre_h.v = h0;
-    centre_valid.v = LOAD8(valid + base);
+    centre_valid = LOAD8(valid + base);
     for (int dir = 0; dir < RELIEF_D; ++dir) {
         __global const float *a = absnq + (size_t)dir * grid_size + base;
         __global const float *hb = height + base, *vb = valid + base;
@@ -151,7 +150,7 @@ __kernel void grid_general(__global const float *height,   /* padded relative he
                 float8 uv[5];
                 lanes8 ok;
                 ok.v = as_float8(fit8(mm, rr, e, far_neg, far_pos, h0 + height_offset, dt, uv)
-                                 & (centre_valid.v != 0.0f));
+                                 & (centre_valid != 0.0f));
                 for (int p = 0; p < 5; ++p)
                     u[p].v = uv[p];
                 for (int lane = 0; lane < 8 && win_col + lane < win_nx; ++lane) {

@@ -101,7 +101,6 @@ INLINE void write_fit(const float mk[7], const float rk[4], float eta_sum, int a
         out[p] = NAN;
 }
 
-
 /* solve_normal4 for 8 systems at once (the lanes of a block of grid cells): the same operations in the same
  * order, lane by lane, so each lane's c is what solve_normal4 gives it. Returns the lanes that solved (-1);
  * the others' c is undefined. */
