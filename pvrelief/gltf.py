@@ -336,6 +336,23 @@ def _draco_primitive(binary, surface, normals, colors, arrays):
     return attributes, indices, draco
 
 
+def required_extensions(path) -> list[str]:
+    """The ``extensionsRequired`` of the glTF file (``.glb`` or ``.gltf``) at ``path``; ``[]`` where it names none
+    or is no glTF a reader could take."""
+    try:
+        with open(path, "rb") as file:
+            head = file.read(20)
+            if head[:4] == b"glTF" and len(head) == 20:  # a GLB: its first chunk is the JSON document
+                length, kind = struct.unpack("<II", head[12:20])
+                text = file.read(length) if kind == _JSON else b"{}"
+            else:
+                text = head + file.read()
+        extensions = json.loads(text.decode("utf-8")).get("extensionsRequired", [])
+    except (OSError, ValueError, AttributeError, struct.error):
+        return []
+    return [str(name) for name in extensions] if isinstance(extensions, list) else []
+
+
 def _write(path, document, blob):
     text = json.dumps(document, separators=(",", ":")).encode("utf-8")
     text += b" " * (-len(text) % 4)  # the JSON chunk is padded with spaces

@@ -9,6 +9,7 @@ a raster reader: ``(elevation, spacing, nodata, georeference)``.
 from __future__ import annotations
 
 import os
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -26,12 +27,20 @@ def read_npy(path: Path, *, spacing=None):
 
 
 def read_npz(path: Path, *, spacing=None):
-    """A ``.npz`` archive's ``elevation`` array (else its first), with the cell size of :func:`_npz_spacing`."""
+    """A ``.npz`` archive's ``elevation`` array, else its first 2D one (named in a warning if there are several),
+    with the cell size of :func:`_npz_spacing`."""
     _check_npz_headers(path)
     with np.load(path, allow_pickle=False) as archive:
         if not archive.files:
             raise ValueError("the archive holds no array")
-        name = "elevation" if "elevation" in archive.files else archive.files[0]
+        if "elevation" in archive.files:
+            name = "elevation"
+        else:
+            grids = [name for name in archive.files if archive[name].ndim == 2]
+            name = grids[0] if grids else archive.files[0]
+            if len(grids) > 1:
+                warnings.warn(f"{path}: several 2D arrays ({', '.join(grids)}) and none named 'elevation': "
+                              f"reading {name!r} (save the heights as elevation=)", stacklevel=3)
         return archive[name], _npz_spacing(archive), None, None
 
 

@@ -43,7 +43,8 @@ def height_field(
         2D array ``(rows, cols)`` of heights. ``elevation[row, col]`` is the
         height at ``x = col * dx``, ``y = row * dy``: row 0 lies at the smallest
         ``y``. Flip a north-up raster with ``elevation[::-1]``. Must be finite
-        unless ``nodata`` is given.
+        unless ``nodata`` is given. The masked cells of a
+        ``numpy.ma.MaskedArray`` are missing, as nodata cells are.
     spacing : float or tuple of float, default: 1.0
         The cell size, or ``(dx, dy)``, in the unit of the heights.
     base_scale : float, optional
@@ -76,7 +77,7 @@ def height_field(
         - ``relief_base_height`` (only with ``base_scale``): the base elevation
           times ``vertical_exaggeration``; the detailed surface is
           ``z = relief_base_height + relief_height``.
-        - ``relief_valid`` (uint8, only with ``nodata``): 0 marks a missing cell.
+        - ``relief_valid`` (uint8, only with ``nodata`` or a mask): 0 marks a missing cell.
 
     Raises
     ------
@@ -102,7 +103,8 @@ def height_field(
     >>> int(grid["relief_valid"].sum()), bool(np.isfinite(grid["relief_height"]).all())
     (2380, True)
     """
-    values = np.asarray(elevation)
+    masked = np.ma.getmaskarray(elevation) if np.ma.isMaskedArray(elevation) else None
+    values = np.asarray(np.ma.getdata(elevation))
     if values.ndim != 2:
         raise ValueError(f"elevation must be a 2D array, got shape {values.shape}")
     if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
@@ -113,16 +115,17 @@ def height_field(
     dx, dy = check_spacing_pair(spacing)
     exaggeration = check_positive_float(vertical_exaggeration, "vertical_exaggeration")
 
-    missing = None
+    missing = None if masked is None or not masked.any() else masked  # a masked array's mask: missing cells
     if nodata is None:
-        if not np.all(np.isfinite(values)):
+        if not np.all(np.isfinite(values) | (False if missing is None else missing)):
             raise ValueError("elevation contains NaN or infinite values (pass nodata= to mark missing cells)")
     else:
         if isinstance(nodata, bool) or not isinstance(nodata, numbers.Real):
             raise TypeError(f"nodata must be a real number (NaN allowed) or None, got {nodata!r}")
-        missing = ~np.isfinite(values) | (values == float(nodata))
+        missing = ~np.isfinite(values) | (values == float(nodata)) | (False if missing is None else missing)
+    if missing is not None:
         if missing.all():
-            raise ValueError(f"elevation has no valid cell: every value is nodata ({nodata}) or not finite")
+            raise ValueError(f"elevation has no valid cell: every value is masked, nodata ({nodata}) or not finite")
         values = fill_nearest(values, missing)
 
     grid = pv.ImageData(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))

@@ -45,7 +45,7 @@ def read(
         The file (a folder or a list: point-cloud tiles). The format follows its suffix (case-insensitive):
 
         - rasters: ``.npy``; ``.npz`` (the array named ``elevation`` if present,
-          else the first; cell size from ``dx``/``dy``, converted from degrees to
+          else its first 2D array; cell size from ``dx``/``dy``, converted from degrees to
           metres when ``xmin``/``xmax``/``ymin``/``ymax`` are longitudes and
           latitudes, as in matplotlib's sample DEM); ``.png`` (8- or 16-bit grey,
           through scikit-image; transparent pixels are missing cells); every single-band raster GDAL reads (GeoTIFF,
@@ -74,7 +74,9 @@ def read(
           cells referring to missing points are refused; faces repeating
           another's points are removed (with a warning), and points no cell
           uses are dropped. A ``.vti`` holding a
-          2D grid (a saved height field) is returned as it is.
+          2D grid (a saved height field) is returned as it is; a 3D image
+          is refused (a volume of voxels); an unstructured or structured
+          grid (``.vtu``, ``.vts``) is read as its boundary surface.
     spacing : float or tuple of float, optional
         Raster and point cloud only: the cell size ``(dx, dy)`` in the heights'
         unit, overriding the file's (``.npz`` ``dx``/``dy``, a GDAL raster's
@@ -507,6 +509,14 @@ def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=T
             "or any other GDAL reads), a point cloud (.las, .laz, .e57, .xyz) "
             "or a mesh format pyvista.read knows (.ply, .obj, .stl, .vtp, .vtk, ...)"
         )
+    if path.suffix.lower() in (".glb", ".gltf"):
+        from pvrelief.gltf import DRACO, QUANTIZATION, required_extensions
+
+        unreadable = [name for name in required_extensions(path) if name in (QUANTIZATION, DRACO)]
+        if unreadable:
+            raise ValueError(f"mesh {str(path)!r} requires the glTF extension {unreadable[0]}, which VTK's glTF "
+                             f"reader cannot read (pvrelief writes it for web viewers); to read a mesh back, export "
+                             f"it with --encoding float, or keep the .vtp")
     # VTK readers report a corrupt file as a warning and return an empty dataset:
     # hold the warnings back, to put them in the error or let them out on success.
     with warnings.catch_warnings(record=True) as caught:
@@ -527,7 +537,11 @@ def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=T
     if isinstance(data, pv.ImageData) and data.dimensions[2] == 1:
         _check_height_field(data, f"height field {str(path)!r}")
         return data
-    if not isinstance(data, pv.PolyData):
+    if isinstance(data, pv.ImageData):  # a volume of voxels: its boundary is a box, not the object's surface
+        nx, ny, nz = data.dimensions
+        raise ValueError(f"{str(path)!r} is a 3D image ({nx} x {ny} x {nz} points), neither a surface nor a height "
+                         f"field: extract the object's surface first (for instance image.contour([level]))")
+    if not isinstance(data, pv.PolyData):  # an unstructured or structured grid: its boundary surface
         from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
 
         surface = vtkDataSetSurfaceFilter()

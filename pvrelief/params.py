@@ -51,6 +51,10 @@ MAX_AUTO_SAMPLES = 81
 #: largest scale length (docs/math.md 6.6), taken out before the fits (chosen on the legibility suite's
 #: tune half).
 LANDFORM_FACTOR = 0.5
+#: A height field's automatic lengths are shrunk (alike) until the longest is at most its shorter side over
+#: this: on a raster of about their size most slices would be lopsided, and their fits invalid (a 100 x 100
+#: raster of smooth bumps got lengths of 52-140 cells: 45% of its fits valid, dark blocks in its corners).
+SIDES_PER_AUTO_LENGTH = 3.0
 assert len(GRID_SCALE_MULTIPLES) == len(MESH_SCALE_FRACTIONS)  # n_scales of "auto" holds for both
 #: Slicing directions ``D`` over half a turn.
 DIRECTIONS = 8
@@ -68,6 +72,12 @@ MAX_DIRECTIONS = 360
 #: The range of a cell size or sample spacing: the float32 analysis (OpenCL) raises sample offsets to the
 #: sixth power, which leave float32's range beyond about 1e-13 and 1e13 (features lost); a margin of 1000.
 SPACING_RANGE = (1e-10, 1e10)
+#: Below this RMS relief, in mean edge lengths, a surface that :func:`pvrelief.decompose` split is smooth at its
+#: tessellation (a tessellated sphere's is 1e-4, a torus's 6e-4; the scans of the bench data's 0.3-1; a
+#: cylinder's or an ellipsoid's 5e-3, where the base does not quite follow the ends' bends): its "relief" is its
+#: facets' departure from the base, which the automatic vertical scale would magnify 1e5 times into features.
+#: Such a surface is analysed at vertical scale 1 (:func:`pvrelief.workflow.relief`).
+SMOOTH_RELIEF_PER_EDGE = 1e-3
 #: The range of a given vertical scale: on a unit relief, 1e12 flattens every feature in float32, and at 1e-300
 #: the rescaled heights are 0 in float32 and the combination fails (a margin of 1000 within what works).
 VERTICAL_SCALE_RANGE = (1e-9, 1e9)
@@ -99,6 +109,10 @@ CONFIDENCE_WEIGHT = 0.4
 #: ``feature_filter="auto"``: the thresholds are these quantiles of the filter's quantity over the (point, scale)
 #: pairs that hold a feature (feature confidence >= 1/2; docs/math.md 6.4).
 FEATURE_FILTER_QUANTILES = (0.4, 0.8)
+#: The least automatic threshold of the filter's (dimensionless) quantity, and both where no point holds a
+#: feature: the scans and DEMs of the bench data get 0.03-0.08 and 0.14-0.31; a constant raster's rounding noise
+#: (1e-30) ranked among itself would otherwise be kept as features, and speckle it.
+MIN_FEATURE_MEASURE = 1e-4
 #: ``feature_filter="auto"`` on more points than this: the quantiles are those of a fixed random sample of this many
 #: points (the same for every analysis of as many points), so that a mesh combined block by block
 #: (:mod:`pvrelief.blocks`) gets the thresholds of its combination whole; as many cells as the window whose
@@ -195,6 +209,9 @@ def check_scales_extent(scales, spacing: float, extent: float, *, given: str = "
     if reach <= extent:
         return
     fitting = 2 * int(extent / spacing) + 1  # the most samples (odd) whose slice stays within the extent
+    if given == "scale_lengths" and fitting < 5:  # the lengths widened the spacing: they are what is too long
+        raise ValueError(f"scale_lengths: the longest, {(largest - 1) * spacing:g}, goes beyond the data's extent "
+                         f"({extent:g} across): give lengths of at most {extent:g}")
     if fitting < 5:
         raise ValueError(f"dataset: the height field is {extent:g} across (its diagonal), too small to analyse: "
                          f"the shortest slice, 5 samples of {spacing:g}, reaches {2 * spacing:g} on each side")

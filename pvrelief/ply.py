@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,6 +133,10 @@ def _read_binary(data: bytes, offset: int, elements, order: str, path: str) -> d
             values[element.name], offset = fixed
         else:
             values[element.name], offset = _variable_lists(data, offset, element, order, path)
+    left = data[offset:]
+    if left.strip(b" \t\r\n\0"):  # the records must end where the file does: else the header misdescribes them
+        raise ValueError(f"PLY file {path!r}: {len(left):,} bytes after the records its header describes "
+                         f"(a header that does not match the data: corrupt file)")
     return values
 
 
@@ -308,10 +313,13 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
     """VTK's flat cell array of the face lists, every index checked against the vertices."""
     if isinstance(lists, np.ndarray):  # all lists of one length
         keep = _regular_faces(lists, n_points, path)
-        keep = keep if keep.shape[1] >= 3 else keep[:0]
+        if keep.shape[1] < 3:
+            _warn_short_faces(len(keep), path)
+            keep = keep[:0]
         return np.c_[np.full(len(keep), keep.shape[1]), keep].ravel()
     if isinstance(lists, _ListRuns):  # runs of one length each, in order
         runs = [(n, _regular_faces(values, n_points, path)) for n, values in lists.runs if values.size]
+        _warn_short_faces(sum(len(faces) for n, faces in runs if n < 3), path)
         runs = [(n, faces) for n, faces in runs if n >= 3]
         cells = np.empty(sum(len(faces) * (n + 1) for n, faces in runs), np.int64)
         start = 0
@@ -329,7 +337,14 @@ def _faces(lists, n_points: int, path: str) -> np.ndarray:
                              f"{n_points:,} vertices")
         if len(face) >= 3:
             cells.append(np.r_[len(face), face])
+    _warn_short_faces(len(lists) - len(cells), path)
     return np.concatenate(cells) if cells else np.empty(0, np.int64)
+
+
+def _warn_short_faces(count: int, path: str) -> None:
+    if count:
+        warnings.warn(f"PLY file {path!r}: {count:,} face records of fewer than 3 vertices skipped", RuntimeWarning,
+                      stacklevel=4)
 
 
 def read_ply(path) -> pv.PolyData:

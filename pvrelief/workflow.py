@@ -15,6 +15,9 @@ each listen.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
+
 import pyvista as pv
 
 from pvrelief import params
@@ -22,6 +25,7 @@ from pvrelief._memory import release
 from pvrelief._opencl import device_variant, opencl_available, resolve_backend, warm_up
 from pvrelief._progress import check_progress, staged
 from pvrelief.analysis.api import analyze_with
+from pvrelief.analysis.inputs import check_dataset_type, relief_per_edge
 from pvrelief.blocks import relief_bands, relief_blocks
 from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
@@ -123,6 +127,7 @@ def relief(
         if len(dataset) != 1:
             raise TypeError(f"dataset must be a dataset or a list holding one, got a list of {len(dataset)}")
         dataset = dataset.pop()
+    check_dataset_type(dataset)
     check_progress(progress, progress_bar)
     params.check_backend(backend)
     analysis, combination = params.parameters(analysis, combination, **parameters)
@@ -145,6 +150,7 @@ def relief(
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))
         release()  # the decomposition's temporaries, before the analysis's
+        analysis = _smooth_surface_unmagnified(dataset, analysis)
     if "analyze" in todo and not keep_fits and isinstance(dataset, pv.PolyData):  # a block of fits at a time
         result = relief_blocks(dataset, analysis, combination, backend=backend, progress_bar=progress_bar,
                                progress=staged(progress, todo.index("analyze"), n), own="decompose" in todo)
@@ -171,6 +177,21 @@ def relief(
     if progress is not None:
         progress(float(n), n)
     return result
+
+
+def _smooth_surface_unmagnified(relief, analysis: params.AnalysisParameters) -> params.AnalysisParameters:
+    """``analysis`` at vertical scale 1 for a decomposed surface without relief at its tessellation
+    (:data:`pvrelief.params.SMOOTH_RELIEF_PER_EDGE`), with a warning; else as it is."""
+    if analysis.vertical_scale != "auto":
+        return analysis
+    ratio = relief_per_edge(relief)
+    if ratio >= params.SMOOTH_RELIEF_PER_EDGE:
+        return analysis
+    amount = "no relief" if ratio == 0 else f"next to no relief (its RMS is {ratio:.2g} of an edge length)"
+    warnings.warn(f"the surface has {amount} at its tessellation: its facets are analysed as they are, at vertical "
+                  f"scale 1, not magnified into features (give vertical_scale= to magnify them)", RuntimeWarning,
+                  stacklevel=3)
+    return dataclasses.replace(analysis, vertical_scale=1.0)
 
 
 def _combine_once(analysis, combination, *, backend):

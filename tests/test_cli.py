@@ -418,3 +418,19 @@ def test_auto_view_looks_at_the_detail_not_at_the_widest_side():
     side, up = auto_view(statue, grid=False)
     np.testing.assert_allclose(side, [0, -1, 0])
     np.testing.assert_allclose(up, [0, 0, 1])
+
+
+def test_options_that_change_nothing_in_the_picture_are_warned_about(capsys, tmp_path):
+    np.save(tmp_path / "dem.npy", np.random.default_rng(0).normal(size=(48, 48)).cumsum(0))
+    dem, out = tmp_path / "dem.npy", tmp_path / "out.png"
+    code, _, err = run(capsys, "render", dem, "-o", out, "--light", 0, 90, "--beta", 3, "--scale-weights", 0, 0, 0,
+                       "--directions", 4)
+    assert code == 0
+    assert "warning: --light changes nothing in the combined style" in err
+    assert "warning: --beta changes nothing in the combined style" in err
+    assert "warning: --scale-weights are all 0" in err
+    code, _, err = run(capsys, "render", dem, "-o", out, "--light", 0, 90, "--beta", 3, "--style", "enhanced_normals",
+                       "--directions", 4)
+    assert code == 0 and "warning" not in err
+    code, _, err = run(capsys, "render", dem, "-o", tmp_path / "out.tif", "--directions", 4)  # no georeference
+    assert code == 0 and "warning: " in err and "the raster has no CRS, nor the GeoTIFF" in err

@@ -77,6 +77,8 @@ def corrupted(good, tmp_path):
         "garbage faces": bytes(garbage),
         "index out of range": bytes(out_of_range),
         "1e9 vertices, binary": raw.replace(b"element vertex %d" % n_points, b"element vertex 1000000000"),
+        # the header names an element that the data does not hold: every record after it is misread
+        "undescribed element": raw.replace(b"element vertex", b"element junk 5\nproperty float q\nelement vertex", 1),
         "1e9 vertices, ascii": b"ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\n"
         b"property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\n"
         b"end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
@@ -100,6 +102,7 @@ def corrupted(good, tmp_path):
     ("1e9 vertices, binary", "1,000,000,000 vertex records"),
     ("1e9 vertices, ascii", "1,000,000,000 vertex records"),
     ("ascii not numbers", "not a number"),
+    ("undescribed element", "after the records its header describes|refers to vertex"),
 ])
 def test_damaged_ply_raises_a_clear_value_error(good_ply, tmp_path, case, needle):
     path = corrupted(good_ply, tmp_path)[case]
@@ -306,3 +309,13 @@ def test_faces_in_runs_out_of_range_or_cut_short_are_named(tmp_path):
     path.write_bytes(path.read_bytes()[:-6])
     with pytest.raises(ValueError, match="short.ply.*truncated or corrupt"):
         read_ply(path)
+
+
+def test_faces_of_fewer_than_three_vertices_are_skipped_with_a_warning(tmp_path):
+    path = tmp_path / "short.ply"
+    path.write_text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 3\nproperty list uchar int vertex_indices\nend_header\n"
+                    "0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n3 1 3 2\n2 0 3\n")
+    with pytest.warns(RuntimeWarning, match="1 face records of fewer than 3 vertices skipped"):
+        mesh = read_ply(path)
+    assert mesh.n_cells == 2

@@ -338,3 +338,12 @@ def test_dracopy_decodes_the_surface_colours_and_arrays(draco_saved, expected):
         return sorted(map(tuple, turned))
 
     assert canonical(order[np.asarray(mesh.faces)]) == canonical(np.asarray(surface.faces).reshape(-1, 4)[:, 1:])
+
+
+def test_reading_back_a_glb_that_vtk_cannot_read_says_which_extension_and_what_to_do(saved):
+    encoding, path = saved
+    if encoding == "float":
+        assert pvrelief.read(path).n_points > 0
+        return
+    with pytest.raises(ValueError, match="requires the glTF extension KHR_.*--encoding float"):
+        pvrelief.read(path)

@@ -275,3 +275,32 @@ def test_a_picture_written_as_png_reads_back_pixel_for_pixel(tmp_path, shape):
     with Image.open(tmp_path / "p.png") as image:
         assert image.mode == ("RGBA" if shape[2] == 4 else "RGB")
         np.testing.assert_array_equal(np.asarray(image), picture)
+
+
+def test_a_3d_image_is_refused_and_a_grid_read_as_its_boundary_surface(tmp_path):
+    image = pv.ImageData(dimensions=(6, 5, 4))
+    image.point_data["relief_height"] = np.zeros(image.n_points)
+    image.save(tmp_path / "volume.vti")
+    with pytest.raises(ValueError, match="volume.vti' is a 3D image \\(6 x 5 x 4 points\\)"):
+        pvrelief.read(tmp_path / "volume.vti")
+    image.cast_to_unstructured_grid().save(tmp_path / "volume.vtu")
+    surface = pvrelief.read(tmp_path / "volume.vtu")
+    assert isinstance(surface, pv.PolyData) and surface.n_cells == 2 * (5 * 4 + 5 * 3 + 4 * 3)  # the box's quads
+
+
+def test_a_masked_array_s_mask_is_missing_cells():
+    heights = np.random.default_rng(0).normal(size=(20, 30)).cumsum(0)
+    masked = np.ma.masked_less(heights, 0.0)
+    grid = pvrelief.height_field(masked)
+    np.testing.assert_array_equal(grid["relief_valid"], (~masked.mask).astype(np.uint8).ravel())
+    assert np.isfinite(grid["relief_height"]).all()
+    with pytest.raises(ValueError, match="no valid cell"):
+        pvrelief.height_field(np.ma.masked_all((4, 4)))
+
+
+def test_an_archive_of_several_grids_without_elevation_says_which_it_reads(tmp_path):
+    np.savez(tmp_path / "two.npz", a=_raster(), b=2 * _raster())
+    with pytest.warns(UserWarning, match=r"several 2D arrays \(a, b\) and none named 'elevation': reading 'a'"):
+        _check_flipped(pvrelief.read(tmp_path / "two.npz"), _raster())
+    np.savez(tmp_path / "vector_first.npz", x=np.arange(3.0), y=_raster())  # the first 2D array, not the first
+    _check_flipped(pvrelief.read(tmp_path / "vector_first.npz"), _raster())

@@ -387,6 +387,7 @@ def test_bad_inputs_are_refused_with_a_clear_message(tiles, tmp_path):
         (["analyze", "{empty}", "-o", "{tmp}/out.vti"], "not a file"),
         (["analyze", "{a}", "{utm34}", "-o", "{tmp}/out.vti"], "mixed CRS"),
         (["render", "{a}", "{tmp}/notes.txt", "--mosaic", "-o", "{tmp}/out.png"], "not a .las/.laz point cloud"),
+        (["render", "{tmp}/dem.npy", "--mosaic", "-o", "{tmp}/out.png"], "dem.npy: --mosaic grids .las/.laz"),
     ],
 )
 def test_cli_bad_mosaics_give_one_line_and_exit_2(tiles, tmp_path, capsys, command, needle):

@@ -1,5 +1,7 @@
 """Scales as lengths: chosen from the data, realised by sample counts, the same relief at any sampling."""
 
+import warnings
+
 import numpy as np
 import pytest
 import pyvista as pv
@@ -44,14 +46,23 @@ def test_automatic_lengths_sample_a_share_of_the_detail_length_never_closer_than
     assert dt == pytest.approx(per_detail * 2.0)
     assert resolve(auto, data_spacing=0.25, detail=2.0)[:2] == (scales, dt)  # resampled finer: the same samples
     assert lengths == pytest.approx(tuple((n - 1) * dt for n in scales))
-    # a raster smaller than the lengths: lengths and spacing shrunk alike, the same samples
-    small_scales, small_dt, small_lengths = resolve(auto, data_spacing=0.05, detail=2.0, extent=10.0)
+    # a raster narrower than three times the lengths: lengths and spacing shrunk alike, the same samples
+    small_scales, small_dt, small_lengths = resolve(auto, data_spacing=0.05, detail=2.0, side=30.0)
     assert small_scales == scales and small_lengths[-1] == pytest.approx(10.0) and small_dt < dt
     # detail finer than the cells allow: the cells' spacing
     assert resolve(auto, data_spacing=1.0, detail=0.5 / per_detail)[1] == 1.0
     # given lengths, counts or a spacing keep the data's spacing or the one given
     assert resolve(params.AnalysisParameters(scale_lengths=(8.0, 16.0)), data_spacing=0.5, detail=2.0)[1] == 0.5
     assert resolve(params.AnalysisParameters(spacing=0.3), data_spacing=0.5, detail=2.0)[1] == 0.3
+
+
+def test_lengths_shorter_than_five_samples_are_warned_about_with_what_was_analysed():
+    parameters = params.AnalysisParameters(scale_lengths=(0.01, 0.02, 4.0))
+    with pytest.warns(RuntimeWarning, match=r"scale_lengths \(0.01, 0.02, 4\) are analysed at \(2, 3, 4\)"):
+        assert resolve(parameters, data_spacing=0.5) == ((5, 7, 9), 0.5, (2.0, 3.0, 4.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        resolve(params.AnalysisParameters(scale_lengths=(2.0, 3.0, 4.0)), data_spacing=0.5)  # as given: silent
 
 
 def test_counts_and_lengths_are_exclusive_and_checked():
@@ -72,7 +83,7 @@ def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them():
     for options, match in [
         ({}, r"^dataset: the height field is too small for the automatic scales.*scales= of at most 5 samples"),
         ({"scales": (5, 9)}, r"^scales: 9 samples of 1 reach 4 .*at most 5 samples"),
-        ({"scale_lengths": (2.0, 8.0)}, r"^scale_lengths: the longest, 8 .*shorter lengths, or scales= of at most 5"),
+        ({"scale_lengths": (4.0, 8.0)}, r"^scale_lengths: the longest, 8 .*shorter lengths, or scales= of at most 5"),
     ]:
         with pytest.raises(ValueError, match=match):
             pvrelief.analyze(grid, backend="numpy", **options)
@@ -83,10 +94,15 @@ def test_a_raster_too_small_for_its_scales_is_refused_naming_what_set_them():
 
 def test_a_raster_whose_slices_reach_past_its_borders_is_warned_about_with_their_lengths():
     x = np.linspace(0.0, 2.0, 41)
-    smooth = pvrelief.height_field(np.tile(0.05 * np.sin(6 * x), (41, 1)), spacing=0.05)  # lengths up to its size
+    smooth = pvrelief.height_field(np.tile(0.05 * np.sin(6 * x), (41, 1)), spacing=0.05)
     with pytest.warns(UserWarning, match=r"fits are valid: the height field is 41 x 41 cells of 0\.05: its slices, "
-                                         r"[0-9.]+ to 2\.83 long, reach past its borders"):
-        pvrelief.analyze(smooth, backend="numpy")
+                                         r"1\.5 to 2\.8 long, reach past its borders"):
+        pvrelief.analyze(smooth, backend="numpy", scale_lengths=(1.5, 2.8))
+    # automatic lengths on so small a raster: shrunk to a third of its side, most fits valid
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = pvrelief.analyze(smooth, backend="numpy")
+    assert np.max(out.field_data["relief_scale_lengths"]) == pytest.approx(2.0 / params.SIDES_PER_AUTO_LENGTH, abs=0.05)
 
 
 def test_the_detail_length_does_not_change_with_the_sampling():
@@ -205,3 +221,36 @@ def test_the_landform_of_a_slope_leaves_no_rim_at_borders_and_holes():
     hill = 20 * np.exp(-((x - 75) ** 2 + (y - 60) ** 2) / (2 * 60.0**2))
     out = (bump + hill) - landform(bump + hill, np.ones(slope.shape, bool), 1.0, 1.0, 8.0)
     assert out[30, 30] > 0.8 and np.abs(out - bump)[60:, 100:].max() < 0.025 * 20
+
+
+def test_a_landform_wider_than_the_raster_reads_no_further_than_the_raster():
+    """A relief scale of 1e9 on 64 x 64 cells: the landform is the heights' weighted plane, in the time of a small
+    one (its kernel once reached 4e9 cells: 70 GiB). An empty array (Dask's trial call) gives an empty landform."""
+    from pvrelief.analysis.landform import landform
+
+    y, x = np.mgrid[0:64, 0:64].astype(float)
+    heights = 0.3 * x - 0.2 * y + np.random.default_rng(0).normal(size=x.shape)
+    valid = np.ones(heights.shape, bool)
+    plane = np.linalg.lstsq(np.c_[np.ones(x.size), x.ravel(), y.ravel()], heights.ravel(), rcond=None)[0]
+    np.testing.assert_allclose(landform(heights, valid, 1.0, 1.0, 1e9), plane[0] + plane[1] * x + plane[2] * y,
+                               atol=1e-6)
+    assert landform(np.zeros((0, 0)), np.zeros((0, 0), bool), 1.0, 1.0, 10.0).shape == (0, 0)
+
+
+def test_heights_in_any_unit_within_the_vertical_range_give_the_same_memberships():
+    heights = rough_terrain(64)
+    memberships = [pvrelief.combine(pvrelief.analyze(pvrelief.height_field(heights * k), backend="numpy",
+                                                     directions=4))["relief_membership"] for k in (1e-6, 1.0, 1e8)]
+    for other in memberships[1:]:
+        np.testing.assert_allclose(other, memberships[0], atol=1e-4)
+    with pytest.warns(RuntimeWarning, match="beyond the automatic range"):
+        pvrelief.analyze(pvrelief.height_field(heights * 1e-14), backend="numpy", directions=4)
+
+
+def test_a_flat_or_tilted_raster_has_no_feature_and_no_frame():
+    """Their landform leaves round-off (1e-15), which the filter once ranked and kept: relief_alpha 1 inside,
+    falling at the borders with the fits' confidence, a lighter frame in the picture."""
+    y, x = np.mgrid[0:40, 0:40].astype(float)
+    for heights in (np.full((40, 40), 7.0), 0.3 * x - 0.1 * y + 100.0):
+        out = pvrelief.workflow.relief(pvrelief.height_field(heights), backend="numpy", directions=4)
+        assert np.all(out["relief_alpha"] == 0.0) and np.all(out["relief_membership"][:, 1] == 1.0)

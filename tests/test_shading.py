@@ -540,6 +540,23 @@ def test_screenshot_and_accessor_write_pictures(tmp_path):
     assert shown.is_file()
 
 
+def test_screenshot_refuses_a_bad_dataset_camera_or_picture_file_before_drawing(tmp_path, monkeypatch):
+    import pvrelief.shading.api as api
+
+    monkeypatch.setattr(api, "picture", lambda *a, **k: pytest.fail("drawn before the checks"))
+    grid = sine_relief(n=21)
+    for dataset in (None, pv.MultiBlock([pv.Sphere()])):
+        with pytest.raises(TypeError, match="dataset must be a pyvista.PolyData"):
+            pvrelief.screenshot(dataset, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="camera must be one of auto.*got 'top'"):
+        pvrelief.screenshot(grid, camera="top")
+    with pytest.raises(ValueError, match="path: the picture must be a .png.*x.xyz"):
+        pvrelief.screenshot(grid, tmp_path / "x.xyz")
+    with pytest.raises(ValueError, match="cpos must be one of"):
+        grid.relief.plot(cpos="front", off_screen=True)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_actor_is_a_pyvista_actor_usable_in_any_plotter():
     plotter = pv.Plotter(off_screen=True, window_size=SIZE)
     plotter.add_mesh(pv.Sphere(center=(3, 0, 0), radius=0.3))

@@ -441,6 +441,12 @@ def test_render_raster_cli_warns_of_a_nearly_empty_raster(capsys, tmp_path, rast
     assert "warning: " in err and "% of the sampled cells hold data" in err and "mostly transparent" in err
     with rasterio.open(out) as f:
         assert np.count_nonzero(f.read(4)) == 24
+    # no cell at all: refused, as render refuses it, and nothing written
+    tiled.write_geotiff(np.full(z.shape, -9999.0, np.float32), tmp_path / "empty.tif", info=info, tile=16,
+                        nodata=-9999.0)
+    code, _, err = run_cli(capsys, "render-raster", tmp_path / "empty.tif", "-o", tmp_path / "none.tif", "-q",
+                           *FAST_RASTER, "--chunk", chunk)
+    assert code == 2 and "no cell holds data" in err and not (tmp_path / "none.tif").exists()
 
 
 def test_render_raster_cli_on_a_local_cluster_to_zarr(capsys, tmp_path, dem_tif):
@@ -503,3 +509,9 @@ def test_render_raster_help_has_examples(capsys):
     assert exit_info.value.code == 0
     text = capsys.readouterr().out
     assert "examples:" in text and "--scheduler" in text
+
+
+def test_render_raster_refuses_a_numpy_file_naming_the_command_that_reads_it(capsys, tmp_path):
+    np.save(tmp_path / "dem.npy", np.zeros((8, 8)))
+    code, _, err = run_cli(capsys, "render-raster", tmp_path / "dem.npy", "-o", tmp_path / "out.tif")
+    assert code == 2 and "a NumPy file is read whole: use `pvrelief render" in err

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
+import pyvista as pv
 
 import pvrelief
 from pvrelief import workflow
@@ -75,3 +78,31 @@ def test_bad_combination_parameters_fail_before_the_analysis(monkeypatch):
         workflow.relief(grid(), scales=(5, 9), scale_weights=(1, 1, 1))
     with pytest.raises(TypeError, match="progress"):
         workflow.relief(grid(), progress="yes")
+
+
+def test_a_surface_without_relief_at_its_tessellation_is_not_magnified_into_features():
+    """A tessellated sphere's "relief" is its facets (1e-4 of an edge): the automatic vertical scale would
+    magnify it 1e5 times into convexities and concavities. It is analysed at vertical scale 1 instead, with a
+    warning; a sphere with real bumps is still magnified and shows them."""
+    smooth = pv.Sphere(theta_resolution=60, phi_resolution=60)
+    with pytest.warns(RuntimeWarning, match=r"next to no relief \(its RMS is 9.9e-05 of an edge length\) at its "
+                                            r"tessellation"):
+        out = workflow.relief(smooth, directions=4, backend="numpy")
+    assert float(out.field_data["relief_vertical_scale"][0]) == 1.0
+    assert np.abs(out["relief_membership"][:, 1] - 1.0).max() < 0.05  # inflection everywhere: no colour
+    bumpy = smooth.copy()
+    bumpy.points *= (1 + 0.04 * np.prod(np.sin(30 * smooth.points), axis=1))[:, None]  # bumps 4 edges across
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        out = workflow.relief(bumpy, directions=4, backend="numpy")
+    assert float(out.field_data["relief_vertical_scale"][0]) > 1.0
+    assert (out["relief_membership"][:, [0, 2]] > 0.5).any(axis=1).mean() > 0.05
+    # a vertical scale given is the caller's
+    out = workflow.relief(smooth, directions=4, backend="numpy", vertical_scale=50.0)
+    assert float(out.field_data["relief_vertical_scale"][0]) == 50.0
+
+
+@pytest.mark.parametrize("dataset", [None, np.zeros((8, 8)), pv.MultiBlock([pv.Sphere()])])
+def test_anything_but_a_surface_or_a_height_field_is_a_type_error(dataset):
+    with pytest.raises(TypeError, match="dataset must be a pyvista.PolyData or pyvista.ImageData"):
+        workflow.relief(dataset)

@@ -198,7 +198,7 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
         own_spacing = min(relief.dx, relief.dy)
         if parameters.scales is None and parameters.scale_lengths == "auto":
             detail = scales_of.detail_length(relief.height, relief.valid, relief.dx, relief.dy)
-        measured = {"detail": detail, "extent": _extent(relief)}
+        measured = {"detail": detail, "side": _shorter_side(relief)}
     else:
         own_spacing = relief.mean_edge_length / 2
         if not own_spacing > 0 and parameters.spacing is None:
@@ -260,6 +260,11 @@ def _extent(grid) -> float:
     """The diagonal of a height field: no slice is longer."""
     ny, nx = grid.shape
     return float(np.hypot((nx - 1) * grid.dx, (ny - 1) * grid.dy))
+
+
+def _shorter_side(grid) -> float:
+    ny, nx = grid.shape
+    return float(min((nx - 1) * grid.dx, (ny - 1) * grid.dy))
 
 
 def _analysis_bytes(relief, scales, directions, dt, *, float32, whole=True) -> float:

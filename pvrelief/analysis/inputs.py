@@ -164,6 +164,16 @@ def _oriented_topology(surface: pv.PolyData) -> MeshTopology:
 _BLOCK = 1 << 16
 
 
+def relief_per_edge(mesh) -> float:
+    """The RMS of a relief mesh's ``relief_height`` about its mean, in mean edge lengths (``inf`` without edges):
+    how much relief it has at its tessellation (:data:`pvrelief.params.SMOOTH_RELIEF_PER_EDGE`)."""
+    surface = mesh if mesh.is_all_triangles else mesh.triangulate()
+    edge = _mean_edge_length(np.asarray(surface.points), np.asarray(surface.regular_faces).reshape(-1, 3))
+    height = np.asarray(mesh.point_data["relief_height"], dtype=np.float64)
+    spread = float(np.sqrt(np.mean((height - height.mean()) ** 2))) if height.size else 0.0
+    return spread / edge if edge > 0 else float("inf")
+
+
 def _mean_edge_length(points, triangles) -> float:
     total, count = 0.0, 0
     for first in range(0, len(triangles), _BLOCK):
@@ -193,10 +203,14 @@ def _get_valid(dataset, n_points: int) -> np.ndarray:
 
 def prepare(dataset) -> ReliefMesh | ReliefGrid:
     """Check ``dataset`` against the input contract and extract its relief."""
-    if isinstance(dataset, pv.ImageData):
-        return _prepare_grid(dataset)
-    if isinstance(dataset, pv.PolyData):
-        return _prepare_mesh(dataset)
+    check_dataset_type(dataset)
+    return _prepare_grid(dataset) if isinstance(dataset, pv.ImageData) else _prepare_mesh(dataset)
+
+
+def check_dataset_type(dataset) -> None:
+    """Refuse (``TypeError``) anything but a ``pyvista.PolyData`` or ``pyvista.ImageData``."""
+    if isinstance(dataset, (pv.PolyData, pv.ImageData)):
+        return
     if isinstance(dataset, pv.DataSet):
         raise TypeError(
             f"dataset must be a pyvista.PolyData surface or a 2D pyvista.ImageData height field, "

@@ -21,6 +21,8 @@ import numpy as np
 SIGMA_PER_SCALE = float(np.sqrt(2.0 * np.log(2.0)))
 #: The kernel's reach, in sigmas (the weight left beyond it is 3e-4 of the peak's).
 _TRUNCATE = 4.0
+# A residual this small against the largest height is float64 round-off.
+_ROUND_OFF = 1e-12
 # Cells per block of the plane solve.
 _BLOCK_CELLS = 1 << 15
 
@@ -34,7 +36,12 @@ def reach(scale: float, dx: float, dy: float) -> tuple[int, int]:
 def fitted_heights(height, valid, dx, dy, *, landform_scale: float) -> np.ndarray:
     """The heights the fits see: ``height`` less its landform at ``landform_scale`` (0: as they are)."""
     if landform_scale > 0:
-        return height - landform(height, valid, dx, dy, landform_scale)
+        relief = height - landform(height, valid, dx, dy, landform_scale)
+        # what is left of a flat or a planar raster is the transforms' round-off, no relief (whose bends, ranked
+        # among themselves, would be magnified into features)
+        magnitude = float(np.max(np.abs(np.where(valid, height, 0.0)), initial=0.0))
+        relief[np.abs(relief) <= _ROUND_OFF * magnitude] = 0.0
+        return relief
     return height
 
 
@@ -60,8 +67,11 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
     >>> bool(np.abs(base - hills).max() < 0.03)
     True
     """
+    if not height.size:  # (Dask's trial call)
+        return np.empty(height.shape)
     # NumPy's FFT, not SciPy's: importing scipy.fft (it loads scipy.special) takes longer than these transforms
-    ry, rx = reach(scale, dx, dy)
+    # No offset beyond the grid's size is ever read: a landform far wider than the grid is its weighted plane.
+    ry, rx = (min(r, max(n - 1, 0)) for r, n in zip(reach(scale, dx, dy), height.shape))
     sigma = SIGMA_PER_SCALE * scale
     # offsets q - p of the kernel's cells, in units of sigma (well scaled moments); the kernel is separable:
     # k(q - p) (q - p)^a = gx(ox) ox^ax gy(oy) oy^ay
@@ -121,6 +131,8 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
 
 def _fast_length(n: int) -> int:
     """The least length ``>= n`` whose only prime factors are 2, 3 and 5 (``scipy.fft.next_fast_len(n, real=True)``)."""
+    if n <= 1:  # (no loop on 0)
+        return max(n, 1)
     while True:
         m = n
         for p in (2, 3, 5):

@@ -24,6 +24,8 @@ Examples
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from pvrelief import params
@@ -110,7 +112,7 @@ def auto_lengths(*, detail=None, diagonal=None) -> tuple[float, ...]:
 
 
 def resolve(parameters: params.AnalysisParameters, *, data_spacing: float, detail=None, diagonal=None,
-            extent=None):
+            side=None):
     """The sample counts, the sample spacing and the lengths they realise: ``(scales, dt, lengths)``.
 
     ``data_spacing`` is the data's own spacing (a grid's smaller cell, half a
@@ -120,7 +122,9 @@ def resolve(parameters: params.AnalysisParameters, *, data_spacing: float, detai
     :data:`pvrelief.params.GRID_SPACING_PER_DETAIL` detail lengths apart
     where that is wider than a cell, so that the raster resampled finer is
     fitted with the same samples, not only over the same lengths (a raster
-    smaller than those lengths gets both shrunk alike, never below a cell).
+    whose shorter ``side`` is less than
+    :data:`pvrelief.params.SIDES_PER_AUTO_LENGTH` times the longest gets both
+    shrunk alike, never below a cell: else most fits would be lopsided).
     Sample counts given as ``parameters.scales`` are kept (their lengths
     follow); lengths (given, or automatic) get the counts that realise them,
     the spacing widened where the largest would need more than
@@ -136,11 +140,17 @@ def resolve(parameters: params.AnalysisParameters, *, data_spacing: float, detai
         lengths = auto_lengths(detail=detail, diagonal=diagonal)
         # a height field's samples a share of its detail length apart: the same counts at any sampling
         per_detail = params.GRID_SPACING_PER_DETAIL * detail if detail and parameters.spacing is None else 0.0
-        if extent is not None and lengths[-1] > extent:  # a small or smooth raster: no slice beyond its size
-            per_detail *= extent / lengths[-1]
-            lengths = tuple(length * extent / lengths[-1] for length in lengths)
+        longest = None if side is None else side / params.SIDES_PER_AUTO_LENGTH
+        if longest is not None and lengths[-1] > longest:  # a small or smooth raster: slices well within it
+            per_detail *= longest / lengths[-1]
+            lengths = tuple(length * longest / lengths[-1] for length in lengths)
         dt = max(dt, per_detail)
     if parameters.spacing is None:
         dt = max(dt, lengths[-1] / (params.MAX_AUTO_SAMPLES - 1))
     scales = params.check_scales(sample_counts(lengths, dt))
-    return scales, dt, tuple((n - 1) * dt for n in scales)  # the lengths realised
+    realised = tuple((n - 1) * dt for n in scales)
+    if parameters.scale_lengths != "auto" and any(r > 1.5 * length for r, length in zip(realised, lengths)):
+        warnings.warn(f"scale_lengths ({', '.join(f'{v:.4g}' for v in lengths)}) are analysed at "
+                      f"({', '.join(f'{v:.4g}' for v in realised)}): a slice holds at least 5 samples, "
+                      f"{dt:.4g} apart here; give longer lengths, or a smaller spacing", RuntimeWarning, stacklevel=5)
+    return scales, dt, realised

@@ -22,9 +22,11 @@ and the shading normals are never rescaled.
 from __future__ import annotations
 
 import threading
+import warnings
 
 import numpy as np
 
+from pvrelief import params
 from pvrelief._sparse import workers
 
 #: The median bend ``|u2| H`` of the rescaled relief at the analysis scales.
@@ -38,8 +40,9 @@ _MESH_SAMPLES = 1024
 _SLICE_HALF = 3  # 2: igea against igea subdivided 0.0203 apart, 3 and 4: 0.0193
 #: Vertices around each sample of a mesh's slice, whose plane gives the height there.
 _END_NEIGHBOURS = 8
-#: Bounds of an automatic scale (a flat or broken relief gets 1).
-_LIMITS = (1e-6, 1e6)
+#: Bounds of an automatic scale (a flat or broken relief gets 1): those of a given one, so that heights in
+#: any unit within them (mm on km cells) give the same analysis.
+_LIMITS = params.VERTICAL_SCALE_RANGE
 
 
 def _scale_from_bends(bends) -> float:
@@ -50,8 +53,13 @@ def _scale_from_bends(bends) -> float:
     bends = bends[(bends > 0) & (bends > 1e-6 * bends.max(initial=0.0))]
     if not len(bends):
         return 1.0  # flat: nothing to scale
-    median = float(np.median(bends))
-    return float(np.clip(TARGET_BEND / median, *_LIMITS))
+    scale = TARGET_BEND / float(np.median(bends))
+    if not _LIMITS[0] <= scale <= _LIMITS[1]:
+        warnings.warn(f"the heights would need a vertical scale of {scale:.3g}, beyond the automatic range "
+                      f"[{_LIMITS[0]:g}, {_LIMITS[1]:g}]: analysed at its bound, where the relief is too "
+                      f"{'faint' if scale > 1 else 'steep'} to hold features (give the heights in another unit)",
+                      RuntimeWarning, stacklevel=2)
+    return float(np.clip(scale, *_LIMITS))
 
 
 def _parabola_bend(heights, t, level):

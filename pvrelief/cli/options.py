@@ -7,6 +7,7 @@ import shutil
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 from pvrelief import params
@@ -319,6 +320,8 @@ def check_scale_weights(args, n_scales):
     """``--scale-weights`` must give one weight per scale."""
     if args.scale_weights is not None and len(args.scale_weights) != n_scales:
         raise UsageError(f"--scale-weights: one weight per scale ({n_scales}), got {len(args.scale_weights)}")
+    if args.scale_weights is not None and not any(args.scale_weights):
+        warnings.warn("--scale-weights are all 0: no scale is combined, and the picture shows no relief features")
 
 
 # -- steps ------------------------------------------------------------------------------------

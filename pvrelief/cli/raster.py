@@ -107,21 +107,31 @@ def render_raster(args, log):
     for path in args.input:
         if not Path(path).exists():
             raise UsageError(f"{path}: no such file")
+        if Path(path).suffix.lower() in (".npy", ".npz") and args.dem is None:  # (--dem: its own message)
+            raise UsageError(f"{path}: render-raster reads rasters lazily through GDAL (GeoTIFF, .asc, .vrt, ...), "
+                             f"Zarr and LiDAR; a NumPy file is read whole: use `pvrelief render {path} -o OUT.tif`")
     source = args.input[0] if len(args.input) == 1 else list(args.input)
     if args.dem is not None:
         check_output(args.dem, args.input)
     check_output(args.output, args.input)  # (render checks the products' path and what the input reads)
     analysis, combination = parameters(args)
 
+    line_open = [False]  # a progress line without its end: an error or Ctrl-C starts a line of its own
+
     def progress(done, rows):
         if not log.quiet:
-            print(f"\r  {done}/{rows} rows", end="\n" if done >= rows else "", file=sys.stderr, flush=True)
+            line_open[0] = done < rows
+            print(f"\r  {done}/{rows} rows", end="" if line_open[0] else "\n", file=sys.stderr, flush=True)
 
-    written = render(source, args.output, products=args.products, dem=args.dem, analysis=analysis,
-                     combination=combination, backend=args.backend, chunk=args.chunk, scheduler=args.scheduler,
-                     workers=args.workers,
-                     memory_limit=args.memory_limit, read_options=input_options(args), log=log, progress=progress,
-                     style=args.style, light=tuple(args.light), lambda_=args.lambda_, enhancement=args.enhancement)
+    try:
+        written = render(source, args.output, products=args.products, dem=args.dem, analysis=analysis,
+                         combination=combination, backend=args.backend, chunk=args.chunk, scheduler=args.scheduler,
+                         workers=args.workers, memory_limit=args.memory_limit, read_options=input_options(args),
+                         log=log, progress=progress, style=args.style, light=tuple(args.light), lambda_=args.lambda_,
+                         enhancement=args.enhancement)
+    finally:
+        if line_open[0]:
+            print(file=sys.stderr, flush=True)
     named = {Path(args.output): args.output, **({Path(args.dem): args.dem} if args.dem is not None else {})}
     for path in written:
         print(f"wrote {named.get(path, path)}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ from pvrelief.io import read
 from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
 from pvrelief.shading.cells import LITSPHERE_PROGRAM
-from pvrelief.shading.picture import color_by_values, picture, save_picture
+from pvrelief.shading.picture import PICTURE_SUFFIXES, color_by_values, picture, save_picture
 from pvrelief.shading.styles import STYLES, check_color
 from pvrelief.shading.topdown import TOP_DOWN_STYLES
 
@@ -309,6 +310,9 @@ def _render(dataset, output, args, log):
     if isinstance(dataset, pv.ImageData) and Path(output).suffix.lower() in (".tif", ".tiff"):
         from pvrelief.shading.georeferenced import write_picture
 
+        if "relief_crs" not in dataset.field_data:
+            warnings.warn(f"{output}: the raster has no CRS, nor the GeoTIFF: its cells are placed on the raster's "
+                          f"own grid (the centre of its south-west cell at 0, 0)")
         write_picture(dataset, output, style=args.style, light=tuple(getattr(args, "light", None) or params.LIGHT),
                       lambda_=args.lambda_, enhancement=args.enhancement)
         log.done(start, "render: %s style, Cloud-Optimised GeoTIFF of %d x %d cells" % (args.style,
@@ -345,8 +349,7 @@ def _write_products(dataset, path, log):
 
 
 def _check_picture_path(path, inputs=()):
-    suffix = Path(path).suffix.lower()
-    if suffix not in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"):
+    if Path(path).suffix.lower() not in PICTURE_SUFFIXES:
         raise UsageError(f"{path}: the picture must be a .png, .jpg, .tif or .bmp file")
     check_output(path, inputs)
 
@@ -372,9 +375,14 @@ def _demo(args, log):
 
 def _render_command(args, log):
     if args.mosaic:  # the point clouds given, one mosaic: one input
+        from pvrelief.lidar_stream import SUFFIXES
+
         for path in args.input:
             if not Path(path).exists():
                 raise UsageError(f"{path}: no such file")
+            if Path(path).is_file() and Path(path).suffix.lower() not in SUFFIXES:
+                raise UsageError(f"{path}: --mosaic grids .las/.laz point clouds (files, or folders of them) as "
+                                 f"one mosaic, and this is not a .las/.laz point cloud")
         inputs, several = [args.input[0] if len(args.input) == 1 else list(args.input)], False
         outputs = [args.output or mosaic_picture_name(args.input)]
         files = list(args.input)
@@ -395,6 +403,7 @@ def _render_command(args, log):
             args.light = params.check_light(args.light)
         except ValueError as error:
             raise UsageError(f"--light: {error}") from None
+    _warn_of_options_without_effect(args)
     if not several:
         _render_one(inputs[0], outputs[0], args, log)
         return
@@ -408,6 +417,18 @@ def _render_command(args, log):
             if not log.quiet:
                 _write_line(f"[{k}/{len(inputs)}] {source} -> {output} ({time.perf_counter() - start:.1f} s)")
             bar.update(1)
+
+
+def _warn_of_options_without_effect(args):
+    """Say so when ``--light`` or ``--beta`` changes nothing in the picture of the style chosen."""
+    style = STYLES[args.style]
+    if args.light is not None and style.reflectance == "litsphere":
+        lit = ", ".join(name for name, other in STYLES.items() if other.reflectance == "lambert")
+        warnings.warn(f"--light changes nothing in the {args.style} style, whose lit-spheres hold their own light "
+                      f"(it lights the {lit} styles)")
+    if args.beta != params.BETA and style.normals != "enhanced" and args.products is None:
+        warnings.warn(f"--beta changes nothing in the {args.style} style: only the enhanced_normals style draws the "
+                      f"turned normal (relief_normal)")
 
 
 def _write_line(message):

@@ -17,6 +17,7 @@ from pvrelief.params import (
     FEATURE_FILTER_QUANTILES,
     FEATURE_FILTER_SAMPLE,
     FILTER_TONE_FLOOR,
+    MIN_FEATURE_MEASURE,
     CombineParameters,
 )
 
@@ -91,15 +92,17 @@ def auto_feature_filter(measure, feature_weight, n_directions) -> tuple[float, f
     and each scale. The thresholds
     are the :data:`pvrelief.params.FEATURE_FILTER_QUANTILES` of the quantity
     over the pairs whose feature confidence ``W_j / (D c_0)`` is at least 1/2
-    (the points that hold a feature at that scale); ``(0, 0)`` (keep all) when
-    there are none.
+    (the points that hold a feature at that scale), each at least
+    :data:`pvrelief.params.MIN_FEATURE_MEASURE` (which they both are when
+    there are none): the bends of rounding noise on a flat surface are no
+    features, however they rank among themselves.
     """
     held = np.asarray(feature_weight, np.float64) >= 0.5 * n_directions * CONFIDENCE_WEIGHT
     values = np.asarray(measure, np.float64)[held]
     values = values[np.isfinite(values)]
     if not values.size:
-        return (0.0, 0.0)
-    low, high = np.quantile(values, FEATURE_FILTER_QUANTILES)
+        return (MIN_FEATURE_MEASURE, MIN_FEATURE_MEASURE)
+    low, high = np.maximum(np.quantile(values, FEATURE_FILTER_QUANTILES), MIN_FEATURE_MEASURE)
     return (float(low), float(high))
 
 

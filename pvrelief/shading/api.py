@@ -8,9 +8,9 @@ from pvrelief import params
 from pvrelief.safeio import atomic_output
 from pvrelief.shading._actor import ReliefActor, TexturedReliefActor, relief_actor
 from pvrelief.shading.camera import VIEWS, set_camera, set_light
-from pvrelief.shading.picture import picture, save_picture
+from pvrelief.shading.picture import check_picture_path, picture, save_picture
 from pvrelief.shading.styles import check_style
-from pvrelief.shading.surface import ensure_combined, is_height_field
+from pvrelief.shading.surface import check_dataset, ensure_combined, is_height_field
 
 
 def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=None, **shader_params) -> ReliefActor:
@@ -170,6 +170,10 @@ def screenshot(dataset, path=None, *, style=params.STYLE, window_size=(800, 600)
     (48, 64, 3)
     """
     window_size = params.check_picture_size(window_size, "window_size")
+    check_dataset(dataset)  # these fail before anything is drawn
+    if path is not None:
+        check_picture_path(path)
+    _check_camera(camera, "camera")
     if isinstance(camera, str) and camera in VIEWS:  # the picture of `pvrelief render`
         image = picture(dataset, style=style, size=window_size, view=camera, light=light, background=background,
                         **shader_params)[..., :3]
@@ -207,11 +211,23 @@ def plot(dataset, *, style=params.STYLE, window_size=None, off_screen=None, scre
     """
     if window_size is not None:
         window_size = list(params.check_picture_size(window_size, "window_size"))
+    _check_camera(cpos, "cpos")
     plotter = pv.Plotter(window_size=window_size, off_screen=off_screen)
     actor = add_relief(plotter, dataset, style=style, **shader_params)
     _point_camera(plotter, actor, dataset, cpos)
     set_light(plotter, light)
     return plotter.show(screenshot=screenshot)
+
+
+#: The named views of ``Plotter.camera_position``, which a camera name other than pvrelief's is passed to.
+_PYVISTA_VIEWS = ("xy", "xz", "yz", "yx", "zx", "zy", "iso")
+
+
+def _check_camera(camera, name) -> None:
+    if isinstance(camera, str) and camera not in VIEWS and camera not in _PYVISTA_VIEWS:
+        raise ValueError(f"{name} must be one of {', '.join(VIEWS)} (pvrelief's views), one of "
+                         f"{', '.join(v for v in _PYVISTA_VIEWS if v not in VIEWS)} (PyVista's), a camera position "
+                         f"or a pyvista.Camera, got {camera!r}")
 
 
 def _point_camera(plotter, actor, dataset, camera):

@@ -27,7 +27,7 @@ from pvrelief import params
 from pvrelief.safeio import atomic_output
 from pvrelief.shading.camera import frame, picture_size, set_camera, set_light, view_vectors
 from pvrelief.shading.styles import check_style
-from pvrelief.shading.surface import ensure_combined, is_height_field, relief_surface
+from pvrelief.shading.surface import check_dataset, ensure_combined, is_height_field, relief_surface
 from pvrelief.shading.texels import is_textured
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
@@ -68,6 +68,7 @@ def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, 
     >>> picture(grid, style="plain", size=(120, 80)).shape
     (80, 120, 3)
     """
+    check_dataset(dataset)
     check_style(style)
     if size is not None:
         size = params.check_picture_size(size)
@@ -93,8 +94,19 @@ def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, 
                           transparent=bool(holes), grid=grid, **shader_params)
 
 
+#: The picture files that :func:`save_picture` writes.
+PICTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+
+
+def check_picture_path(path, name="path") -> None:
+    """Refuse a picture path whose suffix is not one of :data:`PICTURE_SUFFIXES` (before anything is drawn)."""
+    if Path(path).suffix.lower() not in PICTURE_SUFFIXES:
+        raise ValueError(f"{name}: the picture must be a .png, .jpg, .tif or .bmp file, got {str(path)!r}")
+
+
 def save_picture(picture, path) -> None:
     """Write an RGB or RGBA uint8 picture (row 0 at the top) to ``path``, whole or not at all."""
+    check_picture_path(path)
     suffix = Path(path).suffix.lower()
     picture = np.asarray(picture)
     if suffix in (".jpg", ".jpeg", ".bmp"):

@@ -54,6 +54,7 @@ def ensure_combined(dataset):
 
     A textured relief (:mod:`pvrelief.shading.textured`) holds them as texture maps: it is returned as it is.
     """
+    check_dataset(dataset)
     if not missing_combined(dataset) or is_textured(dataset):
         return dataset
     return workflow.relief(dataset)

@@ -340,7 +340,8 @@ def relief_job(
         detail = detail_length(height, present, dx, dy)
     rows, cols = height.shape
     extent = float(np.hypot((cols - 1) * dx, (rows - 1) * dy))
-    scales, dt, lengths = resolve_scales(analysis, data_spacing=min(dx, dy), detail=detail, extent=extent)
+    side = float(min((cols - 1) * dx, (rows - 1) * dy))
+    scales, dt, lengths = resolve_scales(analysis, data_spacing=min(dx, dy), detail=detail, side=side)
     landform_scale = landform_scale_of(analysis, lengths)
     params.check_scales_extent(scales, dt, extent, given=analysis.scales_given_as)
     backend = resolve_backend(backend)

@@ -366,17 +366,22 @@ _SAMPLED_TILES = 8
 
 
 def warn_if_mostly_missing(missing, name) -> None:
-    """Warn when (nearly) every cell is missing: count at most 8 x 8 tiles of a lazy mask, or all of a NumPy one."""
+    """Refuse a raster whose every cell is missing (``ValueError``), as :func:`pvrelief.height_field` does; warn
+    when nearly every one is. At most 8 x 8 tiles of a lazy mask are counted (a sample: it warns), all of a NumPy
+    one."""
     if isinstance(missing, np.ndarray):
-        counts = [(np.count_nonzero(missing), missing.size)]
+        counts, whole = [(np.count_nonzero(missing), missing.size)], True
     else:
         import dask
 
         rows, cols = (np.unique(np.linspace(0, n - 1, min(n, _SAMPLED_TILES)).round().astype(int))
                       for n in missing.numblocks)
+        whole = len(rows) * len(cols) == missing.numblocks[0] * missing.numblocks[1]
         tiles = [missing.blocks[i, j] for i in rows for j in cols]
         counts = dask.compute(*[(tile.sum(), tile.size) for tile in tiles], scheduler=dask.threaded.get)
     share = 1.0 - sum(int(n) for n, _ in counts) / max(1, sum(size for _, size in counts))
+    if share == 0.0 and whole:
+        raise ValueError(f"{name}: no cell holds data (every one is nodata or not finite)")
     if share == 0.0:
         warnings.warn(f"{name}: no cell of the sampled tiles holds data (all nodata): the picture will be "
                       f"transparent", stacklevel=2)
