@@ -31,7 +31,10 @@ plugin = pvrelief.__file__.replace("__init__.py", "paraview_plugin.py")
 simple.LoadPlugin(plugin, remote=False, ns=globals())
 print("print works after loading")
 results = {"pyvista": __import__("pyvista").__version__}
-sphere = simple.Sphere(ThetaResolution=48, PhiResolution=48)
+# bumps 4 edges across (a bare sphere has no relief at its tessellation: analysed unmagnified, featureless)
+bumps = simple.Calculator(Input=simple.Sphere(ThetaResolution=48, PhiResolution=48), ResultArrayName="bump",
+                          Function="0.02*sin(30*coordsX)*sin(30*coordsY)*sin(30*coordsZ)")
+sphere = simple.WarpByScalar(Input=bumps, Scalars=["POINTS", "bump"], ScaleFactor=1.0)
 mesh = ReliefAnalysis(Input=sphere, Scales=[9, 15, 21], Directions=4, Backend=sys.argv[1])
 # what the plugin gained: any number of scales and their weights, the vertical scale
 two = ReliefAnalysis(Input=sphere, Scales=[9, 15], ScaleWeights=[1.0, 0.5], VerticalScale=2.0, Directions=4,
