@@ -434,3 +434,11 @@ def test_options_that_change_nothing_in_the_picture_are_warned_about(capsys, tmp
     assert code == 0 and "warning" not in err
     code, _, err = run(capsys, "render", dem, "-o", tmp_path / "out.tif", "--directions", 4)  # no georeference
     assert code == 0 and "warning: " in err and "the raster has no CRS, nor the GeoTIFF" in err
+
+
+def test_out_of_range_counts_are_refused_as_the_options_they_are(capsys, tmp_path):
+    np.save(tmp_path / "dem.npy", np.zeros((16, 16)))
+    for option, value, needle in (("--directions", 1000, "argument --directions: directions must be at most 360"),
+                                  ("--scales", 99999, "argument --scales: scales are at most 10001 samples")):
+        code, _, err = run(capsys, "render", tmp_path / "dem.npy", "-o", tmp_path / "x.png", option, value)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1

@@ -148,6 +148,15 @@ def scale(text):
     value = positive_int(text)
     if value < 5 or value % 2 == 0:
         raise argparse.ArgumentTypeError(f"scales are odd sample counts >= 5, got {text!r}")
+    if value > params.MAX_SCALE:
+        raise argparse.ArgumentTypeError(f"scales are at most {params.MAX_SCALE} samples, got {text!r}")
+    return value
+
+
+def directions(text):
+    value = positive_int(text)
+    if value > params.MAX_DIRECTIONS:
+        raise argparse.ArgumentTypeError(f"directions must be at most {params.MAX_DIRECTIONS}, got {text!r}")
     return value
 
 
@@ -176,7 +185,7 @@ def add_analysis_options(parser, *, unit=""):
         "--scale-lengths)",
     )
     group.add_argument(
-        "--directions", action=Given, type=positive_int, default=params.DIRECTIONS, metavar="D",
+        "--directions", action=Given, type=directions, default=params.DIRECTIONS, metavar="D",
         help="slicing directions over half a turn (default: %(default)s)",
     )
     add_vertical_scale_option(group)

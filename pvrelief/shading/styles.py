@@ -90,8 +90,9 @@ def check_color(color, name: str = "base_color") -> tuple[float, float, float]:
         import pyvista as pv  # its colour names live in PyVista's plotting, loaded only for them
 
         return tuple(float(c) for c in pv.Color(color).float_rgb)
-    except (ValueError, TypeError) as error:
-        raise ValueError(f"{name} must be a colour (a name, hex or RGB in [0, 1]), got {color!r}: {error}") from None
+    except (ValueError, TypeError):  # (PyVista's message, examples of its own API, would only confuse here)
+        raise ValueError(f"{name} must be a colour: a name such as 'tan', hex such as '#d2b48c', RGB in [0, 1] or "
+                         f"0-255 integers, got {color!r}") from None
 
 
 def effects(style: str, *, lambda_=params.LAMBDA, enhancement=params.ENHANCEMENT, reflectance=None,
