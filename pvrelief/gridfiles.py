@@ -29,14 +29,14 @@ def read_npy(path: Path, *, spacing=None):
 def read_npz(path: Path, *, spacing=None):
     """A ``.npz`` archive's ``elevation`` array, else its first 2D one (named in a warning if there are several),
     with the cell size of :func:`_npz_spacing`."""
-    _check_npz_headers(path)
+    shapes = _check_npz_headers(path)
     with np.load(path, allow_pickle=False) as archive:
         if not archive.files:
             raise ValueError("the archive holds no array")
         if "elevation" in archive.files:
             name = "elevation"
         else:
-            grids = [name for name in archive.files if archive[name].ndim == 2]
+            grids = [name for name in archive.files if len(shapes.get(name, ())) == 2]
             name = grids[0] if grids else archive.files[0]
             if len(grids) > 1:
                 warnings.warn(f"{path}: several 2D arrays ({', '.join(grids)}) and none named 'elevation': "
@@ -84,8 +84,9 @@ def _check_claim(claimed: int, present: int, what: str) -> None:
         raise ValueError(f"{what}, more than this machine's {_memory_bytes():,} bytes of memory")
 
 
-def _check_npy_header(stream, size: int, member: str) -> None:
-    """Check the header of a ``.npy`` stream of ``size`` bytes against them, before NumPy allocates its array.
+def _check_npy_header(stream, size: int, member: str) -> tuple:
+    """Check the header of a ``.npy`` stream of ``size`` bytes against them, before NumPy allocates its array;
+    return the array's shape.
 
     ``member``: the archive member's name, for messages (empty for a ``.npy`` file).
     """
@@ -106,14 +107,17 @@ def _check_npy_header(stream, size: int, member: str) -> None:
     claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
     _check_claim(claimed, size - stream.tell(),
                  f"{where} claims a {' x '.join(map(str, shape)) or 'scalar'} {dtype} array of {claimed:,} bytes")
+    return shape
 
 
 # The most that deflate expands its input (1032:1, plus a block's overhead).
 _DEFLATE_RATIO = 1032
 
 
-def _check_npz_headers(path: Path) -> None:
-    """Check each array of a ``.npz`` archive against its declared and its possible size, before any is read."""
+def _check_npz_headers(path: Path) -> dict:
+    """Check each array of a ``.npz`` archive against its declared and its possible size, before any is read;
+    return their shapes by name."""
+    shapes = {}
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
             if not info.filename.endswith(".npy"):
@@ -124,7 +128,8 @@ def _check_npz_headers(path: Path) -> None:
             elif info.compress_type == zipfile.ZIP_DEFLATED:
                 size = min(size, _DEFLATE_RATIO * info.compress_size + 1024)
             with archive.open(info) as stream:
-                _check_npy_header(stream, size, info.filename[:-4])
+                shapes[info.filename[:-4]] = _check_npy_header(stream, size, info.filename[:-4])
+    return shapes
 
 
 # Channels of each PNG colour type (a palette is expanded to RGBA at most).

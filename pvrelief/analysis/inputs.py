@@ -168,7 +168,9 @@ def relief_per_edge(mesh) -> float:
     """The RMS of a relief mesh's ``relief_height`` about its mean, in mean edge lengths (``inf`` without edges):
     how much relief it has at its tessellation (:data:`pvrelief.params.SMOOTH_RELIEF_PER_EDGE`)."""
     surface = mesh if mesh.is_all_triangles else mesh.triangulate()
-    edge = _mean_edge_length(np.asarray(surface.points), np.asarray(surface.regular_faces).reshape(-1, 3))
+    triangles = np.asarray(surface.regular_faces).reshape(-1, 3)
+    # a threshold's check: the mean edge of an even sample of at most _BLOCK triangles is close enough
+    edge = _mean_edge_length(np.asarray(surface.points), triangles[:: max(1, len(triangles) // _BLOCK)])
     height = np.asarray(mesh.point_data["relief_height"], dtype=np.float64)
     spread = float(np.sqrt(np.mean((height - height.mean()) ** 2))) if height.size else 0.0
     return spread / edge if edge > 0 else float("inf")

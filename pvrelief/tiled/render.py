@@ -34,8 +34,8 @@ from pvrelief.tiled.shading import shade
 from pvrelief.tiled.sources import open_raster_source
 from pvrelief.tiled.writers import write_geotiff, write_zarr
 
-__all__ = ["IN_ONE_PIECE_TILES", "IN_PROCESS", "Scheduler", "WorkerFailure", "check_scheduler", "products_path",
-           "render_raster", "warn_if_mostly_missing"]
+__all__ = ["IN_ONE_PIECE_TILES", "IN_PROCESS", "Scheduler", "WorkerFailure", "check_cells_present",
+           "check_scheduler", "products_path", "render_raster"]
 
 #: The schedulers that run in this process.
 IN_PROCESS = ("threads", "synchronous")
@@ -324,7 +324,7 @@ class _Work:
             self.rgb = shade(self.relief, backend=backend, **shading)
         height = self.height
         self.missing = ~np.isfinite(height) if info.nodata is None else (height == info.nodata) | ~np.isfinite(height)
-        warn_if_mostly_missing(self.missing, name)
+        check_cells_present(self.missing, name)
         # reported once every option is known to be good: a bad one gives just the error line
         log.done(start, f"open {name}: {cols} x {rows} cells of {info.spacing[0]:g} x {info.spacing[1]:g}, "
                         + ("in one piece" if whole else f"tiles of {chunk}"))
@@ -365,7 +365,7 @@ MOSTLY_MISSING = 0.1
 _SAMPLED_TILES = 8
 
 
-def warn_if_mostly_missing(missing, name) -> None:
+def check_cells_present(missing, name) -> None:
     """Refuse a raster whose every cell is missing (``ValueError``), as :func:`pvrelief.height_field` does; warn
     when nearly every one is. At most 8 x 8 tiles of a lazy mask are counted (a sample: it warns), all of a NumPy
     one."""
