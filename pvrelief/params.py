@@ -118,6 +118,10 @@ MIN_FEATURE_MEASURE = 1e-4
 #: (:mod:`pvrelief.blocks`) gets the thresholds of its combination whole; as many cells as the window whose
 #: thresholds the tiles of :mod:`pvrelief.tiled` share.
 FEATURE_FILTER_SAMPLE = 512 * 512
+#: A height field of more cells than :data:`FEATURE_FILTER_SAMPLE` takes the quantiles of about this many: whole rows
+#: (:func:`pvrelief.combine.reference.filter_strips`), fitted once more, apart, for them. A quarter of the points'
+#: sample: on TM1 (10^6 cells) the thresholds move by under 1%, and the pass costs a quarter as much.
+GRID_FILTER_SAMPLE = 256 * 256
 #: The largest accepted scale weight (keeps every sum finite in float32).
 MAX_SCALE_WEIGHT = 1e6
 

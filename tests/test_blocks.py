@@ -19,7 +19,7 @@ from pvrelief.analysis.inputs import prepare, tangent_frame
 from pvrelief.analysis.topology import build_topology
 from pvrelief.blocks import relief_bands, relief_blocks
 from pvrelief.combine.reference import filter_sample
-from pvrelief.params import FEATURE_FILTER_SAMPLE, AnalysisParameters, CombineParameters
+from pvrelief.params import FEATURE_FILTER_SAMPLE, GRID_FILTER_SAMPLE, AnalysisParameters, CombineParameters
 
 needs_opencl = pytest.mark.skipif(not opencl_available(), reason="no OpenCL")
 combine_reference = sys.modules["pvrelief.combine.reference"]  # (pvrelief.combine is also the function)
@@ -67,6 +67,7 @@ def hills():
 def test_bands_give_the_combination_of_the_whole_analysis_cell_for_cell(hills, feature_filter, monkeypatch):
     # a sample smaller than the grid, bands smaller than both, the last one shorter: every path of relief_bands
     monkeypatch.setattr(combine_reference, "FEATURE_FILTER_SAMPLE", 1500)
+    monkeypatch.setattr(combine_reference, "GRID_FILTER_SAMPLE", 1000)
     analysis = AnalysisParameters(scales=(9, 15), directions=4)
     combination = CombineParameters(feature_filter=feature_filter)
     whole = workflow.relief(hills, analysis=analysis, combination=combination, backend="opencl", keep_fits=True)
@@ -140,16 +141,16 @@ def test_a_height_fields_filter_sample_is_strips_of_whole_rows_one_in_each_run_o
     strips = filter_strips(ny, nx)
     assert strips == filter_strips(ny, nx) and len(strips) == FILTER_STRIPS
     heights = {stop - first for first, stop in strips}
-    assert heights == {FEATURE_FILTER_SAMPLE // nx // FILTER_STRIPS}  # 8 rows each
+    assert heights == {GRID_FILTER_SAMPLE // nx // FILTER_STRIPS}  # 2 rows each
     runs = np.arange(FILTER_STRIPS + 1) * ny // FILTER_STRIPS
     firsts, stops = np.array(strips).T
     assert np.all((firsts >= runs[:-1]) & (stops <= runs[1:]))
     sample = filter_sample(ny * nx, nx)
     rows = np.unique(sample // nx)
     assert len(sample) == len(rows) * nx == sum(stop - first for first, stop in strips) * nx  # whole rows
-    assert FEATURE_FILTER_SAMPLE - FILTER_STRIPS * nx < len(sample) <= FEATURE_FILTER_SAMPLE
-    assert np.array_equal(filter_sample(300 * 500, 500), np.arange(300 * 500))  # small: every cell
-    long_rows = filter_strips(10, 10 * FEATURE_FILTER_SAMPLE)  # a row longer than the sample: one row
+    assert GRID_FILTER_SAMPLE - FILTER_STRIPS * nx < len(sample) <= GRID_FILTER_SAMPLE
+    assert np.array_equal(filter_sample(300 * 500, 500), np.arange(300 * 500))  # within FEATURE_FILTER_SAMPLE: all
+    long_rows = filter_strips(10, 10 * GRID_FILTER_SAMPLE)  # a row longer than the sample: one row
     assert len(long_rows) == 1 and long_rows[0][1] - long_rows[0][0] == 1
 
 
@@ -160,6 +161,7 @@ def test_bands_fit_every_cell_once_and_the_samples_rows_once_more(hills, sample,
     from pvrelief.combine.reference import filter_strips
 
     monkeypatch.setattr(combine_reference, "FEATURE_FILTER_SAMPLE", sample)
+    monkeypatch.setattr(combine_reference, "GRID_FILTER_SAMPLE", 1000)
     fitted = []
     original = analysis_opencl.GridFits.fit
 

@@ -16,6 +16,7 @@ from pvrelief.params import (
     CONFIDENCE_WEIGHT,
     FEATURE_FILTER_QUANTILES,
     FEATURE_FILTER_SAMPLE,
+    GRID_FILTER_SAMPLE,
     FILTER_TONE_FLOOR,
     MIN_FEATURE_MEASURE,
     CombineParameters,
@@ -46,8 +47,8 @@ def filter_sample(n: int, row_length: int | None = None) -> np.ndarray:
     >>> from pvrelief.combine.reference import filter_sample
     >>> len(filter_sample(1000)), len(filter_sample(10**6)), bool((filter_sample(10**6) == filter_sample(10**6)).all())
     (1000, 262144, True)
-    >>> len(filter_sample(10**6, row_length=1000))  # 32 strips of 8 rows
-    256000
+    >>> len(filter_sample(10**6, row_length=1000))  # 32 strips of 2 rows
+    64000
     """
     if samples_every_point(n):
         return np.arange(n)
@@ -71,8 +72,8 @@ FILTER_STRIPS = 32
 def filter_strips(n_rows: int, row_length: int) -> list[tuple[int, int]]:
     """The strips ``(first, stop)`` of whole rows of a height field's :func:`filter_sample` (more cells than
     :data:`pvrelief.params.FEATURE_FILTER_SAMPLE`): equal strips, one at a random place in each of as many
-    equal runs of rows, about ``FEATURE_FILTER_SAMPLE`` cells in all (at least a row)."""
-    wanted = min(max(1, FEATURE_FILTER_SAMPLE // row_length), n_rows)
+    equal runs of rows, about :data:`pvrelief.params.GRID_FILTER_SAMPLE` cells in all (at least a row)."""
+    wanted = min(max(1, GRID_FILTER_SAMPLE // row_length), n_rows)
     height = max(1, wanted // FILTER_STRIPS)
     count = wanted // height
     edges = np.arange(count + 1, dtype=np.int64) * n_rows // count  # every run holds a strip: n_rows >= wanted
