@@ -17,6 +17,7 @@ def offscreen_without_display() -> None:
         return
     # Read by VTK when it makes a render window; set before any exists.
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
-    import pyvista
-
-    pyvista.OFF_SCREEN = True
+    if "pyvista" in sys.modules:
+        sys.modules["pyvista"].OFF_SCREEN = True
+    else:  # read by PyVista when it is imported, if a job needs it (a raster's picture does not: pvrelief.grids)
+        os.environ["PYVISTA_OFF_SCREEN"] = "true"

@@ -6,7 +6,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import pyvista as pv
 
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -244,6 +243,7 @@ def orientation_summary(table: EdgeTable) -> tuple:
 
 def _propagate_winding(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """VTK's consistent winding of ``faces``, and whether each triangle kept its input winding."""
+    import pyvista as pv
     from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
     poly = pv.PolyData(points, faces=cell_array(faces))

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
-from vtkmodules.util.numpy_support import vtk_to_numpy
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 from pvrelief import params
 from pvrelief._memory import release
@@ -169,6 +171,8 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
     >>> bool(np.corrcoef(relief["relief_height"], bumps)[0, 1] > 0.95)
     True
     """
+    import pyvista as pv
+
     points, faces = _check_mesh(mesh)
     check_choice(method, "method", METHODS)
     check_progress(progress, progress_bar)
@@ -247,6 +251,9 @@ def _has_area(points, faces) -> bool:
 
 def _check_mesh(mesh) -> tuple[np.ndarray, np.ndarray]:
     """Return float64 points and an (m, 3) triangle array (int32 below 2**31 points) of a PolyData's polygons."""
+    import pyvista as pv
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
     if not isinstance(mesh, pv.PolyData):
         hint = " (for a height field, pass base_scale to height_field)" if isinstance(mesh, pv.ImageData) else ""
         raise TypeError(f"mesh must be a pyvista.PolyData surface, got {type(mesh).__name__}{hint}")

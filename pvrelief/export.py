@@ -18,7 +18,6 @@ import errno
 import os
 
 import numpy as np
-import pyvista as pv
 
 from pvrelief import params
 from pvrelief.arrays import component_names
@@ -200,6 +199,8 @@ def save_vtk(dataset, path) -> None:
     >>> pv.read(path).n_points
     842
     """
+    import pyvista as pv
+
     if not isinstance(dataset, (pv.PolyData, pv.ImageData)):
         raise TypeError(f"dataset must be a pyvista.PolyData or pyvista.ImageData, got {type(dataset).__name__}")
     with atomic_output(path) as partial:
@@ -208,6 +209,7 @@ def save_vtk(dataset, path) -> None:
 
 
 def _xml_classes(dataset):
+    import pyvista as pv
     from vtkmodules.vtkIOXML import (
         vtkXMLImageDataReader,
         vtkXMLImageDataWriter,
@@ -242,6 +244,8 @@ def _write_xml(dataset, partial, path) -> None:
 
 def _check_xml(dataset, partial, path) -> None:
     """Read ``partial`` back: its points, cells and arrays must be those of ``dataset``, else ``OSError``."""
+    import pyvista as pv
+
     reader = _xml_classes(dataset)[1]()
     reader.SetFileName(os.fspath(partial))
     reader.Update()
@@ -264,6 +268,8 @@ def saved_data(dataset, *, geometry="scan", fits=False, scan=None):
     decomposition's base and heights. The fits, only needed to combine again,
     are kept when ``fits``.
     """
+    import pyvista as pv
+
     out = dataset.copy(deep=False)
     if not fits:
         out.point_data.pop("relief_fits", None)

@@ -7,13 +7,17 @@ elevation, or the elevation minus a Gaussian base (the landform), per cell.
 from __future__ import annotations
 
 import numbers
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 from pvrelief._validate import check_positive_float
+from pvrelief.grids import Grid
 
-__all__ = ["check_spacing_pair", "fill_nearest", "height_field"]
+__all__ = ["check_spacing_pair", "fill_nearest", "height_field", "height_grid"]
 
 
 def check_spacing_pair(spacing) -> tuple[float, float]:
@@ -103,6 +107,14 @@ def height_field(
     >>> int(grid["relief_valid"].sum()), bool(np.isfinite(grid["relief_height"]).all())
     (2380, True)
     """
+    import pyvista as pv
+
+    return height_grid(elevation, spacing=spacing, base_scale=base_scale, vertical_exaggeration=vertical_exaggeration,
+                       nodata=nodata, kind=pv.ImageData)
+
+
+def height_grid(elevation, *, spacing=1.0, base_scale=None, vertical_exaggeration=1.0, nodata=None, kind=Grid):
+    """:func:`height_field` as a ``kind`` of grid: a :class:`pvrelief.grids.Grid` (no VTK), or ``pyvista.ImageData``."""
     masked = np.ma.getmaskarray(elevation) if np.ma.isMaskedArray(elevation) else None
     values = np.asarray(np.ma.getdata(elevation))
     if values.ndim != 2:
@@ -128,7 +140,7 @@ def height_field(
             raise ValueError(f"elevation has no valid cell: every value is masked, nodata ({nodata}) or not finite")
         values = fill_nearest(values, missing)
 
-    grid = pv.ImageData(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))
+    grid = kind(dimensions=(values.shape[1], values.shape[0], 1), spacing=(dx, dy, 1.0))
     if base_scale is None:
         grid.point_data["relief_height"] = (values * exaggeration).ravel()
     else:

@@ -13,16 +13,17 @@ import os
 import warnings
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
-from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-from vtkmodules.vtkCommonCore import VTK_ID_TYPE
-from vtkmodules.vtkCommonDataModel import vtkCellArray
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 from pvrelief import formats, points
 from pvrelief._validate import check_cells, check_choice
-from pvrelief.height_fields import height_field
+from pvrelief.grids import Grid
+from pvrelief.height_fields import height_grid
 from pvrelief.meshfiles import mesh_suffixes
 
 #: Rasters GDAL reads, known by their suffix (any other file GDAL opens is read too).
@@ -132,9 +133,28 @@ def read(
     >>> pvrelief.read(path, spacing=(30.0, 20.0)).spacing
     (30.0, 20.0, 1.0)
     """
+    return _read(path, spacing=spacing, nodata=nodata, base_scale=base_scale,
+                 vertical_exaggeration=vertical_exaggeration, classes=classes, max_hole=max_hole,
+                 mesh_from_points=mesh_from_points, grid=None)
+
+
+def read_grid(path, **options) -> Grid:
+    """:func:`read` of a raster file or a point cloud, as a :class:`pvrelief.grids.Grid`: the same arrays,
+    without VTK. The options are :func:`read`'s; ``path`` must be read as a height field
+    (:func:`pvrelief.formats.reads_height_field`)."""
+    return _read(path, **{"spacing": None, "nodata": None, "base_scale": None, "vertical_exaggeration": 1.0,
+                          "classes": "auto", "max_hole": None, "mesh_from_points": None, **options}, grid=Grid)
+
+
+def _read(path, *, spacing, nodata, base_scale, vertical_exaggeration, classes, max_hole, mesh_from_points, grid):
+    """:func:`read`, a height field made as ``grid`` (``None``: ``pyvista.ImageData``)."""
+    if grid is None:
+        import pyvista as pv
+
+        grid = pv.ImageData
     mosaic = (spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration, mesh_from_points)
     if isinstance(path, (list, tuple)):
-        return _read_mosaic(path, *mosaic)
+        return _read_mosaic(path, *mosaic, grid)
     try:
         path = Path(os.fspath(path))
     except TypeError:
@@ -142,12 +162,12 @@ def read(
     if not path.exists():
         raise ValueError(f"path {str(path)!r}: no such file")
     if path.is_dir() and _holds_point_clouds(path):
-        return _read_mosaic(path, *mosaic)
+        return _read_mosaic(path, *mosaic, grid)
     if not path.is_file():
         raise ValueError(f"path {str(path)!r} is not a file (nor a folder of .las/.laz tiles)")
     if path.stat().st_size == 0:
         raise ValueError(f"path {str(path)!r} is an empty file")
-    options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
+    options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration, "kind": grid}
     if mesh_from_points is not None:
         check_choice(mesh_from_points, "mesh_from_points", points.METHODS)
     method = points.METHOD if mesh_from_points is None else mesh_from_points
@@ -168,7 +188,7 @@ def read(
                              f"but {str(path)!r} is read as a height field")
         # Check the options first, with height_field's own messages, before blaming the file.
         probe = np.array([[0.0, 1.0], [0.0, 1.0]])  # two values: one of them is not nodata
-        height_field(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **options)
+        height_grid(probe, spacing=1.0 if spacing is None else spacing, nodata=nodata, **{**options, "kind": Grid})
         if cloud:
             if nodata is not None:
                 raise ValueError(f"nodata: a raster option, but {str(path)!r} is a point cloud")
@@ -237,7 +257,7 @@ def _read_raster(path: Path, found: formats.Format, spacing, nodata, options) ->
 
 def _height_field(path, elevation, spacing, nodata, georeference, options) -> pv.ImageData:
     try:
-        grid = height_field(elevation[::-1], spacing=spacing, nodata=nodata, **options)
+        grid = height_grid(elevation[::-1], spacing=spacing, nodata=nodata, **options)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"raster {str(path)!r}: {exc}") from exc
     if georeference is not None:
@@ -253,7 +273,7 @@ def _holds_point_clouds(folder: Path) -> bool:
 
 
 def _read_mosaic(paths, spacing, nodata, classes, max_hole, base_scale, vertical_exaggeration,
-                 mesh_from_points) -> pv.ImageData:
+                 mesh_from_points, grid) -> pv.ImageData:
     """Point clouds (a folder of tiles, a list of files) gridded as one mosaic (:mod:`pvrelief.lidar_stream`)."""
     from pvrelief import lidar_stream
 
@@ -261,7 +281,8 @@ def _read_mosaic(paths, spacing, nodata, classes, max_hole, base_scale, vertical
         raise ValueError("mesh_from_points: an option for scans as points (a PLY without faces, .e57, .xyz), but "
                          "the inputs are LiDAR tiles, read as a height field")
     options = {"base_scale": base_scale, "vertical_exaggeration": vertical_exaggeration}
-    height_field(np.array([[0.0, 1.0], [0.0, 1.0]]), spacing=1.0 if spacing is None else spacing, **options)
+    height_grid(np.array([[0.0, 1.0], [0.0, 1.0]]), spacing=1.0 if spacing is None else spacing, **options)
+    options["kind"] = grid
     if nodata is not None:
         raise ValueError("nodata: a raster option, but the inputs are point clouds")
     files = lidar_stream.point_cloud_files(paths)
@@ -329,6 +350,9 @@ def _check_connectivity(data, name: str) -> None:
     Well formed: offsets from 0, never decreasing, ending at the connectivity's
     length, and every point index in ``[0, n_points)``. VTK checks none of it.
     """
+    import pyvista as pv
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
     if isinstance(data, pv.MultiBlock):
         for block in data:
             if block is not None:
@@ -411,6 +435,11 @@ def _without_stray_cells(mesh: pv.PolyData, name: str) -> pv.PolyData:
     A repeated face counts twice in every sum over faces (normals, areas);
     unused points widen the bounds that frame the picture.
     """
+    import pyvista as pv
+    from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+    from vtkmodules.vtkCommonCore import VTK_ID_TYPE
+    from vtkmodules.vtkCommonDataModel import vtkCellArray
+
     if not (mesh.GetNumberOfVerts() or mesh.GetNumberOfLines() or mesh.GetNumberOfStrips()) \
             and mesh.GetPolys().IsHomogeneous() > 0:  # faces of one size (triangles): checked in place
         corners = np.asarray(mesh.regular_faces)
@@ -468,6 +497,8 @@ def read_textured_mesh(path) -> pv.PolyData:
     points stay as the reader gives them (every face corner its own point with
     VTK's OBJ reader). ``ValueError`` as :func:`read`, and for a raster.
     """
+    import pyvista as pv
+
     try:
         path = Path(os.fspath(path))
     except TypeError:
@@ -501,6 +532,8 @@ def _may_repeat_rows(corners: np.ndarray, n_points: int) -> bool:
 
 
 def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=True) -> pv.PolyData | pv.ImageData:
+    import pyvista as pv
+
     if found is None:
         suffix = path.suffix.lower()
         raster = ", ".join((".npy", ".npz", ".png") + GDAL_SUFFIXES[:6])

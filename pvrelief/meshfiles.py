@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pyvista as pv
-
 
 def mesh_suffixes():
     """The suffixes :func:`pyvista.read` has a reader for (its table of readers)."""
@@ -20,11 +18,15 @@ def mesh_suffixes():
 
 def read_vtk(path: Path):
     """Any file :func:`pyvista.read` reads, as it reads it."""
+    import pyvista as pv
+
     return pv.read(path)
 
 
 def read_stl(path: Path):
     """An STL file, refused if binary and shorter than the triangles it counts (:func:`check_binary_stl`)."""
+    import pyvista as pv
+
     check_binary_stl(path)
     return pv.read(path)
 

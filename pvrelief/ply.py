@@ -14,9 +14,12 @@ import os
 import re
 import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 __all__ = ["read_ply"]
 
@@ -386,6 +389,8 @@ def read_ply(path) -> pv.PolyData:
     ...
     ValueError: PLY file ...: the header claims 1,680 face records, more than its ... bytes of data can hold ...
     """
+    import pyvista as pv
+
     path = os.fspath(path)
     with open(path, "rb") as stream:
         data = stream.read()

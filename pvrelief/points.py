@@ -41,9 +41,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 #: The meshing methods, the default first.
 METHODS = ("poisson", "ball-pivoting")
@@ -309,6 +312,7 @@ def _poisson(o3d, cloud, tree, points, spacing):
 
 def _largest_pieces(vertices, triangles, name) -> pv.PolyData:
     """The mesh of ``triangles`` without its islands of fewer than :data:`STRAY` of the vertices."""
+    import pyvista as pv
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 

@@ -10,7 +10,10 @@ its readers and filters into Python warnings and exceptions through observers.
 
 from __future__ import annotations
 
+import importlib.abc
+import importlib.util
 import logging
+import sys
 
 __all__ = ["route_vtk_messages"]
 
@@ -21,7 +24,8 @@ def route_vtk_messages() -> None:
     """Keep VTK's output window and log off stderr for the rest of the process (idempotent).
 
     The messages are kept in a ``vtkStringOutputWindow`` (``PVRELIEF_DEBUG=1``
-    leaves VTK's defaults in place, to see them).
+    leaves VTK's defaults in place, to see them). Before VTK is imported, this
+    is done as soon as it is (a job that never needs VTK never loads it).
 
     Examples
     --------
@@ -30,9 +34,38 @@ def route_vtk_messages() -> None:
     """
     import os
 
-    global _window
     if _window is not None or os.environ.get("PVRELIEF_DEBUG"):
         return
+    if "vtkmodules" in sys.modules:
+        _route()
+    elif not any(isinstance(finder, _RouteOnImport) for finder in sys.meta_path):
+        sys.meta_path.insert(0, _RouteOnImport())
+
+
+class _RouteOnImport(importlib.abc.MetaPathFinder):
+    """Routes VTK's messages right after the package ``vtkmodules`` is first imported, then leaves.
+
+    (The package, not ``vtkCommonCore``: the package puts a finder of its own first, which finds its modules.)
+    """
+
+    def find_spec(self, name, path, target=None):
+        if name != "vtkmodules":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)  # by the other finders
+        if spec is not None and spec.loader is not None:
+            load = spec.loader.exec_module
+
+            def exec_module(module):
+                load(module)
+                _route()
+
+            spec.loader.exec_module = exec_module
+        return spec
+
+
+def _route() -> None:
+    global _window
     from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
 
     _window = vtkStringOutputWindow()

@@ -18,8 +18,6 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
-import pyvista as pv
-
 from pvrelief import params
 from pvrelief._memory import release
 from pvrelief._opencl import device_variant, opencl_available, resolve_backend, warm_up
@@ -31,6 +29,7 @@ from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.combine.opencl import build_options as combine_options
 from pvrelief.decompose import decompose
+from pvrelief.grids import is_image, is_polydata
 
 #: The stages of :func:`relief`, in order.
 STAGES = ("decompose", "analyze", "combine")
@@ -132,11 +131,11 @@ def relief(
     params.check_backend(backend)
     analysis, combination = params.parameters(analysis, combination, **parameters)
     todo = stages(dataset)
-    if "decompose" in todo and isinstance(dataset, pv.ImageData):  # decompose splits surfaces only
+    if "decompose" in todo and is_image(dataset):  # decompose splits surfaces only
         raise ValueError(f"an image ({dataset.dimensions[0]} x {dataset.dimensions[1]} x {dataset.dimensions[2]} "
                          f"points) without a relief_height point array: a height field needs one "
                          f"(pvrelief.height_field(array) makes it)")
-    if analysis.relief_scale is not None and todo == ("analyze", "combine") and not isinstance(dataset, pv.ImageData):
+    if analysis.relief_scale is not None and todo == ("analyze", "combine") and not is_image(dataset):
         raise ValueError(f"relief_scale {analysis.relief_scale:g}: the dataset is already split into base and relief "
                          f"(it holds relief_height: a decomposed mesh); relief_scale only applies to a mesh that "
                          f"pvrelief.decompose splits and to a height field (its landform)")
@@ -151,7 +150,7 @@ def relief(
                             progress=staged(progress, todo.index("decompose"), n))
         release()  # the decomposition's temporaries, before the analysis's
         analysis = _smooth_surface_unmagnified(dataset, analysis)
-    if "analyze" in todo and not keep_fits and isinstance(dataset, pv.PolyData):  # a block of fits at a time
+    if "analyze" in todo and not keep_fits and is_polydata(dataset):  # a block of fits at a time
         result = relief_blocks(dataset, analysis, combination, backend=backend, progress_bar=progress_bar,
                                progress=staged(progress, todo.index("analyze"), n), own="decompose" in todo)
         release()

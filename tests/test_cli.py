@@ -12,6 +12,7 @@ import pyvista as pv
 
 import pvrelief
 from pvrelief import cli
+from pvrelief._opencl import opencl_available
 from pvrelief.shading.camera import auto_view, frame
 
 # Small and quick: few scales and directions (the defaults are for real scans).
@@ -328,6 +329,41 @@ def test_render_of_a_raster_seen_from_above_needs_no_vtk_rendering(tmp_path, gro
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]"
     assert (tmp_path / "g.png").is_file()
+
+
+@pytest.mark.skipif(not opencl_available(), reason="the bands of a raster are fitted on OpenCL")
+@pytest.mark.parametrize("suffix", [".npy", ".tif"])
+def test_the_commands_picture_of_a_raster_loads_neither_pyvista_nor_vtk_and_is_the_librarys(tmp_path, suffix):
+    # pvrelief.grids: the raster is held in NumPy; more cells than the filter's sample (its strips, then the
+    # bands) and a void (a transparent hole), at the default, automatic lengths
+    import rasterio
+    import skimage.io
+
+    y, x = np.mgrid[0:520, 0:530] * 1.0
+    height = 4 * np.sin(x / 47) * np.cos(y / 61) + 0.3 * np.sin(x / 3.1 + y / 4.3) + 0.2 * np.cos(x / 2.3 - y / 5.9)
+    height[200:230, 300:340] = np.nan
+    path = tmp_path / f"dem{suffix}"
+    if suffix == ".npy":
+        np.save(path, height)
+    else:
+        from affine import Affine
+
+        with rasterio.open(path, "w", driver="GTiff", width=530, height=520, count=1, dtype="float64",
+                           crs="EPSG:32633", transform=Affine(1.0, 0.0, 5e5, 0.0, -1.0, 4.1e6),
+                           nodata=np.nan) as raster:
+            raster.write(height[::-1], 1)
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "pvrelief", "render", str(path), "-o",
+                           str(tmp_path / "dem.png"), "-q"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    imported = [line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")]
+    assert "pyopencl" in imported and not [m for m in imported if m.split(".")[0] in ("pyvista", "vtkmodules")]
+    from pvrelief.shading.picture import picture
+
+    expected = picture(pvrelief.workflow.relief(pvrelief.read(path), keep_fits=False))
+    drawn = skimage.io.imread(tmp_path / "dem.png")
+    assert expected.shape == (1177, 1200, 4) and drawn.shape == expected.shape  # RGBA: the void is transparent
+    assert np.array_equal(drawn, expected)
+    assert (drawn[..., 3] == 0).mean() > 0.002 and drawn[..., :3].std() > 10
 
 
 def test_render_of_a_mesh_draws_with_vtk_without_pyvista_plotting(tmp_path, bumpy_ply):

@@ -289,6 +289,7 @@ def test_commands_refuse_an_output_that_is_their_input_before_any_work(capsys, t
 
     monkeypatch.setattr(pvrelief.workflow, "analyze_with", no_work)  # the names the commands call
     monkeypatch.setattr(cli.relief, "read", no_work)
+    monkeypatch.setattr(cli.relief, "read_grid", no_work)
     code, out, err = run(capsys, *argv, *FAST)
     assert code == 2, err
     assert out == "" and len(err.strip().splitlines()) == 1 and "refusing" in err
@@ -303,7 +304,8 @@ def test_an_unwritable_output_folder_fails_at_once_with_one_line(capsys, tmp_pat
         monkeypatch.setattr(render, "open_raster_source", lambda *a, **k: pytest.fail("the work started"))
     folder = unwritable_folder(tmp_path)
     monkeypatch.setattr(pvrelief.workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
-    monkeypatch.setattr(cli.relief, "read", lambda *a, **k: pytest.fail("the work started"))
+    for name in ("read", "read_grid"):
+        monkeypatch.setattr(cli.relief, name, lambda *a, **k: pytest.fail("the work started"))
     monkeypatch.setattr(pvrelief.datasets, "load_tablet", lambda *a, **k: pytest.fail("the work started"))
     suffix = {"demo": ".png", "render": ".png", "analyze": ".vti", "render-raster": ".tif"}[command]
     argv = [command] + ([] if command == "demo" else [dem["tif"]]) + ["-o", os.path.join(folder, "out" + suffix)]

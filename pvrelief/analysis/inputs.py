@@ -8,13 +8,17 @@ height field (``pv.ImageData`` of dimensions ``(nx, ny, 1)``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyvista as pv
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 from pvrelief._mesh import orient_triangles, vertex_normals
 from pvrelief._validate import check_cells, check_point_array
 from pvrelief.analysis.topology import MeshTopology, build_topology
+from pvrelief.grids import is_image, is_polydata
 
 
 @dataclass
@@ -206,13 +210,15 @@ def _get_valid(dataset, n_points: int) -> np.ndarray:
 def prepare(dataset) -> ReliefMesh | ReliefGrid:
     """Check ``dataset`` against the input contract and extract its relief."""
     check_dataset_type(dataset)
-    return _prepare_grid(dataset) if isinstance(dataset, pv.ImageData) else _prepare_mesh(dataset)
+    return _prepare_grid(dataset) if is_image(dataset) else _prepare_mesh(dataset)
 
 
 def check_dataset_type(dataset) -> None:
     """Refuse (``TypeError``) anything but a ``pyvista.PolyData`` or ``pyvista.ImageData``."""
-    if isinstance(dataset, (pv.PolyData, pv.ImageData)):
+    if is_image(dataset) or is_polydata(dataset):  # (a Grid: pvrelief.grids)
         return
+    import pyvista as pv
+
     if isinstance(dataset, pv.DataSet):
         raise TypeError(
             f"dataset must be a pyvista.PolyData surface or a 2D pyvista.ImageData height field, "
@@ -260,6 +266,8 @@ def _prepare_grid(grid: pv.ImageData) -> ReliefGrid:
 
 
 def _prepare_mesh(mesh: pv.PolyData) -> ReliefMesh:
+    import pyvista as pv
+
     if mesh.n_points == 0 or mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips() == 0:
         raise ValueError("dataset must be a surface with polygonal faces; it has none (points or lines only?)")
     check_cells(mesh, "dataset")

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pvrelief._sparse import pool
+
 #: The Gaussian's sigma, in relief scales: exp(-(sigma k)^2 / 2) = 1/2 at k = 1 / scale, where
 #: decompose's filter 1 / (1 + (scale k)^4) is one half.
 SIGMA_PER_SCALE = float(np.sqrt(2.0 * np.log(2.0)))
@@ -98,13 +100,17 @@ def landform(height: np.ndarray, valid: np.ndarray, dx: float, dy: float, scale:
 
         wy = [along(gy, oy, ny, ry, a) for a in range(3)]
         wx = [along(gx, ox, nx, rx, a) for a in range(3)]
-    else:
-        w_f = np.fft.rfft2(valid.astype(np.float64), size)
-        moments = [correlate(w_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0), (0, 2), (1, 1), (2, 0))]
-        del w_f
-    z_f = np.fft.rfft2(z, size)
-    z0, zx, zy = (correlate(z_f, ay, ax) for ay, ax in ((0, 0), (0, 1), (1, 0)))
-    del z_f
+    # the transforms side by side on the cores (NumPy's FFT releases the GIL): the same values, sooner
+    heights = pool().submit(np.fft.rfft2, z, size)
+
+    def correlations(data_spectrum, moments):
+        return list(pool().map(lambda a: correlate(data_spectrum, *a), moments))
+
+    if not complete:
+        moments = correlations(np.fft.rfft2(valid.astype(np.float64), size),
+                               ((0, 0), (0, 1), (1, 0), (0, 2), (1, 1), (2, 0)))
+    z0, zx, zy = correlations(heights.result(), ((0, 0), (0, 1), (1, 0)))
+    del heights
     floor = 1e-6 * (gy.sum() * gx.sum())
     out = np.empty((ny, nx))
     # A few rows at a time: the dozen temporaries of the solve stay in the cache, never whole (ny, nx) arrays.

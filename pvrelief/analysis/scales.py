@@ -29,6 +29,7 @@ import warnings
 import numpy as np
 
 from pvrelief import params
+from pvrelief._sparse import pool
 
 #: The side of the windows :func:`detail_length` reads, in cells, and the most windows it reads.
 _WINDOW = 256
@@ -79,16 +80,22 @@ def detail_length(height, valid, dx: float, dy: float) -> float:
     taper = np.outer(np.hanning(w), np.hanning(w))
     yy, xx = (axis.ravel() / w for axis in np.mgrid[0:w, 0:w])
     plane = np.column_stack([np.ones(w * w), yy, xx])
-    energy = np.zeros((w, w))
-    for part, mask in zip(parts, masks):
+
+    def power(window):  # the window's power spectrum, None where it has too little data
+        part, mask = window
         z = np.asarray(part, dtype=np.float64)
         present = np.isfinite(z) if mask is None else np.isfinite(z) & (np.asarray(mask) != 0)
         if present.mean() < 0.9:
-            continue
+            return None
         z = np.where(present, z, np.nanmean(np.where(present, z, np.nan)))
         coefficients, *_ = np.linalg.lstsq(plane, z.ravel(), rcond=None)
         z = z - (plane @ coefficients).reshape(w, w)  # the window's tilt is no relief
-        energy += np.abs(np.fft.fft2(z * taper)) ** 2
+        return np.abs(np.fft.fft2(z * taper)) ** 2
+
+    energy = np.zeros((w, w))
+    for spectrum in pool().map(power, zip(parts, masks)):  # on every core; summed in the windows' order
+        if spectrum is not None:
+            energy += spectrum
     curvature = (energy * frequency**4).ravel()
     if not curvature.sum() > 0:
         return float(min(dx, dy))

@@ -9,9 +9,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pyvista as pv
 
-from pvrelief import datasets, params, workflow
+from pvrelief import params, workflow
 from pvrelief._opencl import warm_up
 from pvrelief.cli import displaced
 from pvrelief.cli.options import (
@@ -35,10 +34,10 @@ from pvrelief.cli.options import (
     scale_lengths_text,
     wrap,
 )
-from pvrelief.export import saved_data
 from pvrelief.formats import reads_height_field
 from pvrelief.gltf import ENCODINGS
-from pvrelief.io import read
+from pvrelief.grids import is_image
+from pvrelief.io import read, read_grid
 from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
 from pvrelief.shading.cells import LITSPHERE_PROGRAM
@@ -193,15 +192,16 @@ def add_commands(commands, common):
 # -- steps ------------------------------------------------------------------------------------
 
 
-def _read(path, log, options=None):
-    """Read INPUT: a file, or point clouds (a folder, a list) as one mosaic."""
+def _read(path, log, options=None, *, grid=False):
+    """Read INPUT: a file, or point clouds (a folder, a list) as one mosaic; a height field as a
+    :class:`pvrelief.grids.Grid` if ``grid``."""
     paths = path if isinstance(path, list) else [path]
     for each in paths:
         if not Path(each).exists():
             raise UsageError(f"{each}: no such file")
     start = log.step()
-    dataset = read(path, **(options or {}))
-    kind = "height field %d x %d" % dataset.dimensions[:2] if isinstance(dataset, pv.ImageData) else "mesh"
+    dataset = (read_grid if grid else read)(path, **(options or {}))
+    kind = "height field %d x %d" % dataset.dimensions[:2] if is_image(dataset) else "mesh"
     name = path if not isinstance(path, list) else f"{len(path)} inputs ({path[0]}, ...)"
     log.done(start, f"read {name}: {kind}, {dataset.n_points:,} points")
     return dataset
@@ -220,11 +220,12 @@ def _one_input(inputs):
     return list(inputs)
 
 
-def _read_for_relief(path, args, log):
-    """Read INPUT; options that do not fit the analysis to come fail before the reading, or before the analysis."""
+def _read_for_relief(path, args, log, *, grid=False):
+    """Read INPUT (``grid``: see :func:`_read`); options that do not fit the analysis to come fail before the
+    reading, or before the analysis."""
     if isinstance(path, list) or Path(path).suffix.lower() not in (".vtp", ".vti", ".vtk"):  # no saved fits
         check_scale_weights(args, parameters(args)[0].n_scales)
-    dataset = _read(path, log, input_options(args))
+    dataset = _read(path, log, input_options(args), grid=grid)
     _check_saved_analysis(dataset, path, args)
     return dataset
 
@@ -307,7 +308,7 @@ def _relief(dataset, args, log, *, keep_fits=False):
 
 def _render(dataset, output, args, log):
     start = log.step()
-    if isinstance(dataset, pv.ImageData) and Path(output).suffix.lower() in (".tif", ".tiff"):
+    if is_image(dataset) and Path(output).suffix.lower() in (".tif", ".tiff"):
         from pvrelief.shading.georeferenced import write_picture
 
         if "relief_crs" not in dataset.field_data:
@@ -340,7 +341,7 @@ def _check_products_path(path, inputs=()):
 def _write_products(dataset, path, log):
     from pvrelief.raster import write_products
 
-    if not isinstance(dataset, pv.ImageData):
+    if not is_image(dataset):
         raise UsageError(f"{path}: GeoTIFF products need a raster or point-cloud input, not a mesh")
     start = log.step()
     write_products(dataset, path)
@@ -359,6 +360,8 @@ def _check_picture_path(path, inputs=()):
 
 def _demo(args, log):
     _check_picture_path(args.output)
+    from pvrelief import datasets
+
     start = log.step()
     try:
         tablet = datasets.load_tablet(resolution=args.resolution)
@@ -442,11 +445,12 @@ def _render_one(source, output, args, log):
     if args.displacement is not None:  # a base mesh and its displacement map, shaded per pixel
         displaced.render_one(source, output, args, log)
         return
-    dataset = [_read_for_relief(source, args, log)]  # held in a list, which _relief empties: the scan can go
-    if args.products is not None and not isinstance(dataset[0], pv.ImageData):
+    # held in a list, which _relief empties: the scan can go
+    dataset = [_read_for_relief(source, args, log, grid=_drawn_without_vtk(source, output, args))]
+    if args.products is not None and not is_image(dataset[0]):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
     color_by = getattr(args, "color_by", None) or ""
-    if isinstance(dataset[0], pv.ImageData) and args.style in TOP_DOWN_STYLES and args.backend != "numpy":
+    if is_image(dataset[0]) and args.style in TOP_DOWN_STYLES and args.backend != "numpy":
         warm_up(lambda: [LITSPHERE_PROGRAM])  # the picture's kernel, built while the analysis runs
     dataset = _relief(dataset, args, log, keep_fits=color_by.partition(":")[0] == "relief_fits")
     _render(dataset, output, args, log)
@@ -455,14 +459,27 @@ def _render_one(source, output, args, log):
         _write_products(dataset, args.products, log)
 
 
+def _drawn_without_vtk(source, output, args) -> bool:
+    """Whether INPUT is a raster file whose picture is drawn seen from above in a lit-sphere style
+    (:mod:`pvrelief.shading.topdown`), analysed band by band on OpenCL: then it is read as a
+    :class:`pvrelief.grids.Grid`, and neither PyVista nor VTK is imported (a quarter of the time of a DEM's job)."""
+    from pvrelief._opencl import opencl_available
+
+    return (not isinstance(source, list) and reads_height_field(source) and Path(source).is_file()
+            and Path(output).suffix.lower() not in (".tif", ".tiff") and args.products is None
+            and args.style in TOP_DOWN_STYLES and args.view in ("auto", "+z") and args.background == "white"
+            and not getattr(args, "color_by", None) and args.backend != "numpy" and opencl_available())
+
+
 def _expand_inputs(paths):
     """The input files: each path, or the readable files of each folder (sorted)."""
     from pvrelief.io import readable_suffixes
 
-    readable = readable_suffixes()
+    readable = None  # (PyVista's table of readers: only for a folder)
     files = []
     for path in map(Path, paths):
         if path.is_dir():
+            readable = readable_suffixes() if readable is None else readable
             found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in readable)
             if not found:
                 raise UsageError(f"{path}: no mesh or raster files in this folder")
@@ -543,7 +560,7 @@ def _analyze_command(args, log):
     if raster and suffix == ".vtp":
         raise UsageError(f"{args.output}: {name} is a raster (a height field), save it as .vti or .tif")
     dataset = _read_for_relief(source, args, log)
-    grid = isinstance(dataset, pv.ImageData)
+    grid = is_image(dataset)
     if suffix not in (".ply", ".glb") and grid == (suffix == ".vtp"):
         kind, expected = ("a height field", ".vti or .tif") if grid else ("a mesh", ".vtp")
         raise UsageError(f"{args.output}: {name} is {kind}, save it as {expected}")
@@ -568,7 +585,7 @@ def _analyze_command(args, log):
         except ImportError as error:
             raise UsageError(f"--encoding draco: {error}") from None
     else:
-        from pvrelief.export import save_vtk
+        from pvrelief.export import save_vtk, saved_data
 
         save_vtk(saved_data(dataset, geometry=args.geometry, fits=args.fits, scan=scan), args.output)
     log.done(start, f"save {args.output}")

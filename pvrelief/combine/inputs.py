@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pyvista as pv
 
 from pvrelief import params
+from pvrelief.grids import is_dataset, is_image
 
 
 @dataclass
@@ -56,7 +56,7 @@ def support_length(scales, spacing) -> float:
 
 def read_analysis(analysis) -> Analysis:
     """Check ``analysis`` (the result of :func:`pvrelief.analyze`) and gather its arrays."""
-    if not isinstance(analysis, pv.DataSet):
+    if not is_dataset(analysis):
         raise TypeError(f"analysis must be a pyvista.DataSet returned by pvrelief.analyze(), got {type(analysis)}")
     if "relief_fits" not in analysis.point_data:
         raise ValueError("analysis has no point array 'relief_fits': pass the result of pvrelief.analyze()")
@@ -101,6 +101,6 @@ def read_analysis(analysis) -> Analysis:
         float(spacing[0]),
         vertical_scale,
     )
-    row_length = int(analysis.dimensions[0]) if isinstance(analysis, pv.ImageData) else None
+    row_length = int(analysis.dimensions[0]) if is_image(analysis) else None
     return Analysis(fits, frame, base_normal, n_directions, scales, half_support, key, owners, vertical_scale,
                     row_length)

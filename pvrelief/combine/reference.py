@@ -16,8 +16,8 @@ from pvrelief.params import (
     CONFIDENCE_WEIGHT,
     FEATURE_FILTER_QUANTILES,
     FEATURE_FILTER_SAMPLE,
-    GRID_FILTER_SAMPLE,
     FILTER_TONE_FLOOR,
+    GRID_FILTER_SAMPLE,
     MIN_FEATURE_MEASURE,
     CombineParameters,
 )

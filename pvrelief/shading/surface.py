@@ -8,13 +8,18 @@ caller's dataset is never modified: a new ``PolyData`` holds what the GPU needs.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pyvista as pv
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 from pvrelief import arrays, workflow
 from pvrelief._validate import check_point_array
 from pvrelief.analysis.inputs import grid_normals
 from pvrelief.combine.inputs import support_length as mean_support
+from pvrelief.grids import is_image, is_polydata
 from pvrelief.shading.normals import enhanced_shading_normal
 from pvrelief.shading.texels import is_textured
 
@@ -23,8 +28,8 @@ COMBINED_ARRAYS = {array.name: array.components for array in arrays.SHADED}
 
 
 def is_height_field(dataset) -> bool:
-    """Whether ``dataset`` is a 2D ``ImageData`` of dimensions ``(nx, ny, 1)``."""
-    return isinstance(dataset, pv.ImageData) and dataset.dimensions[2] == 1
+    """Whether ``dataset`` is a 2D ``ImageData`` (or :class:`pvrelief.grids.Grid`) of dimensions ``(nx, ny, 1)``."""
+    return is_image(dataset) and dataset.dimensions[2] == 1
 
 
 def check_dataset(dataset) -> None:
@@ -35,10 +40,10 @@ def check_dataset(dataset) -> None:
             raise ValueError(f"dataset: a height field needs at least 2 x 2 points, "
                              f"got dimensions {dataset.dimensions}")
         return
-    if isinstance(dataset, pv.ImageData):
+    if is_image(dataset):
         raise ValueError(f"dataset: an ImageData must be a height field of dimensions (nx, ny, 1), "
                          f"got {dataset.dimensions}")
-    if not isinstance(dataset, pv.PolyData):
+    if not is_polydata(dataset):
         raise TypeError(f"dataset must be a pyvista.PolyData or a 2D pyvista.ImageData, got {type(dataset).__name__}")
     if dataset.GetNumberOfPolys() + dataset.GetNumberOfStrips() == 0:
         raise ValueError("dataset has no faces: a surface (polygons or strips) is needed for shading")
@@ -88,6 +93,8 @@ def relief_surface(dataset, *, triangles=None, length=None) -> pv.PolyData:
     detailed surface's bounds, whose twentieth is the length of radiance
     scaling when the dataset has no analysis (default: this surface's).
     """
+    import pyvista as pv
+
     check_dataset(dataset)
     n = dataset.n_points
     data = dataset.point_data
@@ -174,6 +181,8 @@ def piece_ranges(dataset, size=None) -> list | None:
     (``relief_detail_normal``, and ``relief_base_normal`` with heights)
     is cut into consecutive runs of at most ``size`` (default :data:`PIECE_TRIANGLES`) triangles.
     """
+    import pyvista as pv
+
     size = PIECE_TRIANGLES if size is None else size
     if is_height_field(dataset) or not isinstance(dataset, pv.PolyData):
         return None
@@ -202,6 +211,8 @@ def shared_pieces(surface, size) -> list:
     pixel for pixel (``tests/test_viewer.py``). Write new values into the
     arrays of ``surface`` in place: the pieces draw them.
     """
+    import pyvista as pv
+
     faces = np.asarray(surface.regular_faces)
     cuts = np.linspace(0, len(faces), -(-len(faces) // size) + 1).astype(np.int64)
     pieces = []
@@ -242,6 +253,8 @@ def _triangle_cells(tris):
 
 def _with_cells(points, cells) -> pv.PolyData:
     """A PolyData of ``points`` and the triangles of the VTK cell array ``cells`` (shared, not copied)."""
+    import pyvista as pv
+
     surface = pv.PolyData()
     surface.points = points
     surface.SetPolys(cells)

@@ -60,6 +60,7 @@ def no_work(monkeypatch):
 
     monkeypatch.setattr(pvrelief.workflow, "analyze_with", fail)
     monkeypatch.setattr(cli.relief, "read", fail)
+    monkeypatch.setattr(cli.relief, "read_grid", fail)
 
 
 # -- 1. the output is a file an input reads ---------------------------------------------------
