@@ -194,8 +194,11 @@ def _read(path, *, spacing, nodata, base_scale, vertical_exaggeration, classes, 
                 raise ValueError(f"nodata: a raster option, but {str(path)!r} is a point cloud")
             return _read_point_cloud(path, found, spacing, classes, max_hole, options)
         return _read_raster(path, found, spacing, nodata, options)
+    saved = path.suffix.lower() in (".vti", ".vtk", ".vtr", ".vts")  # (may hold a saved height field)
     _refuse_options(path, spacing=spacing, nodata=nodata, base_scale=base_scale,
-                    vertical_exaggeration=vertical_exaggeration, what="a mesh (see decompose(mesh, scale=...))")
+                    vertical_exaggeration=vertical_exaggeration,
+                    what="a VTK dataset, read as it was saved (a height field keeps its own cells and heights)"
+                    if saved else "a mesh (see decompose(mesh, scale=...))")
     return _read_mesh(path, found, method)
 
 

@@ -128,6 +128,9 @@ MAX_SCALE_WEIGHT = 1e6
 # -- shading -----------------------------------------------------------------------------------
 #: The largest side of a picture, in pixels (OpenGL's usual largest render buffer).
 MAX_PICTURE_SIDE = 16384
+#: The smallest side of a picture, in pixels: a narrower one frames the object into a few pixels (and shows the
+#: background).
+MIN_PICTURE_SIDE = 16
 #: About what a picture costs per pixel while it is drawn: the render buffers (colour and depth), the copies
 #: of the screenshot and of the saved image, or the top-down path's float arrays per pixel.
 PICTURE_BYTES_PER_PIXEL = 64
@@ -241,7 +244,8 @@ def check_spacing(spacing, name: str = "spacing") -> float:
 
 
 def check_picture_size(size, name: str = "size") -> tuple[int, int]:
-    """Return ``size`` as ``(width, height)`` in pixels, each in ``[1, MAX_PICTURE_SIDE]``, that fits in memory."""
+    """Return ``size`` as ``(width, height)`` in pixels, each in ``[MIN_PICTURE_SIDE, MAX_PICTURE_SIDE]``, that fits
+    in memory."""
     message = f"{name} must be a pair (width, height) of pixel counts, got {size!r}"
     if isinstance(size, (str, bytes)):
         raise TypeError(message)
@@ -252,6 +256,9 @@ def check_picture_size(size, name: str = "size") -> tuple[int, int]:
     if len(values) != 2:
         raise ValueError(message)
     width, height = (check_positive_int(v, name) for v in values)
+    if min(width, height) < MIN_PICTURE_SIDE:
+        raise ValueError(f"{name} must be at least {MIN_PICTURE_SIDE} pixels a side (the object is framed to fit the "
+                         f"picture: in fewer it shows next to nothing), got {width} x {height}")
     if max(width, height) > MAX_PICTURE_SIDE:
         raise ValueError(f"{name} must be at most {MAX_PICTURE_SIDE} pixels a side, got {width} x {height}")
     check_allocation(width * height * PICTURE_BYTES_PER_PIXEL, f"{name}: a picture of {width} x {height} pixels")

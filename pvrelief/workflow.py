@@ -18,11 +18,13 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
+import numpy as np
+
 from pvrelief import params
 from pvrelief._memory import release
 from pvrelief._opencl import device_variant, opencl_available, resolve_backend, warm_up
 from pvrelief._progress import check_progress, staged
-from pvrelief.analysis.api import analyze_with
+from pvrelief.analysis.api import analyze_with, valid_fits
 from pvrelief.analysis.inputs import check_dataset_type, relief_per_edge
 from pvrelief.blocks import relief_bands, relief_blocks
 from pvrelief.combine.api import combine_with, combined, prepare
@@ -141,6 +143,8 @@ def relief(
                          f"pvrelief.decompose splits and to a height field (its landform)")
     if todo != ("combine",):  # bad combination parameters fail before the long stages
         combination.for_scales(analysis.n_scales)
+    else:
+        _warn_if_stored_fits_invalid(dataset)
     n = len(todo)
     if "analyze" in todo and backend != "numpy":  # the device and the combination's kernels, found meanwhile
         warm_up(lambda: [("combine.cl", combine_options(analysis.directions, analysis.n_scales,
@@ -191,6 +195,18 @@ def _smooth_surface_unmagnified(relief, analysis: params.AnalysisParameters) -> 
                   f"scale 1, not magnified into features (give vertical_scale= to magnify them)", RuntimeWarning,
                   stacklevel=3)
     return dataclasses.replace(analysis, vertical_scale=1.0)
+
+
+def _warn_if_stored_fits_invalid(analysis) -> None:
+    """Warn, as the analysis does, when fewer than half of a saved analysis's fits are valid."""
+    fits = np.asarray(analysis.point_data["relief_fits"])
+    if fits.size % 5:  # (read_analysis refuses it, with its reason)
+        return
+    valid, total = valid_fits(fits.reshape(-1, 5))
+    if valid < 0.5 * total:
+        warnings.warn(f"only {100 * valid / total:.1f}% of the stored fits (relief_fits) are valid: the picture shows "
+                      f"little relief (analyse the relief dataset again, with shorter scale lengths if its slices "
+                      f"reach past its borders)", stacklevel=3)
 
 
 def _combine_once(analysis, combination, *, backend):

@@ -328,6 +328,10 @@ def _render(dataset, output, args, log):
     drawn = picture(dataset, style=args.style, size=args.size, view=args.view, light=getattr(args, "light", None),
                     background=getattr(args, "background", "white"), color_by=color_by, lambda_=args.lambda_,
                     enhancement=args.enhancement)
+    if drawn.shape[2] == 4 and not drawn[..., 3].any():  # a raster's cells are drawn where 3 neighbours hold data
+        valid = int(np.count_nonzero(dataset.point_data["relief_valid"]))
+        raise UsageError(f"nothing to draw: no cell of the raster has three valid neighbours to be drawn with (it "
+                         f"holds {valid:,} valid cell{'s' if valid != 1 else ''})")
     save_picture(drawn, output)
     log.done(start, "render: %s style, %d x %d pixels" % (args.style, drawn.shape[1], drawn.shape[0]))
 

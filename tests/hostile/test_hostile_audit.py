@@ -223,3 +223,49 @@ def test_render_raster_refuses_outputs_that_cannot_fit_on_the_disk_before_the_wo
     line = one_line_error(*run(capsys, "render-raster", dem, "-o", out, *FAST))
     assert "GiB free" in line and "pic.tif" in line
     assert out.read_bytes() == b"an earlier picture" and leftovers(tmp_path) == []
+
+
+# -- the audit of 2026-12-25's leftovers ---------------------------------------------------------
+
+
+def test_a_raster_with_no_cell_to_draw_is_refused_not_written_transparent(capsys, tmp_path):
+    heights = np.full((40, 40), np.nan)
+    heights[20, 20] = 1.0  # one valid cell: no triangle has three valid corners
+    path = tmp_path / "one.npy"
+    np.save(path, heights)
+    code, out, err = run(capsys, "render", path, "-o", tmp_path / "one.png", *FAST)
+    assert code == 2 and out == "", err
+    assert err.strip().splitlines()[-1] == ("pvrelief: error: nothing to draw: no cell of the raster has three "
+                                            "valid neighbours to be drawn with (it holds 1 valid cell)")
+    assert not (tmp_path / "one.png").exists() and leftovers(tmp_path) == []
+    heights[20:23, 20:23] = 1.0  # a block of 3 x 3: drawn
+    np.save(path, heights)
+    code, out, err = run(capsys, "render", path, "-o", tmp_path / "nine.png", *FAST)
+    assert code == 0 and (tmp_path / "nine.png").is_file(), err
+
+
+def test_a_picture_narrower_than_the_least_side_is_refused(capsys, raster, tmp_path):
+    line = one_line_error(*run(capsys, "render", raster, "--size", 1, 1000, "-o", tmp_path / "x.png", *FAST))
+    assert "at least 16 pixels a side" in line and "1 x 1000" in line
+    with pytest.raises(ValueError, match="at least 16 pixels a side"):
+        pvrelief.screenshot(pvrelief.height_field(np.zeros((8, 8))), tmp_path / "y.png", window_size=(15, 200))
+
+
+def test_stored_fits_that_are_mostly_invalid_are_warned_of_when_combined_again(tmp_path):
+    analysis = pvrelief.analyze(pvrelief.height_field(np.random.default_rng(1).normal(size=(24, 24))),
+                                scales=(5, 9), directions=4, backend="numpy")
+    fits = np.array(analysis["relief_fits"])
+    fits[: len(fits) * 3 // 4] = np.nan
+    analysis["relief_fits"] = fits
+    analysis.save(tmp_path / "saved.vti")
+    share = 100 * np.isfinite(fits.reshape(-1, 5)[:, 4]).mean()  # (some near the borders were invalid already)
+    assert 0 < share < 25
+    with pytest.warns(UserWarning, match=rf"only {share:.1f}% of the stored fits \(relief_fits\) are valid"):
+        workflow.relief(pv.read(tmp_path / "saved.vti"), backend="numpy")
+
+
+def test_raster_options_for_a_saved_height_field_name_it_as_such(capsys, tmp_path):
+    path = tmp_path / "saved.vti"
+    pvrelief.height_field(np.zeros((8, 8))).save(path)
+    line = one_line_error(*run(capsys, "render", path, "--cell-size", 1, "-o", tmp_path / "x.png", *FAST))
+    assert "is a VTK dataset, read as it was saved" in line and "mesh" not in line
