@@ -26,6 +26,9 @@ if "paraview" in sys.modules:
 
     vtkOutputWindow.SetInstance(_window)
 
+if not _program:  # a library user's import: PyVista now, so that offscreen is set on it, not in the environment
+    import pyvista  # noqa: F401, E402
+
 from pvrelief._display import offscreen_without_display  # noqa: E402
 
 offscreen_without_display()  # before anything opens a render window: no "bad X server connection"
