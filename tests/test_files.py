@@ -267,8 +267,11 @@ def test_a_picture_with_little_to_show_says_why(capsys, tmp_path, case, needle):
         sliver.save(path)
     cell = ["--cell-size", 1] if path.suffix == ".tif" else []  # a TIFF without georeferencing
     code, out, err = run(capsys, "render", path, "-o", tmp_path / "o.png", "--size", 200, 100, *cell, *FAST)
-    assert code == 0, err
     assert "pvrelief: warning: " in err and needle in err
+    if case == "one pixel":  # then nothing can be drawn: refused, after the warning that says why
+        assert code == 2 and err.strip().splitlines()[-1].startswith("pvrelief: error: nothing to draw"), err
+    else:
+        assert code == 0, err
 
 
 def mixed_ply(path, faces, *, flags=False):
