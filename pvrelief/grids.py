@@ -70,15 +70,6 @@ class Grid:
             theirs.update({name: np.array(values) if deep else values for name, values in mine.items()})
         return other
 
-    def to_pyvista(self):
-        """The ``pyvista.ImageData`` of this grid, with its arrays."""
-        import pyvista as pv
-
-        image = pv.ImageData(dimensions=self.dimensions, spacing=self.spacing, origin=self.origin)
-        image.point_data.update(self.point_data)
-        image.field_data.update(self.field_data)
-        return image
-
 
 def is_dataset(dataset) -> bool:
     """Whether ``dataset`` is a :class:`Grid` or a ``pyvista.DataSet``."""

@@ -133,20 +133,20 @@ def read(
     >>> pvrelief.read(path, spacing=(30.0, 20.0)).spacing
     (30.0, 20.0, 1.0)
     """
-    return _read(path, spacing=spacing, nodata=nodata, base_scale=base_scale,
+    return _read(path, grid=None, spacing=spacing, nodata=nodata, base_scale=base_scale,
                  vertical_exaggeration=vertical_exaggeration, classes=classes, max_hole=max_hole,
-                 mesh_from_points=mesh_from_points, grid=None)
+                 mesh_from_points=mesh_from_points)
 
 
 def read_grid(path, **options) -> Grid:
     """:func:`read` of a raster file or a point cloud, as a :class:`pvrelief.grids.Grid`: the same arrays,
     without VTK. The options are :func:`read`'s; ``path`` must be read as a height field
     (:func:`pvrelief.formats.reads_height_field`)."""
-    return _read(path, **{"spacing": None, "nodata": None, "base_scale": None, "vertical_exaggeration": 1.0,
-                          "classes": "auto", "max_hole": None, "mesh_from_points": None, **options}, grid=Grid)
+    return _read(path, grid=Grid, **options)
 
 
-def _read(path, *, spacing, nodata, base_scale, vertical_exaggeration, classes, max_hole, mesh_from_points, grid):
+def _read(path, *, grid, spacing=None, nodata=None, base_scale=None, vertical_exaggeration=1.0, classes="auto",
+          max_hole=None, mesh_from_points=None):
     """:func:`read`, a height field made as ``grid`` (``None``: ``pyvista.ImageData``)."""
     if grid is None:
         import pyvista as pv
