@@ -136,8 +136,11 @@ MIN_PICTURE_SIDE = 16
 PICTURE_BYTES_PER_PIXEL = 64
 #: The shading style of every picture (see :mod:`pvrelief.shading.styles`).
 STYLE = "combined"
-#: Accessibility exponent, as in the paper's Figure 9.
-LAMBDA = 8.0
+#: Accessibility exponent. The paper's Figure 9 takes 8; on scans that darkens the bust's own forms (eye sockets,
+#: nostrils) as much as its carving: chosen on the legibility suite's tune half, 1 / 2 / 3 / 4 / 5 / 6 / 8 gave the
+#: scans 0.8815 / 0.882 / 0.8825 / 0.8825 / 0.882 / 0.8805 / 0.878 (mean AUC), the height fields at most 0.003 apart;
+#: the tune mean 0.8996 at 8, 0.9004 at 4 (docs/math.md 6.6).
+LAMBDA = 4.0
 #: Radiance-scaling strength: at 0.5 the style showed 1 % more detail than plain on a DEM (TM1), at 1 5 %
 #: (benchmarks/bench_style_detail.py), the combined style's legibility unchanged.
 ENHANCEMENT = 1.0

@@ -50,7 +50,7 @@ def add_relief(plotter, dataset, *, style=params.STYLE, name=None, reset_camera=
             Pictures keyed by ``"convex"``, ``"inflection"``, ``"concave"``, ``"base"``:
             an image path or an ``(h, w, 3)`` array each; missing keys take the
             package's defaults (:func:`pvrelief.shading.default_litspheres`).
-        lambda_ : float, default: 8.0
+        lambda_ : float, default: 4.0
             Exponent of the visibility (accessibility and combined styles).
         enhancement : float, default: 1.0
             Strength of radiance scaling, ``sigma = tanh(-enhancement * C * L)``
