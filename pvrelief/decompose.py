@@ -96,7 +96,7 @@ def decompose(mesh, *, scale=None, method="bilaplacian", progress_bar=False, pro
         bump pattern of wavelength ``2 pi scale`` goes half into the base and
         half into the relief; at half that wavelength (features about
         ``1.6 scale`` wide) 94% goes into the relief, at twice that wavelength
-        94% stays in the base. Default: ``pvrelief.params.RELIEF_SCALE_FRACTION`` (1%) of the
+        94% stays in the base. Default: ``pvrelief.params.RELIEF_SCALE_FRACTION`` (0.75%) of the
         bounding-box diagonal, which separates the hair locks of a marble head
         or the ornaments of a crown from the shape they sit on.
     method : str, default: "bilaplacian"

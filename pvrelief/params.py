@@ -11,7 +11,7 @@ Examples
 --------
 >>> from pvrelief import params
 >>> params.SCALE_LENGTHS, params.STYLE, params.LAMBDA, params.ENHANCEMENT
-('auto', 'combined', 8.0, 1.0)
+('auto', 'combined', 4.0, 1.0)
 >>> params.check_scales([9, 5])
 (5, 9)
 """
@@ -27,8 +27,10 @@ import numpy as np
 from pvrelief._validate import check_allocation, check_choice, check_positive_float, check_positive_int
 
 # -- decompose ---------------------------------------------------------------------------------
-#: ``scale`` of :func:`pvrelief.decompose` when not given, as a fraction of the bounding-box diagonal.
-RELIEF_SCALE_FRACTION = 0.01
+#: ``scale`` of :func:`pvrelief.decompose` when not given, as a fraction of the bounding-box diagonal. Chosen on the
+#: legibility suite's tune scans (mean AUC): 0.5 / 0.6 / 0.75 / 0.85 / 1% gave 0.879 / 0.8845 / 0.8865 / 0.8855 /
+#: 0.8825 (docs/math.md 1.1); igea against igea Loop-subdivided once, memberships 0.0196 apart (0.0194 at 1%).
+RELIEF_SCALE_FRACTION = 0.0075
 
 # -- analyze -----------------------------------------------------------------------------------
 #: The scales as lengths (``scale_lengths``): ``"auto"`` chooses them from the data
@@ -73,8 +75,9 @@ MAX_DIRECTIONS = 360
 #: sixth power, which leave float32's range beyond about 1e-13 and 1e13 (features lost); a margin of 1000.
 SPACING_RANGE = (1e-10, 1e10)
 #: Below this RMS relief, in mean edge lengths, a surface that :func:`pvrelief.decompose` split is smooth at its
-#: tessellation (a tessellated sphere's is 1e-4, a torus's 6e-4; the scans of the bench data's 0.3-1; a
-#: cylinder's or an ellipsoid's 5e-3, where the base does not quite follow the ends' bends): its "relief" is its
+#: tessellation (at the default relief scale a tessellated sphere's is 6.5e-5, a torus's 1.6e-4; the scans of the
+#: bench data's 0.2-1; a cylinder's 1e-3 and an ellipsoid's 1.3e-2, where the base does not quite follow the ends'
+#: bends; at a relief scale of 1%: 1e-4, 6e-4, 0.3-1, 1.2e-3, 5e-3): its "relief" is its
 #: facets' departure from the base, which the automatic vertical scale would magnify 1e5 times into features.
 #: Such a surface is analysed at vertical scale 1 (:func:`pvrelief.workflow.relief`).
 SMOOTH_RELIEF_PER_EDGE = 1e-3
@@ -418,7 +421,7 @@ class AnalysisParameters:
         The factor on the heights for the analysis (docs/math.md 6.1).
     relief_scale : float or None
         The largest feature that counts as relief: ``scale`` of
-        :func:`pvrelief.decompose` for a mesh without heights (``None``: 1% of
+        :func:`pvrelief.decompose` for a mesh without heights (``None``: 0.75% of
         its bounding-box diagonal); for a height field, the landform smoothed
         over it is taken out before the fits (``None``: :data:`LANDFORM_FACTOR`
         times the largest scale length; 0: the heights are relief as given).

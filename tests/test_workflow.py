@@ -85,8 +85,8 @@ def test_a_surface_without_relief_at_its_tessellation_is_not_magnified_into_feat
     magnify it 1e5 times into convexities and concavities. It is analysed at vertical scale 1 instead, with a
     warning; a sphere with real bumps is still magnified and shows them."""
     smooth = pv.Sphere(theta_resolution=60, phi_resolution=60)
-    with pytest.warns(RuntimeWarning, match=r"next to no relief \(its RMS is 9.9e-05 of an edge length\) at its "
-                                            r"tessellation"):
+    with pytest.warns(RuntimeWarning, match=r"next to no relief \(its RMS is [0-9.]+e-0[5-9] of an edge length\) at "
+                                            r"its tessellation"):
         out = workflow.relief(smooth, directions=4, backend="numpy")
     assert float(out.field_data["relief_vertical_scale"][0]) == 1.0
     assert np.abs(out["relief_membership"][:, 1] - 1.0).max() < 0.05  # inflection everywhere: no colour

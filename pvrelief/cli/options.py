@@ -207,7 +207,7 @@ def add_relief_scale_option(group):
     group.add_argument(
         "--relief-scale", action=Given, type=non_negative_float, default=None, metavar="L",
         help="the largest feature size that counts as relief, in the data's unit: for a mesh without "
-        "relief_height, its split into base and relief (default: 1%% of the bounding-box diagonal); for a raster, "
+        "relief_height, its split into base and relief (default: 0.75%% of the bounding-box diagonal); for a raster, "
         "its landform smoothed over L is taken out before the fits (default: half the largest scale length; 0: "
         "none)",
     )
