@@ -198,15 +198,20 @@ def _smooth_surface_unmagnified(relief, analysis: params.AnalysisParameters) -> 
 
 
 def _warn_if_stored_fits_invalid(analysis) -> None:
-    """Warn, as the analysis does, when fewer than half of a saved analysis's fits are valid."""
+    """Warn, as the analysis does, when fewer than half of a saved analysis's fits are valid (read on at most
+    :data:`_FITS_CHECKED` of its points, evenly spread: every combination of the viewer's sliders comes here)."""
     fits = np.asarray(analysis.point_data["relief_fits"])
-    if fits.size % 5:  # (read_analysis refuses it, with its reason)
+    if fits.ndim != 2 or fits.shape[1] % 5:  # (read_analysis refuses it, with its reason)
         return
-    valid, total = valid_fits(fits.reshape(-1, 5))
+    valid, total = valid_fits(fits[:: max(1, len(fits) // _FITS_CHECKED)].reshape(-1, 5))
     if valid < 0.5 * total:
         warnings.warn(f"only {100 * valid / total:.1f}% of the stored fits (relief_fits) are valid: the picture shows "
                       f"little relief (analyse the relief dataset again, with shorter scale lengths if its slices "
                       f"reach past its borders)", stacklevel=3)
+
+
+#: The points of a saved analysis whose fits :func:`_warn_if_stored_fits_invalid` reads, at most (about).
+_FITS_CHECKED = 1 << 16
 
 
 def _combine_once(analysis, combination, *, backend):

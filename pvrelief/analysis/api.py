@@ -198,7 +198,7 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
         own_spacing = min(relief.dx, relief.dy)
         if parameters.scales is None and parameters.scale_lengths == "auto":
             detail = scales_of.detail_length(relief.height, relief.valid, relief.dx, relief.dy)
-        measured = {"detail": detail, "side": _shorter_side(relief)}
+        measured = {"detail": detail, "side": grid_side(relief.shape, relief.dx, relief.dy)}
     else:
         own_spacing = relief.mean_edge_length / 2
         if not own_spacing > 0 and parameters.spacing is None:
@@ -208,7 +208,8 @@ def plan_analysis(dataset, parameters: params.AnalysisParameters, *, backend=par
     if isinstance(relief, ReliefMesh) and parameters.spacing is None:
         dt = params.check_spacing(dt, "spacing (half the mean edge length)")
     if isinstance(relief, ReliefGrid):  # a mesh's slices follow its surface, which may be longer than its box
-        params.check_scales_extent(scales, dt, _extent(relief), given=parameters.scales_given_as)
+        params.check_scales_extent(scales, dt, grid_extent(relief.shape, relief.dx, relief.dy),
+                                   given=parameters.scales_given_as)
     fits_of = opencl if resolve_backend(backend) == "opencl" else reference
     check_allocation(_analysis_bytes(relief, scales, directions, dt, float32=fits_of is opencl, whole=whole),
                      f"the analysis of {relief.valid.size:,} points at scales {', '.join(map(str, scales))} "
@@ -256,15 +257,16 @@ def landform_scale_of(parameters: params.AnalysisParameters, lengths) -> float:
     return params.LANDFORM_FACTOR * max(lengths) if parameters.scales is None else 0.0
 
 
-def _extent(grid) -> float:
-    """The diagonal of a height field: no slice is longer."""
-    ny, nx = grid.shape
-    return float(np.hypot((nx - 1) * grid.dx, (ny - 1) * grid.dy))
+def grid_extent(shape, dx, dy) -> float:
+    """The diagonal of a height field of ``shape`` (rows, cols): no slice is longer."""
+    ny, nx = shape
+    return float(np.hypot((nx - 1) * dx, (ny - 1) * dy))
 
 
-def _shorter_side(grid) -> float:
-    ny, nx = grid.shape
-    return float(min((nx - 1) * grid.dx, (ny - 1) * grid.dy))
+def grid_side(shape, dx, dy) -> float:
+    """The shorter side of a height field of ``shape`` (rows, cols), which bounds its automatic lengths."""
+    ny, nx = shape
+    return float(min((nx - 1) * dx, (ny - 1) * dy))
 
 
 def _analysis_bytes(relief, scales, directions, dt, *, float32, whole=True) -> float:

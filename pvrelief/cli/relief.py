@@ -41,9 +41,8 @@ from pvrelief.io import read, read_grid
 from pvrelief.safeio import check_distinct
 from pvrelief.shading.camera import DEFAULT_LONG_SIDE, VIEWS
 from pvrelief.shading.cells import LITSPHERE_PROGRAM
-from pvrelief.shading.picture import PICTURE_SUFFIXES, color_by_values, picture, save_picture
+from pvrelief.shading.picture import PICTURE_SUFFIXES, color_by_values, drawn_top_down, picture, save_picture
 from pvrelief.shading.styles import STYLES, check_color
-from pvrelief.shading.topdown import TOP_DOWN_STYLES
 
 
 def _resolution(text):
@@ -454,7 +453,7 @@ def _render_one(source, output, args, log):
     if args.products is not None and not is_image(dataset[0]):
         raise UsageError(f"--products: {source} is a mesh; GeoTIFF products need a raster or point cloud")
     color_by = getattr(args, "color_by", None) or ""
-    if is_image(dataset[0]) and args.style in TOP_DOWN_STYLES and args.backend != "numpy":
+    if is_image(dataset[0]) and _top_down(args) and args.backend != "numpy":
         warm_up(lambda: [LITSPHERE_PROGRAM])  # the picture's kernel, built while the analysis runs
     dataset = _relief(dataset, args, log, keep_fits=color_by.partition(":")[0] == "relief_fits")
     _render(dataset, output, args, log)
@@ -470,9 +469,14 @@ def _drawn_without_vtk(source, output, args) -> bool:
     from pvrelief._opencl import opencl_available
 
     return (not isinstance(source, list) and reads_height_field(source) and Path(source).is_file()
-            and Path(output).suffix.lower() not in (".tif", ".tiff") and args.products is None
-            and args.style in TOP_DOWN_STYLES and args.view in ("auto", "+z") and args.background == "white"
-            and not getattr(args, "color_by", None) and args.backend != "numpy" and opencl_available())
+            and Path(output).suffix.lower() not in (".tif", ".tiff") and args.products is None and _top_down(args)
+            and args.backend != "numpy" and opencl_available())
+
+
+def _top_down(args) -> bool:
+    """Whether the picture of a raster is drawn per pixel (:func:`pvrelief.shading.picture.drawn_top_down`)."""
+    return drawn_top_down(style=args.style, view=args.view, background=args.background,
+                          color_by=getattr(args, "color_by", None) or None)
 
 
 def _expand_inputs(paths):

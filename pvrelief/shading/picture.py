@@ -31,7 +31,7 @@ from pvrelief.shading.surface import check_dataset, ensure_combined, is_height_f
 from pvrelief.shading.texels import is_textured
 from pvrelief.shading.topdown import TOP_DOWN_STYLES, top_down_picture
 
-__all__ = ["color_by_values", "picture", "save_picture"]
+__all__ = ["color_by_values", "drawn_top_down", "picture", "save_picture"]
 
 
 def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, background="white", color_by=None,
@@ -83,15 +83,21 @@ def picture(dataset, *, style=params.STYLE, size=None, view="auto", light=None, 
     if color_by is not None:
         return _color_mapped(dataset, color_by, size=size, style=style, view=view, light=light,
                              background=background, grid=grid, holes=holes, **shader_params)
-    # (the lit-sphere styles ignore the light; other backgrounds take VTK's path)
-    if (grid and view in ("auto", "+z") and style in TOP_DOWN_STYLES and background == "white"
-            and set(shader_params) <= {"lambda_", "enhancement"}):
+    if grid and drawn_top_down(style=style, view=view, background=background) and \
+            set(shader_params) <= {"lambda_", "enhancement"}:
         return _top_down(dataset, style=style, size=size, holes=holes, **shader_params)
     from pvrelief.shading.offscreen import relief_picture  # VTK's rendering modules, loaded to draw
 
     rgb = (1.0, 1.0, 1.0) if background == "white" else _rgb(background)
     return relief_picture(dataset, size=size, style=style, view=view, light=light, background=rgb,
                           transparent=bool(holes), grid=grid, **shader_params)
+
+
+def drawn_top_down(*, style, view, background="white", color_by=None) -> bool:
+    """Whether :func:`picture` draws a height field per pixel (:mod:`pvrelief.shading.topdown`), without VTK:
+    seen from above in a lit-sphere style (which ignores the light), on white (other backgrounds take VTK's
+    path), not colour-mapped."""
+    return color_by is None and view in ("auto", "+z") and style in TOP_DOWN_STYLES and background == "white"
 
 
 #: The picture files that :func:`save_picture` writes.

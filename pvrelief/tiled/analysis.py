@@ -28,7 +28,7 @@ from pvrelief import _validate, arrays, params
 from pvrelief._opencl import resolve_backend
 from pvrelief.analysis import opencl as analysis_opencl
 from pvrelief.analysis import reference as analysis_reference
-from pvrelief.analysis.api import grid_analysis_bytes, landform_scale_of
+from pvrelief.analysis.api import grid_analysis_bytes, grid_extent, grid_side, landform_scale_of
 from pvrelief.analysis.inputs import ReliefGrid, grid_normals
 from pvrelief.analysis.landform import fitted_heights
 from pvrelief.analysis.landform import reach as landform_reach
@@ -338,9 +338,7 @@ def relief_job(
     detail = 0.0  # as analyze: measured for automatic lengths
     if analysis.scales is None and analysis.scale_lengths == "auto":
         detail = detail_length(height, present, dx, dy)
-    rows, cols = height.shape
-    extent = float(np.hypot((cols - 1) * dx, (rows - 1) * dy))
-    side = float(min((cols - 1) * dx, (rows - 1) * dy))
+    side, extent = grid_side(height.shape, dx, dy), grid_extent(height.shape, dx, dy)
     scales, dt, lengths = resolve_scales(analysis, data_spacing=min(dx, dy), detail=detail, side=side)
     landform_scale = landform_scale_of(analysis, lengths)
     params.check_scales_extent(scales, dt, extent, given=analysis.scales_given_as)
@@ -349,7 +347,7 @@ def relief_job(
                  landform_scale=landform_scale)
     # no halo beyond the raster: a raster narrower than its halo is one tile across
     depth = tuple(min(d, n - 1) for d, n in zip(depth, height.shape))
-    tile = (rows, cols) if not hasattr(height, "dask") else tuple(
+    tile = tuple(height.shape) if not hasattr(height, "dask") else tuple(
         min(n, max(max(chunks), d) + 2 * d) for n, chunks, d in zip(height.shape, height.chunks, depth))
     _validate.check_allocation(
         grid_analysis_bytes(tile, dx, dy, scales, directions, dt, float32=backend == "opencl"),
