@@ -98,6 +98,16 @@ def test_render_default_output_name(capsys, tmp_path, monkeypatch, groove_npy):
     assert (tmp_path / "groove-relief.png").is_file() and "groove-relief.png" in out
 
 
+def test_render_into_an_existing_folder(capsys, tmp_path, groove_npy):
+    """``-o FOLDER`` with one input writes the default name into it, as ``cp FILE FOLDER`` does."""
+    folder = tmp_path / "pictures"
+    folder.mkdir()
+    code, out, err = run(capsys, "render", groove_npy, "-o", folder, "--size", 64, 64, *FAST)
+    assert code == 0, err
+    assert read_png(folder / "groove-relief.png").shape[:2] == (64, 64)
+    assert str(folder / "groove-relief.png") in out
+
+
 def test_render_decomposes_a_mesh_without_heights(capsys, tmp_path, bumpy_ply):
     out_png = tmp_path / "bumpy.png"
     code, _, err = run(capsys, "render", bumpy_ply, "-o", out_png, "--size", 100, 100, "--relief-scale", 0.1,

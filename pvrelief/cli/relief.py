@@ -109,9 +109,10 @@ def add_commands(commands, common):
                         help="grid the .las/.laz point clouds given (files, or folders of them) as one mosaic of "
                         "all their points, without seams at the tiles' borders, and render it as one picture")
     render.add_argument("-o", "--output", default=None, metavar="OUT.png|FOLDER",
-                        help="picture to write; with several inputs, the folder to write them to (default: "
-                        "INPUT's name + '-relief.png' in the current folder, with its suffix too, as "
-                        "'scan-tif-relief.png', where another input of the same name lies beside it)")
+                        help="picture to write, or an existing folder to write it to (with several inputs, "
+                        "the folder; default: INPUT's name + '-relief.png' in the current folder, with its "
+                        "suffix too, as 'scan-tif-relief.png', where another input of the same name lies "
+                        "beside it)")
     render.add_argument("--products", default=None, metavar="OUT.tif",
                         help="raster or point cloud: also write the analysis products (relief_visibility, "
                         "relief_curvature, memberships, ...) as one float32 GeoTIFF, a band each")
@@ -390,7 +391,7 @@ def _render_command(args, log):
                 raise UsageError(f"{path}: --mosaic grids .las/.laz point clouds (files, or folders of them) as "
                                  f"one mosaic, and this is not a .las/.laz point cloud")
         inputs, several = [args.input[0] if len(args.input) == 1 else list(args.input)], False
-        outputs = [args.output or mosaic_picture_name(args.input)]
+        outputs = [_into_folder(args.output, mosaic_picture_name(args.input))]
         files = list(args.input)
     else:
         inputs = files = _expand_inputs(args.input)
@@ -502,7 +503,7 @@ def _expand_inputs(paths):
 def _picture_outputs(inputs, output, several):
     """One picture path per input; two inputs never write the same picture."""
     if not several:
-        return [output or default_picture_name(inputs[0])]
+        return [_into_folder(output, default_picture_name(inputs[0]))]
     folder = Path(output or ".")
     if output is not None and not folder.is_dir():
         raise UsageError(f"{output}: with several inputs, -o names an existing folder")
@@ -513,6 +514,13 @@ def _picture_outputs(inputs, output, several):
             raise UsageError(f"{seen[out]} and {source} would both write {out}: render them into different folders")
         seen[out] = source
     return outputs
+
+
+def _into_folder(output, name) -> str:
+    """The picture's path: ``output``, ``name`` in the folder ``output`` names, or ``name`` without it."""
+    if output is None:
+        return name
+    return str(Path(output) / name) if Path(output).is_dir() else output
 
 
 def mosaic_picture_name(inputs) -> str:
