@@ -596,7 +596,11 @@ def _read_mesh(path: Path, found: formats.Format | None, method=None, *, merge=T
     check_cells(data, f"mesh {str(path)!r}")
     if not np.all(np.isfinite(data.points)):
         raise ValueError(f"mesh {str(path)!r} has NaN or infinite point coordinates")
-    data = _without_stray_cells(merge_coincident_points(data) if merge else data, f"mesh {str(path)!r}")
+    if merge:
+        data = merge_coincident_points(data)
+        if data.n_cells == 0:  # every face had a repeated corner once its coincident points were one
+            raise ValueError(f"mesh {str(path)!r} has no face of three distinct points: all are degenerate")
+    data = _without_stray_cells(data, f"mesh {str(path)!r}")
     for warning in caught:
         if "InformationKey" in str(warning.message):
             continue  # VTK's XML reader on an array's stored range (a NaN or a huge value): no defect of the data

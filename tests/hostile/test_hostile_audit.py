@@ -171,6 +171,17 @@ def test_a_mesh_of_zero_area_is_refused_in_one_line(capsys, tmp_path):
                                               *FAST))
 
 
+def test_a_mesh_whose_points_all_coincide_is_refused_in_one_line(capsys, tmp_path):
+    """Merged, its coincident points leave no face (and once left an empty mesh whose arrays PyVista refused)."""
+    points = np.zeros((12, 3))
+    points[6:] = 1.0  # two clusters: every face's corners in one of them
+    mesh = pv.PolyData(points, faces=[3, 0, 1, 2, 3, 3, 4, 5, 3, 6, 7, 8])
+    mesh.point_data["Normals"] = np.tile([0.0, 0.0, 1.0], (12, 1))
+    mesh.save(tmp_path / "coincident.ply")
+    line = one_line_error(*run(capsys, "render", tmp_path / "coincident.ply", "-o", tmp_path / "a.png", *FAST))
+    assert "coincident.ply" in line and "no face of three distinct points" in line
+
+
 def test_directions_are_bounded(capsys, raster, tmp_path, monkeypatch):
     monkeypatch.setattr(workflow, "analyze_with", lambda *a, **k: pytest.fail("the work started"))
     line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "a.png", "--scales", 5, "--directions",
