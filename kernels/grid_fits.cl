@@ -42,6 +42,8 @@ __kernel void grid_fast(__global const float *height,   /* padded relative heigh
 {
     int col = col0 + 8 * get_global_id(0);
     int row = row0 + get_global_id(1);
+    if (col >= col1) /* the group's items past the row's last block */
+        return;
     int base = (row + pad_y) * pitch + col + pad_x;
     float8 h0 = LOAD8(height + base);
     int t = 0;

@@ -75,10 +75,12 @@ __kernel void top_down(__global const float *terms,
                        __global const float *row_frac,
                        const uchar back_r, const uchar back_g, const uchar back_b,
                        const int channels,              /* 3, or 4 with an alpha channel */
+                       const int cols, const int rows,  /* the picture's size */
                        __global uchar *picture)         /* (rows, cols, channels) */
 {
     const int col = get_global_id(0), row = get_global_id(1);
-    const int cols = get_global_size(0);
+    if (col >= cols || row >= rows) /* the group's items past the picture's edge */
+        return;
     __global uchar *out = picture + ((size_t)row * cols + col) * channels;
     if (col_cell[col] < 0 || row_cell[row] < 0) { /* beyond the grid: the background */
         out[0] = back_r; out[1] = back_g; out[2] = back_b;

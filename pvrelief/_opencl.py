@@ -171,18 +171,27 @@ class KernelVariant:
     """How the kernels are laid out on a device.
 
     ``lanes``: points per work item of the combination, one per lane of its
-    vectors (``RELIEF_LANES``); ``combine_local_size`` and ``mesh_local_size``:
-    work items per group of the combination and of the mesh walks.
+    vectors (``RELIEF_LANES``); ``combine_local_size``, ``mesh_local_size``,
+    ``grid_local_size`` and ``pixel_local_size``: work items per group of the
+    combination, of the mesh walks, of a height field's fits (along a row) and of
+    the per-pixel shading.
+
+    Every kernel is launched with its group size fixed, the global size rounded
+    up to it (the kernels skip the items beyond their work): PoCL compiles a
+    kernel anew for each group size it runs, and a size left to the runtime follows
+    the work's, so that every raster of new dimensions cost seconds of compiling.
     """
 
     lanes: int = 8
     combine_local_size: int = 16
     mesh_local_size: int = 8
+    grid_local_size: int = 16
+    pixel_local_size: int = 256
 
     def __post_init__(self):
         if self.lanes not in LANE_COUNTS:
             raise ValueError(f"lanes must be one of {LANE_COUNTS}, got {self.lanes!r}")
-        for name in ("combine_local_size", "mesh_local_size"):
+        for name in ("combine_local_size", "mesh_local_size", "grid_local_size", "pixel_local_size"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -211,7 +220,7 @@ def kernel_variant(profile: DeviceProfile | None = None) -> KernelVariant:
     >>> from pvrelief._opencl import DeviceProfile, kernel_variant
     >>> gpu = DeviceProfile("a GPU", False, 1, 49152, 1024, 132)
     >>> kernel_variant(gpu)
-    KernelVariant(lanes=2, combine_local_size=64, mesh_local_size=64)
+    KernelVariant(lanes=2, combine_local_size=64, mesh_local_size=64, grid_local_size=64, pixel_local_size=64)
     """
     if profile is None:
         profile = device_profile()
@@ -219,7 +228,8 @@ def kernel_variant(profile: DeviceProfile | None = None) -> KernelVariant:
         return CPU_VARIANT
     lanes = min((n for n in LANE_COUNTS if n >= profile.float_vector_width), default=LANE_COUNTS[-1])
     group = max(1, min(_GPU_GROUP, profile.max_work_group_size))
-    return KernelVariant(lanes=lanes, combine_local_size=group, mesh_local_size=group)
+    return KernelVariant(lanes=lanes, combine_local_size=group, mesh_local_size=group, grid_local_size=group,
+                         pixel_local_size=group)
 
 
 @cache
@@ -358,20 +368,24 @@ def empty_device(nbytes: int):
     return cl.Buffer(context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 4))
 
 
-def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, local_size=None, progress=None):
-    """Run ``kernel`` over ``n_items`` work items in chunks of ``chunk``.
+def round_up(n: int, multiple: int) -> int:
+    """``n`` rounded up to a multiple of ``multiple``: a global size for work groups of ``multiple`` items."""
+    return -(-int(n) // multiple) * multiple
 
+
+def launch_chunked(kernel, n_items: int, args_for_chunk, *, chunk: int, local_size: int, progress=None):
+    """Run ``kernel`` over ``n_items`` work items in chunks of ``chunk``, in groups of ``local_size``.
+
+    Each launch has a multiple of ``local_size`` items: the kernel skips those past the chunk's ``count``.
     ``args_for_chunk(start, count)`` returns the kernel arguments of one chunk.
     Waiting on each chunk lets the progress bar move and a ``KeyboardInterrupt``
     land between chunks instead of after the whole job.
     """
     queue = get_queue()
-    if local_size:
-        chunk = max(local_size, chunk // local_size * local_size)
+    chunk = max(local_size, chunk // local_size * local_size)
     for start in range(0, n_items, chunk):
         count = min(chunk, n_items - start)
-        global_size = -(-count // local_size) * local_size if local_size else count
-        event = kernel(queue, (global_size,), (local_size,) if local_size else None, *args_for_chunk(start, count))
+        event = kernel(queue, (round_up(count, local_size),), (local_size,), *args_for_chunk(start, count))
         event.wait()
         if progress is not None:
             progress.update(count)

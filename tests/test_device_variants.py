@@ -30,7 +30,8 @@ def profile(*, cpu=False, width=1, group=1024):
 def test_a_cpu_gets_the_pocl_variant_whatever_its_vector_width():
     for width in (1, 4, 8, 16):
         assert kernel_variant(profile(cpu=True, width=width)) == CPU_VARIANT
-    assert CPU_VARIANT == KernelVariant(lanes=8, combine_local_size=16, mesh_local_size=8)
+    assert CPU_VARIANT == KernelVariant(lanes=8, combine_local_size=16, mesh_local_size=8, grid_local_size=16,
+                                        pixel_local_size=256)
 
 
 @pytest.mark.parametrize("width, lanes", [(1, 2), (2, 2), (3, 4), (4, 4), (8, 8), (16, 16), (32, 16)])
@@ -41,10 +42,11 @@ def test_other_devices_get_vectors_of_their_preferred_width(width, lanes):
 def test_groups_fit_the_device():
     assert kernel_variant(profile()).combine_local_size == 64
     small = kernel_variant(profile(group=32))
-    assert small.combine_local_size == small.mesh_local_size == 32
+    assert small.combine_local_size == small.mesh_local_size == small.grid_local_size == small.pixel_local_size == 32
 
 
-@pytest.mark.parametrize("bad", [{"lanes": 3}, {"lanes": 32}, {"combine_local_size": 0}, {"mesh_local_size": 1.5}])
+@pytest.mark.parametrize("bad", [{"lanes": 3}, {"lanes": 32}, {"combine_local_size": 0}, {"mesh_local_size": 1.5},
+                                 {"grid_local_size": -1}, {"pixel_local_size": True}])
 def test_a_variant_refuses_layouts_the_kernels_do_not_have(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         KernelVariant(**bad)
@@ -102,6 +104,54 @@ def test_the_mesh_walks_give_the_same_fits_in_groups_of_a_gpu(monkeypatch):
                                                                         mesh_local_size=64))
     result = pvrelief.analyze(mesh, scales=(5, 9), directions=4, backend="opencl")["relief_fits"]
     np.testing.assert_array_equal(result, expected)
+
+
+def _height_field(ny, nx):
+    y, x = np.mgrid[0:ny, 0:nx] * 0.25
+    heights = 0.3 * np.sin(1.3 * x) * np.cos(0.9 * y) + 0.05 * np.random.default_rng(ny).standard_normal((ny, nx))
+    heights[ny // 3, nx // 2] = np.nan  # a void: the general kernel's blocks around it
+    return pvrelief.height_field(heights, spacing=0.25, nodata=np.nan)
+
+
+def _picture(grid):
+    from pvrelief.shading.topdown import top_down_picture
+
+    return top_down_picture(grid, size=(97, 61), centre=grid.center[:2], parallel_scale=0.55 * grid.bounds[3],
+                            backend="opencl")
+
+
+@needs_opencl
+@pytest.mark.parametrize("group", [1, 5, 64])
+def test_a_height_field_s_fits_and_picture_are_the_same_in_groups_of_any_size(monkeypatch, group):
+    grid = _height_field(45, 67)
+    expected = pvrelief.workflow.relief(grid, scales=(5, 9), directions=4, backend="opencl", keep_fits=True)
+    monkeypatch.setattr(opencl, "device_variant", lambda: KernelVariant(grid_local_size=group,
+                                                                        pixel_local_size=group))
+    result = pvrelief.workflow.relief(grid, scales=(5, 9), directions=4, backend="opencl", keep_fits=True)
+    np.testing.assert_array_equal(result["relief_fits"], expected["relief_fits"])
+    np.testing.assert_array_equal(_picture(result), _picture(expected))
+
+
+@needs_opencl
+def test_the_kernels_groups_do_not_follow_the_rasters_dimensions(monkeypatch):
+    """PoCL compiles a kernel for each group size it runs: a size left to the runtime follows the work's, and
+    each raster of new dimensions cost seconds of compiling."""
+    launches = set()
+    call = opencl.cl.Kernel.__call__
+
+    def recorded(kernel, queue, global_size, local_size, *args, **kwargs):
+        launches.add((kernel.function_name, None if local_size is None else tuple(local_size)))
+        return call(kernel, queue, global_size, local_size, *args, **kwargs)
+
+    monkeypatch.setattr(opencl.cl.Kernel, "__call__", recorded)
+    groups = []
+    for shape in ((45, 67), (38, 91)):
+        launches.clear()
+        _picture(pvrelief.workflow.relief(_height_field(*shape), scales=(5, 9), directions=4, backend="opencl"))
+        groups.append(set(launches))
+    assert {name for name, _ in groups[0]} >= {"grid_fast", "grid_general", "top_down"}
+    assert all(local is not None for name, local in groups[0])
+    assert groups[0] == groups[1]
 
 
 class _Device:

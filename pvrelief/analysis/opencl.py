@@ -279,6 +279,7 @@ class GridFits:
         program = ocl.build_program(*fits_program(True, scales, directions))
         self._fast_kernel = ocl.cl.Kernel(program, "grid_fast")
         self._general_kernel = ocl.cl.Kernel(program, "grid_general")
+        self._local_size = ocl.device_variant().grid_local_size
         self.reference = reference = float(np.mean(grid.height[grid.valid])) if grid.valid.any() else 0.0
 
         # padded grids: the largest tap offset around, 8 spare columns for the last vector load of a row
@@ -354,7 +355,7 @@ class GridFits:
                 for row0 in range(fast_rows[0], fast_rows[1], rows_per_launch):
                     rows = min(rows_per_launch, fast_rows[1] - row0)
                     self._fast_kernel(
-                        queue, (blocks, rows), None,
+                        queue, (ocl.round_up(blocks, self._local_size), rows), (self._local_size, 1),
                         self._h_buf, self._a_buf, np.int32(self.grid_size), *self._fast_fixed,
                         np.int32(pitch), np.int32(mx), np.int32(my),
                         np.int32(fast_cols[0]), np.int32(fast_cols[1]), np.int32(row0), np.float32(self.reference),
@@ -374,7 +375,8 @@ class GridFits:
                         np.int32(pitch), np.int32(mx), np.int32(my), *window_args,
                         np.float32(self.dt), np.float32(self.reference), device_out,
                     ),
-                    chunk=max(1, _CHUNK_ITEMS // (8 * directions)), progress=_ScaledProgress(bar, 8),
+                    chunk=max(1, _CHUNK_ITEMS // (8 * directions)), local_size=self._local_size,
+                    progress=_ScaledProgress(bar, 8),
                 )  # fmt: skip
         ocl.read_back(device_out, fits)
         device_out.release()

@@ -31,11 +31,6 @@ def build_options(n_directions: int, n_scales: int, lanes: int = _opencl.CPU_VAR
             *arrays.kernel_options(n_scales))
 
 
-def _padded(n, multiple):
-    return -(-n // multiple) * multiple
-
-
-
 class OpenCLPrepared:
     """The combination of one analysis on the device: its first call at once, later ones from prepared slots.
 
@@ -63,8 +58,8 @@ class OpenCLPrepared:
         self.n = n = data.fits.shape[0]
         self.S = S = len(data.scales)
         self.D = D = data.n_directions
-        self.n_pad = _padded(n, lanes)
-        self._global_size = (_padded(self.n_pad // lanes, self.local_size),)  # a work item per block of lanes points
+        self.n_pad = _opencl.round_up(n, lanes)
+        self._global_size = (_opencl.round_up(self.n_pad // lanes, self.local_size),)  # a work item per block of lanes points
         self.program = _opencl.build_program("combine.cl", build_options(D, S, lanes))
         self.queue = _opencl.get_queue()
         self.per_scale = FIXED_SLOTS + 2 * D

@@ -283,16 +283,21 @@ def run_litsphere_kernel(name, global_size, terms, optional, texture, extra, out
 
     Its arguments: ``terms`` (:func:`stacked_terms`), their channel count, the ``optional`` channels, the
     quantised lit-sphere ``texture`` and its size, then ``extra`` (arrays go to the device), then ``out``.
+    The first dimension goes in groups of the device's ``pixel_local_size``, rounded up: the kernel skips the
+    items past ``global_size``, which ``extra`` gives it.
     """
     from pvrelief import _opencl as ocl
 
     kernel = ocl.cl.Kernel(ocl.build_program(*LITSPHERE_PROGRAM), name)  # one per call: threads share none
+    group = ocl.device_variant().pixel_local_size
+    local_size = (group, *(1 for _ in global_size[1:]))
+    global_size = (ocl.round_up(global_size[0], group), *global_size[1:])
     device_out = ocl.host_output(out)
     buffers = [ocl.host_buffer(np.ascontiguousarray(terms, dtype=np.float32)),
                ocl.to_device(np.ascontiguousarray(texture, dtype=np.float32))]
     extra = [ocl.to_device(value) if isinstance(value, np.ndarray) else value for value in extra]
     h, w, _ = texture.shape
-    kernel(ocl.get_queue(), global_size, None, buffers[0], np.int32(terms.shape[1]),
+    kernel(ocl.get_queue(), global_size, local_size, buffers[0], np.int32(terms.shape[1]),
            *(np.int32(k) for k in optional), buffers[1], np.int32(w), np.int32(h), *extra, device_out).wait()
     ocl.read_back(device_out, out)
     for buffer in (*buffers, *(value for value in extra if isinstance(value, ocl.cl.Buffer)), device_out):

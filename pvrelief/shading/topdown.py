@@ -204,5 +204,6 @@ def _opencl_picture(terms, optional, nx, columns, rows, texture, back, alpha) ->
     (i0, t), (j0, s) = columns, rows
     pixels = np.empty((len(j0), len(i0), 4 if alpha else 3), dtype=np.uint8)
     run_litsphere_kernel("top_down", (len(i0), len(j0)), terms, optional, texture,
-                         [np.int32(nx), i0, t, j0, s, *(np.uint8(b) for b in back), np.int32(pixels.shape[2])], pixels)
+                         [np.int32(nx), i0, t, j0, s, *(np.uint8(b) for b in back), np.int32(pixels.shape[2]),
+                          np.int32(len(i0)), np.int32(len(j0))], pixels)
     return pixels
