@@ -8,12 +8,10 @@
  * follows the largest scale only. Walk w of a vertex is direction w / 2, side w % 2
  * (0: along +t, 1: along -t).
  *
- * Build options: RELIEF_D, RELIEF_S, RELIEF_SCALE_K (comma-separated half-supports K_j, increasing),
- * RELIEF_KMAX (= the last of RELIEF_SCALE_K), RELIEF_MAX_STEPS (bound on the triangles one walk visits).
+ * Build options: RELIEF_D, RELIEF_S. The half-supports K_j and the bound on the triangles one walk visits are
+ * arguments: a program is built once for every scan, whatever its sample counts (a build takes seconds).
  */
 #include "relief_fit.h"
-
-__constant int scale_k[RELIEF_S] = {RELIEF_SCALE_K};
 
 #define LANES 16
 #define NWALKS (2 * RELIEF_D)
@@ -102,11 +100,17 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
                         const int n_items,
                         const int out_first,            /* the item whose fits are the first of `fits` */
                         const float dt,
+                        __global const int *half_support, /* RELIEF_S half-supports K_j, increasing */
+                        const int kmax,                 /* the last of them */
+                        const int max_steps,            /* the most triangles one walk crosses */
                         __global float *fits)           /* (items from out_first, RELIEF_D, RELIEF_S, 5) */
 {
     const int item = first_item + get_global_id(0);
     if (item >= n_items)
         return;
+    int scale_k[RELIEF_S]; /* private: the stores to fits cannot alias them */
+    for (int j = 0; j < RELIEF_S; ++j)
+        scale_k[j] = half_support[j];
     const int v = vertex_list ? vertex_list[item] : item;
     const float bxs = vdata[8 * v], bys = vdata[8 * v + 1], bzs = vdata[8 * v + 2];
     const float h0 = vdata[8 * v + 3], centre_valid = vdata[8 * v + 7];
@@ -174,7 +178,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
         vfloat r0 = 0.0f, r1 = 0.0f, r2 = 0.0f, r3 = 0.0f, re = 0.0f;
         vint k = 1, j = 0, kj = scale_k[0]; /* next sample, next scale to close and its half-support */
 
-        for (int step = 0; step < RELIEF_MAX_STEPS && any_lane(alive); ++step) {
+        for (int step = 0; step < max_steps && any_lane(alive); ++step) {
             /* the plane leaves this triangle at the zero of d on edge (A, C) */
             vfloat s = A.d / (alive ? A.d - C.d : (vfloat)1.0f);
             vfloat xx = A.x + s * (C.x - A.x), xy = A.y + s * (C.y - A.y), xz = A.z + s * (C.z - A.z);
@@ -184,7 +188,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             vfloat end = tp + len;
             vint positive = len > 0.0f;
             vfloat inv_len = 1.0f / (positive ? len : (vfloat)1.0f);
-            vint emit = alive & (k <= RELIEF_KMAX) & (convert_float16(k) * dt <= end);
+            vint emit = alive & (k <= kmax) & (convert_float16(k) * dt <= end);
             while (any_lane(emit)) {
                 vfloat kf = convert_float16(k);
                 vfloat f = positive ? (kf * dt - tp) * inv_len : (vfloat)1.0f;
@@ -207,10 +211,10 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
                     j -= closing; /* a true mask is -1 */
                     for (int jj = RELIEF_S - 1; jj >= 0; --jj)
                         kj = (j == jj) ? (vint)scale_k[jj] : kj;
-                    kj = (j >= RELIEF_S) ? (vint)(RELIEF_KMAX + 1) : kj;
+                    kj = (j >= RELIEF_S) ? (vint)(kmax + 1) : kj;
                 }
                 k -= emit;
-                emit = alive & (k <= RELIEF_KMAX) & (convert_float16(k) * dt <= end);
+                emit = alive & (k <= kmax) & (convert_float16(k) * dt <= end);
             }
             tp = end;
             px = xx;
@@ -220,7 +224,7 @@ __kernel void mesh_fits(__global const float *vdata,    /* 8 per vertex: x y z h
             nqp = nqx;
             /* cross into the neighbour; boundaries and non-manifold edges (-1) end the walk */
             vint nbr = GATHER(vint, tri_n, 4 * (alive ? tri : 0) + slot);
-            alive &= (k <= RELIEF_KMAX) & (nbr >= 0);
+            alive &= (k <= kmax) & (nbr >= 0);
             vint next = alive ? nbr >> 2 : 0, ns = alive ? nbr & 3 : 0;
             vint first = GATHER(vint, tri_v, 4 * next + ns);
             vint ie = GATHER(vint, tri_v, 4 * next + (ns + 2) % 3);

@@ -186,3 +186,24 @@ def test_the_first_device_that_builds_kernels_is_chosen(monkeypatch):
         opencl._first_working_context([_Device("old pocl")])
     with pytest.raises(opencl.OpenCLUnavailable, match="no OpenCL device found"):
         opencl._first_working_context([])
+
+
+@needs_opencl
+def test_one_mesh_program_serves_scans_of_every_sample_count(monkeypatch):
+    """A scan's sample counts follow its size, and building the walks' kernel takes seconds: the counts are the
+    kernel's arguments, not its build options."""
+    from test_analysis import wavy_relief
+
+    built = set()
+    build = opencl.build_program
+
+    def recorded(filename, options=()):
+        built.add((filename, tuple(options)))
+        return build(filename, options)
+
+    monkeypatch.setattr(opencl, "build_program", recorded)
+    mesh = planar_mesh(16, seed=2)
+    mesh.point_data["relief_height"] = wavy_relief(mesh)
+    for scales in ((5, 9), (7, 13), (9, 21)):
+        pvrelief.analyze(mesh, scales=scales, directions=4, backend="opencl")
+    assert len({options for filename, options in built if filename == "mesh_walk.cl"}) == 1

@@ -15,21 +15,18 @@ from pvrelief.analysis.topology import max_walk_steps
 _CHUNK_ITEMS = 1 << 17
 
 
-def _scale_options(scales, directions: int, **extra) -> tuple[str, ...]:
-    """``-DRELIEF_D``, ``-DRELIEF_S`` (combine.cl's names), the half-supports ``RELIEF_SCALE_K`` and their largest."""
-    ks = [(n - 1) // 2 for n in scales]
-    options = [f"-DRELIEF_D={directions}", f"-DRELIEF_S={len(ks)}", f"-DRELIEF_SCALE_K={','.join(map(str, ks))}",
-               f"-DRELIEF_KMAX={ks[-1]}"]
-    options += [f"-DRELIEF_{name}={value}" for name, value in extra.items()]
-    return tuple(options)
-
-
 def fits_program(grid: bool, scales, directions: int) -> tuple[str, tuple[str, ...]]:
-    """The kernel file and build options of the fits of a grid or of a mesh (:func:`pvrelief._opencl.build_program`)."""
-    if grid:
-        return "grid_fits.cl", _scale_options(scales, directions)
-    kmax = (scales[-1] - 1) // 2
-    return "mesh_walk.cl", _scale_options(scales, directions, MAX_STEPS=max_walk_steps(kmax))
+    """The kernel file and build options of the fits of a grid or of a mesh (:func:`pvrelief._opencl.build_program`).
+
+    ``-DRELIEF_D`` and ``-DRELIEF_S`` (combine.cl's names); a grid's also its half-supports ``RELIEF_SCALE_K``
+    and their largest (its taps' loops are unrolled for them). The mesh walks take theirs as arguments, so that
+    one program serves every scan: a scan's sample counts follow its size, and a build takes seconds.
+    """
+    options = (f"-DRELIEF_D={directions}", f"-DRELIEF_S={len(scales)}")
+    if not grid:
+        return "mesh_walk.cl", options
+    ks = [(n - 1) // 2 for n in scales]
+    return "grid_fits.cl", (*options, f"-DRELIEF_SCALE_K={','.join(map(str, ks))}", f"-DRELIEF_KMAX={ks[-1]}")
 
 
 def fit_mesh(mesh: ReliefMesh, frame: np.ndarray, scales, directions: int, dt: float, *, progress_bar=False,
@@ -134,6 +131,9 @@ class MeshWalks:
             np.c_[np.cos(theta), np.sin(theta)].astype(np.float32),
             _gains([(s - 1) // 2 for s in scales], dt),
         ]
+        ks = np.array([(s - 1) // 2 for s in scales], dtype=np.int32)
+        # the half-supports, the largest and the bound on a walk's triangles: arguments, not build options
+        self._walk_scales = (ocl.to_device(ks), np.int32(ks[-1]), np.int32(max_walk_steps(int(ks[-1]))))
         self._buffers = [ocl.host_buffer(a, dtype=a.dtype) for a in self._arrays]
         self._kernel = ocl.cl.Kernel(self.program, "mesh_fits")
         self._local_size = ocl.device_variant().mesh_local_size
@@ -162,7 +162,7 @@ class MeshWalks:
                 self._kernel,
                 count,
                 lambda start, _: (*self._buffers, listed, np.int32(first + start), np.int32(first + count),
-                                  np.int32(first), np.float32(self.dt), out),
+                                  np.int32(first), np.float32(self.dt), *self._walk_scales, out),
                 chunk=max(local_size, _CHUNK_ITEMS // self.directions),
                 local_size=local_size,
                 progress=progress,

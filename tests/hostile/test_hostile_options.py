@@ -148,11 +148,9 @@ def test_a_zarr_raster_without_cell_size_is_refused_unless_given(tmp_path):
 
 
 def test_an_output_that_is_a_folder_is_refused_before_the_work(capsys, raster, tmp_path, no_work):
-    (tmp_path / "dir.png").mkdir()
-    line = one_line_error(*run(capsys, "render", raster, "-o", tmp_path / "dir.png", *FAST))
-    assert "is a folder" in line
+    # (render -o FOLDER writes its picture into the folder, as cp does: tests/test_cli.py)
     (tmp_path / "dir.vti").mkdir()
-    one_line_error(*run(capsys, "analyze", raster, "-o", tmp_path / "dir.vti", *FAST))
+    assert "is a folder" in one_line_error(*run(capsys, "analyze", raster, "-o", tmp_path / "dir.vti", *FAST))
 
 
 def _fake_viewer(monkeypatch):
