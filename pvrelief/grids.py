@@ -70,6 +70,16 @@ class Grid:
             theirs.update({name: np.array(values) if deep else values for name, values in mine.items()})
         return other
 
+    def to_image(self):
+        """The ``pyvista.ImageData`` of this grid, its arrays shared: for the paths that need VTK's dataset."""
+        import pyvista as pv
+
+        image = pv.ImageData(dimensions=self.dimensions, spacing=self.spacing, origin=self.origin)
+        for mine, theirs in ((self.point_data, image.point_data), (self.field_data, image.field_data)):
+            for name, values in mine.items():
+                theirs[name] = values
+        return image
+
 
 def is_dataset(dataset) -> bool:
     """Whether ``dataset`` is a :class:`Grid` or a ``pyvista.DataSet``."""

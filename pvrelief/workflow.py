@@ -31,7 +31,7 @@ from pvrelief.combine.api import combine_with, combined, prepare
 from pvrelief.combine.inputs import read_analysis
 from pvrelief.combine.opencl import build_options as combine_options
 from pvrelief.decompose import decompose
-from pvrelief.grids import is_image, is_polydata
+from pvrelief.grids import Grid, is_image, is_polydata
 
 #: The stages of :func:`relief`, in order.
 STAGES = ("decompose", "analyze", "combine")
@@ -145,6 +145,10 @@ def relief(
         combination.for_scales(analysis.n_scales)
     else:
         _warn_if_stored_fits_invalid(dataset)
+    banded = is_image(dataset) and "analyze" in todo and not keep_fits \
+        and (backend == "opencl" or (backend == "auto" and opencl_available()))
+    if isinstance(dataset, Grid) and not banded:  # only the bands run on a grid of NumPy arrays (pvrelief.grids)
+        dataset = dataset.to_image()
     n = len(todo)
     if "analyze" in todo and backend != "numpy":  # the device and the combination's kernels, found meanwhile
         warm_up(lambda: [("combine.cl", combine_options(analysis.directions, analysis.n_scales,
@@ -161,8 +165,7 @@ def relief(
         if progress is not None:
             progress(float(n), n)
         return result
-    if "analyze" in todo and not keep_fits and (backend == "opencl" or (backend == "auto" and opencl_available())):
-        # a height field on OpenCL: a band of rows at a time, its fits never whole in memory
+    if banded:  # a height field on OpenCL: a band of rows at a time, its fits never whole in memory
         result = relief_bands(dataset, analysis, combination, progress_bar=progress_bar,
                               progress=staged(progress, todo.index("analyze"), n))
         if progress is not None:

@@ -106,3 +106,21 @@ def test_a_surface_without_relief_at_its_tessellation_is_not_magnified_into_feat
 def test_anything_but_a_surface_or_a_height_field_is_a_type_error(dataset):
     with pytest.raises(TypeError, match="dataset must be a pyvista.PolyData or pyvista.ImageData"):
         workflow.relief(dataset)
+
+
+def test_a_grid_of_numpy_arrays_takes_every_path_of_the_workflow(tmp_path):
+    """The command's pvrelief.grids.Grid (a raster read without VTK) runs the bands; the other paths (fits kept, the
+    NumPy backend) take its pyvista.ImageData, with the same arrays as the raster read as one."""
+    from pvrelief.grids import Grid
+    from pvrelief.io import read, read_grid
+
+    path = tmp_path / "dem.npy"
+    y, x = np.mgrid[0:40, 0:50] * 0.5
+    np.save(path, np.sin(x) * np.cos(0.7 * y))
+    options = {"scales": (5, 9), "directions": 4}
+    for keep_fits, backend in ((True, "auto"), (False, "numpy"), (True, "numpy")):
+        expected = pvrelief.workflow.relief(read(path), keep_fits=keep_fits, backend=backend, **options)
+        result = pvrelief.workflow.relief(read_grid(path), keep_fits=keep_fits, backend=backend, **options)
+        assert isinstance(result, pv.ImageData) and not isinstance(result, Grid)
+        np.testing.assert_array_equal(result["relief_membership"], expected["relief_membership"])
+        assert ("relief_fits" in result.point_data) == keep_fits

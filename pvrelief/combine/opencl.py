@@ -59,7 +59,8 @@ class OpenCLPrepared:
         self.S = S = len(data.scales)
         self.D = D = data.n_directions
         self.n_pad = _opencl.round_up(n, lanes)
-        self._global_size = (_opencl.round_up(self.n_pad // lanes, self.local_size),)  # a work item per block of lanes points
+        # a work item per block of lanes points
+        self._global_size = (_opencl.round_up(self.n_pad // lanes, self.local_size),)
         self.program = _opencl.build_program("combine.cl", build_options(D, S, lanes))
         self.queue = _opencl.get_queue()
         self.per_scale = FIXED_SLOTS + 2 * D
