@@ -40,7 +40,7 @@ from pvrelief.combine.reference import auto_feature_filter, filter_sample, filte
 __all__ = ["relief_bands", "relief_blocks"]
 
 #: Cells per band of a height field analysed and combined band by band (:func:`relief_bands`), about: whole rows
-#: (63 MB of fits at the defaults; bands of half the size took TM1 0.06 s more, for twice the launches).
+#: (63 MB of fits at the defaults; in process, bands of half the size took TM1 0.06 s more, for twice the launches).
 GRID_BAND = 1 << 17
 
 

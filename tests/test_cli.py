@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import types
@@ -374,6 +375,24 @@ def test_the_commands_picture_of_a_raster_loads_neither_pyvista_nor_vtk_and_is_t
     assert expected.shape == (1177, 1200, 4) and drawn.shape == expected.shape  # RGBA: the void is transparent
     assert np.array_equal(drawn, expected)
     assert (drawn[..., 3] == 0).mean() > 0.002 and drawn[..., :3].std() > 10
+
+
+def test_the_commands_picture_of_a_raster_without_an_opencl_device_is_the_numpy_backends(tmp_path, groove_npy):
+    # the raster is read as a pvrelief.grids.Grid before the device is known; without one (an OpenCL loader that
+    # finds no platform), the workflow takes its pyvista.ImageData and the picture is --backend numpy's (to a level of
+    # rounding on a few pixels)
+    import skimage.io
+
+    no_device = {**os.environ, "OCL_ICD_VENDORS": str(tmp_path), "OPENCL_VENDOR_PATH": str(tmp_path)}
+    errors = []
+    for name, options, env in (("none.png", [], no_device), ("numpy.png", ["--backend", "numpy"], None)):
+        done = subprocess.run([sys.executable, "-m", "pvrelief", "render", str(groove_npy), "-o", str(tmp_path / name),
+                               *FAST, *options], capture_output=True, text=True, timeout=300, env=env)
+        assert done.returncode == 0, done.stderr
+        errors.append(done.stderr)
+    assert "OpenCL is unavailable" in errors[0] and "OpenCL" not in errors[1]
+    none, numpy = (skimage.io.imread(tmp_path / name).astype(int) for name in ("none.png", "numpy.png"))
+    assert none.shape == numpy.shape and np.abs(none - numpy).max() <= 1 and (none != numpy).mean() < 1e-3
 
 
 def test_render_of_a_mesh_draws_with_vtk_without_pyvista_plotting(tmp_path, bumpy_ply):
