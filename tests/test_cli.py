@@ -377,6 +377,18 @@ def test_the_commands_picture_of_a_raster_loads_neither_pyvista_nor_vtk_and_is_t
     assert (drawn[..., 3] == 0).mean() > 0.002 and drawn[..., :3].std() > 10
 
 
+def test_the_commands_messages_name_its_options_not_the_librarys_arguments(capsys, tmp_path):
+    # a raster too small for the scales asked: the library's "scales:" and "give scales=" are the command's --scales
+    path = tmp_path / "small.npy"
+    np.save(path, np.random.default_rng(0).normal(size=(5, 6)))
+    code, _, err = run(capsys, "render", path, "-o", tmp_path / "s.png", "-q", "--scales", 31)
+    assert code == 2 and err.startswith("pvrelief: error: --scales: 31 samples"), err
+    code, _, err = run(capsys, "render", path, "-o", tmp_path / "s.png", "-q", "--scale-lengths", 40)
+    assert code == 2 and err.startswith("pvrelief: error: --scale-lengths:") and "or --scales of at most" in err, err
+    code, _, err = run(capsys, "render", path, "-o", tmp_path / "s.png", "-q")  # automatic lengths: most fits invalid
+    assert code == 0 and "(give shorter --scale-lengths)" in err and "scale_lengths" not in err, err
+
+
 def test_the_commands_picture_of_a_raster_without_an_opencl_device_is_the_numpy_backends(tmp_path, groove_npy):
     # the raster is read as a pvrelief.grids.Grid before the device is known; without one (an OpenCL loader that
     # finds no platform), the workflow takes its pyvista.ImageData and the picture is --backend numpy's (to a level of

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import warnings
 
@@ -58,8 +59,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# The library's names of the options that its messages advise, as the command spells them.
+_OPTION_NAMES = re.compile(r"(?<![-\w])(?:scale_lengths\b=?|vertical_scale\b=?|scales=|scales(?=:))")
+
+
+def command_words(message: str) -> str:
+    """A library message as the command's user reads it: ``give scales=`` becomes ``give --scales``, ``scales:`` (the
+    argument at fault) ``--scales:``."""
+    return _OPTION_NAMES.sub(lambda found: "--" + found.group(0).rstrip("=").replace("_", "-"), message)
+
+
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
-    print(f"pvrelief: warning: {message}", file=sys.stderr)
+    print(f"pvrelief: warning: {command_words(str(message))}", file=sys.stderr)
 
 
 # Commands that leave nothing running when they return (no server, no worker processes, no open files).
@@ -114,7 +125,7 @@ def _main(argv):
         if os.environ.get("PVRELIEF_DEBUG") and not isinstance(error, UsageError):
             raise
         # One line: messages of readers and solvers may span several.
-        message = " ".join(str(error).split())
+        message = command_words(" ".join(str(error).split()))
         print(f"pvrelief: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupt.Terminated) inside interrupt.raising()
