@@ -63,14 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
 _OPTION_NAMES = re.compile(r"(?<![-\w])(?:scale_lengths\b=?|vertical_scale\b=?|scales=|scales(?=:))")
 
 
-def command_words(message: str) -> str:
+def _command_words(message: str) -> str:
     """A library message as the command's user reads it: ``give scales=`` becomes ``give --scales``, ``scales:`` (the
     argument at fault) ``--scales:``."""
     return _OPTION_NAMES.sub(lambda found: "--" + found.group(0).rstrip("=").replace("_", "-"), message)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
-    print(f"pvrelief: warning: {command_words(str(message))}", file=sys.stderr)
+    print(f"pvrelief: warning: {_command_words(str(message))}", file=sys.stderr)
 
 
 # Commands that leave nothing running when they return (no server, no worker processes, no open files).
@@ -125,7 +125,7 @@ def _main(argv):
         if os.environ.get("PVRELIEF_DEBUG") and not isinstance(error, UsageError):
             raise
         # One line: messages of readers and solvers may span several.
-        message = command_words(" ".join(str(error).split()))
+        message = _command_words(" ".join(str(error).split()))
         print(f"pvrelief: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupt.Terminated) inside interrupt.raising()
