@@ -326,7 +326,7 @@ def test_a_command_that_fails_while_the_kernels_build_exits_with_its_error(tmp_p
         assert done.returncode == 2, done.stderr
         assert done.stderr.strip().splitlines() == [
             "pvrelief: error: dataset: the height field is too small for the automatic scales, whose longest slice "
-            "(9 samples of 1 reach 4 on each side) goes beyond the data's extent (2.82843 across): give scales= of "
+            "(9 samples of 1 reach 4 on each side) goes beyond the data's extent (2.82843 across): give --scales of "
             "at most 5 samples"]
 
 
