@@ -70,14 +70,13 @@ class Grid:
             theirs.update({name: np.array(values) if deep else values for name, values in mine.items()})
         return other
 
-    def to_image(self):
-        """The ``pyvista.ImageData`` of this grid, its arrays shared: for the paths that need VTK's dataset."""
+    def to_pyvista(self):
+        """The ``pyvista.ImageData`` of this grid, with its arrays (shared): for the paths that need VTK's dataset."""
         import pyvista as pv
 
         image = pv.ImageData(dimensions=self.dimensions, spacing=self.spacing, origin=self.origin)
-        for mine, theirs in ((self.point_data, image.point_data), (self.field_data, image.field_data)):
-            for name, values in mine.items():
-                theirs[name] = values
+        image.point_data.update(self.point_data)
+        image.field_data.update(self.field_data)
         return image
 
 

@@ -145,14 +145,14 @@ def relief(
         combination.for_scales(analysis.n_scales)
     else:
         _warn_if_stored_fits_invalid(dataset)
-    banded = is_image(dataset) and "analyze" in todo and not keep_fits \
-        and (backend == "opencl" or (backend == "auto" and opencl_available()))
-    if isinstance(dataset, Grid) and not banded:  # only the bands run on a grid of NumPy arrays (pvrelief.grids)
-        dataset = dataset.to_image()
     n = len(todo)
     if "analyze" in todo and backend != "numpy":  # the device and the combination's kernels, found meanwhile
         warm_up(lambda: [("combine.cl", combine_options(analysis.directions, analysis.n_scales,
                                                         device_variant().lanes))])
+    banded = is_image(dataset) and "analyze" in todo and not keep_fits \
+        and (backend == "opencl" or (backend == "auto" and opencl_available()))
+    if isinstance(dataset, Grid) and not banded:  # only the bands run on a grid of NumPy arrays (pvrelief.grids)
+        dataset = dataset.to_pyvista()
     if "decompose" in todo:
         dataset = decompose(dataset, scale=analysis.relief_scale, progress_bar=progress_bar,
                             progress=staged(progress, todo.index("decompose"), n))

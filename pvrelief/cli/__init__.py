@@ -60,12 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # The library's names of the options that its messages advise, as the command spells them.
-_OPTION_NAMES = re.compile(r"(?<![-\w])(?:scale_lengths\b=?|vertical_scale\b=?|scales=|scales(?=:))")
+_OPTION_NAMES = re.compile(r"(?<![-\w])(?:scale_lengths\b=?|vertical_scale\b=?|scales=|(?:scales|color_by)(?=:))")
 
 
 def _command_words(message: str) -> str:
-    """A library message as the command's user reads it: ``give scales=`` becomes ``give --scales``, ``scales:`` (the
-    argument at fault) ``--scales:``."""
+    """A library message as the command's user reads it: ``give scales=`` becomes ``give --scales``, ``scales:`` and
+    ``color_by:`` (the argument at fault) ``--scales:`` and ``--color-by:``."""
     return _OPTION_NAMES.sub(lambda found: "--" + found.group(0).rstrip("=").replace("_", "-"), message)
 
 

@@ -324,7 +324,7 @@ def _render(dataset, output, args, log):
         try:
             color_by_values(dataset, color_by)  # a missing array fails here, in one line
         except ValueError as error:
-            raise UsageError(f"--{error}".replace("--color_by", "--color-by", 1)) from None
+            raise UsageError(str(error)) from None  # "color_by:" reads "--color-by:" (cli._command_words)
     drawn = picture(dataset, style=args.style, size=args.size, view=args.view, light=getattr(args, "light", None),
                     background=getattr(args, "background", "white"), color_by=color_by, lambda_=args.lambda_,
                     enhancement=args.enhancement)
