@@ -104,33 +104,35 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
             other = np.arange(0, (ny, nx)[1 - axis], max(1, (ny, nx)[1 - axis] // _GRID_SAMPLES))
             sets = [(other, centres + shift) if axis == 1 else (centres + shift, other) for shift in shifts]
             lattices.append((shifts * cell, o * cell, sets))
-    # every sample at once: the rows and the columns any lattice touches (one pass over a dask array's tiles)
-    index_sets = [index for *_, sets in lattices for pair in sets for index in pair]
-    rows, cols = (np.unique(np.concatenate(index_sets[k::2])) if index_sets else np.empty(0, int) for k in (0, 1))
-    grids = [array[rows][:, cols] for array in (height, valid) if array is not None]
-    lazy = any(hasattr(v, "dask") for v in grids)
-    if lazy:
+    lazy = any(hasattr(array, "dask") for array in (height, valid))
+    if lazy:  # every sample at once: the rows and the columns any lattice touches (one pass over the tiles)
         import dask
 
-        grids = dask.compute(*grids)
-    grids = [np.asarray(grid) for grid in grids]
-    level = _level(grids[0][grids[1].astype(bool)] if valid is not None else grids[0])
-    # NumPy arrays are read in place, each set (two progressions of indices) as a strided view: no gathers
-    sources = [array for array in (height, valid) if array is not None] if not lazy else None
-    bends = []
+        index_sets = [index for *_, sets in lattices for pair in sets for index in pair]
+        rows, cols = (np.unique(np.concatenate(index_sets[k::2])) if index_sets else np.empty(0, int) for k in (0, 1))
+        grids = [np.asarray(grid) for grid in dask.compute(*[array[rows][:, cols] for array in (height, valid)
+                                                              if array is not None])]
+    bends, low, high = [], np.inf, -np.inf  # the lattices' parabola bends, and the range of their centres' heights
     for t, H, sets in lattices:
-        heights, ok = [], True
-        for r, c in sets:
-            if sources is not None:
-                values = [array[_as_slice(r), _as_slice(c)] for array in sources]
+        q = t**2 - np.mean(t**2)  # u2 = sum_k q_k h_k / sum_k q_k^2 for offsets symmetric about 0 (_parabola_bend)
+        u2, ok = 0.0, True
+        for k, (weight, (r, c)) in enumerate(zip(q, sets)):
+            if not lazy:  # NumPy arrays are read in place, each set (two progressions of indices) a strided view
+                values = [array[_as_slice(r), _as_slice(c)] for array in (height, valid) if array is not None]
             else:
                 values = [grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))] for grid in grids]
             h = np.asarray(values[0], dtype=np.float64)
             good = np.isfinite(h) & (values[1].astype(bool) if valid is not None else True)
-            heights.append(np.where(good, h, 0.0))
+            if k == len(q) // 2:  # the lattice's centres (t = 0): the heights' range, for the round-off bound
+                low = min(low, float(h.min(where=good, initial=np.inf)))
+                high = max(high, float(h.max(where=good, initial=-np.inf)))
+            with np.errstate(invalid="ignore", over="ignore"):  # a missing sample drops the whole slice (ok) below
+                u2 = u2 + weight * h
             ok = ok & good
-        bends.append(np.where(ok, _parabola_bend(np.stack(heights, axis=-1), t, level) * H, np.nan))
-    return _scale_from_bends(bends)
+        bends.append((np.abs(u2) / np.sum(q * q), np.max(t**2), H, ok))
+    level = 0.5 * (high - low) if high >= low else 0.0  # of the heights' scale: the round-off bound below
+    return _scale_from_bends([np.where(ok & (u2 > 1e-6 * level / t2), u2 * H, np.where(ok, 0.0, np.nan))
+                              for u2, t2, H, ok in bends])
 
 
 def _as_slice(index) -> slice:

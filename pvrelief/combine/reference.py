@@ -8,6 +8,8 @@ user's parameters. Its output dictionary has one entry per array of
 
 from __future__ import annotations
 
+import random
+
 import numpy as np
 
 from pvrelief.combine.inputs import Analysis
@@ -76,10 +78,11 @@ def filter_strips(n_rows: int, row_length: int) -> list[tuple[int, int]]:
     wanted = min(max(1, GRID_FILTER_SAMPLE // row_length), n_rows)
     height = max(1, wanted // FILTER_STRIPS)
     count = wanted // height
-    edges = np.arange(count + 1, dtype=np.int64) * n_rows // count  # every run holds a strip: n_rows >= wanted
-    firsts = edges[:-1] + (np.random.default_rng(_SAMPLE_SEED).random(count) * (np.diff(edges) - height + 1)).astype(
-        np.int64)
-    return [(int(first), int(first) + height) for first in firsts]
+    edges = [k * n_rows // count for k in range(count + 1)]  # every run holds a strip: n_rows >= wanted
+    # a few dozen draws: Python's generator, which the program has loaded (numpy.random costs a DEM's job 17 ms)
+    draw = random.Random(_SAMPLE_SEED).random
+    firsts = [start + int(draw() * (stop - start - height + 1)) for start, stop in zip(edges[:-1], edges[1:])]
+    return [(first, first + height) for first in firsts]
 
 
 _SAMPLE_SEED = 20120704  # any fixed seed: the sample must be the same in every process
