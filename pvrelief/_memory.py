@@ -9,8 +9,6 @@ hundreds of megabytes held that the next step, with other sizes, does not reuse.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import sys
 
 _trim = None
@@ -22,6 +20,9 @@ def release() -> None:
     if _trim is None:
         _trim = False
         if sys.platform.startswith("linux"):
+            import ctypes  # here: a job that never trims (a DEM's) does without its 10 ms of imports
+            import ctypes.util
+
             try:
                 _trim = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
                 _trim.argtypes, _trim.restype = [ctypes.c_size_t], ctypes.c_int

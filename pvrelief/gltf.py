@@ -62,7 +62,7 @@ __all__ = ["ENCODINGS", "attribute_name", "linear_from_srgb", "quantized_positio
            "view_camera"]
 
 #: The encodings of :func:`save_glb`.
-ENCODINGS = ("quantized", "float", "draco")
+ENCODINGS = params.GLTF_ENCODINGS
 
 # glTF's constants: component types, buffer-view targets, the triangle mode, the GLB chunk types.
 _BYTE, _UNSIGNED_BYTE, _SHORT, _UNSIGNED_SHORT, _UNSIGNED_INT, _FLOAT = 5120, 5121, 5122, 5123, 5125, 5126

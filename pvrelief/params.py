@@ -153,6 +153,8 @@ BASE_COLOR = (0.86, 0.86, 0.84)
 LIGHT = (315.0, 45.0)
 #: A light's altitude in degrees, from raking light (along the ground or the picture) to overhead.
 LIGHT_ALTITUDES = (0.0, 90.0)
+#: How a glTF file holds the vertex positions and normals (:func:`pvrelief.gltf.save_glb`).
+GLTF_ENCODINGS = ("quantized", "float", "draco")
 
 
 def check_scale_lengths(scale_lengths) -> tuple[float, ...] | str:

@@ -19,11 +19,9 @@ from __future__ import annotations
 import functools
 import os
 import re
-import secrets
 import shutil
 import time
 import warnings
-import xml.etree.ElementTree as ElementTree
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -82,6 +80,8 @@ _NOT_GDAL = (".npy", ".npz", ".png", ".las", ".laz", ".ply", ".obj", ".stl", ".v
 
 def _vtk_pieces(path: Path) -> list:
     """The files a VTK collection (``.vtm``, ``.pvd``, ``.pvtp``, ...) names, relative to its folder."""
+    import xml.etree.ElementTree as ElementTree  # here: most jobs read no collection
+
     try:
         root = ElementTree.parse(path).getroot()
     except (OSError, ElementTree.ParseError):
@@ -278,7 +278,7 @@ def check_output(output, inputs=(), *, name="output") -> Path:
     if not parent.is_dir():
         raise ValueError(f"{name} {str(out)!r}: folder {str(parent)!r} does not exist")
     # The writer creates a temporary file beside the output: try that now, not after the work.
-    probe = parent / f"{TEMP_MARK}probe-{secrets.token_hex(4)}"
+    probe = parent / f"{TEMP_MARK}probe-{os.urandom(4).hex()}"
     _ACTIVE.add(os.fspath(probe))  # a Ctrl-C between its creation and its removal removes it too
     try:
         with open(probe, "xb"):
@@ -303,7 +303,7 @@ _ACTIVE: set = set()
 
 def _hidden_name(output) -> Path:
     out = Path(os.fspath(output))
-    return out.with_name(f"{TEMP_MARK}{secrets.token_hex(4)}-{out.name}")
+    return out.with_name(f"{TEMP_MARK}{os.urandom(4).hex()}-{out.name}")
 
 
 def partial_path(output) -> Path:

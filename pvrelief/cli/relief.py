@@ -35,7 +35,6 @@ from pvrelief.cli.options import (
     wrap,
 )
 from pvrelief.formats import reads_height_field
-from pvrelief.gltf import ENCODINGS
 from pvrelief.grids import is_image
 from pvrelief.io import read, read_grid
 from pvrelief.safeio import check_distinct
@@ -164,7 +163,7 @@ def add_commands(commands, common):
                        help="with .ply and .glb: the style of the vertex colours (default: %(default)s)")
     saved.add_argument("--view", choices=VIEWS, default="auto",
                        help="with .ply and .glb: the side the colours are seen from (default: %(default)s)")
-    saved.add_argument("--encoding", choices=ENCODINGS, default="quantized",
+    saved.add_argument("--encoding", choices=params.GLTF_ENCODINGS, default="quantized",
                        help="with .glb: quantized (KHR_mesh_quantization: int16 positions, int8 normals, small for "
                        "the web), float (float32, no extension required) or draco (KHR_draco_mesh_compression, the "
                        "smallest; needs DracoPy) (default: %(default)s)")
