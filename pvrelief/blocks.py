@@ -235,10 +235,10 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
         return Analysis(fits, frame[cells], base_normal[cells], plan.directions, tuple(plan.scales), half, key=None,
                         owners=(), vertical_scale=plan.vertical_scale)
 
-    def fitted(rows):  # a band's fits and the combination's view of them
-        cells = slice(rows[0] * nx, rows[1] * nx)
-        fits = fitter.fit((slice(*rows), slice(0, nx)), out=buffer)
-        return fits, analysis_of(fits.reshape(len(fits), -1), cells), cells
+    def fitted(rows):  # a band's fits, the combination's view of them, and how many are valid
+        cells, window = slice(rows[0] * nx, rows[1] * nx), (slice(*rows), slice(0, nx))
+        fits = fitter.fit(window, out=buffer)
+        return analysis_of(fits.reshape(len(fits), -1), cells), cells, fitter.count_valid(fits, window)
 
     def measures(group):  # the filter's measures of a group of strips, fitted one after another into the buffer
         cells = np.concatenate([np.arange(first * nx, stop * nx) for first, stop in group])
@@ -258,15 +258,14 @@ def relief_bands(dataset, analysis: params.AnalysisParameters, combination: para
                 measure, weight = (np.concatenate(parts) for parts in zip(*map(measures, groups)))
             else:
                 kept = fitted(bands[0])
-                measure, weight = prepare(kept[1], "opencl").filter_measures(kept[1], np.arange(n))
+                measure, weight = prepare(kept[0], "opencl").filter_measures(kept[0], np.arange(n))
                 bar.update(n)
             thresholds = auto_feature_filter(measure, weight, plan.directions)
             checked = dataclasses.replace(checked, feature_filter=thresholds)
             del measure, weight
         combined = None  # the combination's output buffer, reused band after band
         for rows in bands:
-            fits, data, cells = kept if kept is not None else fitted(rows)
-            done, total = valid_fits(fits)
+            data, cells, (done, total) = kept if kept is not None else fitted(rows)
             counted[0] += done
             counted[1] += total
             prepared = prepare(data, "opencl")

@@ -363,3 +363,24 @@ def test_the_decomposition_reports_each_step_of_its_solve(monkeypatch):
     pvrelief.decompose(pv.Sphere(theta_resolution=40, phi_resolution=40), scale=0.2,
                        progress=lambda done, total: seen.append((done, total)))
     assert seen[-1] == (total, total) and all(b > a for (a, _), (b, _) in zip(seen, seen[1:]))
+
+
+@needs_opencl
+@pytest.mark.parametrize("holes", [False, True])
+def test_a_bands_valid_fits_are_counted_on_the_general_kernels_cells_alone(holes):
+    """GridFits.count_valid reads the fits of the cells near an edge or nodata only (the others are whole slices on
+    data): the count of valid_fits, for every window, with holes or without."""
+    from pvrelief.analysis.api import valid_fits
+    from pvrelief.analysis.inputs import ReliefGrid
+
+    y, x = np.mgrid[0:60, 0:75] * 0.5
+    height = np.sin(x) * np.cos(0.7 * y)
+    valid = np.ones(height.shape, dtype=bool)
+    if holes:
+        valid[20:26, 30:41] = False
+        valid[50:, :9] = False
+    fitter = opencl.GridFits(ReliefGrid(height, valid, 0.5, 0.5), (5, 9, 15), 4, 0.5)
+    for window in [None, (slice(0, 60), slice(0, 75)), (slice(10, 30), slice(0, 75)), (slice(45, 60), slice(5, 70))]:
+        fits = fitter.fit(window)
+        counted = fitter.count_valid(fits, window)
+        assert counted == valid_fits(fits) and counted[0] < counted[1]  # every window reaches an edge

@@ -312,23 +312,10 @@ class GridFits:
         ``out``: a float32 array of at least that size to write them into (its start, reshaped, is returned).
         """
         grid, directions, ks, pitch, mx, my = self.grid, self.directions, self.ks, self.pitch, self.mx, self.my
-        ny, nx = grid.shape
         (r0, r1), (c0, c1) = grid_window(grid.shape, window)
         wy, wx = r1 - r0, c1 - c0
         queue = ocl.get_queue()
-        # window pixels for the general kernel: near the grid's edge, or whose slices touch nodata
-        fast_rows = (max(r0, my), min(r1, ny - my))
-        fast_cols = (max(c0, mx), min(c1, nx - mx))
-        general = np.ones((wy, wx), dtype=bool)
-        if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
-            general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
-        if not grid.valid.all():
-            if self._near is None:
-                from scipy import ndimage  # only here: a complete grid does without (and its import time)
-
-                self._near = ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant",
-                                                    cval=0)
-            general |= self._near[r0:r1, c0:c1]
+        fast_rows, fast_cols, general = self._kernels_cells(window)
         per_row = (wx + 7) // 8
         padded_general = np.zeros((wy, per_row * 8), dtype=bool)
         padded_general[:, :wx] = general
@@ -381,3 +368,30 @@ class GridFits:
         ocl.read_back(device_out, fits)
         device_out.release()
         return fits
+
+    def count_valid(self, fits, window=None) -> tuple[int, int]:
+        """:func:`pvrelief.analysis.api.valid_fits` of the fits of ``window`` (:meth:`fit`'s): the fast kernel's are
+        valid (whole slices on data), so only the other cells are read."""
+        general = self._kernels_cells(window)[2].ravel()
+        total = fits.size // 5
+        return total - int(np.count_nonzero(~np.isfinite(fits[general][..., 4]))), total
+
+    def _kernels_cells(self, window):
+        """The rows and columns of ``window`` that the fast kernel fits, and the ``(rows, cols)`` mask of its cells
+        that the general kernel fits instead: near the grid's edge, or whose slices touch nodata."""
+        grid, mx, my = self.grid, self.mx, self.my
+        ny, nx = grid.shape
+        (r0, r1), (c0, c1) = grid_window(grid.shape, window)
+        fast_rows = (max(r0, my), min(r1, ny - my))
+        fast_cols = (max(c0, mx), min(c1, nx - mx))
+        general = np.ones((r1 - r0, c1 - c0), dtype=bool)
+        if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
+            general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
+        if not grid.valid.all():
+            if self._near is None:
+                from scipy import ndimage  # only here: a complete grid does without (and its import time)
+
+                self._near = ndimage.maximum_filter(~grid.valid, size=(2 * my + 1, 2 * mx + 1), mode="constant",
+                                                    cval=0)
+            general |= self._near[r0:r1, c0:c1]
+        return fast_rows, fast_cols, general
