@@ -2,8 +2,9 @@
 
 Device choice honours ``PYOPENCL_CTX`` (as ``pyopencl.create_some_context``
 does); without it the first CPU or GPU device found is used. Programs are
-built once per (context, file, options) and kept; PoCL also keeps its own
-on-disk cache of compiled kernels.
+built once per (context, file, options) and kept; their binaries are kept on
+disk too (:func:`kept_binary_path`), so that the next process builds each from
+its binary, in a tenth of the time of PoCL's own cache of builds from source.
 
 The kernels' variants (how many points a work item holds in its vectors, the
 work-group sizes) are chosen from what the device reports
@@ -14,6 +15,7 @@ vector width and work-group multiple.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import signal
@@ -22,6 +24,7 @@ import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 
@@ -89,7 +92,7 @@ def _first_working_context(devices):
         context = cl.Context([device])
         try:
             with _compiling():
-                cl.Program(context, _PROBE).build()
+                _build(context, _PROBE, [])
         except cl.Error as exc:
             log = str(exc).strip().splitlines()
             failures.append(f"{device.name}: {next((line for line in log if 'error' in line.lower()), log[0])}")
@@ -261,9 +264,65 @@ def _built_program(context, filename, options):
     build_options = ["-cl-mad-enable", *options]
     try:
         with _compiling():
-            return cl.Program(context, kernel_source(filename)).build(options=build_options)
+            return _build(context, kernel_source(filename), build_options)
     except cl.RuntimeError as exc:
         raise RuntimeError(f"building OpenCL kernel {filename} with options {build_options} failed:\n{exc}") from exc
+
+
+def _build(context, source: str, options: list[str]):
+    """``cl.Program(context, source).build(options=options)``, from the binary of an earlier build where one was kept
+    (:func:`kept_binary_path`): PoCL's own cache of builds from source still preprocesses the source, 25-40 ms a
+    program, where a binary builds in 2-3 ms. A binary the device refuses (damaged, or of another driver that
+    reports the same version) is replaced by a new build."""
+    path = kept_binary_path(context, source, options)
+    if path is not None and path.is_file():
+        try:
+            return cl.Program(context, context.devices, [path.read_bytes()]).build(options=options)
+        except (cl.Error, OSError):
+            pass
+    program = cl.Program(context, source).build(options=options)
+    if path is not None:
+        _keep_binary(program, path)
+    return program
+
+
+#: The folder of the kept binaries: this environment variable, else the user's cache folder; ``off`` keeps none.
+KERNEL_CACHE_VARIABLE = "PVRELIEF_KERNEL_CACHE"
+
+
+def kept_binary_path(context, source: str, options) -> Path | None:
+    """Where the binary of ``source`` built with ``options`` for the device of ``context`` is kept, or ``None``
+    (no binaries kept: :data:`KERNEL_CACHE_VARIABLE` is ``off``, or pyopencl's ``PYOPENCL_NO_CACHE`` is set, or the
+    context has several devices). Its name is a hash of the source, the options and the device, its platform and
+    driver as they report themselves: a new driver or PoCL builds anew."""
+    folder = os.environ.get(KERNEL_CACHE_VARIABLE, "")
+    if folder.lower() == "off" or os.environ.get("PYOPENCL_NO_CACHE") or len(context.devices) != 1:
+        return None
+    if not folder:
+        import platformdirs  # (pyopencl's own dependency)
+
+        folder = Path(platformdirs.user_cache_dir("pvrelief")) / "kernels"
+    device = context.devices[0]
+    identity = [source, *options, device.name, device.version, device.driver_version, device.platform.name,
+                device.platform.version]
+    return Path(folder) / (hashlib.sha256("\0".join(identity).encode()).hexdigest() + ".bin")
+
+
+def _keep_binary(program, path: Path) -> None:
+    """Write ``program``'s binary to ``path`` whole (a partial file under another name, renamed), or nothing: a
+    folder that cannot be written only costs the next process its build."""
+    partial = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+    try:
+        binary = program.binaries[0]
+        if binary:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partial.write_bytes(binary)
+            os.replace(partial, path)
+    except (cl.Error, OSError):
+        try:
+            partial.unlink(missing_ok=True)
+        except OSError:
+            pass
 
 
 def warm_up(programs=None) -> None:

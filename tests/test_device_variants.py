@@ -171,7 +171,7 @@ def test_the_first_device_that_builds_kernels_is_chosen(monkeypatch):
         def __init__(self, context, source):
             self.context = context
 
-        def build(self):
+        def build(self, options=None):
             name = self.context.devices[0].name
             built_on.append(name)
             if name == "old pocl":
@@ -180,6 +180,7 @@ def test_the_first_device_that_builds_kernels_is_chosen(monkeypatch):
 
     monkeypatch.setattr(opencl.cl, "Context", Context)
     monkeypatch.setattr(opencl.cl, "Program", Program)
+    monkeypatch.setenv(opencl.KERNEL_CACHE_VARIABLE, "off")  # (these devices have no driver to key a binary by)
     chosen = opencl._first_working_context([_Device("old pocl"), _Device("new pocl")])
     assert chosen.devices[0].name == "new pocl" and built_on == ["old pocl", "new pocl"]
     with pytest.raises(opencl.OpenCLUnavailable, match="unknown target CPU.*pocl-opencl-icd"):
@@ -207,3 +208,47 @@ def test_one_mesh_program_serves_scans_of_every_sample_count(monkeypatch):
     for scales in ((5, 9), (7, 13), (9, 21)):
         pvrelief.analyze(mesh, scales=scales, directions=4, backend="opencl")
     assert len({options for filename, options in built if filename == "mesh_walk.cl"}) == 1
+
+
+_TWICE = "__kernel void twice(__global float *a) { a[get_global_id(0)] = 2.0f * get_global_id(0) + %s; }"
+
+
+def _run_twice(program) -> np.ndarray:
+    out = np.empty(64, dtype=np.float32)
+    buffer = opencl.host_output(out)
+    program.twice(opencl.get_queue(), (64,), (16,), buffer).wait()
+    opencl.read_back(buffer, out)
+    return out
+
+
+@needs_opencl
+def test_a_programs_binary_is_kept_and_the_next_build_starts_from_it(tmp_path, monkeypatch):
+    """A program built from source leaves its binary in the cache folder; the next build of the same source and
+    options is made from it (a program without source), and computes the same; a damaged binary is built anew and
+    replaced; other options are another binary; ``off`` keeps none."""
+    import pyopencl as cl
+
+    monkeypatch.setenv(opencl.KERNEL_CACHE_VARIABLE, str(tmp_path))
+    context = opencl.get_context()
+    source = _TWICE % f"{np.random.default_rng().integers(1 << 20)}.0f"  # new to PoCL's cache too
+    first = opencl._build(context, source, ["-cl-mad-enable"])
+    kept = list(tmp_path.iterdir())
+    assert len(kept) == 1 and kept[0] == opencl.kept_binary_path(context, source, ["-cl-mad-enable"])
+    assert first.get_info(cl.program_info.SOURCE)
+    again = opencl._build(context, source, ["-cl-mad-enable"])
+    assert again.get_info(cl.program_info.SOURCE) == ""  # made from the binary
+    np.testing.assert_array_equal(_run_twice(again), _run_twice(first))
+
+    kept[0].write_bytes(b"not a binary")
+    rebuilt = opencl._build(context, source, ["-cl-mad-enable"])
+    assert rebuilt.get_info(cl.program_info.SOURCE) and kept[0].read_bytes() != b"not a binary"
+    assert opencl._build(context, source, ["-cl-mad-enable"]).get_info(cl.program_info.SOURCE) == ""
+    np.testing.assert_array_equal(_run_twice(rebuilt), _run_twice(first))
+
+    opencl._build(context, source, ["-cl-fast-relaxed-math"])
+    assert len(list(tmp_path.iterdir())) == 2 and not list(tmp_path.glob(".*"))  # no partial file left
+
+    monkeypatch.setenv(opencl.KERNEL_CACHE_VARIABLE, "off")
+    assert opencl.kept_binary_path(context, source, []) is None
+    assert opencl._build(context, source, []).get_info(cl.program_info.SOURCE)
+    assert len(list(tmp_path.iterdir())) == 2
