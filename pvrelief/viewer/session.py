@@ -190,6 +190,7 @@ class ReliefSession:
         self.coarse_actor = None
         self.pieces = []  # the actors that draw a large surface's pieces, in order (then the actor is never drawn)
         self._coarse_analysis = None  # the analysis at the coarse copy's points: quick combinations
+        self._coarse_at = None  # the surface's points, normals and heights there (the same for every combination)
         self._stale = False  # the surface's combination waits for the parameters (the coarse copy has them)
         self.combine_count = 0  # how often combine ran (the page shows it, tests read it)
         self.combine_seconds = 0.0
@@ -494,10 +495,12 @@ class ReliefSession:
     def _show_coarse_combination(self, combined) -> None:
         """Draw a combination of the coarse analysis on the coarse copy (its points are the surface's, at index)."""
         index, coarse = self._coarse[1], self.coarse_actor.relief_surface
-        at = pv.PolyData(np.asarray(self.combined.points)[index])  # the surface's normals there, the new arrays
-        for name in ("relief_detail_normal", "relief_base_normal", "relief_height"):
-            if name in self.combined.point_data:
-                at.point_data[name] = np.asarray(self.combined.point_data[name])[index]
+        if self._coarse_at is None:  # gathered once: a gather of scattered points of millions takes 10-20 ms an array
+            self._coarse_at = pv.PolyData(np.asarray(self.combined.points)[index])
+            for name in ("relief_detail_normal", "relief_base_normal", "relief_height"):
+                if name in self.combined.point_data:
+                    self._coarse_at.point_data[name] = np.asarray(self.combined.point_data[name])[index]
+        at = self._coarse_at  # the surface's normals there, and the new arrays
         for name in COMBINED_ARRAYS:
             at.point_data[name] = combined.point_data[name]
         values = drawn_arrays(at, np.arange(len(index)))
