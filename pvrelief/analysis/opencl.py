@@ -304,6 +304,7 @@ class GridFits:
         self._a_buf = ocl.host_buffer(absnq)
         self._taps = [sample_taps(th, kmax, dt, grid.dx, grid.dy) for th in thetas]
         self._near = None  # cells whose slices may touch nodata: made when first needed
+        self._complete = bool(grid.valid.all())
         self._fast_fixed = self._general_fixed = None
 
     def fit(self, window=None, *, out=None, progress_bar=False, progress=None) -> np.ndarray:
@@ -387,7 +388,7 @@ class GridFits:
         general = np.ones((r1 - r0, c1 - c0), dtype=bool)
         if fast_rows[0] < fast_rows[1] and fast_cols[0] < fast_cols[1]:
             general[fast_rows[0] - r0 : fast_rows[1] - r0, fast_cols[0] - c0 : fast_cols[1] - c0] = False
-        if not grid.valid.all():
+        if not self._complete:
             if self._near is None:
                 from scipy import ndimage  # only here: a complete grid does without (and its import time)
 

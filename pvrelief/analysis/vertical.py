@@ -63,14 +63,21 @@ def _scale_from_bends(bends) -> float:
 
 
 def _parabola_bend(heights, t, level):
-    """``|u2|`` of the least-squares parabola ``u0 + u1 t + u2 t^2`` of ``heights[..., k]`` at the offsets ``t[k]``.
+    """``|u2|`` of the least-squares parabola ``u0 + u1 t + u2 t^2`` of ``heights[..., k]`` at the offsets ``t[k]``:
+    ``|heights @ _parabola_weights(t)|``, :func:`_without_round_off`."""
+    return _without_round_off(np.abs(heights @ _parabola_weights(t)), t, level)
 
-    ``u2 = sum_k (t_k^2 - mean t^2) h_k / sum_k (t_k^2 - mean t^2)^2`` for offsets symmetric about 0 (a line
-    adds nothing). 0 where it is round-off, below 1e-6 of the heights' ``level`` (their largest deviation)
-    over ``max t^2``: float32 data, a tilted plane has no bend.
-    """
+
+def _parabola_weights(t):
+    """``u2 = sum_k w_k h_k``, ``w_k = (t_k^2 - mean t^2) / sum_j (t_j^2 - mean t^2)^2``, for offsets ``t``
+    symmetric about 0 (a line adds nothing)."""
     q = t**2 - np.mean(t**2)
-    u2 = np.abs(heights @ q) / np.sum(q * q)
+    return q / np.sum(q * q)
+
+
+def _without_round_off(u2, t, level):
+    """``u2``, 0 where it is round-off: below 1e-6 of the heights' ``level`` over ``max t^2`` (float32 data, a
+    tilted plane has no bend)."""
     return np.where(u2 > 1e-6 * level / np.max(t**2), u2, 0.0)
 
 
@@ -114,25 +121,24 @@ def grid_vertical_scale(height, valid, dx, dy, scales, spacing) -> float:
                                                               if array is not None])]
     bends, low, high = [], np.inf, -np.inf  # the lattices' parabola bends, and the range of their centres' heights
     for t, H, sets in lattices:
-        q = t**2 - np.mean(t**2)  # u2 = sum_k q_k h_k / sum_k q_k^2 for offsets symmetric about 0 (_parabola_bend)
+        weights = _parabola_weights(t)  # u2 summed set by set: no stacked copies of the sets
         u2, ok = 0.0, True
-        for k, (weight, (r, c)) in enumerate(zip(q, sets)):
+        for k, (weight, (r, c)) in enumerate(zip(weights, sets)):
             if not lazy:  # NumPy arrays are read in place, each set (two progressions of indices) a strided view
                 values = [array[_as_slice(r), _as_slice(c)] for array in (height, valid) if array is not None]
             else:
                 values = [grid[np.ix_(np.searchsorted(rows, r), np.searchsorted(cols, c))] for grid in grids]
             h = np.asarray(values[0], dtype=np.float64)
             good = np.isfinite(h) & (values[1].astype(bool) if valid is not None else True)
-            if k == len(q) // 2:  # the lattice's centres (t = 0): the heights' range, for the round-off bound
+            if k == len(t) // 2:  # the lattice's centres (t = 0): the heights' range, for the round-off bound
                 low = min(low, float(h.min(where=good, initial=np.inf)))
                 high = max(high, float(h.max(where=good, initial=-np.inf)))
             with np.errstate(invalid="ignore", over="ignore"):  # a missing sample drops the whole slice (ok) below
                 u2 = u2 + weight * h
             ok = ok & good
-        bends.append((np.abs(u2) / np.sum(q * q), np.max(t**2), H, ok))
-    level = 0.5 * (high - low) if high >= low else 0.0  # of the heights' scale: the round-off bound below
-    return _scale_from_bends([np.where(ok & (u2 > 1e-6 * level / t2), u2 * H, np.where(ok, 0.0, np.nan))
-                              for u2, t2, H, ok in bends])
+        bends.append((np.abs(u2), t, H, ok))
+    level = 0.5 * (high - low) if high >= low else 0.0  # of the heights' scale: the round-off bound
+    return _scale_from_bends([np.where(ok, _without_round_off(u2, t, level) * H, np.nan) for u2, t, H, ok in bends])
 
 
 def _as_slice(index) -> slice:
