@@ -136,6 +136,20 @@ def test_analyze_then_render_reuses_the_saved_fits(capsys, tmp_path, groove_npy)
     assert "analyze:" not in err and "combine" in err
 
 
+def test_the_log_names_the_scale_lengths_analysed_and_where_automatic_ones_came_from(capsys, tmp_path, groove_npy):
+    saved = tmp_path / "auto.vti"
+    code, _, err = run(capsys, "analyze", groove_npy, "-o", saved, "--directions", "4", "--backend", "numpy")
+    assert code == 0, err
+    field = pv.read(saved).field_data
+    lengths = " ".join(f"{length:.3g}" for length in field["relief_scale_lengths"])
+    detail = f"{field['relief_detail_length'][0]:.3g}"
+    assert f"scales: lengths {lengths} in the data's unit" in err and f"detail length {detail}" in err
+    code, _, err = run(capsys, "analyze", groove_npy, "-o", saved, "--directions", "4", "--backend", "numpy",
+                       "--scale-lengths", "6", "10")
+    assert code == 0, err
+    assert "scales: lengths 6 10 in the data's unit (7, 11 samples)" in err and "automatic" not in err
+
+
 def test_analyze_mesh_to_vtp(capsys, tmp_path):
     tablet = pvrelief.datasets.load_tablet(resolution=32)
     tablet.save(tmp_path / "tablet.vtp")

@@ -44,6 +44,6 @@ def test_cli_progress_is_clean_lines(tmp_path):
     assert run.returncode == 0, run.stderr
     # Steps only, one per line: no progress bar's carriage returns, no VTK warning.
     assert "\r" not in run.stderr and "it/s" not in run.stderr and "WARN" not in run.stderr
-    for line in run.stderr.splitlines():  # a step, or pvrelief's own one-line warning
-        assert line.endswith(("...", "s)")) or line.startswith("pvrelief: warning: "), line
+    for line in run.stderr.splitlines():  # a step, the scales analysed, or pvrelief's own one-line warning
+        assert line.endswith(("...", "s)")) or line.startswith(("scales: lengths ", "pvrelief: warning: ")), line
 

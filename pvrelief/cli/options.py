@@ -325,6 +325,20 @@ def scale_lengths_text(lengths) -> str:
     return lengths if isinstance(lengths, str) else " ".join(f"{length:g}" for length in lengths)
 
 
+def analysed_scales_text(field_data, *, automatic: bool) -> str:
+    """The scales an analysis realised, as the log shows them, and where ``automatic`` lengths came from: a
+    user whose relief is finer or coarser than they chose knows what to give."""
+    lengths = " ".join(f"{length:.3g}" for length in field_data["relief_scale_lengths"])
+    counts = ", ".join(str(int(n)) for n in field_data["relief_scales"])
+    text = f"lengths {lengths} in the data's unit ({counts} samples)"
+    if not automatic:
+        return text
+    detail = field_data["relief_detail_length"][0] if "relief_detail_length" in field_data else 0.0
+    source = (f"its detail length {detail:.3g}, the finest relief it carries" if detail > 0 else
+              "its bounding box's diagonal")
+    return f"{text}: automatic, from {source}; --scale-lengths gives the size of the relief looked for"
+
+
 def check_scale_weights(args, n_scales):
     """``--scale-weights`` must give one weight per scale."""
     if args.scale_weights is not None and len(args.scale_weights) != n_scales:
@@ -351,6 +365,10 @@ class Log:
         if message and not self.quiet:
             print(f"{message} ...", file=sys.stderr, flush=True)
         return time.perf_counter()
+
+    def note(self, message):
+        if not self.quiet:
+            print(message, file=sys.stderr, flush=True)
 
     def done(self, start, message):
         if not self.quiet:

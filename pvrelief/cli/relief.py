@@ -25,6 +25,7 @@ from pvrelief.cli.options import (
     add_relief_scale_option,
     add_shading_options,
     add_vertical_scale_option,
+    analysed_scales_text,
     check_output,
     check_scale_weights,
     given,
@@ -301,8 +302,12 @@ def _relief(dataset, args, log, *, keep_fits=False):
     analysis, combination = parameters(args)
     holder = [dataset]
     del dataset  # the list holds the only reference: workflow.relief lets the scan go once decomposed
-    return workflow.relief(holder, analysis=analysis, combination=combination, backend=args.backend,
-                           progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits)
+    result = workflow.relief(holder, analysis=analysis, combination=combination, backend=args.backend,
+                             progress=progress, progress_bar=not log.quiet, keep_fits=keep_fits)
+    if "analyze" in todo:
+        automatic = args.scales is None and args.scale_lengths == "auto"
+        log.note(f"scales: {analysed_scales_text(result.field_data, automatic=automatic)}")
+    return result
 
 
 def _render(dataset, output, args, log):
