@@ -220,6 +220,7 @@ class ReliefSession:
                 progress.set("simplifying a copy for quick pictures", None)
                 self._coarse = _coarse_copy(_drawn(self.combined))
                 self._coarse_analysis = _subset(self.analysis, self._coarse[1])
+                self._coarse_at = None  # of the copy before, if any: gathered again at the first quick picture
             progress.set("ready", 1.0)
         except Exception as error:  # shown in the page; the server keeps running
             progress.error = f"{type(error).__name__}: {error}"
